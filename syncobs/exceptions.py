@@ -1,0 +1,53 @@
+"""Exceptions raised by syncobs, each subclassed from a builtin.
+
+Catch the builtin (``ValueError``) to handle any bad input, or the specific
+class to react to one kind of mistake.
+"""
+
+__all__ = [
+    "ModelError",
+    "ShapeError",
+    "NonFiniteError",
+    "SymmetryError",
+    "DefinitenessError",
+    "DependentConstraintsError",
+    "ParameterRangeError",
+    "MeasurementFileError",
+    "JumpFallbackWarning",
+]
+
+
+class ModelError(ValueError):
+    """A system description that does not satisfy DESIGN §1."""
+
+
+class ShapeError(ModelError):
+    """An array of the wrong shape, or shapes that do not fit together."""
+
+
+class NonFiniteError(ModelError):
+    """An array holding NaN or infinite entries."""
+
+
+class SymmetryError(ModelError):
+    """A matrix that must be symmetric (M, K) is not."""
+
+
+class DefinitenessError(ModelError):
+    """M not positive definite, or C / K not positive semidefinite."""
+
+
+class DependentConstraintsError(ModelError):
+    """Columns of W (the contact directions) are linearly dependent."""
+
+
+class ParameterRangeError(ValueError):
+    """A scalar parameter outside its admissible range (ε ∉ [0, 1], μ < 0, h ≤ 0, …)."""
+
+
+class MeasurementFileError(ValueError):
+    """A measurement file (DESIGN §8) that cannot be used; the message names file, line, column."""
+
+
+class JumpFallbackWarning(UserWarning):
+    """The K-metric position jump was asked for with a singular K; the M metric is used."""

@@ -1,0 +1,94 @@
+"""The synchronization-based state observer of DESIGN §3 (Baumann & Leine; Preiswerk & Leine).
+
+A copy of the model, the slave, whose unilateral constraints are switched by
+the measured contact signal χ(t) of the real system, eq. (6):
+``−λ_i ∈ Upr(γ_i)`` while ``χ_i = 1`` and ``λ_i = 0`` while ``χ_i = 0``.
+At a detected collision (rising edge of χ_i) the slave records how far it was
+from the contact, ``g_pre,i = g_i(q_s⁻)``, and its position jumps onto
+``{g_i = 0}``. With an exact model the error Lyapunov function, eq. (11),
+
+.. math:: V = \\tfrac12 (e_u^T M e_u + e_q^T K e_q), \\quad e = x_m - x_s,
+
+never increases, and goes to zero while collisions keep coming.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .exceptions import JumpFallbackWarning
+from .mechanics import ContactSolverOptions, MoreauJean
+from .model import VibroImpactSystem
+from .trajectory import Trajectory
+
+__all__ = ["SyncObserver", "lyapunov"]
+
+
+@dataclass(frozen=True, eq=False)
+class SyncObserver:
+    """The slave system driven by (F, χ).
+
+    Parameters
+    ----------
+    system : VibroImpactSystem
+        The model (friction included).
+    h : float
+        Sample period of F and χ = integration step, s.
+    jump : {"K", "M", "none"}
+        Position jump at a detected collision: K-metric projection onto
+        ``{g_i = 0}`` (default; never increases V), M-metric projection, or none
+        (the original observer). With a singular K, "K" falls back to "M" with a
+        :class:`~syncobs.exceptions.JumpFallbackWarning`.
+    jump_tolerance : float or array_like (m,) or None
+        δ, m: the jump fires only if ``|g_pre,i| > δ_i``. ``None`` (default):
+        ``δ_i = h |γ_i(u_s⁻)|``, the distance the contact point travels in one
+        sample, below which a sampled χ cannot tell the slave is off. 0: always jump.
+    solver : ContactSolverOptions
+    """
+
+    system: VibroImpactSystem
+    h: float
+    jump: str = "K"
+    jump_tolerance: float | np.ndarray | None = None
+    solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
+    integrator: MoreauJean = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        integ = MoreauJean(self.system, self.h, mode="switched", jump=self.jump,
+                           jump_tolerance=self.jump_tolerance, solver=self.solver)
+        if self.jump == "K" and integ.jump_metric == "M":
+            warnings.warn("K is singular: the position jump uses the M metric instead", JumpFallbackWarning,
+                          stacklevel=3)
+        object.__setattr__(self, "integrator", integ)
+
+    def run(self, F, chi, q0=None, u0=None, t0: float = 0.0, label: str | None = None) -> Trajectory:
+        """Run the observer over a record of inputs.
+
+        Parameters
+        ----------
+        F : array_like, shape (N,) or (N, r)
+            Measured inputs at ``t_k = t0 + k h``, N.
+        chi : array_like, shape (N,) or (N, m)
+            Measured contact signal, 0/1.
+        q0, u0 : array_like, shape (n,), optional
+            The observer's initial state, m and m/s (zeros by default).
+
+        Returns
+        -------
+        Trajectory
+            The estimate at the samples, with ``g_pre`` (held, NaN before the first
+            collision), ``impacts`` and one ``collisions`` row per detected collision.
+        """
+        return self.integrator.simulate(F, chi=chi, q0=q0, u0=u0, t0=t0,
+                                        label=label if label is not None else f"observer ({self.jump})")
+
+
+def lyapunov(system: VibroImpactSystem, master: Trajectory, slave: Trajectory) -> np.ndarray:
+    """``V_k = ½ (e_uᵀ M e_u + e_qᵀ K e_q)`` of the error ``e = x_m − x_s``, eq. (11), J; shape (N,)."""
+    eq = master.q - slave.q
+    eu = master.u - slave.u
+    return 0.5 * (np.einsum("ki,ij,kj->k", eu, system.M, eu) + np.einsum("ki,ij,kj->k", eq, system.K, eq))
+

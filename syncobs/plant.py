@@ -1,0 +1,97 @@
+"""The plant of DESIGN §4: the master system, rigid or compliant.
+
+- :class:`RigidPlant`: the geometric unilateral constraint with Newton's law,
+  integrated with the same Moreau–Jean scheme as the observer, so plant and
+  observer started from different states synchronize. Also the open-loop
+  "simulation" of the paper (the model fed the measured F, no χ).
+- :class:`CompliantPlant`: a Kelvin–Voigt stop of stiffness k_c whose damping
+  gives the restitution ε on the contact's effective mass, integrated with
+  internal sub-steps: finite contact duration, as in the real setup. The "real"
+  system of twin experiments.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .mechanics import ContactSolverOptions, MoreauJean
+from .model import VibroImpactSystem
+from .trajectory import Trajectory
+
+__all__ = ["RigidPlant", "CompliantPlant"]
+
+
+@dataclass(frozen=True, eq=False)
+class RigidPlant:
+    """The model with geometric unilateral constraints (closed iff g(q_M) ≤ 0).
+
+    Parameters
+    ----------
+    system : VibroImpactSystem
+    h : float
+        Sample period = integration step, s.
+    solver : ContactSolverOptions
+    """
+
+    system: VibroImpactSystem
+    h: float
+    solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
+
+    @property
+    def integrator(self) -> MoreauJean:
+        """The Moreau–Jean integrator in geometric mode."""
+        return MoreauJean(self.system, self.h, mode="geometric", solver=self.solver)
+
+    def simulate(self, F, q0=None, u0=None, t0: float = 0.0, label: str = "plant") -> Trajectory:
+        """Simulate from ``(q0, u0)`` under the inputs F sampled at ``t_k = t0 + k h``.
+
+        Parameters
+        ----------
+        F : array_like, shape (N,) or (N, r)
+            Inputs, N, held over each step.
+        q0, u0 : array_like, shape (n,), optional
+            Initial state, m and m/s (zeros by default).
+
+        Returns
+        -------
+        Trajectory
+            N samples; ``chi[k]`` is the contact closed in step k (``g(q_M) ≤ 0``).
+        """
+        return self.integrator.simulate(F, q0=q0, u0=u0, t0=t0, label=label)
+
+
+@dataclass(frozen=True, eq=False)
+class CompliantPlant:
+    """The system with Kelvin–Voigt stops: ``λ_i = −k_c g_i − d_c,i γ_i`` while ``g_i < 0``.
+
+    ``d_c,i = 2 ζ_i √(k_c m_eff,i)`` with ``ζ = −ln ε / √(π² + ln² ε)`` and
+    ``m_eff,i = 1 / (W_iᵀ M⁻¹ W_i)``, so that an isolated mass rebounds with ε.
+    Friction is the set-valued Coulomb law with the known normal forces.
+
+    Parameters
+    ----------
+    system : VibroImpactSystem
+    h : float
+        Sample period, s.
+    contact_stiffness : float
+        k_c, N/m (default 1e8: about 0.3 ms of contact for the paper's mass 2).
+    substeps : int
+        Integration steps per sample (k_c = 1e8 and h = 50 µs: ω_c h / substeps ≈ 0.06).
+    solver : ContactSolverOptions
+    """
+
+    system: VibroImpactSystem
+    h: float
+    contact_stiffness: float = 1e8
+    substeps: int = 10
+    solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
+
+    @property
+    def integrator(self) -> MoreauJean:
+        """The Moreau–Jean integrator in compliant mode, at ``h / substeps``."""
+        return MoreauJean(self.system, self.h, mode="compliant", contact_stiffness=self.contact_stiffness,
+                          substeps=self.substeps, solver=self.solver)
+
+    def simulate(self, F, q0=None, u0=None, t0: float = 0.0, label: str = "real") -> Trajectory:
+        """Simulate; as :meth:`RigidPlant.simulate`, with ``chi[k] = g(q_k) ≤ 0`` (stop compressed)."""
+        return self.integrator.simulate(F, q0=q0, u0=u0, t0=t0, label=label)

@@ -1,0 +1,106 @@
+"""Sensor models of DESIGN §4: what the laboratory measures of the real system.
+
+Each effect is optional and seeded:
+
+- contact signal χ from the contact distance, ``χ_k = [g(q_k) ≤ threshold]``,
+  delivered ``delay`` seconds late (rounded to whole samples);
+- white noise on q, u and F;
+- the force high-pass of the paper's DAQ: a first-order high-pass of cut-off
+  ``f_c`` (0.5 Hz) acting on F, optionally inverted in post-processing with a
+  cut-off ``f_c'``; with ``f_c' ≠ f_c`` a residual error of roughly
+  ``|f_c − f_c'| / f`` of the force at frequency f remains (the paper: ~2 %).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import lfilter
+
+from .exceptions import ParameterRangeError
+from .measurement import Measurement
+from .trajectory import Trajectory
+
+__all__ = ["SensorModel", "highpass", "inverse_highpass"]
+
+
+def _highpass_pole(cutoff: float, h: float) -> float:
+    return math.exp(-2.0 * math.pi * cutoff * h)
+
+
+def highpass(x: np.ndarray, cutoff: float, h: float) -> np.ndarray:
+    """First-order high-pass ``y' = x' − 2π f_c y`` along axis 0, input switched on at t_0.
+
+    Exact for an input that changes in steps at the samples:
+    ``y_k = a y_{k−1} + x_k − x_{k−1}``, ``a = exp(−2π f_c h)``, ``x_{−1} = y_{−1} = 0``.
+    """
+    a = _highpass_pole(cutoff, h)
+    return lfilter([1.0, -1.0], [1.0, -a], x, axis=0)
+
+
+def inverse_highpass(y: np.ndarray, cutoff: float, h: float) -> np.ndarray:
+    """The exact inverse of :func:`highpass` for the same cut-off: ``x_k = x_{k−1} + y_k − a y_{k−1}``."""
+    a = _highpass_pole(cutoff, h)
+    return lfilter([1.0, -a], [1.0, -1.0], y, axis=0)
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """How the real system is measured.
+
+    Parameters
+    ----------
+    chi_threshold : float
+        χ = 1 while ``g ≤ chi_threshold``, m (0: contact detected while the stop is compressed).
+    chi_delay : float
+        Detection delay of χ, s (rounded to whole samples, ≥ 0).
+    noise_q, noise_u, noise_F : float
+        Standard deviations of white noise on q (m), u (m/s) and F (N).
+    force_highpass : float
+        Cut-off of the DAQ's first-order high-pass on F, Hz (0: none).
+    force_highpass_inverse : float
+        Cut-off assumed when inverting that high-pass, Hz (0: not inverted).
+    seed : int
+        Seed of the noise.
+    """
+
+    chi_threshold: float = 0.0
+    chi_delay: float = 0.0
+    noise_q: float = 0.0
+    noise_u: float = 0.0
+    noise_F: float = 0.0
+    force_highpass: float = 0.0
+    force_highpass_inverse: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("chi_delay", "noise_q", "noise_u", "noise_F", "force_highpass", "force_highpass_inverse"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ParameterRangeError(f"{name} = {value} must be finite and ≥ 0")
+        if not math.isfinite(self.chi_threshold):
+            raise ParameterRangeError(f"chi_threshold = {self.chi_threshold} must be finite")
+
+    def measure(self, real: Trajectory) -> Measurement:
+        """The measurement of a trajectory of the real system (same samples)."""
+        h = real.h
+        rng = np.random.default_rng(self.seed)
+        chi = (real.g <= self.chi_threshold).astype(np.int8)
+        delay = int(round(self.chi_delay / h))
+        if delay > 0:
+            chi = np.vstack([np.zeros((min(delay, len(real)), chi.shape[1]), dtype=np.int8), chi[:-delay]])
+        F = real.F.copy()
+        if self.force_highpass > 0.0:
+            F = highpass(F, self.force_highpass, h)
+            if self.force_highpass_inverse > 0.0:
+                F = inverse_highpass(F, self.force_highpass_inverse, h)
+        q, u = real.q.copy(), real.u.copy()
+        if self.noise_F > 0.0:
+            F = F + rng.normal(0.0, self.noise_F, F.shape)
+        if self.noise_q > 0.0:
+            q = q + rng.normal(0.0, self.noise_q, q.shape)
+        if self.noise_u > 0.0:
+            u = u + rng.normal(0.0, self.noise_u, u.shape)
+        return Measurement(t=real.t.copy(), F=F, chi=chi, q=q, u=u)

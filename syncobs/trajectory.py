@@ -1,0 +1,70 @@
+"""A sampled trajectory of a plant or an observer: plain numpy arrays."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Trajectory", "sample_times"]
+
+
+def sample_times(n_samples: int, h: float, t0: float = 0.0) -> np.ndarray:
+    """``t_k = t0 + k h`` for ``k = 0 … n_samples − 1`` (from the integer counter, never ``t += h``)."""
+    return t0 + np.arange(n_samples) * h
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """States at the samples ``t_k = t0 + k h``.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Sample times, s.
+    q, u : ndarray, shape (N, n)
+        Generalized positions (m) and velocities (m/s) at ``t_k`` (before any
+        position jump made at ``t_k``).
+    g : ndarray, shape (N, m)
+        Contact distances ``g(q_k)``, m.
+    chi : ndarray, shape (N, m), int8
+        Contacts closed at ``t_k``: the plant's contact signal, or the observer's input.
+    F : ndarray, shape (N, r)
+        Inputs, N.
+    g_pre : ndarray, shape (N, m)
+        Observer only: the pre-jump contact distance of the latest collision up to ``t_k`` (NaN before any).
+    impacts : ndarray, shape (N, m), int64
+        Collisions (rising edges of chi) up to and including ``t_k``.
+    collisions : ndarray, structured
+        Observer only: one row per detected collision with fields ``k`` (sample),
+        ``contact``, ``t`` (s), ``g_pre`` (m), ``jumped`` (bool).
+    unconverged_steps : int
+        Steps whose contact problem missed the solver tolerance.
+    label : str
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    u: np.ndarray
+    g: np.ndarray
+    chi: np.ndarray
+    F: np.ndarray
+    g_pre: np.ndarray | None = None
+    impacts: np.ndarray | None = None
+    collisions: np.ndarray | None = None
+    unconverged_steps: int = 0
+    label: str = ""
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def h(self) -> float:
+        """Sample period, s."""
+        return float(self.t[1] - self.t[0]) if self.t.size > 1 else float("nan")
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    @property
+    def x(self) -> np.ndarray:
+        """The state ``(q, u)`` stacked, shape (N, 2n)."""
+        return np.hstack([self.q, self.u])

@@ -1,0 +1,189 @@
+"""The twin experiment: the paper's comparison with a simulated "real" system.
+
+A compliant plant whose parameters deviate from the model by a few per cent
+stands in for the laboratory setup; the sensor models turn its motion into a
+measurement (F, χ, q, u). The observer (fed F and χ) and the open-loop
+simulation (fed F only) are then compared with the measurement by the
+measures of DESIGN §6, as in the paper's results section.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._checks import as_positive
+from .excitation import ModulatedExcitation
+from .exceptions import ParameterRangeError
+from .measurement import Measurement
+from .metrics import ErrorSummary, summarize
+from .model import VibroImpactSystem, paper_2dof
+from .observer import SyncObserver
+from .plant import CompliantPlant, RigidPlant
+from .sensors import SensorModel
+from .trajectory import Trajectory, sample_times
+
+__all__ = ["Mismatch", "TwinExperiment", "TwinResult", "PAPER_RESULTS"]
+
+PAPER_RESULTS = {"observer": (2.9, 2.4), "simulation": (8.5, 6.8)}
+"""The paper's (e_q %, e_u %) on its experiment."""
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """How the "real" plant deviates from the model: factors on the model's matrices.
+
+    Attributes
+    ----------
+    mass, damping, stiffness : float
+        Factors on M, C, K (the friction normal forces scale with the mass).
+    coupling_stiffness : float
+        Extra factor on the off-diagonal entries of K (changes the mode shapes).
+    friction, restitution : float
+        Factors on μ and ε (ε clipped to [0, 1]).
+    stop_offset : float
+        Added to the contact offsets w, m.
+    """
+
+    mass: float = 1.01
+    damping: float = 1.15
+    stiffness: float = 0.98
+    coupling_stiffness: float = 1.04
+    friction: float = 0.85
+    restitution: float = 1.2
+    stop_offset: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("mass", "damping", "stiffness", "coupling_stiffness", "friction", "restitution"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ParameterRangeError(f"mismatch {name} = {value} must be a finite factor ≥ 0")
+        if self.mass <= 0.0:
+            raise ParameterRangeError(f"mismatch mass = {self.mass} must be > 0")
+        if not math.isfinite(self.stop_offset):
+            raise ParameterRangeError(f"mismatch stop_offset = {self.stop_offset} must be finite")
+
+    def apply(self, model: VibroImpactSystem) -> VibroImpactSystem:
+        """The real system: the model with these deviations."""
+        K = model.K * self.stiffness
+        off = ~np.eye(model.n, dtype=bool)
+        K[off] *= self.coupling_stiffness
+        return model.replace(
+            M=model.M * self.mass,
+            C=model.C * self.damping,
+            K=K,
+            mu=model.mu * self.friction,
+            lambda_N=model.lambda_N * self.mass,
+            restitution=np.clip(model.restitution * self.restitution, 0.0, 1.0),
+            w=model.w + self.stop_offset,
+            name=f"{model.name} (real)",
+        )
+
+
+@dataclass(frozen=True)
+class TwinExperiment:
+    """A twin experiment's settings.
+
+    Parameters
+    ----------
+    model : VibroImpactSystem
+        The observer's and the simulation's model (default: the paper preset).
+    duration : float
+        Record length, s (paper: 130 s).
+    rate : float
+        Sampling rate, Hz (paper: 20 kHz).
+    seed : int
+        Seed of the excitation (the sensor noise uses ``sensors.seed``).
+    mismatch : Mismatch
+        The real plant's deviation from the model.
+    sensors : SensorModel
+        The measurement chain (default: small noise and the DAQ's 0.5 Hz high-pass,
+        inverted with a 0.34 Hz estimate: about 2 % force error near 8 Hz).
+    contact_stiffness : float
+        Stiffness of the real plant's compliant stop, N/m.
+    jumps : tuple of str
+        The observer variants to run.
+    q0_observer, u0_observer : array_like or None
+        The observer's initial state (the paper: the correct one, zero).
+    """
+
+    model: VibroImpactSystem = field(default_factory=paper_2dof)
+    duration: float = 130.0
+    rate: float = 20e3
+    seed: int = 0
+    mismatch: Mismatch = field(default_factory=Mismatch)
+    sensors: SensorModel = field(default_factory=lambda: SensorModel(
+        noise_q=1e-6, noise_u=2e-4, noise_F=5e-3, force_highpass=0.5, force_highpass_inverse=0.34, seed=1))
+    contact_stiffness: float = 1e8
+    jumps: tuple[str, ...] = ("K", "none")
+    q0_observer: tuple[float, ...] | None = None
+    u0_observer: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        as_positive("duration", self.duration)
+        as_positive("rate", self.rate)
+        if not self.jumps:
+            raise ParameterRangeError("jumps must name at least one observer variant")
+
+    @property
+    def h(self) -> float:
+        """Sample period, s."""
+        return 1.0 / self.rate
+
+    @property
+    def n_samples(self) -> int:
+        """Samples in the record, ``round(duration · rate) + 1``."""
+        return int(round(self.duration * self.rate)) + 1
+
+    def measure(self) -> tuple[Trajectory, Measurement]:
+        """Simulate the real plant under the excitation and measure it."""
+        t = sample_times(self.n_samples, self.h)
+        F = ModulatedExcitation(self.duration, seed=self.seed).force(t)
+        real_system = self.mismatch.apply(self.model)
+        real = CompliantPlant(real_system, self.h, contact_stiffness=self.contact_stiffness).simulate(F)
+        return real, self.sensors.measure(real)
+
+    def run(self) -> TwinResult:
+        """Measure, then run the observers and the open-loop simulation on the measurement."""
+        real, meas = self.measure()
+        estimates: dict[str, Trajectory] = {}
+        for jump in self.jumps:
+            obs = SyncObserver(self.model, self.h, jump=jump)
+            estimates[f"observer ({jump})"] = obs.run(meas.F, meas.chi, q0=self.q0_observer, u0=self.u0_observer)
+        estimates["simulation"] = RigidPlant(self.model, self.h).simulate(meas.F, label="simulation")
+        summaries = {label: summarize(self.model, est.q, est.u, meas.q, meas.u) for label, est in estimates.items()}
+        return TwinResult(self, real, meas, estimates, summaries)
+
+
+@dataclass(frozen=True, eq=False)
+class TwinResult:
+    """What a twin experiment produced: the real motion, its measurement, the estimates and their errors."""
+
+    experiment: TwinExperiment
+    real: Trajectory
+    measurement: Measurement
+    estimates: dict[str, Trajectory]
+    summaries: dict[str, ErrorSummary]
+
+    def table(self) -> str:
+        """The paper-style error table as text."""
+        exp = self.experiment
+        impacts = int(np.sum(np.diff(self.measurement.chi, axis=0) > 0))
+        lines = [
+            f"twin experiment: {exp.model.name}, {exp.duration:g} s at {exp.rate / 1e3:g} kHz, "
+            f"{impacts} detected collisions, seed {exp.seed}",
+            "",
+            f"{'estimate':<18}{'e_q [%]':>9}{'e_u [%]':>9}{'e_E [%]':>9}{'peaking-free [%]':>18}",
+        ]
+        for label, s in self.summaries.items():
+            lines.append(f"{label:<18}{s.e_q:>9.2f}{s.e_u:>9.2f}{s.e_E:>9.2f}{s.e_pf:>18.2f}")
+        po, ps = PAPER_RESULTS["observer"], PAPER_RESULTS["simulation"]
+        lines += [
+            "",
+            f"paper (experiment): observer {po[0]} / {po[1]} %, simulation {ps[0]} / {ps[1]} %",
+            "e_q, e_u: 100 · mean ‖x̂ − x‖₂ / max ‖x‖₂ (DESIGN §6); e_E: the same in the energy norm;",
+            "peaking-free: energy-norm error with the impact-mirrored states (DESIGN §6).",
+        ]
+        return "\n".join(lines)

@@ -1,0 +1,62 @@
+"""The excitation of DESIGN §5 and the sensor models of §4."""
+
+import numpy as np
+import pytest
+from scipy.integrate import cumulative_trapezoid
+
+from syncobs import ModulatedExcitation, ParameterRangeError, RigidPlant, SensorModel, VibroImpactSystem
+from syncobs.sensors import highpass, inverse_highpass
+
+
+def test_excitation_stays_in_range_and_is_reproducible():
+    ex = ModulatedExcitation(130.0, seed=3)
+    t = np.linspace(0, 130, 200001)
+    a, w = ex.amplitude_at(t), ex.omega_at(t)
+    assert a.min() >= 2.5 - 1e-12 and a.max() <= 5.0 + 1e-12
+    assert w.min() >= 12 * np.pi - 1e-12 and w.max() <= 20 * np.pi + 1e-12
+    assert a.max() - a.min() > 1.0 and w.max() - w.min() > 10.0  # it does modulate
+    np.testing.assert_array_equal(ex.force(t), ModulatedExcitation(130.0, seed=3).force(t))
+    assert not np.array_equal(ex.force(t), ModulatedExcitation(130.0, seed=4).force(t))
+
+
+def test_phase_is_the_integral_of_omega():
+    ex = ModulatedExcitation(20.0, seed=1)
+    t = np.linspace(0, 20, 400001)
+    phase = cumulative_trapezoid(ex.omega_at(t), t, initial=0.0)
+    np.testing.assert_allclose(ex.voltage(t), ex.amplitude_at(t) * np.sin(phase), atol=1e-6)
+    # and not ω(t)·t, which sweeps faster than ω
+    assert np.max(np.abs(ex.voltage(t) - ex.amplitude_at(t) * np.sin(ex.omega_at(t) * t))) > 1.0
+
+
+def test_excitation_errors():
+    with pytest.raises(ParameterRangeError, match="duration = 0 must be positive"):
+        ModulatedExcitation(0)
+    with pytest.raises(ParameterRangeError, match=r"amplitude = \(5, 2\) must be a range"):
+        ModulatedExcitation(1.0, amplitude=(5, 2))
+
+
+def test_highpass_matches_continuous_response_and_inverts_exactly():
+    h = 1e-3
+    t = np.arange(20001) * h
+    x = np.ones_like(t)  # a step: y = exp(−2π f_c t)
+    y = highpass(x, 0.5, h)
+    np.testing.assert_allclose(y, np.exp(-2 * np.pi * 0.5 * t), rtol=1e-12, atol=1e-13)
+    s = np.sin(2 * np.pi * 8 * t)
+    np.testing.assert_allclose(inverse_highpass(highpass(s, 0.5, h), 0.5, h), s, atol=1e-10)
+
+
+def test_sensor_chi_threshold_and_delay():
+    system = VibroImpactSystem(M=[[1.0]], C=[[0.0]], K=[[100.0]], B=[[1.0]], W=[[-1.0]], w=[1e-3],
+                               restitution=[0.5], W_T=np.zeros((1, 0)), mu=[], lambda_N=[])
+    h = 1e-4
+    real = RigidPlant(system, h).simulate(np.zeros(3000), q0=[3e-3])
+    chi0 = SensorModel().measure(real).chi
+    np.testing.assert_array_equal(chi0, (real.g <= 0).astype(np.int8))
+    chi_d = SensorModel(chi_delay=5 * h).measure(real).chi
+    np.testing.assert_array_equal(chi_d[5:], chi0[:-5])
+    assert not chi_d[:5].any()
+    noisy = SensorModel(noise_q=1e-6, noise_u=1e-3, seed=2).measure(real)
+    assert np.std(noisy.q - real.q) == pytest.approx(1e-6, rel=0.1)
+    assert np.std(noisy.u - real.u) == pytest.approx(1e-3, rel=0.1)
+    with pytest.raises(ParameterRangeError, match="noise_q = -1.0 must be finite and ≥ 0"):
+        SensorModel(noise_q=-1.0)

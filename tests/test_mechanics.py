@@ -1,0 +1,235 @@
+"""The Moreau–Jean kernel against closed forms: free vibration, impacts, Coulomb friction,
+and its contact solver against exact enumeration."""
+
+import itertools
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from syncobs import CompliantPlant, ContactSolverOptions, MoreauJean, ParameterRangeError, RigidPlant, \
+    VibroImpactSystem, paper_2dof
+from syncobs.mechanics import kernel
+
+from helpers import excitation_record
+
+
+def _free_exact(system, q0, u0, t):
+    """x(t) = expm(A t) x0 for q' = u, M u' = −C u − K q."""
+    n = system.n
+    Minv = np.linalg.inv(system.M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ system.K, -Minv @ system.C]])
+    x0 = np.concatenate([q0, u0])
+    return np.array([expm(A * tk) @ x0 for tk in t])
+
+
+def test_free_damped_vibration_matches_matrix_exponential_with_second_order():
+    system = paper_2dof(g0=1.0, mu1=0.0, mu2=0.0)  # stop out of reach, no friction
+    q0, u0 = np.array([1e-3, -2e-3]), np.array([0.05, 0.0])
+    T = 0.5
+    errors = []
+    for h in (2e-4, 1e-4, 5e-5):
+        N = int(round(T / h)) + 1
+        traj = RigidPlant(system, h).simulate(np.zeros(N), q0=q0, u0=u0)
+        idx = np.arange(0, N, int(round(1e-2 / h)))
+        exact = _free_exact(system, q0, u0, traj.t[idx])
+        errors.append(np.max(np.abs(traj.x[idx] - exact) / np.max(np.abs(exact), axis=0)))
+    assert errors[-1] < 1e-4
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(orders > 1.9), orders  # the midpoint scheme is second order between impacts
+    assert traj.impacts[-1, 0] == 0
+
+
+def _single_mass(restitution=0.1, mu=0.0, lam=0.0, k=0.0, m=0.7, g0=1e-3):
+    friction = dict(W_T=[[-1.0]], mu=[mu], lambda_N=[lam]) if mu > 0 else dict(W_T=np.zeros((1, 0)), mu=[], lambda_N=[])
+    return VibroImpactSystem(M=[[m]], C=[[0.0]], K=[[k]], B=[[1.0]], W=[[-1.0]], w=[g0],
+                             restitution=[restitution], **friction)
+
+
+@pytest.mark.parametrize("eps", [0.0, 0.1, 0.5, 1.0])
+def test_impact_velocity_ratio_is_minus_restitution(eps):
+    # a mass on a spring hitting a stop: every impact reverses γ by −ε
+    system = _single_mass(restitution=eps, k=500.0, g0=2e-3)
+    h = 5e-5
+    N = 40000
+    F = 2.0 * np.sin(2 * np.pi * 4.0 * np.arange(N) * h)  # near resonance (4.25 Hz): many impacts
+    traj = RigidPlant(system, h).simulate(F)
+    gam = system.contact_velocity(traj.u)[:, 0]
+    closed = traj.chi[:, 0] == 1
+    first = np.flatnonzero(closed & ~np.concatenate([[False], closed[:-1]]))
+    assert first.size >= 5
+    for k in first:
+        pre, post = gam[k], gam[k + 1]
+        assert pre < 0.0
+        # the impact of step k: γ_{k+1} = −ε γ_k exactly (Newton law at the velocity level)
+        np.testing.assert_allclose(post, -eps * pre, rtol=1e-9, atol=1e-12)
+    # penetration stays O(h): never deeper than one step of travel at the largest speed
+    assert traj.g.min() >= -h * np.max(np.abs(gam)) - 1e-15
+
+
+def test_zero_restitution_gives_resting_contact():
+    system = _single_mass(restitution=0.0, k=0.0, g0=1e-3)
+    h = 1e-4
+    N = 2000
+    traj = RigidPlant(system, h).simulate(np.full(N, 2.0), u0=[0.1])  # constant push into the stop
+    k_hit = int(np.flatnonzero(traj.chi[:, 0])[0])
+    np.testing.assert_allclose(traj.u[k_hit + 1:, 0], 0.0, atol=1e-14)
+    assert np.all(traj.chi[k_hit:-1, 0] == 1)
+    assert traj.impacts[-1, 0] == 1
+    assert abs(traj.g[-1, 0]) <= h * 0.1 + 1e-15  # O(h) penetration, then it stays
+
+
+@pytest.mark.parametrize("force", [0.5, 1.0, -1.2])
+def test_coulomb_friction_sticks_below_the_limit(force):
+    m, mu, lam = 2.0, 0.3, 2.0 * 9.81  # μλ_N = 5.886 N
+    system = _single_mass(mu=mu, lam=lam, m=m, g0=1.0)
+    traj = RigidPlant(system, 1e-3).simulate(np.full(500, force))
+    np.testing.assert_allclose(traj.u, 0.0, atol=1e-15)
+    np.testing.assert_allclose(traj.q, 0.0, atol=1e-15)
+
+
+@pytest.mark.parametrize("force", [7.0, -9.0, 20.0])
+def test_coulomb_friction_slides_above_the_limit(force):
+    m, mu, lam = 2.0, 0.3, 2.0 * 9.81
+    system = _single_mass(mu=mu, lam=lam, m=m, g0=10.0)
+    h = 1e-3
+    traj = RigidPlant(system, h).simulate(np.full(500, force))
+    accel = np.sign(force) * (abs(force) - mu * lam) / m
+    np.testing.assert_allclose(traj.u[:, 0], accel * traj.t, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(traj.q[:, 0], 0.5 * accel * traj.t**2, rtol=1e-12, atol=1e-14)
+
+
+def test_sliding_block_comes_to_rest_at_the_right_time():
+    # initial speed v0, no force: decelerates at μ g and sticks at t = v0 / (μ g)
+    m, mu, g = 1.0, 0.2, 9.81
+    system = _single_mass(mu=mu, lam=m * g, m=m, g0=10.0)
+    h = 1e-4
+    traj = RigidPlant(system, h).simulate(np.zeros(5000), u0=[0.5])
+    t_stop = 0.5 / (mu * g)
+    moving = traj.t < t_stop - h
+    np.testing.assert_allclose(traj.u[moving, 0], 0.5 - mu * g * traj.t[moving], atol=1e-12)
+    np.testing.assert_allclose(traj.u[traj.t > t_stop + h, 0], 0.0, atol=1e-15)
+
+
+def _enumerate_box_lcp(G, y0, lo, hi):
+    """All 3^c assignments {lower, free, upper}; keep the one that satisfies the BLCP."""
+    c = len(y0)
+    for assign in itertools.product((0, 1, 2), repeat=c):
+        P = np.zeros(c)
+        fixed = [i for i in range(c) if assign[i] != 1]
+        free = [i for i in range(c) if assign[i] == 1]
+        for i in fixed:
+            P[i] = lo[i] if assign[i] == 0 else hi[i]
+        if not np.all(np.isfinite(P[fixed])):
+            continue
+        if free:
+            rhs = -(y0[free] + G[np.ix_(free, fixed)] @ P[fixed])
+            P[free] = np.linalg.solve(G[np.ix_(free, free)], rhs)
+        y = y0 + G @ P
+        tol = 1e-10 * (1 + np.max(np.abs(y0)))
+        ok = np.all(P >= lo - tol) and np.all(P <= hi + tol)
+        for i in range(c):
+            if assign[i] == 0 and y[i] < -tol:
+                ok = False
+            if assign[i] == 2 and y[i] > tol:
+                ok = False
+            if assign[i] == 1 and not (lo[i] - tol <= P[i] <= hi[i] + tol):
+                ok = False
+        if ok:
+            return P
+    raise AssertionError("no solution found by enumeration")
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_contact_solver_matches_enumeration(seed):
+    rng = np.random.default_rng(seed)
+    n, m, p = 4, 2, 2
+    A = rng.normal(size=(n, n))
+    Minv = np.linalg.inv(A @ A.T + n * np.eye(n))
+    H = rng.normal(size=(n, m + p))
+    G = H.T @ Minv @ H
+    y0 = rng.normal(size=m + p)
+    lo = np.concatenate([np.zeros(m), -rng.uniform(0.05, 1.0, p)])
+    hi = np.concatenate([np.full(m, np.inf), -lo[m:]])
+    P = np.zeros(m + p)
+    sweeps = kernel.solve_box_lcp(G, y0, lo, hi, P, 1e-12, 1.0, 100000)
+    assert sweeps <= 100000
+    ref = _enumerate_box_lcp(G, y0, lo, hi)
+    np.testing.assert_allclose(P, ref, rtol=1e-9, atol=1e-10)
+    # the natural-map residual of the BLCP at the returned P
+    y = y0 + G @ P
+    resid = P - np.clip(P - y / np.diag(G), lo, hi)
+    assert np.linalg.norm(resid) <= 1e-10 * max(np.linalg.norm(P), 1.0)
+
+
+def test_contact_problem_solved_to_tolerance_on_paper_record(paper):
+    F = excitation_record(5.0)
+    traj = RigidPlant(paper, 5e-5).simulate(F)
+    assert traj.impacts[-1, 0] > 5
+    assert traj.unconverged_steps == 0
+
+
+def test_one_step_path_equals_offline_record(paper):
+    # the FMU path (advance one sample at a time) and the offline path share the kernel: identical
+    h = 5e-5
+    F = excitation_record(2.0)
+    for mode, chi in (("geometric", None), ("switched", (np.arange(F.size) // 3000) % 2)):
+        integ = MoreauJean(paper, h, mode=mode)
+        chi2 = np.zeros((F.size, 1)) if chi is None else chi.reshape(-1, 1).astype(float)
+        offline = integ.simulate(F, chi=None if chi is None else chi, q0=[1e-4, 0.0])
+        state = integ.new_state([1e-4, 0.0])
+        work, iwork = integ.new_work()
+        q = np.empty((F.size, 2))
+        for k in range(F.size):
+            q[k] = state[:2]
+            integ.advance(state, F[k].reshape(1, 1), chi2[k].reshape(1, 1), work, iwork)
+        np.testing.assert_array_equal(q, offline.q)
+
+
+def test_compliant_stop_restitution_converges_to_epsilon():
+    # isolated mass on a Kelvin–Voigt stop: post/pre velocity ratio → −ε as the sub-step shrinks
+    system = _single_mass(restitution=0.5, k=0.0, g0=1e-3)
+    h = 5e-5
+    ratios = []
+    for sub in (5, 20, 80):
+        traj = CompliantPlant(system, h, contact_stiffness=1e8, substeps=sub).simulate(np.zeros(600), u0=[0.2])
+        ratios.append(traj.u[-1, 0] / 0.2)
+    errs = np.abs(np.array(ratios) + 0.5)
+    assert errs[-1] < 2e-3
+    assert errs[0] > errs[1] > errs[2]
+    # finite contact duration: π / ω_d with ω_d = ω_n √(1 − ζ²)
+    traj = CompliantPlant(system, h, contact_stiffness=1e8, substeps=80).simulate(np.zeros(600), u0=[0.2])
+    zeta = -np.log(0.5) / np.sqrt(np.pi**2 + np.log(0.5) ** 2)
+    t_c = np.pi / (np.sqrt(1e8 / 0.7) * np.sqrt(1 - zeta**2))
+    assert abs(traj.chi[:, 0].sum() * h - t_c) <= 2 * h
+
+
+def test_bad_integrator_settings_are_refused(paper):
+    with pytest.raises(ParameterRangeError, match="step size h = 0.0 must be positive"):
+        RigidPlant(paper, 0.0).simulate(np.zeros(3))
+    with pytest.raises(ParameterRangeError, match="jump 'X' is not one of K, M, none"):
+        MoreauJean(paper, 1e-3, mode="switched", jump="X")
+    with pytest.raises(ParameterRangeError, match="solver tol = 0.0 must lie in"):
+        ContactSolverOptions(tol=0.0)
+    with pytest.raises(ParameterRangeError, match="solver alpha = 2.5"):
+        ContactSolverOptions(alpha=2.5)
+
+
+def test_kernel_runs_without_jit_and_agrees(tmp_path):
+    code = (
+        "import numpy as np\n"
+        "from syncobs import RigidPlant, paper_2dof\n"
+        "t = np.arange(4001) * 5e-5\n"
+        "traj = RigidPlant(paper_2dof(), 5e-5).simulate(4 * np.sin(2 * np.pi * 8 * t), q0=[0, 1.5e-3], u0=[0, 0.2])\n"
+        "np.save(r'%s', traj.x)\n"
+    )
+    out_jit, out_py = tmp_path / "jit.npy", tmp_path / "py.npy"
+    env = dict(os.environ)
+    subprocess.run([sys.executable, "-c", code % out_jit], check=True, env=env)
+    env["NUMBA_DISABLE_JIT"] = "1"
+    subprocess.run([sys.executable, "-c", code % out_py], check=True, env=env)
+    a, b = np.load(out_jit), np.load(out_py)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.max(np.abs(a)))
