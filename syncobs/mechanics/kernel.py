@@ -36,6 +36,7 @@ __all__ = [
     "solve_box_lcp",
     "moreau_step",
     "advance",
+    "advance_outputs",
     "run_record",
     "active_set",
     "project_positions",
@@ -435,6 +436,33 @@ def advance(consts, dims, state, F, chi, nsteps, work, iwork):
     off = const_offsets(dims)
     for _ in range(nsteps):
         _step(consts, off, dims, state, F, chi, 0, work, iwork)
+
+
+@njit(cache=True, error_model="numpy")
+def advance_outputs(consts, dims, state, F, chi, nsteps, work, iwork, out, chi_threshold):
+    """:func:`advance`, then the FMU outputs at the new time into ``out`` (length ``2n + 3m``):
+    ``q, u, g(q)``, then g_pre (switched mode) or the contact signal (geometric mode: the
+    active set of the next step; compliant mode: ``g ≤ chi_threshold``), then the impact count."""
+    off = const_offsets(dims)
+    for _ in range(nsteps):
+        _step(consts, off, dims, state, F, chi, 0, work, iwork)
+    n, m, p, mode = dims[0], dims[2], dims[3], dims[4]
+    c = m + p
+    for k in range(2 * n):
+        out[k] = state[k]
+    for i in range(m):
+        g = consts[off[6] + i]
+        for k in range(n):
+            g += consts[off[3] + k * c + i] * state[k]
+        out[2 * n + i] = g
+        if mode == MODE_COMPLIANT:
+            out[2 * n + m + i] = 1.0 if g <= chi_threshold else 0.0
+        out[2 * n + 2 * m + i] = state[2 * n + 2 * m + i]
+    if mode == MODE_SWITCHED:
+        for i in range(m):
+            out[2 * n + m + i] = state[2 * n + i]
+    elif mode == MODE_GEOMETRIC:
+        _active_set(consts, off, dims, state, chi, 0, out, 2 * n + m)
 
 
 @njit(cache=True, error_model="numpy")

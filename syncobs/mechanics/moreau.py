@@ -87,6 +87,8 @@ class MoreauJean:
         Position jump at rising edges of χ (switched mode only).
     jump_tolerance : float or array_like of shape (m,) or None
         δ of DESIGN §3, m. ``None``: ``δ_i = h |γ_i(u⁻)|``; a number: that fixed δ.
+    jump_tolerance_auto : bool or None
+        Add ``h |γ_i(u⁻)|`` to the fixed δ; default: only when ``jump_tolerance`` is None.
     contact_stiffness : float
         Kelvin–Voigt stiffness k_c of the compliant stop, N/m.
     substeps : int
@@ -99,6 +101,7 @@ class MoreauJean:
     mode: str = "geometric"
     jump: str = "K"
     jump_tolerance: float | np.ndarray | None = None
+    jump_tolerance_auto: bool | None = None
     contact_stiffness: float = 1e8
     substeps: int = 1
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
@@ -137,13 +140,12 @@ class MoreauJean:
         XW = np.linalg.solve(X, sysm.W) if m > 0 else np.zeros((n, 0))
         S = sysm.W.T @ XW
 
-        if self.jump_tolerance is None:
-            delta, delta_auto = np.zeros(m), 1
-        else:
-            delta = np.broadcast_to(np.asarray(self.jump_tolerance, dtype=float), (m,)).copy()
-            if np.any(delta < 0.0) or not np.all(np.isfinite(delta)):
-                raise ParameterRangeError(f"jump_tolerance = {self.jump_tolerance} must be ≥ 0 and finite")
-            delta_auto = 0
+        delta = np.broadcast_to(np.asarray(0.0 if self.jump_tolerance is None else self.jump_tolerance,
+                                           dtype=float), (m,)).copy()
+        if np.any(delta < 0.0) or not np.all(np.isfinite(delta)):
+            raise ParameterRangeError(f"jump_tolerance = {self.jump_tolerance} must be ≥ 0 and finite")
+        auto = self.jump_tolerance is None if self.jump_tolerance_auto is None else bool(self.jump_tolerance_auto)
+        delta_auto = int(auto)
 
         # Kelvin–Voigt damping for restitution ε on the contact's effective mass:
         # ε = exp(−ζπ/√(1−ζ²))  ⇔  ζ = −ln ε / √(π² + ln² ε), d_c = 2ζ √(k_c m_eff)
@@ -327,9 +329,9 @@ class MoreauJean:
         rows["t"] = t0 + ks * self.h
         rows["g_pre"] = g_pre[ks, contacts]
         if self.jump != "none":
-            if self.jump_tolerance is None:
-                delta = self.h * np.abs(np.einsum("kn,nk->k", u[ks], self.system.W[:, contacts]))
-            else:
-                delta = np.broadcast_to(np.asarray(self.jump_tolerance, dtype=float), (self.system.m,))[contacts]
+            off = kernel.const_offsets(self.dims)
+            delta = self.consts[off[11]:off[11] + self.system.m][contacts]
+            if self.dims[6]:
+                delta = delta + self.kernel_step * np.abs(np.einsum("kn,nk->k", u[ks], self.system.W[:, contacts]))
             rows["jumped"] = np.abs(rows["g_pre"]) > delta
         return rows

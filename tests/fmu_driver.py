@@ -1,0 +1,100 @@
+"""A small fmpy driver for the built FMUs in the tests: value references resolved by name."""
+
+from __future__ import annotations
+
+import itertools
+import shutil
+import tempfile
+
+from ctypes import byref
+
+import numpy as np
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                       fmi2CallbackLoggerTYPE)
+from fmpy.logging import addLoggerProxy
+
+
+_MESSAGES: dict[str, list] = {}
+_COUNTER = itertools.count()
+
+
+def _route(env, name, status, category, message):
+    """One logger for every instance (fmpy's logger proxy keeps only the last one registered)."""
+    key = name.decode("utf-8", "replace") if name else ""
+    _MESSAGES.setdefault(key, []).append((int(status), message.decode("utf-8", "replace")))
+
+
+_CALLBACKS = fmi2CallbackFunctions()
+_CALLBACKS.logger = fmi2CallbackLoggerTYPE(_route)
+_CALLBACKS.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+_CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+addLoggerProxy(byref(_CALLBACKS))
+
+
+class Driver:
+    """One FMU instance under fmpy, with get/set by variable name."""
+
+    def __init__(self, fmu_path, instance_name="instance", unzipdir=None):
+        self.md = read_model_description(str(fmu_path))
+        self._own_dir = unzipdir is None
+        self.unzipdir = unzipdir or extract(str(fmu_path), tempfile.mkdtemp(prefix="fmu_"))
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.messages = []
+        self.instance_name = f"{instance_name}#{next(_COUNTER)}"
+        _MESSAGES[self.instance_name] = self.messages
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.instance_name)
+        self.fmu.instantiate(loggingOn=True, callbacks=_CALLBACKS)
+
+    def log_text(self):
+        """Everything the FMU logged, one message a line."""
+        return "\n".join(message for _, message in self.messages)
+
+    def vr(self, name):
+        return self.vars[name].valueReference
+
+    def set(self, **values):
+        for name, value in values.items():
+            self.set_value(name, value)
+
+    def set_value(self, name, value):
+        v = self.vars[name]
+        if v.type == "Real":
+            self.fmu.setReal([v.valueReference], [float(value)])
+        elif v.type == "Integer":
+            self.fmu.setInteger([v.valueReference], [int(value)])
+        elif v.type == "Boolean":
+            self.fmu.setBoolean([v.valueReference], [bool(value)])
+        else:
+            self.fmu.setString([v.valueReference], [str(value)])
+
+    def get(self, name):
+        v = self.vars[name]
+        if v.type == "Real":
+            return self.fmu.getReal([v.valueReference])[0]
+        if v.type == "Integer":
+            return self.fmu.getInteger([v.valueReference])[0]
+        if v.type == "Boolean":
+            return self.fmu.getBoolean([v.valueReference])[0]
+        return self.fmu.getString([v.valueReference])[0]
+
+    def get_many(self, names):
+        return np.array([self.get(n) for n in names], dtype=float)
+
+    def initialize(self, start_time=0.0, **params):
+        self.fmu.setupExperiment(startTime=start_time)
+        self.fmu.enterInitializationMode()
+        self.set(**params)
+        self.fmu.exitInitializationMode()
+
+    def step(self, t, dt):
+        self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
+
+    def close(self):
+        try:
+            self.fmu.terminate()
+        finally:
+            self.fmu.freeInstance()
+            if self._own_dir:
+                shutil.rmtree(self.unzipdir, ignore_errors=True)

@@ -1,0 +1,432 @@
+"""The built FMUs (DESIGN §7–§8), driven through fmpy: valid and honest modelDescriptions,
+agreement with the offline engine, replay, state rollback, isolation, and errors."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.validation import validate_fmu
+
+from syncobs import CompliantPlant, Measurement, RigidPlant, SyncObserver, VibroImpactSystem, paper_2dof, write_csv
+from syncobs.fmi.build import build_fmus, interface_markdown
+
+from fmu_driver import Driver
+from helpers import excitation_record
+
+ROOT = Path(__file__).resolve().parents[1]
+H = 5e-5
+
+
+def three_dof():
+    """Three masses in a chain, force on the middle one, stops on masses 1 (left) and 3 (right)."""
+    k = 2000.0
+    return VibroImpactSystem(
+        M=np.diag([0.5, 0.8, 0.6]), C=np.diag([0.5, 0.3, 0.4]),
+        K=np.array([[2 * k, -k, 0.0], [-k, 2 * k, -k], [0.0, -k, 2 * k]]),
+        B=np.array([[0.0], [1.0], [0.0]]),
+        W=np.array([[1.0, 0.0], [0.0, 0.0], [0.0, -1.0]]), w=[1.5e-3, 1.0e-3], restitution=[0.3, 0.6],
+        W_T=-np.eye(3), mu=[0.02, 0.03, 0.02], lambda_N=[0.5 * 9.81, 0.8 * 9.81, 0.6 * 9.81], name="three_dof",
+    )
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fmus")
+    paths = build_fmus(ROOT / "fmu_src", out)
+    return {p.stem: p for p in paths}
+
+
+@pytest.fixture(scope="session")
+def fmus_3dof(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fmus3")
+    model_file = out / "three_dof.toml"
+    model_file.write_text(three_dof().to_toml())
+    subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--out", str(out), "--model", str(model_file),
+                    "--only", "SyncObserver", "--only", "ImpactPlant"], check=True)
+    return {"SyncObserver": out / "SyncObserver.fmu", "ImpactPlant": out / "ImpactPlant.fmu"}
+
+
+@pytest.fixture
+def driver():
+    made = []
+
+    def make(path, name="instance"):
+        d = Driver(path, name)
+        made.append(d)
+        return d
+
+    yield make
+    for d in made:
+        try:
+            d.close()
+        except FMICallException:
+            pass
+
+
+# -- modelDescription ---------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["SyncObserver", "ImpactPlant", "MeasurementReplay"])
+def test_fmpy_validate_is_clean(fmus, name):
+    assert validate_fmu(str(fmus[name])) == []
+
+
+@pytest.mark.parametrize("name", ["SyncObserver", "ImpactPlant", "MeasurementReplay"])
+def test_model_description_is_self_describing(fmus, name):
+    md = read_model_description(str(fmus[name]))
+    unit_names = {u.name for u in md.unitDefinitions}
+    assert md.defaultExperiment is not None or name == "MeasurementReplay"
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+    for v in md.modelVariables:
+        assert v.description, v.name
+        if v.type == "Real":
+            assert v.unit in unit_names, v.name
+        if v.causality in ("parameter", "input"):
+            assert v.start is not None, v.name
+        if v.type == "Boolean":
+            assert v.variability in ("discrete", "fixed"), v.name
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    assert len(md.initialUnknowns) == len(outputs)
+
+
+def test_units_match_the_physics(fmus):
+    md = read_model_description(str(fmus["SyncObserver"]))
+    units = {v.name: v.unit for v in md.modelVariables}
+    assert units["q[1]"] == "m" and units["u[2]"] == "m/s" and units["F[1]"] == "N"
+    assert units["M[1,1]"] == "kg" and units["K[1,2]"] == "N/m" and units["C[2,2]"] == "N.s/m"
+    assert units["h"] == "s" and units["g_pre[1]"] == "m"
+    base = {u.name: u.baseUnit for u in md.unitDefinitions}
+    assert (base["N"].kg, base["N"].m, base["N"].s) == (1, 1, -2)
+
+
+def test_interface_table_comes_from_the_model_description(fmus):
+    table = interface_markdown(fmus["SyncObserver"])
+    md = read_model_description(str(fmus["SyncObserver"]))
+    for v in md.modelVariables:
+        assert f"`{v.name}`" in table
+
+
+# -- agreement with the offline engine ------------------------------------------------
+
+def _master_record(system, duration=1.0, seed=1):
+    F = excitation_record(duration, H, seed)
+    plant = RigidPlant(system, H).simulate(F, q0=np.r_[np.zeros(system.n - 1), 0.0], u0=None)
+    return F, plant
+
+
+def _run_observer_fmu(d, system, F, chi, q0):
+    n, m = system.n, system.m
+    d.initialize(**{f"q0[{i + 1}]": q0[i] for i in range(n)})
+    names = [f"q[{i + 1}]" for i in range(n)] + [f"u[{i + 1}]" for i in range(n)]
+    x = np.empty((F.shape[0], 2 * n))
+    g_pre = np.empty((F.shape[0], m))
+    impacts = np.empty((F.shape[0], m))
+    for k in range(F.shape[0]):
+        x[k] = d.get_many(names)
+        g_pre[k] = d.get_many([f"g_pre[{i + 1}]" for i in range(m)])
+        impacts[k] = d.get_many([f"impacts[{i + 1}]" for i in range(m)])
+        if k == F.shape[0] - 1:
+            break
+        for j in range(system.r):
+            d.set_value(f"F[{j + 1}]", F[k, j])
+        for i in range(m):
+            d.set_value(f"chi[{i + 1}]", chi[k, i])
+        d.step(k * H, H)
+    return x, g_pre, impacts
+
+
+def test_observer_fmu_equals_offline_observer(fmus, driver, paper):
+    F, plant = _master_record(paper)
+    q0 = np.array([1e-3, -5e-4])
+    offline = SyncObserver(paper, H).run(F, plant.chi, q0=q0)
+    x, g_pre, impacts = _run_observer_fmu(driver(fmus["SyncObserver"]), paper, F.reshape(-1, 1), plant.chi, q0)
+    assert offline.impacts[-1, 0] >= 3
+    np.testing.assert_array_equal(x, offline.x)
+    # the FMU reports a collision in the doStep that sees the rising edge: one sample after the offline record
+    np.testing.assert_array_equal(impacts[1:], offline.impacts[:-1])
+    np.testing.assert_array_equal(g_pre[1:], np.nan_to_num(offline.g_pre[:-1], nan=0.0))
+
+
+@pytest.mark.parametrize("contact", ["rigid", "compliant"])
+def test_plant_fmu_equals_offline_plant(fmus, driver, paper, contact):
+    F = excitation_record(1.0, H, 2)
+    q0 = [0.0, 1.5e-3]
+    u0 = [0.0, 0.1]
+    if contact == "rigid":
+        offline = RigidPlant(paper, H).simulate(F, q0=q0, u0=u0)
+        chi_ref = offline.chi
+    else:
+        offline = CompliantPlant(paper, H).simulate(F, q0=q0, u0=u0)
+        chi_ref = (offline.g <= 0.0).astype(np.int8)
+    d = driver(fmus["ImpactPlant"])
+    d.initialize(**{"q0[2]": q0[1], "u0[2]": u0[1], "contact": contact})
+    x = np.empty((F.size, 4))
+    chi = np.empty((F.size, 1))
+    for k in range(F.size):
+        x[k] = d.get_many(["q[1]", "q[2]", "u[1]", "u[2]"])
+        chi[k] = d.get("chi[1]")
+        if k < F.size - 1:
+            d.set_value("F[1]", F[k])
+            d.step(k * H, H)
+    assert chi_ref.sum() > 0
+    np.testing.assert_array_equal(x, offline.x)
+    np.testing.assert_array_equal(chi, chi_ref)
+
+
+def test_fmus_built_for_a_3dof_system_with_two_stops(fmus_3dof, driver):
+    system = three_dof()
+    md = read_model_description(str(fmus_3dof["SyncObserver"]))
+    names = {v.name for v in md.modelVariables}
+    assert {"q[3]", "u[3]", "chi[2]", "g_pre[2]", "M[3,3]", "W_T[3,3]", "mu[3]"} <= names
+    assert "q[4]" not in names and "chi[3]" not in names
+    F = 3.0 * np.sin(2 * np.pi * 9.0 * np.arange(8001) * H)[:, None]
+    plant = RigidPlant(system, H).simulate(F)
+    assert np.all(plant.impacts[-1] > 0), "both stops must be hit"
+    # the plant FMU
+    d = driver(fmus_3dof["ImpactPlant"], "plant3")
+    d.initialize()
+    x = np.empty((F.shape[0], 6))
+    chi = np.empty((F.shape[0], 2))
+    for k in range(F.shape[0]):
+        x[k] = d.get_many([f"q[{i}]" for i in (1, 2, 3)] + [f"u[{i}]" for i in (1, 2, 3)])
+        chi[k] = d.get_many(["chi[1]", "chi[2]"])
+        if k < F.shape[0] - 1:
+            d.set_value("F[1]", F[k, 0])
+            d.step(k * H, H)
+    np.testing.assert_array_equal(x, plant.x)
+    np.testing.assert_array_equal(chi, plant.chi)
+    # the observer FMU
+    q0 = np.array([5e-4, 0.0, -5e-4])
+    offline = SyncObserver(system, H).run(F, plant.chi, q0=q0)
+    x, _, impacts = _run_observer_fmu(driver(fmus_3dof["SyncObserver"], "obs3"), system, F, plant.chi, q0)
+    np.testing.assert_array_equal(x, offline.x)
+    np.testing.assert_array_equal(impacts[1:], offline.impacts[:-1])
+
+
+# -- replay ---------------------------------------------------------------------------
+
+def _measurement(path, N=400):
+    rng = np.random.default_rng(3)
+    t = np.arange(N) * H
+    chi = np.zeros((N, 1), dtype=np.int8)
+    chi[100:120] = 1
+    chi[250:251] = 1
+    meas = Measurement(t=t, F=rng.normal(size=(N, 1)), chi=chi, q=rng.normal(size=(N, 2)), u=rng.normal(size=(N, 2)))
+    write_csv(meas, path)
+    return meas
+
+
+def test_replay_reproduces_samples_and_chi_edges(fmus, driver, tmp_path):
+    meas = _measurement(tmp_path / "m.csv")
+    d = driver(fmus["MeasurementReplay"])
+    d.initialize(file=str(tmp_path / "m.csv"))
+    names = ["F[1]", "q[1]", "q[2]", "u[1]", "u[2]"]
+    got = np.empty((len(meas), 5))
+    chi = np.empty(len(meas))
+    for k in range(len(meas)):
+        got[k] = d.get_many(names)
+        chi[k] = d.get("chi[1]")
+        if k < len(meas) - 1:
+            d.step(k * H, H)
+    np.testing.assert_array_equal(got, np.hstack([meas.F, meas.q, meas.u]))
+    np.testing.assert_array_equal(chi, meas.chi[:, 0])
+    edges = np.flatnonzero(np.diff(chi) > 0) + 1
+    np.testing.assert_array_equal(edges, [100, 250])
+
+
+def test_replay_linear_interpolation_between_samples(fmus, driver, tmp_path):
+    meas = _measurement(tmp_path / "m.csv")
+    d = driver(fmus["MeasurementReplay"])
+    d.initialize(file=str(tmp_path / "m.csv"), interpolation="linear")
+    for k in range(200):
+        d.step(k * H / 2, H / 2)
+        t = (k + 1) * H / 2
+        np.testing.assert_allclose(d.get("F[1]"), np.interp(t, meas.t, meas.F[:, 0]), rtol=0, atol=1e-12)
+        assert d.get("chi[1]") == bool(meas.chi[int(np.floor(t / H + 1e-9)), 0])  # held
+
+
+def test_replay_with_an_embedded_file(tmp_path, driver):
+    meas = _measurement(tmp_path / "m.csv", N=50)
+    out = tmp_path / "fmus"
+    subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--out", str(out), "--data", str(tmp_path / "m.csv"),
+                    "--only", "MeasurementReplay"], check=True)
+    (tmp_path / "m.csv").unlink()  # the FMU carries its own copy
+    d = driver(out / "MeasurementReplay.fmu")
+    d.initialize()
+    d.step(0.0, 10 * H)
+    assert d.get("q[2]") == meas.q[10, 1]
+
+
+# -- state ----------------------------------------------------------------------------
+
+def _run(d, F, chi, k0, k1, outputs):
+    rows = []
+    for k in range(k0, k1):
+        d.set_value("F[1]", F[k])
+        if chi is not None:
+            d.set_value("chi[1]", chi[k])
+        d.step(k * H, H)
+        rows.append(d.get_many(outputs))
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("name", ["SyncObserver", "ImpactPlant"])
+def test_state_round_trip_and_serialization(fmus, driver, paper, name):
+    F, plant = _master_record(paper, 0.5)
+    chi = plant.chi[:, 0] if name == "SyncObserver" else None
+    outputs = ["q[1]", "q[2]", "u[1]", "u[2]", "g[1]"] + (["g_pre[1]", "impacts[1]"] if chi is not None else
+                                                          ["chi[1]"])
+    d = driver(fmus[name])
+    params = {"q0[1]": 1e-3} if chi is not None else {"q0[2]": 1.5e-3, "u0[2]": 0.1, "noise_q": 1e-6, "seed": 7}
+    d.initialize(**params)
+    _run(d, F, chi, 0, 2000, outputs)
+    state = d.fmu.getFMUstate()
+    blob = d.fmu.serializeFMUstate(state)
+    first = _run(d, F, chi, 2000, 6000, outputs)
+    d.fmu.setFMUstate(state)
+    again = _run(d, F, chi, 2000, 6000, outputs)
+    np.testing.assert_array_equal(first, again)
+    state2 = d.fmu.deSerializeFMUstate(blob)
+    d.fmu.setFMUstate(state2)
+    third = _run(d, F, chi, 2000, 6000, outputs)
+    np.testing.assert_array_equal(first, third)
+    assert np.ptp(first[:, 1]) > 0  # it moved
+    d.fmu.freeFMUstate(state)
+    d.fmu.freeFMUstate(state2)
+
+
+def test_reset_starts_over(fmus, driver, paper):
+    F, plant = _master_record(paper, 0.2)
+    d = driver(fmus["SyncObserver"])
+    d.initialize(**{"q0[1]": 1e-3})
+    first = _run(d, F, plant.chi[:, 0], 0, 1000, ["q[1]", "u[2]"])
+    d.fmu.reset()
+    d.initialize(**{"q0[1]": 1e-3})
+    np.testing.assert_array_equal(_run(d, F, plant.chi[:, 0], 0, 1000, ["q[1]", "u[2]"]), first)
+
+
+# -- isolation --------------------------------------------------------------------------
+
+def test_two_observers_and_all_three_fmus_in_one_process(fmus, driver, paper, tmp_path):
+    F, plant = _master_record(paper, 0.5)
+    N = F.size
+    ref_a = SyncObserver(paper, H, jump="K").run(F, plant.chi, q0=[1e-3, 0.0])
+    ref_b = SyncObserver(paper, H, jump="none").run(F, plant.chi, q0=[-1e-3, 5e-4])
+    write_csv(Measurement(t=plant.t, F=F[:, None], chi=plant.chi, q=plant.q, u=plant.u), tmp_path / "m.csv")
+    a, b = driver(fmus["SyncObserver"], "a"), driver(fmus["SyncObserver"], "b")
+    p, r = driver(fmus["ImpactPlant"], "p"), driver(fmus["MeasurementReplay"], "r")
+    a.initialize(**{"q0[1]": 1e-3})
+    b.initialize(**{"q0[1]": -1e-3, "q0[2]": 5e-4, "jump": "none"})
+    p.initialize()
+    r.initialize(file=str(tmp_path / "m.csv"))
+    qa, qb, qp = np.empty((N, 2)), np.empty((N, 2)), np.empty((N, 2))
+    for k in range(N):
+        qa[k], qb[k] = a.get_many(["q[1]", "q[2]"]), b.get_many(["q[1]", "q[2]"])
+        qp[k] = p.get_many(["q[1]", "q[2]"])
+        if k == N - 1:
+            break
+        chi = r.get("chi[1]")
+        force = r.get("F[1]")
+        for d in (a, b):
+            d.set_value("F[1]", force)
+            d.set_value("chi[1]", chi)
+        p.set_value("F[1]", force)
+        for d in (a, b, p, r):
+            d.step(k * H, H)
+    np.testing.assert_array_equal(qa, ref_a.q)
+    np.testing.assert_array_equal(qb, ref_b.q)
+    np.testing.assert_array_equal(qp, plant.q)
+
+
+# -- errors -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize(
+    "params, message",
+    [
+        ({"M[1,1]": -1.0}, "M must be positive definite"),
+        ({"restitution[1]": 1.5}, r"restitution\[0\] = 1.5 is outside \[0, 1\]"),
+        ({"jump": "X"}, "parameter jump = 'X' is not one of K, M, none"),
+        ({"h": 0.0}, "parameter h = 0.0 must be positive"),
+    ],
+)
+def test_bad_parameters_give_an_error_status_with_message(fmus, driver, params, message):
+    d = driver(fmus["SyncObserver"])
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode failed with status [34]"):
+        d.initialize(**params)
+    assert any(status >= 3 for status, _ in d.messages)
+    import re
+    assert re.search(message, d.log_text()), d.log_text()
+
+
+def test_plant_refuses_unknown_contact_model(fmus, driver):
+    d = driver(fmus["ImpactPlant"])
+    with pytest.raises(FMICallException):
+        d.initialize(contact="spring")
+    assert "parameter contact = 'spring' is not one of rigid, compliant" in d.log_text()
+
+
+def test_step_not_a_multiple_of_h(fmus, driver):
+    d = driver(fmus["SyncObserver"])
+    d.initialize()
+    with pytest.raises(FMICallException, match="fmi2DoStep failed"):
+        d.step(0.0, 3e-5)
+    assert "is not a whole multiple of the internal step h = 5e-05 s" in d.log_text()
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        (None, "no such file"),
+        ("t,F,chi\n0,0,0\n5e-5,x,0\n", r"line 3, column 2 \(F\): 'x' is not a number"),
+        ("t,F\n0,0\n", "line 1: missing column 'chi'"),
+    ],
+)
+def test_replay_refuses_bad_files(fmus, driver, tmp_path, content, message):
+    path = tmp_path / "data.csv"
+    if content is not None:
+        path.write_text(content)
+    d = driver(fmus["MeasurementReplay"])
+    with pytest.raises(FMICallException):
+        d.initialize(file=str(path))
+    import re
+    assert re.search(message, d.log_text()), d.log_text()
+
+
+def test_replay_refuses_to_step_past_the_data(fmus, driver, tmp_path):
+    _measurement(tmp_path / "m.csv", N=20)
+    d = driver(fmus["MeasurementReplay"])
+    d.initialize(file=str(tmp_path / "m.csv"))
+    d.step(0.0, 19 * H)
+    with pytest.raises(FMICallException):
+        d.step(19 * H, H)
+    assert "goes past the end of the data (last sample at 0.00095 s)" in d.log_text()
+
+
+def test_host_survives_errors_and_teardown(fmus, tmp_path):
+    # in a child process: many FMU errors (bad parameters, bad files, a step past the data), each
+    # instance freed, a garbage collection, then working FMUs — exit code 0 means no crash
+    (tmp_path / "short.csv").write_text("t,F,chi\n0,0,0\n5e-5,0,0\n")
+    code = (
+        "import gc, sys; sys.path.insert(0, %r)\n"
+        "from fmu_driver import Driver\n"
+        "from fmpy.fmi1 import FMICallException\n"
+        "obs, rep, short = %r, %r, %r\n"
+        "for i in range(10):\n"
+        "    for path, params in ((obs, {'M[1,1]': -1.0}), (rep, {'file': '/nonexistent.csv'})):\n"
+        "        d = Driver(path, 'bad')\n"
+        "        try:\n            d.initialize(**params)\n        except FMICallException:\n            pass\n"
+        "        try:\n            d.close()\n        except FMICallException:\n            pass\n"
+        "    d = Driver(rep, 'past'); d.initialize(file=short)\n"
+        "    try:\n        d.step(0.0, 1e-3)\n    except FMICallException:\n        pass\n"
+        "    d.close()\n"
+        "    gc.collect()\n"
+        "ok = Driver(obs, 'ok'); ok.initialize(); ok.step(0.0, 5e-5); ok.close()\n"
+        "gc.collect()\n"
+        "print('survived')\n"
+    ) % (str(ROOT / "tests"), str(fmus["SyncObserver"]), str(fmus["MeasurementReplay"]), str(tmp_path / "short.csv"))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "survived" in out.stdout
