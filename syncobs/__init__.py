@@ -7,6 +7,7 @@ arrays; see DESIGN.md for the equations.
 
 from .excitation import ModulatedExcitation
 from .exceptions import (
+    CosimError,
     DefinitenessError,
     DependentConstraintsError,
     JumpFallbackWarning,
@@ -14,6 +15,7 @@ from .exceptions import (
     ModelError,
     NonFiniteError,
     ParameterRangeError,
+    ScenarioError,
     ShapeError,
     SymmetryError,
 )
@@ -62,6 +64,8 @@ __all__ = [
     "DependentConstraintsError",
     "ParameterRangeError",
     "MeasurementFileError",
+    "ScenarioError",
+    "CosimError",
     "JumpFallbackWarning",
     "__version__",
 ]

@@ -1,7 +1,9 @@
 """The ``syncobs`` command.
 
-``syncobs twin``: the paper's comparison as a twin experiment (offline engine),
-printing the paper-style error table.
+- ``syncobs twin``: the paper's comparison as a twin experiment (offline engine);
+- ``syncobs run SCENARIO``: a co-simulation of FMUs from a scenario file, logged to MCAP;
+- ``syncobs info RUN.mcap``: what a run log holds;
+- ``syncobs export-ssp SCENARIO``: the scenario as an SSP file.
 """
 
 from __future__ import annotations
@@ -39,6 +41,72 @@ def _twin(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Progress:
+    """A one-line progress bar with rate and time left, on a terminal only."""
+
+    def __init__(self, stream=sys.stderr) -> None:
+        self.stream = stream
+        self.enabled = stream.isatty()
+        self.start = time.perf_counter()
+        self.last = 0.0
+
+    def __call__(self, k: int, n: int) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if now - self.last < 0.2 and k < n:
+            return
+        self.last = now
+        rate = k / max(now - self.start, 1e-9)
+        left = (n - k) / rate if rate > 0 else float("inf")
+        done = int(30 * k / max(n, 1))
+        self.stream.write(f"\r[{'#' * done}{'.' * (30 - done)}] {100 * k / max(n, 1):5.1f}% {k}/{n} steps "
+                          f"{rate:,.0f} steps/s, {left:,.0f} s left ")
+        if k >= n:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .cosim import load_scenario, run_scenario
+
+    scenario = load_scenario(args.scenario)
+    if args.stop_time is not None:
+        scenario = scenario.with_stop(args.stop_time)
+    if args.out is not None:
+        scenario = scenario.with_output(args.out)
+    say = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    result = run_scenario(scenario, log=say, progress=None if args.quiet else _Progress())
+    per_step = result.wall_time / max(result.steps, 1) * 1e6
+    print(f"{scenario.name}: {result.ended} after {result.steps} of {result.planned_steps} steps "
+          f"({result.wall_time:.1f} s, {per_step:.1f} µs/step, logging {result.log_time:.1f} s) → {result.output}")
+    if not result.ok:
+        print(f"syncobs: {result.ended}: {result.reason}", file=sys.stderr)
+        return 130 if result.ended == "interrupted" else 1
+    if scenario.compare and not args.quiet:
+        from .mcaplog import read_run
+        from .report import comparison_table
+        print(comparison_table(read_run(result.output)))
+    return 0
+
+
+def _info(args: argparse.Namespace) -> int:
+    from .mcaplog import describe, read_run
+
+    print(describe(read_run(args.run)))
+    return 0
+
+
+def _export_ssp(args: argparse.Namespace) -> int:
+    from .cosim import load_scenario
+    from .cosim.ssp import export_ssp
+
+    scenario = load_scenario(args.scenario)
+    out = export_ssp(scenario, args.out, log=lambda line: print(line, file=sys.stderr))
+    print(out)
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="syncobs", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -53,6 +121,19 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--csv", help="also write the measurement to this CSV file (DESIGN §8)")
     t.add_argument("--quiet", action="store_true", help="print only the table")
     t.set_defaults(func=_twin)
+    r = sub.add_parser("run", help="co-simulate a scenario (TOML) of FMUs and log it to MCAP")
+    r.add_argument("scenario", help="a scenario file, or the name of a shipped one (sync_demo, paper_twin, …)")
+    r.add_argument("--stop-time", type=float, help="end the run at this time instead, s")
+    r.add_argument("--out", help="the MCAP file to write (default: the scenario's output)")
+    r.add_argument("--quiet", action="store_true", help="no progress bar, only the result line")
+    r.set_defaults(func=_run)
+    i = sub.add_parser("info", help="what a run log (MCAP) holds: instances, variables, samples, how it ended")
+    i.add_argument("run", help="an MCAP file written by syncobs run")
+    i.set_defaults(func=_info)
+    e = sub.add_parser("export-ssp", help="write a scenario as an SSP file (system structure, connections, parameters)")
+    e.add_argument("scenario")
+    e.add_argument("--out", help="the .ssp file (default: next to the scenario's output)")
+    e.set_defaults(func=_export_ssp)
     return p
 
 

@@ -13,6 +13,8 @@ __all__ = [
     "DependentConstraintsError",
     "ParameterRangeError",
     "MeasurementFileError",
+    "ScenarioError",
+    "CosimError",
     "JumpFallbackWarning",
 ]
 
@@ -47,6 +49,14 @@ class ParameterRangeError(ValueError):
 
 class MeasurementFileError(ValueError):
     """A measurement file (DESIGN §8) that cannot be used; the message names file, line, column."""
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be run; the message names the file, the key and the fault."""
+
+
+class CosimError(RuntimeError):
+    """A co-simulation that failed while running (an FMU returned an error status)."""
 
 
 class JumpFallbackWarning(UserWarning):

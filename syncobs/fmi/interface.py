@@ -19,6 +19,7 @@ __all__ = [
     "plant_interface",
     "replay_interface",
     "system_from_parameters",
+    "system_from_named_values",
     "DEFAULT_STEP",
 ]
 
@@ -95,6 +96,32 @@ def system_from_parameters(template: VibroImpactSystem, values: dict[str, Any]) 
             a[index] = values[name]
         changes[field] = a
     return template.replace(**changes)
+
+
+def system_from_named_values(values: dict[str, Any], name: str = "system") -> VibroImpactSystem:
+    """A system from parameter values alone (``M[1,1]`` … ``lambda_N[p]``), sizes read from the names."""
+    import re
+
+    import numpy as np
+
+    entries: dict[str, dict[tuple[int, ...], float]] = {}
+    for key, value in values.items():
+        m = re.fullmatch(r"(\w+)\[([\d,]+)\]", key)
+        if m and m.group(1) in _MATRIX_UNITS or m and m.group(1) in _VECTOR_UNITS:
+            entries.setdefault(m.group(1), {})[tuple(int(i) - 1 for i in m.group(2).split(","))] = float(value)
+    n = 1 + max(i for i, _ in entries["M"])
+    r = 1 + max((j for _, j in entries.get("B", {})), default=-1)
+    m_ = 1 + max((i for (i,) in entries.get("w", {})), default=-1)
+    p = 1 + max((i for (i,) in entries.get("mu", {})), default=-1)
+    shapes = {"M": (n, n), "C": (n, n), "K": (n, n), "B": (n, r), "W": (n, m_), "W_T": (n, p),
+              "w": (m_,), "restitution": (m_,), "mu": (p,), "lambda_N": (p,)}
+    arrays = {}
+    for field, shape in shapes.items():
+        a = np.zeros(shape)
+        for index, value in entries.get(field, {}).items():
+            a[index] = value
+        arrays[field] = a
+    return VibroImpactSystem(name=name, **arrays)
 
 
 def _state_parameters(n: int) -> list[VariableSpec]:

@@ -230,9 +230,13 @@ class SyncobsSlave(Fmi2Slave):
             spec = self.specs.get(sv.get("name"))
             if spec is None:
                 continue
-            if spec.unit is not None and spec.type == "Real":
-                sv.find("Real").set("unit", spec.unit)
-                units.add(spec.unit)
+            if spec.type == "Real":
+                real = sv.find("Real")
+                if spec.unit is not None:
+                    real.set("unit", spec.unit)
+                    units.add(spec.unit)
+                if real.get("start") is not None:  # pythonfmu writes 16 digits; 17 round-trip a double
+                    real.set("start", repr(float(self.values[spec.name])))
             if spec.causality == "output":
                 outputs.append(index)
         if units:

@@ -1,0 +1,54 @@
+"""Where the FMUs of a scenario come from: a path, or one of ours, built on demand.
+
+Our FMUs are built once per (syncobs sources, model) into a cache folder
+(``$SYNCOBS_FMU_CACHE`` or ``~/.cache/syncobs/fmus``), keyed by a hash of both,
+so a scenario run never uses FMUs older than the code.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+from ..model import VibroImpactSystem, load_system, paper_2dof
+
+__all__ = ["resolve_model", "resolve_fmu", "fmu_cache_dir"]
+
+_ROOT = Path(__file__).resolve().parents[2]
+
+
+def resolve_model(model: str) -> VibroImpactSystem:
+    """``"paper_2dof"`` or the path of a TOML file with a ``[system]`` table."""
+    return paper_2dof() if model == "paper_2dof" else load_system(model)
+
+
+def fmu_cache_dir(model: VibroImpactSystem) -> Path:
+    """The folder holding our FMUs for this model and these sources."""
+    h = hashlib.sha256(model.to_toml().encode())
+    for folder in (_ROOT / "syncobs", _ROOT / "fmu_src"):
+        for f in sorted(folder.rglob("*.py")):
+            h.update(f.relative_to(_ROOT).as_posix().encode())
+            h.update(f.read_bytes())
+    base = Path(os.environ.get("SYNCOBS_FMU_CACHE", Path.home() / ".cache" / "syncobs" / "fmus"))
+    return base / h.hexdigest()[:16]
+
+
+def resolve_fmu(fmu: str, model: VibroImpactSystem, log=None) -> Path:
+    """The .fmu file for a scenario's ``fmu`` entry (building ours when needed)."""
+    from ..fmi.build import FMU_SCRIPTS, build_fmus
+
+    if fmu not in FMU_SCRIPTS:
+        return Path(fmu)
+    folder = fmu_cache_dir(model)
+    path = folder / f"{fmu}.fmu"
+    if not path.is_file():
+        if log:
+            log(f"building the FMUs for {model.name} into {folder} (once) …")
+        tmp = folder.with_name(folder.name + f".tmp{os.getpid()}")
+        built = build_fmus(_ROOT / "fmu_src", tmp, model=model)
+        folder.mkdir(parents=True, exist_ok=True)
+        for f in built:
+            os.replace(f, folder / f.name)
+        tmp.rmdir()
+    return path

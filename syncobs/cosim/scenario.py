@@ -1,0 +1,286 @@
+"""Scenario files (TOML): which FMUs, their parameters, the connections, the time grid
+and the output, validated on load with messages naming the file, the key and the fault.
+
+::
+
+    name = "paper_twin"
+    step = 5e-5                  # communication step, s (the data's native rate)
+    start = 0.0
+    stop = 130.0
+    output = "runs/paper_twin.mcap"
+    connections = ["replay.F -> observer.F", "replay.chi -> observer.chi"]
+
+    [measurement]                # optional
+    source = "twin"              # or the path of a measurement CSV (DESIGN §8), e.g. your lab data
+    file = "runs/paper_twin_measurement.csv"   # where the twin experiment writes it
+
+    [measurement.twin]           # TwinExperiment settings (duration defaults to stop)
+    seed = 0
+
+    [instances.replay]
+    fmu = "MeasurementReplay"    # one we build, or the path of an .fmu
+    parameters = { file = "@measurement" }
+
+    [compare]                    # optional: error topics of estimates against a measurement
+    measurement = "replay"
+    estimates = ["observer"]
+
+``a.x -> b.y`` connects output x of instance a to input y of b; a name without
+an index (``chi``) stands for all of ``chi[1] … chi[m]``. Relative paths are
+taken from the scenario file's folder, except ``output`` and the twin's
+``file``, which are taken from the working directory.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..exceptions import ScenarioError
+
+__all__ = ["Scenario", "Instance", "Connection", "Measurement", "load_scenario", "ScenarioError",
+           "MEASUREMENT_REF", "BUILT_FMUS"]
+
+MEASUREMENT_REF = "@measurement"
+"""A string parameter value that stands for the scenario's measurement file."""
+
+BUILT_FMUS = ("SyncObserver", "ImpactPlant", "MeasurementReplay")
+
+_TOP_KEYS = {"name", "description", "model", "step", "start", "stop", "output", "connections", "measurement",
+             "instances", "compare", "block_steps", "view_rate"}
+_CONNECTION = re.compile(r"^\s*([A-Za-z_][\w]*)\.(\S+)\s*->\s*([A-Za-z_][\w]*)\.(\S+)\s*$")
+
+
+@dataclass(frozen=True)
+class Instance:
+    """One FMU instance of a scenario."""
+
+    name: str
+    fmu: str
+    parameters: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Connection:
+    """``source.output -> target.input`` (names as written; vectors are expanded by the master)."""
+
+    source: str
+    output: str
+    target: str
+    input: str
+
+    def __str__(self) -> str:
+        return f"{self.source}.{self.output} -> {self.target}.{self.input}"
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """The measurement stage: a file to use, or one to generate with the twin experiment."""
+
+    source: str
+    file: Path
+    twin: dict[str, Any]
+
+    @property
+    def generate(self) -> bool:
+        return self.source == "twin"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario (see the module docstring for the file format)."""
+
+    path: Path | None
+    name: str
+    description: str
+    model: str
+    step: float
+    start: float
+    stop: float
+    output: Path
+    instances: dict[str, Instance]
+    connections: list[Connection]
+    measurement: Measurement | None = None
+    compare: dict[str, Any] = field(default_factory=dict)
+    block_steps: int = 1000
+    view_rate: float = 1000.0
+    text: str = ""
+
+    @property
+    def n_steps(self) -> int:
+        """Communication steps from start to stop."""
+        return int(round((self.stop - self.start) / self.step))
+
+    def with_stop(self, stop: float) -> Scenario:
+        """The same scenario ending at ``stop``."""
+        _check_times(self.path, self.step, self.start, stop)
+        return _replace(self, stop=float(stop))
+
+    def with_output(self, output: str | Path) -> Scenario:
+        return _replace(self, output=Path(output))
+
+
+def _replace(s: Scenario, **changes) -> Scenario:
+    import dataclasses
+    return dataclasses.replace(s, **changes)
+
+
+def _err(path, key: str, what: str) -> ScenarioError:
+    where = f"{path}" if path is not None else "scenario"
+    return ScenarioError(f"{where}: {key}: {what}")
+
+
+def _number(path, table: dict, key: str, default=None, where: str = "") -> float:
+    label = f"{where}{key}"
+    if key not in table:
+        if default is None:
+            raise _err(path, label, "missing")
+        return float(default)
+    value = table[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise _err(path, label, f"must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _check_times(path, step: float, start: float, stop: float) -> None:
+    if step <= 0.0:
+        raise _err(path, "step", f"must be > 0, got {step!r}")
+    if stop <= start:
+        raise _err(path, "stop", f"stop = {stop!r} is not after start = {start!r}")
+    n = (stop - start) / step
+    if abs(n - round(n)) > 1e-6 * max(1.0, n):
+        raise _err(path, "stop", f"stop − start = {stop - start!r} s is not a whole number of steps of {step!r} s")
+
+
+def _resolve(base: Path | None, value: str) -> Path:
+    p = Path(value).expanduser()
+    return p if p.is_absolute() or base is None else base / p
+
+
+def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = "") -> Scenario:
+    """Validate a scenario document (the parsed TOML)."""
+    base = path.parent if path is not None else None
+    unknown = sorted(set(doc) - _TOP_KEYS)
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], _TOP_KEYS, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise _err(path, unknown[0], f"unknown key{hint}; known keys: {', '.join(sorted(_TOP_KEYS))}")
+    name = str(doc.get("name", path.stem if path is not None else "scenario"))
+    step = _number(path, doc, "step")
+    start = _number(path, doc, "start", 0.0)
+    stop = _number(path, doc, "stop")
+    _check_times(path, step, start, stop)
+    model = str(doc.get("model", "paper_2dof"))
+    if model != "paper_2dof":
+        model = str(_resolve(base, model))
+        if not Path(model).is_file():
+            raise _err(path, "model", f"no such file {model!r} (give 'paper_2dof' or a TOML with a [system] table)")
+
+    instances_doc = doc.get("instances")
+    if not isinstance(instances_doc, dict) or not instances_doc:
+        raise _err(path, "instances", "missing: at least one [instances.<name>] table with an fmu")
+    instances = {}
+    for iname, table in instances_doc.items():
+        where = f"instances.{iname}"
+        if not re.fullmatch(r"[A-Za-z_]\w*", iname):
+            raise _err(path, where, "instance names are letters, digits and _")
+        if not isinstance(table, dict):
+            raise _err(path, where, "must be a table")
+        bad = sorted(set(table) - {"fmu", "parameters"})
+        if bad:
+            raise _err(path, f"{where}.{bad[0]}", "unknown key; an instance has fmu and parameters")
+        if "fmu" not in table:
+            raise _err(path, f"{where}.fmu", "missing")
+        fmu = str(table["fmu"])
+        if fmu not in BUILT_FMUS:
+            candidate = _resolve(base, fmu)
+            if candidate.suffix != ".fmu" or not candidate.is_file():
+                raise _err(path, f"{where}.fmu", f"unknown FMU {fmu!r}: give one of {', '.join(BUILT_FMUS)} "
+                                                 "or the path of an existing .fmu file")
+            fmu = str(candidate)
+        params = table.get("parameters", {})
+        if not isinstance(params, dict):
+            raise _err(path, f"{where}.parameters", "must be a table of name = value")
+        instances[iname] = Instance(iname, fmu, dict(params))
+
+    connections = []
+    raw = doc.get("connections", [])
+    if not isinstance(raw, list):
+        raise _err(path, "connections", "must be a list of \"a.x -> b.y\" strings")
+    for i, text_c in enumerate(raw):
+        m = _CONNECTION.match(str(text_c))
+        if not m:
+            raise _err(path, f"connections[{i}]", f"{text_c!r} is not of the form \"a.x -> b.y\"")
+        c = Connection(*m.groups())
+        for inst in (c.source, c.target):
+            if inst not in instances:
+                raise _err(path, f"connections[{i}]", f"{str(c)!r}: unknown instance {inst!r} "
+                                                      f"(instances: {', '.join(instances)})")
+        connections.append(c)
+
+    measurement = None
+    if "measurement" in doc:
+        mdoc = doc["measurement"]
+        if not isinstance(mdoc, dict):
+            raise _err(path, "measurement", "must be a table")
+        bad = sorted(set(mdoc) - {"source", "file", "twin"})
+        if bad:
+            raise _err(path, f"measurement.{bad[0]}", "unknown key; the measurement table has source, file, twin")
+        source = str(mdoc.get("source", "twin"))
+        twin = dict(mdoc.get("twin", {}))
+        if source == "twin":
+            file = Path(str(mdoc.get("file", f"runs/{name}_measurement.csv")))
+        else:
+            file = _resolve(base, source)
+            if not file.is_file():
+                raise _err(path, "measurement.source", f"no such file {str(file)!r} (or give \"twin\")")
+        measurement = Measurement(source=source, file=file, twin=twin)
+
+    compare = dict(doc.get("compare", {}))
+    if compare:
+        if compare.get("measurement") not in instances:
+            raise _err(path, "compare.measurement", f"{compare.get('measurement')!r} is not an instance")
+        for est in compare.get("estimates", []):
+            if est not in instances:
+                raise _err(path, "compare.estimates", f"{est!r} is not an instance")
+
+    block_steps = int(doc.get("block_steps", 1000))
+    if block_steps < 1:
+        raise _err(path, "block_steps", f"must be ≥ 1, got {block_steps}")
+    view_rate = _number(path, doc, "view_rate", 1000.0)
+    if view_rate <= 0:
+        raise _err(path, "view_rate", f"must be > 0, got {view_rate}")
+    return Scenario(
+        path=path, name=name, description=str(doc.get("description", "")), model=model, step=step, start=start,
+        stop=stop, output=Path(str(doc.get("output", f"runs/{name}.mcap"))), instances=instances,
+        connections=connections, measurement=measurement, compare=compare, block_steps=block_steps,
+        view_rate=view_rate, text=text,
+    )
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file; a bare name (``sync_demo``) is looked up in the shipped scenarios."""
+    p = Path(path)
+    if not p.is_file() and p.suffix == "" and (SHIPPED / f"{p.name}.toml").is_file():
+        p = SHIPPED / f"{p.name}.toml"
+    if not p.is_file():
+        raise ScenarioError(f"{p}: no such scenario file (shipped: {', '.join(shipped_scenarios())})")
+    text = p.read_text(encoding="utf-8")
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
+    return parse_scenario(doc, p, text)
+
+
+SHIPPED = Path(__file__).resolve().parents[2] / "scenarios"
+
+
+def shipped_scenarios() -> list[str]:
+    """Names of the scenarios in the project's scenarios/ folder."""
+    return sorted(p.stem for p in SHIPPED.glob("*.toml")) if SHIPPED.is_dir() else []

@@ -1,0 +1,177 @@
+"""Protobuf schemas of the run log (DESIGN §9) and fast, vectorized encoders for them.
+
+Two kinds of message, each with a real schema (a serialized
+``FileDescriptorSet``) so that Foxglove and generic readers decode them
+without our code:
+
+``syncobs.Block`` (topic ``/<instance>/block``)
+    One message per block of steps, lossless:
+    ``instance`` (1), ``first_step`` (2), ``step`` (3, s), ``t`` (4, packed
+    doubles, s) and ``signals`` (5, repeated ``syncobs.Signal`` with ``name`` (1)
+    and packed double ``values`` (2)).
+``syncobs.<Name>`` per-sample messages (topics ``/<instance>/view`` and ``/error/<instance>``)
+    One double field per variable, field 1 being ``t``; variable names are
+    sanitized for plot paths (``q[1]`` → ``q_1``).
+
+The encoders write the protobuf wire format directly with numpy, so a block of
+1000 steps costs one ``tobytes`` per signal rather than one call per value.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+from google.protobuf import descriptor_pb2
+
+__all__ = ["BLOCK_SCHEMA_NAME", "block_schema", "encode_block", "decode_block", "sample_schema",
+           "SampleEncoder", "field_name"]
+
+BLOCK_SCHEMA_NAME = "syncobs.Block"
+
+
+def _varint(value: int) -> bytes:
+    out = bytearray()
+    while True:
+        byte = value & 0x7F
+        value >>= 7
+        if value:
+            out.append(byte | 0x80)
+        else:
+            out.append(byte)
+            return bytes(out)
+
+
+def _read_varint(buf: memoryview, pos: int) -> tuple[int, int]:
+    shift = 0
+    result = 0
+    while True:
+        b = buf[pos]
+        pos += 1
+        result |= (b & 0x7F) << shift
+        if not b & 0x80:
+            return result, pos
+        shift += 7
+
+
+def field_name(variable: str) -> str:
+    """A protobuf field name for an FMI variable name: ``q[1]`` → ``q_1``, ``M[1,2]`` → ``M_1_2``."""
+    name = re.sub(r"[^0-9A-Za-z_]+", "_", variable).strip("_")
+    return name if name and not name[0].isdigit() else f"v_{name}"
+
+
+def _file_set(file_proto: descriptor_pb2.FileDescriptorProto) -> bytes:
+    fds = descriptor_pb2.FileDescriptorSet()
+    fds.file.append(file_proto)
+    return fds.SerializeToString()
+
+
+def block_schema() -> bytes:
+    """The ``FileDescriptorSet`` of ``syncobs.Block`` and ``syncobs.Signal``."""
+    F = descriptor_pb2.FieldDescriptorProto
+    fp = descriptor_pb2.FileDescriptorProto(name="syncobs_block.proto", package="syncobs", syntax="proto3")
+    sig = fp.message_type.add(name="Signal")
+    sig.field.add(name="name", number=1, type=F.TYPE_STRING, label=F.LABEL_OPTIONAL)
+    sig.field.add(name="values", number=2, type=F.TYPE_DOUBLE, label=F.LABEL_REPEATED)
+    blk = fp.message_type.add(name="Block")
+    blk.field.add(name="instance", number=1, type=F.TYPE_STRING, label=F.LABEL_OPTIONAL)
+    blk.field.add(name="first_step", number=2, type=F.TYPE_UINT64, label=F.LABEL_OPTIONAL)
+    blk.field.add(name="step", number=3, type=F.TYPE_DOUBLE, label=F.LABEL_OPTIONAL)
+    blk.field.add(name="t", number=4, type=F.TYPE_DOUBLE, label=F.LABEL_REPEATED)
+    blk.field.add(name="signals", number=5, type=F.TYPE_MESSAGE, label=F.LABEL_REPEATED,
+                  type_name=".syncobs.Signal")
+    return _file_set(fp)
+
+
+def _length_delimited(tag: int, payload: bytes) -> bytes:
+    return bytes([tag]) + _varint(len(payload)) + payload
+
+
+def encode_block(instance: str, first_step: int, step: float, t: np.ndarray, names: list[str],
+                 values: np.ndarray) -> bytes:
+    """A ``syncobs.Block``: ``t`` of shape (N,), ``values`` of shape (N, len(names)) float64."""
+    parts = [_length_delimited(0x0A, instance.encode()), b"\x10" + _varint(int(first_step)),
+             b"\x19" + np.float64(step).tobytes(), _length_delimited(0x22, np.ascontiguousarray(t, "<f8").tobytes())]
+    for j, name in enumerate(names):
+        signal = (_length_delimited(0x0A, name.encode())
+                  + _length_delimited(0x12, np.ascontiguousarray(values[:, j], "<f8").tobytes()))
+        parts.append(_length_delimited(0x2A, signal))
+    return b"".join(parts)
+
+
+def decode_block(data: bytes) -> tuple[str, int, float, np.ndarray, dict[str, np.ndarray]]:
+    """Inverse of :func:`encode_block` for our own messages: ``(instance, first_step, step, t, signals)``."""
+    buf = memoryview(data)
+    pos = 0
+    instance, first_step, step, t = "", 0, 0.0, np.zeros(0)
+    signals: dict[str, np.ndarray] = {}
+    while pos < len(buf):
+        key, pos = _read_varint(buf, pos)
+        field, wire = key >> 3, key & 7
+        if wire == 0:
+            value, pos = _read_varint(buf, pos)
+            if field == 2:
+                first_step = value
+        elif wire == 1:
+            if field == 3:
+                step = float(np.frombuffer(buf[pos:pos + 8], "<f8")[0])
+            pos += 8
+        elif wire == 2:
+            length, pos = _read_varint(buf, pos)
+            chunk = buf[pos:pos + length]
+            pos += length
+            if field == 1:
+                instance = bytes(chunk).decode()
+            elif field == 4:
+                t = np.frombuffer(chunk, "<f8")
+            elif field == 5:
+                name, values, p = "", np.zeros(0), 0
+                while p < len(chunk):
+                    k2, p = _read_varint(chunk, p)
+                    l2, p = _read_varint(chunk, p)
+                    if k2 >> 3 == 1:
+                        name = bytes(chunk[p:p + l2]).decode()
+                    else:
+                        values = np.frombuffer(chunk[p:p + l2], "<f8")
+                    p += l2
+                signals[name] = values
+        else:
+            raise ValueError(f"unexpected wire type {wire} in a syncobs.Block")
+    return instance, first_step, step, t, signals
+
+
+def sample_schema(message: str, variables: list[str]) -> bytes:
+    """``FileDescriptorSet`` of a per-sample message ``syncobs.<message>`` with ``t`` and one double per variable."""
+    F = descriptor_pb2.FieldDescriptorProto
+    fp = descriptor_pb2.FileDescriptorProto(name=f"syncobs_{message}.proto", package="syncobs", syntax="proto3")
+    msg = fp.message_type.add(name=message)
+    for number, name in enumerate(["t"] + [field_name(v) for v in variables], start=1):
+        msg.field.add(name=name, number=number, type=F.TYPE_DOUBLE, label=F.LABEL_OPTIONAL)
+    return _file_set(fp)
+
+
+class SampleEncoder:
+    """Encodes rows of doubles as per-sample messages ``(t, v_1, …, v_n)``, all fields always present.
+
+    Each message is a fixed-size record (tag bytes and little-endian doubles), so a
+    whole block of rows is encoded with one structured-array ``tobytes``.
+    """
+
+    def __init__(self, n_values: int) -> None:
+        fields = []
+        for number in range(1, n_values + 2):
+            tag = _varint((number << 3) | 1)
+            fields += [(f"k{number}", f"V{len(tag)}"), (f"v{number}", "<f8")]
+        self.dtype = np.dtype(fields)
+        self._tags = [_varint((number << 3) | 1) for number in range(1, n_values + 2)]
+        self.size = self.dtype.itemsize
+
+    def encode(self, t: np.ndarray, values: np.ndarray) -> bytes:
+        """Concatenated messages for ``t`` of shape (N,) and ``values`` of shape (N, n)."""
+        rec = np.empty(t.shape[0], dtype=self.dtype)
+        for number, tag in enumerate(self._tags, start=1):
+            rec[f"k{number}"] = np.frombuffer(tag, dtype=f"V{len(tag)}")[0]
+        rec["v1"] = t
+        for j in range(values.shape[1]):
+            rec[f"v{j + 2}"] = values[:, j]
+        return rec.tobytes()

@@ -1,0 +1,158 @@
+"""The MCAP run log of DESIGN §9, written while the co-simulation runs.
+
+- log_time = publish_time = simulated time in integer nanoseconds, from the step counter;
+- ``/<instance>/block``: full-rate, lossless blocks (``syncobs.Block``);
+- ``/<instance>/view``: per-sample messages decimated to at most ``view_rate`` Hz;
+- ``/error/<instance>``: ‖q̂ − q‖₂ and ‖û − u‖₂ of an estimate against the measurement, at the view rate;
+- metadata record ``syncobs`` (scenario, step, stop time, versions, FMU GUIDs, how the run ended);
+- attachments: the scenario file and each FMU's modelDescription.xml.
+
+:class:`RunWriter` is a context manager: leaving it, by success, exception or
+Ctrl-C, writes the metadata and finalizes the file, so that everything logged
+so far stays readable.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from mcap.writer import CompressionType, Writer
+
+from .schema import BLOCK_SCHEMA_NAME, SampleEncoder, block_schema, encode_block, sample_schema, field_name
+
+__all__ = ["RunWriter", "METADATA_NAME", "DEFAULT_BLOCK_STEPS", "DEFAULT_VIEW_RATE"]
+
+METADATA_NAME = "syncobs"
+DEFAULT_BLOCK_STEPS = 1000
+DEFAULT_VIEW_RATE = 1000.0
+
+
+def _ns(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+@dataclass
+class _Instance:
+    name: str
+    variables: list[str]
+    block_channel: int
+    view_channel: int
+    encoder: SampleEncoder
+    stride: int
+
+
+@dataclass
+class _ErrorChannel:
+    channel: int
+    encoder: SampleEncoder = field(default_factory=lambda: SampleEncoder(2))
+
+
+class RunWriter:
+    """Streams a run into an MCAP file.
+
+    Parameters
+    ----------
+    path : path-like
+        The MCAP file (overwritten).
+    step : float
+        Communication step h, s: sample k is at ``t0 + k h``.
+    t0 : float
+        Start time, s.
+    view_rate : float
+        Upper bound of the per-sample view topics' rate, Hz.
+    """
+
+    def __init__(self, path, step: float, t0: float = 0.0, view_rate: float = DEFAULT_VIEW_RATE) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.step = float(step)
+        self.t0 = float(t0)
+        self.stride = max(1, int(round(1.0 / (view_rate * self.step))))
+        self._file = self.path.open("wb")
+        self._writer = Writer(self._file, compression=CompressionType.ZSTD, chunk_size=4 * 1024 * 1024)
+        self._writer.start(profile="", library="syncobs")
+        self._block_schema = self._writer.register_schema(name=BLOCK_SCHEMA_NAME, encoding="protobuf",
+                                                          data=block_schema())
+        self._instances: dict[str, _Instance] = {}
+        self._errors: dict[str, _ErrorChannel] = {}
+        self._closed = False
+        self.bytes_logged = 0
+        self.seconds = 0.0
+
+    def add_instance(self, name: str, variables: list[str]) -> None:
+        """Declare an instance and the variables logged for it (their order is the column order of blocks)."""
+        view_schema = self._writer.register_schema(
+            name=f"syncobs.{field_name(name)}_view", encoding="protobuf",
+            data=sample_schema(f"{field_name(name)}_view", variables))
+        self._instances[name] = _Instance(
+            name=name, variables=list(variables),
+            block_channel=self._writer.register_channel(topic=f"/{name}/block", message_encoding="protobuf",
+                                                        schema_id=self._block_schema,
+                                                        metadata={"variables": json.dumps(list(variables))}),
+            view_channel=self._writer.register_channel(topic=f"/{name}/view", message_encoding="protobuf",
+                                                       schema_id=view_schema,
+                                                       metadata={"variables": json.dumps(list(variables)),
+                                                                 "stride": str(self.stride)}),
+            encoder=SampleEncoder(len(variables)), stride=self.stride)
+
+    def add_error_topic(self, estimate: str) -> None:
+        """Declare ``/error/<estimate>`` (fields ``t, e_q, e_u``)."""
+        schema = self._writer.register_schema(name=f"syncobs.{field_name(estimate)}_error", encoding="protobuf",
+                                              data=sample_schema(f"{field_name(estimate)}_error", ["e_q", "e_u"]))
+        self._errors[estimate] = _ErrorChannel(self._writer.register_channel(
+            topic=f"/error/{estimate}", message_encoding="protobuf", schema_id=schema))
+
+    def write_block(self, name: str, first_step: int, values: np.ndarray) -> None:
+        """Log ``values`` (shape (N, n_variables)) for steps ``first_step … first_step + N − 1``."""
+        started = time.perf_counter()
+        inst = self._instances[name]
+        n = values.shape[0]
+        steps = first_step + np.arange(n)
+        t = self.t0 + steps * self.step
+        data = encode_block(name, first_step, self.step, t, inst.variables, values)
+        log_time = _ns(t[0])
+        self._writer.add_message(inst.block_channel, log_time=log_time, data=data, publish_time=log_time)
+        sel = np.flatnonzero(steps % inst.stride == 0)
+        if sel.size:
+            self._write_samples(inst.view_channel, inst.encoder, t[sel], values[sel])
+        self.bytes_logged += len(data)
+        self.seconds += time.perf_counter() - started
+
+    def write_errors(self, estimate: str, first_step: int, e_q: np.ndarray, e_u: np.ndarray) -> None:
+        """Log the error signals of an estimate for steps ``first_step …`` (decimated like the views)."""
+        started = time.perf_counter()
+        steps = first_step + np.arange(e_q.shape[0])
+        sel = np.flatnonzero(steps % self.stride == 0)
+        if sel.size:
+            ch = self._errors[estimate]
+            self._write_samples(ch.channel, ch.encoder, self.t0 + steps[sel] * self.step,
+                                np.column_stack([e_q[sel], e_u[sel]]))
+        self.seconds += time.perf_counter() - started
+
+    def _write_samples(self, channel: int, encoder: SampleEncoder, t: np.ndarray, values: np.ndarray) -> None:
+        blob = encoder.encode(t, values)
+        size = encoder.size
+        add = self._writer.add_message
+        for i, ti in enumerate(t.tolist()):
+            ns = int(round(ti * 1e9))
+            add(channel, log_time=ns, data=blob[i * size:(i + 1) * size], publish_time=ns)
+
+    def attach(self, name: str, data: bytes, media_type: str = "application/octet-stream") -> None:
+        """An attachment (the scenario file, a modelDescription.xml)."""
+        now = time.time_ns()
+        self._writer.add_attachment(create_time=now, log_time=now, name=name, media_type=media_type, data=data)
+
+    def close(self, metadata: dict[str, str]) -> None:
+        """Write the ``syncobs`` metadata record and finalize the file (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._writer.add_metadata(METADATA_NAME, {k: str(v) for k, v in metadata.items()})
+            self._writer.finish()
+        finally:
+            self._file.close()

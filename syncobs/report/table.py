@@ -1,0 +1,50 @@
+"""The paper-style error table of a logged run (DESIGN §6)."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+import xml.etree.ElementTree as ET
+
+from ..fmi.interface import system_from_named_values
+from ..mcaplog import Run
+from ..metrics import ErrorSummary, summarize
+from ..model import VibroImpactSystem
+
+__all__ = ["system_of_run", "run_summaries", "comparison_table"]
+
+
+def system_of_run(run: Run, instance: str) -> VibroImpactSystem:
+    """The model an instance ran with: its modelDescription's parameter starts and the scenario's overrides."""
+    md = ET.fromstring(run.attachments[f"{instance}/modelDescription.xml"])
+    values = {sv.get("name"): next(iter(sv)).get("start") for sv in md.iter("ScalarVariable")
+              if sv.get("causality") == "parameter"}
+    scenario = tomllib.loads(run.attachments["scenario.toml"].decode())
+    values.update(scenario.get("instances", {}).get(instance, {}).get("parameters", {}))
+    return system_from_named_values(values, name=instance)
+
+
+def run_summaries(run: Run) -> dict[str, ErrorSummary]:
+    """Error measures of each estimate of the run's ``compare`` table against its measurement."""
+    compare = json.loads(run.metadata.get("compare", "{}"))
+    if not compare:
+        raise ValueError(f"{run.path}: the run has no [compare] table (measurement and estimates)")
+    ref = compare["measurement"]
+    q, u = run.vector(ref, "q"), run.vector(ref, "u")
+    out = {}
+    for est in compare.get("estimates", []):
+        system = system_of_run(run, est)
+        out[est] = summarize(system, run.vector(est, "q"), run.vector(est, "u"), q, u)
+    return out
+
+
+def comparison_table(run: Run) -> str:
+    """The error table of a run as text."""
+    compare = json.loads(run.metadata.get("compare", "{}"))
+    rows = run_summaries(run)
+    lines = [f"{run.metadata.get('scenario', '?')}: estimates against {compare['measurement']} "
+             f"({run.metadata.get('steps', '?')} steps of {run.metadata.get('step', '?')} s)",
+             f"{'estimate':<18}{'e_q [%]':>9}{'e_u [%]':>9}{'e_E [%]':>9}{'peaking-free [%]':>18}"]
+    for name, s in rows.items():
+        lines.append(f"{name:<18}{s.e_q:>9.2f}{s.e_u:>9.2f}{s.e_E:>9.2f}{s.e_pf:>18.2f}")
+    return "\n".join(lines)

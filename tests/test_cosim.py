@@ -1,0 +1,180 @@
+"""The orchestrator (DESIGN §7, §9): shipped scenarios, agreement with the offline engine,
+interruption, and scenario validation."""
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from syncobs import RigidPlant, ScenarioError, SyncObserver, paper_2dof
+from syncobs.cli import main
+from syncobs.cosim import load_scenario, run_scenario, shipped_scenarios
+from syncobs.cosim.scenario import parse_scenario
+from syncobs.mcaplog import read_run
+
+H = 5e-5
+STOP = 0.25
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("runs")
+    old = os.getcwd()
+    os.chdir(d)
+    yield d
+    os.chdir(old)
+
+
+@pytest.fixture(scope="module")
+def runs(workdir):
+    out = {}
+    for name in shipped_scenarios():
+        scenario = load_scenario(name).with_stop(STOP).with_output(workdir / f"{name}.mcap")
+        out[name] = (scenario, run_scenario(scenario), read_run(workdir / f"{name}.mcap"))
+    return out
+
+
+def test_the_four_scenarios_ship(runs):
+    assert {"sync_demo", "paper_twin", "jump_ablation", "friction_off"} <= set(runs)
+
+
+@pytest.mark.parametrize("name", ["sync_demo", "paper_twin", "jump_ablation", "friction_off"])
+def test_shipped_scenario_runs_and_reads_back(runs, name):
+    scenario, result, run = runs[name]
+    n = int(round(STOP / H))
+    assert result.ok and result.steps == n
+    assert run.metadata["ended"] == "completed" and int(run.metadata["steps"]) == n
+    assert set(run.instances) == set(scenario.instances)
+    for inst in scenario.instances:
+        t = run[inst]["t"]
+        assert t.size == n + 1
+        np.testing.assert_array_equal(t, np.arange(n + 1) * H)  # t_k = t0 + k h from the counter
+        assert run.channels[f"/{inst}/block"] == -(-(n + 1) // scenario.block_steps)
+        assert run.channels[f"/{inst}/view"] == len(range(0, n + 1, 20))  # 20 kHz decimated to 1 kHz
+    for est in scenario.compare.get("estimates", []):
+        assert run.channels[f"/error/{est}"] == len(range(0, n + 1, 20))
+    assert "scenario.toml" in run.attachments
+    assert all(f"{i}/modelDescription.xml" in run.attachments for i in scenario.instances)
+    assert json.loads(run.metadata["fmus"]).keys() == scenario.instances.keys()
+
+
+def test_sync_demo_observer_equals_offline_engine_and_synchronizes(runs):
+    _, _, run = runs["sync_demo"]
+    F = run["force"]["F[1]"]
+    system = paper_2dof()
+    plant = RigidPlant(system, H).simulate(F, q0=[0.0, 1.5e-3], u0=[0.0, 0.1])
+    np.testing.assert_array_equal(run.vector("plant", "q"), plant.q)
+    np.testing.assert_array_equal(run["plant"]["chi[1]"], plant.chi[:, 0])
+    np.testing.assert_array_equal(run["observer"]["chi[1]"], plant.chi[:, 0])  # the plant's chi, same step
+    obs = SyncObserver(system, H).run(F, plant.chi, q0=[1e-3, -1e-3], u0=[0.05, 0.0])
+    np.testing.assert_array_equal(run.vector("observer", "q"), obs.q)
+    np.testing.assert_array_equal(run.vector("observer", "u"), obs.u)
+    assert obs.impacts[-1, 0] > 0
+
+
+def test_paper_twin_observer_and_simulation_equal_offline(runs):
+    _, _, run = runs["paper_twin"]
+    F, chi = run["replay"]["F[1]"], run["replay"]["chi[1]"]
+    np.testing.assert_array_equal(run["observer"]["F[1]"], F)
+    obs = SyncObserver(paper_2dof(), H).run(F, chi)
+    sim = RigidPlant(paper_2dof(), H).simulate(F)
+    np.testing.assert_array_equal(run.vector("observer", "q"), obs.q)
+    np.testing.assert_array_equal(run.vector("simulation", "u"), sim.u)
+    # the error topic holds ‖q̂ − q‖ of the observer against the replayed measurement
+    assert run.channels["/error/observer"] > 0
+
+
+def test_interrupted_run_leaves_a_readable_log(workdir):
+    scenario = load_scenario("sync_demo").with_stop(1.0).with_output(workdir / "interrupted.mcap")
+    k_stop = 6000
+
+    def interrupt(k, n):
+        if k >= k_stop:
+            raise KeyboardInterrupt
+
+    result = run_scenario(scenario, progress=interrupt, progress_every=2000)
+    assert result.ended == "interrupted" and result.steps == k_stop
+    run = read_run(workdir / "interrupted.mcap")
+    assert run.metadata["ended"] == "interrupted"
+    assert "KeyboardInterrupt" in run.metadata["reason"]
+    assert int(run.metadata["steps"]) == k_stop
+    for inst in scenario.instances:
+        assert run[inst]["t"].size == k_stop  # samples t_0 … t_{k-1}: every completed step
+        assert run[inst]["t"][-1] == pytest.approx((k_stop - 1) * H)
+
+
+def test_fmu_error_stops_the_run_cleanly(workdir, tmp_path):
+    short = tmp_path / "short.csv"
+    short.write_text("t,F,chi\n" + "".join(f"{k * H!r},0.0,0\n" for k in range(101)))
+    doc = {"name": "short", "step": H, "stop": 0.01, "output": str(workdir / "short.mcap"),
+           "instances": {"replay": {"fmu": "MeasurementReplay", "parameters": {"file": str(short)}}}}
+    # the data cover 5 ms, the run 10 ms: refused before it starts
+    with pytest.raises(ScenarioError, match=r"covers t = 0 … 0.005 s, the run needs 0 … 0.01 s"):
+        run_scenario(parse_scenario(doc))
+    # an FMU that fails while running: the plant with a step that is not a multiple of its h
+    doc = {"name": "bad_h", "step": H, "stop": 0.01, "output": str(workdir / "bad_h.mcap"),
+           "instances": {"plant": {"fmu": "ImpactPlant", "parameters": {"h": 3e-5}}}}
+    result = run_scenario(parse_scenario(doc))
+    assert result.ended == "error" and result.steps == 0
+    assert "is not a whole multiple of the internal step" in result.reason
+    run = read_run(workdir / "bad_h.mcap")
+    assert run.metadata["ended"] == "error" and "whole multiple" in run.metadata["reason"]
+
+
+def _doc(**changes):
+    doc = {
+        "name": "t", "step": H, "stop": 0.01,
+        "connections": ["plant.chi -> observer.chi"],
+        "instances": {"plant": {"fmu": "ImpactPlant"}, "observer": {"fmu": "SyncObserver"}},
+    }
+    doc.update(changes)
+    return doc
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"step": 0.0}, r"step: must be > 0"),
+        ({"stop": -1.0}, r"stop: stop = -1.0 is not after start = 0.0"),
+        ({"stpo": 1.0}, r"stpo: unknown key \(did you mean 'stop'\?\)"),
+        ({"instances": {"plant": {"fmu": "Plant"}}}, r"instances.plant.fmu: unknown FMU 'Plant'"),
+        ({"connections": ["plant.chi observer.chi"]}, r"connections\[0\]: 'plant.chi observer.chi' is not of the form"),
+        ({"connections": ["plant.chi -> obs.chi"]}, r"unknown instance 'obs'"),
+    ],
+)
+def test_scenario_file_errors(changes, message):
+    with pytest.raises(ScenarioError, match=message):
+        parse_scenario(_doc(**changes), Path("bad.toml"))
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"connections": ["plant.chii -> observer.chi"]}, r"unknown variable plant.chii \(did you mean chi"),
+        ({"connections": ["plant.g -> observer.chi"]}, r"Real plant.g\[1\] connected to Boolean observer.chi\[1\]"),
+        ({"connections": ["plant.q -> observer.chi"]}, r"plant.q and observer.chi have different lengths"),
+        ({"connections": ["plant.chi -> observer.chi", "plant.chi -> observer.chi"]},
+         r"input observer.chi\[1\] is already connected from plant.chi\[1\]"),
+        ({"connections": ["observer.chi -> plant.F"]}, r"observer.chi\[1\] is a input, not an output"),
+        ({"instances": {"plant": {"fmu": "ImpactPlant", "parameters": {"mass": 1.0}}}, "connections": []},
+         r"instances.plant.parameters.mass: unknown variable of ImpactPlant"),
+        ({"instances": {"plant": {"fmu": "ImpactPlant", "parameters": {"contact": 3}}}, "connections": []},
+         r"instances.plant.parameters.contact: 3 is not a String"),
+    ],
+)
+def test_scenario_errors_found_against_the_fmus(workdir, changes, message):
+    with pytest.raises(ScenarioError, match=message):
+        run_scenario(parse_scenario(_doc(**changes), Path("bad.toml")))
+
+
+def test_cli_run_and_info(workdir, capsys):
+    assert main(["run", "sync_demo", "--stop-time", "0.05", "--out", str(workdir / "cli.mcap"), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "sync_demo: completed after 1000 of 1000 steps" in out
+    assert main(["info", str(workdir / "cli.mcap")]) == 0
+    out = capsys.readouterr().out
+    assert "ended: completed" in out and "observer: 1001 samples" in out
+    assert main(["run", "no_such_scenario"]) == 2
+    assert "no such scenario file" in capsys.readouterr().err
