@@ -22,7 +22,7 @@ import numpy as np
 
 from .exceptions import MeasurementFileError
 
-__all__ = ["Measurement", "read_csv", "write_csv", "column_names"]
+__all__ = ["Measurement", "read_csv", "write_csv", "read_measurement", "write_measurement", "column_names"]
 
 UNIFORM_RTOL = 1e-6
 """Largest relative deviation of a time step from the mean step for a uniformly sampled file."""
@@ -196,3 +196,20 @@ def read_csv(path: str | Path, *, n: int | None = None) -> Measurement:
         u=None if u is None else np.ascontiguousarray(u),
     )
 
+
+
+def read_measurement(path: str | Path, *, n: int | None = None) -> Measurement:
+    """Read a measurement from a CSV file or, for ``.mcap``, a syncobs MCAP file."""
+    if Path(path).suffix.lower() == ".mcap":
+        from .mcaplog.measurement import read_measurement_mcap
+        return read_measurement_mcap(path, n=n)
+    return read_csv(path, n=n)
+
+
+def write_measurement(measurement: Measurement, path: str | Path) -> None:
+    """Write a measurement as CSV or, for ``.mcap``, as a syncobs MCAP file (much faster for long records)."""
+    if Path(path).suffix.lower() == ".mcap":
+        from .mcaplog.measurement import write_measurement_mcap
+        write_measurement_mcap(measurement, path)
+    else:
+        write_csv(measurement, path)

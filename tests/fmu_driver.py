@@ -6,30 +6,14 @@ import itertools
 import shutil
 import tempfile
 
-from ctypes import byref
-
 import numpy as np
-from fmpy import calloc, extract, free, read_model_description
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
-                       fmi2CallbackLoggerTYPE)
-from fmpy.logging import addLoggerProxy
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+from syncobs.cosim import fmilog
 
 
-_MESSAGES: dict[str, list] = {}
 _COUNTER = itertools.count()
-
-
-def _route(env, name, status, category, message):
-    """One logger for every instance (fmpy's logger proxy keeps only the last one registered)."""
-    key = name.decode("utf-8", "replace") if name else ""
-    _MESSAGES.setdefault(key, []).append((int(status), message.decode("utf-8", "replace")))
-
-
-_CALLBACKS = fmi2CallbackFunctions()
-_CALLBACKS.logger = fmi2CallbackLoggerTYPE(_route)
-_CALLBACKS.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-_CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-addLoggerProxy(byref(_CALLBACKS))
 
 
 class Driver:
@@ -40,12 +24,11 @@ class Driver:
         self._own_dir = unzipdir is None
         self.unzipdir = unzipdir or extract(str(fmu_path), tempfile.mkdtemp(prefix="fmu_"))
         self.vars = {v.name: v for v in self.md.modelVariables}
-        self.messages = []
         self.instance_name = f"{instance_name}#{next(_COUNTER)}"
-        _MESSAGES[self.instance_name] = self.messages
+        self.messages = fmilog.messages_of(self.instance_name)
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.instance_name)
-        self.fmu.instantiate(loggingOn=True, callbacks=_CALLBACKS)
+        self.fmu.instantiate(loggingOn=True, callbacks=fmilog.CALLBACKS)
 
     def log_text(self):
         """Everything the FMU logged, one message a line."""

@@ -237,6 +237,21 @@ def test_replay_reproduces_samples_and_chi_edges(fmus, driver, tmp_path):
     np.testing.assert_array_equal(edges, [100, 250])
 
 
+def test_replay_reads_a_syncobs_mcap_measurement(fmus, driver, tmp_path):
+    from syncobs.measurement import write_measurement
+    meas = _measurement(tmp_path / "m.csv")
+    write_measurement(meas, tmp_path / "m.mcap")
+    d = driver(fmus["MeasurementReplay"])
+    d.initialize(file=str(tmp_path / "m.mcap"))
+    got = []
+    for k in range(len(meas)):
+        got.append(d.get_many(["F[1]", "q[2]", "u[1]", "chi[1]"]))
+        if k < len(meas) - 1:
+            d.step(k * H, H)
+    np.testing.assert_array_equal(np.array(got), np.column_stack([meas.F[:, 0], meas.q[:, 1], meas.u[:, 0],
+                                                                  meas.chi[:, 0]]))
+
+
 def test_replay_linear_interpolation_between_samples(fmus, driver, tmp_path):
     meas = _measurement(tmp_path / "m.csv")
     d = driver(fmus["MeasurementReplay"])

@@ -16,6 +16,7 @@ hand-over per call).
 
 from __future__ import annotations
 
+import _ctypes
 import ctypes
 import difflib
 import json
@@ -89,7 +90,7 @@ def prepare_measurement(scenario: Scenario, log: Callable[[str], None]) -> Path 
         return None
     if not m.generate:
         return m.file
-    from ..measurement import write_csv
+    from ..measurement import write_measurement
     from ..twin import Mismatch, SensorModel, TwinExperiment
 
     twin = dict(m.twin)
@@ -110,12 +111,16 @@ def prepare_measurement(scenario: Scenario, log: Callable[[str], None]) -> Path 
     log(f"measurement: twin experiment, {exp.duration:g} s at {exp.rate:g} Hz → {m.file}")
     _, meas = exp.measure()
     m.file.parent.mkdir(parents=True, exist_ok=True)
-    write_csv(meas, m.file)
+    write_measurement(meas, m.file)
     return m.file
 
 
 def _data_span(path: Path) -> tuple[float, float]:
-    """First and last time of a measurement CSV, read from its first and last lines."""
+    """First and last time of a measurement file (a CSV's first and last lines, or an MCAP's blocks)."""
+    if path.suffix.lower() == ".mcap":
+        from ..measurement import read_measurement
+        t = read_measurement(path).t
+        return float(t[0]), float(t[-1])
     with path.open("rb") as fh:
         fh.readline()
         first = fh.readline()
@@ -337,6 +342,8 @@ def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None
                     unit.fmu.freeInstance()
                 except Exception:  # noqa: BLE001
                     pass
+        if "plan" in locals():
+            plan.release()
         writer.close({
             "scenario": scenario.name, "ended": ended, "reason": reason, "steps": k_done, "planned_steps": n_steps,
             "step": repr(h), "start_time": repr(t0), "stop_time": repr(scenario.stop),
@@ -418,12 +425,17 @@ class _Plan:
 
     def _bind(self) -> None:
         c_uint_p = ctypes.POINTER(ctypes.c_uint)
+        self.handles: list[int] = []
         self.steps = []
         self.fetch = []
         self.push = []
         for unit in self.units:
             fmu = unit.fmu
-            lib = ctypes.PyDLL(fmu.dll._name) if unit.md.generationTool.startswith("PythonFMU") else fmu.dll
+            if unit.md.generationTool.startswith("PythonFMU"):
+                lib = ctypes.PyDLL(fmu.dll._name)
+                self.handles.append(lib._handle)
+            else:
+                lib = fmu.dll
             comp = fmu.component
             fns = {}
             for fname, argtypes in (("fmi2GetReal", [ctypes.c_void_p, c_uint_p, ctypes.c_size_t, ctypes.c_void_p]),
@@ -517,6 +529,13 @@ class _Plan:
         if progress is not None:
             progress(self.k_done, n_steps)
         return self.k_done
+
+    def release(self) -> None:
+        """Close our handles of the FMU libraries (after fmi2FreeInstance): a library that
+        stays loaded until the interpreter exits runs pythonfmu's teardown too late."""
+        for handle in self.handles:
+            _ctypes.dlclose(handle)
+        self.handles = []
 
     def _failed(self, unit: _Unit, what: str) -> None:
         messages = "; ".join(m for s, m in fmilog.messages_of(unit.name) if s >= 2)

@@ -11,8 +11,8 @@ and the output, validated on load with messages naming the file, the key and the
     connections = ["replay.F -> observer.F", "replay.chi -> observer.chi"]
 
     [measurement]                # optional
-    source = "twin"              # or the path of a measurement CSV (DESIGN §8), e.g. your lab data
-    file = "runs/paper_twin_measurement.csv"   # where the twin experiment writes it
+    source = "twin"              # or the path of a measurement CSV (DESIGN §8) or MCAP, e.g. your lab data
+    file = "runs/paper_twin_measurement.mcap"  # where the twin experiment writes it (.mcap or .csv)
 
     [measurement.twin]           # TwinExperiment settings (duration defaults to stop)
     seed = 0
@@ -234,7 +234,7 @@ def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = ""
         source = str(mdoc.get("source", "twin"))
         twin = dict(mdoc.get("twin", {}))
         if source == "twin":
-            file = Path(str(mdoc.get("file", f"runs/{name}_measurement.csv")))
+            file = Path(str(mdoc.get("file", f"runs/{name}_measurement.mcap")))
         else:
             file = _resolve(base, source)
             if not file.is_file():

@@ -18,7 +18,7 @@ import tempfile
 import zipfile
 from pathlib import Path
 
-from ..measurement import read_csv
+from ..measurement import read_measurement
 from ..model import VibroImpactSystem, paper_2dof
 from .slave import DATA_RESOURCE, MODEL_RESOURCE
 
@@ -88,7 +88,7 @@ def build_fmus(fmu_src: Path, out: Path, model: VibroImpactSystem | None = None,
     model : VibroImpactSystem, optional
         The system the observer, the plant and the replay are sized for (default: the paper preset).
     data : Path, optional
-        A measurement CSV to embed in the replay FMU.
+        A measurement file (CSV or syncobs MCAP) to embed in the replay FMU.
     only : tuple of str, optional
         Model names to build (default: all three).
     log : callable, optional
@@ -108,7 +108,7 @@ def build_fmus(fmu_src: Path, out: Path, model: VibroImpactSystem | None = None,
     if unknown:
         raise ValueError(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(FMU_SCRIPTS)}")
     if data is not None:
-        meas = read_csv(data, n=model.n)
+        meas = read_measurement(data, n=model.n)
         if meas.F.shape[1] != model.r or meas.chi.shape[1] != model.m:
             raise ValueError(f"{data}: {meas.F.shape[1]} force and {meas.chi.shape[1]} chi columns, "
                              f"the model has {model.r} inputs and {model.m} contacts")
@@ -124,7 +124,7 @@ def build_fmus(fmu_src: Path, out: Path, model: VibroImpactSystem | None = None,
         for name in names:
             project_files = [package, model_file]
             if name == "MeasurementReplay" and data is not None:
-                embedded = staging / DATA_RESOURCE
+                embedded = staging / f"{DATA_RESOURCE}{Path(data).suffix.lower()}"
                 shutil.copyfile(data, embedded)
                 project_files.append(embedded)
             fmu = FmuBuilder.build_FMU(fmu_src / FMU_SCRIPTS[name], dest=out / f"{name}.fmu",

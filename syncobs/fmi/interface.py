@@ -215,7 +215,7 @@ def replay_interface(r: int, m: int, n: int) -> list[VariableSpec]:
            for i in range(m)]
         + _state_outputs(n, "measured")
         + [VariableSpec("file", "String", "parameter",
-                        "measurement file (CSV t,F,chi,q1..,u1..); empty: the file embedded at build time", None, ""),
+                        "measurement file: CSV (t,F,chi,q1..,u1..) or a syncobs MCAP; empty: the file embedded at build time", None, ""),
            VariableSpec("interpolation", "String", "parameter",
                         "Reals between samples: hold (last sample) or linear; chi is always held", None, "hold")]
     )

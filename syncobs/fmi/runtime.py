@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ParameterRangeError
-from ..measurement import read_csv
+from ..measurement import read_measurement
 from ..mechanics import JUMP_OPTIONS, MoreauJean
 from ..mechanics import kernel
 from ..model import VibroImpactSystem
@@ -243,7 +243,7 @@ class ReplayCore:
     def __init__(self, path: str | Path, interpolation: str, n: int, r: int, m: int, t0: float = 0.0) -> None:
         if interpolation not in ("hold", "linear"):
             raise ParameterRangeError(f"parameter interpolation = {interpolation!r} is not one of hold, linear")
-        meas = read_csv(path, n=n)
+        meas = read_measurement(path, n=n)
         if meas.F.shape[1] != r or meas.chi.shape[1] != m:
             raise FMUError(f"{path}: {meas.F.shape[1]} force and {meas.chi.shape[1]} chi columns, "
                            f"the FMU was built for {r} and {m}")

@@ -41,8 +41,9 @@ __all__ = ["SyncobsSlave", "MODEL_RESOURCE", "DATA_RESOURCE", "load_resource_mod
 MODEL_RESOURCE = "model.toml"
 """File in the FMU's resources holding the ``[system]`` table it was built for."""
 
-DATA_RESOURCE = "data.csv"
-"""File in the replay FMU's resources holding a measurement embedded at build time."""
+DATA_RESOURCE = "data"
+"""Stem of the file in the replay FMU's resources holding a measurement embedded at build time
+(``data.csv`` or ``data.mcap``)."""
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
@@ -62,8 +63,9 @@ def load_resource_model(resources: str | None) -> VibroImpactSystem:
 
 def embedded_data_file(resources: str | None) -> str:
     """Path of the measurement embedded in ``resources``, or ``""``."""
-    if resources and (Path(resources) / DATA_RESOURCE).is_file():
-        return str(Path(resources) / DATA_RESOURCE)
+    for suffix in (".csv", ".mcap"):
+        if resources and (Path(resources) / f"{DATA_RESOURCE}{suffix}").is_file():
+            return str(Path(resources) / f"{DATA_RESOURCE}{suffix}")
     return ""
 
 
