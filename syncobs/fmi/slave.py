@@ -86,6 +86,8 @@ class SyncobsSlave(Fmi2Slave):
         self._input_buffers: dict[str, tuple[str, int]] = {}
         self._input_slots: dict[str, tuple[np.ndarray, int]] = {}
         self._output_names: list[str] = []
+        self._output_position: dict[str, int] = {}
+        self._position_cache: dict[tuple, Any] = {}
         self._out = np.zeros(1)
 
     # -- variables -------------------------------------------------------------
@@ -103,6 +105,7 @@ class SyncobsSlave(Fmi2Slave):
             elif discrete:
                 kwargs["variability"] = Fmi2Variability.discrete
             if spec.causality == "output":
+                self._output_position[spec.name] = n_out
                 self._output_names.append(spec.name)
                 getter = self._output_getter(n_out)
                 setter = None
@@ -130,6 +133,29 @@ class SyncobsSlave(Fmi2Slave):
 
     def _output_getter(self, position: int):
         return lambda: self._out.item(position)
+
+    def _output_positions(self, vrs, kind) -> np.ndarray | None:
+        """Positions in the output array of a list of value references, if all are outputs of ``kind``."""
+        key = (kind, tuple(vrs))
+        positions = self._position_cache.get(key)
+        if positions is None:
+            names = [self.vars[vr].name if vr in self.vars else None for vr in vrs]
+            ok = all(n in self._output_position and self.specs[n].type == kind for n in names)
+            positions = np.array([self._output_position[n] for n in names], dtype=np.intp) if ok else False
+            self._position_cache[key] = positions
+        return None if positions is False else positions
+
+    def get_real(self, vrs):
+        positions = self._output_positions(vrs, "Real")
+        return super().get_real(vrs) if positions is None else self._out[positions].tolist()
+
+    def get_integer(self, vrs):
+        positions = self._output_positions(vrs, "Integer")
+        return super().get_integer(vrs) if positions is None else self._out[positions].astype(np.int64).tolist()
+
+    def get_boolean(self, vrs):
+        positions = self._output_positions(vrs, "Boolean")
+        return super().get_boolean(vrs) if positions is None else (self._out[positions] != 0.0).tolist()
 
     def bind_input(self, name: str, buffer: str, index: int) -> None:
         """Route input ``name`` to ``core.<buffer>[0, index]`` once the core exists."""

@@ -1,0 +1,106 @@
+"""Co-simulation benchmark (issue: orchestrator): paper_twin through three FMUs and the log.
+
+    .venv/bin/python benchmarks/bench_cosim.py [--stop 130] [--workdir /tmp/syncobs_bench]
+
+Reports, for the scenario ``paper_twin`` at 20 kHz:
+- wall time of the run (loop only, and with start-up), the real-time factor;
+- µs per step split into FMU calls, data movement and logging: the FMU calls are
+  timed by replaying the run's exact call sequence (same bound functions, same
+  arrays) on fresh instances without transfers or log; logging is the writer's
+  own clock; data movement is the rest of the loop;
+- peak memory (ru_maxrss) of the process;
+- the time to read the whole log back into numpy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import time
+from pathlib import Path
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--stop", type=float, default=130.0)
+    ap.add_argument("--workdir", type=Path, default=Path("/tmp/syncobs_bench"))
+    args = ap.parse_args()
+    args.workdir.mkdir(parents=True, exist_ok=True)
+    os.chdir(args.workdir)
+
+    from syncobs.cosim import load_scenario, run_scenario
+    from syncobs.cosim import master as master_mod
+    from syncobs.mcaplog import read_run
+
+    scenario = load_scenario("paper_twin").with_stop(args.stop).with_output(args.workdir / "paper_twin.mcap")
+    marks = {}
+
+    def progress(k, n):
+        marks.setdefault("first", (k, time.perf_counter()))
+        marks["last"] = (k, time.perf_counter())
+
+    t0 = time.perf_counter()
+    result = run_scenario(scenario, log=print, progress=progress, progress_every=10000)
+    total = time.perf_counter() - t0
+    (k0, ta), (k1, tb) = marks["first"], marks["last"]
+    loop_us = (tb - ta) / (k1 - k0) * 1e6
+    log_us = result.log_time / result.steps * 1e6
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+    # the FMU calls alone: the same plan, stepped without transfers and without the log
+    setup = master_mod._Setup(scenario, lambda line: None)
+    master_mod._instantiate(setup, scenario.start)
+
+    class _NullWriter:
+        def add_instance(self, *a):
+            pass
+
+        def add_error_topic(self, *a):
+            pass
+
+    plan = master_mod._Plan(setup, _NullWriter(), scenario.block_steps)
+    n_probe = min(200000, scenario.n_steps)
+    h = scenario.step
+    fetch, steps = plan.fetch, plan.steps
+    tc = time.perf_counter()
+    for k in range(n_probe):
+        row = k % plan.B
+        for f in fetch:
+            addr = f["base"] + row * f["row_bytes"]
+            if f["n_or"]:
+                f["get_real"](f["comp"], f["vr_or"], f["n_or"], addr)
+            if f["n_oi"]:
+                f["get_int"](f["comp"], f["vr_oi"], f["n_oi"], f["ints_out_ptr"])
+            if f["n_ob"]:
+                f["get_bool"](f["comp"], f["vr_ob"], f["n_ob"], f["bool_ptr"])
+            if f["n_ir"]:
+                f["set_real"](f["comp"], f["vr_ir"], f["n_ir"], addr + f["in_off"])
+            if f["n_ii"]:
+                f["set_int"](f["comp"], f["vr_ii"], f["n_ii"], f["ints_in_ptr"])
+            if f["n_ib"]:
+                f["set_bool"](f["comp"], f["vr_ib"], f["n_ib"], f["in_bool_ptr"])
+        for unit, do_step, comp in steps:
+            do_step(comp, scenario.start + k * h, h, 1)
+    fmu_us = (time.perf_counter() - tc) / n_probe * 1e6
+    for unit in setup.units.values():
+        unit.fmu.terminate()
+        unit.fmu.freeInstance()
+    plan.release()
+
+    tr = time.perf_counter()
+    run = read_run(scenario.output)
+    read_s = time.perf_counter() - tr
+    samples = sum(cols["t"].size * (len(cols) - 1) for cols in run.data.values())
+
+    print(f"paper_twin, {result.steps} steps of {h:g} s ({args.stop:g} s simulated), {result.ended}")
+    print(f"  wall: {total:.1f} s with start-up and measurement stage; loop {loop_us * result.steps / 1e6:.1f} s "
+          f"→ real-time factor {args.stop / (loop_us * result.steps / 1e6):.2f}")
+    print(f"  per step: {loop_us:.1f} µs = FMU calls {fmu_us:.1f} + data movement {loop_us - fmu_us - log_us:.1f} "
+          f"+ logging {log_us:.1f} (logging {100 * log_us / loop_us:.0f} % of the loop)")
+    print(f"  peak memory {peak_mb:.0f} MB; log {scenario.output.stat().st_size / 1e6:.0f} MB, read back "
+          f"({samples / 1e6:.1f} M samples) in {read_s:.2f} s")
+
+
+if __name__ == "__main__":
+    main()
