@@ -5,9 +5,10 @@
 Reports, for the scenario ``paper_twin`` at 20 kHz:
 - wall time of the run (loop only, and with start-up), the real-time factor;
 - µs per step split into FMU calls, data movement and logging: the FMU calls are
-  timed by replaying the run's exact call sequence (same bound functions, same
-  arrays) on fresh instances without transfers or log; logging is the writer's
-  own clock; data movement is the rest of the loop;
+  timed by replaying the run's call sequence (same bound functions, same arrays,
+  discrete inputs set on 2 % of the steps as the master does when they change)
+  on fresh instances without transfers or log; logging is the writer's own
+  clock; data movement is the rest of the loop;
 - peak memory (ru_maxrss) of the process;
 - the time to read the whole log back into numpy.
 """
@@ -76,9 +77,9 @@ def main() -> None:
                 f["get_bool"](f["comp"], f["vr_ob"], f["n_ob"], f["bool_ptr"])
             if f["n_ir"]:
                 f["set_real"](f["comp"], f["vr_ir"], f["n_ir"], addr + f["in_off"])
-            if f["n_ii"]:
+            if f["n_ii"] and k % 50 == 0:  # discrete inputs are set only when they change (~2 % of steps)
                 f["set_int"](f["comp"], f["vr_ii"], f["n_ii"], f["ints_in_ptr"])
-            if f["n_ib"]:
+            if f["n_ib"] and k % 50 == 0:
                 f["set_bool"](f["comp"], f["vr_ib"], f["n_ib"], f["in_bool_ptr"])
         for unit, do_step, comp in steps:
             do_step(comp, scenario.start + k * h, h, 1)

@@ -1,7 +1,5 @@
 """``python -m syncobs`` runs the ``syncobs`` command."""
 
-import sys
+from .cli import console
 
-from .cli import main
-
-sys.exit(main())
+console()

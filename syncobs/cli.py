@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -138,7 +139,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; returns the exit status."""
+    """Entry point; returns the exit status (the console script leaves through :func:`console`)."""
     args = _parser().parse_args(argv)
     if getattr(args, "jump", None) is None:
         args.jump = ["K", "none"]
@@ -150,3 +151,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("syncobs: interrupted", file=sys.stderr)
         return 130
+
+
+def console() -> None:
+    """The console script: :func:`main`, then exit without the interpreter's teardown when
+    FMUs were loaded (pythonfmu 0.7's library teardown can abort a process at exit)."""
+    code = main()
+    if "pythonfmu" in sys.modules:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)

@@ -487,33 +487,55 @@ class _Plan:
                                    self.setup.units[d].block, np.array([c[1] for c in cols])))
 
     def loop(self, n_steps: int, h: float, t0: float, progress, progress_every: int) -> int:
-        fetch, transfers, steps, B = self.fetch, self.transfers, self.steps, self.B
-        by_source = [[tr for tr in transfers if tr[0] == i] for i in range(len(fetch))]
-        consumers = [f for f in fetch if f["n_ir"] or f["n_ii"] or f["n_ib"]]
+        """Step the co-simulation; the per-step work is a handful of ctypes calls and scalar copies."""
+        B = self.B
+        sources = []
+        for i, f in enumerate(self.fetch):
+            discrete = [(f["unit"].block, f["int_cols"].start + j, f["ints_out"], j)
+                        for j in range(f["n_oi"] + f["n_ob"])]
+            moves = [(sb, int(sc), db, int(dc)) for src, sb, scols, db, dcols in self.transfers if src == i
+                     for sc, dc in zip(scols, dcols)]
+            sources.append((f["unit"], f["comp"], f["base"], f["row_bytes"], f["get_real"], f["vr_or"], f["n_or"],
+                            f["get_int"], f["vr_oi"], f["n_oi"], f["ints_out_ptr"], f["get_bool"], f["vr_ob"],
+                            f["n_ob"], f["bool_ptr"], discrete, moves))
+        sinks = []
+        for f in self.fetch:
+            if f["n_ir"] or f["n_ii"] or f["n_ib"]:
+                ins = [(f["ints_in"], j, f["unit"].block, int(c)) for j, c in enumerate(f["in_int_cols"])]
+                sinks.append((f["unit"], f["comp"], f["base"] + f["in_off"], f["row_bytes"], f["set_real"], f["vr_ir"],
+                              f["n_ir"], ins, f["set_int"], f["vr_ii"], f["n_ii"], f["ints_in_ptr"], f["set_bool"],
+                              f["vr_ib"], f["n_ib"], f["in_bool_ptr"]))
+        steps = self.steps
         for k in range(n_steps + 1):
             row = k - self.block_start
-            for i, f in enumerate(fetch):
-                addr = f["base"] + row * f["row_bytes"]
-                if f["n_or"] and f["get_real"](f["comp"], f["vr_or"], f["n_or"], addr) > 1:
-                    self._failed(f["unit"], "fmi2GetReal")
-                if f["n_oi"] and f["get_int"](f["comp"], f["vr_oi"], f["n_oi"], f["ints_out_ptr"]) > 1:
-                    self._failed(f["unit"], "fmi2GetInteger")
-                if f["n_ob"] and f["get_bool"](f["comp"], f["vr_ob"], f["n_ob"], f["bool_ptr"]) > 1:
-                    self._failed(f["unit"], "fmi2GetBoolean")
-                if f["n_oi"] or f["n_ob"]:
-                    f["unit"].block[row, f["int_cols"]] = f["ints_out"][:f["n_oi"] + f["n_ob"]]
-                for _, sblock, scols, dblock, dcols in by_source[i]:
-                    dblock[row, dcols] = sblock[row, scols]
-            for f in consumers:
-                addr = f["base"] + row * f["row_bytes"]
-                if f["n_ir"] and f["set_real"](f["comp"], f["vr_ir"], f["n_ir"], addr + f["in_off"]) > 1:
-                    self._failed(f["unit"], "fmi2SetReal")
-                if f["n_ii"] or f["n_ib"]:
-                    f["ints_in"][:f["n_ii"] + f["n_ib"]] = f["unit"].block[row, f["in_int_cols"]]
-                    if f["n_ii"] and f["set_int"](f["comp"], f["vr_ii"], f["n_ii"], f["ints_in_ptr"]) > 1:
-                        self._failed(f["unit"], "fmi2SetInteger")
-                    if f["n_ib"] and f["set_bool"](f["comp"], f["vr_ib"], f["n_ib"], f["in_bool_ptr"]) > 1:
-                        self._failed(f["unit"], "fmi2SetBoolean")
+            for (unit, comp, base, rb, get_real, vr_or, n_or, get_int, vr_oi, n_oi, p_oi, get_bool, vr_ob, n_ob,
+                 p_ob, discrete, moves) in sources:
+                if n_or and get_real(comp, vr_or, n_or, base + row * rb) > 1:
+                    self._failed(unit, "fmi2GetReal")
+                if n_oi and get_int(comp, vr_oi, n_oi, p_oi) > 1:
+                    self._failed(unit, "fmi2GetInteger")
+                if n_ob and get_bool(comp, vr_ob, n_ob, p_ob) > 1:
+                    self._failed(unit, "fmi2GetBoolean")
+                for block, col, ints, j in discrete:
+                    block[row, col] = ints[j]
+                for sblock, sc, dblock, dc in moves:
+                    dblock[row, dc] = sblock[row, sc]
+            for (unit, comp, base, rb, set_real, vr_ir, n_ir, ins, set_int, vr_ii, n_ii, p_ii, set_bool, vr_ib, n_ib,
+                 p_ib) in sinks:
+                if n_ir and set_real(comp, vr_ir, n_ir, base + row * rb) > 1:
+                    self._failed(unit, "fmi2SetReal")
+                if ins:  # discrete inputs: set only when one changed (the FMU holds the last value set)
+                    changed = k == 0
+                    for ints, j, block, col in ins:
+                        value = int(block[row, col])
+                        if ints[j] != value:
+                            ints[j] = value
+                            changed = True
+                    if changed:
+                        if n_ii and set_int(comp, vr_ii, n_ii, p_ii) > 1:
+                            self._failed(unit, "fmi2SetInteger")
+                        if n_ib and set_bool(comp, vr_ib, n_ib, p_ib) > 1:
+                            self._failed(unit, "fmi2SetBoolean")
             self.rows = row + 1
             if self.rows == B:
                 self.flush()

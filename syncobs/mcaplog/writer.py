@@ -2,7 +2,8 @@
 
 - log_time = publish_time = simulated time in integer nanoseconds, from the step counter;
 - ``/<instance>/block``: full-rate, lossless blocks (``syncobs.Block``);
-- ``/<instance>/view``: per-sample messages decimated to at most ``view_rate`` Hz;
+- ``/<instance>/view``: per-sample messages decimated to at most ``view_rate`` Hz (written
+  at the end, after the blocks, so that the full-rate data fill chunks of their own);
 - ``/error/<instance>``: ‖q̂ − q‖₂ and ‖û − u‖₂ of an estimate against the measurement, at the view rate;
 - metadata record ``syncobs`` (scenario, step, stop time, versions, FMU GUIDs, how the run ended);
 - attachments: the scenario file and each FMU's modelDescription.xml.
@@ -80,6 +81,7 @@ class RunWriter:
         self._instances: dict[str, _Instance] = {}
         self._errors: dict[str, _ErrorChannel] = {}
         self._closed = False
+        self._pending: list[tuple[int, int, bytes, np.ndarray]] = []
         self.bytes_logged = 0
         self.seconds = 0.0
 
@@ -134,12 +136,16 @@ class RunWriter:
         self.seconds += time.perf_counter() - started
 
     def _write_samples(self, channel: int, encoder: SampleEncoder, t: np.ndarray, values: np.ndarray) -> None:
-        blob = encoder.encode(t, values)
-        size = encoder.size
+        # Per-sample messages wait until the end: the block topics then sit in chunks of their
+        # own, which a reader of the full-rate data skips the views' chunks for.
+        self._pending.append((channel, encoder.size, encoder.encode(t, values), t.copy()))
+
+    def _flush_samples(self) -> None:
         add = self._writer.add_message
-        for i, ti in enumerate(t.tolist()):
-            ns = int(round(ti * 1e9))
-            add(channel, log_time=ns, data=blob[i * size:(i + 1) * size], publish_time=ns)
+        for channel, size, blob, t in self._pending:
+            for i, ns in enumerate(np.rint(t * 1e9).astype(np.int64).tolist()):
+                add(channel, log_time=ns, data=blob[i * size:(i + 1) * size], publish_time=ns)
+        self._pending = []
 
     def attach(self, name: str, data: bytes, media_type: str = "application/octet-stream") -> None:
         """An attachment (the scenario file, a modelDescription.xml)."""
@@ -151,7 +157,10 @@ class RunWriter:
         if self._closed:
             return
         self._closed = True
+        started = time.perf_counter()
         try:
+            self._flush_samples()
+            self.seconds += time.perf_counter() - started
             self._writer.add_metadata(METADATA_NAME, {k: str(v) for k, v in metadata.items()})
             self._writer.finish()
         finally:
