@@ -81,7 +81,7 @@ def main() -> None:
                 f["set_int"](f["comp"], f["vr_ii"], f["n_ii"], f["ints_in_ptr"])
             if f["n_ib"] and k % 50 == 0:
                 f["set_bool"](f["comp"], f["vr_ib"], f["n_ib"], f["in_bool_ptr"])
-        for unit, do_step, comp in steps:
+        for _, do_step, comp in steps:
             do_step(comp, scenario.start + k * h, h, 1)
     fmu_us = (time.perf_counter() - tc) / n_probe * 1e6
     for unit in setup.units.values():

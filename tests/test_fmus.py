@@ -11,7 +11,7 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from syncobs import CompliantPlant, Measurement, RigidPlant, SyncObserver, VibroImpactSystem, paper_2dof, write_csv
+from syncobs import CompliantPlant, Measurement, RigidPlant, SyncObserver, VibroImpactSystem, write_csv
 from syncobs.fmi.build import build_fmus, interface_markdown
 
 from fmu_driver import Driver

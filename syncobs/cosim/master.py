@@ -449,7 +449,9 @@ class _Plan:
                 f.argtypes = argtypes
                 f.restype = ctypes.c_int
                 fns[fname] = f
-            vr = lambda names: _ctype_array(ctypes.c_uint, [unit.variables[n].valueReference for n in names])  # noqa: E731
+            def vr(names, unit=unit):
+                return _ctype_array(ctypes.c_uint, [unit.variables[n].valueReference for n in names])
+
             block = unit.block
             row_bytes = block.strides[0]
             base = block.ctypes.data

@@ -271,7 +271,7 @@ class ReplayCore:
         k = int(math.floor(pos + 1e-9))
         k = min(max(k, 0), len(meas) - 1)
         frac = pos - k
-        r, m, n = self.r, self.m, self.n
+        r, m = self.r, self.m
         if self.interpolation == "linear" and k + 1 < len(meas) and frac > 1e-9:
             reals = (1.0 - frac) * self._reals[k] + frac * self._reals[k + 1]
         else:
