@@ -3,7 +3,9 @@
 - ``syncobs twin``: the paper's comparison as a twin experiment (offline engine);
 - ``syncobs run SCENARIO``: a co-simulation of FMUs from a scenario file, logged to MCAP;
 - ``syncobs info RUN.mcap``: what a run log holds;
-- ``syncobs export-ssp SCENARIO``: the scenario as an SSP file.
+- ``syncobs export-ssp SCENARIO``: the scenario as an SSP file;
+- ``syncobs report RUN.mcap``: table, figures and metrics.json of a run;
+- ``syncobs compare A.mcap B.mcap …``: one table for several runs.
 """
 
 from __future__ import annotations
@@ -108,6 +110,21 @@ def _export_ssp(args: argparse.Namespace) -> int:
     return 0
 
 
+def _report(args: argparse.Namespace) -> int:
+    from .report import make_report
+
+    out = make_report(args.run, args.out, args.window)
+    print(f"report written to {out}/ (report.html, report.md, metrics.json, PNG figures)")
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from .report import compare_runs
+
+    print(compare_runs(args.runs))
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="syncobs", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -135,6 +152,15 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("scenario")
     e.add_argument("--out", help="the .ssp file (default: next to the scenario's output)")
     e.set_defaults(func=_export_ssp)
+    rp = sub.add_parser("report", help="the comparison report of a run: table, figures, metrics.json")
+    rp.add_argument("run", help="an MCAP file with a measurement and at least one estimate")
+    rp.add_argument("--window", help="time window of the time-series figures, start:stop in s (default: 5 s "
+                                     "in the middle)")
+    rp.add_argument("--out", help="the report folder (default: <run>_report next to the run)")
+    rp.set_defaults(func=_report)
+    cp = sub.add_parser("compare", help="one table of the figures of several runs")
+    cp.add_argument("runs", nargs="+", help="MCAP files")
+    cp.set_defaults(func=_compare)
     return p
 
 

@@ -76,7 +76,7 @@ def euclidean_errors(q_hat, u_hat, q, u) -> tuple[np.ndarray, np.ndarray]:
 
 def energy_norm(system: VibroImpactSystem, dq: np.ndarray, du: np.ndarray) -> np.ndarray:
     """``√(duᵀ M du + dqᵀ K dq)`` per sample, √J; dq, du of shape (N, n)."""
-    e = np.einsum("ki,ij,kj->k", du, system.M, du) + np.einsum("ki,ij,kj->k", dq, system.K, dq)
+    e = ((du @ system.M) * du).sum(axis=1) + ((dq @ system.K) * dq).sum(axis=1)
     return np.sqrt(np.clip(e, 0.0, None))
 
 
@@ -108,13 +108,11 @@ def reset_map(system: VibroImpactSystem, q: np.ndarray, u: np.ndarray,
         return out
     M_inv_W = np.linalg.solve(system.M, system.W)
     G = system.W.T @ M_inv_W
-    masks, inverse = np.unique(near, axis=0, return_inverse=True)
-    inverse = inverse.reshape(-1)
-    for j, mask in enumerate(masks):
-        if not mask.any():
-            continue
-        rows = inverse == j
-        A = np.flatnonzero(mask)
+    hit = np.flatnonzero(near.any(axis=1))
+    codes = near[hit] @ (1 << np.arange(system.m, dtype=np.int64))  # one integer per set of closing contacts
+    for code in np.unique(codes):
+        rows = hit[codes == code]
+        A = np.flatnonzero((int(code) >> np.arange(system.m)) & 1)
         dgam = -(1.0 + system.restitution[A]) * gam[np.ix_(rows, A)]
         impulse = np.linalg.solve(G[np.ix_(A, A)], dgam.T).T
         out[rows] += impulse @ M_inv_W[:, A].T
@@ -154,12 +152,14 @@ class ErrorSummary:
     e_pf: float
 
 
-def summarize(system: VibroImpactSystem, q_hat, u_hat, q, u, window: float = DEFAULT_IMPACT_WINDOW) -> ErrorSummary:
-    """All scalar measures of an estimate, in %."""
+def summarize(system: VibroImpactSystem, q_hat, u_hat, q, u, window: float = DEFAULT_IMPACT_WINDOW,
+              d: np.ndarray | None = None) -> ErrorSummary:
+    """All scalar measures of an estimate, in %; ``d`` is the peaking-free error if already computed."""
     e_q, e_u = paper_errors(q_hat, u_hat, q, u)
     q_hat, u_hat, q, u = _pair(q_hat, u_hat, q, u)
     scale = float(np.max(energy_norm(system, q, u)))
     plain = energy_norm(system, q_hat - q, u_hat - u)
-    d = peaking_free_error(system, q_hat, u_hat, q, u, window)
+    if d is None:
+        d = peaking_free_error(system, q_hat, u_hat, q, u, window)
     return ErrorSummary(e_q=e_q, e_u=e_u, e_E=100.0 * float(np.mean(plain)) / scale,
                         e_pf=100.0 * float(np.mean(d)) / scale)

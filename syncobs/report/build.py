@@ -1,0 +1,103 @@
+"""``syncobs report``: a report folder for one run, and ``syncobs compare`` for several.
+
+The folder holds ``report.md`` and ``report.html`` (the table and the figures,
+embedded in the HTML), the PNG figures and ``metrics.json`` (stable keys, see
+the README).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from pathlib import Path
+
+from ..mcaplog import read_run
+from .analysis import Comparison, analyse
+from .figures import make_figures
+
+__all__ = ["make_report", "compare_runs", "parse_window"]
+
+_CAPTIONS = {
+    "states": "Measurement, estimates and F over the window (the paper's Fig. 4).",
+    "errors": "Euclidean position and velocity errors, and the peaking-free measure (Fig. 5).",
+    "collision": "The observer's position jump against the measured kink at a collision (Fig. 6).",
+    "g_pre": "Pre-jump contact distance g_pre at every detected collision.",
+    "distributions": "Distributions of the errors over the whole run.",
+}
+
+
+def parse_window(text: str | None, comp: Comparison) -> tuple[float, float]:
+    """``"40:45"`` → (40.0, 45.0); default: 5 s in the middle of the run (or all of a shorter one)."""
+    t0, t1 = float(comp.t[0]), float(comp.t[-1])
+    if text is None:
+        mid = 0.5 * (t0 + t1)
+        return (max(t0, mid - 2.5), min(t1, mid + 2.5))
+    try:
+        a, b = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise ValueError(f"--window {text!r}: give start:stop in seconds, e.g. 40:45") from None
+    if not b > a:
+        raise ValueError(f"--window {text!r}: stop must be after start")
+    return a, b
+
+
+def _table_rows(metrics: dict) -> list[list[str]]:
+    rows = []
+    for name, e in metrics["estimates"].items():
+        g = e.get("g_pre_m")
+        rows.append([name, f"{e['e_q_percent']:.2f}", f"{e['e_u_percent']:.2f}", f"{e['e_E_percent']:.2f}",
+                     f"{e['e_pf_percent']:.2f}", str(e.get("impacts", "–")),
+                     "–" if not g or g["median_abs"] is None else f"{g['median_abs'] * 1e6:.1f}",
+                     "–" if e["time_to_synchronize_s"] is None else f"{e['time_to_synchronize_s']:.2f}"])
+    return rows
+
+
+_HEADER = ["estimate", "e_q [%]", "e_u [%]", "e_E [%]", "peaking-free [%]", "impacts", "median |g_pre| [µm]",
+           "sync after [s]"]
+
+
+def make_report(run_path: str | Path, out: str | Path | None = None, window: str | None = None) -> Path:
+    """Write the report folder of a run; returns the folder."""
+    run = read_run(run_path)
+    comp = analyse(run)
+    win = parse_window(window, comp)
+    out = Path(out) if out is not None else Path(run_path).with_suffix("").with_name(Path(run_path).stem + "_report")
+    out.mkdir(parents=True, exist_ok=True)
+    metrics = comp.metrics()
+    metrics["window_s"] = list(win)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    figures = make_figures(comp, out, win)
+    rows = _table_rows(metrics)
+    title = f"syncobs report — {comp.scenario}"
+    intro = (f"Run `{Path(run_path).name}`: {metrics['samples']} samples of {comp.step:g} s "
+             f"({metrics['duration_s']:g} s), {metrics['collisions']} detected collisions; estimates against "
+             f"`{comp.measurement}`. e_q, e_u: 100 · mean ‖x̂ − x‖₂ / max ‖x‖₂ (DESIGN §6); e_E: the same in "
+             "the energy norm; peaking-free: with impact-mirrored states.")
+    md = [f"# {title}", "", intro, "", "| " + " | ".join(_HEADER) + " |", "|" + "---|" * len(_HEADER)]
+    md += ["| " + " | ".join(r) + " |" for r in rows]
+    for name, path in figures.items():
+        md += ["", f"![{name}]({path.name})", "", f"*{_CAPTIONS[name]}*"]
+    (out / "report.md").write_text("\n".join(md) + "\n", encoding="utf-8")
+    body = [f"<h1>{html.escape(title)}</h1>", f"<p>{html.escape(intro)}</p>", "<table border='1' cellpadding='4'>",
+            "<tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in _HEADER) + "</tr>"]
+    body += ["<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows]
+    body.append("</table>")
+    for name, path in figures.items():
+        data = base64.b64encode(path.read_bytes()).decode()
+        body.append(f"<figure><img alt='{name}' src='data:image/png;base64,{data}'/>"
+                    f"<figcaption>{html.escape(_CAPTIONS[name])}</figcaption></figure>")
+    (out / "report.html").write_text("<!doctype html><html><head><meta charset='utf-8'><title>"
+                                     + html.escape(title) + "</title></head><body>" + "\n".join(body)
+                                     + "</body></html>\n", encoding="utf-8")
+    return out
+
+
+def compare_runs(paths: list[str | Path]) -> str:
+    """One table of the figures of several runs."""
+    lines = ["| run | " + " | ".join(_HEADER) + " |", "|" + "---|" * (len(_HEADER) + 1)]
+    for path in paths:
+        metrics = analyse(read_run(path)).metrics()
+        for row in _table_rows(metrics):
+            lines.append(f"| {Path(path).name} | " + " | ".join(row) + " |")
+    return "\n".join(lines)

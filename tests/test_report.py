@@ -1,0 +1,102 @@
+"""The comparison report (`syncobs report`, `syncobs compare`): metrics by hand, the report
+folder on a short paper_twin run, and refusal of a run without a measurement."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+from syncobs.cli import main
+from syncobs.cosim import load_scenario, run_scenario
+from syncobs.cosim.scenario import parse_scenario
+from syncobs.mcaplog import read_run
+from syncobs.report import ReportError, analyse, make_report
+from syncobs.report.analysis import collision_g_pre, time_to_synchronize
+
+METRIC_KEYS = {"scenario", "measurement", "samples", "duration_s", "step_s", "collisions", "estimates", "window_s"}
+ESTIMATE_KEYS = {"e_q_percent", "e_u_percent", "e_E_percent", "e_pf_percent", "time_to_synchronize_s"}
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("report")
+    old = os.getcwd()
+    os.chdir(d)
+    out = {}
+    for name, stop in (("paper_twin", 2.0), ("sync_demo", 3.0)):
+        sc = load_scenario(name).with_stop(stop).with_output(d / f"{name}.mcap")
+        assert run_scenario(sc).ok
+        out[name] = d / f"{name}.mcap"
+    doc = {"name": "no_measurement", "step": 5e-5, "stop": 0.01, "output": str(d / "plain.mcap"),
+           "instances": {"plant": {"fmu": "ImpactPlant"}}}
+    assert run_scenario(parse_scenario(doc)).ok
+    out["plain"] = d / "plain.mcap"
+    yield out
+    os.chdir(old)
+
+
+def test_time_to_synchronize_by_hand():
+    t = np.arange(4000) * 1e-3  # 4 s, windows of 0.5 s
+    d = np.where(t < 1.2, 1.0, 1e-3)
+    # window means: 1, 1, (0.3·1 + 0.2·1e-3)/0.5 ≈ 0.6, then 1e-3; level 1e-3 → first window ≤ 2e-3 starts at 1.5 s
+    assert time_to_synchronize(t, d) == pytest.approx(1.5)
+    assert time_to_synchronize(t, np.full(t.size, 0.2)) == 0.0
+    assert time_to_synchronize(t[:100], d[:100]) is None
+
+
+def test_collision_g_pre_from_logged_outputs(runs):
+    run = read_run(runs["sync_demo"])
+    t_c, g_pre = collision_g_pre(run, "observer")
+    edges = np.flatnonzero(np.diff(run["observer"]["chi[1]"]) > 0) + 1
+    np.testing.assert_array_equal(t_c, run["observer"]["t"][edges])  # the sample of each rising edge
+    assert g_pre.size == edges.size > 3
+    assert abs(g_pre[0]) > 1e-4 and np.all(np.abs(g_pre[-3:]) < 1e-5)  # wrong start, then synchronized
+
+
+def test_report_folder_on_a_short_paper_twin(runs, tmp_path):
+    out = make_report(runs["paper_twin"], tmp_path / "rep", window="0.5:1.5")
+    for name in ("states", "errors", "collision", "g_pre", "distributions"):
+        png = out / f"{name}.png"
+        assert png.stat().st_size > 10_000, name
+        pixels = imread(png)
+        assert pixels.std() > 0.02, f"{name} looks blank"
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert METRIC_KEYS <= set(metrics)
+    assert set(metrics["estimates"]) == {"observer", "simulation"}
+    for entry in metrics["estimates"].values():
+        assert ESTIMATE_KEYS <= set(entry)
+    obs = metrics["estimates"]["observer"]
+    assert obs["impacts"] == metrics["collisions"] > 0
+    assert obs["e_q_percent"] < metrics["estimates"]["simulation"]["e_q_percent"]
+    html = (out / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == 5
+    md = (out / "report.md").read_text()
+    assert "| observer |" in md and "![states](states.png)" in md
+    # the table's figures are those of the run's own comparison
+    comp = analyse(read_run(runs["paper_twin"]))
+    assert obs["e_q_percent"] == pytest.approx(comp.estimates["observer"].summary["e_q_percent"])
+
+
+def test_sync_demo_report_times_the_synchronization(runs, tmp_path):
+    out = make_report(runs["sync_demo"], tmp_path / "rep")
+    metrics = json.loads((out / "metrics.json").read_text())
+    t_sync = metrics["estimates"]["observer"]["time_to_synchronize_s"]
+    assert t_sync is not None and 0.0 < t_sync < 3.0
+
+
+def test_run_without_measurement_is_refused(runs, tmp_path, capsys):
+    with pytest.raises(ReportError, match="no measurement to compare with"):
+        make_report(runs["plain"], tmp_path / "x")
+    assert main(["report", str(runs["plain"])]) == 2
+    assert "no measurement to compare with" in capsys.readouterr().err
+
+
+def test_cli_report_and_compare(runs, tmp_path, capsys):
+    assert main(["report", str(runs["paper_twin"]), "--window", "0:1", "--out", str(tmp_path / "r")]) == 0
+    assert (tmp_path / "r" / "report.html").is_file()
+    assert main(["compare", str(runs["paper_twin"]), str(runs["sync_demo"])]) == 0
+    out = capsys.readouterr().out
+    assert "| paper_twin.mcap | observer |" in out and "| sync_demo.mcap | observer |" in out
+    assert main(["report", str(runs["paper_twin"]), "--window", "5:1"]) == 2
