@@ -26,6 +26,13 @@ def _style(name: str, i: int) -> dict:
     return {"color": _CYCLE[i % len(_CYCLE)], "linestyle": "--", "linewidth": 1.1, "label": name}
 
 
+def _save(plt, fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def make_figures(comp: Comparison, out: Path, window: tuple[float, float]) -> dict[str, Path]:
     """Write the PNG figures into ``out``; returns figure name → path."""
     plt = _pyplot()
@@ -52,10 +59,7 @@ def make_figures(comp: Comparison, out: Path, window: tuple[float, float]) -> di
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("t [s]")
     fig.suptitle("States: measurement and estimates (cf. the paper's Fig. 4)")
-    fig.tight_layout()
-    paths["states"] = out / "states.png"
-    fig.savefig(paths["states"], dpi=110)
-    plt.close(fig)
+    paths["states"] = _save(plt, fig, out / "states.png")
 
     # Fig. 5: Euclidean errors with the peaking-free measure overlaid
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
@@ -71,10 +75,7 @@ def make_figures(comp: Comparison, out: Path, window: tuple[float, float]) -> di
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("t [s]")
     fig.suptitle("Estimation errors (cf. Fig. 5); bottom: the peaking-free measure")
-    fig.tight_layout()
-    paths["errors"] = out / "errors.png"
-    fig.savefig(paths["errors"], dpi=110)
-    plt.close(fig)
+    paths["errors"] = _save(plt, fig, out / "errors.png")
 
     # Fig. 6: close-up at one collision in the window (the observer's position jump against the kink)
     obs = [e for e in comp.estimates.values() if e.is_observer and e.t_collisions is not None
@@ -93,10 +94,7 @@ def make_figures(comp: Comparison, out: Path, window: tuple[float, float]) -> di
         ax.set_ylabel(f"q{comp.q.shape[1]} [m]")
         ax.legend(fontsize=8)
         ax.set_title(f"Close-up at the collision at t = {tc:.4f} s (cf. Fig. 6)")
-        fig.tight_layout()
-        paths["collision"] = out / "collision.png"
-        fig.savefig(paths["collision"], dpi=110)
-        plt.close(fig)
+        paths["collision"] = _save(plt, fig, out / "collision.png")
 
     # g_pre against time
     if obs:
@@ -109,10 +107,7 @@ def make_figures(comp: Comparison, out: Path, window: tuple[float, float]) -> di
         ax.set_ylabel("g_pre [mm]")
         ax.set_title("Pre-jump contact distance at each detected collision (0 when synchronized)")
         ax.legend(fontsize=8)
-        fig.tight_layout()
-        paths["g_pre"] = out / "g_pre.png"
-        fig.savefig(paths["g_pre"], dpi=110)
-        plt.close(fig)
+        paths["g_pre"] = _save(plt, fig, out / "g_pre.png")
 
     # error distributions
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.5))
@@ -125,8 +120,5 @@ def make_figures(comp: Comparison, out: Path, window: tuple[float, float]) -> di
     axes[0].set_ylabel("density")
     axes[0].legend(fontsize=8)
     fig.suptitle("Error distributions over the whole run")
-    fig.tight_layout()
-    paths["distributions"] = out / "distributions.png"
-    fig.savefig(paths["distributions"], dpi=110)
-    plt.close(fig)
+    paths["distributions"] = _save(plt, fig, out / "distributions.png")
     return paths
