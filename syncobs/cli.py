@@ -5,7 +5,8 @@
 - ``syncobs info RUN.mcap``: what a run log holds;
 - ``syncobs export-ssp SCENARIO``: the scenario as an SSP file;
 - ``syncobs report RUN.mcap``: table, figures and metrics.json of a run;
-- ``syncobs compare A.mcap B.mcap …``: one table for several runs.
+- ``syncobs compare A.mcap B.mcap …``: one table for several runs;
+- ``syncobs sweep SWEEP.toml``: a robustness study over the twin experiment.
 """
 
 from __future__ import annotations
@@ -125,6 +126,27 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    import dataclasses
+    from pathlib import Path
+
+    from .sweep import load_sweep, run_sweep, summarize_results
+
+    sweep = load_sweep(args.sweep)
+    if args.samples is not None:
+        if args.samples < 1:
+            raise ValueError(f"--samples {args.samples}: must be ≥ 1")
+        sweep = dataclasses.replace(sweep, samples=args.samples)
+    if args.fmu:
+        sweep = dataclasses.replace(sweep, fmu=True)
+    out = Path(args.out) if args.out else Path("runs") / f"sweep_{sweep.name}"
+    rows = run_sweep(sweep, out / "results.csv", workers=args.workers, scheduler=args.scheduler,
+                     resume=args.resume, progress=_Progress())
+    summarize_results(sweep, rows, out)
+    print(f"{sweep.name}: {len(rows)} samples → {out}/results.csv, summary.json, sweep_report.md and plots")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="syncobs", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -161,6 +183,15 @@ def _parser() -> argparse.ArgumentParser:
     cp = sub.add_parser("compare", help="one table of the figures of several runs")
     cp.add_argument("runs", nargs="+", help="MCAP files")
     cp.set_defaults(func=_compare)
+    sw = sub.add_parser("sweep", help="Monte Carlo / grid robustness study over the twin experiment")
+    sw.add_argument("sweep", help="a sweep file (TOML), e.g. scenarios/sweeps/stiffness_mismatch.toml")
+    sw.add_argument("--samples", type=int, help="override the number of samples")
+    sw.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    sw.add_argument("--scheduler", help="address of a dask.distributed scheduler to run on instead")
+    sw.add_argument("--resume", action="store_true", help="continue an interrupted sweep in the same folder")
+    sw.add_argument("--fmu", action="store_true", help="run each sample through the FMU co-simulation")
+    sw.add_argument("--out", help="output folder (default: runs/sweep_<name>)")
+    sw.set_defaults(func=_sweep)
     return p
 
 

@@ -46,6 +46,21 @@ def inverse_highpass(y: np.ndarray, cutoff: float, h: float) -> np.ndarray:
     return lfilter([1.0, -a], [1.0, -1.0], y, axis=0)
 
 
+def _jitter_edges(chi: np.ndarray, max_shift: int, rng: np.random.Generator) -> np.ndarray:
+    """Delay each rising edge of χ by a random 0 … max_shift samples (the contact is seen later)."""
+    out = chi.copy()
+    for i in range(chi.shape[1]):
+        c = chi[:, i]
+        edges = np.flatnonzero((c[1:] == 1) & (c[:-1] == 0)) + 1
+        shifts = rng.integers(0, max_shift + 1, edges.size)
+        for k, s in zip(edges, shifts):
+            end = k
+            while end < c.size and c[end] == 1:
+                end += 1
+            out[k:min(k + s, end), i] = 0
+    return out
+
+
 @dataclass(frozen=True)
 class SensorModel:
     """How the real system is measured.
@@ -56,32 +71,41 @@ class SensorModel:
         χ = 1 while ``g ≤ chi_threshold``, m (0: contact detected while the stop is compressed).
     chi_delay : float
         Detection delay of χ, s (rounded to whole samples, ≥ 0).
+    chi_jitter : float
+        Extra delay of each detected collision, uniform in [0, chi_jitter] s (whole samples).
     noise_q, noise_u, noise_F : float
         Standard deviations of white noise on q (m), u (m/s) and F (N).
     force_highpass : float
         Cut-off of the DAQ's first-order high-pass on F, Hz (0: none).
     force_highpass_inverse : float
         Cut-off assumed when inverting that high-pass, Hz (0: not inverted).
+    force_gain_error : float
+        Relative error of the force sensor's gain: the measured F is (1 + error) F.
     seed : int
         Seed of the noise.
     """
 
     chi_threshold: float = 0.0
     chi_delay: float = 0.0
+    chi_jitter: float = 0.0
     noise_q: float = 0.0
     noise_u: float = 0.0
     noise_F: float = 0.0
     force_highpass: float = 0.0
     force_highpass_inverse: float = 0.0
+    force_gain_error: float = 0.0
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name in ("chi_delay", "noise_q", "noise_u", "noise_F", "force_highpass", "force_highpass_inverse"):
+        for name in ("chi_delay", "chi_jitter", "noise_q", "noise_u", "noise_F", "force_highpass",
+                     "force_highpass_inverse"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ParameterRangeError(f"{name} = {value} must be finite and ≥ 0")
         if not math.isfinite(self.chi_threshold):
             raise ParameterRangeError(f"chi_threshold = {self.chi_threshold} must be finite")
+        if not (math.isfinite(self.force_gain_error) and self.force_gain_error > -1.0):
+            raise ParameterRangeError(f"force_gain_error = {self.force_gain_error} must be finite and > -1")
 
     def measure(self, real: Trajectory) -> Measurement:
         """The measurement of a trajectory of the real system (same samples)."""
@@ -91,12 +115,17 @@ class SensorModel:
         delay = int(round(self.chi_delay / h))
         if delay > 0:
             chi = np.vstack([np.zeros((min(delay, len(real)), chi.shape[1]), dtype=np.int8), chi[:-delay]])
+        jitter = int(round(self.chi_jitter / h))
+        if jitter > 0:
+            chi = _jitter_edges(chi, jitter, rng)
         F = real.F.copy()
         if self.force_highpass > 0.0:
             F = highpass(F, self.force_highpass, h)
             if self.force_highpass_inverse > 0.0:
                 F = inverse_highpass(F, self.force_highpass_inverse, h)
         q, u = real.q.copy(), real.u.copy()
+        if self.force_gain_error:
+            F = (1.0 + self.force_gain_error) * F
         if self.noise_F > 0.0:
             F = F + rng.normal(0.0, self.noise_F, F.shape)
         if self.noise_q > 0.0:

@@ -1,0 +1,415 @@
+"""Robustness studies: Monte Carlo and grids over the twin experiment (``syncobs sweep``).
+
+A sweep file (TOML)::
+
+    name = "stiffness_mismatch"
+    samples = 200
+    seed = 1
+
+    [base]                       # TwinExperiment settings of every sample
+    duration = 10.0
+    rate = 20000.0
+    jumps = ["K", "none"]
+
+    [parameters]                 # what varies: a distribution or a grid per parameter
+    "mismatch.stiffness" = { uniform = [0.9, 1.1] }
+    "sensors.chi_delay" = { grid = [0.0, 5e-5, 1e-4] }
+
+Distributions: ``uniform = [a, b]``, ``loguniform = [a, b]``, ``normal = [mean, sd]``,
+``choice = [v1, v2, …]``; ``grid = [v1, …]`` values are laid out full-factorially
+over the sample index (then repeated). Sample i draws from
+``default_rng([seed, i])``: the same seed gives the same samples whatever the
+order or the number of workers.
+
+Each sample runs the twin experiment (offline engine, or the FMU co-simulation
+with ``fmu = true``) and records, for every observer variant and the open-loop
+simulation, the paper measure and the peaking-free measure. Rows stream to a
+CSV file as samples finish; ``resume`` skips the samples already there.
+"""
+
+from __future__ import annotations
+
+import csv
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .exceptions import ScenarioError
+
+__all__ = ["Sweep", "load_sweep", "parse_sweep", "sample_values", "run_sample", "run_sweep", "read_results",
+           "summarize_results", "SWEEP_PARAMETERS", "SweepError"]
+
+
+class SweepError(ScenarioError):
+    """A sweep file that cannot be run; the message names the file and the key."""
+
+
+SWEEP_PARAMETERS = {
+    "mismatch.mass": "factor on M of the real plant",
+    "mismatch.damping": "factor on C",
+    "mismatch.stiffness": "factor on K",
+    "mismatch.coupling_stiffness": "extra factor on the off-diagonal entries of K",
+    "mismatch.friction": "factor on μ",
+    "mismatch.restitution": "factor on ε",
+    "mismatch.stop_offset": "offset of the stop, m",
+    "sensors.noise_q": "position noise, m",
+    "sensors.noise_u": "velocity noise, m/s",
+    "sensors.noise_F": "force noise, N",
+    "sensors.chi_delay": "χ detection delay, s",
+    "sensors.chi_jitter": "χ detection jitter, s",
+    "sensors.force_gain_error": "relative force gain error",
+    "sensors.force_highpass_inverse": "cut-off assumed when inverting the DAQ high-pass, Hz",
+}
+"""What a sweep can vary (the keys of its [parameters] table)."""
+
+_BASE_KEYS = {"duration", "rate", "seed", "jumps", "contact_stiffness", "g0"}
+_DISTRIBUTIONS = {"uniform", "loguniform", "normal", "choice", "grid"}
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep (see the module docstring)."""
+
+    name: str
+    samples: int
+    seed: int
+    base: dict[str, Any]
+    parameters: dict[str, dict[str, list]]
+    fmu: bool = False
+    path: Path | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain data for worker processes."""
+        return {"name": self.name, "samples": self.samples, "seed": self.seed, "base": self.base,
+                "parameters": self.parameters, "fmu": self.fmu}
+
+    @property
+    def jumps(self) -> list[str]:
+        return list(self.base.get("jumps", ["K", "none"]))
+
+
+def _err(path, key, what) -> SweepError:
+    return SweepError(f"{path if path is not None else 'sweep'}: {key}: {what}")
+
+
+def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> Sweep:
+    """Validate a sweep document."""
+    known = {"name", "samples", "seed", "base", "parameters", "fmu"}
+    for key in doc:
+        if key not in known:
+            raise _err(path, key, f"unknown key; known: {', '.join(sorted(known))}")
+    samples = doc.get("samples")
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise _err(path, "samples", f"must be a whole number ≥ 1, got {samples!r}")
+    seed = doc.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise _err(path, "seed", f"must be a whole number ≥ 0, got {seed!r}")
+    base = dict(doc.get("base", {}))
+    for key in base:
+        if key not in _BASE_KEYS:
+            raise _err(path, f"base.{key}", f"unknown key; known: {', '.join(sorted(_BASE_KEYS))}")
+    for key in ("duration", "rate"):
+        if key in base and not (isinstance(base[key], (int, float)) and base[key] > 0):
+            raise _err(path, f"base.{key}", f"must be > 0, got {base[key]!r}")
+    jumps = base.get("jumps", ["K", "none"])
+    if not jumps or any(j not in ("K", "M", "none") for j in jumps):
+        raise _err(path, "base.jumps", f"must name observer variants among K, M, none, got {jumps!r}")
+    params = doc.get("parameters", {})
+    if not isinstance(params, dict) or not params:
+        raise _err(path, "parameters", "give at least one parameter to vary")
+    checked = {}
+    for name, spec in params.items():
+        key = f"parameters.{name}"
+        if name not in SWEEP_PARAMETERS:
+            close = difflib.get_close_matches(name, SWEEP_PARAMETERS, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise _err(path, key, f"unknown parameter{hint}; known: {', '.join(sorted(SWEEP_PARAMETERS))}")
+        if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in _DISTRIBUTIONS:
+            raise _err(path, key, f"give one of {', '.join(sorted(_DISTRIBUTIONS))}, e.g. {{ uniform = [0.9, 1.1] }}")
+        kind, values = next(iter(spec.items()))
+        if not isinstance(values, list) or not values or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values):
+            raise _err(path, key, f"{kind} needs a non-empty list of finite numbers, got {values!r}")
+        if kind in ("uniform", "loguniform", "normal") and len(values) != 2:
+            raise _err(path, key, f"{kind} needs two numbers, got {values!r}")
+        if kind in ("uniform", "loguniform") and not values[0] < values[1]:
+            raise _err(path, key, f"empty range {values!r}: the low end must be below the high end")
+        if kind == "loguniform" and values[0] <= 0:
+            raise _err(path, key, f"loguniform needs a positive range, got {values!r}")
+        if kind == "normal" and values[1] < 0:
+            raise _err(path, key, f"normal needs a standard deviation ≥ 0, got {values[1]!r}")
+        checked[name] = {kind: [float(v) for v in values]}
+    return Sweep(name=str(doc.get("name", path.stem if path else "sweep")), samples=samples, seed=seed, base=base,
+                 parameters=checked, fmu=bool(doc.get("fmu", False)), path=path)
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and validate a sweep file."""
+    path = Path(path)
+    if not path.is_file():
+        raise SweepError(f"{path}: no such sweep file")
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise SweepError(f"{path}: not valid TOML: {exc}") from None
+    return parse_sweep(doc, path)
+
+
+def sample_values(sweep: dict[str, Any], i: int) -> dict[str, float]:
+    """The parameter values of sample ``i`` (independent of every other sample)."""
+    rng = np.random.default_rng([sweep["seed"], i])
+    values = {}
+    radix = i
+    for name, spec in sweep["parameters"].items():  # grids: mixed radix over the sample index
+        kind, v = next(iter(spec.items()))
+        if kind == "grid":
+            values[name] = v[radix % len(v)]
+            radix //= len(v)
+    for name, spec in sweep["parameters"].items():
+        kind, v = next(iter(spec.items()))
+        if kind == "uniform":
+            values[name] = float(rng.uniform(v[0], v[1]))
+        elif kind == "loguniform":
+            values[name] = float(math.exp(rng.uniform(math.log(v[0]), math.log(v[1]))))
+        elif kind == "normal":
+            values[name] = float(rng.normal(v[0], v[1]))
+        elif kind == "choice":
+            values[name] = float(v[int(rng.integers(len(v)))])
+    return values
+
+
+def _experiment(sweep: dict[str, Any], i: int, values: dict[str, float]):
+    from .model import paper_2dof
+    from .twin import Mismatch, SensorModel, TwinExperiment
+
+    base = sweep["base"]
+    mismatch = {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("mismatch.")}
+    defaults = TwinExperiment().sensors
+    sensors = {f: getattr(defaults, f) for f in defaults.__dataclass_fields__}
+    sensors.update({k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("sensors.")})
+    sensors["seed"] = int(np.random.default_rng([sweep["seed"], i, 1]).integers(2**31))
+    return TwinExperiment(model=paper_2dof(g0=float(base.get("g0", 2e-3))), duration=float(base.get("duration", 10.0)),
+                          rate=float(base.get("rate", 20e3)), seed=int(base.get("seed", 0)),
+                          mismatch=Mismatch(**mismatch), sensors=SensorModel(**sensors),
+                          contact_stiffness=float(base.get("contact_stiffness", 1e8)),
+                          jumps=tuple(base.get("jumps", ["K", "none"])))
+
+
+def run_sample(sweep: dict[str, Any], i: int) -> dict[str, Any]:
+    """Run sample ``i``: a row with the sample's parameters and every estimate's measures."""
+    values = sample_values(sweep, i)
+    exp = _experiment(sweep, i, values)
+    row: dict[str, Any] = {"sample": i, **values}
+    if sweep.get("fmu"):
+        summaries = _run_sample_fmu(exp)
+    else:
+        summaries = exp.run().summaries
+    for label, s in summaries.items():
+        key = label.replace("observer (", "observer_").replace(")", "")
+        row.update({f"{key}.e_q": s.e_q, f"{key}.e_u": s.e_u, f"{key}.e_pf": s.e_pf})
+    return row
+
+
+def _run_sample_fmu(exp) -> dict:
+    """The same twin experiment through the FMU co-simulation (replay → observers, simulation)."""
+    import tempfile
+
+    from .cosim import run_scenario
+    from .cosim.scenario import parse_scenario
+    from .mcaplog import read_run
+    from .measurement import write_measurement
+    from .report.table import run_summaries
+
+    with tempfile.TemporaryDirectory(prefix="syncobs_sweep_") as tmp:
+        _, meas = exp.measure()
+        data = Path(tmp) / "measurement.mcap"
+        write_measurement(meas, data)
+        instances = {"replay": {"fmu": "MeasurementReplay", "parameters": {"file": str(data)}},
+                     "simulation": {"fmu": "ImpactPlant", "parameters": {"contact": "rigid"}}}
+        connections = ["replay.F -> simulation.F"]
+        estimates = []
+        for jump in exp.jumps:
+            name = f"observer_{jump}"
+            instances[name] = {"fmu": "SyncObserver", "parameters": {"jump": jump}}
+            connections += [f"replay.F -> {name}.F", f"replay.chi -> {name}.chi"]
+            estimates.append(name)
+        doc = {"name": "sweep_sample", "step": exp.h, "stop": exp.duration, "output": str(Path(tmp) / "run.mcap"),
+               "instances": instances, "connections": connections,
+               "compare": {"measurement": "replay", "estimates": estimates + ["simulation"]}}
+        result = run_scenario(parse_scenario(doc))
+        if not result.ok:
+            raise RuntimeError(f"co-simulation {result.ended}: {result.reason}")
+        summaries = run_summaries(read_run(Path(tmp) / "run.mcap"))
+    return {(f"observer ({k.split('_', 1)[1]})" if k.startswith("observer_") else k): v for k, v in summaries.items()}
+
+
+def _worker(payload: tuple[dict[str, Any], int]) -> dict[str, Any]:
+    return run_sample(*payload)
+
+
+def read_results(path: str | Path) -> list[dict[str, Any]]:
+    """The rows of a results CSV (numbers as floats, ``sample`` as int), sorted by sample."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    with path.open(newline="") as fh:
+        rows = [{k: (int(v) if k == "sample" else float(v)) for k, v in row.items()} for row in csv.DictReader(fh)]
+    return sorted(rows, key=lambda r: r["sample"])
+
+
+@dataclass
+class _Sink:
+    """Appends rows to the CSV as they come, header first."""
+
+    path: Path
+    columns: list[str] | None = None
+    done: set[int] = field(default_factory=set)
+
+    def write(self, row: dict[str, Any]) -> None:
+        new = not self.path.exists() or self.path.stat().st_size == 0
+        if self.columns is None:
+            self.columns = list(row)
+        with self.path.open("a", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=self.columns)
+            if new:
+                w.writeheader()
+            w.writerow({k: repr(float(v)) if isinstance(v, float) else v for k, v in row.items()})
+        self.done.add(int(row["sample"]))
+
+
+def run_sweep(sweep: Sweep, results: str | Path, *, workers: int | None = None, scheduler: str | None = None,
+              resume: bool = False, progress: Callable[[int, int], None] | None = None) -> list[dict[str, Any]]:
+    """Run every sample not yet in ``results`` (a CSV), streaming rows as they finish.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Local processes (default: all cores; 1 runs in this process).
+    scheduler : str, optional
+        Address of a dask.distributed scheduler (e.g. ``tcp://host:8786``), or a
+        ``distributed.Client`` / ``LocalCluster`` object.
+    resume : bool
+        Keep the rows already in ``results`` and run only the missing samples;
+        without it an existing file is an error.
+
+    Returns
+    -------
+    list of dict
+        All rows, sorted by sample.
+    """
+    import os
+
+    results = Path(results)
+    results.parent.mkdir(parents=True, exist_ok=True)
+    existing = read_results(results)
+    if existing and not resume:
+        raise SweepError(f"{results}: exists with {len(existing)} samples; pass resume to continue or remove it")
+    sink = _Sink(results, columns=list(existing[0]) if existing else None, done={r["sample"] for r in existing})
+    todo = [i for i in range(sweep.samples) if i not in sink.done]
+    plain = sweep.as_dict()
+    total = sweep.samples
+    if progress:
+        progress(len(sink.done), total)
+    if scheduler is not None:
+        from distributed import Client, as_completed
+
+        client = scheduler if hasattr(scheduler, "submit") else Client(scheduler)
+        futures = [client.submit(run_sample, plain, i, pure=False) for i in todo]
+        for fut in as_completed(futures):
+            sink.write(fut.result())
+            if progress:
+                progress(len(sink.done), total)
+    elif (workers or os.cpu_count() or 1) == 1:
+        for i in todo:
+            sink.write(run_sample(plain, i))
+            if progress:
+                progress(len(sink.done), total)
+    else:
+        from concurrent.futures import ProcessPoolExecutor, as_completed as done_first
+        with ProcessPoolExecutor(max_workers=workers or os.cpu_count()) as pool:
+            futures = [pool.submit(_worker, (plain, i)) for i in todo]
+            try:
+                for fut in done_first(futures):
+                    sink.write(fut.result())
+                    if progress:
+                        progress(len(sink.done), total)
+            except BaseException:
+                for fut in futures:
+                    fut.cancel()
+                raise
+    return read_results(results)
+
+
+def summarize_results(sweep: Sweep, rows: list[dict[str, Any]], out: str | Path) -> Path:
+    """Summary statistics (summary.json), plots of error against each varied parameter with
+    quantile bands (PNG), and sweep_report.md into ``out``."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if not rows:
+        raise SweepError(f"{sweep.name}: no results to summarize")
+    estimates = sorted({k.rsplit(".", 1)[0] for k in rows[0] if k.endswith(".e_q")})
+    summary: dict[str, Any] = {"sweep": sweep.name, "samples": len(rows), "seed": sweep.seed, "estimates": {}}
+    for est in estimates:
+        summary["estimates"][est] = {}
+        for measure in ("e_q", "e_u", "e_pf"):
+            v = np.array([r[f"{est}.{measure}"] for r in rows])
+            summary["estimates"][est][measure] = {"mean": float(v.mean()), "median": float(np.median(v)),
+                                                  "p10": float(np.quantile(v, 0.1)),
+                                                  "p90": float(np.quantile(v, 0.9))}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    figures = []
+    colors = ["tab:red", "tab:orange", "tab:purple", "tab:green", "tab:brown"]
+    for param in sweep.parameters:
+        x = np.array([r[param] for r in rows])
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+        levels = np.unique(x)
+        if levels.size > 12:  # continuous: quantile bins
+            edges = np.unique(np.quantile(x, np.linspace(0, 1, 11)))
+            idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, edges.size - 2)
+            centers = 0.5 * (edges[:-1] + edges[1:])
+        else:
+            idx = np.searchsorted(levels, x)
+            centers = levels
+        for ax, measure, label in ((axes[0], "e_q", "e_q [%]"), (axes[1], "e_pf", "peaking-free [%]")):
+            for j, est in enumerate(estimates):
+                y = np.array([r[f"{est}.{measure}"] for r in rows])
+                med, lo, hi = [], [], []
+                for b in range(len(centers)):
+                    yb = y[idx == b]
+                    med.append(np.median(yb) if yb.size else np.nan)
+                    lo.append(np.quantile(yb, 0.1) if yb.size else np.nan)
+                    hi.append(np.quantile(yb, 0.9) if yb.size else np.nan)
+                c = colors[j % len(colors)] if est != "simulation" else "tab:green"
+                ax.plot(centers, med, marker="o", color=c, label=f"{est} (median)")
+                ax.fill_between(centers, lo, hi, color=c, alpha=0.2)
+            ax.set_xlabel(f"{param} ({SWEEP_PARAMETERS[param]})")
+            ax.set_ylabel(label)
+        axes[0].legend(fontsize=8)
+        fig.suptitle(f"{sweep.name}: error against {param} (median, 10–90 % band, {len(rows)} samples)")
+        fig.tight_layout()
+        path = out / f"{param.replace('.', '_')}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        figures.append(path)
+    lines = [f"# Sweep {sweep.name}", "", f"{len(rows)} samples, seed {sweep.seed}; varied: "
+             + ", ".join(f"`{p}` {sweep.parameters[p]}" for p in sweep.parameters), "",
+             "| estimate | e_q median [%] | e_q 10–90 % | e_u median [%] | peaking-free median [%] |",
+             "|---|---|---|---|---|"]
+    for est, m in summary["estimates"].items():
+        lines.append(f"| {est} | {m['e_q']['median']:.2f} | {m['e_q']['p10']:.2f}–{m['e_q']['p90']:.2f} | "
+                     f"{m['e_u']['median']:.2f} | {m['e_pf']['median']:.2f} |")
+    lines += [""] + [f"![{p.stem}]({p.name})" for p in figures]
+    (out / "sweep_report.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return out

@@ -1,0 +1,102 @@
+"""Robustness sweeps: reproducible whatever the parallelism, resumable, and strict about their files."""
+
+import numpy as np
+import pytest
+
+from syncobs.sweep import SweepError, parse_sweep, read_results, run_sweep, sample_values, summarize_results
+
+DOC = {
+    "name": "small", "samples": 4, "seed": 3,
+    "base": {"duration": 0.5, "rate": 20000.0, "jumps": ["K"]},
+    "parameters": {"mismatch.stiffness": {"uniform": [0.9, 1.1]}, "sensors.chi_delay": {"grid": [0.0, 1e-4]}},
+}
+
+
+def _table(rows):
+    keys = sorted(rows[0])
+    return [r["sample"] for r in rows], np.array([[r[k] for k in keys] for r in rows])
+
+
+def test_samples_depend_only_on_seed_and_index():
+    sw = parse_sweep(DOC).as_dict()
+    a = [sample_values(sw, i) for i in range(4)]
+    b = [sample_values(sw, i) for i in reversed(range(4))][::-1]
+    assert a == b
+    assert [v["sensors.chi_delay"] for v in a] == [0.0, 1e-4, 0.0, 1e-4]  # the grid, laid out over the index
+    assert all(0.9 <= v["mismatch.stiffness"] <= 1.1 for v in a)
+    assert len({v["mismatch.stiffness"] for v in a}) == 4
+
+
+def test_serial_pool_and_dask_give_identical_results(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    sw = parse_sweep(DOC)
+    serial = run_sweep(sw, tmp_path / "serial.csv", workers=1)
+    pool = run_sweep(sw, tmp_path / "pool.csv", workers=2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        with distributed.Client(cl) as client:
+            dask = run_sweep(sw, tmp_path / "dask.csv", scheduler=client)
+    ids, ref = _table(serial)
+    assert ids == [0, 1, 2, 3]
+    for other in (pool, dask):
+        ids2, values = _table(other)
+        assert ids2 == ids
+        np.testing.assert_array_equal(values, ref)
+    assert all(r["observer_K.e_q"] > 0 for r in serial)
+
+
+def test_resume_runs_only_the_missing_samples(tmp_path, monkeypatch):
+    import syncobs.sweep as sweep_mod
+
+    sw = parse_sweep(DOC)
+    path = tmp_path / "r.csv"
+    calls = []
+    real = sweep_mod.run_sample
+
+    def interrupted(plain, i):
+        if i == 2:
+            raise KeyboardInterrupt
+        calls.append(i)
+        return real(plain, i)
+
+    monkeypatch.setattr(sweep_mod, "run_sample", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(sw, path, workers=1)
+    assert [r["sample"] for r in read_results(path)] == [0, 1]  # what was done is kept
+    calls.clear()
+    monkeypatch.setattr(sweep_mod, "run_sample", lambda plain, i: calls.append(i) or real(plain, i))
+    with pytest.raises(SweepError, match="exists with 2 samples; pass resume"):
+        run_sweep(sw, path, workers=1)
+    rows = run_sweep(sw, path, workers=1, resume=True)
+    assert calls == [2, 3]
+    assert [r["sample"] for r in rows] == [0, 1, 2, 3]
+    fresh = run_sweep(sw, tmp_path / "fresh.csv", workers=1)
+    np.testing.assert_array_equal(_table(rows)[1], _table(fresh)[1])
+
+
+def test_summary_and_plots(tmp_path):
+    sw = parse_sweep(dict(DOC, samples=4))
+    rows = run_sweep(sw, tmp_path / "r.csv", workers=1)
+    out = summarize_results(sw, rows, tmp_path / "rep")
+    assert (out / "mismatch_stiffness.png").stat().st_size > 10_000
+    assert (out / "sensors_chi_delay.png").is_file()
+    text = (out / "sweep_report.md").read_text()
+    assert "| observer_K |" in text and "| simulation |" in text
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"parameters": {"mismatch.stifness": {"uniform": [0.9, 1.1]}}},
+         r"parameters.mismatch.stifness: unknown parameter \(did you mean 'mismatch.stiffness'\?\)"),
+        ({"parameters": {"mismatch.stiffness": {"uniform": [1.1, 0.9]}}},
+         r"parameters.mismatch.stiffness: empty range \[1.1, 0.9\]"),
+        ({"parameters": {"sensors.chi_delay": {"grid": []}}}, r"parameters.sensors.chi_delay: grid needs a non-empty"),
+        ({"samples": -5}, r"samples: must be a whole number ≥ 1, got -5"),
+        ({"parameters": {"mismatch.stiffness": {"gauss": [1, 0.1]}}}, r"parameters.mismatch.stiffness: give one of"),
+        ({"base": {"duraton": 1.0}}, r"base.duraton: unknown key"),
+        ({"parameters": {}}, r"parameters: give at least one parameter"),
+    ],
+)
+def test_bad_sweep_files_name_the_key(changes, message):
+    with pytest.raises(SweepError, match=message):
+        parse_sweep(dict(DOC, **changes))
