@@ -137,6 +137,11 @@ def _step_parameter() -> VariableSpec:
                         "s", DEFAULT_STEP)
 
 
+def _system_parameters(system: VibroImpactSystem) -> list[VariableSpec]:
+    """The model constants, the initial state and the internal step: shared by the observer and the plant."""
+    return model_parameters(system) + _state_parameters(system.n) + [_step_parameter()]
+
+
 def _state_outputs(n: int, what: str) -> list[VariableSpec]:
     return ([VariableSpec(f"q[{i + 1}]", "Real", "output", f"{what} position q[{i + 1}]", "m") for i in range(n)]
             + [VariableSpec(f"u[{i + 1}]", "Real", "output", f"{what} velocity u[{i + 1}]", "m/s")
@@ -166,9 +171,8 @@ def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
         + [VariableSpec(f"impacts[{i + 1}]", "Integer", "output",
                         f"detected collisions (rising edges of chi[{i + 1}]) so far")
            for i in range(m)]
-        + model_parameters(system)
-        + _state_parameters(n)
-        + [_step_parameter(),
+        + _system_parameters(system)
+        + [
            VariableSpec("jump", "String", "parameter",
                         "position jump at a detected collision: K (K-metric projection), M, or none", None, "K"),
            VariableSpec("jump_tolerance", "Real", "parameter",
@@ -190,9 +194,8 @@ def plant_interface(system: VibroImpactSystem) -> list[VariableSpec]:
         + [VariableSpec(f"chi[{i + 1}]", "Boolean", "output",
                         f"detected contact signal of contact {i + 1} (after threshold and delay)")
            for i in range(m)]
-        + model_parameters(system)
-        + _state_parameters(n)
-        + [_step_parameter(),
+        + _system_parameters(system)
+        + [
            VariableSpec("contact", "String", "parameter",
                         "contact model: rigid (Newton impacts) or compliant (Kelvin-Voigt stop)", None, "rigid"),
            VariableSpec("contact_stiffness", "Real", "parameter", "stiffness of the compliant stop", "N/m", 1e8),
