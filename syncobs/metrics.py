@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ._checks import as_samples
 from .exceptions import ParameterRangeError, ShapeError
@@ -29,6 +30,7 @@ __all__ = [
     "peaking_free_error",
     "ErrorSummary",
     "summarize",
+    "summarize_estimates",
     "DEFAULT_IMPACT_WINDOW",
 ]
 
@@ -60,24 +62,57 @@ def paper_errors(q_hat, u_hat, q, u) -> tuple[float, float]:
         ``100 · mean_k ‖q̂_k − q_k‖₂ / max_k ‖q_k‖₂`` and the same for u, %.
     """
     q_hat, u_hat, q, u = _pair(q_hat, u_hat, q, u)
-    qmax = np.max(np.linalg.norm(q, axis=1))
-    umax = np.max(np.linalg.norm(u, axis=1))
-    if qmax == 0.0 or umax == 0.0:
-        raise ParameterRangeError("the measurement never leaves zero: the paper measure is undefined")
+    qmax, umax = _maxima(q, u)
     e_q, e_u = euclidean_errors(q_hat, u_hat, q, u)
     return 100.0 * float(np.mean(e_q)) / qmax, 100.0 * float(np.mean(e_u)) / umax
+
+
+def _maxima(q: np.ndarray, u: np.ndarray) -> tuple[float, float]:
+    """``max_k ‖q_k‖₂`` and ``max_k ‖u_k‖₂``, the paper measure's scales (refused when zero)."""
+    qmax = float(np.max(_row_norms(q, np.zeros_like(q))))
+    umax = float(np.max(_row_norms(u, np.zeros_like(u))))
+    if qmax == 0.0 or umax == 0.0:
+        raise ParameterRangeError("the measurement never leaves zero: the paper measure is undefined")
+    return qmax, umax
 
 
 def euclidean_errors(q_hat, u_hat, q, u) -> tuple[np.ndarray, np.ndarray]:
     """``‖q̂_k − q_k‖₂`` (m) and ``‖û_k − u_k‖₂`` (m/s), each of shape (N,)."""
     q_hat, u_hat, q, u = _pair(q_hat, u_hat, q, u)
-    return np.linalg.norm(q_hat - q, axis=1), np.linalg.norm(u_hat - u, axis=1)
+    return _row_norms(q_hat, q), _row_norms(u_hat, u)
+
+
+@njit(cache=True)
+def _row_norms(a, b):
+    """``‖a_k − b_k‖₂`` per row; a, b of shape (N, n)."""
+    N, n = a.shape
+    out = np.empty(N)
+    for k in range(N):
+        acc = 0.0
+        for i in range(n):
+            d = a[k, i] - b[k, i]
+            acc += d * d
+        out[k] = np.sqrt(acc)
+    return out
+
+
+@njit(cache=True)
+def _energy_norm(M, K, dq, du):
+    N, n = dq.shape
+    out = np.empty(N)
+    for k in range(N):
+        acc = 0.0
+        for i in range(n):
+            for j in range(n):
+                acc += du[k, i] * M[i, j] * du[k, j] + dq[k, i] * K[i, j] * dq[k, j]
+        out[k] = np.sqrt(max(acc, 0.0))
+    return out
 
 
 def energy_norm(system: VibroImpactSystem, dq: np.ndarray, du: np.ndarray) -> np.ndarray:
     """``√(duᵀ M du + dqᵀ K dq)`` per sample, √J; dq, du of shape (N, n)."""
-    e = ((du @ system.M) * du).sum(axis=1) + ((dq @ system.K) * dq).sum(axis=1)
-    return np.sqrt(np.clip(e, 0.0, None))
+    return _energy_norm(system.M, system.K, np.ascontiguousarray(dq, dtype=float),
+                        np.ascontiguousarray(du, dtype=float))
 
 
 def reset_map(system: VibroImpactSystem, q: np.ndarray, u: np.ndarray,
@@ -119,17 +154,58 @@ def reset_map(system: VibroImpactSystem, q: np.ndarray, u: np.ndarray,
     return out
 
 
+@njit(cache=True)
+def _error_terms(M, K, q_hat, u_hat, u_hat_reset, q, u, u_reset, d_out):
+    """One pass over the samples: ``d_k`` of :func:`peaking_free_error` into ``d_out`` (the
+    minimum of its three energy norms is ``√(dqᵀK dq + min duᵀM du)``, √ being monotone);
+    returns the sums of ``‖dq‖₂, ‖du‖₂, ‖dx‖_E`` and d."""
+    N, n = q.shape
+    s_q = 0.0
+    s_u = 0.0
+    s_e = 0.0
+    s_d = 0.0
+    for k in range(N):
+        nq = 0.0
+        nu = 0.0
+        eq = 0.0
+        e1 = 0.0
+        e2 = 0.0
+        e3 = 0.0
+        for i in range(n):
+            dqi = q_hat[k, i] - q[k, i]
+            d1i = u_hat[k, i] - u[k, i]
+            d2i = u_hat[k, i] - u_reset[k, i]
+            d3i = u_hat_reset[k, i] - u[k, i]
+            nq += dqi * dqi
+            nu += d1i * d1i
+            for j in range(n):
+                eq += dqi * K[i, j] * (q_hat[k, j] - q[k, j])
+                e1 += d1i * M[i, j] * (u_hat[k, j] - u[k, j])
+                e2 += d2i * M[i, j] * (u_hat[k, j] - u_reset[k, j])
+                e3 += d3i * M[i, j] * (u_hat_reset[k, j] - u[k, j])
+        d = np.sqrt(max(eq + min(e1, min(e2, e3)), 0.0))
+        d_out[k] = d
+        s_q += np.sqrt(nq)
+        s_u += np.sqrt(nu)
+        s_e += np.sqrt(max(eq + e1, 0.0))
+        s_d += d
+    return s_q, s_u, s_e, s_d
+
+
 def peaking_free_error(system: VibroImpactSystem, q_hat, u_hat, q, u,
-                       window: float = DEFAULT_IMPACT_WINDOW) -> np.ndarray:
-    """``d_k = min(‖x̂ − x‖_E, ‖x̂ − J(x)‖_E, ‖J(x̂) − x‖_E)`` per sample, √J; shape (N,)."""
+                       window: float = DEFAULT_IMPACT_WINDOW, u_reset: np.ndarray | None = None) -> np.ndarray:
+    """``d_k = min(‖x̂ − x‖_E, ‖x̂ − J(x)‖_E, ‖J(x̂) − x‖_E)`` per sample, √J; shape (N,).
+
+    ``u_reset`` is the measurement's ``reset_map(system, q, u, window)`` if already computed.
+    """
     q_hat, u_hat, q, u = _pair(q_hat, u_hat, q, u)
     if q.shape[1] != system.n:
         raise ShapeError(f"q has {q.shape[1]} coordinates, the system {system.n}")
-    dq = q_hat - q
-    plain = energy_norm(system, dq, u_hat - u)
-    mirrored_meas = energy_norm(system, dq, u_hat - reset_map(system, q, u, window))
-    mirrored_est = energy_norm(system, dq, reset_map(system, q_hat, u_hat, window) - u)
-    return np.minimum(plain, np.minimum(mirrored_meas, mirrored_est))
+    if u_reset is None:
+        u_reset = reset_map(system, q, u, window)
+    d = np.empty(q.shape[0])
+    _error_terms(system.M, system.K, q_hat, u_hat, reset_map(system, q_hat, u_hat, window), q, u, u_reset, d)
+    return d
 
 
 @dataclass(frozen=True)
@@ -155,11 +231,54 @@ class ErrorSummary:
 def summarize(system: VibroImpactSystem, q_hat, u_hat, q, u, window: float = DEFAULT_IMPACT_WINDOW,
               d: np.ndarray | None = None) -> ErrorSummary:
     """All scalar measures of an estimate, in %; ``d`` is the peaking-free error if already computed."""
-    e_q, e_u = paper_errors(q_hat, u_hat, q, u)
     q_hat, u_hat, q, u = _pair(q_hat, u_hat, q, u)
-    scale = float(np.max(energy_norm(system, q, u)))
-    plain = energy_norm(system, q_hat - q, u_hat - u)
-    if d is None:
-        d = peaking_free_error(system, q_hat, u_hat, q, u, window)
-    return ErrorSummary(e_q=e_q, e_u=e_u, e_E=100.0 * float(np.mean(plain)) / scale,
-                        e_pf=100.0 * float(np.mean(d)) / scale)
+    return _Reference(system, q, u, window).summary(q_hat, u_hat, d)
+
+
+def summarize_estimates(system: VibroImpactSystem, estimates, q, u,
+                        window: float = DEFAULT_IMPACT_WINDOW) -> dict[str, ErrorSummary]:
+    """:func:`summarize` for several estimates of one measurement (whose norms and reset map are computed once).
+
+    Parameters
+    ----------
+    estimates : mapping of str to (q_hat, u_hat)
+        Each of shape (N, n), like q and u.
+
+    Returns
+    -------
+    dict of str to ErrorSummary
+    """
+    q = np.asarray(q, dtype=float)
+    ref = None
+    out = {}
+    for label, (q_hat, u_hat) in estimates.items():
+        q_hat, u_hat, q, u = _pair(q_hat, u_hat, q, u)
+        if ref is None:
+            ref = _Reference(system, q, u, window)
+        out[label] = ref.summary(q_hat, u_hat)
+    return out
+
+
+class _Reference:
+    """A measurement's maxima and reset map, shared by the summaries of its estimates."""
+
+    def __init__(self, system: VibroImpactSystem, q: np.ndarray, u: np.ndarray, window: float) -> None:
+        self.system, self.q, self.u, self.window = system, q, u, window
+        self.qmax, self.umax = _maxima(q, u)
+        self.scale = float(np.max(energy_norm(system, q, u)))
+        self.u_reset = None
+
+    def summary(self, q_hat: np.ndarray, u_hat: np.ndarray, d: np.ndarray | None = None) -> ErrorSummary:
+        N = self.q.shape[0]
+        if d is None:
+            if self.u_reset is None:
+                self.u_reset = reset_map(self.system, self.q, self.u, self.window)
+            u_reset, u_hat_reset = self.u_reset, reset_map(self.system, q_hat, u_hat, self.window)
+        else:
+            u_reset, u_hat_reset = self.u, u_hat
+        s_q, s_u, s_e, s_d = _error_terms(self.system.M, self.system.K, q_hat, u_hat, u_hat_reset, self.q, self.u,
+                                          u_reset, np.empty(N))
+        if d is not None:
+            s_d = float(np.sum(d))
+        return ErrorSummary(e_q=100.0 * s_q / N / self.qmax, e_u=100.0 * s_u / N / self.umax,
+                            e_E=100.0 * s_e / N / self.scale, e_pf=100.0 * s_d / N / self.scale)

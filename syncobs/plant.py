@@ -77,6 +77,9 @@ class CompliantPlant:
         k_c, N/m (default 1e8: about 0.3 ms of contact for the paper's mass 2).
     substeps : int
         Integration steps per sample (k_c = 1e8 and h = 50 µs: ω_c h / substeps ≈ 0.06).
+    adaptive : bool
+        Sub-step only near contact: a sample in which every stop stays open is one
+        step of h (:class:`MoreauJean`'s ``adaptive``).
     solver : ContactSolverOptions
     """
 
@@ -84,13 +87,14 @@ class CompliantPlant:
     h: float
     contact_stiffness: float = 1e8
     substeps: int = 10
+    adaptive: bool = True
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
 
     @property
     def integrator(self) -> MoreauJean:
         """The Moreau–Jean integrator in compliant mode, at ``h / substeps``."""
         return MoreauJean(self.system, self.h, mode="compliant", contact_stiffness=self.contact_stiffness,
-                          substeps=self.substeps, solver=self.solver)
+                          substeps=self.substeps, adaptive=self.adaptive, solver=self.solver)
 
     def simulate(self, F, q0=None, u0=None, t0: float = 0.0, label: str = "real") -> Trajectory:
         """Simulate; as :meth:`RigidPlant.simulate`, with ``chi[k] = g(q_k) ≤ 0`` (stop compressed)."""

@@ -9,6 +9,7 @@ measures of DESIGN §6, as in the paper's results section.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -18,7 +19,7 @@ from ._checks import as_positive
 from .excitation import ModulatedExcitation
 from .exceptions import ParameterRangeError
 from .measurement import Measurement
-from .metrics import ErrorSummary, summarize
+from .metrics import ErrorSummary, summarize_estimates
 from .model import VibroImpactSystem, paper_2dof
 from .observer import SyncObserver
 from .plant import CompliantPlant, RigidPlant
@@ -139,8 +140,7 @@ class TwinExperiment:
 
     def measure(self) -> tuple[Trajectory, Measurement]:
         """Simulate the real plant under the excitation and measure it."""
-        t = sample_times(self.n_samples, self.h)
-        F = ModulatedExcitation(self.duration, seed=self.seed).force(t)
+        F = _excitation(self.duration, self.seed, self.n_samples, self.h)
         real_system = self.mismatch.apply(self.model)
         real = CompliantPlant(real_system, self.h, contact_stiffness=self.contact_stiffness).simulate(F)
         return real, self.sensors.measure(real)
@@ -153,8 +153,17 @@ class TwinExperiment:
             obs = SyncObserver(self.model, self.h, jump=jump)
             estimates[f"observer ({jump})"] = obs.run(meas.F, meas.chi, q0=self.q0_observer, u0=self.u0_observer)
         estimates["simulation"] = RigidPlant(self.model, self.h).simulate(meas.F, label="simulation")
-        summaries = {label: summarize(self.model, est.q, est.u, meas.q, meas.u) for label, est in estimates.items()}
+        summaries = summarize_estimates(self.model, {label: (est.q, est.u) for label, est in estimates.items()},
+                                        meas.q, meas.u)
         return TwinResult(self, real, meas, estimates, summaries)
+
+
+@functools.lru_cache(maxsize=2)
+def _excitation(duration: float, seed: int, n_samples: int, h: float) -> np.ndarray:
+    """The §5 force at the samples, read-only (kept: a sweep's samples share their excitation)."""
+    F = ModulatedExcitation(duration, seed=seed).force(sample_times(n_samples, h))
+    F.setflags(write=False)
+    return F
 
 
 @dataclass(frozen=True, eq=False)

@@ -207,6 +207,32 @@ def test_compliant_stop_restitution_converges_to_epsilon():
     assert abs(traj.chi[:, 0].sum() * h - t_c) <= 2 * h
 
 
+def test_adaptive_substepping_takes_one_step_of_h_while_the_stops_stay_open():
+    # no friction, stop out of reach: every sample is one step of h, exactly the 1-sub-step plant
+    system = paper_2dof(g0=1.0, mu1=0.0, mu2=0.0)
+    F = excitation_record(0.5, 5e-5)
+    adaptive = CompliantPlant(system, 5e-5).simulate(F)
+    np.testing.assert_array_equal(adaptive.x, CompliantPlant(system, 5e-5, substeps=1).simulate(F).x)
+    assert not np.array_equal(adaptive.x, CompliantPlant(system, 5e-5, adaptive=False).simulate(F).x)
+
+
+@pytest.mark.parametrize("g0, seed", [(2e-3, 1), (1.0, 3)], ids=["impacts", "stick-slip only"])
+def test_adaptive_substepping_is_as_accurate_as_fixed_substepping(g0, seed):
+    # against a 100-sub-step reference the adaptive plant errs no more than fixed sub-steps: near the
+    # stop and at friction's stick–slip transitions (first order in the step) it sub-steps too
+    h = 5e-5
+    system = paper_2dof(g0=g0)
+    F = excitation_record(2.0, h, seed=seed)
+    ref = CompliantPlant(system, h, substeps=100, adaptive=False).simulate(F)
+    fixed = CompliantPlant(system, h, adaptive=False).simulate(F)
+    adaptive = CompliantPlant(system, h).simulate(F)
+    np.testing.assert_array_equal(adaptive.impacts[-1], ref.impacts[-1])
+    assert (ref.impacts[-1, 0] >= 5) == (g0 < 1.0)
+    e_fixed, e_adaptive = (np.abs(tr.q - ref.q).max() for tr in (fixed, adaptive))
+    assert e_adaptive <= 1.5 * e_fixed
+    assert e_adaptive < 1e-2 * np.abs(ref.q).max()
+
+
 def test_bad_integrator_settings_are_refused(paper):
     with pytest.raises(ParameterRangeError, match="step size h = 0.0 must be positive"):
         RigidPlant(paper, 0.0).simulate(np.zeros(3))

@@ -99,7 +99,7 @@ class _SteppingCore:
 
     def _advance(self, nsteps: int) -> None:
         kernel.advance_outputs(self.integrator.consts, self.integrator.dims, self.state, self.F, self.chi,
-                               nsteps * self.integrator.substeps, self.work, self.iwork, self.out,
+                               nsteps, self.integrator.substeps, self.work, self.iwork, self.out,
                                self.chi_threshold)
         self.k += nsteps
 

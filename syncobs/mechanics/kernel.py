@@ -15,11 +15,13 @@ Python costs a fraction of a microsecond and a step no array bookkeeping:
     ``A_F = h M̃⁻¹B``, ``A_q = h M̃⁻¹K``, ``MinvH = M̃⁻¹H``, ``G = Hᵀ M̃⁻¹ H``,
     ``bound = h μ λ_N``, ``XW = X⁻¹W``, ``S = Wᵀ X⁻¹ W`` (X the jump metric);
     built by :class:`syncobs.mechanics.moreau.MoreauJean`.
+    In compliant mode with sub-steps a second set for the sample period follows
+    the first (the coarse set, at ``dims[8]``; 0 when there is none).
 ``dims`` (int64)
-    ``n, r, m, p, mode, jump, delta_auto, max_iter``.
+    ``n, r, m, p, mode, jump, delta_auto, max_iter, coarse``.
 ``state`` (float64, ``2n + 3m + 1``)
     ``q (n), u (n), g_pre (m), chi_prev (m), impacts (m), unconverged``.
-``work`` (float64, ``2n + 6c``) and ``iwork`` (int64, ``c``)
+``work`` (float64, ``2n + 6c + 2n + 3m + 1``) and ``iwork`` (int64, ``c``)
     scratch, preallocated by the caller.
 """
 
@@ -30,6 +32,7 @@ __all__ = [
     "MODE_GEOMETRIC",
     "MODE_SWITCHED",
     "MODE_COMPLIANT",
+    "STICK_VELOCITY",
     "state_size",
     "work_sizes",
     "const_offsets",
@@ -48,6 +51,9 @@ MODE_SWITCHED = 1
 """Active set from the external switching signal χ (the observer)."""
 MODE_COMPLIANT = 2
 """No unilateral constraint; a Kelvin–Voigt force acts while g(q_M) < 0 (the compliant plant)."""
+STICK_VELOCITY = 1e-12
+"""Tangential velocity below which a friction contact counts as stuck (the solver leaves
+round-off, ~1e-18 m/s, in a stuck step), m/s."""
 
 
 def state_size(n: int, m: int) -> int:
@@ -56,9 +62,9 @@ def state_size(n: int, m: int) -> int:
 
 
 def work_sizes(n: int, m: int, p: int) -> tuple[int, int]:
-    """Lengths of the float and int scratch arrays."""
+    """Lengths of the float and int scratch arrays (the step's scratch and a saved state)."""
     c = m + p
-    return 2 * n + 6 * c, max(c, 1)
+    return 2 * n + 6 * c + state_size(n, m), max(c, 1)
 
 
 @njit(cache=True, error_model="numpy")
@@ -429,23 +435,101 @@ def moreau_step(consts, dims, state, F, chi, work, iwork):
     return _step(consts, const_offsets(dims), dims, state, F.reshape((1, -1)), chi.reshape((1, -1)), 0, work, iwork)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _stays_open(consts, off, dims, state, saved, o_saved):
+    """Whether a coarse step of H kept every stop open and every friction contact in one
+    state: ``g_i > 0`` at ``q_k``, at the midpoint ``q_k + H/2 u_k`` (so no contact force
+    acted) and at ``q_{k+1} + H min(γ_i(u_{k+1}), 0)`` (it does not close within another
+    sample); each friction contact stuck (``|γ_T| ≤`` :data:`STICK_VELOCITY`) at both ends or
+    sliding the same way at both ends (stick–slip transitions are first order in the step)."""
+    n, m, p = dims[0], dims[2], dims[3]
+    c = m + p
+    H = consts[0]
+    o_h, o_w = off[3], off[6]
+    for i in range(m):
+        g0 = consts[o_w + i]
+        g1 = consts[o_w + i]
+        gam0 = 0.0
+        gam1 = 0.0
+        for k in range(n):
+            hk = consts[o_h + k * c + i]
+            g0 += hk * saved[o_saved + k]
+            gam0 += hk * saved[o_saved + n + k]
+            g1 += hk * state[k]
+            gam1 += hk * state[n + k]
+        if g0 <= 0.0 or g0 + 0.5 * H * gam0 <= 0.0 or g1 + H * min(gam1, 0.0) <= 0.0:
+            return False
+    for j in range(p):
+        if consts[off[8] + j] <= 0.0:
+            continue
+        gam0 = 0.0
+        gam1 = 0.0
+        for k in range(n):
+            hk = consts[o_h + k * c + m + j]
+            gam0 += hk * saved[o_saved + n + k]
+            gam1 += hk * state[n + k]
+        stuck0 = abs(gam0) <= STICK_VELOCITY
+        stuck1 = abs(gam1) <= STICK_VELOCITY
+        if stuck0 != stuck1 or (not stuck0 and gam0 * gam1 < 0.0):
+            return False
+    return True
+
+
 @njit(cache=True, error_model="numpy")
-def advance(consts, dims, state, F, chi, nsteps, work, iwork):
-    """``nsteps`` kernel steps with F (shape (1, r)) and χ (shape (1, m)) held: one
-    communication step of an FMU."""
+def _coarse_sample(coarse, off, dims, state, F, chi, row, work, iwork):
+    """One step of the sample period with the coarse set, kept if :func:`_stays_open`,
+    else undone. Not inlined: a second inlined copy of the step slows the fine loop down."""
+    n, m, p = dims[0], dims[2], dims[3]
+    ns = 2 * n + 3 * m + 1
+    o_saved = 2 * n + 6 * (m + p)
+    for i in range(ns):
+        work[o_saved + i] = state[i]
+    _step(coarse, off, dims, state, F, chi, row, work, iwork)
+    if _stays_open(coarse, off, dims, state, work, o_saved):
+        return True
+    for i in range(ns):
+        state[i] = work[o_saved + i]
+    return False
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _sample(fine, coarse, off, dims, state, F, chi, row, substeps, work, iwork):
+    """One sample: ``substeps`` kernel steps of ``fine``, or, with a coarse set (compliant
+    mode), one step of the sample period while the stops stay open (:func:`_coarse_sample`)."""
+    if coarse.shape[0] > 0 and _coarse_sample(coarse, off, dims, state, F, chi, row, work, iwork):
+        return
+    for _ in range(substeps):
+        _step(fine, off, dims, state, F, chi, row, work, iwork)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _split(consts, dims, off):
+    """The fine constants and the coarse ones (empty without a coarse set)."""
+    end = off[14]
+    if dims[8] > 0:
+        return consts[:end], consts[end:]
+    return consts[:end], consts[end:end]
+
+
+@njit(cache=True, error_model="numpy")
+def advance(consts, dims, state, F, chi, nsamples, substeps, work, iwork):
+    """``nsamples`` samples of ``substeps`` kernel steps (see :func:`_sample`) with F
+    (shape (1, r)) and χ (shape (1, m)) held: one communication step of an FMU."""
     off = const_offsets(dims)
-    for _ in range(nsteps):
-        _step(consts, off, dims, state, F, chi, 0, work, iwork)
+    fine, coarse = _split(consts, dims, off)
+    for _ in range(nsamples):
+        _sample(fine, coarse, off, dims, state, F, chi, 0, substeps, work, iwork)
 
 
 @njit(cache=True, error_model="numpy")
-def advance_outputs(consts, dims, state, F, chi, nsteps, work, iwork, out, chi_threshold):
+def advance_outputs(consts, dims, state, F, chi, nsamples, substeps, work, iwork, out, chi_threshold):
     """:func:`advance`, then the FMU outputs at the new time into ``out`` (length ``2n + 3m``):
     ``q, u, g(q)``, then g_pre (switched mode) or the contact signal (geometric mode: the
     active set of the next step; compliant mode: ``g ≤ chi_threshold``), then the impact count."""
     off = const_offsets(dims)
-    for _ in range(nsteps):
-        _step(consts, off, dims, state, F, chi, 0, work, iwork)
+    fine, coarse = _split(consts, dims, off)
+    for _ in range(nsamples):
+        _sample(fine, coarse, off, dims, state, F, chi, 0, substeps, work, iwork)
     n, m, p, mode = dims[0], dims[2], dims[3], dims[4]
     c = m + p
     for k in range(2 * n):
@@ -477,7 +561,7 @@ def run_record(consts, dims, state, F, chi, substeps, q_out, u_out, g_pre_out, i
     chi : ndarray, shape (N, m)
         Switching signal at the samples (switched mode).
     substeps : int
-        Kernel steps per sample (the kernel's h is the sample period / substeps).
+        Kernel steps per sample (the fine set's h is the sample period / substeps; see :func:`_sample`).
     q_out, u_out : ndarray, shape (N, n)
     g_pre_out, impacts_out, closed_out : ndarray, shape (N, m)
         Held g_pre after the edge at t_k, impact count, and contacts closed at t_k
@@ -486,19 +570,22 @@ def run_record(consts, dims, state, F, chi, substeps, q_out, u_out, g_pre_out, i
     N = F.shape[0]
     n, m = dims[0], dims[2]
     off = const_offsets(dims)
+    fine, coarse = _split(consts, dims, off)
     for k in range(N):
         for i in range(n):
             q_out[k, i] = state[i]
             u_out[k, i] = state[n + i]
         if k == N - 1:
-            _active_set(consts, off, dims, state, chi, k, closed_out[k], 0)
+            _active_set(fine, off, dims, state, chi, k, closed_out[k], 0)
             for i in range(m):
                 edge = closed_out[k, i] > 0.5 and state[2 * n + m + i] < 0.5
                 g_pre_out[k, i] = state[2 * n + i]
                 impacts_out[k, i] = state[2 * n + 2 * m + i] + (1.0 if edge else 0.0)
             break
-        for s in range(substeps):
-            _step(consts, off, dims, state, F, chi, k, work, iwork)
+        coarse_done = coarse.shape[0] > 0 and _coarse_sample(coarse, off, dims, state, F, chi, k, work, iwork)
+        for s in range(1 if coarse_done else substeps):
+            if not coarse_done:
+                _step(fine, off, dims, state, F, chi, k, work, iwork)
             if s == 0:
                 for i in range(m):
                     closed_out[k, i] = state[2 * n + m + i]

@@ -93,6 +93,10 @@ class MoreauJean:
         Kelvin–Voigt stiffness k_c of the compliant stop, N/m.
     substeps : int
         Kernel steps per sample.
+    adaptive : bool
+        Compliant mode with sub-steps: take a sample in one step of h while every
+        stop stays open (it does not close within the sample or the next at the
+        velocity it ends with), and sub-step only near contact.
     solver : ContactSolverOptions
     """
 
@@ -104,6 +108,7 @@ class MoreauJean:
     jump_tolerance_auto: bool | None = None
     contact_stiffness: float = 1e8
     substeps: int = 1
+    adaptive: bool = True
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
     consts: np.ndarray = field(init=False, repr=False)
     dims: np.ndarray = field(init=False, repr=False)
@@ -121,8 +126,34 @@ class MoreauJean:
             raise ParameterRangeError(f"contact_stiffness = {self.contact_stiffness} must be positive and finite")
         sysm = self.system
         n, r, m, p = sysm.n, sysm.r, sysm.m, sysm.p
-        hk = h / int(self.substeps)
+        metric = self.jump
+        if metric == "K" and m > 0 and np.min(np.linalg.eigvalsh(sysm.K)) <= 1e-12 * max(np.max(np.abs(sysm.K)), 1.0):
+            metric = "M"
+        delta = np.broadcast_to(np.asarray(0.0 if self.jump_tolerance is None else self.jump_tolerance,
+                                           dtype=float), (m,)).copy()
+        if np.any(delta < 0.0) or not np.all(np.isfinite(delta)):
+            raise ParameterRangeError(f"jump_tolerance = {self.jump_tolerance} must be ≥ 0 and finite")
+        auto = self.jump_tolerance is None if self.jump_tolerance_auto is None else bool(self.jump_tolerance_auto)
+        coarse = self.mode == "compliant" and self.adaptive and int(self.substeps) > 1
+        sets = [self._constants(h / int(self.substeps), metric, delta)]
+        if coarse:
+            sets.append(self._constants(h, metric, delta))
+        consts = np.concatenate(sets)
+        opts = self.solver
+        dims = np.array(
+            [n, r, m, p, _MODES[self.mode], 0 if self.jump == "none" else 1, int(auto), opts.max_iter, int(coarse)],
+            dtype=np.int64,
+        )
+        object.__setattr__(self, "h", h)
+        object.__setattr__(self, "substeps", int(self.substeps))
+        object.__setattr__(self, "consts", consts)
+        object.__setattr__(self, "dims", dims)
+        object.__setattr__(self, "jump_metric", "none" if self.jump == "none" else metric)
 
+    def _constants(self, hk: float, metric: str, delta: np.ndarray) -> np.ndarray:
+        """The kernel's constant set for the step hk (module docstring of :mod:`.kernel`)."""
+        sysm = self.system
+        n, m, p = sysm.n, sysm.m, sysm.p
         # damping at the midpoint velocity ½(u_k + u_{k+1}): the effective mass is M + h/2 C
         M_eff_inv = np.linalg.inv(sysm.M + 0.5 * hk * sysm.C)
         H = np.hstack([sysm.W, sysm.W_T]).reshape(n, m + p)
@@ -132,21 +163,9 @@ class MoreauJean:
         A_F = hk * M_eff_inv @ sysm.B
         A_q = hk * M_eff_inv @ sysm.K
         bound = hk * sysm.mu * sysm.lambda_N
-
-        metric = self.jump
-        if metric == "K" and m > 0 and np.min(np.linalg.eigvalsh(sysm.K)) <= 1e-12 * max(np.max(np.abs(sysm.K)), 1.0):
-            metric = "M"
         X = sysm.K if metric == "K" else sysm.M
         XW = np.linalg.solve(X, sysm.W) if m > 0 else np.zeros((n, 0))
         S = sysm.W.T @ XW
-
-        delta = np.broadcast_to(np.asarray(0.0 if self.jump_tolerance is None else self.jump_tolerance,
-                                           dtype=float), (m,)).copy()
-        if np.any(delta < 0.0) or not np.all(np.isfinite(delta)):
-            raise ParameterRangeError(f"jump_tolerance = {self.jump_tolerance} must be ≥ 0 and finite")
-        auto = self.jump_tolerance is None if self.jump_tolerance_auto is None else bool(self.jump_tolerance_auto)
-        delta_auto = int(auto)
-
         # Kelvin–Voigt damping for restitution ε on the contact's effective mass:
         # ε = exp(−ζπ/√(1−ζ²))  ⇔  ζ = −ln ε / √(π² + ln² ε), d_c = 2ζ √(k_c m_eff)
         k_c = np.full(m, float(self.contact_stiffness))
@@ -154,21 +173,11 @@ class MoreauJean:
         ln_e = np.log(np.clip(sysm.restitution, 1e-300, 1.0))
         zeta = np.where(sysm.restitution > 0.0, -ln_e / np.sqrt(math.pi**2 + ln_e**2), 1.0)
         d_c = 2.0 * zeta * np.sqrt(k_c * m_eff)
-
         opts = self.solver
-        consts = np.concatenate(
+        return np.concatenate(
             [np.array([hk, opts.tol, opts.alpha])]
             + [a.ravel() for a in (A_u, A_F, A_q, H, MinvH, G, sysm.w, sysm.restitution, bound, XW, S, delta, k_c, d_c)]
         )
-        dims = np.array(
-            [n, r, m, p, _MODES[self.mode], 0 if self.jump == "none" else 1, delta_auto, opts.max_iter],
-            dtype=np.int64,
-        )
-        object.__setattr__(self, "h", h)
-        object.__setattr__(self, "substeps", int(self.substeps))
-        object.__setattr__(self, "consts", consts)
-        object.__setattr__(self, "dims", dims)
-        object.__setattr__(self, "jump_metric", "none" if self.jump == "none" else metric)
 
     @property
     def kernel_step(self) -> float:
@@ -240,7 +249,7 @@ class MoreauJean:
     def advance(self, state: np.ndarray, F: np.ndarray, chi: np.ndarray, work, iwork) -> None:
         """One sample (``substeps`` kernel steps) with F (shape (1, r)) and χ (shape (1, m))
         held, in place on ``state``."""
-        kernel.advance(self.consts, self.dims, state, F, chi, self.substeps, work, iwork)
+        kernel.advance(self.consts, self.dims, state, F, chi, 1, self.substeps, work, iwork)
 
     def run(self, state: np.ndarray, F: np.ndarray, chi: np.ndarray) -> dict[str, np.ndarray]:
         """Run a whole record from ``state`` (advanced in place).
