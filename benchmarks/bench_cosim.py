@@ -5,10 +5,10 @@
 Reports, for the scenario ``paper_twin`` at 20 kHz:
 - wall time of the run (loop only, and with start-up), the real-time factor;
 - µs per step split into FMU calls, data movement and logging: the FMU calls are
-  timed by replaying the run's call sequence (same bound functions, same arrays,
-  discrete inputs set on 2 % of the steps as the master does when they change)
-  on fresh instances without transfers or log; logging is the writer's own
-  clock; data movement is the rest of the loop;
+  the run's time inside the compiled step loop (``RunResult.step_time``: the FMI
+  calls and the scalar moves along the connections, a few ns of it); logging is
+  the writer's own clock; data movement is the rest of the loop (blocks handed
+  to the writer, the error signals, progress);
 - peak memory (ru_maxrss) of the process;
 - the time to read the whole log back into numpy.
 """
@@ -31,7 +31,6 @@ def main() -> None:
     os.chdir(args.workdir)
 
     from syncobs.cosim import load_scenario, run_scenario
-    from syncobs.cosim import master as master_mod
     from syncobs.mcaplog import read_run
 
     scenario = load_scenario("paper_twin").with_stop(args.stop).with_output(args.workdir / "paper_twin.mcap")
@@ -49,45 +48,8 @@ def main() -> None:
     log_us = result.log_time / result.steps * 1e6
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
-    # the FMU calls alone: the same plan, stepped without transfers and without the log
-    setup = master_mod._Setup(scenario, lambda line: None)
-    master_mod._instantiate(setup, scenario.start)
-
-    class _NullWriter:
-        def add_instance(self, *a):
-            pass
-
-        def add_error_topic(self, *a):
-            pass
-
-    plan = master_mod._Plan(setup, _NullWriter(), scenario.block_steps)
-    n_probe = min(200000, scenario.n_steps)
+    fmu_us = result.step_time / result.steps * 1e6
     h = scenario.step
-    fetch, steps = plan.fetch, plan.steps
-    tc = time.perf_counter()
-    for k in range(n_probe):
-        row = k % plan.B
-        for f in fetch:
-            addr = f["base"] + row * f["row_bytes"]
-            if f["n_or"]:
-                f["get_real"](f["comp"], f["vr_or"], f["n_or"], addr)
-            if f["n_oi"]:
-                f["get_int"](f["comp"], f["vr_oi"], f["n_oi"], f["ints_out_ptr"])
-            if f["n_ob"]:
-                f["get_bool"](f["comp"], f["vr_ob"], f["n_ob"], f["bool_ptr"])
-            if f["n_ir"]:
-                f["set_real"](f["comp"], f["vr_ir"], f["n_ir"], addr + f["in_off"])
-            if f["n_ii"] and k % 50 == 0:  # discrete inputs are set only when they change (~2 % of steps)
-                f["set_int"](f["comp"], f["vr_ii"], f["n_ii"], f["ints_in_ptr"])
-            if f["n_ib"] and k % 50 == 0:
-                f["set_bool"](f["comp"], f["vr_ib"], f["n_ib"], f["in_bool_ptr"])
-        for _, do_step, comp in steps:
-            do_step(comp, scenario.start + k * h, h, 1)
-    fmu_us = (time.perf_counter() - tc) / n_probe * 1e6
-    for unit in setup.units.values():
-        unit.fmu.terminate()
-        unit.fmu.freeInstance()
-    plan.release()
 
     tr = time.perf_counter()
     run = read_run(scenario.output)

@@ -6,12 +6,10 @@ outputs in dependency order, moves them along the connections into the inputs
 of their targets, logs the row, and then steps every instance over
 ``[t_k, t_{k+1}]``: the replay's values at t_k reach the observer in the same step.
 
-The hot loop makes no per-step Python objects beyond the ctypes calls: Real
-outputs are written by ``fmi2GetReal`` straight into the row of a preallocated
-block buffer, Real inputs are set from it, and a full block goes to the log as
-one message per instance. pythonfmu FMUs are called through a ``PyDLL`` handle
-of their library (the GIL stays held: they need it anyway, and it saves a GIL
-hand-over per call).
+The hot loop is compiled (:mod:`.loop`): it calls the FMI functions by address,
+Real outputs are written by ``fmi2GetReal`` straight into the row of a
+preallocated block buffer, Real inputs are set from it, and a full block goes to
+the log as one message per instance.
 """
 
 from __future__ import annotations
@@ -34,7 +32,7 @@ from fmpy.fmi2 import FMU2Slave
 from .. import __version__
 from ..exceptions import CosimError, ScenarioError
 from ..mcaplog import RunWriter
-from . import fmilog
+from . import fmilog, loop
 from .fmus import resolve_fmu, resolve_model
 from .scenario import MEASUREMENT_REF, Scenario
 
@@ -52,6 +50,8 @@ class RunResult:
     wall_time: float
     log_time: float
     reason: str = ""
+    step_time: float = 0.0
+    """Seconds in the compiled step loop (the FMI calls and the moves along the connections)."""
 
     @property
     def ok(self) -> bool:
@@ -70,6 +70,7 @@ class _Unit:
     variables: dict[str, Any] = field(default_factory=dict)
     logged: list[str] = field(default_factory=list)
     block: np.ndarray | None = None
+    col0: int = 0
     # outputs: Reals straight into the block row, Integers/Booleans through int arrays
     out_real: list[str] = field(default_factory=list)
     out_int: list[str] = field(default_factory=list)
@@ -353,7 +354,8 @@ def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None
             "connections": json.dumps([str(c) for c in scenario.connections]),
             "compare": json.dumps(scenario.compare), "wall_time": f"{wall:.3f}",
         })
-    return RunResult(scenario.output, ended, k_done, n_steps, wall, writer.seconds, reason)
+    return RunResult(scenario.output, ended, k_done, n_steps, wall, writer.seconds, reason,
+                     plan.step_time if "plan" in locals() else 0.0)
 
 
 def _instantiate(setup: _Setup, t0: float) -> None:
@@ -381,7 +383,7 @@ def _call(unit: _Unit, fn, *args, **kwargs):
 
 
 class _Plan:
-    """Preallocated buffers and bound ctypes functions for the hot loop."""
+    """The block buffer and the plan of the compiled loop (:mod:`.loop`)."""
 
     def __init__(self, setup: _Setup, writer: RunWriter, block_steps: int) -> None:
         self.setup = setup
@@ -399,8 +401,15 @@ class _Plan:
             unit.in_int = [v.name for v in ins if v.type in ("Integer", "Enumeration")]
             unit.in_bool = [v.name for v in ins if v.type == "Boolean"]
             unit.logged = unit.out_real + unit.in_real + unit.out_int + unit.out_bool + unit.in_int + unit.in_bool
-            unit.block = np.zeros((block_steps, max(len(unit.logged), 1)))
             writer.add_instance(unit.name, unit.logged)
+        # one block for all instances, each its own columns: a row is one communication point
+        widths = [len(unit.logged) for unit in self.units]
+        self.block = np.zeros((block_steps, max(sum(widths), 1)))
+        col = 0
+        for unit, width in zip(self.units, widths):
+            unit.col0 = col
+            unit.block = self.block[:, col:col + width]
+            col += width
         self.compare = []
         cmp = setup.scenario.compare
         if cmp:
@@ -419,136 +428,84 @@ class _Plan:
                     writer.add_error_topic(est_name)
                     self.compare.append((est_name, ref, est, q_ref, u_ref, q_est, u_est))
         self.block_start = 0
-        self.rows = 0
-        self.k_done = 0
+        self.loop_state = np.zeros(4, dtype=np.int64)
+        self.step_time = 0.0
         self._bind()
+        loop.load_run_steps()
+
+    @property
+    def rows(self) -> int:
+        """Rows of the block filled since the last flush."""
+        return int(self.loop_state[1])
+
+    @property
+    def k_done(self) -> int:
+        """Communication steps done."""
+        return int(self.loop_state[2])
 
     def _bind(self) -> None:
-        c_uint_p = ctypes.POINTER(ctypes.c_uint)
+        """The plan of :mod:`.loop`: per instance its component, FMI function addresses,
+        value references and block columns; the connections as block columns."""
         self.handles: list[int] = []
-        self.steps = []
-        self.fetch = []
-        self.push = []
-        for unit in self.units:
-            fmu = unit.fmu
-            if unit.md.generationTool.startswith("PythonFMU"):
-                lib = ctypes.PyDLL(fmu.dll._name)
-                self.handles.append(lib._handle)
-            else:
-                lib = fmu.dll
-            comp = fmu.component
-            fns = {}
-            for fname, argtypes in (("fmi2GetReal", [ctypes.c_void_p, c_uint_p, ctypes.c_size_t, ctypes.c_void_p]),
-                                    ("fmi2SetReal", [ctypes.c_void_p, c_uint_p, ctypes.c_size_t, ctypes.c_void_p]),
-                                    ("fmi2GetInteger", [ctypes.c_void_p, c_uint_p, ctypes.c_size_t, ctypes.c_void_p]),
-                                    ("fmi2SetInteger", [ctypes.c_void_p, c_uint_p, ctypes.c_size_t, ctypes.c_void_p]),
-                                    ("fmi2GetBoolean", [ctypes.c_void_p, c_uint_p, ctypes.c_size_t, ctypes.c_void_p]),
-                                    ("fmi2SetBoolean", [ctypes.c_void_p, c_uint_p, ctypes.c_size_t, ctypes.c_void_p]),
-                                    ("fmi2DoStep", [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int])):
-                f = getattr(lib, fname)
-                f.argtypes = argtypes
-                f.restype = ctypes.c_int
-                fns[fname] = f
-            def vr(names, unit=unit):
-                return _ctype_array(ctypes.c_uint, [unit.variables[n].valueReference for n in names])
-
-            block = unit.block
-            row_bytes = block.strides[0]
-            base = block.ctypes.data
-            col = {n: j for j, n in enumerate(unit.logged)}
-            # Reals in the block are contiguous: out_real at 0…, in_real right after
-            n_or, n_ir = len(unit.out_real), len(unit.in_real)
-            ints_out = np.zeros(max(len(unit.out_int) + len(unit.out_bool), 1), dtype=np.intc)
-            ints_in = np.zeros(max(len(unit.in_int) + len(unit.in_bool), 1), dtype=np.intc)
-            fetch = {
-                "unit": unit, "comp": comp, "base": base, "row_bytes": row_bytes,
-                "get_real": fns["fmi2GetReal"], "vr_or": vr(unit.out_real), "n_or": n_or,
-                "get_int": fns["fmi2GetInteger"], "vr_oi": vr(unit.out_int), "n_oi": len(unit.out_int),
-                "get_bool": fns["fmi2GetBoolean"], "vr_ob": vr(unit.out_bool), "n_ob": len(unit.out_bool),
-                "ints_out": ints_out, "ints_out_ptr": ints_out.ctypes.data,
-                "bool_ptr": ints_out.ctypes.data + 4 * len(unit.out_int),
-                "int_cols": slice(n_or + n_ir, n_or + n_ir + len(unit.out_int) + len(unit.out_bool)),
-                "set_real": fns["fmi2SetReal"], "vr_ir": vr(unit.in_real), "n_ir": n_ir, "in_off": 8 * n_or,
-                "set_int": fns["fmi2SetInteger"], "vr_ii": vr(unit.in_int), "n_ii": len(unit.in_int),
-                "set_bool": fns["fmi2SetBoolean"], "vr_ib": vr(unit.in_bool), "n_ib": len(unit.in_bool),
-                "ints_in": ints_in, "ints_in_ptr": ints_in.ctypes.data,
-                "in_bool_ptr": ints_in.ctypes.data + 4 * len(unit.in_int),
-                "in_int_cols": np.array([col[n] for n in unit.in_int + unit.in_bool], dtype=np.intp),
-            }
-            self.fetch.append(fetch)
-            self.steps.append((unit, fns["fmi2DoStep"], comp))
-        # transfers: per (source, target) pair, block columns to block columns
-        by_pair: dict[tuple[str, str], list[tuple[int, int]]] = {}
+        self.vr_arrays: list[np.ndarray] = []
+        n_ibuf = 0
+        plan = np.zeros((len(self.units), loop.PLAN_COLUMNS), dtype=np.int64)
+        order = {u.name: i for i, u in enumerate(self.units)}
+        moves: list[tuple[int, int, int]] = []
         for s, sv, d, dv in self.setup.links:
             src, dst = self.setup.units[s], self.setup.units[d]
-            by_pair.setdefault((s, d), []).append((src.logged.index(sv.name), dst.logged.index(dv.name)))
-        order = {u.name: i for i, u in enumerate(self.units)}
-        self.transfers = []
-        for (s, d), cols in sorted(by_pair.items(), key=lambda item: order[item[0][0]]):
-            self.transfers.append((order[s], self.setup.units[s].block, np.array([c[0] for c in cols]),
-                                   self.setup.units[d].block, np.array([c[1] for c in cols])))
+            moves.append((order[s], src.col0 + src.logged.index(sv.name), dst.col0 + dst.logged.index(dv.name)))
+        moves.sort(key=lambda m: m[0])
+        for i, unit in enumerate(self.units):
+            fmu = unit.fmu
+            if unit.md.generationTool.startswith("PythonFMU"):
+                # our own handle: released (dlclose) after fmi2FreeInstance, see release()
+                self.handles.append(ctypes.PyDLL(fmu.dll._name)._handle)
+            fns = [ctypes.cast(getattr(fmu.dll, name), ctypes.c_void_p).value for name in loop.CALL_NAMES]
+
+            def vr(names, unit=unit):
+                a = np.array([unit.variables[n].valueReference for n in names] or [0], dtype=np.uint32)
+                self.vr_arrays.append(a)
+                return a.ctypes.data
+
+            n_or, n_ir = len(unit.out_real), len(unit.in_real)
+            n_oi, n_ob, n_ii, n_ib = len(unit.out_int), len(unit.out_bool), len(unit.in_int), len(unit.in_bool)
+            c = unit.col0
+            ib_out, ib_in = n_ibuf, n_ibuf + n_oi + n_ob
+            n_ibuf += n_oi + n_ob + n_ii + n_ib
+            first_move = next((j for j, m in enumerate(moves) if m[0] == i), len(moves))
+            last_move = first_move + sum(1 for m in moves if m[0] == i)
+            plan[i, :21] = [
+                int(fmu.component), n_or, vr(unit.out_real), c,
+                n_oi, vr(unit.out_int), n_ob, vr(unit.out_bool), ib_out, c + n_or + n_ir,
+                n_ir, vr(unit.in_real), c + n_or,
+                n_ii, vr(unit.in_int), n_ib, vr(unit.in_bool), ib_in, c + n_or + n_ir + n_oi + n_ob,
+                first_move, last_move,
+            ]
+            plan[i, 21:] = fns
+        self.plan = plan
+        self.ibuf = np.zeros(max(n_ibuf, 1), dtype=np.int32)
+        self.moves = np.array([m[1:] for m in moves], dtype=np.int64).reshape(-1, 2)
 
     def loop(self, n_steps: int, h: float, t0: float, progress, progress_every: int) -> int:
-        """Step the co-simulation; the per-step work is a handful of ctypes calls and scalar copies."""
-        B = self.B
-        sources = []
-        for i, f in enumerate(self.fetch):
-            discrete = [(f["unit"].block, f["int_cols"].start + j, f["ints_out"], j)
-                        for j in range(f["n_oi"] + f["n_ob"])]
-            moves = [(sb, int(sc), db, int(dc)) for src, sb, scols, db, dcols in self.transfers if src == i
-                     for sc, dc in zip(scols, dcols)]
-            sources.append((f["unit"], f["comp"], f["base"], f["row_bytes"], f["get_real"], f["vr_or"], f["n_or"],
-                            f["get_int"], f["vr_oi"], f["n_oi"], f["ints_out_ptr"], f["get_bool"], f["vr_ob"],
-                            f["n_ob"], f["bool_ptr"], discrete, moves))
-        sinks = []
-        for f in self.fetch:
-            if f["n_ir"] or f["n_ii"] or f["n_ib"]:
-                ins = [(f["ints_in"], j, f["unit"].block, int(c)) for j, c in enumerate(f["in_int_cols"])]
-                sinks.append((f["unit"], f["comp"], f["base"] + f["in_off"], f["row_bytes"], f["set_real"], f["vr_ir"],
-                              f["n_ir"], ins, f["set_int"], f["vr_ii"], f["n_ii"], f["ints_in_ptr"], f["set_bool"],
-                              f["vr_ib"], f["n_ib"], f["in_bool_ptr"]))
-        steps = self.steps
-        for k in range(n_steps + 1):
-            row = k - self.block_start
-            for (unit, comp, base, rb, get_real, vr_or, n_or, get_int, vr_oi, n_oi, p_oi, get_bool, vr_ob, n_ob,
-                 p_ob, discrete, moves) in sources:
-                if n_or and get_real(comp, vr_or, n_or, base + row * rb) > 1:
-                    self._failed(unit, "fmi2GetReal")
-                if n_oi and get_int(comp, vr_oi, n_oi, p_oi) > 1:
-                    self._failed(unit, "fmi2GetInteger")
-                if n_ob and get_bool(comp, vr_ob, n_ob, p_ob) > 1:
-                    self._failed(unit, "fmi2GetBoolean")
-                for block, col, ints, j in discrete:
-                    block[row, col] = ints[j]
-                for sblock, sc, dblock, dc in moves:
-                    dblock[row, dc] = sblock[row, sc]
-            for (unit, comp, base, rb, set_real, vr_ir, n_ir, ins, set_int, vr_ii, n_ii, p_ii, set_bool, vr_ib, n_ib,
-                 p_ib) in sinks:
-                if n_ir and set_real(comp, vr_ir, n_ir, base + row * rb) > 1:
-                    self._failed(unit, "fmi2SetReal")
-                if ins:  # discrete inputs: set only when one changed (the FMU holds the last value set)
-                    changed = k == 0
-                    for ints, j, block, col in ins:
-                        value = int(block[row, col])
-                        if ints[j] != value:
-                            ints[j] = value
-                            changed = True
-                    if changed:
-                        if n_ii and set_int(comp, vr_ii, n_ii, p_ii) > 1:
-                            self._failed(unit, "fmi2SetInteger")
-                        if n_ib and set_bool(comp, vr_ib, n_ib, p_ib) > 1:
-                            self._failed(unit, "fmi2SetBoolean")
-            self.rows = row + 1
-            if self.rows == B:
+        """Step the co-simulation in the compiled loop, flushing full blocks and reporting progress between calls."""
+        state = self.loop_state
+        every = max(int(progress_every), 1)
+        while True:
+            started = time.perf_counter()
+            status = loop.run_steps(self.plan, self.block, self.ibuf, self.moves, state, n_steps, t0, h, every)
+            self.step_time += time.perf_counter() - started
+            if status < 0:
+                u, call = divmod(int(state[3]) - 1, 16)
+                what = loop.CALL_NAMES[call]
+                if call == 6:
+                    what += f" at t = {t0 + int(state[0]) * h!r} s"
+                self._failed(self.units[u], what)
+            if self.rows == self.B:
                 self.flush()
-            if k == n_steps:
+            if status == 1:
                 break
-            t = t0 + k * h
-            for unit, do_step, comp in steps:
-                if do_step(comp, t, h, 1) > 1:
-                    self._failed(unit, f"fmi2DoStep at t = {t!r} s")
-            self.k_done = k + 1
-            if progress is not None and self.k_done % progress_every == 0:
+            if progress is not None and self.k_done % every == 0:
                 progress(self.k_done, n_steps)
         if progress is not None:
             progress(self.k_done, n_steps)
@@ -577,5 +534,5 @@ class _Plan:
             e_u = np.linalg.norm(est.block[:n, u_est] - ref.block[:n, u_ref], axis=1)
             self.writer.write_errors(est_name, self.block_start, e_q, e_u)
         self.block_start += n
-        self.rows = 0
+        self.loop_state[1] = 0
 

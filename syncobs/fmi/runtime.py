@@ -251,44 +251,44 @@ class ReplayCore:
         self.interpolation = interpolation
         self.has_state = meas.q is not None
         self.n, self.r, self.m = n, r, m
-        self._reals = np.hstack([meas.F] + ([meas.q, meas.u] if self.has_state else []))
-        self._chi = meas.chi.astype(float)
+        # the samples in output order: F, chi, then q, u
+        self._table = np.hstack([meas.F, meas.chi.astype(float)] + ([meas.q, meas.u] if self.has_state else []))
+        self._chi_cols = slice(r, r + m)
         names = ([f"F[{j + 1}]" for j in range(r)] + [f"chi[{i + 1}]" for i in range(m)]
                  + [f"q[{i + 1}]" for i in range(n)] + [f"u[{i + 1}]" for i in range(n)])
         self.out_index = {name: j for j, name in enumerate(names)}
         self.out = np.zeros(len(names))
         self.t0 = float(t0)
         self.h_data = meas.h
+        self._t_first = float(meas.t[0])
+        self._last = len(meas) - 1
+        t_last = float(meas.t[-1])
+        self._t_end = t_last + 1e-9 * max(abs(t_last), 1.0) + 1e-6 * self.h_data
         self.time = self.t0
         if self.t0 < meas.t[0] - 1e-9 * max(abs(meas.t[0]), meas.h):
             raise FMUError(f"{path}: the data start at t = {meas.t[0]!r} s, after the start time {self.t0!r} s")
         self._update()
 
     def _update(self) -> None:
-        t = self.time
-        meas = self.measurement
-        pos = (t - meas.t[0]) / self.h_data
-        k = int(math.floor(pos + 1e-9))
-        k = min(max(k, 0), len(meas) - 1)
+        pos = (self.time - self._t_first) / self.h_data
+        k = min(max(int(math.floor(pos + 1e-9)), 0), self._last)
         frac = pos - k
-        r, m = self.r, self.m
-        if self.interpolation == "linear" and k + 1 < len(meas) and frac > 1e-9:
-            reals = (1.0 - frac) * self._reals[k] + frac * self._reals[k + 1]
+        row = self._table[k]
+        width = row.shape[0]  # without q, u in the data their outputs stay 0
+        if self.interpolation == "linear" and k < self._last and frac > 1e-9:
+            self.out[:width] = (1.0 - frac) * row + frac * self._table[k + 1]
+            self.out[self._chi_cols] = row[self._chi_cols]
         else:
-            reals = self._reals[k]
-        self.out[:r] = reals[:r]
-        self.out[r:r + m] = self._chi[k]
-        if self.has_state:
-            self.out[r + m:] = reals[r:]
+            self.out[:width] = row
 
     def do_step(self, current_time: float, step_size: float) -> None:
         """Move to ``t + Δ``; refuses to go past the last sample."""
         if not (step_size > 0.0 and math.isfinite(step_size)):
             raise FMUError(f"communication step {step_size!r} must be positive")
         end = current_time + step_size
-        t_last = float(self.measurement.t[-1])
-        if end > t_last + 1e-9 * max(abs(t_last), 1.0) + 1e-6 * self.h_data:
-            raise FMUError(f"step to t = {end!r} s goes past the end of the data (last sample at {t_last!r} s)")
+        if end > self._t_end:
+            raise FMUError(f"step to t = {end!r} s goes past the end of the data (last sample at "
+                           f"{float(self.measurement.t[-1])!r} s)")
         self.time = end
         self._update()
 

@@ -134,28 +134,59 @@ class SyncobsSlave(Fmi2Slave):
     def _output_getter(self, position: int):
         return lambda: self._out.item(position)
 
-    def _output_positions(self, vrs, kind) -> np.ndarray | None:
-        """Positions in the output array of a list of value references, if all are outputs of ``kind``."""
+    def _output_positions(self, vrs, kind):
+        """Where a list of value references sits in the output array, if all are outputs of ``kind``:
+        a slice when they are contiguous and in order, else a tuple of positions; None otherwise."""
         key = (kind, tuple(vrs))
         positions = self._position_cache.get(key)
         if positions is None:
             names = [self.vars[vr].name if vr in self.vars else None for vr in vrs]
-            ok = all(n in self._output_position and self.specs[n].type == kind for n in names)
-            positions = np.array([self._output_position[n] for n in names], dtype=np.intp) if ok else False
+            positions = False
+            if all(n in self._output_position and self.specs[n].type == kind for n in names):
+                positions = tuple(self._output_position[n] for n in names)
+                if positions == tuple(range(positions[0], positions[0] + len(positions))):
+                    positions = slice(positions[0], positions[0] + len(positions))
             self._position_cache[key] = positions
         return None if positions is False else positions
 
+    def _values_at(self, positions) -> list[float]:
+        out = self._out
+        if isinstance(positions, slice):
+            return out[positions].tolist()
+        return [out.item(p) for p in positions]
+
     def get_real(self, vrs):
         positions = self._output_positions(vrs, "Real")
-        return super().get_real(vrs) if positions is None else self._out[positions].tolist()
+        return super().get_real(vrs) if positions is None else self._values_at(positions)
 
     def get_integer(self, vrs):
         positions = self._output_positions(vrs, "Integer")
-        return super().get_integer(vrs) if positions is None else self._out[positions].astype(np.int64).tolist()
+        return super().get_integer(vrs) if positions is None else [int(v) for v in self._values_at(positions)]
 
     def get_boolean(self, vrs):
         positions = self._output_positions(vrs, "Boolean")
-        return super().get_boolean(vrs) if positions is None else (self._out[positions] != 0.0).tolist()
+        return super().get_boolean(vrs) if positions is None else [v != 0.0 for v in self._values_at(positions)]
+
+    def set_real(self, vrs, values):
+        slots = self._input_slots_of(vrs)
+        if slots is None:
+            return super().set_real(vrs, values)
+        stored = self.values
+        for (name, array, index), value in zip(slots, values):
+            stored[name] = value
+            array[0, index] = value
+
+    def _input_slots_of(self, vrs):
+        """The core buffers of a list of Real inputs (None before the core exists, or for other variables)."""
+        key = ("slots", tuple(vrs))
+        slots = self._position_cache.get(key)
+        if slots is None:
+            names = [self.vars[vr].name if vr in self.vars else None for vr in vrs]
+            slots = False
+            if all(n in self._input_slots and self.specs[n].type == "Real" for n in names):
+                slots = tuple((n, *self._input_slots[n]) for n in names)
+            self._position_cache[key] = slots
+        return None if slots is False else slots
 
     def bind_input(self, name: str, buffer: str, index: int) -> None:
         """Route input ``name`` to ``core.<buffer>[0, index]`` once the core exists."""
@@ -197,6 +228,7 @@ class SyncobsSlave(Fmi2Slave):
         self.core = core
         self._out = core.out
         self._input_slots = {}
+        self._position_cache.clear()
         for name, (buffer, index) in self._input_buffers.items():
             array = getattr(core, buffer)
             array[0, index] = float(self.values[name])

@@ -8,14 +8,18 @@
 - metadata record ``syncobs`` (scenario, step, stop time, versions, FMU GUIDs, how the run ended);
 - attachments: the scenario file and each FMU's modelDescription.xml.
 
-:class:`RunWriter` is a context manager: leaving it, by success, exception or
-Ctrl-C, writes the metadata and finalizes the file, so that everything logged
-so far stays readable.
+Leaving a run by success, exception or Ctrl-C, :meth:`RunWriter.close` writes
+the metadata and finalizes the file, so that everything logged so far stays
+readable. The blocks are encoded on the caller's thread and handed to a writer
+thread, whose chunk compression (zstd, without the GIL) then runs beside the
+co-simulation on another core.
 """
 
 from __future__ import annotations
 
 import json
+import queue
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,6 +34,8 @@ __all__ = ["RunWriter", "METADATA_NAME", "DEFAULT_BLOCK_STEPS", "DEFAULT_VIEW_RA
 METADATA_NAME = "syncobs"
 DEFAULT_BLOCK_STEPS = 1000
 DEFAULT_VIEW_RATE = 1000.0
+_BATCH = 30
+"""Block messages per hand-over to the writer thread (3 instances: 10 blocks, ~2.4 MB)."""
 
 
 def _ns(t: float) -> int:
@@ -82,11 +88,16 @@ class RunWriter:
         self._errors: dict[str, _ErrorChannel] = {}
         self._closed = False
         self._pending: list[tuple[int, int, bytes, np.ndarray]] = []
+        self._batch: list[tuple[int, int, bytes]] = []
+        self._queue: queue.Queue = queue.Queue(maxsize=8)
+        self._thread: threading.Thread | None = None
+        self._thread_error: BaseException | None = None
         self.bytes_logged = 0
         self.seconds = 0.0
 
     def add_instance(self, name: str, variables: list[str]) -> None:
         """Declare an instance and the variables logged for it (their order is the column order of blocks)."""
+        self._join()
         view_schema = self._writer.register_schema(
             name=f"syncobs.{field_name(name)}_view", encoding="protobuf",
             data=sample_schema(f"{field_name(name)}_view", variables))
@@ -103,6 +114,7 @@ class RunWriter:
 
     def add_error_topic(self, estimate: str) -> None:
         """Declare ``/error/<estimate>`` (fields ``t, e_q, e_u``)."""
+        self._join()
         schema = self._writer.register_schema(name=f"syncobs.{field_name(estimate)}_error", encoding="protobuf",
                                               data=sample_schema(f"{field_name(estimate)}_error", ["e_q", "e_u"]))
         self._errors[estimate] = _ErrorChannel(self._writer.register_channel(
@@ -117,7 +129,7 @@ class RunWriter:
         t = self.t0 + steps * self.step
         data = encode_block(name, first_step, self.step, t, inst.variables, values)
         log_time = _ns(t[0])
-        self._writer.add_message(inst.block_channel, log_time=log_time, data=data, publish_time=log_time)
+        self._submit(inst.block_channel, log_time, data)
         sel = np.flatnonzero(steps % inst.stride == 0)
         if sel.size:
             self._write_samples(inst.view_channel, inst.encoder, t[sel], values[sel])
@@ -135,6 +147,47 @@ class RunWriter:
                                 np.column_stack([e_q[sel], e_u[sel]]))
         self.seconds += time.perf_counter() - started
 
+    def _submit(self, channel: int, log_time: int, data: bytes) -> None:
+        """Hand a message to the writer thread (started with the first one), in batches: the
+        thread then takes the GIL once per batch, not once per message."""
+        if self._thread_error is not None:
+            raise self._thread_error
+        self._batch.append((channel, log_time, data))
+        if len(self._batch) >= _BATCH:
+            self._hand_over()
+
+    def _hand_over(self) -> None:
+        if not self._batch:
+            return
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._drain, name=f"syncobs-mcap-{self.path.name}", daemon=True)
+            self._thread.start()
+        batch, self._batch = self._batch, []
+        self._queue.put(batch)
+
+    def _drain(self) -> None:
+        add = self._writer.add_message
+        while True:
+            batch = self._queue.get()
+            if batch is None:
+                return
+            if self._thread_error is None:
+                try:
+                    for channel, log_time, data in batch:
+                        add(channel, log_time=log_time, data=data, publish_time=log_time)
+                except BaseException as exc:  # noqa: BLE001 - re-raised on the caller's thread
+                    self._thread_error = exc
+
+    def _join(self) -> None:
+        """Wait until everything handed over is written; re-raise the writer thread's error."""
+        self._hand_over()
+        if self._thread is not None:
+            self._queue.put(None)
+            self._thread.join()
+            self._thread = None
+        if self._thread_error is not None:
+            raise self._thread_error
+
     def _write_samples(self, channel: int, encoder: SampleEncoder, t: np.ndarray, values: np.ndarray) -> None:
         # Per-sample messages wait until the end: the block topics then sit in chunks of their
         # own, which a reader of the full-rate data skips the views' chunks for.
@@ -149,6 +202,7 @@ class RunWriter:
 
     def attach(self, name: str, data: bytes, media_type: str = "application/octet-stream") -> None:
         """An attachment (the scenario file, a modelDescription.xml)."""
+        self._join()
         now = time.time_ns()
         self._writer.add_attachment(create_time=now, log_time=now, name=name, media_type=media_type, data=data)
 
@@ -159,6 +213,7 @@ class RunWriter:
         self._closed = True
         started = time.perf_counter()
         try:
+            self._join()
             self._flush_samples()
             self.seconds += time.perf_counter() - started
             self._writer.add_metadata(METADATA_NAME, {k: str(v) for k, v in metadata.items()})

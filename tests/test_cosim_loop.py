@@ -1,0 +1,138 @@
+"""The master's compiled step loop (syncobs.cosim.loop) against scripted fake FMUs: ctypes
+callbacks that record every FMI call, so the call order, the moves, the discrete inputs set
+only on change and the failure report are checked call by call."""
+
+import ctypes
+
+import numpy as np
+
+from syncobs.cosim import loop
+
+VALUES = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint), ctypes.c_size_t,
+                          ctypes.c_void_p)
+DO_STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+H = 0.5
+
+
+class FakeFMU:
+    """Component ``comp``: Real outputs ``k·10 + vr`` (its own step count k), Boolean output
+    ``(k // 3) % 2``; Real input and Boolean input stored; doStep fails at step ``fail_at``."""
+
+    def __init__(self, comp, calls, fail_at=None):
+        self.comp, self.calls, self.fail_at = comp, calls, fail_at
+        self.k = 0
+        self.real_in, self.bool_in = None, None
+        self.fns = [VALUES(self.get_real), VALUES(self.set_real), VALUES(self.unused), VALUES(self.unused),
+                    VALUES(self.get_boolean), VALUES(self.set_boolean), DO_STEP(self.do_step)]
+
+    def get_real(self, c, vr, n, values):
+        out = ctypes.cast(values, ctypes.POINTER(ctypes.c_double))
+        for i in range(n):
+            out[i] = self.k * 10 + vr[i]
+        self.calls.append((self.comp, "getReal", [vr[i] for i in range(n)]))
+        return 0
+
+    def get_boolean(self, c, vr, n, values):
+        out = ctypes.cast(values, ctypes.POINTER(ctypes.c_int))
+        for i in range(n):
+            out[i] = (self.k // 3) % 2
+        self.calls.append((self.comp, "getBoolean", n))
+        return 0
+
+    def set_real(self, c, vr, n, values):
+        self.real_in = [ctypes.cast(values, ctypes.POINTER(ctypes.c_double))[i] for i in range(n)]
+        self.calls.append((self.comp, "setReal", self.real_in))
+        return 0
+
+    def set_boolean(self, c, vr, n, values):
+        self.bool_in = [ctypes.cast(values, ctypes.POINTER(ctypes.c_int))[i] for i in range(n)]
+        self.calls.append((self.comp, "setBoolean", self.bool_in))
+        return 0
+
+    def unused(self, c, vr, n, values):
+        raise AssertionError("an FMI function of a type the plan does not have was called")
+
+    def do_step(self, c, t, h, no_prior):
+        self.calls.append((self.comp, "doStep", t))
+        if self.fail_at is not None and self.k == self.fail_at:
+            return 3  # fmi2Error
+        self.k += 1
+        return 0
+
+    def addresses(self):
+        return [ctypes.cast(f, ctypes.c_void_p).value for f in self.fns]
+
+
+def _plan(source, sink, vr_keep):
+    """source: Real outputs vr 1, 2 (cols 0, 1), Boolean output vr 3 (col 2);
+    sink: Real output vr 7 (col 3), Real input vr 8 (col 4), Boolean input vr 9 (col 5).
+    Connections source.vr1 → sink.vr8 and source.vr3 → sink.vr9."""
+    def vr(*refs):
+        a = np.array(refs, dtype=np.uint32)
+        vr_keep.append(a)
+        return a.ctypes.data
+
+    plan = np.zeros((2, loop.PLAN_COLUMNS), dtype=np.int64)
+    plan[0, :21] = [source.comp, 2, vr(1, 2), 0, 0, vr(0), 1, vr(3), 0, 2, 0, vr(0), 0, 0, vr(0), 0, vr(0), 1, 3,
+                    0, 2]
+    plan[1, :21] = [sink.comp, 1, vr(7), 3, 0, vr(0), 0, vr(0), 1, 5, 1, vr(8), 4, 0, vr(0), 1, vr(9), 1, 5,
+                    2, 2]
+    plan[0, 21:] = source.addresses()
+    plan[1, 21:] = sink.addresses()
+    moves = np.array([[0, 4], [2, 5]], dtype=np.int64)
+    return plan, moves
+
+
+def test_loop_exchanges_in_order_and_sets_discrete_inputs_only_on_change():
+    calls = []
+    source, sink = FakeFMU(1, calls), FakeFMU(2, calls)
+    keep = []
+    plan, moves = _plan(source, sink, keep)
+    block = np.full((4, 6), np.nan)
+    ibuf = np.zeros(2, dtype=np.int32)
+    state = np.zeros(4, dtype=np.int64)
+    n_steps = 7
+    rows = []
+    while True:
+        status = loop.run_steps(plan, block, ibuf, moves, state, n_steps, 10.0, H, 1000)
+        assert status >= 0
+        rows.append(block[:state[1]].copy())
+        state[1] = 0  # the caller's flush
+        if status == 1:
+            break
+    rows = np.vstack(rows)
+    assert rows.shape == (n_steps + 1, 6) and state[2] == n_steps and state[3] == 0
+    k = np.arange(n_steps + 1)
+    np.testing.assert_array_equal(rows[:, 0], 10 * k + 1)  # source's outputs at t_k
+    np.testing.assert_array_equal(rows[:, 1], 10 * k + 2)
+    np.testing.assert_array_equal(rows[:, 2], (k // 3) % 2)
+    np.testing.assert_array_equal(rows[:, 3], 10 * k + 7)  # sink's output
+    np.testing.assert_array_equal(rows[:, 4], rows[:, 0])  # moved in the same step
+    np.testing.assert_array_equal(rows[:, 5], rows[:, 2])
+    # per step: outputs in plan order, then inputs, then every doStep at t0 + k h
+    step0 = [(1, "getReal", [1, 2]), (1, "getBoolean", 1), (2, "getReal", [7]), (2, "setReal", [1.0]),
+             (2, "setBoolean", [0]), (1, "doStep", 10.0), (2, "doStep", 10.0)]
+    assert calls[:7] == step0
+    do_steps = [c for c in calls if c[1] == "doStep"]
+    assert [c[2] for c in do_steps] == [10.0 + j * H for j in range(n_steps) for _ in (1, 2)]
+    # the Boolean input is set at k = 0 and where the flag changes (k = 3, 6), nowhere else
+    bool_sets = [i for i, c in enumerate(calls) if c[1] == "setBoolean"]
+    assert len(bool_sets) == 3
+    assert [c[2] for c in calls if c[1] == "setBoolean"] == [[0], [1], [0]]
+    assert calls[-1] == (2, "setReal", [10.0 * n_steps + 1])  # the last point: exchange, no step
+
+
+def test_loop_reports_the_failed_call_and_keeps_the_steps_done():
+    calls = []
+    source, sink = FakeFMU(1, calls), FakeFMU(2, calls, fail_at=5)
+    keep = []
+    plan, moves = _plan(source, sink, keep)
+    block = np.zeros((100, 6))
+    ibuf = np.zeros(2, dtype=np.int32)
+    state = np.zeros(4, dtype=np.int64)
+    assert loop.run_steps(plan, block, ibuf, moves, state, 50, 0.0, H, 1000) == -1
+    unit, call = divmod(int(state[3]) - 1, 16)
+    assert (unit, loop.CALL_NAMES[call]) == (1, "fmi2DoStep")
+    assert state[2] == 5 and state[0] == 5  # five steps done; the sixth failed
+    assert state[1] == 6  # rows t_0 … t_5 were exchanged
+    assert calls[-1] == (2, "doStep", 5 * H)
