@@ -7,8 +7,9 @@ Reports, for the scenario ``paper_twin`` at 20 kHz:
 - µs per step split into FMU calls, data movement and logging: the FMU calls are
   the run's time inside the compiled step loop (``RunResult.step_time``: the FMI
   calls and the scalar moves along the connections, a few ns of it); logging is
-  the writer's own clock; data movement is the rest of the loop (blocks handed
-  to the writer, the error signals, progress);
+  the writer's own clock within the loop (``RunResult.loop_log_time``; closing
+  the log, which writes the view topics, comes after); data movement is the
+  rest of the loop (blocks handed to the writer, the error signals, progress);
 - peak memory (ru_maxrss) of the process;
 - the time to read the whole log back into numpy.
 """
@@ -34,22 +35,16 @@ def main() -> None:
     from syncobs.mcaplog import read_run
 
     scenario = load_scenario("paper_twin").with_stop(args.stop).with_output(args.workdir / "paper_twin.mcap")
-    marks = {}
-
-    def progress(k, n):
-        marks.setdefault("first", (k, time.perf_counter()))
-        marks["last"] = (k, time.perf_counter())
-
     t0 = time.perf_counter()
-    result = run_scenario(scenario, log=print, progress=progress, progress_every=10000)
+    result = run_scenario(scenario, log=print)
     total = time.perf_counter() - t0
-    (k0, ta), (k1, tb) = marks["first"], marks["last"]
-    loop_us = (tb - ta) / (k1 - k0) * 1e6
-    log_us = result.log_time / result.steps * 1e6
+    loop_us = result.loop_time / result.steps * 1e6
+    log_us = result.loop_log_time / result.steps * 1e6
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
     fmu_us = result.step_time / result.steps * 1e6
     h = scenario.step
+    loop_s = result.loop_time
 
     tr = time.perf_counter()
     run = read_run(scenario.output)
@@ -57,8 +52,8 @@ def main() -> None:
     samples = sum(cols["t"].size * (len(cols) - 1) for cols in run.data.values())
 
     print(f"paper_twin, {result.steps} steps of {h:g} s ({args.stop:g} s simulated), {result.ended}")
-    print(f"  wall: {total:.1f} s with start-up and measurement stage; loop {loop_us * result.steps / 1e6:.1f} s "
-          f"→ real-time factor {args.stop / (loop_us * result.steps / 1e6):.2f}")
+    print(f"  wall: {total:.1f} s with start-up, measurement stage and closing the log; loop {loop_s:.1f} s "
+          f"→ real-time factor {args.stop / loop_s:.2f}")
     print(f"  per step: {loop_us:.1f} µs = FMU calls {fmu_us:.1f} + data movement {loop_us - fmu_us - log_us:.1f} "
           f"+ logging {log_us:.1f} (logging {100 * log_us / loop_us:.0f} % of the loop)")
     print(f"  peak memory {peak_mb:.0f} MB; log {scenario.output.stat().st_size / 1e6:.0f} MB, read back "

@@ -52,6 +52,10 @@ class RunResult:
     reason: str = ""
     step_time: float = 0.0
     """Seconds in the compiled step loop (the FMI calls and the moves along the connections)."""
+    loop_time: float = 0.0
+    """Seconds from the first step to the last (the step loop, the flushes into the log, progress)."""
+    loop_log_time: float = 0.0
+    """The part of :attr:`log_time` spent within :attr:`loop_time`."""
 
     @property
     def ok(self) -> bool:
@@ -355,7 +359,7 @@ def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None
             "compare": json.dumps(scenario.compare), "wall_time": f"{wall:.3f}",
         })
     return RunResult(scenario.output, ended, k_done, n_steps, wall, writer.seconds, reason,
-                     plan.step_time if "plan" in locals() else 0.0)
+                     *((plan.step_time, plan.loop_time, plan.loop_log_time) if "plan" in locals() else ()))
 
 
 def _instantiate(setup: _Setup, t0: float) -> None:
@@ -430,6 +434,8 @@ class _Plan:
         self.block_start = 0
         self.loop_state = np.zeros(4, dtype=np.int64)
         self.step_time = 0.0
+        self.loop_time = 0.0
+        self.loop_log_time = 0.0
         self._bind()
         loop.load_run_steps()
 
@@ -491,6 +497,17 @@ class _Plan:
         """Step the co-simulation in the compiled loop, flushing full blocks and reporting progress between calls."""
         state = self.loop_state
         every = max(int(progress_every), 1)
+        begun, logged = time.perf_counter(), self.writer.seconds
+        try:
+            self._run(state, n_steps, h, t0, progress, every)
+        finally:
+            self.loop_time = time.perf_counter() - begun
+            self.loop_log_time = self.writer.seconds - logged
+        if progress is not None:
+            progress(self.k_done, n_steps)
+        return self.k_done
+
+    def _run(self, state, n_steps, h, t0, progress, every) -> None:
         while True:
             started = time.perf_counter()
             status = loop.run_steps(self.plan, self.block, self.ibuf, self.moves, state, n_steps, t0, h, every)
@@ -507,9 +524,6 @@ class _Plan:
                 break
             if progress is not None and self.k_done % every == 0:
                 progress(self.k_done, n_steps)
-        if progress is not None:
-            progress(self.k_done, n_steps)
-        return self.k_done
 
     def release(self) -> None:
         """Close our handles of the FMU libraries (after fmi2FreeInstance): a library that

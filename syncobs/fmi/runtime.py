@@ -82,6 +82,9 @@ class _SteppingCore:
         self.out = np.zeros(2 * self.system.n + 3 * self.system.m)
         self.chi_threshold = float(chi_threshold)
         self._last_step = (None, 0)
+        # the kernel's arguments around the step count, bound once (the arrays never change identity)
+        self._head = (integrator.consts, integrator.dims, self.state, self.F, self.chi)
+        self._tail = (integrator.substeps, self.work, self.iwork, self.out, self.chi_threshold)
         self._advance(0)
 
     @property
@@ -98,9 +101,7 @@ class _SteppingCore:
         return self._last_step[1]
 
     def _advance(self, nsteps: int) -> None:
-        kernel.advance_outputs(self.integrator.consts, self.integrator.dims, self.state, self.F, self.chi,
-                               nsteps, self.integrator.substeps, self.work, self.iwork, self.out,
-                               self.chi_threshold)
+        kernel.advance_outputs(*self._head, nsteps, *self._tail)
         self.k += nsteps
 
     def _base_state(self) -> dict[str, Any]:

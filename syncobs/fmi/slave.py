@@ -20,10 +20,11 @@ variables and which core they have.
 from __future__ import annotations
 
 import ctypes
+import functools
 import json
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 from xml.etree.ElementTree import Element, SubElement
 
 import numpy as np
@@ -87,7 +88,7 @@ class SyncobsSlave(Fmi2Slave):
         self._input_slots: dict[str, tuple[np.ndarray, int]] = {}
         self._output_names: list[str] = []
         self._output_position: dict[str, int] = {}
-        self._position_cache: dict[tuple, Any] = {}
+        self._readers: dict[tuple, Any] = {}  # by (kind, *value references); emptied when the core changes
         self._out = np.zeros(1)
 
     # -- variables -------------------------------------------------------------
@@ -134,38 +135,43 @@ class SyncobsSlave(Fmi2Slave):
     def _output_getter(self, position: int):
         return lambda: self._out.item(position)
 
-    def _output_positions(self, vrs, kind):
-        """Where a list of value references sits in the output array, if all are outputs of ``kind``:
-        a slice when they are contiguous and in order, else a tuple of positions; None otherwise."""
-        key = (kind, tuple(vrs))
-        positions = self._position_cache.get(key)
-        if positions is None:
-            names = [self.vars[vr].name if vr in self.vars else None for vr in vrs]
-            positions = False
-            if all(n in self._output_position and self.specs[n].type == kind for n in names):
-                positions = tuple(self._output_position[n] for n in names)
-                if positions == tuple(range(positions[0], positions[0] + len(positions))):
-                    positions = slice(positions[0], positions[0] + len(positions))
-            self._position_cache[key] = positions
-        return None if positions is False else positions
-
-    def _values_at(self, positions) -> list[float]:
+    def _output_reader(self, kind: str, vrs) -> Callable[[], list]:
+        """A function returning the values of a list of value references: straight from the core's
+        output array when all are outputs of ``kind`` (a slice when contiguous), else pythonfmu's getters."""
+        names = [self.vars[vr].name if vr in self.vars else None for vr in vrs]
+        if not all(n in self._output_position and self.specs[n].type == kind for n in names):
+            fallback = {"Real": Fmi2Slave.get_real, "Integer": Fmi2Slave.get_integer,
+                        "Boolean": Fmi2Slave.get_boolean}[kind]
+            return functools.partial(fallback, self, list(vrs))
         out = self._out
-        if isinstance(positions, slice):
-            return out[positions].tolist()
-        return [out.item(p) for p in positions]
+        positions = [self._output_position[n] for n in names]
+        first = positions[0]
+        if positions == list(range(first, first + len(positions))):
+            window = slice(first, first + len(positions))
+            values = lambda: out[window].tolist()  # noqa: E731
+        else:
+            values = lambda: [out.item(p) for p in positions]  # noqa: E731
+        if kind == "Integer":
+            return lambda: [int(v) for v in values()]
+        if kind == "Boolean":
+            return lambda: [v != 0.0 for v in values()]
+        return values
+
+    def _read(self, kind: str, vrs) -> list:
+        key = (kind, *vrs)
+        reader = self._readers.get(key)
+        if reader is None:
+            reader = self._readers[key] = self._output_reader(kind, vrs)
+        return reader()
 
     def get_real(self, vrs):
-        positions = self._output_positions(vrs, "Real")
-        return super().get_real(vrs) if positions is None else self._values_at(positions)
+        return self._read("Real", vrs)
 
     def get_integer(self, vrs):
-        positions = self._output_positions(vrs, "Integer")
-        return super().get_integer(vrs) if positions is None else [int(v) for v in self._values_at(positions)]
+        return self._read("Integer", vrs)
 
     def get_boolean(self, vrs):
-        positions = self._output_positions(vrs, "Boolean")
-        return super().get_boolean(vrs) if positions is None else [v != 0.0 for v in self._values_at(positions)]
+        return self._read("Boolean", vrs)
 
     def set_real(self, vrs, values):
         slots = self._input_slots_of(vrs)
@@ -178,14 +184,14 @@ class SyncobsSlave(Fmi2Slave):
 
     def _input_slots_of(self, vrs):
         """The core buffers of a list of Real inputs (None before the core exists, or for other variables)."""
-        key = ("slots", tuple(vrs))
-        slots = self._position_cache.get(key)
+        key = ("slots", *vrs)
+        slots = self._readers.get(key)
         if slots is None:
             names = [self.vars[vr].name if vr in self.vars else None for vr in vrs]
             slots = False
             if all(n in self._input_slots and self.specs[n].type == "Real" for n in names):
                 slots = tuple((n, *self._input_slots[n]) for n in names)
-            self._position_cache[key] = slots
+            self._readers[key] = slots
         return None if slots is False else slots
 
     def bind_input(self, name: str, buffer: str, index: int) -> None:
@@ -228,7 +234,7 @@ class SyncobsSlave(Fmi2Slave):
         self.core = core
         self._out = core.out
         self._input_slots = {}
-        self._position_cache.clear()
+        self._readers.clear()
         for name, (buffer, index) in self._input_buffers.items():
             array = getattr(core, buffer)
             array[0, index] = float(self.values[name])
@@ -261,6 +267,7 @@ class SyncobsSlave(Fmi2Slave):
         if state["core"] is None:
             self.core = None
             self._out = np.zeros_like(self._out)
+            self._readers.clear()
             return
         if self.core is None:
             self._attach(self.make_core(dict(self.values), self.start_time))
