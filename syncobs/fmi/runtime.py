@@ -75,16 +75,21 @@ class _SteppingCore:
         self.h = integrator.h
         self.t0 = float(t0)
         self.k = 0
-        self.state = integrator.new_state(q0, u0)
-        self.work, self.iwork = integrator.new_work()
-        self.F = np.zeros((1, self.system.r))
-        self.chi = np.zeros((1, self.system.m))
-        self.out = np.zeros(2 * self.system.n + 3 * self.system.m)
+        # state, F, chi, work and out are views of the two arrays that kernel.advance_fmu takes
+        r, m = self.system.r, self.system.m
+        o_f, o_chi, o_work, o_out, o_thr, end = kernel.fmu_offsets(integrator.dims)
+        work, iwork = integrator.new_work()
+        self._ints = np.concatenate([integrator.dims, [integrator.substeps], iwork]).astype(np.int64)
+        self._floats = np.zeros(end)
+        self.state = self._floats[:o_f]
+        self.state[:] = integrator.new_state(q0, u0)
+        self.F = self._floats[o_f:o_chi].reshape(1, r)
+        self.chi = self._floats[o_chi:o_work].reshape(1, m)
+        self.out = self._floats[o_out:o_thr]
         self.chi_threshold = float(chi_threshold)
+        self._floats[o_thr] = self.chi_threshold
+        self._consts = integrator.consts
         self._last_step = (None, 0)
-        # the kernel's arguments around the step count, bound once (the arrays never change identity)
-        self._head = (integrator.consts, integrator.dims, self.state, self.F, self.chi)
-        self._tail = (integrator.substeps, self.work, self.iwork, self.out, self.chi_threshold)
         self._advance(0)
 
     @property
@@ -101,7 +106,7 @@ class _SteppingCore:
         return self._last_step[1]
 
     def _advance(self, nsteps: int) -> None:
-        kernel.advance_outputs(*self._head, nsteps, *self._tail)
+        kernel.advance_fmu(self._consts, self._ints, self._floats, nsteps)
         self.k += nsteps
 
     def _base_state(self) -> dict[str, Any]:
@@ -188,6 +193,7 @@ class PlantCore(_SteppingCore):
         self.chi_history = np.zeros((self.delay + 1, m))
         super().__init__(integ, _vector(values, "q0", system.n), _vector(values, "u0", system.n), t0, threshold)
         self.contact = contact
+        self._ideal_sensors = not self.delay and self.noise_q == 0.0 and self.noise_u == 0.0
         names = ([f"q[{i + 1}]" for i in range(n)] + [f"u[{i + 1}]" for i in range(n)]
                  + [f"g[{i + 1}]" for i in range(m)] + [f"chi[{i + 1}]" for i in range(m)])
         self.out_index = {name: j for j, name in enumerate(names)}
@@ -214,6 +220,9 @@ class PlantCore(_SteppingCore):
     def do_step(self, current_time: float, step_size: float) -> None:
         """Advance ``[t, t + Δ]`` with F held; a delayed χ moves one entry per internal step."""
         nsteps = self._steps(current_time, step_size)
+        if self._ideal_sensors:
+            self._advance(nsteps)
+            return
         if not self.delay:
             self._advance(nsteps)
         else:
@@ -272,7 +281,9 @@ class ReplayCore:
 
     def _update(self) -> None:
         pos = (self.time - self._t_first) / self.h_data
-        k = min(max(int(math.floor(pos + 1e-9)), 0), self._last)
+        k = int(pos + 1e-9) if pos > -1e-9 else 0  # floor for the times at or after the first sample
+        if k > self._last:
+            k = self._last
         frac = pos - k
         row = self._table[k]
         width = row.shape[0]  # without q, u in the data their outputs stay 0

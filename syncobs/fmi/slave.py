@@ -22,6 +22,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import json
+import operator
 import tomllib
 from pathlib import Path
 from typing import Any, Callable
@@ -146,11 +147,18 @@ class SyncobsSlave(Fmi2Slave):
         out = self._out
         positions = [self._output_position[n] for n in names]
         first = positions[0]
+        if len(positions) == 1:  # the usual discrete output: no loop
+            if kind == "Integer":
+                return lambda: [int(out.item(first))]
+            if kind == "Boolean":
+                return lambda: [out.item(first) != 0.0]
+            return lambda: [out.item(first)]
         if positions == list(range(first, first + len(positions))):
             window = slice(first, first + len(positions))
             values = lambda: out[window].tolist()  # noqa: E731
         else:
-            values = lambda: [out.item(p) for p in positions]  # noqa: E731
+            pick = operator.itemgetter(*positions)
+            values = lambda: list(pick(out.tolist()))  # noqa: E731
         if kind == "Integer":
             return lambda: [int(v) for v in values()]
         if kind == "Boolean":
@@ -174,25 +182,31 @@ class SyncobsSlave(Fmi2Slave):
         return self._read("Boolean", vrs)
 
     def set_real(self, vrs, values):
-        slots = self._input_slots_of(vrs)
-        if slots is None:
-            return super().set_real(vrs, values)
-        stored = self.values
-        for (name, array, index), value in zip(slots, values):
-            stored[name] = value
-            array[0, index] = value
+        key = ("set", *vrs)
+        writer = self._readers.get(key)
+        if writer is None:
+            writer = self._readers[key] = self._input_writer(vrs)
+        writer(values)
 
-    def _input_slots_of(self, vrs):
-        """The core buffers of a list of Real inputs (None before the core exists, or for other variables)."""
-        key = ("slots", *vrs)
-        slots = self._readers.get(key)
-        if slots is None:
-            names = [self.vars[vr].name if vr in self.vars else None for vr in vrs]
-            slots = False
-            if all(n in self._input_slots and self.specs[n].type == "Real" for n in names):
-                slots = tuple((n, *self._input_slots[n]) for n in names)
-            self._readers[key] = slots
-        return None if slots is False else slots
+    def _input_writer(self, vrs) -> Callable[[list], None]:
+        """A function storing the values of a list of Real value references: into :attr:`values` and
+        the core's input buffers when all are bound inputs (the core exists), else pythonfmu's setters."""
+        names = [self.vars[vr].name if vr in self.vars else None for vr in vrs]
+        if not all(n in self._input_slots and self.specs[n].type == "Real" for n in names):
+            return functools.partial(Fmi2Slave.set_real, self, list(vrs))
+        stored = self.values
+        slots = [(n, *self._input_slots[n]) for n in names]
+        if len(slots) == 1:
+            ((name, array, index),) = slots
+
+            def write_one(values):
+                stored[name] = array[0, index] = values[0]
+            return write_one
+
+        def write(values):
+            for (n, a, i), value in zip(slots, values):
+                stored[n] = a[0, i] = value
+        return write
 
     def bind_input(self, name: str, buffer: str, index: int) -> None:
         """Route input ``name`` to ``core.<buffer>[0, index]`` once the core exists."""

@@ -40,6 +40,8 @@ __all__ = [
     "moreau_step",
     "advance",
     "advance_outputs",
+    "fmu_offsets",
+    "advance_fmu",
     "run_record",
     "active_set",
     "project_positions",
@@ -547,6 +549,32 @@ def advance_outputs(consts, dims, state, F, chi, nsamples, substeps, work, iwork
             out[2 * n + m + i] = state[2 * n + i]
     elif mode == MODE_GEOMETRIC:
         _active_set(consts, off, dims, state, chi, 0, out, 2 * n + m)
+
+
+@njit(cache=True, error_model="numpy")
+def fmu_offsets(dims):
+    """Where :func:`advance_fmu` keeps its arrays in ``floats``: the offsets of F (r), χ (m),
+    work, out (2n + 3m) and chi_threshold (1) after the state, and the total length."""
+    n, r, m, p = dims[0], dims[1], dims[2], dims[3]
+    o_f = 2 * n + 3 * m + 1
+    o_chi = o_f + r
+    o_work = o_chi + m
+    o_out = o_work + 2 * n + 6 * (m + p) + 2 * n + 3 * m + 1
+    o_thr = o_out + 2 * n + 3 * m
+    return o_f, o_chi, o_work, o_out, o_thr, o_thr + 1
+
+
+@njit(cache=True, error_model="numpy")
+def advance_fmu(consts, ints, floats, nsamples):
+    """:func:`advance_outputs` with its arrays packed in two, for the FMUs' doStep (a call
+    from Python costs per argument): ``ints`` = dims (9), substeps, iwork; ``floats`` =
+    state, F, χ, work, out, chi_threshold at the offsets of :func:`fmu_offsets`."""
+    dims = ints[:9]
+    r, m = dims[1], dims[2]
+    o_f, o_chi, o_work, o_out, o_thr, _ = fmu_offsets(dims)
+    advance_outputs(consts, dims, floats[:o_f], floats[o_f:o_chi].reshape((1, r)),
+                    floats[o_chi:o_work].reshape((1, m)), nsamples, ints[9], floats[o_work:o_out], ints[10:],
+                    floats[o_out:o_thr], floats[o_thr])
 
 
 @njit(cache=True, error_model="numpy")
