@@ -16,8 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
-
+from . import native
 from ._checks import as_samples
 from .exceptions import ParameterRangeError, ShapeError
 from .model import VibroImpactSystem
@@ -82,37 +81,21 @@ def euclidean_errors(q_hat, u_hat, q, u) -> tuple[np.ndarray, np.ndarray]:
     return _row_norms(q_hat, q), _row_norms(u_hat, u)
 
 
-@njit(cache=True)
-def _row_norms(a, b):
-    """``‖a_k − b_k‖₂`` per row; a, b of shape (N, n)."""
-    N, n = a.shape
-    out = np.empty(N)
-    for k in range(N):
-        acc = 0.0
-        for i in range(n):
-            d = a[k, i] - b[k, i]
-            acc += d * d
-        out[k] = np.sqrt(acc)
-    return out
-
-
-@njit(cache=True)
-def _energy_norm(M, K, dq, du):
-    N, n = dq.shape
-    out = np.empty(N)
-    for k in range(N):
-        acc = 0.0
-        for i in range(n):
-            for j in range(n):
-                acc += du[k, i] * M[i, j] * du[k, j] + dq[k, i] * K[i, j] * dq[k, j]
-        out[k] = np.sqrt(max(acc, 0.0))
+def _row_norms(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``‖a_k − b_k‖₂`` per row; a, b of shape (N, n) (``so_row_norms``)."""
+    a, b = np.ascontiguousarray(a, dtype=float), np.ascontiguousarray(b, dtype=float)
+    out = np.empty(a.shape[0])
+    native.lib().so_row_norms(a.shape[0], a.shape[1], native.pointer(a), native.pointer(b), native.pointer(out))
     return out
 
 
 def energy_norm(system: VibroImpactSystem, dq: np.ndarray, du: np.ndarray) -> np.ndarray:
     """``√(duᵀ M du + dqᵀ K dq)`` per sample, √J; dq, du of shape (N, n)."""
-    return _energy_norm(system.M, system.K, np.ascontiguousarray(dq, dtype=float),
-                        np.ascontiguousarray(du, dtype=float))
+    dq, du = np.ascontiguousarray(dq, dtype=float), np.ascontiguousarray(du, dtype=float)
+    out = np.empty(dq.shape[0])
+    native.lib().so_energy_norms(dq.shape[0], dq.shape[1], native.pointer(system.M), native.pointer(system.K),
+                                 native.pointer(dq), native.pointer(du), native.pointer(out))
+    return out
 
 
 def reset_map(system: VibroImpactSystem, q: np.ndarray, u: np.ndarray,
@@ -154,42 +137,15 @@ def reset_map(system: VibroImpactSystem, q: np.ndarray, u: np.ndarray,
     return out
 
 
-@njit(cache=True)
-def _error_terms(M, K, q_hat, u_hat, u_hat_reset, q, u, u_reset, d_out):
-    """One pass over the samples: ``d_k`` of :func:`peaking_free_error` into ``d_out`` (the
-    minimum of its three energy norms is ``√(dqᵀK dq + min duᵀM du)``, √ being monotone);
-    returns the sums of ``‖dq‖₂, ‖du‖₂, ‖dx‖_E`` and d."""
-    N, n = q.shape
-    s_q = 0.0
-    s_u = 0.0
-    s_e = 0.0
-    s_d = 0.0
-    for k in range(N):
-        nq = 0.0
-        nu = 0.0
-        eq = 0.0
-        e1 = 0.0
-        e2 = 0.0
-        e3 = 0.0
-        for i in range(n):
-            dqi = q_hat[k, i] - q[k, i]
-            d1i = u_hat[k, i] - u[k, i]
-            d2i = u_hat[k, i] - u_reset[k, i]
-            d3i = u_hat_reset[k, i] - u[k, i]
-            nq += dqi * dqi
-            nu += d1i * d1i
-            for j in range(n):
-                eq += dqi * K[i, j] * (q_hat[k, j] - q[k, j])
-                e1 += d1i * M[i, j] * (u_hat[k, j] - u[k, j])
-                e2 += d2i * M[i, j] * (u_hat[k, j] - u_reset[k, j])
-                e3 += d3i * M[i, j] * (u_hat_reset[k, j] - u[k, j])
-        d = np.sqrt(max(eq + min(e1, min(e2, e3)), 0.0))
-        d_out[k] = d
-        s_q += np.sqrt(nq)
-        s_u += np.sqrt(nu)
-        s_e += np.sqrt(max(eq + e1, 0.0))
-        s_d += d
-    return s_q, s_u, s_e, s_d
+def _error_terms(M, K, q_hat, u_hat, u_hat_reset, q, u, u_reset, d_out) -> tuple[float, float, float, float]:
+    """One pass over the samples (``so_error_terms``): ``d_k`` of :func:`peaking_free_error` into
+    ``d_out``; returns the sums of ``‖dq‖₂, ‖du‖₂, ‖dx‖_E`` and d."""
+    arrays = [np.ascontiguousarray(a, dtype=float) for a in (M, K, q_hat, u_hat, u_hat_reset, q, u, u_reset)]
+    sums = np.empty(4)
+    N, n = arrays[5].shape
+    native.lib().so_error_terms(N, n, *(native.pointer(a) for a in arrays), native.pointer(d_out),
+                                native.pointer(sums))
+    return tuple(float(v) for v in sums)
 
 
 def peaking_free_error(system: VibroImpactSystem, q_hat, u_hat, q, u,

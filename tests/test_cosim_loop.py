@@ -72,13 +72,17 @@ def _plan(source, sink, vr_keep):
         vr_keep.append(a)
         return a.ctypes.data
 
-    plan = np.zeros((2, loop.PLAN_COLUMNS), dtype=np.int64)
-    plan[0, :21] = [source.comp, 2, vr(1, 2), 0, 0, vr(0), 1, vr(3), 0, 2, 0, vr(0), 0, 0, vr(0), 0, vr(0), 1, 3,
-                    0, 2]
-    plan[1, :21] = [sink.comp, 1, vr(7), 3, 0, vr(0), 0, vr(0), 1, 5, 1, vr(8), 4, 0, vr(0), 1, vr(9), 1, 5,
-                    2, 2]
-    plan[0, 21:] = source.addresses()
-    plan[1, 21:] = sink.addresses()
+    cols = loop.columns()
+    names = ["component", "n_out_real", "vr_out_real", "col_out_real", "n_out_int", "vr_out_int", "n_out_bool",
+             "vr_out_bool", "ibuf_out", "col_out_discrete", "n_in_real", "vr_in_real", "col_in_real", "n_in_int",
+             "vr_in_int", "n_in_bool", "vr_in_bool", "ibuf_in", "col_in_discrete", "moves_first", "moves_end"]
+    rows = [[source.comp, 2, vr(1, 2), 0, 0, vr(0), 1, vr(3), 0, 2, 0, vr(0), 0, 0, vr(0), 0, vr(0), 1, 3, 0, 2],
+            [sink.comp, 1, vr(7), 3, 0, vr(0), 0, vr(0), 1, 5, 1, vr(8), 4, 0, vr(0), 1, vr(9), 1, 5, 2, 2]]
+    assert len(cols) == len(names) + len(loop.CALL_NAMES)
+    plan = np.zeros((2, len(cols)), dtype=np.int64)
+    for i, (row, fmu) in enumerate(zip(rows, (source, sink))):
+        for name, value in zip(names + list(loop.CALL_NAMES), row + fmu.addresses()):
+            plan[i, cols[name]] = value
     moves = np.array([[0, 4], [2, 5]], dtype=np.int64)
     return plan, moves
 

@@ -186,7 +186,7 @@ def test_without_libpython_the_fmu_does_not_load(host, host_args):
 def test_without_pythonpath_the_venv_is_not_seen(host, host_args, reference):
     """Without PYTHONPATH the embedded interpreter sees only the base installation's packages."""
     base_python = Path(sys.base_prefix) / "bin" / f"python{sys.version_info.major}.{sys.version_info.minor}"
-    base_has_all = subprocess.run([str(base_python), "-c", "import numpy, scipy, numba"], env={},
+    base_has_all = subprocess.run([str(base_python), "-c", "import numpy, scipy"], env={},
                                   capture_output=True).returncode == 0
     done = _run(host, [], host_args, _env(pythonpath=False))
     if sys.prefix == sys.base_prefix or base_has_all:

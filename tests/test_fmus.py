@@ -362,7 +362,7 @@ def test_two_observers_and_all_three_fmus_in_one_process(fmus, driver, paper, tm
     "params, message",
     [
         ({"M[1,1]": -1.0}, "M must be positive definite"),
-        ({"restitution[1]": 1.5}, r"restitution\[0\] = 1.5 is outside \[0, 1\]"),
+        ({"restitution[1]": 1.5}, r"restitution\[1\] = 1.5 is outside \[0, 1\]"),
         ({"jump": "X"}, "parameter jump = 'X' is not one of K, M, none"),
         ({"h": 0.0}, "parameter h = 0.0 must be positive"),
     ],

@@ -1,20 +1,16 @@
 """The Moreau–Jean kernel against closed forms: free vibration, impacts, Coulomb friction,
 and its contact solver against exact enumeration."""
 
-import itertools
-import os
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 from scipy.linalg import expm
 
 from syncobs import CompliantPlant, ContactSolverOptions, MoreauJean, ParameterRangeError, RigidPlant, \
     VibroImpactSystem, paper_2dof
-from syncobs.mechanics import kernel
+from syncobs.native import solve_box_lcp
 
 from helpers import excitation_record
+from reference_moreau import enumerate_box_lcp, run as reference_run
 
 
 def _free_exact(system, q0, u0, t):
@@ -114,35 +110,6 @@ def test_sliding_block_comes_to_rest_at_the_right_time():
     np.testing.assert_allclose(traj.u[traj.t > t_stop + h, 0], 0.0, atol=1e-15)
 
 
-def _enumerate_box_lcp(G, y0, lo, hi):
-    """All 3^c assignments {lower, free, upper}; keep the one that satisfies the BLCP."""
-    c = len(y0)
-    for assign in itertools.product((0, 1, 2), repeat=c):
-        P = np.zeros(c)
-        fixed = [i for i in range(c) if assign[i] != 1]
-        free = [i for i in range(c) if assign[i] == 1]
-        for i in fixed:
-            P[i] = lo[i] if assign[i] == 0 else hi[i]
-        if not np.all(np.isfinite(P[fixed])):
-            continue
-        if free:
-            rhs = -(y0[free] + G[np.ix_(free, fixed)] @ P[fixed])
-            P[free] = np.linalg.solve(G[np.ix_(free, free)], rhs)
-        y = y0 + G @ P
-        tol = 1e-10 * (1 + np.max(np.abs(y0)))
-        ok = np.all(P >= lo - tol) and np.all(P <= hi + tol)
-        for i in range(c):
-            if assign[i] == 0 and y[i] < -tol:
-                ok = False
-            if assign[i] == 2 and y[i] > tol:
-                ok = False
-            if assign[i] == 1 and not (lo[i] - tol <= P[i] <= hi[i] + tol):
-                ok = False
-        if ok:
-            return P
-    raise AssertionError("no solution found by enumeration")
-
-
 @pytest.mark.parametrize("seed", range(30))
 def test_contact_solver_matches_enumeration(seed):
     rng = np.random.default_rng(seed)
@@ -155,9 +122,9 @@ def test_contact_solver_matches_enumeration(seed):
     lo = np.concatenate([np.zeros(m), -rng.uniform(0.05, 1.0, p)])
     hi = np.concatenate([np.full(m, np.inf), -lo[m:]])
     P = np.zeros(m + p)
-    sweeps = kernel.solve_box_lcp(G, y0, lo, hi, P, 1e-12, 1.0, 100000)
+    sweeps = solve_box_lcp(G, y0, lo, hi, P, 1e-12, 1.0, 100000)
     assert sweeps <= 100000
-    ref = _enumerate_box_lcp(G, y0, lo, hi)
+    ref = enumerate_box_lcp(G, y0, lo, hi)
     np.testing.assert_allclose(P, ref, rtol=1e-9, atol=1e-10)
     # the natural-map residual of the BLCP at the returned P
     y = y0 + G @ P
@@ -181,11 +148,11 @@ def test_one_step_path_equals_offline_record(paper):
         chi2 = np.zeros((F.size, 1)) if chi is None else chi.reshape(-1, 1).astype(float)
         offline = integ.simulate(F, chi=None if chi is None else chi, q0=[1e-4, 0.0])
         state = integ.new_state([1e-4, 0.0])
-        work, iwork = integ.new_work()
+        work = integ.new_work()
         q = np.empty((F.size, 2))
         for k in range(F.size):
-            q[k] = state[:2]
-            integ.advance(state, F[k].reshape(1, 1), chi2[k].reshape(1, 1), work, iwork)
+            q[k] = integ.split_state(state)["q"]
+            integ.advance(state, F[k].copy(), chi2[k].copy(), work)
         np.testing.assert_array_equal(q, offline.q)
 
 
@@ -244,18 +211,19 @@ def test_bad_integrator_settings_are_refused(paper):
         ContactSolverOptions(alpha=2.5)
 
 
-def test_kernel_runs_without_jit_and_agrees(tmp_path):
-    code = (
-        "import numpy as np\n"
-        "from syncobs import RigidPlant, paper_2dof\n"
-        "t = np.arange(4001) * 5e-5\n"
-        "traj = RigidPlant(paper_2dof(), 5e-5).simulate(4 * np.sin(2 * np.pi * 8 * t), q0=[0, 1.5e-3], u0=[0, 0.2])\n"
-        "np.save(r'%s', traj.x)\n"
-    )
-    out_jit, out_py = tmp_path / "jit.npy", tmp_path / "py.npy"
-    env = dict(os.environ)
-    subprocess.run([sys.executable, "-c", code % out_jit], check=True, env=env)
-    env["NUMBA_DISABLE_JIT"] = "1"
-    subprocess.run([sys.executable, "-c", code % out_py], check=True, env=env)
-    a, b = np.load(out_jit), np.load(out_py)
-    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.max(np.abs(a)))
+def test_native_stepper_equals_a_second_implementation_with_an_exact_contact_solver(paper):
+    # the plain numpy stepper of reference_moreau.py (enumerated LCP) against the native core: rigid plant
+    # with impacts and stick-slip, then the observer (switched constraints, K jumps) on its contact signal
+    h = 5e-5
+    F = excitation_record(1.0, h)
+    plant = RigidPlant(paper, h).simulate(F, q0=[0, 1.5e-3], u0=[0, 0.2])
+    q_ref, u_ref = reference_run(paper, h, F, q0=[0, 1.5e-3], u0=[0, 0.2])
+    assert plant.impacts[-1, 0] >= 5
+    scale_q, scale_u = np.abs(q_ref).max(), np.abs(u_ref).max()
+    np.testing.assert_allclose(plant.q, q_ref, rtol=0, atol=1e-10 * scale_q)
+    np.testing.assert_allclose(plant.u, u_ref, rtol=0, atol=1e-10 * scale_u)
+    obs = MoreauJean(paper, h, mode="switched").simulate(F, chi=plant.chi, q0=[1e-3, 0.0])
+    q_ref, u_ref = reference_run(paper, h, F, chi=plant.chi, q0=[1e-3, 0.0])
+    assert obs.collisions["jumped"].any()
+    np.testing.assert_allclose(obs.q, q_ref, rtol=0, atol=1e-10 * scale_q)
+    np.testing.assert_allclose(obs.u, u_ref, rtol=0, atol=1e-10 * scale_u)

@@ -24,8 +24,10 @@ def resolve_model(model: str) -> VibroImpactSystem:
 
 
 def fmu_cache_dir(model: VibroImpactSystem) -> Path:
-    """The folder holding our FMUs for this model and these sources."""
+    """The folder holding our FMUs for this model and these sources (Python and C)."""
+    from ..native.build import source_hash
     h = hashlib.sha256(model.to_toml().encode())
+    h.update(source_hash().encode())
     for folder in (_ROOT / "syncobs", _ROOT / "fmu_src"):
         for f in sorted(folder.rglob("*.py")):
             h.update(f.relative_to(_ROOT).as_posix().encode())

@@ -34,6 +34,7 @@ from ..exceptions import CosimError, ScenarioError
 from ..mcaplog import RunWriter
 from . import fmilog, loop
 from .fmus import resolve_fmu, resolve_model
+from ..measurement import as_csv
 from .scenario import MEASUREMENT_REF, Scenario
 
 __all__ = ["run_scenario", "RunResult", "prepare_measurement"]
@@ -184,6 +185,9 @@ class _Setup:
                 file_value = dict((v.name, x) for v, x in values).get("file")
                 if file_value:
                     self._check_coverage(Path(file_value), inst.name)
+                    # our replays read the CSV of DESIGN §8: an MCAP measurement goes as its CSV copy
+                    values = [(v, str(as_csv(x)) if v.name == "file" else x) for v, x in values]
+                    self.parameters[inst.name] = values
 
         # connections, expanded to scalars, checked for type, causality and uniqueness
         self.links: list[tuple[str, Any, str, Any]] = []
@@ -281,8 +285,7 @@ class _Setup:
 
 def _versions() -> str:
     import fmpy
-    import numba
-    return (f"syncobs {__version__}, fmpy {fmpy.__version__}, numpy {np.__version__}, numba {numba.__version__}, "
+    return (f"syncobs {__version__}, fmpy {fmpy.__version__}, numpy {np.__version__}, "
             f"python {platform.python_version()}")
 
 
@@ -437,7 +440,6 @@ class _Plan:
         self.loop_time = 0.0
         self.loop_log_time = 0.0
         self._bind()
-        loop.load_run_steps()
 
     @property
     def rows(self) -> int:
@@ -454,8 +456,11 @@ class _Plan:
         value references and block columns; the connections as block columns."""
         self.handles: list[int] = []
         self.vr_arrays: list[np.ndarray] = []
+        # FMUs that call into Python take the GIL per call anyway: the loop keeps it for them
+        self.hold_gil = any(u.md.generationTool.startswith("PythonFMU") for u in self.units)
         n_ibuf = 0
-        plan = np.zeros((len(self.units), loop.PLAN_COLUMNS), dtype=np.int64)
+        cols = loop.columns()
+        plan = np.zeros((len(self.units), len(cols)), dtype=np.int64)
         order = {u.name: i for i, u in enumerate(self.units)}
         moves: list[tuple[int, int, int]] = []
         for s, sv, d, dv in self.setup.links:
@@ -481,14 +486,17 @@ class _Plan:
             n_ibuf += n_oi + n_ob + n_ii + n_ib
             first_move = next((j for j, m in enumerate(moves) if m[0] == i), len(moves))
             last_move = first_move + sum(1 for m in moves if m[0] == i)
-            plan[i, :21] = [
-                int(fmu.component), n_or, vr(unit.out_real), c,
-                n_oi, vr(unit.out_int), n_ob, vr(unit.out_bool), ib_out, c + n_or + n_ir,
-                n_ir, vr(unit.in_real), c + n_or,
-                n_ii, vr(unit.in_int), n_ib, vr(unit.in_bool), ib_in, c + n_or + n_ir + n_oi + n_ob,
-                first_move, last_move,
-            ]
-            plan[i, 21:] = fns
+            entries = {
+                "component": int(fmu.component), "n_out_real": n_or, "vr_out_real": vr(unit.out_real),
+                "col_out_real": c, "n_out_int": n_oi, "vr_out_int": vr(unit.out_int), "n_out_bool": n_ob,
+                "vr_out_bool": vr(unit.out_bool), "ibuf_out": ib_out, "col_out_discrete": c + n_or + n_ir,
+                "n_in_real": n_ir, "vr_in_real": vr(unit.in_real), "col_in_real": c + n_or,
+                "n_in_int": n_ii, "vr_in_int": vr(unit.in_int), "n_in_bool": n_ib, "vr_in_bool": vr(unit.in_bool),
+                "ibuf_in": ib_in, "col_in_discrete": c + n_or + n_ir + n_oi + n_ob,
+                "moves_first": first_move, "moves_end": last_move, **dict(zip(loop.CALL_NAMES, fns)),
+            }
+            for name, value in entries.items():
+                plan[i, cols[name]] = value
         self.plan = plan
         self.ibuf = np.zeros(max(n_ibuf, 1), dtype=np.int32)
         self.moves = np.array([m[1:] for m in moves], dtype=np.int64).reshape(-1, 2)
@@ -510,7 +518,8 @@ class _Plan:
     def _run(self, state, n_steps, h, t0, progress, every) -> None:
         while True:
             started = time.perf_counter()
-            status = loop.run_steps(self.plan, self.block, self.ibuf, self.moves, state, n_steps, t0, h, every)
+            status = loop.run_steps(self.plan, self.block, self.ibuf, self.moves, state, n_steps, t0, h, every,
+                                    hold_gil=self.hold_gil)
             self.step_time += time.perf_counter() - started
             if status < 0:
                 u, call = divmod(int(state[3]) - 1, 16)

@@ -1,17 +1,16 @@
-"""What build_fmu.py and the FMU scripts in fmu_src/ share: the variables of each
-FMU (interface), units, the cores that compute (runtime) and the pythonfmu base
-class (slave, imported only where pythonfmu is available)."""
+"""The FMUs: one declaration per FMU (interface), units, their modelDescriptions and binding
+files (description), the C FMI layer driven from Python (instance), the builder of both kinds
+(build) and the pythonfmu base class (slave, imported only where pythonfmu is available)."""
 
-from .interface import VariableSpec, observer_interface, plant_interface, replay_interface
-from .runtime import FMUError, ObserverCore, PlantCore, ReplayCore
+from .instance import FMUError, NativeInstance
+from .interface import VariableSpec, interface_of, observer_interface, plant_interface, replay_interface
 
 __all__ = [
     "VariableSpec",
+    "interface_of",
     "observer_interface",
     "plant_interface",
     "replay_interface",
     "FMUError",
-    "ObserverCore",
-    "PlantCore",
-    "ReplayCore",
+    "NativeInstance",
 ]

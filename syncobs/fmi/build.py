@@ -1,28 +1,34 @@
-"""Build the syncobs FMUs with pythonfmu (used by the top-level build_fmu.py).
+"""Building the three FMUs, in two kinds from one declaration per FMU (:mod:`.interface`).
 
-Each FMU bundles, in its resources: the syncobs package (so it runs where
-syncobs is not installed), ``model.toml`` (the system it is sized for), the
-replay's embedded data file if any, and the compiled numba kernels (numba keys
-its cache by source content, so the kernels load in a fraction of a second
-wherever the FMU is unpacked, on a machine like the one that built it; elsewhere
-they compile once on first use).
+- **pythonfmu** (``build_fmus(..., native=False)``): the scripts in fmu_src/ packed by pythonfmu
+  with the syncobs package (which brings the host build of the native core) in the resources;
+  for Python hosts.
+- **native** (``native=True``): no Python inside. The C core and FMI layer compiled at install
+  time for linux64 (glibc 2.17), win64 and darwin64 (x86_64 + arm64), and the C sources
+  (``sources/``, listed in ``<SourceFiles>``) so that any host can compile it; building only
+  packs.
+
+Both carry in ``resources/``: the binding file (variables → fields of the C layer), the
+``[system]`` table the FMU was sized for (``model.toml``) and, for the replay, an embedded
+measurement (``data.csv``).
 """
 
 from __future__ import annotations
 
-import os
+import hashlib
 import shutil
-import subprocess
-import sys
 import tempfile
 import zipfile
 from pathlib import Path
 
-from ..measurement import read_measurement
+from .. import __version__, native
+from ..measurement import read_measurement, write_csv
 from ..model import VibroImpactSystem, paper_2dof
-from .slave import DATA_RESOURCE, MODEL_RESOURCE
+from ..native.build import CORE_SOURCES, FMU_PLATFORMS, FMU_SOURCES, HERE as NATIVE_DIR, fmu_binary_name
+from .description import BINDING_FILE, binding_text, guid_of, model_description, model_description_bytes
+from .interface import DEFAULT_STEP, FMU_DESCRIPTIONS, interface_of
 
-__all__ = ["FMU_SCRIPTS", "build_fmus", "interface_markdown"]
+__all__ = ["FMU_SCRIPTS", "MODEL_RESOURCE", "DATA_RESOURCE", "build_fmus", "interface_markdown", "description_of"]
 
 FMU_SCRIPTS = {
     "SyncObserver": "syncobs_observer_fmu.py",
@@ -31,58 +37,114 @@ FMU_SCRIPTS = {
 }
 """FMU model name → script in fmu_src/ (each with a module name of its own)."""
 
+MODEL_RESOURCE = "model.toml"
+"""File in an FMU's resources holding the ``[system]`` table it was built for."""
+
+DATA_RESOURCE = "data.csv"
+"""File in the replay FMU's resources holding a measurement embedded at build time (SO_EMBEDDED_DATA)."""
+
 _PACKAGE = Path(__file__).resolve().parents[1]
 
-_WARM_UP = r"""
-import sys, tomllib
-from syncobs.model import VibroImpactSystem
-from syncobs.fmi.interface import observer_interface, plant_interface
-from syncobs.fmi.runtime import ObserverCore, PlantCore
-with open(sys.argv[1], "rb") as fh:
-    model = VibroImpactSystem.from_table(tomllib.load(fh)["system"])
-obs = {s.name: s.start for s in observer_interface(model) if s.causality != "output"}
-core = ObserverCore(model, obs)
-core.do_step(0.0, core.h)
-plant = {s.name: s.start for s in plant_interface(model) if s.causality != "output"}
-for contact in ("rigid", "compliant"):
-    plant["contact"] = contact
-    core = PlantCore(model, plant)
-    core.do_step(0.0, core.h)
-import syncobs
-assert syncobs.__file__.startswith(sys.argv[2]), syncobs.__file__
-"""
+
+def description_of(model_name: str, kind: str, system: VibroImpactSystem, guid: str,
+                   default_experiment: dict[str, float]):
+    """The modelDescription element of one FMU of a kind (``"pythonfmu"`` or ``"native"``)."""
+    specs = interface_of(model_name, system)
+    sources = [p for p in _source_files()] if kind == "native" else None
+    return model_description(
+        model_name, FMU_DESCRIPTIONS[model_name], specs, guid,
+        generation_tool=(f"PythonFMU 0.7 (syncobs {__version__})" if kind == "pythonfmu"
+                         else f"syncobs {__version__} (native C core)"),
+        needs_execution_tool=kind == "pythonfmu", default_experiment=default_experiment,
+        source_files=[p for p in sources if p.endswith(".c")] if sources else None)
+
+
+def _source_files() -> list[str]:
+    """What ``sources/`` of a native FMU holds: the C files of the FMU and every header they include."""
+    headers = sorted(p.name for p in NATIVE_DIR.glob("*.h")) + sorted(p.name for p in (NATIVE_DIR / "fmi2").glob("*.h"))
+    return list(CORE_SOURCES + FMU_SOURCES) + headers
+
+
+def _stage_resources(folder: Path, model_name: str, kind: str, system: VibroImpactSystem,
+                     data_csv: Path | None) -> tuple[str, dict[str, float]]:
+    """Write an FMU's resources (binding, model, data); return its GUID and default experiment."""
+    folder.mkdir(parents=True, exist_ok=True)
+    specs = interface_of(model_name, system)
+    experiment = {"startTime": 0.0, "stepSize": DEFAULT_STEP}
+    extra = ""
+    if model_name == "MeasurementReplay" and data_csv is not None:
+        shutil.copyfile(data_csv, folder / DATA_RESOURCE)
+        meas = read_measurement(data_csv, n=system.n)
+        experiment = {"startTime": float(meas.t[0]), "stopTime": float(meas.t[-1]), "stepSize": meas.h}
+        extra = hashlib.sha256((folder / DATA_RESOURCE).read_bytes()).hexdigest()
+    guid = guid_of(model_name, kind, specs, extra + system.to_toml())
+    (folder / BINDING_FILE).write_text(binding_text(model_name, specs, (system.n, system.r, system.m, system.p),
+                                                    guid, experiment), encoding="utf-8")
+    (folder / MODEL_RESOURCE).write_text(system.to_toml("system"), encoding="utf-8")
+    return guid, experiment
+
+
+def _embedded_csv(data: Path | None, system: VibroImpactSystem, staging: Path) -> Path | None:
+    """The measurement to embed, as the CSV of DESIGN §8 (an MCAP file is converted)."""
+    if data is None:
+        return None
+    meas = read_measurement(data, n=system.n)
+    if meas.F.shape[1] != system.r or meas.chi.shape[1] != system.m:
+        raise ValueError(f"{data}: {meas.F.shape[1]} force and {meas.chi.shape[1]} chi columns, "
+                         f"the model has {system.r} inputs and {system.m} contacts")
+    if Path(data).suffix.lower() == ".csv":
+        return Path(data)
+    out = staging / DATA_RESOURCE
+    write_csv(meas, out)
+    return out
 
 
 def _stage_package(staging: Path) -> Path:
     dest = staging / "syncobs"
-    shutil.copytree(_PACKAGE, dest, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    native.lib()  # a stale build of the core is rebuilt (or refused) before it is copied
+    shutil.copytree(_PACKAGE, dest, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "fmu"))
     return dest
 
 
-def _warm_numba_cache(staging: Path, model_file: Path) -> None:
-    env = dict(os.environ, PYTHONPATH=str(staging))
-    env.pop("NUMBA_CACHE_DIR", None)
-    env.pop("NUMBA_DISABLE_JIT", None)
-    subprocess.run([sys.executable, "-c", _WARM_UP, str(model_file), str(staging)], check=True, env=env,
-                   cwd=staging)
+def _build_pythonfmu(fmu_src: Path, out: Path, name: str, system: VibroImpactSystem, data_csv: Path | None,
+                     staging: Path, package: Path) -> Path:
+    from pythonfmu import FmuBuilder
+
+    resources = staging / f"{name}.resources"
+    _stage_resources(resources, name, "pythonfmu", system, data_csv)
+    project_files = [package] + sorted(resources.iterdir())
+    fmu = FmuBuilder.build_FMU(fmu_src / FMU_SCRIPTS[name], dest=out / f"{name}.fmu", project_files=project_files,
+                               canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+    return Path(fmu)
 
 
-def _add_numba_cache(fmu: Path, package: Path) -> int:
-    files = [f for f in package.rglob("__pycache__/*") if f.suffix in (".nbi", ".nbc")]
-    with zipfile.ZipFile(fmu, "a", compression=zipfile.ZIP_DEFLATED) as zf:
-        for f in files:
-            zf.write(f, arcname=str(Path("resources") / "syncobs" / f.relative_to(package)))
-    return len(files)
+def _build_native(out: Path, name: str, system: VibroImpactSystem, data_csv: Path | None, staging: Path) -> Path:
+    resources = staging / f"{name}.native"
+    guid, experiment = _stage_resources(resources, name, "native", system, data_csv)
+    md = description_of(name, "native", system, guid, experiment)
+    path = out / f"{name}.fmu"
+    tmp = path.with_name(path.name + ".part")
+    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr("modelDescription.xml", model_description_bytes(md))
+        for plat in FMU_PLATFORMS:
+            zf.write(native.fmu_binary(plat), f"binaries/{plat}/{fmu_binary_name(plat, name)}")
+        for f in _source_files():
+            source = NATIVE_DIR / f if (NATIVE_DIR / f).is_file() else NATIVE_DIR / "fmi2" / f
+            zf.write(source, f"sources/{f}")
+        for f in sorted(resources.iterdir()):
+            zf.write(f, f"resources/{f.name}")
+    tmp.replace(path)
+    return path
 
 
 def build_fmus(fmu_src: Path, out: Path, model: VibroImpactSystem | None = None, data: Path | None = None,
-               only: tuple[str, ...] | None = None, log=None) -> list[Path]:
+               only: tuple[str, ...] | None = None, log=None, native: bool = False) -> list[Path]:
     """Build the FMUs into ``out``.
 
     Parameters
     ----------
     fmu_src : Path
-        The folder of the FMU scripts.
+        The folder of the FMU scripts (pythonfmu kind).
     out : Path
         Destination folder (created).
     model : VibroImpactSystem, optional
@@ -93,46 +155,32 @@ def build_fmus(fmu_src: Path, out: Path, model: VibroImpactSystem | None = None,
         Model names to build (default: all three).
     log : callable, optional
         Receives progress lines.
+    native : bool
+        The native kind (no Python inside) instead of the pythonfmu kind.
 
     Returns
     -------
     list of Path
         The FMU files.
     """
-    from pythonfmu import FmuBuilder
-
     say = log or (lambda line: None)
     model = model or paper_2dof()
     names = only or tuple(FMU_SCRIPTS)
     unknown = sorted(set(names) - set(FMU_SCRIPTS))
     if unknown:
         raise ValueError(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(FMU_SCRIPTS)}")
-    if data is not None:
-        meas = read_measurement(data, n=model.n)
-        if meas.F.shape[1] != model.r or meas.chi.shape[1] != model.m:
-            raise ValueError(f"{data}: {meas.F.shape[1]} force and {meas.chi.shape[1]} chi columns, "
-                             f"the model has {model.r} inputs and {model.m} contacts")
     out.mkdir(parents=True, exist_ok=True)
     built = []
     with tempfile.TemporaryDirectory(prefix="syncobs_fmu_") as tmp:
         staging = Path(tmp)
-        package = _stage_package(staging)
-        model_file = staging / MODEL_RESOURCE
-        model_file.write_text(model.to_toml("system"), encoding="utf-8")
-        say("compiling the kernels for the FMUs' numba cache …")
-        _warm_numba_cache(staging, model_file)
+        data_csv = _embedded_csv(data, model, staging)
+        package = None if native else _stage_package(staging)
         for name in names:
-            project_files = [package, model_file]
-            if name == "MeasurementReplay" and data is not None:
-                embedded = staging / f"{DATA_RESOURCE}{Path(data).suffix.lower()}"
-                shutil.copyfile(data, embedded)
-                project_files.append(embedded)
-            fmu = FmuBuilder.build_FMU(fmu_src / FMU_SCRIPTS[name], dest=out / f"{name}.fmu",
-                                       project_files=project_files, canGetAndSetFMUstate=True,
-                                       canSerializeFMUstate=True)
-            n_cache = _add_numba_cache(Path(fmu), package)
-            say(f"built {fmu} ({n_cache} cached kernel files)")
-            built.append(Path(fmu))
+            embed = data_csv if name == "MeasurementReplay" else None
+            fmu = (_build_native(out, name, model, embed, staging) if native
+                   else _build_pythonfmu(fmu_src, out, name, model, embed, staging, package))
+            say(f"built {fmu} ({'native' if native else 'pythonfmu'})")
+            built.append(fmu)
     return built
 
 

@@ -1,8 +1,11 @@
-"""The variables of the three FMUs (DESIGN §7): one source of truth for the
-modelDescription, the FMU scripts, the orchestrator and the README tables.
+"""The variables of the three FMUs (DESIGN §7): one declaration per FMU, the source of
+truth for both kinds (pythonfmu and native), their modelDescriptions, the binding files
+the C FMI layer reads, the orchestrator and the README tables.
 
 Names follow the FMI structured naming convention with 1-based indices
-(``q[1]``, ``M[1,2]``).
+(``q[1]``, ``M[1,2]``); value references are the positions in the declaration. Each
+variable is bound to a field of the C layer's kind (``field``, ``index``: fmu_observer.c,
+fmu_plant.c, fmu_replay.c).
 """
 
 from __future__ import annotations
@@ -21,6 +24,9 @@ __all__ = [
     "system_from_parameters",
     "system_from_named_values",
     "DEFAULT_STEP",
+    "FMU_KINDS",
+    "FMU_DESCRIPTIONS",
+    "interface_of",
 ]
 
 DEFAULT_STEP = 5e-5
@@ -42,6 +48,10 @@ class VariableSpec:
         A key of :data:`syncobs.fmi.units.SI_UNITS` (Reals only).
     start : Any
         Start value (parameters and inputs).
+    field : str
+        The field of the C kind the variable is bound to (default: the name without its index).
+    index : int
+        The entry of that field (row-major for matrices).
     """
 
     name: str
@@ -50,6 +60,12 @@ class VariableSpec:
     description: str
     unit: str | None = None
     start: Any = None
+    field: str = ""
+    index: int = 0
+
+    def __post_init__(self) -> None:
+        if not self.field:
+            object.__setattr__(self, "field", self.name.split("[", 1)[0])
 
 
 _MATRIX_UNITS = {"M": "kg", "C": "N.s/m", "K": "N/m", "B": "1", "W": "1", "W_T": "1"}
@@ -76,12 +92,13 @@ def model_parameters(system: VibroImpactSystem) -> list[VariableSpec]:
         for i in range(a.shape[0]):
             for j in range(a.shape[1]):
                 specs.append(VariableSpec(f"{field}[{i + 1},{j + 1}]", "Real", "parameter",
-                                          f"{_DESCRIPTIONS[field]} ({i + 1},{j + 1})", unit, float(a[i, j])))
+                                          f"{_DESCRIPTIONS[field]} ({i + 1},{j + 1})", unit, float(a[i, j]),
+                                          index=i * a.shape[1] + j))
     for field, unit in _VECTOR_UNITS.items():
         a = getattr(system, field)
         for i in range(a.shape[0]):
             specs.append(VariableSpec(f"{field}[{i + 1}]", "Real", "parameter",
-                                      f"{_DESCRIPTIONS[field]} ({i + 1})", unit, float(a[i])))
+                                      f"{_DESCRIPTIONS[field]} ({i + 1})", unit, float(a[i]), index=i))
     return specs
 
 
@@ -125,9 +142,9 @@ def system_from_named_values(values: dict[str, Any], name: str = "system") -> Vi
 
 
 def _state_parameters(n: int) -> list[VariableSpec]:
-    return ([VariableSpec(f"q0[{i + 1}]", "Real", "parameter", f"initial position q[{i + 1}]", "m", 0.0)
+    return ([VariableSpec(f"q0[{i + 1}]", "Real", "parameter", f"initial position q[{i + 1}]", "m", 0.0, index=i)
              for i in range(n)]
-            + [VariableSpec(f"u0[{i + 1}]", "Real", "parameter", f"initial velocity u[{i + 1}]", "m/s", 0.0)
+            + [VariableSpec(f"u0[{i + 1}]", "Real", "parameter", f"initial velocity u[{i + 1}]", "m/s", 0.0, index=i)
                for i in range(n)])
 
 
@@ -143,14 +160,22 @@ def _system_parameters(system: VibroImpactSystem) -> list[VariableSpec]:
 
 
 def _state_outputs(n: int, what: str) -> list[VariableSpec]:
-    return ([VariableSpec(f"q[{i + 1}]", "Real", "output", f"{what} position q[{i + 1}]", "m") for i in range(n)]
-            + [VariableSpec(f"u[{i + 1}]", "Real", "output", f"{what} velocity u[{i + 1}]", "m/s")
+    return ([VariableSpec(f"q[{i + 1}]", "Real", "output", f"{what} position q[{i + 1}]", "m", index=i)
+             for i in range(n)]
+            + [VariableSpec(f"u[{i + 1}]", "Real", "output", f"{what} velocity u[{i + 1}]", "m/s", index=i)
                for i in range(n)])
 
 
 def _input_specs(r: int, causality: str, what: str) -> list[VariableSpec]:
     return [VariableSpec(f"F[{j + 1}]", "Real", causality, f"{what} F[{j + 1}]", "N", 0.0 if causality == "input"
-                         else None) for j in range(r)]
+                         else None, index=j) for j in range(r)]
+
+
+def _per_contact(m: int, name: str, type_: str, causality: str, description, unit: str | None = None,
+                 start: Any = None) -> list[VariableSpec]:
+    """``name[1] … name[m]``; description(i) gives each one's text (i 1-based)."""
+    return [VariableSpec(f"{name}[{i + 1}]", type_, causality, description(i + 1), unit, start, index=i)
+            for i in range(m)]
 
 
 def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
@@ -158,19 +183,15 @@ def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
     n, r, m = system.n, system.r, system.m
     return (
         _input_specs(r, "input", "measured input force")
-        + [VariableSpec(f"chi[{i + 1}]", "Boolean", "input",
-                        f"measured contact signal of contact {i + 1} (true while closed)", None, False)
-           for i in range(m)]
+        + _per_contact(m, "chi", "Boolean", "input",
+                       lambda i: f"measured contact signal of contact {i} (true while closed)", None, False)
         + _state_outputs(n, "estimated")
-        + [VariableSpec(f"g[{i + 1}]", "Real", "output", f"estimated contact distance g[{i + 1}]", "m")
-           for i in range(m)]
-        + [VariableSpec(f"g_pre[{i + 1}]", "Real", "output",
-                        f"pre-jump contact distance at the latest detected collision of contact {i + 1} "
-                        "(0 before any; updated by the doStep that sees the rising edge)", "m")
-           for i in range(m)]
-        + [VariableSpec(f"impacts[{i + 1}]", "Integer", "output",
-                        f"detected collisions (rising edges of chi[{i + 1}]) so far")
-           for i in range(m)]
+        + _per_contact(m, "g", "Real", "output", lambda i: f"estimated contact distance g[{i}]", "m")
+        + _per_contact(m, "g_pre", "Real", "output",
+                       lambda i: f"pre-jump contact distance at the latest detected collision of contact {i} "
+                       "(0 before any; updated by the doStep that sees the rising edge)", "m")
+        + _per_contact(m, "impacts", "Integer", "output",
+                       lambda i: f"detected collisions (rising edges of chi[{i}]) so far")
         + _system_parameters(system)
         + [
            VariableSpec("jump", "String", "parameter",
@@ -189,11 +210,9 @@ def plant_interface(system: VibroImpactSystem) -> list[VariableSpec]:
     return (
         _input_specs(r, "input", "input force")
         + _state_outputs(n, "measured")
-        + [VariableSpec(f"g[{i + 1}]", "Real", "output", f"contact distance g[{i + 1}] (noise-free)", "m")
-           for i in range(m)]
-        + [VariableSpec(f"chi[{i + 1}]", "Boolean", "output",
-                        f"detected contact signal of contact {i + 1} (after threshold and delay)")
-           for i in range(m)]
+        + _per_contact(m, "g", "Real", "output", lambda i: f"contact distance g[{i}] (noise-free)", "m")
+        + _per_contact(m, "chi", "Boolean", "output",
+                       lambda i: f"detected contact signal of contact {i} (after threshold and delay)")
         + _system_parameters(system)
         + [
            VariableSpec("contact", "String", "parameter",
@@ -214,11 +233,33 @@ def replay_interface(r: int, m: int, n: int) -> list[VariableSpec]:
     """MeasurementReplay: outputs F, chi, q, u of a measurement file."""
     return (
         _input_specs(r, "output", "measured input force")
-        + [VariableSpec(f"chi[{i + 1}]", "Boolean", "output", f"measured contact signal of contact {i + 1} (held)")
-           for i in range(m)]
+        + _per_contact(m, "chi", "Boolean", "output", lambda i: f"measured contact signal of contact {i} (held)")
         + _state_outputs(n, "measured")
         + [VariableSpec("file", "String", "parameter",
                         "measurement file: CSV (t,F,chi,q1..,u1..) or a syncobs MCAP; empty: the file embedded at build time", None, ""),
            VariableSpec("interpolation", "String", "parameter",
                         "Reals between samples: hold (last sample) or linear; chi is always held", None, "hold")]
     )
+
+
+FMU_KINDS = {"SyncObserver": "observer", "ImpactPlant": "plant", "MeasurementReplay": "replay"}
+"""FMU model name → the kind of the C FMI layer that implements it."""
+
+FMU_DESCRIPTIONS = {
+    "SyncObserver": "Synchronization-based state observer using only collision time information (syncobs)",
+    "ImpactPlant": "Vibro-impact plant with rigid (Newton) or compliant (Kelvin-Voigt) stops and a contact sensor "
+                   "(syncobs)",
+    "MeasurementReplay": "Replay of a logged measurement (t, F, chi, q, u) at the communication points (syncobs)",
+}
+"""FMU model name → the description in its modelDescription."""
+
+
+def interface_of(model_name: str, system: VibroImpactSystem) -> list[VariableSpec]:
+    """The declaration of one of the three FMUs, sized for ``system``."""
+    if model_name == "SyncObserver":
+        return observer_interface(system)
+    if model_name == "ImpactPlant":
+        return plant_interface(system)
+    if model_name == "MeasurementReplay":
+        return replay_interface(system.r, system.m, system.n)
+    raise ValueError(f"unknown FMU {model_name!r}; known: {', '.join(FMU_KINDS)}")

@@ -1,56 +1,43 @@
-"""The pythonfmu base class of the syncobs FMUs.
+"""The pythonfmu base class of the syncobs FMUs: pythonfmu's wrapper in front, the C FMI layer
+behind (:class:`~syncobs.fmi.instance.NativeInstance`).
 
-pythonfmu's ``Fmi2Slave`` leaves three things to us, done here once for all
-three FMUs:
+Every call is carried out by the same C code as in the native FMUs (checks, statuses,
+numerics, FMU state), so the two kinds agree bit for bit. What pythonfmu needs from Python:
 
-- the modelDescription: units and ``<UnitDefinitions>``, a description on every
-  variable, ``<InitialUnknowns>`` for the outputs, Booleans and Integers with
-  ``variability="discrete"``;
-- the full FMU state (pythonfmu saves only registered variables): the core's
-  internal state and every parameter value, JSON-serializable;
-- errors: a bad parameter, a bad step or missing data is logged with
-  ``fmi2Error`` and raised, which pythonfmu turns into an FMI error status for
-  the call; the host process goes on.
+- the modelDescription: made by :mod:`.description` from the FMU's declaration, like the
+  native one (units, descriptions, ``dependencies=""``, DefaultExperiment);
+- values: outputs are read from a view of the C layer's value array (after the C layer has
+  checked the value references once), everything else goes through the C calls;
+- errors: logged with ``fmi2Error`` and raised, which pythonfmu turns into an error status.
 
-The FMU scripts in ``fmu_src/`` subclass :class:`SyncobsSlave` (imported under
-the name ``Fmi2Slave``, which pythonfmu's loader looks for) and only say which
-variables and which core they have.
+The FMU scripts in ``fmu_src/`` subclass :class:`SyncobsSlave` (imported under the name
+``Fmi2Slave``, which pythonfmu's loader looks for) and only name their FMU.
 """
 
 from __future__ import annotations
 
 import ctypes
-import functools
-import json
-import operator
+import sys
 import tomllib
 from pathlib import Path
-from typing import Any, Callable
-from xml.etree.ElementTree import Element, SubElement
+from typing import Any
+from xml.etree.ElementTree import Element
 
-import numpy as np
-
-from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
 from .. import __version__
+from ..measurement import as_csv
 from ..model import VibroImpactSystem, paper_2dof
-from .interface import VariableSpec
-from .units import unit_definitions
+from .build import MODEL_RESOURCE, description_of
+from .description import read_binding_header
+from .instance import FMUError, NativeInstance
+from .interface import interface_of
 
-__all__ = ["SyncobsSlave", "MODEL_RESOURCE", "DATA_RESOURCE", "load_resource_model", "embedded_data_file"]
+__all__ = ["SyncobsSlave", "load_resource_model"]
 
-MODEL_RESOURCE = "model.toml"
-"""File in the FMU's resources holding the ``[system]`` table it was built for."""
-
-DATA_RESOURCE = "data"
-"""Stem of the file in the replay FMU's resources holding a measurement embedded at build time
-(``data.csv`` or ``data.mcap``)."""
-
-_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
-_CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
-              "output": Fmi2Causality.output}
-_CASTS = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
+_STATUS = {0: Fmi2Status.ok, 1: Fmi2Status.warning, 2: Fmi2Status.discard, 3: Fmi2Status.error,
+           4: Fmi2Status.fatal}
 
 
 def load_resource_model(resources: str | None) -> VibroImpactSystem:
@@ -63,269 +50,144 @@ def load_resource_model(resources: str | None) -> VibroImpactSystem:
     return paper_2dof()
 
 
-def embedded_data_file(resources: str | None) -> str:
-    """Path of the measurement embedded in ``resources``, or ``""``."""
-    for suffix in (".csv", ".mcap"):
-        if resources and (Path(resources) / f"{DATA_RESOURCE}{suffix}").is_file():
-            return str(Path(resources) / f"{DATA_RESOURCE}{suffix}")
-    return ""
-
-
 class SyncobsSlave(Fmi2Slave):
-    """Base of the syncobs FMUs: registered variables from :class:`VariableSpec` lists,
-    a core made at exit-initialization, full state, honest modelDescription."""
+    """Base of the syncobs pythonfmu FMUs; a subclass sets :attr:`model_name`."""
 
     author = "syncobs"
     license = "MIT"
     version = __version__
+    model_name = ""
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """pythonfmu 0.7's C++ wrapper, for every instance, executes the FMU script again in its
+        module's globals and then releases that dict, a borrowed reference, once (``findClass``).
+        A script whose class defines no function holds no other reference to its globals: the
+        dict is freed and the process crashes later. Each execution of the class statement takes
+        the reference that the release takes away."""
+        super().__init_subclass__(**kwargs)
+        frame = sys._getframe(1)
+        while frame is not None and frame.f_globals.get("__name__") != cls.__module__:
+            frame = frame.f_back  # past the metaclass (abc) to the frame of the class statement
+        if frame is not None:
+            ctypes.pythonapi.Py_IncRef(ctypes.py_object(frame.f_globals))
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        self.core: Any = None
-        self.start_time = 0.0
-        self.values: dict[str, Any] = {}
-        self.specs: dict[str, VariableSpec] = {}
-        self._input_buffers: dict[str, tuple[str, int]] = {}
-        self._input_slots: dict[str, tuple[np.ndarray, int]] = {}
-        self._output_names: list[str] = []
-        self._output_position: dict[str, int] = {}
-        self._readers: dict[tuple, Any] = {}  # by (kind, *value references); emptied when the core changes
-        self._out = np.zeros(1)
+        self.system = load_resource_model(self.resources)
+        self.modelName = self.model_name
+        self.native = NativeInstance(self.resources, self.instance_name, log=self._relay)
+        self._outputs: dict[tuple, Any] = {}
+        specs = interface_of(self.model_name, self.system)
+        self._file_vrs = {vr for vr, spec in enumerate(specs) if spec.name == "file"}
 
-    # -- variables -------------------------------------------------------------
-    def register_specs(self, specs: list[VariableSpec]) -> None:
-        """Register every variable; parameters and inputs keep their values in :attr:`values`,
-        outputs are read from the core's ``out`` array by position."""
-        n_out = 0
-        for spec in specs:
-            self.specs[spec.name] = spec
-            cast = _CASTS[spec.type]
-            discrete = spec.type in ("Boolean", "Integer", "String")
-            kwargs: dict[str, Any] = {"causality": _CAUSALITY[spec.causality], "description": spec.description}
-            if spec.causality == "parameter":
-                kwargs["variability"] = Fmi2Variability.fixed
-            elif discrete:
-                kwargs["variability"] = Fmi2Variability.discrete
-            if spec.causality == "output":
-                self._output_position[spec.name] = n_out
-                self._output_names.append(spec.name)
-                getter = self._output_getter(n_out)
-                setter = None
-                n_out += 1
-            else:
-                self.values[spec.name] = cast(spec.start)
-                getter = self._value_getter(spec.name)
-                setter = self._value_setter(spec.name, cast)
-            self.register_variable(_TYPES[spec.type](spec.name, getter=getter, setter=setter, **kwargs),
-                                   nested=False)
-        self._out = np.zeros(max(n_out, 1))
-
-    def _value_getter(self, name: str):
-        return lambda: self.values[name]
-
-    def _value_setter(self, name: str, cast):
-        values = self.values
-
-        def set_value(value):
-            values[name] = cast(value)
-            slot = self._input_slots.get(name)
-            if slot is not None:
-                slot[0][0, slot[1]] = value
-        return set_value
-
-    def _output_getter(self, position: int):
-        return lambda: self._out.item(position)
-
-    def _output_reader(self, kind: str, vrs) -> Callable[[], list]:
-        """A function returning the values of a list of value references: straight from the core's
-        output array when all are outputs of ``kind`` (a slice when contiguous), else pythonfmu's getters."""
-        names = [self.vars[vr].name if vr in self.vars else None for vr in vrs]
-        if not all(n in self._output_position and self.specs[n].type == kind for n in names):
-            fallback = {"Real": Fmi2Slave.get_real, "Integer": Fmi2Slave.get_integer,
-                        "Boolean": Fmi2Slave.get_boolean}[kind]
-            return functools.partial(fallback, self, list(vrs))
-        out = self._out
-        positions = [self._output_position[n] for n in names]
-        first = positions[0]
-        if len(positions) == 1:  # the usual discrete output: no loop
-            if kind == "Integer":
-                return lambda: [int(out.item(first))]
-            if kind == "Boolean":
-                return lambda: [out.item(first) != 0.0]
-            return lambda: [out.item(first)]
-        if positions == list(range(first, first + len(positions))):
-            window = slice(first, first + len(positions))
-            values = lambda: out[window].tolist()  # noqa: E731
-        else:
-            pick = operator.itemgetter(*positions)
-            values = lambda: list(pick(out.tolist()))  # noqa: E731
-        if kind == "Integer":
-            return lambda: [int(v) for v in values()]
-        if kind == "Boolean":
-            return lambda: [v != 0.0 for v in values()]
-        return values
-
-    def _read(self, kind: str, vrs) -> list:
-        key = (kind, *vrs)
-        reader = self._readers.get(key)
-        if reader is None:
-            reader = self._readers[key] = self._output_reader(kind, vrs)
-        return reader()
-
-    def get_real(self, vrs):
-        return self._read("Real", vrs)
-
-    def get_integer(self, vrs):
-        return self._read("Integer", vrs)
-
-    def get_boolean(self, vrs):
-        return self._read("Boolean", vrs)
-
-    def set_real(self, vrs, values):
-        key = ("set", *vrs)
-        writer = self._readers.get(key)
-        if writer is None:
-            writer = self._readers[key] = self._input_writer(vrs)
-        writer(values)
-
-    def _input_writer(self, vrs) -> Callable[[list], None]:
-        """A function storing the values of a list of Real value references: into :attr:`values` and
-        the core's input buffers when all are bound inputs (the core exists), else pythonfmu's setters."""
-        names = [self.vars[vr].name if vr in self.vars else None for vr in vrs]
-        if not all(n in self._input_slots and self.specs[n].type == "Real" for n in names):
-            return functools.partial(Fmi2Slave.set_real, self, list(vrs))
-        stored = self.values
-        slots = [(n, *self._input_slots[n]) for n in names]
-        if len(slots) == 1:
-            ((name, array, index),) = slots
-
-            def write_one(values):
-                stored[name] = array[0, index] = values[0]
-            return write_one
-
-        def write(values):
-            for (n, a, i), value in zip(slots, values):
-                stored[n] = a[0, i] = value
-        return write
-
-    def bind_input(self, name: str, buffer: str, index: int) -> None:
-        """Route input ``name`` to ``core.<buffer>[0, index]`` once the core exists."""
-        self._input_buffers[name] = (buffer, index)
-
-    # -- life cycle ------------------------------------------------------------
-    def make_core(self, values: dict[str, Any], start_time: float) -> Any:  # pragma: no cover - abstract
-        raise NotImplementedError
+    def _relay(self, status: int, category: str, message: str) -> None:
+        self.log(message, _STATUS.get(status, Fmi2Status.error), category or None)
 
     def _fail(self, exc: BaseException) -> None:
-        """Log the error with ``fmi2Error`` and raise: the call returns an error status.
+        """Log the error with ``fmi2Error`` and raise: pythonfmu returns an error status for the call.
 
-        pythonfmu 0.7's C++ wrapper, on a Python exception, releases its references
-        to the class, the instance and the log queue (``cleanPyObject``) without
-        forgetting them, and releases them again when the instance is freed. One
-        extra reference on each, taken here just before raising, keeps that second
-        release from freeing live objects (which crashes the host later).
+        pythonfmu 0.7's C++ wrapper, on a Python exception, releases its references to the class,
+        the instance and the log queue without forgetting them, and releases them again when the
+        instance is freed. One extra reference on each, taken here just before raising, keeps
+        that second release from freeing live objects (which crashes the host later).
         """
-        message = f"{self.instance_name}: {exc}"
-        self.log(message, Fmi2Status.error)
+        message = str(exc)
+        if not isinstance(exc, FMUError):  # the C layer has logged its own messages already
+            self.log(f"{self.instance_name}: {message}", Fmi2Status.error)
         for obj in (type(self), self, self.log_queue):
             ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
         raise RuntimeError(message) from None
 
+    def _call(self, fn, *args):
+        """Every call of pythonfmu's wrapper passes here: any failure becomes one logged error status."""
+        try:
+            return fn(*args)
+        except Exception as exc:  # noqa: BLE001 - the FMI boundary
+            self._fail(exc)
+
+    # -- life cycle ------------------------------------------------------------
     def setup_experiment(self, start_time: float, stop_time=None, tolerance=None) -> None:
-        self.start_time = float(start_time)
+        self._call(self.native.setup_experiment, start_time, stop_time)
+
+    def enter_initialization_mode(self) -> None:
+        self._call(self.native.enter_initialization_mode)
 
     def exit_initialization_mode(self) -> None:
-        try:
-            self._attach(self.make_core(dict(self.values), self.start_time))
-        except Exception as exc:  # noqa: BLE001 - the FMI boundary: every failure becomes an error status
-            self._fail(exc)
-
-    def _attach(self, core: Any) -> None:
-        """Adopt a core: outputs by position (checked against its names), inputs into its buffers."""
-        for position, name in enumerate(self._output_names):
-            if core.out_index[name] != position:
-                raise RuntimeError(f"output {name} sits at {core.out_index[name]} in the core, not {position}")
-        self.core = core
-        self._out = core.out
-        self._input_slots = {}
-        self._readers.clear()
-        for name, (buffer, index) in self._input_buffers.items():
-            array = getattr(core, buffer)
-            array[0, index] = float(self.values[name])
-            self._input_slots[name] = (array, index)
+        self._call(self.native.exit_initialization_mode)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        if self.core is None:
-            self._fail(RuntimeError("doStep before initialization"))
-        try:
-            self.core.do_step(current_time, step_size)
-        except Exception as exc:  # noqa: BLE001 - the FMI boundary
-            self._fail(exc)
+        self._call(self.native.do_step, current_time, step_size)
         return True
 
-    # -- FMU state ---------------------------------------------------------------
-    def _get_fmu_state(self) -> dict[str, Any]:
-        return {"values": dict(self.values), "start_time": self.start_time,
-                "core": None if self.core is None else self.core.get_state()}
+    def terminate(self) -> None:
+        self._call(self.native.terminate)
 
-    def _set_fmu_state(self, state: dict[str, Any]) -> None:
-        try:
-            self._restore(state)
-        except Exception as exc:  # noqa: BLE001 - the FMI boundary
-            self._fail(exc)
+    # -- values ----------------------------------------------------------------
+    def _reader(self, kind: str, vrs):
+        """Values of a list of value references from the C layer's array, once the C layer has
+        accepted them (type, range): a slice for a contiguous run, an index list otherwise."""
+        key = (kind, *vrs)
+        reader = self._outputs.get(key)
+        if reader is None:
+            getattr(self.native, f"get_{kind}")(vrs)  # raises for a bad list
+            values, first = self.native.values, vrs[0] if vrs else 0
+            if list(vrs) == list(range(first, first + len(vrs))):
+                window = slice(first, first + len(vrs))
+                raw = lambda: values[window].tolist()  # noqa: E731
+            else:
+                picks = list(vrs)
+                raw = lambda: values[picks].tolist()  # noqa: E731
+            if kind == "integer":
+                reader = lambda: [int(v) for v in raw()]  # noqa: E731
+            elif kind == "boolean":
+                reader = lambda: [v != 0.0 for v in raw()]  # noqa: E731
+            else:
+                reader = raw
+            self._outputs[key] = reader
+        return reader()
 
-    def _restore(self, state: dict[str, Any]) -> None:
-        self.values.clear()
-        self.values.update(state["values"])
-        self.start_time = float(state["start_time"])
-        if state["core"] is None:
-            self.core = None
-            self._out = np.zeros_like(self._out)
-            self._readers.clear()
-            return
-        if self.core is None:
-            self._attach(self.make_core(dict(self.values), self.start_time))
-        self.core.set_state(state["core"])
+    def get_real(self, vrs):
+        return self._call(self._reader, "real", vrs)
+
+    def get_integer(self, vrs):
+        return self._call(self._reader, "integer", vrs)
+
+    def get_boolean(self, vrs):
+        return self._call(self._reader, "boolean", vrs)
+
+    def get_string(self, vrs):
+        return self._call(self.native.get_string, vrs)
+
+    def set_real(self, vrs, values):
+        self._call(self.native.set_real, vrs, values)
+
+    def set_integer(self, vrs, values):
+        self._call(self.native.set_integer, vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._call(self.native.set_boolean, vrs, values)
+
+    def set_string(self, vrs, values):
+        # the replay's C layer reads the CSV of DESIGN §8: a syncobs MCAP measurement goes as its CSV copy
+        values = [str(as_csv(v)) if vr in self._file_vrs and v else v for vr, v in zip(vrs, values)]
+        self._call(self.native.set_string, vrs, values)
+
+    # -- FMU state: the C layer's serialized state ---------------------------------
+    def _get_fmu_state(self) -> bytes:
+        return self._call(self.native.get_state)
+
+    def _set_fmu_state(self, state: bytes) -> None:
+        self._call(self.native.set_state, state)
 
     @staticmethod
-    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
-        return json.dumps(state).encode("utf-8")
+    def _fmu_state_to_bytes(state: bytes) -> bytes:
+        return bytes(state)
 
     @staticmethod
-    def _fmu_state_from_bytes(state: bytes) -> dict[str, Any]:
-        return json.loads(state.decode("utf-8"))
+    def _fmu_state_from_bytes(state: bytes) -> bytes:
+        return bytes(state)
 
-    # -- modelDescription --------------------------------------------------------
-    def default_step(self) -> float | None:
-        return None
-
+    # -- modelDescription ------------------------------------------------------------
     def to_xml(self, model_options: dict[str, str] | None = None) -> Element:
-        step = self.default_step()
-        if step is not None and self.default_experiment is None:
-            self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=None, step_size=step)
-        root = super().to_xml(model_options or {})
-        units = set()
-        variables = root.find("ModelVariables")
-        outputs = []
-        for index, sv in enumerate(variables.findall("ScalarVariable"), start=1):
-            spec = self.specs.get(sv.get("name"))
-            if spec is None:
-                continue
-            if spec.type == "Real":
-                real = sv.find("Real")
-                if spec.unit is not None:
-                    real.set("unit", spec.unit)
-                    units.add(spec.unit)
-                if real.get("start") is not None:  # pythonfmu writes 16 digits; 17 round-trip a double
-                    real.set("start", repr(float(self.values[spec.name])))
-            if spec.causality == "output":
-                outputs.append(index)
-        if units:
-            pos = list(root).index(root.find("CoSimulation")) + 1
-            root.insert(pos, unit_definitions(units))
-        structure = root.find("ModelStructure")
-        if outputs:
-            initial = SubElement(structure, "InitialUnknowns")
-            for index in outputs:
-                SubElement(initial, "Unknown", {"index": str(index)})
-        return root
+        guid, experiment = read_binding_header(self.resources)
+        return description_of(self.model_name, "pythonfmu", self.system, guid, experiment)

@@ -1,4 +1,4 @@
-"""Set-valued contact laws and the Moreau–Jean kernel (DESIGN §2)."""
+"""The Python face of the native core's Moreau–Jean stepper (DESIGN §2): settings, state, runs."""
 
 from .moreau import JUMP_OPTIONS, ContactSolverOptions, MoreauJean
 

@@ -1,29 +1,32 @@
-"""The Moreau–Jean midpoint integrator of DESIGN §2 as a Python object over the compiled kernel.
+"""The Moreau–Jean midpoint integrator of DESIGN §2 as a Python object over the native core.
 
-:class:`MoreauJean` precomputes everything constant once per system and step
-(``M⁻¹``, the Delassus matrix, the jump projector) and owns the flat state that
-the kernel advances. The plant, the observer and the FMUs all use it.
+:class:`MoreauJean` hands the system's raw matrices and its settings to the C core, which
+checks them and computes everything constant once per system and step (``M̃⁻¹``, the
+Delassus matrix, the jump projector), and owns the state the core advances. The plant,
+the observer and the FMUs all use it.
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import native
 from .._checks import as_chi, as_samples
 from ..exceptions import ParameterRangeError, ShapeError
 from ..model import VibroImpactSystem
 from ..trajectory import Trajectory, sample_times
-from . import kernel
 
 __all__ = ["ContactSolverOptions", "MoreauJean", "JUMP_OPTIONS"]
 
-JUMP_OPTIONS = ("K", "M", "none")
+JUMP_OPTIONS = tuple(native.JUMP)
 """Position-jump options of the observer (DESIGN §3)."""
 
-_MODES = {"geometric": kernel.MODE_GEOMETRIC, "switched": kernel.MODE_SWITCHED, "compliant": kernel.MODE_COMPLIANT}
+_METRIC_NAMES = {v: k for k, v in native.JUMP.items()}
 
 
 @dataclass(frozen=True)
@@ -60,6 +63,35 @@ def _check_step(h: float) -> float:
     return h
 
 
+class _NativeIntegrator:
+    """An ``so_integrator`` of the native core, freed with its owner."""
+
+    def __init__(self, system: VibroImpactSystem, options: dict[str, float]) -> None:
+        lib = native.lib()
+        self.dims = native.dims_array(system.n, system.r, system.m, system.p)
+        model_layout = native.Layout(native.LAYOUT_MODEL, self.dims)
+        model = model_layout.new()
+        for name, view in model_layout.views(model).items():
+            view[:] = np.ravel(getattr(system, name))
+        option_layout = native.Layout(native.LAYOUT_OPTIONS, self.dims)
+        opts = option_layout.new()
+        for name, view in option_layout.views(opts).items():
+            view[:] = options[name]
+        err = ctypes.create_string_buffer(512)
+        handle = lib.so_integrator_new(native.pointer(self.dims, ctypes.c_int32), native.pointer(model),
+                                       native.pointer(opts), err, len(err))
+        if not handle:
+            raise ParameterRangeError(f"{system.name}: {err.value.decode()}")
+        self.handle = ctypes.c_void_p(handle)
+        self._finalizer = weakref.finalize(self, lib.so_integrator_free, self.handle)
+        info_layout = native.Layout(native.LAYOUT_INFO, self.dims)
+        info = info_layout.new()
+        lib.so_integrator_info(self.handle, native.pointer(info))
+        self.info = {name: float(v[0]) for name, v in info_layout.views(info).items()}
+        self.state_layout = native.Layout(native.LAYOUT_STATE, self.dims)
+        self.work_bytes = int(lib.so_work_bytes(native.pointer(self.dims, ctypes.c_int32)))
+
+
 @dataclass(frozen=True, eq=False)
 class MoreauJean:
     """Moreau–Jean midpoint scheme (θ = ½) for a :class:`VibroImpactSystem`.
@@ -70,9 +102,8 @@ class MoreauJean:
         M (u_{k+1} - u_k) = h \\big(B F_k - C \\tfrac{u_k + u_{k+1}}{2} - K q_M\\big)
         + W_A P_A + W_T P_T, \\quad q_{k+1} = q_M + \\tfrac{h}{2} u_{k+1}
 
-    The damping acts at the midpoint velocity (DESIGN §2 writes ``C u_k``, which
-    is first order and does not keep the discrete dissipation inequality; the
-    midpoint form is second order between impacts at no extra cost).
+    The damping acts at the midpoint velocity (DESIGN §2): second order between impacts and an
+    exact discrete dissipation inequality, at no extra cost.
 
     Parameters
     ----------
@@ -110,93 +141,59 @@ class MoreauJean:
     substeps: int = 1
     adaptive: bool = True
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
-    consts: np.ndarray = field(init=False, repr=False)
-    dims: np.ndarray = field(init=False, repr=False)
     jump_metric: str = field(init=False)
+    _native: _NativeIntegrator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         h = _check_step(self.h)
-        if self.mode not in _MODES:
-            raise ParameterRangeError(f"mode {self.mode!r} is not one of {', '.join(_MODES)}")
+        if self.mode not in native.MODE:
+            raise ParameterRangeError(f"mode {self.mode!r} is not one of {', '.join(native.MODE)}")
         if self.jump not in JUMP_OPTIONS:
             raise ParameterRangeError(f"jump {self.jump!r} is not one of {', '.join(JUMP_OPTIONS)}")
         if int(self.substeps) != self.substeps or self.substeps < 1:
             raise ParameterRangeError(f"substeps = {self.substeps} must be a positive integer")
         if not (self.contact_stiffness > 0.0 and math.isfinite(self.contact_stiffness)):
             raise ParameterRangeError(f"contact_stiffness = {self.contact_stiffness} must be positive and finite")
-        sysm = self.system
-        n, r, m, p = sysm.n, sysm.r, sysm.m, sysm.p
-        metric = self.jump
-        if metric == "K" and m > 0 and np.min(np.linalg.eigvalsh(sysm.K)) <= 1e-12 * max(np.max(np.abs(sysm.K)), 1.0):
-            metric = "M"
+        m = self.system.m
         delta = np.broadcast_to(np.asarray(0.0 if self.jump_tolerance is None else self.jump_tolerance,
                                            dtype=float), (m,)).copy()
         if np.any(delta < 0.0) or not np.all(np.isfinite(delta)):
             raise ParameterRangeError(f"jump_tolerance = {self.jump_tolerance} must be ≥ 0 and finite")
         auto = self.jump_tolerance is None if self.jump_tolerance_auto is None else bool(self.jump_tolerance_auto)
-        coarse = self.mode == "compliant" and self.adaptive and int(self.substeps) > 1
-        sets = [self._constants(h / int(self.substeps), metric, delta)]
-        if coarse:
-            sets.append(self._constants(h, metric, delta))
-        consts = np.concatenate(sets)
         opts = self.solver
-        dims = np.array(
-            [n, r, m, p, _MODES[self.mode], 0 if self.jump == "none" else 1, int(auto), opts.max_iter, int(coarse)],
-            dtype=np.int64,
-        )
+        integ = _NativeIntegrator(self.system, {
+            "h": h, "mode": native.MODE[self.mode], "jump": native.JUMP[self.jump], "jump_tolerance": delta,
+            "jump_tolerance_auto": float(auto), "contact_stiffness": float(self.contact_stiffness),
+            "substeps": int(self.substeps), "adaptive": float(bool(self.adaptive)), "tol": opts.tol,
+            "alpha": opts.alpha, "max_iter": opts.max_iter,
+        })
         object.__setattr__(self, "h", h)
         object.__setattr__(self, "substeps", int(self.substeps))
-        object.__setattr__(self, "consts", consts)
-        object.__setattr__(self, "dims", dims)
-        object.__setattr__(self, "jump_metric", "none" if self.jump == "none" else metric)
+        object.__setattr__(self, "_native", integ)
+        object.__setattr__(self, "jump_metric", _METRIC_NAMES[int(integ.info["jump_metric"])])
 
-    def _constants(self, hk: float, metric: str, delta: np.ndarray) -> np.ndarray:
-        """The kernel's constant set for the step hk (module docstring of :mod:`.kernel`)."""
-        sysm = self.system
-        n, m, p = sysm.n, sysm.m, sysm.p
-        # damping at the midpoint velocity ½(u_k + u_{k+1}): the effective mass is M + h/2 C
-        M_eff_inv = np.linalg.inv(sysm.M + 0.5 * hk * sysm.C)
-        H = np.hstack([sysm.W, sysm.W_T]).reshape(n, m + p)
-        MinvH = M_eff_inv @ H
-        G = H.T @ MinvH
-        A_u = M_eff_inv @ (sysm.M - 0.5 * hk * sysm.C)
-        A_F = hk * M_eff_inv @ sysm.B
-        A_q = hk * M_eff_inv @ sysm.K
-        bound = hk * sysm.mu * sysm.lambda_N
-        X = sysm.K if metric == "K" else sysm.M
-        XW = np.linalg.solve(X, sysm.W) if m > 0 else np.zeros((n, 0))
-        S = sysm.W.T @ XW
-        # Kelvin–Voigt damping for restitution ε on the contact's effective mass:
-        # ε = exp(−ζπ/√(1−ζ²))  ⇔  ζ = −ln ε / √(π² + ln² ε), d_c = 2ζ √(k_c m_eff)
-        k_c = np.full(m, float(self.contact_stiffness))
-        m_eff = 1.0 / np.diag(G)[:m] if m > 0 else np.zeros(0)
-        ln_e = np.log(np.clip(sysm.restitution, 1e-300, 1.0))
-        zeta = np.where(sysm.restitution > 0.0, -ln_e / np.sqrt(math.pi**2 + ln_e**2), 1.0)
-        d_c = 2.0 * zeta * np.sqrt(k_c * m_eff)
-        opts = self.solver
-        return np.concatenate(
-            [np.array([hk, opts.tol, opts.alpha])]
-            + [a.ravel() for a in (A_u, A_F, A_q, H, MinvH, G, sysm.w, sysm.restitution, bound, XW, S, delta, k_c, d_c)]
-        )
+    def __reduce__(self):
+        return (_rebuild, (self.system, self.h, self.mode, self.jump, self.jump_tolerance, self.jump_tolerance_auto,
+                           self.contact_stiffness, self.substeps, self.adaptive, self.solver))
 
     @property
     def kernel_step(self) -> float:
         """The step the kernel takes, ``h / substeps``, s."""
-        return self.h / self.substeps
+        return self._native.info["kernel_step"]
 
     # -- state ---------------------------------------------------------------
     def new_state(self, q0=None, u0=None) -> np.ndarray:
-        """A flat kernel state at ``(q0, u0)`` (zeros by default), no contact closed yet."""
-        n, m = self.system.n, self.system.m
-        state = np.zeros(kernel.state_size(n, m))
-        state[:n] = self._vector("q0", q0, n)
-        state[n:2 * n] = self._vector("u0", u0, n)
+        """A state block of the core at ``(q0, u0)`` (zeros by default), no contact closed yet."""
+        n = self.system.n
+        layout = self._native.state_layout
+        state = layout.new()
+        layout.view(state, "q")[:] = self._vector("q0", q0, n)
+        layout.view(state, "u")[:] = self._vector("u0", u0, n)
         return state
 
-    def new_work(self) -> tuple[np.ndarray, np.ndarray]:
-        """Scratch arrays for the kernel."""
-        fw, iw = kernel.work_sizes(self.system.n, self.system.m, self.system.p)
-        return np.zeros(fw), np.zeros(iw, dtype=np.int64)
+    def new_work(self) -> np.ndarray:
+        """Scratch space for :meth:`advance` (one per caller)."""
+        return np.zeros(self._native.work_bytes, dtype=np.uint8)
 
     @staticmethod
     def _vector(name: str, value, length: int) -> np.ndarray:
@@ -210,16 +207,9 @@ class MoreauJean:
         return a
 
     def split_state(self, state: np.ndarray) -> dict[str, np.ndarray]:
-        """Named views into a flat state: q, u, g_pre, chi_prev, impacts, unconverged."""
-        n, m = self.system.n, self.system.m
-        return {
-            "q": state[:n],
-            "u": state[n:2 * n],
-            "g_pre": state[2 * n:2 * n + m],
-            "chi_prev": state[2 * n + m:2 * n + 2 * m],
-            "impacts": state[2 * n + 2 * m:2 * n + 3 * m],
-            "unconverged": state[2 * n + 3 * m:],
-        }
+        """Named views into a state block (``SO_STATE_FIELDS`` of syncobs.h): q, u, g_pre, jumped,
+        chi_prev, impacts, unconverged."""
+        return self._native.state_layout.views(state)
 
     def project(self, q, contacts) -> np.ndarray:
         """The observer's position jump alone: ``q − X⁻¹W_J (W_Jᵀ X⁻¹ W_J)⁻¹ g_J(q)``.
@@ -237,19 +227,27 @@ class MoreauJean:
         """
         if self.jump == "none":
             raise ParameterRangeError("jump 'none' has no projection")
-        contacts = np.asarray(contacts, dtype=np.int64).reshape(-1)
+        contacts = np.asarray(contacts, dtype=np.int32).reshape(-1)
         if contacts.size == 0 or np.any((contacts < 0) | (contacts >= self.system.m)) \
                 or np.unique(contacts).size != contacts.size:
             raise ShapeError(f"contacts {contacts.tolist()} must be distinct indices in 0…{self.system.m - 1}")
-        state = self.new_state(q, None)
-        kernel.project_positions(self.consts, self.dims, state, contacts)
-        return state[:self.system.n].copy()
+        out = self._vector("q", q, self.system.n).copy()
+        if native.lib().so_project(self._native.handle, native.pointer(out), native.pointer(contacts, ctypes.c_int32),
+                                   contacts.size) != 0:
+            raise ShapeError(f"the contacts {contacts.tolist()} cannot be closed together")
+        return out
 
     # -- running -------------------------------------------------------------
-    def advance(self, state: np.ndarray, F: np.ndarray, chi: np.ndarray, work, iwork) -> None:
-        """One sample (``substeps`` kernel steps) with F (shape (1, r)) and χ (shape (1, m))
-        held, in place on ``state``."""
-        kernel.advance(self.consts, self.dims, state, F, chi, 1, self.substeps, work, iwork)
+    def advance(self, state: np.ndarray, F: np.ndarray, chi: np.ndarray, work: np.ndarray, nsamples: int = 1) -> None:
+        """``nsamples`` samples (``substeps`` kernel steps each) with F (r values) and χ (m values)
+        held, in place on ``state``; ``work`` from :meth:`new_work`."""
+        F = np.ascontiguousarray(np.atleast_1d(F), dtype=float)
+        chi = np.ascontiguousarray(np.atleast_1d(chi), dtype=float)
+        if F.size != self.system.r or chi.size != self.system.m or work.nbytes < self._native.work_bytes:
+            raise ShapeError(f"advance takes {self.system.r} inputs, {self.system.m} contact signals and the work "
+                             f"of new_work(); got {F.size}, {chi.size} and {work.nbytes} bytes")
+        native.lib().so_advance(self._native.handle, native.pointer(state), native.pointer(F), native.pointer(chi),
+                                int(nsamples), work.ctypes.data)
 
     def run(self, state: np.ndarray, F: np.ndarray, chi: np.ndarray) -> dict[str, np.ndarray]:
         """Run a whole record from ``state`` (advanced in place).
@@ -266,22 +264,19 @@ class MoreauJean:
         Returns
         -------
         dict
-            ``q``, ``u`` (N, n); ``g_pre``, ``impacts``, ``closed`` (N, m).
+            ``q``, ``u`` (N, n); ``g_pre``, ``jumped``, ``impacts``, ``closed`` (N, m).
         """
         N = F.shape[0]
         n, m = self.system.n, self.system.m
-        out = {
-            "q": np.empty((N, n)),
-            "u": np.empty((N, n)),
-            "g_pre": np.empty((N, m)),
-            "impacts": np.empty((N, m)),
-            "closed": np.empty((N, m)),
-        }
-        work, iwork = self.new_work()
-        kernel.run_record(
-            self.consts, self.dims, state, np.ascontiguousarray(F, dtype=float), np.ascontiguousarray(chi, dtype=float),
-            self.substeps, out["q"], out["u"], out["g_pre"], out["impacts"], out["closed"], work, iwork,
-        )
+        out = {"q": np.empty((N, n)), "u": np.empty((N, n))}
+        for name in ("g_pre", "jumped", "impacts", "closed"):
+            out[name] = np.empty((N, m))
+        F = np.ascontiguousarray(F, dtype=float)
+        chi = np.ascontiguousarray(chi, dtype=float)
+        if native.lib().so_run_record(self._native.handle, native.pointer(state), native.pointer(F),
+                                      native.pointer(chi), N, *(native.pointer(out[k]) for k in
+                                                                ("q", "u", "g_pre", "jumped", "impacts", "closed"))):
+            raise MemoryError("the native core could not allocate its scratch space")
         return out
 
     def simulate(self, F, chi=None, q0=None, u0=None, t0: float = 0.0, label: str = "") -> Trajectory:
@@ -307,40 +302,37 @@ class MoreauJean:
             chi = as_chi(chi, sysm.m, N)
         state = self.new_state(q0, u0)
         out = self.run(state, F, chi)
-        closed = out["closed"].astype(np.int8)
         impacts = out["impacts"].astype(np.int64)
-        g_pre = out["g_pre"]
-        collisions = None
-        if self.mode == "switched":
-            g_pre = np.where(impacts > 0, g_pre, np.nan)
-            collisions = self._collisions(chi, g_pre, out["q"], out["u"], t0)
+        switched = self.mode == "switched"
+        g_pre = np.where(impacts > 0, out["g_pre"], np.nan) if switched else None
         return Trajectory(
             t=sample_times(N, self.h, t0),
             q=out["q"],
             u=out["u"],
             g=sysm.gap(out["q"]),
-            chi=closed,
+            chi=out["closed"].astype(np.int8),
             F=F,
-            g_pre=g_pre if self.mode == "switched" else None,
+            g_pre=g_pre,
             impacts=impacts,
-            collisions=collisions,
+            collisions=self._collisions(chi, g_pre, out["jumped"], t0) if switched else None,
             unconverged_steps=int(self.split_state(state)["unconverged"][0]),
             label=label,
         )
 
-    def _collisions(self, chi, g_pre, q, u, t0) -> np.ndarray:
+    def _collisions(self, chi, g_pre, jumped, t0) -> np.ndarray:
+        """One row per rising edge of χ before the last sample: k, contact, t, g_pre, jumped."""
         prev = np.vstack([np.zeros((1, chi.shape[1])), chi[:-1]])
         ks, contacts = np.nonzero((chi > 0.5) & (prev < 0.5))
-        ks, contacts = ks[ks < chi.shape[0] - 1], contacts[ks < chi.shape[0] - 1]
+        keep = ks < chi.shape[0] - 1
+        ks, contacts = ks[keep], contacts[keep]
         rows = np.zeros(ks.size, dtype=[("k", np.int64), ("contact", np.int64), ("t", float),
                                         ("g_pre", float), ("jumped", bool)])
         rows["k"], rows["contact"] = ks, contacts
         rows["t"] = t0 + ks * self.h
         rows["g_pre"] = g_pre[ks, contacts]
-        if self.jump != "none":
-            off = kernel.const_offsets(self.dims)
-            delta = self.consts[off[11]:off[11] + self.system.m][contacts]
-            if self.dims[6]:
-                delta = delta + self.kernel_step * np.abs(np.einsum("kn,nk->k", u[ks], self.system.W[:, contacts]))
-            rows["jumped"] = np.abs(rows["g_pre"]) > delta
+        rows["jumped"] = jumped[ks, contacts] > 0.5
         return rows
+
+
+def _rebuild(*args) -> MoreauJean:
+    return MoreauJean(*args)

@@ -1,0 +1,289 @@
+/* The integrator: the model checked (DESIGN §1) and everything constant computed once
+ * per system and step size (DESIGN §2), from the raw matrices. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "core.h"
+
+#define SO_PI 3.14159265358979323846
+
+static double max_abs(const double *a, int64_t len)
+{
+    double s = 0.0;
+    int64_t k;
+    for (k = 0; k < len; k++) s = fmax(s, fabs(a[k]));
+    return s;
+}
+
+static double min_eigenvalue(int32_t s, const double *A)
+{
+    double *buf = malloc(sizeof(double) * (size_t)(s * s + s));
+    double lo = 0.0;
+    int32_t i;
+    if (buf == NULL) return NAN;
+    so_symmetric_eigenvalues(s, A, buf + s * s, buf);
+    for (i = 0; i < s; i++) lo = (i == 0 || buf[s * s + i] < lo) ? buf[s * s + i] : lo;
+    free(buf);
+    return lo;
+}
+
+static int symmetric(int32_t s, const double *A)
+{
+    int32_t i, j;
+    const double scale = fmax(max_abs(A, (int64_t)s * s), 1e-300);
+    for (i = 0; i < s; i++)
+        for (j = 0; j < i; j++)
+            if (fabs(A[i * s + j] - A[j * s + i]) > 1e-12 * scale) return 0;
+    return 1;
+}
+
+/* DESIGN §1 on the raw model; 0 or -1 with a message naming the entry (1-based, as in the FMUs). */
+static int check_model(const so_dims *d, const so_model_view *v, char *err, size_t errlen)
+{
+    const int32_t n = d->n, m = d->m, p = d->p;
+    int32_t i, j;
+#define SO_CHECK_FINITE(name, size) \
+    for (i = 0; i < so_dim(size, d); i++) \
+        if (!isfinite(v->name[i])) { so_message(err, errlen, #name " has a non-finite entry (%g)", v->name[i]); return -1; }
+    SO_MODEL_FIELDS(SO_CHECK_FINITE)
+#undef SO_CHECK_FINITE
+    if (!symmetric(n, v->M)) { so_message(err, errlen, "M must be symmetric"); return -1; }
+    if (!symmetric(n, v->K)) { so_message(err, errlen, "K must be symmetric"); return -1; }
+    if (!(min_eigenvalue(n, v->M) > 0.0)) {
+        so_message(err, errlen, "M must be positive definite; its smallest eigenvalue is %.3g", min_eigenvalue(n, v->M));
+        return -1;
+    }
+    if (min_eigenvalue(n, v->K) < -1e-12 * fmax(max_abs(v->K, (int64_t)n * n), 1.0)) {
+        so_message(err, errlen, "K must be positive semidefinite; its smallest eigenvalue is %.3g", min_eigenvalue(n, v->K));
+        return -1;
+    }
+    if (min_eigenvalue(n, v->C) < -1e-12 * fmax(max_abs(v->C, (int64_t)n * n), 1.0)) {
+        so_message(err, errlen, "C must be positive semidefinite (symmetric part); its smallest eigenvalue is %.3g",
+                   min_eigenvalue(n, v->C));
+        return -1;
+    }
+    for (i = 0; i < m; i++) {
+        if (!(v->restitution[i] >= 0.0 && v->restitution[i] <= 1.0)) {
+            so_message(err, errlen, "restitution[%d] = %g is outside [0, 1]", i + 1, v->restitution[i]);
+            return -1;
+        }
+    }
+    for (j = 0; j < p; j++) {
+        int32_t k, nonzero = 0;
+        if (v->mu[j] < 0.0) { so_message(err, errlen, "mu[%d] = %g must be >= 0", j + 1, v->mu[j]); return -1; }
+        if (v->lambda_N[j] < 0.0) {
+            so_message(err, errlen, "lambda_N[%d] = %g must be >= 0", j + 1, v->lambda_N[j]);
+            return -1;
+        }
+        for (k = 0; k < n; k++) nonzero |= v->W_T[k * p + j] != 0.0;
+        if (!nonzero) { so_message(err, errlen, "column %d of W_T is zero: a friction contact needs a direction", j + 1); return -1; }
+    }
+    return 0;
+}
+
+static int check_options(const so_dims *d, const so_option_view *o, char *err, size_t errlen)
+{
+    int32_t i;
+    if (!(*o->h > 0.0 && isfinite(*o->h))) { so_message(err, errlen, "step size h = %g must be positive and finite", *o->h); return -1; }
+    if (!(*o->mode == SO_MODE_GEOMETRIC || *o->mode == SO_MODE_SWITCHED || *o->mode == SO_MODE_COMPLIANT)) {
+        so_message(err, errlen, "mode = %g is not one of 0 (geometric), 1 (switched), 2 (compliant)", *o->mode);
+        return -1;
+    }
+    if (!(*o->jump == SO_JUMP_NONE || *o->jump == SO_JUMP_K || *o->jump == SO_JUMP_M)) {
+        so_message(err, errlen, "jump = %g is not one of 0 (none), 1 (K), 2 (M)", *o->jump);
+        return -1;
+    }
+    for (i = 0; i < d->m; i++)
+        if (!(o->jump_tolerance[i] >= 0.0 && isfinite(o->jump_tolerance[i]))) {
+            so_message(err, errlen, "jump_tolerance = %g must be >= 0 and finite", o->jump_tolerance[i]);
+            return -1;
+        }
+    if (!(*o->contact_stiffness > 0.0 && isfinite(*o->contact_stiffness))) {
+        so_message(err, errlen, "contact_stiffness = %g must be positive and finite", *o->contact_stiffness);
+        return -1;
+    }
+    if (!(*o->substeps >= 1.0 && *o->substeps <= 1e6 && floor(*o->substeps) == *o->substeps)) {
+        so_message(err, errlen, "substeps = %g must be a positive integer", *o->substeps);
+        return -1;
+    }
+    if (!(*o->tol > 0.0 && *o->tol < 1.0)) { so_message(err, errlen, "solver tol = %g must lie in (0, 1)", *o->tol); return -1; }
+    if (!(*o->alpha > 0.0 && *o->alpha < 2.0)) { so_message(err, errlen, "solver alpha = %g must lie in (0, 2)", *o->alpha); return -1; }
+    if (!(*o->max_iter >= 1.0 && *o->max_iter <= 1e9)) {
+        so_message(err, errlen, "solver max_iter = %g must be >= 1", *o->max_iter);
+        return -1;
+    }
+    return 0;
+}
+
+int so_constants_compute(so_integrator *integ, so_constants *k, double hk, const so_model_view *mv,
+                         const double *delta, double contact_stiffness, char *err, size_t errlen)
+{
+    const so_dims *d = &integ->d;
+    const int32_t n = d->n, r = d->r, m = d->m, p = d->p, c = m + p;
+    so_constant_view *v = &k->v;
+    double *Mt = malloc(sizeof(double) * (size_t)(2 * n * n + m * m + 1));
+    double *Minv = Mt + n * n, *X = Minv, *S = X + n * n;  /* X reuses Minv's storage once it is done */
+    int32_t i, j, l;
+    int status = 0;
+    if (Mt == NULL) { so_message(err, errlen, "out of memory"); return -1; }
+    k->h = hk;
+    /* M~ = M + hk/2 C, its inverse by LU */
+    for (i = 0; i < n * n; i++) Mt[i] = mv->M[i] + 0.5 * hk * mv->C[i];
+    for (i = 0; i < n; i++)
+        for (j = 0; j < n; j++) Minv[i * n + j] = i == j ? 1.0 : 0.0;
+    if (so_lu_solve(n, Mt, Minv, n) != 0) {
+        so_message(err, errlen, "M + h/2 C is singular");
+        status = -1;
+        goto done;
+    }
+    for (i = 0; i < n; i++) {
+        for (j = 0; j < n; j++) {
+            double au = 0.0, aq = 0.0;
+            for (l = 0; l < n; l++) {
+                au += Minv[i * n + l] * (mv->M[l * n + j] - 0.5 * hk * mv->C[l * n + j]);
+                aq += Minv[i * n + l] * mv->K[l * n + j];
+            }
+            v->A_u[i * n + j] = au;
+            v->A_q[i * n + j] = hk * aq;
+        }
+        for (j = 0; j < r; j++) {
+            double af = 0.0;
+            for (l = 0; l < n; l++) af += Minv[i * n + l] * mv->B[l * r + j];
+            v->A_F[i * r + j] = hk * af;
+        }
+        for (j = 0; j < m; j++) v->H[i * c + j] = mv->W[i * m + j];
+        for (j = 0; j < p; j++) v->H[i * c + m + j] = mv->W_T[i * p + j];
+    }
+    for (i = 0; i < n; i++)
+        for (j = 0; j < c; j++) {
+            double acc = 0.0;
+            for (l = 0; l < n; l++) acc += Minv[i * n + l] * v->H[l * c + j];
+            v->MinvH[i * c + j] = acc;
+        }
+    for (i = 0; i < c; i++)
+        for (j = 0; j < c; j++) {
+            double acc = 0.0;
+            for (l = 0; l < n; l++) acc += v->H[l * c + i] * v->MinvH[l * c + j];
+            v->G[i * c + j] = acc;
+        }
+    for (i = 0; i < m; i++) {
+        v->w[i] = mv->w[i];
+        v->eps[i] = mv->restitution[i];
+        v->delta[i] = delta[i];
+    }
+    for (j = 0; j < p; j++) v->bound[j] = hk * mv->mu[j] * mv->lambda_N[j];
+
+    /* the jump metric X (K, or M when K is singular): XW = X^-1 W, S = W^T X^-1 W */
+    if (m > 0) {
+        const double *metric = integ->jump_metric == SO_JUMP_K ? mv->K : mv->M;
+        memcpy(X, metric, sizeof(double) * (size_t)(n * n));
+        if (so_cholesky(n, X, 1e-14) != 0) {
+            so_message(err, errlen, "the jump metric %s is singular", integ->jump_metric == SO_JUMP_K ? "K" : "M");
+            status = -1;
+            goto done;
+        }
+        memcpy(v->XW, mv->W, sizeof(double) * (size_t)(n * m));
+        so_cholesky_solve(n, X, v->XW, m);
+        for (i = 0; i < m; i++)
+            for (j = 0; j < m; j++) {
+                double acc = 0.0;
+                for (l = 0; l < n; l++) acc += mv->W[l * m + i] * v->XW[l * m + j];
+                v->S[i * m + j] = acc;
+            }
+        memcpy(S, v->S, sizeof(double) * (size_t)(m * m));
+        if (so_cholesky(m, S, 1e-12) != 0) {
+            so_message(err, errlen, "the %d columns of W must be linearly independent", m);
+            status = -1;
+            goto done;
+        }
+    }
+    /* Kelvin-Voigt damping for restitution eps on the contact's effective mass:
+     * eps = exp(-zeta pi / sqrt(1 - zeta^2))  <=>  zeta = -ln eps / sqrt(pi^2 + ln^2 eps), d_c = 2 zeta sqrt(k_c m_eff) */
+    for (i = 0; i < m; i++) {
+        const double eps = mv->restitution[i];
+        const double ln_e = log(fmax(eps, 1e-300));
+        const double zeta = eps > 0.0 ? -ln_e / sqrt(SO_PI * SO_PI + ln_e * ln_e) : 1.0;
+        const double m_eff = 1.0 / v->G[i * c + i];
+        v->k_c[i] = contact_stiffness;
+        v->d_c[i] = 2.0 * zeta * sqrt(contact_stiffness * m_eff);
+    }
+    for (i = 0; i < c; i++)
+        if (!(v->G[i * c + i] > 0.0)) {
+            so_message(err, errlen, "contact %d has no direction (a zero column of W or W_T)", i + 1);
+            status = -1;
+            goto done;
+        }
+done:
+    free(Mt);
+    return status;
+}
+
+so_integrator *so_integrator_new(const so_dims *d, const double *model, const double *options, char *err,
+                                 size_t errlen)
+{
+    so_model_view mv;
+    so_option_view ov;
+    so_integrator *integ;
+    int64_t size;
+    double h;
+    if (d == NULL || model == NULL || options == NULL) { so_message(err, errlen, "NULL argument"); return NULL; }
+    if (d->n < 1 || d->r < 0 || d->m < 0 || d->p < 0 || d->n > 10000 || d->m > 10000 || d->p > 10000 || d->r > 10000) {
+        so_message(err, errlen, "bad dimensions n = %d, r = %d, m = %d, p = %d", d->n, d->r, d->m, d->p);
+        return NULL;
+    }
+    so_bind_model(&mv, (double *)model, d);
+    so_bind_options(&ov, (double *)options, d);
+    if (check_model(d, &mv, err, errlen) != 0 || check_options(d, &ov, err, errlen) != 0) return NULL;
+    integ = calloc(1, sizeof(*integ));
+    if (integ == NULL) { so_message(err, errlen, "out of memory"); return NULL; }
+    size = so_layout_size(SO_LAYOUT_CONSTANTS, d);
+    integ->storage = calloc((size_t)(2 * size), sizeof(double));
+    if (integ->storage == NULL) { free(integ); so_message(err, errlen, "out of memory"); return NULL; }
+    integ->d = *d;
+    integ->c = d->m + d->p;
+    integ->mode = (int32_t)*ov.mode;
+    integ->jump = (int32_t)*ov.jump;
+    integ->delta_auto = *ov.jump_tolerance_auto != 0.0;
+    integ->max_iter = (int32_t)*ov.max_iter;
+    integ->substeps = (int32_t)*ov.substeps;
+    integ->has_coarse = integ->mode == SO_MODE_COMPLIANT && *ov.adaptive != 0.0 && integ->substeps > 1;
+    /* the K metric needs K > 0 (the criterion of model.py: smallest eigenvalue > 1e-12 max(max|K|, 1)) */
+    integ->jump_metric = integ->jump;
+    if (integ->jump == SO_JUMP_K && d->m > 0
+        && !(min_eigenvalue(d->n, mv.K) > 1e-12 * fmax(max_abs(mv.K, (int64_t)d->n * d->n), 1.0)))
+        integ->jump_metric = SO_JUMP_M;
+    if (integ->jump_metric == SO_JUMP_NONE) integ->jump_metric = SO_JUMP_M;  /* so_project still has a metric */
+    so_bind_constants(&integ->fine.v, integ->storage, d);
+    so_bind_constants(&integ->coarse.v, integ->storage + size, d);
+    integ->fine.tol = integ->coarse.tol = *ov.tol;
+    integ->fine.alpha = integ->coarse.alpha = *ov.alpha;
+    h = *ov.h;
+    if (so_constants_compute(integ, &integ->fine, h / integ->substeps, &mv, ov.jump_tolerance,
+                             *ov.contact_stiffness, err, errlen) != 0
+        || (integ->has_coarse && so_constants_compute(integ, &integ->coarse, h, &mv, ov.jump_tolerance,
+                                                      *ov.contact_stiffness, err, errlen) != 0)) {
+        so_integrator_free(integ);
+        return NULL;
+    }
+    return integ;
+}
+
+void so_integrator_free(so_integrator *integ)
+{
+    if (integ == NULL) return;
+    free(integ->storage);
+    free(integ);
+}
+
+const so_dims *so_integrator_dims(const so_integrator *integ) { return &integ->d; }
+
+void so_integrator_info(const so_integrator *integ, double *info)
+{
+    so_info_view v;
+    so_bind_info(&v, info, &integ->d);
+    *v.kernel_step = integ->fine.h;
+    *v.jump_metric = integ->jump == SO_JUMP_NONE ? SO_JUMP_NONE : integ->jump_metric;
+    *v.coarse = integ->has_coarse;
+    *v.substeps = integ->substeps;
+}

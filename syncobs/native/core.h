@@ -1,0 +1,114 @@
+/* Internal declarations shared by the C files of the core: the integrator, its scratch
+ * space, and one function per concept (laws.c, solver.c, linalg.c, constants.c). */
+#ifndef SYNCOBS_CORE_H
+#define SYNCOBS_CORE_H
+
+#include "syncobs.h"
+
+/* One set of constants for one step size. */
+typedef struct {
+    double h, tol, alpha;
+    so_constant_view v;
+} so_constants;
+
+struct so_integrator {
+    so_dims d;
+    int32_t c;              /* m + p */
+    int32_t mode;           /* SO_MODE_* */
+    int32_t jump;           /* the option: SO_JUMP_NONE, _K, _M */
+    int32_t jump_metric;    /* the metric used: SO_JUMP_NONE, _K or _M (K singular -> M) */
+    int32_t delta_auto;     /* add h |gamma| to the jump tolerance */
+    int32_t max_iter;
+    int32_t substeps;       /* kernel steps per sample */
+    int32_t has_coarse;     /* compliant, adaptive, substeps > 1: a second set for the sample period */
+    so_constants fine, coarse;
+    double *storage;        /* both sets of constants */
+};
+
+/* Scratch of one caller, carved out of so_work_bytes() bytes. */
+typedef struct {
+    double *qm, *uf;            /* n, n: midpoint positions, free-flight velocity */
+    double *gam_k, *gam_f;      /* c, c: contact velocities H^T u_k and H^T u_free */
+    double *y0, *lo, *hi, *P;   /* c each: the contact problem of the step */
+    double *closed, *rise;      /* m, m: contacts closed at t_k; g_pre of a rising edge, NaN elsewhere */
+    double *saved;              /* state size: the state before a coarse step */
+    double *A, *b, *z;          /* m*m, m, m: the multi-contact position jump */
+    int32_t *idx;               /* c: active unknowns */
+    int32_t *jumped;            /* m: contacts that jump */
+} so_work;
+
+void so_work_bind(so_work *w, void *bytes, const so_dims *d);
+int64_t so_state_size(const so_dims *d);
+
+/* ---- linalg.c ---- */
+/* Solve A X = B in place for a dense s x s A (LU, partial pivoting; A and B overwritten, B has
+ * ncol columns, row-major). Returns 0, or -1 for a (numerically) singular A. */
+int so_lu_solve(int32_t s, double *A, double *B, int32_t ncol);
+/* Cholesky A = L L^T in place (lower triangle); -1 when a pivot is <= tiny * scale. */
+int so_cholesky(int32_t s, double *A, double tiny);
+/* Solve L L^T X = B (ncol columns) with the factor of so_cholesky. */
+void so_cholesky_solve(int32_t s, const double *L, double *B, int32_t ncol);
+/* Eigenvalues of the symmetric part of A (Jacobi rotations; work: s*s doubles). */
+void so_symmetric_eigenvalues(int32_t s, const double *A, double *eig, double *work);
+
+/* ---- kinematics of the contacts ---- */
+/* g_i = W_i^T q + w_i */
+static inline double so_gap(const so_constants *k, const so_dims *d, int32_t c, int32_t i, const double *q)
+{
+    double g = k->v.w[i];
+    int32_t l;
+    for (l = 0; l < d->n; l++) g += k->v.H[l * c + i] * q[l];
+    return g;
+}
+/* gamma_col = H_col^T u (col < m: a unilateral contact, else friction contact col - m) */
+static inline double so_contact_velocity(const so_constants *k, const so_dims *d, int32_t c, int32_t col,
+                                         const double *u)
+{
+    double gam = 0.0;
+    int32_t l;
+    for (l = 0; l < d->n; l++) gam += k->v.H[l * c + col] * u[l];
+    return gam;
+}
+/* all c contact velocities H^T u */
+static inline void so_contact_velocities(const so_constants *k, const so_dims *d, int32_t c, const double *u,
+                                         double *out)
+{
+    int32_t l, i;
+    for (i = 0; i < c; i++) out[i] = k->v.H[i] * u[0];
+    for (l = 1; l < d->n; l++) {
+        const double *row = k->v.H + l * c;
+        for (i = 0; i < c; i++) out[i] += row[i] * u[l];
+    }
+}
+
+/* ---- laws.c: one function per law ---- */
+/* Newton impact law on a closed contact i: the row of the step's LCP from gamma_i(u_k), gamma_i(u_free). */
+void so_newton_impact_row(const so_constants *k, int32_t i, double gam_k, double gam_free, double *y0, double *lo,
+                          double *hi);
+/* Coulomb friction with known normal force on friction contact j: the row, or 0 if mu lambda_N = 0. */
+int so_coulomb_row(const so_constants *k, int32_t j, double gam_free, double *y0, double *lo, double *hi);
+/* The compliant (Kelvin-Voigt) stop: impulse h lambda of contact i over the step into u_free. */
+void so_compliant_stop(const so_constants *k, const so_dims *d, int32_t c, int32_t i, const double *q_mid,
+                       double gam_k, double *u_free);
+/* The position jump of DESIGN §3 at the rising edges in w->rise; g_pre on exit, the contacts
+ * that jumped in w->jumped; returns their number. */
+int32_t so_position_jump(const so_integrator *integ, const so_constants *k, double *q, const double *u,
+                      so_work *w);
+/* q <- q - X^-1 W_J (W_J^T X^-1 W_J)^-1 g_J for the nj contacts of w->jumped, g_J in g (indexed by contact). */
+int so_project_contacts(const so_integrator *integ, const so_constants *k, double *q, const double *g,
+                        int32_t nj, so_work *w);
+
+/* ---- solver.c ---- */
+int32_t so_pgs(const double *G, int32_t ldg, const int32_t *idx, int32_t nact, const double *y0,
+               const double *lo, const double *hi, double *P, double tol, double alpha, int32_t max_iter);
+
+/* ---- constants.c ---- */
+int so_constants_compute(so_integrator *integ, so_constants *k, double hk, const so_model_view *model,
+                         const double *delta, double contact_stiffness, char *err, size_t errlen);
+
+/* ---- messages ---- */
+/* Python's repr() of a double into out (32 bytes suffice); returns out (csv.c). */
+const char *so_repr_double(double x, char *out, size_t len);
+void so_message(char *err, size_t errlen, const char *fmt, ...);
+
+#endif

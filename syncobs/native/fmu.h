@@ -1,0 +1,123 @@
+/* The FMI 2.0 co-simulation layer of the native FMUs (fmi2.c: the state machine, written once)
+ * and the three kinds of FMU behind it (fmu_observer.c, fmu_plant.c, fmu_replay.c: the models).
+ *
+ * An FMU's variables are not declared here: its resources hold a binding file, written by
+ * syncobs from the same interface declaration that makes the modelDescription, that lists each
+ * variable (value reference, type, causality, variability, start) and the field of the kind it
+ * is bound to (a name of the kind's field table below, and an index into it). Every value lives
+ * in one array indexed by value reference; a kind reads its parameters and inputs from it and
+ * writes its outputs into it.
+ */
+#ifndef SYNCOBS_FMU_H
+#define SYNCOBS_FMU_H
+
+#include <stdint.h>
+
+#include "fmi2Functions.h"
+#include "core.h"
+
+#define SO_BINDING_FILE "syncobs_fmu.txt"
+#define SO_BINDING_MAGIC "syncobs-fmu 1"
+#define SO_STRING_MAX 4096
+
+typedef enum { SO_REAL, SO_INTEGER, SO_BOOLEAN, SO_STRING } so_type;
+typedef enum { SO_PARAMETER, SO_INPUT, SO_OUTPUT } so_causality;
+typedef enum { SO_MODE_INSTANTIATED, SO_MODE_INITIALIZATION, SO_MODE_STEPPING, SO_MODE_TERMINATED } so_fmu_mode;
+
+/* A field of a kind: its name in binding files, its length, and what it is. */
+typedef struct {
+    const char *name;
+    so_size size;
+    so_causality causality;
+} so_fmu_field;
+
+typedef struct so_fmu so_fmu;
+
+typedef struct {
+    const char *name;                 /* "observer", "plant", "replay" */
+    const so_fmu_field *fields;
+    int32_t nfields;
+    int (*create)(so_fmu *fmu);       /* exitInitializationMode: the model from the parameters, outputs at t0 */
+    void (*destroy)(so_fmu *fmu);     /* frees what create made (safe when create did not run) */
+    /* Advance by nsteps internal steps (kinds with an internal step) to the time t_end. */
+    int (*do_step)(so_fmu *fmu, int64_t nsteps, double t_end);
+    /* The dynamic state beyond the values (doubles): size, and copies out and in. */
+    int64_t (*state_size)(const so_fmu *fmu);
+    void (*get_state)(const so_fmu *fmu, double *out);
+    int (*set_state)(so_fmu *fmu, const double *in);
+    /* The internal step a communication step must be a multiple of (0: any step). */
+    double (*internal_step)(const so_fmu *fmu);
+} so_fmu_kind;
+
+typedef struct {
+    so_type type;
+    so_causality causality;
+    int32_t fixed;                    /* variability fixed: settable only before exitInitializationMode */
+    int32_t field, index;             /* in the kind's field table */
+    char *name;                       /* the FMI name, for messages */
+} so_var;
+
+struct so_fmu {
+    const so_fmu_kind *kind;
+    char *instance_name;
+    char *resource_dir;
+    fmi2CallbackFunctions callbacks;
+    int32_t logging_on;
+    so_fmu_mode mode;
+    so_dims d;
+    int32_t nvars;
+    so_var *vars;                     /* by value reference */
+    double *values;                   /* by value reference: Reals, Integers and Booleans */
+    double *start;                    /* the start values, for fmi2Reset */
+    char **strings;                   /* by value reference: Strings (NULL elsewhere) */
+    char **start_strings;
+    int32_t **vr_of;                  /* per field of the kind: the value reference of each entry */
+    double t0, stop_time;
+    int32_t stop_defined;
+    int64_t k;                        /* internal steps done: t = t0 + k h */
+    double time;                      /* the current communication point */
+    void *model;                      /* the kind's own data, made by create */
+};
+
+/* The fields every mechanical kind (observer, plant) starts with: the model of DESIGN §1. */
+#define SO_FMU_MODEL_FIELD(name, size) {#name, size, SO_PARAMETER},
+#define SO_FMU_MODEL_ENUM(name, size) SO_FIELD_##name,
+enum { SO_MODEL_FIELDS(SO_FMU_MODEL_ENUM) SO_MODEL_FIELD_COUNT };
+
+/* What the observer and the plant share: an integrator made from the model fields, its state
+ * and scratch, the held inputs. */
+typedef struct {
+    so_integrator *integ;
+    double *state;
+    int64_t state_size;
+    so_state_view s;
+    void *work;
+    double *F, *chi;                  /* r, m */
+    double *g;                        /* m: contact distances */
+    double h;                         /* the internal step */
+} so_fmu_mechanics;
+
+/* The integrator with `options` (an SO_OPTION_FIELDS block), the state at (q0, u0) from the fields
+ * q0_field, u0_field; 0, or -1 with the reason logged. */
+int so_fmu_mechanics_create(so_fmu *fmu, so_fmu_mechanics *mech, double *options, int32_t q0_field,
+                            int32_t u0_field);
+void so_fmu_mechanics_destroy(so_fmu_mechanics *mech);
+/* Outputs q, u and g of the current state into the fields. */
+void so_fmu_mechanics_outputs(so_fmu *fmu, so_fmu_mechanics *mech, int32_t q_field, int32_t u_field,
+                              int32_t g_field);
+/* A parameter that must be finite (and >= lo when lower is set); -1 with a message otherwise. */
+int so_fmu_parameter(so_fmu *fmu, int32_t field, int lower, double lo, double *out);
+
+extern const so_fmu_kind so_observer_kind, so_plant_kind, so_replay_kind;
+
+/* Messages through the host's logger: errors always, the rest when logging is on. */
+void so_fmu_log(const so_fmu *fmu, fmi2Status status, const char *category, const char *fmt, ...);
+/* The value of entry `index` of field `field` (a parameter or an input). */
+double so_fmu_value(const so_fmu *fmu, int32_t field, int32_t index);
+const char *so_fmu_string(const so_fmu *fmu, int32_t field);
+/* Write an output. */
+void so_fmu_set_output(so_fmu *fmu, int32_t field, int32_t index, double value);
+/* Whole communication steps of the internal step h in `step`, or -1 (logged). */
+int64_t so_fmu_steps_in(so_fmu *fmu, double step, double h);
+
+#endif

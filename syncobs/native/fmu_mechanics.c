@@ -1,0 +1,83 @@
+/* What the observer and the plant FMUs share: the model of DESIGN §1 from their parameters,
+ * the integrator, the state it advances and the kinematic outputs. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmu.h"
+
+int so_fmu_parameter(so_fmu *fmu, int32_t field, int lower, double lo, double *out)
+{
+    const double v = so_fmu_value(fmu, field, 0);
+    char text[32];
+    if (!isfinite(v) || (lower && !(v >= lo))) {
+        so_fmu_log(fmu, fmi2Error, "logStatusError", "parameter %s = %s must be %s", fmu->kind->fields[field].name,
+                   so_repr_double(v, text, sizeof text),
+                   !lower ? "finite" : lo == 0.0 ? "finite and >= 0" : "positive and finite");
+        return -1;
+    }
+    *out = v;
+    return 0;
+}
+
+int so_fmu_mechanics_create(so_fmu *fmu, so_fmu_mechanics *mech, double *options, int32_t q0_field,
+                            int32_t u0_field)
+{
+    const so_dims *d = &fmu->d;
+    double *model = calloc((size_t)so_layout_size(SO_LAYOUT_MODEL, d) + 1, sizeof(double));
+    char err[1024];
+    int32_t f, i;
+    int64_t off = 0;
+    so_option_view ov;
+    memset(mech, 0, sizeof *mech);
+    if (model == NULL) return so_fmu_log(fmu, fmi2Error, "logStatusError", "out of memory"), -1;
+    /* the model fields come first in the kind's table, in the order of SO_MODEL_FIELDS */
+    for (f = 0; f < SO_MODEL_FIELD_COUNT; f++) {
+        const int64_t len = so_dim(fmu->kind->fields[f].size, d);
+        for (i = 0; i < len; i++) model[off + i] = so_fmu_value(fmu, f, i);
+        off += len;
+    }
+    mech->integ = so_integrator_new(d, model, options, err, sizeof err);
+    free(model);
+    if (mech->integ == NULL) return so_fmu_log(fmu, fmi2Error, "logStatusError", "bad parameters: %s", err), -1;
+    so_bind_options(&ov, options, d);
+    mech->h = *ov.h;
+    mech->state_size = so_state_size(d);
+    mech->state = calloc((size_t)mech->state_size, sizeof(double));
+    mech->work = malloc((size_t)so_work_bytes(d));
+    mech->F = calloc((size_t)d->r + 1, sizeof(double));
+    mech->chi = calloc((size_t)d->m + 1, sizeof(double));
+    mech->g = calloc((size_t)d->m + 1, sizeof(double));
+    if (!mech->state || !mech->work || !mech->F || !mech->chi || !mech->g)
+        return so_fmu_log(fmu, fmi2Error, "logStatusError", "out of memory"), -1;
+    so_bind_state(&mech->s, mech->state, d);
+    for (i = 0; i < d->n; i++) {
+        mech->s.q[i] = so_fmu_value(fmu, q0_field, i);
+        mech->s.u[i] = so_fmu_value(fmu, u0_field, i);
+    }
+    return 0;
+}
+
+void so_fmu_mechanics_destroy(so_fmu_mechanics *mech)
+{
+    so_integrator_free(mech->integ);
+    free(mech->state);
+    free(mech->work);
+    free(mech->F);
+    free(mech->chi);
+    free(mech->g);
+    memset(mech, 0, sizeof *mech);
+}
+
+void so_fmu_mechanics_outputs(so_fmu *fmu, so_fmu_mechanics *mech, int32_t q_field, int32_t u_field,
+                              int32_t g_field)
+{
+    const so_dims *d = &fmu->d;
+    int32_t i;
+    for (i = 0; i < d->n; i++) {
+        so_fmu_set_output(fmu, q_field, i, mech->s.q[i]);
+        so_fmu_set_output(fmu, u_field, i, mech->s.u[i]);
+    }
+    so_gaps(mech->integ, mech->s.q, mech->g);
+    for (i = 0; i < d->m; i++) so_fmu_set_output(fmu, g_field, i, mech->g[i]);
+}

@@ -1,0 +1,119 @@
+/* The SyncObserver FMU (DESIGN §3, §7): the slave system driven by F and chi, its outputs
+ * q, u, g, g_pre and impacts. g_pre and impacts change in the doStep that sees the rising edge. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmu.h"
+
+#define SO_OBSERVER_FIELDS(X) \
+    X(q0, SO_N, SO_PARAMETER) X(u0, SO_N, SO_PARAMETER) X(h, SO_ONE, SO_PARAMETER) X(jump, SO_ONE, SO_PARAMETER) \
+    X(jump_tolerance, SO_ONE, SO_PARAMETER) X(jump_tolerance_auto, SO_ONE, SO_PARAMETER) \
+    X(F, SO_R, SO_INPUT) X(chi, SO_M, SO_INPUT) \
+    X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(g_pre, SO_M, SO_OUTPUT) \
+    X(impacts, SO_M, SO_OUTPUT)
+
+#define SO_ENTRY(name, size, causality) {#name, size, causality},
+#define SO_ENUM(name, size, causality) F_##name,
+enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_OBSERVER_FIELDS(SO_ENUM) F_COUNT };
+static const so_fmu_field fields[] = {SO_MODEL_FIELDS(SO_FMU_MODEL_FIELD) SO_OBSERVER_FIELDS(SO_ENTRY)};
+
+static void outputs(so_fmu *fmu, so_fmu_mechanics *mech)
+{
+    int32_t i;
+    so_fmu_mechanics_outputs(fmu, mech, F_q, F_u, F_g);
+    for (i = 0; i < fmu->d.m; i++) {
+        so_fmu_set_output(fmu, F_g_pre, i, mech->s.g_pre[i]);
+        so_fmu_set_output(fmu, F_impacts, i, mech->s.impacts[i]);
+    }
+}
+
+static int create(so_fmu *fmu)
+{
+    so_fmu_mechanics *mech = calloc(1, sizeof(so_fmu_mechanics));
+    double *options = calloc((size_t)so_layout_size(SO_LAYOUT_OPTIONS, &fmu->d) + 1, sizeof(double));
+    const char *jump = so_fmu_string(fmu, F_jump);
+    so_option_view ov;
+    double tolerance;
+    int32_t i;
+    int status = -1;
+    fmu->model = mech;
+    if (mech == NULL || options == NULL) {
+        so_fmu_log(fmu, fmi2Error, "logStatusError", "out of memory");
+        goto done;
+    }
+    so_bind_options(&ov, options, &fmu->d);
+    if (so_fmu_parameter(fmu, F_h, 1, 1e-300, ov.h) != 0 || so_fmu_parameter(fmu, F_jump_tolerance, 1, 0.0, &tolerance) != 0)
+        goto done;
+    if (strcmp(jump, "K") == 0) *ov.jump = SO_JUMP_K;
+    else if (strcmp(jump, "M") == 0) *ov.jump = SO_JUMP_M;
+    else if (strcmp(jump, "none") == 0) *ov.jump = SO_JUMP_NONE;
+    else {
+        so_fmu_log(fmu, fmi2Error, "logStatusError", "parameter jump = '%s' is not one of K, M, none", jump);
+        goto done;
+    }
+    *ov.mode = SO_MODE_SWITCHED;
+    for (i = 0; i < fmu->d.m; i++) ov.jump_tolerance[i] = tolerance;
+    *ov.jump_tolerance_auto = so_fmu_value(fmu, F_jump_tolerance_auto, 0);
+    *ov.contact_stiffness = 1e8;
+    *ov.substeps = 1;
+    *ov.adaptive = 1;
+    *ov.tol = 1e-12;
+    *ov.alpha = 1.0;
+    *ov.max_iter = 1000;
+    if (so_fmu_mechanics_create(fmu, mech, options, F_q0, F_u0) != 0) goto done;
+    outputs(fmu, mech);
+    status = 0;
+done:
+    free(options);
+    return status;
+}
+
+static void destroy(so_fmu *fmu)
+{
+    if (fmu->model == NULL) return;
+    so_fmu_mechanics_destroy(fmu->model);
+    free(fmu->model);
+    fmu->model = NULL;
+}
+
+static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
+{
+    so_fmu_mechanics *mech = fmu->model;
+    int32_t i;
+    (void)t_end;
+    for (i = 0; i < fmu->d.r; i++) mech->F[i] = so_fmu_value(fmu, F_F, i);
+    for (i = 0; i < fmu->d.m; i++) mech->chi[i] = so_fmu_value(fmu, F_chi, i) != 0.0;
+    so_advance(mech->integ, mech->state, mech->F, mech->chi, nsteps, mech->work);
+    outputs(fmu, mech);
+    return 0;
+}
+
+static int64_t state_size(const so_fmu *fmu) { return ((const so_fmu_mechanics *)fmu->model)->state_size; }
+
+static void get_state(const so_fmu *fmu, double *out)
+{
+    const so_fmu_mechanics *mech = fmu->model;
+    memcpy(out, mech->state, sizeof(double) * (size_t)mech->state_size);
+}
+
+static int set_state(so_fmu *fmu, const double *in)
+{
+    so_fmu_mechanics *mech = fmu->model;
+    int64_t i;
+    for (i = 0; i < mech->state_size; i++)
+        if (!isfinite(in[i])) {
+            so_fmu_log(fmu, fmi2Error, "logStatusError", "the FMU state is corrupt (a non-finite state value)");
+            return -1;
+        }
+    memcpy(mech->state, in, sizeof(double) * (size_t)mech->state_size);
+    return 0;
+}
+
+static double internal_step(const so_fmu *fmu)
+{
+    return fmu->model != NULL ? ((const so_fmu_mechanics *)fmu->model)->h : 0.0;
+}
+
+const so_fmu_kind so_observer_kind = {"observer", fields, F_COUNT, create, destroy, do_step, state_size, get_state,
+                                      set_state, internal_step};

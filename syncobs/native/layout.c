@@ -1,0 +1,130 @@
+/* The named blocks of syncobs.h: sizes, field tables for Python, binders for C. */
+#include <stdarg.h>
+#include <stdio.h>
+
+#include "core.h"
+
+const char *so_version(void) { return SO_VERSION; }
+
+int64_t so_dim(so_size size, const so_dims *d)
+{
+    const int64_t n = d->n, r = d->r, m = d->m, p = d->p, c = d->m + d->p;
+    switch (size) {
+    case SO_ONE: return 1;
+    case SO_N: return n;
+    case SO_R: return r;
+    case SO_M: return m;
+    case SO_P: return p;
+    case SO_C: return c;
+    case SO_NN: return n * n;
+    case SO_NR: return n * r;
+    case SO_NM: return n * m;
+    case SO_NP: return n * p;
+    case SO_NC: return n * c;
+    case SO_CC: return c * c;
+    case SO_MM: return m * m;
+    }
+    return 0;
+}
+
+typedef struct {
+    const char *name;
+    so_size size;
+} so_field;
+
+#define SO_FIELD_ENTRY(name, size) {#name, size},
+static const so_field model_fields[] = {SO_MODEL_FIELDS(SO_FIELD_ENTRY)};
+static const so_field option_fields[] = {SO_OPTION_FIELDS(SO_FIELD_ENTRY)};
+static const so_field constant_fields[] = {SO_CONSTANT_FIELDS(SO_FIELD_ENTRY)};
+static const so_field state_fields[] = {SO_STATE_FIELDS(SO_FIELD_ENTRY)};
+static const so_field info_fields[] = {SO_INFO_FIELDS(SO_FIELD_ENTRY)};
+
+static const so_field *fields_of(int32_t layout, int32_t *count)
+{
+#define SO_TABLE(t) *count = (int32_t)(sizeof(t) / sizeof(t[0])); return t
+    switch (layout) {
+    case SO_LAYOUT_MODEL: SO_TABLE(model_fields);
+    case SO_LAYOUT_OPTIONS: SO_TABLE(option_fields);
+    case SO_LAYOUT_CONSTANTS: SO_TABLE(constant_fields);
+    case SO_LAYOUT_STATE: SO_TABLE(state_fields);
+    case SO_LAYOUT_INFO: SO_TABLE(info_fields);
+    default: *count = 0; return NULL;
+    }
+#undef SO_TABLE
+}
+
+int64_t so_layout_size(int32_t layout, const so_dims *d)
+{
+    int32_t count, i;
+    int64_t total = 0;
+    const so_field *f = fields_of(layout, &count);
+    for (i = 0; i < count; i++) total += so_dim(f[i].size, d);
+    return total;
+}
+
+int32_t so_layout_field(int32_t layout, int32_t index, const so_dims *d, const char **name, int64_t *offset,
+                        int64_t *length)
+{
+    int32_t count, i;
+    int64_t off = 0;
+    const so_field *f = fields_of(layout, &count);
+    if (index < 0 || index >= count) return -1;
+    for (i = 0; i < index; i++) off += so_dim(f[i].size, d);
+    *name = f[index].name;
+    *offset = off;
+    *length = so_dim(f[index].size, d);
+    return 0;
+}
+
+#define SO_BIND_FIELD(name, size) v->name = base + off; off += so_dim(size, d);
+void so_bind_model(so_model_view *v, double *base, const so_dims *d) { int64_t off = 0; SO_MODEL_FIELDS(SO_BIND_FIELD) }
+void so_bind_options(so_option_view *v, double *base, const so_dims *d) { int64_t off = 0; SO_OPTION_FIELDS(SO_BIND_FIELD) }
+void so_bind_constants(so_constant_view *v, double *base, const so_dims *d) { int64_t off = 0; SO_CONSTANT_FIELDS(SO_BIND_FIELD) }
+void so_bind_state(so_state_view *v, double *base, const so_dims *d) { int64_t off = 0; SO_STATE_FIELDS(SO_BIND_FIELD) }
+void so_bind_info(so_info_view *v, double *base, const so_dims *d) { int64_t off = 0; SO_INFO_FIELDS(SO_BIND_FIELD) }
+
+int64_t so_state_size(const so_dims *d) { return so_layout_size(SO_LAYOUT_STATE, d); }
+
+/* Scratch layout: the doubles first (8-byte aligned), then the int32 index arrays. */
+static int64_t work_doubles(const so_dims *d)
+{
+    const int64_t n = d->n, m = d->m, c = d->m + d->p;
+    return 2 * n + 6 * c + 2 * m + so_state_size(d) + m * m + 2 * m;
+}
+
+int64_t so_work_bytes(const so_dims *d)
+{
+    const int64_t c = d->m + d->p;
+    return 8 * work_doubles(d) + 4 * (c + d->m) + 8;
+}
+
+void so_work_bind(so_work *w, void *bytes, const so_dims *d)
+{
+    double *x = (double *)bytes;
+    const int64_t n = d->n, m = d->m, c = d->m + d->p;
+    w->qm = x; x += n;
+    w->uf = x; x += n;
+    w->gam_k = x; x += c;
+    w->gam_f = x; x += c;
+    w->y0 = x; x += c;
+    w->lo = x; x += c;
+    w->hi = x; x += c;
+    w->P = x; x += c;
+    w->closed = x; x += m;
+    w->rise = x; x += m;
+    w->saved = x; x += so_state_size(d);
+    w->A = x; x += m * m;
+    w->b = x; x += m;
+    w->z = x; x += m;
+    w->idx = (int32_t *)x;
+    w->jumped = w->idx + c;
+}
+
+void so_message(char *err, size_t errlen, const char *fmt, ...)
+{
+    va_list ap;
+    if (err == NULL || errlen == 0) return;
+    va_start(ap, fmt);
+    vsnprintf(err, errlen, fmt, ap);
+    va_end(ap);
+}

@@ -1,0 +1,132 @@
+/* The co-simulation master's step loop (DESIGN §7): FMI 2.0 calls through plain C function pointers.
+ *
+ * For a range of communication points t_k = t0 + k h: every instance's outputs in dependency order
+ * (fmi2GetReal straight into the row of the block buffer, Integers and Booleans through an int
+ * buffer), the moves along the connections, the inputs (fmi2SetReal from the row, the discrete ones
+ * only when they changed: the FMU holds the last value set) and fmi2DoStep of every instance.
+ *
+ * The plan is one row of SO_PLAN_COLUMNS int64 per instance, in stepping order (see SO_PLAN_FIELDS);
+ * loop_state is {next point k, rows filled in the block, steps done, failed call}. It is updated in
+ * place as the loop goes, so it is right whatever stops the caller. */
+#include <stdint.h>
+
+#include "fmi2Functions.h"
+#include "syncobs.h"
+
+/* The columns of a plan row: per instance its component, the numbers, value references (addresses
+ * of uint32 arrays) and block columns of its Real, Integer and Boolean outputs and connected inputs,
+ * the slots of its discrete values in the int buffer, its range of moves along the connections
+ * (rows of source column, target column), and the addresses of its FMI functions. */
+#define SO_PLAN_FIELDS(X) \
+    X(component) X(n_out_real) X(vr_out_real) X(col_out_real) \
+    X(n_out_int) X(vr_out_int) X(n_out_bool) X(vr_out_bool) X(ibuf_out) X(col_out_discrete) \
+    X(n_in_real) X(vr_in_real) X(col_in_real) \
+    X(n_in_int) X(vr_in_int) X(n_in_bool) X(vr_in_bool) X(ibuf_in) X(col_in_discrete) \
+    X(moves_first) X(moves_end) \
+    X(fmi2GetReal) X(fmi2SetReal) X(fmi2GetInteger) X(fmi2SetInteger) X(fmi2GetBoolean) X(fmi2SetBoolean) \
+    X(fmi2DoStep)
+
+#define SO_PLAN_ENUM(name) P_##name,
+#define SO_PLAN_NAME(name) #name,
+enum { SO_PLAN_FIELDS(SO_PLAN_ENUM) SO_PLAN_COLUMNS };
+
+SO_API int32_t so_plan_columns(void) { return SO_PLAN_COLUMNS; }
+
+/* The name of plan column i (for Python, which builds the plan), or NULL past the last. */
+SO_API const char *so_plan_column_name(int32_t i)
+{
+    static const char *const names[SO_PLAN_COLUMNS] = {SO_PLAN_FIELDS(SO_PLAN_NAME)};
+    return i >= 0 && i < SO_PLAN_COLUMNS ? names[i] : NULL;
+}
+
+#define FN(p, col, type) ((type)(intptr_t)(p)[col])
+#define PTR(p, col, type) ((type)(intptr_t)(p)[col])
+
+static int32_t fail(int64_t *loop_state, int64_t u, int32_t call)
+{
+    loop_state[3] = 1 + 16 * u + call;
+    return 0;
+}
+
+/* Outputs, moves and inputs of every instance at one communication point; 0 on a failed call. */
+static int32_t exchange(const int64_t *plan, int64_t U, double *block, int64_t C, int32_t *ibuf,
+                        const int64_t *moves, int64_t row, int first, int64_t *loop_state)
+{
+    double *r = block + row * C;
+    int64_t u, j;
+    for (u = 0; u < U; u++) {
+        const int64_t *p = plan + u * SO_PLAN_COLUMNS;
+        const fmi2Component c = PTR(p, P_component, fmi2Component);
+        const int64_t n_oi = p[P_n_out_int], n_ob = p[P_n_out_bool];
+        int32_t *ib = ibuf + p[P_ibuf_out];
+        if (p[P_n_out_real] > 0
+            && FN(p, P_fmi2GetReal, fmi2GetRealTYPE *)(c, PTR(p, P_vr_out_real, const fmi2ValueReference *),
+                                                   (size_t)p[P_n_out_real], r + p[P_col_out_real]) > fmi2Warning)
+            return fail(loop_state, u, 0);
+        if (n_oi > 0 && FN(p, P_fmi2GetInteger, fmi2GetIntegerTYPE *)(c, PTR(p, P_vr_out_int, const fmi2ValueReference *),
+                                                                  (size_t)n_oi, ib) > fmi2Warning)
+            return fail(loop_state, u, 2);
+        if (n_ob > 0 && FN(p, P_fmi2GetBoolean, fmi2GetBooleanTYPE *)(c, PTR(p, P_vr_out_bool, const fmi2ValueReference *),
+                                                                  (size_t)n_ob, ib + n_oi) > fmi2Warning)
+            return fail(loop_state, u, 4);
+        for (j = 0; j < n_oi + n_ob; j++) r[p[P_col_out_discrete] + j] = ib[j];
+        for (j = p[P_moves_first]; j < p[P_moves_end]; j++) r[moves[2 * j + 1]] = r[moves[2 * j]];
+    }
+    for (u = 0; u < U; u++) {
+        const int64_t *p = plan + u * SO_PLAN_COLUMNS;
+        const fmi2Component c = PTR(p, P_component, fmi2Component);
+        const int64_t n_ii = p[P_n_in_int], n_ib = p[P_n_in_bool];
+        int32_t *ib = ibuf + p[P_ibuf_in];
+        int changed = first;
+        if (p[P_n_in_real] > 0
+            && FN(p, P_fmi2SetReal, fmi2SetRealTYPE *)(c, PTR(p, P_vr_in_real, const fmi2ValueReference *),
+                                                   (size_t)p[P_n_in_real], r + p[P_col_in_real]) > fmi2Warning)
+            return fail(loop_state, u, 1);
+        if (n_ii + n_ib == 0) continue;
+        for (j = 0; j < n_ii + n_ib; j++) {
+            const int32_t value = (int32_t)r[p[P_col_in_discrete] + j];
+            if (ib[j] != value) {
+                ib[j] = value;
+                changed = 1;
+            }
+        }
+        if (!changed) continue;
+        if (n_ii > 0 && FN(p, P_fmi2SetInteger, fmi2SetIntegerTYPE *)(c, PTR(p, P_vr_in_int, const fmi2ValueReference *),
+                                                                  (size_t)n_ii, ib) > fmi2Warning)
+            return fail(loop_state, u, 3);
+        if (n_ib > 0 && FN(p, P_fmi2SetBoolean, fmi2SetBooleanTYPE *)(c, PTR(p, P_vr_in_bool, const fmi2ValueReference *),
+                                                                  (size_t)n_ib, ib + n_ii) > fmi2Warning)
+            return fail(loop_state, u, 5);
+    }
+    return 1;
+}
+
+/* Advance from point loop_state[0] until the block (B rows of C columns) is full, a multiple of
+ * `every` steps is done (the caller reports progress) or the run is over. Each point k exchanges
+ * the values (a row of the block), then, unless k = n_steps, steps every instance over
+ * [t_k, t_k + h] with t_k = t0 + k h. Returns 1 when the run is over, 0 when paused, -1 when an
+ * FMI call failed (loop_state[3] = 1 + 16 instance + call, call 0-6 as in the function columns). */
+SO_API int32_t so_run_steps(const int64_t *plan, int64_t U, double *block, int64_t B, int64_t C, int32_t *ibuf,
+                            const int64_t *moves, int64_t *loop_state, int64_t n_steps, double t0, double h,
+                            int64_t every)
+{
+    for (;;) {
+        const int64_t k = loop_state[0], row = loop_state[1];
+        double t;
+        int64_t u;
+        if (!exchange(plan, U, block, C, ibuf, moves, row, k == 0, loop_state)) return -1;
+        loop_state[1] = row + 1;
+        if (k == n_steps) return 1;
+        t = t0 + (double)k * h;
+        for (u = 0; u < U; u++) {
+            const int64_t *p = plan + u * SO_PLAN_COLUMNS;
+            if (FN(p, P_fmi2DoStep, fmi2DoStepTYPE *)(PTR(p, P_component, fmi2Component), t, h, fmi2True) > fmi2Warning) {
+                fail(loop_state, u, 6);
+                return -1;
+            }
+        }
+        loop_state[0] = k + 1;
+        loop_state[2] = k + 1;
+        if (loop_state[1] == B || (k + 1) % every == 0) return 0;
+    }
+}

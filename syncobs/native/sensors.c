@@ -1,0 +1,85 @@
+/* The sensor stage of DESIGN §4 on the hot path of the plant FMU: a seeded normal random
+ * generator for the measurement noise and the delay line of the contact signal. */
+#include <math.h>
+#include <string.h>
+
+#include "sensors.h"
+
+static uint64_t splitmix64(uint64_t *x)
+{
+    uint64_t z = (*x += 0x9E3779B97F4A7C15ULL);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    return z ^ (z >> 31);
+}
+
+void so_rng_seed(so_rng *rng, uint64_t seed)
+{
+    int i;
+    for (i = 0; i < 4; i++) rng->s[i] = splitmix64(&seed);
+    rng->spare = 0.0;
+    rng->has_spare = 0;
+}
+
+static uint64_t rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
+
+/* xoshiro256** (Blackman & Vigna) */
+static uint64_t next(so_rng *rng)
+{
+    uint64_t *s = rng->s;
+    const uint64_t result = rotl(s[1] * 5, 7) * 9, t = s[1] << 17;
+    s[2] ^= s[0];
+    s[3] ^= s[1];
+    s[1] ^= s[2];
+    s[0] ^= s[3];
+    s[2] ^= t;
+    s[3] = rotl(s[3], 45);
+    return result;
+}
+
+double so_rng_uniform(so_rng *rng) { return (double)(next(rng) >> 11) * 0x1.0p-53; }
+
+/* Marsaglia's polar method; the second deviate of a pair is kept for the next call. */
+double so_rng_normal(so_rng *rng)
+{
+    double x, y, r2;
+    if (rng->has_spare) {
+        rng->has_spare = 0;
+        return rng->spare;
+    }
+    do {
+        x = 2.0 * so_rng_uniform(rng) - 1.0;
+        y = 2.0 * so_rng_uniform(rng) - 1.0;
+        r2 = x * x + y * y;
+    } while (r2 >= 1.0 || r2 == 0.0);
+    r2 = sqrt(-2.0 * log(r2) / r2);
+    rng->spare = y * r2;
+    rng->has_spare = 1;
+    return x * r2;
+}
+
+/* The state as doubles (the four words bit for bit, then the spare and its flag): SO_RNG_DOUBLES. */
+void so_rng_save(const so_rng *rng, double *out)
+{
+    memcpy(out, rng->s, sizeof rng->s);
+    out[4] = rng->spare;
+    out[5] = rng->has_spare;
+}
+
+void so_rng_load(so_rng *rng, const double *in)
+{
+    memcpy(rng->s, in, sizeof rng->s);
+    rng->spare = in[4];
+    rng->has_spare = in[5] != 0.0;
+}
+
+void so_delay_line_push(so_delay_line *line, double *chi, int64_t k)
+{
+    int32_t i;
+    const int32_t len = line->delay + 1;
+    if (line->delay == 0) return;
+    line->pos = (line->pos + 1) % len;
+    for (i = 0; i < line->m; i++) line->history[line->pos * line->m + i] = chi[i];
+    for (i = 0; i < line->m; i++)
+        chi[i] = k >= line->delay ? line->history[((line->pos + 1) % len) * line->m + i] : 0.0;
+}

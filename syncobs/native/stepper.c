@@ -1,0 +1,264 @@
+/* The Moreau-Jean midpoint stepper of DESIGN §2-§4 and the runs built on it.
+ *
+ *   q_M = q_k + h/2 u_k
+ *   M (u_{k+1} - u_k) = h (B F - C (u_k + u_{k+1})/2 - K q_M) + W_A P_A + W_T P_T
+ *   q_{k+1} = q_M + h/2 u_{k+1}
+ *
+ * with Newton's law on the active set A and Coulomb friction with known normal forces.
+ * Geometric mode (the rigid plant): A = {i : g_i(q_M) <= 0}; switched mode (the observer):
+ * A = {i : chi_i = 1}, and a rising edge first records g_pre and makes the position jump;
+ * compliant mode (the "real" system): no constraint, a Kelvin-Voigt force while g(q_M) < 0. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "core.h"
+
+/* Contacts closed for the step that starts at s: geometric g(q + h/2 u) <= 0, switched chi = 1,
+ * compliant g(q) <= 0 (the stop is being compressed). */
+static void active_set(const so_integrator *integ, const so_constants *k, const so_state_view *s,
+                       const double *chi, double *out)
+{
+    const so_dims *d = &integ->d;
+    const int32_t n = d->n, c = integ->c;
+    int32_t i, l;
+    for (i = 0; i < d->m; i++) {
+        double g;
+        if (integ->mode == SO_MODE_SWITCHED) {
+            out[i] = chi[i] > 0.5 ? 1.0 : 0.0;
+            continue;
+        }
+        g = k->v.w[i];
+        if (integ->mode == SO_MODE_GEOMETRIC)
+            for (l = 0; l < n; l++) g += k->v.H[l * c + i] * (s->q[l] + 0.5 * k->h * s->u[l]);
+        else
+            for (l = 0; l < n; l++) g += k->v.H[l * c + i] * s->q[l];
+        out[i] = g <= 0.0 ? 1.0 : 0.0;
+    }
+}
+
+/* One step in place on s; returns the number of active unilateral contacts. */
+static int32_t step(const so_integrator *integ, const so_constants *k, const so_state_view *s, const double *F,
+                    const double *chi, so_work *w)
+{
+    const so_dims *d = &integ->d;
+    const int32_t n = d->n, r = d->r, m = d->m, p = d->p, c = integ->c;
+    const double h = k->h;
+    const so_constant_view *v = &k->v;
+    int32_t i, j, l, nact = 0, n_normal, edges = 0;
+
+    /* contacts closed and rising edges (collisions) at t_k */
+    active_set(integ, k, s, chi, w->closed);
+    for (i = 0; i < m; i++) {
+        if (w->closed[i] > 0.5 && s->chi_prev[i] < 0.5) {
+            w->rise[i] = 0.0;
+            s->impacts[i] += 1.0;
+            edges++;
+        } else {
+            w->rise[i] = NAN;
+        }
+        s->chi_prev[i] = w->closed[i];
+    }
+    if (edges > 0 && integ->mode == SO_MODE_SWITCHED) {
+        const int32_t nj = so_position_jump(integ, k, s->q, s->u, w);
+        for (i = 0; i < m; i++)
+            if (!isnan(w->rise[i])) {
+                s->g_pre[i] = w->rise[i];
+                s->jumped[i] = 0.0;
+            }
+        for (j = 0; j < nj; j++) s->jumped[w->jumped[j]] = 1.0;
+    }
+
+    /* free flight: u_f = M~^-1 ((M - h/2 C) u + h (B F - K q_M)) */
+    for (l = 0; l < n; l++) w->qm[l] = s->q[l] + 0.5 * h * s->u[l];
+    for (l = 0; l < n; l++) {
+        const double *au = v->A_u + l * n, *aq = v->A_q + l * n, *af = v->A_F + l * r;
+        double acc = 0.0;
+        for (j = 0; j < n; j++) acc += au[j] * s->u[j] - aq[j] * w->qm[j];
+        for (j = 0; j < r; j++) acc += af[j] * F[j];
+        w->uf[l] = acc;
+    }
+    so_contact_velocities(k, d, c, s->u, w->gam_k);
+    if (integ->mode == SO_MODE_COMPLIANT)
+        for (i = 0; i < m; i++) so_compliant_stop(k, d, c, i, w->qm, w->gam_k[i], w->uf);
+
+    /* the contact problem on the closed normal contacts and the friction contacts */
+    so_contact_velocities(k, d, c, w->uf, w->gam_f);
+    if (integ->mode != SO_MODE_COMPLIANT)
+        for (i = 0; i < m; i++)
+            if (w->closed[i] > 0.5) {
+                so_newton_impact_row(k, i, w->gam_k[i], w->gam_f[i], w->y0 + nact, w->lo + nact, w->hi + nact);
+                w->idx[nact++] = i;
+            }
+    n_normal = nact;
+    for (j = 0; j < p; j++)
+        if (so_coulomb_row(k, j, w->gam_f[m + j], w->y0 + nact, w->lo + nact, w->hi + nact)) w->idx[nact++] = m + j;
+    if (nact > 0) {
+        int32_t a;
+        for (a = 0; a < nact; a++) w->P[a] = 0.0;
+        if (so_pgs(v->G, c, w->idx, nact, w->y0, w->lo, w->hi, w->P, k->tol, k->alpha, integ->max_iter)
+            > integ->max_iter)
+            *s->unconverged += 1.0;
+        for (a = 0; a < nact; a++) {
+            const int32_t col = w->idx[a];
+            for (l = 0; l < n; l++) w->uf[l] += v->MinvH[l * c + col] * w->P[a];
+        }
+    }
+    for (l = 0; l < n; l++) {
+        s->u[l] = w->uf[l];
+        s->q[l] = w->qm[l] + 0.5 * h * w->uf[l];
+    }
+    return n_normal;
+}
+
+/* Whether a coarse step of H kept every stop open and every friction contact in one state:
+ * g_i > 0 at q_k, at the midpoint q_k + H/2 u_k (no contact force acted) and at
+ * q_{k+1} + H min(gamma_i(u_{k+1}), 0) (it does not close within another sample); each friction
+ * contact stuck at both ends or sliding the same way at both ends (stick-slip transitions are
+ * first order in the step). */
+static int stays_open(const so_integrator *integ, const so_constants *k, const so_state_view *s,
+                      const so_state_view *saved)
+{
+    const so_dims *d = &integ->d;
+    const int32_t c = integ->c;
+    const double H = k->h;
+    int32_t i, j;
+    for (i = 0; i < d->m; i++) {
+        const double g0 = so_gap(k, d, c, i, saved->q), gam0 = so_contact_velocity(k, d, c, i, saved->u);
+        const double g1 = so_gap(k, d, c, i, s->q), gam1 = so_contact_velocity(k, d, c, i, s->u);
+        if (g0 <= 0.0 || g0 + 0.5 * H * gam0 <= 0.0 || g1 + H * fmin(gam1, 0.0) <= 0.0) return 0;
+    }
+    for (j = 0; j < d->p; j++) {
+        double gam0, gam1;
+        int stuck0, stuck1;
+        if (!(k->v.bound[j] > 0.0)) continue;
+        gam0 = so_contact_velocity(k, d, c, d->m + j, saved->u);
+        gam1 = so_contact_velocity(k, d, c, d->m + j, s->u);
+        stuck0 = fabs(gam0) <= SO_STICK_VELOCITY;
+        stuck1 = fabs(gam1) <= SO_STICK_VELOCITY;
+        if (stuck0 != stuck1 || (!stuck0 && gam0 * gam1 < 0.0)) return 0;
+    }
+    return 1;
+}
+
+typedef struct {
+    so_state_view s, saved;
+    double *state;
+    int64_t state_size;
+    so_work w;
+} so_run;
+
+static void run_bind(so_run *run, const so_integrator *integ, double *state, void *work)
+{
+    so_work_bind(&run->w, work, &integ->d);
+    so_bind_state(&run->s, state, &integ->d);
+    so_bind_state(&run->saved, run->w.saved, &integ->d);
+    run->state = state;
+    run->state_size = so_state_size(&integ->d);
+}
+
+/* One sample of the coarse set, kept if stays_open, else undone. */
+static int coarse_sample(const so_integrator *integ, so_run *run, const double *F, const double *chi)
+{
+    memcpy(run->w.saved, run->state, sizeof(double) * (size_t)run->state_size);
+    step(integ, &integ->coarse, &run->s, F, chi, &run->w);
+    if (stays_open(integ, &integ->coarse, &run->s, &run->saved)) return 1;
+    memcpy(run->state, run->w.saved, sizeof(double) * (size_t)run->state_size);
+    return 0;
+}
+
+/* One sample: substeps steps of the fine set, or one coarse step while the stops stay open. */
+static void sample(const so_integrator *integ, so_run *run, const double *F, const double *chi)
+{
+    int32_t s;
+    if (integ->has_coarse && coarse_sample(integ, run, F, chi)) return;
+    for (s = 0; s < integ->substeps; s++) step(integ, &integ->fine, &run->s, F, chi, &run->w);
+}
+
+void so_advance(const so_integrator *integ, double *state, const double *F, const double *chi, int64_t nsamples,
+                void *work)
+{
+    so_run run;
+    int64_t k;
+    run_bind(&run, integ, state, work);
+    for (k = 0; k < nsamples; k++) sample(integ, &run, F, chi);
+}
+
+/* Sample k of the outputs is the state at t_k: q, u (N x n); g_pre and jumped held after the edge
+ * at t_k, the impact count and the contacts closed at t_k (N x m). F[k] and chi[k] are held over
+ * [t_k, t_k+1]; at the last sample no step is taken (its edge is counted, no jump made). */
+int so_run_record(const so_integrator *integ, double *state, const double *F, const double *chi, int64_t N,
+                  double *q_out, double *u_out, double *g_pre_out, double *jumped_out, double *impacts_out,
+                  double *closed_out)
+{
+    const so_dims *d = &integ->d;
+    const int32_t n = d->n, r = d->r, m = d->m;
+    void *work = malloc((size_t)so_work_bytes(d));
+    so_run run;
+    int64_t k;
+    int32_t i, s;
+    if (work == NULL) return -1;
+    run_bind(&run, integ, state, work);
+    for (k = 0; k < N; k++) {
+        const double *Fk = F + k * r, *chik = chi + k * m;
+        int coarse_done;
+        for (i = 0; i < n; i++) {
+            q_out[k * n + i] = run.s.q[i];
+            u_out[k * n + i] = run.s.u[i];
+        }
+        if (k == N - 1) {
+            active_set(integ, &integ->fine, &run.s, chik, closed_out + k * m);
+            for (i = 0; i < m; i++) {
+                const int edge = closed_out[k * m + i] > 0.5 && run.s.chi_prev[i] < 0.5;
+                g_pre_out[k * m + i] = run.s.g_pre[i];
+                jumped_out[k * m + i] = run.s.jumped[i];
+                impacts_out[k * m + i] = run.s.impacts[i] + (edge ? 1.0 : 0.0);
+            }
+            break;
+        }
+        coarse_done = integ->has_coarse && coarse_sample(integ, &run, Fk, chik);
+        for (s = 0; s < (coarse_done ? 1 : integ->substeps); s++) {
+            if (!coarse_done) step(integ, &integ->fine, &run.s, Fk, chik, &run.w);
+            if (s == 0)
+                for (i = 0; i < m; i++) {
+                    closed_out[k * m + i] = run.s.chi_prev[i];
+                    g_pre_out[k * m + i] = run.s.g_pre[i];
+                    jumped_out[k * m + i] = run.s.jumped[i];
+                    impacts_out[k * m + i] = run.s.impacts[i];
+                }
+        }
+    }
+    free(work);
+    return 0;
+}
+
+void so_active_set(const so_integrator *integ, const double *state, const double *chi, double *out)
+{
+    so_state_view s;
+    so_bind_state(&s, (double *)state, &integ->d);
+    active_set(integ, &integ->fine, &s, chi, out);
+}
+
+void so_gaps(const so_integrator *integ, const double *q, double *g)
+{
+    int32_t i;
+    for (i = 0; i < integ->d.m; i++) g[i] = so_gap(&integ->fine, &integ->d, integ->c, i, q);
+}
+
+int so_project(const so_integrator *integ, double *q, const int32_t *contacts, int32_t nj)
+{
+    const so_dims *d = &integ->d;
+    void *bytes = malloc((size_t)so_work_bytes(d));
+    so_work w;
+    int32_t a, i, status;
+    if (bytes == NULL) return -1;
+    so_work_bind(&w, bytes, d);
+    for (i = 0; i < d->m; i++) w.rise[i] = so_gap(&integ->fine, d, integ->c, i, q);
+    for (a = 0; a < nj; a++) {
+        if (contacts[a] < 0 || contacts[a] >= d->m) { free(bytes); return -1; }
+        w.jumped[a] = contacts[a];
+    }
+    status = so_project_contacts(integ, &integ->fine, q, w.rise, nj, &w);
+    free(bytes);
+    return status;
+}

@@ -1,0 +1,143 @@
+/* syncobs native core: the numerics of DESIGN §2–§6 in C99.
+ *
+ * Everything that crosses the boundary (to Python through ctypes, to the FMI
+ * layer) is a block of doubles with named fields. Each block's fields are
+ * declared once, in the X-macro lists below; from a list the C code gets a
+ * struct of pointers (so_<block>_view) and a binder, and Python gets the names,
+ * offsets and lengths through so_layout_field(). No offset is written twice.
+ *
+ * Sizes are run-time: n coordinates, r inputs, m unilateral contacts, p friction
+ * contacts, c = m + p contact unknowns.
+ */
+#ifndef SYNCOBS_H
+#define SYNCOBS_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#if defined(_WIN32)
+#define SO_API __declspec(dllexport)
+#else
+#define SO_API __attribute__((visibility("default")))
+#endif
+
+#define SO_VERSION "0.2.0"
+
+typedef struct {
+    int32_t n, r, m, p;
+} so_dims;
+
+/* The size of a field, in terms of the dimensions. */
+typedef enum {
+    SO_ONE, SO_N, SO_R, SO_M, SO_P, SO_C, SO_NN, SO_NR, SO_NM, SO_NP, SO_NC, SO_CC, SO_MM
+} so_size;
+
+/* ---- the blocks ------------------------------------------------------------ */
+
+/* The raw model of DESIGN §1, row-major matrices (what a user or an FMU host sets). */
+#define SO_MODEL_FIELDS(X) \
+    X(M, SO_NN) X(C, SO_NN) X(K, SO_NN) X(B, SO_NR) X(W, SO_NM) X(w, SO_M) X(restitution, SO_M) \
+    X(W_T, SO_NP) X(mu, SO_P) X(lambda_N, SO_P)
+
+/* Settings of an integrator (integers are stored as doubles). */
+#define SO_OPTION_FIELDS(X) \
+    X(h, SO_ONE) X(mode, SO_ONE) X(jump, SO_ONE) X(jump_tolerance, SO_M) X(jump_tolerance_auto, SO_ONE) \
+    X(contact_stiffness, SO_ONE) X(substeps, SO_ONE) X(adaptive, SO_ONE) X(tol, SO_ONE) X(alpha, SO_ONE) \
+    X(max_iter, SO_ONE)
+
+/* The constants of one step size hk (DESIGN §2), computed from the model:
+ * M~ = M + hk/2 C (damping at the midpoint velocity), A_u = M~^-1 (M - hk/2 C), A_F = hk M~^-1 B,
+ * A_q = hk M~^-1 K, H = [W W_T], MinvH = M~^-1 H, G = H^T M~^-1 H, bound = hk mu lambda_N,
+ * XW = X^-1 W and S = W^T X^-1 W (X the jump metric), delta the fixed jump tolerance,
+ * k_c, d_c the compliant stop. */
+#define SO_CONSTANT_FIELDS(X) \
+    X(A_u, SO_NN) X(A_F, SO_NR) X(A_q, SO_NN) X(H, SO_NC) X(MinvH, SO_NC) X(G, SO_CC) X(w, SO_M) \
+    X(eps, SO_M) X(bound, SO_P) X(XW, SO_NM) X(S, SO_MM) X(delta, SO_M) X(k_c, SO_M) X(d_c, SO_M)
+
+/* The state an integrator advances: positions, velocities, the pre-jump gap of the latest
+ * collision and whether it jumped (1) or was within the tolerance (0), the contacts closed in the
+ * previous step, collision counts, unconverged steps. */
+#define SO_STATE_FIELDS(X) \
+    X(q, SO_N) X(u, SO_N) X(g_pre, SO_M) X(jumped, SO_M) X(chi_prev, SO_M) X(impacts, SO_M) \
+    X(unconverged, SO_ONE)
+
+/* What an integrator reports about itself. */
+#define SO_INFO_FIELDS(X) \
+    X(kernel_step, SO_ONE) X(jump_metric, SO_ONE) X(coarse, SO_ONE) X(substeps, SO_ONE)
+
+typedef enum { SO_LAYOUT_MODEL, SO_LAYOUT_OPTIONS, SO_LAYOUT_CONSTANTS, SO_LAYOUT_STATE, SO_LAYOUT_INFO,
+               SO_LAYOUT_COUNT } so_layout;
+
+#define SO_DECLARE_POINTER(name, size) double *name;
+typedef struct { SO_MODEL_FIELDS(SO_DECLARE_POINTER) } so_model_view;
+typedef struct { SO_OPTION_FIELDS(SO_DECLARE_POINTER) } so_option_view;
+typedef struct { SO_CONSTANT_FIELDS(SO_DECLARE_POINTER) } so_constant_view;
+typedef struct { SO_STATE_FIELDS(SO_DECLARE_POINTER) } so_state_view;
+typedef struct { SO_INFO_FIELDS(SO_DECLARE_POINTER) } so_info_view;
+
+enum { SO_MODE_GEOMETRIC = 0, SO_MODE_SWITCHED = 1, SO_MODE_COMPLIANT = 2 };
+enum { SO_JUMP_NONE = 0, SO_JUMP_K = 1, SO_JUMP_M = 2 };
+
+/* Tangential velocity below which a friction contact counts as stuck, m/s. */
+#define SO_STICK_VELOCITY 1e-12
+
+/* ---- layouts ------------------------------------------------------------------ */
+
+SO_API const char *so_version(void);
+SO_API int64_t so_dim(so_size size, const so_dims *d);
+/* Doubles in a block. */
+SO_API int64_t so_layout_size(int32_t layout, const so_dims *d);
+/* Field `index` of a block: its name, offset and length. Returns 0, or -1 past the last field. */
+SO_API int32_t so_layout_field(int32_t layout, int32_t index, const so_dims *d, const char **name,
+                               int64_t *offset, int64_t *length);
+
+void so_bind_model(so_model_view *v, double *base, const so_dims *d);
+void so_bind_options(so_option_view *v, double *base, const so_dims *d);
+void so_bind_constants(so_constant_view *v, double *base, const so_dims *d);
+void so_bind_state(so_state_view *v, double *base, const so_dims *d);
+void so_bind_info(so_info_view *v, double *base, const so_dims *d);
+
+/* ---- the integrator -------------------------------------------------------------- */
+
+typedef struct so_integrator so_integrator;
+
+/* Check the model and the options and compute the constants. NULL on error, with a message. */
+SO_API so_integrator *so_integrator_new(const so_dims *d, const double *model, const double *options,
+                                        char *err, size_t errlen);
+SO_API void so_integrator_free(so_integrator *integ);
+SO_API void so_integrator_info(const so_integrator *integ, double *info);
+SO_API const so_dims *so_integrator_dims(const so_integrator *integ);
+/* Bytes of scratch space one caller of so_advance needs. */
+SO_API int64_t so_work_bytes(const so_dims *d);
+
+/* nsamples samples with F (r) and chi (m) held: one communication step of an FMU. */
+SO_API void so_advance(const so_integrator *integ, double *state, const double *F, const double *chi,
+                       int64_t nsamples, void *work);
+/* A whole record; sample k of the outputs is the state at t_k (see stepper.c). */
+SO_API int so_run_record(const so_integrator *integ, double *state, const double *F, const double *chi,
+                         int64_t N, double *q_out, double *u_out, double *g_pre_out, double *jumped_out,
+                         double *impacts_out, double *closed_out);
+/* Contacts closed for the step that starts at `state`, into out (m). */
+SO_API void so_active_set(const so_integrator *integ, const double *state, const double *chi, double *out);
+/* Contact distances g = W^T q + w (m) of the positions q (n). */
+SO_API void so_gaps(const so_integrator *integ, const double *q, double *g);
+/* The position jump alone: project q (n) onto {g_J = 0} in the jump metric; J = contacts (nj). */
+SO_API int so_project(const so_integrator *integ, double *q, const int32_t *contacts, int32_t nj);
+
+/* Projected Gauss-Seidel for a box LCP (see solver.c); the sweeps done, max_iter + 1 if not converged. */
+SO_API int32_t so_solve_box_lcp(int32_t c, const double *G, const double *y0, const double *lo, const double *hi,
+                                double *P, double tol, double alpha, int32_t max_iter);
+
+/* ---- error measures (DESIGN §6) ------------------------------------------------------- */
+
+/* ||a_k - b_k||_2 per row; a, b of shape (N, n). */
+SO_API void so_row_norms(int64_t N, int32_t n, const double *a, const double *b, double *out);
+/* sqrt(du^T M du + dq^T K dq) per row. */
+SO_API void so_energy_norms(int64_t N, int32_t n, const double *M, const double *K, const double *dq,
+                            const double *du, double *out);
+/* One pass over the samples for the peaking-free measure; sums[4] = sums of ||dq||, ||du||, ||dx||_E, d. */
+SO_API void so_error_terms(int64_t N, int32_t n, const double *M, const double *K, const double *q_hat,
+                           const double *u_hat, const double *u_hat_reset, const double *q, const double *u,
+                           const double *u_reset, double *d_out, double *sums);
+
+#endif
