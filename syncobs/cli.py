@@ -33,8 +33,7 @@ def _twin(args: argparse.Namespace) -> int:
     model = load_system(args.model) if args.model else paper_2dof(g0=args.g0)
     exp = TwinExperiment(model=model, duration=args.duration, rate=args.rate, seed=args.seed,
                          jumps=tuple(args.jump))
-    t0 = _stage(f"twin experiment: {exp.n_samples - 1} steps at {exp.rate:g} Hz "
-                "(the first run compiles the kernels, ~10 s)", args.quiet)
+    t0 = _stage(f"twin experiment: {exp.n_samples - 1} steps at {exp.rate:g} Hz", args.quiet)
     result = exp.run()
     _stage(f"done in {time.perf_counter() - t0:.1f} s", args.quiet)
     print(result.table())
@@ -79,6 +78,8 @@ def _run(args: argparse.Namespace) -> int:
         scenario = scenario.with_stop(args.stop_time)
     if args.out is not None:
         scenario = scenario.with_output(args.out)
+    if args.native:
+        scenario = scenario.with_native()
     say = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     result = run_scenario(scenario, log=say, progress=None if args.quiet else _Progress())
     per_step = result.wall_time / max(result.steps, 1) * 1e6
@@ -165,6 +166,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("scenario", help="a scenario file, or the name of a shipped one (sync_demo, paper_twin, …)")
     r.add_argument("--stop-time", type=float, help="end the run at this time instead, s")
     r.add_argument("--out", help="the MCAP file to write (default: the scenario's output)")
+    r.add_argument("--native", action="store_true",
+                   help="our FMUs in their native kind (C, no Python inside) for every instance")
     r.add_argument("--quiet", action="store_true", help="no progress bar, only the result line")
     r.set_defaults(func=_run)
     i = sub.add_parser("info", help="what a run log (MCAP) holds: instances, variables, samples, how it ended")

@@ -117,12 +117,14 @@ def run_fmpy(fmus, case: str, order: str = "jacobi") -> dict:
 
 
 # -- fixtures -------------------------------------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
+@pytest.fixture(scope="module", params=["pythonfmu", "native"])
+def fmus(tmp_path_factory, request):
+    """Both kinds of our FMUs: the pythonfmu ones and the native ones (no Python inside)."""
     from syncobs.fmi.build import build_fmus
 
     root = Path(__file__).resolve().parents[1]
-    return build_fmus(root / "fmu_src", tmp_path_factory.mktemp("fmus_libcosim"))
+    return build_fmus(root / "fmu_src", tmp_path_factory.mktemp(f"fmus_libcosim_{request.param}"),
+                      native=request.param == "native")
 
 
 @pytest.fixture(scope="module")

@@ -33,20 +33,30 @@ def three_dof():
     )
 
 
+KINDS = ["pythonfmu", "native"]
+"""The two kinds of FMU, built from one declaration: every test here runs against both."""
+
+
+@pytest.fixture(scope="session", params=KINDS)
+def kind(request):
+    return request.param
+
+
 @pytest.fixture(scope="session")
-def fmus(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fmus")
-    paths = build_fmus(ROOT / "fmu_src", out)
+def fmus(tmp_path_factory, kind):
+    out = tmp_path_factory.mktemp(f"fmus_{kind}")
+    paths = build_fmus(ROOT / "fmu_src", out, native=kind == "native")
     return {p.stem: p for p in paths}
 
 
 @pytest.fixture(scope="session")
-def fmus_3dof(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fmus3")
+def fmus_3dof(tmp_path_factory, kind):
+    out = tmp_path_factory.mktemp(f"fmus3_{kind}")
     model_file = out / "three_dof.toml"
     model_file.write_text(three_dof().to_toml())
     subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--out", str(out), "--model", str(model_file),
-                    "--only", "SyncObserver", "--only", "ImpactPlant"], check=True)
+                    "--only", "SyncObserver", "--only", "ImpactPlant"] + (["--native"] if kind == "native" else []),
+                   check=True)
     return {"SyncObserver": out / "SyncObserver.fmu", "ImpactPlant": out / "ImpactPlant.fmu"}
 
 
@@ -237,11 +247,17 @@ def test_replay_reproduces_samples_and_chi_edges(fmus, driver, tmp_path):
     np.testing.assert_array_equal(edges, [100, 250])
 
 
-def test_replay_reads_a_syncobs_mcap_measurement(fmus, driver, tmp_path):
+def test_replay_reads_a_syncobs_mcap_measurement(fmus, driver, tmp_path, kind):
+    # the pythonfmu replay converts an MCAP measurement to its CSV; the native one (no Python) refuses it
     from syncobs.measurement import write_measurement
     meas = _measurement(tmp_path / "m.csv")
     write_measurement(meas, tmp_path / "m.mcap")
     d = driver(fmus["MeasurementReplay"])
+    if kind == "native":
+        with pytest.raises(FMICallException, match="status 3"):
+            d.initialize(file=str(tmp_path / "m.mcap"))
+        assert "the native replay reads the CSV of DESIGN §8, not MCAP" in d.log_text()
+        return
     d.initialize(file=str(tmp_path / "m.mcap"))
     got = []
     for k in range(len(meas)):
@@ -263,11 +279,11 @@ def test_replay_linear_interpolation_between_samples(fmus, driver, tmp_path):
         assert d.get("chi[1]") == bool(meas.chi[int(np.floor(t / H + 1e-9)), 0])  # held
 
 
-def test_replay_with_an_embedded_file(tmp_path, driver):
+def test_replay_with_an_embedded_file(tmp_path, driver, kind):
     meas = _measurement(tmp_path / "m.csv", N=50)
     out = tmp_path / "fmus"
     subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--out", str(out), "--data", str(tmp_path / "m.csv"),
-                    "--only", "MeasurementReplay"], check=True)
+                    "--only", "MeasurementReplay"] + (["--native"] if kind == "native" else []), check=True)
     (tmp_path / "m.csv").unlink()  # the FMU carries its own copy
     d = driver(out / "MeasurementReplay.fmu")
     d.initialize()

@@ -23,11 +23,12 @@ def resolve_model(model: str) -> VibroImpactSystem:
     return paper_2dof() if model == "paper_2dof" else load_system(model)
 
 
-def fmu_cache_dir(model: VibroImpactSystem) -> Path:
-    """The folder holding our FMUs for this model and these sources (Python and C)."""
+def fmu_cache_dir(model: VibroImpactSystem, native: bool = False) -> Path:
+    """The folder holding our FMUs of one kind for this model and these sources (Python and C)."""
     from ..native.build import source_hash
     h = hashlib.sha256(model.to_toml().encode())
     h.update(source_hash().encode())
+    h.update(b"native" if native else b"pythonfmu")
     for folder in (_ROOT / "syncobs", _ROOT / "fmu_src"):
         for f in sorted(folder.rglob("*.py")):
             h.update(f.relative_to(_ROOT).as_posix().encode())
@@ -36,19 +37,19 @@ def fmu_cache_dir(model: VibroImpactSystem) -> Path:
     return base / h.hexdigest()[:16]
 
 
-def resolve_fmu(fmu: str, model: VibroImpactSystem, log=None) -> Path:
-    """The .fmu file for a scenario's ``fmu`` entry (building ours when needed)."""
+def resolve_fmu(fmu: str, model: VibroImpactSystem, log=None, native: bool = False) -> Path:
+    """The .fmu file for a scenario's ``fmu`` entry (building ours, of the kind asked for, when needed)."""
     from ..fmi.build import FMU_SCRIPTS, build_fmus
 
     if fmu not in FMU_SCRIPTS:
         return Path(fmu)
-    folder = fmu_cache_dir(model)
+    folder = fmu_cache_dir(model, native)
     path = folder / f"{fmu}.fmu"
     if not path.is_file():
         if log:
-            log(f"building the FMUs for {model.name} into {folder} (once) …")
+            log(f"building the {'native' if native else 'pythonfmu'} FMUs for {model.name} into {folder} (once) …")
         tmp = folder.with_name(folder.name + f".tmp{os.getpid()}")
-        built = build_fmus(_ROOT / "fmu_src", tmp, model=model)
+        built = build_fmus(_ROOT / "fmu_src", tmp, model=model, native=native)
         folder.mkdir(parents=True, exist_ok=True)
         for f in built:
             os.replace(f, folder / f.name)

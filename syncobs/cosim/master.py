@@ -148,7 +148,7 @@ class _Setup:
         self.units: dict[str, _Unit] = {}
         extracted: dict[Path, str] = {}
         for inst in scenario.instances.values():
-            fmu_path = resolve_fmu(inst.fmu, model, log)
+            fmu_path = resolve_fmu(inst.fmu, model, log, native=scenario.is_native(inst.name))
             if fmu_path not in extracted:
                 extracted[fmu_path] = extract(str(fmu_path))
             md = read_model_description(str(fmu_path))

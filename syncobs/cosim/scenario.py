@@ -4,6 +4,7 @@ and the output, validated on load with messages naming the file, the key and the
 ::
 
     name = "paper_twin"
+    native = false               # our FMUs in their native kind (C, no Python inside); or syncobs run --native
     step = 5e-5                  # communication step, s (the data's native rate)
     start = 0.0
     stop = 130.0
@@ -20,6 +21,7 @@ and the output, validated on load with messages naming the file, the key and the
     [instances.replay]
     fmu = "MeasurementReplay"    # one we build, or the path of an .fmu
     parameters = { file = "@measurement" }
+    native = true                # optional: the native kind of our FMU (default: the top-level native)
 
     [compare]                    # optional: error topics of estimates against a measurement
     measurement = "replay"
@@ -52,17 +54,19 @@ MEASUREMENT_REF = "@measurement"
 BUILT_FMUS = ("SyncObserver", "ImpactPlant", "MeasurementReplay")
 
 _TOP_KEYS = {"name", "description", "model", "step", "start", "stop", "output", "connections", "measurement",
-             "instances", "compare", "block_steps", "view_rate"}
+             "instances", "compare", "block_steps", "view_rate", "native"}
 _CONNECTION = re.compile(r"^\s*([A-Za-z_][\w]*)\.(\S+)\s*->\s*([A-Za-z_][\w]*)\.(\S+)\s*$")
 
 
 @dataclass(frozen=True)
 class Instance:
-    """One FMU instance of a scenario."""
+    """One FMU instance of a scenario; ``native`` (for our FMUs): the native kind instead of
+    pythonfmu, None for the scenario's default."""
 
     name: str
     fmu: str
     parameters: dict[str, Any]
+    native: bool | None = None
 
 
 @dataclass(frozen=True)
@@ -110,6 +114,8 @@ class Scenario:
     block_steps: int = 1000
     view_rate: float = 1000.0
     text: str = ""
+    native: bool = False
+    """Our FMUs in their native kind (C, no Python inside) unless an instance says otherwise."""
 
     @property
     def n_steps(self) -> int:
@@ -123,6 +129,16 @@ class Scenario:
 
     def with_output(self, output: str | Path) -> Scenario:
         return _replace(self, output=Path(output))
+
+    def with_native(self, native: bool = True) -> Scenario:
+        """The same scenario with every one of our FMUs in the native kind (or the pythonfmu kind)."""
+        instances = {k: Instance(i.name, i.fmu, i.parameters, None) for k, i in self.instances.items()}
+        return _replace(self, native=bool(native), instances=instances)
+
+    def is_native(self, instance: str) -> bool:
+        """Whether an instance of one of our FMUs runs its native kind."""
+        own = self.instances[instance].native
+        return self.native if own is None else own
 
 
 def _replace(s: Scenario, **changes) -> Scenario:
@@ -191,9 +207,11 @@ def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = ""
             raise _err(path, where, "instance names are letters, digits and _")
         if not isinstance(table, dict):
             raise _err(path, where, "must be a table")
-        bad = sorted(set(table) - {"fmu", "parameters"})
+        bad = sorted(set(table) - {"fmu", "parameters", "native"})
         if bad:
-            raise _err(path, f"{where}.{bad[0]}", "unknown key; an instance has fmu and parameters")
+            raise _err(path, f"{where}.{bad[0]}", "unknown key; an instance has fmu, parameters and native")
+        if "native" in table and not isinstance(table["native"], bool):
+            raise _err(path, f"{where}.native", f"must be true or false, got {table['native']!r}")
         if "fmu" not in table:
             raise _err(path, f"{where}.fmu", "missing")
         fmu = str(table["fmu"])
@@ -206,7 +224,7 @@ def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = ""
         params = table.get("parameters", {})
         if not isinstance(params, dict):
             raise _err(path, f"{where}.parameters", "must be a table of name = value")
-        instances[iname] = Instance(iname, fmu, dict(params))
+        instances[iname] = Instance(iname, fmu, dict(params), table.get("native"))
 
     connections = []
     raw = doc.get("connections", [])
@@ -255,11 +273,14 @@ def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = ""
     view_rate = _number(path, doc, "view_rate", 1000.0)
     if view_rate <= 0:
         raise _err(path, "view_rate", f"must be > 0, got {view_rate}")
+    native = doc.get("native", False)
+    if not isinstance(native, bool):
+        raise _err(path, "native", f"must be true or false, got {native!r}")
     return Scenario(
         path=path, name=name, description=str(doc.get("description", "")), model=model, step=step, start=start,
         stop=stop, output=Path(str(doc.get("output", f"runs/{name}.mcap"))), instances=instances,
         connections=connections, measurement=measurement, compare=compare, block_steps=block_steps,
-        view_rate=view_rate, text=text,
+        view_rate=view_rate, text=text, native=native,
     )
 
 

@@ -81,6 +81,15 @@ static int create(so_fmu *fmu)
         }
         fclose(probe);
     }
+    {
+        const size_t len = strlen(path);
+        if (len >= 5 && (strcmp(path + len - 5, ".mcap") == 0 || strcmp(path + len - 5, ".MCAP") == 0)) {
+            so_fmu_log(fmu, fmi2Error, "logStatusError",
+                       "%s: the native replay reads the CSV of DESIGN §8, not MCAP: convert it first "
+                       "(syncobs.measurement.as_csv; syncobs run does it for its replays)", path);
+            return -1;
+        }
+    }
     if (so_csv_read(path, fmu->d.n, &replay->data, err, sizeof err) != 0) {
         so_fmu_log(fmu, fmi2Error, "logStatusError", "%s", err);
         return -1;

@@ -1,0 +1,365 @@
+"""The native FMUs (C, no Python inside) as other tools see them: portable binaries, clean
+modelDescriptions by two checkers, a source FMU that compiles, a host process with nothing of
+syncobs, pythonfmu or Python packages, and bad calls that return statuses instead of crashing."""
+
+import ctypes
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.validation import validate_fmu
+
+from syncobs import RigidPlant, SyncObserver, TwinExperiment, paper_2dof
+from syncobs.fmi.build import build_fmus
+
+from fmu_driver import Driver
+from helpers import excitation_record
+
+ROOT = Path(__file__).resolve().parents[1]
+H = 5e-5
+NAMES = ("SyncObserver", "ImpactPlant", "MeasurementReplay")
+FMI2_CS_FUNCTIONS = [
+    "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate", "fmi2FreeInstance",
+    "fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode", "fmi2Terminate",
+    "fmi2Reset", "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString", "fmi2SetReal",
+    "fmi2SetInteger", "fmi2SetBoolean", "fmi2SetString", "fmi2GetFMUstate", "fmi2SetFMUstate",
+    "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate",
+    "fmi2GetDirectionalDerivative", "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives",
+    "fmi2DoStep", "fmi2CancelStep", "fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus",
+    "fmi2GetBooleanStatus", "fmi2GetStringStatus",
+]
+
+
+@pytest.fixture(scope="module")
+def native(tmp_path_factory):
+    out = tmp_path_factory.mktemp("native")
+    return {p.stem: p for p in build_fmus(ROOT / "fmu_src", out, native=True)}
+
+
+def _binary(fmu: Path, platform: str, tmp_path: Path) -> Path:
+    suffix = {"linux64": ".so", "win64": ".dll", "darwin64": ".dylib"}[platform]
+    member = f"binaries/{platform}/{fmu.stem}{suffix}"
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extract(member, tmp_path)
+    return tmp_path / member
+
+
+# -- the binaries ------------------------------------------------------------------------------------------------
+
+def test_linux_binary_needs_no_python_and_nothing_newer_than_glibc_2_17(native, tmp_path):
+    from elftools.elf.elffile import ELFFile
+
+    with open(_binary(native["SyncObserver"], "linux64", tmp_path), "rb") as fh:
+        elf = ELFFile(fh)
+        needed = [t.needed for t in elf.get_section_by_name(".dynamic").iter_tags() if t.entry.d_tag == "DT_NEEDED"]
+        versions = {aux.entry.vna_other: aux.name for _, auxs in elf.get_section_by_name(".gnu.version_r")
+                    .iter_versions() for aux in auxs}
+        versym = elf.get_section_by_name(".gnu.version")
+        dynsym = elf.get_section_by_name(".dynsym")
+        undefined = {s.name: versions.get(versym.get_symbol(i)["ndx"]) for i, s in enumerate(dynsym.iter_symbols())
+                     if s.name and s["st_shndx"] == "SHN_UNDEF"}
+        exported = {s.name for s in dynsym.iter_symbols() if s.name and s["st_shndx"] != "SHN_UNDEF"}
+    assert not [lib for lib in needed if "python" in lib], needed
+    assert set(needed) <= {"libc.so.6", "libm.so.6"}, needed
+    glibc = [v for v in undefined.values() if v and v.startswith("GLIBC_")]
+    assert glibc, "the check would be empty"
+    too_new = sorted(f"{n}@{v}" for n, v in undefined.items()
+                     if v and v.startswith("GLIBC_") and tuple(map(int, v[6:].split("."))) > (2, 17))
+    assert not too_new, too_new
+    assert set(FMI2_CS_FUNCTIONS) <= exported
+
+
+def test_windows_dll_exports_every_fmi2_function_and_imports_only_system_dlls(native, tmp_path):
+    import pefile
+
+    pe = pefile.PE(str(_binary(native["SyncObserver"], "win64", tmp_path)), fast_load=True)
+    pe.parse_data_directories(directories=[pefile.DIRECTORY_ENTRY["IMAGE_DIRECTORY_ENTRY_EXPORT"],
+                                           pefile.DIRECTORY_ENTRY["IMAGE_DIRECTORY_ENTRY_IMPORT"]])
+    assert pefile.MACHINE_TYPE[pe.FILE_HEADER.Machine] == "IMAGE_FILE_MACHINE_AMD64"
+    exports = {s.name.decode() for s in pe.DIRECTORY_ENTRY_EXPORT.symbols if s.name}
+    imports = {e.dll.decode().lower() for e in pe.DIRECTORY_ENTRY_IMPORT}
+    assert set(FMI2_CS_FUNCTIONS) <= exports
+    assert all(d == "kernel32.dll" or d.startswith("api-ms-win-crt-") for d in imports), imports
+
+
+def test_macos_binary_is_universal_and_exports_every_fmi2_function(native, tmp_path):
+    from macholib.MachO import MachO
+    from macholib.SymbolTable import SymbolTable
+    from macholib.mach_o import CPU_TYPE_NAMES
+
+    macho = MachO(str(_binary(native["SyncObserver"], "darwin64", tmp_path)))
+    archs = {}
+    for header in macho.headers:
+        exports = {n.decode()[1:] for _, n in SymbolTable(macho, header).extdefsyms if n.startswith(b"_")}
+        dylibs = [d.rstrip(b"\0").decode() for lc, _, d in header.commands if lc.get_cmd_name() == "LC_LOAD_DYLIB"]
+        archs[CPU_TYPE_NAMES.get(header.header.cputype)] = (exports, dylibs)
+    assert set(archs) == {"x86_64", "ARM64"}
+    for exports, dylibs in archs.values():
+        assert set(FMI2_CS_FUNCTIONS) <= exports
+        assert dylibs == ["/usr/lib/libSystem.B.dylib"]
+
+
+# -- two checkers, and the source FMU ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fmpy_and_fmutool_find_nothing_to_complain_about(native, name, tmp_path):
+    assert validate_fmu(str(native[name])) == []
+    done = subprocess.run([str(Path(sys.executable).with_name("fmutool")), "-input", str(native[name]), "-check"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "No semantic error" in done.stdout and "ERROR" not in done.stdout, done.stdout
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_model_description_is_honest(native, name):
+    md = read_model_description(str(native[name]))
+    cs = md.coSimulation
+    assert cs.needsExecutionTool is False and cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
+    assert md.defaultExperiment is not None and md.defaultExperiment.stepSize is not None
+    from xml.etree.ElementTree import fromstring
+    with zipfile.ZipFile(native[name]) as zf:
+        root = fromstring(zf.read("modelDescription.xml"))
+        sources = [f.get("name") for f in root.iter("File")]
+        assert sources and all(f.endswith(".c") and f"sources/{f}" in zf.namelist() for f in sources)
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    assert [u.variable for u in md.outputs] == outputs
+    assert all(u.dependencies == [] for u in md.outputs)  # dependencies="": no direct feedthrough
+
+
+def test_source_fmu_compiles_with_fmpys_helper_and_gives_the_same_numbers(native, tmp_path, paper, monkeypatch):
+    if shutil.which("gcc") is None and shutil.which("cc") is None:
+        pytest.skip("no C compiler on this machine")
+    monkeypatch.setenv("PATH", f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")  # cmake
+    from fmpy.build import build_platform_binary
+
+    unzipped = tmp_path / "source_fmu"
+    with zipfile.ZipFile(native["SyncObserver"]) as zf:
+        zf.extractall(unzipped)
+    shutil.rmtree(unzipped / "binaries")  # a source FMU: no binary at all
+    (tmp_path / "build").mkdir()
+    build_platform_binary(unzipped, build_dir=tmp_path / "build")
+    assert (unzipped / "binaries" / "linux64" / "SyncObserver.so").is_file()
+    F = excitation_record(0.3, H)
+    plant = RigidPlant(paper, H).simulate(F, q0=[0.0, 1.5e-3], u0=[0.0, 0.1])
+    rows = {}
+    for label, path, where in (("compiled here", native["SyncObserver"], unzipped),
+                               ("shipped", native["SyncObserver"], None)):
+        d = Driver(path, label, unzipdir=where)
+        d.initialize(**{"q0[1]": 1e-3})
+        out = []
+        for k in range(F.size - 1):
+            d.set_value("F[1]", F[k])
+            d.set_value("chi[1]", plant.chi[k, 0])
+            d.step(k * H, H)
+            out.append(d.get_many(["q[1]", "q[2]", "u[1]", "u[2]"]))
+        d.close()
+        rows[label] = np.array(out)
+    assert plant.impacts[-1, 0] > 0
+    np.testing.assert_allclose(rows["compiled here"], rows["shipped"], rtol=1e-12, atol=1e-15)
+
+
+# -- hosts with nothing of ours ----------------------------------------------------------------------------------
+
+def _fmpy_only_python(tmp_path: Path) -> Path:
+    """A venv whose site-packages hold fmpy and its requirements only (links into this one): no syncobs,
+    no pythonfmu, no scipy."""
+    venv = tmp_path / "fmpy_only"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
+    site = Path(sysconfig.get_paths(vars={"base": str(venv), "platbase": str(venv)})["purelib"])
+    ours = Path(sysconfig.get_paths()["purelib"])
+    from importlib.metadata import distribution, requires
+
+    wanted, seen = ["fmpy"], set()
+    while wanted:
+        name = wanted.pop()
+        if name.lower() in seen:
+            continue
+        seen.add(name.lower())
+        dist = distribution(name)
+        for f in dist.files or []:
+            top = Path(str(f)).parts[0]
+            if (ours / top).exists() and not (site / top).exists():
+                (site / top).symlink_to(ours / top)
+        for req in requires(name) or []:
+            if "extra ==" not in req:
+                wanted.append(req.split(";")[0].split("[")[0].split("<")[0].split(">")[0].split("=")[0]
+                              .split("!")[0].split("~")[0].strip())
+    python = venv / "bin" / "python"
+    probe = subprocess.run([str(python), "-c", "import fmpy\nfor m in ('syncobs', 'pythonfmu', 'scipy'):\n"
+                            "    try:\n        __import__(m); print('has', m)\n    except ImportError:\n"
+                            "        pass"], capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"})
+    assert probe.returncode == 0, probe.stderr
+    assert probe.stdout.strip() == "", probe.stdout
+    return python
+
+
+def test_native_observer_runs_under_fmpy_in_a_venv_with_only_fmpy(native, tmp_path, paper):
+    python = _fmpy_only_python(tmp_path)
+    F = excitation_record(0.5, H)
+    plant = RigidPlant(paper, H).simulate(F, q0=[0.0, 1.5e-3], u0=[0.0, 0.1])
+    np.save(tmp_path / "inputs.npy", np.column_stack([F, plant.chi[:, 0]]))
+    code = (
+        "import sys, numpy as np\n"
+        "from fmpy import simulate_fmu\n"
+        "u = np.load(sys.argv[2])\n"
+        "t = np.arange(u.shape[0]) * 5e-5\n"
+        "inp = np.array(list(zip(t, u[:, 0], u[:, 1] > 0.5)), dtype=[('time', float), ('F[1]', float),"
+        " ('chi[1]', bool)])\n"
+        "r = simulate_fmu(sys.argv[1], stop_time=t[-1], step_size=5e-5, output_interval=5e-5, input=inp,"
+        " start_values={'q0[1]': 1e-3}, output=['q[1]', 'q[2]', 'u[1]', 'u[2]'])\n"
+        "np.save(sys.argv[3], np.column_stack([r[n] for n in ('q[1]', 'q[2]', 'u[1]', 'u[2]')]))\n"
+    )
+    done = subprocess.run([str(python), "-c", code, str(native["SyncObserver"]), str(tmp_path / "inputs.npy"),
+                           str(tmp_path / "out.npy")], capture_output=True, text=True, timeout=300,
+                          env={"PATH": "/usr/bin:/bin", "HOME": str(tmp_path)})
+    assert done.returncode == 0, done.stderr[-3000:]
+    got = np.load(tmp_path / "out.npy")
+    offline = SyncObserver(paper, H).run(F, plant.chi, q0=[1e-3, 0.0])
+    assert plant.impacts[-1, 0] > 0
+    np.testing.assert_array_equal(got, offline.x[:got.shape[0]])
+
+
+def test_native_observer_in_a_plain_c_host_without_any_python_environment(native, tmp_path, paper):
+    gcc = shutil.which("gcc")
+    if gcc is None:
+        pytest.skip("gcc is not installed: cannot build the C host")
+    exe = tmp_path / "fmu_host"
+    built = subprocess.run([gcc, "-O2", "-Wall", "-o", str(exe), str(ROOT / "tests" / "c_host" / "fmu_host.c"), "-ldl"],
+                           capture_output=True, text=True)
+    assert built.returncode == 0, built.stderr
+    unzipped = tmp_path / "SyncObserver"
+    with zipfile.ZipFile(native["SyncObserver"]) as zf:
+        zf.extractall(unzipped)
+    md = read_model_description(str(native["SyncObserver"]))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    args = [str(unzipped), md.coSimulation.modelIdentifier, md.guid,
+            *(str(vr[n]) for n in ("F[1]", "chi[1]", "q[1]", "q[2]")), "2000", repr(H), "100"]
+    # the host's step sequence, offline: F = 2, chi toggling every 100 steps
+    chi = ((np.arange(2001) // 100) % 2 == 1).astype(float)
+    ref = SyncObserver(paper, H).run(np.full(2001, 2.0), chi).q[-1]
+    for _ in range(10):
+        done = subprocess.run([str(exe), *args], env={}, capture_output=True, text=True, timeout=60)
+        assert done.returncode == 0, f"{done.returncode}\n{done.stdout}\n{done.stderr}"
+        values = dict(line.split("=") for line in done.stdout.split() if "=" in line)
+        assert float(values["q[1]"]) == ref[0] and float(values["q[2]"]) == ref[1]
+
+
+# -- the same numbers as the offline engine and the pythonfmu FMUs, over a twin record -------------------------
+
+def test_native_and_pythonfmu_fmus_equal_the_offline_engine_on_a_2s_twin(native, tmp_path_factory, tmp_path):
+    python_kind = {p.stem: p for p in build_fmus(ROOT / "fmu_src", tmp_path_factory.mktemp("py"))}
+    result = TwinExperiment(duration=2.0, jumps=("K",)).run()
+    meas = result.measurement
+    from syncobs.measurement import write_csv
+    write_csv(meas, tmp_path / "m.csv")
+    offline_obs = result.estimates["observer (K)"]
+    offline_sim = result.estimates["simulation"]
+    N = len(meas)
+    records = {}
+    for kind, fmus in (("native", native), ("pythonfmu", python_kind)):
+        replay, obs, sim = (Driver(fmus[n], f"{kind}-{n}") for n in ("MeasurementReplay", "SyncObserver",
+                                                                        "ImpactPlant"))
+        replay.initialize(file=str(tmp_path / "m.csv"))
+        obs.initialize()
+        sim.initialize(contact="rigid")
+        rec = {"replay": np.empty((N, 6)), "observer": np.empty((N, 4)), "simulation": np.empty((N, 4))}
+        for k in range(N):
+            rec["replay"][k] = replay.get_many(["F[1]", "chi[1]", "q[1]", "q[2]", "u[1]", "u[2]"])
+            rec["observer"][k] = obs.get_many(["q[1]", "q[2]", "u[1]", "u[2]"])
+            rec["simulation"][k] = sim.get_many(["q[1]", "q[2]", "u[1]", "u[2]"])
+            if k == N - 1:
+                break
+            F, chi = rec["replay"][k, 0], rec["replay"][k, 1]
+            obs.set_value("F[1]", F)
+            obs.set_value("chi[1]", bool(chi))
+            sim.set_value("F[1]", F)
+            for d in (replay, obs, sim):
+                d.step(k * H, H)
+        for d in (replay, obs, sim):
+            d.close()
+        records[kind] = rec
+    for kind, rec in records.items():
+        np.testing.assert_array_equal(rec["replay"], np.column_stack([meas.F, meas.chi, meas.q, meas.u]), kind)
+        np.testing.assert_array_equal(rec["observer"], offline_obs.x, kind)
+        np.testing.assert_array_equal(rec["simulation"], offline_sim.x, kind)
+    assert offline_obs.impacts[-1, 0] > 5
+
+
+# -- bad calls: statuses, never a crash --------------------------------------------------------------------------
+
+def test_bad_calls_return_errors_and_the_instance_goes_on(native, paper):
+    d = Driver(native["SyncObserver"], "bad")
+    fmu = d.fmu
+    with pytest.raises(FMICallException, match="status 3"):
+        fmu.doStep(0.0, H)  # before initialization
+    d.initialize()
+    vr = {name: d.vr(name) for name in ("F[1]", "M[1,1]", "q[1]")}
+    with pytest.raises(FMICallException, match="status 3"):
+        fmu.setReal([vr["F[1]"]], [float("nan")])
+    with pytest.raises(FMICallException, match="status 3"):
+        fmu.setReal([vr["F[1]"]], [float("inf")])
+    with pytest.raises(FMICallException, match="status 3"):
+        fmu.doStep(0.0, 3e-5)  # not a multiple of h
+    with pytest.raises(FMICallException, match="status 3"):
+        fmu.doStep(1.0, H)  # not the FMU's time
+    with pytest.raises(FMICallException, match="status 3"):
+        fmu.setReal([vr["M[1,1]"]], [1.0])  # a fixed parameter after initialization
+    with pytest.raises(FMICallException, match="status 3"):
+        fmu.setReal([vr["q[1]"]], [1.0])  # an output
+    with pytest.raises(FMICallException, match="status 3"):
+        fmu.getReal([10_000])  # an unknown value reference
+    state = fmu.getFMUstate()
+    blob = bytearray(fmu.serializeFMUstate(state))
+    for corrupt in (bytes(blob[:40]), bytes(b ^ 0xFF for b in blob[:8]) + bytes(blob[8:]), bytes(len(blob))):
+        with pytest.raises(FMICallException, match="status 3"):
+            fmu.deSerializeFMUstate(corrupt)
+    for _ in range(100):  # a hundred failing calls of each kind in a row
+        for call in (lambda: fmu.setReal([vr["F[1]"]], [float("nan")]), lambda: fmu.doStep(0.0, 3e-5),
+                     lambda: fmu.getReal([10_000]), lambda: fmu.deSerializeFMUstate(bytes(40))):
+            with pytest.raises(FMICallException, match="status 3"):
+                call()
+    assert "F[1] = nan is not finite" in d.log_text()
+    assert "M[1,1] is a fixed parameter" in d.log_text()
+    assert "q[1] is an output and cannot be set" in d.log_text()
+    fmu.setReal([vr["F[1]"]], [1.0])
+    fmu.doStep(0.0, H)  # and then a good call works
+    assert fmu.getReal([vr["q[1]"]])[0] != 0.0
+    fmu.freeFMUstate(state)
+    d.close()
+
+
+def test_instantiate_refuses_null_and_wrong_arguments_without_crashing(native, tmp_path):
+    unzipped = tmp_path / "SyncObserver"
+    with zipfile.ZipFile(native["SyncObserver"]) as zf:
+        zf.extractall(unzipped)
+    md = read_model_description(str(native["SyncObserver"]))
+    lib = ctypes.CDLL(str(unzipped / "binaries" / "linux64" / "SyncObserver.so"))
+    lib.fmi2Instantiate.restype = ctypes.c_void_p
+    lib.fmi2Instantiate.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p, ctypes.c_void_p,
+                                    ctypes.c_int, ctypes.c_int]
+    resources = (unzipped / "resources").as_uri().encode()
+    guid = md.guid.encode()
+    assert lib.fmi2Instantiate(None, 1, guid, resources, None, 0, 0) is None  # NULL instance name
+    assert lib.fmi2Instantiate(b"x", 0, guid, resources, None, 0, 0) is None  # model exchange
+    assert lib.fmi2Instantiate(b"x", 1, b"{wrong}", resources, None, 0, 0) is None
+    assert lib.fmi2Instantiate(b"x", 1, guid, b"file:///nonexistent", None, 0, 0) is None
+    assert lib.fmi2Instantiate(b"x", 1, guid, None, None, 0, 0) is None
+    assert lib.fmi2Instantiate(b"x", 1, None, resources, None, 0, 0) is None
+    good = lib.fmi2Instantiate(b"x", 1, guid, resources, None, 0, 0)
+    assert good is not None
+    for name in ("fmi2DoStep", "fmi2Terminate", "fmi2ExitInitializationMode"):
+        getattr(lib, name).restype = ctypes.c_int
+    lib.fmi2DoStep.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
+    assert lib.fmi2DoStep(None, 0.0, H, 1) == 3  # a NULL instance
+    assert lib.fmi2DoStep(ctypes.c_void_p(good), 0.0, H, 1) == 3  # not initialized
+    lib.fmi2FreeInstance.argtypes = [ctypes.c_void_p]
+    lib.fmi2FreeInstance(ctypes.c_void_p(good))
+    lib.fmi2FreeInstance(None)
