@@ -78,8 +78,8 @@ def _run(args: argparse.Namespace) -> int:
         scenario = scenario.with_stop(args.stop_time)
     if args.out is not None:
         scenario = scenario.with_output(args.out)
-    if args.native:
-        scenario = scenario.with_native()
+    if args.native or args.pythonfmu:
+        scenario = scenario.with_native(args.native)
     say = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     result = run_scenario(scenario, log=say, progress=None if args.quiet else _Progress())
     per_step = result.wall_time / max(result.steps, 1) * 1e6
@@ -166,8 +166,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("scenario", help="a scenario file, or the name of a shipped one (sync_demo, paper_twin, …)")
     r.add_argument("--stop-time", type=float, help="end the run at this time instead, s")
     r.add_argument("--out", help="the MCAP file to write (default: the scenario's output)")
-    r.add_argument("--native", action="store_true",
-                   help="our FMUs in their native kind (C, no Python inside) for every instance")
+    kind = r.add_mutually_exclusive_group()
+    kind.add_argument("--native", action="store_true",
+                      help="our FMUs in their native kind (C, no Python inside) for every instance")
+    kind.add_argument("--pythonfmu", action="store_true", help="our FMUs in their pythonfmu kind for every instance")
     r.add_argument("--quiet", action="store_true", help="no progress bar, only the result line")
     r.set_defaults(func=_run)
     i = sub.add_parser("info", help="what a run log (MCAP) holds: instances, variables, samples, how it ended")

@@ -18,7 +18,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from ._checks import as_positive
 from .exceptions import ParameterRangeError
@@ -68,7 +67,9 @@ class ModulatedExcitation:
         object.__setattr__(self, "amplitude", _check_range("amplitude", self.amplitude))
         object.__setattr__(self, "omega", _check_range("omega", self.omega))
 
-    def _modulations(self) -> tuple[PchipInterpolator, PchipInterpolator]:
+    def _modulations(self):
+        from scipy.interpolate import PchipInterpolator  # here, not at the top: scipy is 0.4 s of importing syncobs
+
         rng = np.random.default_rng(self.seed)
         n_knots = int(math.ceil(self.duration / self.knot_interval)) + 2
         knots = np.arange(n_knots) * self.knot_interval

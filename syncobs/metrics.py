@@ -118,22 +118,17 @@ def reset_map(system: VibroImpactSystem, q: np.ndarray, u: np.ndarray,
     """
     if not window >= 0.0:
         raise ParameterRangeError(f"window = {window} must be ≥ 0")
-    gam = u @ system.W
-    g = system.gap(q)
-    near = (gam < 0.0) & (g <= window * np.abs(gam))
-    out = np.array(u, dtype=float, copy=True)
-    if system.m == 0 or not np.any(near):
+    q, u = np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(u, dtype=float)
+    out = np.empty_like(u)
+    if system.m == 0:
+        out[:] = u
         return out
-    M_inv_W = np.linalg.solve(system.M, system.W)
-    G = system.W.T @ M_inv_W
-    hit = np.flatnonzero(near.any(axis=1))
-    codes = near[hit] @ (1 << np.arange(system.m, dtype=np.int64))  # one integer per set of closing contacts
-    for code in np.unique(codes):
-        rows = hit[codes == code]
-        A = np.flatnonzero((int(code) >> np.arange(system.m)) & 1)
-        dgam = -(1.0 + system.restitution[A]) * gam[np.ix_(rows, A)]
-        impulse = np.linalg.solve(G[np.ix_(A, A)], dgam.T).T
-        out[rows] += impulse @ M_inv_W[:, A].T
+    M_inv_W = np.ascontiguousarray(np.linalg.solve(system.M, system.W))
+    G = np.ascontiguousarray(system.W.T @ M_inv_W)
+    arrays = [np.ascontiguousarray(a, dtype=float) for a in (system.W, system.w, system.restitution, M_inv_W, G)]
+    if native.lib().so_reset_map(u.shape[0], system.n, system.m, *(native.pointer(a) for a in arrays),
+                                 float(window), native.pointer(q), native.pointer(u), native.pointer(out)):
+        raise ParameterRangeError("the reset map met contacts whose directions are dependent")
     return out
 
 

@@ -17,8 +17,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 
+from . import native
 from .exceptions import ParameterRangeError
 from .measurement import Measurement
 from .trajectory import Trajectory
@@ -37,13 +37,13 @@ def highpass(x: np.ndarray, cutoff: float, h: float) -> np.ndarray:
     ``y_k = a y_{k−1} + x_k − x_{k−1}``, ``a = exp(−2π f_c h)``, ``x_{−1} = y_{−1} = 0``.
     """
     a = _highpass_pole(cutoff, h)
-    return lfilter([1.0, -1.0], [1.0, -a], x, axis=0)
+    return native.first_order_filter(x, 1.0, -1.0, -a)
 
 
 def inverse_highpass(y: np.ndarray, cutoff: float, h: float) -> np.ndarray:
     """The exact inverse of :func:`highpass` for the same cut-off: ``x_k = x_{k−1} + y_k − a y_{k−1}``."""
     a = _highpass_pole(cutoff, h)
-    return lfilter([1.0, -a], [1.0, -1.0], y, axis=0)
+    return native.first_order_filter(y, 1.0, -a, -1.0)
 
 
 def _jitter_edges(chi: np.ndarray, max_shift: int, rng: np.random.Generator) -> np.ndarray:

@@ -9,8 +9,10 @@ measures of DESIGN §6, as in the paper's results section.
 
 from __future__ import annotations
 
+import concurrent.futures
 import functools
 import math
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -146,13 +148,16 @@ class TwinExperiment:
         return real, self.sensors.measure(real)
 
     def run(self) -> TwinResult:
-        """Measure, then run the observers and the open-loop simulation on the measurement."""
+        """Measure, then run the observers and the open-loop simulation on the measurement (side by
+        side on the cores: the native core releases the GIL)."""
         real, meas = self.measure()
-        estimates: dict[str, Trajectory] = {}
-        for jump in self.jumps:
-            obs = SyncObserver(self.model, self.h, jump=jump)
-            estimates[f"observer ({jump})"] = obs.run(meas.F, meas.chi, q0=self.q0_observer, u0=self.u0_observer)
-        estimates["simulation"] = RigidPlant(self.model, self.h).simulate(meas.F, label="simulation")
+        jobs = {f"observer ({jump})": functools.partial(
+                    SyncObserver(self.model, self.h, jump=jump).run, meas.F, meas.chi, q0=self.q0_observer,
+                    u0=self.u0_observer) for jump in self.jumps}
+        jobs["simulation"] = functools.partial(RigidPlant(self.model, self.h).simulate, meas.F, label="simulation")
+        with concurrent.futures.ThreadPoolExecutor(max_workers=min(len(jobs), os.cpu_count() or 1)) as pool:
+            futures = {label: pool.submit(job) for label, job in jobs.items()}
+        estimates: dict[str, Trajectory] = {label: f.result() for label, f in futures.items()}
         summaries = summarize_estimates(self.model, {label: (est.q, est.u) for label, est in estimates.items()},
                                         meas.q, meas.u)
         return TwinResult(self, real, meas, estimates, summaries)

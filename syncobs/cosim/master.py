@@ -57,6 +57,8 @@ class RunResult:
     """Seconds from the first step to the last (the step loop, the flushes into the log, progress)."""
     loop_log_time: float = 0.0
     """The part of :attr:`log_time` spent within :attr:`loop_time`."""
+    close_time: float = 0.0
+    """Seconds to finish the log after the last step (the view topics, the summary)."""
 
     @property
     def ok(self) -> bool:
@@ -352,6 +354,7 @@ def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None
                     pass
         if "plan" in locals():
             plan.release()
+        closing = time.perf_counter()
         writer.close({
             "scenario": scenario.name, "ended": ended, "reason": reason, "steps": k_done, "planned_steps": n_steps,
             "step": repr(h), "start_time": repr(t0), "stop_time": repr(scenario.stop),
@@ -361,8 +364,9 @@ def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None
             "connections": json.dumps([str(c) for c in scenario.connections]),
             "compare": json.dumps(scenario.compare), "wall_time": f"{wall:.3f}",
         })
-    return RunResult(scenario.output, ended, k_done, n_steps, wall, writer.seconds, reason,
-                     *((plan.step_time, plan.loop_time, plan.loop_log_time) if "plan" in locals() else ()))
+    close_time = time.perf_counter() - closing
+    timings = (plan.step_time, plan.loop_time, plan.loop_log_time) if "plan" in locals() else (0.0, 0.0, 0.0)
+    return RunResult(scenario.output, ended, k_done, n_steps, wall, writer.seconds, reason, *timings, close_time)
 
 
 def _instantiate(setup: _Setup, t0: float) -> None:

@@ -154,6 +154,32 @@ class NativeInstance:
     def do_step(self, current_time: float, step: float) -> None:
         self._check(_fn("fmi2DoStep")(self.component, current_time, step, 1), "fmi2DoStep")
 
+    def step_function(self) -> Callable[[float, float], None]:
+        """:meth:`do_step` with everything but the times bound once (for a host's hot loop)."""
+        call, comp, check = _fn("fmi2DoStep"), self.component, self._check
+
+        def step(current_time: float, step_size: float) -> None:
+            status = call(comp, current_time, step_size, 1)
+            if status > 1:
+                check(status, "fmi2DoStep")
+        return step
+
+    def setter(self, kind: str, vrs) -> Callable[[list], None]:
+        """``set_<kind>(vrs, values)`` with the value references and the arrays bound once."""
+        fmi, ctype, cast = {"real": ("fmi2SetReal", _c.c_double, float), "integer": ("fmi2SetInteger", _c.c_int, int),
+                            "boolean": ("fmi2SetBoolean", _c.c_int, lambda v: int(bool(v)))}[kind]
+        call, comp, check = _fn(fmi), self.component, self._check
+        refs, n = self._vrs(vrs)
+        buffer_type = ctype * n
+
+        def write(values) -> None:
+            if len(values) != n:
+                raise FMUError(f"{fmi}: {n} value references and {len(values)} values")
+            status = call(comp, refs, n, buffer_type(*map(cast, values)))
+            if status > 1:
+                check(status, fmi)
+        return write
+
     # -- values ----------------------------------------------------------------
     def _vrs(self, vrs) -> tuple:
         key = tuple(vrs)

@@ -77,6 +77,8 @@ class SyncobsSlave(Fmi2Slave):
         self.modelName = self.model_name
         self.native = NativeInstance(self.resources, self.instance_name, log=self._relay)
         self._outputs: dict[tuple, Any] = {}
+        self._setters: dict[tuple, Any] = {}
+        self._step = self.native.step_function()
         specs = interface_of(self.model_name, self.system)
         self._file_vrs = {vr for vr, spec in enumerate(specs) if spec.name == "file"}
 
@@ -116,7 +118,10 @@ class SyncobsSlave(Fmi2Slave):
         self._call(self.native.exit_initialization_mode)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        self._call(self.native.do_step, current_time, step_size)
+        try:
+            self._step(current_time, step_size)
+        except Exception as exc:  # noqa: BLE001 - the FMI boundary
+            self._fail(exc)
         return True
 
     def terminate(self) -> None:
@@ -124,48 +129,62 @@ class SyncobsSlave(Fmi2Slave):
 
     # -- values ----------------------------------------------------------------
     def _reader(self, kind: str, vrs):
-        """Values of a list of value references from the C layer's array, once the C layer has
-        accepted them (type, range): a slice for a contiguous run, an index list otherwise."""
-        key = (kind, *vrs)
-        reader = self._outputs.get(key)
+        """A function returning the values of a list of value references from the C layer's array,
+        made once the C layer has accepted the list (type, range): a slice for a contiguous run, an
+        index list otherwise."""
+        getattr(self.native, f"get_{kind}")(vrs)  # raises for a bad list
+        values, first = self.native.values, vrs[0] if vrs else 0
+        if list(vrs) == list(range(first, first + len(vrs))):
+            window = slice(first, first + len(vrs))
+            raw = lambda: values[window].tolist()  # noqa: E731
+        else:
+            picks = list(vrs)
+            raw = lambda: values[picks].tolist()  # noqa: E731
+        if kind == "integer":
+            reader = lambda: [int(v) for v in raw()]  # noqa: E731
+        elif kind == "boolean":
+            reader = lambda: [v != 0.0 for v in raw()]  # noqa: E731
+        else:
+            reader = raw
+        self._outputs[(kind, *vrs)] = reader
+        return reader
+
+    def _get(self, kind: str, vrs) -> list:
+        reader = self._outputs.get((kind, *vrs))
         if reader is None:
-            getattr(self.native, f"get_{kind}")(vrs)  # raises for a bad list
-            values, first = self.native.values, vrs[0] if vrs else 0
-            if list(vrs) == list(range(first, first + len(vrs))):
-                window = slice(first, first + len(vrs))
-                raw = lambda: values[window].tolist()  # noqa: E731
-            else:
-                picks = list(vrs)
-                raw = lambda: values[picks].tolist()  # noqa: E731
-            if kind == "integer":
-                reader = lambda: [int(v) for v in raw()]  # noqa: E731
-            elif kind == "boolean":
-                reader = lambda: [v != 0.0 for v in raw()]  # noqa: E731
-            else:
-                reader = raw
-            self._outputs[key] = reader
+            reader = self._call(self._reader, kind, vrs)
         return reader()
 
     def get_real(self, vrs):
-        return self._call(self._reader, "real", vrs)
+        return self._get("real", vrs)
 
     def get_integer(self, vrs):
-        return self._call(self._reader, "integer", vrs)
+        return self._get("integer", vrs)
 
     def get_boolean(self, vrs):
-        return self._call(self._reader, "boolean", vrs)
+        return self._get("boolean", vrs)
 
     def get_string(self, vrs):
         return self._call(self.native.get_string, vrs)
 
+    def _set(self, kind: str, vrs, values) -> None:
+        key = (kind, *vrs)
+        setter = self._setters.get(key)
+        if setter is None:
+            setter = self._setters[key] = self._call(self.native.setter, kind, vrs)
+        try:
+            setter(values)
+        except Exception as exc:  # noqa: BLE001 - the FMI boundary
+            self._fail(exc)
+
     def set_real(self, vrs, values):
-        self._call(self.native.set_real, vrs, values)
+        self._set("real", vrs, values)
 
     def set_integer(self, vrs, values):
-        self._call(self.native.set_integer, vrs, values)
+        self._set("integer", vrs, values)
 
     def set_boolean(self, vrs, values):
-        self._call(self.native.set_boolean, vrs, values)
+        self._set("boolean", vrs, values)
 
     def set_string(self, vrs, values):
         # the replay's C layer reads the CSV of DESIGN §8: a syncobs MCAP measurement goes as its CSV copy

@@ -42,6 +42,47 @@ def _ns(t: float) -> int:
     return int(round(t * 1e9))
 
 
+def _add_fixed_size_messages(writer: Writer, channel: int, log_times: np.ndarray, blob: bytes, size: int) -> None:
+    """``Writer.add_message`` for many messages of one size at once: the Message records (MCAP
+    opcode 0x05: channel, sequence, log and publish time, data) built with numpy and appended to the
+    open chunk in slices of about a chunk, with the chunk's message index and the statistics kept as
+    ``add_message`` keeps them (mcap 1.6's Writer; the version is pinned in pyproject.toml)."""
+    from mcap.records import MessageIndex
+
+    n = log_times.size
+    if n == 0:
+        return
+    rec = np.empty(n, dtype=np.dtype([("op", "u1"), ("length", "<u8"), ("channel", "<u2"), ("sequence", "<u4"),
+                                      ("log_time", "<u8"), ("publish_time", "<u8"), ("data", f"V{size}")]))
+    rec["op"] = 0x05
+    rec["length"] = 2 + 4 + 8 + 8 + size
+    rec["channel"] = channel
+    rec["sequence"] = 0
+    rec["log_time"] = log_times
+    rec["publish_time"] = log_times
+    rec["data"] = np.frombuffer(blob, dtype=f"V{size}", count=n)
+    builder = writer._Writer__chunk_builder
+    stats = writer._Writer__statistics
+    per = max(1, writer._Writer__chunk_size // rec.itemsize)
+    times = log_times.tolist()
+    for first in range(0, n, per):
+        part = rec[first:first + per]
+        start = builder.count
+        lo, hi = times[first], times[min(first + per, n) - 1]
+        builder.message_start_time = lo if builder.num_messages == 0 else min(builder.message_start_time, lo)
+        builder.message_end_time = max(builder.message_end_time, hi)
+        index = builder.message_indices.setdefault(channel, MessageIndex(channel_id=channel, records=[]))
+        index.records.extend(zip(times[first:first + per], range(start, start + part.size * rec.itemsize,
+                                                                  rec.itemsize)))
+        builder.num_messages += part.size
+        builder.record_writer._buffer.write(part.tobytes())
+        writer._Writer__maybe_finalize_chunk()
+    stats.message_start_time = times[0] if stats.message_count == 0 else min(stats.message_start_time, times[0])
+    stats.message_end_time = max(stats.message_end_time, times[-1])
+    stats.channel_message_counts[channel] += n
+    stats.message_count += n
+
+
 @dataclass
 class _Instance:
     name: str
@@ -194,10 +235,8 @@ class RunWriter:
         self._pending.append((channel, encoder.size, encoder.encode(t, values), t.copy()))
 
     def _flush_samples(self) -> None:
-        add = self._writer.add_message
         for channel, size, blob, t in self._pending:
-            for i, ns in enumerate(np.rint(t * 1e9).astype(np.int64).tolist()):
-                add(channel, log_time=ns, data=blob[i * size:(i + 1) * size], publish_time=ns)
+            _add_fixed_size_messages(self._writer, channel, np.rint(t * 1e9).astype(np.int64), blob, size)
         self._pending = []
 
     def attach(self, name: str, data: bytes, media_type: str = "application/octet-stream") -> None:

@@ -264,18 +264,21 @@ class MoreauJean:
         Returns
         -------
         dict
-            ``q``, ``u`` (N, n); ``g_pre``, ``jumped``, ``impacts``, ``closed`` (N, m).
+            ``q``, ``u`` (N, n); ``g``, ``g_pre`` (NaN before the first collision) (N, m); ``jumped``,
+            ``closed`` (int8) and ``impacts`` (int64) (N, m).
         """
         N = F.shape[0]
         n, m = self.system.n, self.system.m
-        out = {"q": np.empty((N, n)), "u": np.empty((N, n))}
-        for name in ("g_pre", "jumped", "impacts", "closed"):
-            out[name] = np.empty((N, m))
+        out = {"q": np.empty((N, n)), "u": np.empty((N, n)), "g": np.empty((N, m)), "g_pre": np.empty((N, m)),
+               "jumped": np.empty((N, m), dtype=np.int8), "impacts": np.empty((N, m), dtype=np.int64),
+               "closed": np.empty((N, m), dtype=np.int8)}
         F = np.ascontiguousarray(F, dtype=float)
         chi = np.ascontiguousarray(chi, dtype=float)
+        kinds = {"jumped": ctypes.c_int8, "impacts": ctypes.c_int64, "closed": ctypes.c_int8}
         if native.lib().so_run_record(self._native.handle, native.pointer(state), native.pointer(F),
-                                      native.pointer(chi), N, *(native.pointer(out[k]) for k in
-                                                                ("q", "u", "g_pre", "jumped", "impacts", "closed"))):
+                                      native.pointer(chi), N,
+                                      *(native.pointer(out[k], kinds.get(k, ctypes.c_double)) for k in
+                                        ("q", "u", "g", "g_pre", "jumped", "impacts", "closed"))):
             raise MemoryError("the native core could not allocate its scratch space")
         return out
 
@@ -302,19 +305,17 @@ class MoreauJean:
             chi = as_chi(chi, sysm.m, N)
         state = self.new_state(q0, u0)
         out = self.run(state, F, chi)
-        impacts = out["impacts"].astype(np.int64)
         switched = self.mode == "switched"
-        g_pre = np.where(impacts > 0, out["g_pre"], np.nan) if switched else None
         return Trajectory(
             t=sample_times(N, self.h, t0),
             q=out["q"],
             u=out["u"],
-            g=sysm.gap(out["q"]),
-            chi=out["closed"].astype(np.int8),
+            g=out["g"],
+            chi=out["closed"],
             F=F,
-            g_pre=g_pre,
-            impacts=impacts,
-            collisions=self._collisions(chi, g_pre, out["jumped"], t0) if switched else None,
+            g_pre=out["g_pre"] if switched else None,
+            impacts=out["impacts"],
+            collisions=self._collisions(chi, out["g_pre"], out["jumped"], t0) if switched else None,
             unconverged_steps=int(self.split_state(state)["unconverged"][0]),
             label=label,
         )
@@ -330,7 +331,7 @@ class MoreauJean:
         rows["k"], rows["contact"] = ks, contacts
         rows["t"] = t0 + ks * self.h
         rows["g_pre"] = g_pre[ks, contacts]
-        rows["jumped"] = jumped[ks, contacts] > 0.5
+        rows["jumped"] = jumped[ks, contacts] != 0
         return rows
 
 

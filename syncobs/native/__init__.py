@@ -20,7 +20,8 @@ import numpy as np
 
 from .build import BUILD_DIR, NativeBuildError, build_all, fmu_binary_name, host_library_name, source_hash
 
-__all__ = ["lib", "Layout", "dims_array", "NativeBuildError", "solve_box_lcp", "csv_read", "csv_write", "CsvError", "LAYOUT_MODEL", "LAYOUT_OPTIONS",
+__all__ = ["lib", "Layout", "dims_array", "NativeBuildError", "solve_box_lcp", "csv_read", "csv_write", "CsvError",
+           "first_order_filter", "LAYOUT_MODEL", "LAYOUT_OPTIONS",
            "LAYOUT_CONSTANTS", "LAYOUT_STATE", "LAYOUT_INFO", "MODE", "JUMP", "fmu_binary", "pointer"]
 
 LAYOUT_MODEL, LAYOUT_OPTIONS, LAYOUT_CONSTANTS, LAYOUT_STATE, LAYOUT_INFO = range(5)
@@ -60,11 +61,16 @@ _SIGNATURES = {
     "so_integrator_info": (None, [_vp, _d]),
     "so_work_bytes": (ctypes.c_int64, [_i32]),
     "so_advance": (None, [_vp, _d, _d, _d, ctypes.c_int64, _vp]),
-    "so_run_record": (ctypes.c_int, [_vp, _d, _d, _d, ctypes.c_int64, _d, _d, _d, _d, _d, _d]),
+    "so_run_record": (ctypes.c_int, [_vp, _d, _d, _d, ctypes.c_int64, _d, _d, _d, _d, ctypes.POINTER(ctypes.c_int8),
+                                     ctypes.POINTER(ctypes.c_int64), ctypes.POINTER(ctypes.c_int8)]),
     "so_active_set": (None, [_vp, _d, _d, _d]),
     "so_project": (ctypes.c_int, [_vp, _d, _i32, ctypes.c_int32]),
     "so_solve_box_lcp": (ctypes.c_int32, [ctypes.c_int32, _d, _d, _d, _d, _d, ctypes.c_double, ctypes.c_double,
                                           ctypes.c_int32]),
+    "so_first_order_filter": (None, [ctypes.c_int64, ctypes.c_int32, ctypes.c_double, ctypes.c_double,
+                                      ctypes.c_double, _d, _d]),
+    "so_reset_map": (ctypes.c_int, [ctypes.c_int64, ctypes.c_int32, ctypes.c_int32, _d, _d, _d, _d, _d,
+                                    ctypes.c_double, _d, _d, _d]),
     "so_row_norms": (None, [ctypes.c_int64, ctypes.c_int32, _d, _d, _d]),
     "so_energy_norms": (None, [ctypes.c_int64, ctypes.c_int32, _d, _d, _d, _d, _d]),
     "so_error_terms": (None, [ctypes.c_int64, ctypes.c_int32, _d, _d, _d, _d, _d, _d, _d, _d, _d, _d]),
@@ -160,6 +166,17 @@ class Layout:
     def views(self, block: np.ndarray) -> dict[str, np.ndarray]:
         """Every field of a block, by name (views)."""
         return {name: block[o:o + n] for name, (o, n) in self.fields.items()}
+
+
+def first_order_filter(x: np.ndarray, b0: float, b1: float, a1: float) -> np.ndarray:
+    """``y_k = b0 x_k + b1 x_{k−1} − a1 y_{k−1}`` along axis 0 from rest (``so_first_order_filter``,
+    the transposed direct form of scipy's ``lfilter([b0, b1], [1, a1], x, axis=0)``)."""
+    x = np.ascontiguousarray(x, dtype=float)
+    flat = x.reshape(x.shape[0], -1)
+    y = np.empty_like(flat)
+    lib().so_first_order_filter(flat.shape[0], flat.shape[1], float(b0), float(b1), float(a1), pointer(flat),
+                                pointer(y))
+    return y.reshape(x.shape)
 
 
 def solve_box_lcp(G, y0, lo, hi, P, tol: float, alpha: float, max_iter: int) -> int:

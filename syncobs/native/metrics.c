@@ -3,7 +3,7 @@
 #include <math.h>
 #include <stdlib.h>
 
-#include "syncobs.h"
+#include "core.h"
 
 void so_row_norms(int64_t N, int32_t n, const double *a, const double *b, double *out)
 {
@@ -80,4 +80,49 @@ void so_error_terms(int64_t N, int32_t n, const double *M, const double *K, cons
     sums[2] = s_e;
     sums[3] = s_d;
     free(dq);
+}
+
+/* The velocity reset map of the peaking-free measure (DESIGN §6): per sample, over the contacts A that
+ * approach (gamma_i < 0) within `window` seconds of closing (g_i <= window |gamma_i|),
+ * u+ = u + M^-1 W_A G_AA^-1 (-(1 + eps_A) gamma_A), G = W^T M^-1 W; other samples are copied. MinvW (n x m)
+ * and G (m x m) come from the caller. Returns -1 when out of memory or a G_AA is singular, else 0. */
+SO_API int so_reset_map(int64_t N, int32_t n, int32_t m, const double *W, const double *w, const double *eps,
+                        const double *MinvW, const double *G, double window, const double *q, const double *u,
+                        double *u_out)
+{
+    double *gam = malloc(sizeof(double) * (size_t)(m * m + 3 * m + 1)), *A = gam + m, *b = A + m * m;
+    int32_t *near = malloc(sizeof(int32_t) * (size_t)(m + 1));
+    int64_t k;
+    int status = 0;
+    if (gam == NULL || near == NULL) {
+        free(gam);
+        free(near);
+        return -1;
+    }
+    for (k = 0; k < N && status == 0; k++) {
+        const double *qk = q + k * n, *uk = u + k * n;
+        double *out = u_out + k * n;
+        int32_t i, j, l, na = 0;
+        for (l = 0; l < n; l++) out[l] = uk[l];
+        for (i = 0; i < m; i++) {
+            double g = w[i], v = 0.0;
+            for (l = 0; l < n; l++) {
+                g += W[l * m + i] * qk[l];
+                v += W[l * m + i] * uk[l];
+            }
+            gam[i] = v;
+            if (v < 0.0 && g <= window * fabs(v)) near[na++] = i;
+        }
+        if (na == 0) continue;
+        for (i = 0; i < na; i++) {
+            b[i] = -(1.0 + eps[near[i]]) * gam[near[i]];
+            for (j = 0; j < na; j++) A[i * na + j] = G[near[i] * m + near[j]];
+        }
+        if (so_lu_solve(na, A, b, 1) != 0) status = -1;
+        for (i = 0; i < na && status == 0; i++)
+            for (l = 0; l < n; l++) out[l] += MinvW[l * m + near[i]] * b[i];
+    }
+    free(gam);
+    free(near);
+    return status;
 }

@@ -4,6 +4,7 @@
 #include <string.h>
 
 #include "sensors.h"
+#include "syncobs.h"
 
 static uint64_t splitmix64(uint64_t *x)
 {
@@ -82,4 +83,23 @@ void so_delay_line_push(so_delay_line *line, double *chi, int64_t k)
     for (i = 0; i < line->m; i++) line->history[line->pos * line->m + i] = chi[i];
     for (i = 0; i < line->m; i++)
         chi[i] = k >= line->delay ? line->history[((line->pos + 1) % len) * line->m + i] : 0.0;
+}
+
+/* A first-order filter y_k = b0 x_k + b1 x_{k-1} - a1 y_{k-1} along the N rows of each of the r columns of
+ * x (row-major), from rest (x_{-1} = y_{-1} = 0), in the transposed direct form (as scipy's lfilter):
+ * y_k = b0 x_k + z, z = b1 x_k - a1 y_k. The DAQ's high-pass is (1, -1, -a), its inverse (1, -a, -1),
+ * a = exp(-2 pi f_c h). */
+SO_API void so_first_order_filter(int64_t N, int32_t r, double b0, double b1, double a1, const double *x,
+                                  double *y)
+{
+    int32_t j;
+    int64_t k;
+    for (j = 0; j < r; j++) {
+        double z = 0.0;
+        for (k = 0; k < N; k++) {
+            const double xk = x[k * r + j], yk = b0 * xk + z;
+            y[k * r + j] = yk;
+            z = b1 * xk - a1 * yk;
+        }
+    }
 }

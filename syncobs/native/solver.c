@@ -11,9 +11,9 @@
 #include "core.h"
 
 /* Sweeps P_a <- proj[lo_a, hi_a](P_a - alpha y_a / G_aa) over the nact active unknowns idx (rows and
- * columns of G, row length ldg) until ||dP|| <= tol ||P|| over a sweep. With alpha = 1 and an active
- * block of G that is diagonal the first sweep is exact and the only one. Returns the sweeps done,
- * max_iter + 1 when not converged. */
+ * columns of G, row length ldg), from P as given, until ||dP|| <= tol ||P|| over a sweep. With
+ * alpha = 1 and an active block of G that is diagonal the first sweep from P = 0 is exact: it is taken
+ * in closed form (P is then overwritten). Returns the sweeps done, max_iter + 1 when not converged. */
 int32_t so_pgs(const double *G, int32_t ldg, const int32_t *idx, int32_t nact, const double *y0,
                const double *lo, const double *hi, double *P, double tol, double alpha, int32_t max_iter)
 {
@@ -21,6 +21,13 @@ int32_t so_pgs(const double *G, int32_t ldg, const int32_t *idx, int32_t nact, c
     for (a = 0; a < nact && !coupled; a++)
         for (b = 0; b < nact; b++)
             if (b != a && G[idx[a] * ldg + idx[b]] != 0.0) { coupled = 1; break; }
+    if (!coupled && alpha == 1.0) {  /* the sweep from P = 0 in closed form: P_a = proj(-y0_a / G_aa) */
+        for (a = 0; a < nact; a++) {
+            const double next = -y0[a] / G[idx[a] * ldg + idx[a]];
+            P[a] = next < lo[a] ? lo[a] : next > hi[a] ? hi[a] : next;
+        }
+        return 1;
+    }
     for (it = 0; it < max_iter; it++) {
         double d2 = 0.0, p2 = 0.0;
         for (a = 0; a < nact; a++) {
@@ -35,7 +42,7 @@ int32_t so_pgs(const double *G, int32_t ldg, const int32_t *idx, int32_t nact, c
             p2 += next * next;
             P[a] = next;
         }
-        if ((!coupled && alpha == 1.0) || d2 <= tol * tol * p2) return it + 1;
+        if (d2 <= tol * tol * p2) return it + 1;
     }
     return max_iter + 1;
 }

@@ -184,48 +184,61 @@ void so_advance(const so_integrator *integ, double *state, const double *F, cons
     for (k = 0; k < nsamples; k++) sample(integ, &run, F, chi);
 }
 
-/* Sample k of the outputs is the state at t_k: q, u (N x n); g_pre and jumped held after the edge
- * at t_k, the impact count and the contacts closed at t_k (N x m). F[k] and chi[k] are held over
- * [t_k, t_k+1]; at the last sample no step is taken (its edge is counted, no jump made). */
-int so_run_record(const so_integrator *integ, double *state, const double *F, const double *chi, int64_t N,
-                  double *q_out, double *u_out, double *g_pre_out, double *jumped_out, double *impacts_out,
-                  double *closed_out)
+/* Sample k of the outputs is the state at t_k: q, u (N x n), g(q) (N x m); g_pre (NaN before the
+ * first collision) and jumped held after the edge at t_k, the impact count and the contacts closed at
+ * t_k (N x m). F[k] and chi[k] are held over [t_k, t_k+1]; at the last sample no step is taken (its
+ * edge is counted, no jump made). */
+static void record_sample(const so_integrator *integ, const so_run *run, int64_t k, double *q_out, double *u_out,
+                          double *g_out)
 {
     const so_dims *d = &integ->d;
-    const int32_t n = d->n, r = d->r, m = d->m;
+    int32_t i;
+    for (i = 0; i < d->n; i++) {
+        q_out[k * d->n + i] = run->s.q[i];
+        u_out[k * d->n + i] = run->s.u[i];
+    }
+    for (i = 0; i < d->m; i++) g_out[k * d->m + i] = so_gap(&integ->fine, d, integ->c, i, run->s.q);
+}
+
+static void record_contacts(const so_run *run, int32_t m, int64_t k, int32_t edge_at_end, const double *closed,
+                            double *g_pre_out, int8_t *jumped_out, int64_t *impacts_out, int8_t *closed_out)
+{
+    int32_t i;
+    for (i = 0; i < m; i++) {
+        const int64_t impacts = (int64_t)run->s.impacts[i] + (edge_at_end && closed[i] > 0.5
+                                                             && run->s.chi_prev[i] < 0.5);
+        closed_out[k * m + i] = (int8_t)(closed[i] > 0.5);
+        impacts_out[k * m + i] = impacts;
+        g_pre_out[k * m + i] = run->s.impacts[i] > 0.0 ? run->s.g_pre[i] : NAN;
+        jumped_out[k * m + i] = (int8_t)(run->s.jumped[i] > 0.5);
+    }
+}
+
+int so_run_record(const so_integrator *integ, double *state, const double *F, const double *chi, int64_t N,
+                  double *q_out, double *u_out, double *g_out, double *g_pre_out, int8_t *jumped_out,
+                  int64_t *impacts_out, int8_t *closed_out)
+{
+    const so_dims *d = &integ->d;
+    const int32_t r = d->r, m = d->m;
     void *work = malloc((size_t)so_work_bytes(d));
     so_run run;
     int64_t k;
-    int32_t i, s;
+    int32_t s;
     if (work == NULL) return -1;
     run_bind(&run, integ, state, work);
     for (k = 0; k < N; k++) {
         const double *Fk = F + k * r, *chik = chi + k * m;
         int coarse_done;
-        for (i = 0; i < n; i++) {
-            q_out[k * n + i] = run.s.q[i];
-            u_out[k * n + i] = run.s.u[i];
-        }
+        record_sample(integ, &run, k, q_out, u_out, g_out);
         if (k == N - 1) {
-            active_set(integ, &integ->fine, &run.s, chik, closed_out + k * m);
-            for (i = 0; i < m; i++) {
-                const int edge = closed_out[k * m + i] > 0.5 && run.s.chi_prev[i] < 0.5;
-                g_pre_out[k * m + i] = run.s.g_pre[i];
-                jumped_out[k * m + i] = run.s.jumped[i];
-                impacts_out[k * m + i] = run.s.impacts[i] + (edge ? 1.0 : 0.0);
-            }
+            active_set(integ, &integ->fine, &run.s, chik, run.w.closed);
+            record_contacts(&run, m, k, 1, run.w.closed, g_pre_out, jumped_out, impacts_out, closed_out);
             break;
         }
         coarse_done = integ->has_coarse && coarse_sample(integ, &run, Fk, chik);
         for (s = 0; s < (coarse_done ? 1 : integ->substeps); s++) {
             if (!coarse_done) step(integ, &integ->fine, &run.s, Fk, chik, &run.w);
-            if (s == 0)
-                for (i = 0; i < m; i++) {
-                    closed_out[k * m + i] = run.s.chi_prev[i];
-                    g_pre_out[k * m + i] = run.s.g_pre[i];
-                    jumped_out[k * m + i] = run.s.jumped[i];
-                    impacts_out[k * m + i] = run.s.impacts[i];
-                }
+            if (s == 0) record_contacts(&run, m, k, 0, run.s.chi_prev, g_pre_out, jumped_out, impacts_out, closed_out);
         }
     }
     free(work);

@@ -115,8 +115,8 @@ SO_API void so_advance(const so_integrator *integ, double *state, const double *
                        int64_t nsamples, void *work);
 /* A whole record; sample k of the outputs is the state at t_k (see stepper.c). */
 SO_API int so_run_record(const so_integrator *integ, double *state, const double *F, const double *chi,
-                         int64_t N, double *q_out, double *u_out, double *g_pre_out, double *jumped_out,
-                         double *impacts_out, double *closed_out);
+                         int64_t N, double *q_out, double *u_out, double *g_out, double *g_pre_out,
+                         int8_t *jumped_out, int64_t *impacts_out, int8_t *closed_out);
 /* Contacts closed for the step that starts at `state`, into out (m). */
 SO_API void so_active_set(const so_integrator *integ, const double *state, const double *chi, double *out);
 /* Contact distances g = W^T q + w (m) of the positions q (n). */
