@@ -13,6 +13,7 @@ Each effect is optional and seeded:
 
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import dataclass
 
@@ -44,21 +45,6 @@ def inverse_highpass(y: np.ndarray, cutoff: float, h: float) -> np.ndarray:
     """The exact inverse of :func:`highpass` for the same cut-off: ``x_k = x_{k−1} + y_k − a y_{k−1}``."""
     a = _highpass_pole(cutoff, h)
     return native.first_order_filter(y, 1.0, -a, -1.0)
-
-
-def _jitter_edges(chi: np.ndarray, max_shift: int, rng: np.random.Generator) -> np.ndarray:
-    """Delay each rising edge of χ by a random 0 … max_shift samples (the contact is seen later)."""
-    out = chi.copy()
-    for i in range(chi.shape[1]):
-        c = chi[:, i]
-        edges = np.flatnonzero((c[1:] == 1) & (c[:-1] == 0)) + 1
-        shifts = rng.integers(0, max_shift + 1, edges.size)
-        for k, s in zip(edges, shifts):
-            end = k
-            while end < c.size and c[end] == 1:
-                end += 1
-            out[k:min(k + s, end), i] = 0
-    return out
 
 
 @dataclass(frozen=True)
@@ -108,28 +94,27 @@ class SensorModel:
             raise ParameterRangeError(f"force_gain_error = {self.force_gain_error} must be finite and > -1")
 
     def measure(self, real: Trajectory) -> Measurement:
-        """The measurement of a trajectory of the real system (same samples)."""
+        """The measurement of a trajectory of the real system (same samples), by the native core's
+        sensor stage (``so_measure``; the noise from its seeded generator, drawn per sample for F,
+        then q, then u, as the plant FMU draws it)."""
         h = real.h
-        rng = np.random.default_rng(self.seed)
-        chi = (real.g <= self.chi_threshold).astype(np.int8)
-        delay = int(round(self.chi_delay / h))
-        if delay > 0:
-            chi = np.vstack([np.zeros((min(delay, len(real)), chi.shape[1]), dtype=np.int8), chi[:-delay]])
-        jitter = int(round(self.chi_jitter / h))
-        if jitter > 0:
-            chi = _jitter_edges(chi, jitter, rng)
-        F = real.F.copy()
-        if self.force_highpass > 0.0:
-            F = highpass(F, self.force_highpass, h)
-            if self.force_highpass_inverse > 0.0:
-                F = inverse_highpass(F, self.force_highpass_inverse, h)
-        q, u = real.q.copy(), real.u.copy()
-        if self.force_gain_error:
-            F = (1.0 + self.force_gain_error) * F
-        if self.noise_F > 0.0:
-            F = F + rng.normal(0.0, self.noise_F, F.shape)
-        if self.noise_q > 0.0:
-            q = q + rng.normal(0.0, self.noise_q, q.shape)
-        if self.noise_u > 0.0:
-            u = u + rng.normal(0.0, self.noise_u, u.shape)
+        N, n = real.q.shape
+        m, r = real.g.shape[1], real.F.shape[1]
+        dims = native.dims_array(n, r, m, 0)
+        layout = native.Layout(native.LAYOUT_SENSORS, dims)
+        block = layout.new()
+        values = {"chi_threshold": self.chi_threshold, "chi_delay": round(self.chi_delay / h),
+                  "chi_jitter": round(self.chi_jitter / h), "noise_q": self.noise_q, "noise_u": self.noise_u,
+                  "noise_F": self.noise_F, "gain": 1.0 + self.force_gain_error, "seed": self.seed,
+                  "highpass_pole": _highpass_pole(self.force_highpass, h) if self.force_highpass > 0.0 else 0.0,
+                  "inverse_pole": (_highpass_pole(self.force_highpass_inverse, h)
+                                   if self.force_highpass > 0.0 and self.force_highpass_inverse > 0.0 else 0.0)}
+        for name, view in layout.views(block).items():
+            view[:] = values[name]
+        arrays = [np.ascontiguousarray(a, dtype=float) for a in (real.q, real.u, real.g, real.F)]
+        q, u, F = np.empty((N, n)), np.empty((N, n)), np.empty((N, r))
+        chi = np.empty((N, m), dtype=np.int8)
+        native.lib().so_measure(native.pointer(dims, ctypes.c_int32), N, native.pointer(block),
+                                *(native.pointer(a) for a in arrays), native.pointer(q), native.pointer(u),
+                                native.pointer(F), native.pointer(chi, ctypes.c_int8))
         return Measurement(t=real.t.copy(), F=F, chi=chi, q=q, u=u)

@@ -195,7 +195,7 @@ def _fmpy_only_python(tmp_path: Path) -> Path:
     python = venv / "bin" / "python"
     probe = subprocess.run([str(python), "-c", "import fmpy\nfor m in ('syncobs', 'pythonfmu', 'scipy'):\n"
                             "    try:\n        __import__(m); print('has', m)\n    except ImportError:\n"
-                            "        pass"], capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"})
+                            "        pass"], capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"}, cwd=tmp_path)
     assert probe.returncode == 0, probe.stderr
     assert probe.stdout.strip() == "", probe.stdout
     return python
@@ -219,7 +219,7 @@ def test_native_observer_runs_under_fmpy_in_a_venv_with_only_fmpy(native, tmp_pa
     )
     done = subprocess.run([str(python), "-c", code, str(native["SyncObserver"]), str(tmp_path / "inputs.npy"),
                            str(tmp_path / "out.npy")], capture_output=True, text=True, timeout=300,
-                          env={"PATH": "/usr/bin:/bin", "HOME": str(tmp_path)})
+                          env={"PATH": "/usr/bin:/bin", "HOME": str(tmp_path)}, cwd=tmp_path)
     assert done.returncode == 0, done.stderr[-3000:]
     got = np.load(tmp_path / "out.npy")
     offline = SyncObserver(paper, H).run(F, plant.chi, q0=[1e-3, 0.0])

@@ -22,9 +22,9 @@ from .build import BUILD_DIR, NativeBuildError, build_all, fmu_binary_name, host
 
 __all__ = ["lib", "Layout", "dims_array", "NativeBuildError", "solve_box_lcp", "csv_read", "csv_write", "CsvError",
            "first_order_filter", "LAYOUT_MODEL", "LAYOUT_OPTIONS",
-           "LAYOUT_CONSTANTS", "LAYOUT_STATE", "LAYOUT_INFO", "MODE", "JUMP", "fmu_binary", "pointer"]
+           "LAYOUT_CONSTANTS", "LAYOUT_STATE", "LAYOUT_INFO", "LAYOUT_SENSORS", "MODE", "JUMP", "fmu_binary", "pointer"]
 
-LAYOUT_MODEL, LAYOUT_OPTIONS, LAYOUT_CONSTANTS, LAYOUT_STATE, LAYOUT_INFO = range(5)
+LAYOUT_MODEL, LAYOUT_OPTIONS, LAYOUT_CONSTANTS, LAYOUT_STATE, LAYOUT_INFO, LAYOUT_SENSORS = range(6)
 MODE = {"geometric": 0, "switched": 1, "compliant": 2}
 """The integrator modes of syncobs.h."""
 JUMP = {"K": 1, "M": 2, "none": 0}
@@ -67,6 +67,7 @@ _SIGNATURES = {
     "so_project": (ctypes.c_int, [_vp, _d, _i32, ctypes.c_int32]),
     "so_solve_box_lcp": (ctypes.c_int32, [ctypes.c_int32, _d, _d, _d, _d, _d, ctypes.c_double, ctypes.c_double,
                                           ctypes.c_int32]),
+    "so_measure": (ctypes.c_int, [_i32, ctypes.c_int64, _d, _d, _d, _d, _d, _d, _d, _d, ctypes.POINTER(ctypes.c_int8)]),
     "so_first_order_filter": (None, [ctypes.c_int64, ctypes.c_int32, ctypes.c_double, ctypes.c_double,
                                       ctypes.c_double, _d, _d]),
     "so_reset_map": (ctypes.c_int, [ctypes.c_int64, ctypes.c_int32, ctypes.c_int32, _d, _d, _d, _d, _d,

@@ -38,6 +38,7 @@ static const so_field option_fields[] = {SO_OPTION_FIELDS(SO_FIELD_ENTRY)};
 static const so_field constant_fields[] = {SO_CONSTANT_FIELDS(SO_FIELD_ENTRY)};
 static const so_field state_fields[] = {SO_STATE_FIELDS(SO_FIELD_ENTRY)};
 static const so_field info_fields[] = {SO_INFO_FIELDS(SO_FIELD_ENTRY)};
+static const so_field sensor_fields[] = {SO_SENSOR_FIELDS(SO_FIELD_ENTRY)};
 
 static const so_field *fields_of(int32_t layout, int32_t *count)
 {
@@ -48,6 +49,7 @@ static const so_field *fields_of(int32_t layout, int32_t *count)
     case SO_LAYOUT_CONSTANTS: SO_TABLE(constant_fields);
     case SO_LAYOUT_STATE: SO_TABLE(state_fields);
     case SO_LAYOUT_INFO: SO_TABLE(info_fields);
+    case SO_LAYOUT_SENSORS: SO_TABLE(sensor_fields);
     default: *count = 0; return NULL;
     }
 #undef SO_TABLE
@@ -82,6 +84,7 @@ void so_bind_options(so_option_view *v, double *base, const so_dims *d) { int64_
 void so_bind_constants(so_constant_view *v, double *base, const so_dims *d) { int64_t off = 0; SO_CONSTANT_FIELDS(SO_BIND_FIELD) }
 void so_bind_state(so_state_view *v, double *base, const so_dims *d) { int64_t off = 0; SO_STATE_FIELDS(SO_BIND_FIELD) }
 void so_bind_info(so_info_view *v, double *base, const so_dims *d) { int64_t off = 0; SO_INFO_FIELDS(SO_BIND_FIELD) }
+void so_bind_sensors(so_sensor_view *v, double *base, const so_dims *d) { int64_t off = 0; SO_SENSOR_FIELDS(SO_BIND_FIELD) }
 
 int64_t so_state_size(const so_dims *d) { return so_layout_size(SO_LAYOUT_STATE, d); }
 

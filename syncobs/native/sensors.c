@@ -103,3 +103,54 @@ SO_API void so_first_order_filter(int64_t N, int32_t r, double b0, double b1, do
         }
     }
 }
+
+/* Each rising edge of chi (column i of N x m) seen a random 0 ... max_shift samples later, within its contact. */
+static void jitter_edges(int64_t N, int32_t m, int8_t *chi, int64_t max_shift, so_rng *rng)
+{
+    int32_t i;
+    int64_t k;
+    for (i = 0; i < m; i++)
+        for (k = 1; k < N; k++)
+            if (chi[k * m + i] == 1 && chi[(k - 1) * m + i] == 0) {
+                const int64_t shift = (int64_t)(so_rng_uniform(rng) * (double)(max_shift + 1));
+                int64_t end = k, j;
+                while (end < N && chi[end * m + i] == 1) end++;
+                for (j = k; j < k + shift && j < end; j++) chi[j * m + i] = 0;
+                k = end - 1;  /* the next edge comes after this contact */
+            }
+}
+
+int so_measure(const so_dims *d, int64_t N, const double *sensors, const double *q, const double *u, const double *g,
+               const double *F, double *q_out, double *u_out, double *F_out, int8_t *chi_out)
+{
+    const int32_t n = d->n, r = d->r, m = d->m;
+    so_sensor_view s;
+    so_rng rng, jitter;
+    int64_t k, delay;
+    int32_t i;
+    so_bind_sensors(&s, (double *)sensors, d);
+    delay = (int64_t)*s.chi_delay;
+    for (k = 0; k < N; k++)
+        for (i = 0; i < m; i++)
+            chi_out[k * m + i] = (int8_t)(k >= delay && g[(k - delay) * m + i] <= *s.chi_threshold);
+    so_rng_seed(&rng, (uint64_t)(int64_t)*s.seed);
+    so_rng_seed(&jitter, (uint64_t)(int64_t)*s.seed ^ 0x6A09E667F3BCC908ULL);
+    if (*s.chi_jitter > 0.0) jitter_edges(N, m, chi_out, (int64_t)*s.chi_jitter, &jitter);
+    if (*s.highpass_pole > 0.0) {
+        so_first_order_filter(N, r, 1.0, -1.0, -*s.highpass_pole, F, F_out);
+        if (*s.inverse_pole > 0.0) so_first_order_filter(N, r, 1.0, -*s.inverse_pole, -1.0, F_out, F_out);
+    } else {
+        for (k = 0; k < N * r; k++) F_out[k] = F[k];
+    }
+    for (k = 0; k < N; k++) {
+        for (i = 0; i < r; i++) {
+            F_out[k * r + i] *= *s.gain;
+            if (*s.noise_F > 0.0) F_out[k * r + i] += *s.noise_F * so_rng_normal(&rng);
+        }
+        for (i = 0; i < n; i++)
+            q_out[k * n + i] = q[k * n + i] + (*s.noise_q > 0.0 ? *s.noise_q * so_rng_normal(&rng) : 0.0);
+        for (i = 0; i < n; i++)
+            u_out[k * n + i] = u[k * n + i] + (*s.noise_u > 0.0 ? *s.noise_u * so_rng_normal(&rng) : 0.0);
+    }
+    return 0;
+}

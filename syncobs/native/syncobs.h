@@ -65,8 +65,17 @@ typedef enum {
 #define SO_INFO_FIELDS(X) \
     X(kernel_step, SO_ONE) X(jump_metric, SO_ONE) X(coarse, SO_ONE) X(substeps, SO_ONE)
 
+/* The measurement chain of DESIGN §4 (sensors.c): chi from g <= chi_threshold, delayed by whole
+ * samples and each detected collision by a random 0 ... chi_jitter samples more; F through the DAQ's
+ * first-order high-pass (pole a = exp(-2 pi f_c h), 0: none) and its inversion (0: none), a gain,
+ * noise; white noise on q and u. One seeded generator: per sample the noise of F, then q, then u
+ * (the plant FMU's order); the jitter from a stream of its own. */
+#define SO_SENSOR_FIELDS(X) \
+    X(chi_threshold, SO_ONE) X(chi_delay, SO_ONE) X(chi_jitter, SO_ONE) X(noise_q, SO_ONE) X(noise_u, SO_ONE) \
+    X(noise_F, SO_ONE) X(highpass_pole, SO_ONE) X(inverse_pole, SO_ONE) X(gain, SO_ONE) X(seed, SO_ONE)
+
 typedef enum { SO_LAYOUT_MODEL, SO_LAYOUT_OPTIONS, SO_LAYOUT_CONSTANTS, SO_LAYOUT_STATE, SO_LAYOUT_INFO,
-               SO_LAYOUT_COUNT } so_layout;
+               SO_LAYOUT_SENSORS, SO_LAYOUT_COUNT } so_layout;
 
 #define SO_DECLARE_POINTER(name, size) double *name;
 typedef struct { SO_MODEL_FIELDS(SO_DECLARE_POINTER) } so_model_view;
@@ -74,6 +83,7 @@ typedef struct { SO_OPTION_FIELDS(SO_DECLARE_POINTER) } so_option_view;
 typedef struct { SO_CONSTANT_FIELDS(SO_DECLARE_POINTER) } so_constant_view;
 typedef struct { SO_STATE_FIELDS(SO_DECLARE_POINTER) } so_state_view;
 typedef struct { SO_INFO_FIELDS(SO_DECLARE_POINTER) } so_info_view;
+typedef struct { SO_SENSOR_FIELDS(SO_DECLARE_POINTER) } so_sensor_view;
 
 enum { SO_MODE_GEOMETRIC = 0, SO_MODE_SWITCHED = 1, SO_MODE_COMPLIANT = 2 };
 enum { SO_JUMP_NONE = 0, SO_JUMP_K = 1, SO_JUMP_M = 2 };
@@ -96,6 +106,7 @@ void so_bind_options(so_option_view *v, double *base, const so_dims *d);
 void so_bind_constants(so_constant_view *v, double *base, const so_dims *d);
 void so_bind_state(so_state_view *v, double *base, const so_dims *d);
 void so_bind_info(so_info_view *v, double *base, const so_dims *d);
+void so_bind_sensors(so_sensor_view *v, double *base, const so_dims *d);
 
 /* ---- the integrator -------------------------------------------------------------- */
 
@@ -127,6 +138,14 @@ SO_API int so_project(const so_integrator *integ, double *q, const int32_t *cont
 /* Projected Gauss-Seidel for a box LCP (see solver.c); the sweeps done, max_iter + 1 if not converged. */
 SO_API int32_t so_solve_box_lcp(int32_t c, const double *G, const double *y0, const double *lo, const double *hi,
                                 double *P, double tol, double alpha, int32_t max_iter);
+
+/* ---- the measurement chain (sensors.c) ---------------------------------------------------- */
+
+/* The measurement of a record of the real system (N samples: q, u (N x n), g (N x m), F (N x r)) with the
+ * sensor block `sensors` (SO_SENSOR_FIELDS): q_out, u_out, F_out and chi_out (0/1). 0, or -1 (memory). */
+SO_API int so_measure(const so_dims *d, int64_t N, const double *sensors, const double *q, const double *u,
+                      const double *g, const double *F, double *q_out, double *u_out, double *F_out, int8_t *chi_out);
+SO_API void so_first_order_filter(int64_t N, int32_t r, double b0, double b1, double a1, const double *x, double *y);
 
 /* ---- error measures (DESIGN §6) ------------------------------------------------------- */
 
