@@ -461,3 +461,25 @@ def test_host_survives_errors_and_teardown(fmus, tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "survived" in out.stdout
+
+
+def test_building_after_running_a_pythonfmu_fmu_still_packs_the_wrapper_binaries(fmus, tmp_path, kind):
+    # a pythonfmu FMU run first puts its own copy of pythonfmu (without binaries) first on sys.path
+    if kind != "pythonfmu":
+        pytest.skip("a pythonfmu matter")
+    code = (
+        "import sys, zipfile; sys.path.insert(0, %r)\n"
+        "from fmu_driver import Driver\n"
+        "d = Driver(%r, 'first'); d.initialize(); d.close()\n"
+        "import pythonfmu\n"
+        "assert 'resources' in pythonfmu.__file__, pythonfmu.__file__  # the FMU's copy was imported\n"
+        "from pathlib import Path\n"
+        "from syncobs.fmi.build import build_fmus\n"
+        "fmu, = build_fmus(Path(%r), Path(%r), only=('SyncObserver',))\n"
+        "names = zipfile.ZipFile(fmu).namelist()\n"
+        "assert 'binaries/linux64/SyncObserver.so' in names, names\n"
+        "d = Driver(fmu, 'second'); d.initialize(); d.step(0.0, 5e-5); d.close()\n"
+        "print('ok')\n"
+    ) % (str(ROOT / "tests"), str(fmus["ImpactPlant"]), str(ROOT / "fmu_src"), str(tmp_path))
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert done.returncode == 0 and "ok" in done.stdout, done.stderr[-3000:]
