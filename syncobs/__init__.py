@@ -14,7 +14,9 @@ from .exceptions import (
     MeasurementFileError,
     ModelError,
     NonFiniteError,
+    OutputError,
     ParameterRangeError,
+    RunFileError,
     ScenarioError,
     ShapeError,
     SymmetryError,
@@ -66,6 +68,8 @@ __all__ = [
     "MeasurementFileError",
     "ScenarioError",
     "CosimError",
+    "OutputError",
+    "RunFileError",
     "JumpFallbackWarning",
     "__version__",
 ]

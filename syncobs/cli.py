@@ -13,9 +13,12 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
 from collections.abc import Sequence
+
+from .interrupts import signum_of
 
 __all__ = ["main"]
 
@@ -30,6 +33,9 @@ def _twin(args: argparse.Namespace) -> int:
     from .model import load_system, paper_2dof
     from .twin import TwinExperiment
 
+    if args.csv:
+        from .outputs import check_output
+        check_output(args.csv, inputs=[args.model] if args.model else [], force=args.force, what="--csv")
     model = load_system(args.model) if args.model else paper_2dof(g0=args.g0)
     exp = TwinExperiment(model=model, duration=args.duration, rate=args.rate, seed=args.seed,
                          jumps=tuple(args.jump))
@@ -81,13 +87,13 @@ def _run(args: argparse.Namespace) -> int:
     if args.native or args.pythonfmu:
         scenario = scenario.with_native(args.native)
     say = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
-    result = run_scenario(scenario, log=say, progress=None if args.quiet else _Progress())
+    result = run_scenario(scenario, log=say, progress=None if args.quiet else _Progress(), force=args.force)
     per_step = result.wall_time / max(result.steps, 1) * 1e6
     print(f"{scenario.name}: {result.ended} after {result.steps} of {result.planned_steps} steps "
           f"({result.wall_time:.1f} s, {per_step:.1f} µs/step, logging {result.log_time:.1f} s) → {result.output}")
     if not result.ok:
         print(f"syncobs: {result.ended}: {result.reason}", file=sys.stderr)
-        return 130 if result.ended == "interrupted" else 1
+        return 128 + result.signal if result.ended == "interrupted" else 1
     if scenario.compare and not args.quiet:
         from .mcaplog import read_run
         from .report import comparison_table
@@ -115,7 +121,7 @@ def _export_ssp(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from .report import make_report
 
-    out = make_report(args.run, args.out, args.window)
+    out = make_report(args.run, args.out, args.window, log=lambda line: print(line, file=sys.stderr))
     print(f"report written to {out}/ (report.html, report.md, metrics.json, PNG figures)")
     return 0
 
@@ -131,7 +137,7 @@ def _sweep(args: argparse.Namespace) -> int:
     import dataclasses
     from pathlib import Path
 
-    from .sweep import load_sweep, run_sweep, summarize_results
+    from .sweep import failures_path, load_sweep, read_failures, read_results, run_sweep, summarize_results
 
     sweep = load_sweep(args.sweep)
     if args.samples is not None:
@@ -141,10 +147,18 @@ def _sweep(args: argparse.Namespace) -> int:
     if args.fmu:
         sweep = dataclasses.replace(sweep, fmu=True)
     out = Path(args.out) if args.out else Path("runs") / f"sweep_{sweep.name}"
-    rows = run_sweep(sweep, out / "results.csv", workers=args.workers, scheduler=args.scheduler,
-                     resume=args.resume, progress=_Progress())
-    summarize_results(sweep, rows, out)
-    print(f"{sweep.name}: {len(rows)} samples → {out}/results.csv, summary.json, sweep_report.md and plots")
+    results = out / "results.csv"
+    try:
+        rows = run_sweep(sweep, results, workers=args.workers, scheduler=args.scheduler,
+                         resume=args.resume, force=args.force, progress=_Progress())
+    except KeyboardInterrupt:
+        print(f"\n{sweep.name}: stopped; {len(read_results(results))} rows kept in {results} "
+              "(run again with --resume to finish)", file=sys.stderr)
+        raise
+    failed = read_failures(failures_path(results))
+    summarize_results(sweep, rows, out, failed)
+    failed_note = f", {len(failed)} failed (see {failures_path(results).name})" if failed else ""
+    print(f"{sweep.name}: {len(rows)} samples{failed_note} → {results}, summary.json, sweep_report.md and plots")
     return 0
 
 
@@ -160,6 +174,7 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--jump", action="append", choices=["K", "M", "none"],
                    help="observer variants (repeatable; default K and none)")
     t.add_argument("--csv", help="also write the measurement to this CSV file (DESIGN §8)")
+    t.add_argument("--force", action="store_true", help="replace an existing --csv file")
     t.add_argument("--quiet", action="store_true", help="print only the table")
     t.set_defaults(func=_twin)
     r = sub.add_parser("run", help="co-simulate a scenario (TOML) of FMUs and log it to MCAP")
@@ -170,6 +185,7 @@ def _parser() -> argparse.ArgumentParser:
     kind.add_argument("--native", action="store_true",
                       help="our FMUs in their native kind (C, no Python inside) for every instance")
     kind.add_argument("--pythonfmu", action="store_true", help="our FMUs in their pythonfmu kind for every instance")
+    r.add_argument("--force", action="store_true", help="replace existing outputs (the log, the twin's measurement)")
     r.add_argument("--quiet", action="store_true", help="no progress bar, only the result line")
     r.set_defaults(func=_run)
     i = sub.add_parser("info", help="what a run log (MCAP) holds: instances, variables, samples, how it ended")
@@ -193,7 +209,9 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--samples", type=int, help="override the number of samples")
     sw.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     sw.add_argument("--scheduler", help="address of a dask.distributed scheduler to run on instead")
-    sw.add_argument("--resume", action="store_true", help="continue an interrupted sweep in the same folder")
+    again = sw.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true", help="continue an interrupted sweep in the same folder")
+    again.add_argument("--force", action="store_true", help="start over, removing the results of an earlier run")
     sw.add_argument("--fmu", action="store_true", help="run each sample through the FMU co-simulation")
     sw.add_argument("--out", help="output folder (default: runs/sweep_<name>)")
     sw.set_defaults(func=_sweep)
@@ -210,9 +228,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, OSError) as exc:
         print(f"syncobs: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("syncobs: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        signum = signum_of(exc)
+        print(f"syncobs: interrupted ({signal.Signals(signum).name})", file=sys.stderr)
+        return 128 + signum
 
 
 def console() -> None:

@@ -15,6 +15,8 @@ __all__ = [
     "MeasurementFileError",
     "ScenarioError",
     "CosimError",
+    "OutputError",
+    "RunFileError",
     "JumpFallbackWarning",
 ]
 
@@ -53,6 +55,14 @@ class MeasurementFileError(ValueError):
 
 class ScenarioError(ValueError):
     """A scenario file that cannot be run; the message names the file, the key and the fault."""
+
+
+class OutputError(ValueError):
+    """An output that would destroy data (an input of the run, an existing file) or leave its folder."""
+
+
+class RunFileError(ValueError):
+    """A file that is not a readable syncobs run log (not MCAP, or nothing of ours in it)."""
 
 
 class CosimError(RuntimeError):

@@ -27,6 +27,7 @@ import numpy as np
 from .exceptions import (
     DefinitenessError,
     DependentConstraintsError,
+    ModelError,
     NonFiniteError,
     ParameterRangeError,
     ShapeError,
@@ -234,7 +235,8 @@ class VibroImpactSystem:
         ``W_T``, ``mu`` and ``lambda_N`` may be omitted together (no friction).
         """
         if not isinstance(table, dict):
-            raise TypeError(f"{source}: the system table must be a TOML table, got {type(table).__name__}")
+            raise ShapeError(f"{source}: must be a table of the system's arrays (M = [[…], …], …), "
+                             f"got {type(table).__name__} {table!r}")
         required = ("M", "C", "K", "B", "W", "w", "restitution")
         missing = [key for key in required if key not in table]
         if missing:
@@ -243,12 +245,13 @@ class VibroImpactSystem:
         unknown = sorted(set(table) - known)
         if unknown:
             raise ShapeError(f"{source}: unknown key(s) {', '.join(unknown)}; known keys: {', '.join(sorted(known))}")
-        n = np.array(table["M"], dtype=float).shape[0]
-        kwargs = {key: table[key] for key in required}
-        kwargs["W_T"] = table.get("W_T", np.zeros((n, 0)))
-        p = np.array(kwargs["W_T"], dtype=float).reshape(n, -1).shape[1] if np.size(kwargs["W_T"]) else 0
-        kwargs["mu"] = table.get("mu", np.zeros(p))
-        kwargs["lambda_N"] = table.get("lambda_N", np.zeros(p))
+        arrays = {key: _table_array(table[key], key, source) for key in cls._ARRAY_FIELDS if key in table}
+        n = arrays["M"].shape[0]
+        kwargs = {key: arrays[key] for key in required}
+        kwargs["W_T"] = arrays.get("W_T", np.zeros((n, 0)))
+        p = kwargs["W_T"].reshape(n, -1).shape[1] if kwargs["W_T"].size else 0
+        kwargs["mu"] = arrays.get("mu", np.zeros(p))
+        kwargs["lambda_N"] = arrays.get("lambda_N", np.zeros(p))
         try:
             return cls(name=str(table.get("name", "system")), **kwargs)
         except ValueError as exc:
@@ -262,6 +265,23 @@ class VibroImpactSystem:
         return "\n".join(lines) + "\n"
 
 
+_TABLE_NDIM = {"M": 2, "C": 2, "K": 2, "B": 2, "W": 2, "W_T": 2, "w": 1, "restitution": 1, "mu": 1, "lambda_N": 1}
+
+
+def _table_array(value: Any, key: str, source: str) -> np.ndarray:
+    """One array of a ``[system]`` table: numbers nested as the field needs (a list of rows for a
+    matrix, a list for a vector)."""
+    ndim = _TABLE_NDIM[key]
+    form = "a list of rows of numbers, e.g. [[1.0, 0.0], [0.0, 1.0]]" if ndim == 2 else "a list of numbers"
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ShapeError(f"{source}: {key} must be {form}, got {value!r}") from None
+    if arr.ndim != ndim or (key == "M" and arr.shape[0] == 0):
+        raise ShapeError(f"{source}: {key} must be {form}, got {value!r}")
+    return arr
+
+
 def _toml_value(value: Any) -> str:
     if isinstance(value, str):
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
@@ -273,10 +293,12 @@ def _toml_value(value: Any) -> str:
 def load_system(path: str | Path, key: str = "system") -> VibroImpactSystem:
     """Read a system from the ``[key]`` table of a TOML file."""
     path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"{path}: no such model file")
     with path.open("rb") as fh:
         try:
             doc = tomllib.load(fh)
-        except tomllib.TOMLDecodeError as exc:
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise ShapeError(f"{path}: not valid TOML: {exc}") from None
     if key not in doc:
         raise ShapeError(f"{path}: no [{key}] table")

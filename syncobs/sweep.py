@@ -24,14 +24,22 @@ order or the number of workers.
 Each sample runs the twin experiment (offline engine, or the FMU co-simulation
 with ``fmu = true``) and records, for every observer variant and the open-loop
 simulation, the paper measure and the peaking-free measure. Rows stream to a
-CSV file as samples finish; ``resume`` skips the samples already there.
+CSV file as samples finish (a sample whose draw the experiment refuses goes to
+``<results>_failures.csv`` beside it, with its values and the reason); ``resume``
+skips the samples already there, after checking that the sweep is the same one
+(``<results>_fingerprint.json``: the sweep's definition, seed and samples, and the
+code version) and dropping a last row that a kill cut short. Ctrl-C or SIGTERM stops
+the workers at once and keeps every finished row.
 """
 
 from __future__ import annotations
 
 import csv
 import difflib
+import json
 import math
+import os
+import signal
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,10 +47,13 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .exceptions import ScenarioError
+from .exceptions import OutputError, ScenarioError
+from .interrupts import signals_interrupt
+from .outputs import check_name, is_ours, save_figure, write_text
 
 __all__ = ["Sweep", "load_sweep", "parse_sweep", "sample_values", "run_sample", "run_sweep", "read_results",
-           "summarize_results", "SWEEP_PARAMETERS", "SweepError"]
+           "read_failures", "failures_path", "fingerprint_path", "summarize_results", "fingerprint",
+           "SWEEP_PARAMETERS", "SweepError"]
 
 
 class SweepError(ScenarioError):
@@ -144,8 +155,15 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> Sweep:
         if kind == "normal" and values[1] < 0:
             raise _err(path, key, f"normal needs a standard deviation ≥ 0, got {values[1]!r}")
         checked[name] = {kind: [float(v) for v in values]}
-    return Sweep(name=str(doc.get("name", path.stem if path else "sweep")), samples=samples, seed=seed, base=base,
-                 parameters=checked, fmu=bool(doc.get("fmu", False)), path=path)
+    fmu = doc.get("fmu", False)
+    if not isinstance(fmu, bool):
+        raise _err(path, "fmu", f"must be true or false, got {fmu!r}")
+    name = doc.get("name", path.stem if path else "sweep")
+    try:
+        check_name(name, "name")
+    except OutputError as exc:
+        raise _err(path, "name", str(exc)) from None
+    return Sweep(name=name, samples=samples, seed=seed, base=base, parameters=checked, fmu=fmu, path=path)
 
 
 def load_sweep(path: str | Path) -> Sweep:
@@ -201,9 +219,13 @@ def _experiment(sweep: dict[str, Any], i: int, values: dict[str, float]):
 
 
 def run_sample(sweep: dict[str, Any], i: int) -> dict[str, Any]:
-    """Run sample ``i``: a row with the sample's parameters and every estimate's measures."""
+    """Run sample ``i``: a row with the sample's parameters and every estimate's measures; for a draw the
+    experiment refuses (a negative factor from a normal distribution, …) a row with ``error`` instead."""
     values = sample_values(sweep, i)
-    exp = _experiment(sweep, i, values)
+    try:
+        exp = _experiment(sweep, i, values)
+    except ValueError as exc:
+        return {"sample": i, **values, "error": f"{type(exc).__name__}: {exc}"}
     row: dict[str, Any] = {"sample": i, **values}
     if sweep.get("fmu"):
         summaries = _run_sample_fmu(exp)
@@ -238,7 +260,7 @@ def _run_sample_fmu(exp) -> dict:
             instances[name] = {"fmu": "SyncObserver", "parameters": {"jump": jump}}
             connections += [f"replay.F -> {name}.F", f"replay.chi -> {name}.chi"]
             estimates.append(name)
-        doc = {"name": "sweep_sample", "step": exp.h, "stop": exp.duration, "output": str(Path(tmp) / "run.mcap"),
+        doc = {"name": "sweep_sample", "native": True, "step": exp.h, "stop": exp.duration, "output": str(Path(tmp) / "run.mcap"),
                "instances": instances, "connections": connections,
                "compare": {"measurement": "replay", "estimates": estimates + ["simulation"]}}
         result = run_scenario(parse_scenario(doc))
@@ -252,19 +274,78 @@ def _worker(payload: tuple[dict[str, Any], int]) -> dict[str, Any]:
     return run_sample(*payload)
 
 
-def read_results(path: str | Path) -> list[dict[str, Any]]:
-    """The rows of a results CSV (numbers as floats, ``sample`` as int), sorted by sample."""
+def _worker_start() -> None:
+    """Workers leave Ctrl-C to the parent, which stops them."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def fingerprint(sweep: Sweep) -> dict[str, Any]:
+    """What decides a sweep's results: its definition (samples, seed, base, parameters, fmu) and the code."""
+    from . import __version__
+    from .native.build import source_hash
+    return {**sweep.as_dict(), "code": f"syncobs {__version__}, core {source_hash()[:16]}"}
+
+
+def _changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    return [f"{key}: {json.dumps(old.get(key))} → {json.dumps(new.get(key))}"
+            for key in sorted(set(old) | set(new)) if old.get(key) != new.get(key)]
+
+
+def read_results(path: str | Path, *, repair: bool = False) -> list[dict[str, Any]]:
+    """The rows of a results CSV (numbers as floats, ``sample`` as int), sorted by sample.
+
+    A last row cut short (a sweep killed while writing it) is left out; with ``repair`` it is also
+    removed from the file, so that the sample runs again and appended rows start on a line of their own.
+    """
     path = Path(path)
     if not path.is_file():
         return []
-    with path.open(newline="") as fh:
-        rows = [{k: (int(v) if k == "sample" else float(v)) for k, v in row.items()} for row in csv.DictReader(fh)]
+    text = path.read_text(encoding="utf-8")
+    lines = text.splitlines(keepends=True)
+    if not lines:
+        return []
+    header = next(csv.reader([lines[0]]))
+    rows, good = [], len(lines[0])
+    for line in lines[1:]:
+        fields = next(csv.reader([line]), [])
+        try:
+            if not line.endswith("\n") or len(fields) != len(header):
+                raise ValueError
+            row = {k: (int(v) if k == "sample" else float(v)) for k, v in zip(header, fields)}
+        except ValueError:
+            break  # a row cut short: it and anything after it are dropped
+        rows.append(row)
+        good += len(line)
+    if repair and good < len(text):
+        with path.open("r+", encoding="utf-8") as fh:
+            fh.truncate(len(text[:good].encode("utf-8")))
     return sorted(rows, key=lambda r: r["sample"])
+
+
+def failures_path(results: str | Path) -> Path:
+    """Where the failed samples of the results CSV ``results`` go: ``<stem>_failures.csv`` beside it."""
+    results = Path(results)
+    return results.with_name(f"{results.stem}_failures.csv")
+
+
+def fingerprint_path(results: str | Path) -> Path:
+    """Where the fingerprint of the results CSV ``results`` goes: ``<stem>_fingerprint.json`` beside it."""
+    results = Path(results)
+    return results.with_name(f"{results.stem}_fingerprint.json")
+
+
+def read_failures(path: str | Path) -> list[dict[str, Any]]:
+    """The samples whose draws the experiment refused (:func:`failures_path`): sample, values and error."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    with path.open(newline="", encoding="utf-8") as fh:
+        return [dict(row, sample=int(row["sample"])) for row in csv.DictReader(fh) if row.get("error")]
 
 
 @dataclass
 class _Sink:
-    """Appends rows to the CSV as they come, header first."""
+    """Appends rows to a CSV as they come, header first, each row whole (flushed to disk)."""
 
     path: Path
     columns: list[str] | None = None
@@ -274,16 +355,19 @@ class _Sink:
         new = not self.path.exists() or self.path.stat().st_size == 0
         if self.columns is None:
             self.columns = list(row)
-        with self.path.open("a", newline="") as fh:
+        with self.path.open("a", newline="", encoding="utf-8") as fh:
             w = csv.DictWriter(fh, fieldnames=self.columns)
             if new:
                 w.writeheader()
             w.writerow({k: repr(float(v)) if isinstance(v, float) else v for k, v in row.items()})
+            fh.flush()
+            os.fsync(fh.fileno())
         self.done.add(int(row["sample"]))
 
 
 def run_sweep(sweep: Sweep, results: str | Path, *, workers: int | None = None, scheduler: str | None = None,
-              resume: bool = False, progress: Callable[[int, int], None] | None = None) -> list[dict[str, Any]]:
+              resume: bool = False, force: bool = False,
+              progress: Callable[[int, int], None] | None = None) -> list[dict[str, Any]]:
     """Run every sample not yet in ``results`` (a CSV), streaming rows as they finish.
 
     Parameters
@@ -294,60 +378,103 @@ def run_sweep(sweep: Sweep, results: str | Path, *, workers: int | None = None, 
         Address of a dask.distributed scheduler (e.g. ``tcp://host:8786``), or a
         ``distributed.Client`` / ``LocalCluster`` object.
     resume : bool
-        Keep the rows already in ``results`` and run only the missing samples;
-        without it an existing file is an error.
+        Keep the rows already in ``results`` (and the failures beside it) and run only the missing
+        samples, if the sweep's fingerprint is the one they were made with; without it (or ``force``)
+        an existing file is an error.
+    force : bool
+        Start over: remove the results of an earlier run of a sweep first.
 
     Returns
     -------
     list of dict
-        All rows, sorted by sample.
-    """
-    import os
+        All rows, sorted by sample (the failed samples are in :func:`failures_path`).
 
+    Raises
+    ------
+    SweepError
+        Results of another sweep, or results without ``resume``.
+    KeyboardInterrupt
+        Ctrl-C or SIGTERM: the workers are stopped, every finished row is kept.
+    """
     results = Path(results)
+    if resume and force:
+        raise SweepError("resume and force exclude each other: keep the rows, or start over")
     results.parent.mkdir(parents=True, exist_ok=True)
-    existing = read_results(results)
-    if existing and not resume:
-        raise SweepError(f"{results}: exists with {len(existing)} samples; pass resume to continue or remove it")
+    sides = (results, failures_path(results), fingerprint_path(results))
+    for path in sides:
+        if path.is_dir():
+            raise SweepError(f"{path} is a folder")
+        if path.exists() and path.stat().st_size and not is_ours(path):
+            raise SweepError(f"{path}: not a file of a syncobs sweep; refusing to touch it")
+    if force:
+        for path in sides:
+            path.unlink(missing_ok=True)
+    existing = read_results(results, repair=resume)
+    failed = read_failures(failures_path(results))
+    if (existing or failed) and not resume:
+        raise SweepError(f"{results}: exists with {len(existing)} samples and {len(failed)} failed; pass resume "
+                         "(--resume) to run the missing ones, or force (--force) to start over")
+    stamp, stamp_path = fingerprint(sweep), fingerprint_path(results)
+    if resume and (existing or failed):
+        if not stamp_path.is_file():
+            raise SweepError(f"{results}: no {stamp_path.name} beside it: not results of this sweep to resume")
+        changed = _changes(json.loads(stamp_path.read_text(encoding="utf-8")), stamp)
+        if changed:
+            raise SweepError(f"{results}: made by another sweep; resuming would mix experiments. What changed: "
+                             + "; ".join(changed))
+    write_text(stamp_path, json.dumps(stamp, indent=1) + "\n")
     sink = _Sink(results, columns=list(existing[0]) if existing else None, done={r["sample"] for r in existing})
-    todo = [i for i in range(sweep.samples) if i not in sink.done]
+    failures = _Sink(failures_path(results), done={r["sample"] for r in failed})
+    todo = [i for i in range(sweep.samples) if i not in sink.done and i not in failures.done]
     plain = sweep.as_dict()
     total = sweep.samples
-    if progress:
-        progress(len(sink.done), total)
-    if scheduler is not None:
-        from distributed import Client, as_completed
 
-        client = scheduler if hasattr(scheduler, "submit") else Client(scheduler)
-        futures = [client.submit(run_sample, plain, i, pure=False) for i in todo]
-        for fut in as_completed(futures):
-            sink.write(fut.result())
-            if progress:
-                progress(len(sink.done), total)
-    elif (workers or os.cpu_count() or 1) == 1:
-        for i in todo:
-            sink.write(run_sample(plain, i))
-            if progress:
-                progress(len(sink.done), total)
-    else:
-        from concurrent.futures import ProcessPoolExecutor, as_completed as done_first
-        with ProcessPoolExecutor(max_workers=workers or os.cpu_count()) as pool:
-            futures = [pool.submit(_worker, (plain, i)) for i in todo]
-            try:
-                for fut in done_first(futures):
-                    sink.write(fut.result())
-                    if progress:
-                        progress(len(sink.done), total)
-            except BaseException:
-                for fut in futures:
-                    fut.cancel()
-                raise
+    def take(row: dict[str, Any]) -> None:
+        (failures if "error" in row else sink).write(row)
+        if progress:
+            progress(len(sink.done) + len(failures.done), total)
+
+    if progress:
+        progress(len(sink.done) + len(failures.done), total)
+    with signals_interrupt():
+        if scheduler is not None:
+            _run_dask(scheduler, plain, todo, take)
+        elif (workers or os.cpu_count() or 1) == 1:
+            for i in todo:
+                take(run_sample(plain, i))
+        else:
+            _run_pool(workers or os.cpu_count() or 1, plain, todo, take)
     return read_results(results)
 
 
-def summarize_results(sweep: Sweep, rows: list[dict[str, Any]], out: str | Path) -> Path:
+def _run_pool(workers: int, plain: dict[str, Any], todo: list[int], take) -> None:
+    """A local process pool fed lazily (a few samples ahead, not all at once); any exception or signal
+    here terminates the workers at once (leaving the ``with``), so that nothing runs on."""
+    import multiprocessing
+
+    with multiprocessing.get_context("spawn").Pool(workers, initializer=_worker_start) as pool:
+        for row in pool.imap_unordered(_worker, ((plain, i) for i in todo)):
+            take(row)
+
+
+def _run_dask(scheduler, plain: dict[str, Any], todo: list[int], take) -> None:
+    from distributed import Client, as_completed
+
+    client = scheduler if hasattr(scheduler, "submit") else Client(scheduler)
+    futures = [client.submit(run_sample, plain, i, pure=False) for i in todo]
+    try:
+        for fut in as_completed(futures):
+            take(fut.result())
+    except BaseException:
+        client.cancel(futures)
+        raise
+
+
+def summarize_results(sweep: Sweep, rows: list[dict[str, Any]], out: str | Path,
+                      failures: list[dict[str, Any]] | None = None) -> Path:
     """Summary statistics (summary.json), plots of error against each varied parameter with
-    quantile bands (PNG), and sweep_report.md into ``out``."""
+    quantile bands (PNG), and sweep_report.md into ``out``; ``failures`` (:func:`read_failures`) are
+    counted and listed."""
     import json
 
     import matplotlib
@@ -357,10 +484,15 @@ def summarize_results(sweep: Sweep, rows: list[dict[str, Any]], out: str | Path)
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    failures = failures or []
     if not rows:
-        raise SweepError(f"{sweep.name}: no results to summarize")
+        why = f": all {len(failures)} samples failed, e.g. sample {failures[0]['sample']}: {failures[0]['error']}" \
+            if failures else ""
+        raise SweepError(f"{sweep.name}: no results to summarize{why}")
     estimates = sorted({k.rsplit(".", 1)[0] for k in rows[0] if k.endswith(".e_q")})
-    summary: dict[str, Any] = {"sweep": sweep.name, "samples": len(rows), "seed": sweep.seed, "estimates": {}}
+    summary: dict[str, Any] = {"sweep": sweep.name, "samples": len(rows), "failed": len(failures),
+                               "failed_samples": sorted(f["sample"] for f in failures), "seed": sweep.seed,
+                               "estimates": {}}
     for est in estimates:
         summary["estimates"][est] = {}
         for measure in ("e_q", "e_u", "e_pf"):
@@ -368,7 +500,7 @@ def summarize_results(sweep: Sweep, rows: list[dict[str, Any]], out: str | Path)
             summary["estimates"][est][measure] = {"mean": float(v.mean()), "median": float(np.median(v)),
                                                   "p10": float(np.quantile(v, 0.1)),
                                                   "p90": float(np.quantile(v, 0.9))}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     figures = []
     colors = ["tab:red", "tab:orange", "tab:purple", "tab:green", "tab:brown"]
     for param in sweep.parameters:
@@ -400,7 +532,7 @@ def summarize_results(sweep: Sweep, rows: list[dict[str, Any]], out: str | Path)
         fig.suptitle(f"{sweep.name}: error against {param} (median, 10–90 % band, {len(rows)} samples)")
         fig.tight_layout()
         path = out / f"{param.replace('.', '_')}.png"
-        fig.savefig(path, dpi=110)
+        save_figure(fig, path)
         plt.close(fig)
         figures.append(path)
     lines = [f"# Sweep {sweep.name}", "", f"{len(rows)} samples, seed {sweep.seed}; varied: "
@@ -410,6 +542,11 @@ def summarize_results(sweep: Sweep, rows: list[dict[str, Any]], out: str | Path)
     for est, m in summary["estimates"].items():
         lines.append(f"| {est} | {m['e_q']['median']:.2f} | {m['e_q']['p10']:.2f}–{m['e_q']['p90']:.2f} | "
                      f"{m['e_u']['median']:.2f} | {m['e_pf']['median']:.2f} |")
+    if failures:
+        lines += ["", f"{len(failures)} samples failed (their draws were refused; not in the statistics):", ""]
+        lines += [f"- sample {f['sample']}: {f['error']}" for f in sorted(failures, key=lambda f: f["sample"])[:20]]
+        if len(failures) > 20:
+            lines.append(f"- … and {len(failures) - 20} more")
     lines += [""] + [f"![{p.stem}]({p.name})" for p in figures]
-    (out / "sweep_report.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    write_text(out / "sweep_report.md", "\n".join(lines) + "\n")
     return out

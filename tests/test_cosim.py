@@ -98,7 +98,7 @@ def test_interrupted_run_leaves_a_readable_log(workdir):
     assert result.ended == "interrupted" and result.steps == k_stop
     run = read_run(workdir / "interrupted.mcap")
     assert run.metadata["ended"] == "interrupted"
-    assert "KeyboardInterrupt" in run.metadata["reason"]
+    assert run.metadata["reason"] == "interrupted by SIGINT"
     assert int(run.metadata["steps"]) == k_stop
     for inst in scenario.instances:
         assert run[inst]["t"].size == k_stop  # samples t_0 … t_{k-1}: every completed step

@@ -463,6 +463,27 @@ def test_host_survives_errors_and_teardown(fmus, tmp_path):
     assert "survived" in out.stdout
 
 
+@pytest.mark.parametrize("name", ["SyncObserver", "ImpactPlant"])
+def test_a_hundred_failing_calls_of_each_kind_then_good_calls(fmus, kind, name):
+    # in a child process (tests/bad_calls.py): NaN and inf inputs, a step of the wrong size or at the wrong
+    # time, a fixed parameter after initialization, an output set, an unknown value reference, malformed
+    # state bytes — a hundred times each — then a good step; exit code 0 means no crash
+    out = subprocess.run([sys.executable, str(ROOT / "tests" / "bad_calls.py"), str(fmus[name])],
+                         capture_output=True, text=True, timeout=600, cwd=ROOT / "tests")
+    assert out.returncode == 0, out.stderr[-3000:]
+    lines = dict(line.rsplit(": ", 1) for line in out.stdout.splitlines() if not line.startswith("after"))
+    failing = {k: v for k, v in lines.items() if v.startswith("status")}
+    assert len(failing) == 11
+    # the native FMU: fmi2Error; pythonfmu's wrapper turns every exception into fmi2Fatal (README)
+    expected = "status 3" if kind == "native" else "status 4"
+    for call, result in failing.items():
+        assert result.startswith(expected), (call, result)
+    after = [line for line in out.stdout.splitlines() if line.startswith("after: q[1] = ")]
+    assert after and float(after[0].rsplit("= ", 1)[1]) != 0.0
+    assert all(lines[f"logged: {m}"] == "True" for m in ("F[1] = nan is not finite", "M[1,1] is a fixed parameter",
+                                                         "q[1] is an output and cannot be set"))
+
+
 def test_building_after_running_a_pythonfmu_fmu_still_packs_the_wrapper_binaries(fmus, tmp_path, kind):
     # a pythonfmu FMU run first puts its own copy of pythonfmu (without binaries) first on sys.path
     if kind != "pythonfmu":

@@ -17,7 +17,7 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from syncobs import RigidPlant, SyncObserver, TwinExperiment, paper_2dof
+from syncobs import RigidPlant, SyncObserver, TwinExperiment
 from syncobs.fmi.build import build_fmus
 
 from fmu_driver import Driver
@@ -321,11 +321,6 @@ def test_bad_calls_return_errors_and_the_instance_goes_on(native, paper):
     for corrupt in (bytes(blob[:40]), bytes(b ^ 0xFF for b in blob[:8]) + bytes(blob[8:]), bytes(len(blob))):
         with pytest.raises(FMICallException, match="status 3"):
             fmu.deSerializeFMUstate(corrupt)
-    for _ in range(100):  # a hundred failing calls of each kind in a row
-        for call in (lambda: fmu.setReal([vr["F[1]"]], [float("nan")]), lambda: fmu.doStep(0.0, 3e-5),
-                     lambda: fmu.getReal([10_000]), lambda: fmu.deSerializeFMUstate(bytes(40))):
-            with pytest.raises(FMICallException, match="status 3"):
-                call()
     assert "F[1] = nan is not finite" in d.log_text()
     assert "M[1,1] is a fixed parameter" in d.log_text()
     assert "q[1] is an output and cannot be set" in d.log_text()

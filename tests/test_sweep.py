@@ -64,7 +64,7 @@ def test_resume_runs_only_the_missing_samples(tmp_path, monkeypatch):
     assert [r["sample"] for r in read_results(path)] == [0, 1]  # what was done is kept
     calls.clear()
     monkeypatch.setattr(sweep_mod, "run_sample", lambda plain, i: calls.append(i) or real(plain, i))
-    with pytest.raises(SweepError, match="exists with 2 samples; pass resume"):
+    with pytest.raises(SweepError, match=r"exists with 2 samples and 0 failed; pass resume"):
         run_sweep(sw, path, workers=1)
     rows = run_sweep(sw, path, workers=1, resume=True)
     assert calls == [2, 3]

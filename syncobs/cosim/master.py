@@ -19,6 +19,8 @@ import ctypes
 import difflib
 import json
 import platform
+import shutil
+import signal
 import time
 import zipfile
 from dataclasses import dataclass, field
@@ -31,13 +33,16 @@ from fmpy.fmi2 import FMU2Slave
 
 from .. import __version__
 from ..exceptions import CosimError, ScenarioError
+from ..interrupts import Interrupted, StopRequest, deferred_signals, signals_interrupt, signum_of
 from ..mcaplog import RunWriter
+from ..outputs import check_output
+from ..measurement import as_csv
 from . import fmilog, loop
 from .fmus import resolve_fmu, resolve_model
-from ..measurement import as_csv
 from .scenario import MEASUREMENT_REF, Scenario
 
-__all__ = ["run_scenario", "RunResult", "prepare_measurement"]
+__all__ = ["run_scenario", "RunResult", "prepare_measurement", "check_scenario_outputs", "scenario_inputs",
+           "Interrupted"]
 
 
 @dataclass
@@ -59,6 +64,8 @@ class RunResult:
     """The part of :attr:`log_time` spent within :attr:`loop_time`."""
     close_time: float = 0.0
     """Seconds to finish the log after the last step (the view topics, the summary)."""
+    signal: int = 0
+    """The signal that interrupted the run (0: none)."""
 
     @property
     def ok(self) -> bool:
@@ -124,19 +131,41 @@ def prepare_measurement(scenario: Scenario, log: Callable[[str], None]) -> Path 
 
 
 def _data_span(path: Path) -> tuple[float, float]:
-    """First and last time of a measurement file (a CSV's first and last lines, or an MCAP's blocks)."""
+    """First and last time of a measurement file (a CSV's column t in its first and last data lines, an
+    MCAP's blocks); ScenarioError, naming the file, when they cannot be read. The replay checks the
+    whole file when it starts."""
     if path.suffix.lower() == ".mcap":
         from ..measurement import read_measurement
-        t = read_measurement(path).t
+        try:
+            t = read_measurement(path).t
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
         return float(t[0]), float(t[-1])
     with path.open("rb") as fh:
-        fh.readline()
-        first = fh.readline()
+        header = fh.readline().decode("utf-8", "replace")
+        names = [c.strip().strip('"') for c in header.strip().split(",")]
+        if "t" not in names:
+            raise ScenarioError(f"{path}, line 1: no column 't' (a measurement CSV of DESIGN §8 starts t,F,chi,…)")
+        col = names.index("t")
+        first = b""
+        while not first:
+            line = fh.readline()
+            if not line:
+                raise ScenarioError(f"{path}: no data lines after the header")
+            if line.strip() and not line.lstrip().startswith(b"#"):
+                first = line
         fh.seek(0, 2)
         size = fh.tell()
-        fh.seek(max(0, size - 4096))
-        last = fh.read().splitlines()[-1]
-    return float(first.split(b",")[0]), float(last.split(b",")[0])
+        fh.seek(max(0, size - 65536))
+        tail = [ln for ln in fh.read().splitlines() if ln.strip() and not ln.lstrip().startswith(b"#")]
+    span = []
+    for where, line in (("first", first), ("last", tail[-1])):
+        try:
+            span.append(float(line.split(b",")[col]))
+        except (IndexError, ValueError):
+            raise ScenarioError(f"{path}: the time (column {col + 1}) of its {where} data line is not a number: "
+                                f"{line.strip()[:80].decode('utf-8', 'replace')!r}") from None
+    return span[0], span[1]
 
 
 class _Setup:
@@ -144,11 +173,26 @@ class _Setup:
 
     def __init__(self, scenario: Scenario, log: Callable[[str], None]) -> None:
         self.scenario = scenario
-        path = scenario.path
         model = resolve_model(scenario.model)
         self.measurement = prepare_measurement(scenario, log)
         self.units: dict[str, _Unit] = {}
-        extracted: dict[Path, str] = {}
+        self.extracted: dict[Path, str] = {}
+        try:
+            self._find_fmus(scenario, model, log)
+            self._check(scenario)
+        except BaseException:
+            self.cleanup()
+            raise
+
+    def cleanup(self) -> None:
+        """Remove the FMUs' unpacked folders."""
+        for folder in self.extracted.values():
+            shutil.rmtree(folder, ignore_errors=True)
+        self.extracted = {}
+
+    def _find_fmus(self, scenario: Scenario, model, log) -> None:
+        path = scenario.path
+        extracted = self.extracted
         for inst in scenario.instances.values():
             fmu_path = resolve_fmu(inst.fmu, model, log, native=scenario.is_native(inst.name))
             if fmu_path not in extracted:
@@ -160,7 +204,9 @@ class _Setup:
             unit.variables = {v.name: v for v in md.modelVariables}
             self.units[inst.name] = unit
 
-        # parameters
+    def _check(self, scenario: Scenario) -> None:
+        """Parameters cast and resolved, connections expanded and checked, the stepping order."""
+        path = scenario.path
         self.parameters: dict[str, list[tuple[Any, Any]]] = {}
         for inst in scenario.instances.values():
             unit = self.units[inst.name]
@@ -291,9 +337,39 @@ def _versions() -> str:
             f"python {platform.python_version()}")
 
 
+def scenario_inputs(scenario: Scenario) -> list[Path]:
+    """The files a run reads: the scenario, the model, the measurement, the FMUs, any file parameter."""
+    items = [scenario.path] if scenario.path is not None else []
+    if scenario.model != "paper_2dof":
+        items.append(Path(scenario.model))
+    if scenario.measurement is not None and not scenario.measurement.generate:
+        items.append(scenario.measurement.file)
+    for inst in scenario.instances.values():
+        if inst.fmu.endswith(".fmu"):
+            items.append(Path(inst.fmu))
+        value = inst.parameters.get("file")
+        if isinstance(value, str) and value and value != MEASUREMENT_REF:
+            items.append(Path(value))
+    return items
+
+
+def check_scenario_outputs(scenario: Scenario, force: bool = False) -> None:
+    """Refuse a run that would destroy data: its log or the twin's measurement file an input of the run, or
+    an existing file without ``force`` (or the scenario's ``overwrite = true`` for a file of ours)."""
+    inputs = scenario_inputs(scenario)
+    twin = scenario.measurement.file if scenario.measurement is not None and scenario.measurement.generate else None
+    check_output(scenario.output, inputs=inputs + ([twin] if twin else []), force=force,
+                 overwrite=scenario.overwrite, what="the run's log")
+    if twin is not None:
+        check_output(twin, inputs=inputs, force=force, overwrite=scenario.overwrite,
+                     what="the twin experiment's measurement file")
+
+
 def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None,
-                 progress: Callable[[int, int], None] | None = None, progress_every: int = 2000) -> RunResult:
-    """Run a scenario to its MCAP file.
+                 progress: Callable[[int, int], None] | None = None, progress_every: int = 2000,
+                 force: bool = False) -> RunResult:
+    """Run a scenario to its MCAP file, in stages: check the outputs → prepare the measurement → find or
+    build the FMUs → instantiate → step → finish the log.
 
     Parameters
     ----------
@@ -302,71 +378,109 @@ def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None
         Receives stage messages.
     progress : callable, optional
         ``progress(k, n)`` every ``progress_every`` steps; may raise (e.g. KeyboardInterrupt) to stop the run.
+    force : bool
+        Replace existing outputs (the log, the twin's measurement file).
 
     Returns
     -------
     RunResult
-        ``ended`` is "completed", "interrupted" or "error"; the MCAP holds every step done.
+        ``ended`` is "completed", "interrupted" (Ctrl-C, SIGTERM, SIGHUP: :attr:`RunResult.signal`) or
+        "error"; the MCAP holds every step done.
 
     Raises
     ------
-    ScenarioError
-        Before any step, for a scenario that cannot run.
+    ScenarioError, OutputError
+        Before any step, for a scenario that cannot run or would destroy data.
     """
     say = log or (lambda line: None)
-    setup = _Setup(scenario, say)
-    units = setup.units
-    h, t0, n_steps, B = scenario.step, scenario.start, scenario.n_steps, scenario.block_steps
-    writer = RunWriter(scenario.output, h, t0, scenario.view_rate)
-    ended, reason, k_done = "error", "", 0
-    started = time.perf_counter()
-    try:
-        if scenario.text:
-            writer.attach("scenario.toml", scenario.text.encode(), "application/toml")
-        for unit in units.values():
-            with zipfile.ZipFile(unit.path) as zf:
-                writer.attach(f"{unit.name}/modelDescription.xml", zf.read("modelDescription.xml"),
-                              "application/xml")
-        _instantiate(setup, t0)
-        plan = _Plan(setup, writer, B)
-        say(f"running {scenario.name}: {n_steps} steps of {h:g} s, {len(units)} FMUs → {scenario.output}")
-        k_done = plan.loop(n_steps, h, t0, progress, progress_every)
-        ended = "completed"
-    except KeyboardInterrupt:
-        ended, reason = "interrupted", "interrupted by the user (KeyboardInterrupt)"
-        k_done = plan.k_done if "plan" in locals() else 0
-    except CosimError as exc:
-        ended, reason = "error", str(exc)
-        k_done = plan.k_done if "plan" in locals() else 0
-    finally:
-        if "plan" in locals():
-            plan.flush()
-        wall = time.perf_counter() - started
-        for unit in units.values():
-            if unit.fmu is not None:
-                try:
-                    unit.fmu.terminate()
-                except Exception:  # noqa: BLE001 - an FMU that failed may refuse to terminate
-                    pass
-                try:
-                    unit.fmu.freeInstance()
-                except Exception:  # noqa: BLE001
-                    pass
-        if "plan" in locals():
-            plan.release()
-        closing = time.perf_counter()
-        writer.close({
-            "scenario": scenario.name, "ended": ended, "reason": reason, "steps": k_done, "planned_steps": n_steps,
-            "step": repr(h), "start_time": repr(t0), "stop_time": repr(scenario.stop),
-            "end_time": repr(t0 + k_done * h), "versions": _versions(),
+    check_scenario_outputs(scenario, force)
+    with signals_interrupt():
+        setup = _Setup(scenario, say)
+        try:
+            return _Run(setup, say).go(progress, progress_every)
+        finally:
+            setup.cleanup()
+
+
+class _Run:
+    """One run of a set-up scenario: the log, the instances, the loop; each stage cleans up after itself."""
+
+    def __init__(self, setup: _Setup, say: Callable[[str], None]) -> None:
+        self.setup, self.say = setup, say
+        self.plan: _Plan | None = None
+        self.ended, self.reason, self.signum = "error", "", 0
+
+    def go(self, progress, progress_every: int) -> RunResult:
+        """The run, with signals acted on between blocks of steps (the log gets whole blocks only)."""
+        sc = self.setup.scenario
+        writer = RunWriter(sc.output, sc.step, sc.start, sc.view_rate)
+        started = time.perf_counter()
+        with deferred_signals() as stop:
+            return self._go(writer, started, stop, progress, progress_every)
+
+    def _go(self, writer: RunWriter, started: float, stop: StopRequest, progress, progress_every: int) -> RunResult:
+        sc = self.setup.scenario
+        h, t0, n_steps = sc.step, sc.start, sc.n_steps
+        try:
+            writer.write_start(self._metadata("running", 0))
+            if sc.text:
+                writer.attach("scenario.toml", sc.text.encode(), "application/toml")
+            else:
+                writer.attach("scenario.json", json.dumps(sc.doc, default=str).encode(), "application/json")
+            for unit in self.setup.units.values():
+                with zipfile.ZipFile(unit.path) as zf:
+                    writer.attach(f"{unit.name}/modelDescription.xml", zf.read("modelDescription.xml"),
+                                  "application/xml")
+            _instantiate(self.setup, t0)
+            stop.check()
+            self.plan = _Plan(self.setup, writer, sc.block_steps)
+            self.say(f"running {sc.name}: {n_steps} steps of {h:g} s, {len(self.setup.units)} FMUs → {sc.output}")
+            self.plan.loop(n_steps, h, t0, progress, progress_every, stop.check)
+            self.ended = "completed"
+        except KeyboardInterrupt as exc:
+            self.signum = signum_of(exc)
+            self.ended = "interrupted"
+            self.reason = f"interrupted by {signal.Signals(self.signum).name}"
+        except CosimError as exc:
+            self.reason = str(exc)
+        finally:
+            k_done = self.plan.k_done if self.plan is not None else 0
+            if self.plan is not None:
+                self.plan.flush()
+            wall = time.perf_counter() - started
+            self._free()
+            closing = time.perf_counter()
+            writer.close(dict(self._metadata(self.ended, k_done), wall_time=f"{wall:.3f}"))
+        plan = self.plan
+        timings = (plan.step_time, plan.loop_time, plan.loop_log_time) if plan is not None else (0.0, 0.0, 0.0)
+        return RunResult(sc.output, self.ended, k_done, n_steps, wall, writer.seconds, self.reason, *timings,
+                         time.perf_counter() - closing, self.signum)
+
+    def _metadata(self, ended: str, k_done: int) -> dict[str, str]:
+        sc, units = self.setup.scenario, self.setup.units
+        return {
+            "scenario": sc.name, "ended": ended, "reason": self.reason, "steps": k_done, "planned_steps": sc.n_steps,
+            "step": repr(sc.step), "start_time": repr(sc.start), "stop_time": repr(sc.stop),
+            "end_time": repr(sc.start + k_done * sc.step), "versions": _versions(),
             "fmus": json.dumps({u.name: u.md.guid for u in units.values()}),
             "instances": json.dumps({u.name: u.md.modelName for u in units.values()}),
-            "connections": json.dumps([str(c) for c in scenario.connections]),
-            "compare": json.dumps(scenario.compare), "wall_time": f"{wall:.3f}",
-        })
-    close_time = time.perf_counter() - closing
-    timings = (plan.step_time, plan.loop_time, plan.loop_log_time) if "plan" in locals() else (0.0, 0.0, 0.0)
-    return RunResult(scenario.output, ended, k_done, n_steps, wall, writer.seconds, reason, *timings, close_time)
+            "connections": json.dumps([str(c) for c in sc.connections]),
+            "compare": json.dumps(sc.compare),
+        }
+
+    def _free(self) -> None:
+        """Terminate and free every instance (an FMU that failed may refuse), then our library handles."""
+        for unit in self.setup.units.values():
+            if unit.fmu is None:
+                continue
+            for call in (unit.fmu.terminate, unit.fmu.freeInstance):
+                try:
+                    call()
+                except Exception:  # noqa: BLE001 - fmpy raises plain Exception / FMICallException
+                    pass
+            unit.fmu = None
+        if self.plan is not None:
+            self.plan.release()
 
 
 def _instantiate(setup: _Setup, t0: float) -> None:
@@ -505,13 +619,15 @@ class _Plan:
         self.ibuf = np.zeros(max(n_ibuf, 1), dtype=np.int32)
         self.moves = np.array([m[1:] for m in moves], dtype=np.int64).reshape(-1, 2)
 
-    def loop(self, n_steps: int, h: float, t0: float, progress, progress_every: int) -> int:
-        """Step the co-simulation in the compiled loop, flushing full blocks and reporting progress between calls."""
+    def loop(self, n_steps: int, h: float, t0: float, progress, progress_every: int,
+             check: Callable[[], None] = lambda: None) -> int:
+        """Step the co-simulation in the compiled loop, flushing full blocks and reporting progress between
+        calls; ``check`` (which may raise to stop the run) is called there too."""
         state = self.loop_state
         every = max(int(progress_every), 1)
         begun, logged = time.perf_counter(), self.writer.seconds
         try:
-            self._run(state, n_steps, h, t0, progress, every)
+            self._run(state, n_steps, h, t0, progress, every, check)
         finally:
             self.loop_time = time.perf_counter() - begun
             self.loop_log_time = self.writer.seconds - logged
@@ -519,7 +635,7 @@ class _Plan:
             progress(self.k_done, n_steps)
         return self.k_done
 
-    def _run(self, state, n_steps, h, t0, progress, every) -> None:
+    def _run(self, state, n_steps, h, t0, progress, every, check) -> None:
         while True:
             started = time.perf_counter()
             status = loop.run_steps(self.plan, self.block, self.ibuf, self.moves, state, n_steps, t0, h, every,
@@ -535,6 +651,7 @@ class _Plan:
                 self.flush()
             if status == 1:
                 break
+            check()
             if progress is not None and self.k_done % every == 0:
                 progress(self.k_done, n_steps)
 

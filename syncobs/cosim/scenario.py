@@ -9,6 +9,7 @@ and the output, validated on load with messages naming the file, the key and the
     start = 0.0
     stop = 130.0
     output = "runs/paper_twin.mcap"
+    overwrite = true             # replace the outputs of an earlier run (files syncobs wrote; others need --force)
     connections = ["replay.F -> observer.F", "replay.chi -> observer.chi"]
 
     [measurement]                # optional
@@ -43,7 +44,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..exceptions import ScenarioError
+from ..exceptions import OutputError, ScenarioError
+from ..outputs import check_name
 
 __all__ = ["Scenario", "Instance", "Connection", "Measurement", "load_scenario", "ScenarioError",
            "MEASUREMENT_REF", "BUILT_FMUS"]
@@ -54,7 +56,7 @@ MEASUREMENT_REF = "@measurement"
 BUILT_FMUS = ("SyncObserver", "ImpactPlant", "MeasurementReplay")
 
 _TOP_KEYS = {"name", "description", "model", "step", "start", "stop", "output", "connections", "measurement",
-             "instances", "compare", "block_steps", "view_rate", "native"}
+             "instances", "compare", "block_steps", "view_rate", "native", "overwrite"}
 _CONNECTION = re.compile(r"^\s*([A-Za-z_][\w]*)\.(\S+)\s*->\s*([A-Za-z_][\w]*)\.(\S+)\s*$")
 
 
@@ -114,8 +116,13 @@ class Scenario:
     block_steps: int = 1000
     view_rate: float = 1000.0
     text: str = ""
+    """The scenario file as written (empty for a scenario made from a dict)."""
+    doc: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+    """The parsed table the scenario was made from."""
     native: bool = False
     """Our FMUs in their native kind (C, no Python inside) unless an instance says otherwise."""
+    overwrite: bool = False
+    """Replace the outputs of an earlier run of this scenario (files syncobs wrote; others need --force)."""
 
     @property
     def n_steps(self) -> int:
@@ -186,7 +193,11 @@ def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = ""
         close = difflib.get_close_matches(unknown[0], _TOP_KEYS, n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise _err(path, unknown[0], f"unknown key{hint}; known keys: {', '.join(sorted(_TOP_KEYS))}")
-    name = str(doc.get("name", path.stem if path is not None else "scenario"))
+    name = doc.get("name", path.stem if path is not None else "scenario")
+    try:
+        check_name(name, "name")
+    except OutputError as exc:
+        raise _err(path, "name", str(exc)) from None
     step = _number(path, doc, "step")
     start = _number(path, doc, "start", 0.0)
     stop = _number(path, doc, "stop")
@@ -273,14 +284,15 @@ def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = ""
     view_rate = _number(path, doc, "view_rate", 1000.0)
     if view_rate <= 0:
         raise _err(path, "view_rate", f"must be > 0, got {view_rate}")
-    native = doc.get("native", False)
-    if not isinstance(native, bool):
-        raise _err(path, "native", f"must be true or false, got {native!r}")
+    native, overwrite = doc.get("native", False), doc.get("overwrite", False)
+    for key, value in (("native", native), ("overwrite", overwrite)):
+        if not isinstance(value, bool):
+            raise _err(path, key, f"must be true or false, got {value!r}")
     return Scenario(
         path=path, name=name, description=str(doc.get("description", "")), model=model, step=step, start=start,
         stop=stop, output=Path(str(doc.get("output", f"runs/{name}.mcap"))), instances=instances,
         connections=connections, measurement=measurement, compare=compare, block_steps=block_steps,
-        view_rate=view_rate, text=text, native=native,
+        view_rate=view_rate, text=text, doc=doc, native=native, overwrite=overwrite,
     )
 
 

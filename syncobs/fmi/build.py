@@ -156,7 +156,8 @@ def _build_native(out: Path, name: str, system: VibroImpactSystem, data_csv: Pat
     return path
 
 
-def build_fmus(fmu_src: Path, out: Path, model: VibroImpactSystem | None = None, data: Path | None = None,
+def build_fmus(fmu_src: str | Path, out: str | Path, model: VibroImpactSystem | None = None,
+               data: str | Path | None = None,
                only: tuple[str, ...] | None = None, log=None, native: bool = False) -> list[Path]:
     """Build the FMUs into ``out``.
 
@@ -183,6 +184,8 @@ def build_fmus(fmu_src: Path, out: Path, model: VibroImpactSystem | None = None,
         The FMU files.
     """
     say = log or (lambda line: None)
+    fmu_src, out = Path(fmu_src), Path(out)
+    data = Path(data) if data is not None else None
     model = model or paper_2dof()
     names = only or tuple(FMU_SCRIPTS)
     unknown = sorted(set(names) - set(FMU_SCRIPTS))

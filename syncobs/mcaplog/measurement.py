@@ -36,9 +36,11 @@ def write_measurement_mcap(meas: Measurement, path: str | Path, block_steps: int
         writer.add_instance(MEASUREMENT_INSTANCE, names)
         for start in range(0, len(meas), block_steps):
             writer.write_block(MEASUREMENT_INSTANCE, start, data[start:start + block_steps])
-    finally:
-        writer.close({"scenario": "measurement", "ended": "completed", "steps": len(meas) - 1,
-                      "step": repr(meas.h), "start_time": repr(float(meas.t[0]))})
+    except BaseException:
+        writer.abort()  # a measurement is whole or absent: no half record under the file's name
+        raise
+    writer.close({"scenario": "measurement", "ended": "completed", "steps": len(meas) - 1,
+                  "step": repr(meas.h), "start_time": repr(float(meas.t[0]))})
 
 
 def read_measurement_mcap(path: str | Path, n: int | None = None) -> Measurement:

@@ -1,4 +1,10 @@
-"""Read a syncobs run log back into numpy arrays, per instance and variable."""
+"""Read a syncobs run log back into numpy arrays, per instance and variable.
+
+A finished log is read by its summary's chunk index. A log that was never finished (the
+process killed, the disk full) has no summary: its records are then read one after the
+other up to the first incomplete one, so that every complete chunk is recovered. A log
+still named ``<file>.part`` (written by a run that did not end) is found from ``<file>``.
+"""
 
 from __future__ import annotations
 
@@ -15,8 +21,10 @@ import numpy as np
 import zstandard
 from mcap.reader import make_reader
 
+from ..exceptions import RunFileError
+from ..outputs import partial_path
 from .schema import decode_block
-from .writer import METADATA_NAME
+from .writer import METADATA_NAME, START_METADATA_NAME
 
 __all__ = ["Run", "read_run", "describe"]
 
@@ -43,6 +51,10 @@ class Run:
     data: dict[str, dict[str, np.ndarray]]
     attachments: dict[str, bytes] = field(default_factory=dict)
     channels: dict[str, int] = field(default_factory=dict)
+    finished: bool = True
+    """False for a log without its summary (the run was killed): what is here is every complete chunk."""
+    chunks: int = 0
+    """Chunks read."""
 
     @property
     def instances(self) -> list[str]:
@@ -63,35 +75,62 @@ class Run:
         return np.column_stack(cols)
 
 
+def _locate(path: Path) -> Path:
+    if not path.exists() and partial_path(path).exists():
+        return partial_path(path)
+    if not path.is_file():
+        raise RunFileError(f"{path}: no such run log")
+    with path.open("rb") as fh:
+        if fh.read(len(_MAGIC)) != _MAGIC:
+            raise RunFileError(f"{path}: not an MCAP file (a syncobs run log starts with the MCAP magic)")
+    return path
+
+
 def read_run(path: str | Path, instances: list[str] | None = None) -> Run:
-    """Load a run: every block topic (or those of ``instances``) into arrays, plus metadata and attachments."""
-    path = Path(path)
+    """Load a run: every block topic (or those of ``instances``) into arrays, plus metadata and attachments.
+
+    Raises
+    ------
+    RunFileError
+        Not a file, not MCAP.
+    """
+    path = _locate(Path(path))
     blocks: dict[str, list[tuple[int, np.ndarray, dict[str, np.ndarray]]]] = {}
     with path.open("rb") as fh:
         reader = make_reader(fh)
-        summary = reader.get_summary()
+        try:
+            summary = reader.get_summary()
+        except Exception:  # noqa: BLE001 - a file without its footer (never closed): recovered below
+            summary = None
+        if summary is None or not summary.chunk_indexes:
+            recovered = _recover(path, instances)
+            for data in recovered.payloads:
+                name, first, _, t, signals = decode_block(data)
+                blocks.setdefault(name, []).append((first, t, signals))
+            run = Run(path=path, metadata=recovered.metadata, data=_columns(blocks),
+                      attachments=recovered.attachments, channels=recovered.counts, finished=False,
+                      chunks=recovered.chunks)
+            if recovered.metadata.get("ended") and summary is not None:
+                run.finished = True
+            return run
         channels = {}
-        if summary is not None and summary.statistics is not None:
+        if summary.statistics is not None:
             channels = {summary.channels[cid].topic: count
                         for cid, count in summary.statistics.channel_message_counts.items()}
-        topics = None
-        if instances is not None:
-            topics = [f"/{name}/block" for name in instances]
-        elif summary is not None:
-            topics = [ch.topic for ch in summary.channels.values() if ch.topic.endswith("/block")]
-        if summary is not None and summary.chunk_indexes:
-            ids = {cid for cid, ch in summary.channels.items() if topics is None or ch.topic in topics}
-            payloads = _chunked_messages(fh, summary.chunk_indexes, ids)
-        else:  # a file without a summary (never closed): mcap's own linear reader
-            payloads = (message.data for _, _, message in reader.iter_messages(topics=topics))
-        for data in payloads:
+        topics = [f"/{name}/block" for name in instances] if instances is not None else \
+            [ch.topic for ch in summary.channels.values() if ch.topic.endswith("/block")]
+        ids = {cid for cid, ch in summary.channels.items() if ch.topic in topics}
+        for data in _chunked_messages(fh, summary.chunk_indexes, ids):
             name, first, _, t, signals = decode_block(data)
             blocks.setdefault(name, []).append((first, t, signals))
-        metadata = {}
-        for record in reader.iter_metadata():
-            if record.name == METADATA_NAME:
-                metadata = dict(record.metadata)
+        records = {record.name: dict(record.metadata) for record in reader.iter_metadata()}
+        metadata = records.get(METADATA_NAME, records.get(START_METADATA_NAME, {}))
         attachments = {a.name: bytes(a.data) for a in reader.iter_attachments()}
+    return Run(path=path, metadata=metadata, data=_columns(blocks), attachments=attachments, channels=channels,
+               chunks=len(summary.chunk_indexes))
+
+
+def _columns(blocks) -> dict[str, dict[str, np.ndarray]]:
     data = {}
     for name, items in blocks.items():
         items.sort(key=lambda item: item[0])
@@ -99,7 +138,93 @@ def read_run(path: str | Path, instances: list[str] | None = None) -> Run:
         for var in items[0][2]:
             cols[var] = np.concatenate([s[var] for _, _, s in items])
         data[name] = cols
-    return Run(path=path, metadata=metadata, data=data, attachments=attachments, channels=channels)
+    return data
+
+
+@dataclass
+class _Recovered:
+    payloads: list
+    metadata: dict[str, str]
+    attachments: dict[str, bytes]
+    counts: dict[str, int]
+    chunks: int
+
+
+_MAGIC = b"\x89MCAP0\r\n"
+_OP_CHANNEL, _OP_ATTACHMENT, _OP_METADATA = 0x04, 0x09, 0x0C
+
+
+def _string(buf, pos: int) -> tuple[str, int]:
+    (n,) = struct.unpack_from("<I", buf, pos)
+    return bytes(buf[pos + 4:pos + 4 + n]).decode("utf-8", "replace"), pos + 4 + n
+
+
+def _string_map(buf, pos: int) -> tuple[dict[str, str], int]:
+    (n,) = struct.unpack_from("<I", buf, pos)
+    end, pos, out = pos + 4 + n, pos + 4, {}
+    while pos < end:
+        key, pos = _string(buf, pos)
+        value, pos = _string(buf, pos)
+        out[key] = value
+    return out, end
+
+
+def _records(buf, pos: int, end: int) -> Iterator[tuple[int, memoryview]]:
+    """The complete records in ``buf[pos:end]`` (MCAP: opcode u8, length u64, body), up to the first cut one."""
+    while pos + 9 <= end:
+        op = buf[pos]
+        (length,) = struct.unpack_from("<Q", buf, pos + 1)
+        if pos + 9 + length > end:
+            return
+        yield op, buf[pos + 9:pos + 9 + length]
+        pos += 9 + length
+
+
+def _recover(path: Path, instances: list[str] | None) -> _Recovered:
+    """Every complete record of a log without its summary: channels, the messages of the block topics
+    (in complete chunks only), metadata and attachments."""
+    topics: dict[int, str] = {}
+    counts: dict[str, int] = {}
+    payloads: list[bytes] = []
+    metadata: dict[str, str] = {}
+    attachments: dict[str, bytes] = {}
+    chunks = 0
+
+    def visit(op: int, body, inside: bool) -> None:
+        if op == _OP_CHANNEL:
+            (cid,) = struct.unpack_from("<H", body, 0)
+            topics[cid], _ = _string(body, 4)
+        elif op == _OP_MESSAGE:
+            topic = topics.get(struct.unpack_from("<H", body, 0)[0], "")
+            counts[topic] = counts.get(topic, 0) + 1
+            if topic.endswith("/block") and (instances is None or topic[1:-len("/block")] in instances):
+                payloads.append(bytes(body[_MESSAGE_HEADER.size:]))
+        elif op == _OP_METADATA and not inside:
+            name, pos = _string(body, 0)
+            if name == METADATA_NAME or (name == START_METADATA_NAME and not metadata.get("wall_time")):
+                metadata.clear()  # the record of the close, else the one of the start
+                metadata.update(_string_map(body, pos)[0])
+        elif op == _OP_ATTACHMENT and not inside:
+            name, pos = _string(body, 16)  # after log and create time
+            _, pos = _string(body, pos)  # media type
+            (n,) = struct.unpack_from("<Q", body, pos)
+            attachments[name] = bytes(body[pos + 8:pos + 8 + n])
+
+    buf = memoryview(path.read_bytes())
+    for op, body in _records(buf, len(_MAGIC), len(buf)):
+        if op != _OP_CHUNK:
+            visit(op, body, False)
+            continue
+        _, _, size, _, n_name = _CHUNK_HEADER.unpack_from(body, 0)
+        pos = _CHUNK_HEADER.size
+        compression = bytes(body[pos:pos + n_name]).decode()
+        pos += n_name
+        (n_records,) = struct.unpack_from("<Q", body, pos)
+        inner = memoryview(_decompress(compression, bytes(body[pos + 8:pos + 8 + n_records]), size))
+        for op2, body2 in _records(inner, 0, len(inner)):
+            visit(op2, body2, True)
+        chunks += 1
+    return _Recovered(payloads, metadata, attachments, counts, chunks)
 
 
 _CHUNK_HEADER = struct.Struct("<QQQIi")  # start, end, uncompressed size, crc, length of the compression name
@@ -162,7 +287,13 @@ def _chunked_messages(fh: BinaryIO, chunk_indexes, channel_ids: set[int]) -> Ite
 def describe(run: Run) -> str:
     """A human-readable summary of a run (what ``syncobs info`` prints)."""
     md = run.metadata
-    lines = [f"{run.path}", f"  scenario: {md.get('scenario', '?')}   ended: {md.get('ended', 'unknown')}",
+    lines = [f"{run.path}"]
+    if not run.finished:
+        t_end = max((float(cols["t"][-1]) for cols in run.data.values() if cols["t"].size), default=float("nan"))
+        t_start = min((float(cols["t"][0]) for cols in run.data.values() if cols["t"].size), default=float("nan"))
+        lines.append(f"  unfinished: {run.chunks} complete chunks, t = {t_start:g} … {t_end:g} s (the run did not "
+                     "end: killed, or the disk was full; what is here is read)")
+    lines += [f"  scenario: {md.get('scenario', '?')}   ended: {md.get('ended', 'unknown')}",
              f"  steps: {md.get('steps', '?')} of {md.get('planned_steps', '?')}, h = {md.get('step', '?')} s, "
              f"t = {md.get('start_time', '?')} … {md.get('end_time', '?')} s"]
     if md.get("versions"):

@@ -8,9 +8,10 @@
 - metadata record ``syncobs`` (scenario, step, stop time, versions, FMU GUIDs, how the run ended);
 - attachments: the scenario file and each FMU's modelDescription.xml.
 
-Leaving a run by success, exception or Ctrl-C, :meth:`RunWriter.close` writes
-the metadata and finalizes the file, so that everything logged so far stays
-readable. The blocks are encoded on the caller's thread and handed to a writer
+The log is written to ``<file>.part`` and renamed when it is closed: leaving a run
+by success, exception or a signal, :meth:`RunWriter.close` writes the metadata,
+finalizes the file and renames it, so that everything logged so far stays readable;
+after a kill, ``<file>.part`` holds every complete chunk (the reader recovers them). The blocks are encoded on the caller's thread and handed to a writer
 thread, whose chunk compression (zstd, without the GIL) then runs beside the
 co-simulation on another core.
 """
@@ -18,6 +19,7 @@ co-simulation on another core.
 from __future__ import annotations
 
 import json
+import os
 import queue
 import threading
 import time
@@ -27,11 +29,14 @@ from pathlib import Path
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
+from ..outputs import partial_path
 from .schema import BLOCK_SCHEMA_NAME, SampleEncoder, block_schema, encode_block, sample_schema, field_name
 
-__all__ = ["RunWriter", "METADATA_NAME", "DEFAULT_BLOCK_STEPS", "DEFAULT_VIEW_RATE"]
+__all__ = ["RunWriter", "METADATA_NAME", "START_METADATA_NAME", "DEFAULT_BLOCK_STEPS", "DEFAULT_VIEW_RATE"]
 
 METADATA_NAME = "syncobs"
+START_METADATA_NAME = "syncobs.start"
+"""The record written when a run starts: what a log killed before its close says about the run."""
 DEFAULT_BLOCK_STEPS = 1000
 DEFAULT_VIEW_RATE = 1000.0
 _BATCH = 30
@@ -105,7 +110,8 @@ class RunWriter:
     Parameters
     ----------
     path : path-like
-        The MCAP file (overwritten).
+        The MCAP file (written as ``<path>.part`` until :meth:`close`; the caller checks that it
+        may be written, :func:`syncobs.outputs.check_output`).
     step : float
         Communication step h, s: sample k is at ``t0 + k h``.
     t0 : float
@@ -120,7 +126,8 @@ class RunWriter:
         self.step = float(step)
         self.t0 = float(t0)
         self.stride = max(1, int(round(1.0 / (view_rate * self.step))))
-        self._file = self.path.open("wb")
+        self.part = partial_path(self.path)
+        self._file = self.part.open("wb")
         self._writer = Writer(self._file, compression=CompressionType.ZSTD, chunk_size=4 * 1024 * 1024)
         self._writer.start(profile="", library="syncobs")
         self._block_schema = self._writer.register_schema(name=BLOCK_SCHEMA_NAME, encoding="protobuf",
@@ -239,6 +246,11 @@ class RunWriter:
             _add_fixed_size_messages(self._writer, channel, np.rint(t * 1e9).astype(np.int64), blob, size)
         self._pending = []
 
+    def write_start(self, metadata: dict[str, str]) -> None:
+        """The ``syncobs.start`` metadata record: what the run is, for a log killed before :meth:`close`."""
+        self._join()
+        self._writer.add_metadata(START_METADATA_NAME, {k: str(v) for k, v in metadata.items()})
+
     def attach(self, name: str, data: bytes, media_type: str = "application/octet-stream") -> None:
         """An attachment (the scenario file, a modelDescription.xml)."""
         self._join()
@@ -257,5 +269,21 @@ class RunWriter:
             self.seconds += time.perf_counter() - started
             self._writer.add_metadata(METADATA_NAME, {k: str(v) for k, v in metadata.items()})
             self._writer.finish()
+            self._file.flush()
+            os.fsync(self._file.fileno())
         finally:
             self._file.close()
+        os.replace(self.part, self.path)
+
+    def abort(self) -> None:
+        """Drop the file (a measurement that could not be written whole): nothing is renamed into place."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            if self._thread is not None:
+                self._queue.put(None)
+                self._thread.join()
+        finally:
+            self._file.close()
+            self.part.unlink(missing_ok=True)

@@ -2145,7 +2145,7 @@ int so_csv_write(const char *path, const so_measurement *meas, char *err, size_t
         return SO_CSV_EINVAL;
     }
     plen = strlen(path);
-    tmp = (char *)malloc(plen + 5);
+    tmp = (char *)malloc(plen + 6);
     o.cap = (size_t)1 << 20;
     o.buf = (char *)malloc(o.cap);
     if (!tmp || !o.buf) {
@@ -2155,7 +2155,7 @@ int so_csv_write(const char *path, const so_measurement *meas, char *err, size_t
         goto done;
     }
     memcpy(tmp, path, plen);
-    memcpy(tmp + plen, ".tmp", 5);
+    memcpy(tmp + plen, ".part", 6);
     o.f = so_fopen(tmp, "wb");
     if (!o.f) {
         msg_str(&msg, tmp);

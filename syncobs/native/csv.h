@@ -81,7 +81,7 @@ SO_CSV_API void so_measurement_free(so_measurement *meas);
 /* Write the CSV of DESIGN §8 byte for byte as numpy.savetxt(..., fmt="%.17g" (chi and collisions
    "%d"), delimiter=",", header=..., comments="") does: the header t, F or F1…Fr, chi or chi1…chim,
    [collisions…], [t_collision…], [q1…qn, u1…un], then one line per sample, "\n" line ends. Writes
-   path + ".tmp", then renames it over path (Windows: MoveFileExW with MOVEFILE_REPLACE_EXISTING;
+   path + ".part", then renames it over path (Windows: MoveFileExW with MOVEFILE_REPLACE_EXISTING;
    elsewhere: rename). Values are written as they are (nan, inf included, as numpy does); a chi or
    collisions value that is not finite is refused, as Python's "%d" refuses it. Returns 0, or a nonzero
    SO_CSV_* code and a message in err (the temporary file removed). */

@@ -11,8 +11,11 @@ import base64
 import html
 import json
 from pathlib import Path
+from typing import Callable
 
+from ..exceptions import OutputError
 from ..mcaplog import read_run
+from ..outputs import write_text
 from .analysis import Comparison, analyse
 from .figures import make_figures
 
@@ -57,16 +60,19 @@ _HEADER = ["estimate", "e_q [%]", "e_u [%]", "e_E [%]", "peaking-free [%]", "imp
            "sync after [s]"]
 
 
-def make_report(run_path: str | Path, out: str | Path | None = None, window: str | None = None) -> Path:
-    """Write the report folder of a run; returns the folder."""
+def make_report(run_path: str | Path, out: str | Path | None = None, window: str | None = None,
+                log: Callable[[str], None] | None = None) -> Path:
+    """Write the report folder of a run; returns the folder. ``log`` receives notes (an unfinished log)."""
     run = read_run(run_path)
     comp = analyse(run)
     win = parse_window(window, comp)
     out = Path(out) if out is not None else Path(run_path).with_suffix("").with_name(Path(run_path).stem + "_report")
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"report folder {out} is a file: choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     metrics = comp.metrics()
     metrics["window_s"] = list(win)
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    write_text(out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     figures = make_figures(comp, out, win)
     rows = _table_rows(metrics)
     title = f"syncobs report — {comp.scenario}"
@@ -74,11 +80,17 @@ def make_report(run_path: str | Path, out: str | Path | None = None, window: str
              f"({metrics['duration_s']:g} s), {metrics['collisions']} detected collisions; estimates against "
              f"`{comp.measurement}`. e_q, e_u: 100 · mean ‖x̂ − x‖₂ / max ‖x‖₂ (DESIGN §6); e_E: the same in "
              "the energy norm; peaking-free: with impact-mirrored states.")
+    if not run.finished:
+        note = (f"This log is unfinished (the run was killed before it closed the file): the report covers its "
+                f"{run.chunks} complete chunks, t = {comp.t[0]:g} … {comp.t[-1]:g} s.")
+        intro = f"{note} {intro}"
+        if log:
+            log(note)
     md = [f"# {title}", "", intro, "", "| " + " | ".join(_HEADER) + " |", "|" + "---|" * len(_HEADER)]
     md += ["| " + " | ".join(r) + " |" for r in rows]
     for name, path in figures.items():
         md += ["", f"![{name}]({path.name})", "", f"*{_CAPTIONS[name]}*"]
-    (out / "report.md").write_text("\n".join(md) + "\n", encoding="utf-8")
+    write_text(out / "report.md", "\n".join(md) + "\n")
     body = [f"<h1>{html.escape(title)}</h1>", f"<p>{html.escape(intro)}</p>", "<table border='1' cellpadding='4'>",
             "<tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in _HEADER) + "</tr>"]
     body += ["<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows]
@@ -87,9 +99,9 @@ def make_report(run_path: str | Path, out: str | Path | None = None, window: str
         data = base64.b64encode(path.read_bytes()).decode()
         body.append(f"<figure><img alt='{name}' src='data:image/png;base64,{data}'/>"
                     f"<figcaption>{html.escape(_CAPTIONS[name])}</figcaption></figure>")
-    (out / "report.html").write_text("<!doctype html><html><head><meta charset='utf-8'><title>"
+    write_text(out / "report.html", "<!doctype html><html><head><meta charset='utf-8'><title>"
                                      + html.escape(title) + "</title></head><body>" + "\n".join(body)
-                                     + "</body></html>\n", encoding="utf-8")
+                                     + "</body></html>\n")
     return out
 
 

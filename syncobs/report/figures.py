@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-
+from ..outputs import save_figure
 from .analysis import Comparison
 
 __all__ = ["make_figures"]
@@ -28,7 +28,7 @@ def _style(name: str, i: int) -> dict:
 
 def _save(plt, fig, path: Path) -> Path:
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path)
     plt.close(fig)
     return path
 

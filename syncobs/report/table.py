@@ -11,7 +11,17 @@ from ..mcaplog import Run
 from ..metrics import ErrorSummary, summarize
 from ..model import VibroImpactSystem
 
-__all__ = ["system_of_run", "run_summaries", "comparison_table"]
+__all__ = ["scenario_of_run", "system_of_run", "run_summaries", "comparison_table"]
+
+
+def scenario_of_run(run: Run) -> dict:
+    """The scenario table a run was made from: its file (``scenario.toml``), or for a scenario given as
+    a dict, that dict (``scenario.json``)."""
+    if "scenario.toml" in run.attachments:
+        return tomllib.loads(run.attachments["scenario.toml"].decode())
+    if "scenario.json" in run.attachments:
+        return json.loads(run.attachments["scenario.json"])
+    raise ValueError(f"{run.path}: the log carries no scenario (no scenario.toml or scenario.json attachment)")
 
 
 def system_of_run(run: Run, instance: str) -> VibroImpactSystem:
@@ -19,7 +29,7 @@ def system_of_run(run: Run, instance: str) -> VibroImpactSystem:
     md = ET.fromstring(run.attachments[f"{instance}/modelDescription.xml"])
     values = {sv.get("name"): next(iter(sv)).get("start") for sv in md.iter("ScalarVariable")
               if sv.get("causality") == "parameter"}
-    scenario = tomllib.loads(run.attachments["scenario.toml"].decode())
+    scenario = scenario_of_run(run)
     values.update(scenario.get("instances", {}).get(instance, {}).get("parameters", {}))
     return system_from_named_values(values, name=instance)
 
