@@ -5,7 +5,6 @@ The engine (model, Moreau–Jean kernel, plant, observer, metrics) in plain nump
 arrays; see DESIGN.md for the equations.
 """
 
-from .excitation import ModulatedExcitation
 from .exceptions import (
     CosimError,
     DefinitenessError,
@@ -21,15 +20,37 @@ from .exceptions import (
     ShapeError,
     SymmetryError,
 )
-from .measurement import Measurement, read_csv, write_csv
-from .mechanics import ContactSolverOptions, MoreauJean
-from .metrics import ErrorSummary, euclidean_errors, paper_errors, peaking_free_error, summarize
-from .model import VibroImpactSystem, load_system, paper_2dof, save_system
-from .observer import SyncObserver, lyapunov
-from .plant import CompliantPlant, RigidPlant
-from .sensors import SensorModel
-from .trajectory import Trajectory
-from .twin import Mismatch, TwinExperiment, TwinResult
+
+_LAZY = {
+    "ModulatedExcitation": "excitation",
+    "Measurement": "measurement", "read_csv": "measurement", "write_csv": "measurement",
+    "ContactSolverOptions": "mechanics", "MoreauJean": "mechanics",
+    "ErrorSummary": "metrics", "euclidean_errors": "metrics", "paper_errors": "metrics",
+    "peaking_free_error": "metrics", "summarize": "metrics",
+    "VibroImpactSystem": "model", "load_system": "model", "paper_2dof": "model", "save_system": "model",
+    "SyncObserver": "observer", "lyapunov": "observer",
+    "CompliantPlant": "plant", "RigidPlant": "plant",
+    "SensorModel": "sensors",
+    "Trajectory": "trajectory",
+    "Mismatch": "twin", "TwinExperiment": "twin", "TwinResult": "twin",
+}
+"""Public name → the module that defines it, imported on first use: an FMU or a command
+loads only the parts it needs."""
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'syncobs' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)
+
 
 __version__ = "0.1.0"
 

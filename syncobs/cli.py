@@ -6,7 +6,10 @@
 - ``syncobs export-ssp SCENARIO``: the scenario as an SSP file;
 - ``syncobs report RUN.mcap``: table, figures and metrics.json of a run;
 - ``syncobs compare A.mcap B.mcap …``: one table for several runs;
-- ``syncobs sweep SWEEP.toml``: a robustness study over the twin experiment.
+- ``syncobs sweep SWEEP.toml``: a robustness study over the twin experiment;
+- ``syncobs export RUN.mcap``: a run as one table, CSV or Parquet;
+- ``syncobs layout RUN.mcap``: a Foxglove layout for a run;
+- ``syncobs build-fmu``: the FMUs (pythonfmu or native) into a folder.
 """
 
 from __future__ import annotations
@@ -51,16 +54,19 @@ def _twin(args: argparse.Namespace) -> int:
 
 
 class _Progress:
-    """A one-line progress bar with rate and time left, on a terminal only."""
+    """A one-line progress bar with rate and time left, on a terminal only: redrawn at most every
+    0.2 s, drawn once at the end, and its line ended by :meth:`finish` however the work ended."""
 
     def __init__(self, stream=sys.stderr) -> None:
         self.stream = stream
         self.enabled = stream.isatty()
         self.start = time.perf_counter()
         self.last = 0.0
+        self.open = False   # a bar is drawn and its line not yet ended
+        self.ended = False  # the final bar (k = n) is drawn
 
     def __call__(self, k: int, n: int) -> None:
-        if not self.enabled:
+        if not self.enabled or self.ended:
             return
         now = time.perf_counter()
         if now - self.last < 0.2 and k < n:
@@ -71,9 +77,18 @@ class _Progress:
         done = int(30 * k / max(n, 1))
         self.stream.write(f"\r[{'#' * done}{'.' * (30 - done)}] {100 * k / max(n, 1):5.1f}% {k}/{n} steps "
                           f"{rate:,.0f} steps/s, {left:,.0f} s left ")
+        self.open = True
         if k >= n:
-            self.stream.write("\n")
+            self.ended = True
+            self.finish()
         self.stream.flush()
+
+    def finish(self) -> None:
+        """End the bar's line (after the last step, an interruption or an error)."""
+        if self.open:
+            self.stream.write("\n")
+            self.stream.flush()
+            self.open = False
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -87,7 +102,17 @@ def _run(args: argparse.Namespace) -> int:
     if args.native or args.pythonfmu:
         scenario = scenario.with_native(args.native)
     say = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
-    result = run_scenario(scenario, log=say, progress=None if args.quiet else _Progress(), force=args.force)
+    live = None
+    if args.live is not None:
+        from .cosim.live import LiveView
+        live = LiveView(port=args.live, wait=args.live_wait)
+    bar = _Progress()
+    try:
+        result = run_scenario(scenario, log=say, progress=None if args.quiet else bar, force=args.force, live=live)
+    finally:
+        bar.finish()
+        if live is not None:
+            live.close()
     per_step = result.wall_time / max(result.steps, 1) * 1e6
     print(f"{scenario.name}: {result.ended} after {result.steps} of {result.planned_steps} steps "
           f"({result.wall_time:.1f} s, {per_step:.1f} µs/step, logging {result.log_time:.1f} s) → {result.output}")
@@ -113,7 +138,7 @@ def _export_ssp(args: argparse.Namespace) -> int:
     from .cosim.ssp import export_ssp
 
     scenario = load_scenario(args.scenario)
-    out = export_ssp(scenario, args.out, log=lambda line: print(line, file=sys.stderr))
+    out = export_ssp(scenario, args.out, log=lambda line: print(line, file=sys.stderr), force=args.force)
     print(out)
     return 0
 
@@ -121,7 +146,8 @@ def _export_ssp(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from .report import make_report
 
-    out = make_report(args.run, args.out, args.window, log=lambda line: print(line, file=sys.stderr))
+    out = make_report(args.run, args.out, args.window, log=lambda line: print(line, file=sys.stderr),
+                      collision=args.collision)
     print(f"report written to {out}/ (report.html, report.md, metrics.json, PNG figures)")
     return 0
 
@@ -148,11 +174,13 @@ def _sweep(args: argparse.Namespace) -> int:
         sweep = dataclasses.replace(sweep, fmu=True)
     out = Path(args.out) if args.out else Path("runs") / f"sweep_{sweep.name}"
     results = out / "results.csv"
+    bar = _Progress()
     try:
         rows = run_sweep(sweep, results, workers=args.workers, scheduler=args.scheduler,
-                         resume=args.resume, force=args.force, progress=_Progress())
+                         resume=args.resume, force=args.force, progress=bar)
     except KeyboardInterrupt:
-        print(f"\n{sweep.name}: stopped; {len(read_results(results))} rows kept in {results} "
+        bar.finish()
+        print(f"{sweep.name}: stopped; {len(read_results(results))} rows kept in {results} "
               "(run again with --resume to finish)", file=sys.stderr)
         raise
     failed = read_failures(failures_path(results))
@@ -162,8 +190,64 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export(args: argparse.Namespace) -> int:
+    from .mcaplog.export import export_run
+
+    try:
+        out = export_run(args.run, args.out, fmt=args.format, topics=args.topics, force=args.force)
+    except ModuleNotFoundError as exc:  # pandas / pyarrow are optional: syncobs[data]
+        print(f"syncobs: error: {exc}", file=sys.stderr)
+        return 2
+    print(out)
+    return 0
+
+
+def _layout(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    from .mcaplog import read_run
+    from .mcaplog.layout import foxglove_layout, layout_text
+    from .outputs import check_output, write_text
+
+    run = read_run(args.run, instances=[])
+    compare = json.loads(run.metadata.get("compare", "{}") or "{}")
+    if not compare.get("measurement"):
+        raise ValueError(f"{args.run}: the run has no [compare] table (measurement and estimates) to lay out")
+    out = Path(args.out) if args.out else run.path.with_name(run.path.name.removesuffix(".part")).with_suffix(
+        ".layout.json")
+    check_output(out, inputs=[run.path], force=args.force, overwrite=True, what="layout")
+    write_text(out, layout_text(foxglove_layout(compare["measurement"], compare.get("estimates", []))))
+    print(f"Foxglove layout written to {out} (Foxglove: Layouts → Import from file)")
+    return 0
+
+
+def _build_fmu(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .fmi.build import build_fmus, interface_markdown
+    from .model import load_system
+    from .shipped import fmu_scripts_dir
+
+    model = load_system(args.model) if args.model else None
+    fmus = build_fmus(fmu_scripts_dir(), Path(args.out), model=model, data=args.data,
+                      only=tuple(args.only) if args.only else None, native=args.native,
+                      log=lambda line: print(line, file=sys.stderr))
+    if args.tables:
+        for fmu in fmus:
+            print(interface_markdown(fmu) + "\n")
+    else:
+        for fmu in fmus:
+            print(fmu)
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
+    from . import __version__
+    from .fmi.interface import FMU_KINDS
+
     p = argparse.ArgumentParser(prog="syncobs", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"syncobs {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     t = sub.add_parser("twin", help="run the paper's comparison as a twin experiment and print the error table")
     t.add_argument("--duration", type=float, default=130.0, help="record length, s (default 130, as in the paper)")
@@ -187,6 +271,11 @@ def _parser() -> argparse.ArgumentParser:
     kind.add_argument("--pythonfmu", action="store_true", help="our FMUs in their pythonfmu kind for every instance")
     r.add_argument("--force", action="store_true", help="replace existing outputs (the log, the twin's measurement)")
     r.add_argument("--quiet", action="store_true", help="no progress bar, only the result line")
+    r.add_argument("--live", nargs="?", type=int, const=8765, metavar="PORT",
+                   help="serve the views, errors and events to Foxglove over WebSocket while the run goes "
+                        "(default port 8765; needs pip install \"syncobs[live]\")")
+    r.add_argument("--live-wait", type=float, default=0.0, metavar="S",
+                   help="with --live: wait up to S seconds for Foxglove to subscribe before the run starts")
     r.set_defaults(func=_run)
     i = sub.add_parser("info", help="what a run log (MCAP) holds: instances, variables, samples, how it ended")
     i.add_argument("run", help="an MCAP file written by syncobs run")
@@ -194,12 +283,16 @@ def _parser() -> argparse.ArgumentParser:
     e = sub.add_parser("export-ssp", help="write a scenario as an SSP file (system structure, connections, parameters)")
     e.add_argument("scenario")
     e.add_argument("--out", help="the .ssp file (default: next to the scenario's output)")
+    e.add_argument("--force", action="store_true", help="replace an existing file")
     e.set_defaults(func=_export_ssp)
     rp = sub.add_parser("report", help="the comparison report of a run: table, figures, metrics.json")
     rp.add_argument("run", help="an MCAP file with a measurement and at least one estimate")
     rp.add_argument("--window", help="time window of the time-series figures, start:stop in s (default: 5 s "
                                      "in the middle)")
     rp.add_argument("--out", help="the report folder (default: <run>_report next to the run)")
+    rp.add_argument("--collision", type=float, metavar="T",
+                    help="time in s: the close-up shows the collision nearest to it (default: a representative "
+                         "one after synchronization)")
     rp.set_defaults(func=_report)
     cp = sub.add_parser("compare", help="one table of the figures of several runs")
     cp.add_argument("runs", nargs="+", help="MCAP files")
@@ -213,6 +306,30 @@ def _parser() -> argparse.ArgumentParser:
     again.add_argument("--resume", action="store_true", help="continue an interrupted sweep in the same folder")
     again.add_argument("--force", action="store_true", help="start over, removing the results of an earlier run")
     sw.add_argument("--fmu", action="store_true", help="run each sample through the FMU co-simulation")
+    ex = sub.add_parser("export", help="a run log (MCAP) as one table, CSV or Parquet: t, then <instance>.<variable>")
+    ex.add_argument("run", help="an MCAP file written by syncobs run")
+    ex.add_argument("--format", choices=["csv", "parquet"], default="csv",
+                    help="csv (default: 17 significant digits, needs numpy only) or parquet (float64 columns, "
+                         "needs pyarrow)")
+    ex.add_argument("--topics", metavar="A,B", help="instances to include, comma-separated: observer,plant or "
+                                                    "/observer/block (default: all)")
+    ex.add_argument("--out", help="the file to write (default: the run with the suffix .csv or .parquet)")
+    ex.add_argument("--force", action="store_true", help="replace an existing file")
+    ex.set_defaults(func=_export)
+    lo = sub.add_parser("layout", help="a Foxglove layout for a run log: states, errors, chi, collisions, events")
+    lo.add_argument("run", help="an MCAP file written by syncobs run")
+    lo.add_argument("--out", help="the layout file (default: <run>.layout.json)")
+    lo.add_argument("--force", action="store_true", help="replace an existing file that is not one of ours")
+    lo.set_defaults(func=_layout)
+    b = sub.add_parser("build-fmu", help="build the FMUs (SyncObserver, ImpactPlant, MeasurementReplay)")
+    b.add_argument("--out", default="build/fmus", help="destination folder (default build/fmus)")
+    b.add_argument("--model", help="a TOML file with a [system] table (default: the paper preset)")
+    b.add_argument("--data", help="a measurement (CSV or syncobs MCAP) to embed in MeasurementReplay")
+    b.add_argument("--native", action="store_true", help="the native kind (C, no Python inside) instead of pythonfmu")
+    b.add_argument("--only", action="append", choices=sorted(FMU_KINDS),
+                   help="build only this FMU (repeatable)")
+    b.add_argument("--tables", action="store_true", help="print the interface tables (markdown) of the built FMUs")
+    b.set_defaults(func=_build_fmu)
     sw.add_argument("--out", help="output folder (default: runs/sweep_<name>)")
     sw.set_defaults(func=_sweep)
     return p

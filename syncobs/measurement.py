@@ -12,13 +12,13 @@ columns may be absent. With several inputs or contacts the columns are
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from . import native
 from .exceptions import MeasurementFileError
+from .record import Measurement
 
 __all__ = ["Measurement", "read_csv", "write_csv", "read_measurement", "write_measurement", "column_names",
            "as_csv"]
@@ -32,50 +32,6 @@ def column_names(r: int, m: int, n: int | None) -> list[str]:
     if n:
         names += [f"q{i + 1}" for i in range(n)] + [f"u{i + 1}" for i in range(n)]
     return names
-
-
-@dataclass(frozen=True, eq=False)
-class Measurement:
-    """A measured record.
-
-    Attributes
-    ----------
-    t : ndarray, shape (N,)
-        Sample times, s, uniformly spaced.
-    F : ndarray, shape (N, r)
-        Measured inputs, N.
-    chi : ndarray, shape (N, m), int8
-        Measured contact signal.
-    q, u : ndarray, shape (N, n), or None
-        Measured positions (m) and velocities (m/s), if any.
-    collisions : ndarray of int64, shape (N, m), or None
-        Count of contact onsets up to t (a DAQ's counter channel), if measured.
-    t_collision : ndarray, shape (N, m), or None
-        Time of the latest onset at or before t, s, if measured.
-    """
-
-    t: np.ndarray
-    F: np.ndarray
-    chi: np.ndarray
-    q: np.ndarray | None = None
-    u: np.ndarray | None = None
-    collisions: np.ndarray | None = None
-    t_collision: np.ndarray | None = None
-
-    @property
-    def h(self) -> float:
-        """Sample period, s."""
-        return float((self.t[-1] - self.t[0]) / (len(self.t) - 1)) if len(self.t) > 1 else float("nan")
-
-    def __len__(self) -> int:
-        return int(self.t.shape[0])
-
-    def window(self, start: float, stop: float) -> Measurement:
-        """The samples with ``start ≤ t ≤ stop``."""
-        sel = (self.t >= start) & (self.t <= stop)
-        pick = lambda a: None if a is None else a[sel]  # noqa: E731
-        return Measurement(self.t[sel], self.F[sel], self.chi[sel], pick(self.q), pick(self.u),
-                           pick(self.collisions), pick(self.t_collision))
 
 
 def write_csv(measurement: Measurement, path: str | Path) -> None:
@@ -134,7 +90,8 @@ def as_csv(path: str | Path) -> Path:
 def read_measurement(path: str | Path, *, n: int | None = None) -> Measurement:
     """Read a measurement from a CSV file or, for ``.mcap``, a syncobs MCAP file."""
     if Path(path).suffix.lower() == ".mcap":
-        from .mcaplog.measurement import read_measurement_mcap
+        from .mcaplog.measurement import read_measurement_mcap  # the MCAP libraries only for MCAP files
+
         return read_measurement_mcap(path, n=n)
     return read_csv(path, n=n)
 
@@ -143,6 +100,7 @@ def write_measurement(measurement: Measurement, path: str | Path) -> None:
     """Write a measurement as CSV or, for ``.mcap``, as a syncobs MCAP file (much faster for long records)."""
     if Path(path).suffix.lower() == ".mcap":
         from .mcaplog.measurement import write_measurement_mcap
+
         write_measurement_mcap(measurement, path)
     else:
         write_csv(measurement, path)

@@ -48,9 +48,10 @@ def is_ours(path: Path) -> bool:
 
 
 def check_output(path: str | Path, *, inputs: Iterable[str | Path] = (), force: bool = False,
-                 overwrite: bool = False, what: str = "output") -> Path:
+                 overwrite: bool | None = None, what: str = "output") -> Path:
     """Refuse an output that is one of the run's inputs, or that exists (unless ``force``; or
-    ``overwrite`` and the file is one of ours).
+    ``overwrite`` and the file is one of ours). ``overwrite`` is a scenario's key: None for an
+    output that is not a scenario's (the message then names ``--force`` only).
 
     Raises
     ------
@@ -65,8 +66,8 @@ def check_output(path: str | Path, *, inputs: Iterable[str | Path] = (), force: 
     if path.is_dir():
         raise OutputError(f"{what} {path} is a folder")
     if path.exists() and not force and not (overwrite and is_ours(path)):
-        hint = "pass --force to replace it" if overwrite else \
-            "pass --force (or set overwrite = true in the scenario) to replace it"
+        hint = "pass --force (or set overwrite = true in the scenario) to replace it" if overwrite is False else \
+            "pass --force to replace it"
         raise OutputError(f"{what} {path} exists; {hint}")
     return path
 

@@ -50,6 +50,7 @@ import numpy as np
 from .exceptions import OutputError, ScenarioError
 from .interrupts import signals_interrupt
 from .outputs import check_name, is_ours, save_figure, write_text
+from .shipped import find_shipped, sweeps_dir
 
 __all__ = ["Sweep", "load_sweep", "parse_sweep", "sample_values", "run_sample", "run_sweep", "read_results",
            "read_failures", "failures_path", "fingerprint_path", "summarize_results", "fingerprint",
@@ -167,10 +168,11 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> Sweep:
 
 
 def load_sweep(path: str | Path) -> Sweep:
-    """Read and validate a sweep file."""
-    path = Path(path)
+    """Read and validate a sweep file; a bare name (``stiffness_mismatch``) is looked up in the shipped sweeps."""
+    path = find_shipped(path, sweeps_dir())
     if not path.is_file():
-        raise SweepError(f"{path}: no such sweep file")
+        shipped = ", ".join(sorted(p.stem for p in sweeps_dir().glob("*.toml")))
+        raise SweepError(f"{path}: no such sweep file (shipped: {shipped})")
     try:
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:

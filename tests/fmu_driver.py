@@ -47,6 +47,9 @@ class Driver:
             self.fmu.setReal([v.valueReference], [float(value)])
         elif v.type == "Integer":
             self.fmu.setInteger([v.valueReference], [int(value)])
+        elif v.type == "Enumeration":  # an item's name or its value
+            items = {item.name: int(item.value) for item in v.declaredType.items}
+            self.fmu.setInteger([v.valueReference], [items[value] if isinstance(value, str) else int(value)])
         elif v.type == "Boolean":
             self.fmu.setBoolean([v.valueReference], [bool(value)])
         else:
@@ -56,7 +59,7 @@ class Driver:
         v = self.vars[name]
         if v.type == "Real":
             return self.fmu.getReal([v.valueReference])[0]
-        if v.type == "Integer":
+        if v.type in ("Integer", "Enumeration"):
             return self.fmu.getInteger([v.valueReference])[0]
         if v.type == "Boolean":
             return self.fmu.getBoolean([v.valueReference])[0]

@@ -12,3 +12,23 @@ def excitation_record(duration: float, h: float = H_PAPER, seed: int = 1) -> np.
     """The §5 excitation sampled at t_k = k h, shape (N,)."""
     n = int(round(duration / h)) + 1
     return ModulatedExcitation(duration, seed=seed).force(np.arange(n) * h)
+
+
+def run_shipped(name: str, folder, stop: float, native: bool = False):
+    """Run a shipped scenario to ``folder/<name>.mcap`` with ``folder`` as the working directory
+    (its measurement stage writes under runs/ there); returns the log's path."""
+    import os
+    from pathlib import Path
+
+    from syncobs.cosim import load_scenario, run_scenario
+
+    folder = Path(folder)
+    old = os.getcwd()
+    os.chdir(folder)
+    try:
+        scenario = load_scenario(name).with_stop(stop).with_output(folder / f"{name}.mcap").with_native(native)
+        result = run_scenario(scenario, force=True)
+    finally:
+        os.chdir(old)
+    assert result.ok, result.reason
+    return folder / f"{name}.mcap"

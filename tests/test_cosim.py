@@ -1,6 +1,7 @@
 """The orchestrator (DESIGN §7, §9): shipped scenarios, agreement with the offline engine,
 interruption, and scenario validation."""
 
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -52,7 +53,8 @@ def test_shipped_scenario_runs_and_reads_back(runs, name):
         assert t.size == n + 1
         np.testing.assert_array_equal(t, np.arange(n + 1) * H)  # t_k = t0 + k h from the counter
         assert run.channels[f"/{inst}/block"] == -(-(n + 1) // scenario.block_steps)
-        assert run.channels[f"/{inst}/view"] == len(range(0, n + 1, 20))  # 20 kHz decimated to 1 kHz
+        # 20 kHz decimated to 1 kHz, plus the samples around discrete changes (test_mcap_readers)
+        assert run.channels[f"/{inst}/view"] >= len(range(0, n + 1, 20))
     for est in scenario.compare.get("estimates", []):
         assert run.channels[f"/error/{est}"] == len(range(0, n + 1, 20))
     assert "scenario.toml" in run.attachments
@@ -161,7 +163,9 @@ def test_scenario_file_errors(changes, message):
         ({"instances": {"plant": {"fmu": "ImpactPlant", "parameters": {"mass": 1.0}}}, "connections": []},
          r"instances.plant.parameters.mass: unknown variable of ImpactPlant"),
         ({"instances": {"plant": {"fmu": "ImpactPlant", "parameters": {"contact": 3}}}, "connections": []},
-         r"instances.plant.parameters.contact: 3 is not a String"),
+         r"instances.plant.parameters.contact: 3 is not one of the items \(rigid = 1, compliant = 2\)"),
+        ({"instances": {"plant": {"fmu": "ImpactPlant", "parameters": {"contact": "spring"}}}, "connections": []},
+         r"instances.plant.parameters.contact: 'spring' is not one of the items \(rigid = 1, compliant = 2\)"),
     ],
 )
 def test_scenario_errors_found_against_the_fmus(workdir, changes, message):
@@ -178,3 +182,33 @@ def test_cli_run_and_info(workdir, capsys):
     assert "ended: completed" in out and "observer: 1001 samples" in out
     assert main(["run", "no_such_scenario"]) == 2
     assert "no such scenario file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("model, message", [
+    ({"preset": "paper_2dof", "g00": 3e-3}, r"model.g00: unknown argument of paper_2dof \(did you mean 'g0'\?\)"),
+    ({"preset": "paper_2dof", "file": "m.toml"}, r"model: give exactly one of preset"),
+    ({"preset": "paper_3dof"}, r"model.preset: 'paper_3dof': the preset is paper_2dof"),
+    ({"preset": "paper_2dof", "g0": "3mm"}, r"model.g0: must be a number, got '3mm'"),
+    ({"preset": "paper_2dof", "g0": -1.0}, r"model: .*g0"),
+    ({"system": {"M": 0.76}}, r"model: .*missing key"),
+    (3, r"model: 3 is neither a name, a file nor a table"),
+])
+def test_model_table_errors(model, message):
+    with pytest.raises(ScenarioError, match=message):
+        parse_scenario(_doc(model=model), Path("bad.toml"))
+
+
+def test_the_model_table_sets_the_model_of_every_instance_and_is_logged(workdir):
+    scenario = parse_scenario(_doc(model={"preset": "paper_2dof", "g0": 3e-3, "mu1": 0.0},
+                                   output=str(workdir / "model_table.mcap")))
+    assert scenario.system.to_table() == paper_2dof(g0=3e-3, mu1=0.0).to_table()
+    assert scenario.model == "paper_2dof(g0=0.003, mu1=0.0)"
+    scenario = dataclasses.replace(scenario, instances={
+        **scenario.instances,
+        "observer": dataclasses.replace(scenario.instances["observer"], parameters={"restitution[1]": 0.5})})
+    assert run_scenario(scenario, force=True).ok
+    run = read_run(workdir / "model_table.mcap")
+    from syncobs.report import system_of_run
+    assert system_of_run(run, "plant").to_table() == {**paper_2dof(g0=3e-3, mu1=0.0).to_table(), "name": "plant"}
+    observer = system_of_run(run, "observer")
+    assert observer.restitution.tolist() == [0.5] and observer.w.tolist() == [3e-3]  # the scenario's value on top

@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fmpy import read_model_description
 
 pytest.importorskip("fmpy")
 pytest.importorskip("libcosimpy")
@@ -63,7 +64,7 @@ _WRONG_START = {"q0[1]": 1e-3}  # the observer's initial state; the plant's q0[1
 _APPROACH = {"q0[2]": 1.5e-3, "u0[2]": 0.1}  # the plant hits the stop at q2 = 2e-3 m after ~6 ms
 CASES = {
     "K-rigid": ({"contact": "rigid", **_APPROACH}, {"jump": "K", **_WRONG_START}),
-    # String parameters must reach the FMUs: another jump, another contact model
+    # Enumeration parameters must reach the FMUs: another jump, another contact model
     "M-rigid": ({"contact": "rigid", **_APPROACH}, {"jump": "M", **_WRONG_START}),
     "K-compliant": ({"contact": "compliant", **_APPROACH}, {"jump": "K", **_WRONG_START}),
     # the plant starts closed (g = 0, chi = true at t0): pins down the initial transfer
@@ -127,12 +128,28 @@ def fmus(tmp_path_factory, request):
                       native=request.param == "native")
 
 
+def _for_libcosim(params: dict, fmu) -> dict:
+    """libcosim 0.x ignores Enumeration variables: an item's name goes to the Integer alias as its value."""
+    from syncobs.fmi.description import enumeration_alias
+
+    md = {v.name: v for v in read_model_description(str(fmu)).modelVariables}
+    out = {}
+    for name, value in params.items():
+        if md[name].type == "Enumeration":
+            items = {item.name: int(item.value) for item in md[name].declaredType.items}
+            name, value = enumeration_alias(name), items[value]
+        out[name] = value
+    return out
+
+
 @pytest.fixture(scope="module")
 def libcosim(fmus, tmp_path_factory):
     """All cases under libcosim, in one child process: case -> (record, series, listing)."""
     work = tmp_path_factory.mktemp("libcosim_run")
+    cases = {case: (_for_libcosim(plant, fmus[1]), _for_libcosim(observer, fmus[0]))
+             for case, (plant, observer) in CASES.items()}
     spec = {"observer_fmu": str(fmus[0]), "plant_fmu": str(fmus[1]), "step_ns": STEP_NS, "n_steps": N_STEPS,
-            "forcing": FORCING, "cases": CASES}
+            "forcing": FORCING, "cases": cases}
     (work / "spec.json").write_text(json.dumps(spec))
     driver = Path(__file__).with_name("libcosim_driver.py")
     proc = subprocess.run([sys.executable, str(driver), str(work / "spec.json"), str(work / "out.json")],
@@ -232,10 +249,10 @@ def test_libcosim_time_series_observer(libcosim):
 
 def test_libcosim_sees_the_model_description(libcosim, fmus):
     """Every variable of the modelDescription, with its type, causality and variability, as libcosim lists it."""
-    from fmpy import read_model_description
-
     listing = libcosim["K-rigid"][2]
     for slave, fmu in (("observer", fmus[0]), ("plant", fmus[1])):
         md = read_model_description(str(fmu))
-        expected = {v.name: [v.type.upper(), v.causality.upper(), v.variability.upper()] for v in md.modelVariables}
+        # libcosim 0.x ignores Enumerations (it warns): their Integer aliases carry the value
+        expected = {v.name: [v.type.upper(), v.causality.upper(), v.variability.upper()] for v in md.modelVariables
+                    if v.type != "Enumeration"}
         assert listing[slave] == expected

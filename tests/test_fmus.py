@@ -1,6 +1,7 @@
 """The built FMUs (DESIGN §7–§8), driven through fmpy: valid and honest modelDescriptions,
 agreement with the offline engine, replay, state rollback, isolation, and errors."""
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -117,6 +118,17 @@ def test_interface_table_comes_from_the_model_description(fmus):
     md = read_model_description(str(fmus["SyncObserver"]))
     for v in md.modelVariables:
         assert f"`{v.name}`" in table
+    rows = [line for line in table.splitlines() if line.startswith("| `")]
+    assert len(rows) == len(md.modelVariables)
+    assert all(len(re.split(r"(?<!\\)\|", row)) == 8 for row in rows)  # a `|` in a description is escaped
+
+
+def test_the_readme_tables_are_the_generated_ones(fmus, kind):
+    if kind != "pythonfmu":
+        pytest.skip("one kind: the tables of both are the same")
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    for name in ("SyncObserver", "ImpactPlant", "MeasurementReplay"):
+        assert interface_markdown(fmus[name]) in readme, f"README: run build_fmu.py --tables for {name}"
 
 
 # -- agreement with the offline engine ------------------------------------------------
@@ -379,7 +391,6 @@ def test_two_observers_and_all_three_fmus_in_one_process(fmus, driver, paper, tm
     [
         ({"M[1,1]": -1.0}, "M must be positive definite"),
         ({"restitution[1]": 1.5}, r"restitution\[1\] = 1.5 is outside \[0, 1\]"),
-        ({"jump": "X"}, "parameter jump = 'X' is not one of K, M, none"),
         ({"h": 0.0}, "parameter h = 0.0 must be positive"),
     ],
 )
@@ -392,11 +403,32 @@ def test_bad_parameters_give_an_error_status_with_message(fmus, driver, params, 
     assert re.search(message, d.log_text()), d.log_text()
 
 
-def test_plant_refuses_unknown_contact_model(fmus, driver):
-    d = driver(fmus["ImpactPlant"])
-    with pytest.raises(FMICallException):
-        d.initialize(contact="spring")
-    assert "parameter contact = 'spring' is not one of rigid, compliant" in d.log_text()
+@pytest.mark.parametrize("name, variable, value, message", [
+    ("SyncObserver", "jump", 4, r"jump = 4 is not an item of its Enumeration: 1 \(K\), 2 \(M\), 3 \(none\)"),
+    ("ImpactPlant", "contact", 0, r"contact = 0 is not an item of its Enumeration: 1 \(rigid\), 2 \(compliant\)"),
+    ("MeasurementReplay", "interpolation", 3,
+     r"interpolation = 3 is not an item of its Enumeration: 1 \(hold\), 2 \(linear\)"),
+])
+def test_an_enumeration_outside_its_items_is_refused_when_set(fmus, driver, name, variable, value, message):
+    d = driver(fmus[name])
+    d.fmu.setupExperiment(startTime=0.0)
+    d.fmu.enterInitializationMode()
+    with pytest.raises(FMICallException, match="fmi2SetInteger failed"):
+        d.set_value(variable, value)
+    import re
+    assert re.search(message, d.log_text()), d.log_text()
+
+
+@pytest.mark.parametrize("name", ["SyncObserver", "ImpactPlant", "MeasurementReplay"])
+def test_variants_are_enumerations_with_their_items(fmus, name):
+    md = read_model_description(str(fmus[name]))
+    enums = [v for v in md.modelVariables if v.type == "Enumeration"]
+    assert len(enums) == 1 and enums[0].causality == "parameter"
+    names = [item.name for item in enums[0].declaredType.items]
+    assert {"SyncObserver": ["K", "M", "none"], "ImpactPlant": ["rigid", "compliant"],
+            "MeasurementReplay": ["hold", "linear"]}[name] == names
+    assert [int(item.value) for item in enums[0].declaredType.items] == list(range(1, len(names) + 1))
+    assert int(enums[0].start) == 1
 
 
 def test_step_not_a_multiple_of_h(fmus, driver):

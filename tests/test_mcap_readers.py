@@ -107,7 +107,8 @@ def test_js_sees_the_same_topics_and_counts(logged, js_summary):
     _, run = logged
     counts = {topic: entry["count"] for topic, entry in js_summary["topics"].items()}
     assert counts == run.channels
-    assert js_summary["statistics"]["channel_message_counts"] == run.channels
+    # the file's statistics list the channels that have messages
+    assert js_summary["statistics"]["channel_message_counts"] == {t: n for t, n in run.channels.items() if n}
     assert js_summary["statistics"]["message_count"] == sum(run.channels.values())
     assert js_summary["compression"] == ["zstd"]
     assert js_summary["header"]["library"] == "syncobs"
@@ -123,7 +124,7 @@ def test_js_decodes_every_message_by_its_schema(js_summary):
         assert entry["type"] == entry["schema"], topic  # the schema name is the message's full name
         assert entry["decode_errors"] == [], (topic, entry["decode_errors"])
         assert entry["unknown_fields"] == 0, topic  # nothing on the wire that the schema does not declare
-        assert entry["count"] > 0, topic
+        assert entry["count"] > 0 or topic == "/events", topic  # a short run may see no collision
 
 
 def test_js_blocks_equal_read_run(logged, js_summary):
@@ -162,9 +163,16 @@ def test_js_view_and_error_fields(logged, js_summary):
         if "q[1]" in variables:
             assert "q_1" in entry["fields"] and "u_2" in entry["fields"]
         stride = int(entry["channel_metadata"]["stride"])
-        assert entry["count"] == math.ceil(cols["t"].size / stride)
+        # every stride-th sample, and both samples around each change of a discrete variable
+        k = np.arange(cols["t"].size)
+        keep = k % stride == 0
+        for v in variables:
+            if v.split("[")[0] in ("chi", "impacts", "jumped"):
+                change = np.flatnonzero(np.diff(cols[v]) != 0)
+                keep[change] = keep[change + 1] = True
+        assert entry["count"] == int(keep.sum())
         assert entry["first_t"] == cols["t"][0]
-        assert entry["last_t"] == cols["t"][(entry["count"] - 1) * stride]
+        assert entry["last_t"] == cols["t"][np.flatnonzero(keep)[-1]]
     errors = [t for t in topics if t.startswith("/error/")]
     assert errors, "no /error/<instance> topic"
     for topic in errors:

@@ -199,6 +199,7 @@ def test_a_killed_run_leaves_a_log_that_is_recovered(tmp_path, capsys):
     assert run.metadata["scenario"] == "long" and run.metadata["ended"] == "running"
     assert main(["info", str(log)]) == 0
     out = capsys.readouterr().out
+    assert all(run[name]["t"].size == t.size for name in run.instances)  # cut to the samples all instances have
     assert f"unfinished: {run.chunks} complete chunks, t = 0 … {t[-1]:g} s" in out
     assert main(["report", str(log), "--out", str(tmp_path / "rep")]) == 0
     captured = capsys.readouterr()

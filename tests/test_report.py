@@ -1,21 +1,27 @@
 """The comparison report (`syncobs report`, `syncobs compare`): metrics by hand, the report
-folder on a short paper_twin run, and refusal of a run without a measurement."""
+folder on a short paper_twin run, Markdown tables that keep their columns, legible error
+distributions, the collision of the close-up, and refusal of a run without a measurement."""
 
 import json
 import os
+import re
 
 import numpy as np
 import pytest
+import matplotlib.pyplot as plt
 from matplotlib.image import imread
 
 from syncobs.cli import main
 from syncobs.cosim import load_scenario, run_scenario
 from syncobs.cosim.scenario import parse_scenario
 from syncobs.mcaplog import read_run
-from syncobs.report import ReportError, analyse, make_report
-from syncobs.report.analysis import collision_g_pre, time_to_synchronize
+from syncobs.report import ReportError, analyse, compare_runs, make_report
+from syncobs.report.analysis import choose_collision, collision_g_pre, time_to_synchronize
+from syncobs.report.build import _md_row
+from syncobs.report.figures import distributions_figure
 
 METRIC_KEYS = {"scenario", "measurement", "samples", "duration_s", "step_s", "collisions", "estimates", "window_s"}
+COLLISION_KEYS = {"collision_shown_s", "collision_g_pre_m", "collision_reason"}
 ESTIMATE_KEYS = {"e_q_percent", "e_u_percent", "e_E_percent", "e_pf_percent", "time_to_synchronize_s"}
 
 
@@ -63,7 +69,7 @@ def test_report_folder_on_a_short_paper_twin(runs, tmp_path):
         pixels = imread(png)
         assert pixels.std() > 0.02, f"{name} looks blank"
     metrics = json.loads((out / "metrics.json").read_text())
-    assert METRIC_KEYS <= set(metrics)
+    assert METRIC_KEYS | COLLISION_KEYS <= set(metrics)
     assert set(metrics["estimates"]) == {"observer", "simulation"}
     for entry in metrics["estimates"].values():
         assert ESTIMATE_KEYS <= set(entry)
@@ -100,3 +106,106 @@ def test_cli_report_and_compare(runs, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "| paper_twin.mcap | observer |" in out and "| sync_demo.mcap | observer |" in out
     assert main(["report", str(runs["paper_twin"]), "--window", "5:1"]) == 2
+
+
+def _md_cells(line):
+    """The cells of a Markdown table row, split on the ``|`` a backslash does not escape."""
+    cells, cell, escaped = [], "", False
+    for ch in line.strip()[1:-1]:
+        if escaped:
+            cell, escaped = cell + ch, False
+        elif ch == "\\":
+            escaped = True
+        elif ch == "|":
+            cells, cell = cells + [cell.strip()], ""
+        else:
+            cell += ch
+    return cells + [cell.strip()]
+
+
+def _md_tables(text):
+    tables, current = [], []
+    for line in text.splitlines() + [""]:
+        if line.startswith("|"):
+            current.append(line)
+        elif current:
+            tables, current = tables + [current], []
+    return tables
+
+
+def test_markdown_cells_with_a_pipe_stay_one_cell():
+    assert _md_cells(_md_row(["a|b", "c\\", "|g_pre|"])) == ["a|b", "c\\", "|g_pre|"]
+
+
+def test_markdown_tables_keep_their_columns(runs, tmp_path):
+    out = make_report(runs["sync_demo"], tmp_path / "rep")
+    (table,) = _md_tables((out / "report.md").read_text())
+    header = _md_cells(table[0])
+    assert "median |g_pre| [µm]" in header
+    assert all(len(_md_cells(row)) == len(header) for row in table)
+    assert all(re.fullmatch(r"-{3,}", c) for c in _md_cells(table[1]))
+    (table,) = _md_tables(compare_runs([runs["paper_twin"], runs["sync_demo"]]))
+    header = _md_cells(table[0])
+    assert header[0] == "run" and "median |g_pre| [µm]" in header
+    assert len(table) == 2 + 3 and all(len(_md_cells(row)) == len(header) for row in table)
+    html = (out / "report.html").read_text()
+    assert "<th>median |g_pre| [µm]</th>" in html and "\\|" not in html  # HTML cells are not backslash-escaped
+
+
+def test_distribution_tick_labels_do_not_overlap(runs):
+    for name in ("paper_twin", "sync_demo"):
+        for width in (None, 6.0):  # as written, and narrowed to about half
+            fig = distributions_figure(analyse(read_run(runs[name])))
+            if width:
+                fig.set_size_inches(width, fig.get_size_inches()[1])
+            fig.canvas.draw()
+            renderer = fig.canvas.get_renderer()
+            for ax in fig.axes:
+                lo, hi = sorted(ax.get_xlim())
+                labels = [lab for lab in ax.get_xticklabels()
+                          if lab.get_visible() and lab.get_text() and lo <= lab.get_position()[0] <= hi]
+                assert len(labels) >= 2, (name, ax.get_xlabel())
+                boxes = [lab.get_window_extent(renderer) for lab in labels]
+                for i, a in enumerate(boxes):
+                    for b in boxes[i + 1:]:
+                        assert not a.overlaps(b), (name, width, ax.get_xlabel(), [lab.get_text() for lab in labels])
+            plt.close(fig)
+
+
+def test_collision_close_up_is_representative_after_synchronization(runs, tmp_path):
+    out = make_report(runs["sync_demo"], tmp_path / "rep")
+    metrics = json.loads((out / "metrics.json").read_text())
+    t_sync = metrics["estimates"]["observer"]["time_to_synchronize_s"]
+    t_c, g_pre = collision_g_pre(read_run(runs["sync_demo"]), "observer")
+    assert t_c[0] < t_sync  # the first collision is the synchronizing jump from the wrong start
+    assert metrics["collision_reason"] == "representative"
+    assert metrics["collision_shown_s"] > t_sync
+    k = int(np.argmin(np.abs(t_c - metrics["collision_shown_s"])))
+    assert metrics["collision_g_pre_m"] == pytest.approx(g_pre[k])
+    after = np.abs(g_pre[t_c > t_sync])
+    assert abs(abs(g_pre[k]) - np.median(after)) == pytest.approx(np.min(np.abs(after - np.median(after))))
+    md = (out / "report.md").read_text()
+    assert f"t = {t_c[k]:.4f} s" in md and "representative" in md
+
+
+def test_collision_close_up_at_an_asked_time(runs, tmp_path):
+    t_c, g_pre = collision_g_pre(read_run(runs["sync_demo"]), "observer")
+    asked = 0.5 * (t_c[2] + t_c[3]) - 1e-3  # nearer the third collision than the fourth
+    out = make_report(runs["sync_demo"], tmp_path / "rep", collision=asked)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["collision_shown_s"] == pytest.approx(t_c[2])
+    assert metrics["collision_g_pre_m"] == pytest.approx(g_pre[2])
+    assert metrics["collision_reason"] == "asked"
+    assert "the nearest to the asked t" in (out / "report.md").read_text()
+    with pytest.raises(ValueError, match="outside the run"):
+        make_report(runs["sync_demo"], tmp_path / "x", collision=99.0)
+
+
+def test_collision_falls_back_to_the_first(runs):
+    comp = analyse(read_run(runs["sync_demo"]))
+    obs = comp.estimates["observer"]
+    early = obs.t_collisions <= time_to_synchronize(comp.t, obs.d / comp.scale)
+    obs.t_collisions, obs.g_pre = obs.t_collisions[early], obs.g_pre[early]  # none after synchronization
+    choice = choose_collision(comp)
+    assert (choice.reason, choice.index, choice.t) == ("first", 0, obs.t_collisions[0])
+    assert "the first one (no collision after synchronization" in choice.describe()

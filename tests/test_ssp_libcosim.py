@@ -1,5 +1,7 @@
-"""`syncobs export-ssp`: the exported SSP runs in libcosim (libcosimpy) and gives the same
-observer outputs as our fmpy orchestrator.
+"""`syncobs export-ssp`: the exported SSP is valid against the SSP 1.0 schema, carries
+everything it needs, and runs in libcosim (libcosimpy) — with no step given, from another
+folder, after the run's own files are gone — giving the same observer outputs as our fmpy
+orchestrator.
 
 libcosim loads the SystemStructure.ssd (components, connections, parameter values,
 the OSP fixed-step annotation) and runs it with its fixed-step (Jacobi) algorithm:
@@ -14,6 +16,7 @@ import json
 import subprocess
 import sys
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,6 +26,7 @@ pytest.importorskip("libcosimpy")
 from syncobs.cosim import load_scenario, run_scenario  # noqa: E402
 from syncobs.cosim.ssp import export_ssp  # noqa: E402
 from syncobs.mcaplog import read_run  # noqa: E402
+from syncobs.shipped import scenarios_dir as shipped_dir  # noqa: E402
 
 STOP = 0.1
 OUTPUTS = ["q[1]", "q[2]", "u[1]", "u[2]", "g[1]"]
@@ -36,7 +40,7 @@ try:
     from libcosimpy._internal import get_last_error_message
     ssd, n_steps, names, out = sys.argv[1], int(sys.argv[2]), json.loads(sys.argv[3]), sys.argv[4]
     log_output_level(CosimLogLevel.WARNING)
-    ex = CosimExecution.from_ssp_file(ssd, 50_000)
+    ex = CosimExecution.from_ssp_file(ssd)  # the step from the SSD's OSP annotation
     if ex is None:
         raise RuntimeError(get_last_error_message())
     infos = {s.name.decode(): s.index for s in ex.slave_infos()}
@@ -67,11 +71,15 @@ os._exit(0)
 def exported(tmp_path_factory, monkeypatch_module):
     d = tmp_path_factory.mktemp("ssp")
     monkeypatch_module.chdir(d)
-    scenario = load_scenario("sync_demo").with_stop(STOP).with_output(d / "sync_demo.mcap")
+    # another jump than the default: the Enumeration parameter must reach libcosim (through its alias)
+    text = (shipped_dir() / "sync_demo.toml").read_text().replace('jump = "K"', 'jump = "M"')
+    assert 'jump = "M"' in text
+    (d / "sync_demo.toml").write_text(text)
+    scenario = load_scenario(d / "sync_demo.toml").with_stop(STOP).with_output(d / "runs" / "sync_demo.mcap")
     ssp = export_ssp(scenario, d / "sync_demo.ssp")
     result = run_scenario(scenario)
     assert result.ok
-    return scenario, ssp, read_run(d / "sync_demo.mcap")
+    return scenario, ssp, read_run(d / "runs" / "sync_demo.mcap")
 
 
 @pytest.fixture(scope="module")
@@ -86,22 +94,48 @@ def test_ssp_holds_the_system_and_the_fmus(exported):
     with zipfile.ZipFile(ssp) as zf:
         names = zf.namelist()
         ssd = zf.read("SystemStructure.ssd").decode()
+        with zipfile.ZipFile(zf.open("resources/force.fmu")) as replay:
+            assert "resources/data.csv" in replay.namelist()  # the measurement travels inside
     assert "SystemStructure.ssd" in names
-    assert {"resources/SyncObserver.fmu", "resources/ImpactPlant.fmu", "resources/MeasurementReplay.fmu"} <= set(names)
+    assert {"resources/SyncObserver.fmu", "resources/ImpactPlant.fmu", "resources/force.fmu"} <= set(names)
     for inst in scenario.instances:
         assert f'name="{inst}"' in ssd
     assert 'startElement="plant" startConnector="chi[1]" endElement="observer" endConnector="chi[1]"' in ssd
-    assert 'name="q0[1]"' in ssd and 'stepSize="5e-05"' in ssd
+    assert 'name="q0[1]"' in ssd and 'baseStepSize="5e-05"' in ssd
+    assert '<ssv:Parameter name="jump_value"><ssv:Integer value="2"' in ssd  # M, through the Integer alias
+    assert 'name="file"><ssv:String' not in ssd and str(Path.cwd()) not in ssd  # no path of this machine
+    assert '<ssc:Real unit="m" />' in ssd or '<ssc:Real unit="m"/>' in ssd
+
+
+def test_ssd_is_valid_against_the_ssp_schema(exported):
+    xmlschema = pytest.importorskip("xmlschema")
+    import fmpy
+
+    _, ssp, _ = exported
+    schema = xmlschema.XMLSchema(str(Path(fmpy.__file__).parent / "ssp" / "schema" / "SystemStructureDescription.xsd"))
+    with zipfile.ZipFile(ssp) as zf:
+        ssd = zf.read("SystemStructure.ssd").decode()
+    errors = list(schema.iter_errors(ssd))
+    assert not errors, "\n".join(str(e)[:500] for e in errors[:3])
 
 
 def test_exported_ssp_runs_in_libcosim_like_our_orchestrator(exported, tmp_path):
     scenario, ssp, run = exported
-    with zipfile.ZipFile(ssp) as zf:
+    # another folder, and the run's own files (the measurement, the scenario) gone
+    moved = tmp_path / "elsewhere" / "system.ssp"
+    moved.parent.mkdir()
+    moved.write_bytes(ssp.read_bytes())
+    measurement = scenario.measurement.file
+    assert measurement.is_file()
+    measurement.unlink()
+    scenario.path.unlink()
+    with zipfile.ZipFile(moved) as zf:
         zf.extractall(tmp_path / "unpacked")
     n = scenario.n_steps
     out = tmp_path / "libcosim.json"
     proc = subprocess.run([sys.executable, "-c", CHILD, str(tmp_path / "unpacked" / "SystemStructure.ssd"), str(n),
-                           json.dumps(OUTPUTS), str(out)], capture_output=True, text=True, timeout=300)
+                           json.dumps(OUTPUTS), str(out)], capture_output=True, text=True, timeout=300,
+                          cwd=tmp_path / "elsewhere")
     assert proc.returncode == 0, proc.stderr[-3000:]
     res = json.loads(out.read_text())
     assert res["slaves"] == sorted(scenario.instances)
@@ -110,3 +144,26 @@ def test_exported_ssp_runs_in_libcosim_like_our_orchestrator(exported, tmp_path)
     assert libcosim.shape == ours.shape
     np.testing.assert_array_equal(libcosim, ours)
     assert run["observer"]["impacts[1]"][-1] > 0  # the comparison covers collisions
+
+
+def test_fmpy_reads_the_ssd_and_runs_the_system(exported, tmp_path):
+    # fmpy.ssp 0.3.32 validates the SSD against its schemas and runs the system; it ignores inline
+    # parameter bindings (README), so only what needs none is compared: the replayed force, from the
+    # measurement embedded in the archive
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import read_ssd
+
+    scenario, ssp, run = exported
+    system = read_ssd(str(ssp)).system
+    assert sorted(e.name for e in system.elements) == sorted(scenario.instances)
+    code = ("import json, os, sys\nfrom fmpy.ssp.simulation import simulate_ssp\n"
+            "r = simulate_ssp(sys.argv[1], stop_time=float(sys.argv[2]), step_size=5e-5)\n"
+            "json.dump([float(x) for x in r['force.F[1]']], open(sys.argv[3], 'w'))\nos._exit(0)\n")
+    out = tmp_path / "fmpy.json"
+    # fmpy adds up its time (t += h): a stop half a step early keeps its last step inside the data
+    proc = subprocess.run([sys.executable, "-c", code, str(ssp), repr(STOP - 2.5e-5), str(out)], capture_output=True,
+                          text=True, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    force = np.array(json.loads(out.read_text()))
+    np.testing.assert_array_equal(force, run["force"]["F[1]"][1:force.size + 1])  # fmpy records after each step
+    assert simulate_ssp  # imported in this process too: the module loads without FMUs

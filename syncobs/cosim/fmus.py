@@ -11,16 +11,10 @@ import hashlib
 import os
 from pathlib import Path
 
-from ..model import VibroImpactSystem, load_system, paper_2dof
+from ..model import VibroImpactSystem
+from ..shipped import fmu_scripts_dir, package_dir
 
-__all__ = ["resolve_model", "resolve_fmu", "fmu_cache_dir"]
-
-_ROOT = Path(__file__).resolve().parents[2]
-
-
-def resolve_model(model: str) -> VibroImpactSystem:
-    """``"paper_2dof"`` or the path of a TOML file with a ``[system]`` table."""
-    return paper_2dof() if model == "paper_2dof" else load_system(model)
+__all__ = ["resolve_fmu", "fmu_cache_dir"]
 
 
 def fmu_cache_dir(model: VibroImpactSystem, native: bool = False) -> Path:
@@ -29,9 +23,9 @@ def fmu_cache_dir(model: VibroImpactSystem, native: bool = False) -> Path:
     h = hashlib.sha256(model.to_toml().encode())
     h.update(source_hash().encode())
     h.update(b"native" if native else b"pythonfmu")
-    for folder in (_ROOT / "syncobs", _ROOT / "fmu_src"):
+    for folder in (package_dir(), fmu_scripts_dir()):
         for f in sorted(folder.rglob("*.py")):
-            h.update(f.relative_to(_ROOT).as_posix().encode())
+            h.update(f"{folder.name}/{f.relative_to(folder).as_posix()}".encode())
             h.update(f.read_bytes())
     base = Path(os.environ.get("SYNCOBS_FMU_CACHE", Path.home() / ".cache" / "syncobs" / "fmus"))
     return base / h.hexdigest()[:16]
@@ -49,7 +43,7 @@ def resolve_fmu(fmu: str, model: VibroImpactSystem, log=None, native: bool = Fal
         if log:
             log(f"building the {'native' if native else 'pythonfmu'} FMUs for {model.name} into {folder} (once) …")
         tmp = folder.with_name(folder.name + f".tmp{os.getpid()}")
-        built = build_fmus(_ROOT / "fmu_src", tmp, model=model, native=native)
+        built = build_fmus(fmu_scripts_dir(), tmp, model=model, native=native)
         folder.mkdir(parents=True, exist_ok=True)
         for f in built:
             os.replace(f, folder / f.name)

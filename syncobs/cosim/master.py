@@ -38,7 +38,7 @@ from ..mcaplog import RunWriter
 from ..outputs import check_output
 from ..measurement import as_csv
 from . import fmilog, loop
-from .fmus import resolve_fmu, resolve_model
+from .fmus import resolve_fmu
 from .scenario import MEASUREMENT_REF, Scenario
 
 __all__ = ["run_scenario", "RunResult", "prepare_measurement", "check_scenario_outputs", "scenario_inputs",
@@ -92,6 +92,23 @@ class _Unit:
     in_real: list[str] = field(default_factory=list)
     in_bool: list[str] = field(default_factory=list)
     in_int: list[str] = field(default_factory=list)
+    system: Any = None
+    """The model the instance runs (an FMU with the parameters M[1,1] … of DESIGN §1), or None."""
+
+
+def _system_of(unit: _Unit, values: list[tuple[Any, Any]]):
+    """The exact model of an instance: its parameters' start values with the scenario's values; None
+    for an FMU without the model parameters, or values the FMU itself will refuse (with its message)."""
+    from ..fmi.interface import system_from_named_values
+
+    named = {v.name: v.start for v in unit.md.modelVariables if v.causality == "parameter" and v.start is not None}
+    if "M[1,1]" not in named:
+        return None
+    named.update((var.name, value) for var, value in values)
+    try:
+        return system_from_named_values(named, name=unit.name)
+    except (ValueError, KeyError, TypeError):
+        return None
 
 
 def _ctype_array(kind, values):
@@ -115,7 +132,7 @@ def prepare_measurement(scenario: Scenario, log: Callable[[str], None]) -> Path 
         raise ScenarioError(f"{scenario.path}: measurement.twin.{bad[0]}: unknown key; known: {', '.join(sorted(allowed))}")
     try:
         exp = TwinExperiment(
-            model=resolve_model(scenario.model), duration=float(twin.get("duration", scenario.stop)),
+            model=scenario.system, duration=float(twin.get("duration", scenario.stop)),
             rate=float(twin.get("rate", 1.0 / scenario.step)), seed=int(twin.get("seed", 0)),
             mismatch=Mismatch(**twin.get("mismatch", {})),
             sensors=SensorModel(**twin["sensors"]) if "sensors" in twin else TwinExperiment().sensors,
@@ -173,7 +190,7 @@ class _Setup:
 
     def __init__(self, scenario: Scenario, log: Callable[[str], None]) -> None:
         self.scenario = scenario
-        model = resolve_model(scenario.model)
+        model = scenario.system
         self.measurement = prepare_measurement(scenario, log)
         self.units: dict[str, _Unit] = {}
         self.extracted: dict[Path, str] = {}
@@ -229,6 +246,7 @@ class _Setup:
                     value = str(Path(self.measurement).resolve())
                 values.append((var, self._cast(path, inst.name, var, value)))
             self.parameters[inst.name] = values
+            unit.system = _system_of(unit, values)
             if unit.md.modelName == "MeasurementReplay":
                 file_value = dict((v.name, x) for v, x in values).get("file")
                 if file_value:
@@ -285,12 +303,16 @@ class _Setup:
                 if not isinstance(value, bool):
                     raise TypeError
                 return value
+            if var.type == "Enumeration":
+                return _enumeration_value(var, value)
             if not isinstance(value, str):
                 raise TypeError
             return value
         except (TypeError, ValueError):
-            raise ScenarioError(f"{path}: instances.{instance}.parameters.{var.name}: {value!r} is not a "
-                                f"{var.type}") from None
+            kind = (f"one of the items {_enumeration_items(var)}" if var.type == "Enumeration"
+                    else f"{'an' if var.type == 'Integer' else 'a'} {var.type}")
+            raise ScenarioError(f"{path}: instances.{instance}.parameters.{var.name}: {value!r} is not "
+                                f"{kind}") from None
 
     @staticmethod
     def _expand(path, i, c, src, dst):
@@ -337,10 +359,14 @@ def _versions() -> str:
             f"python {platform.python_version()}")
 
 
+MODEL_ATTACHMENT = "model.toml"
+"""Attachment ``<instance>/model.toml`` of a run log: the ``[system]`` table the instance ran with."""
+
+
 def scenario_inputs(scenario: Scenario) -> list[Path]:
     """The files a run reads: the scenario, the model, the measurement, the FMUs, any file parameter."""
     items = [scenario.path] if scenario.path is not None else []
-    if scenario.model != "paper_2dof":
+    if Path(scenario.model).is_file():
         items.append(Path(scenario.model))
     if scenario.measurement is not None and not scenario.measurement.generate:
         items.append(scenario.measurement.file)
@@ -367,7 +393,7 @@ def check_scenario_outputs(scenario: Scenario, force: bool = False) -> None:
 
 def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None,
                  progress: Callable[[int, int], None] | None = None, progress_every: int = 2000,
-                 force: bool = False) -> RunResult:
+                 force: bool = False, live=None) -> RunResult:
     """Run a scenario to its MCAP file, in stages: check the outputs → prepare the measurement → find or
     build the FMUs → instantiate → step → finish the log.
 
@@ -380,6 +406,9 @@ def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None
         ``progress(k, n)`` every ``progress_every`` steps; may raise (e.g. KeyboardInterrupt) to stop the run.
     force : bool
         Replace existing outputs (the log, the twin's measurement file).
+    live : LiveView, optional
+        Also serve the views, errors and events to Foxglove while the run goes
+        (:class:`syncobs.cosim.live.LiveView`; the run waits for a client first if it was made with ``wait``).
 
     Returns
     -------
@@ -397,7 +426,7 @@ def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None
     with signals_interrupt():
         setup = _Setup(scenario, say)
         try:
-            return _Run(setup, say).go(progress, progress_every)
+            return _Run(setup, say, live).go(progress, progress_every)
         finally:
             setup.cleanup()
 
@@ -405,15 +434,15 @@ def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None
 class _Run:
     """One run of a set-up scenario: the log, the instances, the loop; each stage cleans up after itself."""
 
-    def __init__(self, setup: _Setup, say: Callable[[str], None]) -> None:
-        self.setup, self.say = setup, say
+    def __init__(self, setup: _Setup, say: Callable[[str], None], live=None) -> None:
+        self.setup, self.say, self.live = setup, say, live
         self.plan: _Plan | None = None
         self.ended, self.reason, self.signum = "error", "", 0
 
     def go(self, progress, progress_every: int) -> RunResult:
         """The run, with signals acted on between blocks of steps (the log gets whole blocks only)."""
         sc = self.setup.scenario
-        writer = RunWriter(sc.output, sc.step, sc.start, sc.view_rate)
+        writer = RunWriter(sc.output, sc.step, sc.start, sc.view_rate, taps=(self.live,) if self.live else ())
         started = time.perf_counter()
         with deferred_signals() as stop:
             return self._go(writer, started, stop, progress, progress_every)
@@ -431,9 +460,17 @@ class _Run:
                 with zipfile.ZipFile(unit.path) as zf:
                     writer.attach(f"{unit.name}/modelDescription.xml", zf.read("modelDescription.xml"),
                                   "application/xml")
+                if unit.system is not None:
+                    writer.attach(f"{unit.name}/{MODEL_ATTACHMENT}", unit.system.to_toml().encode(),
+                                  "application/toml")
             _instantiate(self.setup, t0)
             stop.check()
             self.plan = _Plan(self.setup, writer, sc.block_steps)
+            if self.live is not None:
+                self.say(f"live view: {self.live.url} (Foxglove: Open connection → Foxglove WebSocket)")
+                if self.live.wait > 0 and not self.live.wait_for_client():
+                    self.say(f"live view: no client after {self.live.wait:g} s; running on")
+                stop.check()
             self.say(f"running {sc.name}: {n_steps} steps of {h:g} s, {len(self.setup.units)} FMUs → {sc.output}")
             self.plan.loop(n_steps, h, t0, progress, progress_every, stop.check)
             self.ended = "completed"
@@ -483,6 +520,21 @@ class _Run:
             self.plan.release()
 
 
+def _enumeration_items(var) -> str:
+    """The items of an Enumeration variable of fmpy's modelDescription, as ``(K = 1, M = 2, …)``."""
+    return "(" + ", ".join(f"{item.name} = {item.value}" for item in var.declaredType.items) + ")"
+
+
+def _enumeration_value(var, value) -> int:
+    """An Enumeration parameter given by an item's name (``"K"``) or value: the value."""
+    items = {item.name: int(item.value) for item in var.declaredType.items}
+    if isinstance(value, str) and value in items:
+        return items[value]
+    if isinstance(value, int) and not isinstance(value, bool) and value in items.values():
+        return value
+    raise ValueError(value)
+
+
 def _instantiate(setup: _Setup, t0: float) -> None:
     for unit in setup.units.values():
         name = f"{unit.name}"
@@ -493,8 +545,8 @@ def _instantiate(setup: _Setup, t0: float) -> None:
         _call(unit, unit.fmu.setupExperiment, startTime=t0)
         _call(unit, unit.fmu.enterInitializationMode)
         for var, value in setup.parameters[unit.name]:
-            setter = {"Real": unit.fmu.setReal, "Integer": unit.fmu.setInteger, "Boolean": unit.fmu.setBoolean,
-                      "String": unit.fmu.setString}[var.type]
+            setter = {"Real": unit.fmu.setReal, "Integer": unit.fmu.setInteger, "Enumeration": unit.fmu.setInteger,
+                      "Boolean": unit.fmu.setBoolean, "String": unit.fmu.setString}[var.type]
             _call(unit, setter, [var.valueReference], [value])
         _call(unit, unit.fmu.exitInitializationMode)
 
@@ -505,6 +557,45 @@ def _call(unit: _Unit, fn, *args, **kwargs):
     except Exception as exc:  # noqa: BLE001 - fmpy raises plain Exception / FMICallException
         messages = "; ".join(m for s, m in fmilog.messages_of(unit.name) if s >= 2)
         raise CosimError(f"{unit.name}: {exc}{': ' + messages if messages else ''}") from None
+
+
+@dataclass
+class _EventSource:
+    """The collisions of one contact of one instance, from its ``impacts[i]`` counter: a collision an
+    observer detected (an instance with ``g_pre[i]``) or a plant's impact."""
+
+    unit: _Unit
+    contact: int
+    kind: str
+    impacts: int
+    g_pre: int | None
+    jumped: int | None
+    count: float = 0.0
+
+    def events(self, n: int):
+        """(row, g_pre, jumped) of each collision in the first ``n`` rows of the block (a row whose
+        counter rose by two holds two)."""
+        counter = self.unit.block[:n, self.impacts]
+        rises = np.diff(counter, prepend=self.count)
+        if n:
+            self.count = counter[-1]
+        for row in np.flatnonzero(rises > 0):
+            g_pre = float(self.unit.block[row, self.g_pre]) if self.g_pre is not None else float("nan")
+            jumped = bool(self.unit.block[row, self.jumped]) if self.jumped is not None else False
+            for _ in range(int(rises[row])):
+                yield int(row), g_pre, jumped
+
+
+def _event_sources(units: list[_Unit]) -> list[_EventSource]:
+    sources = []
+    for unit in units:
+        i = 1
+        while f"impacts[{i}]" in unit.logged:
+            col = {name: unit.logged.index(f"{name}[{i}]") if f"{name}[{i}]" in unit.logged else None
+                   for name in ("impacts", "g_pre", "jumped")}
+            sources.append(_EventSource(unit, i, "collision" if col["g_pre"] is not None else "impact", **col))
+            i += 1
+    return sources
 
 
 class _Plan:
@@ -526,7 +617,7 @@ class _Plan:
             unit.in_int = [v.name for v in ins if v.type in ("Integer", "Enumeration")]
             unit.in_bool = [v.name for v in ins if v.type == "Boolean"]
             unit.logged = unit.out_real + unit.in_real + unit.out_int + unit.out_bool + unit.in_int + unit.in_bool
-            writer.add_instance(unit.name, unit.logged)
+            writer.add_instance(unit.name, unit.logged, discrete=unit.logged[len(unit.out_real + unit.in_real):])
         # one block for all instances, each its own columns: a row is one communication point
         widths = [len(unit.logged) for unit in self.units]
         self.block = np.zeros((block_steps, max(sum(widths), 1)))
@@ -552,6 +643,9 @@ class _Plan:
                 if q_ref:
                     writer.add_error_topic(est_name)
                     self.compare.append((est_name, ref, est, q_ref, u_ref, q_est, u_est))
+        self.event_sources = _event_sources(self.units)
+        if self.event_sources:
+            writer.add_events_topic()
         self.block_start = 0
         self.loop_state = np.zeros(4, dtype=np.int64)
         self.step_time = 0.0
@@ -677,6 +771,12 @@ class _Plan:
             e_q = np.linalg.norm(est.block[:n, q_est] - ref.block[:n, q_ref], axis=1)
             e_u = np.linalg.norm(est.block[:n, u_est] - ref.block[:n, u_ref], axis=1)
             self.writer.write_errors(est_name, self.block_start, e_q, e_u)
+        sc = self.setup.scenario
+        for source in self.event_sources:
+            for k, g_pre, jumped in source.events(n):
+                sample = self.block_start + k
+                self.writer.write_event(sc.start + sample * sc.step, source.unit.name, source.kind, source.contact,
+                                        g_pre, jumped, sample)
         self.block_start += n
         self.loop_state[1] = 0
 

@@ -4,6 +4,7 @@ and the output, validated on load with messages naming the file, the key and the
 ::
 
     name = "paper_twin"
+    model = "paper_2dof"         # or a model file (a [system] table), or a [model] table (below)
     native = false               # our FMUs in their native kind (C, no Python inside); or syncobs run --native
     step = 5e-5                  # communication step, s (the data's native rate)
     start = 0.0
@@ -11,6 +12,10 @@ and the output, validated on load with messages naming the file, the key and the
     output = "runs/paper_twin.mcap"
     overwrite = true             # replace the outputs of an earlier run (files syncobs wrote; others need --force)
     connections = ["replay.F -> observer.F", "replay.chi -> observer.chi"]
+
+    [model]                      # instead of model = "…": the preset with other arguments, once for all
+    preset = "paper_2dof"        # instances of our FMUs and the twin's plant (or file = "…", or a
+    g0 = 3e-3                    # [model.system] table of arrays)
 
     [measurement]                # optional
     source = "twin"              # or the path of a measurement CSV (DESIGN §8) or MCAP, e.g. your lab data
@@ -45,7 +50,9 @@ from pathlib import Path
 from typing import Any
 
 from ..exceptions import OutputError, ScenarioError
+from ..model import VibroImpactSystem, load_system, paper_2dof
 from ..outputs import check_name
+from ..shipped import find_shipped, scenarios_dir
 
 __all__ = ["Scenario", "Instance", "Connection", "Measurement", "load_scenario", "ScenarioError",
            "MEASUREMENT_REF", "BUILT_FMUS"]
@@ -105,6 +112,9 @@ class Scenario:
     name: str
     description: str
     model: str
+    """Where the model comes from: ``paper_2dof``, ``paper_2dof(g0=…)``, or a model file's path."""
+    system: VibroImpactSystem = field(compare=False, repr=False)
+    """The model every instance of ours is built for (and the twin's plant)."""
     step: float
     start: float
     stop: float
@@ -185,6 +195,54 @@ def _resolve(base: Path | None, value: str) -> Path:
     return p if p.is_absolute() or base is None else base / p
 
 
+_PRESET_KEYS = ("g0", "m1", "m2", "k1", "k2", "k3", "c1", "c2", "mu1", "mu2", "restitution", "gravity")
+
+
+def _model(path: Path | None, base: Path, value: Any) -> tuple[str, VibroImpactSystem]:
+    """The ``model`` key: ``"paper_2dof"``, a model file, or a ``[model]`` table — ``preset =
+    "paper_2dof"`` with any of its arguments (``g0 = 3e-3``), ``file = "…"``, or a ``[model.system]``
+    table of arrays."""
+    try:
+        if isinstance(value, str):
+            if value == "paper_2dof":
+                return value, paper_2dof()
+            file = _resolve(base, value)
+            if not file.is_file():
+                raise _err(path, "model", f"no such file {str(file)!r} (give 'paper_2dof', a TOML with a "
+                                          "[system] table, or a [model] table)")
+            return str(file), load_system(file)
+        if not isinstance(value, dict):
+            raise _err(path, "model", f"{value!r} is neither a name, a file nor a table")
+        kinds = [k for k in ("preset", "file", "system") if k in value]
+        if len(kinds) != 1:
+            raise _err(path, "model", "give exactly one of preset = \"paper_2dof\" (with its arguments), "
+                                      "file = \"…\" or a [model.system] table")
+        kind, rest = kinds[0], {k: v for k, v in value.items() if k != kinds[0]}
+        if kind == "preset":
+            if value["preset"] != "paper_2dof":
+                raise _err(path, "model.preset", f"{value['preset']!r}: the preset is paper_2dof")
+            unknown = sorted(set(rest) - set(_PRESET_KEYS))
+            if unknown:
+                close = difflib.get_close_matches(unknown[0], _PRESET_KEYS, n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise _err(path, f"model.{unknown[0]}", f"unknown argument of paper_2dof{hint}; known: "
+                                                        f"{', '.join(_PRESET_KEYS)}")
+            for key, v in rest.items():
+                if isinstance(v, bool) or not isinstance(v, (int, float)):
+                    raise _err(path, f"model.{key}", f"must be a number, got {v!r}")
+            args = ", ".join(f"{k}={float(v)!r}" for k, v in rest.items())
+            return f"paper_2dof({args})", paper_2dof(**{k: float(v) for k, v in rest.items()})
+        if rest:
+            raise _err(path, f"model.{sorted(rest)[0]}", f"unknown key beside {kind}")
+        if kind == "file":
+            return _model(path, base, str(value["file"]))
+        return "[model.system]", VibroImpactSystem.from_table(value["system"], source=f"{path} [model.system]")
+    except ValueError as exc:
+        if isinstance(exc, ScenarioError):
+            raise
+        raise _err(path, "model", str(exc)) from None
+
+
 def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = "") -> Scenario:
     """Validate a scenario document (the parsed TOML)."""
     base = path.parent if path is not None else None
@@ -202,11 +260,7 @@ def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = ""
     start = _number(path, doc, "start", 0.0)
     stop = _number(path, doc, "stop")
     _check_times(path, step, start, stop)
-    model = str(doc.get("model", "paper_2dof"))
-    if model != "paper_2dof":
-        model = str(_resolve(base, model))
-        if not Path(model).is_file():
-            raise _err(path, "model", f"no such file {model!r} (give 'paper_2dof' or a TOML with a [system] table)")
+    model, system = _model(path, base, doc.get("model", "paper_2dof"))
 
     instances_doc = doc.get("instances")
     if not isinstance(instances_doc, dict) or not instances_doc:
@@ -289,7 +343,8 @@ def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = ""
         if not isinstance(value, bool):
             raise _err(path, key, f"must be true or false, got {value!r}")
     return Scenario(
-        path=path, name=name, description=str(doc.get("description", "")), model=model, step=step, start=start,
+        path=path, name=name, description=str(doc.get("description", "")), model=model, system=system,
+        step=step, start=start,
         stop=stop, output=Path(str(doc.get("output", f"runs/{name}.mcap"))), instances=instances,
         connections=connections, measurement=measurement, compare=compare, block_steps=block_steps,
         view_rate=view_rate, text=text, doc=doc, native=native, overwrite=overwrite,
@@ -298,9 +353,7 @@ def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = ""
 
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file; a bare name (``sync_demo``) is looked up in the shipped scenarios."""
-    p = Path(path)
-    if not p.is_file() and p.suffix == "" and (SHIPPED / f"{p.name}.toml").is_file():
-        p = SHIPPED / f"{p.name}.toml"
+    p = find_shipped(path, scenarios_dir())
     if not p.is_file():
         raise ScenarioError(f"{p}: no such scenario file (shipped: {', '.join(shipped_scenarios())})")
     text = p.read_text(encoding="utf-8")
@@ -311,9 +364,6 @@ def load_scenario(path: str | Path) -> Scenario:
     return parse_scenario(doc, p, text)
 
 
-SHIPPED = Path(__file__).resolve().parents[2] / "scenarios"
-
-
 def shipped_scenarios() -> list[str]:
-    """Names of the scenarios in the project's scenarios/ folder."""
-    return sorted(p.stem for p in SHIPPED.glob("*.toml")) if SHIPPED.is_dir() else []
+    """Names of the shipped scenarios (:func:`syncobs.shipped.scenarios_dir`)."""
+    return sorted(p.stem for p in scenarios_dir().glob("*.toml"))

@@ -1,26 +1,35 @@
 """Export a scenario as an SSP 1.0 file (System Structure and Parameterization).
 
-The ``.ssp`` archive holds ``SystemStructure.ssd`` — the components (one per
-instance, each pointing at its FMU in ``resources/``), their connectors, the
-parameter values inline, the connections, the default experiment and the Open
-Simulation Platform's fixed-step annotation — and the FMUs themselves, so
-libcosim (or any SSP importer) runs the same co-simulation.
+The ``.ssp`` archive holds ``SystemStructure.ssd`` and, in ``resources/``, one FMU per
+component, bound by relative URIs: nothing outside the archive is needed. The SSD has
+
+- the components with their connectors (type, and unit from the FMU's modelDescription);
+- each component's parameter values inline (``ssv:ParameterSet``); an Enumeration parameter
+  (``jump``, ``contact``, ``interpolation``) is set through its Integer alias (``jump_value``),
+  because SSP tools that do not know FMI Enumerations (libcosim) can set an Integer;
+- a replay's measurement embedded in that replay's FMU (``resources/<instance>.fmu``, the
+  data in the FMU's ``resources/data.csv``), so the archive runs anywhere;
+- the connections, the SSP units, and the default experiment with the Open Simulation
+  Platform's fixed-step algorithm in the annotation libcosim reads
+  (``DefaultExperiment/Annotations/Annotation[com.opensimulationplatform]/Algorithm/
+  FixedStepAlgorithm@baseStepSize``): ``CosimExecution.from_ssp_file(path)`` needs no step.
 """
 
 from __future__ import annotations
 
+import tempfile
 import zipfile
 from pathlib import Path
 from typing import Callable
 from xml.etree.ElementTree import Element, SubElement, register_namespace, tostring
 
-from fmpy import read_model_description
-
-from .fmus import resolve_fmu, resolve_model
-from .master import _Setup
+from ..fmi.description import enumeration_alias
+from ..fmi.units import SI_UNITS
+from ..outputs import atomic_write, check_output
+from .master import _Setup, scenario_inputs
 from .scenario import Scenario
 
-__all__ = ["export_ssp"]
+__all__ = ["export_ssp", "SSD", "SSC", "SSV", "OSP"]
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -28,9 +37,7 @@ SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 
 for _prefix, _uri in (("ssd", SSD), ("ssc", SSC), ("ssv", SSV), ("osp", OSP)):
-    register_namespace(_prefix, _uri)
-
-_TYPES = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean", "String": "String", "Enumeration": "Integer"}
+    register_namespace(_prefix, _uri)  # libcosim matches the prefixes literally
 
 
 def _value_attr(value) -> str:
@@ -41,54 +48,122 @@ def _value_attr(value) -> str:
     return str(value)
 
 
-def export_ssp(scenario: Scenario, out: str | Path | None = None, log: Callable[[str], None] | None = None) -> Path:
-    """Write ``scenario`` as an SSP file; returns its path (default: the run output with ``.ssp``)."""
-    say = log or (lambda line: None)
-    setup = _Setup(scenario, say)  # validates everything and prepares the measurement file
-    out = Path(out) if out is not None else scenario.output.with_suffix(".ssp")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    model = resolve_model(scenario.model)
+def _replay_with_data(unit, data: Path, scenario: Scenario, staging: Path) -> Path:
+    """A replay FMU of the unit's kind with the measurement embedded."""
+    from ..fmi.build import build_fmus
+    from ..shipped import fmu_scripts_dir
 
-    root = Element(f"{{{SSD}}}SystemStructureDescription", {"version": "1.0", "name": scenario.name})
-    system = SubElement(root, f"{{{SSD}}}System", {"name": scenario.name, "description": scenario.description})
-    elements = SubElement(system, f"{{{SSD}}}Elements")
-    sources: dict[str, Path] = {}
-    for inst in scenario.instances.values():
-        fmu_path = resolve_fmu(inst.fmu, model, say)
-        source = f"resources/{fmu_path.name}"
-        sources[source] = fmu_path
-        comp = SubElement(elements, f"{{{SSD}}}Component", {"name": inst.name, "source": source,
-                                                              "type": "application/x-fmu-sharedlibrary"})
-        connectors = SubElement(comp, f"{{{SSD}}}Connectors")
-        md = read_model_description(str(fmu_path))
-        for v in md.modelVariables:
-            if v.causality in ("input", "output", "parameter"):
-                c = SubElement(connectors, f"{{{SSD}}}Connector", {"name": v.name, "kind": v.causality})
-                SubElement(c, f"{{{SSC}}}{_TYPES[v.type]}")
-        params = setup.parameters[inst.name]
-        if params:
-            bindings = SubElement(comp, f"{{{SSD}}}ParameterBindings")
-            binding = SubElement(bindings, f"{{{SSD}}}ParameterBinding")
-            values = SubElement(binding, f"{{{SSD}}}ParameterValues")
-            pset = SubElement(values, f"{{{SSV}}}ParameterSet", {"version": "1.0", "name": f"{inst.name}_parameters"})
-            plist = SubElement(pset, f"{{{SSV}}}Parameters")
-            for var, value in params:
-                p = SubElement(plist, f"{{{SSV}}}Parameter", {"name": var.name})
-                SubElement(p, f"{{{SSV}}}{_TYPES[var.type]}", {"value": _value_attr(value)})
-    connections = SubElement(system, f"{{{SSD}}}Connections")
-    for s, sv, d, dv in setup.links:
-        SubElement(connections, f"{{{SSD}}}Connection", {"startElement": s, "startConnector": sv.name,
-                                                         "endElement": d, "endConnector": dv.name})
-    SubElement(root, f"{{{SSD}}}DefaultExperiment", {"startTime": repr(scenario.start),
-                                                     "stopTime": repr(scenario.stop)})
-    annotations = SubElement(root, f"{{{SSD}}}Annotations")
-    ann = SubElement(annotations, f"{{{SSC}}}Annotation", {"type": "com.opensimulationplatform"})
-    SubElement(ann, f"{{{OSP}}}FixedStepMaster", {"description": "FixedStepAlgorithm",
-                                                  "stepSize": repr(scenario.step)})
-    xml = b'<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root)
-    with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        zf.writestr("SystemStructure.ssd", xml)
-        for source, path in sources.items():
-            zf.write(path, source)
+    native = not unit.md.generationTool.startswith("PythonFMU")
+    out = staging / unit.name
+    (fmu,) = build_fmus(fmu_scripts_dir(), out, model=scenario.system, data=data,
+                        only=("MeasurementReplay",), native=native)
+    return fmu
+
+
+def _component(elements: Element, unit, source: str, params, units: set[str]) -> None:
+    comp = SubElement(elements, f"{{{SSD}}}Component", {"name": unit.name, "source": source,
+                                                         "type": "application/x-fmu-sharedlibrary"})
+    connectors = SubElement(comp, f"{{{SSD}}}Connectors")
+    for v in unit.md.modelVariables:
+        if v.causality not in ("input", "output", "parameter") or v.type == "Enumeration":
+            continue  # an Enumeration is reached through its Integer alias
+        c = SubElement(connectors, f"{{{SSD}}}Connector", {"name": v.name, "kind": v.causality})
+        attrs = {}
+        if v.type == "Real" and v.unit:
+            attrs["unit"] = v.unit
+            units.add(v.unit)
+        SubElement(c, f"{{{SSC}}}{v.type}", attrs)
+    if not params:
+        return
+    bindings = SubElement(comp, f"{{{SSD}}}ParameterBindings")
+    binding = SubElement(bindings, f"{{{SSD}}}ParameterBinding")
+    values = SubElement(binding, f"{{{SSD}}}ParameterValues")
+    pset = SubElement(values, f"{{{SSV}}}ParameterSet", {"version": "1.0", "name": f"{unit.name}_parameters"})
+    plist = SubElement(pset, f"{{{SSV}}}Parameters")
+    for var, value in params:
+        name, kind = (enumeration_alias(var.name), "Integer") if var.type == "Enumeration" else (var.name, var.type)
+        p = SubElement(plist, f"{{{SSV}}}Parameter", {"name": name})
+        attrs = {"value": _value_attr(value)}
+        if kind == "Real" and var.unit:
+            attrs["unit"] = var.unit
+            units.add(var.unit)
+        SubElement(p, f"{{{SSV}}}{kind}", attrs)
+
+
+def _units(root: Element, names: set[str]) -> None:
+    if not names:
+        return
+    units = SubElement(root, f"{{{SSD}}}Units")
+    for name in sorted(names):
+        unit = SubElement(units, f"{{{SSC}}}Unit", {"name": name})
+        SubElement(unit, f"{{{SSC}}}BaseUnit", {k: str(v) for k, v in SI_UNITS[name].items()})
+
+
+def export_ssp(scenario: Scenario, out: str | Path | None = None, log: Callable[[str], None] | None = None, *,
+               force: bool = False) -> Path:
+    """Write ``scenario`` as a self-contained SSP file.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    out : path-like, optional
+        The ``.ssp`` file (default: the scenario's output with the suffix ``.ssp``).
+    log : callable, optional
+        Receives progress lines.
+    force : bool
+        Replace an existing file (as ``overwrite = true`` does for files syncobs wrote).
+
+    Returns
+    -------
+    Path
+        The SSP file.
+
+    Raises
+    ------
+    ScenarioError, OutputError
+        A scenario that cannot run, or an output that would destroy data.
+    """
+    say = log or (lambda line: None)
+    out = Path(out) if out is not None else scenario.output.with_suffix(".ssp")
+    check_output(out, inputs=scenario_inputs(scenario), force=force, overwrite=scenario.overwrite, what="SSP file")
+    setup = _Setup(scenario, say)  # validates everything and prepares the measurement file
+    try:
+        with tempfile.TemporaryDirectory(prefix="syncobs_ssp_") as tmp:
+            root = Element(f"{{{SSD}}}SystemStructureDescription", {"version": "1.0", "name": scenario.name})
+            system = SubElement(root, f"{{{SSD}}}System", {"name": scenario.name,
+                                                           "description": scenario.description})
+            elements = SubElement(system, f"{{{SSD}}}Elements")
+            sources: dict[str, Path] = {}
+            units: set[str] = set()
+            for name, unit in setup.units.items():
+                params = setup.parameters[name]
+                fmu_path = unit.path
+                data = next((value for var, value in params if var.name == "file" and value), None)
+                if unit.md.modelName == "MeasurementReplay" and data:
+                    fmu_path = _replay_with_data(unit, Path(data), scenario, Path(tmp))
+                    params = [(var, value) for var, value in params if var.name != "file"]
+                    source = f"resources/{name}.fmu"
+                else:
+                    source = f"resources/{fmu_path.name}"
+                sources[source] = fmu_path
+                _component(elements, unit, source, params, units)
+            connections = SubElement(system, f"{{{SSD}}}Connections")
+            for s, sv, d, dv in setup.links:
+                SubElement(connections, f"{{{SSD}}}Connection", {"startElement": s, "startConnector": sv.name,
+                                                                 "endElement": d, "endConnector": dv.name})
+            _units(root, units)
+            experiment = SubElement(root, f"{{{SSD}}}DefaultExperiment", {"startTime": repr(scenario.start),
+                                                                           "stopTime": repr(scenario.stop)})
+            annotation = SubElement(SubElement(experiment, f"{{{SSD}}}Annotations"), f"{{{SSC}}}Annotation",
+                                    {"type": "com.opensimulationplatform"})
+            SubElement(SubElement(annotation, f"{{{OSP}}}Algorithm"), f"{{{OSP}}}FixedStepAlgorithm",
+                       {"baseStepSize": repr(scenario.step)})
+            xml = b'<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root)
+            with atomic_write(out) as fh, zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+                zf.writestr("SystemStructure.ssd", xml)
+                for source, path in sources.items():
+                    zf.write(path, source)
+    finally:
+        setup.cleanup()
     say(f"SSP written: {out} ({len(scenario.instances)} components, {len(setup.links)} connections)")
     return out

@@ -16,6 +16,7 @@ measurement (``data.csv``).
 from __future__ import annotations
 
 import hashlib
+import re
 import shutil
 import tempfile
 import zipfile
@@ -25,6 +26,7 @@ from .. import __version__, native
 from ..measurement import read_measurement, write_csv
 from ..model import VibroImpactSystem, paper_2dof
 from ..native.build import CORE_SOURCES, FMU_PLATFORMS, FMU_SOURCES, HERE as NATIVE_DIR, fmu_binary_name
+from ..shipped import package_dir
 from .description import BINDING_FILE, binding_text, guid_of, model_description, model_description_bytes
 from .interface import DEFAULT_STEP, FMU_DESCRIPTIONS, interface_of
 
@@ -42,9 +44,6 @@ MODEL_RESOURCE = "model.toml"
 
 DATA_RESOURCE = "data.csv"
 """File in the replay FMU's resources holding a measurement embedded at build time (SO_EMBEDDED_DATA)."""
-
-_PACKAGE = Path(__file__).resolve().parents[1]
-
 
 def description_of(model_name: str, kind: str, system: VibroImpactSystem, guid: str,
                    default_experiment: dict[str, float]):
@@ -102,8 +101,34 @@ def _embedded_csv(data: Path | None, system: VibroImpactSystem, staging: Path) -
 def _stage_package(staging: Path) -> Path:
     dest = staging / "syncobs"
     native.lib()  # a stale build of the core is rebuilt (or refused) before it is copied
-    shutil.copytree(_PACKAGE, dest, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "fmu"))
+    # the package without what an installed syncobs carries besides (scripts, scenarios)
+    shutil.copytree(package_dir(), dest,
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "fmu", "fmu_src", "scenarios"))
     return dest
+
+
+REQUIREMENTS_RESOURCE = "requirements.txt"
+"""File in a pythonfmu FMU's resources listing what the host's Python needs (``pythonfmu deploy``)."""
+
+_HOST_PACKAGES = {"SyncObserver": ("numpy",), "ImpactPlant": ("numpy",),
+                  "MeasurementReplay": ("numpy", "mcap", "zstandard", "protobuf")}
+"""What each pythonfmu FMU imports from the host's Python (the replay reads MCAP measurements too)."""
+
+
+def host_requirements(name: str) -> list[str]:
+    """The requirement lines (as syncobs declares them) of the packages a pythonfmu FMU needs from its host."""
+    from importlib.metadata import PackageNotFoundError, requires
+
+    try:
+        declared = requires("syncobs") or []
+    except PackageNotFoundError:  # a source tree that is not installed: the names alone
+        declared = []
+    by_name = {}
+    for line in declared:
+        if "extra ==" not in line:
+            spec = line.split(";")[0].strip()
+            by_name[re.match(r"[A-Za-z0-9._-]+", spec).group(0).lower()] = spec
+    return [by_name.get(pkg, pkg) for pkg in _HOST_PACKAGES[name]]
 
 
 def _build_pythonfmu(fmu_src: Path, out: Path, name: str, system: VibroImpactSystem, data_csv: Path | None,
@@ -112,6 +137,7 @@ def _build_pythonfmu(fmu_src: Path, out: Path, name: str, system: VibroImpactSys
 
     resources = staging / f"{name}.resources"
     _stage_resources(resources, name, "pythonfmu", system, data_csv)
+    (resources / REQUIREMENTS_RESOURCE).write_text("\n".join(host_requirements(name)) + "\n", encoding="utf-8")
     project_files = [package] + sorted(resources.iterdir())
     fmu = Path(FmuBuilder.build_FMU(fmu_src / FMU_SCRIPTS[name], dest=out / f"{name}.fmu",
                                     project_files=project_files, canGetAndSetFMUstate=True, canSerializeFMUstate=True))
@@ -207,15 +233,26 @@ def build_fmus(fmu_src: str | Path, out: str | Path, model: VibroImpactSystem | 
 
 
 def interface_markdown(fmu: Path) -> str:
-    """A markdown table of an FMU's variables, read from its modelDescription."""
+    """A markdown table of an FMU's variables, read from its modelDescription, in a collapsible
+    ``<details>`` block (the README's interface tables are these, verbatim)."""
     from fmpy import read_model_description
 
     md = read_model_description(str(fmu))
-    lines = [f"**{md.modelName}** — {md.description}", "",
+
+    def cell(text) -> str:
+        return str(text).replace("|", "\\|")
+
+    lines = [f"<details><summary><b>{md.modelName}</b> — {md.description}</summary>", "",
              "| variable | causality | type | unit | start | description |",
              "|---|---|---|---|---|---|"]
     order = {"input": 0, "output": 1, "parameter": 2}
     for v in sorted(md.modelVariables, key=lambda v: order.get(v.causality, 3)):
         start = "" if v.start is None else str(v.start)
-        lines.append(f"| `{v.name}` | {v.causality} | {v.type} | {v.unit or ''} | {start} | {v.description or ''} |")
-    return "\n".join(lines)
+        kind = v.type
+        if v.type == "Enumeration":
+            items = {int(item.value): item.name for item in v.declaredType.items}
+            kind = f"Enumeration {v.declaredType.name} ({', '.join(f'{k} {n}' for k, n in items.items())})"
+            start = items.get(int(v.start), start) if v.start is not None else start
+        lines.append(f"| `{v.name}` | {v.causality} | {cell(kind)} | {v.unit or ''} | {cell(start)} | "
+                     f"{cell(v.description or '')} |")
+    return "\n".join(lines + ["", "</details>"])

@@ -19,6 +19,7 @@ from .interface import FMU_KINDS, VariableSpec
 from .units import unit_definitions
 
 __all__ = ["BINDING_FILE", "guid_of", "binding_text", "read_binding_header", "model_description", "model_description_bytes",
+           "enumeration_alias",
            "variability_of", "LOG_CATEGORIES"]
 
 BINDING_FILE = "syncobs_fmu.txt"
@@ -33,6 +34,12 @@ LOG_CATEGORIES = {
 }
 
 
+def enumeration_alias(name: str) -> str:
+    """The Integer alias of an Enumeration variable (``jump`` → ``jump_value``): the same value
+    reference, for hosts that ignore Enumerations (libcosim 0.x does)."""
+    return f"{name}_value"
+
+
 def variability_of(spec: VariableSpec) -> str:
     """FMI 2.0 variability: parameters are fixed, discrete types discrete, Reals continuous."""
     if spec.causality == "parameter":
@@ -45,7 +52,8 @@ def guid_of(model_name: str, kind: str, specs: list[VariableSpec], extra: str = 
     the syncobs version and ``extra`` (e.g. the embedded data's hash)."""
     h = hashlib.sha256(f"{model_name}|{kind}|{__version__}|{extra}".encode())
     for s in specs:
-        h.update(repr((s.name, s.type, s.causality, s.unit, s.start, s.field, s.index)).encode())
+        h.update(repr((s.name, s.type, s.causality, s.unit, s.start, s.field, s.index,
+                       s.enumeration.names if s.enumeration else None)).encode())
     return "{" + str(uuid.UUID(bytes=h.digest()[:16], version=5)) + "}"
 
 
@@ -59,6 +67,8 @@ def _start_text(spec: VariableSpec) -> str:
         return "1" if spec.start else "0"
     if spec.type == "Integer":
         return str(int(spec.start))
+    if spec.type == "Enumeration":
+        return str(spec.enumeration.value_of(spec.start))
     return repr(float(spec.start))
 
 
@@ -69,8 +79,11 @@ def binding_text(model_name: str, specs: list[VariableSpec], dims: tuple[int, in
     lines = ["syncobs-fmu 1", f"kind {FMU_KINDS[model_name]}", f"guid {guid}", "dims {} {} {} {}".format(*dims),
              "experiment " + " ".join(f"{k}={float(v)!r}" for k, v in experiment.items()), f"vars {len(specs)}"]
     for vr, s in enumerate(specs):
-        lines.append(f"var {vr} {s.type} {s.causality} {variability_of(s)} {s.name} {s.field} {s.index} "
+        stored = "Integer" if s.type == "Enumeration" else s.type  # an Enumeration is an Integer of 1 … k
+        lines.append(f"var {vr} {stored} {s.causality} {variability_of(s)} {s.name} {s.field} {s.index} "
                      f"{_start_text(s)}")
+        if s.enumeration is not None:
+            lines.append(f"items {vr} " + " ".join(quote(name, safe="") for name in s.enumeration.names))
     return "\n".join(lines) + "\n"
 
 
@@ -95,6 +108,8 @@ def _xml_start(spec: VariableSpec) -> str | None:
         return "true" if spec.start else "false"
     if spec.type == "Integer":
         return str(int(spec.start))
+    if spec.type == "Enumeration":
+        return str(spec.enumeration.value_of(spec.start))
     if spec.type == "Real":
         return repr(float(spec.start))  # 17 significant digits round-trip a double
     return str(spec.start)
@@ -138,6 +153,14 @@ def model_description(model_name: str, description: str, specs: list[VariableSpe
     units = sorted({s.unit for s in specs if s.type == "Real" and s.unit is not None})
     if units:
         root.append(unit_definitions(units))
+    enumerations = {s.enumeration.name: s.enumeration for s in specs if s.enumeration is not None}
+    if enumerations:
+        types = SubElement(root, "TypeDefinitions")
+        for enum in enumerations.values():
+            simple = SubElement(types, "SimpleType", {"name": enum.name, "description": enum.description})
+            items = SubElement(simple, "Enumeration")
+            for value, (name, text) in enumerate(enum.items, start=1):
+                SubElement(items, "Item", {"name": name, "value": str(value), "description": text})
     categories = SubElement(root, "LogCategories")
     for name, text in LOG_CATEGORIES.items():
         SubElement(categories, "Category", {"name": name, "description": text})
@@ -156,9 +179,19 @@ def model_description(model_name: str, description: str, specs: list[VariableSpe
             typed["start"] = start
         if s.type == "Real" and s.unit is not None:
             typed["unit"] = s.unit
+        if s.enumeration is not None:
+            typed = {"declaredType": s.enumeration.name, **typed}
         SubElement(sv, s.type, typed)
         if s.causality == "output":
             outputs.append(vr + 1)
+    for vr, s in enumerate(specs):  # after the others: the ModelStructure indices stay positions
+        if s.enumeration is not None:
+            items = ", ".join(f"{value} {name}" for value, name in enumerate(s.enumeration.names, start=1))
+            alias = SubElement(variables, "ScalarVariable", {
+                "name": enumeration_alias(s.name), "valueReference": str(vr),
+                "description": f"{s.name} as an Integer ({items}): an alias for hosts without Enumerations",
+                "causality": s.causality, "variability": variability_of(s)})
+            SubElement(alias, "Integer", {"start": _xml_start(s)})
     structure = SubElement(root, "ModelStructure")
     if outputs:
         out = SubElement(structure, "Outputs")

@@ -17,6 +17,10 @@ from ..model import VibroImpactSystem
 
 __all__ = [
     "VariableSpec",
+    "EnumerationType",
+    "JUMP",
+    "CONTACT",
+    "INTERPOLATION",
     "model_parameters",
     "observer_interface",
     "plant_interface",
@@ -34,6 +38,49 @@ DEFAULT_STEP = 5e-5
 
 
 @dataclass(frozen=True)
+class EnumerationType:
+    """An FMI 2.0 ``<SimpleType>`` with an ``<Enumeration>``: items valued 1, 2, … in order.
+
+    Attributes
+    ----------
+    name : str
+        The type's name (``declaredType`` of its variables).
+    description : str
+    items : tuple of (str, str)
+        Each item's name (what scenarios write, e.g. ``"K"``) and description.
+    """
+
+    name: str
+    description: str
+    items: tuple[tuple[str, str], ...]
+
+    @property
+    def names(self) -> list[str]:
+        return [name for name, _ in self.items]
+
+    def value_of(self, name: str) -> int:
+        """The value of the item ``name`` (1-based); ``ValueError`` naming the items otherwise."""
+        if name not in self.names:
+            raise ValueError(f"{name!r} is not one of {', '.join(self.names)}")
+        return self.names.index(name) + 1
+
+
+JUMP = EnumerationType("Jump", "position jump of the observer at a detected collision", (
+    ("K", "projection in the metric of the stiffness matrix K (DESIGN §3)"),
+    ("M", "projection in the metric of the mass matrix M"),
+    ("none", "no position jump (velocity impact law only)"),
+))
+CONTACT = EnumerationType("Contact", "contact model of the plant", (
+    ("rigid", "Newton impact law and Signorini condition"),
+    ("compliant", "Kelvin-Voigt stop (spring and damper acting when penetrated)"),
+))
+INTERPOLATION = EnumerationType("Interpolation", "what the replay outputs between samples", (
+    ("hold", "the last sample (zero-order hold)"),
+    ("linear", "linear interpolation of the Reals (chi always held)"),
+))
+
+
+@dataclass(frozen=True)
 class VariableSpec:
     """One FMU variable.
 
@@ -41,17 +88,19 @@ class VariableSpec:
     ----------
     name : str
         FMI name, e.g. ``"q[1]"``.
-    type : {"Real", "Integer", "Boolean", "String"}
+    type : {"Real", "Integer", "Boolean", "String", "Enumeration"}
     causality : {"parameter", "input", "output"}
     description : str
     unit : str or None
         A key of :data:`syncobs.fmi.units.SI_UNITS` (Reals only).
     start : Any
-        Start value (parameters and inputs).
+        Start value (parameters and inputs); for an Enumeration, the item's name.
     field : str
         The field of the C kind the variable is bound to (default: the name without its index).
     index : int
         The entry of that field (row-major for matrices).
+    enumeration : EnumerationType, optional
+        The declared type of an Enumeration.
     """
 
     name: str
@@ -62,10 +111,13 @@ class VariableSpec:
     start: Any = None
     field: str = ""
     index: int = 0
+    enumeration: EnumerationType | None = None
 
     def __post_init__(self) -> None:
         if not self.field:
             object.__setattr__(self, "field", self.name.split("[", 1)[0])
+        if (self.type == "Enumeration") != (self.enumeration is not None):
+            raise ValueError(f"{self.name}: an Enumeration variable and only it has an enumeration type")
 
 
 _MATRIX_UNITS = {"M": "kg", "C": "N.s/m", "K": "N/m", "B": "1", "W": "1", "W_T": "1"}
@@ -179,7 +231,7 @@ def _per_contact(m: int, name: str, type_: str, causality: str, description, uni
 
 
 def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
-    """SyncObserver: inputs F, chi; outputs q, u, g, g_pre, impacts; model, state and jump parameters."""
+    """SyncObserver: inputs F, chi; outputs q, u, g, g_pre, impacts, jumped; model, state and jump parameters."""
     n, r, m = system.n, system.r, system.m
     return (
         _input_specs(r, "input", "measured input force")
@@ -192,10 +244,14 @@ def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
                        "(0 before any; updated by the doStep that sees the rising edge)", "m")
         + _per_contact(m, "impacts", "Integer", "output",
                        lambda i: f"detected collisions (rising edges of chi[{i}]) so far")
+        + _per_contact(m, "jumped", "Boolean", "output",
+                       lambda i: f"whether the position jump fired at the latest detected collision of contact {i} "
+                       "(|g_pre| above the jump tolerance, jump not none)")
         + _system_parameters(system)
         + [
-           VariableSpec("jump", "String", "parameter",
-                        "position jump at a detected collision: K (K-metric projection), M, or none", None, "K"),
+           VariableSpec("jump", "Enumeration", "parameter",
+                        "position jump at a detected collision: K (K-metric projection), M, or none", None, "K",
+                        enumeration=JUMP),
            VariableSpec("jump_tolerance", "Real", "parameter",
                         "fixed part of the jump tolerance delta: the jump fires only if |g_pre| > delta", "m", 0.0),
            VariableSpec("jump_tolerance_auto", "Boolean", "parameter",
@@ -205,7 +261,7 @@ def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
 
 
 def plant_interface(system: VibroImpactSystem) -> list[VariableSpec]:
-    """ImpactPlant: input F; outputs q, u, g, chi; model, state, contact and sensor parameters."""
+    """ImpactPlant: input F; outputs q, u, g, chi, impacts; model, state, contact and sensor parameters."""
     n, r, m = system.n, system.r, system.m
     return (
         _input_specs(r, "input", "input force")
@@ -213,10 +269,14 @@ def plant_interface(system: VibroImpactSystem) -> list[VariableSpec]:
         + _per_contact(m, "g", "Real", "output", lambda i: f"contact distance g[{i}] (noise-free)", "m")
         + _per_contact(m, "chi", "Boolean", "output",
                        lambda i: f"detected contact signal of contact {i} (after threshold and delay)")
+        + _per_contact(m, "impacts", "Integer", "output",
+                       lambda i: f"impacts of contact {i} so far (closings of the contact: g <= 0, before the sensor "
+                       "stage; rigid: g at the step's midpoint)")
         + _system_parameters(system)
         + [
-           VariableSpec("contact", "String", "parameter",
-                        "contact model: rigid (Newton impacts) or compliant (Kelvin-Voigt stop)", None, "rigid"),
+           VariableSpec("contact", "Enumeration", "parameter",
+                        "contact model: rigid (Newton impacts) or compliant (Kelvin-Voigt stop)", None, "rigid",
+                        enumeration=CONTACT),
            VariableSpec("contact_stiffness", "Real", "parameter", "stiffness of the compliant stop", "N/m", 1e8),
            VariableSpec("substeps", "Integer", "parameter", "internal sub-steps per step of the compliant plant",
                         None, 10),
@@ -237,8 +297,9 @@ def replay_interface(r: int, m: int, n: int) -> list[VariableSpec]:
         + _state_outputs(n, "measured")
         + [VariableSpec("file", "String", "parameter",
                         "measurement file: CSV (t,F,chi,q1..,u1..) or a syncobs MCAP; empty: the file embedded at build time", None, ""),
-           VariableSpec("interpolation", "String", "parameter",
-                        "Reals between samples: hold (last sample) or linear; chi is always held", None, "hold")]
+           VariableSpec("interpolation", "Enumeration", "parameter",
+                        "Reals between samples: hold (last sample) or linear; chi is always held", None, "hold",
+                        enumeration=INTERPOLATION)]
     )
 
 

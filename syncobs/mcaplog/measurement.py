@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import MeasurementFileError
-from ..measurement import Measurement
+from ..record import Measurement
 from .reader import read_run
 from .writer import RunWriter
 

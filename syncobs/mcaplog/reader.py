@@ -23,7 +23,7 @@ from mcap.reader import make_reader
 
 from ..exceptions import RunFileError
 from ..outputs import partial_path
-from .schema import decode_block
+from .schema import EVENTS_TOPIC, decode_block, decode_event
 from .writer import METADATA_NAME, START_METADATA_NAME
 
 __all__ = ["Run", "read_run", "describe"]
@@ -55,6 +55,8 @@ class Run:
     """False for a log without its summary (the run was killed): what is here is every complete chunk."""
     chunks: int = 0
     """Chunks read."""
+    events: list[dict] = field(default_factory=list)
+    """The ``/events`` messages in time order (:func:`syncobs.mcaplog.schema.decode_event` dicts)."""
 
     @property
     def instances(self) -> list[str]:
@@ -62,6 +64,13 @@ class Run:
 
     def __getitem__(self, instance: str) -> dict[str, np.ndarray]:
         return self.data[instance]
+
+    def to_dataframe(self, instances=None):
+        """The run as a pandas DataFrame: index ``t``, columns ``<instance>.<variable>`` (needs
+        ``syncobs[data]``; :func:`syncobs.mcaplog.export.run_dataframe`)."""
+        from .export import run_dataframe
+
+        return run_dataframe(self, instances)
 
     def vector(self, instance: str, name: str) -> np.ndarray:
         """Stack ``name[1]``, ``name[2]``, … of an instance into shape (N, k)."""
@@ -102,32 +111,52 @@ def read_run(path: str | Path, instances: list[str] | None = None) -> Run:
             summary = reader.get_summary()
         except Exception:  # noqa: BLE001 - a file without its footer (never closed): recovered below
             summary = None
+        events: list[dict] = []
         if summary is None or not summary.chunk_indexes:
             recovered = _recover(path, instances)
-            for data in recovered.payloads:
+            for topic, data in recovered.payloads:
+                if topic == EVENTS_TOPIC:
+                    events.append(decode_event(data))
+                    continue
                 name, first, _, t, signals = decode_block(data)
                 blocks.setdefault(name, []).append((first, t, signals))
-            run = Run(path=path, metadata=recovered.metadata, data=_columns(blocks),
+            data = _common_span(_columns(blocks))
+            t_end = max((cols["t"][-1] for cols in data.values() if cols["t"].size), default=-np.inf)
+            events = [e for e in events if e["t"] <= t_end]
+            run = Run(path=path, metadata=recovered.metadata, data=data,
                       attachments=recovered.attachments, channels=recovered.counts, finished=False,
-                      chunks=recovered.chunks)
+                      chunks=recovered.chunks, events=_in_time_order(events))
             if recovered.metadata.get("ended") and summary is not None:
                 run.finished = True
             return run
-        channels = {}
-        if summary.statistics is not None:
-            channels = {summary.channels[cid].topic: count
-                        for cid, count in summary.statistics.channel_message_counts.items()}
+        counts = summary.statistics.channel_message_counts if summary.statistics is not None else {}
+        channels = {ch.topic: counts.get(cid, 0) for cid, ch in summary.channels.items()}
         topics = [f"/{name}/block" for name in instances] if instances is not None else \
             [ch.topic for ch in summary.channels.values() if ch.topic.endswith("/block")]
-        ids = {cid for cid, ch in summary.channels.items() if ch.topic in topics}
-        for data in _chunked_messages(fh, summary.chunk_indexes, ids):
+        event_ids = {cid for cid, ch in summary.channels.items() if ch.topic == EVENTS_TOPIC}
+        ids = {cid for cid, ch in summary.channels.items() if ch.topic in topics} | event_ids
+        for cid, data in _chunked_messages(fh, summary.chunk_indexes, ids):
+            if cid in event_ids:
+                events.append(decode_event(data))
+                continue
             name, first, _, t, signals = decode_block(data)
             blocks.setdefault(name, []).append((first, t, signals))
         records = {record.name: dict(record.metadata) for record in reader.iter_metadata()}
         metadata = records.get(METADATA_NAME, records.get(START_METADATA_NAME, {}))
         attachments = {a.name: bytes(a.data) for a in reader.iter_attachments()}
     return Run(path=path, metadata=metadata, data=_columns(blocks), attachments=attachments, channels=channels,
-               chunks=len(summary.chunk_indexes))
+               chunks=len(summary.chunk_indexes), events=_in_time_order(events))
+
+
+def _in_time_order(events: list[dict]) -> list[dict]:
+    return sorted(events, key=lambda e: (e["sample"], e["instance"], e["contact"]))
+
+
+def _common_span(data: dict[str, dict[str, np.ndarray]]) -> dict[str, dict[str, np.ndarray]]:
+    """An unfinished log's instances cut to the samples they all have (their last blocks may lie in
+    different chunks, one of them cut off by the kill): every instance on one time grid."""
+    n = min((cols["t"].size for cols in data.values()), default=0)
+    return {name: {var: values[:n] for var, values in cols.items()} for name, cols in data.items()}
 
 
 def _columns(blocks) -> dict[str, dict[str, np.ndarray]]:
@@ -197,8 +226,9 @@ def _recover(path: Path, instances: list[str] | None) -> _Recovered:
         elif op == _OP_MESSAGE:
             topic = topics.get(struct.unpack_from("<H", body, 0)[0], "")
             counts[topic] = counts.get(topic, 0) + 1
-            if topic.endswith("/block") and (instances is None or topic[1:-len("/block")] in instances):
-                payloads.append(bytes(body[_MESSAGE_HEADER.size:]))
+            if topic == EVENTS_TOPIC or (topic.endswith("/block")
+                                         and (instances is None or topic[1:-len("/block")] in instances)):
+                payloads.append((topic, bytes(body[_MESSAGE_HEADER.size:])))
         elif op == _OP_METADATA and not inside:
             name, pos = _string(body, 0)
             if name == METADATA_NAME or (name == START_METADATA_NAME and not metadata.get("wall_time")):
@@ -243,8 +273,8 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
     raise ValueError(f"chunk compression {compression!r} is not supported")
 
 
-def _chunked_messages(fh: BinaryIO, chunk_indexes, channel_ids: set[int]) -> Iterator[memoryview]:
-    """The payloads of the messages on ``channel_ids``, chunk by chunk in file order.
+def _chunked_messages(fh: BinaryIO, chunk_indexes, channel_ids: set[int]) -> Iterator[tuple[int, memoryview]]:
+    """(channel id, payload) of the messages on ``channel_ids``, chunk by chunk in file order.
 
     Chunks are located by the summary's chunk index (those without the channels are
     skipped) and decompressed two at a time on worker threads (zstd releases the GIL),
@@ -279,8 +309,10 @@ def _chunked_messages(fh: BinaryIO, chunk_indexes, channel_ids: set[int]) -> Ite
             while pos < end:
                 (length,) = struct.unpack_from("<Q", records, pos + 1)
                 body = pos + 9
-                if records[pos] == _OP_MESSAGE and _MESSAGE_HEADER.unpack_from(records, body)[0] in channel_ids:
-                    yield records[body + _MESSAGE_HEADER.size:body + length]
+                if records[pos] == _OP_MESSAGE:
+                    cid = _MESSAGE_HEADER.unpack_from(records, body)[0]
+                    if cid in channel_ids:
+                        yield cid, records[body + _MESSAGE_HEADER.size:body + length]
                 pos = body + length
 
 

@@ -12,6 +12,10 @@ without our code:
 ``syncobs.<Name>`` per-sample messages (topics ``/<instance>/view`` and ``/error/<instance>``)
     One double field per variable, field 1 being ``t``; variable names are
     sanitized for plot paths (``q[1]`` → ``q_1``).
+``syncobs.Event`` (topic ``/events``)
+    One message per detected collision or plant impact: ``t`` (1, s), ``instance`` (2),
+    ``kind`` (3: ``collision`` or ``impact``), ``contact`` (4, 1-based), ``g_pre`` (5, m; NaN
+    for an impact), ``jumped`` (6), ``sample`` (7, the step index k of t = t0 + k h).
 
 The encoders write the protobuf wire format directly with numpy, so a block of
 1000 steps costs one ``tobytes`` per signal rather than one call per value.
@@ -24,10 +28,13 @@ import re
 import numpy as np
 from google.protobuf import descriptor_pb2
 
-__all__ = ["BLOCK_SCHEMA_NAME", "block_schema", "encode_block", "decode_block", "sample_schema",
-           "SampleEncoder", "field_name"]
+__all__ = ["BLOCK_SCHEMA_NAME", "EVENT_SCHEMA_NAME", "EVENTS_TOPIC", "block_schema", "encode_block", "decode_block",
+           "sample_schema", "SampleEncoder", "field_name", "event_schema", "encode_event", "decode_event"]
 
 BLOCK_SCHEMA_NAME = "syncobs.Block"
+EVENT_SCHEMA_NAME = "syncobs.Event"
+EVENTS_TOPIC = "/events"
+_EVENT_FIELDS = ("t", "instance", "kind", "contact", "g_pre", "jumped", "sample")
 
 
 def _varint(value: int) -> bytes:
@@ -175,3 +182,45 @@ class SampleEncoder:
         for j in range(values.shape[1]):
             rec[f"v{j + 2}"] = values[:, j]
         return rec.tobytes()
+
+
+def event_schema() -> bytes:
+    """The ``FileDescriptorSet`` of ``syncobs.Event``."""
+    F = descriptor_pb2.FieldDescriptorProto
+    fp = descriptor_pb2.FileDescriptorProto(name="syncobs_event.proto", package="syncobs", syntax="proto3")
+    msg = fp.message_type.add(name="Event")
+    types = (F.TYPE_DOUBLE, F.TYPE_STRING, F.TYPE_STRING, F.TYPE_UINT32, F.TYPE_DOUBLE, F.TYPE_BOOL, F.TYPE_UINT64)
+    for number, (name, type_) in enumerate(zip(_EVENT_FIELDS, types), start=1):
+        msg.field.add(name=name, number=number, type=type_, label=F.LABEL_OPTIONAL)
+    return _file_set(fp)
+
+
+def encode_event(t: float, instance: str, kind: str, contact: int, g_pre: float, jumped: bool, sample: int) -> bytes:
+    """A ``syncobs.Event`` (every field written, zeros included)."""
+    return b"".join([b"\x09" + np.float64(t).tobytes(), _length_delimited(0x12, instance.encode()),
+                     _length_delimited(0x1A, kind.encode()), b"\x20" + _varint(int(contact)),
+                     b"\x29" + np.float64(g_pre).tobytes(), b"\x30" + _varint(int(bool(jumped))),
+                     b"\x38" + _varint(int(sample))])
+
+
+def decode_event(data: bytes) -> dict:
+    """Inverse of :func:`encode_event`: a dict with the fields of ``syncobs.Event``."""
+    buf = memoryview(data)
+    out: dict = {"t": 0.0, "instance": "", "kind": "", "contact": 0, "g_pre": 0.0, "jumped": False, "sample": 0}
+    pos = 0
+    while pos < len(buf):
+        key, pos = _read_varint(buf, pos)
+        name, wire = _EVENT_FIELDS[(key >> 3) - 1], key & 7
+        if wire == 0:
+            value, pos = _read_varint(buf, pos)
+            out[name] = bool(value) if name == "jumped" else value
+        elif wire == 1:
+            out[name] = float(np.frombuffer(buf[pos:pos + 8], "<f8")[0])
+            pos += 8
+        elif wire == 2:
+            length, pos = _read_varint(buf, pos)
+            out[name] = bytes(buf[pos:pos + length]).decode()
+            pos += length
+        else:
+            raise ValueError(f"unexpected wire type {wire} in a syncobs.Event")
+    return out

@@ -1,10 +1,15 @@
 """The MCAP run log of DESIGN §9, written while the co-simulation runs.
 
-- log_time = publish_time = simulated time in integer nanoseconds, from the step counter;
+- publish_time = simulated time in integer nanoseconds, from the step counter; log_time = the
+  run's wall-clock start plus the simulated time since t0 (``log_time_origin_ns`` in every
+  channel's metadata and the run's metadata), so that a viewer shows the date of the run while
+  the messages keep the simulated time ``t``;
 - ``/<instance>/block``: full-rate, lossless blocks (``syncobs.Block``);
-- ``/<instance>/view``: per-sample messages decimated to at most ``view_rate`` Hz (written
-  at the end, after the blocks, so that the full-rate data fill chunks of their own);
+- ``/<instance>/view``: per-sample messages decimated to at most ``view_rate`` Hz, plus both
+  samples around every change of a discrete variable (χ, impacts, jumped), so that no edge is
+  lost (written at the end, after the blocks, so that the full-rate data fill chunks of their own);
 - ``/error/<instance>``: ‖q̂ − q‖₂ and ‖û − u‖₂ of an estimate against the measurement, at the view rate;
+- ``/events``: one ``syncobs.Event`` per detected collision (observers) and per impact (plants);
 - metadata record ``syncobs`` (scenario, step, stop time, versions, FMU GUIDs, how the run ended);
 - attachments: the scenario file and each FMU's modelDescription.xml.
 
@@ -30,7 +35,8 @@ import numpy as np
 from mcap.writer import CompressionType, Writer
 
 from ..outputs import partial_path
-from .schema import BLOCK_SCHEMA_NAME, SampleEncoder, block_schema, encode_block, sample_schema, field_name
+from .schema import (BLOCK_SCHEMA_NAME, EVENT_SCHEMA_NAME, EVENTS_TOPIC, SampleEncoder, block_schema, encode_block,
+                     encode_event, event_schema, field_name, sample_schema)
 
 __all__ = ["RunWriter", "METADATA_NAME", "START_METADATA_NAME", "DEFAULT_BLOCK_STEPS", "DEFAULT_VIEW_RATE"]
 
@@ -47,7 +53,8 @@ def _ns(t: float) -> int:
     return int(round(t * 1e9))
 
 
-def _add_fixed_size_messages(writer: Writer, channel: int, log_times: np.ndarray, blob: bytes, size: int) -> None:
+def _add_fixed_size_messages(writer: Writer, channel: int, log_times: np.ndarray, publish_times: np.ndarray,
+                             blob: bytes, size: int) -> None:
     """``Writer.add_message`` for many messages of one size at once: the Message records (MCAP
     opcode 0x05: channel, sequence, log and publish time, data) built with numpy and appended to the
     open chunk in slices of about a chunk, with the chunk's message index and the statistics kept as
@@ -64,7 +71,7 @@ def _add_fixed_size_messages(writer: Writer, channel: int, log_times: np.ndarray
     rec["channel"] = channel
     rec["sequence"] = 0
     rec["log_time"] = log_times
-    rec["publish_time"] = log_times
+    rec["publish_time"] = publish_times
     rec["data"] = np.frombuffer(blob, dtype=f"V{size}", count=n)
     builder = writer._Writer__chunk_builder
     stats = writer._Writer__statistics
@@ -96,6 +103,10 @@ class _Instance:
     view_channel: int
     encoder: SampleEncoder
     stride: int
+    discrete: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    """Columns of discrete variables, whose changes the view keeps."""
+    last: np.ndarray | None = None
+    """The discrete values of the last row written."""
 
 
 @dataclass
@@ -118,14 +129,22 @@ class RunWriter:
         Start time, s.
     view_rate : float
         Upper bound of the per-sample view topics' rate, Hz.
+    taps : sequence, optional
+        Receivers of the per-sample and event messages as they are made (a live view,
+        :class:`syncobs.cosim.live.LiveView`): ``channel(topic, schema_name, schema_data)`` once per
+        topic, then ``messages(topic, log_times, blob, size)`` for fixed-size messages and
+        ``message(topic, log_time, data)``. The file is the same with or without them.
     """
 
-    def __init__(self, path, step: float, t0: float = 0.0, view_rate: float = DEFAULT_VIEW_RATE) -> None:
+    def __init__(self, path, step: float, t0: float = 0.0, view_rate: float = DEFAULT_VIEW_RATE,
+                 taps: tuple = ()) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.step = float(step)
         self.t0 = float(t0)
         self.stride = max(1, int(round(1.0 / (view_rate * self.step))))
+        self.origin_ns = time.time_ns()
+        """log_time of the sample at t0: the wall-clock time the run started."""
         self.part = partial_path(self.path)
         self._file = self.part.open("wb")
         self._writer = Writer(self._file, compression=CompressionType.ZSTD, chunk_size=4 * 1024 * 1024)
@@ -134,39 +153,75 @@ class RunWriter:
                                                           data=block_schema())
         self._instances: dict[str, _Instance] = {}
         self._errors: dict[str, _ErrorChannel] = {}
+        self._events_channel: int | None = None
+        self._taps = tuple(taps)
+        self._topics: dict[int, str] = {}
         self._closed = False
         self._pending: list[tuple[int, int, bytes, np.ndarray]] = []
-        self._batch: list[tuple[int, int, bytes]] = []
+        self._batch: list[tuple[int, int, bytes, int]] = []
         self._queue: queue.Queue = queue.Queue(maxsize=8)
         self._thread: threading.Thread | None = None
         self._thread_error: BaseException | None = None
         self.bytes_logged = 0
         self.seconds = 0.0
 
-    def add_instance(self, name: str, variables: list[str]) -> None:
-        """Declare an instance and the variables logged for it (their order is the column order of blocks)."""
+    def _register(self, topic: str, schema_name: str, schema_data: bytes, schema_id: int, metadata: dict) -> int:
+        channel = self._writer.register_channel(topic=topic, message_encoding="protobuf", schema_id=schema_id,
+                                                metadata=metadata)
+        self._topics[channel] = topic
+        for tap in self._taps:
+            tap.channel(topic, schema_name, schema_data)
+        return channel
+
+    def _times(self, t) -> tuple[int, int] | tuple[np.ndarray, np.ndarray]:
+        """(log_time, publish_time) in ns of simulated times ``t`` (see the module docstring)."""
+        sim = np.rint(np.asarray(t) * 1e9).astype(np.int64)
+        log = self.origin_ns + sim - _ns(self.t0)
+        return (int(log), int(sim)) if np.ndim(t) == 0 else (log, sim)
+
+    def _channel_metadata(self, **extra: str) -> dict[str, str]:
+        return {"log_time_origin_ns": str(self.origin_ns - _ns(self.t0)), **extra}
+
+    def add_instance(self, name: str, variables: list[str], discrete: list[str] | None = None) -> None:
+        """Declare an instance and the variables logged for it (their order is the column order of
+        blocks); the view keeps every change of the ``discrete`` ones."""
         self._join()
-        view_schema = self._writer.register_schema(
-            name=f"syncobs.{field_name(name)}_view", encoding="protobuf",
-            data=sample_schema(f"{field_name(name)}_view", variables))
+        view_name, view_data = f"syncobs.{field_name(name)}_view", sample_schema(f"{field_name(name)}_view", variables)
+        view_schema = self._writer.register_schema(name=view_name, encoding="protobuf", data=view_data)
+        meta = self._channel_metadata(variables=json.dumps(list(variables)))
         self._instances[name] = _Instance(
             name=name, variables=list(variables),
             block_channel=self._writer.register_channel(topic=f"/{name}/block", message_encoding="protobuf",
-                                                        schema_id=self._block_schema,
-                                                        metadata={"variables": json.dumps(list(variables))}),
-            view_channel=self._writer.register_channel(topic=f"/{name}/view", message_encoding="protobuf",
-                                                       schema_id=view_schema,
-                                                       metadata={"variables": json.dumps(list(variables)),
-                                                                 "stride": str(self.stride)}),
-            encoder=SampleEncoder(len(variables)), stride=self.stride)
+                                                        schema_id=self._block_schema, metadata=meta),
+            view_channel=self._register(f"/{name}/view", view_name, view_data, view_schema,
+                                        {**meta, "stride": str(self.stride)}),
+            encoder=SampleEncoder(len(variables)), stride=self.stride,
+            discrete=np.array([variables.index(v) for v in discrete or []], dtype=np.int64))
+
+    def add_events_topic(self) -> None:
+        """Declare ``/events`` (``syncobs.Event``: t, instance, kind, contact, g_pre, jumped, sample)."""
+        self._join()
+        schema = self._writer.register_schema(name=EVENT_SCHEMA_NAME, encoding="protobuf", data=event_schema())
+        self._events_channel = self._register(EVENTS_TOPIC, EVENT_SCHEMA_NAME, event_schema(), schema,
+                                              self._channel_metadata())
+
+    def write_event(self, t: float, instance: str, kind: str, contact: int, g_pre: float, jumped: bool,
+                    sample: int) -> None:
+        """One event: a collision an observer detected (``kind="collision"``) or a plant's impact
+        (``kind="impact"``) of contact ``contact`` (1-based) at sample ``sample``, time ``t`` (s)."""
+        log_time, publish_time = self._times(t)
+        data = encode_event(t, instance, kind, contact, g_pre, jumped, sample)
+        self._submit(self._events_channel, log_time, data, publish_time)
+        for tap in self._taps:
+            tap.message(EVENTS_TOPIC, log_time, data)
 
     def add_error_topic(self, estimate: str) -> None:
         """Declare ``/error/<estimate>`` (fields ``t, e_q, e_u``)."""
         self._join()
-        schema = self._writer.register_schema(name=f"syncobs.{field_name(estimate)}_error", encoding="protobuf",
-                                              data=sample_schema(f"{field_name(estimate)}_error", ["e_q", "e_u"]))
-        self._errors[estimate] = _ErrorChannel(self._writer.register_channel(
-            topic=f"/error/{estimate}", message_encoding="protobuf", schema_id=schema))
+        name, data = f"syncobs.{field_name(estimate)}_error", sample_schema(f"{field_name(estimate)}_error", ["e_q", "e_u"])
+        schema = self._writer.register_schema(name=name, encoding="protobuf", data=data)
+        self._errors[estimate] = _ErrorChannel(self._register(f"/error/{estimate}", name, data, schema,
+                                                              self._channel_metadata()))
 
     def write_block(self, name: str, first_step: int, values: np.ndarray) -> None:
         """Log ``values`` (shape (N, n_variables)) for steps ``first_step … first_step + N − 1``."""
@@ -176,9 +231,17 @@ class RunWriter:
         steps = first_step + np.arange(n)
         t = self.t0 + steps * self.step
         data = encode_block(name, first_step, self.step, t, inst.variables, values)
-        log_time = _ns(t[0])
-        self._submit(inst.block_channel, log_time, data)
-        sel = np.flatnonzero(steps % inst.stride == 0)
+        log_time, publish_time = self._times(t[0])
+        self._submit(inst.block_channel, log_time, data, publish_time)
+        keep = steps % inst.stride == 0
+        if inst.discrete.size and n:
+            d = values[:, inst.discrete]
+            before = np.vstack([d[:1] if inst.last is None else inst.last[None, :], d[:-1]])
+            changed = np.flatnonzero(np.any(d != before, axis=1))
+            keep[changed] = True
+            keep[changed[changed > 0] - 1] = True
+            inst.last = d[-1].copy()
+        sel = np.flatnonzero(keep)
         if sel.size:
             self._write_samples(inst.view_channel, inst.encoder, t[sel], values[sel])
         self.bytes_logged += len(data)
@@ -195,12 +258,12 @@ class RunWriter:
                                 np.column_stack([e_q[sel], e_u[sel]]))
         self.seconds += time.perf_counter() - started
 
-    def _submit(self, channel: int, log_time: int, data: bytes) -> None:
+    def _submit(self, channel: int, log_time: int, data: bytes, publish_time: int) -> None:
         """Hand a message to the writer thread (started with the first one), in batches: the
         thread then takes the GIL once per batch, not once per message."""
         if self._thread_error is not None:
             raise self._thread_error
-        self._batch.append((channel, log_time, data))
+        self._batch.append((channel, log_time, data, publish_time))
         if len(self._batch) >= _BATCH:
             self._hand_over()
 
@@ -221,8 +284,8 @@ class RunWriter:
                 return
             if self._thread_error is None:
                 try:
-                    for channel, log_time, data in batch:
-                        add(channel, log_time=log_time, data=data, publish_time=log_time)
+                    for channel, log_time, data, publish_time in batch:
+                        add(channel, log_time=log_time, data=data, publish_time=publish_time)
                 except BaseException as exc:  # noqa: BLE001 - re-raised on the caller's thread
                     self._thread_error = exc
 
@@ -239,17 +302,26 @@ class RunWriter:
     def _write_samples(self, channel: int, encoder: SampleEncoder, t: np.ndarray, values: np.ndarray) -> None:
         # Per-sample messages wait until the end: the block topics then sit in chunks of their
         # own, which a reader of the full-rate data skips the views' chunks for.
-        self._pending.append((channel, encoder.size, encoder.encode(t, values), t.copy()))
+        blob = encoder.encode(t, values)
+        self._pending.append((channel, encoder.size, blob, t.copy()))
+        if self._taps:
+            log_times, _ = self._times(t)
+            for tap in self._taps:
+                tap.messages(self._topics[channel], log_times, blob, encoder.size)
 
     def _flush_samples(self) -> None:
         for channel, size, blob, t in self._pending:
-            _add_fixed_size_messages(self._writer, channel, np.rint(t * 1e9).astype(np.int64), blob, size)
+            log_times, publish_times = self._times(t)
+            _add_fixed_size_messages(self._writer, channel, log_times, publish_times, blob, size)
         self._pending = []
+
+    def _run_metadata(self, metadata: dict[str, str]) -> dict[str, str]:
+        return {**{k: str(v) for k, v in metadata.items()}, "log_time_origin_ns": str(self.origin_ns - _ns(self.t0))}
 
     def write_start(self, metadata: dict[str, str]) -> None:
         """The ``syncobs.start`` metadata record: what the run is, for a log killed before :meth:`close`."""
         self._join()
-        self._writer.add_metadata(START_METADATA_NAME, {k: str(v) for k, v in metadata.items()})
+        self._writer.add_metadata(START_METADATA_NAME, self._run_metadata(metadata))
 
     def attach(self, name: str, data: bytes, media_type: str = "application/octet-stream") -> None:
         """An attachment (the scenario file, a modelDescription.xml)."""
@@ -267,7 +339,7 @@ class RunWriter:
             self._join()
             self._flush_samples()
             self.seconds += time.perf_counter() - started
-            self._writer.add_metadata(METADATA_NAME, {k: str(v) for k, v in metadata.items()})
+            self._writer.add_metadata(METADATA_NAME, self._run_metadata(metadata))
             self._writer.finish()
             self._file.flush()
             os.fsync(self._file.fileno())

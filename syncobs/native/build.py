@@ -167,7 +167,7 @@ def build_all(dest: Path | None = None, *, fmu_platforms=tuple(FMU_PLATFORMS), l
         The folder, with ``manifest.json`` written last (a half-done build has none).
     """
     say = log or (lambda line: None)
-    dest = Path(dest) if dest is not None else BUILD_DIR
+    dest = Path(dest).resolve() if dest is not None else BUILD_DIR  # zig runs in the output folder
     zig = zig_command()
     if dest.exists():
         shutil.rmtree(dest)

@@ -89,6 +89,13 @@ const char *so_fmu_string(const so_fmu *fmu, int32_t field)
     return fmu->strings[fmu->vr_of[field][0]];
 }
 
+const char *so_fmu_item(const so_fmu *fmu, int32_t field)
+{
+    const so_var *v = &fmu->vars[fmu->vr_of[field][0]];
+    const int32_t value = (int32_t)fmu->values[fmu->vr_of[field][0]];
+    return v->n_items > 0 && value >= 1 && value <= v->n_items ? v->items[value - 1] : "";
+}
+
 void so_fmu_set_output(so_fmu *fmu, int32_t field, int32_t index, double value)
 {
     fmu->values[fmu->vr_of[field][index]] = value;
@@ -188,6 +195,9 @@ static void free_fmu(so_fmu *fmu)
     if (fmu->kind != NULL && fmu->model != NULL) fmu->kind->destroy(fmu);
     if (fmu->vars != NULL)
         for (i = 0; i < fmu->nvars; i++) {
+            int32_t k;
+            for (k = 0; k < fmu->vars[i].n_items; k++) free(fmu->vars[i].items[k]);
+            free(fmu->vars[i].items);
             free(fmu->vars[i].name);
             if (fmu->strings) free(fmu->strings[i]);
             if (fmu->start_strings) free(fmu->start_strings[i]);
@@ -203,6 +213,28 @@ static void free_fmu(so_fmu *fmu)
     free(fmu->instance_name);
     free(fmu->resource_dir);
     free(fmu);
+}
+
+/* "items <vr> <name> <name> …" (names percent-encoded): the items of an Enumeration variable. */
+static int read_items(so_fmu *fmu, const char *line)
+{
+    char word[2 * SO_STRING_MAX + 2];
+    const char *p = line + strlen("items");
+    int32_t vr, used, count = 0;
+    so_var *v;
+    if (sscanf(p, "%d%n", &vr, &used) != 1 || vr < 0 || vr >= fmu->nvars) return -1;
+    v = &fmu->vars[vr];
+    if (v->name == NULL || v->type != SO_INTEGER || v->items != NULL) return -1;
+    p += used;
+    v->items = calloc(64, sizeof(char *));
+    if (v->items == NULL) return -1;
+    while (count < 64 && sscanf(p, " %8191s%n", word + 1, &used) == 1) {
+        word[0] = '=';
+        if ((v->items[count] = decode_string(word)) == NULL) return -1;
+        v->n_items = ++count;
+        p += used;
+    }
+    return count > 0 && fmu->start[vr] >= 1 && fmu->start[vr] <= count ? 0 : -1;
 }
 
 /* Read resources/syncobs_fmu.txt into a new instance; NULL with a message in err. */
@@ -299,6 +331,11 @@ static so_fmu *read_binding(const char *resource_dir, const char *guid, char *er
                 }
             } else {
                 fmu->start[vr] = start[0] ? strtod(start, NULL) : 0.0;
+            }
+        } else if (strcmp(word, "items") == 0) {
+            if (read_items(fmu, line) != 0) {
+                so_message(err, errlen, "%s, line %d: bad items line", path, line_no);
+                goto done;
             }
         }
     }
@@ -583,8 +620,20 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     so_fmu *fmu = (so_fmu *)c;
     size_t i;
     if (check_vr(fmu, "fmi2SetInteger", vr, nvr, value, SO_INTEGER) != fmi2OK) return fmi2Error;
-    for (i = 0; i < nvr; i++)
+    for (i = 0; i < nvr; i++) {
+        const so_var *v = &fmu->vars[vr[i]];
         if (check_settable(fmu, "fmi2SetInteger", vr[i]) != fmi2OK) return fmi2Error;
+        if (v->n_items > 0 && (value[i] < 1 || value[i] > v->n_items)) {
+            char items[1024] = "";
+            int32_t k;
+            for (k = 0; k < v->n_items; k++) {
+                size_t used = strlen(items);
+                snprintf(items + used, sizeof items - used, "%s%d (%s)", k ? ", " : "", (int)(k + 1), v->items[k]);
+            }
+            return SO_FAIL(fmu, "fmi2SetInteger: %s = %d is not an item of its Enumeration: %s", v->name,
+                           (int)value[i], items);
+        }
+    }
     for (i = 0; i < nvr; i++) fmu->values[vr[i]] = value[i];
     return fmi2OK;
 }

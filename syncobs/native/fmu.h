@@ -55,6 +55,8 @@ typedef struct {
     int32_t fixed;                    /* variability fixed: settable only before exitInitializationMode */
     int32_t field, index;             /* in the kind's field table */
     char *name;                       /* the FMI name, for messages */
+    int32_t n_items;                  /* an Enumeration (stored as an Integer of 1 … n_items): its items */
+    char **items;
 } so_var;
 
 struct so_fmu {
@@ -115,6 +117,8 @@ void so_fmu_log(const so_fmu *fmu, fmi2Status status, const char *category, cons
 /* The value of entry `index` of field `field` (a parameter or an input). */
 double so_fmu_value(const so_fmu *fmu, int32_t field, int32_t index);
 const char *so_fmu_string(const so_fmu *fmu, int32_t field);
+/* The name of the item an Enumeration parameter is set to (its values are checked when set). */
+const char *so_fmu_item(const so_fmu *fmu, int32_t field);
 /* Write an output. */
 void so_fmu_set_output(so_fmu *fmu, int32_t field, int32_t index, double value);
 /* Whole communication steps of the internal step h in `step`, or -1 (logged). */

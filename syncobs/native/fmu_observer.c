@@ -1,5 +1,5 @@
 /* The SyncObserver FMU (DESIGN §3, §7): the slave system driven by F and chi, its outputs
- * q, u, g, g_pre and impacts. g_pre and impacts change in the doStep that sees the rising edge. */
+ * q, u, g, g_pre, impacts and jumped. g_pre, impacts and jumped change in the doStep that sees the rising edge. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -11,7 +11,7 @@
     X(jump_tolerance, SO_ONE, SO_PARAMETER) X(jump_tolerance_auto, SO_ONE, SO_PARAMETER) \
     X(F, SO_R, SO_INPUT) X(chi, SO_M, SO_INPUT) \
     X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(g_pre, SO_M, SO_OUTPUT) \
-    X(impacts, SO_M, SO_OUTPUT)
+    X(impacts, SO_M, SO_OUTPUT) X(jumped, SO_M, SO_OUTPUT)
 
 #define SO_ENTRY(name, size, causality) {#name, size, causality},
 #define SO_ENUM(name, size, causality) F_##name,
@@ -25,6 +25,7 @@ static void outputs(so_fmu *fmu, so_fmu_mechanics *mech)
     for (i = 0; i < fmu->d.m; i++) {
         so_fmu_set_output(fmu, F_g_pre, i, mech->s.g_pre[i]);
         so_fmu_set_output(fmu, F_impacts, i, mech->s.impacts[i]);
+        so_fmu_set_output(fmu, F_jumped, i, mech->s.jumped[i] > 0.5 ? 1.0 : 0.0);
     }
 }
 
@@ -32,7 +33,7 @@ static int create(so_fmu *fmu)
 {
     so_fmu_mechanics *mech = calloc(1, sizeof(so_fmu_mechanics));
     double *options = calloc((size_t)so_layout_size(SO_LAYOUT_OPTIONS, &fmu->d) + 1, sizeof(double));
-    const char *jump = so_fmu_string(fmu, F_jump);
+    const char *jump = so_fmu_item(fmu, F_jump);
     so_option_view ov;
     double tolerance;
     int32_t i;

@@ -1,8 +1,8 @@
 /* The ImpactPlant FMU (DESIGN §4, §7): the rigid or compliant plant fed F, and its sensors.
  *
- * Outputs q, u (with white noise), g (noise-free) and chi: for the rigid plant the contacts
- * closed in the coming step (g(q + h/2 u) <= 0), for the compliant plant g <= chi_threshold;
- * chi is delayed by round(chi_delay / h) internal steps. */
+ * Outputs q, u (with white noise), g (noise-free), impacts (closings counted by the integrator) and chi:
+ * for the rigid plant the contacts closed in the coming step (g(q + h/2 u) <= 0), for the compliant plant
+ * g <= chi_threshold; chi is delayed by round(chi_delay / h) internal steps. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -16,7 +16,8 @@
     X(chi_threshold, SO_ONE, SO_PARAMETER) X(chi_delay, SO_ONE, SO_PARAMETER) X(noise_q, SO_ONE, SO_PARAMETER) \
     X(noise_u, SO_ONE, SO_PARAMETER) X(seed, SO_ONE, SO_PARAMETER) \
     X(F, SO_R, SO_INPUT) \
-    X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(chi, SO_M, SO_OUTPUT)
+    X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(chi, SO_M, SO_OUTPUT) \
+    X(impacts, SO_M, SO_OUTPUT)
 
 #define SO_ENTRY(name, size, causality) {#name, size, causality},
 #define SO_ENUM(name, size, causality) F_##name,
@@ -52,7 +53,10 @@ static void outputs(so_fmu *fmu, so_plant *plant, int64_t k)
     int32_t i;
     so_delay_line_push(&plant->delay, plant->chi, k);
     so_fmu_mechanics_outputs(fmu, &plant->mech, F_q, F_u, F_g);
-    for (i = 0; i < d->m; i++) so_fmu_set_output(fmu, F_chi, i, plant->chi[i]);
+    for (i = 0; i < d->m; i++) {
+        so_fmu_set_output(fmu, F_chi, i, plant->chi[i]);
+        so_fmu_set_output(fmu, F_impacts, i, plant->mech.s.impacts[i]);
+    }
     if (plant->noise_q > 0.0)
         for (i = 0; i < d->n; i++)
             so_fmu_set_output(fmu, F_q, i, plant->mech.s.q[i] + plant->noise_q * so_rng_normal(&plant->rng));
@@ -65,7 +69,7 @@ static int create(so_fmu *fmu)
 {
     so_plant *plant = calloc(1, sizeof(so_plant));
     double *options = calloc((size_t)so_layout_size(SO_LAYOUT_OPTIONS, &fmu->d) + 1, sizeof(double));
-    const char *contact = so_fmu_string(fmu, F_contact);
+    const char *contact = so_fmu_item(fmu, F_contact);
     const double substeps = so_fmu_value(fmu, F_substeps, 0), seed = so_fmu_value(fmu, F_seed, 0);
     double delay;
     so_option_view ov;

@@ -58,7 +58,7 @@ static void update(so_fmu *fmu, so_replay *replay, double t)
 static int create(so_fmu *fmu)
 {
     so_replay *replay = calloc(1, sizeof(so_replay));
-    const char *file = so_fmu_string(fmu, F_file), *interpolation = so_fmu_string(fmu, F_interpolation);
+    const char *file = so_fmu_string(fmu, F_file), *interpolation = so_fmu_item(fmu, F_interpolation);
     char path[SO_STRING_MAX + 64], err[2048];
     const so_measurement *d;
     fmu->model = replay;

@@ -2,7 +2,8 @@
 
 From a run log: the measurement and each estimate (DESIGN §6 measures), the
 per-collision pre-jump distances g_pre of the observers (the synchronization
-indicator of the paper's conclusion), impact counts and the time to synchronize.
+indicator of the paper's conclusion), impact counts, the time to synchronize and
+the collision the close-up (the paper's Fig. 6) shows.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from ..mcaplog import Run
 from ..metrics import energy_norm, euclidean_errors, peaking_free_error, summarize
 from .table import system_of_run
 
-__all__ = ["Comparison", "analyse", "ReportError", "time_to_synchronize", "collision_g_pre"]
+__all__ = ["Comparison", "analyse", "ReportError", "time_to_synchronize", "collision_g_pre", "CollisionChoice",
+           "choose_collision"]
 
 
 class ReportError(ValueError):
@@ -104,6 +106,113 @@ def collision_g_pre(run: Run, instance: str) -> tuple[np.ndarray, np.ndarray] | 
     imp, g_pre, t = cols["impacts[1]"], cols["g_pre[1]"], cols["t"]
     k = np.flatnonzero(np.diff(imp) > 0) + 1  # the sample whose doStep recorded the collision
     return t[k - 1], g_pre[k]
+
+
+@dataclass(frozen=True)
+class CollisionChoice:
+    """The collision a close-up shows, and why.
+
+    Attributes
+    ----------
+    estimate : str
+        The observer whose detected collision it is.
+    index : int
+        Its index in that observer's ``t_collisions``.
+    t : float
+        Its time [s].
+    g_pre : float
+        The observer's pre-jump contact distance at it [m].
+    reason : str
+        ``"asked"`` (the nearest to ``asked``), ``"representative"`` (|g_pre| the closest to the median
+        after synchronization) or ``"first"`` (no collision after the time to synchronize).
+    t_sync : float or None
+        The observer's time to synchronize [s] (None: the record is too short to tell).
+    asked : float or None
+        The time asked for [s].
+    candidates : int
+        How many collisions the choice was made among.
+    """
+
+    estimate: str
+    index: int
+    t: float
+    g_pre: float
+    reason: str
+    t_sync: float | None = None
+    asked: float | None = None
+    candidates: int = 0
+
+    def g_pre_text(self) -> str:
+        """g_pre with its unit: µm below 1 mm, mm from there."""
+        if abs(self.g_pre) < 1e-3:
+            return f"{self.g_pre * 1e6:.3g} µm"
+        return f"{self.g_pre * 1e3:.3g} mm"
+
+    def reason_text(self, brief: bool = False) -> str:
+        """Why this collision is shown, as a phrase (``brief``: short enough for a figure title)."""
+        if self.reason == "asked":
+            return f"the nearest to the asked t = {self.asked:g} s"
+        if self.reason == "representative":
+            if brief:
+                return f"representative: |g_pre| nearest the median after synchronization (t > {self.t_sync:.2f} s)"
+            return (f"representative: its |g_pre| is the closest to the median of the {self.candidates} "
+                    f"collisions after synchronization (t > {self.t_sync:.2f} s)")
+        if self.t_sync is None:
+            return "the first one (the record is too short to time the synchronization)"
+        return f"the first one (no collision after synchronization at {self.t_sync:.2f} s)"
+
+    def describe(self) -> str:
+        """Which collision, and why, in one sentence (for a caption)."""
+        return f"the collision at t = {self.t:.4f} s (g_pre = {self.g_pre_text()}), {self.reason_text()}"
+
+
+def choose_collision(comp: Comparison, at: float | None = None) -> CollisionChoice | None:
+    """The collision of the first observer that the close-up shows.
+
+    Parameters
+    ----------
+    comp : Comparison
+        The analysed run.
+    at : float, optional
+        A time [s] within the run: the collision nearest to it. By default, a representative collision
+        after the observer has synchronized: among the collisions after its time to synchronize, the one
+        whose |g_pre| is the closest to their median |g_pre|; the first collision when there is none.
+
+    Returns
+    -------
+    CollisionChoice or None
+        None when no observer detected a collision.
+
+    Raises
+    ------
+    ValueError
+        ``at`` outside the run, or given for a run without detected collisions.
+    """
+    obs = [e for e in comp.estimates.values() if e.is_observer and e.t_collisions is not None
+           and e.t_collisions.size]
+    if at is not None:
+        at = float(at)
+        if not comp.t[0] <= at <= comp.t[-1]:
+            raise ValueError(f"--collision {at:g}: outside the run ({comp.t[0]:g} … {comp.t[-1]:g} s)")
+        if not obs:
+            raise ValueError(f"--collision {at:g}: the run has no detected collisions to show")
+    if not obs:
+        return None
+    est = obs[0]
+    tc, g = est.t_collisions, est.g_pre
+    t_sync = time_to_synchronize(comp.t, est.d / comp.scale)
+    if at is not None:
+        k = int(np.argmin(np.abs(tc - at)))
+        reason, n = "asked", int(tc.size)
+    else:
+        after = np.flatnonzero(tc > t_sync) if t_sync is not None else np.empty(0, dtype=int)
+        if after.size:
+            a = np.abs(g[after])
+            k = int(after[np.argmin(np.abs(a - np.median(a)))])
+            reason, n = "representative", int(after.size)
+        else:
+            k, reason, n = 0, "first", int(tc.size)
+    return CollisionChoice(est.name, k, float(tc[k]), float(g[k]), reason, t_sync, at, n)
 
 
 def analyse(run: Run) -> Comparison:

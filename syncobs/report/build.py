@@ -16,7 +16,7 @@ from typing import Callable
 from ..exceptions import OutputError
 from ..mcaplog import read_run
 from ..outputs import write_text
-from .analysis import Comparison, analyse
+from .analysis import Comparison, analyse, choose_collision
 from .figures import make_figures
 
 __all__ = ["make_report", "compare_runs", "parse_window"]
@@ -56,24 +56,79 @@ def _table_rows(metrics: dict) -> list[list[str]]:
     return rows
 
 
+def _md_cell(text: str) -> str:
+    return text.replace("\\", "\\\\").replace("|", "\\|")
+
+
+def _md_row(cells: list[str]) -> str:
+    """One Markdown table row; ``|`` (and ``\\``) in a cell escaped so that it stays one cell."""
+    return "| " + " | ".join(_md_cell(c) for c in cells) + " |"
+
+
+def _md_table(header: list[str], rows: list[list[str]]) -> list[str]:
+    """The lines of a Markdown table: header, delimiter row, rows (:func:`_md_row` each)."""
+    return [_md_row(header), _md_row(["---"] * len(header))] + [_md_row(r) for r in rows]
+
+
 _HEADER = ["estimate", "e_q [%]", "e_u [%]", "e_E [%]", "peaking-free [%]", "impacts", "median |g_pre| [µm]",
            "sync after [s]"]
 
 
 def make_report(run_path: str | Path, out: str | Path | None = None, window: str | None = None,
-                log: Callable[[str], None] | None = None) -> Path:
-    """Write the report folder of a run; returns the folder. ``log`` receives notes (an unfinished log)."""
+                log: Callable[[str], None] | None = None, collision: float | str | None = None) -> Path:
+    """Write the report folder of a run.
+
+    Parameters
+    ----------
+    run_path : str or Path
+        The MCAP log.
+    out : str or Path, optional
+        The report folder (default: ``<run>_report`` next to the run).
+    window : str, optional
+        ``"start:stop"`` [s] of the time-series figures (:func:`parse_window`).
+    log : callable, optional
+        Receives notes (an unfinished log).
+    collision : float, optional
+        A time [s]: the close-up (collision.png) shows the collision nearest to it. By default a
+        representative collision after the observer has synchronized
+        (:func:`~syncobs.report.analysis.choose_collision`). metrics.json records the one shown
+        (``collision_shown_s``, ``collision_g_pre_m``, ``collision_reason``).
+
+    Returns
+    -------
+    Path
+        The folder.
+
+    Raises
+    ------
+    ReportError
+        A run without measurement or estimate.
+    ValueError
+        A window or collision time outside the run.
+    """
     run = read_run(run_path)
     comp = analyse(run)
     win = parse_window(window, comp)
+    if isinstance(collision, str):
+        try:
+            collision = float(collision)
+        except ValueError:
+            raise ValueError(f"--collision {collision!r}: give a time in seconds, e.g. 42.5") from None
+    choice = choose_collision(comp, collision)
     out = Path(out) if out is not None else Path(run_path).with_suffix("").with_name(Path(run_path).stem + "_report")
     if out.exists() and not out.is_dir():
         raise OutputError(f"report folder {out} is a file: choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     metrics = comp.metrics()
     metrics["window_s"] = list(win)
+    metrics["collision_shown_s"] = choice.t if choice else None
+    metrics["collision_g_pre_m"] = choice.g_pre if choice else None
+    metrics["collision_reason"] = choice.reason if choice else None
     write_text(out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
-    figures = make_figures(comp, out, win)
+    figures = make_figures(comp, out, win, collision=choice)
+    captions = dict(_CAPTIONS)
+    if choice is not None:
+        captions["collision"] = f"{_CAPTIONS['collision']} Shown: {choice.describe()}."
     rows = _table_rows(metrics)
     title = f"syncobs report — {comp.scenario}"
     intro = (f"Run `{Path(run_path).name}`: {metrics['samples']} samples of {comp.step:g} s "
@@ -86,10 +141,9 @@ def make_report(run_path: str | Path, out: str | Path | None = None, window: str
         intro = f"{note} {intro}"
         if log:
             log(note)
-    md = [f"# {title}", "", intro, "", "| " + " | ".join(_HEADER) + " |", "|" + "---|" * len(_HEADER)]
-    md += ["| " + " | ".join(r) + " |" for r in rows]
+    md = [f"# {title}", "", intro, ""] + _md_table(_HEADER, rows)
     for name, path in figures.items():
-        md += ["", f"![{name}]({path.name})", "", f"*{_CAPTIONS[name]}*"]
+        md += ["", f"![{name}]({path.name})", "", f"*{captions[name]}*"]
     write_text(out / "report.md", "\n".join(md) + "\n")
     body = [f"<h1>{html.escape(title)}</h1>", f"<p>{html.escape(intro)}</p>", "<table border='1' cellpadding='4'>",
             "<tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in _HEADER) + "</tr>"]
@@ -98,7 +152,7 @@ def make_report(run_path: str | Path, out: str | Path | None = None, window: str
     for name, path in figures.items():
         data = base64.b64encode(path.read_bytes()).decode()
         body.append(f"<figure><img alt='{name}' src='data:image/png;base64,{data}'/>"
-                    f"<figcaption>{html.escape(_CAPTIONS[name])}</figcaption></figure>")
+                    f"<figcaption>{html.escape(captions[name])}</figcaption></figure>")
     write_text(out / "report.html", "<!doctype html><html><head><meta charset='utf-8'><title>"
                                      + html.escape(title) + "</title></head><body>" + "\n".join(body)
                                      + "</body></html>\n")
@@ -107,9 +161,8 @@ def make_report(run_path: str | Path, out: str | Path | None = None, window: str
 
 def compare_runs(paths: list[str | Path]) -> str:
     """One table of the figures of several runs."""
-    lines = ["| run | " + " | ".join(_HEADER) + " |", "|" + "---|" * (len(_HEADER) + 1)]
+    rows = []
     for path in paths:
         metrics = analyse(read_run(path)).metrics()
-        for row in _table_rows(metrics):
-            lines.append(f"| {Path(path).name} | " + " | ".join(row) + " |")
-    return "\n".join(lines)
+        rows += [[Path(path).name, *row] for row in _table_rows(metrics)]
+    return "\n".join(_md_table(["run", *_HEADER], rows))

@@ -25,7 +25,11 @@ def scenario_of_run(run: Run) -> dict:
 
 
 def system_of_run(run: Run, instance: str) -> VibroImpactSystem:
-    """The model an instance ran with: its modelDescription's parameter starts and the scenario's overrides."""
+    """The model an instance ran with: the ``<instance>/model.toml`` the run logged; for logs from
+    before that attachment, rebuilt from the modelDescription's parameter starts and the scenario's values."""
+    logged = run.attachments.get(f"{instance}/model.toml")
+    if logged is not None:
+        return VibroImpactSystem.from_table(tomllib.loads(logged.decode())["system"], source=f"{run.path} {instance}")
     md = ET.fromstring(run.attachments[f"{instance}/modelDescription.xml"])
     values = {sv.get("name"): next(iter(sv)).get("start") for sv in md.iter("ScalarVariable")
               if sv.get("causality") == "parameter"}

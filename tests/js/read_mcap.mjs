@@ -107,6 +107,10 @@ for (const channel of reader.channelsById.values()) {
   };
 }
 
+// log_time - publish_time of a channel's messages: the run's wall-clock origin (channel metadata)
+const origin = (channel) => BigInt(channel.metadata.get("log_time_origin_ns") ?? "0");
+const originOf = Object.fromEntries([...reader.channelsById.values()].map((c) => [c.topic, origin(c)]));
+
 const blocks = {}; // topic -> [{first_step, t, signals}]
 for await (const message of reader.readMessages({ validateCrcs: true })) {
   const channel = reader.channelsById.get(message.channelId);
@@ -129,6 +133,7 @@ for await (const message of reader.readMessages({ validateCrcs: true })) {
     const t = obj.t;
     (blocks[channel.topic] ??= []).push({
       log_time: message.logTime,
+      publish_time: message.publishTime,
       first_step: toNumber(obj.first_step),
       instance: obj.instance,
       step: obj.step,
@@ -139,9 +144,12 @@ for await (const message of reader.readMessages({ validateCrcs: true })) {
     const t = obj.t;
     if (entry.first_t === null || t < entry.first_t) entry.first_t = t;
     if (entry.last_t === null || t > entry.last_t) entry.last_t = t;
-    // log_time must be the sample time in ns
-    if (BigInt(Math.round(t * 1e9)) !== message.logTime && entry.decode_errors.length < 5) {
-      entry.decode_errors.push(`log_time ${message.logTime} != t ${t}`);
+    // publish_time is the sample time in ns, log_time the run's wall-clock origin plus it
+    if (BigInt(Math.round(t * 1e9)) !== message.publishTime && entry.decode_errors.length < 5) {
+      entry.decode_errors.push(`publish_time ${message.publishTime} != t ${t}`);
+    }
+    if (message.logTime - message.publishTime !== origin(channel) && entry.decode_errors.length < 5) {
+      entry.decode_errors.push(`log_time ${message.logTime} != origin + publish_time ${message.publishTime}`);
     }
   }
 }
@@ -160,7 +168,8 @@ for (const [topic, items] of Object.entries(blocks)) {
     if (item.first_step !== next) contiguous = false;
     next = item.first_step + item.t.length;
     samples += item.t.length;
-    if (item.t.length && BigInt(Math.round(item.t[0] * 1e9)) !== item.log_time) logTimesOk = false;
+    if (item.t.length && BigInt(Math.round(item.t[0] * 1e9)) !== item.publish_time) logTimesOk = false;
+    if (item.log_time - item.publish_time !== originOf[topic]) logTimesOk = false;
     const itemNames = item.signals.map((s) => s.name);
     if (JSON.stringify(itemNames) !== JSON.stringify(names)) lengthsOk = false;
     for (const s of item.signals) {

@@ -1,0 +1,1 @@
+"""The pythonfmu FMU scripts, one per FMU; installed as ``syncobs.fmu_src`` (see syncobs.shipped)."""
