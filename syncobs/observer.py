@@ -47,6 +47,8 @@ class SyncObserver:
         ``δ_i = h |γ_i(u_s⁻)|``, the distance the contact point travels in one
         sample, below which a sampled χ cannot tell the slave is off. 0: always jump.
     solver : ContactSolverOptions
+    input_hold : {"foh", "zoh"}
+        F over a step (DESIGN §2): at its midpoint (default, second order) or held.
     """
 
     system: VibroImpactSystem
@@ -54,17 +56,19 @@ class SyncObserver:
     jump: str = "K"
     jump_tolerance: float | np.ndarray | None = None
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
+    input_hold: str = "foh"
     integrator: MoreauJean = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         integ = MoreauJean(self.system, self.h, mode="switched", jump=self.jump,
-                           jump_tolerance=self.jump_tolerance, solver=self.solver)
+                           jump_tolerance=self.jump_tolerance, solver=self.solver, input_hold=self.input_hold)
         if self.jump == "K" and integ.jump_metric == "M":
             warnings.warn("K is singular: the position jump uses the M metric instead", JumpFallbackWarning,
                           stacklevel=3)
         object.__setattr__(self, "integrator", integ)
 
-    def run(self, F, chi, q0=None, u0=None, t0: float = 0.0, label: str | None = None) -> Trajectory:
+    def run(self, F, chi, q0=None, u0=None, t0: float = 0.0, label: str | None = None, collisions=None,
+            t_collision=None) -> Trajectory:
         """Run the observer over a record of inputs.
 
         Parameters
@@ -75,6 +79,12 @@ class SyncObserver:
             Measured contact signal, 0/1.
         q0, u0 : array_like, shape (n,), optional
             The observer's initial state, m and m/s (zeros by default).
+        collisions : array_like, shape (N, m), optional
+            A counter of contact onsets: a rise is a collision even if χ was never sampled closed.
+        t_collision : array_like, shape (N, m), optional
+            With ``collisions``: the time of the latest onset, s; the impact and the position jump are
+            then placed at that time, inside the sample (DESIGN §3), and the jump tolerance needs no
+            allowance for timing (only the fixed part of δ applies).
 
         Returns
         -------
@@ -83,7 +93,8 @@ class SyncObserver:
             collision), ``impacts`` and one ``collisions`` row per detected collision.
         """
         return self.integrator.simulate(F, chi=chi, q0=q0, u0=u0, t0=t0,
-                                        label=label if label is not None else f"observer ({self.jump})")
+                                        label=label if label is not None else f"observer ({self.jump})",
+                                        collisions=collisions, t_collision=t_collision)
 
 
 def lyapunov(system: VibroImpactSystem, master: Trajectory, slave: Trajectory) -> np.ndarray:

@@ -4,10 +4,13 @@
   integrated with the same Moreau–Jean scheme as the observer, so plant and
   observer started from different states synchronize. Also the open-loop
   "simulation" of the paper (the model fed the measured F, no χ).
-- :class:`CompliantPlant`: a Kelvin–Voigt stop of stiffness k_c whose damping
-  gives the restitution ε on the contact's effective mass, integrated with
-  internal sub-steps: finite contact duration, as in the real setup. The "real"
-  system of twin experiments.
+- :class:`CompliantPlant`: a unilateral Kelvin–Voigt stop of stiffness k_c (it
+  pushes, never pulls) whose damping gives the restitution ε on the contact's
+  effective mass, integrated with internal sub-steps: finite contact duration,
+  as in the real setup. The "real" system of twin experiments.
+
+Both count their impacts and locate each inside its step (``Trajectory.impacts``,
+``Trajectory.t_impact``): what a DAQ's counter and edge-capture channels record.
 """
 
 from __future__ import annotations
@@ -31,16 +34,19 @@ class RigidPlant:
     h : float
         Sample period = integration step, s.
     solver : ContactSolverOptions
+    input_hold : {"foh", "zoh"}
+        F over a step (DESIGN §2).
     """
 
     system: VibroImpactSystem
     h: float
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
+    input_hold: str = "foh"
 
     @property
     def integrator(self) -> MoreauJean:
         """The Moreau–Jean integrator in geometric mode."""
-        return MoreauJean(self.system, self.h, mode="geometric", solver=self.solver)
+        return MoreauJean(self.system, self.h, mode="geometric", solver=self.solver, input_hold=self.input_hold)
 
     def simulate(self, F, q0=None, u0=None, t0: float = 0.0, label: str = "plant") -> Trajectory:
         """Simulate from ``(q0, u0)`` under the inputs F sampled at ``t_k = t0 + k h``.
@@ -62,11 +68,13 @@ class RigidPlant:
 
 @dataclass(frozen=True, eq=False)
 class CompliantPlant:
-    """The system with Kelvin–Voigt stops: ``λ_i = −k_c g_i − d_c,i γ_i`` while ``g_i < 0``.
+    """The system with unilateral Kelvin–Voigt stops: ``λ_i = max(0, −k_c g_i − d_c,i γ_i)`` while
+    ``g_i < 0`` — the stop pushes, never pulls; the contact ends when the force returns to zero.
 
-    ``d_c,i = 2 ζ_i √(k_c m_eff,i)`` with ``ζ = −ln ε / √(π² + ln² ε)`` and
-    ``m_eff,i = 1 / (W_iᵀ M⁻¹ W_i)``, so that an isolated mass rebounds with ε.
-    Friction is the set-valued Coulomb law with the known normal forces.
+    ``d_c,i = 2 ζ_i √(k_c m_eff,i)`` with ``m_eff,i = 1 / (W_iᵀ M⁻¹ W_i)`` and ζ solving
+    ``ε(ζ) = ε_i`` for the unilateral oscillator (constants.c: closed forms for the under- and
+    overdamped cases, ε(1) = e⁻² ≈ 0.135; ζ at most 10, ε ≈ 0.0024), so that an isolated mass
+    rebounds with ε. Friction is the set-valued Coulomb law with the known normal forces.
 
     Parameters
     ----------
@@ -81,6 +89,8 @@ class CompliantPlant:
         Sub-step only near contact: a sample in which every stop stays open is one
         step of h (:class:`MoreauJean`'s ``adaptive``).
     solver : ContactSolverOptions
+    input_hold : {"foh", "zoh"}
+        F over a step (DESIGN §2).
     """
 
     system: VibroImpactSystem
@@ -89,12 +99,14 @@ class CompliantPlant:
     substeps: int = 10
     adaptive: bool = True
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
+    input_hold: str = "foh"
 
     @property
     def integrator(self) -> MoreauJean:
         """The Moreau–Jean integrator in compliant mode, at ``h / substeps``."""
         return MoreauJean(self.system, self.h, mode="compliant", contact_stiffness=self.contact_stiffness,
-                          substeps=self.substeps, adaptive=self.adaptive, solver=self.solver)
+                          substeps=self.substeps, adaptive=self.adaptive, solver=self.solver,
+                          input_hold=self.input_hold)
 
     def simulate(self, F, q0=None, u0=None, t0: float = 0.0, label: str = "real") -> Trajectory:
         """Simulate; as :meth:`RigidPlant.simulate`, with ``chi[k] = g(q_k) ≤ 0`` (stop compressed)."""

@@ -117,4 +117,8 @@ class SensorModel:
         native.lib().so_measure(native.pointer(dims, ctypes.c_int32), N, native.pointer(block),
                                 *(native.pointer(a) for a in arrays), native.pointer(q), native.pointer(u),
                                 native.pointer(F), native.pointer(chi, ctypes.c_int8))
-        return Measurement(t=real.t.copy(), F=F, chi=chi, q=q, u=u)
+        collisions = t_collision = None
+        if real.onsets is not None and real.t_impact is not None:  # the DAQ's counter and edge capture
+            collisions = real.onsets
+            t_collision = np.where(np.isnan(real.t_impact), -1.0, real.t_impact)
+        return Measurement(t=real.t.copy(), F=F, chi=chi, q=q, u=u, collisions=collisions, t_collision=t_collision)

@@ -255,12 +255,16 @@ def _run_sample_fmu(exp) -> dict:
         write_measurement(meas, data)
         instances = {"replay": {"fmu": "MeasurementReplay", "parameters": {"file": str(data)}},
                      "simulation": {"fmu": "ImpactPlant", "parameters": {"contact": "rigid"}}}
-        connections = ["replay.F -> simulation.F"]
+        connections = ["replay.F -> simulation.F", "replay.F_rate -> simulation.F_rate"]
         estimates = []
         for jump in exp.jumps:
             name = f"observer_{jump}"
             instances[name] = {"fmu": "SyncObserver", "parameters": {"jump": jump}}
-            connections += [f"replay.F -> {name}.F", f"replay.chi -> {name}.chi"]
+            connections += [f"replay.F -> {name}.F", f"replay.F_rate -> {name}.F_rate", f"replay.chi -> {name}.chi"]
+            if exp.collision_input != "level":
+                connections.append(f"replay.collisions -> {name}.collisions")
+            if exp.collision_input == "time":
+                connections.append(f"replay.t_collision -> {name}.t_collision")
             estimates.append(name)
         doc = {"name": "sweep_sample", "native": True, "step": exp.h, "stop": exp.duration, "output": str(Path(tmp) / "run.mcap"),
                "instances": instances, "connections": connections,

@@ -38,6 +38,12 @@ class Trajectory:
     collisions : ndarray, structured
         Observer only: one row per detected collision with fields ``k`` (sample),
         ``contact``, ``t`` (s), ``g_pre`` (m), ``jumped`` (bool).
+    t_impact : ndarray, shape (N, m)
+        Plants only: the time of each contact's latest impact up to ``t_k``, located inside its
+        step (NaN before one), s.
+    onsets : ndarray, shape (N, m), int64
+        Plants only: the impacts located up to ``t_k``; with ``t_impact`` what a DAQ's counter and
+        edge-capture channels record at ``t_k``.
     unconverged_steps : int
         Steps whose contact problem missed the solver tolerance.
     label : str
@@ -52,6 +58,8 @@ class Trajectory:
     g_pre: np.ndarray | None = None
     impacts: np.ndarray | None = None
     collisions: np.ndarray | None = None
+    t_impact: np.ndarray | None = None
+    onsets: np.ndarray | None = None
     unconverged_steps: int = 0
     label: str = ""
     meta: dict = field(default_factory=dict)

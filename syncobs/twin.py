@@ -85,6 +85,13 @@ class Mismatch:
         )
 
 
+REAL_KERNEL_STEP = 5e-6
+"""The longest kernel step of a twin's real (compliant) plant, s: the paper's 20 kHz with 10 sub-steps."""
+
+COLLISION_INPUTS = ("level", "counter", "time")
+"""What a twin's observers get of the collisions (DESIGN §3)."""
+
+
 @dataclass(frozen=True)
 class TwinExperiment:
     """A twin experiment's settings.
@@ -110,6 +117,9 @@ class TwinExperiment:
         The observer variants to run.
     q0_observer, u0_observer : array_like or None
         The observer's initial state (the paper: the correct one, zero).
+    collision_input : {"level", "counter", "time"}
+        What the observers get of the collisions (DESIGN §3): the sampled contact level χ (the
+        paper), also the DAQ's onset counter, or also the onset time stamps.
     """
 
     model: VibroImpactSystem = field(default_factory=paper_2dof)
@@ -123,10 +133,14 @@ class TwinExperiment:
     jumps: tuple[str, ...] = ("K", "none")
     q0_observer: tuple[float, ...] | None = None
     u0_observer: tuple[float, ...] | None = None
+    collision_input: str = "level"
 
     def __post_init__(self) -> None:
         as_positive("duration", self.duration)
         as_positive("rate", self.rate)
+        if self.collision_input not in COLLISION_INPUTS:
+            raise ParameterRangeError(f"collision_input {self.collision_input!r} is not one of "
+                                      f"{', '.join(COLLISION_INPUTS)}")
         if not self.jumps:
             raise ParameterRangeError("jumps must name at least one observer variant")
 
@@ -144,16 +158,24 @@ class TwinExperiment:
         """Simulate the real plant under the excitation and measure it."""
         F = _excitation(self.duration, self.seed, self.n_samples, self.h)
         real_system = self.mismatch.apply(self.model)
-        real = CompliantPlant(real_system, self.h, contact_stiffness=self.contact_stiffness).simulate(F)
+        # the stiff stop resolved whatever the sampling rate: kernel steps of at most 5 µs (ω_c h ≈ 0.06)
+        substeps = max(10, math.ceil(self.h / REAL_KERNEL_STEP - 1e-9))
+        real = CompliantPlant(real_system, self.h, contact_stiffness=self.contact_stiffness,
+                              substeps=substeps).simulate(F)
         return real, self.sensors.measure(real)
 
     def run(self) -> TwinResult:
         """Measure, then run the observers and the open-loop simulation on the measurement (side by
         side on the cores: the native core releases the GIL)."""
         real, meas = self.measure()
+        extra = {}
+        if self.collision_input != "level":
+            extra["collisions"] = meas.collisions
+        if self.collision_input == "time":
+            extra["t_collision"] = meas.t_collision
         jobs = {f"observer ({jump})": functools.partial(
                     SyncObserver(self.model, self.h, jump=jump).run, meas.F, meas.chi, q0=self.q0_observer,
-                    u0=self.u0_observer) for jump in self.jumps}
+                    u0=self.u0_observer, **extra) for jump in self.jumps}
         jobs["simulation"] = functools.partial(RigidPlant(self.model, self.h).simulate, meas.F, label="simulation")
         with concurrent.futures.ThreadPoolExecutor(max_workers=min(len(jobs), os.cpu_count() or 1)) as pool:
             futures = {label: pool.submit(job) for label, job in jobs.items()}

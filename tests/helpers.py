@@ -32,3 +32,11 @@ def run_shipped(name: str, folder, stop: float, native: bool = False):
         os.chdir(old)
     assert result.ok, result.reason
     return folder / f"{name}.mcap"
+
+
+def force_rates(F: np.ndarray, h: float) -> np.ndarray:
+    """(F_{k+1} − F_k) / h per sample, 0 at the last: the F_rate an FMU gets for input_hold "foh"."""
+    F = np.asarray(F, dtype=float).reshape(len(F), -1)
+    rates = np.zeros_like(F)
+    rates[:-1] = (F[1:] - F[:-1]) / h
+    return rates

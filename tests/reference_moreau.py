@@ -41,10 +41,10 @@ def enumerate_box_lcp(G, y0, lo, hi):
     raise AssertionError("no solution found by enumeration")
 
 
-def run(system, h, F, chi=None, q0=None, u0=None, jump=True):
+def run(system, h, F, chi=None, q0=None, u0=None, jump=True, input_hold="foh"):
     """q, u at the samples of a record: geometric mode (chi None, the rigid plant) or switched
     mode (the observer, with the K-metric position jump at rising edges of chi, tolerance
-    h |γ(u⁻)|)."""
+    h |γ(u⁻)|); the force of step k is ½ (F_k + F_{k+1}) ("foh") or F_k ("zoh")."""
     n, m = system.n, system.m
     M, C, K, B, W, WT = system.M, system.C, system.K, system.B, system.W, system.W_T
     Mt = M + 0.5 * h * C
@@ -70,7 +70,8 @@ def run(system, h, F, chi=None, q0=None, u0=None, jump=True):
                     q = q - KW * g / (W[:, i] @ KW)
         closed_prev = closed
         qm = q + 0.5 * h * u
-        uf = np.linalg.solve(Mt, (M - 0.5 * h * C) @ u + h * (B @ F[k] - K @ qm))
+        Fk = 0.5 * (F[k] + F[k + 1]) if input_hold == "foh" else F[k]
+        uf = np.linalg.solve(Mt, (M - 0.5 * h * C) @ u + h * (B @ Fk - K @ qm))
         rows, y0, lo, hi = [], [], [], []
         for i in np.flatnonzero(closed):
             rows.append(i)

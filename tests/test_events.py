@@ -44,8 +44,8 @@ def test_one_event_per_collision_equal_to_the_impact_counters(logged):
     path, run, _ = logged
     events = [m for _, _, m in _messages(path, "/events")]
     assert events, "no collision in the run"
-    for instance, kind in (("observer", "collision"), ("plant", "impact")):
-        counter = run[instance]["impacts[1]"]
+    for instance, kind, name in (("observer", "collision", "impacts[1]"), ("plant", "impact", "collisions[1]")):
+        counter = run[instance][name]
         mine = [e for e in events if e.instance == instance]
         assert len(mine) == int(counter[-1]) > 0
         assert {e.kind for e in mine} == {kind}
@@ -70,7 +70,8 @@ def test_views_keep_every_chi_edge_of_the_full_rate_data(logged):
         for k in edges:  # the samples on both sides of each edge, with their values
             assert view[t[k]] == chi[k] and view[t[k - 1]] == chi[k - 1], (instance, k)
         ticks = len(range(0, t.size, 20))  # the 1 kHz view of a 20 kHz run
-        assert ticks < len(view) <= ticks + 2 * edges.size + 4 * int(run[instance]["impacts[1]"][-1]) + 4
+        counter = run[instance]["impacts[1]" if instance == "observer" else "collisions[1]"]
+        assert ticks < len(view) <= ticks + 2 * edges.size + 4 * int(counter[-1]) + 4
 
 
 def test_log_times_start_at_the_runs_wall_clock_and_messages_keep_simulated_time(logged):

@@ -101,6 +101,7 @@ def test_chi_jitter_delays_each_collision_within_its_contact():
 def test_one_sensor_chain_the_plant_fmu_measures_as_the_offline_sensor_model(tmp_path, kind):
     # same seed, same delay, same threshold: the plant FMU's noisy q, u and delayed chi are the offline ones
     from fmu_driver import Driver
+    from helpers import force_rates
     from syncobs import paper_2dof
     from syncobs.fmi.build import build_fmus
 
@@ -115,10 +116,12 @@ def test_one_sensor_chain_the_plant_fmu_measures_as_the_offline_sensor_model(tmp
     d.initialize(**{"q0[2]": 1.5e-3, "u0[2]": 0.1, "contact": "compliant", "noise_q": 1e-6, "noise_u": 1e-3,
                     "chi_delay": 3 * h, "chi_threshold": 1e-5, "seed": 11})
     got = np.empty((F.size, 5))
+    rates = force_rates(F, h)
     for k in range(F.size):
         got[k] = d.get_many(["q[1]", "q[2]", "u[1]", "u[2]", "chi[1]"])
         if k < F.size - 1:
             d.set_value("F[1]", F[k])
+            d.set_value("F_rate[1]", rates[k, 0])
             d.step(k * h, h)
     d.close()
     assert meas.chi.sum() > 0

@@ -16,7 +16,7 @@ from syncobs import CompliantPlant, Measurement, RigidPlant, SyncObserver, Vibro
 from syncobs.fmi.build import build_fmus, interface_markdown
 
 from fmu_driver import Driver
-from helpers import excitation_record
+from helpers import excitation_record, force_rates
 
 ROOT = Path(__file__).resolve().parents[1]
 H = 5e-5
@@ -139,9 +139,10 @@ def _master_record(system, duration=1.0, seed=1):
     return F, plant
 
 
-def _run_observer_fmu(d, system, F, chi, q0):
+def _run_observer_fmu(d, system, F, chi, q0, collisions=None, t_collision=None, **params):
     n, m = system.n, system.m
-    d.initialize(**{f"q0[{i + 1}]": q0[i] for i in range(n)})
+    rates = force_rates(F, H)
+    d.initialize(**{f"q0[{i + 1}]": q0[i] for i in range(n)}, **params)
     names = [f"q[{i + 1}]" for i in range(n)] + [f"u[{i + 1}]" for i in range(n)]
     x = np.empty((F.shape[0], 2 * n))
     g_pre = np.empty((F.shape[0], m))
@@ -154,8 +155,13 @@ def _run_observer_fmu(d, system, F, chi, q0):
             break
         for j in range(system.r):
             d.set_value(f"F[{j + 1}]", F[k, j])
+            d.set_value(f"F_rate[{j + 1}]", rates[k, j])
         for i in range(m):
             d.set_value(f"chi[{i + 1}]", chi[k, i])
+            if collisions is not None:
+                d.set_value(f"collisions[{i + 1}]", int(collisions[k, i]))
+            if t_collision is not None:
+                d.set_value(f"t_collision[{i + 1}]", t_collision[k, i])
         d.step(k * H, H)
     return x, g_pre, impacts
 
@@ -172,6 +178,22 @@ def test_observer_fmu_equals_offline_observer(fmus, driver, paper):
     np.testing.assert_array_equal(g_pre[1:], np.nan_to_num(offline.g_pre[:-1], nan=0.0))
 
 
+@pytest.mark.parametrize("inputs", ["counter", "time"])
+def test_observer_fmu_with_collision_inputs_equals_offline_observer(fmus, driver, paper, inputs):
+    # the counter and the located impact times of a rigid plant: offline and through the FMU's inputs
+    F, plant = _master_record(paper)
+    q0 = np.array([1e-3, -5e-4])
+    stamped = inputs == "time"
+    t_collision = np.nan_to_num(plant.t_impact, nan=-1.0) if stamped else None
+    offline = SyncObserver(paper, H, jump_tolerance=0.0 if stamped else None).run(
+        F, plant.chi, q0=q0, collisions=plant.onsets, t_collision=t_collision)
+    x, _, impacts = _run_observer_fmu(driver(fmus["SyncObserver"]), paper, F.reshape(-1, 1), plant.chi, q0,
+                                      plant.onsets, t_collision, jump_tolerance_auto=not stamped)
+    np.testing.assert_array_equal(x, offline.x)
+    np.testing.assert_array_equal(impacts[1:], offline.impacts[:-1])
+    assert offline.impacts[-1, 0] >= 3
+
+
 @pytest.mark.parametrize("contact", ["rigid", "compliant"])
 def test_plant_fmu_equals_offline_plant(fmus, driver, paper, contact):
     F = excitation_record(1.0, H, 2)
@@ -185,17 +207,25 @@ def test_plant_fmu_equals_offline_plant(fmus, driver, paper, contact):
         chi_ref = (offline.g <= 0.0).astype(np.int8)
     d = driver(fmus["ImpactPlant"])
     d.initialize(**{"q0[2]": q0[1], "u0[2]": u0[1], "contact": contact})
+    rates = force_rates(F, H)
     x = np.empty((F.size, 4))
     chi = np.empty((F.size, 1))
+    counter, t_collision = np.empty((F.size, 1)), np.empty((F.size, 1))
     for k in range(F.size):
         x[k] = d.get_many(["q[1]", "q[2]", "u[1]", "u[2]"])
         chi[k] = d.get("chi[1]")
+        counter[k], t_collision[k] = d.get("collisions[1]"), d.get("t_collision[1]")
         if k < F.size - 1:
             d.set_value("F[1]", F[k])
+            d.set_value("F_rate[1]", rates[k, 0])
             d.step(k * H, H)
     assert chi_ref.sum() > 0
     np.testing.assert_array_equal(x, offline.x)
     np.testing.assert_array_equal(chi, chi_ref)
+    # the collision outputs: the offline record's onsets and located impact times
+    np.testing.assert_array_equal(counter, offline.onsets)
+    np.testing.assert_array_equal(t_collision, np.nan_to_num(offline.t_impact, nan=-1.0))
+    assert offline.onsets[-1, 0] > 0
 
 
 def test_fmus_built_for_a_3dof_system_with_two_stops(fmus_3dof, driver):
@@ -210,6 +240,7 @@ def test_fmus_built_for_a_3dof_system_with_two_stops(fmus_3dof, driver):
     # the plant FMU
     d = driver(fmus_3dof["ImpactPlant"], "plant3")
     d.initialize()
+    rates = force_rates(F, H)
     x = np.empty((F.shape[0], 6))
     chi = np.empty((F.shape[0], 2))
     for k in range(F.shape[0]):
@@ -217,6 +248,7 @@ def test_fmus_built_for_a_3dof_system_with_two_stops(fmus_3dof, driver):
         chi[k] = d.get_many(["chi[1]", "chi[2]"])
         if k < F.shape[0] - 1:
             d.set_value("F[1]", F[k, 0])
+            d.set_value("F_rate[1]", rates[k, 0])
             d.step(k * H, H)
     np.testing.assert_array_equal(x, plant.x)
     np.testing.assert_array_equal(chi, plant.chi)
@@ -372,11 +404,12 @@ def test_two_observers_and_all_three_fmus_in_one_process(fmus, driver, paper, tm
         if k == N - 1:
             break
         chi = r.get("chi[1]")
-        force = r.get("F[1]")
-        for d in (a, b):
+        force, rate = r.get("F[1]"), r.get("F_rate[1]")  # the replay's slope: F at the steps' midpoints
+        for d in (a, b, p):
             d.set_value("F[1]", force)
+            d.set_value("F_rate[1]", rate)
+        for d in (a, b):
             d.set_value("chi[1]", chi)
-        p.set_value("F[1]", force)
         for d in (a, b, p, r):
             d.step(k * H, H)
     np.testing.assert_array_equal(qa, ref_a.q)

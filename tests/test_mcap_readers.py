@@ -167,7 +167,7 @@ def test_js_view_and_error_fields(logged, js_summary):
         k = np.arange(cols["t"].size)
         keep = k % stride == 0
         for v in variables:
-            if v.split("[")[0] in ("chi", "impacts", "jumped"):
+            if v.split("[")[0] in ("chi", "impacts", "jumped", "collisions"):
                 change = np.flatnonzero(np.diff(cols[v]) != 0)
                 keep[change] = keep[change + 1] = True
         assert entry["count"] == int(keep.sum())

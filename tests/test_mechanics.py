@@ -110,20 +110,26 @@ def test_sliding_block_comes_to_rest_at_the_right_time():
     np.testing.assert_allclose(traj.u[traj.t > t_stop + h, 0], 0.0, atol=1e-15)
 
 
-@pytest.mark.parametrize("seed", range(30))
-def test_contact_solver_matches_enumeration(seed):
+@pytest.mark.parametrize("alpha", [0.5, 1.0, 1.5])
+@pytest.mark.parametrize("coupled", [True, False])
+@pytest.mark.parametrize("seed", range(10))
+def test_contact_solver_matches_enumeration(seed, coupled, alpha):
+    # coupled: a dense Delassus matrix; uncoupled: a diagonal one (the closed-form branch for alpha = 1,
+    # sweeps for every other relaxation factor); the answer must not depend on alpha
     rng = np.random.default_rng(seed)
     n, m, p = 4, 2, 2
     A = rng.normal(size=(n, n))
     Minv = np.linalg.inv(A @ A.T + n * np.eye(n))
     H = rng.normal(size=(n, m + p))
-    G = H.T @ Minv @ H
+    G = H.T @ Minv @ H if coupled else np.diag(rng.uniform(0.2, 3.0, m + p))
     y0 = rng.normal(size=m + p)
     lo = np.concatenate([np.zeros(m), -rng.uniform(0.05, 1.0, p)])
     hi = np.concatenate([np.full(m, np.inf), -lo[m:]])
     P = np.zeros(m + p)
-    sweeps = solve_box_lcp(G, y0, lo, hi, P, 1e-12, 1.0, 100000)
+    sweeps = solve_box_lcp(G, y0, lo, hi, P, 1e-12, alpha, 100000)
     assert sweeps <= 100000
+    if not coupled and alpha == 1.0:
+        assert sweeps == 1  # exact in one sweep
     ref = enumerate_box_lcp(G, y0, lo, hi)
     np.testing.assert_allclose(P, ref, rtol=1e-9, atol=1e-10)
     # the natural-map residual of the BLCP at the returned P
@@ -143,17 +149,19 @@ def test_one_step_path_equals_offline_record(paper):
     # the FMU path (advance one sample at a time) and the offline path share the kernel: identical
     h = 5e-5
     F = excitation_record(2.0)
-    for mode, chi in (("geometric", None), ("switched", (np.arange(F.size) // 3000) % 2)):
-        integ = MoreauJean(paper, h, mode=mode)
-        chi2 = np.zeros((F.size, 1)) if chi is None else chi.reshape(-1, 1).astype(float)
-        offline = integ.simulate(F, chi=None if chi is None else chi, q0=[1e-4, 0.0])
-        state = integ.new_state([1e-4, 0.0])
-        work = integ.new_work()
-        q = np.empty((F.size, 2))
-        for k in range(F.size):
-            q[k] = integ.split_state(state)["q"]
-            integ.advance(state, F[k].copy(), chi2[k].copy(), work)
-        np.testing.assert_array_equal(q, offline.q)
+    for hold in ("foh", "zoh"):
+        for mode, chi in (("geometric", None), ("switched", (np.arange(F.size) // 3000) % 2)):
+            integ = MoreauJean(paper, h, mode=mode, input_hold=hold)
+            chi2 = np.zeros((F.size, 1)) if chi is None else chi.reshape(-1, 1).astype(float)
+            offline = integ.simulate(F, chi=None if chi is None else chi, q0=[1e-4, 0.0])
+            rates = integ.force_rates(F.reshape(-1, 1))
+            state = integ.new_state([1e-4, 0.0])
+            work = integ.new_work()
+            q = np.empty((F.size, 2))
+            for k in range(F.size):
+                q[k] = integ.split_state(state)["q"]
+                integ.advance(state, F[k].copy(), chi2[k].copy(), work, Fdot=None if rates is None else rates[k])
+            np.testing.assert_array_equal(q, offline.q)
 
 
 def test_compliant_stop_restitution_converges_to_epsilon():

@@ -222,7 +222,7 @@ def test_native_observer_runs_under_fmpy_in_a_venv_with_only_fmpy(native, tmp_pa
                           env={"PATH": "/usr/bin:/bin", "HOME": str(tmp_path)}, cwd=tmp_path)
     assert done.returncode == 0, done.stderr[-3000:]
     got = np.load(tmp_path / "out.npy")
-    offline = SyncObserver(paper, H).run(F, plant.chi, q0=[1e-3, 0.0])
+    offline = SyncObserver(paper, H, input_hold="zoh").run(F, plant.chi, q0=[1e-3, 0.0])  # fmpy holds F
     assert plant.impacts[-1, 0] > 0
     np.testing.assert_array_equal(got, offline.x[:got.shape[0]])
 
@@ -278,9 +278,11 @@ def test_native_and_pythonfmu_fmus_equal_the_offline_engine_on_a_2s_twin(native,
             if k == N - 1:
                 break
             F, chi = rec["replay"][k, 0], rec["replay"][k, 1]
-            obs.set_value("F[1]", F)
+            rate = replay.get("F_rate[1]")
+            for d in (obs, sim):
+                d.set_value("F[1]", F)
+                d.set_value("F_rate[1]", rate)
             obs.set_value("chi[1]", bool(chi))
-            sim.set_value("F[1]", F)
             for d in (replay, obs, sim):
                 d.step(k * H, H)
         for d in (replay, obs, sim):

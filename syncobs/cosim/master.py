@@ -587,13 +587,18 @@ class _EventSource:
 
 
 def _event_sources(units: list[_Unit]) -> list[_EventSource]:
+    """The counters of collisions among the instances' outputs: an observer's ``impacts[i]`` (detected
+    collisions, with ``g_pre[i]`` and ``jumped[i]``), else a plant's or a replay's ``collisions[i]``."""
     sources = []
     for unit in units:
+        outputs = set(unit.out_int)
         i = 1
-        while f"impacts[{i}]" in unit.logged:
+        while f"impacts[{i}]" in outputs or f"collisions[{i}]" in outputs:
+            counter = f"impacts[{i}]" if f"impacts[{i}]" in outputs else f"collisions[{i}]"
             col = {name: unit.logged.index(f"{name}[{i}]") if f"{name}[{i}]" in unit.logged else None
-                   for name in ("impacts", "g_pre", "jumped")}
-            sources.append(_EventSource(unit, i, "collision" if col["g_pre"] is not None else "impact", **col))
+                   for name in ("g_pre", "jumped")}
+            sources.append(_EventSource(unit, i, "collision" if counter.startswith("impacts") else "impact",
+                                        unit.logged.index(counter), **col))
             i += 1
     return sources
 

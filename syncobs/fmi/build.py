@@ -55,7 +55,8 @@ def description_of(model_name: str, kind: str, system: VibroImpactSystem, guid: 
         generation_tool=(f"PythonFMU 0.7 (syncobs {__version__})" if kind == "pythonfmu"
                          else f"syncobs {__version__} (native C core)"),
         needs_execution_tool=kind == "pythonfmu", default_experiment=default_experiment,
-        source_files=[p for p in sources if p.endswith(".c")] if sources else None)
+        source_files=[p for p in sources if p.endswith(".c")] if sources else None,
+        interpolates_inputs=kind == "native")
 
 
 def _source_files() -> list[str]:

@@ -117,7 +117,7 @@ def _xml_start(spec: VariableSpec) -> str | None:
 
 def model_description(model_name: str, description: str, specs: list[VariableSpec], guid: str, *,
                       generation_tool: str, needs_execution_tool: bool, default_experiment: dict[str, float],
-                      source_files: list[str] | None = None) -> Element:
+                      source_files: list[str] | None = None, interpolates_inputs: bool = False) -> Element:
     """The ``fmiModelDescription`` element of a co-simulation FMU.
 
     Parameters
@@ -130,6 +130,9 @@ def model_description(model_name: str, description: str, specs: list[VariableSpe
         Attributes of ``<DefaultExperiment>`` (``startTime``, ``stopTime``, ``stepSize``).
     source_files : list of str, optional
         C files in ``sources/`` (a source FMU).
+    interpolates_inputs : bool
+        The FMU takes input derivatives (``fmi2SetRealInputDerivatives``: the native kind; pythonfmu's
+        wrapper does not pass them on).
     """
     now = datetime.datetime.now(datetime.timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
     root = Element("fmiModelDescription", {
@@ -140,7 +143,9 @@ def model_description(model_name: str, description: str, specs: list[VariableSpe
     })
     cs = SubElement(root, "CoSimulation", {
         "modelIdentifier": model_name, "needsExecutionTool": str(needs_execution_tool).lower(),
-        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+        "canHandleVariableCommunicationStepSize": "true",
+        "canInterpolateInputs": str(interpolates_inputs and any(sp.causality == "input" and sp.type == "Real"
+                                                                for sp in specs)).lower(),
         "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "true",
         "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true",

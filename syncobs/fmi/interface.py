@@ -219,8 +219,14 @@ def _state_outputs(n: int, what: str) -> list[VariableSpec]:
 
 
 def _input_specs(r: int, causality: str, what: str) -> list[VariableSpec]:
-    return [VariableSpec(f"F[{j + 1}]", "Real", causality, f"{what} F[{j + 1}]", "N", 0.0 if causality == "input"
-                         else None, index=j) for j in range(r)]
+    specs = [VariableSpec(f"F[{j + 1}]", "Real", causality, f"{what} F[{j + 1}]", "N", 0.0 if causality == "input"
+                          else None, index=j) for j in range(r)]
+    if causality == "input":  # its slope over the step: F at the steps' midpoints (DESIGN §2)
+        specs += [VariableSpec(f"F_rate[{j + 1}]", "Real", "input",
+                               f"dF[{j + 1}]/dt over the coming step (0: F held; a replay's F_rate, or the "
+                               "derivative of fmi2SetRealInputDerivatives in the native kind)", "N/s", 0.0, index=j)
+                  for j in range(r)]
+    return specs
 
 
 def _per_contact(m: int, name: str, type_: str, causality: str, description, unit: str | None = None,
@@ -231,12 +237,19 @@ def _per_contact(m: int, name: str, type_: str, causality: str, description, uni
 
 
 def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
-    """SyncObserver: inputs F, chi; outputs q, u, g, g_pre, impacts, jumped; model, state and jump parameters."""
+    """SyncObserver: inputs F, chi, collisions, t_collision; outputs q, u, g, g_pre, impacts, jumped; model,
+    state and jump parameters."""
     n, r, m = system.n, system.r, system.m
     return (
         _input_specs(r, "input", "measured input force")
         + _per_contact(m, "chi", "Boolean", "input",
                        lambda i: f"measured contact signal of contact {i} (true while closed)", None, False)
+        + _per_contact(m, "collisions", "Integer", "input",
+                       lambda i: f"counter of contact onsets of contact {i} (a DAQ counter channel): a rise is a "
+                       "collision even if chi was never seen closed; leave unconnected for chi alone", None, 0)
+        + _per_contact(m, "t_collision", "Real", "input",
+                       lambda i: f"time of the latest onset of contact {i} (negative: none): places the impact "
+                       "inside the step it happened in", "s", -1.0)
         + _state_outputs(n, "estimated")
         + _per_contact(m, "g", "Real", "output", lambda i: f"estimated contact distance g[{i}]", "m")
         + _per_contact(m, "g_pre", "Real", "output",
@@ -261,7 +274,8 @@ def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
 
 
 def plant_interface(system: VibroImpactSystem) -> list[VariableSpec]:
-    """ImpactPlant: input F; outputs q, u, g, chi, impacts; model, state, contact and sensor parameters."""
+    """ImpactPlant: input F; outputs q, u, g, chi, collisions, t_collision; model, state, contact and sensor
+    parameters."""
     n, r, m = system.n, system.r, system.m
     return (
         _input_specs(r, "input", "input force")
@@ -269,9 +283,11 @@ def plant_interface(system: VibroImpactSystem) -> list[VariableSpec]:
         + _per_contact(m, "g", "Real", "output", lambda i: f"contact distance g[{i}] (noise-free)", "m")
         + _per_contact(m, "chi", "Boolean", "output",
                        lambda i: f"detected contact signal of contact {i} (after threshold and delay)")
-        + _per_contact(m, "impacts", "Integer", "output",
-                       lambda i: f"impacts of contact {i} so far (closings of the contact: g <= 0, before the sensor "
-                       "stage; rigid: g at the step's midpoint)")
+        + _per_contact(m, "collisions", "Integer", "output",
+                       lambda i: f"onsets of contact {i} so far (the stop closing: g <= 0; a DAQ counter channel)")
+        + _per_contact(m, "t_collision", "Real", "output",
+                       lambda i: f"time of the latest onset of contact {i}, located inside its step (-1 before one)",
+                       "s")
         + _system_parameters(system)
         + [
            VariableSpec("contact", "Enumeration", "parameter",
@@ -290,11 +306,19 @@ def plant_interface(system: VibroImpactSystem) -> list[VariableSpec]:
 
 
 def replay_interface(r: int, m: int, n: int) -> list[VariableSpec]:
-    """MeasurementReplay: outputs F, chi, q, u of a measurement file."""
+    """MeasurementReplay: outputs F, chi, q, u, collisions, t_collision and der(F) of a measurement file."""
     return (
         _input_specs(r, "output", "measured input force")
         + _per_contact(m, "chi", "Boolean", "output", lambda i: f"measured contact signal of contact {i} (held)")
         + _state_outputs(n, "measured")
+        + _per_contact(m, "collisions", "Integer", "output",
+                       lambda i: f"measured onset counter of contact {i} (0 without collision columns)")
+        + _per_contact(m, "t_collision", "Real", "output",
+                       lambda i: f"measured time of the latest onset of contact {i} (-1 before one or without the "
+                       "column)", "s")
+        + [VariableSpec(f"F_rate[{j + 1}]", "Real", "output",
+                        f"slope of F[{j + 1}] to the next sample (connect it to an FMU's F_rate: F at the steps' "
+                        "midpoints, second order)", "N/s", index=j) for j in range(r)]
         + [VariableSpec("file", "String", "parameter",
                         "measurement file: CSV (t,F,chi,q1..,u1..) or a syncobs MCAP; empty: the file embedded at build time", None, ""),
            VariableSpec("interpolation", "Enumeration", "parameter",

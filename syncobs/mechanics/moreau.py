@@ -21,7 +21,7 @@ from ..exceptions import ParameterRangeError, ShapeError
 from ..model import VibroImpactSystem
 from ..trajectory import Trajectory, sample_times
 
-__all__ = ["ContactSolverOptions", "MoreauJean", "JUMP_OPTIONS"]
+__all__ = ["ContactSolverOptions", "MoreauJean", "JUMP_OPTIONS", "INPUT_HOLDS"]
 
 JUMP_OPTIONS = tuple(native.JUMP)
 """Position-jump options of the observer (DESIGN §3)."""
@@ -54,6 +54,10 @@ class ContactSolverOptions:
             raise ParameterRangeError(f"solver alpha = {self.alpha} must lie in (0, 2)")
         if self.max_iter < 1:
             raise ParameterRangeError(f"solver max_iter = {self.max_iter} must be ≥ 1")
+
+
+INPUT_HOLDS = ("foh", "zoh")
+"""How F enters a step (DESIGN §2)."""
 
 
 def _check_step(h: float) -> float:
@@ -128,6 +132,10 @@ class MoreauJean:
         Compliant mode with sub-steps: take a sample in one step of h while every
         stop stays open (it does not close within the sample or the next at the
         velocity it ends with), and sub-step only near contact.
+    input_hold : {"foh", "zoh"}
+        F over a step: ``"foh"`` (default) the force at the step's midpoint, ``½ (F_k + F_{k+1})``
+        offline (second order between impacts; an FMU gets it from the input derivative the master
+        passes); ``"zoh"`` F_k held (first order).
     solver : ContactSolverOptions
     """
 
@@ -141,6 +149,7 @@ class MoreauJean:
     substeps: int = 1
     adaptive: bool = True
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
+    input_hold: str = "foh"
     jump_metric: str = field(init=False)
     _native: _NativeIntegrator = field(init=False, repr=False)
 
@@ -150,6 +159,8 @@ class MoreauJean:
             raise ParameterRangeError(f"mode {self.mode!r} is not one of {', '.join(native.MODE)}")
         if self.jump not in JUMP_OPTIONS:
             raise ParameterRangeError(f"jump {self.jump!r} is not one of {', '.join(JUMP_OPTIONS)}")
+        if self.input_hold not in INPUT_HOLDS:
+            raise ParameterRangeError(f"input_hold {self.input_hold!r} is not one of {', '.join(INPUT_HOLDS)}")
         if int(self.substeps) != self.substeps or self.substeps < 1:
             raise ParameterRangeError(f"substeps = {self.substeps} must be a positive integer")
         if not (self.contact_stiffness > 0.0 and math.isfinite(self.contact_stiffness)):
@@ -174,7 +185,7 @@ class MoreauJean:
 
     def __reduce__(self):
         return (_rebuild, (self.system, self.h, self.mode, self.jump, self.jump_tolerance, self.jump_tolerance_auto,
-                           self.contact_stiffness, self.substeps, self.adaptive, self.solver))
+                           self.contact_stiffness, self.substeps, self.adaptive, self.solver, self.input_hold))
 
     @property
     def kernel_step(self) -> float:
@@ -189,6 +200,9 @@ class MoreauJean:
         state = layout.new()
         layout.view(state, "q")[:] = self._vector("q0", q0, n)
         layout.view(state, "u")[:] = self._vector("u0", u0, n)
+        layout.view(state, "onset_time")[:] = -1.0  # no onset yet
+        layout.view(state, "count_seen")[:] = -1.0  # no counter value yet
+        layout.view(state, "stamp_age")[:] = -1.0  # no time stamp yet
         return state
 
     def new_work(self) -> np.ndarray:
@@ -238,18 +252,26 @@ class MoreauJean:
         return out
 
     # -- running -------------------------------------------------------------
-    def advance(self, state: np.ndarray, F: np.ndarray, chi: np.ndarray, work: np.ndarray, nsamples: int = 1) -> None:
+    def advance(self, state: np.ndarray, F: np.ndarray, chi: np.ndarray, work: np.ndarray, nsamples: int = 1,
+                Fdot: np.ndarray | None = None, counts: np.ndarray | None = None,
+                stamps: np.ndarray | None = None) -> None:
         """``nsamples`` samples (``substeps`` kernel steps each) with F (r values) and χ (m values)
-        held, in place on ``state``; ``work`` from :meth:`new_work`."""
+        held, in place on ``state``; ``work`` from :meth:`new_work`. ``Fdot`` (r): dF/dt over the
+        samples (the steps then use F at their midpoints); ``counts`` (m): the collision counters;
+        ``stamps`` (m): the time of each contact's latest onset relative to this sample's t (NaN: none)."""
         F = np.ascontiguousarray(np.atleast_1d(F), dtype=float)
         chi = np.ascontiguousarray(np.atleast_1d(chi), dtype=float)
         if F.size != self.system.r or chi.size != self.system.m or work.nbytes < self._native.work_bytes:
             raise ShapeError(f"advance takes {self.system.r} inputs, {self.system.m} contact signals and the work "
                              f"of new_work(); got {F.size}, {chi.size} and {work.nbytes} bytes")
-        native.lib().so_advance(self._native.handle, native.pointer(state), native.pointer(F), native.pointer(chi),
+        extra = [None if a is None else np.ascontiguousarray(np.atleast_1d(a), dtype=float)
+                 for a in (Fdot, counts, stamps)]
+        native.lib().so_advance(self._native.handle, native.pointer(state), native.pointer(F),
+                                _optional(extra[0]), native.pointer(chi), _optional(extra[1]), _optional(extra[2]),
                                 int(nsamples), work.ctypes.data)
 
-    def run(self, state: np.ndarray, F: np.ndarray, chi: np.ndarray) -> dict[str, np.ndarray]:
+    def run(self, state: np.ndarray, F: np.ndarray, chi: np.ndarray, Fdot: np.ndarray | None = None,
+            counts: np.ndarray | None = None, stamps: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Run a whole record from ``state`` (advanced in place).
 
         Parameters
@@ -260,39 +282,66 @@ class MoreauJean:
             Inputs at the samples, N.
         chi : ndarray, shape (N, m)
             Switching signal at the samples (switched mode; ignored otherwise).
+        Fdot : ndarray, shape (N, r), optional
+            dF/dt over each sample (None: F held).
+        counts : ndarray, shape (N, m), optional
+            Collision counters (a rise is a collision even without a closed χ sample).
+        stamps : ndarray, shape (N, m), optional
+            Time of each contact's latest onset relative to ``t_k``, s (NaN: none).
 
         Returns
         -------
         dict
             ``q``, ``u`` (N, n); ``g``, ``g_pre`` (NaN before the first collision) (N, m); ``jumped``,
-            ``closed`` (int8) and ``impacts`` (int64) (N, m).
+            ``closed`` (int8) and ``impacts`` (int64) (N, m); ``onset`` and ``count`` (N, m), at t_k before
+            its sample: the time of each contact's latest onset since the start (−1 before one), s, and the
+            onsets so far.
         """
         N = F.shape[0]
         n, m = self.system.n, self.system.m
         out = {"q": np.empty((N, n)), "u": np.empty((N, n)), "g": np.empty((N, m)), "g_pre": np.empty((N, m)),
                "jumped": np.empty((N, m), dtype=np.int8), "impacts": np.empty((N, m), dtype=np.int64),
-               "closed": np.empty((N, m), dtype=np.int8)}
+               "closed": np.empty((N, m), dtype=np.int8), "onset": np.empty((N, m)), "count": np.empty((N, m))}
         F = np.ascontiguousarray(F, dtype=float)
         chi = np.ascontiguousarray(chi, dtype=float)
+        extra = [None if a is None else np.ascontiguousarray(a, dtype=float) for a in (Fdot, counts, stamps)]
         kinds = {"jumped": ctypes.c_int8, "impacts": ctypes.c_int64, "closed": ctypes.c_int8}
         if native.lib().so_run_record(self._native.handle, native.pointer(state), native.pointer(F),
-                                      native.pointer(chi), N,
+                                      _optional(extra[0]), native.pointer(chi), _optional(extra[1]),
+                                      _optional(extra[2]), N,
                                       *(native.pointer(out[k], kinds.get(k, ctypes.c_double)) for k in
-                                        ("q", "u", "g", "g_pre", "jumped", "impacts", "closed"))):
+                                        ("q", "u", "g", "g_pre", "jumped", "impacts", "closed", "onset",
+                                         "count"))):
             raise MemoryError("the native core could not allocate its scratch space")
         return out
 
-    def simulate(self, F, chi=None, q0=None, u0=None, t0: float = 0.0, label: str = "") -> Trajectory:
+    def force_rates(self, F: np.ndarray) -> np.ndarray | None:
+        """dF/dt over each sample for :attr:`input_hold`: ``(F_{k+1} − F_k) / h`` ("foh"; 0 at the last
+        sample), or None ("zoh")."""
+        if self.input_hold == "zoh":
+            return None
+        rates = np.zeros_like(F)
+        rates[:-1] = (F[1:] - F[:-1]) / self.h
+        return rates
+
+    def simulate(self, F, chi=None, q0=None, u0=None, t0: float = 0.0, label: str = "", collisions=None,
+                 t_collision=None) -> Trajectory:
         """Run a record from ``(q0, u0)`` at ``t0`` and return it as a :class:`Trajectory`.
 
         Parameters
         ----------
         F : array_like, shape (N,) or (N, r)
-            Inputs at the samples ``t_k = t0 + k h``, held over each step, N.
+            Inputs at the samples ``t_k = t0 + k h``, N (over a step: :attr:`input_hold`).
         chi : array_like, shape (N, m) or (N,), optional
             Switching signal, 0/1 (switched mode; required there).
         q0, u0 : array_like, shape (n,), optional
             Initial state (zeros by default).
+        collisions : array_like, shape (N, m), optional
+            Switched mode: a counter of contact onsets (a DAQ counter channel); a rise is a collision
+            even if χ was never sampled closed.
+        t_collision : array_like, shape (N, m), optional
+            With ``collisions``: the time of the latest onset, s; the impact is then placed inside the
+            sample it happened in (DESIGN §3).
         """
         sysm = self.system
         F = as_samples("F", F, sysm.r)
@@ -303,11 +352,18 @@ class MoreauJean:
             chi = np.zeros((N, sysm.m))
         else:
             chi = as_chi(chi, sysm.m, N)
+        t = sample_times(N, self.h, t0)
+        counts = stamps = None
+        if collisions is not None:
+            counts = as_samples("collisions", collisions, sysm.m, N)
+            if t_collision is not None:
+                tc = as_samples("t_collision", t_collision, sysm.m, N)
+                stamps = np.where(tc >= 0.0, tc - t[:, None], np.nan)  # as the observer FMU takes them
         state = self.new_state(q0, u0)
-        out = self.run(state, F, chi)
+        out = self.run(state, F, chi, self.force_rates(F), counts, stamps)
         switched = self.mode == "switched"
         return Trajectory(
-            t=sample_times(N, self.h, t0),
+            t=t,
             q=out["q"],
             u=out["u"],
             g=out["g"],
@@ -315,16 +371,19 @@ class MoreauJean:
             F=F,
             g_pre=out["g_pre"] if switched else None,
             impacts=out["impacts"],
-            collisions=self._collisions(chi, out["g_pre"], out["jumped"], t0) if switched else None,
+            collisions=self._collisions(out["impacts"], out["g_pre"], out["jumped"], t0) if switched else None,
+            t_impact=None if switched else np.where(out["onset"] >= 0.0, t0 + out["onset"], np.nan),
+            onsets=None if switched else out["count"].astype(np.int64),
             unconverged_steps=int(self.split_state(state)["unconverged"][0]),
             label=label,
         )
 
-    def _collisions(self, chi, g_pre, jumped, t0) -> np.ndarray:
-        """One row per rising edge of χ before the last sample: k, contact, t, g_pre, jumped."""
-        prev = np.vstack([np.zeros((1, chi.shape[1])), chi[:-1]])
-        ks, contacts = np.nonzero((chi > 0.5) & (prev < 0.5))
-        keep = ks < chi.shape[0] - 1
+    def _collisions(self, impacts, g_pre, jumped, t0) -> np.ndarray:
+        """One row per detected collision before the last sample (the samples where the count rose):
+        k, contact, t, g_pre, jumped."""
+        prev = np.vstack([np.zeros((1, impacts.shape[1]), dtype=impacts.dtype), impacts[:-1]])
+        ks, contacts = np.nonzero(impacts > prev)
+        keep = ks < impacts.shape[0] - 1
         ks, contacts = ks[keep], contacts[keep]
         rows = np.zeros(ks.size, dtype=[("k", np.int64), ("contact", np.int64), ("t", float),
                                         ("g_pre", float), ("jumped", bool)])
@@ -333,6 +392,10 @@ class MoreauJean:
         rows["g_pre"] = g_pre[ks, contacts]
         rows["jumped"] = jumped[ks, contacts] != 0
         return rows
+
+
+def _optional(a: np.ndarray | None):
+    return None if a is None else native.pointer(a)
 
 
 def _rebuild(*args) -> MoreauJean:

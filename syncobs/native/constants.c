@@ -116,6 +116,38 @@ static int check_options(const so_dims *d, const so_option_view *o, char *err, s
     return 0;
 }
 
+/* Restitution of a mass on a unilateral spring-damper of damping ratio zeta (omega = 1): the
+ * penetration x(t) of the linear oscillator from x = 0, x' = 1, until the force x + 2 zeta x' returns
+ * to zero at t*; eps = -x'(t*). Underdamped: omega_d t* = pi - atan2(2 zeta s, 1 - 2 zeta^2), s =
+ * sqrt(1 - zeta^2); overdamped: t* = ln(a2 / a1) / (r1 - r2), r = -zeta +- s, a = 1 + 2 zeta r. */
+static double unilateral_restitution(double zeta)
+{
+    if (zeta < 1.0 - 1e-9) {
+        const double s = sqrt(1.0 - zeta * zeta), th = SO_PI - atan2(2.0 * zeta * s, 1.0 - 2.0 * zeta * zeta);
+        return -exp(-zeta * th / s) * (cos(th) - zeta / s * sin(th));
+    } else {
+        const double z = fmax(zeta, 1.0 + 1e-9), s = sqrt(z * z - 1.0), r1 = -z + s, r2 = -z - s;
+        const double t = log((1.0 + 2.0 * z * r2) / (1.0 + 2.0 * z * r1)) / (r1 - r2);
+        return -(r1 * exp(r1 * t) - r2 * exp(r2 * t)) / (r1 - r2);
+    }
+}
+
+/* The damping ratio for restitution eps (bisection; unilateral_restitution falls from 1 at zeta = 0).
+ * Capped at zeta = SO_ZETA_MAX (eps = 0.0024): more damping than that is not resolved by the sub-steps. */
+#define SO_ZETA_MAX 10.0
+static double damping_ratio_for(double eps)
+{
+    double lo = 0.0, hi = SO_ZETA_MAX;
+    int it;
+    if (eps >= 1.0) return 0.0;
+    if (eps <= unilateral_restitution(SO_ZETA_MAX)) return SO_ZETA_MAX;
+    for (it = 0; it < 200; it++) {
+        const double mid = 0.5 * (lo + hi);
+        if (unilateral_restitution(mid) > eps) lo = mid; else hi = mid;
+    }
+    return 0.5 * (lo + hi);
+}
+
 int so_constants_compute(so_integrator *integ, so_constants *k, double hk, const so_model_view *mv,
                          const double *delta, double contact_stiffness, char *err, size_t errlen)
 {
@@ -198,15 +230,13 @@ int so_constants_compute(so_integrator *integ, so_constants *k, double hk, const
             goto done;
         }
     }
-    /* Kelvin-Voigt damping for restitution eps on the contact's effective mass:
-     * eps = exp(-zeta pi / sqrt(1 - zeta^2))  <=>  zeta = -ln eps / sqrt(pi^2 + ln^2 eps), d_c = 2 zeta sqrt(k_c m_eff) */
+    /* Damping of the unilateral Kelvin-Voigt stop for restitution eps on the contact's effective mass:
+     * d_c = 2 zeta sqrt(k_c m_eff) with zeta solving unilateral_restitution(zeta) = eps (the contact ends
+     * when the force, not the penetration, returns to zero). */
     for (i = 0; i < m; i++) {
-        const double eps = mv->restitution[i];
-        const double ln_e = log(fmax(eps, 1e-300));
-        const double zeta = eps > 0.0 ? -ln_e / sqrt(SO_PI * SO_PI + ln_e * ln_e) : 1.0;
         const double m_eff = 1.0 / v->G[i * c + i];
         v->k_c[i] = contact_stiffness;
-        v->d_c[i] = 2.0 * zeta * sqrt(contact_stiffness * m_eff);
+        v->d_c[i] = 2.0 * damping_ratio_for(mv->restitution[i]) * sqrt(contact_stiffness * m_eff);
     }
     for (i = 0; i < c; i++)
         if (!(v->G[i * c + i] > 0.0)) {

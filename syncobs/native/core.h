@@ -33,6 +33,12 @@ typedef struct {
     double *closed, *rise;      /* m, m: contacts closed at t_k; g_pre of a rising edge, NaN elsewhere */
     double *saved;              /* state size: the state before a coarse step */
     double *A, *b, *z;          /* m*m, m, m: the multi-contact position jump */
+    double *Fm, *Fs;            /* r, r: F at the midpoint of a kernel step, at the start of a sample */
+    double *target, *again;     /* m, m: the collision targets of a sample (see so_advance), of its retake */
+    double *stamped, *retaken;  /* m, m: 1 where a rising edge is a time-stamped collision; taken again */
+    double *saved_counts;       /* m: count_seen across a retaken sample */
+    const double *stamp_age;    /* m or NULL: where time stamps have come (>= 0), a sampled edge closes the
+                                   contact and its jump waits for the stamp */
     int32_t *idx;               /* c: active unknowns */
     int32_t *jumped;            /* m: contacts that jump */
 } so_work;

@@ -89,6 +89,12 @@ const char *so_fmu_string(const so_fmu *fmu, int32_t field)
     return fmu->strings[fmu->vr_of[field][0]];
 }
 
+double so_fmu_input_rate(const so_fmu *fmu, int32_t field, int32_t rate_field, int32_t index)
+{
+    const int32_t vr = fmu->vr_of[field][index];
+    return fmu->derivs_set[vr] ? fmu->derivs[vr] : so_fmu_value(fmu, rate_field, index);
+}
+
 const char *so_fmu_item(const so_fmu *fmu, int32_t field)
 {
     const so_var *v = &fmu->vars[fmu->vr_of[field][0]];
@@ -207,6 +213,8 @@ static void free_fmu(so_fmu *fmu)
     free(fmu->vr_of);
     free(fmu->vars);
     free(fmu->values);
+    free(fmu->derivs);
+    free(fmu->derivs_set);
     free(fmu->start);
     free(fmu->strings);
     free(fmu->start_strings);
@@ -289,10 +297,12 @@ static so_fmu *read_binding(const char *resource_dir, const char *guid, char *er
             }
             fmu->vars = calloc((size_t)fmu->nvars + 1, sizeof(so_var));
             fmu->values = calloc((size_t)fmu->nvars + 1, sizeof(double));
+            fmu->derivs = calloc((size_t)fmu->nvars + 1, sizeof(double));
+            fmu->derivs_set = calloc((size_t)fmu->nvars + 1, sizeof(int8_t));
             fmu->start = calloc((size_t)fmu->nvars + 1, sizeof(double));
             fmu->strings = calloc((size_t)fmu->nvars + 1, sizeof(char *));
             fmu->start_strings = calloc((size_t)fmu->nvars + 1, sizeof(char *));
-            if (!fmu->vars || !fmu->values || !fmu->start || !fmu->strings || !fmu->start_strings) {
+            if (!fmu->vars || !fmu->values || !fmu->derivs || !fmu->derivs_set || !fmu->start || !fmu->strings || !fmu->start_strings) {
                 so_message(err, errlen, "out of memory");
                 goto done;
             }
@@ -388,6 +398,8 @@ static int restore_start(so_fmu *fmu)
 {
     int32_t i;
     memcpy(fmu->values, fmu->start, sizeof(double) * (size_t)fmu->nvars);
+    memset(fmu->derivs, 0, sizeof(double) * (size_t)fmu->nvars);
+    memset(fmu->derivs_set, 0, (size_t)fmu->nvars);
     for (i = 0; i < fmu->nvars; i++) {
         free(fmu->strings[i]);
         fmu->strings[i] = NULL;
@@ -691,6 +703,8 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                        so_repr_double(currentCommunicationPoint, a, sizeof a), so_repr_double(fmu->time, b, sizeof b));
     if (h > 0.0 && (nsteps = so_fmu_steps_in(fmu, communicationStepSize, h)) < 0) return fmi2Error;
     if (fmu->kind->do_step(fmu, nsteps, currentCommunicationPoint + communicationStepSize) != 0) return fmi2Error;
+    memset(fmu->derivs, 0, sizeof(double) * (size_t)fmu->nvars);  /* they hold for one step */
+    memset(fmu->derivs_set, 0, (size_t)fmu->nvars);
     fmu->k += nsteps;
     fmu->time = h > 0.0 ? fmu->t0 + (double)fmu->k * h : currentCommunicationPoint + communicationStepSize;
     return fmi2OK;
@@ -704,8 +718,29 @@ fmi2Status fmi2CancelStep(fmi2Component c)
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[])
 {
-    (void)vr; (void)nvr; (void)order; (void)value;
-    return SO_FAIL((so_fmu *)c, "fmi2SetRealInputDerivatives: this FMU does not interpolate inputs");
+    so_fmu *fmu = (so_fmu *)c;
+    size_t i;
+    char text[32];
+    if (require_mode(fmu, "fmi2SetRealInputDerivatives", IN(SO_MODE_INITIALIZATION) | IN(SO_MODE_STEPPING)) != fmi2OK)
+        return fmi2Error;
+    if (check_vr(fmu, "fmi2SetRealInputDerivatives", vr, nvr, value, SO_REAL) != fmi2OK) return fmi2Error;
+    if (nvr > 0 && order == NULL) return SO_FAIL(fmu, "fmi2SetRealInputDerivatives: NULL order");
+    for (i = 0; i < nvr; i++) {
+        const so_var *v = &fmu->vars[vr[i]];
+        if (v->causality != SO_INPUT)
+            return SO_FAIL(fmu, "fmi2SetRealInputDerivatives: %s is not an input", v->name);
+        if (order[i] != 1)
+            return SO_FAIL(fmu, "fmi2SetRealInputDerivatives: order %d of %s: only the first derivative is used",
+                           (int)order[i], v->name);
+        if (!isfinite(value[i]))
+            return SO_FAIL(fmu, "fmi2SetRealInputDerivatives: der(%s) = %s is not finite", v->name,
+                           so_repr_double(value[i], text, sizeof text));
+    }
+    for (i = 0; i < nvr; i++) {
+        fmu->derivs[vr[i]] = value[i];
+        fmu->derivs_set[vr[i]] = 1;
+    }
+    return fmi2OK;
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,

@@ -71,6 +71,8 @@ struct so_fmu {
     so_var *vars;                     /* by value reference */
     double *values;                   /* by value reference: Reals, Integers and Booleans */
     double *start;                    /* the start values, for fmi2Reset */
+    double *derivs;                   /* by value reference: dx/dt of Real inputs for the coming step */
+    int8_t *derivs_set;               /* ... and whether the master set it for this step */
     char **strings;                   /* by value reference: Strings (NULL elsewhere) */
     char **start_strings;
     int32_t **vr_of;                  /* per field of the kind: the value reference of each entry */
@@ -94,7 +96,8 @@ typedef struct {
     int64_t state_size;
     so_state_view s;
     void *work;
-    double *F, *chi;                  /* r, m */
+    double *F, *Fdot, *chi;           /* r, r, m: the held inputs, dF/dt over the step (0: zoh) */
+    double *count, *onset;            /* m, m: the observer's collision counters and onset times (so_advance) */
     double *g;                        /* m: contact distances */
     double h;                         /* the internal step */
 } so_fmu_mechanics;
@@ -117,6 +120,9 @@ void so_fmu_log(const so_fmu *fmu, fmi2Status status, const char *category, cons
 /* The value of entry `index` of field `field` (a parameter or an input). */
 double so_fmu_value(const so_fmu *fmu, int32_t field, int32_t index);
 const char *so_fmu_string(const so_fmu *fmu, int32_t field);
+/* The time derivative of entry `index` of input field `field` over the coming step: the one the master
+ * passed with fmi2SetRealInputDerivatives for this step, else the input field `rate_field` (0 unless connected). */
+double so_fmu_input_rate(const so_fmu *fmu, int32_t field, int32_t rate_field, int32_t index);
 /* The name of the item an Enumeration parameter is set to (its values are checked when set). */
 const char *so_fmu_item(const so_fmu *fmu, int32_t field);
 /* Write an output. */

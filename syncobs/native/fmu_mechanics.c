@@ -46,15 +46,19 @@ int so_fmu_mechanics_create(so_fmu *fmu, so_fmu_mechanics *mech, double *options
     mech->state = calloc((size_t)mech->state_size, sizeof(double));
     mech->work = malloc((size_t)so_work_bytes(d));
     mech->F = calloc((size_t)d->r + 1, sizeof(double));
+    mech->Fdot = calloc((size_t)d->r + 1, sizeof(double));
     mech->chi = calloc((size_t)d->m + 1, sizeof(double));
+    mech->onset = calloc((size_t)d->m + 1, sizeof(double));
+    mech->count = calloc((size_t)d->m + 1, sizeof(double));
     mech->g = calloc((size_t)d->m + 1, sizeof(double));
-    if (!mech->state || !mech->work || !mech->F || !mech->chi || !mech->g)
+    if (!mech->state || !mech->work || !mech->F || !mech->Fdot || !mech->chi || !mech->onset || !mech->count || !mech->g)
         return so_fmu_log(fmu, fmi2Error, "logStatusError", "out of memory"), -1;
     so_bind_state(&mech->s, mech->state, d);
     for (i = 0; i < d->n; i++) {
         mech->s.q[i] = so_fmu_value(fmu, q0_field, i);
         mech->s.u[i] = so_fmu_value(fmu, u0_field, i);
     }
+    for (i = 0; i < d->m; i++) mech->s.onset_time[i] = mech->s.count_seen[i] = mech->s.stamp_age[i] = -1.0;
     return 0;
 }
 
@@ -64,7 +68,10 @@ void so_fmu_mechanics_destroy(so_fmu_mechanics *mech)
     free(mech->state);
     free(mech->work);
     free(mech->F);
+    free(mech->Fdot);
     free(mech->chi);
+    free(mech->onset);
+    free(mech->count);
     free(mech->g);
     memset(mech, 0, sizeof *mech);
 }

@@ -1,5 +1,8 @@
-/* The SyncObserver FMU (DESIGN §3, §7): the slave system driven by F and chi, its outputs
- * q, u, g, g_pre, impacts and jumped. g_pre, impacts and jumped change in the doStep that sees the rising edge. */
+/* The SyncObserver FMU (DESIGN §3, §7): the slave system driven by F and the collision inputs (the
+ * level chi; the onset counter collisions; the time of the latest onset t_collision), its outputs q, u,
+ * g, g_pre, impacts and jumped. g_pre, impacts and jumped change in the doStep that sees the collision.
+ * F may come with its time derivative (fmi2SetRealInputDerivatives): the steps then use F at their
+ * midpoints. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -9,7 +12,7 @@
 #define SO_OBSERVER_FIELDS(X) \
     X(q0, SO_N, SO_PARAMETER) X(u0, SO_N, SO_PARAMETER) X(h, SO_ONE, SO_PARAMETER) X(jump, SO_ONE, SO_PARAMETER) \
     X(jump_tolerance, SO_ONE, SO_PARAMETER) X(jump_tolerance_auto, SO_ONE, SO_PARAMETER) \
-    X(F, SO_R, SO_INPUT) X(chi, SO_M, SO_INPUT) \
+    X(F, SO_R, SO_INPUT) X(F_rate, SO_R, SO_INPUT) X(chi, SO_M, SO_INPUT) X(collisions, SO_M, SO_INPUT) X(t_collision, SO_M, SO_INPUT) \
     X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(g_pre, SO_M, SO_OUTPUT) \
     X(impacts, SO_M, SO_OUTPUT) X(jumped, SO_M, SO_OUTPUT)
 
@@ -78,14 +81,31 @@ static void destroy(so_fmu *fmu)
     fmu->model = NULL;
 }
 
+/* The collision inputs of a doStep for so_advance: the counter values, and the time of the latest onset
+ * relative to t (NaN while t_collision is negative: no onset yet). */
+static void collision_inputs(so_fmu *fmu, so_fmu_mechanics *mech, double t)
+{
+    int32_t i;
+    for (i = 0; i < fmu->d.m; i++) {
+        const double tc = so_fmu_value(fmu, F_t_collision, i);
+        mech->count[i] = so_fmu_value(fmu, F_collisions, i);
+        mech->onset[i] = tc >= 0.0 ? tc - t : NAN;
+    }
+}
+
 static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
 {
     so_fmu_mechanics *mech = fmu->model;
     int32_t i;
     (void)t_end;
-    for (i = 0; i < fmu->d.r; i++) mech->F[i] = so_fmu_value(fmu, F_F, i);
+    for (i = 0; i < fmu->d.r; i++) {
+        mech->F[i] = so_fmu_value(fmu, F_F, i);
+        mech->Fdot[i] = so_fmu_input_rate(fmu, F_F, F_F_rate, i);
+    }
     for (i = 0; i < fmu->d.m; i++) mech->chi[i] = so_fmu_value(fmu, F_chi, i) != 0.0;
-    so_advance(mech->integ, mech->state, mech->F, mech->chi, nsteps, mech->work);
+    collision_inputs(fmu, mech, fmu->time);
+    so_advance(mech->integ, mech->state, mech->F, mech->Fdot, mech->chi, mech->count, mech->onset, nsteps,
+               mech->work);
     outputs(fmu, mech);
     return 0;
 }

@@ -1,8 +1,10 @@
 /* The ImpactPlant FMU (DESIGN §4, §7): the rigid or compliant plant fed F, and its sensors.
  *
- * Outputs q, u (with white noise), g (noise-free), impacts (closings counted by the integrator) and chi:
- * for the rigid plant the contacts closed in the coming step (g(q + h/2 u) <= 0), for the compliant plant
- * g <= chi_threshold; chi is delayed by round(chi_delay / h) internal steps. */
+ * Outputs q, u (with white noise), g (noise-free), chi and the collision outputs: collisions (the
+ * contact onsets counted by the integrator) and t_collision (the time of the latest, located inside its
+ * step; -1 before one). chi: for the rigid plant the contacts closed in the coming step
+ * (g(q + h/2 u) <= 0), for the compliant plant g <= chi_threshold, delayed by round(chi_delay / h)
+ * internal steps. F may come with its time derivative (fmi2SetRealInputDerivatives). */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -15,9 +17,9 @@
     X(contact_stiffness, SO_ONE, SO_PARAMETER) X(substeps, SO_ONE, SO_PARAMETER) \
     X(chi_threshold, SO_ONE, SO_PARAMETER) X(chi_delay, SO_ONE, SO_PARAMETER) X(noise_q, SO_ONE, SO_PARAMETER) \
     X(noise_u, SO_ONE, SO_PARAMETER) X(seed, SO_ONE, SO_PARAMETER) \
-    X(F, SO_R, SO_INPUT) \
+    X(F, SO_R, SO_INPUT) X(F_rate, SO_R, SO_INPUT) \
     X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(chi, SO_M, SO_OUTPUT) \
-    X(impacts, SO_M, SO_OUTPUT)
+    X(collisions, SO_M, SO_OUTPUT) X(t_collision, SO_M, SO_OUTPUT)
 
 #define SO_ENTRY(name, size, causality) {#name, size, causality},
 #define SO_ENUM(name, size, causality) F_##name,
@@ -54,8 +56,10 @@ static void outputs(so_fmu *fmu, so_plant *plant, int64_t k)
     so_delay_line_push(&plant->delay, plant->chi, k);
     so_fmu_mechanics_outputs(fmu, &plant->mech, F_q, F_u, F_g);
     for (i = 0; i < d->m; i++) {
+        const double onset = plant->mech.s.onset_time[i];
         so_fmu_set_output(fmu, F_chi, i, plant->chi[i]);
-        so_fmu_set_output(fmu, F_impacts, i, plant->mech.s.impacts[i]);
+        so_fmu_set_output(fmu, F_collisions, i, plant->mech.s.impacts[i]);
+        so_fmu_set_output(fmu, F_t_collision, i, onset >= 0.0 ? fmu->t0 + onset : -1.0);
     }
     if (plant->noise_q > 0.0)
         for (i = 0; i < d->n; i++)
@@ -148,13 +152,18 @@ static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
     int64_t i;
     int32_t j;
     (void)t_end;
-    for (j = 0; j < fmu->d.r; j++) mech->F[j] = so_fmu_value(fmu, F_F, j);
+    for (j = 0; j < fmu->d.r; j++) {
+        mech->F[j] = so_fmu_value(fmu, F_F, j);
+        mech->Fdot[j] = so_fmu_input_rate(fmu, F_F, F_F_rate, j);
+    }
     if (plant->delay.delay == 0) {
-        so_advance(mech->integ, mech->state, mech->F, mech->chi, nsteps, mech->work);
+        so_advance(mech->integ, mech->state, mech->F, mech->Fdot, mech->chi, NULL, NULL, nsteps, mech->work);
     } else {
         /* the delayed signal moves one entry per internal step */
         for (i = 0; i < nsteps; i++) {
-            so_advance(mech->integ, mech->state, mech->F, mech->chi, 1, mech->work);
+            for (j = 0; j < fmu->d.r; j++)
+                mech->F[j] = so_fmu_value(fmu, F_F, j) + mech->Fdot[j] * ((double)i * mech->h);
+            so_advance(mech->integ, mech->state, mech->F, mech->Fdot, mech->chi, NULL, NULL, 1, mech->work);
             if (i < nsteps - 1) {
                 contact_signal(fmu, plant);
                 so_delay_line_push(&plant->delay, plant->chi, fmu->k + i + 1);

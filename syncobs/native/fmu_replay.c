@@ -1,7 +1,10 @@
 /* The MeasurementReplay FMU (DESIGN §7, §8): a measurement file played back at the
  * communication points. Reals are held (the last sample at or before t) or linearly
- * interpolated; chi is always held. The file is the parameter `file`, or the one embedded
- * in the resources at build time (data.csv). */
+ * interpolated; chi and the collision counter are always held, and so is the time of the
+ * latest onset (0 and -1 when the file has no collision columns). der(F) is the slope of F
+ * from the sample at or before t to the next (0 at the last): what a master passes to an FMU
+ * that interpolates its inputs (fmi2SetRealInputDerivatives). The file is the parameter
+ * `file`, or the one embedded in the resources at build time (data.csv). */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -12,7 +15,8 @@
 
 #define SO_REPLAY_FIELDS(X) \
     X(file, SO_ONE, SO_PARAMETER) X(interpolation, SO_ONE, SO_PARAMETER) \
-    X(F, SO_R, SO_OUTPUT) X(chi, SO_M, SO_OUTPUT) X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT)
+    X(F, SO_R, SO_OUTPUT) X(chi, SO_M, SO_OUTPUT) X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) \
+    X(collisions, SO_M, SO_OUTPUT) X(t_collision, SO_M, SO_OUTPUT) X(F_rate, SO_R, SO_OUTPUT)
 
 #define SO_ENTRY(name, size, causality) {#name, size, causality},
 #define SO_ENUM(name, size, causality) F_##name,
@@ -44,6 +48,7 @@ static void update(so_fmu *fmu, so_replay *replay, double t)
     int64_t k = pos > -1e-9 ? (int64_t)(pos + 1e-9) : 0;
     double frac;
     int linear;
+    int32_t i;
     if (k > d->rows - 1) k = d->rows - 1;
     frac = pos - (double)k;
     linear = replay->linear && k < d->rows - 1 && frac > 1e-9;
@@ -53,6 +58,13 @@ static void update(so_fmu *fmu, so_replay *replay, double t)
         put(fmu, F_q, d->n, d->q, k, frac, linear);
         put(fmu, F_u, d->n, d->u, k, frac, linear);
     }
+    for (i = 0; i < d->m; i++) {
+        so_fmu_set_output(fmu, F_collisions, i, d->collisions != NULL ? d->collisions[k * d->m + i] : 0.0);
+        so_fmu_set_output(fmu, F_t_collision, i, d->t_collision != NULL ? d->t_collision[k * d->m + i] : -1.0);
+    }
+    for (i = 0; i < d->r; i++)
+        so_fmu_set_output(fmu, F_F_rate, i, k < d->rows - 1 ? (d->F[(k + 1) * d->r + i] - d->F[k * d->r + i]) / d->h
+                                                               : 0.0);
 }
 
 static int create(so_fmu *fmu)

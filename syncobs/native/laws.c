@@ -27,7 +27,8 @@ int so_coulomb_row(const so_constants *k, int32_t j, double gam_free, double *y0
     return 1;
 }
 
-/* Kelvin-Voigt stop: lambda = -k_c g - d_c gamma while g(q_M) < 0, its impulse h lambda into u_free. */
+/* Unilateral Kelvin-Voigt stop: lambda = max(0, -k_c g - d_c gamma) while g(q_M) < 0 (it pushes, never
+ * pulls), its impulse h lambda into u_free. */
 void so_compliant_stop(const so_constants *k, const so_dims *d, int32_t c, int32_t i, const double *q_mid,
                        double gam_k, double *u_free)
 {
@@ -35,7 +36,7 @@ void so_compliant_stop(const so_constants *k, const so_dims *d, int32_t c, int32
     double lam;
     int32_t l;
     if (!(g < 0.0)) return;
-    lam = -k->v.k_c[i] * g - k->v.d_c[i] * gam_k;
+    lam = fmax(0.0, -k->v.k_c[i] * g - k->v.d_c[i] * gam_k);
     for (l = 0; l < d->n; l++) u_free[l] += k->h * lam * k->v.MinvH[l * c + i];
 }
 
@@ -60,21 +61,27 @@ int so_project_contacts(const so_integrator *integ, const so_constants *k, doubl
     return 0;
 }
 
-/* At the rising edges (w->rise[i] = 0 on entry, NaN elsewhere): record g_pre,i = g_i(q^-) into w->rise
- * and jump onto {g_J = 0} for the edges J with |g_pre,i| > delta_i (+ h |gamma_i(u^-)| when automatic). */
+/* At the rising edges (w->rise[i] = the real system's gap on entry: 0 at a sampled or counted
+ * collision, -gamma (t_c - t) at a time-stamped one; NaN elsewhere): record
+ * g_pre,i = g_i(q^-) - target_i into w->rise and jump onto {g_J = target_J} for the edges J with
+ * |g_pre,i| > delta_i (+ h |gamma_i(u^-)| when automatic and the collision time is known only to the
+ * sample; a time-stamped collision has no timing error to allow for). Once time stamps have come for
+ * a contact (w->stamp_age), a sampled edge makes no jump: the sample is taken again when its stamp arrives. */
 int32_t so_position_jump(const so_integrator *integ, const so_constants *k, double *q, const double *u, so_work *w)
 {
     const so_dims *d = &integ->d;
     const int32_t c = integ->c;
     int32_t i, nj = 0;
     for (i = 0; i < d->m; i++) {
-        double g, tol;
+        double g_pre, tol;
         if (isnan(w->rise[i])) continue;
-        g = so_gap(k, d, c, i, q);
-        w->rise[i] = g;
+        g_pre = so_gap(k, d, c, i, q) - w->rise[i];
+        w->rise[i] = g_pre;
         tol = k->v.delta[i];
-        if (integ->delta_auto) tol += k->h * fabs(so_contact_velocity(k, d, c, i, u));
-        if (integ->jump != SO_JUMP_NONE && fabs(g) > tol) w->jumped[nj++] = i;
+        if (integ->delta_auto && !(w->stamped[i] > 0.5)) tol += k->h * fabs(so_contact_velocity(k, d, c, i, u));
+        if (integ->jump != SO_JUMP_NONE && fabs(g_pre) > tol
+            && (w->stamped[i] > 0.5 || w->stamp_age == NULL || w->stamp_age[i] < 0.0))
+            w->jumped[nj++] = i;
     }
     if (nj > 0) so_project_contacts(integ, k, q, w->rise, nj, w);
     return nj;

@@ -23,6 +23,9 @@ int64_t so_dim(so_size size, const so_dims *d)
     case SO_NC: return n * c;
     case SO_CC: return c * c;
     case SO_MM: return m * m;
+#define SO_SUM_FIELD(name, size) + so_dim(size, d)
+    case SO_CORE: return 0 SO_STATE_CORE_FIELDS(SO_SUM_FIELD);
+#undef SO_SUM_FIELD
     }
     return 0;
 }
@@ -92,7 +95,7 @@ int64_t so_state_size(const so_dims *d) { return so_layout_size(SO_LAYOUT_STATE,
 static int64_t work_doubles(const so_dims *d)
 {
     const int64_t n = d->n, m = d->m, c = d->m + d->p;
-    return 2 * n + 6 * c + 2 * m + so_state_size(d) + m * m + 2 * m;
+    return 2 * n + 6 * c + 2 * m + so_state_size(d) + m * m + 2 * m + 2 * d->r + 5 * m;
 }
 
 int64_t so_work_bytes(const so_dims *d)
@@ -119,8 +122,16 @@ void so_work_bind(so_work *w, void *bytes, const so_dims *d)
     w->A = x; x += m * m;
     w->b = x; x += m;
     w->z = x; x += m;
+    w->Fm = x; x += d->r;
+    w->Fs = x; x += d->r;
+    w->target = x; x += m;
+    w->again = x; x += m;
+    w->stamped = x; x += m;
+    w->retaken = x; x += m;
+    w->saved_counts = x; x += m;
     w->idx = (int32_t *)x;
     w->jumped = w->idx + c;
+    w->stamp_age = NULL;
 }
 
 void so_message(char *err, size_t errlen, const char *fmt, ...)

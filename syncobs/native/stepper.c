@@ -37,22 +37,65 @@ static void active_set(const so_integrator *integ, const so_constants *k, const 
     }
 }
 
-/* One step in place on s; returns the number of active unilateral contacts. */
+/* The time of an onset of contact i in the step that starts at s (at t_start since the run's start): the
+ * rigid plant locates it at the crossing g(q_k) + t gamma(u_k) = 0 (within a step either side: g < 0
+ * already puts it behind); the observer's collisions are at the start. */
+static double onset_time(const so_integrator *integ, const so_constants *k, const so_state_view *s, int32_t i,
+                         double t_start)
+{
+    const so_dims *d = &integ->d;
+    if (integ->mode == SO_MODE_GEOMETRIC) {
+        const double g = so_gap(k, d, integ->c, i, s->q), gam = so_contact_velocity(k, d, integ->c, i, s->u);
+        return t_start + (gam < 0.0 ? fmin(fmax(g / -gam, -k->h), k->h) : 0.0);
+    }
+    return t_start;
+}
+
+/* The compliant stop's onsets, located inside the step just taken (from t_start): g(q_k) = g0 > 0 >=
+ * g(q_{k+1}) = g1 at the linear crossing t_start + h g0 / (g0 - g1); counted in this step. */
+static void compliant_onsets(const so_integrator *integ, const so_constants *k, const so_state_view *s,
+                             const double *g0, double t_start)
+{
+    int32_t i;
+    for (i = 0; i < integ->d.m; i++) {
+        const double g1 = so_gap(k, &integ->d, integ->c, i, s->q);
+        if (g1 <= 0.0 && s->chi_prev[i] < 0.5) {
+            s->impacts[i] += 1.0;
+            s->onset_time[i] = t_start + (g0[i] > 0.0 ? k->h * (g0[i] / (g0[i] - g1)) : 0.0);
+        }
+        s->chi_prev[i] = g1 <= 0.0 ? 1.0 : 0.0;
+    }
+}
+
+/* One step in place on s; returns the number of active unilateral contacts. target (m, or NULL): the
+ * collisions of the step (see so_advance), their contacts closed and their position jump made with the
+ * target gap target_i (0 for a counted collision: +INFINITY in the onset encoding). */
 static int32_t step(const so_integrator *integ, const so_constants *k, const so_state_view *s, const double *F,
-                    const double *chi, so_work *w)
+                    const double *chi, const double *target, so_work *w)
 {
     const so_dims *d = &integ->d;
     const int32_t n = d->n, r = d->r, m = d->m, p = d->p, c = integ->c;
     const double h = k->h;
     const so_constant_view *v = &k->v;
+    const double t_start = s->clock[0] * integ->fine.h;
     int32_t i, j, l, nact = 0, n_normal, edges = 0;
 
+    s->clock[0] += k == &integ->fine ? 1.0 : (double)integ->substeps;  /* the time in kernel steps of the fine set */
     /* contacts closed and rising edges (collisions) at t_k */
     active_set(integ, k, s, chi, w->closed);
     for (i = 0; i < m; i++) {
-        if (w->closed[i] > 0.5 && s->chi_prev[i] < 0.5) {
-            w->rise[i] = 0.0;
+        const int forced = target != NULL && !isnan(target[i]);
+        if (forced) w->closed[i] = 1.0;
+        if (integ->mode == SO_MODE_COMPLIANT) {
+            w->rise[i] = NAN;  /* the stop's onsets are located after the step (compliant_onsets) */
+            continue;
+        }
+        if (w->closed[i] > 0.5 && (s->chi_prev[i] < 0.5 || forced)) {
+            w->rise[i] = forced && isfinite(target[i]) ? target[i] : 0.0;
+            w->stamped[i] = forced && isfinite(target[i]) ? 1.0 : 0.0;
             s->impacts[i] += 1.0;
+            if (!forced && s->count_seen[i] >= 0.0) s->count_seen[i] += 1.0;  /* the counter will count it too */
+            s->onset_time[i] = onset_time(integ, k, s, i, t_start);
             edges++;
         } else {
             w->rise[i] = NAN;
@@ -104,10 +147,14 @@ static int32_t step(const so_integrator *integ, const so_constants *k, const so_
             for (l = 0; l < n; l++) w->uf[l] += v->MinvH[l * c + col] * w->P[a];
         }
     }
+    if (integ->mode == SO_MODE_COMPLIANT)
+        for (i = 0; i < m; i++) w->z[i] = so_gap(k, d, c, i, s->q);  /* g(q_k), for the onsets below */
     for (l = 0; l < n; l++) {
         s->u[l] = w->uf[l];
         s->q[l] = w->qm[l] + 0.5 * h * w->uf[l];
     }
+    if (integ->mode == SO_MODE_COMPLIANT)
+        compliant_onsets(integ, k, s, w->z, t_start);
     return n_normal;
 }
 
@@ -157,31 +204,167 @@ static void run_bind(so_run *run, const so_integrator *integ, double *state, voi
     run->state_size = so_state_size(&integ->d);
 }
 
+/* The sample period: substeps kernel steps. */
+static double sample_period(const so_integrator *integ) { return integ->fine.h * (double)integ->substeps; }
+
+/* F at the midpoint of a kernel step that starts `offset` after the sample's t_k (F + Fdot (offset + hk/2)). */
+static const double *midpoint_force(const so_integrator *integ, so_run *run, const double *F, const double *Fdot,
+                                    double offset, double hk)
+{
+    int32_t j;
+    if (Fdot == NULL) return F;
+    for (j = 0; j < integ->d.r; j++) run->w.Fm[j] = F[j] + Fdot[j] * (offset + 0.5 * hk);
+    return run->w.Fm;
+}
+
 /* One sample of the coarse set, kept if stays_open, else undone. */
-static int coarse_sample(const so_integrator *integ, so_run *run, const double *F, const double *chi)
+static int coarse_sample(const so_integrator *integ, so_run *run, const double *F, const double *Fdot,
+                         const double *chi, const double *target)
 {
     memcpy(run->w.saved, run->state, sizeof(double) * (size_t)run->state_size);
-    step(integ, &integ->coarse, &run->s, F, chi, &run->w);
+    step(integ, &integ->coarse, &run->s, midpoint_force(integ, run, F, Fdot, 0.0, integ->coarse.h), chi, target,
+         &run->w);
     if (stays_open(integ, &integ->coarse, &run->s, &run->saved)) return 1;
     memcpy(run->state, run->w.saved, sizeof(double) * (size_t)run->state_size);
     return 0;
 }
 
-/* One sample: substeps steps of the fine set, or one coarse step while the stops stay open. */
-static void sample(const so_integrator *integ, so_run *run, const double *F, const double *chi)
+/* The kernel steps of one sample: one coarse step while the stops stay open, else substeps fine steps;
+ * the collision targets (m or NULL) act on its first step. `each`, if given, is called after the first
+ * fine step (the records take the contacts there). */
+static void sample_steps(const so_integrator *integ, so_run *run, const double *F, const double *Fdot,
+                         const double *chi, const double *target, void (*each)(so_run *, void *), void *arg)
 {
+    const double hk = integ->fine.h;
     int32_t s;
-    if (integ->has_coarse && coarse_sample(integ, run, F, chi)) return;
-    for (s = 0; s < integ->substeps; s++) step(integ, &integ->fine, &run->s, F, chi, &run->w);
+    if (integ->has_coarse && coarse_sample(integ, run, F, Fdot, chi, target)) {
+        if (each != NULL) each(run, arg);
+        return;
+    }
+    for (s = 0; s < integ->substeps; s++) {
+        step(integ, &integ->fine, &run->s, midpoint_force(integ, run, F, Fdot, s * hk, hk), chi,
+             s == 0 ? target : NULL, &run->w);
+        if (s == 0 && each != NULL) each(run, arg);
+    }
 }
 
-void so_advance(const so_integrator *integ, double *state, const double *F, const double *chi, int64_t nsamples,
-                void *work)
+/* Which time stamps (relative to t_k) are new this sample: a more recent onset than the last one seen
+ * (whose age s->stamp_age keeps, -1 before one), at most two samples old (an onset located just before
+ * the start of the sample it belongs to). Marks them in w->retaken, returns whether any is new. */
+static int new_stamps(const so_integrator *integ, so_run *run, const double *stamps)
+{
+    const double P = sample_period(integ);
+    int32_t i;
+    int any = 0;
+    for (i = 0; i < integ->d.m; i++) {
+        const double age = stamps != NULL && !isnan(stamps[i]) ? -stamps[i] : -1.0;
+        const double last = run->s.stamp_age[i];
+        run->w.retaken[i] = 0.0;
+        if (age >= 0.0 && (last < 0.0 || age < last + P * (1.0 - 1e-9))) {
+            if (integ->mode == SO_MODE_SWITCHED && run->s.back_valid[0] > 0.5 && age < 2.0 * P) {
+                run->w.retaken[i] = 1.0;
+                any = 1;
+            }
+        }
+        run->s.stamp_age[i] = age >= 0.0 ? age : last;
+    }
+    return any;
+}
+
+/* A time-stamped collision reported at t_k happened during the last sample [t_{k-1}, t_k] (or just before
+ * it): take that sample again from its start with the contact closed and the position jump made onto the
+ * gap the real system had at t_{k-1}, gamma(u_{k-1}) (t_{k-1} - t_c) (it reaches the stop at t_c). The
+ * stamps made new by new_stamps (w->retaken). */
+static void take_again(const so_integrator *integ, so_run *run, const double *stamps)
+{
+    const so_dims *d = &integ->d;
+    const double P = sample_period(integ);
+    double *target = run->w.again;
+    int32_t i;
+    memcpy(run->state, run->s.back_core, sizeof(double) * (size_t)so_dim(SO_CORE, d));
+    for (i = 0; i < d->m; i++) {
+        target[i] = run->s.back_target[i] > 0.5 ? INFINITY : NAN;  /* the sample's counted collisions */
+        if (run->w.retaken[i] > 0.5) {
+            const double gam = so_contact_velocity(&integ->fine, d, integ->c, i, run->s.u);
+            target[i] = -gam * (P + stamps[i]);
+        }
+    }
+    memcpy(run->w.saved_counts, run->s.count_seen, sizeof(double) * (size_t)d->m);  /* its edges are counted */
+    sample_steps(integ, run, run->s.back_F, run->s.back_Fdot, run->s.back_chi, target, NULL, NULL);
+    memcpy(run->s.count_seen, run->w.saved_counts, sizeof(double) * (size_t)d->m);
+}
+
+/* The collisions a counter reports at t_k (counts, m, or NULL): where it rose above what the observer
+ * has seen (its own edges included), a collision for this sample, closed and jumped at t_k (target
+ * +INFINITY; NaN elsewhere); a contact whose collision was just placed by take_again is not taken twice.
+ * The first value only sets the counter's origin. Returns whether any target is set. */
+static int counted_targets(const so_integrator *integ, so_run *run, const double *counts, const double *retaken,
+                           double *target)
+{
+    int32_t i;
+    int any = 0;
+    for (i = 0; i < integ->d.m; i++) {
+        target[i] = NAN;
+        if (counts == NULL) continue;
+        if (run->s.count_seen[i] >= 0.0 && counts[i] > run->s.count_seen[i] && !(retaken[i] > 0.5)) {
+            target[i] = INFINITY;
+            any = 1;
+        }
+        run->s.count_seen[i] = counts[i];
+    }
+    return any;
+}
+
+/* Remember the sample about to be taken (the observer only), for take_again. */
+static void keep_back(const so_integrator *integ, so_run *run, const double *F, const double *Fdot,
+                      const double *chi, const double *target)
+{
+    const so_dims *d = &integ->d;
+    int32_t j;
+    if (integ->mode != SO_MODE_SWITCHED) return;
+    memcpy(run->s.back_core, run->state, sizeof(double) * (size_t)so_dim(SO_CORE, d));
+    for (j = 0; j < d->r; j++) {
+        run->s.back_F[j] = F[j];
+        run->s.back_Fdot[j] = Fdot != NULL ? Fdot[j] : 0.0;
+    }
+    for (j = 0; j < d->m; j++) {
+        run->s.back_chi[j] = chi[j];
+        run->s.back_target[j] = isinf(target[j]) ? 1.0 : 0.0;  /* finite in the state: 1 a counted collision */
+    }
+    run->s.back_valid[0] = 1.0;
+}
+
+/* One sample with its collision inputs (see so_advance): the last sample again first for time-stamped
+ * ones, then the counted ones at t_k. */
+static void sample(const so_integrator *integ, so_run *run, const double *F, const double *Fdot,
+                   const double *chi, const double *counts, const double *stamps, void (*each)(so_run *, void *),
+                   void *arg)
+{
+    double *target = run->w.target;
+    int forced;
+    const int again = new_stamps(integ, run, stamps);
+    if (again) take_again(integ, run, stamps);
+    forced = counted_targets(integ, run, counts, run->w.retaken, target);
+    keep_back(integ, run, F, Fdot, chi, target);
+    sample_steps(integ, run, F, Fdot, chi, forced ? target : NULL, each, arg);
+}
+
+void so_advance(const so_integrator *integ, double *state, const double *F, const double *Fdot, const double *chi,
+                const double *counts, const double *stamps, int64_t nsamples, void *work)
 {
     so_run run;
     int64_t k;
+    int32_t j;
     run_bind(&run, integ, state, work);
-    for (k = 0; k < nsamples; k++) sample(integ, &run, F, chi);
+    run.w.stamp_age = stamps != NULL ? run.s.stamp_age : NULL;
+    for (k = 0; k < nsamples; k++) {
+        const double *Fk = F;
+        if (Fdot != NULL && k > 0) {  /* F at the sample's start: F + Fdot k h */
+            for (j = 0; j < integ->d.r; j++) run.w.Fs[j] = F[j] + Fdot[j] * ((double)k * sample_period(integ));
+            Fk = run.w.Fs;
+        }
+        sample(integ, &run, Fk, Fdot, chi, counts, k == 0 ? stamps : NULL, NULL, NULL);
+    }
 }
 
 /* Sample k of the outputs is the state at t_k: q, u (N x n), g(q) (N x m); g_pre (NaN before the
@@ -214,32 +397,51 @@ static void record_contacts(const so_run *run, int32_t m, int64_t k, int32_t edg
     }
 }
 
-int so_run_record(const so_integrator *integ, double *state, const double *F, const double *chi, int64_t N,
-                  double *q_out, double *u_out, double *g_out, double *g_pre_out, int8_t *jumped_out,
-                  int64_t *impacts_out, int8_t *closed_out)
+typedef struct {
+    int64_t k;
+    int32_t m;
+    double *g_pre_out;
+    int8_t *jumped_out, *closed_out;
+    int64_t *impacts_out;
+} so_contact_record;
+
+static void record_first_step(so_run *run, void *arg)
+{
+    const so_contact_record *rec = arg;
+    record_contacts(run, rec->m, rec->k, 0, run->s.chi_prev, rec->g_pre_out, rec->jumped_out, rec->impacts_out,
+                    rec->closed_out);
+}
+
+int so_run_record(const so_integrator *integ, double *state, const double *F, const double *Fdot, const double *chi,
+                  const double *counts, const double *stamps, int64_t N, double *q_out, double *u_out, double *g_out, double *g_pre_out,
+                  int8_t *jumped_out, int64_t *impacts_out, int8_t *closed_out, double *since_out,
+                  double *count_out)
 {
     const so_dims *d = &integ->d;
     const int32_t r = d->r, m = d->m;
     void *work = malloc((size_t)so_work_bytes(d));
+    so_contact_record rec = {0, m, g_pre_out, jumped_out, closed_out, impacts_out};
     so_run run;
     int64_t k;
-    int32_t s;
+    int32_t i;
     if (work == NULL) return -1;
     run_bind(&run, integ, state, work);
+    run.w.stamp_age = stamps != NULL ? run.s.stamp_age : NULL;
     for (k = 0; k < N; k++) {
-        const double *Fk = F + k * r, *chik = chi + k * m;
-        int coarse_done;
+        const double *chik = chi + k * m;
         record_sample(integ, &run, k, q_out, u_out, g_out);
+        for (i = 0; i < m; i++) {
+            since_out[k * m + i] = run.s.onset_time[i];
+            count_out[k * m + i] = run.s.impacts[i];
+        }
         if (k == N - 1) {
             active_set(integ, &integ->fine, &run.s, chik, run.w.closed);
             record_contacts(&run, m, k, 1, run.w.closed, g_pre_out, jumped_out, impacts_out, closed_out);
             break;
         }
-        coarse_done = integ->has_coarse && coarse_sample(integ, &run, Fk, chik);
-        for (s = 0; s < (coarse_done ? 1 : integ->substeps); s++) {
-            if (!coarse_done) step(integ, &integ->fine, &run.s, Fk, chik, &run.w);
-            if (s == 0) record_contacts(&run, m, k, 0, run.s.chi_prev, g_pre_out, jumped_out, impacts_out, closed_out);
-        }
+        rec.k = k;
+        sample(integ, &run, F + k * r, Fdot != NULL ? Fdot + k * r : NULL, chik, counts != NULL ? counts + k * m : NULL,
+               stamps != NULL ? stamps + k * m : NULL, record_first_step, &rec);
     }
     free(work);
     return 0;

@@ -29,7 +29,7 @@ typedef struct {
 
 /* The size of a field, in terms of the dimensions. */
 typedef enum {
-    SO_ONE, SO_N, SO_R, SO_M, SO_P, SO_C, SO_NN, SO_NR, SO_NM, SO_NP, SO_NC, SO_CC, SO_MM
+    SO_ONE, SO_N, SO_R, SO_M, SO_P, SO_C, SO_NN, SO_NR, SO_NM, SO_NP, SO_NC, SO_CC, SO_MM, SO_CORE
 } so_size;
 
 /* ---- the blocks ------------------------------------------------------------ */
@@ -56,10 +56,20 @@ typedef enum {
 
 /* The state an integrator advances: positions, velocities, the pre-jump gap of the latest
  * collision and whether it jumped (1) or was within the tolerance (0), the contacts closed in the
- * previous step, collision counts, unconverged steps. */
-#define SO_STATE_FIELDS(X) \
+ * previous step, collision counts, the time of each contact's latest onset since the run's start (-1
+ * before the first: a plant's impact located inside its step), the time since the start in kernel steps of
+ * the fine set (an integer), unconverged steps. SO_CORE is their length. */
+#define SO_STATE_CORE_FIELDS(X) \
     X(q, SO_N) X(u, SO_N) X(g_pre, SO_M) X(jumped, SO_M) X(chi_prev, SO_M) X(impacts, SO_M) \
-    X(unconverged, SO_ONE)
+    X(onset_time, SO_M) X(clock, SO_ONE) X(unconverged, SO_ONE)
+
+/* ... the observer's account of its collision inputs: the counter value accounted for (-1 before the
+ * first), the age of the latest time stamp seen (-1 before one); and its last sample, to take it again
+ * with a time-stamped collision placed inside it (DESIGN §3): the core state at its start, its inputs,
+ * its collision targets, whether it is valid. */
+#define SO_STATE_FIELDS(X) \
+    SO_STATE_CORE_FIELDS(X) X(count_seen, SO_M) X(stamp_age, SO_M) X(back_core, SO_CORE) X(back_F, SO_R) \
+    X(back_Fdot, SO_R) X(back_chi, SO_M) X(back_target, SO_M) X(back_valid, SO_ONE)
 
 /* What an integrator reports about itself. */
 #define SO_INFO_FIELDS(X) \
@@ -121,13 +131,28 @@ SO_API const so_dims *so_integrator_dims(const so_integrator *integ);
 /* Bytes of scratch space one caller of so_advance needs. */
 SO_API int64_t so_work_bytes(const so_dims *d);
 
-/* nsamples samples with F (r) and chi (m) held: one communication step of an FMU. */
-SO_API void so_advance(const so_integrator *integ, double *state, const double *F, const double *chi,
-                       int64_t nsamples, void *work);
-/* A whole record; sample k of the outputs is the state at t_k (see stepper.c). */
-SO_API int so_run_record(const so_integrator *integ, double *state, const double *F, const double *chi,
-                         int64_t N, double *q_out, double *u_out, double *g_out, double *g_pre_out,
-                         int8_t *jumped_out, int64_t *impacts_out, int8_t *closed_out);
+/* The inputs of a sample beyond F and chi (each may be NULL):
+ * Fdot (r): dF/dt over the sample; a kernel step uses F + Fdot (t_mid - t_k) (input_hold "foh");
+ * counts (m): a counter of contact onsets (a DAQ counter channel); where it rose above what the
+ *   observer has seen (its own edges of chi included), the contact is closed for the sample and the
+ *   jump made at t_k, even if chi was never sampled closed;
+ * stamps (m): the time of the latest onset relative to t_k (NaN: none); a new one (more recent than the
+ *   last seen) in the last sample (or just before its start) makes the observer take that sample again
+ *   with the impact placed at that time. */
+
+/* nsamples samples with F, Fdot (r), chi (m) held, counts and stamps (m) for the first: one
+ * communication step of an FMU. */
+SO_API void so_advance(const so_integrator *integ, double *state, const double *F, const double *Fdot,
+                       const double *chi, const double *counts, const double *stamps, int64_t nsamples, void *work);
+/* A whole record (F, Fdot: N x r; chi, counts, stamps: N x m); sample k of the outputs is the state at t_k
+ * (see stepper.c); since_out and count_out (N x m): at t_k, before its sample is taken, the time of
+ * each contact's latest onset since the start (-1 before one) and the onsets counted (a DAQ's edge
+ * capture and counter). */
+SO_API int so_run_record(const so_integrator *integ, double *state, const double *F, const double *Fdot,
+                         const double *chi, const double *counts, const double *stamps, int64_t N, double *q_out,
+                         double *u_out,
+                         double *g_out, double *g_pre_out, int8_t *jumped_out, int64_t *impacts_out,
+                         int8_t *closed_out, double *since_out, double *count_out);
 /* Contacts closed for the step that starts at `state`, into out (m). */
 SO_API void so_active_set(const so_integrator *integ, const double *state, const double *chi, double *out);
 /* Contact distances g = W^T q + w (m) of the positions q (n). */
