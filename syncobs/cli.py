@@ -39,9 +39,12 @@ def _twin(args: argparse.Namespace) -> int:
     if args.csv:
         from .outputs import check_output
         check_output(args.csv, inputs=[args.model] if args.model else [], force=args.force, what="--csv")
+    if args.draws is not None:
+        return _twin_draws(args)
     model = load_system(args.model) if args.model else paper_2dof(g0=args.g0)
     exp = TwinExperiment(model=model, duration=args.duration, rate=args.rate, seed=args.seed,
-                         jumps=tuple(args.jump))
+                         jumps=tuple(args.jump), collision_input=tuple(args.collision_input or ["level"]),
+                         draw=args.draw)
     t0 = _stage(f"twin experiment: {exp.n_samples - 1} steps at {exp.rate:g} Hz", args.quiet)
     result = exp.run()
     _stage(f"done in {time.perf_counter() - t0:.1f} s", args.quiet)
@@ -50,6 +53,33 @@ def _twin(args: argparse.Namespace) -> int:
         from .measurement import write_csv
         write_csv(result.measurement, args.csv)
         _stage(f"measurement written to {args.csv}", args.quiet)
+    return 0
+
+
+def _twin_draws(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .outputs import write_text
+    from .sweep import draw_statistics, draws_table, run_sweep, twin_draws
+
+    if args.draws < 1:
+        raise ValueError(f"--draws {args.draws}: must be ≥ 1")
+    if args.model:
+        raise ValueError("--draws draws the real system around the paper preset: --model is not supported with it")
+    sweep = twin_draws(args.draws, duration=args.duration, rate=args.rate, seed=args.seed, g0=args.g0,
+                       jumps=tuple(args.jump), collision_inputs=tuple(args.collision_input or ["level"]))
+    out = Path(args.out) if args.out else Path("runs") / f"twin_draws_{args.draws}x{args.duration:g}s"
+    t0 = _stage(f"{args.draws} draws of the real system, {args.duration:g} s each → {out}/results.csv "
+                "(an interrupted run continues)", args.quiet)
+    bar = _Progress()
+    try:
+        rows = run_sweep(sweep, out / "results.csv", workers=args.workers, resume=True, progress=bar)
+    finally:
+        bar.finish()
+    _stage(f"done in {time.perf_counter() - t0:.1f} s", args.quiet)
+    table = draws_table(draw_statistics(rows), len(rows))
+    write_text(out / "draws.md", table + "\n")
+    print(table)
     return 0
 
 
@@ -257,6 +287,15 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--model", help="a TOML file with a [system] table instead of the paper preset")
     t.add_argument("--jump", action="append", choices=["K", "M", "none"],
                    help="observer variants (repeatable; default K and none)")
+    t.add_argument("--collision-input", action="append", choices=["level", "counter", "time"],
+                   help="what the observers get of the collisions (repeatable: one observer per input; "
+                        "default: level, the paper's sampled contact signal)")
+    t.add_argument("--draw", type=int, default=0,
+                   help="which draw of the identification uncertainty the real system is (default 0)")
+    t.add_argument("--draws", type=int, metavar="N",
+                   help="run N draws of the real system and print the distribution of the errors")
+    t.add_argument("--workers", type=int, help="with --draws: local worker processes (default: all cores)")
+    t.add_argument("--out", help="with --draws: the results folder (default runs/twin_draws_<N>x<duration>s)")
     t.add_argument("--csv", help="also write the measurement to this CSV file (DESIGN §8)")
     t.add_argument("--force", action="store_true", help="replace an existing --csv file")
     t.add_argument("--quiet", action="store_true", help="print only the table")

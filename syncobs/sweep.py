@@ -48,13 +48,14 @@ from typing import Any, Callable
 import numpy as np
 
 from .exceptions import OutputError, ScenarioError
+from .draws import sample_values
 from .interrupts import signals_interrupt
 from .outputs import check_name, is_ours, save_figure, write_text
 from .shipped import find_shipped, sweeps_dir
 
 __all__ = ["Sweep", "load_sweep", "parse_sweep", "sample_values", "run_sample", "run_sweep", "read_results",
            "read_failures", "failures_path", "fingerprint_path", "summarize_results", "fingerprint",
-           "SWEEP_PARAMETERS", "SweepError"]
+           "SWEEP_PARAMETERS", "SweepError", "twin_draws", "draw_statistics", "draws_table"]
 
 
 class SweepError(ScenarioError):
@@ -76,10 +77,11 @@ SWEEP_PARAMETERS = {
     "sensors.chi_jitter": "χ detection jitter, s",
     "sensors.force_gain_error": "relative force gain error",
     "sensors.force_highpass_inverse": "cut-off assumed when inverting the DAQ high-pass, Hz",
+    "twin.rate": "sampling rate of the DAQ, Hz",
 }
 """What a sweep can vary (the keys of its [parameters] table)."""
 
-_BASE_KEYS = {"duration", "rate", "seed", "jumps", "contact_stiffness", "g0"}
+_BASE_KEYS = {"duration", "rate", "seed", "jumps", "contact_stiffness", "g0", "collision_inputs"}
 _DISTRIBUTIONS = {"uniform", "loguniform", "normal", "choice", "grid"}
 
 
@@ -131,6 +133,10 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> Sweep:
     jumps = base.get("jumps", ["K", "none"])
     if not jumps or any(j not in ("K", "M", "none") for j in jumps):
         raise _err(path, "base.jumps", f"must name observer variants among K, M, none, got {jumps!r}")
+    inputs = base.get("collision_inputs", ["level"])
+    if not isinstance(inputs, list) or not inputs or any(ci not in ("level", "counter", "time") for ci in inputs):
+        raise _err(path, "base.collision_inputs", f"must list collision inputs among level, counter, time, "
+                                                  f"got {inputs!r}")
     params = doc.get("parameters", {})
     if not isinstance(params, dict) or not params:
         raise _err(path, "parameters", "give at least one parameter to vary")
@@ -180,44 +186,26 @@ def load_sweep(path: str | Path) -> Sweep:
     return parse_sweep(doc, path)
 
 
-def sample_values(sweep: dict[str, Any], i: int) -> dict[str, float]:
-    """The parameter values of sample ``i`` (independent of every other sample)."""
-    rng = np.random.default_rng([sweep["seed"], i])
-    values = {}
-    radix = i
-    for name, spec in sweep["parameters"].items():  # grids: mixed radix over the sample index
-        kind, v = next(iter(spec.items()))
-        if kind == "grid":
-            values[name] = v[radix % len(v)]
-            radix //= len(v)
-    for name, spec in sweep["parameters"].items():
-        kind, v = next(iter(spec.items()))
-        if kind == "uniform":
-            values[name] = float(rng.uniform(v[0], v[1]))
-        elif kind == "loguniform":
-            values[name] = float(math.exp(rng.uniform(math.log(v[0]), math.log(v[1]))))
-        elif kind == "normal":
-            values[name] = float(rng.normal(v[0], v[1]))
-        elif kind == "choice":
-            values[name] = float(v[int(rng.integers(len(v)))])
-    return values
-
-
 def _experiment(sweep: dict[str, Any], i: int, values: dict[str, float]):
     from .model import paper_2dof
-    from .twin import Mismatch, SensorModel, TwinExperiment
+    from .twin import Mismatch, SensorModel, TwinExperiment, drawn_system
 
     base = sweep["base"]
-    mismatch = {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("mismatch.")}
+    # what a sample does not vary is the default twin's real system (draw 0 of the identification uncertainty)
+    drawn, gain = drawn_system(0)
+    mismatch = {f: getattr(drawn, f) for f in drawn.__dataclass_fields__}
+    mismatch.update({k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("mismatch.")})
     defaults = TwinExperiment().sensors
     sensors = {f: getattr(defaults, f) for f in defaults.__dataclass_fields__}
+    sensors["force_gain_error"] = gain
     sensors.update({k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("sensors.")})
     sensors["seed"] = int(np.random.default_rng([sweep["seed"], i, 1]).integers(2**31))
     return TwinExperiment(model=paper_2dof(g0=float(base.get("g0", 2e-3))), duration=float(base.get("duration", 10.0)),
-                          rate=float(base.get("rate", 20e3)), seed=int(base.get("seed", 0)),
+                          rate=float(values.get("twin.rate", base.get("rate", 20e3))), seed=int(base.get("seed", 0)),
                           mismatch=Mismatch(**mismatch), sensors=SensorModel(**sensors),
                           contact_stiffness=float(base.get("contact_stiffness", 1e8)),
-                          jumps=tuple(base.get("jumps", ["K", "none"])))
+                          jumps=tuple(base.get("jumps", ["K", "none"])),
+                          collision_input=tuple(base.get("collision_inputs", ["level"])))
 
 
 def run_sample(sweep: dict[str, Any], i: int) -> dict[str, Any]:
@@ -234,7 +222,7 @@ def run_sample(sweep: dict[str, Any], i: int) -> dict[str, Any]:
     else:
         summaries = exp.run().summaries
     for label, s in summaries.items():
-        key = label.replace("observer (", "observer_").replace(")", "")
+        key = label.replace("observer (", "observer_").replace(", ", "_").replace(")", "")
         row.update({f"{key}.e_q": s.e_q, f"{key}.e_u": s.e_u, f"{key}.e_pf": s.e_pf})
     return row
 
@@ -257,15 +245,18 @@ def _run_sample_fmu(exp) -> dict:
                      "simulation": {"fmu": "ImpactPlant", "parameters": {"contact": "rigid"}}}
         connections = ["replay.F -> simulation.F", "replay.F_rate -> simulation.F_rate"]
         estimates = []
-        for jump in exp.jumps:
-            name = f"observer_{jump}"
-            instances[name] = {"fmu": "SyncObserver", "parameters": {"jump": jump}}
-            connections += [f"replay.F -> {name}.F", f"replay.F_rate -> {name}.F_rate", f"replay.chi -> {name}.chi"]
-            if exp.collision_input != "level":
-                connections.append(f"replay.collisions -> {name}.collisions")
-            if exp.collision_input == "time":
-                connections.append(f"replay.t_collision -> {name}.t_collision")
-            estimates.append(name)
+        several = len(exp.collision_inputs) > 1
+        for ci in exp.collision_inputs:
+            for jump in exp.jumps:
+                name = f"observer_{jump}_{ci}" if several else f"observer_{jump}"
+                instances[name] = {"fmu": "SyncObserver", "parameters": {"jump": jump}}
+                connections += [f"replay.F -> {name}.F", f"replay.F_rate -> {name}.F_rate",
+                                f"replay.chi -> {name}.chi"]
+                if ci != "level":
+                    connections.append(f"replay.collisions -> {name}.collisions")
+                if ci == "time":
+                    connections.append(f"replay.t_collision -> {name}.t_collision")
+                estimates.append(name)
         doc = {"name": "sweep_sample", "native": True, "step": exp.h, "stop": exp.duration, "output": str(Path(tmp) / "run.mcap"),
                "instances": instances, "connections": connections,
                "compare": {"measurement": "replay", "estimates": estimates + ["simulation"]}}
@@ -273,7 +264,8 @@ def _run_sample_fmu(exp) -> dict:
         if not result.ok:
             raise RuntimeError(f"co-simulation {result.ended}: {result.reason}")
         summaries = run_summaries(read_run(Path(tmp) / "run.mcap"))
-    return {(f"observer ({k.split('_', 1)[1]})" if k.startswith("observer_") else k): v for k, v in summaries.items()}
+    return {(f"observer ({k.split('_', 1)[1].replace('_', ', ')})" if k.startswith("observer_") else k): v
+            for k, v in summaries.items()}
 
 
 def _worker(payload: tuple[dict[str, Any], int]) -> dict[str, Any]:
@@ -556,3 +548,42 @@ def summarize_results(sweep: Sweep, rows: list[dict[str, Any]], out: str | Path,
     lines += [""] + [f"![{p.stem}]({p.name})" for p in figures]
     write_text(out / "sweep_report.md", "\n".join(lines) + "\n")
     return out
+
+
+def twin_draws(n: int, *, duration: float = 130.0, rate: float = 20e3, seed: int = 0, g0: float = 2e-3,
+               jumps: tuple[str, ...] = ("K", "none"), collision_inputs: tuple[str, ...] = ("level",)) -> Sweep:
+    """The sweep of ``n`` real systems drawn from the twin's identification uncertainty
+    (:data:`syncobs.twin.IDENTIFICATION_UNCERTAINTY`; draw i is the real system of
+    ``TwinExperiment(draw=i)``) with the twin experiment's other settings."""
+    from .twin import IDENTIFICATION_UNCERTAINTY, UNCERTAINTY_SEED
+
+    return parse_sweep({"name": "twin_draws", "samples": int(n), "seed": UNCERTAINTY_SEED,
+                        "base": {"duration": float(duration), "rate": float(rate), "seed": int(seed), "g0": float(g0),
+                                 "jumps": list(jumps), "collision_inputs": list(collision_inputs)},
+                        "parameters": dict(IDENTIFICATION_UNCERTAINTY)})
+
+
+def draw_statistics(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per estimate of a sweep's rows: median and 10–90 % band of e_q, e_u and the peaking-free measure,
+    and for each observer the share of draws in which its e_q is below the simulation's."""
+    estimates = sorted({k.rsplit(".", 1)[0] for k in rows[0] if k.endswith(".e_q")})
+    stats: dict[str, dict[str, Any]] = {}
+    for est in estimates:
+        stats[est] = {m: {"median": float(np.median(v)), "p10": float(np.quantile(v, 0.1)),
+                          "p90": float(np.quantile(v, 0.9))}
+                      for m in ("e_q", "e_u", "e_pf") for v in [np.array([r[f"{est}.{m}"] for r in rows])]}
+        if est.startswith("observer") and "simulation.e_q" in rows[0]:
+            stats[est]["beats_simulation"] = float(np.mean([r[f"{est}.e_q"] < r["simulation.e_q"] for r in rows]))
+    return stats
+
+
+def draws_table(stats: dict[str, dict[str, Any]], n: int) -> str:
+    """The distribution over draws as a Markdown table."""
+    lines = [f"| estimate ({n} draws) | e_q median [%] (10–90 %) | e_u median [%] (10–90 %) | "
+             "peaking-free median [%] (10–90 %) | beats the simulation |", "|---|---|---|---|---|"]
+    for est, s in stats.items():
+        cells = [f"{s[m]['median']:.2f} ({s[m]['p10']:.2f}–{s[m]['p90']:.2f})" for m in ("e_q", "e_u", "e_pf")]
+        share = f"{100 * s['beats_simulation']:.0f} % of draws" if "beats_simulation" in s else ""
+        label = f"observer ({est.split('_', 1)[1].replace('_', ', ')})" if est.startswith("observer_") else est
+        lines.append(f"| {label} | " + " | ".join(cells) + f" | {share} |")
+    return "\n".join(lines)

@@ -10,6 +10,7 @@ measures of DESIGN §6, as in the paper's results section.
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
 import functools
 import math
 import os
@@ -28,7 +29,8 @@ from .plant import CompliantPlant, RigidPlant
 from .sensors import SensorModel
 from .trajectory import Trajectory, sample_times
 
-__all__ = ["Mismatch", "TwinExperiment", "TwinResult", "PAPER_RESULTS"]
+__all__ = ["Mismatch", "TwinExperiment", "TwinResult", "PAPER_RESULTS", "IDENTIFICATION_UNCERTAINTY", "drawn_system",
+           "COLLISION_INPUTS"]
 
 PAPER_RESULTS = {"observer": (2.9, 2.4), "simulation": (8.5, 6.8)}
 """The paper's (e_q %, e_u %) on its experiment."""
@@ -36,7 +38,8 @@ PAPER_RESULTS = {"observer": (2.9, 2.4), "simulation": (8.5, 6.8)}
 
 @dataclass(frozen=True)
 class Mismatch:
-    """How the "real" plant deviates from the model: factors on the model's matrices.
+    """How the "real" plant deviates from the model: factors on the model's matrices (all 1 and no
+    offset by default: the exact model; :func:`drawn_system` draws one from the identification uncertainty).
 
     Attributes
     ----------
@@ -50,12 +53,12 @@ class Mismatch:
         Added to the contact offsets w, m.
     """
 
-    mass: float = 1.01
-    damping: float = 1.15
-    stiffness: float = 0.98
-    coupling_stiffness: float = 1.04
-    friction: float = 0.85
-    restitution: float = 1.2
+    mass: float = 1.0
+    damping: float = 1.0
+    stiffness: float = 1.0
+    coupling_stiffness: float = 1.0
+    friction: float = 1.0
+    restitution: float = 1.0
     stop_offset: float = 0.0
 
     def __post_init__(self) -> None:
@@ -85,6 +88,36 @@ class Mismatch:
         )
 
 
+IDENTIFICATION_UNCERTAINTY = {
+    "mismatch.mass": {"normal": [1.0, 0.01]},
+    "mismatch.stiffness": {"normal": [1.0, 0.03]},
+    "mismatch.coupling_stiffness": {"normal": [1.0, 0.05]},
+    "mismatch.damping": {"uniform": [0.8, 1.25]},
+    "mismatch.friction": {"uniform": [0.7, 1.3]},
+    "mismatch.restitution": {"uniform": [0.6, 1.6]},
+    "mismatch.stop_offset": {"normal": [0.0, 2e-5]},
+    "sensors.force_gain_error": {"normal": [0.0, 0.01]},
+}
+"""How well the model is known (DESIGN §4): one distribution per parameter of the "real" system, as a
+sweep's [parameters] table (factors on the model; the stop offset in m; the DAQ's force gain error).
+Masses from a scale (1 %), stiffnesses from static tests (3 %, the coupling 5 %), damping from decay
+records (±20 %), friction (±30 %) and restitution (−40 … +60 %) the least known, the stop within
+20 µm, the force sensor's calibration 1 %."""
+
+UNCERTAINTY_SEED = 20260
+"""Seed of the draws of :data:`IDENTIFICATION_UNCERTAINTY`: draw i is the same system everywhere."""
+
+
+def drawn_system(draw: int) -> tuple[Mismatch, float]:
+    """Draw ``draw`` of the identification uncertainty: the real system's mismatch and the force gain
+    error of its DAQ."""
+    from .draws import sample_values
+
+    values = sample_values({"seed": UNCERTAINTY_SEED, "parameters": IDENTIFICATION_UNCERTAINTY}, int(draw))
+    mismatch = Mismatch(**{k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("mismatch.")})
+    return mismatch, values["sensors.force_gain_error"]
+
+
 REAL_KERNEL_STEP = 5e-6
 """The longest kernel step of a twin's real (compliant) plant, s: the paper's 20 kHz with 10 sub-steps."""
 
@@ -106,8 +139,11 @@ class TwinExperiment:
         Sampling rate, Hz (paper: 20 kHz).
     seed : int
         Seed of the excitation (the sensor noise uses ``sensors.seed``).
-    mismatch : Mismatch
-        The real plant's deviation from the model.
+    mismatch : Mismatch or None
+        The real plant's deviation from the model; None (default): draw ``draw`` of
+        :data:`IDENTIFICATION_UNCERTAINTY` (with its force gain error added to the sensors').
+    draw : int
+        Which draw of the identification uncertainty the real system is (when ``mismatch`` is None).
     sensors : SensorModel
         The measurement chain (default: small noise and the DAQ's 0.5 Hz high-pass,
         inverted with a 0.34 Hz estimate: about 2 % force error near 8 Hz).
@@ -117,30 +153,45 @@ class TwinExperiment:
         The observer variants to run.
     q0_observer, u0_observer : array_like or None
         The observer's initial state (the paper: the correct one, zero).
-    collision_input : {"level", "counter", "time"}
+    collision_input : {"level", "counter", "time"} or tuple of them
         What the observers get of the collisions (DESIGN §3): the sampled contact level χ (the
-        paper), also the DAQ's onset counter, or also the onset time stamps.
+        paper), also the DAQ's onset counter, or also the onset time stamps; several: one observer per
+        variant and input (labels ``observer (K, counter)``).
+    draw : int
     """
 
     model: VibroImpactSystem = field(default_factory=paper_2dof)
     duration: float = 130.0
     rate: float = 20e3
     seed: int = 0
-    mismatch: Mismatch = field(default_factory=Mismatch)
+    mismatch: Mismatch | None = None
     sensors: SensorModel = field(default_factory=lambda: SensorModel(
         noise_q=1e-6, noise_u=2e-4, noise_F=5e-3, force_highpass=0.5, force_highpass_inverse=0.34, seed=1))
     contact_stiffness: float = 1e8
     jumps: tuple[str, ...] = ("K", "none")
     q0_observer: tuple[float, ...] | None = None
     u0_observer: tuple[float, ...] | None = None
-    collision_input: str = "level"
+    collision_input: str | tuple[str, ...] = "level"
+    draw: int = 0
 
     def __post_init__(self) -> None:
         as_positive("duration", self.duration)
         as_positive("rate", self.rate)
-        if self.collision_input not in COLLISION_INPUTS:
-            raise ParameterRangeError(f"collision_input {self.collision_input!r} is not one of "
-                                      f"{', '.join(COLLISION_INPUTS)}")
+        for ci in self.collision_inputs:
+            if ci not in COLLISION_INPUTS:
+                raise ParameterRangeError(f"collision_input {ci!r} is not one of {', '.join(COLLISION_INPUTS)}")
+
+    @property
+    def collision_inputs(self) -> tuple[str, ...]:
+        return (self.collision_input,) if isinstance(self.collision_input, str) else tuple(self.collision_input)
+
+    @property
+    def real(self) -> tuple[Mismatch, SensorModel]:
+        """The real system's mismatch and the measurement chain (a draw when ``mismatch`` is None)."""
+        if self.mismatch is not None:
+            return self.mismatch, self.sensors
+        mismatch, gain = drawn_system(self.draw)
+        return mismatch, dataclasses.replace(self.sensors, force_gain_error=self.sensors.force_gain_error + gain)
         if not self.jumps:
             raise ParameterRangeError("jumps must name at least one observer variant")
 
@@ -157,25 +208,30 @@ class TwinExperiment:
     def measure(self) -> tuple[Trajectory, Measurement]:
         """Simulate the real plant under the excitation and measure it."""
         F = _excitation(self.duration, self.seed, self.n_samples, self.h)
-        real_system = self.mismatch.apply(self.model)
+        mismatch, sensors = self.real
+        real_system = mismatch.apply(self.model)
         # the stiff stop resolved whatever the sampling rate: kernel steps of at most 5 µs (ω_c h ≈ 0.06)
         substeps = max(10, math.ceil(self.h / REAL_KERNEL_STEP - 1e-9))
         real = CompliantPlant(real_system, self.h, contact_stiffness=self.contact_stiffness,
                               substeps=substeps).simulate(F)
-        return real, self.sensors.measure(real)
+        return real, sensors.measure(real)
 
     def run(self) -> TwinResult:
         """Measure, then run the observers and the open-loop simulation on the measurement (side by
         side on the cores: the native core releases the GIL)."""
         real, meas = self.measure()
-        extra = {}
-        if self.collision_input != "level":
-            extra["collisions"] = meas.collisions
-        if self.collision_input == "time":
-            extra["t_collision"] = meas.t_collision
-        jobs = {f"observer ({jump})": functools.partial(
-                    SyncObserver(self.model, self.h, jump=jump).run, meas.F, meas.chi, q0=self.q0_observer,
-                    u0=self.u0_observer, **extra) for jump in self.jumps}
+        several = len(self.collision_inputs) > 1
+        jobs = {}
+        for ci in self.collision_inputs:
+            extra = {}
+            if ci != "level":
+                extra["collisions"] = meas.collisions
+            if ci == "time":
+                extra["t_collision"] = meas.t_collision
+            for jump in self.jumps:
+                label = f"observer ({jump}, {ci})" if several else f"observer ({jump})"
+                jobs[label] = functools.partial(SyncObserver(self.model, self.h, jump=jump).run, meas.F, meas.chi,
+                                                q0=self.q0_observer, u0=self.u0_observer, **extra)
         jobs["simulation"] = functools.partial(RigidPlant(self.model, self.h).simulate, meas.F, label="simulation")
         with concurrent.futures.ThreadPoolExecutor(max_workers=min(len(jobs), os.cpu_count() or 1)) as pool:
             futures = {label: pool.submit(job) for label, job in jobs.items()}

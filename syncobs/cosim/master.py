@@ -126,7 +126,7 @@ def prepare_measurement(scenario: Scenario, log: Callable[[str], None]) -> Path 
     from ..twin import Mismatch, SensorModel, TwinExperiment
 
     twin = dict(m.twin)
-    allowed = {"duration", "rate", "seed", "mismatch", "sensors", "contact_stiffness"}
+    allowed = {"duration", "rate", "seed", "mismatch", "sensors", "contact_stiffness", "draw"}
     bad = sorted(set(twin) - allowed)
     if bad:
         raise ScenarioError(f"{scenario.path}: measurement.twin.{bad[0]}: unknown key; known: {', '.join(sorted(allowed))}")
@@ -134,7 +134,7 @@ def prepare_measurement(scenario: Scenario, log: Callable[[str], None]) -> Path 
         exp = TwinExperiment(
             model=scenario.system, duration=float(twin.get("duration", scenario.stop)),
             rate=float(twin.get("rate", 1.0 / scenario.step)), seed=int(twin.get("seed", 0)),
-            mismatch=Mismatch(**twin.get("mismatch", {})),
+            mismatch=Mismatch(**twin["mismatch"]) if "mismatch" in twin else None, draw=int(twin.get("draw", 0)),
             sensors=SensorModel(**twin["sensors"]) if "sensors" in twin else TwinExperiment().sensors,
             contact_stiffness=float(twin.get("contact_stiffness", 1e8)),
         )

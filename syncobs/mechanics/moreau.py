@@ -271,7 +271,8 @@ class MoreauJean:
                                 int(nsamples), work.ctypes.data)
 
     def run(self, state: np.ndarray, F: np.ndarray, chi: np.ndarray, Fdot: np.ndarray | None = None,
-            counts: np.ndarray | None = None, stamps: np.ndarray | None = None) -> dict[str, np.ndarray]:
+            counts: np.ndarray | None = None, t_collision: np.ndarray | None = None,
+            t0: float = 0.0) -> dict[str, np.ndarray]:
         """Run a whole record from ``state`` (advanced in place).
 
         Parameters
@@ -286,32 +287,36 @@ class MoreauJean:
             dF/dt over each sample (None: F held).
         counts : ndarray, shape (N, m), optional
             Collision counters (a rise is a collision even without a closed χ sample).
-        stamps : ndarray, shape (N, m), optional
-            Time of each contact's latest onset relative to ``t_k``, s (NaN: none).
+        t_collision : ndarray, shape (N, m), optional
+            Time of each contact's latest onset, s (negative: none), at ``t_k = t0 + k h``.
+        t0 : float
+            Time of the first sample, s.
 
         Returns
         -------
         dict
             ``q``, ``u`` (N, n); ``g``, ``g_pre`` (NaN before the first collision) (N, m); ``jumped``,
-            ``closed`` (int8) and ``impacts`` (int64) (N, m); ``onset`` and ``count`` (N, m), at t_k before
-            its sample: the time of each contact's latest onset since the start (−1 before one), s, and the
-            onsets so far.
+            ``closed`` (int8) and ``impacts`` (int64) (N, m); for the plants also ``onset`` and ``count``
+            (N, m), at t_k before its sample: the time of each contact's latest onset since the start (−1
+            before one), s, and the onsets so far.
         """
         N = F.shape[0]
         n, m = self.system.n, self.system.m
         out = {"q": np.empty((N, n)), "u": np.empty((N, n)), "g": np.empty((N, m)), "g_pre": np.empty((N, m)),
                "jumped": np.empty((N, m), dtype=np.int8), "impacts": np.empty((N, m), dtype=np.int64),
-               "closed": np.empty((N, m), dtype=np.int8), "onset": np.empty((N, m)), "count": np.empty((N, m))}
+               "closed": np.empty((N, m), dtype=np.int8)}
+        if self.mode != "switched":  # the plants' located impacts (an observer's collisions are its inputs)
+            out.update(onset=np.empty((N, m)), count=np.empty((N, m)))
         F = np.ascontiguousarray(F, dtype=float)
         chi = np.ascontiguousarray(chi, dtype=float)
-        extra = [None if a is None else np.ascontiguousarray(a, dtype=float) for a in (Fdot, counts, stamps)]
+        extra = [None if a is None else np.ascontiguousarray(a, dtype=float) for a in (Fdot, counts, t_collision)]
         kinds = {"jumped": ctypes.c_int8, "impacts": ctypes.c_int64, "closed": ctypes.c_int8}
         if native.lib().so_run_record(self._native.handle, native.pointer(state), native.pointer(F),
                                       _optional(extra[0]), native.pointer(chi), _optional(extra[1]),
-                                      _optional(extra[2]), N,
+                                      _optional(extra[2]), float(t0), N,
                                       *(native.pointer(out[k], kinds.get(k, ctypes.c_double)) for k in
-                                        ("q", "u", "g", "g_pre", "jumped", "impacts", "closed", "onset",
-                                         "count"))):
+                                        ("q", "u", "g", "g_pre", "jumped", "impacts", "closed")),
+                                      *(_optional(out.get(k)) for k in ("onset", "count"))):
             raise MemoryError("the native core could not allocate its scratch space")
         return out
 
@@ -353,14 +358,16 @@ class MoreauJean:
         else:
             chi = as_chi(chi, sysm.m, N)
         t = sample_times(N, self.h, t0)
-        counts = stamps = None
+        counts = tc = None
         if collisions is not None:
             counts = as_samples("collisions", collisions, sysm.m, N)
             if t_collision is not None:
-                tc = as_samples("t_collision", t_collision, sysm.m, N)
-                stamps = np.where(tc >= 0.0, tc - t[:, None], np.nan)  # as the observer FMU takes them
+                tc = np.asarray(t_collision, dtype=float)
+                tc = tc[:, None] if tc.ndim == 1 and sysm.m == 1 else tc
+                if tc.shape != (N, sysm.m):
+                    raise ShapeError(f"t_collision has shape {tc.shape}, expected ({N}, {sysm.m})")
         state = self.new_state(q0, u0)
-        out = self.run(state, F, chi, self.force_rates(F), counts, stamps)
+        out = self.run(state, F, chi, self.force_rates(F), counts, tc, t0)
         switched = self.mode == "switched"
         return Trajectory(
             t=t,

@@ -61,7 +61,7 @@ _SIGNATURES = {
     "so_integrator_info": (None, [_vp, _d]),
     "so_work_bytes": (ctypes.c_int64, [_i32]),
     "so_advance": (None, [_vp, _d, _d, _d, _d, _d, _d, ctypes.c_int64, _vp]),
-    "so_run_record": (ctypes.c_int, [_vp, _d, _d, _d, _d, _d, _d, ctypes.c_int64, _d, _d, _d, _d,
+    "so_run_record": (ctypes.c_int, [_vp, _d, _d, _d, _d, _d, _d, ctypes.c_double, ctypes.c_int64, _d, _d, _d, _d,
                                      ctypes.POINTER(ctypes.c_int8), ctypes.POINTER(ctypes.c_int64),
                                      ctypes.POINTER(ctypes.c_int8), _d, _d]),
     "so_active_set": (None, [_vp, _d, _d, _d]),

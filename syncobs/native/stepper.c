@@ -315,6 +315,17 @@ static int counted_targets(const so_integrator *integ, so_run *run, const double
     return any;
 }
 
+/* Whether time stamps come (one has been seen, or comes now): only then can a sample be taken again, so
+ * only then is it remembered. */
+static int stamps_flowing(const so_integrator *integ, const so_run *run, const double *stamps)
+{
+    int32_t i;
+    if (stamps == NULL) return 0;
+    for (i = 0; i < integ->d.m; i++)
+        if (run->s.stamp_age[i] >= 0.0) return 1;
+    return 0;
+}
+
 /* Remember the sample about to be taken (the observer only), for take_again. */
 static void keep_back(const so_integrator *integ, so_run *run, const double *F, const double *Fdot,
                       const double *chi, const double *target)
@@ -345,7 +356,7 @@ static void sample(const so_integrator *integ, so_run *run, const double *F, con
     const int again = new_stamps(integ, run, stamps);
     if (again) take_again(integ, run, stamps);
     forced = counted_targets(integ, run, counts, run->w.retaken, target);
-    keep_back(integ, run, F, Fdot, chi, target);
+    if (stamps_flowing(integ, run, stamps)) keep_back(integ, run, F, Fdot, chi, target);
     sample_steps(integ, run, F, Fdot, chi, forced ? target : NULL, each, arg);
 }
 
@@ -413,27 +424,38 @@ static void record_first_step(so_run *run, void *arg)
 }
 
 int so_run_record(const so_integrator *integ, double *state, const double *F, const double *Fdot, const double *chi,
-                  const double *counts, const double *stamps, int64_t N, double *q_out, double *u_out, double *g_out, double *g_pre_out,
+                  const double *counts, const double *t_collision, double t0, int64_t N, double *q_out, double *u_out, double *g_out, double *g_pre_out,
                   int8_t *jumped_out, int64_t *impacts_out, int8_t *closed_out, double *since_out,
                   double *count_out)
 {
     const so_dims *d = &integ->d;
     const int32_t r = d->r, m = d->m;
     void *work = malloc((size_t)so_work_bytes(d));
+    double *stamps = t_collision != NULL ? malloc(sizeof(double) * (size_t)(m > 0 ? m : 1)) : NULL;
     so_contact_record rec = {0, m, g_pre_out, jumped_out, closed_out, impacts_out};
     so_run run;
     int64_t k;
     int32_t i;
-    if (work == NULL) return -1;
+    if (work == NULL || (t_collision != NULL && stamps == NULL)) {
+        free(work);
+        free(stamps);
+        return -1;
+    }
     run_bind(&run, integ, state, work);
     run.w.stamp_age = stamps != NULL ? run.s.stamp_age : NULL;
     for (k = 0; k < N; k++) {
         const double *chik = chi + k * m;
+        if (stamps != NULL)  /* relative to t_k = t0 + k h, as the observer FMU takes them; negative: none */
+            for (i = 0; i < m; i++) {
+                const double tc = t_collision[k * m + i];
+                stamps[i] = tc >= 0.0 ? tc - (t0 + (double)k * sample_period(integ)) : NAN;
+            }
         record_sample(integ, &run, k, q_out, u_out, g_out);
-        for (i = 0; i < m; i++) {
-            since_out[k * m + i] = run.s.onset_time[i];
-            count_out[k * m + i] = run.s.impacts[i];
-        }
+        if (since_out != NULL)
+            for (i = 0; i < m; i++) {
+                since_out[k * m + i] = run.s.onset_time[i];
+                count_out[k * m + i] = run.s.impacts[i];
+            }
         if (k == N - 1) {
             active_set(integ, &integ->fine, &run.s, chik, run.w.closed);
             record_contacts(&run, m, k, 1, run.w.closed, g_pre_out, jumped_out, impacts_out, closed_out);
@@ -441,9 +463,10 @@ int so_run_record(const so_integrator *integ, double *state, const double *F, co
         }
         rec.k = k;
         sample(integ, &run, F + k * r, Fdot != NULL ? Fdot + k * r : NULL, chik, counts != NULL ? counts + k * m : NULL,
-               stamps != NULL ? stamps + k * m : NULL, record_first_step, &rec);
+               stamps, record_first_step, &rec);
     }
     free(work);
+    free(stamps);
     return 0;
 }
 

@@ -144,12 +144,15 @@ SO_API int64_t so_work_bytes(const so_dims *d);
  * communication step of an FMU. */
 SO_API void so_advance(const so_integrator *integ, double *state, const double *F, const double *Fdot,
                        const double *chi, const double *counts, const double *stamps, int64_t nsamples, void *work);
-/* A whole record (F, Fdot: N x r; chi, counts, stamps: N x m); sample k of the outputs is the state at t_k
+/* A whole record (F, Fdot: N x r; chi, counts: N x m; t_collision: N x m, the time of each contact's latest
+ * onset at t_k = t0 + k h, negative while none, made into the stamps of so_advance); sample k of the outputs
+ * is the state at t_k
  * (see stepper.c); since_out and count_out (N x m): at t_k, before its sample is taken, the time of
  * each contact's latest onset since the start (-1 before one) and the onsets counted (a DAQ's edge
- * capture and counter). */
+ * capture and counter); both NULL: not recorded. */
 SO_API int so_run_record(const so_integrator *integ, double *state, const double *F, const double *Fdot,
-                         const double *chi, const double *counts, const double *stamps, int64_t N, double *q_out,
+                         const double *chi, const double *counts, const double *t_collision, double t0, int64_t N,
+                         double *q_out,
                          double *u_out,
                          double *g_out, double *g_pre_out, int8_t *jumped_out, int64_t *impacts_out,
                          int8_t *closed_out, double *since_out, double *count_out);
