@@ -134,34 +134,30 @@ def host_requirements(name: str) -> list[str]:
 
 def _build_pythonfmu(fmu_src: Path, out: Path, name: str, system: VibroImpactSystem, data_csv: Path | None,
                      staging: Path, package: Path) -> Path:
-    from pythonfmu import FmuBuilder
-
+    FmuBuilder = _installed_pythonfmu_builder()
     resources = staging / f"{name}.resources"
     _stage_resources(resources, name, "pythonfmu", system, data_csv)
     (resources / REQUIREMENTS_RESOURCE).write_text("\n".join(host_requirements(name)) + "\n", encoding="utf-8")
     project_files = [package] + sorted(resources.iterdir())
     fmu = Path(FmuBuilder.build_FMU(fmu_src / FMU_SCRIPTS[name], dest=out / f"{name}.fmu",
                                     project_files=project_files, canGetAndSetFMUstate=True, canSerializeFMUstate=True))
-    _ensure_pythonfmu_binaries(fmu, name)
     return fmu
 
 
-def _ensure_pythonfmu_binaries(fmu: Path, name: str) -> None:
-    """pythonfmu's builder packs the wrapper binaries found beside the pythonfmu it was imported from.
-    A process that has run a pythonfmu FMU may have imported the copy inside that FMU's resources
-    (the wrapper puts them first on sys.path), which has none: then take them from the installed one."""
-    with zipfile.ZipFile(fmu) as zf:
-        if any(n.startswith("binaries/") for n in zf.namelist()):
-            return
+def _installed_pythonfmu_builder():
+    """pythonfmu's builder, reading its Python files and wrapper binaries from the installed pythonfmu. A
+    process that has run a pythonfmu FMU may have imported the copy inside that FMU's resources (the
+    wrapper puts them first on sys.path): that copy has no binaries, and its folder is removed with the
+    run's unpacked FMUs."""
     from importlib.metadata import distribution
 
-    installed = Path(distribution("pythonfmu").locate_file("pythonfmu")) / "resources" / "binaries"
-    found = sorted(p for p in installed.rglob("*") if p.suffix in (".so", ".dll", ".dylib"))
-    if not found:
+    import pythonfmu.builder as builder
+
+    installed = Path(distribution("pythonfmu").locate_file("pythonfmu"))
+    if not (installed / "resources" / "binaries").is_dir():
         raise FileNotFoundError(f"no pythonfmu wrapper binaries in {installed}: reinstall pythonfmu")
-    with zipfile.ZipFile(fmu, "a") as zf:
-        for p in found:
-            zf.write(p, f"binaries/{p.parent.name}/{name}{p.suffix}")
+    builder.HERE = installed
+    return builder.FmuBuilder
 
 
 def _build_native(out: Path, name: str, system: VibroImpactSystem, data_csv: Path | None, staging: Path) -> Path:
