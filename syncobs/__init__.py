@@ -22,6 +22,7 @@ from .exceptions import (
 )
 
 _LAZY = {
+    "AdaptiveSyncObserver": "adaptive", "identify": "adaptive",
     "ModulatedExcitation": "excitation",
     "Measurement": "measurement", "read_csv": "measurement", "write_csv": "measurement",
     "ContactSolverOptions": "mechanics", "MoreauJean": "mechanics",
@@ -64,6 +65,8 @@ __all__ = [
     "RigidPlant",
     "CompliantPlant",
     "SyncObserver",
+    "AdaptiveSyncObserver",
+    "identify",
     "lyapunov",
     "Trajectory",
     "ModulatedExcitation",

@@ -9,7 +9,9 @@
 - ``syncobs sweep SWEEP.toml``: a robustness study over the twin experiment;
 - ``syncobs export RUN.mcap``: a run as one table, CSV or Parquet;
 - ``syncobs layout RUN.mcap``: a Foxglove layout for a run;
-- ``syncobs build-fmu``: the FMUs (pythonfmu or native) into a folder.
+- ``syncobs build-fmu``: the FMUs (pythonfmu or native) into a folder;
+- ``syncobs identify MEASUREMENT``: which model parameters the collision times determine;
+- ``syncobs adapt MEASUREMENT``: the adaptive observer, the adapted model as TOML and its report.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ def _twin(args: argparse.Namespace) -> int:
     model = load_system(args.model) if args.model else paper_2dof(g0=args.g0)
     exp = TwinExperiment(model=model, duration=args.duration, rate=args.rate, seed=args.seed,
                          jumps=tuple(args.jump), collision_input=tuple(args.collision_input or ["level"]),
-                         draw=args.draw)
+                         draw=args.draw, adaptive=args.adaptive)
     t0 = _stage(f"twin experiment: {exp.n_samples - 1} steps at {exp.rate:g} Hz", args.quiet)
     result = exp.run()
     _stage(f"done in {time.perf_counter() - t0:.1f} s", args.quiet)
@@ -272,6 +274,102 @@ def _build_fmu(args: argparse.Namespace) -> int:
     return 0
 
 
+def _adaptive_inputs(args: argparse.Namespace):
+    """The measurement, the model and the observer's collision inputs of ``identify`` / ``adapt``."""
+    from .measurement import read_measurement
+    from .model import load_system, paper_2dof
+
+    meas = read_measurement(args.measurement)
+    model = load_system(args.model) if args.model else paper_2dof(g0=args.g0)
+    extra = {}
+    if args.collision_input in ("counter", "time"):
+        if meas.collisions is None or (args.collision_input == "time" and meas.t_collision is None):
+            raise ValueError(f"{args.measurement} has no {'collisions' if args.collision_input == 'counter' else 't_collision'}"
+                             f" column: --collision-input {args.collision_input} needs it")
+        extra["collisions"] = meas.collisions
+        if args.collision_input == "time":
+            extra["t_collision"] = meas.t_collision
+    return meas, model, extra
+
+
+def _parameter_list(text: str | None, default: tuple[str, ...]) -> tuple[str, ...]:
+    return default if not text else tuple(p.strip() for p in text.split(",") if p.strip())
+
+
+def _identify(args: argparse.Namespace) -> int:
+    from .adaptive import PARAMETERS, identify
+
+    meas, model, extra = _adaptive_inputs(args)
+    t0 = _stage(f"identifiability from {args.measurement}: {len(meas) - 1} steps", args.quiet)
+    ident = identify(model, meas.h, meas.F, meas.chi, parameters=_parameter_list(args.params, PARAMETERS),
+                     threshold=args.threshold, t0=float(meas.t[0]), **extra)
+    _stage(f"done in {time.perf_counter() - t0:.1f} s", args.quiet)
+    print(ident.table())
+    return 0
+
+
+def _adapt(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .adaptive import DEFAULT_PARAMETERS, AdaptiveSyncObserver, identify
+    from .observer import SyncObserver
+    from .outputs import atomic_write, check_output, write_text
+    from .report.adaptation import write_adaptation_report
+
+    meas, model, extra = _adaptive_inputs(args)
+    out = Path(args.out) if args.out else Path("runs") / f"adapt_{Path(args.measurement).stem}"
+    names = ("adapted.toml", "theta.csv", "report.md", "theta.png", "g_pre.png", "error.png")
+    for name in names:
+        check_output(out / name, inputs=[args.measurement, args.model], force=args.force)
+    params = _parameter_list(args.params, DEFAULT_PARAMETERS)
+    ident = None
+    directions = None
+    if args.directions == "identifiable":
+        t0 = _stage("identifiability at the nominal model (the directions to adapt in)", args.quiet)
+        ident = identify(model, meas.h, meas.F, meas.chi, parameters=params, t0=float(meas.t[0]), **extra)
+        directions = ident.directions
+        if directions.shape[1] == 0:
+            raise ValueError(f"no direction of {', '.join(params)} is identifiable from {args.measurement}")
+        _stage(f"  {directions.shape[1]} of {len(params)} directions identifiable "
+               f"({time.perf_counter() - t0:.1f} s)", args.quiet)
+    obs = AdaptiveSyncObserver(model, meas.h, parameters=params, directions=directions, warmup=args.warmup)
+    t0 = _stage(f"adaptive observer over {args.measurement}: {len(meas) - 1} steps, θ = {', '.join(params)}",
+                args.quiet)
+    bar = _Progress()
+    try:
+        run = obs.run(meas.F, meas.chi, t0=float(meas.t[0]), progress=bar, **extra)
+    finally:
+        bar.finish()
+    _stage(f"done in {time.perf_counter() - t0:.1f} s", args.quiet)
+    fixed = SyncObserver(model, meas.h).run(meas.F, meas.chi, t0=float(meas.t[0]), **extra)
+    header = "".join(f"# {line}\n" for line in run.table().splitlines())
+    write_text(out / "adapted.toml", f"# adapted by syncobs adapt from {args.measurement}\n{header}\n"
+                                     + run.model.to_toml("system"))
+    with atomic_write(out / "theta.csv", "w") as fh:
+        fh.write(",".join(["t"] + list(run.parameters) + [f"std_{n}" for n in run.parameters]) + "\n")
+        np_rows = zip(run.t, run.theta, run.theta_std)
+        for t, th, sd in np_rows:
+            fh.write(",".join(f"{v:.17g}" for v in [t, *th, *sd]) + "\n")
+    write_adaptation_report(out, run, meas, fixed=fixed, identifiability=ident)
+    print(run.table())
+    _stage(f"adapted model: {out / 'adapted.toml'} (accepted by --model everywhere); report: {out / 'report.md'}",
+           args.quiet)
+    return 0
+
+
+def _adaptive_arguments(a: argparse.ArgumentParser) -> None:
+    a.add_argument("measurement", help="a measurement (CSV, DESIGN §8, or syncobs MCAP): F and the collision "
+                                       "information are used, q and u only to evaluate")
+    a.add_argument("--model", help="the nominal model: a TOML file with a [system] table (default: the paper preset)")
+    a.add_argument("--g0", type=float, default=2e-3, help="stop position of the paper preset, m (default 0.002)")
+    a.add_argument("--params", metavar="A,B", help="the parameters, comma-separated, of stiffness, "
+                                                   "coupling_stiffness, damping, friction, restitution, "
+                                                   "stop_offset, force_gain, mass")
+    a.add_argument("--collision-input", choices=["level", "counter", "time"], default="level",
+                   help="what the observer takes of the collisions (default level, the sampled χ)")
+    a.add_argument("--quiet", action="store_true", help="print only the table")
+
+
 def _parser() -> argparse.ArgumentParser:
     from . import __version__
     from .fmi.interface import FMU_KINDS
@@ -296,6 +394,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="run N draws of the real system and print the distribution of the errors")
     t.add_argument("--workers", type=int, help="with --draws: local worker processes (default: all cores)")
     t.add_argument("--out", help="with --draws: the results folder (default runs/twin_draws_<N>x<duration>s)")
+    t.add_argument("--adaptive", action="store_true",
+                   help="also run the adaptive observer (DESIGN §11) and the oracle observer (the real parameters)")
     t.add_argument("--csv", help="also write the measurement to this CSV file (DESIGN §8)")
     t.add_argument("--force", action="store_true", help="replace an existing --csv file")
     t.add_argument("--quiet", action="store_true", help="print only the table")
@@ -371,6 +471,22 @@ def _parser() -> argparse.ArgumentParser:
     b.set_defaults(func=_build_fmu)
     sw.add_argument("--out", help="output folder (default: runs/sweep_<name>)")
     sw.set_defaults(func=_sweep)
+    idf = sub.add_parser("identify", help="which parameter combinations a measurement's collision times determine "
+                                          "(Fisher information of the pre-impact gaps)")
+    _adaptive_arguments(idf)
+    idf.add_argument("--threshold", type=float, default=100.0,
+                     help="Fisher eigenvalue (prior-whitened) from which a direction is identifiable (default 100: "
+                          "posterior σ ≤ 10 %% of the prior's)")
+    idf.set_defaults(func=_identify)
+    ad = sub.add_parser("adapt", help="run the adaptive observer over a measurement: θ̂(t) with its band, the "
+                                      "adapted model as TOML, a report")
+    _adaptive_arguments(ad)
+    ad.add_argument("--directions", choices=["all", "identifiable"], default="all",
+                    help="adapt every parameter from its prior (default), or only the directions identify finds")
+    ad.add_argument("--warmup", type=float, default=5.0, help="seconds before the first update (default 5)")
+    ad.add_argument("--out", help="output folder (default runs/adapt_<measurement>)")
+    ad.add_argument("--force", action="store_true", help="replace the files of an earlier adapt in that folder")
+    ad.set_defaults(func=_adapt)
     return p
 
 

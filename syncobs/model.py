@@ -218,6 +218,31 @@ class VibroImpactSystem:
         """A copy with some fields changed, validated again."""
         return dataclasses.replace(self, **changes)
 
+    def scaled_matrices(self, mass: float = 1.0, damping: float = 1.0, stiffness: float = 1.0,
+                        coupling_stiffness: float = 1.0, friction: float = 1.0, restitution: float = 1.0,
+                        stop_offset: float = 0.0, force_gain: float = 1.0) -> dict[str, np.ndarray]:
+        """The matrices of this system with its physical parameters changed (not validated).
+
+        ``M, λ_N → mass · (M, λ_N)`` (the friction normal forces are weights), ``C → damping · C``,
+        ``K → stiffness · K`` with its off-diagonal entries also times ``coupling_stiffness`` (the mode
+        shapes), ``μ → friction · μ``, ``ε → clip(restitution · ε, 0, 1)``, ``w → w + stop_offset`` (m),
+        ``B → force_gain · B``.
+
+        Returns
+        -------
+        dict
+            The array fields of the system by name (``M`` … ``lambda_N``).
+        """
+        K = self.K * stiffness
+        K[~np.eye(self.n, dtype=bool)] *= coupling_stiffness
+        return {"M": self.M * mass, "C": self.C * damping, "K": K, "B": self.B * force_gain, "W": self.W,
+                "w": self.w + stop_offset, "restitution": np.clip(self.restitution * restitution, 0.0, 1.0),
+                "W_T": self.W_T, "mu": self.mu * friction, "lambda_N": self.lambda_N * mass}
+
+    def scaled(self, name: str | None = None, **factors: float) -> VibroImpactSystem:
+        """This system with the changes of :meth:`scaled_matrices`, validated; ``name`` (default: the same)."""
+        return self.replace(**self.scaled_matrices(**factors), name=self.name if name is None else name)
+
     # -- TOML table ----------------------------------------------------------
     _ARRAY_FIELDS = ("M", "C", "K", "B", "W", "w", "restitution", "W_T", "mu", "lambda_N")
 

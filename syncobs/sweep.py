@@ -81,7 +81,7 @@ SWEEP_PARAMETERS = {
 }
 """What a sweep can vary (the keys of its [parameters] table)."""
 
-_BASE_KEYS = {"duration", "rate", "seed", "jumps", "contact_stiffness", "g0", "collision_inputs"}
+_BASE_KEYS = {"duration", "rate", "seed", "jumps", "contact_stiffness", "g0", "collision_inputs", "adaptive"}
 _DISTRIBUTIONS = {"uniform", "loguniform", "normal", "choice", "grid"}
 
 
@@ -137,6 +137,8 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> Sweep:
     if not isinstance(inputs, list) or not inputs or any(ci not in ("level", "counter", "time") for ci in inputs):
         raise _err(path, "base.collision_inputs", f"must list collision inputs among level, counter, time, "
                                                   f"got {inputs!r}")
+    if not isinstance(base.get("adaptive", False), bool):
+        raise _err(path, "base.adaptive", f"must be true or false, got {base['adaptive']!r}")
     params = doc.get("parameters", {})
     if not isinstance(params, dict) or not params:
         raise _err(path, "parameters", "give at least one parameter to vary")
@@ -205,7 +207,8 @@ def _experiment(sweep: dict[str, Any], i: int, values: dict[str, float]):
                           mismatch=Mismatch(**mismatch), sensors=SensorModel(**sensors),
                           contact_stiffness=float(base.get("contact_stiffness", 1e8)),
                           jumps=tuple(base.get("jumps", ["K", "none"])),
-                          collision_input=tuple(base.get("collision_inputs", ["level"])))
+                          collision_input=tuple(base.get("collision_inputs", ["level"])),
+                          adaptive=bool(base.get("adaptive", False)))
 
 
 def run_sample(sweep: dict[str, Any], i: int) -> dict[str, Any]:

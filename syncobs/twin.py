@@ -15,6 +15,7 @@ import functools
 import math
 import os
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,6 +29,9 @@ from .observer import SyncObserver
 from .plant import CompliantPlant, RigidPlant
 from .sensors import SensorModel
 from .trajectory import Trajectory, sample_times
+
+if TYPE_CHECKING:
+    from .adaptive import AdaptiveRun
 
 __all__ = ["Mismatch", "TwinExperiment", "TwinResult", "PAPER_RESULTS", "IDENTIFICATION_UNCERTAINTY", "drawn_system",
            "COLLISION_INPUTS"]
@@ -73,19 +77,7 @@ class Mismatch:
 
     def apply(self, model: VibroImpactSystem) -> VibroImpactSystem:
         """The real system: the model with these deviations."""
-        K = model.K * self.stiffness
-        off = ~np.eye(model.n, dtype=bool)
-        K[off] *= self.coupling_stiffness
-        return model.replace(
-            M=model.M * self.mass,
-            C=model.C * self.damping,
-            K=K,
-            mu=model.mu * self.friction,
-            lambda_N=model.lambda_N * self.mass,
-            restitution=np.clip(model.restitution * self.restitution, 0.0, 1.0),
-            w=model.w + self.stop_offset,
-            name=f"{model.name} (real)",
-        )
+        return model.scaled(name=f"{model.name} (real)", **dataclasses.asdict(self))
 
 
 IDENTIFICATION_UNCERTAINTY = {
@@ -157,7 +149,10 @@ class TwinExperiment:
         What the observers get of the collisions (DESIGN §3): the sampled contact level χ (the
         paper), also the DAQ's onset counter, or also the onset time stamps; several: one observer per
         variant and input (labels ``observer (K, counter)``).
-    draw : int
+    adaptive : bool
+        Also run the adaptive observer (DESIGN §11, from the model, on the first collision input) and,
+        as its yardstick, the oracle observer: the fixed observer given the real system's parameters
+        (per unit mass, :func:`syncobs.adaptive.parameters_of`).
     """
 
     model: VibroImpactSystem = field(default_factory=paper_2dof)
@@ -173,10 +168,13 @@ class TwinExperiment:
     u0_observer: tuple[float, ...] | None = None
     collision_input: str | tuple[str, ...] = "level"
     draw: int = 0
+    adaptive: bool = False
 
     def __post_init__(self) -> None:
         as_positive("duration", self.duration)
         as_positive("rate", self.rate)
+        if not self.jumps:
+            raise ParameterRangeError("jumps must name at least one observer variant")
         for ci in self.collision_inputs:
             if ci not in COLLISION_INPUTS:
                 raise ParameterRangeError(f"collision_input {ci!r} is not one of {', '.join(COLLISION_INPUTS)}")
@@ -192,8 +190,6 @@ class TwinExperiment:
             return self.mismatch, self.sensors
         mismatch, gain = drawn_system(self.draw)
         return mismatch, dataclasses.replace(self.sensors, force_gain_error=self.sensors.force_gain_error + gain)
-        if not self.jumps:
-            raise ParameterRangeError("jumps must name at least one observer variant")
 
     @property
     def h(self) -> float:
@@ -233,12 +229,41 @@ class TwinExperiment:
                 jobs[label] = functools.partial(SyncObserver(self.model, self.h, jump=jump).run, meas.F, meas.chi,
                                                 q0=self.q0_observer, u0=self.u0_observer, **extra)
         jobs["simulation"] = functools.partial(RigidPlant(self.model, self.h).simulate, meas.F, label="simulation")
+        if self.adaptive:
+            jobs["observer (adaptive)"], jobs["observer (oracle)"] = self._adaptive_jobs(meas)
         with concurrent.futures.ThreadPoolExecutor(max_workers=min(len(jobs), os.cpu_count() or 1)) as pool:
             futures = {label: pool.submit(job) for label, job in jobs.items()}
-        estimates: dict[str, Trajectory] = {label: f.result() for label, f in futures.items()}
+        results = {label: f.result() for label, f in futures.items()}
+        adaptation = results.pop("observer (adaptive)", None)
+        estimates: dict[str, Trajectory] = dict(results)
+        if adaptation is not None:
+            estimates["observer (adaptive)"] = adaptation.trajectory
         summaries = summarize_estimates(self.model, {label: (est.q, est.u) for label, est in estimates.items()},
                                         meas.q, meas.u)
-        return TwinResult(self, real, meas, estimates, summaries)
+        return TwinResult(self, real, meas, estimates, summaries, adaptation)
+
+    def true_parameters(self) -> dict[str, float]:
+        """The real system's parameters as the adaptive observer sees them (per unit of the model's mass,
+        the DAQ's force gain error in ``force_gain``)."""
+        from .adaptive import parameters_of
+
+        mismatch, sensors = self.real
+        return parameters_of(self.model, **dataclasses.asdict(mismatch), force_gain_error=sensors.force_gain_error)
+
+    def _adaptive_jobs(self, meas: Measurement):
+        from .adaptive import AdaptiveSyncObserver
+
+        ci = self.collision_inputs[0]
+        extra = {}
+        if ci != "level":
+            extra["collisions"] = meas.collisions
+        if ci == "time":
+            extra["t_collision"] = meas.t_collision
+        oracle = self.model.scaled(name=f"{self.model.name} (oracle)", **self.true_parameters())
+        return (functools.partial(AdaptiveSyncObserver(self.model, self.h).run, meas.F, meas.chi, q0=self.q0_observer,
+                                  u0=self.u0_observer, **extra),
+                functools.partial(SyncObserver(oracle, self.h).run, meas.F, meas.chi, q0=self.q0_observer,
+                                  u0=self.u0_observer, label="observer (oracle)", **extra))
 
 
 @functools.lru_cache(maxsize=2)
@@ -258,6 +283,7 @@ class TwinResult:
     measurement: Measurement
     estimates: dict[str, Trajectory]
     summaries: dict[str, ErrorSummary]
+    adaptation: AdaptiveRun | None = None
 
     def table(self) -> str:
         """The paper-style error table as text."""
@@ -278,4 +304,13 @@ class TwinResult:
             "e_q, e_u: 100 · mean ‖x̂ − x‖₂ / max ‖x‖₂ (DESIGN §6); e_E: the same in the energy norm;",
             "peaking-free: energy-norm error with the impact-mirrored states (DESIGN §6).",
         ]
+        if self.adaptation is not None:
+            truth = self.experiment.true_parameters()
+            run = self.adaptation
+            lines += ["", "adaptive observer (DESIGN §11): θ̂ at the end, the real system's value, and how far off",
+                      run.table(), ""]
+            for name, value, sd in zip(run.parameters, run.theta[-1], run.theta_std[-1]):
+                off = value - truth[name]
+                shown = f"{off * 1e6:+.2f} µm" if name == "stop_offset" else f"{100 * off / truth[name]:+.2f} %"
+                lines.append(f"  {name:<20} truth {truth[name]:.6g}, off by {shown} ({abs(off) / sd:.1f} σ)")
         return "\n".join(lines)

@@ -73,20 +73,13 @@ class _NativeIntegrator:
     def __init__(self, system: VibroImpactSystem, options: dict[str, float]) -> None:
         lib = native.lib()
         self.dims = native.dims_array(system.n, system.r, system.m, system.p)
-        model_layout = native.Layout(native.LAYOUT_MODEL, self.dims)
-        model = model_layout.new()
-        for name, view in model_layout.views(model).items():
-            view[:] = np.ravel(getattr(system, name))
+        self.name = system.name
+        self.model_layout = native.Layout(native.LAYOUT_MODEL, self.dims)
         option_layout = native.Layout(native.LAYOUT_OPTIONS, self.dims)
-        opts = option_layout.new()
-        for name, view in option_layout.views(opts).items():
+        self.options = option_layout.new()
+        for name, view in option_layout.views(self.options).items():
             view[:] = options[name]
-        err = ctypes.create_string_buffer(512)
-        handle = lib.so_integrator_new(native.pointer(self.dims, ctypes.c_int32), native.pointer(model),
-                                       native.pointer(opts), err, len(err))
-        if not handle:
-            raise ParameterRangeError(f"{system.name}: {err.value.decode()}")
-        self.handle = ctypes.c_void_p(handle)
+        self.handle = self.new_handle({name: getattr(system, name) for name in self.model_layout.fields})
         self._finalizer = weakref.finalize(self, lib.so_integrator_free, self.handle)
         info_layout = native.Layout(native.LAYOUT_INFO, self.dims)
         info = info_layout.new()
@@ -94,6 +87,19 @@ class _NativeIntegrator:
         self.info = {name: float(v[0]) for name, v in info_layout.views(info).items()}
         self.state_layout = native.Layout(native.LAYOUT_STATE, self.dims)
         self.work_bytes = int(lib.so_work_bytes(native.pointer(self.dims, ctypes.c_int32)))
+
+    def new_handle(self, matrices: dict[str, np.ndarray]) -> ctypes.c_void_p:
+        """A further ``so_integrator`` with these options and other model matrices (the fields of
+        ``SO_MODEL_FIELDS``, checked by the core); the caller frees it with ``so_integrator_free``."""
+        model = self.model_layout.new()
+        for name, view in self.model_layout.views(model).items():
+            view[:] = np.ravel(matrices[name])
+        err = ctypes.create_string_buffer(512)
+        handle = native.lib().so_integrator_new(native.pointer(self.dims, ctypes.c_int32), native.pointer(model),
+                                                native.pointer(self.options), err, len(err))
+        if not handle:
+            raise ParameterRangeError(f"{self.name}: {err.value.decode()}")
+        return ctypes.c_void_p(handle)
 
 
 @dataclass(frozen=True, eq=False)

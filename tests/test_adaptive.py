@@ -1,0 +1,176 @@
+"""The adaptive observer (DESIGN §11) against independent references: the exact invariance of the
+motion under a common scaling of the model, a second implementation of the sensitivities (the
+fixed observer run on a perturbed model), the exact model as start, and the twin's oracle."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from syncobs import ParameterRangeError, ShapeError
+from syncobs.adaptive import AdaptiveSyncObserver, PARAMETERS, identify, parameters_of
+from syncobs.metrics import paper_errors
+from syncobs.model import load_system, paper_2dof
+from syncobs.observer import SyncObserver, lyapunov
+from syncobs.plant import RigidPlant
+from syncobs.sensors import SensorModel
+from syncobs.twin import Mismatch, TwinExperiment, _excitation
+
+H = 5e-5
+
+
+@pytest.fixture(scope="module")
+def rigid_record():
+    """20 s of the exact rigid plant (the observer's own model) with exact collision time stamps."""
+    model = paper_2dof()
+    F = _excitation(20.0, 0, int(round(20.0 / H)) + 1, H)
+    real = RigidPlant(model, H).simulate(F)
+    return model, real, SensorModel().measure(real)
+
+
+def test_parameters_of_gives_the_real_motion_per_unit_mass():
+    model = paper_2dof()
+    mis = Mismatch(mass=1.03, damping=1.1, stiffness=0.97, coupling_stiffness=1.05, friction=0.8, restitution=1.2,
+                   stop_offset=1e-5)
+    real = mis.apply(model)
+    theta = parameters_of(model, **dataclasses.asdict(mis), force_gain_error=0.02)
+    adapted = model.scaled(**theta)
+    # the real equation under the measured force F_m = 1.02 F, divided by the mass factor
+    a = mis.mass
+    np.testing.assert_allclose(adapted.M, real.M / a, rtol=1e-15)
+    np.testing.assert_allclose(adapted.C, real.C / a, rtol=1e-15)
+    np.testing.assert_allclose(adapted.K, real.K / a, rtol=1e-15)
+    np.testing.assert_allclose(adapted.B, real.B / (1.02 * a), rtol=1e-15)
+    np.testing.assert_allclose(adapted.mu * adapted.lambda_N, real.mu * real.lambda_N / a, rtol=1e-15)
+    np.testing.assert_allclose(adapted.w, real.w, rtol=0, atol=0)
+    np.testing.assert_allclose(adapted.restitution, real.restitution, rtol=1e-15)
+
+
+def test_sensitivities_equal_the_fixed_observer_on_perturbed_models(rigid_record):
+    """Row k of the sensitivities = (g_pre of SyncObserver on the perturbed model − nominal) / δ."""
+    model, _, meas = rigid_record
+    obs = AdaptiveSyncObserver(model, H, parameters=("stiffness", "stop_offset"), adapt=False)
+    run = obs.run(meas.F, meas.chi)
+    nominal = SyncObserver(model, H, jump_tolerance=0.0).run(meas.F, meas.chi)
+    assert run.g_pre.size == nominal.collisions.size > 20
+    steps = obs.fd_fraction * np.array([0.03, 2e-5])
+    for j, (name, step) in enumerate(zip(obs.parameters, steps)):
+        other = SyncObserver(model.scaled(**{name: (1.0 if name != "stop_offset" else 0.0) + step}), H,
+                             jump_tolerance=0.0).run(meas.F, meas.chi)
+        J = (other.collisions["g_pre"] - nominal.collisions["g_pre"]) / step
+        np.testing.assert_allclose(run.sensitivity[:, j], J, rtol=1e-9, atol=1e-9 * np.max(np.abs(J)))
+    # the segment-by-segment run of the adapted slave is the whole-record observer's run
+    np.testing.assert_array_equal(run.trajectory.q, nominal.q)
+
+
+def test_identify_finds_the_common_scaling_unobservable(rigid_record):
+    """Scaling M, C, K, the friction forces and B together changes no motion: with the mass among θ,
+    (mass, stiffness, damping, force_gain) all up by the same factor is a null direction of J."""
+    model, _, meas = rigid_record
+    names = ("stiffness", "damping", "force_gain", "mass", "stop_offset")
+    ident = identify(model, H, meas.F, meas.chi, parameters=names, gap_noise=2e-6)
+    null = np.array([1.0, 1.0, 1.0, 1.0, 0.0]) / ident.prior_std   # in whitened coordinates
+    null /= np.linalg.norm(null)
+    lam_null = null @ ident.information @ null
+    assert lam_null <= 1e-3 * ident.eigenvalues[0]
+    assert ident.eigenvalues[-1] <= 1e-3 * ident.eigenvalues[0]
+    assert not ident.identifiable[-1] and ident.identifiable[0]
+    assert "mass" not in ident.determined
+    assert "not determined" in ident.table()
+
+
+def test_exact_model_start_stays_in_its_band_and_V_decays(rigid_record):
+    model, real, meas = rigid_record
+    q0 = np.array([1e-3, -5e-4])
+    run = AdaptiveSyncObserver(model, H).run(meas.F, meas.chi, q0=q0, collisions=meas.collisions,
+                                             t_collision=meas.t_collision)
+    drift = (run.theta[-1] - run.theta[0]) / run.theta_std[-1]
+    assert np.all(np.abs(drift) <= 2.0), dict(zip(run.parameters, drift))
+    assert np.all(run.theta_std[-1] < run.theta_std[0])        # it learnt something
+    V = lyapunov(model, real, run.trajectory)
+    ks = run.trajectory.collisions["k"]
+    # θ̂ moves inside its band, so V settles at a floor instead of round-off: five orders below V0
+    # (before the collisions of the last quarter: next to one, the impact's peaking dominates V)
+    late = ks[ks > 3 * len(V) // 4]
+    assert late.size > 5 and np.max(V[late - 2]) <= 1e-5 * V[0]
+
+
+def test_adaptive_reaches_the_oracle_on_a_twin_with_a_consistent_force_chain():
+    """A drawn real system (compliant stop, noisy sensors, the force high-pass inverted with its true
+    corner): the adaptive observer's e_q over the second half is within 25 % of the oracle's and at
+    most 60 % of the fixed nominal observer's."""
+    exp = TwinExperiment(duration=60.0, draw=1, adaptive=True, jumps=("K",),
+                         sensors=SensorModel(noise_q=1e-6, noise_u=2e-4, noise_F=5e-3, seed=1))
+    res = exp.run()
+    meas = res.measurement
+    half = len(meas) // 2
+
+    def e_q(label):
+        est = res.estimates[label]
+        return paper_errors(est.q[half:], est.u[half:], meas.q[half:], meas.u[half:])[0]
+
+    adaptive, oracle, nominal = e_q("observer (adaptive)"), e_q("observer (oracle)"), e_q("observer (K)")
+    assert adaptive <= 1.25 * oracle and adaptive <= 0.6 * nominal, (adaptive, oracle, nominal)
+    truth = exp.true_parameters()
+    est = res.adaptation.estimate
+    assert abs(est["stiffness"] / truth["stiffness"] - 1) <= 0.01
+    assert "adaptive observer" in res.table()
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"parameters": ("stiffnes",)}, "not one of"),
+    ({"parameters": ("stiffness", "stiffness")}, "twice"),
+    ({"parameters": ()}, "at least one"),
+    ({"prior_std": {"stiffness": -1.0}}, "positive"),
+    ({"prior_std": {"spring": 1.0}}, "not one of"),
+    ({"forgetting": 1.5}, "forgetting"),
+    ({"fd_fraction": 0.0}, "fd_fraction"),
+])
+def test_bad_settings_are_refused(kwargs, match):
+    with pytest.raises(ParameterRangeError, match=match):
+        AdaptiveSyncObserver(paper_2dof(), H, **kwargs)
+
+
+def test_absent_parameter_and_bad_directions_are_refused():
+    with pytest.raises(ParameterRangeError, match="no friction"):
+        AdaptiveSyncObserver(paper_2dof(mu1=0.0, mu2=0.0), H, parameters=("friction",))
+    with pytest.raises(ShapeError, match="directions"):
+        AdaptiveSyncObserver(paper_2dof(), H, parameters=("stiffness", "damping"), directions=np.ones((3, 1)))
+    assert set(PARAMETERS) >= {"stiffness", "stop_offset", "force_gain"}
+
+
+def test_adapt_and_identify_commands(tmp_path, capsys):
+    from syncobs.cli import main
+
+    csv = tmp_path / "m.csv"
+    assert main(["twin", "--duration", "12", "--csv", str(csv), "--quiet", "--jump", "K"]) == 0
+    out = tmp_path / "adapt"
+    assert main(["adapt", str(csv), "--params", "stiffness,stop_offset", "--out", str(out), "--quiet"]) == 0
+    adapted = load_system(out / "adapted.toml")
+    theta = np.genfromtxt(out / "theta.csv", delimiter=",", names=True)
+    assert theta.dtype.names == ("t", "stiffness", "stop_offset", "std_stiffness", "std_stop_offset")
+    np.testing.assert_allclose(adapted.K, paper_2dof().scaled(stiffness=theta["stiffness"][-1]).K, rtol=1e-12)
+    for name in ("report.md", "theta.png", "g_pre.png", "error.png"):
+        assert (out / name).stat().st_size > 0
+    assert main(["adapt", str(csv), "--params", "stiffness", "--out", str(out), "--quiet"]) == 2
+    assert "exists" in capsys.readouterr().err
+    assert main(["identify", str(csv), "--params", "stiffness,damping,mass", "--quiet"]) == 0
+    assert "directions of the whitened" in capsys.readouterr().out
+    assert main(["adapt", str(csv), "--params", "mass,spring", "--out", str(tmp_path / "x"), "--quiet"]) == 2
+    assert "not one of" in capsys.readouterr().err
+
+
+def test_a_sweep_runs_the_adaptive_and_the_oracle_observer(tmp_path):
+    from syncobs.sweep import parse_sweep, run_sweep, SweepError
+
+    doc = {"name": "adaptive", "samples": 2, "seed": 3,
+           "base": {"duration": 8.0, "rate": 20000.0, "jumps": ["K"], "adaptive": True},
+           "parameters": {"mismatch.stiffness": {"uniform": [0.97, 1.03]}}}
+    rows = run_sweep(parse_sweep(doc), tmp_path / "r.csv", workers=1)
+    assert len(rows) == 2
+    for row in rows:
+        assert np.isfinite(row["observer_adaptive.e_q"]) and np.isfinite(row["observer_oracle.e_q"])
+    with pytest.raises(SweepError, match="base.adaptive"):
+        parse_sweep(dict(doc, base=dict(doc["base"], adaptive="yes")))
