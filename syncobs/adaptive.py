@@ -376,8 +376,8 @@ class AdaptiveSyncObserver:
                     if self.adapt and ts + kr * self.h >= t0 + self.warmup:
                         gain = P @ Jz / s
                         z = z - gain * g0
-                        P = (P - np.outer(gain, Jz @ P)) / self.forgetting
-                        P = 0.5 * (P + P.T)
+                        A = np.eye(d) - np.outer(gain, Jz)  # Joseph form: P stays symmetric positive
+                        P = (A @ P @ A.T + R * np.outer(gain, gain)) / self.forgetting
                         changed = True
                 rows_t.append(ts + kr * self.h)
                 rows_g.append(g0)

@@ -89,6 +89,7 @@ def test_exact_model_start_stays_in_its_band_and_V_decays(rigid_record):
     drift = (run.theta[-1] - run.theta[0]) / run.theta_std[-1]
     assert np.all(np.abs(drift) <= 2.0), dict(zip(run.parameters, drift))
     assert np.all(run.theta_std[-1] < run.theta_std[0])        # it learnt something
+    assert np.all(np.diff(run.theta_std, axis=0) <= 0.0)       # constant θ (λ = 1): no σ ever grows
     V = lyapunov(model, real, run.trajectory)
     ks = run.trajectory.collisions["k"]
     # θ̂ moves inside its band, so V settles at a floor instead of round-off: five orders below V0
