@@ -1,12 +1,13 @@
 """The adaptive observer's acceptance figures (issue 14) on twin experiments.
 
 Per draw of the identification uncertainty (the real system): e_q over the second half of the
-record for the fixed nominal observer, the oracle observer (the real parameters, per unit mass)
-and the adaptive one; θ̂ at 60 s and at the end against the truth, and whether the 1-σ band
-covers it; the time the adaptive run takes.
+record for the fixed nominal observer, the oracle observer (the real parameters, per unit mass; and
+once more with the measured force's high-pass undone at its true corner) and the adaptive one (told
+the corner the DAQ inverted its force high-pass with); θ̂ at 60 s and at the end against the truth,
+and whether the 1-σ band covers it; the time the adaptive run takes.
 
     .venv/bin/python benchmarks/bench_adaptive.py --draws 50 --workers 2
-    .venv/bin/python benchmarks/bench_adaptive.py --draws 50 --inverted  # the force chain without its error
+    .venv/bin/python benchmarks/bench_adaptive.py --draws 10 --inverted  # the force chain without its error
     .venv/bin/python benchmarks/bench_adaptive.py --draws 10 --noisy     # χ jitter + delay, 1 % gain error
 """
 
@@ -16,13 +17,15 @@ import argparse
 import concurrent.futures
 import dataclasses
 import json
+import math
 import time
 
 import numpy as np
 
 
 def one_draw(draw: int, duration: float, noisy: bool, inverted: bool) -> dict:
-    from syncobs.adaptive import AdaptiveSyncObserver, parameters_of
+    from syncobs import native
+    from syncobs.adaptive import AdaptiveSyncObserver
     from syncobs.metrics import paper_errors
     from syncobs.observer import SyncObserver
     from syncobs.twin import TwinExperiment
@@ -35,22 +38,27 @@ def one_draw(draw: int, duration: float, noisy: bool, inverted: bool) -> dict:
         exp = dataclasses.replace(exp, sensors=dataclasses.replace(exp.sensors, chi_delay=5e-5, chi_jitter=1e-4,
                                                                    force_gain_error=0.01))
     _, meas = exp.measure()
-    mismatch, sensors = exp.real
-    truth = parameters_of(exp.model, **dataclasses.asdict(mismatch), force_gain_error=sensors.force_gain_error)
-    oracle = exp.model.scaled(**truth)
+    truth = exp.true_parameters()
+    oracle = exp.model.scaled(**{k: v for k, v in truth.items() if k != "force_highpass"})
     half = meas.F.shape[0] // 2
 
     def e_q(traj):
         return paper_errors(traj.q[half:], traj.u[half:], meas.q[half:], meas.u[half:])[0]
 
+    F_true = meas.F
+    if exp.force_inversion > 0:  # the measured force with the DAQ's high-pass undone at its true corner
+        pole = lambda f: math.exp(-2.0 * math.pi * f * exp.h)  # noqa: E731
+        F_true = native.first_order_filter(meas.F, 1.0, -pole(exp.sensors.force_highpass),
+                                           -pole(exp.force_inversion))
     t0 = time.perf_counter()
-    run = AdaptiveSyncObserver(exp.model, exp.h).run(meas.F, meas.chi)
+    run = AdaptiveSyncObserver(exp.model, exp.h, force_highpass_inverse=exp.force_inversion).run(meas.F, meas.chi)
     seconds = time.perf_counter() - t0
     names = run.parameters
     true = np.array([truth[n] for n in names])
     th60, sd60 = (a[0] for a in run.held([60.0]))
     return {"draw": draw, "seconds": seconds, "parameters": names,
             "e_q": {"adaptive": e_q(run.trajectory), "oracle": e_q(SyncObserver(oracle, exp.h).run(meas.F, meas.chi)),
+                    "oracle_F": e_q(SyncObserver(oracle, exp.h).run(F_true, meas.chi)),
                     "nominal": e_q(SyncObserver(exp.model, exp.h).run(meas.F, meas.chi))},
             "truth": true.tolist(), "theta_60": th60.tolist(), "std_60": sd60.tolist(),
             "theta": run.theta[-1].tolist(), "std": run.theta_std[-1].tolist(),
@@ -76,11 +84,15 @@ def main() -> None:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(rows, fh, indent=1)
     names = rows[0]["parameters"]
-    eq = {k: np.array([r["e_q"][k] for r in rows]) for k in ("adaptive", "oracle", "nominal")}
+    eq = {k: np.array([r["e_q"][k] for r in rows]) for k in ("adaptive", "oracle", "oracle_F", "nominal")}
     print(f"{len(rows)} draws × {args.duration:g} s{' (noisy χ, 1 % gain)' if args.noisy else ''}"
           f"{' (force high-pass inverted with its true corner)' if args.inverted else ''}")
-    print(f"e_q second half, median: adaptive {np.median(eq['adaptive']):.3f} %, oracle {np.median(eq['oracle']):.3f} %, "
+    print(f"e_q second half, median: adaptive {np.median(eq['adaptive']):.3f} %, oracle {np.median(eq['oracle']):.3f} % "
+          f"(with the force high-pass undone at its true corner {np.median(eq['oracle_F']):.3f} %), "
           f"nominal {np.median(eq['nominal']):.3f} %")
+    r_f = eq["adaptive"] / eq["oracle_F"]
+    print(f"adaptive / oracle with the true force chain: median {np.median(r_f):.2f} (max {r_f.max():.2f}; "
+          f"≤ 1.25 in {np.mean(r_f <= 1.25):.0%})")
     r_o, r_n = eq["adaptive"] / eq["oracle"], eq["adaptive"] / eq["nominal"]
     print(f"adaptive / oracle: median {np.median(r_o):.2f} (max {r_o.max():.2f}; ≤ 1.25 in {np.mean(r_o <= 1.25):.0%})")
     print(f"adaptive / nominal: median {np.median(r_n):.2f} (max {r_n.max():.2f}; ≤ 0.60 in {np.mean(r_n <= 0.6):.0%})")

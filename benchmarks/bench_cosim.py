@@ -1,6 +1,7 @@
 """Co-simulation benchmark (issue: orchestrator): paper_twin through three FMUs and the log.
 
     .venv/bin/python benchmarks/bench_cosim.py [--stop 130] [--workdir /tmp/syncobs_bench] [--pythonfmu]
+    .venv/bin/python benchmarks/bench_cosim.py --scenario adaptive_twin     # with the AdaptiveSyncObserver FMU
 
 Reports, for the scenario ``paper_twin`` at 20 kHz:
 - wall time of the run (loop only, and with start-up), the real-time factor;
@@ -28,6 +29,7 @@ def main() -> None:
     ap.add_argument("--stop", type=float, default=130.0)
     ap.add_argument("--workdir", type=Path, default=Path("/tmp/syncobs_bench"))
     ap.add_argument("--pythonfmu", action="store_true", help="the pythonfmu FMUs instead of the native ones")
+    ap.add_argument("--scenario", default="paper_twin", help="a shipped scenario (default paper_twin)")
     args = ap.parse_args()
     args.workdir.mkdir(parents=True, exist_ok=True)
     os.chdir(args.workdir)
@@ -35,7 +37,7 @@ def main() -> None:
     from syncobs.cosim import load_scenario, run_scenario
     from syncobs.mcaplog import read_run
 
-    scenario = load_scenario("paper_twin").with_stop(args.stop).with_output(args.workdir / "paper_twin.mcap")
+    scenario = load_scenario(args.scenario).with_stop(args.stop).with_output(args.workdir / f"{Path(args.scenario).stem}.mcap")
     scenario = scenario.with_native(not args.pythonfmu)
     t0 = time.perf_counter()
     result = run_scenario(scenario, log=print)
@@ -53,7 +55,7 @@ def main() -> None:
     read_s = time.perf_counter() - tr
     samples = sum(cols["t"].size * (len(cols) - 1) for cols in run.data.values())
 
-    print(f"paper_twin ({'pythonfmu' if args.pythonfmu else 'native'} FMUs), {result.steps} steps of {h:g} s "
+    print(f"{args.scenario} ({'pythonfmu' if args.pythonfmu else 'native'} FMUs), {result.steps} steps of {h:g} s "
           f"({args.stop:g} s simulated), {result.ended}")
     print(f"  loop with the log: {loop_s:.2f} s stepping + {result.close_time:.2f} s closing the log = "
           f"{loop_s + result.close_time:.2f} s")

@@ -6,7 +6,7 @@ import numpy as np
 
 from .exceptions import ParameterRangeError, ShapeError
 
-__all__ = ["as_samples", "as_chi", "as_positive"]
+__all__ = ["as_samples", "as_chi", "as_positive", "as_collision_inputs"]
 
 
 def as_samples(name: str, value, width: int, length: int | None = None) -> np.ndarray:
@@ -42,3 +42,18 @@ def as_positive(name: str, value) -> float:
     if not (v > 0.0 and np.isfinite(v)):
         raise ParameterRangeError(f"{name} = {value} must be positive and finite")
     return v
+
+
+def as_collision_inputs(collisions, t_collision, width: int, length: int):
+    """The observer's optional collision inputs (DESIGN §3): the onset counter as floats (N, width), and with
+    it the onset times (N, width; negative: none). Either may be None; the times only with the counter."""
+    if collisions is None:
+        return None, None
+    counts = as_samples("collisions", collisions, width, length)
+    if t_collision is None:
+        return counts, None
+    tc = np.asarray(t_collision, dtype=float)
+    tc = tc[:, None] if tc.ndim == 1 and width == 1 else tc
+    if tc.shape != (length, width):
+        raise ShapeError(f"t_collision has shape {tc.shape}, expected ({length}, {width})")
+    return counts, np.ascontiguousarray(tc)

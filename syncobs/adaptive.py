@@ -13,7 +13,7 @@ Kalman (recursive Gauss–Newton) update at each collision:
 
     J = \\partial g_{pre} / \\partial\\theta, \\quad s = J P J^T + \\sigma_g^2, \\quad
     \\hat\\theta \\leftarrow \\hat\\theta - P J^T g_{pre} / s, \\quad
-    P \\leftarrow (P - P J^T J P / s) / \\lambda,
+    P \\leftarrow (P - P J^T J P / s) / \\lambda \\ \\text{(Joseph form)},
 
 from F and the collision information only (the measured q and u are never used). J comes from
 a bank of perturbed slaves run alongside, ``θ̂ + δ_j e_j`` with the same inputs (finite
@@ -27,45 +27,48 @@ sampling's timing error ``h |γ| / √12``.
 Every slave jumps at every detected collision (jump tolerance 0): the perturbed slaves then
 take the same discrete decisions as the adapted one, which a finite difference needs (DESIGN §3:
 the tolerance changes no twin-experiment error).
+
+The observer itself — the bank, the update, the slaves retuned after it — is the native core's
+``so_adaptive`` (adaptive.c), which the AdaptiveSyncObserver FMU steps per doStep; this module is
+its Python face, the identifiability analysis and the result.
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
+import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import as_chi, as_samples
+from . import native
+from ._checks import as_chi, as_collision_inputs, as_samples
 from .exceptions import ParameterRangeError, ShapeError
 from .mechanics import ContactSolverOptions, MoreauJean
-from .mechanics.bank import SlaveBank
 from .model import VibroImpactSystem
 from .trajectory import Trajectory, sample_times
 
 __all__ = ["PARAMETERS", "DEFAULT_PARAMETERS", "PRIOR_STD", "AdaptiveSyncObserver", "AdaptiveRun", "Identifiability",
            "identify", "parameters_of"]
 
-PARAMETERS = ("stiffness", "coupling_stiffness", "damping", "friction", "restitution", "stop_offset", "force_gain",
-              "mass")
-"""What can be adapted: the factors and the offset of
+PARAMETERS = native.theta_names()
+"""What can be adapted (``SO_THETA_NAMES`` of the core): the factors and the offset of
 :meth:`~syncobs.model.VibroImpactSystem.scaled_matrices` (nominal: 1, the offset 0 m)."""
 
-DEFAULT_PARAMETERS = PARAMETERS[:-1]
-"""Adapted by default: all but the mass. Scaling M, C, K, the friction forces and B together
-changes no motion, so the masses are held and the others are per unit of the model's mass
-(:func:`parameters_of` maps a real system onto them)."""
+DEFAULT_PARAMETERS = tuple(p for p in PARAMETERS if p not in ("mass", "force_highpass"))
+"""Adapted by default: all but the mass, and the force high-pass corner when the DAQ inverted one
+(``force_highpass_inverse`` > 0). Scaling M, C, K, the friction forces and B together changes no
+motion, so the masses are held and the others are per unit of the model's mass (:func:`parameters_of`
+maps a real system onto them)."""
 
 PRIOR_STD = {"stiffness": 0.03, "coupling_stiffness": 0.05, "damping": 0.45 / math.sqrt(12),
              "friction": 0.6 / math.sqrt(12), "restitution": 1.0 / math.sqrt(12), "stop_offset": 2e-5,
-             "force_gain": 0.01, "mass": 0.01}
+             "force_gain": 0.01, "force_highpass": 0.5, "mass": 0.01}
 """Prior standard deviations: those of the twin's identification uncertainty
-(:data:`syncobs.twin.IDENTIFICATION_UNCERTAINTY`, a uniform on [a, b] has (b − a)/√12)."""
-
-_BOUNDS = {"stiffness": (0.2, 5.0), "coupling_stiffness": (0.2, 5.0), "damping": (0.0, 20.0),
-           "friction": (0.0, 20.0), "restitution": (0.0, math.inf), "stop_offset": (-math.inf, math.inf),
-           "force_gain": (0.2, 5.0), "mass": (0.2, 5.0)}
+(:data:`syncobs.twin.IDENTIFICATION_UNCERTAINTY`, a uniform on [a, b] has (b − a)/√12); the DAQ's
+high-pass corner is known to ±50 %."""
 
 
 def _nominal(name: str) -> float:
@@ -74,24 +77,34 @@ def _nominal(name: str) -> float:
 
 def parameters_of(nominal: VibroImpactSystem, mass: float = 1.0, damping: float = 1.0, stiffness: float = 1.0,
                   coupling_stiffness: float = 1.0, friction: float = 1.0, restitution: float = 1.0,
-                  stop_offset: float = 0.0, force_gain_error: float = 0.0) -> dict[str, float]:
+                  stop_offset: float = 0.0, force_gain_error: float = 0.0, force_highpass: float = 0.0,
+                  force_highpass_inverse: float = 0.0) -> dict[str, float]:
     """The parameters θ (masses held) that give the same motion under the measured force as a real
     system ``nominal.scaled(mass=…, …)`` measured with a DAQ force gain error: the real equation
-    divided by ``mass``, ``F_measured = (1 + force_gain_error) F``.
+    divided by ``mass``, ``F_measured = (1 + force_gain_error) F``; the DAQ's high-pass of corner
+    ``force_highpass`` (Hz) inverted with ``force_highpass_inverse`` gives ``force_highpass`` as their ratio
+    (1 without either).
 
     Returns
     -------
     dict
         ``stiffness``, ``coupling_stiffness``, ``damping``, ``friction``, ``restitution``,
-        ``stop_offset`` (m), ``force_gain`` and ``mass`` (= 1).
+        ``stop_offset`` (m), ``force_gain``, ``force_highpass`` and ``mass`` (= 1).
     """
+    corner = force_highpass / force_highpass_inverse if force_highpass > 0 and force_highpass_inverse > 0 else 1.0
     eps = float(np.max(nominal.restitution)) if nominal.m else 0.0
     return {"stiffness": stiffness / mass, "coupling_stiffness": coupling_stiffness, "damping": damping / mass,
             "friction": friction, "restitution": min(restitution, 1.0 / eps) if eps > 0 else restitution,
-            "stop_offset": stop_offset, "force_gain": 1.0 / ((1.0 + force_gain_error) * mass), "mass": 1.0}
+            "stop_offset": stop_offset, "force_gain": 1.0 / ((1.0 + force_gain_error) * mass),
+            "force_highpass": corner, "mass": 1.0}
 
 
-def _check_parameters(system: VibroImpactSystem, parameters: Sequence[str], prior_std: Mapping | None):
+def _check_parameters(system: VibroImpactSystem, parameters: Sequence[str] | None, prior_std: Mapping | None,
+                      force_highpass_inverse: float):
+    if not (math.isfinite(force_highpass_inverse) and force_highpass_inverse >= 0.0):
+        raise ParameterRangeError(f"force_highpass_inverse = {force_highpass_inverse} Hz must be finite and ≥ 0")
+    if parameters is None:
+        parameters = DEFAULT_PARAMETERS + (("force_highpass",) if force_highpass_inverse > 0 else ())
     names = tuple(parameters)
     if not names:
         raise ParameterRangeError("name at least one parameter to adapt")
@@ -106,6 +119,9 @@ def _check_parameters(system: VibroImpactSystem, parameters: Sequence[str], prio
     for name in names:
         if absent.get(name, False):
             raise ParameterRangeError(f"{system.name} has no {name.replace('_', ' ')} to adapt")
+    if "force_highpass" in names and not force_highpass_inverse > 0:
+        raise ParameterRangeError("force_highpass needs force_highpass_inverse: the corner (Hz) the DAQ inverted its "
+                                  "force high-pass with")
     std = dict(PRIOR_STD)
     for name, value in (prior_std or {}).items():
         if name not in PARAMETERS:
@@ -167,8 +183,10 @@ class AdaptiveRun:
 
     @property
     def model(self) -> VibroImpactSystem:
-        """The adapted model: the nominal one at the final θ̂."""
-        return self.nominal.scaled(name=f"{self.nominal.name} (adapted)", **self.estimate)
+        """The adapted model: the nominal one at the final θ̂ (the force high-pass corner, a property of the
+        measurement chain, is not part of it)."""
+        return self.nominal.scaled(name=f"{self.nominal.name} (adapted)",
+                                   **{k: v for k, v in self.estimate.items() if k != "force_highpass"})
 
     def held(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """θ̂ and its standard deviation held between collisions at the times ``t``: (N, p) each."""
@@ -199,7 +217,8 @@ class AdaptiveSyncObserver:
     h : float
         Sample period, s.
     parameters : sequence of str
-        Which of :data:`PARAMETERS` to adapt (default :data:`DEFAULT_PARAMETERS`).
+        Which of :data:`PARAMETERS` to adapt (default :data:`DEFAULT_PARAMETERS`, and ``force_highpass``
+        with a ``force_highpass_inverse``).
     prior_std : mapping, optional
         Standard deviations of the start (default :data:`PRIOR_STD`), by name.
     directions : ndarray, shape (p, d), optional
@@ -224,6 +243,10 @@ class AdaptiveSyncObserver:
     warmup : float
         Seconds before the first update: the state error from a wrong initial state decays first,
         instead of being taken for a parameter error.
+    force_highpass_inverse : float
+        The corner (Hz) with which the DAQ inverted the high-pass of its force sensor (0: none). The
+        parameter ``force_highpass`` (the real corner over this one) then corrects the measured F by
+        ``(1 − a'/z) / (1 − b/z)``, a' and b the discrete poles of the two corners.
     adapt : bool
         False: θ stays at the start; the run only computes the sensitivities (see :func:`identify`).
     jump : {"K", "M", "none"}
@@ -233,7 +256,7 @@ class AdaptiveSyncObserver:
 
     system: VibroImpactSystem
     h: float
-    parameters: tuple[str, ...] = DEFAULT_PARAMETERS
+    parameters: tuple[str, ...] | None = None
     prior_std: Mapping[str, float] | None = None
     directions: np.ndarray | None = None
     gap_noise: float = 10e-6
@@ -243,13 +266,14 @@ class AdaptiveSyncObserver:
     gate: float = 5.0
     noise_floor: float = 10e-6
     warmup: float = 5.0
+    force_highpass_inverse: float = 0.0
     adapt: bool = True
     jump: str = "K"
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
     input_hold: str = "foh"
 
     def __post_init__(self) -> None:
-        names, std = _check_parameters(self.system, self.parameters, self.prior_std)
+        names, std = _check_parameters(self.system, self.parameters, self.prior_std, self.force_highpass_inverse)
         object.__setattr__(self, "parameters", names)
         object.__setattr__(self, "_prior", std)
         for label, value, ok in (("gap_noise", self.gap_noise, self.gap_noise > 0.0),
@@ -274,9 +298,17 @@ class AdaptiveSyncObserver:
         """θ_0: the nominal model, shape (p,)."""
         return np.array([_nominal(n) for n in self.parameters])
 
-    def matrices(self, theta) -> dict[str, np.ndarray]:
-        """The model matrices at θ (:meth:`~syncobs.model.VibroImpactSystem.scaled_matrices`)."""
-        return self.system.scaled_matrices(**dict(zip(self.parameters, np.asarray(theta, dtype=float).tolist())))
+    def _settings_block(self) -> np.ndarray:
+        """The core's ``SO_ADAPTIVE_FIELDS`` block of these settings."""
+        layout = native.Layout(native.LAYOUT_ADAPTIVE, self._template._native.dims)
+        block = layout.new()
+        values = {"gap_noise": self.gap_noise, "noise_floor": self.noise_floor,
+                  "noise_adaptation": self.noise_adaptation, "forgetting": self.forgetting,
+                  "fd_fraction": self.fd_fraction, "gate": self.gate, "warmup": self.warmup,
+                  "adapt": float(self.adapt), "force_highpass_inverse": self.force_highpass_inverse}
+        for name, view in layout.views(block).items():
+            view[:] = values[name]
+        return block
 
     def run(self, F, chi, q0=None, u0=None, t0: float = 0.0, collisions=None, t_collision=None,
             label: str = "observer (adaptive)", progress=None) -> AdaptiveRun:
@@ -292,7 +324,7 @@ class AdaptiveSyncObserver:
         collisions, t_collision : array_like, shape (N, m), optional
         label : str
         progress : callable, optional
-            Called as ``progress(k, N)`` after each segment between collisions.
+            Called as ``progress(k, N)`` after each block of samples.
 
         Returns
         -------
@@ -301,124 +333,108 @@ class AdaptiveSyncObserver:
         sysm, tmpl = self.system, self._template
         F = as_samples("F", F, sysm.r)
         N = F.shape[0]
-        chi = as_chi(chi, sysm.m, N)
-        counts = tc = None
-        if collisions is not None:
-            counts = np.ascontiguousarray(as_samples("collisions", collisions, sysm.m, N))
-            if t_collision is not None:
-                tc = np.asarray(t_collision, dtype=float)
-                tc = np.ascontiguousarray(tc[:, None] if tc.ndim == 1 and sysm.m == 1 else tc)
-                if tc.shape != (N, sysm.m):
-                    raise ShapeError(f"t_collision has shape {tc.shape}, expected ({N}, {sysm.m})")
-        chi = np.ascontiguousarray(chi, dtype=float)
-        F = np.ascontiguousarray(F)
+        chi = np.ascontiguousarray(as_chi(chi, sysm.m, N), dtype=float)
+        counts, tc = as_collision_inputs(collisions, t_collision, sysm.m, N)
         Fdot = tmpl.force_rates(F)
-
-        prior = self._prior
-        p = prior.size
-        V = np.eye(p) if self.directions is None else self.directions
-        d = V.shape[1]
-        T = prior[:, None] * V                      # θ = θ_0 + T z
-        z = np.zeros(d)
-        P = np.eye(d)
-        theta0 = self.start
-        steps = self.fd_fraction * prior            # perturbed slave j: θ̂ + δ_j e_j
-        lo = np.array([_BOUNDS[n][0] for n in self.parameters])
-        hi = np.array([_BOUNDS[n][1] for n in self.parameters])
-        if "restitution" in self.parameters:
-            hi[self.parameters.index("restitution")] = 1.0 / float(np.max(sysm.restitution))
-
-        def theta_of(zv):
-            return np.clip(theta0 + T @ zv, lo, hi)
-
-        theta = theta_of(z)
-        bank = SlaveBank(tmpl, [self.matrices(theta)] + [self.matrices(theta + steps[j] * np.eye(p)[j])
-                                                         for j in range(p)], q0, u0)
-        n, m = sysm.n, sysm.m
+        core = _NativeAdaptive(self, q0, u0, t0)
+        p, n, m = len(self.parameters), sysm.n, sysm.m
+        closed = chi > 0.5
+        detections = int(np.sum(closed[0]) + np.sum(closed[1:] & ~closed[:-1]))
+        if counts is not None:
+            detections += int(np.sum(np.diff(counts, axis=0) > 0))
+        cap = detections + m + 1
+        log = {"t": np.empty(cap), "contact": np.empty(cap, dtype=np.int32), "g": np.empty(cap),
+               "J": np.empty((cap, p)), "theta": np.empty((cap, p)), "std": np.empty((cap, p)),
+               "sigma": np.empty(cap), "ok": np.empty(cap, dtype=np.int8)}
+        count = np.zeros(1, dtype=np.int64)
+        lib, ptr = native.lib(), native.pointer
+        lib.so_adaptive_log_to(core.handle, cap, ptr(log["t"]), ptr(log["contact"], ctypes.c_int32), ptr(log["g"]),
+                               ptr(log["J"]), ptr(log["theta"]), ptr(log["std"]), ptr(log["sigma"]),
+                               ptr(log["ok"], ctypes.c_int8), ptr(count, ctypes.c_int64))
         out = {"q": np.empty((N, n)), "u": np.empty((N, n)), "g": np.empty((N, m)), "g_pre": np.empty((N, m)),
                "jumped": np.empty((N, m), dtype=np.int8), "impacts": np.empty((N, m), dtype=np.int64),
                "closed": np.empty((N, m), dtype=np.int8)}
-        ends = _segment_ends(chi, counts, N)
-        R = self.gap_noise ** 2
-        rows_t, rows_theta, rows_std = [t0], [theta.copy()], [np.sqrt(np.diag(T @ P @ T.T))]
-        rows_g, rows_J, rows_c, rows_sigma, rows_ok = [], [], [], [], []
-        start = 0
-        for end in ends:
-            seg = slice(start, end + 1)
-            length = end + 1 - start
-            ts = t0 + start * self.h
-            args = (F[seg], None if Fdot is None else Fdot[seg], chi[seg], None if counts is None else counts[seg],
-                    None if tc is None else tc[seg], ts)
-            view = {k: v[seg] for k, v in out.items()}
-            bank.run(0, *args, view)
-            g_bank = np.empty((p, length, m))
-            scratch = {k: np.empty((length,) + v.shape[1:], dtype=v.dtype) for k, v in out.items()}
-            for j in range(p):
-                bank.run(j + 1, *args, scratch)
-                g_bank[j] = scratch["g_pre"]
-            before = out["impacts"][start - 1] if start > 0 else np.zeros(m, dtype=np.int64)
-            counts_seg = np.vstack([before[None, :], out["impacts"][start:end]])  # rows start … end−1 stepped
-            ks, cs = np.nonzero(counts_seg[1:] > counts_seg[:-1])
-            changed = False
-            for kr, i in zip(ks.tolist(), cs.tolist()):
-                gamma = float(sysm.W[:, i] @ view["u"][kr])
-                # the innovation: the real gap expected at the detection, minus the slave's
-                g0 = float(view["g_pre"][kr, i]) - (0.0 if tc is not None else 0.5 * self.h * gamma)
-                J = (g_bank[:, kr, i] - view["g_pre"][kr, i]) / steps
-                Jz = J @ T
-                floor = (0.0 if tc is not None else (self.h * gamma) ** 2 / 12.0) + self.noise_floor ** 2
-                predicted = float(Jz @ P @ Jz)
-                s = predicted + R
-                ok = g0 * g0 <= self.gate ** 2 * s
-                if ok:
-                    R = max(floor, (1.0 - self.noise_adaptation) * R + self.noise_adaptation * (g0 * g0 - predicted))
-                    s = predicted + R
-                    if self.adapt and ts + kr * self.h >= t0 + self.warmup:
-                        gain = P @ Jz / s
-                        z = z - gain * g0
-                        A = np.eye(d) - np.outer(gain, Jz)  # Joseph form: P stays symmetric positive
-                        P = (A @ P @ A.T + R * np.outer(gain, gain)) / self.forgetting
-                        changed = True
-                rows_t.append(ts + kr * self.h)
-                rows_g.append(g0)
-                rows_J.append(J)
-                rows_c.append(i)
-                rows_sigma.append(math.sqrt(R))
-                rows_ok.append(ok)
-                rows_theta.append(theta_of(z))
-                rows_std.append(np.sqrt(np.diag(T @ P @ T.T)))
-            if changed:
-                theta = theta_of(z)
-                bank.retune(0, self.matrices(theta))
-                for j in range(p):
-                    bank.retune(j + 1, self.matrices(theta + steps[j] * np.eye(p)[j]))
-            start = end
+        block = max(1, N // 100)
+        a = 0
+        while True:   # blocks of samples for the progress bar; a block's last row is taken by the next one
+            b = min(a + block, N - 1)
+            seg = slice(a, b + 1)
+            status = lib.so_adaptive_run_record(
+                core.handle, ptr(F[seg]), None if Fdot is None else ptr(Fdot[seg]), ptr(chi[seg]),
+                None if counts is None else ptr(counts[seg]), None if tc is None else ptr(tc[seg]), b + 1 - a,
+                *_row_pointers(out, a))
+            if status == -1:
+                raise MemoryError("the native core could not allocate its scratch space")
+            if status == -2:
+                raise ParameterRangeError(f"{sysm.name}: the model at θ̂ = {core.estimate()[0].tolist()} was refused")
             if progress is not None:
-                progress(end, N)
+                progress(b + 1, N)
+            if b == N - 1:
+                break
+            a = b
+        k = int(count[0])
+        theta0, std0 = self.start, self._prior.copy()
+        if self.directions is not None:
+            T = self._prior[:, None] * self.directions
+            std0 = np.sqrt(np.diag(T @ T.T))
         traj = Trajectory(
             t=sample_times(N, self.h, t0), q=out["q"], u=out["u"], g=out["g"], chi=out["closed"], F=F,
             g_pre=out["g_pre"], impacts=out["impacts"],
             collisions=tmpl._collisions(out["impacts"], out["g_pre"], out["jumped"], t0),
-            unconverged_steps=int(tmpl.split_state(bank.states[0])["unconverged"][0]), label=label)
+            unconverged_steps=int(tmpl.split_state(core.state())["unconverged"][0]), label=label)
         return AdaptiveRun(
-            trajectory=traj, parameters=self.parameters, t=np.array(rows_t), theta=np.array(rows_theta),
-            theta_std=np.array(rows_std), g_pre=np.array(rows_g), sensitivity=np.array(rows_J).reshape(-1, p),
-            contact=np.array(rows_c, dtype=np.int64), gap_noise=np.array(rows_sigma),
-            accepted=np.array(rows_ok, dtype=bool), nominal=self.system)
+            trajectory=traj, parameters=self.parameters, t=np.concatenate([[t0], log["t"][:k]]),
+            theta=np.vstack([theta0[None, :], log["theta"][:k]]),
+            theta_std=np.vstack([std0[None, :], log["std"][:k]]), g_pre=log["g"][:k].copy(),
+            sensitivity=log["J"][:k].copy(), contact=log["contact"][:k].astype(np.int64),
+            gap_noise=log["sigma"][:k].copy(), accepted=log["ok"][:k] != 0, nominal=self.system)
 
 
-def _segment_ends(chi: np.ndarray, counts: np.ndarray | None, N: int) -> list[int]:
-    """The record cut after each detected collision: segment ends ``k_c + 1`` (the collision step
-    k_c runs inside its segment), then N − 1."""
-    closed = chi > 0.5
-    rise = np.zeros_like(closed)
-    rise[0] = closed[0]
-    rise[1:] = closed[1:] & ~closed[:-1]
-    if counts is not None:
-        rise[1:] |= counts[1:] > counts[:-1]
-    ks = np.nonzero(rise.any(axis=1))[0] + 1
-    ks = ks[ks < N - 1]
-    return ks.tolist() + [N - 1]
+def _row_pointers(out: dict[str, np.ndarray], a: int) -> list:
+    """Pointers to row a of the outputs of a record."""
+    kinds = {"jumped": ctypes.c_int8, "impacts": ctypes.c_int64, "closed": ctypes.c_int8}
+    return [native.pointer(out[k][a:], kinds.get(k, ctypes.c_double))
+            for k in ("q", "u", "g", "g_pre", "jumped", "impacts", "closed")]
+
+
+class _NativeAdaptive:
+    """An ``so_adaptive`` of the native core, freed with its owner."""
+
+    def __init__(self, obs: AdaptiveSyncObserver, q0, u0, t0: float) -> None:
+        lib, ptr = native.lib(), native.pointer
+        tmpl = obs._template
+        integ = tmpl._native
+        model = integ.model
+        self.settings = obs._settings_block()
+        params = np.array([PARAMETERS.index(nm) for nm in obs.parameters], dtype=np.int32)
+        prior = np.ascontiguousarray(obs._prior)
+        T = None if obs.directions is None else np.ascontiguousarray(obs.directions)
+        n = obs.system.n
+        q0 = tmpl._vector("q0", q0, n)
+        u0 = tmpl._vector("u0", u0, n)
+        err = ctypes.create_string_buffer(512)
+        handle = lib.so_adaptive_new(ptr(integ.dims, ctypes.c_int32), ptr(model), ptr(integ.options), ptr(self.settings),
+                                     params.size, ptr(params, ctypes.c_int32), ptr(prior),
+                                     0 if T is None else T.shape[1], None if T is None else ptr(T), ptr(q0), ptr(u0),
+                                     float(t0), err, len(err))
+        if not handle:
+            raise ParameterRangeError(f"{obs.system.name}: {err.value.decode()}")
+        self.handle = ctypes.c_void_p(handle)
+        self.p = params.size
+        self._finalizer = weakref.finalize(self, lib.so_adaptive_free, self.handle)
+
+    def state(self) -> np.ndarray:
+        """A copy of the adapted slave's state block."""
+        lib = native.lib()
+        size = int(lib.so_adaptive_state_size(self.handle))
+        return np.ctypeslib.as_array(lib.so_adaptive_state(self.handle), shape=(size,)).copy()
+
+    def estimate(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """θ̂, its standard deviations and σ_g now."""
+        theta, std, sigma = np.empty(self.p), np.empty(self.p), np.empty(1)
+        native.lib().so_adaptive_estimate(self.handle, native.pointer(theta), native.pointer(std),
+                                          native.pointer(sigma))
+        return theta, std, float(sigma[0])
 
 
 @dataclass(frozen=True, eq=False)
@@ -490,9 +506,9 @@ class Identifiability:
 
 
 def identify(system: VibroImpactSystem, h: float, F, chi, collisions=None, t_collision=None,
-             parameters: Sequence[str] = PARAMETERS, prior_std: Mapping[str, float] | None = None,
+             parameters: Sequence[str] | None = None, prior_std: Mapping[str, float] | None = None,
              threshold: float = 100.0, gap_noise: float | None = None, q0=None, u0=None,
-             t0: float = 0.0) -> Identifiability:
+             t0: float = 0.0, force_highpass_inverse: float = 0.0) -> Identifiability:
     """The identifiability of θ from a record's collision times, at the nominal model.
 
     The sensitivities ``J_k = ∂g_pre,k/∂θ`` of the nominal observer's pre-impact gaps (perturbed
@@ -506,7 +522,8 @@ def identify(system: VibroImpactSystem, h: float, F, chi, collisions=None, t_col
     F, chi, collisions, t_collision
         The record's inputs (as for :meth:`AdaptiveSyncObserver.run`).
     parameters : sequence of str
-        Default: all of :data:`PARAMETERS` (the mass included, to show what it shares with the others).
+        Default: all of :data:`PARAMETERS` (the mass included, to show what it shares with the others;
+        ``force_highpass`` with a ``force_highpass_inverse``).
     prior_std : mapping, optional
     threshold : float
         Eigenvalue from which a direction counts as identifiable (100: posterior σ ≤ 10 % of the prior's).
@@ -517,7 +534,10 @@ def identify(system: VibroImpactSystem, h: float, F, chi, collisions=None, t_col
     -------
     Identifiability
     """
+    if parameters is None:
+        parameters = tuple(p for p in PARAMETERS if p != "force_highpass" or force_highpass_inverse > 0)
     obs = AdaptiveSyncObserver(system, h, parameters=tuple(parameters), prior_std=prior_std, adapt=False,
+                               force_highpass_inverse=force_highpass_inverse,
                                gate=math.inf)
     result = obs.run(F, chi, q0=q0, u0=u0, t0=t0, collisions=collisions, t_collision=t_collision)
     J, g = result.sensitivity, result.g_pre

@@ -301,8 +301,10 @@ def _identify(args: argparse.Namespace) -> int:
 
     meas, model, extra = _adaptive_inputs(args)
     t0 = _stage(f"identifiability from {args.measurement}: {len(meas) - 1} steps", args.quiet)
-    ident = identify(model, meas.h, meas.F, meas.chi, parameters=_parameter_list(args.params, PARAMETERS),
-                     threshold=args.threshold, t0=float(meas.t[0]), **extra)
+    default = tuple(p for p in PARAMETERS if p != "force_highpass" or args.force_highpass_inverse > 0)
+    ident = identify(model, meas.h, meas.F, meas.chi, parameters=_parameter_list(args.params, default),
+                     threshold=args.threshold, t0=float(meas.t[0]),
+                     force_highpass_inverse=args.force_highpass_inverse, **extra)
     _stage(f"done in {time.perf_counter() - t0:.1f} s", args.quiet)
     print(ident.table())
     return 0
@@ -321,18 +323,21 @@ def _adapt(args: argparse.Namespace) -> int:
     names = ("adapted.toml", "theta.csv", "report.md", "theta.png", "g_pre.png", "error.png")
     for name in names:
         check_output(out / name, inputs=[args.measurement, args.model], force=args.force)
-    params = _parameter_list(args.params, DEFAULT_PARAMETERS)
+    params = _parameter_list(args.params, DEFAULT_PARAMETERS + (("force_highpass",) if args.force_highpass_inverse > 0
+                                                                 else ()))
     ident = None
     directions = None
     if args.directions == "identifiable":
         t0 = _stage("identifiability at the nominal model (the directions to adapt in)", args.quiet)
-        ident = identify(model, meas.h, meas.F, meas.chi, parameters=params, t0=float(meas.t[0]), **extra)
+        ident = identify(model, meas.h, meas.F, meas.chi, parameters=params, t0=float(meas.t[0]),
+                         force_highpass_inverse=args.force_highpass_inverse, **extra)
         directions = ident.directions
         if directions.shape[1] == 0:
             raise ValueError(f"no direction of {', '.join(params)} is identifiable from {args.measurement}")
         _stage(f"  {directions.shape[1]} of {len(params)} directions identifiable "
                f"({time.perf_counter() - t0:.1f} s)", args.quiet)
-    obs = AdaptiveSyncObserver(model, meas.h, parameters=params, directions=directions, warmup=args.warmup)
+    obs = AdaptiveSyncObserver(model, meas.h, parameters=params, directions=directions, warmup=args.warmup,
+                               force_highpass_inverse=args.force_highpass_inverse)
     t0 = _stage(f"adaptive observer over {args.measurement}: {len(meas) - 1} steps, θ = {', '.join(params)}",
                 args.quiet)
     bar = _Progress()
@@ -364,9 +369,12 @@ def _adaptive_arguments(a: argparse.ArgumentParser) -> None:
     a.add_argument("--g0", type=float, default=2e-3, help="stop position of the paper preset, m (default 0.002)")
     a.add_argument("--params", metavar="A,B", help="the parameters, comma-separated, of stiffness, "
                                                    "coupling_stiffness, damping, friction, restitution, "
-                                                   "stop_offset, force_gain, mass")
+                                                   "stop_offset, force_gain, force_highpass, mass")
     a.add_argument("--collision-input", choices=["level", "counter", "time"], default="level",
                    help="what the observer takes of the collisions (default level, the sampled χ)")
+    a.add_argument("--force-highpass-inverse", type=float, default=0.0, metavar="HZ",
+                   help="the corner the DAQ inverted its force sensor's high-pass with: the real corner is then "
+                        "identified too (parameter force_highpass; the twin's DAQ: 0.34)")
     a.add_argument("--quiet", action="store_true", help="print only the table")
 
 

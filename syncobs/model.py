@@ -15,6 +15,7 @@ Presets, validation and the TOML table that scenarios and FMU builds share.
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import math
 import tomllib
@@ -233,11 +234,21 @@ class VibroImpactSystem:
         dict
             The array fields of the system by name (``M`` … ``lambda_N``).
         """
-        K = self.K * stiffness
-        K[~np.eye(self.n, dtype=bool)] *= coupling_stiffness
-        return {"M": self.M * mass, "C": self.C * damping, "K": K, "B": self.B * force_gain, "W": self.W,
-                "w": self.w + stop_offset, "restitution": np.clip(self.restitution * restitution, 0.0, 1.0),
-                "W_T": self.W_T, "mu": self.mu * friction, "lambda_N": self.lambda_N * mass}
+        from . import native
+
+        lib = native.lib()
+        dims = native.dims_array(self.n, self.r, self.m, self.p)
+        layout = native.Layout(native.LAYOUT_MODEL, dims)
+        model, out = layout.new(), layout.new()
+        for name, view in layout.views(model).items():
+            view[:] = np.ravel(getattr(self, name))
+        given = {"mass": mass, "damping": damping, "stiffness": stiffness, "coupling_stiffness": coupling_stiffness,
+                 "friction": friction, "restitution": restitution, "stop_offset": stop_offset,
+                 "force_gain": force_gain}
+        theta = np.array([float(given.get(name, 1.0)) for name in native.theta_names()])  # the force chain: 1
+        lib.so_scale_model(native.pointer(dims, ctypes.c_int32), native.pointer(model), native.pointer(theta),
+                           native.pointer(out))
+        return {name: view.reshape(np.shape(getattr(self, name))).copy() for name, view in layout.views(out).items()}
 
     def scaled(self, name: str | None = None, **factors: float) -> VibroImpactSystem:
         """This system with the changes of :meth:`scaled_matrices`, validated; ``name`` (default: the same)."""

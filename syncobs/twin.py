@@ -219,11 +219,7 @@ class TwinExperiment:
         several = len(self.collision_inputs) > 1
         jobs = {}
         for ci in self.collision_inputs:
-            extra = {}
-            if ci != "level":
-                extra["collisions"] = meas.collisions
-            if ci == "time":
-                extra["t_collision"] = meas.t_collision
+            extra = _collision_kwargs(meas, ci)
             for jump in self.jumps:
                 label = f"observer ({jump}, {ci})" if several else f"observer ({jump})"
                 jobs[label] = functools.partial(SyncObserver(self.model, self.h, jump=jump).run, meas.F, meas.chi,
@@ -248,22 +244,37 @@ class TwinExperiment:
         from .adaptive import parameters_of
 
         mismatch, sensors = self.real
-        return parameters_of(self.model, **dataclasses.asdict(mismatch), force_gain_error=sensors.force_gain_error)
+        return parameters_of(self.model, **dataclasses.asdict(mismatch), force_gain_error=sensors.force_gain_error,
+                             force_highpass=sensors.force_highpass, force_highpass_inverse=self.force_inversion)
+
+    @property
+    def force_inversion(self) -> float:
+        """The corner (Hz) the measurement chain inverts its force high-pass with (0: none): what the
+        adaptive observer is told."""
+        s = self.sensors
+        return s.force_highpass_inverse if s.force_highpass > 0.0 else 0.0
 
     def _adaptive_jobs(self, meas: Measurement):
         from .adaptive import AdaptiveSyncObserver
 
-        ci = self.collision_inputs[0]
-        extra = {}
-        if ci != "level":
-            extra["collisions"] = meas.collisions
-        if ci == "time":
-            extra["t_collision"] = meas.t_collision
-        oracle = self.model.scaled(name=f"{self.model.name} (oracle)", **self.true_parameters())
-        return (functools.partial(AdaptiveSyncObserver(self.model, self.h).run, meas.F, meas.chi, q0=self.q0_observer,
+        extra = _collision_kwargs(meas, self.collision_inputs[0])
+        truth = {k: v for k, v in self.true_parameters().items() if k != "force_highpass"}
+        oracle = self.model.scaled(name=f"{self.model.name} (oracle)", **truth)
+        adaptive = AdaptiveSyncObserver(self.model, self.h, force_highpass_inverse=self.force_inversion)
+        return (functools.partial(adaptive.run, meas.F, meas.chi, q0=self.q0_observer,
                                   u0=self.u0_observer, **extra),
                 functools.partial(SyncObserver(oracle, self.h).run, meas.F, meas.chi, q0=self.q0_observer,
                                   u0=self.u0_observer, label="observer (oracle)", **extra))
+
+
+def _collision_kwargs(meas: Measurement, collision_input: str) -> dict:
+    """The observer's collision inputs from a measurement for one of :data:`COLLISION_INPUTS`."""
+    extra = {}
+    if collision_input != "level":
+        extra["collisions"] = meas.collisions
+    if collision_input == "time":
+        extra["t_collision"] = meas.t_collision
+    return extra
 
 
 @functools.lru_cache(maxsize=2)

@@ -36,6 +36,7 @@ def test_parameters_of_gives_the_real_motion_per_unit_mass():
                    stop_offset=1e-5)
     real = mis.apply(model)
     theta = parameters_of(model, **dataclasses.asdict(mis), force_gain_error=0.02)
+    assert theta.pop("force_highpass") == 1.0  # no DAQ high-pass
     adapted = model.scaled(**theta)
     # the real equation under the measured force F_m = 1.02 F, divided by the mass factor
     a = mis.mass
@@ -98,12 +99,12 @@ def test_exact_model_start_stays_in_its_band_and_V_decays(rigid_record):
     assert late.size > 5 and np.max(V[late - 2]) <= 1e-5 * V[0]
 
 
-def test_adaptive_reaches_the_oracle_on_a_twin_with_a_consistent_force_chain():
-    """A drawn real system (compliant stop, noisy sensors, the force high-pass inverted with its true
-    corner): the adaptive observer's e_q over the second half is within 25 % of the oracle's and at
-    most 60 % of the fixed nominal observer's."""
-    exp = TwinExperiment(duration=60.0, draw=1, adaptive=True, jumps=("K",),
-                         sensors=SensorModel(noise_q=1e-6, noise_u=2e-4, noise_F=5e-3, seed=1))
+def test_adaptive_reaches_the_oracle_on_the_default_twin():
+    """A drawn real system (compliant stop, noisy sensors, the DAQ's 0.5 Hz force high-pass inverted with
+    0.34 Hz): the adaptive observer, told the inversion's corner, has an e_q over the second half within
+    25 % of the oracle's (the true parameters, the measured force) and at most 60 % of the fixed nominal
+    observer's; the stiffness within 1 %, the real high-pass corner within 5 %."""
+    exp = TwinExperiment(duration=60.0, draw=1, adaptive=True, jumps=("K",))
     res = exp.run()
     meas = res.measurement
     half = len(meas) // 2
@@ -116,7 +117,9 @@ def test_adaptive_reaches_the_oracle_on_a_twin_with_a_consistent_force_chain():
     assert adaptive <= 1.25 * oracle and adaptive <= 0.6 * nominal, (adaptive, oracle, nominal)
     truth = exp.true_parameters()
     est = res.adaptation.estimate
+    assert truth["force_highpass"] == pytest.approx(0.5 / 0.34)
     assert abs(est["stiffness"] / truth["stiffness"] - 1) <= 0.01
+    assert abs(est["force_highpass"] / truth["force_highpass"] - 1) <= 0.05
     assert "adaptive observer" in res.table()
 
 
@@ -175,3 +178,49 @@ def test_a_sweep_runs_the_adaptive_and_the_oracle_observer(tmp_path):
         assert np.isfinite(row["observer_adaptive.e_q"]) and np.isfinite(row["observer_oracle.e_q"])
     with pytest.raises(SweepError, match="base.adaptive"):
         parse_sweep(dict(doc, base=dict(doc["base"], adaptive="yes")))
+
+
+def test_the_force_chain_correction_is_the_inverse_filter_of_the_daq(rigid_record):
+    """force_highpass: each slave takes F through (1 − a'/z)/(1 − b/z), a' and b the poles of its corner and
+    of the inversion's. At θ = 1 that is F itself; the perturbed slave's g_pre equals the fixed observer's on F
+    filtered here by its own recursion (zoh: the slaves keep the measured F's slope, which foh would use)."""
+    import math
+
+    model, _, meas = rigid_record
+    corner = 0.34
+    obs = AdaptiveSyncObserver(model, H, parameters=("force_highpass",), adapt=False, force_highpass_inverse=corner,
+                               input_hold="zoh")
+    run = obs.run(meas.F, meas.chi)
+    plain = SyncObserver(model, H, jump_tolerance=0.0, input_hold="zoh").run(meas.F, meas.chi)
+    np.testing.assert_allclose(run.trajectory.q, plain.q, rtol=0, atol=1e-12)
+    step = obs.fd_fraction * 0.5
+    pole = lambda f: math.exp(-2.0 * math.pi * f * H)  # noqa: E731
+    a, b = pole((1 + step) * corner), pole(corner)
+    x = meas.F[:, 0]
+    y = np.empty_like(x)
+    prev_x = prev_y = 0.0
+    for k in range(x.size):
+        prev_y = x[k] - a * prev_x + b * prev_y
+        prev_x = x[k]
+        y[k] = prev_y
+    perturbed = SyncObserver(model, H, jump_tolerance=0.0, input_hold="zoh").run(y, meas.chi)
+    J = (perturbed.collisions["g_pre"] - plain.collisions["g_pre"]) / step
+    np.testing.assert_allclose(run.sensitivity[:, 0], J, rtol=1e-6, atol=1e-9 * np.max(np.abs(J)))
+    with pytest.raises(ParameterRangeError, match="force_highpass_inverse"):
+        AdaptiveSyncObserver(model, H, parameters=("force_highpass",))
+
+
+def test_the_adaptive_fmu_in_a_scenario_and_its_report(tmp_path, monkeypatch):
+    """The shipped adaptive_twin scenario runs the AdaptiveSyncObserver FMU through the master; the report of
+    its log shows θ̂ with its band (the parameters it adapted, with a σ that never grows)."""
+    from syncobs.cli import main
+    from syncobs.mcaplog import read_run
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "adaptive_twin", "--stop-time", "12", "--out", "run.mcap", "--quiet"]) == 0
+    log = read_run("run.mcap")
+    std = log.vector("adaptive", "theta_std")
+    assert np.all(np.diff(std, axis=0) <= 0.0) and np.all(std[-1, :8] < std[0, :8]) and np.all(std[:, 8] == 0.0)
+    assert main(["report", "run.mcap", "--out", "rep"]) == 0
+    assert (tmp_path / "rep" / "theta.png").stat().st_size > 0
+    assert "theta.png" in (tmp_path / "rep" / "report.md").read_text(encoding="utf-8")

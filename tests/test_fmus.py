@@ -127,7 +127,7 @@ def test_the_readme_tables_are_the_generated_ones(fmus, kind):
     if kind != "pythonfmu":
         pytest.skip("one kind: the tables of both are the same")
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    for name in ("SyncObserver", "ImpactPlant", "MeasurementReplay"):
+    for name in ("SyncObserver", "ImpactPlant", "MeasurementReplay", "AdaptiveSyncObserver"):
         assert interface_markdown(fmus[name]) in readme, f"README: run build_fmu.py --tables for {name}"
 
 
@@ -569,3 +569,42 @@ def test_building_after_running_a_pythonfmu_fmu_still_packs_the_wrapper_binaries
     ) % (str(ROOT / "tests"), str(fmus["ImpactPlant"]), str(ROOT / "fmu_src"), str(tmp_path))
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert done.returncode == 0 and "ok" in done.stdout, done.stderr[-3000:]
+
+
+def test_adaptive_fmu_equals_the_offline_adaptive_observer(fmus, driver, paper):
+    """The AdaptiveSyncObserver FMU (the core's so_adaptive stepped per doStep) and the offline run of the
+    same record (so_adaptive_run_record) agree bit for bit: the state, θ̂ and its σ; FMU state get/set
+    takes the whole bank, P and σ_g back."""
+    from syncobs.adaptive import PARAMETERS, AdaptiveSyncObserver
+
+    F = excitation_record(3.0, H, 1)
+    real = RigidPlant(paper.scaled(stiffness=1.03, stop_offset=1e-5), H).simulate(F)
+    offline = AdaptiveSyncObserver(paper, H, warmup=0.5).run(F, real.chi)
+    assert offline.g_pre.size >= 10 and np.any(offline.theta[-1] != offline.theta[0])
+    d = driver(fmus["AdaptiveSyncObserver"])
+    d.initialize(warmup=0.5)
+    fmu = d.fmu
+    vq = [d.vr(n) for n in ("q[1]", "q[2]", "u[1]", "u[2]")]
+    vth = [d.vr(f"theta[{i + 1}]") for i in range(len(PARAMETERS))]
+    vsd = [d.vr(f"theta_std[{i + 1}]") for i in range(len(PARAMETERS))]
+    rates = force_rates(F.reshape(-1, 1), H)[:, 0]
+    x = np.empty((F.shape[0], 4))
+    saved = None
+    for k in range(F.shape[0]):
+        x[k] = fmu.getReal(vq)
+        if k == F.shape[0] - 1:
+            break
+        if k == F.shape[0] // 2:
+            saved = fmu.getFMUstate(), fmu.getReal(vth)
+        fmu.setReal([d.vr("F[1]"), d.vr("F_rate[1]")], [F[k], rates[k]])
+        fmu.setBoolean([d.vr("chi[1]")], [bool(real.chi[k, 0])])
+        fmu.doStep(k * H, H)
+    np.testing.assert_array_equal(x, offline.trajectory.x)
+    adapted = [PARAMETERS.index(p) for p in offline.parameters]
+    np.testing.assert_array_equal(np.array(fmu.getReal(vth))[adapted], offline.theta[-1])
+    np.testing.assert_array_equal(np.array(fmu.getReal(vsd))[adapted], offline.theta_std[-1])
+    assert fmu.getReal([vth[PARAMETERS.index("mass")], vsd[PARAMETERS.index("mass")]]) == [1.0, 0.0]  # held
+    state, theta_half = saved
+    fmu.setFMUstate(state)
+    assert fmu.getReal(vth) == theta_half
+    fmu.freeFMUstate(state)

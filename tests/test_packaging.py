@@ -71,7 +71,7 @@ def test_a_wheel_install_runs_scenarios_builds_fmus_and_says_its_version(install
     assert (work / "runs" / "sync_demo.mcap").is_file()
     for folder in ("fmus", "native"):
         assert sorted(p.name for p in (work / folder).glob("*.fmu")) == [
-            "ImpactPlant.fmu", "MeasurementReplay.fmu", "SyncObserver.fmu"]
+            "AdaptiveSyncObserver.fmu", "ImpactPlant.fmu", "MeasurementReplay.fmu", "SyncObserver.fmu"]
     sweep = _run(bindir, work, "sweep", "detection_latency", "--samples", "2", "--workers", "1", "--out", "sw")
     assert sweep.returncode == 0, sweep.stderr[-3000:]  # a shipped sweep by its name
 

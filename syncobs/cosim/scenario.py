@@ -60,7 +60,7 @@ __all__ = ["Scenario", "Instance", "Connection", "Measurement", "load_scenario",
 MEASUREMENT_REF = "@measurement"
 """A string parameter value that stands for the scenario's measurement file."""
 
-BUILT_FMUS = ("SyncObserver", "ImpactPlant", "MeasurementReplay")
+BUILT_FMUS = ("SyncObserver", "ImpactPlant", "MeasurementReplay", "AdaptiveSyncObserver")
 
 _TOP_KEYS = {"name", "description", "model", "step", "start", "stop", "output", "connections", "measurement",
              "instances", "compare", "block_steps", "view_rate", "native", "overwrite"}

@@ -36,6 +36,7 @@ FMU_SCRIPTS = {
     "SyncObserver": "syncobs_observer_fmu.py",
     "ImpactPlant": "syncobs_plant_fmu.py",
     "MeasurementReplay": "syncobs_replay_fmu.py",
+    "AdaptiveSyncObserver": "syncobs_adaptive_fmu.py",
 }
 """FMU model name → script in fmu_src/ (each with a module name of its own)."""
 
@@ -111,7 +112,7 @@ def _stage_package(staging: Path) -> Path:
 REQUIREMENTS_RESOURCE = "requirements.txt"
 """File in a pythonfmu FMU's resources listing what the host's Python needs (``pythonfmu deploy``)."""
 
-_HOST_PACKAGES = {"SyncObserver": ("numpy",), "ImpactPlant": ("numpy",),
+_HOST_PACKAGES = {"SyncObserver": ("numpy",), "ImpactPlant": ("numpy",), "AdaptiveSyncObserver": ("numpy",),
                   "MeasurementReplay": ("numpy", "mcap", "zstandard", "protobuf")}
 """What each pythonfmu FMU imports from the host's Python (the replay reads MCAP measurements too)."""
 

@@ -1,4 +1,4 @@
-"""The variables of the three FMUs (DESIGN §7): one declaration per FMU, the source of
+"""The variables of the four FMUs (DESIGN §7): one declaration per FMU, the source of
 truth for both kinds (pythonfmu and native), their modelDescriptions, the binding files
 the C FMI layer reads, the orchestrator and the README tables.
 
@@ -23,6 +23,7 @@ __all__ = [
     "INTERPOLATION",
     "model_parameters",
     "observer_interface",
+    "adaptive_interface",
     "plant_interface",
     "replay_interface",
     "system_from_parameters",
@@ -273,6 +274,62 @@ def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
     )
 
 
+def adaptive_interface(system: VibroImpactSystem) -> list[VariableSpec]:
+    """AdaptiveSyncObserver: the observer's inputs and state outputs, and θ̂ with its standard deviation
+    (``theta[i]``, ``theta_std[i]``, i over the adaptable parameters) and σ_g; a prior σ per parameter
+    (0: held) and the settings of the update (DESIGN §11)."""
+    from ..adaptive import PARAMETERS, PRIOR_STD, AdaptiveSyncObserver
+
+    n, r, m = system.n, system.r, system.m
+    defaults = AdaptiveSyncObserver.__dataclass_fields__
+    adapted = [p for p in PARAMETERS if p not in ("mass", "force_highpass")]
+    units = {"stop_offset": "m"}
+
+    def what(i: int) -> str:
+        name = PARAMETERS[i]
+        kind = {"stop_offset": "offset, m", "force_highpass": "real corner of the force high-pass over "
+                "force_highpass_inverse"}.get(name, "factor on the model")
+        return f"{name} ({kind})"
+
+    return (
+        _input_specs(r, "input", "measured input force")
+        + _per_contact(m, "chi", "Boolean", "input",
+                       lambda i: f"measured contact signal of contact {i} (true while closed)", None, False)
+        + _per_contact(m, "collisions", "Integer", "input",
+                       lambda i: f"counter of contact onsets of contact {i}; leave unconnected for chi alone", None, 0)
+        + _per_contact(m, "t_collision", "Real", "input",
+                       lambda i: f"time of the latest onset of contact {i} (negative: none)", "s", -1.0)
+        + _state_outputs(n, "estimated")
+        + _per_contact(m, "g", "Real", "output", lambda i: f"estimated contact distance g[{i}]", "m")
+        + _per_contact(m, "g_pre", "Real", "output",
+                       lambda i: f"pre-jump contact distance at the latest detected collision of contact {i}", "m")
+        + _per_contact(m, "impacts", "Integer", "output", lambda i: f"detected collisions of contact {i} so far")
+        + [VariableSpec(f"theta[{i + 1}]", "Real", "output", f"adapted {what(i)}", units.get(p, "1"), index=i)
+           for i, p in enumerate(PARAMETERS)]
+        + [VariableSpec(f"theta_std[{i + 1}]", "Real", "output", f"standard deviation of theta[{i + 1}], {p} "
+                        "(0: held)", units.get(p, "1"), index=i) for i, p in enumerate(PARAMETERS)]
+        + [VariableSpec("sigma_g", "Real", "output", "estimated standard deviation of the pre-impact gap", "m")]
+        + _system_parameters(system)
+        + [VariableSpec("jump", "Enumeration", "parameter", "position jump at a detected collision (every one)",
+                        None, "K", enumeration=JUMP)]
+        + [VariableSpec(f"prior_std[{i + 1}]", "Real", "parameter",
+                        f"prior standard deviation of theta[{i + 1}], {p} (0: held at the model's value)",
+                        units.get(p, "1"), PRIOR_STD[p] if p in adapted else 0.0, index=i)
+           for i, p in enumerate(PARAMETERS)]
+        + [VariableSpec(name, "Real", "parameter", text, unit, float(defaults[name].default))
+           for name, text, unit in (
+               ("gap_noise", "initial standard deviation of the pre-impact gap", "m"),
+               ("noise_floor", "least standard deviation of the pre-impact gap", "m"),
+               ("noise_adaptation", "weight of a collision in the running gap variance", "1"),
+               ("forgetting", "forgetting factor of the parameter covariance, in (0, 1]", "1"),
+               ("fd_fraction", "finite-difference step of the perturbed slaves, fraction of each prior sigma", "1"),
+               ("gate", "innovations beyond this many predicted standard deviations are not used", "1"),
+               ("warmup", "time before the first update", "s"),
+               ("force_highpass_inverse", "corner the DAQ inverted its force high-pass with (0: none); with a "
+                "prior_std for force_highpass the real corner is adapted and F corrected", "Hz"))]
+    )
+
+
 def plant_interface(system: VibroImpactSystem) -> list[VariableSpec]:
     """ImpactPlant: input F; outputs q, u, g, chi, collisions, t_collision; model, state, contact and sensor
     parameters."""
@@ -327,7 +384,8 @@ def replay_interface(r: int, m: int, n: int) -> list[VariableSpec]:
     )
 
 
-FMU_KINDS = {"SyncObserver": "observer", "ImpactPlant": "plant", "MeasurementReplay": "replay"}
+FMU_KINDS = {"SyncObserver": "observer", "ImpactPlant": "plant", "MeasurementReplay": "replay",
+             "AdaptiveSyncObserver": "adaptive"}
 """FMU model name → the kind of the C FMI layer that implements it."""
 
 FMU_DESCRIPTIONS = {
@@ -335,6 +393,8 @@ FMU_DESCRIPTIONS = {
     "ImpactPlant": "Vibro-impact plant with rigid (Newton) or compliant (Kelvin-Voigt) stops and a contact sensor "
                    "(syncobs)",
     "MeasurementReplay": "Replay of a logged measurement (t, F, chi, q, u) at the communication points (syncobs)",
+    "AdaptiveSyncObserver": "Synchronization-based observer that adapts its model parameters from the pre-impact "
+                            "gaps (syncobs)",
 }
 """FMU model name → the description in its modelDescription."""
 
@@ -347,4 +407,6 @@ def interface_of(model_name: str, system: VibroImpactSystem) -> list[VariableSpe
         return plant_interface(system)
     if model_name == "MeasurementReplay":
         return replay_interface(system.r, system.m, system.n)
+    if model_name == "AdaptiveSyncObserver":
+        return adaptive_interface(system)
     raise ValueError(f"unknown FMU {model_name!r}; known: {', '.join(FMU_KINDS)}")

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import native
-from .._checks import as_chi, as_samples
+from .._checks import as_chi, as_collision_inputs, as_samples
 from ..exceptions import ParameterRangeError, ShapeError
 from ..model import VibroImpactSystem
 from ..trajectory import Trajectory, sample_times
@@ -73,13 +73,20 @@ class _NativeIntegrator:
     def __init__(self, system: VibroImpactSystem, options: dict[str, float]) -> None:
         lib = native.lib()
         self.dims = native.dims_array(system.n, system.r, system.m, system.p)
-        self.name = system.name
         self.model_layout = native.Layout(native.LAYOUT_MODEL, self.dims)
         option_layout = native.Layout(native.LAYOUT_OPTIONS, self.dims)
         self.options = option_layout.new()
         for name, view in option_layout.views(self.options).items():
             view[:] = options[name]
-        self.handle = self.new_handle({name: getattr(system, name) for name in self.model_layout.fields})
+        self.model = model = self.model_layout.new()   # the raw model block, as the core took it
+        for name, view in self.model_layout.views(model).items():
+            view[:] = np.ravel(getattr(system, name))
+        err = ctypes.create_string_buffer(512)
+        handle = lib.so_integrator_new(native.pointer(self.dims, ctypes.c_int32), native.pointer(model),
+                                       native.pointer(self.options), err, len(err))
+        if not handle:
+            raise ParameterRangeError(f"{system.name}: {err.value.decode()}")
+        self.handle = ctypes.c_void_p(handle)
         self._finalizer = weakref.finalize(self, lib.so_integrator_free, self.handle)
         info_layout = native.Layout(native.LAYOUT_INFO, self.dims)
         info = info_layout.new()
@@ -87,19 +94,6 @@ class _NativeIntegrator:
         self.info = {name: float(v[0]) for name, v in info_layout.views(info).items()}
         self.state_layout = native.Layout(native.LAYOUT_STATE, self.dims)
         self.work_bytes = int(lib.so_work_bytes(native.pointer(self.dims, ctypes.c_int32)))
-
-    def new_handle(self, matrices: dict[str, np.ndarray]) -> ctypes.c_void_p:
-        """A further ``so_integrator`` with these options and other model matrices (the fields of
-        ``SO_MODEL_FIELDS``, checked by the core); the caller frees it with ``so_integrator_free``."""
-        model = self.model_layout.new()
-        for name, view in self.model_layout.views(model).items():
-            view[:] = np.ravel(matrices[name])
-        err = ctypes.create_string_buffer(512)
-        handle = native.lib().so_integrator_new(native.pointer(self.dims, ctypes.c_int32), native.pointer(model),
-                                                native.pointer(self.options), err, len(err))
-        if not handle:
-            raise ParameterRangeError(f"{self.name}: {err.value.decode()}")
-        return ctypes.c_void_p(handle)
 
 
 @dataclass(frozen=True, eq=False)
@@ -364,14 +358,7 @@ class MoreauJean:
         else:
             chi = as_chi(chi, sysm.m, N)
         t = sample_times(N, self.h, t0)
-        counts = tc = None
-        if collisions is not None:
-            counts = as_samples("collisions", collisions, sysm.m, N)
-            if t_collision is not None:
-                tc = np.asarray(t_collision, dtype=float)
-                tc = tc[:, None] if tc.ndim == 1 and sysm.m == 1 else tc
-                if tc.shape != (N, sysm.m):
-                    raise ShapeError(f"t_collision has shape {tc.shape}, expected ({N}, {sysm.m})")
+        counts, tc = as_collision_inputs(collisions, t_collision, sysm.m, N)
         state = self.new_state(q0, u0)
         out = self.run(state, F, chi, self.force_rates(F), counts, tc, t0)
         switched = self.mode == "switched"

@@ -21,10 +21,10 @@ import numpy as np
 from .build import BUILD_DIR, NativeBuildError, build_all, fmu_binary_name, host_library_name, source_hash
 
 __all__ = ["lib", "Layout", "dims_array", "NativeBuildError", "solve_box_lcp", "csv_read", "csv_write", "CsvError",
-           "first_order_filter", "LAYOUT_MODEL", "LAYOUT_OPTIONS",
-           "LAYOUT_CONSTANTS", "LAYOUT_STATE", "LAYOUT_INFO", "LAYOUT_SENSORS", "MODE", "JUMP", "fmu_binary", "pointer"]
+           "first_order_filter", "theta_names", "LAYOUT_MODEL", "LAYOUT_OPTIONS",
+           "LAYOUT_CONSTANTS", "LAYOUT_STATE", "LAYOUT_INFO", "LAYOUT_SENSORS", "LAYOUT_ADAPTIVE", "MODE", "JUMP", "fmu_binary", "pointer"]
 
-LAYOUT_MODEL, LAYOUT_OPTIONS, LAYOUT_CONSTANTS, LAYOUT_STATE, LAYOUT_INFO, LAYOUT_SENSORS = range(6)
+LAYOUT_MODEL, LAYOUT_OPTIONS, LAYOUT_CONSTANTS, LAYOUT_STATE, LAYOUT_INFO, LAYOUT_SENSORS, LAYOUT_ADAPTIVE = range(7)
 MODE = {"geometric": 0, "switched": 1, "compliant": 2}
 """The integrator modes of syncobs.h."""
 JUMP = {"K": 1, "M": 2, "none": 0}
@@ -75,6 +75,19 @@ _SIGNATURES = {
                                     ctypes.c_double, _d, _d, _d]),
     "so_row_norms": (None, [ctypes.c_int64, ctypes.c_int32, _d, _d, _d]),
     "so_energy_norms": (None, [ctypes.c_int64, ctypes.c_int32, _d, _d, _d, _d, _d]),
+    "so_theta_name": (ctypes.c_char_p, [ctypes.c_int32]),
+    "so_scale_model": (None, [_i32, _d, _d, _d]),
+    "so_adaptive_new": (_vp, [_i32, _d, _d, _d, ctypes.c_int32, _i32, _d, ctypes.c_int32, _d, _d, _d, ctypes.c_double,
+                              ctypes.c_char_p, ctypes.c_size_t]),
+    "so_adaptive_free": (None, [_vp]),
+    "so_adaptive_state": (_d, [_vp]),
+    "so_adaptive_state_size": (ctypes.c_int64, [_vp]),
+    "so_adaptive_estimate": (None, [_vp, _d, _d, _d]),
+    "so_adaptive_log_to": (None, [_vp, ctypes.c_int64, _d, _i32, _d, _d, _d, _d, _d, ctypes.POINTER(ctypes.c_int8),
+                                  ctypes.POINTER(ctypes.c_int64)]),
+    "so_adaptive_run_record": (ctypes.c_int, [_vp, _d, _d, _d, _d, _d, ctypes.c_int64, _d, _d, _d, _d,
+                                              ctypes.POINTER(ctypes.c_int8), ctypes.POINTER(ctypes.c_int64),
+                                              ctypes.POINTER(ctypes.c_int8)]),
     "so_error_terms": (None, [ctypes.c_int64, ctypes.c_int32, _d, _d, _d, _d, _d, _d, _d, _d, _d, _d]),
 }
 
@@ -127,6 +140,14 @@ def pointer(a: np.ndarray, kind=ctypes.c_double):
     if not a.flags.c_contiguous:
         raise ValueError("the native core takes contiguous arrays")
     return a.ctypes.data_as(ctypes.POINTER(kind))
+
+
+def theta_names() -> tuple[str, ...]:
+    """The parameters the adaptive observer can adapt, in the core's order (``SO_THETA_NAMES``)."""
+    library, names = lib(), []
+    while (name := library.so_theta_name(len(names))) is not None:
+        names.append(name.decode())
+    return tuple(names)
 
 
 def dims_array(n: int, r: int, m: int, p: int) -> np.ndarray:

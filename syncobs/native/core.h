@@ -44,6 +44,15 @@ typedef struct {
 } so_work;
 
 void so_work_bind(so_work *w, void *bytes, const so_dims *d);
+
+/* A state and a scratch space bound for sampling (stepper.c): the binding depends on the dimensions only, so it
+ * holds while the integrator of those dimensions is replaced (the adaptive observer's retuned slaves). */
+typedef struct so_run so_run;
+size_t so_run_bytes(void);
+void so_run_bind(so_run *run, const so_integrator *integ, double *state, void *work);
+/* One sample, as so_advance with nsamples = 1. */
+void so_run_sample(const so_integrator *integ, so_run *run, const double *F, const double *Fdot, const double *chi,
+                   const double *counts, const double *stamps);
 int64_t so_state_size(const so_dims *d);
 
 /* ---- linalg.c ---- */

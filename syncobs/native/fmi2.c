@@ -14,7 +14,7 @@
 #define SO_STATE_MAGIC 0x53594e434f425354ULL /* "SYNCOBST" */
 #define SO_STATE_VERSION 1
 
-static const so_fmu_kind *const kinds[] = {&so_observer_kind, &so_plant_kind, &so_replay_kind};
+static const so_fmu_kind *const kinds[] = {&so_observer_kind, &so_plant_kind, &so_replay_kind, &so_adaptive_kind};
 
 /* ---- messages ------------------------------------------------------------------ */
 

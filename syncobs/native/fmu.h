@@ -107,13 +107,23 @@ typedef struct {
 int so_fmu_mechanics_create(so_fmu *fmu, so_fmu_mechanics *mech, double *options, int32_t q0_field,
                             int32_t u0_field);
 void so_fmu_mechanics_destroy(so_fmu_mechanics *mech);
+/* The model block (SO_MODEL_FIELDS) from the kind's first fields (malloc'd; NULL: out of memory). */
+double *so_fmu_model_block(const so_fmu *fmu);
+/* The jump option of an Enumeration parameter into *out; -1 (logged) for an unknown item. */
+int so_fmu_jump_option(so_fmu *fmu, int32_t field, double *out);
+/* The options of an observer's switched slave beyond h, jump and its tolerance. */
+void so_fmu_observer_options(so_option_view *ov);
+/* The collision inputs of a doStep at t for so_advance: the counter values, and the time of the latest onset
+ * relative to t (NaN while t_collision is negative: no onset yet). */
+void so_fmu_collision_inputs(so_fmu *fmu, int32_t counts_field, int32_t t_collision_field, double t, double *count,
+                             double *onset);
 /* Outputs q, u and g of the current state into the fields. */
 void so_fmu_mechanics_outputs(so_fmu *fmu, so_fmu_mechanics *mech, int32_t q_field, int32_t u_field,
                               int32_t g_field);
 /* A parameter that must be finite (and >= lo when lower is set); -1 with a message otherwise. */
 int so_fmu_parameter(so_fmu *fmu, int32_t field, int lower, double lo, double *out);
 
-extern const so_fmu_kind so_observer_kind, so_plant_kind, so_replay_kind;
+extern const so_fmu_kind so_observer_kind, so_plant_kind, so_replay_kind, so_adaptive_kind;
 
 /* Messages through the host's logger: errors always, the rest when logging is on. */
 void so_fmu_log(const so_fmu *fmu, fmi2Status status, const char *category, const char *fmt, ...);

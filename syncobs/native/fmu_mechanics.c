@@ -20,23 +20,67 @@ int so_fmu_parameter(so_fmu *fmu, int32_t field, int lower, double lo, double *o
     return 0;
 }
 
-int so_fmu_mechanics_create(so_fmu *fmu, so_fmu_mechanics *mech, double *options, int32_t q0_field,
-                            int32_t u0_field)
+double *so_fmu_model_block(const so_fmu *fmu)
 {
     const so_dims *d = &fmu->d;
     double *model = calloc((size_t)so_layout_size(SO_LAYOUT_MODEL, d) + 1, sizeof(double));
-    char err[1024];
     int32_t f, i;
     int64_t off = 0;
-    so_option_view ov;
-    memset(mech, 0, sizeof *mech);
-    if (model == NULL) return so_fmu_log(fmu, fmi2Error, "logStatusError", "out of memory"), -1;
+    if (model == NULL) return NULL;
     /* the model fields come first in the kind's table, in the order of SO_MODEL_FIELDS */
     for (f = 0; f < SO_MODEL_FIELD_COUNT; f++) {
         const int64_t len = so_dim(fmu->kind->fields[f].size, d);
         for (i = 0; i < len; i++) model[off + i] = so_fmu_value(fmu, f, i);
         off += len;
     }
+    return model;
+}
+
+int so_fmu_jump_option(so_fmu *fmu, int32_t field, double *out)
+{
+    const char *jump = so_fmu_item(fmu, field);
+    if (strcmp(jump, "K") == 0) *out = SO_JUMP_K;
+    else if (strcmp(jump, "M") == 0) *out = SO_JUMP_M;
+    else if (strcmp(jump, "none") == 0) *out = SO_JUMP_NONE;
+    else {
+        so_fmu_log(fmu, fmi2Error, "logStatusError", "parameter jump = '%s' is not one of K, M, none", jump);
+        return -1;
+    }
+    return 0;
+}
+
+void so_fmu_observer_options(so_option_view *ov)
+{
+    *ov->mode = SO_MODE_SWITCHED;
+    *ov->contact_stiffness = 1e8;
+    *ov->substeps = 1;
+    *ov->adaptive = 1;
+    *ov->tol = 1e-12;
+    *ov->alpha = 1.0;
+    *ov->max_iter = 1000;
+}
+
+void so_fmu_collision_inputs(so_fmu *fmu, int32_t counts_field, int32_t t_collision_field, double t, double *count,
+                             double *onset)
+{
+    int32_t i;
+    for (i = 0; i < fmu->d.m; i++) {
+        const double tc = so_fmu_value(fmu, t_collision_field, i);
+        count[i] = so_fmu_value(fmu, counts_field, i);
+        onset[i] = tc >= 0.0 ? tc - t : NAN;
+    }
+}
+
+int so_fmu_mechanics_create(so_fmu *fmu, so_fmu_mechanics *mech, double *options, int32_t q0_field,
+                            int32_t u0_field)
+{
+    const so_dims *d = &fmu->d;
+    double *model = so_fmu_model_block(fmu);
+    char err[1024];
+    int32_t i;
+    so_option_view ov;
+    memset(mech, 0, sizeof *mech);
+    if (model == NULL) return so_fmu_log(fmu, fmi2Error, "logStatusError", "out of memory"), -1;
     mech->integ = so_integrator_new(d, model, options, err, sizeof err);
     free(model);
     if (mech->integ == NULL) return so_fmu_log(fmu, fmi2Error, "logStatusError", "bad parameters: %s", err), -1;

@@ -36,7 +36,6 @@ static int create(so_fmu *fmu)
 {
     so_fmu_mechanics *mech = calloc(1, sizeof(so_fmu_mechanics));
     double *options = calloc((size_t)so_layout_size(SO_LAYOUT_OPTIONS, &fmu->d) + 1, sizeof(double));
-    const char *jump = so_fmu_item(fmu, F_jump);
     so_option_view ov;
     double tolerance;
     int32_t i;
@@ -47,24 +46,12 @@ static int create(so_fmu *fmu)
         goto done;
     }
     so_bind_options(&ov, options, &fmu->d);
-    if (so_fmu_parameter(fmu, F_h, 1, 1e-300, ov.h) != 0 || so_fmu_parameter(fmu, F_jump_tolerance, 1, 0.0, &tolerance) != 0)
+    if (so_fmu_parameter(fmu, F_h, 1, 1e-300, ov.h) != 0 || so_fmu_parameter(fmu, F_jump_tolerance, 1, 0.0, &tolerance) != 0
+        || so_fmu_jump_option(fmu, F_jump, ov.jump) != 0)
         goto done;
-    if (strcmp(jump, "K") == 0) *ov.jump = SO_JUMP_K;
-    else if (strcmp(jump, "M") == 0) *ov.jump = SO_JUMP_M;
-    else if (strcmp(jump, "none") == 0) *ov.jump = SO_JUMP_NONE;
-    else {
-        so_fmu_log(fmu, fmi2Error, "logStatusError", "parameter jump = '%s' is not one of K, M, none", jump);
-        goto done;
-    }
-    *ov.mode = SO_MODE_SWITCHED;
+    so_fmu_observer_options(&ov);
     for (i = 0; i < fmu->d.m; i++) ov.jump_tolerance[i] = tolerance;
     *ov.jump_tolerance_auto = so_fmu_value(fmu, F_jump_tolerance_auto, 0);
-    *ov.contact_stiffness = 1e8;
-    *ov.substeps = 1;
-    *ov.adaptive = 1;
-    *ov.tol = 1e-12;
-    *ov.alpha = 1.0;
-    *ov.max_iter = 1000;
     if (so_fmu_mechanics_create(fmu, mech, options, F_q0, F_u0) != 0) goto done;
     outputs(fmu, mech);
     status = 0;
@@ -81,18 +68,6 @@ static void destroy(so_fmu *fmu)
     fmu->model = NULL;
 }
 
-/* The collision inputs of a doStep for so_advance: the counter values, and the time of the latest onset
- * relative to t (NaN while t_collision is negative: no onset yet). */
-static void collision_inputs(so_fmu *fmu, so_fmu_mechanics *mech, double t)
-{
-    int32_t i;
-    for (i = 0; i < fmu->d.m; i++) {
-        const double tc = so_fmu_value(fmu, F_t_collision, i);
-        mech->count[i] = so_fmu_value(fmu, F_collisions, i);
-        mech->onset[i] = tc >= 0.0 ? tc - t : NAN;
-    }
-}
-
 static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
 {
     so_fmu_mechanics *mech = fmu->model;
@@ -103,7 +78,7 @@ static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
         mech->Fdot[i] = so_fmu_input_rate(fmu, F_F, F_F_rate, i);
     }
     for (i = 0; i < fmu->d.m; i++) mech->chi[i] = so_fmu_value(fmu, F_chi, i) != 0.0;
-    collision_inputs(fmu, mech, fmu->time);
+    so_fmu_collision_inputs(fmu, F_collisions, F_t_collision, fmu->time, mech->count, mech->onset);
     so_advance(mech->integ, mech->state, mech->F, mech->Fdot, mech->chi, mech->count, mech->onset, nsteps,
                mech->work);
     outputs(fmu, mech);

@@ -25,6 +25,7 @@ int64_t so_dim(so_size size, const so_dims *d)
     case SO_MM: return m * m;
 #define SO_SUM_FIELD(name, size) + so_dim(size, d)
     case SO_CORE: return 0 SO_STATE_CORE_FIELDS(SO_SUM_FIELD);
+    case SO_THETA: return SO_THETA_COUNT;
 #undef SO_SUM_FIELD
     }
     return 0;
@@ -42,6 +43,7 @@ static const so_field constant_fields[] = {SO_CONSTANT_FIELDS(SO_FIELD_ENTRY)};
 static const so_field state_fields[] = {SO_STATE_FIELDS(SO_FIELD_ENTRY)};
 static const so_field info_fields[] = {SO_INFO_FIELDS(SO_FIELD_ENTRY)};
 static const so_field sensor_fields[] = {SO_SENSOR_FIELDS(SO_FIELD_ENTRY)};
+static const so_field adaptive_fields[] = {SO_ADAPTIVE_FIELDS(SO_FIELD_ENTRY)};
 
 static const so_field *fields_of(int32_t layout, int32_t *count)
 {
@@ -53,6 +55,7 @@ static const so_field *fields_of(int32_t layout, int32_t *count)
     case SO_LAYOUT_STATE: SO_TABLE(state_fields);
     case SO_LAYOUT_INFO: SO_TABLE(info_fields);
     case SO_LAYOUT_SENSORS: SO_TABLE(sensor_fields);
+    case SO_LAYOUT_ADAPTIVE: SO_TABLE(adaptive_fields);
     default: *count = 0; return NULL;
     }
 #undef SO_TABLE
@@ -88,6 +91,7 @@ void so_bind_constants(so_constant_view *v, double *base, const so_dims *d) { in
 void so_bind_state(so_state_view *v, double *base, const so_dims *d) { int64_t off = 0; SO_STATE_FIELDS(SO_BIND_FIELD) }
 void so_bind_info(so_info_view *v, double *base, const so_dims *d) { int64_t off = 0; SO_INFO_FIELDS(SO_BIND_FIELD) }
 void so_bind_sensors(so_sensor_view *v, double *base, const so_dims *d) { int64_t off = 0; SO_SENSOR_FIELDS(SO_BIND_FIELD) }
+void so_bind_adaptive(so_adaptive_view *v, double *base, const so_dims *d) { int64_t off = 0; SO_ADAPTIVE_FIELDS(SO_BIND_FIELD) }
 
 int64_t so_state_size(const so_dims *d) { return so_layout_size(SO_LAYOUT_STATE, d); }
 

@@ -188,14 +188,16 @@ static int stays_open(const so_integrator *integ, const so_constants *k, const s
     return 1;
 }
 
-typedef struct {
+struct so_run {
     so_state_view s, saved;
     double *state;
     int64_t state_size;
     so_work w;
-} so_run;
+};
 
-static void run_bind(so_run *run, const so_integrator *integ, double *state, void *work)
+size_t so_run_bytes(void) { return sizeof(so_run); }
+
+void so_run_bind(so_run *run, const so_integrator *integ, double *state, void *work)
 {
     so_work_bind(&run->w, work, &integ->d);
     so_bind_state(&run->s, state, &integ->d);
@@ -366,7 +368,7 @@ void so_advance(const so_integrator *integ, double *state, const double *F, cons
     so_run run;
     int64_t k;
     int32_t j;
-    run_bind(&run, integ, state, work);
+    so_run_bind(&run, integ, state, work);
     run.w.stamp_age = stamps != NULL ? run.s.stamp_age : NULL;
     for (k = 0; k < nsamples; k++) {
         const double *Fk = F;
@@ -376,6 +378,13 @@ void so_advance(const so_integrator *integ, double *state, const double *F, cons
         }
         sample(integ, &run, Fk, Fdot, chi, counts, k == 0 ? stamps : NULL, NULL, NULL);
     }
+}
+
+void so_run_sample(const so_integrator *integ, so_run *run, const double *F, const double *Fdot, const double *chi,
+                   const double *counts, const double *stamps)
+{
+    run->w.stamp_age = stamps != NULL ? run->s.stamp_age : NULL;
+    sample(integ, run, F, Fdot, chi, counts, stamps, NULL, NULL);
 }
 
 /* Sample k of the outputs is the state at t_k: q, u (N x n), g(q) (N x m); g_pre (NaN before the
@@ -441,7 +450,7 @@ int so_run_record(const so_integrator *integ, double *state, const double *F, co
         free(stamps);
         return -1;
     }
-    run_bind(&run, integ, state, work);
+    so_run_bind(&run, integ, state, work);
     run.w.stamp_age = stamps != NULL ? run.s.stamp_age : NULL;
     for (k = 0; k < N; k++) {
         const double *chik = chi + k * m;

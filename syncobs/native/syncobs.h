@@ -29,7 +29,7 @@ typedef struct {
 
 /* The size of a field, in terms of the dimensions. */
 typedef enum {
-    SO_ONE, SO_N, SO_R, SO_M, SO_P, SO_C, SO_NN, SO_NR, SO_NM, SO_NP, SO_NC, SO_CC, SO_MM, SO_CORE
+    SO_ONE, SO_N, SO_R, SO_M, SO_P, SO_C, SO_NN, SO_NR, SO_NM, SO_NP, SO_NC, SO_CC, SO_MM, SO_CORE, SO_THETA
 } so_size;
 
 /* ---- the blocks ------------------------------------------------------------ */
@@ -84,8 +84,28 @@ typedef enum {
     X(chi_threshold, SO_ONE) X(chi_delay, SO_ONE) X(chi_jitter, SO_ONE) X(noise_q, SO_ONE) X(noise_u, SO_ONE) \
     X(noise_F, SO_ONE) X(highpass_pole, SO_ONE) X(inverse_pole, SO_ONE) X(gain, SO_ONE) X(seed, SO_ONE)
 
+/* The adaptive observer of DESIGN §11 (adaptive.c): its settings. The initial sigma_g of the pre-impact
+ * gap and its floor (m), the weight of a collision in the running sigma_g^2, the forgetting factor, the
+ * finite-difference step of the perturbed slaves (a fraction of each prior sigma), the outlier gate
+ * (predicted standard deviations; inf: none), the seconds before the first update, whether to update (0:
+ * sensitivities only), and the corner (Hz) with which the DAQ inverted its force high-pass (0: none; the
+ * parameter force_highpass then corrects F for the real corner, force_highpass times that). */
+#define SO_ADAPTIVE_FIELDS(X) \
+    X(gap_noise, SO_ONE) X(noise_floor, SO_ONE) X(noise_adaptation, SO_ONE) X(forgetting, SO_ONE) \
+    X(fd_fraction, SO_ONE) X(gate, SO_ONE) X(warmup, SO_ONE) X(adapt, SO_ONE) X(force_highpass_inverse, SO_ONE)
+
+/* The parameters theta it can adapt: factors on the model's matrices and the stop offset (m), in this
+ * order (so_scale_model); force_highpass, the real corner of the DAQ's force high-pass as a factor on the
+ * corner it was inverted with, corrects the measured F instead (adaptive.c). */
+#define SO_THETA_NAMES(X) \
+    X(stiffness) X(coupling_stiffness) X(damping) X(friction) X(restitution) X(stop_offset) X(force_gain) \
+    X(force_highpass) X(mass)
+#define SO_THETA_ENUM(name) SO_THETA_##name,
+enum { SO_THETA_NAMES(SO_THETA_ENUM) SO_THETA_COUNT };
+#undef SO_THETA_ENUM
+
 typedef enum { SO_LAYOUT_MODEL, SO_LAYOUT_OPTIONS, SO_LAYOUT_CONSTANTS, SO_LAYOUT_STATE, SO_LAYOUT_INFO,
-               SO_LAYOUT_SENSORS, SO_LAYOUT_COUNT } so_layout;
+               SO_LAYOUT_SENSORS, SO_LAYOUT_ADAPTIVE, SO_LAYOUT_COUNT } so_layout;
 
 #define SO_DECLARE_POINTER(name, size) double *name;
 typedef struct { SO_MODEL_FIELDS(SO_DECLARE_POINTER) } so_model_view;
@@ -94,6 +114,7 @@ typedef struct { SO_CONSTANT_FIELDS(SO_DECLARE_POINTER) } so_constant_view;
 typedef struct { SO_STATE_FIELDS(SO_DECLARE_POINTER) } so_state_view;
 typedef struct { SO_INFO_FIELDS(SO_DECLARE_POINTER) } so_info_view;
 typedef struct { SO_SENSOR_FIELDS(SO_DECLARE_POINTER) } so_sensor_view;
+typedef struct { SO_ADAPTIVE_FIELDS(SO_DECLARE_POINTER) } so_adaptive_view;
 
 enum { SO_MODE_GEOMETRIC = 0, SO_MODE_SWITCHED = 1, SO_MODE_COMPLIANT = 2 };
 enum { SO_JUMP_NONE = 0, SO_JUMP_K = 1, SO_JUMP_M = 2 };
@@ -117,6 +138,7 @@ void so_bind_constants(so_constant_view *v, double *base, const so_dims *d);
 void so_bind_state(so_state_view *v, double *base, const so_dims *d);
 void so_bind_info(so_info_view *v, double *base, const so_dims *d);
 void so_bind_sensors(so_sensor_view *v, double *base, const so_dims *d);
+void so_bind_adaptive(so_adaptive_view *v, double *base, const so_dims *d);
 
 /* ---- the integrator -------------------------------------------------------------- */
 
@@ -166,6 +188,56 @@ SO_API int so_project(const so_integrator *integ, double *q, const int32_t *cont
 /* Projected Gauss-Seidel for a box LCP (see solver.c); the sweeps done, max_iter + 1 if not converged. */
 SO_API int32_t so_solve_box_lcp(int32_t c, const double *G, const double *y0, const double *lo, const double *hi,
                                 double *P, double tol, double alpha, int32_t max_iter);
+
+/* ---- the adaptive observer (adaptive.c, DESIGN §11) ------------------------------------------ */
+
+/* The name of parameter i of SO_THETA_NAMES, NULL past the last. */
+SO_API const char *so_theta_name(int32_t i);
+/* The model (SO_MODEL_FIELDS) with its parameters changed: theta holds SO_THETA_COUNT values (factors 1 and
+ * the offset 0: unchanged). M, lambda_N * mass; C * damping; K * stiffness, its off-diagonal entries also *
+ * coupling_stiffness; mu * friction; restitution * restitution clipped to [0, 1]; w + stop_offset;
+ * B * force_gain. */
+SO_API void so_scale_model(const so_dims *d, const double *model, const double *theta, double *out);
+
+typedef struct so_adaptive so_adaptive;
+
+/* An adaptive observer: the slave at theta_0 (the model as given) and one perturbed slave per adapted
+ * parameter, all with `options` (switched mode), from (q0, u0) (NULL: zeros) at t0. np parameters (indices
+ * of SO_THETA_NAMES), their prior standard deviations, and nd directions T (np x nd, row-major; NULL:
+ * nd = np, the identity) of the prior-whitened theta to update in. NULL on error, with a message. */
+SO_API so_adaptive *so_adaptive_new(const so_dims *d, const double *model, const double *options,
+                                    const double *settings, int32_t np, const int32_t *params, const double *prior,
+                                    int32_t nd, const double *T, const double *q0, const double *u0, double t0,
+                                    char *err, size_t errlen);
+SO_API void so_adaptive_free(so_adaptive *a);
+/* nsamples samples of every slave as so_advance; an update of theta at each collision the adapted slave
+ * detects (theta, theta_std and sigma_g after it). Returns the collisions processed, or -1 if the model
+ * at the new theta was refused (theta then stays). */
+SO_API int32_t so_adaptive_advance(so_adaptive *a, const double *F, const double *Fdot, const double *chi,
+                                   const double *counts, const double *stamps, int64_t nsamples);
+/* Contact distances (m) of the positions q (n) in the adapted slave's model. */
+SO_API void so_adaptive_gaps(const so_adaptive *a, const double *q, double *g);
+/* The adapted slave's state block (SO_STATE_FIELDS). */
+SO_API double *so_adaptive_state(so_adaptive *a);
+SO_API int64_t so_adaptive_state_size(const so_adaptive *a);
+/* The current estimate: theta (np), its standard deviations (np), sigma_g (1); each may be NULL. */
+SO_API void so_adaptive_estimate(const so_adaptive *a, double *theta, double *theta_std, double *gap_noise);
+/* Where to log each collision (capacity rows; NULL: no log): its time t_k, contact, innovation g_pre - the
+ * expected real gap, sensitivities (np), theta and theta_std after it (np each), sigma_g, accepted (0/1).
+ * *count counts the rows written. */
+SO_API void so_adaptive_log_to(so_adaptive *a, int64_t capacity, double *t, int32_t *contact, double *g,
+                               double *J, double *theta, double *theta_std, double *sigma, int8_t *accepted,
+                               int64_t *count);
+/* Everything that evolves (every slave's state, z, P, sigma_g, the sample count): its size in doubles, a copy
+ * out, and back in (theta follows from z; -1 with a message if a value is not finite). */
+SO_API int64_t so_adaptive_snapshot_size(const so_adaptive *a);
+SO_API void so_adaptive_save(const so_adaptive *a, double *out);
+SO_API int so_adaptive_restore(so_adaptive *a, const double *in, char *err, size_t errlen);
+/* A whole record as so_run_record, for the adapted slave (outputs as there; since/count not recorded). */
+SO_API int so_adaptive_run_record(so_adaptive *a, const double *F, const double *Fdot, const double *chi,
+                                  const double *counts, const double *t_collision, int64_t N, double *q_out,
+                                  double *u_out, double *g_out, double *g_pre_out, int8_t *jumped_out,
+                                  int64_t *impacts_out, int8_t *closed_out);
 
 /* ---- the measurement chain (sensors.c) ---------------------------------------------------- */
 

@@ -16,7 +16,8 @@ if TYPE_CHECKING:
     from ..record import Measurement
     from ..trajectory import Trajectory
 
-__all__ = ["theta_figure", "gap_figure", "error_figure", "write_adaptation_report"]
+__all__ = ["theta_figure", "run_theta_figure", "logged_theta_figure", "gap_figure", "error_figure",
+           "write_adaptation_report"]
 
 
 def _pyplot():
@@ -31,19 +32,27 @@ def _scale(name: str) -> tuple[float, str]:
     return (1e6, "µm") if name == "stop_offset" else (1.0, "factor")
 
 
-def theta_figure(run: AdaptiveRun, truth: dict[str, float] | None = None):
-    """θ̂_j(t) with its 1-σ band, one panel per parameter (held between collisions); the truth dashed."""
+def theta_figure(t: np.ndarray, names, theta: np.ndarray, theta_std: np.ndarray,
+                 truth: dict[str, float] | None = None, title: str = "adapted parameters θ̂ with their 1-σ band"):
+    """θ̂_j(t) with its 1-σ band, one panel per parameter, held from each time to the next; the truth dashed.
+
+    Parameters
+    ----------
+    t : ndarray, shape (K,)
+        Times, s.
+    names : sequence of str, length p
+    theta, theta_std : ndarray, shape (K, p)
+    truth : dict, optional
+    """
     plt = _pyplot()
-    p = len(run.parameters)
+    p = len(names)
     cols = 2 if p > 1 else 1
     rows = (p + cols - 1) // cols
     fig, axes = plt.subplots(rows, cols, figsize=(10, 2.2 * rows + 0.4), sharex=True, squeeze=False)
-    t = np.append(run.t, run.trajectory.t[-1])
-    for j, name in enumerate(run.parameters):
+    for j, name in enumerate(names):
         ax = axes[j // cols][j % cols]
         s, unit = _scale(name)
-        th = np.append(run.theta[:, j], run.theta[-1, j]) * s
-        sd = np.append(run.theta_std[:, j], run.theta_std[-1, j]) * s
+        th, sd = theta[:, j] * s, theta_std[:, j] * s
         ax.step(t, th, where="post", color="tab:red", linewidth=1.1, label="θ̂")
         ax.fill_between(t, th - sd, th + sd, step="post", color="tab:red", alpha=0.2, linewidth=0, label="± 1 σ")
         if truth is not None and name in truth:
@@ -55,8 +64,36 @@ def theta_figure(run: AdaptiveRun, truth: dict[str, float] | None = None):
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     axes[0][0].legend(fontsize=7, loc="best")
-    fig.suptitle("adapted parameters θ̂ with their 1-σ band")
+    fig.suptitle(title)
     return fig
+
+
+def run_theta_figure(run: AdaptiveRun, truth: dict[str, float] | None = None):
+    """:func:`theta_figure` of an adaptive run, from its start to the end of its record."""
+    t = np.append(run.t, run.trajectory.t[-1])
+    return theta_figure(t, run.parameters, np.vstack([run.theta, run.theta[-1:]]),
+                        np.vstack([run.theta_std, run.theta_std[-1:]]), truth)
+
+
+def logged_theta_figure(log, path: Path) -> str | None:
+    """``path``: the θ̂ figure of the first instance of a run log (:class:`~syncobs.mcaplog.Run`) that logged
+    ``theta[i]`` and ``theta_std[i]`` (an AdaptiveSyncObserver FMU), the parameters it adapted (σ > 0);
+    returns that instance (None: no such instance, nothing written)."""
+    from ..adaptive import PARAMETERS
+
+    for instance in log.instances:
+        if "theta[1]" in log[instance] and "theta_std[1]" in log[instance]:
+            theta, std = log.vector(instance, "theta"), log.vector(instance, "theta_std")
+            adapted = np.flatnonzero(np.any(std > 0.0, axis=0))
+            names = [PARAMETERS[j] for j in adapted if j < len(PARAMETERS)]
+            if not names:
+                return None
+            fig = theta_figure(log[instance]["t"], names, theta[:, adapted[:len(names)]], std[:, adapted[:len(names)]],
+                               title=f"{instance}: θ̂ with its 1-σ band")
+            save_figure(fig, path)
+            _pyplot().close(fig)
+            return instance
+    return None
 
 
 def gap_figure(run: AdaptiveRun, fixed: Trajectory | None = None):
@@ -107,7 +144,7 @@ def write_adaptation_report(out: Path, run: AdaptiveRun, measurement: Measuremen
     q and u) the error of the adaptive and the fixed observer, whole record and second half."""
     plt = _pyplot()
     files = []
-    for name, fig in (("theta.png", theta_figure(run, truth)), ("g_pre.png", gap_figure(run, fixed))):
+    for name, fig in (("theta.png", run_theta_figure(run, truth)), ("g_pre.png", gap_figure(run, fixed))):
         files.append(save_figure(fig, out / name))
         plt.close(fig)
     lines = ["# Adaptive observer", "", "## Estimate", "", "```", run.table(), "```", ""]

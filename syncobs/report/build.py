@@ -16,6 +16,7 @@ from typing import Callable
 from ..exceptions import OutputError
 from ..mcaplog import read_run
 from ..outputs import write_text
+from .adaptation import logged_theta_figure
 from .analysis import Comparison, analyse, choose_collision
 from .figures import make_figures
 
@@ -127,6 +128,11 @@ def make_report(run_path: str | Path, out: str | Path | None = None, window: str
     write_text(out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     figures = make_figures(comp, out, win, collision=choice)
     captions = dict(_CAPTIONS)
+    instance = logged_theta_figure(run, out / "theta.png")
+    if instance is not None:
+        figures["theta"] = out / "theta.png"
+        captions["theta"] = (f"The parameters {instance} adapted from the pre-impact gaps (DESIGN §11), with their "
+                             "1-σ band.")
     if choice is not None:
         captions["collision"] = f"{_CAPTIONS['collision']} Shown: {choice.describe()}."
     rows = _table_rows(metrics)

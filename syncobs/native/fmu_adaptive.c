@@ -1,0 +1,209 @@
+/* The AdaptiveSyncObserver FMU (DESIGN §11): the observer of fmu_observer.c whose model parameters theta
+ * are updated at every detected collision from its pre-impact gap (adaptive.c). Parameters beyond the
+ * observer's: the prior standard deviation of each of the SO_THETA_NAMES parameters (0: held at the model's
+ * value; force_highpass needs force_highpass_inverse > 0) and the settings of SO_ADAPTIVE_FIELDS; outputs theta[i] and theta_std[i] of all of them (the held
+ * ones at 1, the offset at 0, with sigma 0) and sigma_g. The slaves jump at every detected collision. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmu.h"
+
+#define SO_ADAPTIVE_FMU_FIELDS(X) \
+    X(q0, SO_N, SO_PARAMETER) X(u0, SO_N, SO_PARAMETER) X(h, SO_ONE, SO_PARAMETER) X(jump, SO_ONE, SO_PARAMETER) \
+    X(prior_std, SO_THETA, SO_PARAMETER) X(gap_noise, SO_ONE, SO_PARAMETER) X(noise_floor, SO_ONE, SO_PARAMETER) \
+    X(noise_adaptation, SO_ONE, SO_PARAMETER) X(forgetting, SO_ONE, SO_PARAMETER) \
+    X(fd_fraction, SO_ONE, SO_PARAMETER) X(gate, SO_ONE, SO_PARAMETER) X(warmup, SO_ONE, SO_PARAMETER) \
+    X(force_highpass_inverse, SO_ONE, SO_PARAMETER) \
+    X(F, SO_R, SO_INPUT) X(F_rate, SO_R, SO_INPUT) X(chi, SO_M, SO_INPUT) X(collisions, SO_M, SO_INPUT) \
+    X(t_collision, SO_M, SO_INPUT) \
+    X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(g_pre, SO_M, SO_OUTPUT) \
+    X(impacts, SO_M, SO_OUTPUT) X(theta, SO_THETA, SO_OUTPUT) X(theta_std, SO_THETA, SO_OUTPUT) \
+    X(sigma_g, SO_ONE, SO_OUTPUT)
+
+#define SO_ENTRY(name, size, causality) {#name, size, causality},
+#define SO_ENUM(name, size, causality) F_##name,
+enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_ADAPTIVE_FMU_FIELDS(SO_ENUM) F_COUNT };
+static const so_fmu_field fields[] = {SO_MODEL_FIELDS(SO_FMU_MODEL_FIELD) SO_ADAPTIVE_FMU_FIELDS(SO_ENTRY)};
+
+typedef struct {
+    so_adaptive *a;
+    int32_t np, params[SO_THETA_COUNT];
+    double theta[SO_THETA_COUNT], std[SO_THETA_COUNT];
+    double *F, *Fdot, *chi, *count, *onset, *g;
+    double h;
+} so_fmu_adaptive;
+
+static void outputs(so_fmu *fmu, so_fmu_adaptive *ad)
+{
+    const so_dims *d = &fmu->d;
+    so_state_view s;
+    double full[SO_THETA_COUNT], full_std[SO_THETA_COUNT], sigma;
+    int32_t i;
+    so_bind_state(&s, so_adaptive_state(ad->a), d);
+    for (i = 0; i < d->n; i++) {
+        so_fmu_set_output(fmu, F_q, i, s.q[i]);
+        so_fmu_set_output(fmu, F_u, i, s.u[i]);
+    }
+    so_adaptive_gaps(ad->a, s.q, ad->g);
+    for (i = 0; i < d->m; i++) {
+        so_fmu_set_output(fmu, F_g, i, ad->g[i]);
+        so_fmu_set_output(fmu, F_g_pre, i, s.g_pre[i]);
+        so_fmu_set_output(fmu, F_impacts, i, s.impacts[i]);
+    }
+    so_adaptive_estimate(ad->a, ad->theta, ad->std, &sigma);
+    for (i = 0; i < SO_THETA_COUNT; i++) {
+        full[i] = i == SO_THETA_stop_offset ? 0.0 : 1.0;
+        full_std[i] = 0.0;
+    }
+    for (i = 0; i < ad->np; i++) {
+        full[ad->params[i]] = ad->theta[i];
+        full_std[ad->params[i]] = ad->std[i];
+    }
+    for (i = 0; i < SO_THETA_COUNT; i++) {
+        so_fmu_set_output(fmu, F_theta, i, full[i]);
+        so_fmu_set_output(fmu, F_theta_std, i, full_std[i]);
+    }
+    so_fmu_set_output(fmu, F_sigma_g, 0, sigma);
+}
+
+static int create(so_fmu *fmu)
+{
+    const so_dims *d = &fmu->d;
+    so_fmu_adaptive *ad = calloc(1, sizeof(so_fmu_adaptive));
+    double *options = calloc((size_t)so_layout_size(SO_LAYOUT_OPTIONS, d) + 1, sizeof(double));
+    double *settings = calloc((size_t)so_layout_size(SO_LAYOUT_ADAPTIVE, d) + 1, sizeof(double));
+    double *model = so_fmu_model_block(fmu);
+    double *q0 = calloc((size_t)d->n, sizeof(double)), *u0 = calloc((size_t)d->n, sizeof(double));
+    double prior[SO_THETA_COUNT];
+    so_option_view ov;
+    so_adaptive_view sv;
+    char err[1024];
+    int32_t i;
+    int status = -1;
+    fmu->model = ad;
+    if (ad == NULL || options == NULL || settings == NULL || model == NULL || q0 == NULL || u0 == NULL) {
+        so_fmu_log(fmu, fmi2Error, "logStatusError", "out of memory");
+        goto done;
+    }
+    ad->F = calloc((size_t)d->r + 1, sizeof(double));
+    ad->Fdot = calloc((size_t)d->r + 1, sizeof(double));
+    ad->chi = calloc((size_t)d->m + 1, sizeof(double));
+    ad->count = calloc((size_t)d->m + 1, sizeof(double));
+    ad->onset = calloc((size_t)d->m + 1, sizeof(double));
+    ad->g = calloc((size_t)d->m + 1, sizeof(double));
+    if (!ad->F || !ad->Fdot || !ad->chi || !ad->count || !ad->onset || !ad->g) {
+        so_fmu_log(fmu, fmi2Error, "logStatusError", "out of memory");
+        goto done;
+    }
+    so_bind_options(&ov, options, d);
+    so_bind_adaptive(&sv, settings, d);
+    if (so_fmu_parameter(fmu, F_h, 1, 1e-300, ov.h) != 0 || so_fmu_jump_option(fmu, F_jump, ov.jump) != 0
+        || so_fmu_parameter(fmu, F_gap_noise, 1, 1e-300, sv.gap_noise) != 0
+        || so_fmu_parameter(fmu, F_noise_floor, 1, 0.0, sv.noise_floor) != 0
+        || so_fmu_parameter(fmu, F_noise_adaptation, 1, 0.0, sv.noise_adaptation) != 0
+        || so_fmu_parameter(fmu, F_forgetting, 1, 1e-300, sv.forgetting) != 0
+        || so_fmu_parameter(fmu, F_fd_fraction, 1, 1e-300, sv.fd_fraction) != 0
+        || so_fmu_parameter(fmu, F_warmup, 1, 0.0, sv.warmup) != 0
+        || so_fmu_parameter(fmu, F_force_highpass_inverse, 1, 0.0, sv.force_highpass_inverse) != 0)
+        goto done;
+    *sv.gate = so_fmu_value(fmu, F_gate, 0);
+    *sv.adapt = 1.0;
+    so_fmu_observer_options(&ov);
+    for (i = 0; i < d->m; i++) ov.jump_tolerance[i] = 0.0;  /* every slave jumps at every collision */
+    *ov.jump_tolerance_auto = 0.0;
+    for (i = 0; i < SO_THETA_COUNT; i++) {
+        const double sd = so_fmu_value(fmu, F_prior_std, i);
+        if (!(sd >= 0.0) || !isfinite(sd)) {
+            so_fmu_log(fmu, fmi2Error, "logStatusError", "parameter prior_std[%d] (%s) must be finite and >= 0 (0: held)",
+                       i + 1, so_theta_name(i));
+            goto done;
+        }
+        if (sd > 0.0) {
+            ad->params[ad->np] = i;
+            prior[ad->np++] = sd;
+        }
+    }
+    if (ad->np == 0) {
+        so_fmu_log(fmu, fmi2Error, "logStatusError", "every prior_std is 0: nothing to adapt (use SyncObserver)");
+        goto done;
+    }
+    for (i = 0; i < d->n; i++) {
+        q0[i] = so_fmu_value(fmu, F_q0, i);
+        u0[i] = so_fmu_value(fmu, F_u0, i);
+    }
+    ad->h = *ov.h;
+    ad->a = so_adaptive_new(d, model, options, settings, ad->np, ad->params, prior, 0, NULL, q0, u0, fmu->t0, err,
+                            sizeof err);
+    if (ad->a == NULL) {
+        so_fmu_log(fmu, fmi2Error, "logStatusError", "bad parameters: %s", err);
+        goto done;
+    }
+    outputs(fmu, ad);
+    status = 0;
+done:
+    free(options);
+    free(settings);
+    free(model);
+    free(q0);
+    free(u0);
+    return status;
+}
+
+static void destroy(so_fmu *fmu)
+{
+    so_fmu_adaptive *ad = fmu->model;
+    if (ad == NULL) return;
+    so_adaptive_free(ad->a);
+    free(ad->F);
+    free(ad->Fdot);
+    free(ad->chi);
+    free(ad->count);
+    free(ad->onset);
+    free(ad->g);
+    free(ad);
+    fmu->model = NULL;
+}
+
+static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
+{
+    so_fmu_adaptive *ad = fmu->model;
+    int32_t i;
+    (void)t_end;
+    for (i = 0; i < fmu->d.r; i++) {
+        ad->F[i] = so_fmu_value(fmu, F_F, i);
+        ad->Fdot[i] = so_fmu_input_rate(fmu, F_F, F_F_rate, i);
+    }
+    for (i = 0; i < fmu->d.m; i++) ad->chi[i] = so_fmu_value(fmu, F_chi, i) != 0.0;
+    so_fmu_collision_inputs(fmu, F_collisions, F_t_collision, fmu->time, ad->count, ad->onset);
+    if (so_adaptive_advance(ad->a, ad->F, ad->Fdot, ad->chi, ad->count, ad->onset, nsteps) < 0) {
+        so_fmu_log(fmu, fmi2Error, "logStatusError", "the model at the adapted parameters was refused");
+        return -1;
+    }
+    outputs(fmu, ad);
+    return 0;
+}
+
+static int64_t state_size(const so_fmu *fmu) { return so_adaptive_snapshot_size(((const so_fmu_adaptive *)fmu->model)->a); }
+
+static void get_state(const so_fmu *fmu, double *out) { so_adaptive_save(((const so_fmu_adaptive *)fmu->model)->a, out); }
+
+static int set_state(so_fmu *fmu, const double *in)
+{
+    so_fmu_adaptive *ad = fmu->model;
+    char err[256];
+    if (so_adaptive_restore(ad->a, in, err, sizeof err) != 0) {
+        so_fmu_log(fmu, fmi2Error, "logStatusError", "the FMU state is refused: %s", err);
+        return -1;
+    }
+    outputs(fmu, ad);
+    return 0;
+}
+
+static double internal_step(const so_fmu *fmu)
+{
+    return fmu->model != NULL ? ((const so_fmu_adaptive *)fmu->model)->h : 0.0;
+}
+
+const so_fmu_kind so_adaptive_kind = {"adaptive", fields, F_COUNT, create, destroy, do_step, state_size, get_state,
+                                      set_state, internal_step};
