@@ -113,10 +113,14 @@ double *so_fmu_model_block(const so_fmu *fmu);
 int so_fmu_jump_option(so_fmu *fmu, int32_t field, double *out);
 /* The options of an observer's switched slave beyond h, jump and its tolerance. */
 void so_fmu_observer_options(so_option_view *ov);
-/* The collision inputs of a doStep at t for so_advance: the counter values, and the time of the latest onset
- * relative to t (NaN while t_collision is negative: no onset yet). */
-void so_fmu_collision_inputs(so_fmu *fmu, int32_t counts_field, int32_t t_collision_field, double t, double *count,
-                             double *onset);
+/* The input fields of an observer kind. */
+typedef struct {
+    int32_t F, F_rate, chi, collisions, t_collision;
+} so_fmu_observer_fields;
+/* The inputs of a doStep for so_advance: F and its rate (r), chi (m), the counter values, and the time of the
+ * latest onset relative to the step's start (NaN while t_collision is negative: no onset yet) (m). */
+void so_fmu_observer_inputs(so_fmu *fmu, const so_fmu_observer_fields *f, double *F, double *Fdot, double *chi,
+                            double *count, double *onset);
 /* Outputs q, u and g of the current state into the fields. */
 void so_fmu_mechanics_outputs(so_fmu *fmu, so_fmu_mechanics *mech, int32_t q_field, int32_t u_field,
                               int32_t g_field);

@@ -24,6 +24,7 @@
 #define SO_ENTRY(name, size, causality) {#name, size, causality},
 #define SO_ENUM(name, size, causality) F_##name,
 enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_ADAPTIVE_FMU_FIELDS(SO_ENUM) F_COUNT };
+static const so_fmu_observer_fields inputs = {F_F, F_F_rate, F_chi, F_collisions, F_t_collision};
 static const so_fmu_field fields[] = {SO_MODEL_FIELDS(SO_FMU_MODEL_FIELD) SO_ADAPTIVE_FMU_FIELDS(SO_ENTRY)};
 
 typedef struct {
@@ -168,14 +169,8 @@ static void destroy(so_fmu *fmu)
 static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
 {
     so_fmu_adaptive *ad = fmu->model;
-    int32_t i;
     (void)t_end;
-    for (i = 0; i < fmu->d.r; i++) {
-        ad->F[i] = so_fmu_value(fmu, F_F, i);
-        ad->Fdot[i] = so_fmu_input_rate(fmu, F_F, F_F_rate, i);
-    }
-    for (i = 0; i < fmu->d.m; i++) ad->chi[i] = so_fmu_value(fmu, F_chi, i) != 0.0;
-    so_fmu_collision_inputs(fmu, F_collisions, F_t_collision, fmu->time, ad->count, ad->onset);
+    so_fmu_observer_inputs(fmu, &inputs, ad->F, ad->Fdot, ad->chi, ad->count, ad->onset);
     if (so_adaptive_advance(ad->a, ad->F, ad->Fdot, ad->chi, ad->count, ad->onset, nsteps) < 0) {
         so_fmu_log(fmu, fmi2Error, "logStatusError", "the model at the adapted parameters was refused");
         return -1;

@@ -60,14 +60,19 @@ void so_fmu_observer_options(so_option_view *ov)
     *ov->max_iter = 1000;
 }
 
-void so_fmu_collision_inputs(so_fmu *fmu, int32_t counts_field, int32_t t_collision_field, double t, double *count,
-                             double *onset)
+void so_fmu_observer_inputs(so_fmu *fmu, const so_fmu_observer_fields *f, double *F, double *Fdot, double *chi,
+                            double *count, double *onset)
 {
     int32_t i;
+    for (i = 0; i < fmu->d.r; i++) {
+        F[i] = so_fmu_value(fmu, f->F, i);
+        Fdot[i] = so_fmu_input_rate(fmu, f->F, f->F_rate, i);
+    }
     for (i = 0; i < fmu->d.m; i++) {
-        const double tc = so_fmu_value(fmu, t_collision_field, i);
-        count[i] = so_fmu_value(fmu, counts_field, i);
-        onset[i] = tc >= 0.0 ? tc - t : NAN;
+        const double tc = so_fmu_value(fmu, f->t_collision, i);
+        chi[i] = so_fmu_value(fmu, f->chi, i) != 0.0;
+        count[i] = so_fmu_value(fmu, f->collisions, i);
+        onset[i] = tc >= 0.0 ? tc - fmu->time : NAN;
     }
 }
 

@@ -19,6 +19,7 @@
 #define SO_ENTRY(name, size, causality) {#name, size, causality},
 #define SO_ENUM(name, size, causality) F_##name,
 enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_OBSERVER_FIELDS(SO_ENUM) F_COUNT };
+static const so_fmu_observer_fields inputs = {F_F, F_F_rate, F_chi, F_collisions, F_t_collision};
 static const so_fmu_field fields[] = {SO_MODEL_FIELDS(SO_FMU_MODEL_FIELD) SO_OBSERVER_FIELDS(SO_ENTRY)};
 
 static void outputs(so_fmu *fmu, so_fmu_mechanics *mech)
@@ -71,14 +72,8 @@ static void destroy(so_fmu *fmu)
 static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
 {
     so_fmu_mechanics *mech = fmu->model;
-    int32_t i;
     (void)t_end;
-    for (i = 0; i < fmu->d.r; i++) {
-        mech->F[i] = so_fmu_value(fmu, F_F, i);
-        mech->Fdot[i] = so_fmu_input_rate(fmu, F_F, F_F_rate, i);
-    }
-    for (i = 0; i < fmu->d.m; i++) mech->chi[i] = so_fmu_value(fmu, F_chi, i) != 0.0;
-    so_fmu_collision_inputs(fmu, F_collisions, F_t_collision, fmu->time, mech->count, mech->onset);
+    so_fmu_observer_inputs(fmu, &inputs, mech->F, mech->Fdot, mech->chi, mech->count, mech->onset);
     so_advance(mech->integ, mech->state, mech->F, mech->Fdot, mech->chi, mech->count, mech->onset, nsteps,
                mech->work);
     outputs(fmu, mech);
