@@ -89,9 +89,9 @@ class _Progress:
     """A one-line progress bar with rate and time left, on a terminal only: redrawn at most every
     0.2 s, drawn once at the end, and its line ended by :meth:`finish` however the work ended."""
 
-    def __init__(self, stream=sys.stderr) -> None:
-        self.stream = stream
-        self.enabled = stream.isatty()
+    def __init__(self, stream=None) -> None:
+        self.stream = stream if stream is not None else sys.stderr  # the one of now (pytest swaps it)
+        self.enabled = self.stream.isatty()
         self.start = time.perf_counter()
         self.last = 0.0
         self.open = False   # a bar is drawn and its line not yet ended
