@@ -5,6 +5,7 @@ the run goes; they decode with the log's schemas and equal the log's."""
 import json
 import struct
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -19,7 +20,7 @@ from syncobs.cosim.live import LiveView  # noqa: E402
 from syncobs.mcaplog import read_run  # noqa: E402
 
 
-def _client(url: str, received: dict, ready: threading.Event, done: threading.Event) -> None:
+def _client(url: str, received: dict, ready: threading.Event, done: threading.Event, seen: dict) -> None:
     with websockets_sync.connect(url, subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"], open_timeout=20) as ws:
         channels, subscribed = {}, {}
         while not done.is_set():
@@ -27,6 +28,7 @@ def _client(url: str, received: dict, ready: threading.Event, done: threading.Ev
                 frame = ws.recv(timeout=0.2)
             except TimeoutError:
                 continue
+            seen["last_frame"] = time.monotonic()
             if isinstance(frame, str):
                 msg = json.loads(frame)
                 if msg.get("op") == "advertise":
@@ -57,14 +59,17 @@ def _decoder(ch: dict):
 def test_a_client_receives_the_views_and_events_during_a_two_second_run(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     live = LiveView(port=0, wait=30.0)
-    received, ready, done = {}, threading.Event(), threading.Event()
-    client = threading.Thread(target=_client, args=(live.url, received, ready, done), daemon=True)
+    received, ready, done, seen = {}, threading.Event(), threading.Event(), {}
+    client = threading.Thread(target=_client, args=(live.url, received, ready, done, seen), daemon=True)
     try:
         client.start()
         scenario = load_scenario("sync_demo").with_stop(2.0).with_output(tmp_path / "live.mcap").with_native(True)
         result = run_scenario(scenario, live=live, force=True)
         assert result.ok
         assert ready.is_set()
+        waited = time.monotonic()  # let the client drain what is on its way (a loaded machine lags)
+        while time.monotonic() - seen.get("last_frame", waited) < 1.0 and time.monotonic() - waited < 30.0:
+            time.sleep(0.1)
         done.set()
         client.join(timeout=20)
     finally:
