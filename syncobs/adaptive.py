@@ -280,7 +280,9 @@ class AdaptiveSyncObserver:
                                  ("noise_adaptation", self.noise_adaptation, 0.0 <= self.noise_adaptation < 1.0),
                                  ("forgetting", self.forgetting, 0.0 < self.forgetting <= 1.0),
                                  ("fd_fraction", self.fd_fraction, 0.0 < self.fd_fraction <= 1.0),
-                                 ("gate", self.gate, self.gate > 0.0)):
+                                 ("gate", self.gate, self.gate > 0.0),
+                                 ("noise_floor", self.noise_floor, self.noise_floor >= 0.0),
+                                 ("warmup", self.warmup, self.warmup >= 0.0)):
             if not (ok and (math.isfinite(value) or label == "gate")):
                 raise ParameterRangeError(f"{label} = {value} is out of range")
         if self.directions is not None:

@@ -131,6 +131,9 @@ def test_adaptive_reaches_the_oracle_on_the_default_twin():
     ({"prior_std": {"spring": 1.0}}, "not one of"),
     ({"forgetting": 1.5}, "forgetting"),
     ({"fd_fraction": 0.0}, "fd_fraction"),
+    ({"warmup": -1.0}, "warmup"),
+    ({"noise_floor": float("nan")}, "noise_floor"),
+    ({"force_highpass_inverse": -0.3}, "force_highpass_inverse"),
 ])
 def test_bad_settings_are_refused(kwargs, match):
     with pytest.raises(ParameterRangeError, match=match):
