@@ -175,6 +175,16 @@ def test_compliant_stop_restitution_converges_to_epsilon():
     errs = np.abs(np.array(ratios) + 0.5)
     assert errs[-1] < 2e-3
     assert errs[0] > errs[1] > errs[2]
+    # overdamped (ε = 0.1, ζ > 1: the damper dominates): second order in the sub-step, and within 0.1 % at the
+    # twin's 10 sub-steps (the spring at the midpoint position, the damper at the mean velocity of the step)
+    overdamped = _single_mass(restitution=0.1, k=0.0, g0=1e-3)
+    errs = []
+    for sub in (10, 20, 40):
+        traj = CompliantPlant(overdamped, h, contact_stiffness=1e8, substeps=sub).simulate(np.zeros(600), u0=[0.2])
+        errs.append(abs(traj.u[-1, 0] / 0.2 + 0.1))
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders >= 1.8), orders
+    assert errs[0] < 1e-3 * 0.1
     # finite contact duration: π / ω_d with ω_d = ω_n √(1 − ζ²)
     traj = CompliantPlant(system, h, contact_stiffness=1e8, substeps=80).simulate(np.zeros(600), u0=[0.2])
     zeta = -np.log(0.5) / np.sqrt(np.pi**2 + np.log(0.5) ** 2)
@@ -191,21 +201,26 @@ def test_adaptive_substepping_takes_one_step_of_h_while_the_stops_stay_open():
     assert not np.array_equal(adaptive.x, CompliantPlant(system, 5e-5, adaptive=False).simulate(F).x)
 
 
-@pytest.mark.parametrize("g0, seed", [(2e-3, 1), (1.0, 3)], ids=["impacts", "stick-slip only"])
-def test_adaptive_substepping_is_as_accurate_as_fixed_substepping(g0, seed):
+@pytest.mark.parametrize("g0, seeds", [(2e-3, (1, 2, 4, 6)), (1.0, (3,))], ids=["impacts", "stick-slip only"])
+def test_adaptive_substepping_is_as_accurate_as_fixed_substepping(g0, seeds):
     # against a 100-sub-step reference the adaptive plant errs no more than fixed sub-steps: near the
-    # stop and at friction's stick–slip transitions (first order in the step) it sub-steps too
+    # stop and at friction's stick–slip transitions (first order in the step) it sub-steps too. With
+    # impacts the error of one record is a matter of luck (a shifted impact time is amplified), so the
+    # errors are summed over several excitations
     h = 5e-5
     system = paper_2dof(g0=g0)
-    F = excitation_record(2.0, h, seed=seed)
-    ref = CompliantPlant(system, h, substeps=100, adaptive=False).simulate(F)
-    fixed = CompliantPlant(system, h, adaptive=False).simulate(F)
-    adaptive = CompliantPlant(system, h).simulate(F)
-    np.testing.assert_array_equal(adaptive.impacts[-1], ref.impacts[-1])
-    assert (ref.impacts[-1, 0] >= 5) == (g0 < 1.0)
-    e_fixed, e_adaptive = (np.abs(tr.q - ref.q).max() for tr in (fixed, adaptive))
+    e_fixed = e_adaptive = 0.0
+    for seed in seeds:
+        F = excitation_record(2.0, h, seed=seed)
+        ref = CompliantPlant(system, h, substeps=100, adaptive=False).simulate(F)
+        fixed = CompliantPlant(system, h, adaptive=False).simulate(F)
+        adaptive = CompliantPlant(system, h).simulate(F)
+        np.testing.assert_array_equal(adaptive.impacts[-1], ref.impacts[-1])
+        assert (ref.impacts[-1, 0] >= 5) == (g0 < 1.0)
+        e_fixed += np.abs(fixed.q - ref.q).max()
+        e_adaptive += np.abs(adaptive.q - ref.q).max()
+        assert np.abs(adaptive.q - ref.q).max() < 1e-2 * np.abs(ref.q).max()
     assert e_adaptive <= 1.5 * e_fixed
-    assert e_adaptive < 1e-2 * np.abs(ref.q).max()
 
 
 def test_bad_integrator_settings_are_refused(paper):

@@ -102,9 +102,10 @@ void so_newton_impact_row(const so_constants *k, int32_t i, double gam_k, double
                           double *hi);
 /* Coulomb friction with known normal force on friction contact j: the row, or 0 if mu lambda_N = 0. */
 int so_coulomb_row(const so_constants *k, int32_t j, double gam_free, double *y0, double *lo, double *hi);
-/* The compliant (Kelvin-Voigt) stop: impulse h lambda of contact i over the step into u_free. */
-void so_compliant_stop(const so_constants *k, const so_dims *d, int32_t c, int32_t i, const double *q_mid,
-                       double gam_k, double *u_free);
+/* The compliant (Kelvin-Voigt) stops: impulses h lambda of the compressed ones over the step into u_free (lam: m
+ * scratch). */
+void so_compliant_stops(const so_constants *k, const so_dims *d, int32_t c, const double *q_mid, const double *gam_k,
+                        double *lam, double *u_free);
 /* The position jump of DESIGN §3 at the rising edges in w->rise; g_pre on exit, the contacts
  * that jumped in w->jumped; returns their number. */
 int32_t so_position_jump(const so_integrator *integ, const so_constants *k, double *q, const double *u,

@@ -27,17 +27,34 @@ int so_coulomb_row(const so_constants *k, int32_t j, double gam_free, double *y0
     return 1;
 }
 
-/* Unilateral Kelvin-Voigt stop: lambda = max(0, -k_c g - d_c gamma) while g(q_M) < 0 (it pushes, never
- * pulls), its impulse h lambda into u_free. */
-void so_compliant_stop(const so_constants *k, const so_dims *d, int32_t c, int32_t i, const double *q_mid,
-                       double gam_k, double *u_free)
+/* Unilateral Kelvin-Voigt stops: lambda_i = max(0, -k_c g_i(q_M) - d_c (gamma_i,k + gamma_i,k+1) / 2) while
+ * g_i(q_M) < 0 (they push, never pull), their impulses h lambda into u_free. The spring acts at the midpoint
+ * position, the damper at the mean of the step's start and end velocities (the end velocity depends on the
+ * impulses: gamma_k+1 = gamma_free + h G lambda, solved by projected Gauss-Seidel, one sweep exact for one stop in
+ * contact): second order, so an isolated mass rebounds with the restitution the damping was chosen for. */
+void so_compliant_stops(const so_constants *k, const so_dims *d, int32_t c, const double *q_mid, const double *gam_k,
+                        double *lam, double *u_free)
 {
-    const double g = so_gap(k, d, c, i, q_mid);
-    double lam;
-    int32_t l;
-    if (!(g < 0.0)) return;
-    lam = fmax(0.0, -k->v.k_c[i] * g - k->v.d_c[i] * gam_k);
-    for (l = 0; l < d->n; l++) u_free[l] += k->h * lam * k->v.MinvH[l * c + i];
+    int32_t i, l, sweep, touching = 0;
+    for (i = 0; i < d->m; i++) {
+        lam[i] = so_gap(k, d, c, i, q_mid) < 0.0 ? 0.0 : NAN;  /* NaN: open */
+        touching += !isnan(lam[i]);
+    }
+    for (sweep = 0; touching > 0 && sweep < (touching > 1 ? 50 : 1); sweep++) {
+        double change = 0.0, size = 0.0;
+        for (i = 0; i < d->m; i++) {
+            double target, next;
+            if (isnan(lam[i])) continue;
+            target = -k->v.k_c[i] * so_gap(k, d, c, i, q_mid)
+                     - 0.5 * k->v.d_c[i] * (gam_k[i] + so_contact_velocity(k, d, c, i, u_free));
+            next = fmax(0.0, lam[i] + (target - lam[i]) / (1.0 + 0.5 * k->h * k->v.d_c[i] * k->v.G[i * c + i]));
+            for (l = 0; l < d->n; l++) u_free[l] += k->h * (next - lam[i]) * k->v.MinvH[l * c + i];
+            change = fmax(change, fabs(next - lam[i]));
+            size = fmax(size, next);
+            lam[i] = next;
+        }
+        if (change <= 1e-13 * size) break;
+    }
 }
 
 int so_project_contacts(const so_integrator *integ, const so_constants *k, double *q, const double *g, int32_t nj,

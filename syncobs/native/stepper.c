@@ -123,7 +123,7 @@ static int32_t step(const so_integrator *integ, const so_constants *k, const so_
     }
     so_contact_velocities(k, d, c, s->u, w->gam_k);
     if (integ->mode == SO_MODE_COMPLIANT)
-        for (i = 0; i < m; i++) so_compliant_stop(k, d, c, i, w->qm, w->gam_k[i], w->uf);
+        so_compliant_stops(k, d, c, w->qm, w->gam_k, w->b, w->uf);
 
     /* the contact problem on the closed normal contacts and the friction contacts */
     so_contact_velocities(k, d, c, w->uf, w->gam_f);
