@@ -9,6 +9,7 @@ and whether the 1-σ band covers it; the time the adaptive run takes.
     .venv/bin/python benchmarks/bench_adaptive.py --draws 50 --workers 2
     .venv/bin/python benchmarks/bench_adaptive.py --draws 10 --inverted  # the force chain without its error
     .venv/bin/python benchmarks/bench_adaptive.py --draws 10 --noisy     # χ jitter + delay, 1 % gain error
+    .venv/bin/python benchmarks/bench_adaptive.py --load rows.json      # the figures of rows kept with --json
 """
 
 from __future__ import annotations
@@ -75,11 +76,16 @@ def main() -> None:
     ap.add_argument("--inverted", action="store_true",
                     help="the force high-pass inverted with its true corner (the default twin inverts 0.5 Hz with 0.34)")
     ap.add_argument("--json", help="write the per-draw rows here")
+    ap.add_argument("--load", help="print the figures of rows written by --json instead of running")
     args = ap.parse_args()
-    draws = range(args.first, args.first + args.draws)
-    with concurrent.futures.ProcessPoolExecutor(args.workers) as pool:
-        rows = list(pool.map(one_draw, draws, [args.duration] * args.draws, [args.noisy] * args.draws,
-                             [args.inverted] * args.draws))
+    if args.load:
+        with open(args.load, encoding="utf-8") as fh:
+            rows = json.load(fh)
+    else:
+        draws = range(args.first, args.first + args.draws)
+        with concurrent.futures.ProcessPoolExecutor(args.workers) as pool:
+            rows = list(pool.map(one_draw, draws, [args.duration] * args.draws, [args.noisy] * args.draws,
+                                 [args.inverted] * args.draws))
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(rows, fh, indent=1)
@@ -98,17 +104,25 @@ def main() -> None:
     print(f"adaptive / nominal: median {np.median(r_n):.2f} (max {r_n.max():.2f}; ≤ 0.60 in {np.mean(r_n <= 0.6):.0%})")
     print(f"diverged (non-finite or |q| ≥ 1 m): {sum(not r['finite'] for r in rows)}")
     print(f"adaptive run time: median {np.median([r['seconds'] for r in rows]):.2f} s")
-    print(f"{'parameter':<20}{'|err| 60 s (median)':>22}{'within 1 % / 10 µm at 60 s':>28}{'band covers truth':>20}")
+    print("at the end of the record: z = (θ̂ − θ) / σ; an honest Gaussian σ has median |z| 0.67 and its ±1σ band covers "
+          "the truth in 68 %, ±1.645σ in 90 %")
+    print(f"{'parameter':<20}{'|err| 60 s (median)':>22}{'within 1 % / 10 µm at 60 s':>28}{'±1σ covers':>12}"
+          f"{'±1.645σ covers':>16}{'median |z|':>12}{'σ at 60 s':>12}")
     for j, n in enumerate(names):
         true = np.array([r["truth"][j] for r in rows])
         err60 = np.array([r["theta_60"][j] for r in rows]) - true
         err = np.array([r["theta"][j] for r in rows]) - true
         std = np.array([r["std"][j] for r in rows])
+        std60 = np.array([r["std_60"][j] for r in rows])
         if n == "stop_offset":
             ok, shown = np.abs(err60) <= 10e-6, f"{np.median(np.abs(err60)) * 1e6:.1f} µm"
+            sigma60 = f"{np.median(std60) * 1e6:.1f} µm"
         else:
             ok, shown = np.abs(err60) <= 0.01 * np.abs(true), f"{100 * np.median(np.abs(err60 / true)):.2f} %"
-        print(f"{n:<20}{shown:>22}{np.mean(ok):>28.0%}{np.mean(np.abs(err) <= std):>20.0%}")
+            sigma60 = f"{100 * np.median(std60 / np.abs(true)):.2f} %"
+        z = np.abs(err) / std
+        print(f"{n:<20}{shown:>22}{np.mean(ok):>28.0%}{np.mean(z <= 1.0):>12.0%}{np.mean(z <= 1.645):>16.0%}"
+              f"{np.median(z):>12.2f}{sigma60:>12}")
 
 
 if __name__ == "__main__":
