@@ -13,9 +13,10 @@ Kalman (recursive Gauss–Newton) update at each collision:
 
     J = \\partial g_{pre} / \\partial\\theta, \\quad s = J P J^T + \\sigma_g^2, \\quad
     \\hat\\theta \\leftarrow \\hat\\theta - P J^T g_{pre} / s, \\quad
-    P \\leftarrow (P - P J^T J P / s) / \\lambda \\ \\text{(Joseph form)},
+    P \\leftarrow P - P J^T J P / s \\ \\text{(Joseph form)},
 
-from F and the collision information only (the measured q and u are never used). J comes from
+then stabilized forgetting (``forgetting`` λ: the collisions of about the last 1/(1 − λ) count, the
+prior's information stays), from F and the collision information only (the measured q and u are never used). J comes from
 a bank of perturbed slaves run alongside, ``θ̂ + δ_j e_j`` with the same inputs (finite
 differences of the forward sensitivity, jumps included); they are themselves observers, so the
 differences stay bounded. P starts at the prior covariance (the identification uncertainty):
@@ -229,7 +230,14 @@ class AdaptiveSyncObserver:
     noise_adaptation : float
         Weight of each collision in the running σ_g² (0: keep ``gap_noise``).
     forgetting : float
-        λ ∈ (0, 1]: P is divided by λ after each collision (1: constant parameters).
+        λ ∈ (0, 1], stabilized forgetting after each update: in the prior-whitened coordinates z
+        (prior N(0, I)) ``P⁻¹ ← λ P⁻¹ + (1 − λ) I`` and ``P⁻¹ z ← λ P⁻¹ z`` (the posterior to the
+        power λ times the prior to 1 − λ), so about the last ``1 / (1 − λ)`` collisions count, P never
+        exceeds the prior, and a direction the collisions do not determine returns to it. 1: every
+        collision counts for ever. The default 0.995 (about 200 collisions, 40 s of the paper's record):
+        the rigid-impact model's best parameters for a compliant stop move with the operating point, and a
+        filter that keeps all the past becomes sure of an early, biased estimate — on twin experiments
+        its σ was half the real error, with 0.995 it is about right (benchmarks/README.md).
     fd_fraction : float
         Finite-difference step of the perturbed slaves, as a fraction of each prior σ.
     gate : float
@@ -261,7 +269,7 @@ class AdaptiveSyncObserver:
     directions: np.ndarray | None = None
     gap_noise: float = 10e-6
     noise_adaptation: float = 0.02
-    forgetting: float = 1.0
+    forgetting: float = 0.995
     fd_fraction: float = 0.1
     gate: float = 5.0
     noise_floor: float = 10e-6

@@ -337,6 +337,7 @@ def _adapt(args: argparse.Namespace) -> int:
         _stage(f"  {directions.shape[1]} of {len(params)} directions identifiable "
                f"({time.perf_counter() - t0:.1f} s)", args.quiet)
     obs = AdaptiveSyncObserver(model, meas.h, parameters=params, directions=directions, warmup=args.warmup,
+                               **({} if args.forgetting is None else {"forgetting": args.forgetting}),
                                force_highpass_inverse=args.force_highpass_inverse)
     t0 = _stage(f"adaptive observer over {args.measurement}: {len(meas) - 1} steps, θ = {', '.join(params)}",
                 args.quiet)
@@ -492,6 +493,9 @@ def _parser() -> argparse.ArgumentParser:
     ad.add_argument("--directions", choices=["all", "identifiable"], default="all",
                     help="adapt every parameter from its prior (default), or only the directions identify finds")
     ad.add_argument("--warmup", type=float, default=5.0, help="seconds before the first update (default 5)")
+    ad.add_argument("--forgetting", type=float, metavar="LAMBDA",
+                    help="stabilized forgetting factor in (0, 1]: about the last 1/(1 − λ) collisions count "
+                         "(1: all; default: AdaptiveSyncObserver's)")
     ad.add_argument("--out", help="output folder (default runs/adapt_<measurement>)")
     ad.add_argument("--force", action="store_true", help="replace the files of an earlier adapt in that folder")
     ad.set_defaults(func=_adapt)

@@ -85,8 +85,8 @@ def test_identify_finds_the_common_scaling_unobservable(rigid_record):
 def test_exact_model_start_stays_in_its_band_and_V_decays(rigid_record):
     model, real, meas = rigid_record
     q0 = np.array([1e-3, -5e-4])
-    run = AdaptiveSyncObserver(model, H).run(meas.F, meas.chi, q0=q0, collisions=meas.collisions,
-                                             t_collision=meas.t_collision)
+    run = AdaptiveSyncObserver(model, H, forgetting=1.0).run(meas.F, meas.chi, q0=q0, collisions=meas.collisions,
+                                                             t_collision=meas.t_collision)
     drift = (run.theta[-1] - run.theta[0]) / run.theta_std[-1]
     assert np.all(np.abs(drift) <= 2.0), dict(zip(run.parameters, drift))
     assert np.all(run.theta_std[-1] < run.theta_std[0])        # it learnt something
@@ -97,6 +97,30 @@ def test_exact_model_start_stays_in_its_band_and_V_decays(rigid_record):
     # (before the collisions of the last quarter: next to one, the impact's peaking dominates V)
     late = ks[ks > 3 * len(V) // 4]
     assert late.size > 5 and np.max(V[late - 2]) <= 1e-5 * V[0]
+
+
+def test_forgetting_is_the_information_filter_with_the_prior_restored(rigid_record):
+    """σ of every collision against a second implementation in information form, from the logged J and σ_g:
+    Ω ← Ω + Jzᵀ Jz / σ_g² at an update, then Ω ← λ Ω + (1 − λ) I, σ = σ_prior √diag(Ω⁻¹) (z = (θ − θ_0) / σ_prior);
+    σ never exceeds the prior."""
+    model, _, meas = rigid_record
+    lam = 0.98
+    obs = AdaptiveSyncObserver(model, H, forgetting=lam)
+    run = obs.run(meas.F, meas.chi, collisions=meas.collisions, t_collision=meas.t_collision)
+    prior = run.theta_std[0]
+    updated = run.accepted & (run.t[1:] >= obs.warmup)
+    assert updated.sum() > 20
+    omega = np.eye(prior.size)
+    for k in range(run.g_pre.size):
+        if updated[k]:
+            Jz = run.sensitivity[k] * prior
+            omega = lam * (omega + np.outer(Jz, Jz) / run.gap_noise[k] ** 2) + (1.0 - lam) * np.eye(prior.size)
+        np.testing.assert_allclose(run.theta_std[k + 1], prior * np.sqrt(np.diag(np.linalg.inv(omega))), rtol=1e-9)
+    assert np.all(run.theta_std <= prior * (1 + 1e-12))
+    # the same record without forgetting: every collision counts, σ smaller
+    kept = AdaptiveSyncObserver(model, H, forgetting=1.0).run(meas.F, meas.chi, collisions=meas.collisions,
+                                                              t_collision=meas.t_collision)
+    assert np.all(kept.theta_std[-1] < run.theta_std[-1])
 
 
 def test_adaptive_reaches_the_oracle_on_the_default_twin():
@@ -167,6 +191,13 @@ def test_adapt_and_identify_commands(tmp_path, capsys):
     assert "directions of the whitened" in capsys.readouterr().out
     assert main(["adapt", str(csv), "--params", "mass,spring", "--out", str(tmp_path / "x"), "--quiet"]) == 2
     assert "not one of" in capsys.readouterr().err
+    assert main(["adapt", str(csv), "--forgetting", "1.5", "--out", str(tmp_path / "y"), "--quiet"]) == 2
+    assert "forgetting = 1.5 is out of range" in capsys.readouterr().err
+    # λ = 1 keeps every collision: σ never grows
+    assert main(["adapt", str(csv), "--params", "stiffness,stop_offset", "--forgetting", "1", "--out",
+                 str(tmp_path / "kept"), "--quiet"]) == 0
+    kept = np.genfromtxt(tmp_path / "kept" / "theta.csv", delimiter=",", names=True)
+    assert np.all(np.diff(kept["std_stiffness"]) <= 0.0) and kept["std_stiffness"][-1] < theta["std_stiffness"][-1]
 
 
 def test_a_sweep_runs_the_adaptive_and_the_oracle_observer(tmp_path):
@@ -215,7 +246,7 @@ def test_the_force_chain_correction_is_the_inverse_filter_of_the_daq(rigid_recor
 
 def test_the_adaptive_fmu_in_a_scenario_and_its_report(tmp_path, monkeypatch):
     """The shipped adaptive_twin scenario runs the AdaptiveSyncObserver FMU through the master; the report of
-    its log shows θ̂ with its band (the parameters it adapted, with a σ that never grows)."""
+    its log shows θ̂ with its band (the parameters it adapted, with a σ that never exceeds the prior)."""
     from syncobs.cli import main
     from syncobs.mcaplog import read_run
 
@@ -223,7 +254,7 @@ def test_the_adaptive_fmu_in_a_scenario_and_its_report(tmp_path, monkeypatch):
     assert main(["run", "adaptive_twin", "--stop-time", "12", "--out", "run.mcap", "--quiet"]) == 0
     log = read_run("run.mcap")
     std = log.vector("adaptive", "theta_std")
-    assert np.all(np.diff(std, axis=0) <= 0.0) and np.all(std[-1, :8] < std[0, :8]) and np.all(std[:, 8] == 0.0)
+    assert np.all(std <= std[0] * (1 + 1e-12)) and np.all(std[-1, :8] < std[0, :8]) and np.all(std[:, 8] == 0.0)
     assert main(["report", "run.mcap", "--out", "rep"]) == 0
     assert (tmp_path / "rep" / "theta.png").stat().st_size > 0
     assert "theta.png" in (tmp_path / "rep" / "report.md").read_text(encoding="utf-8")

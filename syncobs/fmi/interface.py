@@ -321,7 +321,8 @@ def adaptive_interface(system: VibroImpactSystem) -> list[VariableSpec]:
                ("gap_noise", "initial standard deviation of the pre-impact gap", "m"),
                ("noise_floor", "least standard deviation of the pre-impact gap", "m"),
                ("noise_adaptation", "weight of a collision in the running gap variance", "1"),
-               ("forgetting", "forgetting factor of the parameter covariance, in (0, 1]", "1"),
+               ("forgetting", "stabilized forgetting factor, in (0, 1]: about the last 1/(1 - forgetting) collisions "
+                "count (1: all)", "1"),
                ("fd_fraction", "finite-difference step of the perturbed slaves, fraction of each prior sigma", "1"),
                ("gate", "innovations beyond this many predicted standard deviations are not used", "1"),
                ("warmup", "time before the first update", "s"),

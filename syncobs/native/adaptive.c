@@ -7,7 +7,7 @@
  * an extended Kalman (recursive Gauss-Newton) update moves the prior-whitened coordinates z of
  * theta = theta_0 + diag(prior) T z:
  *
- *   s = Jz P Jz^T + R,  z <- z - P Jz^T innovation / s,  P <- Joseph form, / lambda,
+ *   s = Jz P Jz^T + R,  z <- z - P Jz^T innovation / s,  P <- Joseph form, then forgotten (forget()),
  *
  * with R = sigma_g^2 estimated from the innovations (Sage-Husa), floored by the sampling's timing error
  * (h gamma)^2 / 12 plus noise_floor^2. Every slave jumps at every detected collision (the options should
@@ -210,7 +210,7 @@ so_adaptive *so_adaptive_new(const so_dims *d, const double *model, const double
     a->Jz = zeros((size_t)a->nd, sizeof(double));
     a->PJ = zeros((size_t)a->nd, sizeof(double));
     a->A = zeros((size_t)a->nd * a->nd, sizeof(double));
-    a->tmp = zeros((size_t)a->nd * a->nd, sizeof(double));
+    a->tmp = zeros((size_t)a->nd * (a->nd + 1), sizeof(double));
     a->Fk = zeros((size_t)d->r, sizeof(double));
     a->fx = zeros((size_t)a->ns * (size_t)d->r, sizeof(double));
     a->fy = zeros((size_t)a->ns * (size_t)d->r, sizeof(double));
@@ -293,6 +293,31 @@ void so_adaptive_log_to(so_adaptive *a, int64_t capacity, double *t, int32_t *co
     if (count != NULL) *count = 0;
 }
 
+/* Stabilized forgetting (Kulhavy & Zarrop): the posterior raised to lambda times the prior to 1 - lambda. In the
+ * prior-whitened z (prior N(0, I)) the information of the collisions so far decays by lambda and the prior's is
+ * restored in its place: P^-1 <- lambda P^-1 + (1 - lambda) I and P^-1 z <- lambda P^-1 z, i.e. with
+ * A = lambda I + (1 - lambda) P, P <- A^-1 P and z <- lambda A^-1 z. P never exceeds the prior and a direction
+ * the collisions do not determine returns to it (no wind-up, no drift); about the last 1 / (1 - lambda)
+ * collisions count. */
+static void forget(so_adaptive *a)
+{
+    const int32_t nd = a->nd, w = nd + 1;
+    const double lambda = *a->set.forgetting;
+    int32_t l, c;
+    for (l = 0; l < nd; l++) {
+        for (c = 0; c < nd; c++) {
+            a->A[l * nd + c] = (1.0 - lambda) * a->P[l * nd + c] + (l == c ? lambda : 0.0);
+            a->tmp[l * w + c] = a->P[l * nd + c];
+        }
+        a->tmp[l * w + nd] = lambda * a->z[l];
+    }
+    if (so_lu_solve(nd, a->A, a->tmp, w) != 0) return;  /* A is positive definite */
+    for (l = 0; l < nd; l++) {
+        for (c = 0; c < nd; c++) a->P[l * nd + c] = 0.5 * (a->tmp[l * w + c] + a->tmp[c * w + l]);
+        a->z[l] = a->tmp[l * w + nd];
+    }
+}
+
 /* The update of one collision at contact i, detected in the sample that starts at t; returns whether
  * theta moved. */
 static int collision(so_adaptive *a, int32_t i, double t, int stamped)  /* stamped: placed by a time stamp */
@@ -328,7 +353,7 @@ static int collision(so_adaptive *a, int32_t i, double t, int stamped)  /* stamp
         a->R = fmax(floor, (1.0 - b) * a->R + b * (innovation * innovation - predicted));
         s = predicted + a->R;
         if (*a->set.adapt != 0.0 && t >= a->t0 + *a->set.warmup) {
-            /* gain K = P Jz / s; z -= K innovation; P = (I - K Jz^T) P (I - K Jz^T)^T + R K K^T, / lambda */
+            /* gain K = P Jz / s; z -= K innovation; P = (I - K Jz^T) P (I - K Jz^T)^T + R K K^T, then forgotten */
             gain_scale = 1.0 / s;
             for (l = 0; l < nd; l++) a->z[l] -= a->PJ[l] * gain_scale * innovation;
             for (l = 0; l < nd; l++)
@@ -345,8 +370,9 @@ static int collision(so_adaptive *a, int32_t i, double t, int stamped)  /* stamp
                     double v = 0.0;
                     int32_t e;
                     for (e = 0; e < nd; e++) v += a->tmp[l * nd + e] * a->A[c * nd + e];
-                    a->P[l * nd + c] = (v + a->R * a->PJ[l] * a->PJ[c] * gain_scale * gain_scale) / *a->set.forgetting;
+                    a->P[l * nd + c] = v + a->R * a->PJ[l] * a->PJ[c] * gain_scale * gain_scale;
                 }
+            if (*a->set.forgetting < 1.0) forget(a);
             theta_of_z(a);
             std_of_P(a);
             moved = 1;
