@@ -192,6 +192,23 @@ def test_compliant_stop_restitution_converges_to_epsilon():
     assert abs(traj.chi[:, 0].sum() * h - t_c) <= 2 * h
 
 
+def test_two_stops_in_contact_at_once_each_rebound_as_alone():
+    # two uncoupled masses, each on its own stop, in contact over the same steps: the stops' joint solve
+    # (several compressed at once) gives each the rebound of its mass alone
+    h, N = 5e-5, 600
+    pair = VibroImpactSystem(M=np.diag([0.7, 0.4]), C=np.zeros((2, 2)), K=np.zeros((2, 2)), B=[[1.0], [0.0]],
+                             W=[[-1.0, 0.0], [0.0, -1.0]], w=[1e-3, 1e-3], restitution=[0.1, 0.5],
+                             W_T=np.zeros((2, 0)), mu=[], lambda_N=[])
+    q0 = 1e-3 - np.array([0.2, 0.3]) * 2e-3  # both reach their stops after 2 ms
+    both = CompliantPlant(pair, h, contact_stiffness=1e8).simulate(np.zeros(N), q0=q0, u0=[0.2, 0.3])
+    assert np.any(np.all(both.chi > 0, axis=1))  # both compressed in the same samples
+    for j, (m, eps, u0) in enumerate(((0.7, 0.1, 0.2), (0.4, 0.5, 0.3))):
+        alone = CompliantPlant(_single_mass(restitution=eps, m=m), h, contact_stiffness=1e8).simulate(
+            np.zeros(N), q0=[q0[j]], u0=[u0])
+        np.testing.assert_allclose(both.u[:, j], alone.u[:, 0], rtol=1e-12, atol=1e-15)
+        assert both.u[-1, j] == pytest.approx(-eps * u0, rel=2e-3)
+
+
 def test_adaptive_substepping_takes_one_step_of_h_while_the_stops_stay_open():
     # no friction, stop out of reach: every sample is one step of h, exactly the 1-sub-step plant
     system = paper_2dof(g0=1.0, mu1=0.0, mu2=0.0)
