@@ -107,6 +107,23 @@ def test_macos_binary_is_universal_and_exports_every_fmi2_function(native, tmp_p
         assert dylibs == ["/usr/lib/libSystem.B.dylib"]
 
 
+def test_macos_slices_load_on_macos_11(native, tmp_path):
+    """Both slices declare minimum macOS 11.0 (LC_BUILD_VERSION minos, nibbles xxxx.yy.zz), not zig's
+    default of the newest macOS."""
+    from macholib.MachO import MachO
+
+    from syncobs.native.build import MACOS_MIN
+
+    macho = MachO(str(_binary(native["SyncObserver"], "darwin64", tmp_path)))
+    floors = []
+    for header in macho.headers:
+        versions = [cmd.minos for lc, cmd, _ in header.commands if lc.get_cmd_name() == "LC_BUILD_VERSION"]
+        assert len(versions) == 1
+        floors.append((versions[0] >> 16, (versions[0] >> 8) & 0xFF, versions[0] & 0xFF))
+    major, minor = (int(x) for x in MACOS_MIN.split("."))
+    assert floors == [(major, minor, 0)] * 2
+
+
 # -- two checkers, and the source FMU ----------------------------------------------------------------------------
 
 @pytest.mark.parametrize("name", NAMES)

@@ -127,3 +127,22 @@ def test_the_observer_fmu_imports_only_what_it_uses(built, tmp_path):
     loaded = set(proc.stdout.split())
     assert "syncobs" in loaded
     assert not loaded & {"scipy", "matplotlib", "mcap", "zstandard", "google", "fmpy_ssp", "pandas"}, loaded
+
+
+def test_a_ziglang_without_its_main_module_is_no_compiler(tmp_path, monkeypatch):
+    """PyPI's empty ``ziglang`` 0.0.0 imports but cannot run as ``python -m ziglang``: the build says
+    "no zig compiler", as for a missing one, instead of failing later in a subprocess."""
+    from syncobs.native.build import NativeBuildError, zig_command
+
+    (tmp_path / "ziglang").mkdir()
+    (tmp_path / "ziglang" / "__init__.py").write_text("")
+    monkeypatch.delenv("SYNCOBS_ZIG", raising=False)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    for name in [m for m in sys.modules if m == "ziglang" or m.startswith("ziglang.")]:
+        monkeypatch.delitem(sys.modules, name)
+    with pytest.raises(NativeBuildError, match="no zig compiler"):
+        zig_command()
+    (tmp_path / "ziglang" / "__main__.py").write_text("")
+    for name in [m for m in sys.modules if m == "ziglang" or m.startswith("ziglang.")]:
+        monkeypatch.delitem(sys.modules, name)
+    assert zig_command()[-2:] == ["-m", "ziglang"]

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import hashlib
+import importlib.util
 import json
 import os
 import platform
@@ -30,7 +31,7 @@ import tempfile
 from pathlib import Path
 
 __all__ = ["HERE", "BUILD_DIR", "CORE_SOURCES", "FMU_SOURCES", "HOST_SOURCES", "FMU_PLATFORMS", "source_hash",
-           "host_library_name", "fmu_binary_name", "build_all", "zig_command", "NativeBuildError"]
+           "host_library_name", "fmu_binary_name", "build_all", "zig_command", "NativeBuildError", "MACOS_MIN"]
 
 HERE = Path(__file__).resolve().parent
 BUILD_DIR = HERE / "_build"
@@ -47,9 +48,13 @@ HEADERS = ("syncobs.h", "core.h", "fmu.h", "sensors.h", "csv.h")
 FMU_PLATFORMS = {
     "linux64": ("x86_64-linux-gnu.2.17",),
     "win64": ("x86_64-windows-gnu",),
-    "darwin64": ("x86_64-macos", "aarch64-macos"),
+    "darwin64": ("x86_64-macos.11.0", "aarch64-macos.11.0"),
 }
-"""FMI platform folder → zig targets (darwin64 gets one universal binary of both)."""
+"""FMI platform folder → zig targets (darwin64 gets one universal binary of both). The floors are
+pinned: glibc 2.17 on Linux, macOS 11.0 on both Mach-O slices (zig's default is the newest macOS)."""
+
+MACOS_MIN = "11.0"
+"""The oldest macOS the darwin64 binaries load on (their LC_BUILD_VERSION ``minos``)."""
 
 _EXT = {"linux": ".so", "windows": ".dll", "macos": ".dylib"}
 # The loops run over n, m, p of a few: vectorized loop prologues would cost more than they save.
@@ -62,7 +67,7 @@ class NativeBuildError(RuntimeError):
 
 
 def _os_of(target: str) -> str:
-    return target.split("-")[1]
+    return target.split("-")[1].split(".")[0]
 
 
 def fmu_binary_name(fmu_platform: str, model_identifier: str) -> str:
@@ -79,7 +84,7 @@ def _host_target() -> str | None:
     if sys.platform.startswith("linux") and machine in ("aarch64", "arm64"):
         return "aarch64-linux-gnu.2.17"
     if sys.platform == "darwin":
-        return ("aarch64" if machine == "arm64" else "x86_64") + "-macos"
+        return ("aarch64" if machine == "arm64" else "x86_64") + "-macos." + MACOS_MIN
     if sys.platform == "win32":
         return "x86_64-windows-gnu"
     return None
@@ -107,13 +112,16 @@ def zig_command() -> list[str]:
     """The command that runs zig: ``$SYNCOBS_ZIG``, or the ``ziglang`` package of this interpreter."""
     if os.environ.get("SYNCOBS_ZIG"):
         return shlex.split(os.environ["SYNCOBS_ZIG"])
+    # ``python -m ziglang`` needs ziglang/__main__.py: PyPI's empty 0.0.0 placeholder imports but has none
     try:
-        import ziglang  # noqa: F401  (a build requirement, see pyproject.toml)
+        runnable = importlib.util.find_spec("ziglang.__main__") is not None
     except ImportError:
+        runnable = False
+    if not runnable:
         raise NativeBuildError(
             "no zig compiler: the native core is compiled with the 'ziglang' package at install time "
             "(pip install -e . or pip install . installs it in the build environment); to rebuild by hand, "
-            "pip install ziglang or set SYNCOBS_ZIG to a zig command") from None
+            "pip install ziglang or set SYNCOBS_ZIG to a zig command")
     return [sys.executable, "-m", "ziglang"]
 
 
