@@ -1,8 +1,12 @@
 """Data out (syncobs.mcaplog.export): a short co-simulation exported to CSV, Parquet and a pandas
-DataFrame, each read back by another reader (numpy.loadtxt, pyarrow.parquet, printf formatting)
-and compared with read_run bit for bit; the selection of instances, and the refusals."""
+DataFrame, each read back by other readers (numpy.loadtxt, pyarrow.parquet, pandas, polars and
+DuckDB with their defaults, printf formatting) and compared with read_run bit for bit; the types and
+units against the FMUs' declarations (syncobs.fmi.interface); the selection of instances, and the
+refusals."""
 
 import csv
+import json
+import re
 import sys
 
 import numpy as np
@@ -49,6 +53,33 @@ def _read_csv(path):
     return header, np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
 
 
+def _spec(value, whole):
+    """The CSV text of a value as the export documents it: an integer in a whole column, else
+    printf's %.17g with ".0" after an integer-looking text, NaN for a NaN."""
+    if whole:
+        return str(int(value))
+    if np.isnan(value):
+        return "NaN"
+    text = "%.17g" % value
+    return text + ".0" if re.fullmatch(r"-?[0-9]+", text) else text
+
+
+def _spec_lines(rows, whole):
+    return [",".join(_spec(v, w) for v, w in zip(row, whole)) for row in rows]
+
+
+def _declared(path):
+    """Column → the VariableSpec that syncobs.fmi.interface declares for it (the FMU of each instance
+    from the run's metadata, sized for the paper preset the shipped scenarios use)."""
+    from syncobs.fmi.interface import interface_of
+    from syncobs.model import paper_2dof
+
+    run = read_run(path)
+    fmus = json.loads(run.metadata["instances"])
+    return {f"{name}.{spec.name}": spec for name, fmu in fmus.items()
+            for spec in interface_of(fmu, paper_2dof())}
+
+
 def test_csv_reads_back_to_the_same_bits(log, tmp_path):
     out = export_run(log, tmp_path / "r.csv")
     assert out == tmp_path / "r.csv" and not (tmp_path / "r.csv.part").exists()
@@ -60,10 +91,13 @@ def test_csv_reads_back_to_the_same_bits(log, tmp_path):
     for j, col in enumerate(want):
         np.testing.assert_array_equal(_bits(values[:, j]), _bits(col), err_msg=header[j])
     np.testing.assert_array_equal(values[:, 0], np.arange(1001) * H)  # t = t0 + k h
-    # every number is printf's %.17g of the logged double
+    # every number is printf's %.17g of the logged double (".0" after a whole one), or an integer
+    # in the columns of the FMUs' Integers and Booleans
+    declared = _declared(log)
+    whole = [name != "t" and declared[name].type in ("Integer", "Boolean", "Enumeration") for name in header]
+    assert sum(whole) >= 5 and whole[header.index("observer.chi[1]")] and not whole[header.index("observer.q[1]")]
     lines = out.read_text().splitlines()[1:]
-    rows = np.column_stack(want).tolist()
-    assert lines == [",".join("%.17g" % v for v in row) for row in rows]
+    assert lines == _spec_lines(np.column_stack(want).tolist(), whole)
 
 
 def test_csv_of_awkward_values_is_printf_exact(tmp_path):
@@ -96,7 +130,8 @@ def test_csv_of_awkward_values_is_printf_exact(tmp_path):
     lines = out.read_text().splitlines()
     assert lines[0] == "t,sig.x,sig.chi,sig.bits,sig.special,sig.x_again,sig.minus_zero,sig.nan"
     t = read_run(path)["sig"]["t"]
-    assert lines[1:] == [",".join("%.17g" % v for v in row) for row in np.column_stack([t, cols]).tolist()]
+    # no modelDescription in this log: every column is a float one
+    assert lines[1:] == _spec_lines(np.column_stack([t, cols]).tolist(), [False] * 8)
     back = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
     finite = ~np.isnan(back[:, 1:])
     assert np.array_equal(np.isnan(back[:, 1:]), np.isnan(cols))
@@ -109,10 +144,16 @@ def test_parquet_reads_back_to_the_same_bits(log, tmp_path):
     table = pq.read_table(out)
     want_header, want = _expected(log)
     assert table.column_names == want_header
+    declared = _declared(log)
     for name, col in zip(want_header, want):
         values = table.column(name).to_numpy()
-        assert values.dtype == np.float64
-        np.testing.assert_array_equal(_bits(values), _bits(col), err_msg=name)
+        spec = declared.get(name)
+        if spec is not None and spec.type in ("Integer", "Boolean", "Enumeration"):
+            assert values.dtype == np.int64, name  # χ, the counters: integers
+            np.testing.assert_array_equal(values.astype(np.float64), col, err_msg=name)
+        else:
+            assert values.dtype == np.float64, name
+            np.testing.assert_array_equal(_bits(values), _bits(col), err_msg=name)
     assert b"syncobs" in table.schema.metadata
 
 
@@ -209,3 +250,135 @@ def test_instances_on_different_time_grids_are_refused(tmp_path):
     gap = _two_instances(tmp_path / "gap.mcap", [(0, 5), (10, 5)], [(0, 5), (10, 5)])
     with pytest.raises(TimeGridError, match="every step"):
         export_run(gap)
+
+
+def test_a_log_of_many_blocks_exports_every_sample(tmp_path):
+    # the CSV is formatted in blocks of _BLOCK_CELLS values, eight in flight at a time: a log of
+    # more than 20 such blocks, each sample numbered, must come out whole (it once lost the 9th)
+    from syncobs.mcaplog.export import _BLOCK_CELLS
+
+    width, n = 299, 2500
+    assert n > 20 * max(16, _BLOCK_CELLS // (width + 1))
+    path = tmp_path / "wide.mcap"
+    writer = RunWriter(path, H)
+    writer.add_instance("w", [f"x[{i}]" for i in range(1, width + 1)])
+    values = np.arange(n, dtype=float)[:, None] + np.linspace(0.0, 0.5, width)[None, :]
+    for first in range(0, n, 1000):
+        writer.write_block("w", first, values[first:first + 1000])
+    writer.close({"scenario": "wide", "ended": "completed", "step": repr(H), "start_time": "0.0"})
+    samples = read_run(path)["w"]["t"].size
+    assert samples == n
+
+    header, back = _read_csv(export_run(path))
+    assert len(header) == width + 1 and back.shape == (samples, width + 1)
+    np.testing.assert_array_equal(back[:, 1:], values)
+    np.testing.assert_array_equal(back[:, 0], np.arange(n) * H)
+    pq = pytest.importorskip("pyarrow.parquet")
+    table = pq.read_table(export_run(path, fmt="parquet"))
+    assert table.num_rows == samples
+    np.testing.assert_array_equal(table.column("w.x[299]").to_numpy(), values[:, -1])
+
+
+def _parquet_columns(path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    table = pq.read_table(path)
+    return {name: table.column(name).to_numpy() for name in table.column_names}
+
+
+def _same(got, want, name):
+    assert got.dtype == want.dtype, (name, got.dtype, want.dtype)
+    if want.dtype == np.float64:
+        np.testing.assert_array_equal(_bits(got), _bits(want), err_msg=name)
+    else:
+        np.testing.assert_array_equal(got, want, err_msg=name)
+
+
+@pytest.mark.parametrize("reader", ["duckdb", "polars", "pandas"])
+def test_csv_read_with_defaults_equals_the_parquet(log, tmp_path, reader):
+    # each reader's defaults type the columns: float64 for the Reals (never an integer because a
+    # value happens to be whole, as t_collision = -1 until a collision), int64 for χ and the counters,
+    # the same numbers bit for bit as the Parquet file holds
+    csv_path = export_run(log, tmp_path / "r.csv")
+    parquet = _parquet_columns(export_run(log, tmp_path / "r.parquet", fmt="parquet"))
+    if reader == "duckdb":
+        duckdb = pytest.importorskip("duckdb")
+        got = duckdb.sql(f"SELECT * FROM read_csv('{csv_path}')").fetchnumpy()
+    elif reader == "polars":
+        pl = pytest.importorskip("polars")
+        got = {name: series.to_numpy() for name, series in pl.read_csv(csv_path).to_dict().items()}
+    else:
+        pd = pytest.importorskip("pandas")
+        frame = pd.read_csv(csv_path)
+        got = {name: frame[name].to_numpy() for name in frame.columns}
+    assert list(got) == list(parquet)
+    t_collision = parquet["plant.t_collision[1]"]  # -1 until the first collision, then its time
+    assert t_collision[0] == -1.0 and np.any(t_collision != np.rint(t_collision))
+    for name, want in parquet.items():
+        _same(np.asarray(got[name]), want, name)
+
+
+def test_csv_round_trip_through_readers_is_bit_exact(tmp_path):
+    # awkward doubles (whole ones, ±0, NaN, ±inf, subnormals, every magnitude) through the parsers
+    # of polars, DuckDB and pandas, with their defaults: the same bits back
+    rng = np.random.default_rng(11)
+    n = 4000
+    cols = np.column_stack([rng.normal(size=n) * 10.0 ** rng.integers(-300, 300, n),
+                            rng.integers(-3, 3, n).astype(float),
+                            rng.integers(0, 2 ** 63, n, dtype=np.uint64).view(np.float64),
+                            np.resize([0.0, -0.0, np.nan, np.inf, -np.inf, 5e-324, 1e16, 2.0 ** 53, 0.1], n)])
+    path = tmp_path / "odd.mcap"
+    writer = RunWriter(path, H)
+    writer.add_instance("s", ["x", "whole", "bits", "special"])
+    for first in range(0, n, 1000):
+        writer.write_block("s", first, cols[first:first + 1000])
+    writer.close({"scenario": "odd", "ended": "completed", "step": repr(H), "start_time": "0.0"})
+    out = export_run(path)
+    pl = pytest.importorskip("polars")
+    duckdb = pytest.importorskip("duckdb")
+    pd = pytest.importorskip("pandas")
+    frame = pl.read_csv(out)
+    table = duckdb.sql(f"SELECT * FROM read_csv('{out}')").fetchnumpy()
+    df = pd.read_csv(out)
+    for j, name in enumerate(["s.x", "s.whole", "s.bits", "s.special"]):
+        want = cols[:, j]
+        for got in (frame[name].to_numpy(), np.asarray(table[name]), df[name].to_numpy()):
+            assert got.dtype == np.float64, name
+            nan = np.isnan(want)
+            assert np.array_equal(np.isnan(got), nan), name
+            np.testing.assert_array_equal(_bits(got[~nan]), _bits(want[~nan]), err_msg=name)
+
+
+def test_units_and_types_come_from_the_fmus_declarations(log, tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    declared = _declared(log)
+    schema = pq.read_schema(export_run(log, tmp_path / "r.parquet", fmt="parquet"))
+    out = export_run(log, tmp_path / "r.csv")
+    sidecar = json.loads((tmp_path / "r.units.json").read_text(encoding="utf-8"))
+    assert sidecar["table"] == "r.csv" and sidecar["source"] == log.name
+    header, _ = _read_csv(out)
+    assert [c["name"] for c in sidecar["columns"]] == header == schema.names
+    assert sidecar["columns"][0]["unit"] == "s" and schema.field("t").metadata[b"unit"] == b"s"
+    units = 0
+    for column in sidecar["columns"][1:]:
+        spec = declared[column["name"]]
+        field = schema.field(column["name"])
+        meta = field.metadata or {}
+        whole = spec.type in ("Integer", "Boolean", "Enumeration")
+        assert column["fmi_type"] == spec.type and meta[b"fmi_type"] == spec.type.encode()
+        assert column["unit"] == spec.unit and meta.get(b"unit") == (spec.unit.encode() if spec.unit else None)
+        assert column["description"] == spec.description
+        assert column["dtype"] == ("int64" if whole else "float64") == str(field.type).replace("double", "float64")
+        units += spec.unit is not None
+    assert units >= 15
+    assert next(c for c in sidecar["columns"] if c["name"] == "observer.q[1]")["unit"] == "m"
+    assert next(c for c in sidecar["columns"] if c["name"] == "force.F[1]")["unit"] == "N"
+
+
+def test_the_units_sidecar_is_not_overwritten_without_force(log, tmp_path):
+    kept = tmp_path / "r.units.json"
+    kept.write_text("mine\n")
+    with pytest.raises(OutputError, match=r"units sidecar .*r\.units\.json exists"):
+        export_run(log, tmp_path / "r.csv")
+    assert kept.read_text() == "mine\n" and not (tmp_path / "r.csv").exists()
+    export_run(log, tmp_path / "r.csv", force=True)
+    assert json.loads(kept.read_text())["table"] == "r.csv"
