@@ -239,7 +239,7 @@ def _layout(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from .mcaplog import read_run
-    from .mcaplog.layout import foxglove_layout, layout_text
+    from .mcaplog.layout import event_kinds, foxglove_layout, layout_text
     from .outputs import check_output, write_text
 
     run = read_run(args.run, instances=[])
@@ -249,7 +249,8 @@ def _layout(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else run.path.with_name(run.path.name.removesuffix(".part")).with_suffix(
         ".layout.json")
     check_output(out, inputs=[run.path], force=args.force, overwrite=True, what="layout")
-    write_text(out, layout_text(foxglove_layout(compare["measurement"], compare.get("estimates", []))))
+    write_text(out, layout_text(foxglove_layout(compare["measurement"], compare.get("estimates", []),
+                                                kinds=event_kinds(run.path))))
     print(f"Foxglove layout written to {out} (Foxglove: Layouts → Import from file)")
     return 0
 

@@ -11,7 +11,7 @@ from mcap.reader import make_reader
 
 from syncobs import __version__
 from syncobs.cli import _Progress, main
-from syncobs.mcaplog.layout import foxglove_layout, layout_text, shipped_layout
+from syncobs.mcaplog.layout import SHIPPED_KINDS, foxglove_layout, layout_text, shipped_layout
 
 from helpers import run_shipped
 
@@ -66,7 +66,7 @@ def _fields(schema) -> set[str]:
 
 def test_the_shipped_layout_is_the_paper_twin_layout_and_its_paths_exist(paper_twin_log, tmp_path, capsys):
     shipped = shipped_layout().read_text(encoding="utf-8")
-    assert shipped == layout_text(foxglove_layout("replay", ["observer", "simulation"]))
+    assert shipped == layout_text(foxglove_layout("replay", ["observer", "simulation"], kinds=SHIPPED_KINDS))
     assert main(["layout", str(paper_twin_log), "--out", str(tmp_path / "l.json")]) == 0
     assert (tmp_path / "l.json").read_text(encoding="utf-8") == shipped  # the command makes the same for the run
     with open(paper_twin_log, "rb") as fh:

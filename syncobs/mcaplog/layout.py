@@ -1,5 +1,6 @@
 """Foxglove layouts for run logs: positions of measurement and estimates, their errors, the contact
-signals with the pre-jump distances of the detected collisions, and the event list.
+signals with the pre-jump distances of the collisions an observer detected (and the impacts of a
+plant), and the event list.
 
 ``syncobs layout RUN.mcap`` writes one for any run with a ``[compare]`` table; the one for the
 shipped paper_twin scenario (replay, observer, simulation) ships as ``foxglove_layout.json``
@@ -14,10 +15,16 @@ from pathlib import Path
 
 from .schema import EVENTS_TOPIC, field_name
 
-__all__ = ["foxglove_layout", "layout_text", "shipped_layout", "SHIPPED_LAYOUT"]
+__all__ = ["foxglove_layout", "layout_text", "shipped_layout", "event_kinds", "SHIPPED_LAYOUT", "SHIPPED_KINDS"]
 
 SHIPPED_LAYOUT = "foxglove_layout.json"
 """The layout of the paper_twin scenario, shipped with the package."""
+SHIPPED_KINDS = {"observer": "collision", "simulation": "impact"}
+"""The events of paper_twin's estimates: the SyncObserver's detected collisions, the ImpactPlant's impacts."""
+_EVENT_COUNTERS = {"impacts": "collision", "collisions": "impact"}
+"""The counter an instance logs per contact → the kind of its ``/events`` (syncobs.cosim.master: an
+observer's ``impacts[i]`` are detected collisions, with ``g_pre[i]``; a plant's ``collisions[i]``
+are impacts, without)."""
 
 _COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b"]
 
@@ -36,7 +43,8 @@ def _split(first, second, direction: str, percentage: float = 50.0) -> dict:
     return {"first": first, "second": second, "direction": direction, "splitPercentage": percentage}
 
 
-def foxglove_layout(measurement: str, estimates: list[str], coordinate: int = 1, contact: int = 1) -> dict:
+def foxglove_layout(measurement: str, estimates: list[str], coordinate: int = 1, contact: int = 1,
+                    kinds: dict[str, str] | None = None) -> dict:
     """A Foxglove layout for a run whose ``[compare]`` table has ``measurement`` and ``estimates``.
 
     Parameters
@@ -49,6 +57,10 @@ def foxglove_layout(measurement: str, estimates: list[str], coordinate: int = 1,
         The position plotted (1-based, ``q[coordinate]``).
     contact : int
         The contact whose signal χ is plotted.
+    kinds : dict, optional
+        Estimate → the kind of its events (:func:`event_kinds`): ``"collision"`` (an observer) plots
+        ``g_pre`` (m) at each detected collision, ``"impact"`` (a plant) a mark at height ``contact``
+        at each impact; an estimate without events (or not in ``kinds``) plots none.
 
     Returns
     -------
@@ -64,8 +76,8 @@ def foxglove_layout(measurement: str, estimates: list[str], coordinate: int = 1,
                                               for i, name in enumerate(estimates)], "m"),
         "Plot!contact": _plot(f"χ[{contact}] and g_pre at detected collisions [m]",
                               [_path(f"/{name}/view.{chi}", f"{name} χ", i) for i, name in enumerate(everyone)]
-                              + [_path(f'{EVENTS_TOPIC}{{instance=="{name}"}}{{kind=="collision"}}.g_pre',
-                                       f"{name} g_pre", i + 1, lines=False) for i, name in enumerate(estimates)],
+                              + [_event_path(name, (kinds or {}).get(name), contact, i + 1)
+                                 for i, name in enumerate(estimates) if (kinds or {}).get(name) in _EVENT_FIELDS],
                               "χ (0 or 1), g_pre [m]"),
         "RawMessages!events": {"topicPath": EVENTS_TOPIC, "diffEnabled": False, "diffMethod": "custom",
                                "diffTopicPath": "", "showFullMessageForDiff": False},
@@ -74,6 +86,55 @@ def foxglove_layout(measurement: str, estimates: list[str], coordinate: int = 1,
                   _split("Plot!contact", "RawMessages!events", "column", 70.0), "row", 65.0)
     return {"configById": config, "globalVariables": {}, "userNodes": {}, "linkedGlobalVariables": [],
             "playbackConfig": {"speed": 1.0, "messageOrder": "receiveTime"}, "layout": tree}
+
+
+_EVENT_FIELDS = {"collision": ("g_pre", "g_pre"), "impact": ("contact", "impacts")}
+"""Event kind → the field plotted and its label."""
+
+
+def _event_path(name: str, kind: str, contact: int, i: int) -> dict:
+    field, label = _EVENT_FIELDS[kind]
+    return _path(f'{EVENTS_TOPIC}{{instance=="{name}"}}{{kind=="{kind}"}}{{contact=={contact}}}.{field}',
+                 f"{name} {label}", i, lines=False)
+
+
+def event_kinds(path: str | Path, contact: int = 1) -> dict[str, str]:
+    """Instance → the kind of the events it logs for ``contact``, from the variables of its block topic
+    (``impacts[i]``: collisions an observer detected; ``collisions[i]``: a plant's impacts).
+    ``path`` is a run log (:func:`syncobs.mcaplog.read_run` checks it); one never closed is read up
+    to where it was cut."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as fh:
+        try:
+            summary = make_reader(fh).get_summary()
+        except Exception:  # noqa: BLE001 - a log never closed has no summary: its channels are read below
+            summary = None
+        channels = list(summary.channels.values()) if summary is not None else _channels_of_unfinished(fh)
+    kinds = {}
+    for channel in channels:
+        if channel.topic.startswith("/") and channel.topic.endswith("/block"):
+            variables = json.loads(channel.metadata.get("variables", "[]"))
+            kind = next((k for counter, k in _EVENT_COUNTERS.items() if f"{counter}[{contact}]" in variables), None)
+            if kind is not None:
+                kinds[channel.topic[1:-len("/block")]] = kind
+    return kinds
+
+
+def _channels_of_unfinished(fh) -> list:
+    """The Channel records of a log without its summary, up to where it was cut."""
+    from mcap.records import Channel
+    from mcap.stream_reader import StreamReader
+
+    fh.seek(0)
+    channels = []
+    try:
+        for record in StreamReader(fh, skip_magic=False).records:
+            if isinstance(record, Channel):
+                channels.append(record)
+    except Exception:  # noqa: BLE001 - the cut end of the file
+        pass
+    return channels
 
 
 def shipped_layout() -> Path:
