@@ -470,7 +470,8 @@ def _parser() -> argparse.ArgumentParser:
     lo.add_argument("--out", help="the layout file (default: <run>.layout.json)")
     lo.add_argument("--force", action="store_true", help="replace an existing file that is not one of ours")
     lo.set_defaults(func=_layout)
-    b = sub.add_parser("build-fmu", help="build the FMUs (SyncObserver, ImpactPlant, MeasurementReplay)")
+    about = f"build the FMUs ({', '.join(FMU_KINDS)})"
+    b = sub.add_parser("build-fmu", help=about, description=about)
     b.add_argument("--out", default="build/fmus", help="destination folder (default build/fmus)")
     b.add_argument("--model", help="a TOML file with a [system] table (default: the paper preset)")
     b.add_argument("--data", help="a measurement (CSV or syncobs MCAP) to embed in MeasurementReplay")
