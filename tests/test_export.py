@@ -15,7 +15,7 @@ import pytest
 from syncobs.cosim import load_scenario, run_scenario
 from syncobs.exceptions import OutputError
 from syncobs.mcaplog import RunWriter, read_run
-from syncobs.mcaplog.export import ExportError, TimeGridError, export_run, run_dataframe
+from syncobs.mcaplog.export import ExportError, TimeGridError, export_run, run_dataframe, units_path
 
 H = 5e-5
 
@@ -382,3 +382,42 @@ def test_the_units_sidecar_is_not_overwritten_without_force(log, tmp_path):
     assert kept.read_text() == "mine\n" and not (tmp_path / "r.csv").exists()
     export_run(log, tmp_path / "r.csv", force=True)
     assert json.loads(kept.read_text())["table"] == "r.csv"
+
+
+def _described_log(path, xml, values):
+    writer = RunWriter(path, H)
+    writer.add_instance("sig", ["x", "n"])
+    writer.attach("sig/modelDescription.xml", xml, "application/xml")
+    writer.write_block("sig", 0, values)
+    writer.close({"scenario": "described", "ended": "completed", "step": repr(H), "start_time": "0.0"})
+    return path
+
+
+_XML = b"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="Sig" guid="{0}">
+  <TypeDefinitions><SimpleType name="Length"><Real unit="m"/></SimpleType></TypeDefinitions>
+  <ModelVariables>
+    <ScalarVariable name="x" valueReference="0" causality="output"><Real declaredType="Length"/></ScalarVariable>
+    <ScalarVariable name="n" valueReference="1" causality="output" description="a counter"><Integer/></ScalarVariable>
+  </ModelVariables>
+</fmiModelDescription>
+"""
+
+
+def test_an_integer_that_holds_a_fraction_stays_float_and_a_bad_description_is_named(tmp_path):
+    values = np.column_stack([np.linspace(0.0, 1.0, 5), [0.0, 1.0, 2.0, 2.0, 3.0]])
+    out = export_run(_described_log(tmp_path / "ok.mcap", _XML, values))
+    assert out.read_text().splitlines()[1:3] == ["0.0,0.0,0", "5.0000000000000002e-05,0.25,1"]
+    side = json.loads(units_path(out).read_text())["columns"]
+    assert side[1] == {"name": "sig.x", "dtype": "float64", "fmi_type": "Real", "unit": "m", "description": ""}
+    assert side[2]["dtype"] == "int64" and side[2]["description"] == "a counter"
+
+    values[2, 1] = 2.5  # never rounded: the column is written as the doubles it holds
+    out = export_run(_described_log(tmp_path / "frac.mcap", _XML, values))
+    assert [line.split(",")[2] for line in out.read_text().splitlines()[1:]] == ["0.0", "1.0", "2.5", "2.0", "3.0"]
+    assert json.loads(units_path(out).read_text())["columns"][2]["dtype"] == "float64"
+
+    bad = _described_log(tmp_path / "bad.mcap", b"<fmiModelDescription", values)
+    with pytest.raises(ExportError, match=r"attachment sig/modelDescription\.xml: not a readable modelDescription"):
+        export_run(bad)
+    assert not (tmp_path / "bad.csv").exists() and not (tmp_path / "bad.units.json").exists()

@@ -107,8 +107,10 @@ def _step(run: Run, t: np.ndarray) -> float | None:
     return h if np.isfinite(h) and h > 0 else None
 
 
-def _table(run: Run, instances: Iterable[str] | None) -> tuple[np.ndarray, list[str], list[np.ndarray]]:
-    """The shared time column and the named columns of ``run`` (see :func:`run_dataframe`)."""
+def _table(run: Run, instances: Iterable[str] | None
+           ) -> tuple[np.ndarray, list[str], list[np.ndarray], list[tuple[str, str]]]:
+    """The shared time column, the named columns of ``run`` (see :func:`run_dataframe`) and the
+    (instance, variable) of each."""
     names = _requested(instances)
     if names is not None:
         _check_known(names, list(run.data), run.path)
@@ -131,13 +133,14 @@ def _table(run: Run, instances: Iterable[str] | None) -> tuple[np.ndarray, list[
             raise TimeGridError(f"{run.path}: instances {', '.join(selected)} are not sampled at every step of "
                                 f"t0 + k·h (h = {h!r} s): samples at t = {t[bad]!r} and {t[bad + 1]!r} s follow "
                                 "each other")
-    columns, arrays = [], []
+    columns, arrays, keys = [], [], []
     for name in selected:
         for var, values in run.data[name].items():
             if var != "t":
                 columns.append(f"{name}.{var}")
                 arrays.append(values)
-    return t, columns, arrays
+                keys.append((name, var))
+    return t, columns, arrays, keys
 
 
 _WHOLE_TYPES = ("Integer", "Enumeration", "Boolean")
@@ -183,15 +186,14 @@ def _model_variables(name: str, xml: bytes) -> dict[str, _Declared]:
     return out
 
 
-def _declarations(run: Run, columns: list[str]) -> list[_Declared]:
-    """The declaration of each column ``<instance>.<variable>`` from the log's modelDescriptions (a
-    Real without unit for an instance whose log carries none)."""
+def _declarations(run: Run, keys: list[tuple[str, str]]) -> list[_Declared]:
+    """The declaration of each (instance, variable) from the log's modelDescriptions (a Real without
+    unit for an instance whose log carries none)."""
     by_instance = {name[:-len(_MODEL_DESCRIPTION)]: data for name, data in run.attachments.items()
                    if name.endswith(_MODEL_DESCRIPTION)}
     parsed: dict[str, dict[str, _Declared]] = {}
     out = []
-    for column in columns:
-        instance, var = column.split(".", 1)
+    for instance, var in keys:
         if instance not in parsed:
             xml = by_instance.get(instance)
             parsed[instance] = _model_variables(instance + _MODEL_DESCRIPTION, xml) if xml is not None else {}
@@ -249,7 +251,7 @@ def run_dataframe(run: Run | str | os.PathLike, instances: Iterable[str] | None 
     pd = _optional("pandas", "run_dataframe")
     if not isinstance(run, Run):
         run = read_run(run)
-    t, columns, arrays = _table(run, instances)
+    t, columns, arrays, _ = _table(run, instances)
     return pd.DataFrame(dict(zip(columns, arrays)), index=pd.Index(t, name="t"))
 
 
@@ -308,8 +310,6 @@ def export_run(path: str | os.PathLike, out: str | os.PathLike | None = None, fm
     check_output(out, inputs=[path], force=force)
     sidecar = units_path(out) if fmt == "csv" else None
     if sidecar is not None:
-        if sidecar.resolve() == out.resolve():
-            raise ExportError(f"{out}: a CSV named like its sidecar; name it *.csv")
         check_output(sidecar, inputs=[path], force=force, what="units sidecar")
     pa = pq = None
     if fmt == "parquet":
@@ -324,8 +324,8 @@ def export_run(path: str | os.PathLike, out: str | os.PathLike | None = None, fm
             run = read_run(path)
             known = list(run.data)
         _check_known(names, known, path)
-    t, columns, arrays = _table(run, names)
-    declared = [_TIME] + _declarations(run, columns)
+    t, columns, arrays, keys = _table(run, names)
+    declared = [_TIME] + _declarations(run, keys)
     columns, arrays = ["t", *columns], [t, *arrays]
     whole = [_whole(d, a) for d, a in zip(declared, arrays)]
     if fmt == "csv":
