@@ -24,6 +24,7 @@ enum { SO_REPLAY_FIELDS(SO_ENUM) F_COUNT };
 static const so_fmu_field fields[] = {SO_REPLAY_FIELDS(SO_ENTRY)};
 
 #define SO_EMBEDDED_DATA "data.csv"
+#define SO_REPLAY_SNAP 1e-3 /* samples: as the observer's tolerance on communication points, 1e-3 h */
 
 typedef struct {
     so_measurement data;
@@ -40,18 +41,26 @@ static void put(so_fmu *fmu, int32_t field, int32_t width, const double *rows, i
     }
 }
 
+/* The position of time t in samples: a time within SO_REPLAY_SNAP samples of a sample is that sample, so that
+ * a master that adds up its time (t += h, drifting by rounding) gets the samples of one that counts them. */
+static double position(const so_measurement *d, double t)
+{
+    const double pos = (t - d->t[0]) / d->h, nearest = floor(pos + 0.5);
+    return fabs(pos - nearest) <= SO_REPLAY_SNAP ? nearest : pos;
+}
+
 /* The outputs at time t. */
 static void update(so_fmu *fmu, so_replay *replay, double t)
 {
     const so_measurement *d = &replay->data;
-    const double pos = (t - d->t[0]) / d->h;
-    int64_t k = pos > -1e-9 ? (int64_t)(pos + 1e-9) : 0;
+    const double pos = position(d, t);
+    int64_t k = pos > 0.0 ? (int64_t)pos : 0;
     double frac;
     int linear;
     int32_t i;
     if (k > d->rows - 1) k = d->rows - 1;
     frac = pos - (double)k;
-    linear = replay->linear && k < d->rows - 1 && frac > 1e-9;
+    linear = replay->linear && k < d->rows - 1 && frac > 0.0;
     put(fmu, F_F, d->r, d->F, k, frac, linear);
     put(fmu, F_chi, d->m, d->chi, k, frac, 0);
     if (d->n > 0) {
@@ -118,7 +127,7 @@ static int create(so_fmu *fmu)
                    path, so_repr_double(d->t[0], a, sizeof a), so_repr_double(fmu->t0, b, sizeof b));
         return -1;
     }
-    replay->t_end = d->t[d->rows - 1] + 1e-9 * fmax(fabs(d->t[d->rows - 1]), 1.0) + 1e-6 * d->h;
+    replay->t_end = d->t[d->rows - 1] + fmax(1e-9 * fmax(fabs(d->t[d->rows - 1]), 1.0), SO_REPLAY_SNAP * d->h);
     update(fmu, replay, fmu->t0);
     return 0;
 }
@@ -173,4 +182,4 @@ static double internal_step(const so_fmu *fmu)
 }
 
 const so_fmu_kind so_replay_kind = {"replay", fields, F_COUNT, create, destroy, do_step, state_size, get_state,
-                                    set_state, internal_step};
+                                    set_state, NULL, internal_step};

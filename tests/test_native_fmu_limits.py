@@ -1,0 +1,128 @@
+"""The native FMUs at their limits (issue 20, nothing silently lost): a master that adds up its time,
+damaged or foreign FMU states, a communication step beyond the stated bound, a collision counter beyond
+the FMI Integer range."""
+
+import ctypes
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.fmi1 import FMICallException
+
+from syncobs import Measurement, write_csv
+from syncobs.exceptions import MeasurementFileError
+from syncobs.fmi.build import build_fmus
+from syncobs.measurement import read_csv
+
+from fmu_driver import Driver
+
+ROOT = Path(__file__).resolve().parents[1]
+H = 5e-5
+MAX_STEPS_PER_DOSTEP = 1 << 20
+"""The bound the README states: internal steps of h in one fmi2DoStep."""
+
+
+@pytest.fixture(scope="module")
+def native(tmp_path_factory):
+    out = tmp_path_factory.mktemp("native")
+    return {p.stem: p for p in build_fmus(ROOT / "fmu_src", out, native=True)}
+
+
+@pytest.fixture
+def driver():
+    made = []
+
+    def make(path, name="instance"):
+        d = Driver(path, name)
+        made.append(d)
+        return d
+
+    yield make
+    for d in made:
+        try:
+            d.close()
+        except FMICallException:
+            pass
+
+
+def _record(N, seed=3):
+    """A measurement of N samples of H whose every sample differs from its neighbours: F random, chi and the
+    counter changing every few samples, t_collision at the latest rise."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(N) * H
+    F = rng.normal(0.0, 10.0, (N, 1))
+    chi = (rng.random((N, 1)) < 0.3).astype(np.int8)
+    rises = np.concatenate([[0], np.diff(chi[:, 0]) > 0]).astype(np.int64)
+    collisions = np.cumsum(rises)[:, None]
+    onset = np.where(rises > 0, t, -1.0)
+    t_collision = np.maximum.accumulate(onset)[:, None]
+    return Measurement(t=t, F=F, chi=chi, collisions=collisions, t_collision=t_collision)
+
+
+# -- 1. a master that adds up its time ----------------------------------------------------------------------------
+
+def _vrs(d, names):
+    return [d.vr(n) for n in names]
+
+
+def _master(native, csv, meas, steps, summed, interpolation):
+    """Replay, observer and plant stepped by H for `steps` steps, the time of each doStep t = t + H (summed) or
+    t = k H; the observer and the plant fed from the record itself (not the replay), so that each FMU is tested
+    alone. The outputs after every step, per FMU."""
+    replay, obs, plant = (Driver(native[n], f"{'summed' if summed else 'counted'}-{n}")
+                          for n in ("MeasurementReplay", "SyncObserver", "ImpactPlant"))
+    replay.initialize(file=str(csv), interpolation=interpolation)
+    obs.initialize()
+    plant.initialize(**{"contact": "rigid", "q0[2]": 1.5e-3, "u0[2]": 0.1})
+    rp_real = _vrs(replay, ["F[1]", "F_rate[1]", "t_collision[1]"])
+    rp_int, rp_bool = _vrs(replay, ["collisions[1]"]), _vrs(replay, ["chi[1]"])
+    obs_real = _vrs(obs, ["q[1]", "q[2]", "u[1]", "u[2]", "g[1]", "g_pre[1]"])
+    pl_real = _vrs(plant, ["q[1]", "q[2]", "u[1]", "u[2]", "g[1]", "t_collision[1]"])
+    obs_in_real, obs_in_bool, obs_in_int = (_vrs(obs, ["F[1]", "t_collision[1]"]), _vrs(obs, ["chi[1]"]),
+                                            _vrs(obs, ["collisions[1]"]))
+    obs_int, pl_int, pl_in = _vrs(obs, ["impacts[1]"]), _vrs(plant, ["collisions[1]"]), _vrs(plant, ["F[1]"])
+    out = {"replay": np.empty((steps, 5)), "observer": np.empty((steps, 7)), "plant": np.empty((steps, 7))}
+    F, chi, count, tc = meas.F[:, 0], meas.chi[:, 0], meas.collisions[:, 0], meas.t_collision[:, 0]
+    t = 0.0
+    for k in range(steps):
+        obs.fmu.setReal(obs_in_real, [F[k], tc[k]])
+        obs.fmu.setBoolean(obs_in_bool, [bool(chi[k])])
+        obs.fmu.setInteger(obs_in_int, [int(count[k])])
+        plant.fmu.setReal(pl_in, [F[k]])
+        for d in (replay, obs, plant):
+            d.fmu.doStep(t, H)
+        t = t + H if summed else (k + 1) * H
+        out["replay"][k, :3] = replay.fmu.getReal(rp_real)
+        out["replay"][k, 3] = replay.fmu.getInteger(rp_int)[0]
+        out["replay"][k, 4] = replay.fmu.getBoolean(rp_bool)[0]
+        out["observer"][k, :6] = obs.fmu.getReal(obs_real)
+        out["observer"][k, 6] = obs.fmu.getInteger(obs_int)[0]
+        out["plant"][k, :6] = plant.fmu.getReal(pl_real)
+        out["plant"][k, 6] = plant.fmu.getInteger(pl_int)[0]
+    for d in (replay, obs, plant):
+        d.close()
+    return out, t
+
+
+@pytest.mark.parametrize("interpolation", ["hold", "linear"])
+def test_a_master_that_adds_up_its_time_gets_the_outputs_of_one_that_counts(native, tmp_path, interpolation):
+    steps = 100_000
+    meas = _record(steps + 2)
+    csv = tmp_path / "m.csv"
+    write_csv(meas, csv)
+    summed, t_summed = _master(native, csv, meas, steps, True, interpolation)
+    counted, _ = _master(native, csv, meas, steps, False, interpolation)
+    assert t_summed != steps * H  # the summed time did drift
+    # the replay after step k holds sample k + 1 (an independent reference: the record itself)
+    F, rate = meas.F[1:steps + 1, 0], (meas.F[2:steps + 2, 0] - meas.F[1:steps + 1, 0]) / meas.h
+    np.testing.assert_array_equal(counted["replay"][:, 0], F)
+    np.testing.assert_array_equal(counted["replay"][:, 3], meas.collisions[1:steps + 1, 0])
+    np.testing.assert_array_equal(summed["replay"][:, 0], F)
+    np.testing.assert_allclose(summed["replay"][:, 1], rate, rtol=1e-12)
+    np.testing.assert_array_equal(summed["replay"][:, 2], meas.t_collision[1:steps + 1, 0])
+    np.testing.assert_array_equal(summed["replay"][:, 3], meas.collisions[1:steps + 1, 0])
+    np.testing.assert_array_equal(summed["replay"][:, 4], meas.chi[1:steps + 1, 0])
+    for name in ("replay", "observer", "plant"):
+        np.testing.assert_array_equal(summed[name], counted[name], name)
+    assert counted["observer"][-1, 6] > 100 and counted["plant"][-1, 6] > 0
