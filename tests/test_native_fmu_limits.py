@@ -126,3 +126,127 @@ def test_a_master_that_adds_up_its_time_gets_the_outputs_of_one_that_counts(nati
     for name in ("replay", "observer", "plant"):
         np.testing.assert_array_equal(summed[name], counted[name], name)
     assert counted["observer"][-1, 6] > 100 and counted["plant"][-1, 6] > 0
+
+
+# -- 2. FMU states: checked before they are trusted ---------------------------------------------------------------
+
+STATE_HEADER = struct.Struct("<8sIIQQQQQ")
+"""The serialized FMU state (fmi2.c): magic 'SYNCOBST', format version, header size, the FMU kind's tag
+(FNV-1a 64 of its name), then the byte counts of the values, the strings, the kind's state and the
+payload; the payload; an FNV-1a 64 checksum over header and payload."""
+
+
+def _fnv1a64(data: bytes) -> int:
+    h = 0xCBF29CE484222325
+    for b in data:
+        h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return h
+
+
+def _seal(body: bytes) -> bytes:
+    """Header and payload with their checksum (a crafted state that passes the checksum)."""
+    return body + struct.pack("<Q", _fnv1a64(body))
+
+
+def _stepped(driver, native, name, steps=200):
+    d = driver(native[name], name)
+    params = {"SyncObserver": {"q0[1]": 1e-3}, "ImpactPlant": {"q0[2]": 1.5e-3, "u0[2]": 0.1, "noise_q": 1e-6}}
+    d.initialize(**params[name])
+    for k in range(steps):
+        d.set_value("F[1]", np.sin(0.01 * k))
+        d.step(k * H, H)
+    return d
+
+
+def _continue(d, k0, steps=200):
+    rows = []
+    for k in range(k0, k0 + steps):
+        d.set_value("F[1]", np.sin(0.01 * k))
+        d.step(k * H, H)
+        rows.append(d.get_many(["q[1]", "q[2]", "u[1]", "u[2]"]))
+    return np.array(rows)
+
+
+def _refused(d, blob):
+    """Deserialize and set: either call may refuse; both must not crash, and the refusal is an fmi2Error."""
+    with pytest.raises(FMICallException, match="status 3"):
+        state = d.fmu.deSerializeFMUstate(bytes(blob))
+        try:
+            d.fmu.setFMUstate(state)
+        finally:
+            d.fmu.freeFMUstate(state)
+
+
+@pytest.mark.parametrize("name", ["SyncObserver", "ImpactPlant"])
+def test_damaged_truncated_and_foreign_states_are_refused_and_the_instance_goes_on(native, driver, name):
+    d = _stepped(driver, native, name)
+    other = _stepped(driver, native, "ImpactPlant" if name == "SyncObserver" else "SyncObserver")
+    blob = bytes(d.fmu.serializeFMUstate(d.fmu.getFMUstate()))
+    reference = _continue(d, 200)
+    for pos in (len(blob) // 2, len(blob) - 20):  # whatever the layout: a flipped bit anywhere is refused
+        bad = bytearray(blob)
+        bad[pos] ^= 0x08
+        _refused(d, bad)
+    magic, version, header_size, tag, nvalues, nstrings, nkind, npayload = STATE_HEADER.unpack_from(blob)
+    assert magic == b"SYNCOBST" and len(blob) == header_size + npayload + 8
+    assert npayload == nvalues + nstrings + nkind and nkind > 0
+    assert _fnv1a64(blob[:-8]) == struct.unpack("<Q", blob[-8:])[0]  # an independent checksum agrees
+    kind_start = header_size + nvalues + nstrings
+    damaged = {
+        "header bit": (12, 0x04),                # the header size
+        "tag bit": (16, 0x01),
+        "values bit": (header_size + 8 * 3 + 6, 0x10),
+        "kind state bit": (kind_start + 8 * 1 + 7, 0x40),  # an exponent bit of the second state value
+        "checksum bit": (len(blob) - 1, 0x80),
+    }
+    for what, (pos, bit) in damaged.items():
+        bad = bytearray(blob)
+        bad[pos] ^= bit
+        _refused(d, bad)
+    _refused(d, blob[:-1])
+    _refused(d, blob[:header_size + 8])
+    _refused(d, blob + b"\0")
+    _refused(d, bytes(other.fmu.serializeFMUstate(other.fmu.getFMUstate())))  # another FMU kind
+    nan = bytearray(blob[:-8])
+    nan[kind_start + 8:kind_start + 16] = struct.pack("<d", float("nan"))
+    _refused(d, _seal(bytes(nan)))  # the checksum is right, the state is not finite
+    crafted = bytearray(blob[:-8])  # a foreign kind's tag, checksum right
+    crafted[16:24] = struct.pack("<Q", tag ^ 1)
+    _refused(d, _seal(bytes(crafted)))
+    assert "checksum" in d.log_text() and "not finite" in d.log_text()
+    # after all that, the state still restores bit for bit and the instance steps on
+    good = d.fmu.deSerializeFMUstate(blob)
+    d.fmu.setFMUstate(good)
+    d.fmu.freeFMUstate(good)
+    np.testing.assert_array_equal(_continue(d, 200), reference)
+
+
+def test_a_crafted_state_that_claims_a_model_it_does_not_carry_is_refused(native, driver):
+    d = driver(native["SyncObserver"])
+    blob = bytearray(d.fmu.serializeFMUstate(d.fmu.getFMUstate())[:-8])  # instantiated: no model yet
+    assert struct.unpack_from("<II", blob, 56) == (0, 0)  # mode instantiated, no model
+    struct.pack_into("<I", blob, 56, 2)  # step mode, with its checksum right: a doStep would find no model
+    _refused(d, _seal(bytes(blob)))
+    struct.pack_into("<II", blob, 56, 0, 1)  # a model in instantiated mode
+    _refused(d, _seal(bytes(blob)))
+    assert "inconsistent" in d.log_text()
+    d.initialize()
+    d.step(0.0, H)
+
+
+def test_a_state_pointer_not_made_by_get_fmu_state_is_refused(native, driver):
+    d = _stepped(driver, native, "SyncObserver")
+    plant = _stepped(driver, native, "ImpactPlant")
+    blob = bytes(d.fmu.serializeFMUstate(d.fmu.getFMUstate()))
+    reference = _continue(d, 200)
+    buffer = ctypes.create_string_buffer(blob, len(blob))
+    # what a host could hand over: a struct of (size, bytes) that points at a genuine serialized state
+    lookalike = (ctypes.c_uint64 * 4)(len(blob), ctypes.addressof(buffer), len(blob), ctypes.addressof(buffer))
+    with pytest.raises(FMICallException, match="status 3"):
+        d.fmu.setFMUstate(ctypes.c_void_p(ctypes.addressof(lookalike)))
+    with pytest.raises(FMICallException, match="status 3"):
+        d.fmu.setFMUstate(plant.fmu.getFMUstate())  # another FMU's state
+    assert "not an FMU state made by fmi2GetFMUstate" in d.log_text()
+    good = d.fmu.deSerializeFMUstate(blob)
+    d.fmu.setFMUstate(good)
+    np.testing.assert_array_equal(_continue(d, 200), reference)

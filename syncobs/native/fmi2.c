@@ -11,9 +11,6 @@
 
 #include "fmu.h"
 
-#define SO_STATE_MAGIC 0x53594e434f425354ULL /* "SYNCOBST" */
-#define SO_STATE_VERSION 1
-
 static const so_fmu_kind *const kinds[] = {&so_observer_kind, &so_plant_kind, &so_replay_kind, &so_adaptive_kind};
 
 /* ---- messages ------------------------------------------------------------------ */
@@ -799,14 +796,112 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
 
 /* ---- FMU state ----------------------------------------------------------------------- */
 
-/* The serialized state: a header of doubles, the values, the Strings (SO_STRING_MAX bytes each), then
- * the kind's dynamic state. Its size is fixed for an instance with given parameters. */
-enum { H_MAGIC, H_VERSION, H_NVARS, H_MODE, H_K, H_T0, H_TIME, H_STOP, H_STOP_DEFINED, H_CREATED, H_KIND_SIZE, H_COUNT };
+/* The serialized state, generic over what a kind keeps (all integers little-endian on the FMI platforms):
+ *
+ *   header (SO_STATE_HEADER bytes)
+ *     0  "SYNCOBST"                     8  format version (u32)       12  header size (u32)
+ *     16 the kind's tag: FNV-1a 64 of its name (u64)
+ *     24 bytes of the values (u64)      32 bytes of the Strings (u64) 40 bytes of the kind's state (u64)
+ *     48 bytes of the payload (u64): the sum of the three
+ *     56 mode (u32)   60 flags (u32: 1 model created, 2 stop time defined)   64 internal steps k (i64)
+ *     72 t0, 80 time, 88 stop time (f64)   96 the variables' layout: FNV-1a 64 over their types and bindings
+ *   payload: the values by value reference (f64), the Strings (SO_STRING_MAX bytes each, NUL-terminated), the
+ *            kind's dynamic state (f64, state_size of them)
+ *   checksum: FNV-1a 64 over header and payload (u64)
+ *
+ * fmi2DeSerializeFMUstate and fmi2SetFMUstate check all of it before anything changes: a state of another
+ * kind or model, truncated, damaged (checksum) or with values the instance cannot hold is refused. */
+#define SO_STATE_MAGIC "SYNCOBST"
+#define SO_STATE_VERSION 2u
+#define SO_STATE_HEADER 104
+#define SO_STATE_TAG 0x736f2d7374617465ULL /* the tag of a so_fmu_state made here */
+#define SO_STATE_MAX_BYTES (((uint64_t)1) << 40)
+
+enum { SO_STATE_CREATED = 1, SO_STATE_STOP_DEFINED = 2 };
 
 typedef struct {
+    uint64_t tag;                     /* SO_STATE_TAG while the state is alive */
+    const so_fmu_kind *kind;          /* made by an instance of this kind (of this binary) */
     size_t size;
     unsigned char *bytes;
 } so_fmu_state;
+
+typedef struct {
+    uint32_t version, header_size;
+    uint64_t kind_tag, values_bytes, strings_bytes, kind_bytes, payload_bytes;
+    uint32_t mode, flags;
+    int64_t k;
+    double t0, time, stop_time;
+    uint64_t layout;
+} so_state_header;
+
+static uint64_t fnv1a64(uint64_t h, const void *data, size_t size)
+{
+    const unsigned char *p = data;
+    size_t i;
+    for (i = 0; i < size; i++) h = (h ^ p[i]) * 0x100000001b3ULL;
+    return h;
+}
+#define SO_FNV_BASIS 0xcbf29ce484222325ULL
+
+static uint64_t kind_tag(const so_fmu_kind *kind) { return fnv1a64(SO_FNV_BASIS, kind->name, strlen(kind->name)); }
+
+static uint64_t layout_tag(const so_fmu *fmu)
+{
+    uint64_t h = SO_FNV_BASIS;
+    int32_t i;
+    h = fnv1a64(h, &fmu->nvars, sizeof fmu->nvars);
+    for (i = 0; i < fmu->nvars; i++) {
+        const so_var *v = &fmu->vars[i];
+        const int32_t words[6] = {(int32_t)v->type, (int32_t)v->causality, v->fixed, v->field, v->index, v->n_items};
+        h = fnv1a64(h, words, sizeof words);
+    }
+    return h;
+}
+
+static void put_u32(unsigned char *p, uint32_t v) { int i; for (i = 0; i < 4; i++) p[i] = (unsigned char)(v >> (8 * i)); }
+static void put_u64(unsigned char *p, uint64_t v) { int i; for (i = 0; i < 8; i++) p[i] = (unsigned char)(v >> (8 * i)); }
+static void put_f64(unsigned char *p, double v) { uint64_t u; memcpy(&u, &v, sizeof u); put_u64(p, u); }
+static uint32_t get_u32(const unsigned char *p) { uint32_t v = 0; int i; for (i = 3; i >= 0; i--) v = v << 8 | p[i]; return v; }
+static uint64_t get_u64(const unsigned char *p) { uint64_t v = 0; int i; for (i = 7; i >= 0; i--) v = v << 8 | p[i]; return v; }
+static double get_f64(const unsigned char *p) { const uint64_t u = get_u64(p); double v; memcpy(&v, &u, sizeof v); return v; }
+
+static void write_header(unsigned char *p, const so_state_header *h)
+{
+    memcpy(p, SO_STATE_MAGIC, 8);
+    put_u32(p + 8, h->version);
+    put_u32(p + 12, h->header_size);
+    put_u64(p + 16, h->kind_tag);
+    put_u64(p + 24, h->values_bytes);
+    put_u64(p + 32, h->strings_bytes);
+    put_u64(p + 40, h->kind_bytes);
+    put_u64(p + 48, h->payload_bytes);
+    put_u32(p + 56, h->mode);
+    put_u32(p + 60, h->flags);
+    put_u64(p + 64, (uint64_t)h->k);
+    put_f64(p + 72, h->t0);
+    put_f64(p + 80, h->time);
+    put_f64(p + 88, h->stop_time);
+    put_u64(p + 96, h->layout);
+}
+
+static void read_header(const unsigned char *p, so_state_header *h)
+{
+    h->version = get_u32(p + 8);
+    h->header_size = get_u32(p + 12);
+    h->kind_tag = get_u64(p + 16);
+    h->values_bytes = get_u64(p + 24);
+    h->strings_bytes = get_u64(p + 32);
+    h->kind_bytes = get_u64(p + 40);
+    h->payload_bytes = get_u64(p + 48);
+    h->mode = get_u32(p + 56);
+    h->flags = get_u32(p + 60);
+    h->k = (int64_t)get_u64(p + 64);
+    h->t0 = get_f64(p + 72);
+    h->time = get_f64(p + 80);
+    h->stop_time = get_f64(p + 88);
+    h->layout = get_u64(p + 96);
+}
 
 static int32_t string_count(const so_fmu *fmu)
 {
@@ -815,19 +910,27 @@ static int32_t string_count(const so_fmu *fmu)
     return count;
 }
 
-static size_t serialized_size(const so_fmu *fmu)
-{
-    const int64_t kind_size = fmu->model != NULL ? fmu->kind->state_size(fmu) : 0;
-    return sizeof(double) * (size_t)(H_COUNT + fmu->nvars + kind_size) + (size_t)string_count(fmu) * SO_STRING_MAX;
-}
-
 static fmi2Status serialize(const so_fmu *fmu, so_fmu_state *state)
 {
-    const size_t size = serialized_size(fmu);
-    double header[H_COUNT];
+    so_state_header h;
     unsigned char *p;
+    size_t size;
     int32_t i;
-    uint64_t magic = SO_STATE_MAGIC;
+    h.version = SO_STATE_VERSION;
+    h.header_size = SO_STATE_HEADER;
+    h.kind_tag = kind_tag(fmu->kind);
+    h.values_bytes = sizeof(double) * (uint64_t)fmu->nvars;
+    h.strings_bytes = (uint64_t)string_count(fmu) * SO_STRING_MAX;
+    h.kind_bytes = fmu->model != NULL ? sizeof(double) * (uint64_t)fmu->kind->state_size(fmu) : 0;
+    h.payload_bytes = h.values_bytes + h.strings_bytes + h.kind_bytes;
+    h.mode = (uint32_t)fmu->mode;
+    h.flags = (fmu->model != NULL ? SO_STATE_CREATED : 0) | (fmu->stop_defined ? SO_STATE_STOP_DEFINED : 0);
+    h.k = fmu->k;
+    h.t0 = fmu->t0;
+    h.time = fmu->time;
+    h.stop_time = fmu->stop_defined ? fmu->stop_time : 0.0;
+    h.layout = layout_tag(fmu);
+    size = SO_STATE_HEADER + (size_t)h.payload_bytes + 8;
     if (state->size != size) {
         unsigned char *bytes = realloc(state->bytes, size);
         if (bytes == NULL) return fmi2Error;
@@ -835,79 +938,134 @@ static fmi2Status serialize(const so_fmu *fmu, so_fmu_state *state)
         state->size = size;
     }
     memset(state->bytes, 0, size);
-    memcpy(&header[H_MAGIC], &magic, sizeof magic);
-    header[H_VERSION] = SO_STATE_VERSION;
-    header[H_NVARS] = fmu->nvars;
-    header[H_MODE] = fmu->mode;
-    header[H_K] = (double)fmu->k;
-    header[H_T0] = fmu->t0;
-    header[H_TIME] = fmu->time;
-    header[H_STOP] = fmu->stop_time;
-    header[H_STOP_DEFINED] = fmu->stop_defined;
-    header[H_CREATED] = fmu->model != NULL;
-    header[H_KIND_SIZE] = fmu->model != NULL ? (double)fmu->kind->state_size(fmu) : 0.0;
-    p = state->bytes;
-    memcpy(p, header, sizeof header);
-    p += sizeof header;
-    memcpy(p, fmu->values, sizeof(double) * (size_t)fmu->nvars);
-    p += sizeof(double) * (size_t)fmu->nvars;
+    write_header(state->bytes, &h);
+    p = state->bytes + SO_STATE_HEADER;
+    for (i = 0; i < fmu->nvars; i++) put_f64(p + 8 * (size_t)i, fmu->values[i]);
+    p += h.values_bytes;
     for (i = 0; i < fmu->nvars; i++)
         if (fmu->vars[i].type == SO_STRING) {
             if (fmu->strings[i] != NULL) memcpy(p, fmu->strings[i], strlen(fmu->strings[i]));
             p += SO_STRING_MAX;
         }
-    if (fmu->model != NULL) {
-        double *kind_state = malloc(sizeof(double) * (size_t)(fmu->kind->state_size(fmu) + 1));
+    if (h.kind_bytes > 0) {
+        const int64_t n = fmu->kind->state_size(fmu);
+        double *kind_state = malloc(sizeof(double) * (size_t)(n + 1));
         if (kind_state == NULL) return fmi2Error;
         fmu->kind->get_state(fmu, kind_state);
-        memcpy(p, kind_state, sizeof(double) * (size_t)fmu->kind->state_size(fmu));
+        for (i = 0; i < n; i++) put_f64(p + 8 * (size_t)i, kind_state[i]);
         free(kind_state);
     }
+    put_u64(state->bytes + size - 8, fnv1a64(SO_FNV_BASIS, state->bytes, size - 8));
     return fmi2OK;
 }
 
-/* Check a serialized state against this instance before anything is changed. */
-static fmi2Status check_serialized(so_fmu *fmu, const unsigned char *bytes, size_t size)
+/* A value that the variable can hold (what fmi2SetXxx would accept), for the checks of a state. */
+static int holdable(const so_var *v, double x)
 {
-    double header[H_COUNT];
-    uint64_t magic;
+    switch (v->type) {
+    case SO_REAL: return isfinite(x);
+    case SO_INTEGER:
+        return x == floor(x) && x >= -2147483648.0 && x <= 2147483647.0 && (v->n_items == 0 || (x >= 1 && x <= v->n_items));
+    case SO_BOOLEAN: return x == 0.0 || x == 1.0;
+    case SO_STRING: return x == 0.0;
+    }
+    return 0;
+}
+
+static const char *kind_of_tag(uint64_t tag)
+{
+    size_t i;
+    for (i = 0; i < sizeof kinds / sizeof kinds[0]; i++)
+        if (kind_tag(kinds[i]) == tag) return kinds[i]->name;
+    return NULL;
+}
+
+/* Check a serialized state against this instance before anything is changed. */
+static fmi2Status check_serialized(so_fmu *fmu, const char *call, const unsigned char *bytes, size_t size)
+{
+    so_state_header h;
     const unsigned char *p;
+    uint64_t expected;
     int32_t i;
-    size_t expected;
-    if (bytes == NULL || size < sizeof header) return SO_FAIL(fmu, "the FMU state is too short (%zu bytes)", size);
-    memcpy(header, bytes, sizeof header);
-    memcpy(&magic, &header[H_MAGIC], sizeof magic);
-    if (magic != SO_STATE_MAGIC || header[H_VERSION] != SO_STATE_VERSION)
-        return SO_FAIL(fmu, "not an FMU state of this FMU (bad magic or version)");
-    if (header[H_NVARS] != fmu->nvars) return SO_FAIL(fmu, "the FMU state holds %g variables, this FMU %d",
-                                                       header[H_NVARS], fmu->nvars);
-    if (!(header[H_MODE] >= 0 && header[H_MODE] <= SO_MODE_TERMINATED && header[H_K] >= 0 && header[H_K] < 9e15
-          && isfinite(header[H_T0]) && isfinite(header[H_TIME]) && (header[H_CREATED] == 0 || header[H_CREATED] == 1)
-          && header[H_KIND_SIZE] >= 0 && header[H_KIND_SIZE] < 1e9))
-        return SO_FAIL(fmu, "the FMU state is corrupt (header)");
-    expected = sizeof(double) * (size_t)(H_COUNT + fmu->nvars + header[H_KIND_SIZE])
-               + (size_t)string_count(fmu) * SO_STRING_MAX;
-    if (size != expected) return SO_FAIL(fmu, "the FMU state has %zu bytes, expected %zu", size, expected);
-    p = bytes + sizeof header + sizeof(double) * (size_t)fmu->nvars;
+    char a[32];
+    if (bytes == NULL || size < SO_STATE_HEADER + 8)
+        return SO_FAIL(fmu, "%s: the FMU state is truncated (%zu bytes; a header alone is %d)", call, size,
+                       SO_STATE_HEADER + 8);
+    if (memcmp(bytes, SO_STATE_MAGIC, 8) != 0) return SO_FAIL(fmu, "%s: not a syncobs FMU state (bad magic)", call);
+    read_header(bytes, &h);
+    if (h.version != SO_STATE_VERSION)
+        return SO_FAIL(fmu, "%s: an FMU state of format version %u; this FMU reads version %u", call, h.version,
+                       SO_STATE_VERSION);
+    if (h.header_size != SO_STATE_HEADER)
+        return SO_FAIL(fmu, "%s: the FMU state is damaged (header size %u, expected %d)", call, h.header_size,
+                       SO_STATE_HEADER);
+    if (h.values_bytes >= SO_STATE_MAX_BYTES || h.strings_bytes >= SO_STATE_MAX_BYTES || h.kind_bytes >= SO_STATE_MAX_BYTES
+        || h.payload_bytes != h.values_bytes + h.strings_bytes + h.kind_bytes)
+        return SO_FAIL(fmu, "%s: the FMU state is damaged (its part sizes do not add up)", call);
+    expected = SO_STATE_HEADER + h.payload_bytes + 8;
+    if ((uint64_t)size != expected)
+        return SO_FAIL(fmu, "%s: the FMU state has %zu bytes, its header states %llu (%s)", call, size,
+                       (unsigned long long)expected, (uint64_t)size < expected ? "truncated" : "trailing bytes");
+    if (fnv1a64(SO_FNV_BASIS, bytes, size - 8) != get_u64(bytes + size - 8))
+        return SO_FAIL(fmu, "%s: the FMU state is damaged (checksum mismatch)", call);
+    if (h.kind_tag != kind_tag(fmu->kind)) {
+        const char *other = kind_of_tag(h.kind_tag);
+        return SO_FAIL(fmu, "%s: an FMU state of another FMU kind (%s), this FMU is of kind %s", call,
+                       other != NULL ? other : "unknown", fmu->kind->name);
+    }
+    if (h.values_bytes != sizeof(double) * (uint64_t)fmu->nvars || h.strings_bytes != (uint64_t)string_count(fmu) * SO_STRING_MAX
+        || h.layout != layout_tag(fmu))
+        return SO_FAIL(fmu, "%s: an FMU state of another model (%llu values, this FMU %d, or other variables)", call,
+                       (unsigned long long)(h.values_bytes / sizeof(double)), fmu->nvars);
+    if (h.mode > SO_MODE_TERMINATED || (h.flags & ~(uint32_t)(SO_STATE_CREATED | SO_STATE_STOP_DEFINED)) != 0
+        || (h.mode == SO_MODE_STEPPING && !(h.flags & SO_STATE_CREATED))
+        || ((h.flags & SO_STATE_CREATED) && h.mode != SO_MODE_STEPPING && h.mode != SO_MODE_TERMINATED)
+        || (!(h.flags & SO_STATE_CREATED) && h.kind_bytes != 0) || h.kind_bytes % sizeof(double) != 0)
+        return SO_FAIL(fmu, "%s: the FMU state is inconsistent (mode %u, flags %u, %llu bytes of model state)", call,
+                       h.mode, h.flags, (unsigned long long)h.kind_bytes);
+    if (!(h.k >= 0 && h.k < ((int64_t)1 << 53)) || !isfinite(h.t0) || !isfinite(h.time)
+        || ((h.flags & SO_STATE_STOP_DEFINED) && !(h.stop_time >= h.t0)))
+        return SO_FAIL(fmu, "%s: the FMU state is inconsistent (step count %lld, t0 %s, time or stop time)", call,
+                       (long long)h.k, so_repr_double(h.t0, a, sizeof a));
+    p = bytes + SO_STATE_HEADER;
+    for (i = 0; i < fmu->nvars; i++) {
+        const double x = get_f64(p + 8 * (size_t)i);
+        if (!holdable(&fmu->vars[i], x))
+            return SO_FAIL(fmu, "%s: the FMU state holds %s = %s, which is not finite or not a value of its type", call,
+                           fmu->vars[i].name, so_repr_double(x, a, sizeof a));
+    }
+    p += h.values_bytes;
     for (i = 0; i < fmu->nvars; i++)
         if (fmu->vars[i].type == SO_STRING) {
-            if (memchr(p, 0, SO_STRING_MAX) == NULL) return SO_FAIL(fmu, "the FMU state is corrupt (a String)");
+            if (memchr(p, 0, SO_STRING_MAX) == NULL)
+                return SO_FAIL(fmu, "%s: the FMU state is damaged (String %s is not terminated)", call, fmu->vars[i].name);
             p += SO_STRING_MAX;
         }
+    /* the kind's own checks, when the instance's model has the state's shape (else when the state is set) */
+    if (h.kind_bytes > 0 && fmu->kind->check_state != NULL && fmu->model != NULL
+        && sizeof(double) * (uint64_t)fmu->kind->state_size(fmu) == h.kind_bytes) {
+        const int64_t n = (int64_t)(h.kind_bytes / sizeof(double));
+        double *kind_state = malloc(sizeof(double) * (size_t)(n + 1));
+        int status;
+        if (kind_state == NULL) return SO_FAIL(fmu, "%s: out of memory", call);
+        for (i = 0; i < n; i++) kind_state[i] = get_f64(p + 8 * (size_t)i);
+        status = fmu->kind->check_state(fmu, kind_state);
+        free(kind_state);
+        if (status != 0) return SO_FAIL(fmu, "%s: the FMU state is refused (see the message before)", call);
+    }
     return fmi2OK;
 }
 
 static fmi2Status deserialize_into(so_fmu *fmu, const unsigned char *bytes)
 {
-    double header[H_COUNT];
+    so_state_header h;
     const unsigned char *p;
     int32_t i;
-    int64_t kind_size;
-    memcpy(header, bytes, sizeof header);
-    p = bytes + sizeof header;
+    read_header(bytes, &h);
+    p = bytes + SO_STATE_HEADER;
     /* parameters and inputs first: the model is made from them */
-    memcpy(fmu->values, p, sizeof(double) * (size_t)fmu->nvars);
-    p += sizeof(double) * (size_t)fmu->nvars;
+    for (i = 0; i < fmu->nvars; i++) fmu->values[i] = get_f64(p + 8 * (size_t)i);
+    p += h.values_bytes;
     for (i = 0; i < fmu->nvars; i++)
         if (fmu->vars[i].type == SO_STRING) {
             char *copy = copy_string((const char *)p);
@@ -916,46 +1074,69 @@ static fmi2Status deserialize_into(so_fmu *fmu, const unsigned char *bytes)
             fmu->strings[i] = copy;
             p += SO_STRING_MAX;
         }
-    fmu->t0 = header[H_T0];
-    fmu->stop_time = header[H_STOP];
-    fmu->stop_defined = header[H_STOP_DEFINED] != 0.0;
-    fmu->mode = (so_fmu_mode)(int)header[H_MODE];
+    fmu->t0 = h.t0;
+    fmu->stop_time = h.stop_time;
+    fmu->stop_defined = (h.flags & SO_STATE_STOP_DEFINED) != 0;
+    fmu->mode = (so_fmu_mode)h.mode;
     fmu->k = 0;
     fmu->kind->destroy(fmu);
-    if (header[H_CREATED] != 0.0) {
+    if (h.flags & SO_STATE_CREATED) {
+        const int64_t n = (int64_t)(h.kind_bytes / sizeof(double));
+        int64_t kind_size;
         if (fmu->kind->create(fmu) != 0) return fmi2Error;
         kind_size = fmu->kind->state_size(fmu);
-        if (kind_size != (int64_t)header[H_KIND_SIZE])
-            return SO_FAIL(fmu, "the FMU state's model part has %g values, the model %lld", header[H_KIND_SIZE],
+        if (kind_size != n)
+            return SO_FAIL(fmu, "the FMU state's model part has %lld values, the model %lld", (long long)n,
                            (long long)kind_size);
         {
-            double *kind_state = malloc(sizeof(double) * (size_t)(kind_size + 1));
+            double *kind_state = malloc(sizeof(double) * (size_t)(n + 1));
             int status;
             if (kind_state == NULL) return SO_FAIL(fmu, "out of memory");
-            memcpy(kind_state, p, sizeof(double) * (size_t)kind_size);
-            status = fmu->kind->set_state(fmu, kind_state);
+            for (i = 0; i < n; i++) kind_state[i] = get_f64(p + 8 * (size_t)i);
+            status = fmu->kind->check_state != NULL ? fmu->kind->check_state(fmu, kind_state) : 0;
+            if (status == 0) status = fmu->kind->set_state(fmu, kind_state);
             free(kind_state);
             if (status != 0) return fmi2Error;
         }
         /* the outputs as they were (create recomputed them) */
-        memcpy(fmu->values, bytes + sizeof header, sizeof(double) * (size_t)fmu->nvars);
+        for (i = 0; i < fmu->nvars; i++) fmu->values[i] = get_f64(bytes + SO_STATE_HEADER + 8 * (size_t)i);
     }
-    fmu->k = (int64_t)header[H_K];
-    fmu->time = header[H_TIME];
+    fmu->k = h.k;
+    fmu->time = h.time;
     return fmi2OK;
 }
 
 /* Set a state; on failure the instance returns to the state it had. */
-static fmi2Status set_serialized(so_fmu *fmu, const unsigned char *bytes, size_t size)
+static fmi2Status set_serialized(so_fmu *fmu, const char *call, const unsigned char *bytes, size_t size)
 {
-    so_fmu_state backup = {0, NULL};
+    so_fmu_state backup = {SO_STATE_TAG, NULL, 0, NULL};
     fmi2Status status;
-    if (check_serialized(fmu, bytes, size) != fmi2OK) return fmi2Error;
+    if (check_serialized(fmu, call, bytes, size) != fmi2OK) return fmi2Error;
     if (serialize(fmu, &backup) != fmi2OK) return SO_FAIL(fmu, "out of memory");
     status = deserialize_into(fmu, bytes);
     if (status != fmi2OK) deserialize_into(fmu, backup.bytes);
     free(backup.bytes);
     return status;
+}
+
+/* A state pointer handed back by the host: one that fmi2GetFMUstate or fmi2DeSerializeFMUstate of an instance
+ * of this kind made (and not yet freed). */
+static fmi2Status check_state_pointer(so_fmu *fmu, const char *call, const so_fmu_state *state)
+{
+    if (state->tag != SO_STATE_TAG || state->kind != fmu->kind)
+        return SO_FAIL(fmu, "%s: not an FMU state made by fmi2GetFMUstate or fmi2DeSerializeFMUstate of a %s FMU "
+                       "of this binary (or one already freed)", call, fmu->kind->name);
+    return fmi2OK;
+}
+
+static so_fmu_state *new_state(const so_fmu *fmu)
+{
+    so_fmu_state *state = calloc(1, sizeof(so_fmu_state));
+    if (state != NULL) {
+        state->tag = SO_STATE_TAG;
+        state->kind = fmu->kind;
+    }
+    return state;
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
@@ -965,7 +1146,8 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
     if (fmu == NULL) return fmi2Error;
     if (FMUstate == NULL) return SO_FAIL(fmu, "fmi2GetFMUstate: NULL FMUstate pointer");
     state = (so_fmu_state *)*FMUstate;
-    if (state == NULL && (state = calloc(1, sizeof(so_fmu_state))) == NULL) return SO_FAIL(fmu, "out of memory");
+    if (state != NULL && check_state_pointer(fmu, "fmi2GetFMUstate", state) != fmi2OK) return fmi2Error;
+    if (state == NULL && (state = new_state(fmu)) == NULL) return SO_FAIL(fmu, "out of memory");
     if (serialize(fmu, state) != fmi2OK) {
         if (*FMUstate == NULL) free(state);
         return SO_FAIL(fmu, "out of memory");
@@ -980,15 +1162,19 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
     const so_fmu_state *state = (const so_fmu_state *)FMUstate;
     if (fmu == NULL) return fmi2Error;
     if (state == NULL) return SO_FAIL(fmu, "fmi2SetFMUstate: NULL FMUstate");
-    return set_serialized(fmu, state->bytes, state->size);
+    if (check_state_pointer(fmu, "fmi2SetFMUstate", state) != fmi2OK) return fmi2Error;
+    return set_serialized(fmu, "fmi2SetFMUstate", state->bytes, state->size);
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
+    so_fmu *fmu = (so_fmu *)c;
     so_fmu_state *state;
-    if (c == NULL) return fmi2Error;
+    if (fmu == NULL) return fmi2Error;
     if (FMUstate == NULL || *FMUstate == NULL) return fmi2OK;
     state = (so_fmu_state *)*FMUstate;
+    if (check_state_pointer(fmu, "fmi2FreeFMUstate", state) != fmi2OK) return fmi2Error;
+    state->tag = 0;
     free(state->bytes);
     free(state);
     *FMUstate = NULL;
@@ -1000,6 +1186,7 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
     so_fmu *fmu = (so_fmu *)c;
     if (fmu == NULL) return fmi2Error;
     if (FMUstate == NULL || size == NULL) return SO_FAIL(fmu, "fmi2SerializedFMUstateSize: NULL argument");
+    if (check_state_pointer(fmu, "fmi2SerializedFMUstateSize", FMUstate) != fmi2OK) return fmi2Error;
     *size = ((so_fmu_state *)FMUstate)->size;
     return fmi2OK;
 }
@@ -1010,6 +1197,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     const so_fmu_state *state = (const so_fmu_state *)FMUstate;
     if (fmu == NULL) return fmi2Error;
     if (state == NULL || serializedState == NULL) return SO_FAIL(fmu, "fmi2SerializeFMUstate: NULL argument");
+    if (check_state_pointer(fmu, "fmi2SerializeFMUstate", state) != fmi2OK) return fmi2Error;
     if (size < state->size) return SO_FAIL(fmu, "fmi2SerializeFMUstate: %zu bytes given, %zu needed", size, state->size);
     memcpy(serializedState, state->bytes, state->size);
     return fmi2OK;
@@ -1022,9 +1210,11 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     so_fmu_state *state;
     if (fmu == NULL) return fmi2Error;
     if (serializedState == NULL || FMUstate == NULL) return SO_FAIL(fmu, "fmi2DeSerializeFMUstate: NULL argument");
-    if (check_serialized(fmu, (const unsigned char *)serializedState, size) != fmi2OK) return fmi2Error;
+    if (check_serialized(fmu, "fmi2DeSerializeFMUstate", (const unsigned char *)serializedState, size) != fmi2OK)
+        return fmi2Error;
     state = (so_fmu_state *)*FMUstate;
-    if (state == NULL && (state = calloc(1, sizeof(so_fmu_state))) == NULL) return SO_FAIL(fmu, "out of memory");
+    if (state != NULL && check_state_pointer(fmu, "fmi2DeSerializeFMUstate", state) != fmi2OK) return fmi2Error;
+    if (state == NULL && (state = new_state(fmu)) == NULL) return SO_FAIL(fmu, "out of memory");
     if (state->size != size) {
         unsigned char *bytes = realloc(state->bytes, size);
         if (bytes == NULL) {

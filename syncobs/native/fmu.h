@@ -45,6 +45,9 @@ typedef struct {
     int64_t (*state_size)(const so_fmu *fmu);
     void (*get_state)(const so_fmu *fmu, double *out);
     int (*set_state)(so_fmu *fmu, const double *in);
+    /* Whether `in` (state_size values) is a state the model can take, before any change: 0, or -1 with the
+     * reason logged (NULL: set_state checks). Called before set_state, and by fmi2DeSerializeFMUstate. */
+    int (*check_state)(const so_fmu *fmu, const double *in);
     /* The internal step a communication step must be a multiple of (0: any step). */
     double (*internal_step)(const so_fmu *fmu);
 } so_fmu_kind;

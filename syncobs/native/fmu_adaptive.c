@@ -201,4 +201,4 @@ static double internal_step(const so_fmu *fmu)
 }
 
 const so_fmu_kind so_adaptive_kind = {"adaptive", fields, F_COUNT, create, destroy, do_step, state_size, get_state,
-                                      set_state, internal_step};
+                                      set_state, NULL, internal_step};

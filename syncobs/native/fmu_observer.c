@@ -88,15 +88,22 @@ static void get_state(const so_fmu *fmu, double *out)
     memcpy(out, mech->state, sizeof(double) * (size_t)mech->state_size);
 }
 
-static int set_state(so_fmu *fmu, const double *in)
+static int check_state(const so_fmu *fmu, const double *in)
 {
-    so_fmu_mechanics *mech = fmu->model;
+    const so_fmu_mechanics *mech = fmu->model;
     int64_t i;
     for (i = 0; i < mech->state_size; i++)
         if (!isfinite(in[i])) {
-            so_fmu_log(fmu, fmi2Error, "logStatusError", "the FMU state is corrupt (a non-finite state value)");
+            so_fmu_log(fmu, fmi2Error, "logStatusError", "the FMU state is refused: state value %lld is not finite",
+                       (long long)i);
             return -1;
         }
+    return 0;
+}
+
+static int set_state(so_fmu *fmu, const double *in)
+{
+    so_fmu_mechanics *mech = fmu->model;
     memcpy(mech->state, in, sizeof(double) * (size_t)mech->state_size);
     return 0;
 }
@@ -107,4 +114,4 @@ static double internal_step(const so_fmu *fmu)
 }
 
 const so_fmu_kind so_observer_kind = {"observer", fields, F_COUNT, create, destroy, do_step, state_size, get_state,
-                                      set_state, internal_step};
+                                      set_state, check_state, internal_step};

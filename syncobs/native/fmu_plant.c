@@ -192,21 +192,31 @@ static void get_state(const so_fmu *fmu, double *out)
     so_rng_save(&plant->rng, out + hist + 1);
 }
 
-static int set_state(so_fmu *fmu, const double *in)
+/* The state and the delay line must be finite; the RNG words are any bits. */
+static int check_state(const so_fmu *fmu, const double *in)
 {
-    so_plant *plant = fmu->model;
+    const so_plant *plant = fmu->model;
     const int64_t hist = (plant->delay.delay + 1) * fmu->d.m;
     const double pos = in[plant->mech.state_size + hist];
     int64_t i;
     for (i = 0; i < plant->mech.state_size + hist; i++)
         if (!isfinite(in[i])) {
-            so_fmu_log(fmu, fmi2Error, "logStatusError", "the FMU state is corrupt (a non-finite state value)");
+            so_fmu_log(fmu, fmi2Error, "logStatusError", "the FMU state is refused: state value %lld is not finite",
+                       (long long)i);
             return -1;
         }
     if (!(pos >= 0 && pos <= plant->delay.delay && floor(pos) == pos)) {
-        so_fmu_log(fmu, fmi2Error, "logStatusError", "the FMU state is corrupt (delay line)");
+        so_fmu_log(fmu, fmi2Error, "logStatusError", "the FMU state is refused: delay line position %g", pos);
         return -1;
     }
+    return 0;
+}
+
+static int set_state(so_fmu *fmu, const double *in)
+{
+    so_plant *plant = fmu->model;
+    const int64_t hist = (plant->delay.delay + 1) * fmu->d.m;
+    const double pos = in[plant->mech.state_size + hist];
     memcpy(plant->mech.state, in, sizeof(double) * (size_t)plant->mech.state_size);
     memcpy(plant->delay.history, in + plant->mech.state_size, sizeof(double) * (size_t)hist);
     plant->delay.pos = (int32_t)pos;
@@ -220,4 +230,4 @@ static double internal_step(const so_fmu *fmu)
 }
 
 const so_fmu_kind so_plant_kind = {"plant", fields, F_COUNT, create, destroy, do_step, state_size, get_state,
-                                   set_state, internal_step};
+                                   set_state, check_state, internal_step};
