@@ -250,3 +250,18 @@ def test_a_state_pointer_not_made_by_get_fmu_state_is_refused(native, driver):
     good = d.fmu.deSerializeFMUstate(blob)
     d.fmu.setFMUstate(good)
     np.testing.assert_array_equal(_continue(d, 200), reference)
+
+
+# -- 3. a communication step beyond the stated bound --------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["SyncObserver", "ImpactPlant"])
+def test_a_step_beyond_the_stated_bound_is_refused_at_once(native, driver, name):
+    d = driver(native[name], name)
+    d.initialize()
+    q = d.get_many(["q[1]", "q[2]"])
+    for step in ((MAX_STEPS_PER_DOSTEP + 1) * H, 1e6):
+        with pytest.raises(FMICallException, match="status 3"):
+            d.step(0.0, step)
+    assert f"at most {MAX_STEPS_PER_DOSTEP} internal steps" in d.log_text()
+    np.testing.assert_array_equal(d.get_many(["q[1]", "q[2]"]), q)  # nothing moved
+    d.step(0.0, H)  # and a step within the bound goes on

@@ -115,6 +115,13 @@ int64_t so_fmu_steps_in(so_fmu *fmu, double step, double h)
         return -1;
     }
     ratio = step / h;
+    if (!(ratio < SO_FMU_MAX_STEPS + 0.5)) {
+        so_fmu_log(fmu, fmi2Error, "logStatusError",
+                   "communication step %s s is %.4g internal steps of h = %s s: a doStep takes at most %d internal "
+                   "steps (split it into shorter communication steps)",
+                   so_repr_double(step, a, sizeof a), ratio, so_repr_double(h, b, sizeof b), SO_FMU_MAX_STEPS);
+        return -1;
+    }
     n = (int64_t)floor(ratio + 0.5);
     if (n < 1 || fabs((double)n * h - step) > 1e-8 * fmax(step, h)) {
         so_fmu_log(fmu, fmi2Error, "logStatusError",

@@ -19,6 +19,9 @@
 #define SO_BINDING_FILE "syncobs_fmu.txt"
 #define SO_BINDING_MAGIC "syncobs-fmu 1"
 #define SO_STRING_MAX 4096
+/* The most internal steps one fmi2DoStep may take (2^20: 52 s of simulated time at h = 50 us); a longer
+ * communication step is refused with fmi2Error rather than run for minutes without a way to cancel it. */
+#define SO_FMU_MAX_STEPS (1 << 20)
 
 typedef enum { SO_REAL, SO_INTEGER, SO_BOOLEAN, SO_STRING } so_type;
 typedef enum { SO_PARAMETER, SO_INPUT, SO_OUTPUT } so_causality;
