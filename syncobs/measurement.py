@@ -58,7 +58,8 @@ def read_csv(path: str | Path, *, n: int | None = None) -> Measurement:
     MeasurementFileError
         Missing file or column, a value that is not a number, NaN, time not strictly
         increasing or not uniform, chi not 0/1, fewer than two samples, collision columns
-        that decrease — with file, line (as in the file) and column.
+        that decrease or count beyond 2**31 - 1 (an FMU's Integer) — with file, line (as in
+        the file) and column.
     """
     try:
         data = native.csv_read(path, n)

@@ -265,3 +265,29 @@ def test_a_step_beyond_the_stated_bound_is_refused_at_once(native, driver, name)
     assert f"at most {MAX_STEPS_PER_DOSTEP} internal steps" in d.log_text()
     np.testing.assert_array_equal(d.get_many(["q[1]", "q[2]"]), q)  # nothing moved
     d.step(0.0, H)  # and a step within the bound goes on
+
+
+# -- 4. counters beyond the FMI Integer range ---------------------------------------------------------------------
+
+def _counter_file(tmp_path, value):
+    path = tmp_path / "big.csv"
+    path.write_text(f"t,F,chi,collisions\n0,0,0,0\n5e-05,0,1,1\n0.0001,0,0,{value}\n0.00015,0,0,{value}\n")
+    return path
+
+
+def test_a_counter_beyond_int32_is_refused_by_the_reader_with_file_line_and_column(tmp_path):
+    assert read_csv(_counter_file(tmp_path, 2147483647)).collisions[-1, 0] == 2147483647
+    path = _counter_file(tmp_path, 2147483648)
+    with pytest.raises(MeasurementFileError, match=r"big\.csv.*line 4.*collisions.*2147483647"):
+        read_csv(path)
+
+
+def test_a_counter_beyond_int32_is_refused_by_the_replay_fmu(native, driver, tmp_path):
+    path = _counter_file(tmp_path, 2147483648)
+    d = driver(native["MeasurementReplay"])
+    d.fmu.setupExperiment(startTime=0.0)
+    d.fmu.enterInitializationMode()
+    d.set(file=str(path))
+    with pytest.raises(FMICallException, match="status 3"):
+        d.fmu.exitInitializationMode()
+    assert "line 4" in d.log_text() and "2147483647" in d.log_text()

@@ -14,8 +14,8 @@
  *   - a UTF-8 byte order mark before the header is skipped (Python then misses the column 't').
  * The order of the checks: header (empty, duplicate names, t, F, chi, the q count, q1…qn and u1…un,
  * collisions…, t_collision…); then line by line, the count of values, numbers, finiteness; no data
- * line, one data line; over all rows: time increases, then time uniform; chi 0 or 1; collisions whole
- * and >= 0, then non-decreasing; t_collision <= t, then non-decreasing (each in row order, then in the
+ * line, one data line; over all rows: time increases, then time uniform; chi 0 or 1; collisions whole,
+ * >= 0 and <= 2^31 - 1 (an FMI Integer), then non-decreasing; t_collision <= t, then non-decreasing (each in row order, then in the
  * order of the contacts).
  *
  * Numbers: exact decimal -> double conversion of up to 19 significant digits (Clinger's fast path,
@@ -1968,6 +1968,15 @@ static int check_rows(so_reader *R)
                     value_error(R, k, R->coll_idx[i]);
                     msg_str(R->msg, "collisions must be a whole number >= 0, got ");
                     msg_repr_double(R->msg, v);
+                    return SO_CSV_EFORMAT;
+                }
+                if (v > 2147483647.0) {
+                    char a[400];
+                    value_error(R, k, R->coll_idx[i]);
+                    a[format_int(v, a)] = '\0';
+                    msg_str(R->msg, "collisions ");
+                    msg_str(R->msg, a);
+                    msg_str(R->msg, " is beyond 2147483647, the largest count an FMU's Integer holds");
                     return SO_CSV_EFORMAT;
                 }
             }
