@@ -210,6 +210,10 @@ def test_damaged_truncated_and_foreign_states_are_refused_and_the_instance_goes_
     nan = bytearray(blob[:-8])
     nan[kind_start + 8:kind_start + 16] = struct.pack("<d", float("nan"))
     _refused(d, _seal(bytes(nan)))  # the checksum is right, the state is not finite
+    nan = bytearray(blob[:-8])
+    struct.pack_into("<d", nan, header_size + 8 * d.vr("F[1]"), float("nan"))
+    _refused(d, _seal(bytes(nan)))  # an input no fmi2SetReal would take
+    assert "F[1] = nan" in d.log_text()
     crafted = bytearray(blob[:-8])  # a foreign kind's tag, checksum right
     crafted[16:24] = struct.pack("<Q", tag ^ 1)
     _refused(d, _seal(bytes(crafted)))

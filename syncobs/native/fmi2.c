@@ -803,7 +803,7 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
 
 /* ---- FMU state ----------------------------------------------------------------------- */
 
-/* The serialized state, generic over what a kind keeps (all integers little-endian on the FMI platforms):
+/* The serialized state, generic over what a kind keeps (integers and doubles little-endian):
  *
  *   header (SO_STATE_HEADER bytes)
  *     0  "SYNCOBST"                     8  format version (u32)       12  header size (u32)
