@@ -19,6 +19,9 @@
 #define SO_BINDING_FILE "syncobs_fmu.txt"
 #define SO_BINDING_MAGIC "syncobs-fmu 1"
 #define SO_STRING_MAX 4096
+/* The most internal steps one fmi2DoStep may take (2^20: 52 s of simulated time at h = 50 us); a longer
+ * communication step is refused with fmi2Error rather than run for minutes without a way to cancel it. */
+#define SO_FMU_MAX_STEPS (1 << 20)
 
 typedef enum { SO_REAL, SO_INTEGER, SO_BOOLEAN, SO_STRING } so_type;
 typedef enum { SO_PARAMETER, SO_INPUT, SO_OUTPUT } so_causality;
@@ -45,6 +48,9 @@ typedef struct {
     int64_t (*state_size)(const so_fmu *fmu);
     void (*get_state)(const so_fmu *fmu, double *out);
     int (*set_state)(so_fmu *fmu, const double *in);
+    /* Whether `in` (state_size values) is a state the model can take, before any change: 0, or -1 with the
+     * reason logged (NULL: set_state checks). Called before set_state, and by fmi2DeSerializeFMUstate. */
+    int (*check_state)(const so_fmu *fmu, const double *in);
     /* The internal step a communication step must be a multiple of (0: any step). */
     double (*internal_step)(const so_fmu *fmu);
 } so_fmu_kind;
