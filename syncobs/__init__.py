@@ -33,7 +33,7 @@ _LAZY = {
     "CompliantPlant": "plant", "RigidPlant": "plant",
     "SensorModel": "sensors",
     "Trajectory": "trajectory",
-    "Mismatch": "twin", "TwinExperiment": "twin", "TwinResult": "twin",
+    "Mismatch": "twin", "Unmodelled": "twin", "TwinExperiment": "twin", "TwinResult": "twin",
 }
 """Public name → the module that defines it, imported on first use: an FMU or a command
 loads only the parts it needs."""
@@ -80,6 +80,7 @@ __all__ = [
     "summarize",
     "ErrorSummary",
     "Mismatch",
+    "Unmodelled",
     "TwinExperiment",
     "TwinResult",
     "ModelError",

@@ -158,6 +158,16 @@ class AdaptiveRun:
         False where the innovation was rejected as an outlier (beyond ``gate`` standard deviations).
     nominal : VibroImpactSystem
         The model the run started from.
+    misfit_statistic : ndarray, shape (K,)
+        The model-misfit test after each collision: the mean normalized innovation squared
+        ``ν² / (J P Jᵀ + σ₀²)`` over the last ``misfit_window`` collisions after the warm-up, with σ₀² the
+        variance no parameter explains (the sampling's timing error and ``noise_floor``²); 0 before one.
+    misfit : ndarray of bool, shape (K,)
+        Whether the test was raised at each collision: from the 2W-th collision after the warm-up on (the
+        first W let a wrong initial state synchronize), a window whose statistic is above the upper end of
+        its chi-square band, ``χ²_{W, 1−α} / W``.
+    misfit_band : float
+        That upper end.
     """
 
     trajectory: Trajectory
@@ -171,6 +181,16 @@ class AdaptiveRun:
     gap_noise: np.ndarray
     accepted: np.ndarray
     nominal: VibroImpactSystem
+    misfit_statistic: np.ndarray
+    misfit: np.ndarray
+    misfit_band: float
+
+    @property
+    def model_misfit(self) -> bool:
+        """The model-misfit verdict: the test was raised at some collision (a misfit shows where the motion
+        reaches what the model class lacks). Then no θ of the class explains the collisions: θ̂ is the best
+        fit, but ``theta_std`` is no confidence."""
+        return bool(np.any(self.misfit))
 
     @property
     def estimate(self) -> dict[str, float]:
@@ -204,7 +224,16 @@ class AdaptiveRun:
         rejected = int(np.sum(~self.accepted))
         lines.append(f"{self.g_pre.size} collisions ({rejected} rejected as outliers); "
                      f"final σ_g {self.gap_noise[-1] * 1e6 if self.gap_noise.size else float('nan'):.3g} µm")
+        lines.append(self.misfit_summary())
         return "\n".join(lines)
+
+    def misfit_summary(self) -> str:
+        """One line: the verdict of the model-misfit test and its statistic against the band."""
+        top = float(np.max(self.misfit_statistic)) if self.misfit_statistic.size else 0.0
+        verdict = ("yes: the collisions are not explained by the model class; the 1-σ column is no confidence"
+                   if self.model_misfit else "no")
+        return (f"model misfit: {verdict} (largest window mean of the normalized innovations squared {top:.3g}, "
+                f"band's upper end {self.misfit_band:.3g})")
 
 
 @dataclass(frozen=True, eq=False)
@@ -255,6 +284,12 @@ class AdaptiveSyncObserver:
         The corner (Hz) with which the DAQ inverted the high-pass of its force sensor (0: none). The
         parameter ``force_highpass`` (the real corner over this one) then corrects the measured F by
         ``(1 − a'/z) / (1 − b/z)``, a' and b the discrete poles of the two corners.
+    misfit_window : int
+        W, the collisions over which the model-misfit test averages the normalized innovations squared
+        (see :attr:`AdaptiveRun.misfit_statistic`).
+    misfit_z : float
+        The test's one-sided normal quantile: the band's upper end is ``χ²_{W, p} / W`` with p = Φ(z)
+        (Wilson–Hilferty); 3.09, a false alarm rate of 1e-3 per window of independent innovations.
     adapt : bool
         False: θ stays at the start; the run only computes the sensitivities (see :func:`identify`).
     jump : {"K", "M", "none"}
@@ -275,6 +310,8 @@ class AdaptiveSyncObserver:
     noise_floor: float = 10e-6
     warmup: float = 5.0
     force_highpass_inverse: float = 0.0
+    misfit_window: int = 50
+    misfit_z: float = 3.09
     adapt: bool = True
     jump: str = "K"
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
@@ -290,9 +327,13 @@ class AdaptiveSyncObserver:
                                  ("fd_fraction", self.fd_fraction, 0.0 < self.fd_fraction <= 1.0),
                                  ("gate", self.gate, self.gate > 0.0),
                                  ("noise_floor", self.noise_floor, self.noise_floor >= 0.0),
-                                 ("warmup", self.warmup, self.warmup >= 0.0)):
+                                 ("warmup", self.warmup, self.warmup >= 0.0),
+                                 ("misfit_z", self.misfit_z, True)):
             if not (ok and (math.isfinite(value) or label == "gate")):
                 raise ParameterRangeError(f"{label} = {value} is out of range")
+        if not (isinstance(self.misfit_window, (int, np.integer)) and 1 <= self.misfit_window <= 10**6):
+            raise ParameterRangeError(f"misfit_window = {self.misfit_window!r} must be a whole number of collisions "
+                                      "in [1, 1e6]")
         if self.directions is not None:
             V = np.asarray(self.directions, dtype=float)
             V = V[:, None] if V.ndim == 1 else V
@@ -315,7 +356,8 @@ class AdaptiveSyncObserver:
         values = {"gap_noise": self.gap_noise, "noise_floor": self.noise_floor,
                   "noise_adaptation": self.noise_adaptation, "forgetting": self.forgetting,
                   "fd_fraction": self.fd_fraction, "gate": self.gate, "warmup": self.warmup,
-                  "adapt": float(self.adapt), "force_highpass_inverse": self.force_highpass_inverse}
+                  "adapt": float(self.adapt), "force_highpass_inverse": self.force_highpass_inverse,
+                  "misfit_window": float(self.misfit_window), "misfit_z": self.misfit_z}
         for name, view in layout.views(block).items():
             view[:] = values[name]
         return block
@@ -355,12 +397,14 @@ class AdaptiveSyncObserver:
         cap = detections + m + 1
         log = {"t": np.empty(cap), "contact": np.empty(cap, dtype=np.int32), "g": np.empty(cap),
                "J": np.empty((cap, p)), "theta": np.empty((cap, p)), "std": np.empty((cap, p)),
-               "sigma": np.empty(cap), "ok": np.empty(cap, dtype=np.int8)}
+               "sigma": np.empty(cap), "ok": np.empty(cap, dtype=np.int8), "nis": np.empty(cap),
+               "misfit": np.empty(cap, dtype=np.int8)}
         count = np.zeros(1, dtype=np.int64)
         lib, ptr = native.lib(), native.pointer
         lib.so_adaptive_log_to(core.handle, cap, ptr(log["t"]), ptr(log["contact"], ctypes.c_int32), ptr(log["g"]),
                                ptr(log["J"]), ptr(log["theta"]), ptr(log["std"]), ptr(log["sigma"]),
                                ptr(log["ok"], ctypes.c_int8), ptr(count, ctypes.c_int64))
+        lib.so_adaptive_log_misfit_to(core.handle, ptr(log["nis"]), ptr(log["misfit"], ctypes.c_int8))
         out = {"q": np.empty((N, n)), "u": np.empty((N, n)), "g": np.empty((N, m)), "g_pre": np.empty((N, m)),
                "jumped": np.empty((N, m), dtype=np.int8), "impacts": np.empty((N, m), dtype=np.int64),
                "closed": np.empty((N, m), dtype=np.int8)}
@@ -397,7 +441,8 @@ class AdaptiveSyncObserver:
             theta=np.vstack([theta0[None, :], log["theta"][:k]]),
             theta_std=np.vstack([std0[None, :], log["std"][:k]]), g_pre=log["g"][:k].copy(),
             sensitivity=log["J"][:k].copy(), contact=log["contact"][:k].astype(np.int64),
-            gap_noise=log["sigma"][:k].copy(), accepted=log["ok"][:k] != 0, nominal=self.system)
+            gap_noise=log["sigma"][:k].copy(), accepted=log["ok"][:k] != 0, nominal=self.system,
+            misfit_statistic=log["nis"][:k].copy(), misfit=log["misfit"][:k] != 0, misfit_band=core.misfit()[1])
 
 
 def _row_pointers(out: dict[str, np.ndarray], a: int) -> list:
@@ -438,6 +483,12 @@ class _NativeAdaptive:
         lib = native.lib()
         size = int(lib.so_adaptive_state_size(self.handle))
         return np.ctypeslib.as_array(lib.so_adaptive_state(self.handle), shape=(size,)).copy()
+
+    def misfit(self) -> tuple[bool, float]:
+        """Whether the model-misfit test is raised now, and the upper end of its band."""
+        band = np.empty(1)
+        raised = native.lib().so_adaptive_misfit(self.handle, None, native.pointer(band))
+        return bool(raised), float(band[0])
 
     def estimate(self) -> tuple[np.ndarray, np.ndarray, float]:
         """θ̂, its standard deviations and σ_g now."""

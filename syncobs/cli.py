@@ -358,6 +358,9 @@ def _adapt(args: argparse.Namespace) -> int:
             fh.write(",".join(f"{v:.17g}" for v in [t, *th, *sd]) + "\n")
     write_adaptation_report(out, run, meas, fixed=fixed, identifiability=ident)
     print(run.table())
+    if run.model_misfit:
+        print(f"syncobs adapt: warning: model misfit: the collisions of {args.measurement} are not explained by the "
+              "model class; θ̂ is its best fit, but its σ is no confidence", file=sys.stderr)
     _stage(f"adapted model: {out / 'adapted.toml'} (accepted by --model everywhere); report: {out / 'report.md'}",
            args.quiet)
     return 0

@@ -33,7 +33,7 @@ from .trajectory import Trajectory, sample_times
 if TYPE_CHECKING:
     from .adaptive import AdaptiveRun
 
-__all__ = ["Mismatch", "TwinExperiment", "TwinResult", "PAPER_RESULTS", "IDENTIFICATION_UNCERTAINTY", "drawn_system",
+__all__ = ["Mismatch", "Unmodelled", "TwinExperiment", "TwinResult", "PAPER_RESULTS", "IDENTIFICATION_UNCERTAINTY", "drawn_system",
            "COLLISION_INPUTS"]
 
 PAPER_RESULTS = {"observer": (2.9, 2.4), "simulation": (8.5, 6.8)}
@@ -78,6 +78,74 @@ class Mismatch:
     def apply(self, model: VibroImpactSystem) -> VibroImpactSystem:
         """The real system: the model with these deviations."""
         return model.scaled(name=f"{model.name} (real)", **dataclasses.asdict(self))
+
+
+@dataclass(frozen=True)
+class Unmodelled:
+    """What a "real" system has that the model class lacks: a twin outside the model class, on which the
+    adaptive observer's model-misfit test must say so (DESIGN §3). The real system gets extra coordinates
+    (measured are the model's n); all zero by default: in the class.
+
+    Attributes
+    ----------
+    third_mass : float
+        A mass hanging on coordinate ``on`` by a spring and a damper, as a fraction of that coordinate's
+        mass (0: none; a few per cent is a loose sensor, a cable, a bolted part).
+    third_mass_frequency : float
+        Natural frequency of that mass on its spring with its host held, Hz.
+    third_mass_damping_ratio : float
+        Its damping ratio.
+    on : int
+        The coordinate it hangs on, 0-based (the paper preset: 1, mass 2).
+    inter_mass_damping : float
+        A damper between coordinates 0 and 1, N s/m: the one the paper's identification dropped.
+    """
+
+    third_mass: float = 0.0
+    third_mass_frequency: float = 25.0
+    third_mass_damping_ratio: float = 0.02
+    on: int = 1
+    inter_mass_damping: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("third_mass", "third_mass_damping_ratio", "inter_mass_damping"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ParameterRangeError(f"unmodelled {name} = {value} must be finite and ≥ 0")
+        as_positive("third_mass_frequency", self.third_mass_frequency)
+        if not (isinstance(self.on, int) and self.on >= 0):
+            raise ParameterRangeError(f"unmodelled on = {self.on!r} must be a coordinate index ≥ 0")
+
+    def apply(self, system: VibroImpactSystem) -> VibroImpactSystem:
+        """The real system: ``system`` with the inter-mass damper in C and the third mass as coordinate n
+        (``M_nn = ratio · M_on,on``, spring ``k = M_nn (2π f)²`` and damper ``2 ζ √(k M_nn)`` between it and
+        coordinate ``on``; no contact, friction or input acts on it)."""
+        n = system.n
+        if self.on >= n or (self.inter_mass_damping > 0.0 and n < 2):
+            raise ParameterRangeError(f"unmodelled: {system.name} has {n} coordinates")
+        C = system.C.copy()
+        C[:2, :2] += self.inter_mass_damping * np.array([[1.0, -1.0], [-1.0, 1.0]])
+        if self.third_mass == 0.0:
+            return system.replace(C=C, name=f"{system.name} (unmodelled damper)")
+        m3 = self.third_mass * system.M[self.on, self.on]
+        k = m3 * (2.0 * math.pi * self.third_mass_frequency) ** 2
+        c = 2.0 * self.third_mass_damping_ratio * math.sqrt(k * m3)
+        link = np.zeros((n + 1, n + 1))
+        link[[self.on, n], [self.on, n]] = 1.0
+        link[[self.on, n], [n, self.on]] = -1.0
+
+        def grown(A: np.ndarray, extra: np.ndarray) -> np.ndarray:
+            out = np.zeros((n + 1, n + 1))
+            out[:n, :n] = A
+            return out + extra
+
+        def padded(A: np.ndarray) -> np.ndarray:
+            return np.vstack([A, np.zeros((1, A.shape[1]))])
+
+        M = grown(system.M, 0.0)
+        M[n, n] = m3
+        return system.replace(M=M, C=grown(C, c * link), K=grown(system.K, k * link), B=padded(system.B),
+                              W=padded(system.W), W_T=padded(system.W_T), name=f"{system.name} (unmodelled mass)")
 
 
 IDENTIFICATION_UNCERTAINTY = {
@@ -153,6 +221,9 @@ class TwinExperiment:
         Also run the adaptive observer (DESIGN §11, from the model, on the first collision input) and,
         as its yardstick, the oracle observer: the fixed observer given the real system's parameters
         (per unit mass, :func:`syncobs.adaptive.parameters_of`).
+    unmodelled : Unmodelled or None
+        What the real system has beyond the model class (None: nothing); its extra coordinates are not
+        measured, and the oracle gets the in-class part only.
     """
 
     model: VibroImpactSystem = field(default_factory=paper_2dof)
@@ -169,6 +240,7 @@ class TwinExperiment:
     collision_input: str | tuple[str, ...] = "level"
     draw: int = 0
     adaptive: bool = False
+    unmodelled: Unmodelled | None = None
 
     def __post_init__(self) -> None:
         as_positive("duration", self.duration)
@@ -206,10 +278,16 @@ class TwinExperiment:
         F = _excitation(self.duration, self.seed, self.n_samples, self.h)
         mismatch, sensors = self.real
         real_system = mismatch.apply(self.model)
+        if self.unmodelled is not None:
+            real_system = self.unmodelled.apply(real_system)
         # the stiff stop resolved whatever the sampling rate: kernel steps of at most 5 µs (ω_c h ≈ 0.06)
         substeps = max(10, math.ceil(self.h / REAL_KERNEL_STEP - 1e-9))
         real = CompliantPlant(real_system, self.h, contact_stiffness=self.contact_stiffness,
                               substeps=substeps).simulate(F)
+        n = self.model.n
+        if real.q.shape[1] > n:  # the unmodelled coordinates are not measured
+            real = dataclasses.replace(real, q=np.ascontiguousarray(real.q[:, :n]),
+                                       u=np.ascontiguousarray(real.u[:, :n]))
         return real, sensors.measure(real)
 
     def run(self) -> TwinResult:

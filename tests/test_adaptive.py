@@ -16,7 +16,7 @@ from syncobs.model import load_system, paper_2dof
 from syncobs.observer import SyncObserver, lyapunov
 from syncobs.plant import RigidPlant
 from syncobs.sensors import SensorModel
-from syncobs.twin import Mismatch, TwinExperiment, _excitation
+from syncobs.twin import Mismatch, TwinExperiment, Unmodelled, _excitation
 
 H = 5e-5
 
@@ -158,6 +158,9 @@ def test_adaptive_reaches_the_oracle_on_the_default_twin():
     ({"warmup": -1.0}, "warmup"),
     ({"noise_floor": float("nan")}, "noise_floor"),
     ({"force_highpass_inverse": -0.3}, "force_highpass_inverse"),
+    ({"misfit_window": 0}, "misfit_window"),
+    ({"misfit_window": 2.5}, "misfit_window"),
+    ({"misfit_z": float("nan")}, "misfit_z"),
 ])
 def test_bad_settings_are_refused(kwargs, match):
     with pytest.raises(ParameterRangeError, match=match):
@@ -258,3 +261,112 @@ def test_the_adaptive_fmu_in_a_scenario_and_its_report(tmp_path, monkeypatch):
     assert main(["report", "run.mcap", "--out", "rep"]) == 0
     assert (tmp_path / "rep" / "theta.png").stat().st_size > 0
     assert "theta.png" in (tmp_path / "rep" / "report.md").read_text(encoding="utf-8")
+    # the run's misfit verdict: the logged model_misfit output, whose window the offline run reproduces
+    import json
+    assert json.loads((tmp_path / "rep" / "metrics.json").read_text())["model_misfit"] == {
+        "adaptive": bool(np.any(log["adaptive"]["model_misfit"] > 0.5))}
+    assert "Model misfit: no" in (tmp_path / "rep" / "report.md").read_text(encoding="utf-8")
+
+
+# -- the model-misfit test (DESIGN §3) ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("k", [10, 50, 200])
+@pytest.mark.parametrize("z", [1.645, 3.09])
+def test_the_misfit_band_is_the_chi_square_quantile(k, z):
+    """The core's Wilson–Hilferty upper quantile against scipy's exact χ² quantile at p = Φ(z): within 1 %
+    from 10 degrees of freedom, 0.2 % from 50 (the default window)."""
+    from scipy.stats import chi2, norm
+
+    from syncobs import native
+
+    assert native.lib().so_chi2_upper(float(k), z) == pytest.approx(chi2.ppf(norm.cdf(z), k),
+                                                                     rel=1e-2 if k < 50 else 2e-3)
+
+
+def test_the_misfit_statistic_is_the_windowed_normalized_innovation(rigid_record):
+    """Without updates P stays the prior (identity in the whitened z): the predicted variance is
+    Σ (J_j σ_j)² + noise_floor² with time stamps (no timing floor). The logged statistic against that
+    recomputed from the logged innovations and sensitivities: ν² / s capped at gate², after the warm-up,
+    averaged over the last W collisions."""
+    model, _, meas = rigid_record
+    W, floor = 8, 2e-6
+    obs = AdaptiveSyncObserver(model, H, adapt=False, misfit_window=W, noise_floor=floor, warmup=1.0)
+    run = obs.run(meas.F, meas.chi, collisions=meas.collisions, t_collision=meas.t_collision)
+    prior = run.theta_std[0]
+    after = run.t[1:] >= obs.warmup
+    assert after.sum() > 3 * W
+    nis = np.minimum(run.g_pre ** 2 / (((run.sensitivity * prior) ** 2).sum(axis=1) + floor ** 2), obs.gate ** 2)
+    window = []
+    for k in range(run.g_pre.size):
+        if after[k]:
+            window = (window + [nis[k]])[-W:]
+        expected = np.mean(window) if window else 0.0
+        assert run.misfit_statistic[k] == pytest.approx(expected, rel=1e-12, abs=0.0)
+    counted = np.cumsum(after)
+    np.testing.assert_array_equal(run.misfit, (counted >= 2 * W) & (run.misfit_statistic > run.misfit_band))
+    assert run.model_misfit == bool(np.any(run.misfit))
+
+
+def test_the_exact_model_raises_no_misfit(rigid_record):
+    """The exact rigid plant with exact time stamps: the innovations (the slaves still settling, θ̂ moving
+    within its band) stay far inside the band."""
+    model, _, meas = rigid_record
+    run = AdaptiveSyncObserver(model, H, misfit_window=10, warmup=1.0).run(
+        meas.F, meas.chi, collisions=meas.collisions, t_collision=meas.t_collision)
+    assert run.misfit_statistic.size > 20 and not run.model_misfit
+    assert np.max(run.misfit_statistic) < 0.05 * run.misfit_band
+    assert "model misfit: no" in run.table()
+
+
+@pytest.mark.parametrize("draw", [0, 1])
+def test_misfit_is_raised_outside_the_model_class_and_not_inside(draw):
+    """Twins of 60 s (compliant stop, noisy sensors, level χ): drawn in-class real systems give no misfit;
+    the same draws with a third mass of 3 % on mass 2 (25 Hz) or a damper of 2 N s/m between the masses
+    (the one the paper's identification dropped) give one. The benchmark (bench_adaptive.py --misfit) counts
+    it over ten 130 s records of each."""
+    verdicts = {}
+    for label, unmodelled in (("in class", None), ("third mass", Unmodelled(third_mass=0.03)),
+                              ("damper", Unmodelled(inter_mass_damping=2.0))):
+        exp = TwinExperiment(duration=60.0, draw=draw, seed=draw, unmodelled=unmodelled)
+        meas = exp.measure()[1]
+        run = AdaptiveSyncObserver(exp.model, exp.h, force_highpass_inverse=exp.force_inversion).run(meas.F, meas.chi)
+        verdicts[label] = run.model_misfit
+    assert verdicts == {"in class": False, "third mass": True, "damper": True}
+
+
+def test_unmodelled_parts_grow_the_real_system():
+    """The third mass: its own natural frequency with the host held is the declared one; nothing of the
+    contact, the friction or the input acts on it; the model's coordinates keep their matrices."""
+    model = paper_2dof()
+    real = Unmodelled(third_mass=0.05, third_mass_frequency=30.0).apply(model)
+    assert real.n == 3 and real.m == model.m and real.p == model.p
+    np.testing.assert_array_equal(real.M[:2, :2], model.M)
+    assert np.sqrt(real.K[2, 2] / real.M[2, 2]) / (2 * np.pi) == pytest.approx(30.0, rel=1e-12)
+    assert real.M[2, 2] == pytest.approx(0.05 * model.M[1, 1])
+    assert not real.B[2].any() and not real.W[2].any() and not real.W_T[2].any()
+    np.testing.assert_array_equal(real.K[:2, :2] - model.K, [[0.0, 0.0], [0.0, real.K[2, 2]]])
+    damped = Unmodelled(inter_mass_damping=1.5).apply(model)
+    np.testing.assert_array_equal(damped.C - model.C, [[1.5, -1.5], [-1.5, 1.5]])
+    with pytest.raises(ParameterRangeError, match="third_mass"):
+        Unmodelled(third_mass=-0.1)
+    with pytest.raises(ParameterRangeError, match="3 coordinates"):
+        Unmodelled(third_mass=0.01, on=3).apply(real)
+    meas = TwinExperiment(duration=1.0, unmodelled=Unmodelled(third_mass=0.03)).measure()[1]
+    assert meas.q.shape[1] == model.n
+
+
+def test_adapt_command_warns_of_a_misfit(tmp_path, capsys):
+    """`syncobs adapt` on a measurement of a real system outside the model class: a warning on stderr,
+    report.md says `model misfit: yes`, and so does the adapted TOML's header."""
+    from syncobs.cli import main
+    from syncobs.measurement import write_csv
+
+    meas = TwinExperiment(duration=60.0, unmodelled=Unmodelled(inter_mass_damping=2.0)).measure()[1]
+    csv = tmp_path / "m.csv"
+    write_csv(meas, csv)
+    out = tmp_path / "adapt"
+    assert main(["adapt", str(csv), "--out", str(out), "--quiet"]) == 0
+    assert "warning: model misfit" in capsys.readouterr().err
+    assert "**model misfit: yes**" in (out / "report.md").read_text()
+    header = [line for line in (out / "adapted.toml").read_text().splitlines() if line.startswith("#")]
+    assert any(line.startswith("# model misfit: yes") for line in header)

@@ -579,10 +579,10 @@ def test_adaptive_fmu_equals_the_offline_adaptive_observer(fmus, driver, paper):
 
     F = excitation_record(3.0, H, 1)
     real = RigidPlant(paper.scaled(stiffness=1.03, stop_offset=1e-5), H).simulate(F)
-    offline = AdaptiveSyncObserver(paper, H, warmup=0.5).run(F, real.chi)
+    offline = AdaptiveSyncObserver(paper, H, warmup=0.5, misfit_window=2).run(F, real.chi)
     assert offline.g_pre.size >= 10 and np.any(offline.theta[-1] != offline.theta[0])
     d = driver(fmus["AdaptiveSyncObserver"])
-    d.initialize(warmup=0.5)
+    d.initialize(warmup=0.5, misfit_window=2)
     fmu = d.fmu
     vq = [d.vr(n) for n in ("q[1]", "q[2]", "u[1]", "u[2]")]
     vth = [d.vr(f"theta[{i + 1}]") for i in range(len(PARAMETERS))]
@@ -604,6 +604,8 @@ def test_adaptive_fmu_equals_the_offline_adaptive_observer(fmus, driver, paper):
     np.testing.assert_array_equal(np.array(fmu.getReal(vth))[adapted], offline.theta[-1])
     np.testing.assert_array_equal(np.array(fmu.getReal(vsd))[adapted], offline.theta_std[-1])
     assert fmu.getReal([vth[PARAMETERS.index("mass")], vsd[PARAMETERS.index("mass")]]) == [1.0, 0.0]  # held
+    assert fmu.getReal([d.vr("misfit_statistic")]) == [offline.misfit_statistic[-1]] and offline.misfit_statistic[-1] > 0
+    assert fmu.getBoolean([d.vr("model_misfit")]) == [offline.model_misfit]
     state, theta_half = saved
     fmu.setFMUstate(state)
     assert fmu.getReal(vth) == theta_half

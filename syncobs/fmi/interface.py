@@ -308,7 +308,11 @@ def adaptive_interface(system: VibroImpactSystem) -> list[VariableSpec]:
            for i, p in enumerate(PARAMETERS)]
         + [VariableSpec(f"theta_std[{i + 1}]", "Real", "output", f"standard deviation of theta[{i + 1}], {p} "
                         "(0: held)", units.get(p, "1"), index=i) for i, p in enumerate(PARAMETERS)]
-        + [VariableSpec("sigma_g", "Real", "output", "estimated standard deviation of the pre-impact gap", "m")]
+        + [VariableSpec("sigma_g", "Real", "output", "estimated standard deviation of the pre-impact gap", "m"),
+           VariableSpec("model_misfit", "Boolean", "output", "the model-misfit test is raised: the collisions are "
+                        "not explained by any theta of the model class, theta_std is no confidence", None),
+           VariableSpec("misfit_statistic", "Real", "output", "mean normalized innovation squared over the "
+                        "misfit window (the test is raised above the upper end of its chi-square band)", "1")]
         + _system_parameters(system)
         + [VariableSpec("jump", "Enumeration", "parameter", "position jump at a detected collision (every one)",
                         None, "K", enumeration=JUMP)]
@@ -327,7 +331,10 @@ def adaptive_interface(system: VibroImpactSystem) -> list[VariableSpec]:
                ("gate", "innovations beyond this many predicted standard deviations are not used", "1"),
                ("warmup", "time before the first update", "s"),
                ("force_highpass_inverse", "corner the DAQ inverted its force high-pass with (0: none); with a "
-                "prior_std for force_highpass the real corner is adapted and F corrected", "Hz"))]
+                "prior_std for force_highpass the real corner is adapted and F corrected", "Hz"),
+               ("misfit_z", "one-sided normal quantile of the misfit test's chi-square band (3.09: 1e-3)", "1"))]
+        + [VariableSpec("misfit_window", "Integer", "parameter", "collisions over which the misfit test averages",
+                        None, int(defaults["misfit_window"].default))]
     )
 
 

@@ -88,6 +88,9 @@ _SIGNATURES = {
     "so_adaptive_run_record": (ctypes.c_int, [_vp, _d, _d, _d, _d, _d, ctypes.c_int64, _d, _d, _d, _d,
                                               ctypes.POINTER(ctypes.c_int8), ctypes.POINTER(ctypes.c_int64),
                                               ctypes.POINTER(ctypes.c_int8)]),
+    "so_adaptive_log_misfit_to": (None, [_vp, _d, ctypes.POINTER(ctypes.c_int8)]),
+    "so_adaptive_misfit": (ctypes.c_int32, [_vp, _d, _d]),
+    "so_chi2_upper": (ctypes.c_double, [ctypes.c_double, ctypes.c_double]),
     "so_error_terms": (None, [ctypes.c_int64, ctypes.c_int32, _d, _d, _d, _d, _d, _d, _d, _d, _d, _d]),
 }
 

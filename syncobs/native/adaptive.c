@@ -16,7 +16,17 @@
  *
  * The DAQ's force chain: a first-order high-pass of pole a = exp(-2 pi f_a h) inverted with the pole
  * b of the corner f_b it was believed to have gives F_m = F (1 - b/z) / (1 - a/z); each slave takes
- * F = F_m (1 - a'/z) / (1 - b/z) with a' from its force_highpass theta (f_a = theta f_b), from rest. */
+ * F = F_m (1 - a'/z) / (1 - b/z) with a' from its force_highpass theta (f_a = theta f_b), from rest.
+ *
+ * The model-misfit test: within the model class the innovation's variance is at most the predicted
+ * Jz P Jz^T + R_0, R_0 = the timing floor plus noise_floor^2 (what no parameter explains). The normalized
+ * innovation squared nu^2 / (Jz P Jz^T + R_0) of each collision after the warm-up (capped at gate^2, so that
+ * one outlier does not decide) is averaged over the last W collisions; from the 2W-th on (the first W let a
+ * wrong initial state synchronize and the estimate settle), above the upper end of the
+ * chi-square band, chi^2_{W, 1-alpha} / W, the collisions are not explained by any theta of the class: theta
+ * is still the best fit, but its sigma is not a confidence. Once raised, the verdict stays (a misfit shows
+ * where the operating point reaches what the class lacks, and it is no less there when the motion moves
+ * elsewhere). sigma_g (estimated from the same innovations) rises with it; the test is what says so. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -64,6 +74,8 @@ typedef struct {
     double *t, *g, *J, *theta, *theta_std, *sigma;
     int32_t *contact;
     int8_t *accepted;
+    double *statistic;           /* NULL unless so_adaptive_log_misfit_to */
+    int8_t *misfit;
 } so_adaptive_log;
 
 struct so_adaptive {
@@ -85,6 +97,10 @@ struct so_adaptive {
     void *work;
     double *u_before, *impacts_before, *J, *Jz, *PJ, *A, *tmp, *Fk, *stamps; /* scratch */
     double *fx, *fy;             /* ns x r: the force correction's last input and output per slave */
+    int32_t window;              /* W: collisions in the misfit test */
+    double *nis;                 /* W: the last normalized innovations squared (a ring) */
+    int64_t nis_count;           /* collisions in it so far (the ring position is nis_count mod W) */
+    int32_t misfit_seen;         /* the test was raised at a collision so far */
     so_adaptive_log log;
 };
 
@@ -102,7 +118,7 @@ void so_adaptive_free(so_adaptive *a)
     free(a->nominal); free(a->options); free(a->scaled); free(a->settings);
     free(a->prior); free(a->step); free(a->lo); free(a->hi); free(a->T); free(a->z); free(a->P); free(a->theta); free(a->std);
     free(a->u_before); free(a->impacts_before); free(a->J); free(a->Jz); free(a->PJ); free(a->A); free(a->tmp);
-    free(a->Fk); free(a->stamps); free(a->fx); free(a->fy);
+    free(a->Fk); free(a->stamps); free(a->fx); free(a->fy); free(a->nis);
     free(a);
 }
 
@@ -235,6 +251,15 @@ so_adaptive *so_adaptive_new(const so_dims *d, const double *model, const double
         so_message(err, errlen, "adaptive settings out of range");
         goto fail;
     }
+    if (!(*a->set.misfit_window >= 1.0) || !(*a->set.misfit_window <= 1e6)
+        || *a->set.misfit_window != floor(*a->set.misfit_window) || !isfinite(*a->set.misfit_z)) {
+        so_message(err, errlen, "misfit_window %g must be a whole number of collisions in [1, 1e6], misfit_z %g finite",
+                   *a->set.misfit_window, *a->set.misfit_z);
+        goto fail;
+    }
+    a->window = (int32_t)*a->set.misfit_window;
+    a->nis = zeros((size_t)a->window, sizeof(double));
+    if (a->nis == NULL) { so_message(err, errlen, "out of memory"); goto fail; }
     for (i = 0; i < d->m; i++) eps_max = fmax(eps_max, mv.restitution[i]);
     for (i = 0; i < np; i++) {
         const int32_t q = params[i];
@@ -288,9 +313,43 @@ int64_t so_adaptive_state_size(const so_adaptive *a) { return so_state_size(&a->
 void so_adaptive_log_to(so_adaptive *a, int64_t capacity, double *t, int32_t *contact, double *g, double *J,
                         double *theta, double *theta_std, double *sigma, int8_t *accepted, int64_t *count)
 {
-    so_adaptive_log log = {capacity, count, t, g, J, theta, theta_std, sigma, contact, accepted};
+    so_adaptive_log log = {capacity, count, t, g, J, theta, theta_std, sigma, contact, accepted, NULL, NULL};
     a->log = log;
     if (count != NULL) *count = 0;
+}
+
+void so_adaptive_log_misfit_to(so_adaptive *a, double *statistic, int8_t *misfit)
+{
+    a->log.statistic = statistic;
+    a->log.misfit = misfit;
+}
+
+double so_chi2_upper(double k, double z)
+{
+    const double c = 2.0 / (9.0 * k), b = 1.0 - c + z * sqrt(c);
+    return k * b * b * b;
+}
+
+/* The mean of the misfit window (of the collisions so far while fewer than W). */
+static double window_mean(const so_adaptive *a)
+{
+    const int64_t n = a->nis_count < a->window ? a->nis_count : a->window;
+    double sum = 0.0;
+    int64_t l;
+    for (l = 0; l < n; l++) sum += a->nis[l];
+    return n > 0 ? sum / (double)n : 0.0;
+}
+
+static double misfit_band(const so_adaptive *a)
+{
+    return so_chi2_upper((double)a->window, *a->set.misfit_z) / (double)a->window;
+}
+
+int32_t so_adaptive_misfit(const so_adaptive *a, double *statistic, double *band)
+{
+    if (statistic != NULL) *statistic = window_mean(a);
+    if (band != NULL) *band = misfit_band(a);
+    return a->misfit_seen;
 }
 
 /* Stabilized forgetting (Kulhavy & Zarrop): the posterior raised to lambda times the prior to 1 - lambda. In the
@@ -347,9 +406,15 @@ static int collision(so_adaptive *a, int32_t i, double t, int stamped)  /* stamp
     }
     s = predicted + a->R;
     ok = innovation * innovation <= *a->set.gate * *a->set.gate * s;
+    floor = (stamped ? 0.0 : (a->h * gamma) * (a->h * gamma) / 12.0) + *a->set.noise_floor * *a->set.noise_floor;
+    if (t >= a->t0 + *a->set.warmup && predicted + floor > 0.0) {
+        const double gate2 = *a->set.gate * *a->set.gate;
+        a->nis[a->nis_count % a->window] = fmin(innovation * innovation / (predicted + floor), gate2);
+        a->nis_count++;
+        if (a->nis_count >= 2 * (int64_t)a->window && window_mean(a) > misfit_band(a)) a->misfit_seen = 1;
+    }
     if (ok) {
         const double b = *a->set.noise_adaptation;
-        floor = (stamped ? 0.0 : (a->h * gamma) * (a->h * gamma) / 12.0) + *a->set.noise_floor * *a->set.noise_floor;
         a->R = fmax(floor, (1.0 - b) * a->R + b * (innovation * innovation - predicted));
         s = predicted + a->R;
         if (*a->set.adapt != 0.0 && t >= a->t0 + *a->set.warmup) {
@@ -386,6 +451,10 @@ static int collision(so_adaptive *a, int32_t i, double t, int stamped)  /* stamp
         memcpy(a->log.J + r * np, a->J, sizeof(double) * (size_t)np);
         so_adaptive_estimate(a, a->log.theta + r * np, a->log.theta_std + r * np, a->log.sigma + r);
         a->log.accepted[r] = (int8_t)ok;
+        if (a->log.statistic != NULL) {
+            a->log.statistic[r] = window_mean(a);
+            a->log.misfit[r] = (int8_t)(a->nis_count >= 2 * (int64_t)a->window && a->log.statistic[r] > misfit_band(a));
+        }
     }
     return moved;
 }
@@ -441,7 +510,7 @@ int32_t so_adaptive_advance(so_adaptive *a, const double *F, const double *Fdot,
 
 int64_t so_adaptive_snapshot_size(const so_adaptive *a)
 {
-    return (int64_t)a->ns * (so_state_size(&a->d) + 2 * a->d.r) + a->nd + (int64_t)a->nd * a->nd + 2;
+    return (int64_t)a->ns * (so_state_size(&a->d) + 2 * a->d.r) + a->nd + (int64_t)a->nd * a->nd + 4 + a->window;
 }
 
 void so_adaptive_save(const so_adaptive *a, double *out)
@@ -455,7 +524,11 @@ void so_adaptive_save(const so_adaptive *a, double *out)
     out += (int64_t)a->nd * a->nd;
     out[0] = a->R;
     out[1] = (double)a->k;
-    out += 2;
+    out[2] = (double)a->nis_count;
+    out[3] = (double)a->misfit_seen;
+    out += 4;
+    memcpy(out, a->nis, sizeof(double) * (size_t)a->window);
+    out += a->window;
     memcpy(out, a->fx, sizeof(double) * (size_t)a->ns * (size_t)a->d.r);
     memcpy(out + (int64_t)a->ns * a->d.r, a->fy, sizeof(double) * (size_t)a->ns * (size_t)a->d.r);
 }
@@ -473,9 +546,17 @@ int so_adaptive_restore(so_adaptive *a, const double *in, char *err, size_t errl
     p += a->nd;
     memcpy(a->P, p, sizeof(double) * (size_t)a->nd * (size_t)a->nd);
     p += (int64_t)a->nd * a->nd;
+    if (!(p[2] >= 0.0) || p[2] != floor(p[2]) || (p[3] != 0.0 && p[3] != 1.0)) {
+        so_message(err, errlen, "the state is corrupt (the misfit window's count)");
+        return -1;
+    }
     a->R = p[0];
     a->k = (int64_t)p[1];
-    p += 2;
+    a->nis_count = (int64_t)p[2];
+    a->misfit_seen = p[3] != 0.0;
+    p += 4;
+    memcpy(a->nis, p, sizeof(double) * (size_t)a->window);
+    p += a->window;
     memcpy(a->fx, p, sizeof(double) * (size_t)a->ns * (size_t)a->d.r);
     memcpy(a->fy, p + (int64_t)a->ns * a->d.r, sizeof(double) * (size_t)a->ns * (size_t)a->d.r);
     theta_of_z(a);

@@ -2,7 +2,8 @@
  * are updated at every detected collision from its pre-impact gap (adaptive.c). Parameters beyond the
  * observer's: the prior standard deviation of each of the SO_THETA_NAMES parameters (0: held at the model's
  * value; force_highpass needs force_highpass_inverse > 0) and the settings of SO_ADAPTIVE_FIELDS; outputs theta[i] and theta_std[i] of all of them (the held
- * ones at 1, the offset at 0, with sigma 0) and sigma_g. The slaves jump at every detected collision. */
+ * ones at 1, the offset at 0, with sigma 0) and sigma_g; the model-misfit test (model_misfit: its sigma is then no
+ * confidence) and its statistic. The slaves jump at every detected collision. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -14,12 +15,13 @@
     X(prior_std, SO_THETA, SO_PARAMETER) X(gap_noise, SO_ONE, SO_PARAMETER) X(noise_floor, SO_ONE, SO_PARAMETER) \
     X(noise_adaptation, SO_ONE, SO_PARAMETER) X(forgetting, SO_ONE, SO_PARAMETER) \
     X(fd_fraction, SO_ONE, SO_PARAMETER) X(gate, SO_ONE, SO_PARAMETER) X(warmup, SO_ONE, SO_PARAMETER) \
-    X(force_highpass_inverse, SO_ONE, SO_PARAMETER) \
+    X(force_highpass_inverse, SO_ONE, SO_PARAMETER) X(misfit_window, SO_ONE, SO_PARAMETER) \
+    X(misfit_z, SO_ONE, SO_PARAMETER) \
     X(F, SO_R, SO_INPUT) X(F_rate, SO_R, SO_INPUT) X(chi, SO_M, SO_INPUT) X(collisions, SO_M, SO_INPUT) \
     X(t_collision, SO_M, SO_INPUT) \
     X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(g_pre, SO_M, SO_OUTPUT) \
     X(impacts, SO_M, SO_OUTPUT) X(theta, SO_THETA, SO_OUTPUT) X(theta_std, SO_THETA, SO_OUTPUT) \
-    X(sigma_g, SO_ONE, SO_OUTPUT)
+    X(sigma_g, SO_ONE, SO_OUTPUT) X(model_misfit, SO_ONE, SO_OUTPUT) X(misfit_statistic, SO_ONE, SO_OUTPUT)
 
 #define SO_ENTRY(name, size, causality) {#name, size, causality},
 #define SO_ENUM(name, size, causality) F_##name,
@@ -39,7 +41,7 @@ static void outputs(so_fmu *fmu, so_fmu_adaptive *ad)
 {
     const so_dims *d = &fmu->d;
     so_state_view s;
-    double full[SO_THETA_COUNT], full_std[SO_THETA_COUNT], sigma;
+    double full[SO_THETA_COUNT], full_std[SO_THETA_COUNT], sigma, statistic;
     int32_t i;
     so_bind_state(&s, so_adaptive_state(ad->a), d);
     for (i = 0; i < d->n; i++) {
@@ -66,6 +68,8 @@ static void outputs(so_fmu *fmu, so_fmu_adaptive *ad)
         so_fmu_set_output(fmu, F_theta_std, i, full_std[i]);
     }
     so_fmu_set_output(fmu, F_sigma_g, 0, sigma);
+    so_fmu_set_output(fmu, F_model_misfit, 0, (double)so_adaptive_misfit(ad->a, &statistic, NULL));
+    so_fmu_set_output(fmu, F_misfit_statistic, 0, statistic);
 }
 
 static int create(so_fmu *fmu)
@@ -106,8 +110,10 @@ static int create(so_fmu *fmu)
         || so_fmu_parameter(fmu, F_forgetting, 1, 1e-300, sv.forgetting) != 0
         || so_fmu_parameter(fmu, F_fd_fraction, 1, 1e-300, sv.fd_fraction) != 0
         || so_fmu_parameter(fmu, F_warmup, 1, 0.0, sv.warmup) != 0
-        || so_fmu_parameter(fmu, F_force_highpass_inverse, 1, 0.0, sv.force_highpass_inverse) != 0)
+        || so_fmu_parameter(fmu, F_force_highpass_inverse, 1, 0.0, sv.force_highpass_inverse) != 0
+        || so_fmu_parameter(fmu, F_misfit_window, 1, 1.0, sv.misfit_window) != 0)
         goto done;
+    *sv.misfit_z = so_fmu_value(fmu, F_misfit_z, 0);
     *sv.gate = so_fmu_value(fmu, F_gate, 0);
     *sv.adapt = 1.0;
     so_fmu_observer_options(&ov);

@@ -89,10 +89,12 @@ typedef enum {
  * finite-difference step of the perturbed slaves (a fraction of each prior sigma), the outlier gate
  * (predicted standard deviations; inf: none), the seconds before the first update, whether to update (0:
  * sensitivities only), and the corner (Hz) with which the DAQ inverted its force high-pass (0: none; the
- * parameter force_highpass then corrects F for the real corner, force_highpass times that). */
+ * parameter force_highpass then corrects F for the real corner, force_highpass times that); the model-misfit
+ * test: its window (collisions) and the one-sided normal quantile of its chi-square band (3.09: 1e-3). */
 #define SO_ADAPTIVE_FIELDS(X) \
     X(gap_noise, SO_ONE) X(noise_floor, SO_ONE) X(noise_adaptation, SO_ONE) X(forgetting, SO_ONE) \
-    X(fd_fraction, SO_ONE) X(gate, SO_ONE) X(warmup, SO_ONE) X(adapt, SO_ONE) X(force_highpass_inverse, SO_ONE)
+    X(fd_fraction, SO_ONE) X(gate, SO_ONE) X(warmup, SO_ONE) X(adapt, SO_ONE) X(force_highpass_inverse, SO_ONE) \
+    X(misfit_window, SO_ONE) X(misfit_z, SO_ONE)
 
 /* The parameters theta it can adapt: factors on the model's matrices and the stop offset (m), in this
  * order (so_scale_model); force_highpass, the real corner of the DAQ's force high-pass as a factor on the
@@ -228,7 +230,17 @@ SO_API void so_adaptive_estimate(const so_adaptive *a, double *theta, double *th
 SO_API void so_adaptive_log_to(so_adaptive *a, int64_t capacity, double *t, int32_t *contact, double *g,
                                double *J, double *theta, double *theta_std, double *sigma, int8_t *accepted,
                                int64_t *count);
-/* Everything that evolves (every slave's state, z, P, sigma_g, the sample count): its size in doubles, a copy
+/* Where to log the model-misfit test at each collision (rows as so_adaptive_log_to, which must be called
+ * first): the window's mean normalized innovation squared and whether the test is raised (0/1). */
+SO_API void so_adaptive_log_misfit_to(so_adaptive *a, double *statistic, int8_t *misfit);
+/* The model-misfit verdict: whether the test has been raised at a collision so far (1; it stays), the
+ * window's mean normalized innovation squared now (0 before a collision after the warm-up) and the band's
+ * upper end, chi^2_{W, 1-alpha} / W (Wilson-Hilferty); statistic and band may be NULL. */
+SO_API int32_t so_adaptive_misfit(const so_adaptive *a, double *statistic, double *band);
+/* The upper quantile chi^2_{k, p} of the chi-square distribution with k degrees of freedom, p = Phi(z):
+ * the Wilson-Hilferty approximation k (1 - 2/(9k) + z sqrt(2/(9k)))^3. */
+SO_API double so_chi2_upper(double k, double z);
+/* Everything that evolves (every slave's state, z, P, sigma_g, the sample count, the misfit window): its size in doubles, a copy
  * out, and back in (theta follows from z; -1 with a message if a value is not finite). */
 SO_API int64_t so_adaptive_snapshot_size(const so_adaptive *a);
 SO_API void so_adaptive_save(const so_adaptive *a, double *out);

@@ -147,7 +147,13 @@ def write_adaptation_report(out: Path, run: AdaptiveRun, measurement: Measuremen
     for name, fig in (("theta.png", run_theta_figure(run, truth)), ("g_pre.png", gap_figure(run, fixed))):
         files.append(save_figure(fig, out / name))
         plt.close(fig)
-    lines = ["# Adaptive observer", "", "## Estimate", "", "```", run.table(), "```", ""]
+    lines = ["# Adaptive observer", "", f"**model misfit: {'yes' if run.model_misfit else 'no'}**", ""]
+    if run.model_misfit:
+        lines += ["The pre-impact gaps are larger than any parameter of the model class explains (the normalized "
+                  "innovations squared, averaged over a window of collisions, left their chi-square band): θ̂ is "
+                  "the best fit of the class, but its σ is not a confidence. Look for what the model lacks "
+                  "(an unmodelled mass or damper, a compliant stop, a wrong contact geometry).", ""]
+    lines += ["## Estimate", "", "```", run.table(), "```", ""]
     if measurement.q is not None and measurement.u is not None:
         estimates = {"adaptive observer": run.trajectory}
         if fixed is not None:

@@ -13,6 +13,8 @@ import json
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
+
 from ..exceptions import OutputError
 from ..mcaplog import read_run
 from ..outputs import write_text
@@ -125,6 +127,9 @@ def make_report(run_path: str | Path, out: str | Path | None = None, window: str
     metrics["collision_shown_s"] = choice.t if choice else None
     metrics["collision_g_pre_m"] = choice.g_pre if choice else None
     metrics["collision_reason"] = choice.reason if choice else None
+    misfits = {i: bool(np.any(run[i]["model_misfit"] > 0.5)) for i in run.instances if "model_misfit" in run[i]}
+    if misfits:
+        metrics["model_misfit"] = misfits
     write_text(out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     figures = make_figures(comp, out, win, collision=choice)
     captions = dict(_CAPTIONS)
@@ -133,6 +138,10 @@ def make_report(run_path: str | Path, out: str | Path | None = None, window: str
         figures["theta"] = out / "theta.png"
         captions["theta"] = (f"The parameters {instance} adapted from the pre-impact gaps (DESIGN §11), with their "
                              "1-σ band.")
+        if instance in misfits:
+            verdict = ("yes — the collisions are not explained by the model class; the band is no confidence"
+                       if misfits[instance] else "no")
+            captions["theta"] += f" Model misfit: {verdict}."
     if choice is not None:
         captions["collision"] = f"{_CAPTIONS['collision']} Shown: {choice.describe()}."
     rows = _table_rows(metrics)
