@@ -4,14 +4,15 @@ FMI 2.0 functions through plain C function pointers.
 :func:`run_steps` does, for a range of communication points, what DESIGN §7 asks of the master
 at each ``t_k = t0 + k h``: every instance's outputs in dependency order (straight into the row
 of the block buffer), the moves along the connections, the inputs (the discrete ones only when
-they changed: the FMU holds the last value set) and ``fmi2DoStep`` of every instance. A step
+they changed: the FMU holds the last value set), the slopes of inputs handed to an FMU that
+interpolates them (``fmi2SetRealInputDerivatives``) and ``fmi2DoStep`` of every instance. A step
 makes no Python objects and no ctypes conversions.
 
 ``plan`` (int64, shape (U, PLAN_COLUMNS)) has one row per instance in stepping order; its
 columns are named by the C code (:data:`COLUMNS`, ``SO_PLAN_FIELDS`` in loop.c).
 ``loop_state`` (int64, shape (4,)): the next communication point k, the rows filled in the
 block, the steps done, and the failed call (0: none; otherwise ``1 + 16 · instance + call``
-with call 0–6 as in :data:`CALL_NAMES`). It is updated in place as the loop goes.
+with call 0–7 as in :data:`CALL_NAMES`). It is updated in place as the loop goes.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from .. import native
 __all__ = ["run_steps", "columns", "CALL_NAMES"]
 
 CALL_NAMES = ("fmi2GetReal", "fmi2SetReal", "fmi2GetInteger", "fmi2SetInteger", "fmi2GetBoolean",
-              "fmi2SetBoolean", "fmi2DoStep")
+              "fmi2SetBoolean", "fmi2DoStep", "fmi2SetRealInputDerivatives")
 
 _i64p = ctypes.POINTER(ctypes.c_int64)
 _ARGS = [_i64p, ctypes.c_int64, ctypes.POINTER(ctypes.c_double), ctypes.c_int64, ctypes.c_int64,

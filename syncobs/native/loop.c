@@ -3,7 +3,9 @@
  * For a range of communication points t_k = t0 + k h: every instance's outputs in dependency order
  * (fmi2GetReal straight into the row of the block buffer, Integers and Booleans through an int
  * buffer), the moves along the connections, the inputs (fmi2SetReal from the row, the discrete ones
- * only when they changed: the FMU holds the last value set) and fmi2DoStep of every instance.
+ * only when they changed: the FMU holds the last value set), the slopes of inputs the master knows
+ * (fmi2SetRealInputDerivatives, first order, for an FMU that interpolates its inputs) and fmi2DoStep
+ * of every instance.
  *
  * The plan is one row of SO_PLAN_COLUMNS int64 per instance, in stepping order (see SO_PLAN_FIELDS);
  * loop_state is {next point k, rows filled in the block, steps done, failed call}. It is updated in
@@ -16,15 +18,18 @@
 /* The columns of a plan row: per instance its component, the numbers, value references (addresses
  * of uint32 arrays) and block columns of its Real, Integer and Boolean outputs and connected inputs,
  * the slots of its discrete values in the int buffer, its range of moves along the connections
- * (rows of source column, target column), and the addresses of its FMI functions. */
+ * (rows of source column, target column), the input derivatives it is handed (their number, value
+ * references, the block columns they come from (int64), their orders (fmi2Integer, all 1) and a
+ * buffer of doubles for them), and the addresses of its FMI functions. */
 #define SO_PLAN_FIELDS(X) \
     X(component) X(n_out_real) X(vr_out_real) X(col_out_real) \
     X(n_out_int) X(vr_out_int) X(n_out_bool) X(vr_out_bool) X(ibuf_out) X(col_out_discrete) \
     X(n_in_real) X(vr_in_real) X(col_in_real) \
     X(n_in_int) X(vr_in_int) X(n_in_bool) X(vr_in_bool) X(ibuf_in) X(col_in_discrete) \
     X(moves_first) X(moves_end) \
+    X(n_in_der) X(vr_in_der) X(col_in_der) X(order_in_der) X(buf_in_der) \
     X(fmi2GetReal) X(fmi2SetReal) X(fmi2GetInteger) X(fmi2SetInteger) X(fmi2GetBoolean) X(fmi2SetBoolean) \
-    X(fmi2DoStep)
+    X(fmi2DoStep) X(fmi2SetRealInputDerivatives)
 
 #define SO_PLAN_ENUM(name) P_##name,
 #define SO_PLAN_NAME(name) #name,
@@ -82,6 +87,15 @@ static int32_t exchange(const int64_t *plan, int64_t U, double *block, int64_t C
             && FN(p, P_fmi2SetReal, fmi2SetRealTYPE *)(c, PTR(p, P_vr_in_real, const fmi2ValueReference *),
                                                    (size_t)p[P_n_in_real], r + p[P_col_in_real]) > fmi2Warning)
             return fail(loop_state, u, 1);
+        if (p[P_n_in_der] > 0) {
+            const int64_t *cols = PTR(p, P_col_in_der, const int64_t *);
+            double *slopes = PTR(p, P_buf_in_der, double *);
+            for (j = 0; j < p[P_n_in_der]; j++) slopes[j] = r[cols[j]];
+            if (FN(p, P_fmi2SetRealInputDerivatives, fmi2SetRealInputDerivativesTYPE *)(
+                    c, PTR(p, P_vr_in_der, const fmi2ValueReference *), (size_t)p[P_n_in_der],
+                    PTR(p, P_order_in_der, const fmi2Integer *), slopes) > fmi2Warning)
+                return fail(loop_state, u, 7);
+        }
         if (n_ii + n_ib == 0) continue;
         for (j = 0; j < n_ii + n_ib; j++) {
             const int32_t value = (int32_t)r[p[P_col_in_discrete] + j];
@@ -105,7 +119,7 @@ static int32_t exchange(const int64_t *plan, int64_t U, double *block, int64_t C
  * `every` steps is done (the caller reports progress) or the run is over. Each point k exchanges
  * the values (a row of the block), then, unless k = n_steps, steps every instance over
  * [t_k, t_k + h] with t_k = t0 + k h. Returns 1 when the run is over, 0 when paused, -1 when an
- * FMI call failed (loop_state[3] = 1 + 16 instance + call, call 0-6 as in the function columns). */
+ * FMI call failed (loop_state[3] = 1 + 16 instance + call, call 0-7 as in the function columns). */
 SO_API int32_t so_run_steps(const int64_t *plan, int64_t U, double *block, int64_t B, int64_t C, int32_t *ibuf,
                             const int64_t *moves, int64_t *loop_state, int64_t n_steps, double t0, double h,
                             int64_t every)
