@@ -250,11 +250,11 @@ def test_extracted_fmus_are_removed_after_a_run(tmp_path, monkeypatch):
 # -- the measurement coverage check before a run --------------------------------------------------------------
 
 @pytest.mark.parametrize("text, message", [
-    ("", r"no column 't'"),
-    ("t,F,chi\n", "no data lines after the header"),
-    ("t,F,chi\n# a comment\n\n", "no data lines after the header"),
-    ("t,F,chi\nzero,0,0\n5e-5,0,0\n", r"the time \(column 1\) of its first data line is not a number: 'zero,0,0'"),
-    ("time,F,chi\n0,0,0\n", r"line 1: no column 't'"),
+    ("", r"lab.csv, line 1: empty file, expected the header t,F,chi"),
+    ("t,F,chi\n", "lab.csv: no data lines after the header"),
+    ("t,F,chi\n# a comment\n\n", "lab.csv: no data lines after the header"),
+    ("t,F,chi\nzero,0,0\n5e-5,0,0\n", r"lab.csv, line 2, column 1 \(t\): 'zero' is not a number"),
+    ("time,F,chi\n0,0,0\n", r"lab.csv, line 1: missing column 't'"),
 ])
 def test_the_coverage_check_names_the_file_and_the_fault(tmp_path, text, message):
     data = tmp_path / "lab.csv"
@@ -269,6 +269,87 @@ def test_the_coverage_check_reads_reordered_columns_comments_and_blank_lines(tmp
     data.write_text("F,t,chi\n" + rows + "\n")
     with pytest.raises(ScenarioError, match=r"covers t = 0 … 0.01 s, the run needs 0 … 0.02 s"):
         run_scenario(parse_scenario(_replay_doc(tmp_path, data, stop=0.02)))
+
+
+def _rows(n: int = 400, header: str = "t,F,chi,q1,q2,u1,u2", row=None) -> str:
+    """A measurement CSV of n samples at H with one row changed by ``row(k)`` (None: unchanged)."""
+    lines = [header]
+    for k in range(n):
+        lines.append((row(k) if row is not None else None) or f"{k * H!r},0.0,0,0.0,0.0,0.0,0.0")
+    return "\n".join(lines) + "\n"
+
+
+BAD_DATA = {  # a measurement file each layer could find fault with: (content, its line, column and fault)
+    "inf_position": (_rows(row=lambda k: f"{k * H!r},0.0,0,inf,0.0,0.0,0.0" if k == 50 else None),
+                     r"line 52, column 4 \(q1\): inf is not finite"),
+    "text_in_number": (_rows(row=lambda k: f"{k * H!r},abc,0,0.0,0.0,0.0,0.0" if k == 50 else None),
+                       r"line 52, column 2 \(F\): 'abc' is not a number"),
+    "time_not_increasing": (_rows(row=lambda k: f"{49 * H!r},0.0,0,0.0,0.0,0.0,0.0" if k == 50 else None),
+                            r"line 52, column 1 \(t\): time 0.00245 does not increase \(previous 0.00245\)"),
+    "missing_chi_column": (_rows(header="t,F,q1,q2,u1,u2", row=lambda k: f"{k * H!r},0.0,0.0,0.0,0.0,0.0"),
+                           r"line 1: missing column 'chi'"),
+    "nonuniform_sampling": (_rows(row=lambda k: f"{k * H + H / 3 if k >= 50 else k * H!r},0.0,0,0.0,0.0,0.0,0.0"),
+                            r"line 3, column 1 \(t\): not uniformly sampled"),
+    "chi_not_0_or_1": (_rows(row=lambda k: f"{k * H!r},0.0,2,0.0,0.0,0.0,0.0" if k == 7 else None),
+                       r"line 9, column 3 \(chi\): chi must be 0 or 1, got 2.0"),
+    "few_values": (_rows(row=lambda k: f"{k * H!r},0.0,0" if k == 3 else None),
+                   r"line 5: 3 values, the header has 7 columns"),
+    "wrong_coordinates": (_rows(header="t,F,chi,q1,u1", row=lambda k: f"{k * H!r},0.0,0,0.0,0.0"),
+                          r"line 1: expected columns q1…q2, found \['q1'\]"),
+}
+
+
+def _bad_run(tmp_path: Path, name: str) -> tuple[Path, str]:
+    """A scenario replaying the bad file ``name`` into an observer; the fault's expected text."""
+    text, fault = BAD_DATA[name]
+    (tmp_path / "data.csv").write_text(text)
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(f'name = "s"\nstep = {H!r}\nstop = 0.01\noutput = "{tmp_path / "run.mcap"}"\n'
+                        'connections = ["replay.F -> observer.F", "replay.chi -> observer.chi"]\n'
+                        '[measurement]\nsource = "data.csv"\n[instances.replay]\nfmu = "MeasurementReplay"\n'
+                        '[instances.observer]\nfmu = "SyncObserver"\n')
+    return scenario, rf"^syncobs: error: {re.escape(str(scenario))}: instances\.replay(\.parameters\.file)?: " \
+                     rf"{re.escape(str(tmp_path / 'data.csv'))}, {fault}"
+
+
+def _assert_one_clean_line(err: str, expected: str) -> None:
+    assert len(err.splitlines()) == 1, err
+    assert re.match(expected, err), err
+    assert not re.search(r"Fatal py|unknown error|Traceback|failed with status", err), err
+
+
+@pytest.mark.parametrize("kind", ["native", "pythonfmu"])
+@pytest.mark.parametrize("name", list(BAD_DATA))
+def test_a_bad_measurement_file_is_one_clean_line_and_exit_2(tmp_path, capsys, name, kind):
+    scenario, expected = _bad_run(tmp_path, name)
+    assert main(["run", str(scenario), f"--{kind}", "--quiet"]) == 2
+    _assert_one_clean_line(capsys.readouterr().err, expected)
+    assert not (tmp_path / "run.mcap").exists()  # refused before the run began
+
+
+@pytest.mark.parametrize("kind", ["native", "pythonfmu"])
+@pytest.mark.parametrize("name", ["inf_position", "text_in_number", "time_not_increasing", "missing_chi_column",
+                                  "nonuniform_sampling"])
+def test_a_bad_file_the_fmu_finds_is_the_same_clean_line_and_exit_2(tmp_path, capsys, monkeypatch, name, kind):
+    """Without the master's check of the file, the replay FMU finds the fault when it initializes: the same
+    message, no wrapper noise, exit 2 (the run's log records it)."""
+    from syncobs.cosim import master
+    monkeypatch.setattr(master._Setup, "_check_data", lambda self, data, instance: None)
+    scenario, expected = _bad_run(tmp_path, name)
+    assert main(["run", str(scenario), f"--{kind}", "--quiet"]) == 2
+    _assert_one_clean_line(capsys.readouterr().err, expected)
+    run = read_run(tmp_path / "run.mcap")
+    assert run.metadata["ended"] == "error" and re.search(BAD_DATA[name][1], run.metadata["reason"])
+
+
+def test_parameters_an_fmu_refuses_at_initialization_are_exit_2(tmp_path, capsys):
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(f'name = "s"\nstep = {H!r}\nstop = 0.01\nnative = true\noutput = "{tmp_path / "run.mcap"}"\n'
+                        '[instances.observer]\nfmu = "SyncObserver"\nparameters = {{ h = -1.0 }}\n'.replace("{{", "{")
+                        .replace("}}", "}"))
+    assert main(["run", str(scenario), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    _assert_one_clean_line(err, rf"^syncobs: error: {re.escape(str(scenario))}: instances\.observer: .*\bh\b")
 
 
 # -- model files -----------------------------------------------------------------------------------------------

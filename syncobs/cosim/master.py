@@ -19,6 +19,7 @@ import ctypes
 import difflib
 import json
 import platform
+import re
 import shutil
 import signal
 import time
@@ -39,7 +40,7 @@ from ..outputs import check_output
 from ..measurement import as_csv
 from . import fmilog, loop
 from .fmus import resolve_fmu
-from .scenario import MEASUREMENT_REF, Scenario
+from .scenario import BUILT_FMUS, MEASUREMENT_REF, Scenario
 
 __all__ = ["run_scenario", "RunResult", "prepare_measurement", "check_scenario_outputs", "scenario_inputs",
            "Interrupted"]
@@ -66,6 +67,8 @@ class RunResult:
     """Seconds to finish the log after the last step (the view topics, the summary)."""
     signal: int = 0
     """The signal that interrupted the run (0: none)."""
+    warnings: list[str] = field(default_factory=list)
+    """What the run did that the scenario may not expect (also logged, and in the run's metadata)."""
 
     @property
     def ok(self) -> bool:
@@ -147,42 +150,33 @@ def prepare_measurement(scenario: Scenario, log: Callable[[str], None]) -> Path 
     return m.file
 
 
-def _data_span(path: Path) -> tuple[float, float]:
-    """First and last time of a measurement file (a CSV's column t in its first and last data lines, an
-    MCAP's blocks); ScenarioError, naming the file, when they cannot be read. The replay checks the
-    whole file when it starts."""
-    if path.suffix.lower() == ".mcap":
-        from ..measurement import read_measurement
-        try:
-            t = read_measurement(path).t
-        except ValueError as exc:
-            raise ScenarioError(str(exc)) from None
-        return float(t[0]), float(t[-1])
-    with path.open("rb") as fh:
-        header = fh.readline().decode("utf-8", "replace")
-        names = [c.strip().strip('"') for c in header.strip().split(",")]
-        if "t" not in names:
-            raise ScenarioError(f"{path}, line 1: no column 't' (a measurement CSV of DESIGN §8 starts t,F,chi,…)")
-        col = names.index("t")
-        first = b""
-        while not first:
-            line = fh.readline()
-            if not line:
-                raise ScenarioError(f"{path}: no data lines after the header")
-            if line.strip() and not line.lstrip().startswith(b"#"):
-                first = line
-        fh.seek(0, 2)
-        size = fh.tell()
-        fh.seek(max(0, size - 65536))
-        tail = [ln for ln in fh.read().splitlines() if ln.strip() and not ln.lstrip().startswith(b"#")]
-    span = []
-    for where, line in (("first", first), ("last", tail[-1])):
-        try:
-            span.append(float(line.split(b",")[col]))
-        except (IndexError, ValueError):
-            raise ScenarioError(f"{path}: the time (column {col + 1}) of its {where} data line is not a number: "
-                                f"{line.strip()[:80].decode('utf-8', 'replace')!r}") from None
-    return span[0], span[1]
+def _read_data(path: Path, n: int | None) -> Any:
+    """A replay's measurement file read and checked whole by the replays' own reader (the native CSV
+    reader of DESIGN §8; an MCAP's blocks): ScenarioError with its message (file, line, column, fault)."""
+    from ..measurement import read_measurement
+    try:
+        return read_measurement(path, n=n)
+    except (ValueError, OSError) as exc:
+        raise ScenarioError(str(exc)) from None
+
+
+def _name_of(scenario: Scenario) -> str:
+    """How messages name a scenario: its file, or "scenario" for one made from a table."""
+    return str(scenario.path) if scenario.path is not None else "scenario"
+
+
+def _rate_name(name: str) -> str:
+    """The name of a variable's slope: ``F[1]`` → ``F_rate[1]``, ``F`` → ``F_rate``."""
+    return re.sub(r"^([^\[]+)", r"\1_rate", name, count=1)
+
+
+_WRAPPER_NOISE = ("Fatal py exception encountered",)
+"""How pythonfmu's wrapper reports an exception it caught (the FMU logged the reason before)."""
+
+
+def _fmu_messages(unit_name: str) -> list[str]:
+    """The errors an instance logged, without its wrapper's own reports of them."""
+    return [m.strip() for s, m in fmilog.messages_of(unit_name) if s >= 2 and not m.startswith(_WRAPPER_NOISE)]
 
 
 class _Setup:
@@ -190,6 +184,9 @@ class _Setup:
 
     def __init__(self, scenario: Scenario, log: Callable[[str], None]) -> None:
         self.scenario = scenario
+        self.log = log
+        self.warnings: list[str] = []
+        """What the run does other than the scenario may expect (logged, printed, in the run's metadata)."""
         model = scenario.system
         self.measurement = prepare_measurement(scenario, log)
         self.units: dict[str, _Unit] = {}
@@ -230,6 +227,12 @@ class _Setup:
             params = dict(inst.parameters)
             if unit.md.modelName == "MeasurementReplay" and "file" not in params and self.measurement is not None:
                 params["file"] = MEASUREMENT_REF
+            step_var = unit.variables.get("h")
+            if inst.fmu in BUILT_FMUS and "h" not in params and step_var is not None and step_var.causality == "parameter":
+                # our FMUs' internal step is the sample period, as offline: one step per communication step
+                params["h"] = scenario.step
+                if step_var.start is not None and float(step_var.start) != scenario.step:
+                    self.log(f"{inst.name}: internal step h = {scenario.step!r} s, the communication step")
             values = []
             for name, value in params.items():
                 var = unit.variables.get(name)
@@ -250,7 +253,7 @@ class _Setup:
             if unit.md.modelName == "MeasurementReplay":
                 file_value = dict((v.name, x) for v, x in values).get("file")
                 if file_value:
-                    self._check_coverage(Path(file_value), inst.name)
+                    self._check_data(Path(file_value), inst.name)
                     # our replays read the CSV of DESIGN §8: an MCAP measurement goes as its CSV copy
                     values = [(v, str(as_csv(x)) if v.name == "file" else x) for v, x in values]
                     self.parameters[inst.name] = values
@@ -276,13 +279,52 @@ class _Setup:
                                         f"from {targets[key]}")
                 targets[key] = f"{c.source}.{sv.name}"
                 self.links.append((c.source, sv, c.target, dv))
+        self.slopes = self._slopes(targets)
         self.order = self._order()
 
-    def _check_coverage(self, data: Path, instance: str) -> None:
+    def _slopes(self, targets: dict[tuple[str, str], str]) -> list[tuple[str, Any, str, Any]]:
+        """The input slopes the master hands over: for a connection ``a.F[j] -> b.F[j]`` whose source
+        has the slope ``a.F_rate[j]`` and whose target does not get its ``F_rate[j]`` connected, the slope
+        as the derivative of ``b.F[j]`` (fmi2SetRealInputDerivatives) if ``b`` interpolates its inputs;
+        otherwise a warning: ``b`` holds ``F[j]`` over each step (zoh) where its slope (foh) is there."""
+        slopes = []
+        for s, sv, d, dv in self.links:
+            src, dst = self.units[s], self.units[d]
+            rate_out, rate_in = src.variables.get(_rate_name(sv.name)), dst.variables.get(_rate_name(dv.name))
+            if dv.type != "Real" or rate_out is None or rate_out.causality != "output":
+                continue
+            if rate_in is not None and (d, rate_in.name) in targets:
+                continue
+            if dst.md.coSimulation.canInterpolateInputs:
+                slopes.append((s, rate_out, d, dv))
+                self.log(f"{d}.{dv.name}: its slope {s}.{rate_out.name} handed over as der({dv.name}) "
+                         "(F at the steps' midpoints)")
+            elif rate_in is not None and rate_in.causality == "input":
+                self.warnings.append(
+                    f"{d}.{dv.name} is held over each step (zoh): {d}.{rate_in.name} is not connected and "
+                    f"{dst.md.modelName} does not interpolate its inputs; connect {s}.{rate_out.name} -> "
+                    f"{d}.{rate_in.name} for F at the steps' midpoints (foh, as offline)")
+        for text in self.warnings:
+            self.log(f"warning: {text}")
+        return slopes
+
+    def _check_data(self, data: Path, instance: str) -> None:
+        """The whole file read as the replay will read it (its faults named before any FMU starts), and
+        its span against the run's; for our replay, its columns against the model's."""
         sc = self.scenario
+        where = f"{_name_of(sc)}: instances.{instance}.parameters.file"
         if not data.is_file():
-            raise ScenarioError(f"{sc.path}: instances.{instance}.parameters.file: no such file {str(data)!r}")
-        first, last = _data_span(data)
+            raise ScenarioError(f"{where}: no such file {str(data)!r}")
+        ours = sc.instances[instance].fmu in BUILT_FMUS
+        try:
+            meas = _read_data(data, sc.system.n if ours else None)
+        except ScenarioError as exc:
+            raise ScenarioError(f"{where}: {exc}") from None
+        r, m = meas.F.shape[1], meas.chi.shape[1]
+        if ours and (r, m) != (sc.system.r, sc.system.m):
+            raise ScenarioError(f"{where}: {data} has {r} force and {m} chi columns, the model "
+                                f"{sc.system.r} and {sc.system.m}")
+        first, last = float(meas.t[0]), float(meas.t[-1])
         tol = 1e-6 * sc.step
         if first > sc.start + tol or last < sc.stop - tol:
             raise ScenarioError(f"{sc.path}: instances.{instance}.parameters.file: {data} covers t = {first:g} … "
@@ -480,6 +522,9 @@ class _Run:
             self.reason = f"interrupted by {signal.Signals(self.signum).name}"
         except CosimError as exc:
             self.reason = str(exc)
+        except ScenarioError as exc:  # an FMU refused the scenario's inputs: logged, then the caller's error
+            self.reason = str(exc)
+            raise
         finally:
             k_done = self.plan.k_done if self.plan is not None else 0
             if self.plan is not None:
@@ -491,7 +536,7 @@ class _Run:
         plan = self.plan
         timings = (plan.step_time, plan.loop_time, plan.loop_log_time) if plan is not None else (0.0, 0.0, 0.0)
         return RunResult(sc.output, self.ended, k_done, n_steps, wall, writer.seconds, self.reason, *timings,
-                         time.perf_counter() - closing, self.signum)
+                         time.perf_counter() - closing, self.signum, list(self.setup.warnings))
 
     def _metadata(self, ended: str, k_done: int) -> dict[str, str]:
         sc, units = self.setup.scenario, self.setup.units
@@ -502,7 +547,7 @@ class _Run:
             "fmus": json.dumps({u.name: u.md.guid for u in units.values()}),
             "instances": json.dumps({u.name: u.md.modelName for u in units.values()}),
             "connections": json.dumps([str(c) for c in sc.connections]),
-            "compare": json.dumps(sc.compare),
+            "compare": json.dumps(sc.compare), "warnings": json.dumps(self.setup.warnings),
         }
 
     def _free(self) -> None:
@@ -536,27 +581,30 @@ def _enumeration_value(var, value) -> int:
 
 
 def _instantiate(setup: _Setup, t0: float) -> None:
+    """Instantiate and initialize every instance with the scenario's parameters. An FMU that refuses
+    them (its parameters, its data files: the scenario's inputs) is a ScenarioError with its message."""
     for unit in setup.units.values():
         name = f"{unit.name}"
         fmilog.forget(name)
         unit.fmu = FMU2Slave(guid=unit.md.guid, unzipDirectory=unit.unzipdir,
                              modelIdentifier=unit.md.coSimulation.modelIdentifier, instanceName=name)
-        _call(unit, unit.fmu.instantiate, callbacks=fmilog.CALLBACKS, loggingOn=True)
-        _call(unit, unit.fmu.setupExperiment, startTime=t0)
-        _call(unit, unit.fmu.enterInitializationMode)
+        _init_call(setup, unit, unit.fmu.instantiate, callbacks=fmilog.CALLBACKS, loggingOn=True)
+        _init_call(setup, unit, unit.fmu.setupExperiment, startTime=t0)
+        _init_call(setup, unit, unit.fmu.enterInitializationMode)
         for var, value in setup.parameters[unit.name]:
             setter = {"Real": unit.fmu.setReal, "Integer": unit.fmu.setInteger, "Enumeration": unit.fmu.setInteger,
                       "Boolean": unit.fmu.setBoolean, "String": unit.fmu.setString}[var.type]
-            _call(unit, setter, [var.valueReference], [value])
-        _call(unit, unit.fmu.exitInitializationMode)
+            _init_call(setup, unit, setter, [var.valueReference], [value])
+        _init_call(setup, unit, unit.fmu.exitInitializationMode)
 
 
-def _call(unit: _Unit, fn, *args, **kwargs):
+def _init_call(setup: _Setup, unit: _Unit, fn, *args, **kwargs):
     try:
         return fn(*args, **kwargs)
     except Exception as exc:  # noqa: BLE001 - fmpy raises plain Exception / FMICallException
-        messages = "; ".join(m for s, m in fmilog.messages_of(unit.name) if s >= 2)
-        raise CosimError(f"{unit.name}: {exc}{': ' + messages if messages else ''}") from None
+        messages = _fmu_messages(unit.name)
+        what = "; ".join(messages) if messages else str(exc)
+        raise ScenarioError(f"{_name_of(setup.scenario)}: instances.{unit.name}: {' '.join(what.split())}") from None
 
 
 @dataclass
@@ -701,6 +749,11 @@ class _Plan:
             c = unit.col0
             ib_out, ib_in = n_ibuf, n_ibuf + n_oi + n_ob
             n_ibuf += n_oi + n_ob + n_ii + n_ib
+            slopes = [(self.setup.units[src], rate, dv) for src, rate, dst, dv in self.setup.slopes if dst == unit.name]
+            der = [np.array([dv.valueReference for _, _, dv in slopes] or [0], dtype=np.uint32),
+                   np.array([u.col0 + u.logged.index(rate.name) for u, rate, _ in slopes] or [0], dtype=np.int64),
+                   np.ones(max(len(slopes), 1), dtype=np.int32), np.zeros(max(len(slopes), 1))]
+            self.vr_arrays += der
             first_move = next((j for j, m in enumerate(moves) if m[0] == i), len(moves))
             last_move = first_move + sum(1 for m in moves if m[0] == i)
             entries = {
@@ -710,7 +763,9 @@ class _Plan:
                 "n_in_real": n_ir, "vr_in_real": vr(unit.in_real), "col_in_real": c + n_or,
                 "n_in_int": n_ii, "vr_in_int": vr(unit.in_int), "n_in_bool": n_ib, "vr_in_bool": vr(unit.in_bool),
                 "ibuf_in": ib_in, "col_in_discrete": c + n_or + n_ir + n_oi + n_ob,
-                "moves_first": first_move, "moves_end": last_move, **dict(zip(loop.CALL_NAMES, fns)),
+                "moves_first": first_move, "moves_end": last_move, "n_in_der": len(slopes),
+                "vr_in_der": der[0].ctypes.data, "col_in_der": der[1].ctypes.data, "order_in_der": der[2].ctypes.data,
+                "buf_in_der": der[3].ctypes.data, **dict(zip(loop.CALL_NAMES, fns)),
             }
             for name, value in entries.items():
                 plan[i, cols[name]] = value
@@ -762,7 +817,7 @@ class _Plan:
         self.handles = []
 
     def _failed(self, unit: _Unit, what: str) -> None:
-        messages = "; ".join(m for s, m in fmilog.messages_of(unit.name) if s >= 2)
+        messages = "; ".join(_fmu_messages(unit.name))
         raise CosimError(f"{unit.name}: {what} failed{': ' + messages if messages else ''}")
 
     def flush(self) -> None:
