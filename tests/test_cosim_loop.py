@@ -11,6 +11,8 @@ from syncobs.cosim import loop
 VALUES = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint), ctypes.c_size_t,
                           ctypes.c_void_p)
 DO_STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+DERIVATIVES = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint), ctypes.c_size_t,
+                               ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_double))
 H = 0.5
 
 
@@ -23,7 +25,8 @@ class FakeFMU:
         self.k = 0
         self.real_in, self.bool_in = None, None
         self.fns = [VALUES(self.get_real), VALUES(self.set_real), VALUES(self.unused), VALUES(self.unused),
-                    VALUES(self.get_boolean), VALUES(self.set_boolean), DO_STEP(self.do_step)]
+                    VALUES(self.get_boolean), VALUES(self.set_boolean), DO_STEP(self.do_step),
+                    DERIVATIVES(self.set_derivatives)]
 
     def get_real(self, c, vr, n, values):
         out = ctypes.cast(values, ctypes.POINTER(ctypes.c_double))
@@ -49,6 +52,10 @@ class FakeFMU:
         self.calls.append((self.comp, "setBoolean", self.bool_in))
         return 0
 
+    def set_derivatives(self, c, vr, n, order, values):
+        self.calls.append((self.comp, "setRealInputDerivatives", [(vr[i], order[i], values[i]) for i in range(n)]))
+        return 0
+
     def unused(self, c, vr, n, values):
         raise AssertionError("an FMI function of a type the plan does not have was called")
 
@@ -63,12 +70,13 @@ class FakeFMU:
         return [ctypes.cast(f, ctypes.c_void_p).value for f in self.fns]
 
 
-def _plan(source, sink, vr_keep):
+def _plan(source, sink, vr_keep, slope=False):
     """source: Real outputs vr 1, 2 (cols 0, 1), Boolean output vr 3 (col 2);
     sink: Real output vr 7 (col 3), Real input vr 8 (col 4), Boolean input vr 9 (col 5).
-    Connections source.vr1 → sink.vr8 and source.vr3 → sink.vr9."""
-    def vr(*refs):
-        a = np.array(refs, dtype=np.uint32)
+    Connections source.vr1 → sink.vr8 and source.vr3 → sink.vr9; with ``slope``, source.vr2 handed
+    to the sink as the derivative of vr 8."""
+    def vr(*refs, dtype=np.uint32):
+        a = np.array(refs, dtype=dtype)
         vr_keep.append(a)
         return a.ctypes.data
 
@@ -78,6 +86,9 @@ def _plan(source, sink, vr_keep):
              "vr_in_int", "n_in_bool", "vr_in_bool", "ibuf_in", "col_in_discrete", "moves_first", "moves_end"]
     rows = [[source.comp, 2, vr(1, 2), 0, 0, vr(0), 1, vr(3), 0, 2, 0, vr(0), 0, 0, vr(0), 0, vr(0), 1, 3, 0, 2],
             [sink.comp, 1, vr(7), 3, 0, vr(0), 0, vr(0), 1, 5, 1, vr(8), 4, 0, vr(0), 1, vr(9), 1, 5, 2, 2]]
+    names += ["n_in_der", "vr_in_der", "col_in_der", "order_in_der", "buf_in_der"]
+    rows[0] += [0, vr(0), vr(0, dtype=np.int64), vr(0, dtype=np.int32), vr(0.0, dtype=float)]
+    rows[1] += [1 if slope else 0, vr(8), vr(1, dtype=np.int64), vr(1, dtype=np.int32), vr(0.0, dtype=float)]
     assert len(cols) == len(names) + len(loop.CALL_NAMES)
     plan = np.zeros((2, len(cols)), dtype=np.int64)
     for i, (row, fmu) in enumerate(zip(rows, (source, sink))):
@@ -140,3 +151,20 @@ def test_loop_reports_the_failed_call_and_keeps_the_steps_done():
     assert state[2] == 5 and state[0] == 5  # five steps done; the sixth failed
     assert state[1] == 6  # rows t_0 … t_5 were exchanged
     assert calls[-1] == (2, "doStep", 5 * H)
+
+
+def test_loop_hands_the_slopes_over_after_the_inputs_before_the_steps():
+    calls = []
+    source, sink = FakeFMU(1, calls), FakeFMU(2, calls)
+    keep = []
+    plan, moves = _plan(source, sink, keep, slope=True)
+    block = np.zeros((100, 6))
+    state = np.zeros(4, dtype=np.int64)
+    n_steps = 5
+    assert loop.run_steps(plan, block, np.zeros(2, dtype=np.int32), moves, state, n_steps, 0.0, H, 1000) == 1
+    handed = [c for c in calls if c[1] == "setRealInputDerivatives"]
+    assert [c[0] for c in handed] == [2] * (n_steps + 1)  # the sink only, at every point
+    assert [c[2] for c in handed] == [[(8, 1, 10.0 * k + 2)] for k in range(n_steps + 1)]  # source's vr 2 at t_k
+    step0 = [c[1] for c in calls[:8]]
+    assert step0 == ["getReal", "getBoolean", "getReal", "setReal", "setRealInputDerivatives", "setBoolean",
+                     "doStep", "doStep"]
