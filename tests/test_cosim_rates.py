@@ -130,3 +130,12 @@ def test_the_cli_prints_the_zoh_warning(tmp_path, records, capsys):
     assert main(["run", str(scenario), "--native", "--force"]) == 0
     err = capsys.readouterr().err
     assert "warning" not in err and "observer.F[1]: its slope replay.F_rate[1] handed over as der(F[1])" in err
+
+
+def test_a_run_stepping_other_than_the_data_says_so(tmp_path, records):
+    doc = _doc(tmp_path, records[2e3], 1e4, slope=True, stop=0.1)
+    result = run_scenario(parse_scenario(doc))
+    assert result.ok
+    assert result.warnings == [f"replay: {records[2e3]} is sampled every 0.0005 s, the run steps 0.0001 s: the replay "
+                               "holds or interpolates between its samples (its parameter interpolation), and the FMUs "
+                               "it feeds do not see the data as the offline engine does"]

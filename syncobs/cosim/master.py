@@ -300,12 +300,10 @@ class _Setup:
                 self.log(f"{d}.{dv.name}: its slope {s}.{rate_out.name} handed over as der({dv.name}) "
                          "(F at the steps' midpoints)")
             elif rate_in is not None and rate_in.causality == "input":
-                self.warnings.append(
+                self._warn(
                     f"{d}.{dv.name} is held over each step (zoh): {d}.{rate_in.name} is not connected and "
                     f"{dst.md.modelName} does not interpolate its inputs; connect {s}.{rate_out.name} -> "
                     f"{d}.{rate_in.name} for F at the steps' midpoints (foh, as offline)")
-        for text in self.warnings:
-            self.log(f"warning: {text}")
         return slopes
 
     def _check_data(self, data: Path, instance: str) -> None:
@@ -329,6 +327,14 @@ class _Setup:
         if first > sc.start + tol or last < sc.stop - tol:
             raise ScenarioError(f"{sc.path}: instances.{instance}.parameters.file: {data} covers t = {first:g} … "
                                 f"{last:g} s, the run needs {sc.start:g} … {sc.stop:g} s")
+        if abs(meas.h - sc.step) > 1e-9 * sc.step:
+            self._warn(f"{instance}: {data} is sampled every {meas.h:g} s, the run steps {sc.step:g} s: the replay "
+                       "holds or interpolates between its samples (its parameter interpolation), and the FMUs "
+                       "it feeds do not see the data as the offline engine does")
+
+    def _warn(self, text: str) -> None:
+        self.warnings.append(text)
+        self.log(f"warning: {text}")
 
     @staticmethod
     def _cast(path, instance, var, value):
