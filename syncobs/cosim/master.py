@@ -325,8 +325,8 @@ class _Setup:
         first, last = float(meas.t[0]), float(meas.t[-1])
         tol = 1e-6 * sc.step
         if first > sc.start + tol or last < sc.stop - tol:
-            raise ScenarioError(f"{sc.path}: instances.{instance}.parameters.file: {data} covers t = {first:g} … "
-                                f"{last:g} s, the run needs {sc.start:g} … {sc.stop:g} s")
+            raise ScenarioError(f"{where}: {data} covers t = {first:g} … {last:g} s, the run needs "
+                                f"{sc.start:g} … {sc.stop:g} s")
         if abs(meas.h - sc.step) > 1e-9 * sc.step:
             self._warn(f"{instance}: {data} is sampled every {meas.h:g} s, the run steps {sc.step:g} s: the replay "
                        "holds or interpolates between its samples (its parameter interpolation), and the FMUs "
