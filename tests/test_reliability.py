@@ -345,11 +345,10 @@ def test_a_bad_file_the_fmu_finds_is_the_same_clean_line_and_exit_2(tmp_path, ca
 def test_parameters_an_fmu_refuses_at_initialization_are_exit_2(tmp_path, capsys):
     scenario = tmp_path / "s.toml"
     scenario.write_text(f'name = "s"\nstep = {H!r}\nstop = 0.01\nnative = true\noutput = "{tmp_path / "run.mcap"}"\n'
-                        '[instances.observer]\nfmu = "SyncObserver"\nparameters = {{ h = -1.0 }}\n'.replace("{{", "{")
-                        .replace("}}", "}"))
+                        '[instances.observer]\nfmu = "SyncObserver"\nparameters = { h = -1.0 }\n')
     assert main(["run", str(scenario), "--quiet"]) == 2
-    err = capsys.readouterr().err
-    _assert_one_clean_line(err, rf"^syncobs: error: {re.escape(str(scenario))}: instances\.observer: .*\bh\b")
+    _assert_one_clean_line(capsys.readouterr().err, rf"^syncobs: error: {re.escape(str(scenario))}: instances\.observer: "
+                                                     r"parameter h = -1.0 must be positive and finite$")
 
 
 # -- model files -----------------------------------------------------------------------------------------------
