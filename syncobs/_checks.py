@@ -1,29 +1,94 @@
-"""Boundary checks shared by the plant, the observer and the metrics."""
+"""Boundary checks shared by the plant, the observer, the metrics and the native core's bindings."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from .exceptions import ParameterRangeError, ShapeError
+from .exceptions import NativeArrayError, ParameterRangeError, ShapeError
 
-__all__ = ["as_samples", "as_chi", "as_positive", "as_collision_inputs"]
+__all__ = ["as_native", "as_samples", "as_chi", "as_positive", "as_collision_inputs"]
+
+
+def _describe(value) -> str:
+    if isinstance(value, np.ndarray):
+        layout = "" if value.flags.c_contiguous else "non-contiguous "
+        return f"a {layout}{value.dtype} array of shape {value.shape}"
+    return f"a {type(value).__name__}"
+
+
+def _ints_fit(a: np.ndarray, dtype: np.dtype) -> bool:
+    """Integers (or booleans) whose values all fit in the integer type ``dtype``."""
+    if dtype.kind not in "iu" or a.dtype.kind not in "biu":
+        return False
+    info = np.iinfo(dtype)
+    return a.size == 0 or (int(a.min()) >= info.min and int(a.max()) <= info.max)
+
+
+def as_native(name: str, value, shape: tuple[int | str, ...], dtype=np.float64, *, finite: bool = False,
+              in_place: bool = False) -> np.ndarray:
+    """``value`` as the native core reads it: a C-contiguous array of ``dtype`` and ``shape``.
+
+    Parameters
+    ----------
+    name : str
+        The argument, as the messages name it.
+    value : array_like
+    shape : tuple of int or str
+        The expected shape; a str names an axis of any length (``"N"``), at least 1 on the first axis.
+        A 1-D value is read as one column where two axes are expected and the second is 1 or free.
+    dtype : numpy dtype
+        What the core reads. Another element type is converted when numpy casts it safely (bool or int
+        to float, float32 to float64) or, to an integer type, when it holds integers that fit; any other
+        (float to int, complex, str, object) is refused.
+    finite : bool
+        Refuse NaN and infinite entries.
+    in_place : bool
+        The core writes into the array: it must already be a C-contiguous, aligned, writeable ndarray of
+        ``dtype`` (a converted copy would lose what the core writes).
+
+    Raises
+    ------
+    ShapeError
+        A shape other than ``shape``, an empty first axis, or (``finite``) a non-finite entry.
+    NativeArrayError
+        An element type without a lossless conversion to ``dtype``; for ``in_place``, any array that
+        would need a copy.
+    """
+    dtype = np.dtype(dtype)
+    if in_place:
+        if not (isinstance(value, np.ndarray) and value.dtype == dtype and value.flags.c_contiguous
+                and value.flags.aligned and value.flags.writeable):
+            raise NativeArrayError(f"{name} is written in place: it must be a C-contiguous, writeable {dtype} "
+                                   f"array, got {_describe(value)}")
+        a = value
+    else:
+        try:
+            a = np.asarray(value)
+        except (TypeError, ValueError) as exc:
+            raise ShapeError(f"{name} is not an array of numbers ({exc})") from None
+        if a.dtype != dtype and not np.can_cast(a.dtype, dtype, casting="safe") and not _ints_fit(a, dtype):
+            raise NativeArrayError(f"{name} has element type {a.dtype}, which does not convert losslessly to {dtype}")
+        if a.ndim == 1 and len(shape) == 2 and (shape[1] == 1 or isinstance(shape[1], str)):
+            a = a[:, None]
+    if a.ndim != len(shape) or any(not isinstance(want, str) and got != want for got, want in zip(a.shape, shape)):
+        expected = ", ".join(str(want) for want in shape)
+        raise ShapeError(f"{name} has shape {a.shape}, expected ({expected}{',' if len(shape) == 1 else ''})")
+    if shape and isinstance(shape[0], str) and a.shape[0] == 0:
+        raise ShapeError(f"{name} is empty: it needs at least one row")
+    a = np.ascontiguousarray(a, dtype=dtype)
+    if finite and not np.all(np.isfinite(a)):
+        bad = ~np.isfinite(a.reshape(a.shape[0], -1)) if a.ndim else ~np.isfinite(a.reshape(1, 1))
+        k = int(np.flatnonzero(np.any(bad, axis=1))[0])
+        raise ShapeError(f"{name} has a non-finite value at sample {k}")
+    return a
 
 
 def as_samples(name: str, value, width: int, length: int | None = None) -> np.ndarray:
     """A finite float array of shape (N, width); a 1-D array is taken as one column when width is 1."""
-    a = np.asarray(value, dtype=float)
-    if a.ndim == 1 and width == 1:
-        a = a[:, None]
-    if a.ndim != 2 or a.shape[1] != width:
-        raise ShapeError(f"{name} has shape {a.shape}, expected (N, {width})")
+    a = as_native(name, value, ("N", width), finite=True)
     if length is not None and a.shape[0] != length:
         raise ShapeError(f"{name} has {a.shape[0]} samples, expected {length}")
-    if a.shape[0] < 1:
-        raise ShapeError(f"{name} holds no samples")
-    if not np.all(np.isfinite(a)):
-        k = int(np.flatnonzero(~np.all(np.isfinite(a), axis=1))[0])
-        raise ShapeError(f"{name} has a non-finite value at sample {k}")
-    return np.ascontiguousarray(a)
+    return a
 
 
 def as_chi(value, width: int, length: int) -> np.ndarray:
@@ -46,14 +111,13 @@ def as_positive(name: str, value) -> float:
 
 def as_collision_inputs(collisions, t_collision, width: int, length: int):
     """The observer's optional collision inputs (DESIGN §3): the onset counter as floats (N, width), and with
-    it the onset times (N, width; negative: none). Either may be None; the times only with the counter."""
+    it the onset times (N, width; negative: none). Either may be None; the times only with the counter (alone
+    they are refused, not ignored)."""
     if collisions is None:
+        if t_collision is not None:
+            raise ShapeError("t_collision was given without collisions, the onset counter it belongs to")
         return None, None
     counts = as_samples("collisions", collisions, width, length)
     if t_collision is None:
         return counts, None
-    tc = np.asarray(t_collision, dtype=float)
-    tc = tc[:, None] if tc.ndim == 1 and width == 1 else tc
-    if tc.shape != (length, width):
-        raise ShapeError(f"t_collision has shape {tc.shape}, expected ({length}, {width})")
-    return counts, np.ascontiguousarray(tc)
+    return counts, as_native("t_collision", t_collision, (length, width))

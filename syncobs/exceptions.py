@@ -7,6 +7,7 @@ class to react to one kind of mistake.
 __all__ = [
     "ModelError",
     "ShapeError",
+    "NativeArrayError",
     "NonFiniteError",
     "SymmetryError",
     "DefinitenessError",
@@ -27,6 +28,12 @@ class ModelError(ValueError):
 
 class ShapeError(ModelError):
     """An array of the wrong shape, or shapes that do not fit together."""
+
+
+class NativeArrayError(ValueError):
+    """An array the native core cannot read as given: an element type with no lossless conversion to the
+    one it reads, or an array it writes in place that is not already a C-contiguous, aligned, writeable
+    array of that type."""
 
 
 class NonFiniteError(ModelError):

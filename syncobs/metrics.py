@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from . import native
-from ._checks import as_samples
-from .exceptions import ParameterRangeError, ShapeError
+from ._checks import as_native, as_samples
+from .exceptions import ParameterRangeError
 from .model import VibroImpactSystem
 
 __all__ = [
@@ -37,11 +37,10 @@ DEFAULT_IMPACT_WINDOW = 1e-3
 """Time to contact within which the reset map J acts, s."""
 
 
-def _pair(q_hat, u_hat, q, u) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    q = np.asarray(q, dtype=float)
-    n = 1 if q.ndim == 1 else q.shape[1]
-    q = as_samples("q", q, n)
-    N = q.shape[0]
+def _pair(q_hat, u_hat, q, u, n: int | str = "n") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The four records checked against q: finite, shape (N, n) (n: the system's, or q's own)."""
+    q = as_native("q", q, ("N", n), finite=True)
+    N, n = q.shape
     return (as_samples("q_hat", q_hat, n, N), as_samples("u_hat", u_hat, n, N), q, as_samples("u", u, n, N))
 
 
@@ -91,7 +90,8 @@ def _row_norms(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def energy_norm(system: VibroImpactSystem, dq: np.ndarray, du: np.ndarray) -> np.ndarray:
     """``√(duᵀ M du + dqᵀ K dq)`` per sample, √J; dq, du of shape (N, n)."""
-    dq, du = np.ascontiguousarray(dq, dtype=float), np.ascontiguousarray(du, dtype=float)
+    dq = as_native("dq", dq, ("N", system.n))
+    du = as_native("du", du, (dq.shape[0], system.n))
     out = np.empty(dq.shape[0])
     native.lib().so_energy_norms(dq.shape[0], dq.shape[1], native.pointer(system.M), native.pointer(system.K),
                                  native.pointer(dq), native.pointer(du), native.pointer(out))
@@ -118,7 +118,8 @@ def reset_map(system: VibroImpactSystem, q: np.ndarray, u: np.ndarray,
     """
     if not window >= 0.0:
         raise ParameterRangeError(f"window = {window} must be ≥ 0")
-    q, u = np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(u, dtype=float)
+    q = as_native("q", q, ("N", system.n))
+    u = as_native("u", u, (q.shape[0], system.n))
     out = np.empty_like(u)
     if system.m == 0:
         out[:] = u
@@ -149,11 +150,8 @@ def peaking_free_error(system: VibroImpactSystem, q_hat, u_hat, q, u,
 
     ``u_reset`` is the measurement's ``reset_map(system, q, u, window)`` if already computed.
     """
-    q_hat, u_hat, q, u = _pair(q_hat, u_hat, q, u)
-    if q.shape[1] != system.n:
-        raise ShapeError(f"q has {q.shape[1]} coordinates, the system {system.n}")
-    if u_reset is None:
-        u_reset = reset_map(system, q, u, window)
+    q_hat, u_hat, q, u = _pair(q_hat, u_hat, q, u, system.n)
+    u_reset = reset_map(system, q, u, window) if u_reset is None else as_native("u_reset", u_reset, q.shape)
     d = np.empty(q.shape[0])
     _error_terms(system.M, system.K, q_hat, u_hat, reset_map(system, q_hat, u_hat, window), q, u, u_reset, d)
     return d
@@ -182,7 +180,9 @@ class ErrorSummary:
 def summarize(system: VibroImpactSystem, q_hat, u_hat, q, u, window: float = DEFAULT_IMPACT_WINDOW,
               d: np.ndarray | None = None) -> ErrorSummary:
     """All scalar measures of an estimate, in %; ``d`` is the peaking-free error if already computed."""
-    q_hat, u_hat, q, u = _pair(q_hat, u_hat, q, u)
+    q_hat, u_hat, q, u = _pair(q_hat, u_hat, q, u, system.n)
+    if d is not None:
+        d = as_native("d", d, (q.shape[0],))
     return _Reference(system, q, u, window).summary(q_hat, u_hat, d)
 
 
@@ -199,11 +199,10 @@ def summarize_estimates(system: VibroImpactSystem, estimates, q, u,
     -------
     dict of str to ErrorSummary
     """
-    q = np.asarray(q, dtype=float)
     ref = None
     out = {}
     for label, (q_hat, u_hat) in estimates.items():
-        q_hat, u_hat, q, u = _pair(q_hat, u_hat, q, u)
+        q_hat, u_hat, q, u = _pair(q_hat, u_hat, q, u, system.n)
         if ref is None:
             ref = _Reference(system, q, u, window)
         out[label] = ref.summary(q_hat, u_hat)

@@ -20,7 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import native
-from .exceptions import ParameterRangeError
+from ._checks import as_native
+from .exceptions import ParameterRangeError, ShapeError
 from .measurement import Measurement
 from .trajectory import Trajectory
 
@@ -96,10 +97,28 @@ class SensorModel:
     def measure(self, real: Trajectory) -> Measurement:
         """The measurement of a trajectory of the real system (same samples), by the native core's
         sensor stage (``so_measure``; the noise from its seeded generator, drawn per sample for F,
-        then q, then u, as the plant FMU draws it)."""
-        h = real.h
-        N, n = real.q.shape
-        m, r = real.g.shape[1], real.F.shape[1]
+        then q, then u, as the plant FMU draws it).
+
+        Raises
+        ------
+        ShapeError
+            Fields of ``real`` whose shapes do not fit together (t (N,), q and u (N, n), g (N, m), F
+            (N, r)), or fewer than two samples (no sample period).
+        ParameterRangeError
+            A sample period ``t[1] − t[0]`` that is not positive and finite.
+        """
+        t = as_native("real.t", real.t, ("N",))
+        N = t.shape[0]
+        if N < 2:
+            raise ShapeError(f"real.t has {N} sample; the sensor stage needs two or more (its sample period)")
+        h = float(t[1] - t[0])
+        if not (h > 0.0 and math.isfinite(h)):
+            raise ParameterRangeError(f"real.t must increase in steps of its sample period; t[1] − t[0] = {h}")
+        q = as_native("real.q", real.q, (N, "n"))
+        n = q.shape[1]
+        arrays = [q, as_native("real.u", real.u, (N, n)), as_native("real.g", real.g, (N, "m")),
+                  as_native("real.F", real.F, (N, "r"))]
+        m, r = arrays[2].shape[1], arrays[3].shape[1]
         dims = native.dims_array(n, r, m, 0)
         layout = native.Layout(native.LAYOUT_SENSORS, dims)
         block = layout.new()
@@ -111,14 +130,15 @@ class SensorModel:
                                    if self.force_highpass > 0.0 and self.force_highpass_inverse > 0.0 else 0.0)}
         for name, view in layout.views(block).items():
             view[:] = values[name]
-        arrays = [np.ascontiguousarray(a, dtype=float) for a in (real.q, real.u, real.g, real.F)]
         q, u, F = np.empty((N, n)), np.empty((N, n)), np.empty((N, r))
         chi = np.empty((N, m), dtype=np.int8)
-        native.lib().so_measure(native.pointer(dims, ctypes.c_int32), N, native.pointer(block),
-                                *(native.pointer(a) for a in arrays), native.pointer(q), native.pointer(u),
-                                native.pointer(F), native.pointer(chi, ctypes.c_int8))
+        if native.lib().so_measure(native.pointer(dims, ctypes.c_int32), N, native.pointer(block),
+                                   *(native.pointer(a) for a in arrays), native.pointer(q), native.pointer(u),
+                                   native.pointer(F), native.pointer(chi, ctypes.c_int8)):
+            raise MemoryError("the native core could not allocate the sensor stage's scratch space")
         collisions = t_collision = None
         if real.onsets is not None and real.t_impact is not None:  # the DAQ's counter and edge capture
-            collisions = real.onsets
-            t_collision = np.where(np.isnan(real.t_impact), -1.0, real.t_impact)
+            collisions = as_native("real.onsets", real.onsets, (N, m), np.int64)
+            t_impact = as_native("real.t_impact", real.t_impact, (N, m))
+            t_collision = np.where(np.isnan(t_impact), -1.0, t_impact)
         return Measurement(t=real.t.copy(), F=F, chi=chi, q=q, u=u, collisions=collisions, t_collision=t_collision)

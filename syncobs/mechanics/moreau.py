@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import native
-from .._checks import as_chi, as_collision_inputs, as_samples
+from .._checks import as_chi, as_collision_inputs, as_native, as_samples
 from ..exceptions import ParameterRangeError, ShapeError
 from ..model import VibroImpactSystem
 from ..trajectory import Trajectory, sample_times
@@ -213,9 +213,10 @@ class MoreauJean:
     def _vector(name: str, value, length: int) -> np.ndarray:
         if value is None:
             return np.zeros(length)
-        a = np.asarray(value, dtype=float).reshape(-1)
-        if a.shape != (length,):
+        a = np.asarray(value)
+        if a.size != length:
             raise ShapeError(f"{name} has {a.size} entries, expected {length}")
+        a = as_native(name, a.reshape(-1), (length,))
         if not np.all(np.isfinite(a)):
             raise ShapeError(f"{name} has non-finite entries")
         return a
@@ -241,7 +242,7 @@ class MoreauJean:
         """
         if self.jump == "none":
             raise ParameterRangeError("jump 'none' has no projection")
-        contacts = np.asarray(contacts, dtype=np.int32).reshape(-1)
+        contacts = as_native("contacts", np.asarray(contacts).reshape(-1), ("c",), np.int32)
         if contacts.size == 0 or np.any((contacts < 0) | (contacts >= self.system.m)) \
                 or np.unique(contacts).size != contacts.size:
             raise ShapeError(f"contacts {contacts.tolist()} must be distinct indices in 0…{self.system.m - 1}")
@@ -259,16 +260,24 @@ class MoreauJean:
         held, in place on ``state``; ``work`` from :meth:`new_work`. ``Fdot`` (r): dF/dt over the
         samples (the steps then use F at their midpoints); ``counts`` (m): the collision counters;
         ``stamps`` (m): the time of each contact's latest onset relative to this sample's t (NaN: none)."""
-        F = np.ascontiguousarray(np.atleast_1d(F), dtype=float)
-        chi = np.ascontiguousarray(np.atleast_1d(chi), dtype=float)
-        if F.size != self.system.r or chi.size != self.system.m or work.nbytes < self._native.work_bytes:
-            raise ShapeError(f"advance takes {self.system.r} inputs, {self.system.m} contact signals and the work "
-                             f"of new_work(); got {F.size}, {chi.size} and {work.nbytes} bytes")
-        extra = [None if a is None else np.ascontiguousarray(np.atleast_1d(a), dtype=float)
-                 for a in (Fdot, counts, stamps)]
+        r, m = self.system.r, self.system.m
+        state = self._state(state)
+        work = as_native("work", work, ("bytes",), np.uint8, in_place=True)
+        if work.nbytes < self._native.work_bytes:
+            raise ShapeError(f"work has {work.nbytes} bytes, expected {self._native.work_bytes} (from new_work())")
+        if int(nsamples) != nsamples or nsamples < 0:
+            raise ParameterRangeError(f"nsamples = {nsamples} must be an integer ≥ 0")
+        F = as_native("F", np.atleast_1d(F), (r,), finite=True)
+        chi = as_native("chi", np.atleast_1d(chi), (m,), finite=True)
+        extra = [None if a is None else as_native(name, np.atleast_1d(a), (size,))
+                 for name, a, size in (("Fdot", Fdot, r), ("counts", counts, m), ("stamps", stamps, m))]
         native.lib().so_advance(self._native.handle, native.pointer(state), native.pointer(F),
                                 _optional(extra[0]), native.pointer(chi), _optional(extra[1]), _optional(extra[2]),
                                 int(nsamples), work.ctypes.data)
+
+    def _state(self, state) -> np.ndarray:
+        """A state block of this integrator (from :meth:`new_state`), which the core advances in place."""
+        return as_native("state", state, (self._native.state_layout.size,), in_place=True)
 
     def run(self, state: np.ndarray, F: np.ndarray, chi: np.ndarray, Fdot: np.ndarray | None = None,
             counts: np.ndarray | None = None, t_collision: np.ndarray | None = None,
@@ -299,7 +308,28 @@ class MoreauJean:
             ``closed`` (int8) and ``impacts`` (int64) (N, m); for the plants also ``onset`` and ``count``
             (N, m), at t_k before its sample: the time of each contact's latest onset since the start (−1
             before one), s, and the onsets so far.
+
+        Raises
+        ------
+        ShapeError
+            An array of another shape than above (F, chi, Fdot, counts, t_collision), none with fewer
+            than one sample, or a non-finite F, chi, Fdot or counts; chi not 0/1.
+        NativeArrayError
+            A state that is not this integrator's float64 block (it is advanced in place), or an element
+            type that does not convert losslessly to float64.
         """
+        sysm = self.system
+        state = self._state(state)
+        F = as_samples("F", F, sysm.r)
+        N = F.shape[0]
+        chi = as_chi(chi, sysm.m, N)
+        Fdot = None if Fdot is None else as_samples("Fdot", Fdot, sysm.r, N)
+        counts = None if counts is None else as_samples("counts", counts, sysm.m, N)
+        t_collision = None if t_collision is None else as_native("t_collision", t_collision, (N, sysm.m))
+        return self._run(state, F, chi, Fdot, counts, t_collision, t0)
+
+    def _run(self, state, F, chi, Fdot, counts, t_collision, t0) -> dict[str, np.ndarray]:
+        """:meth:`run` with its arguments checked."""
         N = F.shape[0]
         n, m = self.system.n, self.system.m
         out = {"q": np.empty((N, n)), "u": np.empty((N, n)), "g": np.empty((N, m)), "g_pre": np.empty((N, m)),
@@ -307,9 +337,7 @@ class MoreauJean:
                "closed": np.empty((N, m), dtype=np.int8)}
         if self.mode != "switched":  # the plants' located impacts (an observer's collisions are its inputs)
             out.update(onset=np.empty((N, m)), count=np.empty((N, m)))
-        F = np.ascontiguousarray(F, dtype=float)
-        chi = np.ascontiguousarray(chi, dtype=float)
-        extra = [None if a is None else np.ascontiguousarray(a, dtype=float) for a in (Fdot, counts, t_collision)]
+        extra = (Fdot, counts, t_collision)
         kinds = {"jumped": ctypes.c_int8, "impacts": ctypes.c_int64, "closed": ctypes.c_int8}
         if native.lib().so_run_record(self._native.handle, native.pointer(state), native.pointer(F),
                                       _optional(extra[0]), native.pointer(chi), _optional(extra[1]),
@@ -360,7 +388,7 @@ class MoreauJean:
         t = sample_times(N, self.h, t0)
         counts, tc = as_collision_inputs(collisions, t_collision, sysm.m, N)
         state = self.new_state(q0, u0)
-        out = self.run(state, F, chi, self.force_rates(F), counts, tc, t0)
+        out = self._run(state, F, chi, self.force_rates(F), counts, tc, t0)
         switched = self.mode == "switched"
         return Trajectory(
             t=t,

@@ -13,11 +13,14 @@ from __future__ import annotations
 
 import ctypes
 import json
+import math
 import threading
 from pathlib import Path
 
 import numpy as np
 
+from .._checks import as_native
+from ..exceptions import NativeArrayError, ShapeError
 from .build import BUILD_DIR, NativeBuildError, build_all, fmu_binary_name, host_library_name, source_hash
 
 __all__ = ["lib", "Layout", "dims_array", "NativeBuildError", "solve_box_lcp", "csv_read", "csv_write", "CsvError",
@@ -135,10 +138,29 @@ def fmu_binary(fmu_platform: str) -> Path:
     return path
 
 
-def pointer(a: np.ndarray, kind=ctypes.c_double):
-    """A ctypes pointer to the data of a contiguous array (kept alive by the caller)."""
-    if not a.flags.c_contiguous:
-        raise ValueError("the native core takes contiguous arrays")
+_POINTER_DTYPES = {ctypes.c_double: np.dtype(np.float64), ctypes.c_int32: np.dtype(np.int32),
+                   ctypes.c_int64: np.dtype(np.int64), ctypes.c_int8: np.dtype(np.int8),
+                   ctypes.c_uint8: np.dtype(np.uint8)}
+
+
+def pointer(a: np.ndarray, kind=ctypes.c_double, name: str = "an array"):
+    """A ctypes pointer to the data of an array (kept alive by the caller).
+
+    Raises
+    ------
+    NativeArrayError
+        ``a`` is not an ndarray of the element type ``kind`` stands for, or not C-contiguous and aligned:
+        the core would read other memory than ``a`` holds. Convert and check at the entry point
+        (:func:`syncobs._checks.as_native`), where the argument's name is known.
+    """
+    want = _POINTER_DTYPES[kind]
+    if not isinstance(a, np.ndarray):
+        raise NativeArrayError(f"{name} passed to the native core is a {type(a).__name__}, not a numpy array")
+    if a.dtype != want:
+        raise NativeArrayError(f"{name} passed to the native core holds {a.dtype}, where it reads {want}")
+    if not (a.flags.c_contiguous and a.flags.aligned):
+        raise NativeArrayError(f"{name} passed to the native core (shape {a.shape}) is not C-contiguous and "
+                               "aligned")
     return a.ctypes.data_as(ctypes.POINTER(kind))
 
 
@@ -194,8 +216,9 @@ class Layout:
 def first_order_filter(x: np.ndarray, b0: float, b1: float, a1: float) -> np.ndarray:
     """``y_k = b0 x_k + b1 x_{k−1} − a1 y_{k−1}`` along axis 0 from rest (``so_first_order_filter``,
     the transposed direct form of scipy's ``lfilter([b0, b1], [1, a1], x, axis=0)``)."""
-    x = np.ascontiguousarray(x, dtype=float)
-    flat = x.reshape(x.shape[0], -1)
+    x = np.asarray(x)
+    x = as_native("x", x, ("N",) + tuple(f"axis {i}" for i in range(1, max(x.ndim, 1))))
+    flat = x.reshape(x.shape[0], math.prod(x.shape[1:]))
     y = np.empty_like(flat)
     lib().so_first_order_filter(flat.shape[0], flat.shape[1], float(b0), float(b1), float(a1), pointer(flat),
                                 pointer(y))
@@ -225,11 +248,12 @@ def solve_box_lcp(G, y0, lo, hi, P, tol: float, alpha: float, max_iter: int) -> 
     int
         Sweeps done; ``max_iter + 1`` when not converged.
     """
-    G = np.ascontiguousarray(G, dtype=float)
-    y0, lo, hi = (np.ascontiguousarray(a, dtype=float) for a in (y0, lo, hi))
-    if P.dtype != np.float64 or not P.flags.c_contiguous:
-        raise ValueError("P must be a contiguous float64 array (it is solved in place)")
-    return int(lib().so_solve_box_lcp(y0.shape[0], pointer(G), pointer(y0), pointer(lo), pointer(hi), pointer(P),
+    y0 = as_native("y0", y0, ("c",))
+    c = y0.shape[0]
+    G = as_native("G", G, (c, c))
+    lo, hi = as_native("lo", lo, (c,)), as_native("hi", hi, (c,))
+    P = as_native("P", P, (c,), in_place=True)
+    return int(lib().so_solve_box_lcp(c, pointer(G), pointer(y0), pointer(lo), pointer(hi), pointer(P),
                                       float(tol), float(alpha), int(max_iter)))
 
 
@@ -273,13 +297,20 @@ def csv_read(path, n: int | None = None) -> dict[str, np.ndarray | None]:
 
 def csv_write(path, t, F, chi, q=None, u=None, collisions=None, t_collision=None) -> None:
     """Write the measurement CSV of DESIGN §8 (``so_csv_write``: a temporary file renamed into place)."""
-    arrays = {"t": np.ascontiguousarray(t, dtype=float), "F": np.ascontiguousarray(F, dtype=float),
-              "chi": np.ascontiguousarray(chi, dtype=float)}
-    for name, value in (("collisions", collisions), ("t_collision", t_collision), ("q", q), ("u", u)):
-        arrays[name] = None if value is None else np.ascontiguousarray(value, dtype=float)
-    N, r = arrays["F"].shape
-    m = arrays["chi"].shape[1]
-    n = 0 if arrays["q"] is None else arrays["q"].shape[1]
+    arrays = {"t": as_native("t", t, ("N",))}
+    N = arrays["t"].shape[0]
+    arrays["F"] = as_native("F", F, (N, "r"))
+    arrays["chi"] = as_native("chi", chi, (N, "m"))
+    r, m = arrays["F"].shape[1], arrays["chi"].shape[1]
+    if (q is None) != (u is None):
+        raise ShapeError("q and u are written together: one of them is missing")
+    arrays["q"] = None if q is None else as_native("q", q, (N, "n"))
+    n = 0 if q is None else arrays["q"].shape[1]
+    arrays["u"] = None if u is None else as_native("u", u, (N, n))
+    if t_collision is not None and collisions is None:
+        raise ShapeError("t_collision was given without collisions, the onset counter it belongs to")
+    for name, value in (("collisions", collisions), ("t_collision", t_collision)):
+        arrays[name] = None if value is None else as_native(name, value, (N, m))
     meas = _Measurement(rows=N, r=r, m=m, n=n, has_collisions=int(collisions is not None),
                         has_t_collision=int(t_collision is not None),
                         h=float((arrays["t"][-1] - arrays["t"][0]) / (N - 1)) if N > 1 else 0.0)
