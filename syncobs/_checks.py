@@ -93,10 +93,14 @@ def as_samples(name: str, value, width: int, length: int | None = None) -> np.nd
 
 def as_chi(value, width: int, length: int) -> np.ndarray:
     """The contact signal χ as a float array of 0.0/1.0, shape (N, width)."""
-    a = as_samples("chi", value, width, length)
-    bad = (a != 0.0) & (a != 1.0)
-    if np.any(bad):
-        k, i = np.argwhere(bad)[0]
+    a = as_native("chi", value, ("N", width))
+    if a.shape[0] != length:
+        raise ShapeError(f"chi has {a.shape[0]} samples, expected {length}")
+    good = (a == 0.0) | (a == 1.0)   # false for NaN too: one pass checks both
+    if not good.all():
+        k, i = np.argwhere(~good)[0]
+        if not np.isfinite(a[k, i]):
+            raise ShapeError(f"chi has a non-finite value at sample {k}")
         raise ShapeError(f"chi must be 0 or 1; sample {k}, contact {i} holds {a[k, i]}")
     return a
 
