@@ -37,10 +37,10 @@ H = 5e-5
 N = 8
 
 
-def test_crash_prone_cases_survive_in_a_child_process():
+def test_crash_prone_cases_survive_in_a_child_process(tmp_path):
     if CHILD:
         pytest.skip("this is the child")
-    env = dict(os.environ, SYNCOBS_BOUNDARY_CHILD="1")
+    env = dict(os.environ, SYNCOBS_BOUNDARY_CHILD="1", HYPOTHESIS_STORAGE_DIRECTORY=str(tmp_path / "hypothesis"))
     proc = subprocess.run([sys.executable, "-X", "faulthandler", "-m", "pytest", __file__, "-q", "-p",
                            "no:cacheprovider", "-rfE", "--no-header"], env=env, capture_output=True, text=True,
                           cwd=Path(__file__).parent, timeout=1200)
