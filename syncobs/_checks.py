@@ -6,7 +6,7 @@ import numpy as np
 
 from .exceptions import NativeArrayError, ParameterRangeError, ShapeError
 
-__all__ = ["as_native", "as_samples", "as_chi", "as_positive", "as_collision_inputs"]
+__all__ = ["as_native", "as_samples", "as_chi", "as_positive", "as_collision_inputs", "refuse_lone_onset_times"]
 
 
 def _describe(value) -> str:
@@ -34,7 +34,7 @@ def as_native(name: str, value, shape: tuple[int | str, ...], dtype=np.float64, 
         The argument, as the messages name it.
     value : array_like
     shape : tuple of int or str
-        The expected shape; a str names an axis of any length (``"N"``), at least 1 on the first axis.
+        The expected shape; a str names an axis of any length of at least 1 (``"N"``).
         A 1-D value is read as one column where two axes are expected and the second is 1 or free.
     dtype : numpy dtype
         What the core reads. Another element type is converted when numpy casts it safely (bool or int
@@ -49,7 +49,7 @@ def as_native(name: str, value, shape: tuple[int | str, ...], dtype=np.float64, 
     Raises
     ------
     ShapeError
-        A shape other than ``shape``, an empty first axis, or (``finite``) a non-finite entry.
+        A shape other than ``shape``, an empty free axis, or (``finite``) a non-finite entry.
     NativeArrayError
         An element type without a lossless conversion to ``dtype``; for ``in_place``, any array that
         would need a copy.
@@ -75,6 +75,9 @@ def as_native(name: str, value, shape: tuple[int | str, ...], dtype=np.float64, 
         raise ShapeError(f"{name} has shape {a.shape}, expected ({expected}{',' if len(shape) == 1 else ''})")
     if shape and isinstance(shape[0], str) and a.shape[0] == 0:
         raise ShapeError(f"{name} is empty: it needs at least one row")
+    for axis, (got, want) in enumerate(zip(a.shape, shape)):
+        if isinstance(want, str) and got == 0:
+            raise ShapeError(f"{name} has shape {a.shape}: its axis {axis} ({want}) is empty")
     a = np.ascontiguousarray(a, dtype=dtype)
     if finite and not np.all(np.isfinite(a)):
         bad = ~np.isfinite(a.reshape(a.shape[0], -1)) if a.ndim else ~np.isfinite(a.reshape(1, 1))
@@ -113,13 +116,18 @@ def as_positive(name: str, value) -> float:
     return v
 
 
+def refuse_lone_onset_times(collisions, t_collision) -> None:
+    """Onset times belong to an onset counter: alone they would be ignored, so they are refused."""
+    if collisions is None and t_collision is not None:
+        raise ShapeError("t_collision was given without collisions, the onset counter it belongs to")
+
+
 def as_collision_inputs(collisions, t_collision, width: int, length: int):
     """The observer's optional collision inputs (DESIGN §3): the onset counter as floats (N, width), and with
     it the onset times (N, width; negative: none). Either may be None; the times only with the counter (alone
     they are refused, not ignored)."""
+    refuse_lone_onset_times(collisions, t_collision)
     if collisions is None:
-        if t_collision is not None:
-            raise ShapeError("t_collision was given without collisions, the onset counter it belongs to")
         return None, None
     counts = as_samples("collisions", collisions, width, length)
     if t_collision is None:

@@ -110,6 +110,8 @@ def test_as_native_converts_only_losslessly():
         as_native("x", np.zeros((2, 3)), ("N", 2))
     with pytest.raises(ShapeError, match=r"^x is empty"):
         as_native("x", np.zeros((0, 2)), ("N", 2))
+    with pytest.raises(ShapeError, match=r"^x has shape \(2, 0\): its axis 1 \(n\) is empty$"):
+        as_native("x", np.zeros((2, 0)), ("N", "n"))
     with pytest.raises(ShapeError, match=r"^x has a non-finite value at sample 1$"):
         as_native("x", [[0.0, 0.0], [0.0, np.inf]], ("N", 2), finite=True)
     strided = np.arange(12.0).reshape(3, 4)[:, ::2]
@@ -140,8 +142,8 @@ class Arg:
     """How an entry point takes one argument.
 
     kind: "samples" (N, w), also (N,) when w is 1; "free": (N, w) for any w ≥ 1, or (N,); "vector": any
-    shape of ``size`` entries; "exact": that shape only; "rows": any shape with a first axis of at least
-    one; "work": 1-D, at least ``size`` entries. ``in_place``:
+    shape of ``size`` entries; "exact": that shape only; "rows": any shape of one or more axes, none
+    empty; "work": 1-D, at least ``size`` entries. ``in_place``:
     the core writes into it; ``nan``: a NaN in it is refused; ``reference``: other arguments' shapes are
     taken from it, so a message may name one of those instead; ``any_length``: "samples" of any N ≥ 1
     (nothing else fixes N).
@@ -160,7 +162,7 @@ class Arg:
         if self.kind == "work":
             return len(shape) == 1 and shape[0] >= self.size
         if self.kind == "rows":
-            return len(shape) >= 1 and shape[0] >= 1
+            return len(shape) >= 1 and min(shape) >= 1
         if self.kind == "free":
             return shape == valid.shape[:1] or (len(shape) == 2 and shape[0] == valid.shape[0] and shape[1] >= 1)
         if self.any_length and len(shape) >= 1 and shape[0] >= 1:
@@ -350,10 +352,15 @@ def _spoiled(draw, entry: Entry):
     name = draw(st.sampled_from(sorted(entry.args)))
     arg = entry.args[name]
     valid = np.asarray(entry.make()[_key(name)])
-    how = draw(st.sampled_from(["shape", "empty", "dtype", "strided"] + (["nan"] if arg.nan else [])))
-    if how in ("shape", "empty"):
+    how = draw(st.sampled_from(["short", "long", "shape", "empty", "dtype", "strided"] + (["nan"] if arg.nan else [])))
+    if how in ("short", "long", "shape", "empty"):
         if how == "empty":
             shape = (0,) + valid.shape[1:]
+        elif how in ("short", "long"):   # one axis shorter or longer
+            axis = draw(st.integers(0, valid.ndim - 1))
+            dim = valid.shape[axis]
+            new = draw(st.integers(0, dim - 1) if how == "short" else st.integers(dim + 1, dim + 3))
+            shape = valid.shape[:axis] + (new,) + valid.shape[axis + 1:]
         else:
             ndim = draw(st.integers(0, 3))
             top = max(valid.shape + (2,)) + 3

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._checks import as_native
+from .._checks import as_native, refuse_lone_onset_times
 from ..exceptions import NativeArrayError, ShapeError
 from .build import BUILD_DIR, NativeBuildError, build_all, fmu_binary_name, host_library_name, source_hash
 
@@ -307,8 +307,7 @@ def csv_write(path, t, F, chi, q=None, u=None, collisions=None, t_collision=None
     arrays["q"] = None if q is None else as_native("q", q, (N, "n"))
     n = 0 if q is None else arrays["q"].shape[1]
     arrays["u"] = None if u is None else as_native("u", u, (N, n))
-    if t_collision is not None and collisions is None:
-        raise ShapeError("t_collision was given without collisions, the onset counter it belongs to")
+    refuse_lone_onset_times(collisions, t_collision)
     for name, value in (("collisions", collisions), ("t_collision", t_collision)):
         arrays[name] = None if value is None else as_native(name, value, (N, m))
     meas = _Measurement(rows=N, r=r, m=m, n=n, has_collisions=int(collisions is not None),
