@@ -73,15 +73,13 @@ def as_native(name: str, value, shape: tuple[int | str, ...], dtype=np.float64, 
     if a.ndim != len(shape) or any(not isinstance(want, str) and got != want for got, want in zip(a.shape, shape)):
         expected = ", ".join(str(want) for want in shape)
         raise ShapeError(f"{name} has shape {a.shape}, expected ({expected}{',' if len(shape) == 1 else ''})")
-    if shape and isinstance(shape[0], str) and a.shape[0] == 0:
-        raise ShapeError(f"{name} is empty: it needs at least one row")
     for axis, (got, want) in enumerate(zip(a.shape, shape)):
         if isinstance(want, str) and got == 0:
-            raise ShapeError(f"{name} has shape {a.shape}: its axis {axis} ({want}) is empty")
+            raise ShapeError(f"{name} is empty: it needs at least one row" if axis == 0 else
+                             f"{name} has shape {a.shape}: its axis {axis} ({want}) is empty")
     a = np.ascontiguousarray(a, dtype=dtype)
     if finite and not np.all(np.isfinite(a)):
-        bad = ~np.isfinite(a.reshape(a.shape[0], -1)) if a.ndim else ~np.isfinite(a.reshape(1, 1))
-        k = int(np.flatnonzero(np.any(bad, axis=1))[0])
+        k = int(np.flatnonzero(~np.isfinite(a.reshape(a.shape[0] if a.ndim else 1, -1)).all(axis=1))[0])
         raise ShapeError(f"{name} has a non-finite value at sample {k}")
     return a
 
