@@ -173,6 +173,13 @@ class TwinExperiment:
     def __post_init__(self) -> None:
         as_positive("duration", self.duration)
         as_positive("rate", self.rate)
+        if not self.rate > self.lowest_rate:
+            omega_model = 2.0 * math.pi * float(self.model.eigenfrequencies()[-1])
+            raise ParameterRangeError(
+                f"rate = {self.rate:g} Hz is too low for this twin: it must exceed {self.lowest_rate:.4g} Hz "
+                f"(the scheme is stable for ω h < 2 with the model's highest eigenfrequency ω = {omega_model:.4g} "
+                f"rad/s, and the excitation's highest frequency {self._excitation_top / (2.0 * math.pi):.4g} Hz "
+                "needs more than two samples a period)")
         if not self.jumps:
             raise ParameterRangeError("jumps must name at least one observer variant")
         for ci in self.collision_inputs:
@@ -190,6 +197,22 @@ class TwinExperiment:
             return self.mismatch, self.sensors
         mismatch, gain = drawn_system(self.draw)
         return mismatch, dataclasses.replace(self.sensors, force_gain_error=self.sensors.force_gain_error + gain)
+
+    @property
+    def _excitation_top(self) -> float:
+        return ModulatedExcitation(self.duration, seed=self.seed).omega[1]
+
+    @property
+    def lowest_rate(self) -> float:
+        """The sampling rate, Hz, a twin needs more than: ``max(ω_max / 2, 2 f_exc)``.
+
+        The midpoint scheme (DESIGN §2) is the Störmer–Verlet of the free motion, stable for
+        ``ω_max h < 2`` with ω_max (rad/s) the model's highest undamped eigenfrequency (a closed
+        contact only lowers it); the excitation's highest frequency ``f_exc = ω(t)_max / 2π`` needs
+        more than two samples a period. Paper preset: 46.26 Hz (ω_max = 92.51 rad/s; f_exc = 10 Hz).
+        """
+        omega_model = 2.0 * math.pi * float(self.model.eigenfrequencies()[-1])
+        return max(omega_model / 2.0, self._excitation_top / math.pi)
 
     @property
     def h(self) -> float:
