@@ -13,6 +13,7 @@ __all__ = [
     "DependentConstraintsError",
     "ParameterRangeError",
     "MeasurementFileError",
+    "InputFileError",
     "ScenarioError",
     "CosimError",
     "OutputError",
@@ -51,6 +52,10 @@ class ParameterRangeError(ValueError):
 
 class MeasurementFileError(ValueError):
     """A measurement file (DESIGN §8) that cannot be used; the message names file, line, column."""
+
+
+class InputFileError(ValueError):
+    """An input path that is missing, a directory, or not a regular file (a named pipe, a device)."""
 
 
 class ScenarioError(ValueError):

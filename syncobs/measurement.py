@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import native
+from ._checks import input_file
 from .exceptions import MeasurementFileError
 from .record import Measurement
 
@@ -88,7 +89,9 @@ def as_csv(path: str | Path) -> Path:
 
 
 def read_measurement(path: str | Path, *, n: int | None = None) -> Measurement:
-    """Read a measurement from a CSV file or, for ``.mcap``, a syncobs MCAP file."""
+    """Read a measurement from a CSV file or, for ``.mcap``, a syncobs MCAP file (a regular file: not a
+    named pipe, which would block the reader)."""
+    input_file(path, "measurement file", MeasurementFileError)
     if Path(path).suffix.lower() == ".mcap":
         from .mcaplog.measurement import read_measurement_mcap  # the MCAP libraries only for MCAP files
 

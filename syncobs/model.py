@@ -18,17 +18,16 @@ from __future__ import annotations
 import ctypes
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ._checks import load_toml
 from .exceptions import (
     DefinitenessError,
     DependentConstraintsError,
-    ModelError,
     NonFiniteError,
     ParameterRangeError,
     ShapeError,
@@ -329,13 +328,7 @@ def _toml_value(value: Any) -> str:
 def load_system(path: str | Path, key: str = "system") -> VibroImpactSystem:
     """Read a system from the ``[key]`` table of a TOML file."""
     path = Path(path)
-    if not path.is_file():
-        raise ModelError(f"{path}: no such model file")
-    with path.open("rb") as fh:
-        try:
-            doc = tomllib.load(fh)
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise ShapeError(f"{path}: not valid TOML: {exc}") from None
+    doc, _ = load_toml(path, "model file", ShapeError)
     if key not in doc:
         raise ShapeError(f"{path}: no [{key}] table")
     return VibroImpactSystem.from_table(doc[key], source=f"{path} [{key}]")

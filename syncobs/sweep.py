@@ -40,13 +40,13 @@ import json
 import math
 import os
 import signal
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
+from ._checks import load_toml
 from .exceptions import OutputError, ScenarioError
 from .draws import sample_values
 from .interrupts import signals_interrupt
@@ -178,13 +178,10 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> Sweep:
 def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file; a bare name (``stiffness_mismatch``) is looked up in the shipped sweeps."""
     path = find_shipped(path, sweeps_dir())
-    if not path.is_file():
+    if not path.exists():
         shipped = ", ".join(sorted(p.stem for p in sweeps_dir().glob("*.toml")))
         raise SweepError(f"{path}: no such sweep file (shipped: {shipped})")
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"{path}: not valid TOML: {exc}") from None
+    doc, _ = load_toml(path, "sweep file", SweepError)
     return parse_sweep(doc, path)
 
 

@@ -44,11 +44,11 @@ from __future__ import annotations
 import difflib
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .._checks import load_toml
 from ..exceptions import OutputError, ScenarioError
 from ..model import VibroImpactSystem, load_system, paper_2dof
 from ..outputs import check_name
@@ -354,13 +354,9 @@ def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = ""
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file; a bare name (``sync_demo``) is looked up in the shipped scenarios."""
     p = find_shipped(path, scenarios_dir())
-    if not p.is_file():
+    if not p.exists():
         raise ScenarioError(f"{p}: no such scenario file (shipped: {', '.join(shipped_scenarios())})")
-    text = p.read_text(encoding="utf-8")
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
+    doc, text = load_toml(p, "scenario file", ScenarioError)
     return parse_scenario(doc, p, text)
 
 

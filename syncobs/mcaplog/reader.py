@@ -21,6 +21,7 @@ import numpy as np
 import zstandard
 from mcap.reader import make_reader
 
+from .._checks import input_file
 from ..exceptions import RunFileError
 from ..outputs import partial_path
 from .schema import EVENTS_TOPIC, decode_block, decode_event
@@ -87,8 +88,7 @@ class Run:
 def _locate(path: Path) -> Path:
     if not path.exists() and partial_path(path).exists():
         return partial_path(path)
-    if not path.is_file():
-        raise RunFileError(f"{path}: no such run log")
+    input_file(path, "run log", RunFileError)
     with path.open("rb") as fh:
         if fh.read(len(_MAGIC)) != _MAGIC:
             raise RunFileError(f"{path}: not an MCAP file (a syncobs run log starts with the MCAP magic)")
