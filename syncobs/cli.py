@@ -136,15 +136,20 @@ def _run(args: argparse.Namespace) -> int:
     say = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     live = None
     if args.live is not None:
-        from .cosim.live import LiveView
-        live = LiveView(port=args.live, wait=args.live_wait)
+        from .cosim.live import STOP_TIMEOUT, LiveView
+        try:
+            live = LiveView(port=args.live, wait=args.live_wait)
+        except ModuleNotFoundError as exc:  # foxglove-sdk is optional: syncobs[live]
+            print(f"syncobs: error: {exc}", file=sys.stderr)
+            return 2
     bar = _Progress()
     try:
         result = run_scenario(scenario, log=say, progress=None if args.quiet else bar, force=args.force, live=live)
     finally:
         bar.finish()
-        if live is not None:
-            live.close()
+        if live is not None and not live.close():
+            print(f"syncobs: live view: a viewer was still connected, not reading, after {STOP_TIMEOUT:g} s; "
+                  "left it behind", file=sys.stderr)
     per_step = result.wall_time / max(result.steps, 1) * 1e6
     print(f"{scenario.name}: {result.ended} after {result.steps} of {result.planned_steps} steps "
           f"({result.wall_time:.1f} s, {per_step:.1f} µs/step, logging {result.log_time:.1f} s) → {result.output}")

@@ -16,6 +16,7 @@ __all__ = [
     "InputFileError",
     "ScenarioError",
     "CosimError",
+    "LiveViewError",
     "OutputError",
     "RunFileError",
     "JumpFallbackWarning",
@@ -72,6 +73,10 @@ class RunFileError(ValueError):
 
 class CosimError(RuntimeError):
     """A co-simulation that failed while running (an FMU returned an error status)."""
+
+
+class LiveViewError(OSError):
+    """A live view that cannot serve: its port is in use, or the address is not this machine's."""
 
 
 class JumpFallbackWarning(UserWarning):

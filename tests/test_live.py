@@ -3,9 +3,14 @@ package, not Foxglove's code) connects, subscribes, and receives the run's view 
 the run goes; they decode with the log's schemas and equal the log's."""
 
 import json
+import os
+import socket
 import struct
+import subprocess
+import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +21,7 @@ websockets_sync = pytest.importorskip("websockets.sync.client")
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory  # noqa: E402
 
 from syncobs.cosim import load_scenario, run_scenario  # noqa: E402
+from syncobs.cli import main  # noqa: E402
 from syncobs.cosim.live import LiveView  # noqa: E402
 from syncobs.mcaplog import read_run  # noqa: E402
 
@@ -90,3 +96,136 @@ def test_a_client_receives_the_views_and_events_during_a_two_second_run(tmp_path
     assert [lt for lt, _, _ in views] == [origin + round(x * 1e9) for x in t]  # the log's log times
     events = received.get("/events", [])
     assert len(events) == len(run.events) > 0
+
+
+# -- a viewer that stops reading, the port, the extra, the subprotocol ------------------------------------
+
+_STALLED_VIEWER = r"""
+import json, socket, sys, time
+from websockets.sync.client import connect
+s = socket.socket()
+s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # a small window: the server's queue backs up
+s.connect(("127.0.0.1", int(sys.argv[1])))
+with connect(f"ws://127.0.0.1:{sys.argv[1]}", sock=s, subprotocols=["foxglove.sdk.v1"], open_timeout=30,
+             max_size=None, max_queue=1, ping_interval=None) as ws:
+    while True:
+        msg = ws.recv(timeout=30)
+        if isinstance(msg, str) and json.loads(msg).get("op") == "advertise":
+            channels = json.loads(msg)["channels"]
+            ws.send(json.dumps({"op": "subscribe",
+                                "subscriptions": [{"id": i + 1, "channelId": c["id"]} for i, c in enumerate(channels)]}))
+            break
+    print("stalled", flush=True)
+    time.sleep(float(sys.argv[2]))  # connected, reading nothing
+"""
+
+
+def _stalled_viewer(port: int, seconds: float) -> subprocess.Popen:
+    viewer = subprocess.Popen([sys.executable, "-c", _STALLED_VIEWER, str(port), str(seconds)],
+                              stdout=subprocess.PIPE, text=True)
+    assert viewer.stdout.readline().strip() == "stalled"
+    return viewer
+
+
+def _backed_up(live: LiveView, seconds: float) -> subprocess.Popen:
+    """A viewer in another process that subscribed and then reads nothing, and 40 MB queued for it."""
+    live.channel("/bulk", "bulk", b"")
+    viewer = _stalled_viewer(live.port, seconds)
+    time.sleep(0.5)  # its subscription reaches the server
+    for i in range(4000):
+        live.message("/bulk", i, bytes(10_000))
+    return viewer
+
+
+def test_close_is_bounded_while_a_viewer_stalls():
+    live = LiveView(port=0)
+    viewer = _backed_up(live, 120.0)
+    try:
+        outcome = {}
+        closer = threading.Thread(target=lambda: outcome.setdefault("stopped", live.close()), daemon=True)
+        closer.start()
+        closer.join(60.0)  # a guard for the old, unbounded stop: not a measure of speed
+        assert not closer.is_alive(), "close() still waiting on the stalled viewer"
+        assert outcome["stopped"] is False  # it says it left the server's stop behind
+        assert viewer.poll() is None  # the viewer is still connected and stalled
+    finally:
+        viewer.kill()
+        viewer.wait()
+
+
+_INTERRUPTED_CLOSE = r"""
+import os, signal, sys, threading
+sys.path[:0] = [{tests!r}]
+from test_live import LiveView, _backed_up
+live = LiveView(port=0)
+viewer = _backed_up(live, 100.0)
+threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT)).start()
+try:
+    live.close(timeout=600.0)
+    print("closed")
+except KeyboardInterrupt:
+    print("interrupted")
+finally:
+    viewer.kill()
+    viewer.wait()
+"""
+
+
+def test_ctrl_c_interrupts_a_close_held_by_a_stalled_viewer():
+    code = _INTERRUPTED_CLOSE.replace("{tests!r}", repr(str(Path(__file__).parent)))
+    try:
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=90)
+    except subprocess.TimeoutExpired:
+        pytest.fail("SIGINT did not interrupt close() while a viewer stalled")
+    assert proc.stdout.split() == ["interrupted"], (proc.stdout, proc.stderr[-2000:])
+
+
+def test_run_live_on_a_port_in_use_is_a_one_line_error(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        code = main(["run", "sync_demo", "--native", "--stop-time", "0.1", "--out", str(tmp_path / "r.mcap"),
+                     "--live", str(port)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert f"cannot listen on 127.0.0.1:{port}" in err and "in use" in err
+    assert not (tmp_path / "r.mcap").exists()
+
+
+@pytest.mark.parametrize("argument", [["--live", "70000"], ["--live", "0", "--live-wait", "nan"],
+                                      ["--live", "0", "--live-wait", "-1"]])
+def test_run_live_refuses_a_port_or_wait_that_cannot_work(tmp_path, monkeypatch, capsys, argument):
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "sync_demo", "--native", "--stop-time", "0.1", *argument]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("syncobs: error: live view"), err
+
+
+def test_run_live_without_the_extra_is_a_one_line_error(tmp_path):
+    shadow = tmp_path / "shadow" / "foxglove"
+    shadow.mkdir(parents=True)
+    (shadow / "__init__.py").write_text("raise ModuleNotFoundError(\"No module named 'foxglove'\", name='foxglove')\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(shadow.parent), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.run([sys.executable, "-m", "syncobs", "run", "sync_demo", "--native", "--stop-time", "0.1",
+                           "--out", str(tmp_path / "r.mcap"), "--live", "0"], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=120)
+    err = proc.stderr.strip()
+    assert proc.returncode == 2 and len(err.splitlines()) == 1, err
+    assert 'the live view needs foxglove-sdk: pip install "syncobs[live]"' in err
+
+
+def test_only_the_sdk_subprotocol_is_accepted_as_the_readme_says():
+    from websockets.exceptions import InvalidStatus
+
+    live = LiveView(port=0)
+    try:
+        with websockets_sync.connect(live.url, subprotocols=["foxglove.websocket.v1", "foxglove.sdk.v1"],
+                                     open_timeout=20) as ws:
+            assert ws.subprotocol == "foxglove.sdk.v1"
+        with pytest.raises(InvalidStatus) as refused:
+            websockets_sync.connect(live.url, subprotocols=["foxglove.websocket.v1"], open_timeout=20)
+        assert refused.value.response.status_code == 400
+    finally:
+        live.close()

@@ -5,19 +5,30 @@ The messages are the log's own (same topics, schemas, bytes and log times: a tap
 :class:`~syncobs.mcaplog.RunWriter`), so the shipped layout works live and on the file alike;
 the log is the same with or without the live view. Needs the optional ``foxglove-sdk``
 (``pip install "syncobs[live]"``).
+
+The SDK's server speaks the WebSocket subprotocol ``foxglove.sdk.v1`` only: a client that offers
+nothing but the older name ``foxglove.websocket.v1`` (the same protocol) is refused with HTTP 400.
 """
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 
 import numpy as np
 
-__all__ = ["LiveView", "DEFAULT_PORT"]
+from ..exceptions import LiveViewError, ParameterRangeError
+
+__all__ = ["LiveView", "DEFAULT_PORT", "STOP_TIMEOUT"]
 
 DEFAULT_PORT = 8765
 """Foxglove's default WebSocket port."""
+
+STOP_TIMEOUT = 2.0
+"""Seconds :meth:`LiveView.close` waits for the server to stop. The SDK's stop waits for every
+client's connection to take what is queued for it; a viewer that stopped reading (a stalled
+connection) would hold it, and the command, for as long as it stays connected."""
 
 
 class LiveView:
@@ -39,15 +50,23 @@ class LiveView:
     Raises
     ------
     ModuleNotFoundError
-        Without foxglove-sdk, saying how to install it.
+        Without foxglove-sdk (or when it cannot be imported), saying how to install it.
+    ParameterRangeError
+        A port outside 0 … 65535, a negative or non-finite wait.
+    LiveViewError
+        The server cannot listen (the port is in use, the host is not this machine's).
     """
 
     def __init__(self, port: int = DEFAULT_PORT, host: str = "127.0.0.1", wait: float = 0.0,
                  backlog: int = 1 << 17) -> None:
+        if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+            raise ParameterRangeError(f"live view port {port!r}: must be a TCP port, 0 … 65535 (0: any free one)")
+        if not (math.isfinite(float(wait)) and float(wait) >= 0.0):
+            raise ParameterRangeError(f"live view wait {wait!r}: must be finite and ≥ 0 s")
         try:
             import foxglove
-        except ModuleNotFoundError:
-            raise ModuleNotFoundError('the live view needs foxglove-sdk: pip install "syncobs[live]"') from None
+        except ImportError as exc:
+            raise ModuleNotFoundError(f'the live view needs foxglove-sdk: pip install "syncobs[live]" ({exc})') from None
         self._foxglove = foxglove
         self.wait = float(wait)
         self._subscribed = threading.Event()
@@ -55,8 +74,15 @@ class LiveView:
         self._channels: dict[str, object] = {}
         self.messages_sent = 0
         self._listener = _Listener(self._subscribed)
-        self._server = foxglove.start_server(name="syncobs", host=host, port=port, context=self._context,
-                                             server_listener=self._listener, message_backlog_size=int(backlog))
+        try:
+            self._server = foxglove.start_server(name="syncobs", host=host, port=port, context=self._context,
+                                                 server_listener=self._listener,
+                                                 message_backlog_size=int(backlog))
+        except RuntimeError as exc:  # the SDK's FoxgloveError, e.g. "Failed to bind port: Address already in use"
+            reason = str(exc).removeprefix("FoxgloveError: ")
+            hint = " (another live view or Foxglove bridge? --live PORT picks another, 0 any free one)" \
+                if "in use" in reason else ""
+            raise LiveViewError(f"live view: cannot listen on {host}:{port}: {reason}{hint}") from None
         self.port = self._server.port
 
     @property
@@ -91,11 +117,20 @@ class LiveView:
             time.sleep(0.05)
         return True
 
-    def close(self) -> None:
-        """Stop the server."""
-        if self._server is not None:
-            self._server.stop()
-            self._server = None
+    def close(self, timeout: float = STOP_TIMEOUT) -> bool:
+        """Stop the server, waiting at most ``timeout`` seconds; whether it stopped in that time.
+
+        The stop runs in a daemon thread: a client that stopped reading keeps it waiting on its
+        connection (see :data:`STOP_TIMEOUT`); it is then left to end with the process. The wait can
+        be interrupted (Ctrl-C).
+        """
+        server, self._server = self._server, None
+        if server is None:
+            return True
+        stopper = threading.Thread(target=server.stop, name="syncobs-live-stop", daemon=True)
+        stopper.start()
+        stopper.join(timeout)
+        return not stopper.is_alive()
 
 
 class _Listener:
