@@ -17,6 +17,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import sys
@@ -26,6 +27,26 @@ from collections.abc import Sequence
 from .interrupts import signum_of
 
 __all__ = ["main"]
+
+
+def _checked(convert, test, what: str):
+    """An argparse type: ``convert(text)`` that passes ``test``, else an error naming ``what`` it must be."""
+    def parse(text: str):
+        try:
+            value = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a {what}") from None
+        if not test(value):
+            raise argparse.ArgumentTypeError(f"{text} is not a {what}")
+        return value
+    parse.__name__ = what
+    return parse
+
+
+_FINITE = _checked(float, math.isfinite, "finite number")
+_POSITIVE = _checked(float, lambda v: math.isfinite(v) and v > 0.0, "positive finite number")
+_COUNT = _checked(int, lambda v: v >= 0, "whole number ≥ 0")
+_AT_LEAST_ONE = _checked(int, lambda v: v >= 1, "whole number ≥ 1")
 
 
 def _stage(message: str, quiet: bool) -> float:
@@ -64,8 +85,6 @@ def _twin_draws(args: argparse.Namespace) -> int:
     from .outputs import write_text
     from .sweep import draw_statistics, draws_table, run_sweep, twin_draws
 
-    if args.draws < 1:
-        raise ValueError(f"--draws {args.draws}: must be ≥ 1")
     if args.model:
         raise ValueError("--draws draws the real system around the paper preset: --model is not supported with it")
     sweep = twin_draws(args.draws, duration=args.duration, rate=args.rate, seed=args.seed, g0=args.g0,
@@ -204,8 +223,6 @@ def _sweep(args: argparse.Namespace) -> int:
 
     sweep = load_sweep(args.sweep)
     if args.samples is not None:
-        if args.samples < 1:
-            raise ValueError(f"--samples {args.samples}: must be ≥ 1")
         sweep = dataclasses.replace(sweep, samples=args.samples)
     if args.fmu:
         sweep = dataclasses.replace(sweep, fmu=True)
@@ -372,13 +389,13 @@ def _adaptive_arguments(a: argparse.ArgumentParser) -> None:
     a.add_argument("measurement", help="a measurement (CSV, DESIGN §8, or syncobs MCAP): F and the collision "
                                        "information are used, q and u only to evaluate")
     a.add_argument("--model", help="the nominal model: a TOML file with a [system] table (default: the paper preset)")
-    a.add_argument("--g0", type=float, default=2e-3, help="stop position of the paper preset, m (default 0.002)")
+    a.add_argument("--g0", type=_FINITE, default=2e-3, help="stop position of the paper preset, m (default 0.002)")
     a.add_argument("--params", metavar="A,B", help="the parameters, comma-separated, of stiffness, "
                                                    "coupling_stiffness, damping, friction, restitution, "
                                                    "stop_offset, force_gain, force_highpass, mass")
     a.add_argument("--collision-input", choices=["level", "counter", "time"], default="level",
                    help="what the observer takes of the collisions (default level, the sampled χ)")
-    a.add_argument("--force-highpass-inverse", type=float, default=0.0, metavar="HZ",
+    a.add_argument("--force-highpass-inverse", type=_FINITE, default=0.0, metavar="HZ",
                    help="the corner the DAQ inverted its force sensor's high-pass with: the real corner is then "
                         "identified too (parameter force_highpass; the twin's DAQ: 0.34)")
     a.add_argument("--quiet", action="store_true", help="print only the table")
@@ -392,21 +409,21 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"syncobs {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     t = sub.add_parser("twin", help="run the paper's comparison as a twin experiment and print the error table")
-    t.add_argument("--duration", type=float, default=130.0, help="record length, s (default 130, as in the paper)")
-    t.add_argument("--rate", type=float, default=20e3, help="sampling rate, Hz (default 20000)")
-    t.add_argument("--seed", type=int, default=0, help="excitation seed (default 0)")
-    t.add_argument("--g0", type=float, default=2e-3, help="stop position of the paper preset, m (default 0.002)")
+    t.add_argument("--duration", type=_FINITE, default=130.0, help="record length, s (default 130, as in the paper)")
+    t.add_argument("--rate", type=_FINITE, default=20e3, help="sampling rate, Hz (default 20000)")
+    t.add_argument("--seed", type=_COUNT, default=0, help="excitation seed (default 0)")
+    t.add_argument("--g0", type=_FINITE, default=2e-3, help="stop position of the paper preset, m (default 0.002)")
     t.add_argument("--model", help="a TOML file with a [system] table instead of the paper preset")
     t.add_argument("--jump", action="append", choices=["K", "M", "none"],
                    help="observer variants (repeatable; default K and none)")
     t.add_argument("--collision-input", action="append", choices=["level", "counter", "time"],
                    help="what the observers get of the collisions (repeatable: one observer per input; "
                         "default: level, the paper's sampled contact signal)")
-    t.add_argument("--draw", type=int, default=0,
+    t.add_argument("--draw", type=_COUNT, default=0,
                    help="which draw of the identification uncertainty the real system is (default 0)")
-    t.add_argument("--draws", type=int, metavar="N",
+    t.add_argument("--draws", type=_AT_LEAST_ONE, metavar="N",
                    help="run N draws of the real system and print the distribution of the errors")
-    t.add_argument("--workers", type=int, help="with --draws: local worker processes (default: all cores)")
+    t.add_argument("--workers", type=_AT_LEAST_ONE, help="with --draws: local worker processes (default: all cores)")
     t.add_argument("--out", help="with --draws: the results folder (default runs/twin_draws_<N>x<duration>s)")
     t.add_argument("--adaptive", action="store_true",
                    help="also run the adaptive observer (DESIGN §11) and the oracle observer (the real parameters)")
@@ -416,7 +433,7 @@ def _parser() -> argparse.ArgumentParser:
     t.set_defaults(func=_twin)
     r = sub.add_parser("run", help="co-simulate a scenario (TOML) of FMUs and log it to MCAP")
     r.add_argument("scenario", help="a scenario file, or the name of a shipped one (sync_demo, paper_twin, …)")
-    r.add_argument("--stop-time", type=float, help="end the run at this time instead, s")
+    r.add_argument("--stop-time", type=_FINITE, help="end the run at this time instead, s")
     r.add_argument("--out", help="the MCAP file to write (default: the scenario's output)")
     kind = r.add_mutually_exclusive_group()
     kind.add_argument("--native", action="store_true",
@@ -427,7 +444,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--live", nargs="?", type=int, const=8765, metavar="PORT",
                    help="serve the views, errors and events to Foxglove over WebSocket while the run goes "
                         "(default port 8765; needs pip install \"syncobs[live]\")")
-    r.add_argument("--live-wait", type=float, default=0.0, metavar="S",
+    r.add_argument("--live-wait", type=_FINITE, default=0.0, metavar="S",
                    help="with --live: wait up to S seconds for Foxglove to subscribe before the run starts")
     r.set_defaults(func=_run)
     i = sub.add_parser("info", help="what a run log (MCAP) holds: instances, variables, samples, how it ended")
@@ -443,7 +460,7 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("--window", help="time window of the time-series figures, start:stop in s (default: 5 s "
                                      "in the middle)")
     rp.add_argument("--out", help="the report folder (default: <run>_report next to the run)")
-    rp.add_argument("--collision", type=float, metavar="T",
+    rp.add_argument("--collision", type=_FINITE, metavar="T",
                     help="time in s: the close-up shows the collision nearest to it (default: a representative "
                          "one after synchronization)")
     rp.set_defaults(func=_report)
@@ -452,8 +469,8 @@ def _parser() -> argparse.ArgumentParser:
     cp.set_defaults(func=_compare)
     sw = sub.add_parser("sweep", help="Monte Carlo / grid robustness study over the twin experiment")
     sw.add_argument("sweep", help="a sweep file (TOML), e.g. scenarios/sweeps/stiffness_mismatch.toml")
-    sw.add_argument("--samples", type=int, help="override the number of samples")
-    sw.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    sw.add_argument("--samples", type=_AT_LEAST_ONE, help="override the number of samples")
+    sw.add_argument("--workers", type=_AT_LEAST_ONE, help="local worker processes (default: all cores)")
     sw.add_argument("--scheduler", help="address of a dask.distributed scheduler to run on instead")
     again = sw.add_mutually_exclusive_group()
     again.add_argument("--resume", action="store_true", help="continue an interrupted sweep in the same folder")
@@ -488,7 +505,7 @@ def _parser() -> argparse.ArgumentParser:
     idf = sub.add_parser("identify", help="which parameter combinations a measurement's collision times determine "
                                           "(Fisher information of the pre-impact gaps)")
     _adaptive_arguments(idf)
-    idf.add_argument("--threshold", type=float, default=100.0,
+    idf.add_argument("--threshold", type=_POSITIVE, default=100.0,
                      help="Fisher eigenvalue (prior-whitened) from which a direction is identifiable (default 100: "
                           "posterior σ ≤ 10 %% of the prior's)")
     idf.set_defaults(func=_identify)
@@ -497,8 +514,8 @@ def _parser() -> argparse.ArgumentParser:
     _adaptive_arguments(ad)
     ad.add_argument("--directions", choices=["all", "identifiable"], default="all",
                     help="adapt every parameter from its prior (default), or only the directions identify finds")
-    ad.add_argument("--warmup", type=float, default=5.0, help="seconds before the first update (default 5)")
-    ad.add_argument("--forgetting", type=float, metavar="LAMBDA",
+    ad.add_argument("--warmup", type=_FINITE, default=5.0, help="seconds before the first update (default 5)")
+    ad.add_argument("--forgetting", type=_FINITE, metavar="LAMBDA",
                     help="stabilized forgetting factor in (0, 1]: about the last 1/(1 − λ) collisions count "
                          "(1: all; default: AdaptiveSyncObserver's)")
     ad.add_argument("--out", help="output folder (default runs/adapt_<measurement>)")
@@ -516,6 +533,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return args.func(args)
     except (ValueError, OSError) as exc:
         print(f"syncobs: error: {exc}", file=sys.stderr)
+        return 2
+    except MemoryError as exc:
+        print(f"syncobs: error: not enough memory for what was asked ({exc or 'no detail'})", file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:
         signum = signum_of(exc)

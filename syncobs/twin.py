@@ -180,6 +180,11 @@ class TwinExperiment:
                 f"(the scheme is stable for ω h < 2 with the model's highest eigenfrequency ω = {omega_model:.4g} "
                 f"rad/s, and the excitation's highest frequency {self._excitation_top / (2.0 * math.pi):.4g} Hz "
                 "needs more than two samples a period)")
+        steps = self.duration * self.rate
+        if not (round(steps) >= 1 and steps < 2.0 ** 53):
+            raise ParameterRangeError(
+                f"duration × rate = {steps:.4g} steps: a record needs at least one and fewer than 2**53 (the "
+                "sample counter k of t = t0 + k h, exact in a double)")
         if not self.jumps:
             raise ParameterRangeError("jumps must name at least one observer variant")
         for ci in self.collision_inputs:

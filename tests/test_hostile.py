@@ -28,13 +28,16 @@ def _cli(*args, cwd) -> subprocess.CompletedProcess:
 
 
 def _refused(proc: subprocess.CompletedProcess, *words: str) -> str:
+    """The command's error line: exit status 2, no traceback, and after nothing but argparse's usage lines
+    (or the stage lines of a command that began), one line ``syncobs…: error: …`` holding ``words``."""
     err = proc.stderr.strip()
     assert proc.returncode == 2, (proc.returncode, proc.stdout[-2000:], err[-2000:])
-    assert "Traceback" not in err and len(err.splitlines()) == 1, err
-    assert err.startswith("syncobs: error: "), err
+    assert "Traceback" not in err, err
+    line = err.splitlines()[-1]
+    assert line.startswith("syncobs") and ": error: " in line, err
     for word in words:
-        assert word in err, err
-    return err
+        assert word in line, err
+    return line
 
 
 # -- 1. the twin's sampling rate ----------------------------------------------------------------------
@@ -120,3 +123,35 @@ def test_deeply_nested_toml_is_refused_naming_the_file(tmp_path, command, nestin
     assert main([a.format(f=path) if a != "m.csv" else str(tmp_path / a) for a in command]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and f"{path}: arrays or inline tables nested too deeply" in err, err
+
+
+# -- 7. the hostile-input pass: what it found, fixed -----------------------------------------------------
+
+_HOSTILE = [
+    (("twin", "--duration", "1e-9"), "duration × rate = 2e-05 steps: a record needs at least one"),
+    (("twin", "--duration", "1e300"), "duration × rate = 2e+304 steps"),
+    (("twin", "--rate", "1e300"), "duration × rate = 1.3e+302 steps"),
+    (("twin", "--rate", "1e12", "--duration", "130"), "not enough memory for what was asked"),
+    (("twin", "--rate", "nan"), "argument --rate: nan is not a finite number"),
+    (("twin", "--seed", "-1"), "argument --seed: -1 is not a whole number ≥ 0"),
+    (("twin", "--draw", "-1"), "argument --draw: -1 is not a whole number ≥ 0"),
+    (("twin", "--draws", "0"), "argument --draws: 0 is not a whole number ≥ 1"),
+    (("twin", "--draws", "1", "--workers", "0"), "argument --workers: 0 is not a whole number ≥ 1"),
+    (("sweep", "stiffness_mismatch", "--workers", "-2"), "argument --workers: -2 is not a whole number ≥ 1"),
+    (("sweep", "stiffness_mismatch", "--samples", "0"), "argument --samples: 0 is not a whole number ≥ 1"),
+    (("run", "sync_demo", "--stop-time", "nan"), "argument --stop-time: nan is not a finite number"),
+    (("run", "sync_demo", "--live-wait", "inf"), "argument --live-wait: inf is not a finite number"),
+    (("identify", "m.csv", "--threshold", "nan"), "argument --threshold: nan is not a positive finite number"),
+    (("identify", "m.csv", "--threshold", "-1"), "argument --threshold: -1 is not a positive finite number"),
+    (("adapt", "m.csv", "--warmup", "inf"), "argument --warmup: inf is not a finite number"),
+    (("adapt", "m.csv", "--forgetting", "nan"), "argument --forgetting: nan is not a finite number"),
+    (("report", "r.mcap", "--collision", "nan"), "argument --collision: nan is not a finite number"),
+    (("twin", "--model", "garbage.toml"), "garbage.toml: not UTF-8 text (byte 128)"),
+    (("sweep", "garbage.toml"), "garbage.toml: not UTF-8 text (byte 128)"),
+]
+
+
+@pytest.mark.parametrize("args, message", _HOSTILE, ids=[" ".join(a) for a, _ in _HOSTILE])
+def test_hostile_input_is_one_line_and_exit_2(tmp_path, args, message):
+    (tmp_path / "garbage.toml").write_bytes(bytes(range(256)) * 8)
+    _refused(_cli(*args, cwd=tmp_path), message)

@@ -194,8 +194,7 @@ def test_run_live_on_a_port_in_use_is_a_one_line_error(tmp_path, monkeypatch, ca
     assert not (tmp_path / "r.mcap").exists()
 
 
-@pytest.mark.parametrize("argument", [["--live", "70000"], ["--live", "0", "--live-wait", "nan"],
-                                      ["--live", "0", "--live-wait", "-1"]])
+@pytest.mark.parametrize("argument", [["--live", "70000"], ["--live", "-5"], ["--live", "0", "--live-wait", "-1"]])
 def test_run_live_refuses_a_port_or_wait_that_cannot_work(tmp_path, monkeypatch, capsys, argument):
     monkeypatch.chdir(tmp_path)
     assert main(["run", "sync_demo", "--native", "--stop-time", "0.1", *argument]) == 2
