@@ -23,6 +23,7 @@ import signal
 import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 
 from .interrupts import signum_of
 
@@ -47,6 +48,16 @@ _FINITE = _checked(float, math.isfinite, "finite number")
 _POSITIVE = _checked(float, lambda v: math.isfinite(v) and v > 0.0, "positive finite number")
 _COUNT = _checked(int, lambda v: v >= 0, "whole number ≥ 0")
 _AT_LEAST_ONE = _checked(int, lambda v: v >= 1, "whole number ≥ 1")
+
+
+def _folder(path) -> Path:
+    """An output folder (``--out``): a path that does not exist yet or is a folder."""
+    from .exceptions import OutputError
+
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise OutputError(f"--out {p}: exists and is not a folder")
+    return p
 
 
 def _stage(message: str, quiet: bool) -> float:
@@ -89,7 +100,7 @@ def _twin_draws(args: argparse.Namespace) -> int:
         raise ValueError("--draws draws the real system around the paper preset: --model is not supported with it")
     sweep = twin_draws(args.draws, duration=args.duration, rate=args.rate, seed=args.seed, g0=args.g0,
                        jumps=tuple(args.jump), collision_inputs=tuple(args.collision_input or ["level"]))
-    out = Path(args.out) if args.out else Path("runs") / f"twin_draws_{args.draws}x{args.duration:g}s"
+    out = _folder(args.out or Path("runs") / f"twin_draws_{args.draws}x{args.duration:g}s")
     t0 = _stage(f"{args.draws} draws of the real system, {args.duration:g} s each → {out}/results.csv "
                 "(an interrupted run continues)", args.quiet)
     bar = _Progress()
@@ -226,7 +237,7 @@ def _sweep(args: argparse.Namespace) -> int:
         sweep = dataclasses.replace(sweep, samples=args.samples)
     if args.fmu:
         sweep = dataclasses.replace(sweep, fmu=True)
-    out = Path(args.out) if args.out else Path("runs") / f"sweep_{sweep.name}"
+    out = _folder(args.out or Path("runs") / f"sweep_{sweep.name}")
     results = out / "results.csv"
     bar = _Progress()
     try:
@@ -277,14 +288,12 @@ def _layout(args: argparse.Namespace) -> int:
 
 
 def _build_fmu(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from .fmi.build import build_fmus, interface_markdown
     from .model import load_system
     from .shipped import fmu_scripts_dir
 
     model = load_system(args.model) if args.model else None
-    fmus = build_fmus(fmu_scripts_dir(), Path(args.out), model=model, data=args.data,
+    fmus = build_fmus(fmu_scripts_dir(), _folder(args.out), model=model, data=args.data,
                       only=tuple(args.only) if args.only else None, native=args.native,
                       log=lambda line: print(line, file=sys.stderr))
     if args.tables:
@@ -341,7 +350,7 @@ def _adapt(args: argparse.Namespace) -> int:
     from .report.adaptation import write_adaptation_report
 
     meas, model, extra = _adaptive_inputs(args)
-    out = Path(args.out) if args.out else Path("runs") / f"adapt_{Path(args.measurement).stem}"
+    out = _folder(args.out or Path("runs") / f"adapt_{Path(args.measurement).stem}")
     names = ("adapted.toml", "theta.csv", "report.md", "theta.png", "g_pre.png", "error.png")
     for name in names:
         check_output(out / name, inputs=[args.measurement, args.model], force=args.force)

@@ -148,10 +148,17 @@ _HOSTILE = [
     (("report", "r.mcap", "--collision", "nan"), "argument --collision: nan is not a finite number"),
     (("twin", "--model", "garbage.toml"), "garbage.toml: not UTF-8 text (byte 128)"),
     (("sweep", "garbage.toml"), "garbage.toml: not UTF-8 text (byte 128)"),
+    (("build-fmu", "--native", "--only", "SyncObserver", "--out", "taken"), "--out taken: exists and is not a folder"),
+    (("adapt", "m.csv", "--out", "taken"), "--out taken: exists and is not a folder"),
+    (("sweep", "stiffness_mismatch", "--out", "taken"), "--out taken: exists and is not a folder"),
+    (("twin", "--draws", "1", "--out", "taken"), "--out taken: exists and is not a folder"),
 ]
 
 
 @pytest.mark.parametrize("args, message", _HOSTILE, ids=[" ".join(a) for a, _ in _HOSTILE])
 def test_hostile_input_is_one_line_and_exit_2(tmp_path, args, message):
     (tmp_path / "garbage.toml").write_bytes(bytes(range(256)) * 8)
+    (tmp_path / "m.csv").write_text("t,F,chi\n0,0,0\n0.001,0,0\n0.002,0,0\n", encoding="utf-8")
+    (tmp_path / "taken").write_text("a file the user has\n", encoding="utf-8")
     _refused(_cli(*args, cwd=tmp_path), message)
+    assert (tmp_path / "taken").read_text(encoding="utf-8") == "a file the user has\n"
