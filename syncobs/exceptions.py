@@ -14,8 +14,10 @@ __all__ = [
     "DependentConstraintsError",
     "ParameterRangeError",
     "MeasurementFileError",
+    "InputFileError",
     "ScenarioError",
     "CosimError",
+    "LiveViewError",
     "OutputError",
     "RunFileError",
     "JumpFallbackWarning",
@@ -60,6 +62,10 @@ class MeasurementFileError(ValueError):
     """A measurement file (DESIGN §8) that cannot be used; the message names file, line, column."""
 
 
+class InputFileError(ValueError):
+    """An input path that is missing, a directory, or not a regular file (a named pipe, a device)."""
+
+
 class ScenarioError(ValueError):
     """A scenario file that cannot be run; the message names the file, the key and the fault."""
 
@@ -74,6 +80,10 @@ class RunFileError(ValueError):
 
 class CosimError(RuntimeError):
     """A co-simulation that failed while running (an FMU returned an error status)."""
+
+
+class LiveViewError(OSError):
+    """A live view that cannot serve: its port is in use, or the address is not this machine's."""
 
 
 class JumpFallbackWarning(UserWarning):
