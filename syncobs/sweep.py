@@ -295,31 +295,44 @@ def _changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
 def read_results(path: str | Path, *, repair: bool = False) -> list[dict[str, Any]]:
     """The rows of a results CSV (numbers as floats, ``sample`` as int), sorted by sample.
 
-    A last row cut short (a sweep killed while writing it) is left out; with ``repair`` it is also
-    removed from the file, so that the sample runs again and appended rows start on a line of their own.
+    A last row cut short (a sweep killed while writing it: no end of line, or too few fields) is left out;
+    with ``repair`` it is also removed from the file (cut at the byte where it starts), so that the sample
+    runs again and appended rows start on a line of their own.
+
+    Raises
+    ------
+    SweepError
+        A row before the last one that is not a row of the header's fields (the file was edited or mixed):
+        naming its line.
     """
     path = Path(path)
     if not path.is_file():
         return []
-    text = path.read_text(encoding="utf-8")
-    lines = text.splitlines(keepends=True)
-    if not lines:
+    data = path.read_bytes()
+    lines = data.splitlines(keepends=True)
+    if not lines or not lines[0].endswith(b"\n"):
+        if repair and data:
+            with path.open("r+b") as fh:
+                fh.truncate(0)
         return []
-    header = next(csv.reader([lines[0]]))
+    header = next(csv.reader([lines[0].decode("utf-8", "replace")]))
     rows, good = [], len(lines[0])
-    for line in lines[1:]:
-        fields = next(csv.reader([line]), [])
+    for number, line in enumerate(lines[1:], start=2):
+        fields = next(csv.reader([line.decode("utf-8", "replace")]), [])
         try:
-            if not line.endswith("\n") or len(fields) != len(header):
-                raise ValueError
+            if not line.endswith(b"\n") or len(fields) != len(header):
+                raise ValueError(f"{len(fields)} fields where the header has {len(header)}")
             row = {k: (int(v) if k == "sample" else float(v)) for k, v in zip(header, fields)}
-        except ValueError:
-            break  # a row cut short: it and anything after it are dropped
+        except ValueError as exc:
+            if number == len(lines):
+                break  # the last row, cut short: dropped
+            raise SweepError(f"{path}, line {number}: not a row of this sweep ({exc}); refusing to use or repair "
+                             "the file (move it away, or pass --force to start over)") from None
         rows.append(row)
         good += len(line)
-    if repair and good < len(text):
-        with path.open("r+", encoding="utf-8") as fh:
-            fh.truncate(len(text[:good].encode("utf-8")))
+    if repair and good < len(data):
+        with path.open("r+b") as fh:
+            fh.truncate(good)
     return sorted(rows, key=lambda r: r["sample"])
 
 

@@ -100,3 +100,41 @@ def test_summary_and_plots(tmp_path):
 def test_bad_sweep_files_name_the_key(changes, message):
     with pytest.raises(SweepError, match=message):
         parse_sweep(dict(DOC, **changes))
+
+
+def test_a_row_cut_by_a_kill_is_repaired_by_bytes_and_the_resumed_file_equals_an_uninterrupted_one(tmp_path):
+    import csv
+    import json
+
+    sw = parse_sweep({**DOC, "samples": 7})
+    whole = tmp_path / "whole.csv"
+    full = run_sweep(sw, whole, workers=1)
+    data = whole.read_bytes()
+    starts = [i + 1 for i, b in enumerate(data) if b == ord("\n")]  # where each line after the first begins
+    assert len(starts) == 8 and data.count(b"\r\n") == 8  # header and 7 rows, each ended by the csv module's \r\n
+    results = tmp_path / "results.csv"
+    results.write_bytes(data[:starts[3] + 11])  # killed 11 bytes into the row of sample 3
+    (tmp_path / "results_fingerprint.json").write_bytes((tmp_path / "whole_fingerprint.json").read_bytes())
+    assert read_results(results, repair=True) == full[:3]
+    assert results.read_bytes() == data[:starts[3]]  # exactly the complete rows, to the byte
+    rows = run_sweep(sw, results, workers=1, resume=True)
+    assert rows == full
+    assert results.read_bytes() == data
+    summarize_results(sw, rows, tmp_path / "summary")
+    with results.open(newline="") as fh:
+        table = list(csv.reader(fh))
+    assert {len(row) for row in table} == {len(table[0])}
+    assert json.loads((tmp_path / "summary" / "summary.json").read_text())["samples"] == len(table) - 1 == 7
+
+
+def test_a_damaged_row_before_the_last_is_named_not_dropped(tmp_path):
+    sw = parse_sweep(DOC)
+    results = tmp_path / "r.csv"
+    run_sweep(sw, results, workers=1)
+    lines = results.read_bytes().splitlines(keepends=True)
+    lines[2] = lines[2].replace(b",", b",,", 1)
+    damaged = b"".join(lines)
+    results.write_bytes(damaged)
+    with pytest.raises(SweepError, match=r"r.csv, line 3: not a row of this sweep \(\d+ fields where the header has"):
+        run_sweep(sw, results, workers=1, resume=True)
+    assert results.read_bytes() == damaged
