@@ -240,14 +240,13 @@ def _layout(args: argparse.Namespace) -> int:
 
     from .mcaplog import read_run
     from .mcaplog.layout import foxglove_layout, layout_text
-    from .outputs import check_output, write_text
+    from .outputs import check_output, output_of, write_text
 
     run = read_run(args.run, instances=[])
     compare = json.loads(run.metadata.get("compare", "{}") or "{}")
     if not compare.get("measurement"):
         raise ValueError(f"{args.run}: the run has no [compare] table (measurement and estimates) to lay out")
-    out = Path(args.out) if args.out else run.path.with_name(run.path.name.removesuffix(".part")).with_suffix(
-        ".layout.json")
+    out = Path(args.out) if args.out else output_of(run.path).with_suffix(".layout.json")
     check_output(out, inputs=[run.path], force=args.force, overwrite=True, what="layout")
     write_text(out, layout_text(foxglove_layout(compare["measurement"], compare.get("estimates", []))))
     print(f"Foxglove layout written to {out} (Foxglove: Layouts → Import from file)")

@@ -18,6 +18,7 @@ import numpy as np
 
 from . import native
 from .exceptions import MeasurementFileError
+from .outputs import atomic_path
 from .record import Measurement
 
 __all__ = ["Measurement", "read_csv", "write_csv", "read_measurement", "write_measurement", "column_names",
@@ -37,11 +38,12 @@ def column_names(r: int, m: int, n: int | None) -> list[str]:
 def write_csv(measurement: Measurement, path: str | Path) -> None:
     """Write a measurement as the CSV of DESIGN §8 (17 significant digits: lossless), into a
     temporary file renamed into place when complete."""
-    try:
-        native.csv_write(path, measurement.t, measurement.F, measurement.chi, measurement.q, measurement.u,
-                         measurement.collisions, measurement.t_collision)
-    except native.CsvError as exc:
-        raise MeasurementFileError(str(exc)) from None
+    with atomic_path(path) as tmp:
+        try:
+            native.csv_write(tmp, measurement.t, measurement.F, measurement.chi, measurement.q, measurement.u,
+                             measurement.collisions, measurement.t_collision)
+        except native.CsvError as exc:
+            raise MeasurementFileError(str(exc).replace(str(tmp), str(path))) from None
 
 
 def read_csv(path: str | Path, *, n: int | None = None) -> Measurement:

@@ -1,23 +1,45 @@
 """Writing outputs without destroying anything: the checks every command makes before it
 writes a file (not one of its inputs, not an existing file unless asked to, a name that stays
-in its folder) and the writing itself (a temporary file in the destination folder, renamed into
-place when complete).
+in its folder), the writing itself (a temporary file in the destination folder, renamed into
+place when complete) and the lock that keeps two processes from writing the same output.
+
+Every temporary file is ``<name>.<pid>.<random>.part`` beside its output, created with
+``O_CREAT | O_EXCL | O_NOFOLLOW``: unique per process and per write, never a file or symlink
+that was there before (:func:`open_partial`; :func:`partial_files` finds those of an output, e.g.
+the log of a run that was killed). A writer that opens its file by name (the native CSV writer)
+gets a path inside a fresh private folder there (:func:`atomic_path`). A run or a sweep holds
+:func:`output_lock` on its outputs: ``.<name>.lock`` beside each, an ``flock`` released when the
+process ends however it ends (a lock file left by a dead process is taken over), holding the pid
+of the process that writes.
 """
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import os
 import re
+import secrets
+import shutil
+import tempfile
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterable, Iterator
+from typing import IO, Iterable, Iterator
 
 from .exceptions import OutputError
 
-__all__ = ["check_output", "check_name", "partial_path", "atomic_write", "write_text", "save_figure", "is_ours", "OutputError"]
+__all__ = ["check_output", "check_name", "partial_path", "partial_files", "output_of", "open_partial", "atomic_write",
+           "atomic_path", "output_lock", "lock_path", "OutputBusyError", "write_text", "save_figure", "is_ours",
+           "OutputError"]
 
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
+_PART = re.compile(r"(\.\d+\.[0-9a-f]+)?\.part$")
+_PART_FLAGS = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
+
+
+class OutputBusyError(OutputError):
+    """An output another process is writing (it holds the output's lock); the message names the process."""
 
 
 def check_name(name: str, what: str) -> str:
@@ -28,9 +50,46 @@ def check_name(name: str, what: str) -> str:
     return name
 
 
-def partial_path(path: Path) -> Path:
-    """Where an output is written until it is complete: ``<name>.part`` beside it."""
-    return path.with_name(path.name + ".part")
+def partial_path(path: str | Path) -> Path:
+    """A new name for an output while it is written: ``<name>.<pid>.<random>.part`` beside it (unique per
+    process and per call; :func:`open_partial` creates it exclusively)."""
+    path = Path(path)
+    return path.with_name(f"{path.name}.{os.getpid()}.{secrets.token_hex(6)}.part")
+
+
+def partial_files(path: str | Path) -> list[Path]:
+    """The unfinished temporary files of ``path`` (a writer killed before it renamed its file), newest first:
+    ``<name>.<pid>.<random>.part``, and ``<name>.part`` of earlier versions."""
+    path = Path(path)
+    pattern = re.compile(re.escape(path.name) + _PART.pattern)
+    try:
+        found = [p for p in path.parent.iterdir() if pattern.match(p.name) and p.is_file()]
+    except OSError:
+        return []
+    return sorted(found, key=lambda p: p.stat().st_mtime_ns, reverse=True)
+
+
+def output_of(path: str | Path) -> Path:
+    """The output a temporary file of :func:`partial_path` (or an earlier ``<name>.part``) is written for;
+    any other path itself."""
+    path = Path(path)
+    return path.with_name(_PART.sub("", path.name))
+
+
+def open_partial(path: str | Path, mode: str = "wb") -> tuple[IO, Path]:
+    """Create and open a new temporary file for ``path`` beside it (:func:`partial_path`), exclusively: never
+    a file or a symlink that was there (``O_EXCL | O_NOFOLLOW``). Returns the open file and its path."""
+    path = Path(path)
+    if mode not in ("wb", "w"):
+        raise ValueError(f"open_partial: mode must be 'wb' or 'w', got {mode!r}")
+    for _ in range(100):
+        part = partial_path(path)
+        try:
+            fd = os.open(part, _PART_FLAGS, 0o666)
+        except FileExistsError:
+            continue
+        return (os.fdopen(fd, "wb") if mode == "wb" else os.fdopen(fd, "w", encoding="utf-8")), part
+    raise OutputError(f"{path}: could not create a temporary file beside it")
 
 
 def is_ours(path: Path) -> bool:
@@ -74,12 +133,13 @@ def check_output(path: str | Path, *, inputs: Iterable[str | Path] = (), force: 
 
 @contextmanager
 def atomic_write(path: str | Path, mode: str = "wb") -> Iterator:
-    """Open ``<path>.part`` for writing; on success it replaces ``path``, on failure it is removed."""
+    """Open a new temporary file beside ``path`` (:func:`open_partial`); on success it replaces ``path``,
+    on failure it is removed."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    part = partial_path(path)
+    fh, part = open_partial(path, mode)
     try:
-        with part.open(mode) as fh:
+        with fh:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
@@ -87,6 +147,91 @@ def atomic_write(path: str | Path, mode: str = "wb") -> Iterator:
     except BaseException:
         part.unlink(missing_ok=True)
         raise
+
+
+@contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """A path for a writer that opens its file by name: ``<name>`` inside a new private folder
+    (``.<name>.<random>.part``, mode 0700) beside ``path``; on success the file replaces ``path``, and the
+    folder is removed either way."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    folder = Path(tempfile.mkdtemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".part", dir=path.parent))
+    try:
+        yield folder / path.name
+        os.replace(folder / path.name, path)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def lock_path(path: str | Path) -> Path:
+    """The lock file of an output: ``.<name>.lock`` beside it."""
+    path = Path(path)
+    return path.with_name(f".{path.name}.lock")
+
+
+def _holder(fd: int) -> str:
+    try:
+        text = os.pread(fd, 200, 0).decode("utf-8", "replace").split()
+    except OSError:
+        text = []
+    return f"process {text[0]}" if text and text[0].isdigit() else "another process"
+
+
+def _acquire(path: Path, what: str) -> tuple[int, Path]:
+    lock = lock_path(path)
+    while True:
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            why = "is a symlink" if exc.errno == errno.ELOOP else f"cannot be opened ({exc.strerror})"
+            raise OutputError(f"{what} {path}: its lock file {lock} {why}; refusing to write") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = _holder(fd)
+            os.close(fd)
+            raise OutputBusyError(f"{what} {path} is being written by {holder} (lock {lock}); wait for it to end "
+                                  "or choose another output") from None
+        try:
+            same = os.stat(lock, follow_symlinks=False).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:  # not a lock file its last holder removed while we waited for it
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+            return fd, lock
+        os.close(fd)
+
+
+@contextmanager
+def output_lock(paths: Iterable[str | Path | None], what: str = "output") -> Iterator[None]:
+    """Hold the lock of each output in ``paths`` (None entries skipped) for the ``with`` block, or refuse.
+
+    Raises
+    ------
+    OutputBusyError
+        Another process holds one of the locks; the message names its pid.
+    OutputError
+        A lock file that is a symlink or cannot be created.
+    """
+    targets = []
+    for p in paths:
+        if p is not None:
+            p = Path(p)
+            p.parent.mkdir(parents=True, exist_ok=True)
+            targets.append(p.parent.resolve() / p.name)
+    held: list[tuple[int, Path]] = []
+    try:
+        for target in sorted(set(targets)):
+            held.append(_acquire(target, what))
+        yield
+    finally:
+        for fd, lock in reversed(held):
+            try:
+                lock.unlink(missing_ok=True)
+            finally:
+                os.close(fd)
 
 
 def write_text(path: str | Path, text: str) -> Path:

@@ -50,7 +50,7 @@ import numpy as np
 from .exceptions import OutputError, ScenarioError
 from .draws import sample_values
 from .interrupts import signals_interrupt
-from .outputs import check_name, is_ours, save_figure, write_text
+from .outputs import check_name, is_ours, output_lock, save_figure, write_text
 from .shipped import find_shipped, sweeps_dir
 
 __all__ = ["Sweep", "load_sweep", "parse_sweep", "sample_values", "run_sample", "run_sweep", "read_results",
@@ -407,6 +407,8 @@ def run_sweep(sweep: Sweep, results: str | Path, *, workers: int | None = None, 
     ------
     SweepError
         Results of another sweep, or results without ``resume``.
+    OutputBusyError
+        Another process is running a sweep into ``results`` (the message names its pid).
     KeyboardInterrupt
         Ctrl-C or SIGTERM: the workers are stopped, every finished row is kept.
     """
@@ -414,6 +416,13 @@ def run_sweep(sweep: Sweep, results: str | Path, *, workers: int | None = None, 
     if resume and force:
         raise SweepError("resume and force exclude each other: keep the rows, or start over")
     results.parent.mkdir(parents=True, exist_ok=True)
+    with output_lock([results], what="the sweep's results"):
+        return _run_sweep(sweep, results, workers, scheduler, resume, force, progress)
+
+
+def _run_sweep(sweep: Sweep, results: Path, workers: int | None, scheduler, resume: bool, force: bool,
+               progress: Callable[[int, int], None] | None) -> list[dict[str, Any]]:
+    """:func:`run_sweep` while it holds the lock of its results."""
     sides = (results, failures_path(results), fingerprint_path(results))
     for path in sides:
         if path.is_dir():

@@ -25,7 +25,7 @@ from syncobs.cosim.scenario import parse_scenario
 from syncobs.mcaplog import read_run
 from syncobs.measurement import write_measurement
 from syncobs.model import load_system
-from syncobs.outputs import atomic_write, partial_path
+from syncobs.outputs import atomic_write, partial_files
 from syncobs.sweep import (SweepError, failures_path, fingerprint_path, parse_sweep, read_failures, read_results,
                            run_sweep, sample_values, summarize_results)
 
@@ -119,7 +119,7 @@ def test_a_write_that_fails_leaves_the_old_file_and_no_part(tmp_path):
         with atomic_write(target) as fh:
             fh.write(b"new, half")
             raise KeyboardInterrupt
-    assert target.read_bytes() == b"old" and not partial_path(target).exists()
+    assert target.read_bytes() == b"old" and not partial_files(target)
 
 
 def test_an_interrupted_measurement_write_leaves_nothing_under_its_name(tmp_path, monkeypatch):
@@ -143,7 +143,7 @@ def test_an_interrupted_measurement_write_leaves_nothing_under_its_name(tmp_path
     monkeypatch.setattr(writer_mod.RunWriter, "write_block", interrupted)
     with pytest.raises(KeyboardInterrupt):
         write_measurement(meas, path)
-    assert _sha(path) == before and not partial_path(path).exists()
+    assert _sha(path) == before and not partial_files(path)
 
 
 # -- a log is always readable ----------------------------------------------------------------------------------
@@ -157,8 +157,13 @@ def _long_run(tmp_path: Path, logged_bytes: int) -> tuple[subprocess.Popen, Path
                     '[instances.observer]\nfmu = "SyncObserver"\n'
                     '[compare]\nmeasurement = "plant"\nestimates = ["observer"]\n')
     child = _cli("run", str(path), "--quiet", cwd=tmp_path)
-    part = partial_path(tmp_path / "long.mcap")
-    _wait_for(lambda: part.exists() and part.stat().st_size > logged_bytes, 120, "the run to log")
+    log = tmp_path / "long.mcap"
+
+    def logged() -> bool:
+        parts = partial_files(log)
+        return bool(parts) and parts[0].stat().st_size > logged_bytes
+
+    _wait_for(logged, 120, "the run to log")
     return child, tmp_path / "long.mcap"
 
 
@@ -182,15 +187,17 @@ def test_a_signal_stops_the_run_between_steps_and_finishes_the_log(tmp_path, sig
     assert run.metadata["reason"] == f"interrupted by {signal.Signals(signum).name}"
     steps = int(run.metadata["steps"])
     assert run["observer"]["t"].size == steps > 0
-    assert not partial_path(log).exists()
+    assert not partial_files(log)
 
 
 def test_a_killed_run_leaves_a_log_that_is_recovered(tmp_path, capsys):
     child, log = _long_run(tmp_path, 3_000_000)
-    part = partial_path(log)
     child.kill()
     child.communicate(timeout=60)
-    assert not log.exists() and part.exists()
+    parts = partial_files(log)
+    assert not log.exists() and len(parts) == 1
+    part = parts[0]
+    assert part.name.startswith(f"long.mcap.{child.pid}.")
     run = read_run(log)  # the unfinished log is found under the name the run would have given it
     assert not run.finished and run.chunks > 0
     t = run["observer"]["t"]

@@ -35,7 +35,7 @@ from .. import __version__
 from ..exceptions import CosimError, ScenarioError
 from ..interrupts import Interrupted, StopRequest, deferred_signals, signals_interrupt, signum_of
 from ..mcaplog import RunWriter
-from ..outputs import check_output
+from ..outputs import check_output, output_lock
 from ..measurement import as_csv
 from . import fmilog, loop
 from .fmus import resolve_fmu
@@ -420,10 +420,13 @@ def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None
     ------
     ScenarioError, OutputError
         Before any step, for a scenario that cannot run or would destroy data.
+    OutputBusyError
+        Another process is writing the log or the twin's measurement file (the message names its pid).
     """
     say = log or (lambda line: None)
-    check_scenario_outputs(scenario, force)
-    with signals_interrupt():
+    twin = scenario.measurement.file if scenario.measurement is not None and scenario.measurement.generate else None
+    with output_lock([scenario.output, twin], what="the run's output"), signals_interrupt():
+        check_scenario_outputs(scenario, force)
         setup = _Setup(scenario, say)
         try:
             return _Run(setup, say, live).go(progress, progress_every)

@@ -25,6 +25,7 @@ from pathlib import Path
 from .. import __version__, native
 from ..measurement import read_measurement, write_csv
 from ..model import VibroImpactSystem, paper_2dof
+from ..outputs import atomic_write
 from ..native.build import CORE_SOURCES, FMU_PLATFORMS, FMU_SOURCES, HERE as NATIVE_DIR, fmu_binary_name
 from ..shipped import package_dir
 from .description import BINDING_FILE, binding_text, guid_of, model_description, model_description_bytes
@@ -166,8 +167,7 @@ def _build_native(out: Path, name: str, system: VibroImpactSystem, data_csv: Pat
     guid, experiment = _stage_resources(resources, name, "native", system, data_csv)
     md = description_of(name, "native", system, guid, experiment)
     path = out / f"{name}.fmu"
-    tmp = path.with_name(path.name + ".part")
-    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+    with atomic_write(path) as fh, zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED) as zf:
         zf.writestr("modelDescription.xml", model_description_bytes(md))
         for plat in FMU_PLATFORMS:
             zf.write(native.fmu_binary(plat), f"binaries/{plat}/{fmu_binary_name(plat, name)}")
@@ -176,7 +176,6 @@ def _build_native(out: Path, name: str, system: VibroImpactSystem, data_csv: Pat
             zf.write(source, f"sources/{f}")
         for f in sorted(resources.iterdir()):
             zf.write(f, f"resources/{f.name}")
-    tmp.replace(path)
     return path
 
 

@@ -3,7 +3,8 @@
 A finished log is read by its summary's chunk index. A log that was never finished (the
 process killed, the disk full) has no summary: its records are then read one after the
 other up to the first incomplete one, so that every complete chunk is recovered. A log
-still named ``<file>.part`` (written by a run that did not end) is found from ``<file>``.
+still named ``<file>.<pid>.<random>.part`` (written by a run that did not end) is found from ``<file>``
+(the newest, if several).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import zstandard
 from mcap.reader import make_reader
 
 from ..exceptions import RunFileError
-from ..outputs import partial_path
+from ..outputs import partial_files
 from .schema import EVENTS_TOPIC, decode_block, decode_event
 from .writer import METADATA_NAME, START_METADATA_NAME
 
@@ -85,8 +86,8 @@ class Run:
 
 
 def _locate(path: Path) -> Path:
-    if not path.exists() and partial_path(path).exists():
-        return partial_path(path)
+    if not path.exists() and partial_files(path):
+        return partial_files(path)[0]
     if not path.is_file():
         raise RunFileError(f"{path}: no such run log")
     with path.open("rb") as fh:

@@ -13,10 +13,11 @@
 - metadata record ``syncobs`` (scenario, step, stop time, versions, FMU GUIDs, how the run ended);
 - attachments: the scenario file and each FMU's modelDescription.xml.
 
-The log is written to ``<file>.part`` and renamed when it is closed: leaving a run
+The log is written to a temporary file of its own beside it, ``<file>.<pid>.<random>.part``
+(:func:`syncobs.outputs.open_partial`), and renamed when it is closed: leaving a run
 by success, exception or a signal, :meth:`RunWriter.close` writes the metadata,
 finalizes the file and renames it, so that everything logged so far stays readable;
-after a kill, ``<file>.part`` holds every complete chunk (the reader recovers them). The blocks are encoded on the caller's thread and handed to a writer
+after a kill, the ``.part`` file holds every complete chunk (the reader finds and recovers it). The blocks are encoded on the caller's thread and handed to a writer
 thread, whose chunk compression (zstd, without the GIL) then runs beside the
 co-simulation on another core.
 """
@@ -34,7 +35,7 @@ from pathlib import Path
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
-from ..outputs import partial_path
+from ..outputs import open_partial
 from .schema import (BLOCK_SCHEMA_NAME, EVENT_SCHEMA_NAME, EVENTS_TOPIC, SampleEncoder, block_schema, encode_block,
                      encode_event, event_schema, field_name, sample_schema)
 
@@ -121,7 +122,7 @@ class RunWriter:
     Parameters
     ----------
     path : path-like
-        The MCAP file (written as ``<path>.part`` until :meth:`close`; the caller checks that it
+        The MCAP file (written as ``<path>.<pid>.<random>.part`` until :meth:`close`; the caller checks that it
         may be written, :func:`syncobs.outputs.check_output`).
     step : float
         Communication step h, s: sample k is at ``t0 + k h``.
@@ -145,8 +146,7 @@ class RunWriter:
         self.stride = max(1, int(round(1.0 / (view_rate * self.step))))
         self.origin_ns = time.time_ns()
         """log_time of the sample at t0: the wall-clock time the run started."""
-        self.part = partial_path(self.path)
-        self._file = self.part.open("wb")
+        self._file, self.part = open_partial(self.path)
         self._writer = Writer(self._file, compression=CompressionType.ZSTD, chunk_size=4 * 1024 * 1024)
         self._writer.start(profile="", library="syncobs")
         self._block_schema = self._writer.register_schema(name=BLOCK_SCHEMA_NAME, encoding="protobuf",

@@ -1,0 +1,211 @@
+"""Nothing silently lost (issue 20): temporary files that are new and unique, outputs one process writes at a
+time."""
+
+import csv
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from syncobs import Measurement, OutputError, write_csv
+from syncobs.cli import main
+from syncobs.cosim import run_scenario
+from syncobs.cosim.scenario import parse_scenario
+from syncobs.mcaplog import read_run
+from syncobs.mcaplog.export import export_run
+from syncobs.measurement import read_csv
+from syncobs.outputs import (OutputBusyError, atomic_write, lock_path, open_partial, output_lock, output_of,
+                             partial_files)
+from syncobs.sweep import parse_sweep, read_results, run_sweep
+
+H = 5e-5
+
+
+def _measurement(n: int = 400, seed: int = 0) -> Measurement:
+    t = np.arange(n) * H
+    rng = np.random.default_rng(seed)
+    return Measurement(t=t, F=rng.normal(size=(n, 1)), chi=(rng.random((n, 1)) < 0.1).astype(np.int8))
+
+
+def _replay_doc(tmp_path: Path, data: Path, **changes) -> dict:
+    doc = {"name": "replayed", "step": H, "stop": 0.01, "output": str(tmp_path / "run.mcap"), "native": True,
+           "instances": {"replay": {"fmu": "MeasurementReplay", "parameters": {"file": str(data)}},
+                         "observer": {"fmu": "SyncObserver"}},
+           "connections": ["replay.F -> observer.F", "replay.chi -> observer.chi"]}
+    doc.update(changes)
+    return doc
+
+
+def _cli(*args: str, cwd: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "syncobs", *args], cwd=cwd, env={**os.environ, "PYTHONUNBUFFERED": "1"},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for(predicate, timeout: float, what: str) -> None:
+    end = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > end:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.05)
+
+
+def _dead_pid() -> int:
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    return child.pid
+
+
+# -- temporary files: new, unique, never a planted file ----------------------------------------------------------
+
+def test_temporary_files_are_unique_per_write_and_named_after_their_output(tmp_path):
+    target = tmp_path / "out.bin"
+    (fa, a), (fb, b) = open_partial(target), open_partial(target)
+    fa.close(), fb.close()
+    assert a != b and a.parent == b.parent == tmp_path
+    assert re.fullmatch(rf"out\.bin\.{os.getpid()}\.[0-9a-f]+\.part", a.name)
+    assert output_of(a) == output_of(b) == output_of(tmp_path / "out.bin.part") == target
+    os.utime(a, ns=(1, 1))
+    assert partial_files(target) == [b, a]  # newest first
+    assert partial_files(tmp_path / "out") == []  # another output's prefix is not its temporary file
+
+
+def test_a_planted_symlink_at_a_temporary_name_is_never_followed(tmp_path, monkeypatch):
+    import syncobs.outputs as outputs_mod
+
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n")
+    target = tmp_path / "out.bin"
+    names = iter(["aaaa", "bbbb"])
+    monkeypatch.setattr(outputs_mod.secrets, "token_hex", lambda n: next(names))
+    planted = tmp_path / f"out.bin.{os.getpid()}.aaaa.part"
+    planted.symlink_to(victim)
+    with atomic_write(target) as fh:
+        fh.write(b"new")
+    assert target.read_bytes() == b"new" and victim.read_text() == "precious\n" and planted.is_symlink()
+
+
+def test_a_symlink_at_the_old_part_name_does_not_redirect_run_export_or_a_csv(tmp_path):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n")
+    data = tmp_path / "lab.csv"
+    (tmp_path / "lab.csv.part").symlink_to(victim)
+    write_csv(_measurement(), data)
+    log = tmp_path / "run.mcap"
+    (tmp_path / "run.mcap.part").symlink_to(victim)
+    assert run_scenario(parse_scenario(_replay_doc(tmp_path, data))).ok
+    out = tmp_path / "r.csv"
+    (tmp_path / "r.csv.part").symlink_to(victim)
+    export_run(log, out)
+    assert victim.read_text() == "precious\n"
+    assert read_run(log).metadata["ended"] == "completed" and out.read_text().startswith("t,")
+    assert read_csv(data).t.size == 400
+
+
+# -- one writer per output -----------------------------------------------------------------------------------------
+
+def test_an_output_locked_by_another_writer_is_refused_naming_it(tmp_path):
+    data = tmp_path / "lab.csv"
+    write_csv(_measurement(), data)
+    log = tmp_path / "run.mcap"
+    with output_lock([log]):
+        with pytest.raises(OutputBusyError, match=rf"run.mcap is being written by process {os.getpid()} "):
+            run_scenario(parse_scenario(_replay_doc(tmp_path, data)))
+    assert not log.exists() and not partial_files(log) and not lock_path(log).exists()
+    assert run_scenario(parse_scenario(_replay_doc(tmp_path, data))).ok  # released
+
+
+def test_the_twin_measurement_file_of_a_run_is_locked(tmp_path):
+    twin = tmp_path / "twin.csv"
+    doc = {"name": "twinned", "step": H, "stop": 0.01, "output": str(tmp_path / "a.mcap"), "native": True,
+           "measurement": {"file": str(twin), "twin": {"duration": 0.01}},
+           "instances": {"replay": {"fmu": "MeasurementReplay"}, "observer": {"fmu": "SyncObserver"}},
+           "connections": ["replay.F -> observer.F", "replay.chi -> observer.chi"]}
+    with output_lock([twin]):  # another run (its log elsewhere) generating the same twin file
+        with pytest.raises(OutputBusyError, match=rf"twin.csv is being written by process {os.getpid()} "):
+            run_scenario(parse_scenario(doc))
+    assert not twin.exists()
+    assert run_scenario(parse_scenario(doc)).ok and read_csv(twin).t.size > 1
+
+
+def test_a_lock_left_by_a_killed_process_is_taken_over(tmp_path):
+    out = tmp_path / "results.csv"
+    lock = lock_path(out)
+    lock.write_text(f"{_dead_pid()}\n")  # what a SIGKILL leaves: the file, without its flock
+    with output_lock([out]):
+        assert lock.read_text() == f"{os.getpid()}\n"
+    assert not lock.exists()
+
+
+def test_a_lock_file_that_is_a_symlink_is_refused(tmp_path):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n")
+    out = tmp_path / "run.mcap"
+    lock_path(out).symlink_to(victim)
+    with pytest.raises(OutputError, match=r"its lock file .*\.run\.mcap\.lock is a symlink"):
+        with output_lock([out]):
+            pass
+    assert victim.read_text() == "precious\n"
+
+
+def _long_scenario(tmp_path: Path) -> Path:
+    path = tmp_path / "long.toml"
+    path.write_text(f'name = "long"\nstep = {H!r}\nstop = 20000.0\nnative = true\n'
+                    'connections = ["plant.chi -> observer.chi"]\n'
+                    '[instances.plant]\nfmu = "ImpactPlant"\nparameters = { "q0[2]" = 1.5e-3, "u0[2]" = 0.1 }\n'
+                    '[instances.observer]\nfmu = "SyncObserver"\n')
+    return path
+
+
+def test_two_runs_to_the_same_out_one_runs_the_other_is_refused(tmp_path):
+    scenario = _long_scenario(tmp_path)
+    log = tmp_path / "shared.mcap"
+    first = _cli("run", str(scenario), "--out", str(log), "--quiet", cwd=tmp_path)
+    try:
+        _wait_for(lambda: bool(partial_files(log)) and partial_files(log)[0].stat().st_size > 100_000, 120,
+                  "the first run to log")
+        second = subprocess.run([sys.executable, "-m", "syncobs", "run", str(scenario), "--out", str(log), "--quiet"],
+                                cwd=tmp_path, capture_output=True, text=True, timeout=120)
+        assert second.returncode == 2, second.stderr
+        assert f"shared.mcap is being written by process {first.pid} " in second.stderr
+        assert "Traceback" not in second.stderr
+        assert len(partial_files(log)) == 1  # the second never opened a file of its own
+    finally:
+        first.terminate()
+        _, err = first.communicate(timeout=60)
+    assert first.returncode == 128 + 15, err
+    run = read_run(log)
+    assert run.finished and run.metadata["ended"] == "interrupted"
+    assert run["observer"]["t"].size == int(run.metadata["steps"]) > 0
+    np.testing.assert_allclose(np.diff(run["observer"]["t"]), H, rtol=1e-9)
+    assert not partial_files(log) and not lock_path(log).exists()
+
+
+def test_two_sweeps_into_one_folder_the_second_is_refused_and_no_row_is_doubled(tmp_path):
+    sweep_file = tmp_path / "big.toml"
+    sweep_file.write_text('name = "big"\nsamples = 10000\nseed = 1\n[base]\nduration = 0.05\njumps = ["K"]\n'
+                          '[parameters]\n"mismatch.stiffness" = { uniform = [0.9, 1.1] }\n')
+    out = tmp_path / "out"
+    results = out / "results.csv"
+    first = _cli("sweep", str(sweep_file), "--workers", "1", "--out", str(out), cwd=tmp_path)
+    try:
+        _wait_for(lambda: len(read_results(results)) >= 2, 180, "two rows")
+        for extra in ([], ["--resume"]):
+            second = subprocess.run([sys.executable, "-m", "syncobs", "sweep", str(sweep_file), "--workers", "1",
+                                     "--out", str(out), *extra], cwd=tmp_path, capture_output=True, text=True,
+                                    timeout=120)
+            assert second.returncode == 2, second.stderr
+            assert f"results.csv is being written by process {first.pid} " in second.stderr
+    finally:
+        first.terminate()
+        first.communicate(timeout=60)
+    with results.open(newline="") as fh:
+        table = list(csv.reader(fh))
+    samples = [int(row[0]) for row in table[1:]]
+    assert table[0][0] == "sample" and len(samples) >= 2
+    assert sorted(samples) == list(range(len(samples)))  # each sample once, none missing (one worker: in order)
+    assert all(len(row) == len(table[0]) for row in table)
