@@ -12,17 +12,64 @@ columns may be absent. With several inputs or contacts the columns are
 
 from __future__ import annotations
 
+import hashlib
+import os
+import re
+import shutil
+import stat
+import tempfile
+import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from . import native
-from .exceptions import MeasurementFileError
+from .exceptions import MeasurementFileError, OutputError
 from .outputs import atomic_path
 from .record import Measurement
 
 __all__ = ["Measurement", "read_csv", "write_csv", "read_measurement", "write_measurement", "column_names",
-           "as_csv"]
+           "as_csv", "MeasurementCache", "clean_cache"]
+
+
+@dataclass(frozen=True)
+class MeasurementCache:
+    """Where :func:`as_csv` keeps the CSV copies of MCAP measurements that the replay FMUs read, and how many.
+
+    The folder is private: created with mode 0700 and, before every use, checked to be a folder (not a
+    symlink) owned by this user that no one else may enter; otherwise it is refused. A copy is named by
+    content hashes, ``<sha256 of the MCAP file>-<sha256 of the CSV>.csv`` (32 hex digits each), and is used
+    only if its content still has the hash its name says (a file under a copy's name that does not is removed
+    and the copy made again; files under other names are never used). Least recently used copies are removed
+    beyond ``max_bytes`` or ``max_entries`` (the copy just made or used is kept even if it alone exceeds
+    them), and so are the temporary folders of writers that are no longer running. Using a copy costs
+    reading both files once for their hashes.
+
+    Attributes
+    ----------
+    folder : Path, optional
+        Default: ``<temporary directory>/syncobs-measurements-<uid>``.
+    max_bytes : int
+        Bound of the copies' total size, bytes (2 GiB: six copies of a 130 s paper-twin record, 331 MB).
+    max_entries : int
+        Bound of the number of copies.
+    """
+
+    folder: Path | None = None
+    max_bytes: int = 2 * 1024 ** 3
+    max_entries: int = 16
+
+    def path(self) -> Path:
+        """The cache folder (not checked; :func:`as_csv` checks it)."""
+        if self.folder is not None:
+            return Path(self.folder)
+        return Path(tempfile.gettempdir()) / f"syncobs-measurements-{os.getuid()}"
+
+
+_ENTRY = re.compile(r"([0-9a-f]{32})-([0-9a-f]{32})\.csv")
+_WRITING = re.compile(r"[0-9a-f]{32}\.(\d+)\.[^/]*\.part")
+_HASH_CHUNK = 1 << 20
 
 
 def column_names(r: int, m: int, n: int | None) -> list[str]:
@@ -71,22 +118,102 @@ def read_csv(path: str | Path, *, n: int | None = None) -> Measurement:
                        t_collision=data["t_collision"])
 
 
-def as_csv(path: str | Path) -> Path:
+def _sha(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as fh:
+        while chunk := fh.read(_HASH_CHUNK):
+            digest.update(chunk)
+    return digest.hexdigest()[:32]
+
+
+def _private_folder(folder: Path) -> Path:
+    """The cache folder, made if missing, refused unless it is a folder of this user's that only they may use."""
+    try:
+        folder.mkdir(mode=0o700, parents=True)
+    except FileExistsError:
+        pass
+    st = folder.lstat()
+    if stat.S_ISLNK(st.st_mode) or not stat.S_ISDIR(st.st_mode):
+        why = "is not a folder (a symlink or a file)"
+    elif st.st_uid != os.getuid():
+        why = f"is owned by uid {st.st_uid}, not by this user (uid {os.getuid()})"
+    elif st.st_mode & 0o077:
+        why = f"has mode {stat.S_IMODE(st.st_mode):04o}: others may write or read it"
+    else:
+        return folder
+    raise OutputError(f"{folder}: the measurement cache {why}; refusing to use it (remove it, or set TMPDIR)")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def clean_cache(cache: MeasurementCache = MeasurementCache(), keep: Path | None = None) -> list[Path]:
+    """Remove the cache's least recently used copies beyond its bounds (never ``keep``) and the temporary
+    folders of writers that are no longer running (other files are left alone, and never used). Returns what
+    was removed."""
+    folder = _private_folder(cache.path())
+    removed, entries = [], []
+    for item in folder.iterdir():
+        writing = _WRITING.fullmatch(item.name)
+        if writing:
+            if not _alive(int(writing.group(1))):
+                shutil.rmtree(item, ignore_errors=True)
+                removed.append(item)
+        elif _ENTRY.fullmatch(item.name) and item.is_file() and not item.is_symlink():
+            entries.append((item.stat().st_mtime_ns, item))
+    total, count = 0, 0
+    for _, item in sorted(entries, reverse=True):
+        size = item.stat().st_size
+        if item == keep or (total + size <= cache.max_bytes and count < cache.max_entries):
+            total, count = total + size, count + 1
+            continue
+        item.unlink(missing_ok=True)
+        removed.append(item)
+    return removed
+
+
+def as_csv(path: str | Path, cache: MeasurementCache = MeasurementCache()) -> Path:
     """A measurement file as the CSV of DESIGN §8, for the replay FMUs: the file itself, or for a
-    syncobs MCAP file a CSV copy in a cache folder of the temporary directory (made once per file
-    version)."""
+    syncobs MCAP file its CSV copy in the private cache (:class:`MeasurementCache`: found by the MCAP
+    file's content hash, verified by its own, made if missing; the cache is then trimmed to its bounds).
+
+    Raises
+    ------
+    OutputError
+        A cache folder that is not private to this user.
+    """
     path = Path(path)
     if path.suffix.lower() != ".mcap":
         return path
-    import hashlib
-    import tempfile
-    stat = path.stat()
-    key = hashlib.sha256(f"{path.resolve()}|{stat.st_mtime_ns}|{stat.st_size}".encode()).hexdigest()[:20]
-    out = Path(tempfile.gettempdir()) / "syncobs-measurements" / f"{path.stem}-{key}.csv"
-    if not out.is_file():
-        out.parent.mkdir(parents=True, exist_ok=True)
-        write_csv(read_measurement(path), out)
-    return out
+    folder = _private_folder(cache.path())
+    key = _sha(path)
+    found = None
+    for item in sorted(folder.glob(f"{key}-*.csv")):
+        entry = _ENTRY.fullmatch(item.name)
+        if entry and item.is_file() and not item.is_symlink() and _sha(item) == entry.group(2):
+            found = item
+            break
+        item.unlink(missing_ok=True)  # not the copy its name says: made again below
+    if found is None:
+        scratch = Path(tempfile.mkdtemp(prefix=f"{key}.{os.getpid()}.", suffix=".part", dir=folder))
+        try:
+            made = scratch / "measurement.csv"
+            write_csv(read_measurement(path), made)
+            found = folder / f"{key}-{_sha(made)}.csv"
+            os.replace(made, found)
+        finally:
+            shutil.rmtree(scratch, ignore_errors=True)
+    now = time.time_ns()
+    os.utime(found, ns=(now, now))  # the most recently used
+    clean_cache(cache, keep=found)
+    return found
 
 
 def read_measurement(path: str | Path, *, n: int | None = None) -> Measurement:

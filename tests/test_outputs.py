@@ -1,7 +1,8 @@
 """Nothing silently lost (issue 20): temporary files that are new and unique, outputs one process writes at a
-time."""
+time, a measurement cache that is private, verified and bounded."""
 
 import csv
+import hashlib
 import os
 import re
 import subprocess
@@ -18,7 +19,7 @@ from syncobs.cosim import run_scenario
 from syncobs.cosim.scenario import parse_scenario
 from syncobs.mcaplog import read_run
 from syncobs.mcaplog.export import export_run
-from syncobs.measurement import read_csv
+from syncobs.measurement import MeasurementCache, as_csv, read_csv, read_measurement, write_measurement
 from syncobs.outputs import (OutputBusyError, atomic_write, lock_path, open_partial, output_lock, output_of,
                              partial_files)
 from syncobs.sweep import parse_sweep, read_results, run_sweep
@@ -209,3 +210,103 @@ def test_two_sweeps_into_one_folder_the_second_is_refused_and_no_row_is_doubled(
     assert table[0][0] == "sample" and len(samples) >= 2
     assert sorted(samples) == list(range(len(samples)))  # each sample once, none missing (one worker: in order)
     assert all(len(row) == len(table[0]) for row in table)
+
+
+# -- the measurement cache ---------------------------------------------------------------------------------------
+
+def _sha32(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:32]
+
+
+def _mcap(tmp_path: Path, name: str, seed: int = 0, n: int = 400) -> tuple[Path, Measurement]:
+    """An MCAP measurement, and what the MCAP reader reads from it."""
+    path = tmp_path / f"{name}.mcap"
+    write_measurement(_measurement(n, seed), path)
+    return path, read_measurement(path)
+
+
+def _same(a: Measurement, b: Measurement) -> bool:
+    return all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("t", "F", "chi"))
+
+
+def test_the_cache_is_a_private_folder_and_refuses_any_other(tmp_path, monkeypatch):
+    source, meas = _mcap(tmp_path, "m")
+    folder = tmp_path / "cache"
+    csv_copy = as_csv(source, MeasurementCache(folder=folder))
+    assert csv_copy.parent == folder and (folder.stat().st_mode & 0o777) == 0o700
+    assert folder.stat().st_uid == os.getuid() and _same(read_csv(csv_copy), meas)
+    folder.chmod(0o777)
+    with pytest.raises(OutputError, match=r"cache has mode 0777: others may write or read it; refusing"):
+        as_csv(source, MeasurementCache(folder=folder))
+    folder.chmod(0o700)
+    real = os.getuid()
+    monkeypatch.setattr(os, "getuid", lambda: real + 1)
+    with pytest.raises(OutputError, match=rf"cache is owned by uid {real}, not by this user \(uid {real + 1}\)"):
+        as_csv(source, MeasurementCache(folder=folder))
+    monkeypatch.undo()
+    link = tmp_path / "link"
+    link.symlink_to(folder)
+    with pytest.raises(OutputError, match=r"link: the measurement cache is not a folder \(a symlink"):
+        as_csv(source, MeasurementCache(folder=link))
+    default = MeasurementCache().path()
+    assert default.name == f"syncobs-measurements-{os.getuid()}"
+
+
+def test_a_planted_or_damaged_copy_is_not_replayed(tmp_path, monkeypatch):
+    import tempfile
+
+    monkeypatch.setenv("TMPDIR", str(tmp_path / "tmp"))
+    monkeypatch.setattr(tempfile, "tempdir", None)
+    (tmp_path / "tmp").mkdir()
+    source, meas = _mcap(tmp_path, "m")
+    fake = "t,F,chi\n0,99,0\n5e-05,99,0\n"
+    # where the copy used to be looked for, by a name made of the path, mtime and size
+    old = tmp_path / "tmp" / "syncobs-measurements"
+    old.mkdir()
+    st = source.stat()
+    old_key = hashlib.sha256(f"{source.resolve()}|{st.st_mtime_ns}|{st.st_size}".encode()).hexdigest()[:20]
+    (old / f"m-{old_key}.csv").write_text(fake)
+    # and in the new folder under the source's hash, with content that is not what its name says
+    cache = MeasurementCache()
+    cache.path().mkdir(mode=0o700)
+    planted = cache.path() / f"{_sha32(source)}-{'0' * 32}.csv"
+    planted.write_text(fake)
+    copy = as_csv(source)
+    assert copy != planted and not planted.exists()
+    assert _same(read_csv(copy), meas)
+    copy.write_text(fake)  # damaged afterwards: found again, failing its hash, made again
+    again = as_csv(source)
+    assert _same(read_csv(again), meas) and again.name.split("-")[1] == _sha32(again)[:32] + ".csv"
+
+
+def test_the_cache_keeps_the_least_recently_used_copies_within_its_bounds(tmp_path):
+    folder = tmp_path / "cache"
+    sources = [_mcap(tmp_path, f"m{i}", seed=i)[0] for i in range(4)]
+    copies = [as_csv(s, MeasurementCache(folder=folder)) for s in sources[:2]]
+    size = max(c.stat().st_size for c in copies)
+    cache = MeasurementCache(folder=folder, max_bytes=2 * size + size // 2, max_entries=10)
+    as_csv(sources[0], cache)  # used again: now the most recent
+    third = as_csv(sources[2], cache)  # over the size bound: the least recently used goes
+    assert sorted(folder.iterdir()) == sorted([copies[0], third])
+    assert sum(p.stat().st_size for p in folder.iterdir()) <= cache.max_bytes
+    one = MeasurementCache(folder=folder, max_entries=1)
+    fourth = as_csv(sources[3], one)
+    assert list(folder.iterdir()) == [fourth]
+    tiny = MeasurementCache(folder=folder, max_bytes=1)  # the copy in use stays, alone
+    assert list(folder.iterdir()) == [as_csv(sources[3], tiny)] == [fourth]
+
+
+def test_the_cache_removes_what_dead_writers_left(tmp_path):
+    folder = tmp_path / "cache"
+    source, _ = _mcap(tmp_path, "m")
+    folder.mkdir(mode=0o700)
+    key = _sha32(source)
+    dead = folder / f"{key}.{_dead_pid()}.x1y2.part"
+    live = folder / f"{key}.{os.getpid()}.z3w4.part"
+    other = folder / "notes.txt"
+    for d in (dead, live):
+        d.mkdir()
+        (d / "measurement.csv").write_text("t,F,chi\n")
+    other.write_text("mine\n")
+    copy = as_csv(source, MeasurementCache(folder=folder))
+    assert sorted(folder.iterdir()) == sorted([copy, live, other])
