@@ -21,6 +21,7 @@ import os
 import re
 import secrets
 import shutil
+import stat
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -62,11 +63,19 @@ def partial_files(path: str | Path) -> list[Path]:
     ``<name>.<pid>.<random>.part``, and ``<name>.part`` of earlier versions."""
     path = Path(path)
     pattern = re.compile(re.escape(path.name) + _PART.pattern)
+    found = []
     try:
-        found = [p for p in path.parent.iterdir() if pattern.match(p.name) and p.is_file()]
+        names = [p for p in path.parent.iterdir() if pattern.match(p.name)]
     except OSError:
         return []
-    return sorted(found, key=lambda p: p.stat().st_mtime_ns, reverse=True)
+    for p in names:
+        try:
+            st = p.stat(follow_symlinks=False)
+        except OSError:  # renamed into place meanwhile
+            continue
+        if stat.S_ISREG(st.st_mode):
+            found.append((st.st_mtime_ns, p))
+    return [p for _, p in sorted(found, reverse=True)]
 
 
 def output_of(path: str | Path) -> Path:

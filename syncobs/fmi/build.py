@@ -141,8 +141,12 @@ def _build_pythonfmu(fmu_src: Path, out: Path, name: str, system: VibroImpactSys
     _stage_resources(resources, name, "pythonfmu", system, data_csv)
     (resources / REQUIREMENTS_RESOURCE).write_text("\n".join(host_requirements(name)) + "\n", encoding="utf-8")
     project_files = [package] + sorted(resources.iterdir())
-    fmu = Path(FmuBuilder.build_FMU(fmu_src / FMU_SCRIPTS[name], dest=out / f"{name}.fmu",
-                                    project_files=project_files, canGetAndSetFMUstate=True, canSerializeFMUstate=True))
+    built = Path(FmuBuilder.build_FMU(fmu_src / FMU_SCRIPTS[name], dest=staging / f"{name}.fmu",
+                                      project_files=project_files, canGetAndSetFMUstate=True,
+                                      canSerializeFMUstate=True))
+    fmu = out / built.name
+    with atomic_write(fmu) as fh, built.open("rb") as src:
+        shutil.copyfileobj(src, fh)
     return fmu
 
 
