@@ -3,7 +3,8 @@
 A finished log is read by its summary's chunk index. A log that was never finished (the
 process killed, the disk full) has no summary: its records are then read one after the
 other up to the first incomplete one, so that every complete chunk is recovered. A log
-still named ``<file>.part`` (written by a run that did not end) is found from ``<file>``.
+still named ``<file>.<pid>.<random>.part`` (written by a run that did not end) is found from ``<file>``
+(the newest, if several).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from mcap.reader import make_reader
 
 from .._checks import input_file
 from ..exceptions import RunFileError
-from ..outputs import partial_path
+from ..outputs import partial_files
 from .schema import EVENTS_TOPIC, decode_block, decode_event
 from .writer import METADATA_NAME, START_METADATA_NAME
 
@@ -86,8 +87,8 @@ class Run:
 
 
 def _locate(path: Path) -> Path:
-    if not path.exists() and partial_path(path).exists():
-        return partial_path(path)
+    if not path.exists() and partial_files(path):
+        return partial_files(path)[0]
     input_file(path, "run log", RunFileError)
     with path.open("rb") as fh:
         if fh.read(len(_MAGIC)) != _MAGIC:
