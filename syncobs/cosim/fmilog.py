@@ -4,16 +4,23 @@ fmpy's native logger proxy formats the FMU's printf-style message but keeps only
 the Python logger registered last, process-wide. So every instance here shares
 one callbacks structure, made once and never freed, whose logger files each
 message under its instance name.
+
+Importing this module also registers :func:`syncobs.fmi.teardown.finalize_pythonfmu_libraries`
+with :mod:`atexit`: a process that ran a pythonfmu FMU then exits without pythonfmu's
+teardown releasing freed memory (see that module).
 """
 
 from __future__ import annotations
 
+import atexit
 from ctypes import byref
 
 from fmpy import calloc, free
 from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
                        fmi2CallbackLoggerTYPE)
 from fmpy.logging import addLoggerProxy
+
+from ..fmi.teardown import finalize_pythonfmu_libraries
 
 __all__ = ["CALLBACKS", "messages_of", "forget", "STATUS_NAMES"]
 
@@ -37,6 +44,7 @@ CALLBACKS.logger = fmi2CallbackLoggerTYPE(_route)
 CALLBACKS.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
 CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
 addLoggerProxy(byref(CALLBACKS))
+atexit.register(finalize_pythonfmu_libraries)
 
 
 def messages_of(instance: str) -> list[tuple[int, str]]:
