@@ -6,7 +6,7 @@
  * Driven by tests/test_fmu_c_host.py, whose docstring has the run-time recipe.
  *
  * Usage:
- *   fmu_host [--libpython PATH] [--no-finalize] UNZIPPED_FMU_DIR MODEL_IDENTIFIER GUID
+ *   fmu_host [--libpython PATH] [--no-finalize] [--instances N] UNZIPPED_FMU_DIR MODEL_IDENTIFIER GUID
  *            VR_F1 VR_CHI1 VR_Q1 VR_Q2 [N_STEPS [DT [TOGGLE_EVERY]]]
  *
  * The step sequence (reproduced through fmpy by the test):
@@ -15,7 +15,9 @@
  *   for k in 0 .. N_STEPS-1:
  *       F[1] = 2.0;  chi[1] = (k / TOGGLE_EVERY) % 2 == 1;  fmi2DoStep(k*DT, DT)
  *   print "q[1]=%.17g" and "q[2]=%.17g"; fmi2Terminate; fmi2FreeInstance.
- * Defaults: N_STEPS 2000, DT 5e-5, TOGGLE_EVERY 100.
+ * Defaults: N_STEPS 2000, DT 5e-5, TOGGLE_EVERY 100. With --instances N (1 to 16), N
+ * instances of the FMU (one library) are stepped in lockstep; the others' q are printed as
+ * "instance I: q[1]=... q[2]=..." and every instance is freed before the finalizer runs.
  *
  * Two things a host of a pythonfmu 0.7 FMU has to do that plain FMI does not say:
  *
@@ -141,11 +143,14 @@ static void *sym(void *lib, const char *name) {
         }                                                                             \
     } while (0)
 
+#define MAX_INSTANCES 16
+
 static unsigned int parse_vr(const char *s) { return (unsigned int)strtoul(s, NULL, 10); }
 
 int main(int argc, char **argv) {
     const char *libpython = NULL;
     int finalize = 1;
+    int n_instances = 1;
     int a = 1;
     for (;;) {
         if (a + 1 < argc && strcmp(argv[a], "--libpython") == 0) {
@@ -154,13 +159,20 @@ int main(int argc, char **argv) {
         } else if (a < argc && strcmp(argv[a], "--no-finalize") == 0) {
             finalize = 0;
             a += 1;
+        } else if (a + 1 < argc && strcmp(argv[a], "--instances") == 0) {
+            n_instances = atoi(argv[a + 1]);
+            if (n_instances < 1 || n_instances > MAX_INSTANCES) {
+                fprintf(stderr, "fmu_host: --instances must be 1 to %d, got %s\n", MAX_INSTANCES, argv[a + 1]);
+                return 2;
+            }
+            a += 2;
         } else {
             break;
         }
     }
     if (argc - a < 7) {
         fprintf(stderr,
-                "usage: %s [--libpython PATH] [--no-finalize] FMU_DIR MODEL_IDENTIFIER GUID "
+                "usage: %s [--libpython PATH] [--no-finalize] [--instances N] FMU_DIR MODEL_IDENTIFIER GUID "
                 "VR_F1 VR_CHI1 VR_Q1 VR_Q2 [N_STEPS [DT [TOGGLE_EVERY]]]\n",
                 argv[0]);
         return 2;
@@ -216,39 +228,55 @@ int main(int argc, char **argv) {
     snprintf(resources, sizeof resources, "file://%s/resources", fmu_dir);
 
     fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
-    fmi2Component c = instantiate("c_host", fmi2CoSimulation, guid, resources, &callbacks, fmi2False, fmi2True);
+    fmi2Component c[MAX_INSTANCES] = {NULL};
     int rc = 0;
-    if (!c) {
-        fprintf(stderr, "fmu_host: fmi2Instantiate failed\n");
-        rc = 4;
-        goto finalize;
+    for (int i = 0; i < n_instances; i++) {
+        char name[32];
+        snprintf(name, sizeof name, "c_host#%d", i + 1);
+        c[i] = instantiate(name, fmi2CoSimulation, guid, resources, &callbacks, fmi2False, fmi2True);
+        if (!c[i]) {
+            fprintf(stderr, "fmu_host: fmi2Instantiate failed\n");
+            rc = 4;
+            goto done;
+        }
     }
 
-    CHECK(setup(c, fmi2False, 0.0, 0.0, fmi2False, 0.0));
-    CHECK(enter_init(c));
-    CHECK(exit_init(c));
+    for (int i = 0; i < n_instances; i++) {
+        CHECK(setup(c[i], fmi2False, 0.0, 0.0, fmi2False, 0.0));
+        CHECK(enter_init(c[i]));
+        CHECK(exit_init(c[i]));
+    }
 
     const fmi2Real F = 2.0;
     for (long k = 0; k < n_steps; k++) {
         fmi2Boolean chi = ((k / toggle) % 2 == 1) ? fmi2True : fmi2False;
-        CHECK(set_real(c, &vr_F, 1, &F));
-        CHECK(set_boolean(c, &vr_chi, 1, &chi));
-        CHECK(do_step(c, (double)k * dt, dt, fmi2True));
+        for (int i = 0; i < n_instances; i++) {
+            CHECK(set_real(c[i], &vr_F, 1, &F));
+            CHECK(set_boolean(c[i], &vr_chi, 1, &chi));
+            CHECK(do_step(c[i], (double)k * dt, dt, fmi2True));
+        }
     }
 
-    fmi2Real q[2];
-    CHECK(get_real(c, vr_q, 2, q));
-    printf("q[1]=%.17g\nq[2]=%.17g\n", q[0], q[1]);
+    for (int i = 0; i < n_instances; i++) {
+        fmi2Real q[2];
+        CHECK(get_real(c[i], vr_q, 2, q));
+        if (i == 0) {
+            printf("q[1]=%.17g\nq[2]=%.17g\n", q[0], q[1]);
+        } else {
+            printf("instance %d: q[1]=%.17g q[2]=%.17g\n", i + 1, q[0], q[1]);
+        }
+    }
     fflush(stdout);
 
-    CHECK(terminate(c));
+    for (int i = 0; i < n_instances; i++) CHECK(terminate(c[i]));
 
 done:
-    free_instance(c);
-finalize:
+    for (int i = 0; i < n_instances; i++) {
+        if (c[i]) free_instance(c[i]);
+    }
     if (finalize) {
-        /* pythonfmu-specific, see point 2 above: also after a failed fmi2Instantiate, which
-           has started the interpreter all the same. */
+        /* pythonfmu-specific, see point 2 above: after the last fmi2FreeInstance (also after a
+           failed fmi2Instantiate, which has started the interpreter all the same). */
         void (*finalize_python)(void) = (void (*)(void))dlsym(lib, "finalizePythonInterpreter");
         if (finalize_python) finalize_python();
     }
