@@ -44,7 +44,9 @@ releases its already-destroyed global ``shared_ptr<PyState>`` a second time; wit
 numpy/scipy/numba loaded the process then dies at exit (SIGSEGV or ``free(): corrupted unsorted
 chunks``) in most runs (SyncObserver: 52 of 82 here), after all results were printed. See
 the comment at the top of fmu_host.c; ``fmu_host --no-finalize`` shows it. Python hosts
-(fmpy) are unaffected: the interpreter already runs, pythonfmu neither starts nor finalizes it.
+(fmpy), where pythonfmu neither starts nor finalizes the interpreter, still get the second
+release of the freed ``shared_ptr`` (an abort now and then); syncobs's processes call the
+finalizer at exit (syncobs.fmi.teardown, tested in test_pythonfmu_exit.py).
 """
 
 import os
