@@ -87,16 +87,22 @@ def _own_finalizer(name: bytes):
     return lib._handle, fn
 
 
+def _wrappers():
+    """``(name, handle, finalizer)`` of each loaded pythonfmu wrapper; release each handle."""
+    for name in _loaded_object_names():
+        own = _own_finalizer(name)
+        if own is not None:
+            yield (name.decode("utf-8", "surrogateescape"), *own)
+
+
 def loaded_pythonfmu_libraries() -> list[str]:
     """The loaded shared objects that define ``finalizePythonInterpreter`` (pythonfmu wrappers)."""
     if not sys.platform.startswith("linux"):
         return []
     found = []
-    for name in _loaded_object_names():
-        own = _own_finalizer(name)
-        if own is not None:
-            _ctypes.dlclose(own[0])
-            found.append(name.decode("utf-8", "surrogateescape"))
+    for name, handle, _ in _wrappers():
+        _ctypes.dlclose(handle)
+        found.append(name)
     return found
 
 
@@ -110,12 +116,8 @@ def finalize_pythonfmu_libraries() -> int:
     if not sys.platform.startswith("linux"):
         return 0
     count = 0
-    for name in _loaded_object_names():
-        own = _own_finalizer(name)
-        if own is None:
-            continue
-        handle, fn = own
-        fn()
+    for _, handle, finalize in _wrappers():
+        finalize()
         _ctypes.dlclose(handle)
         count += 1
     return count
