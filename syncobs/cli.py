@@ -99,7 +99,8 @@ def _twin_draws(args: argparse.Namespace) -> int:
     if args.model:
         raise ValueError("--draws draws the real system around the paper preset: --model is not supported with it")
     sweep = twin_draws(args.draws, duration=args.duration, rate=args.rate, seed=args.seed, g0=args.g0,
-                       jumps=tuple(args.jump), collision_inputs=tuple(args.collision_input or ["level"]))
+                       jumps=tuple(args.jump), collision_inputs=tuple(args.collision_input or ["level"]),
+                       excitation="fixed" if args.same_excitation else "per_sample")
     out = _folder(args.out or Path("runs") / f"twin_draws_{args.draws}x{args.duration:g}s")
     t0 = _stage(f"{args.draws} draws of the real system, {args.duration:g} s each → {out}/results.csv "
                 "(an interrupted run continues)", args.quiet)
@@ -435,6 +436,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="which draw of the identification uncertainty the real system is (default 0)")
     t.add_argument("--draws", type=_AT_LEAST_ONE, metavar="N",
                    help="run N draws of the real system and print the distribution of the errors")
+    t.add_argument("--same-excitation", action="store_true",
+                   help="with --draws: every draw under the record of --seed (default: draw i under seed + i)")
     t.add_argument("--workers", type=_AT_LEAST_ONE, help="with --draws: local worker processes (default: all cores)")
     t.add_argument("--out", help="with --draws: the results folder (default runs/twin_draws_<N>x<duration>s)")
     t.add_argument("--adaptive", action="store_true",

@@ -10,6 +10,7 @@ A sweep file (TOML)::
     duration = 10.0
     rate = 20000.0
     jumps = ["K", "none"]
+    excitation = "fixed"         # one record's excitation (seed) for all; "per_sample": seed + i
 
     [parameters]                 # what varies: a distribution or a grid per parameter
     "mismatch.stiffness" = { uniform = [0.9, 1.1] }
@@ -81,7 +82,10 @@ SWEEP_PARAMETERS = {
 }
 """What a sweep can vary (the keys of its [parameters] table)."""
 
-_BASE_KEYS = {"duration", "rate", "seed", "jumps", "contact_stiffness", "g0", "collision_inputs", "adaptive"}
+_BASE_KEYS = {"duration", "rate", "seed", "jumps", "contact_stiffness", "g0", "collision_inputs", "adaptive",
+              "excitation"}
+EXCITATIONS = ("fixed", "per_sample")
+"""``base.excitation``: every sample under the excitation of ``base.seed``, or sample i under ``seed + i``."""
 _DISTRIBUTIONS = {"uniform", "loguniform", "normal", "choice", "grid"}
 
 
@@ -139,6 +143,8 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> Sweep:
                                                   f"got {inputs!r}")
     if not isinstance(base.get("adaptive", False), bool):
         raise _err(path, "base.adaptive", f"must be true or false, got {base['adaptive']!r}")
+    if base.get("excitation", "fixed") not in EXCITATIONS:
+        raise _err(path, "base.excitation", f"must be one of {', '.join(EXCITATIONS)}, got {base['excitation']!r}")
     params = doc.get("parameters", {})
     if not isinstance(params, dict) or not params:
         raise _err(path, "parameters", "give at least one parameter to vary")
@@ -199,8 +205,9 @@ def _experiment(sweep: dict[str, Any], i: int, values: dict[str, float]):
     sensors["force_gain_error"] = gain
     sensors.update({k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("sensors.")})
     sensors["seed"] = int(np.random.default_rng([sweep["seed"], i, 1]).integers(2**31))
+    seed = int(base.get("seed", 0)) + (i if base.get("excitation", "fixed") == "per_sample" else 0)
     return TwinExperiment(model=paper_2dof(g0=float(base.get("g0", 2e-3))), duration=float(base.get("duration", 10.0)),
-                          rate=float(values.get("twin.rate", base.get("rate", 20e3))), seed=int(base.get("seed", 0)),
+                          rate=float(values.get("twin.rate", base.get("rate", 20e3))), seed=seed,
                           mismatch=Mismatch(**mismatch), sensors=SensorModel(**sensors),
                           contact_stiffness=float(base.get("contact_stiffness", 1e8)),
                           jumps=tuple(base.get("jumps", ["K", "none"])),
@@ -573,21 +580,26 @@ def summarize_results(sweep: Sweep, rows: list[dict[str, Any]], out: str | Path,
 
 
 def twin_draws(n: int, *, duration: float = 130.0, rate: float = 20e3, seed: int = 0, g0: float = 2e-3,
-               jumps: tuple[str, ...] = ("K", "none"), collision_inputs: tuple[str, ...] = ("level",)) -> Sweep:
+               jumps: tuple[str, ...] = ("K", "none"), collision_inputs: tuple[str, ...] = ("level",),
+               excitation: str = "per_sample") -> Sweep:
     """The sweep of ``n`` real systems drawn from the twin's identification uncertainty
     (:data:`syncobs.twin.IDENTIFICATION_UNCERTAINTY`; draw i is the real system of
-    ``TwinExperiment(draw=i)``) with the twin experiment's other settings."""
+    ``TwinExperiment(draw=i)``), each under its own excitation (seed ``seed + i``; ``excitation="fixed"``:
+    all under the record of ``seed``), with the twin experiment's other settings."""
     from .twin import IDENTIFICATION_UNCERTAINTY, UNCERTAINTY_SEED
 
     return parse_sweep({"name": "twin_draws", "samples": int(n), "seed": UNCERTAINTY_SEED,
                         "base": {"duration": float(duration), "rate": float(rate), "seed": int(seed), "g0": float(g0),
-                                 "jumps": list(jumps), "collision_inputs": list(collision_inputs)},
+                                 "jumps": list(jumps), "collision_inputs": list(collision_inputs),
+                                 "excitation": excitation},
                         "parameters": dict(IDENTIFICATION_UNCERTAINTY)})
 
 
 def draw_statistics(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """Per estimate of a sweep's rows: median and 10–90 % band of e_q, e_u and the peaking-free measure,
-    and for each observer the share of draws in which its e_q is below the simulation's."""
+    and for each observer the share of draws in which its e_q is below the simulation's, and the ratio
+    simulation e_q / observer e_q: its median and its minimum (the draw where the observer helps least;
+    below 1 it loses)."""
     estimates = sorted({k.rsplit(".", 1)[0] for k in rows[0] if k.endswith(".e_q")})
     stats: dict[str, dict[str, Any]] = {}
     for est in estimates:
@@ -596,16 +608,21 @@ def draw_statistics(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
                       for m in ("e_q", "e_u", "e_pf") for v in [np.array([r[f"{est}.{m}"] for r in rows])]}
         if est.startswith("observer") and "simulation.e_q" in rows[0]:
             stats[est]["beats_simulation"] = float(np.mean([r[f"{est}.e_q"] < r["simulation.e_q"] for r in rows]))
+            ratio = np.array([r["simulation.e_q"] / r[f"{est}.e_q"] for r in rows])
+            stats[est]["ratio"] = {"median": float(np.median(ratio)), "min": float(np.min(ratio))}
     return stats
 
 
 def draws_table(stats: dict[str, dict[str, Any]], n: int) -> str:
     """The distribution over draws as a Markdown table."""
     lines = [f"| estimate ({n} draws) | e_q median [%] (10–90 %) | e_u median [%] (10–90 %) | "
-             "peaking-free median [%] (10–90 %) | beats the simulation |", "|---|---|---|---|---|"]
+             "peaking-free median [%] (10–90 %) | beats the simulation | loses | simulation ÷ observer e_q: "
+             "median, minimum |", "|---|---|---|---|---|---|---|"]
     for est, s in stats.items():
         cells = [f"{s[m]['median']:.2f} ({s[m]['p10']:.2f}–{s[m]['p90']:.2f})" for m in ("e_q", "e_u", "e_pf")]
         share = f"{100 * s['beats_simulation']:.0f} % of draws" if "beats_simulation" in s else ""
+        loses = f"{100 * (1 - s['beats_simulation']):.0f} % of draws" if "beats_simulation" in s else ""
+        ratio = f"{s['ratio']['median']:.2f}, {s['ratio']['min']:.2f}" if "ratio" in s else ""
         label = f"observer ({est.split('_', 1)[1].replace('_', ', ')})" if est.startswith("observer_") else est
-        lines.append(f"| {label} | " + " | ".join(cells) + f" | {share} |")
+        lines.append(f"| {label} | " + " | ".join(cells) + f" | {share} | {loses} | {ratio} |")
     return "\n".join(lines)

@@ -94,6 +94,7 @@ def test_summary_and_plots(tmp_path):
         ({"samples": -5}, r"samples: must be a whole number ≥ 1, got -5"),
         ({"parameters": {"mismatch.stiffness": {"gauss": [1, 0.1]}}}, r"parameters.mismatch.stiffness: give one of"),
         ({"base": {"duraton": 1.0}}, r"base.duraton: unknown key"),
+        ({"base": {"excitation": "each"}}, r"base.excitation: must be one of fixed, per_sample, got 'each'"),
         ({"parameters": {}}, r"parameters: give at least one parameter"),
     ],
 )

@@ -78,3 +78,19 @@ def test_draws_report_the_distribution_over_real_systems(tmp_path, capsys):
     share = np.mean([r["observer_K.e_q"] < r["simulation.e_q"] for r in rows])
     assert stats["observer_K"]["beats_simulation"] == share
     assert (out / "draws.md").read_text().strip() == table.strip()
+    ratio = [r["simulation.e_q"] / r["observer_K.e_q"] for r in rows]
+    assert stats["observer_K"]["ratio"] == {"median": pytest.approx(np.median(ratio)), "min": min(ratio)}
+    assert f"{100 * (1 - share):.0f} % of draws" in table.splitlines()[2]
+
+
+def test_draws_vary_the_excitation_unless_told_to_keep_one_record():
+    """Draw i runs under the excitation of seed + i (its own record), or all under seed's with
+    ``excitation="fixed"`` (the old single record); the records really differ."""
+    from syncobs.sweep import _experiment, sample_values, twin_draws
+
+    for excitation, seeds in (("per_sample", [5, 6, 7]), ("fixed", [5, 5, 5])):
+        sweep = twin_draws(3, duration=1.0, seed=5, excitation=excitation).as_dict()
+        exps = [_experiment(sweep, i, sample_values(sweep, i)) for i in range(3)]
+        assert [e.seed for e in exps] == seeds
+    F = [TwinExperiment(duration=1.0, seed=s).measure()[1].F for s in (5, 6)]
+    assert not np.allclose(F[0], F[1])
