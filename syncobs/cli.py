@@ -235,6 +235,9 @@ def _sweep(args: argparse.Namespace) -> int:
 
     sweep = load_sweep(args.sweep)
     if args.samples is not None:
+        from .sweep import MAX_SAMPLES, SweepError
+        if args.samples > MAX_SAMPLES:
+            raise SweepError(f"--samples {args.samples}: at most {MAX_SAMPLES:_}")
         sweep = dataclasses.replace(sweep, samples=args.samples)
     if args.fmu:
         sweep = dataclasses.replace(sweep, fmu=True)

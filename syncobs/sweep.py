@@ -84,6 +84,8 @@ SWEEP_PARAMETERS = {
 
 _BASE_KEYS = {"duration", "rate", "seed", "jumps", "contact_stiffness", "g0", "collision_inputs", "adaptive",
               "excitation"}
+MAX_SAMPLES = 10_000_000
+"""The most samples a sweep may have (its bookkeeping holds the sample indices in memory)."""
 EXCITATIONS = ("fixed", "per_sample")
 """``base.excitation``: every sample under the excitation of ``base.seed``, or sample i under ``seed + i``."""
 _DISTRIBUTIONS = {"uniform", "loguniform", "normal", "choice", "grid"}
@@ -122,8 +124,8 @@ def parse_sweep(doc: dict[str, Any], path: Path | None = None) -> Sweep:
         if key not in known:
             raise _err(path, key, f"unknown key; known: {', '.join(sorted(known))}")
     samples = doc.get("samples")
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-        raise _err(path, "samples", f"must be a whole number ≥ 1, got {samples!r}")
+    if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= MAX_SAMPLES:
+        raise _err(path, "samples", f"must be a whole number from 1 to {MAX_SAMPLES:_}, got {samples!r}")
     seed = doc.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise _err(path, "seed", f"must be a whole number ≥ 0, got {seed!r}")

@@ -5,6 +5,7 @@ timeout where the old code blocked or could block."""
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ from syncobs.cli import main
 from syncobs.plant import RigidPlant
 from syncobs.twin import TwinExperiment
 
+ROOT = Path(__file__).resolve().parents[1]
 TIMEOUT = 120.0
 """Seconds a refused command may take in a child process (imports on a loaded machine), far beyond
 what a refusal needs: a command still running then is blocked."""
@@ -139,6 +141,9 @@ _HOSTILE = [
     (("twin", "--draws", "1", "--workers", "0"), "argument --workers: 0 is not a whole number ≥ 1"),
     (("sweep", "stiffness_mismatch", "--workers", "-2"), "argument --workers: -2 is not a whole number ≥ 1"),
     (("sweep", "stiffness_mismatch", "--samples", "0"), "argument --samples: 0 is not a whole number ≥ 1"),
+    (("sweep", "stiffness_mismatch", "--samples", "99999999999999999999", "--out", "s"),
+     "--samples 99999999999999999999: at most 10_000_000"),
+    (("run", "fifo_source.toml"), "measurement.source: "),
     (("run", "sync_demo", "--stop-time", "nan"), "argument --stop-time: nan is not a finite number"),
     (("run", "sync_demo", "--live-wait", "inf"), "argument --live-wait: inf is not a finite number"),
     (("identify", "m.csv", "--threshold", "nan"), "argument --threshold: nan is not a positive finite number"),
@@ -160,5 +165,10 @@ def test_hostile_input_is_one_line_and_exit_2(tmp_path, args, message):
     (tmp_path / "garbage.toml").write_bytes(bytes(range(256)) * 8)
     (tmp_path / "m.csv").write_text("t,F,chi\n0,0,0\n0.001,0,0\n0.002,0,0\n", encoding="utf-8")
     (tmp_path / "taken").write_text("a file the user has\n", encoding="utf-8")
-    _refused(_cli(*args, cwd=tmp_path), message)
+    (tmp_path / "fifo_source.toml").write_text((ROOT / "scenarios" / "sync_demo.toml").read_text(encoding="utf-8")
+                                               .replace('source = "twin"', 'source = "taken_dir"'), encoding="utf-8")
+    (tmp_path / "taken_dir").mkdir()
+    line = _refused(_cli(*args, cwd=tmp_path), message)
+    if "fifo_source.toml" in args:
+        assert "taken_dir: is a directory, not a measurement file" in line
     assert (tmp_path / "taken").read_text(encoding="utf-8") == "a file the user has\n"

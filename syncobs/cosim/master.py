@@ -33,6 +33,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from .. import __version__
+from .._checks import input_file
 from ..exceptions import CosimError, ScenarioError
 from ..interrupts import Interrupted, StopRequest, deferred_signals, signals_interrupt, signum_of
 from ..mcaplog import RunWriter
@@ -311,8 +312,10 @@ class _Setup:
         its span against the run's; for our replay, its columns against the model's."""
         sc = self.scenario
         where = f"{_name_of(sc)}: instances.{instance}.parameters.file"
-        if not data.is_file():
-            raise ScenarioError(f"{where}: no such file {str(data)!r}")
+        try:
+            input_file(data, "measurement file", ScenarioError)
+        except ScenarioError as exc:
+            raise ScenarioError(f"{where}: {exc}") from None
         ours = sc.instances[instance].fmu in BUILT_FMUS
         try:
             meas = _read_data(data, sc.system.n if ours else None)

@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .._checks import load_toml
+from .._checks import input_file, load_toml
 from ..exceptions import OutputError, ScenarioError
 from ..model import VibroImpactSystem, load_system, paper_2dof
 from ..outputs import check_name
@@ -320,8 +320,10 @@ def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = ""
             file = Path(str(mdoc.get("file", f"runs/{name}_measurement.mcap")))
         else:
             file = _resolve(base, source)
-            if not file.is_file():
-                raise _err(path, "measurement.source", f"no such file {str(file)!r} (or give \"twin\")")
+            try:
+                input_file(file, "measurement file", ScenarioError)
+            except ScenarioError as exc:
+                raise _err(path, "measurement.source", f"{exc} (or give \"twin\")") from None
         measurement = Measurement(source=source, file=file, twin=twin)
 
     compare = dict(doc.get("compare", {}))
