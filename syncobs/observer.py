@@ -49,6 +49,12 @@ class SyncObserver:
     solver : ContactSolverOptions
     input_hold : {"foh", "zoh"}
         F over a step (DESIGN §2): at its midpoint (default, second order) or held.
+    stamp_latency : int
+        How many samples late a time stamp may come and still be applied (0 … 64, default 20): the
+        observer keeps its last samples and, when a stamp for a past time arrives, takes them again from
+        the sample before t_c with the impact placed at t_c. A later stamp is counted per contact
+        (``stamps_dropped`` of the run's state) and not applied. Within the same bound a level edge, a
+        counter rise and a stamp of one impact are merged into one collision.
     """
 
     system: VibroImpactSystem
@@ -57,11 +63,13 @@ class SyncObserver:
     jump_tolerance: float | np.ndarray | None = None
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
     input_hold: str = "foh"
+    stamp_latency: int = 20
     integrator: MoreauJean = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         integ = MoreauJean(self.system, self.h, mode="switched", jump=self.jump,
-                           jump_tolerance=self.jump_tolerance, solver=self.solver, input_hold=self.input_hold)
+                           jump_tolerance=self.jump_tolerance, solver=self.solver, input_hold=self.input_hold,
+                           stamp_latency=self.stamp_latency)
         if self.jump == "K" and integ.jump_metric == "M":
             warnings.warn("K is singular: the position jump uses the M metric instead", JumpFallbackWarning,
                           stacklevel=3)

@@ -36,17 +36,22 @@ class RigidPlant:
     solver : ContactSolverOptions
     input_hold : {"foh", "zoh"}
         F over a step (DESIGN §2).
+    locate_impacts : bool
+        Apply each impact at the instant its free partial step reaches the stop, inside the step (as the
+        observer applies a time-stamped collision), instead of the plain closed step (default).
     """
 
     system: VibroImpactSystem
     h: float
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
     input_hold: str = "foh"
+    locate_impacts: bool = False
 
     @property
     def integrator(self) -> MoreauJean:
         """The Moreau–Jean integrator in geometric mode."""
-        return MoreauJean(self.system, self.h, mode="geometric", solver=self.solver, input_hold=self.input_hold)
+        return MoreauJean(self.system, self.h, mode="geometric", solver=self.solver, input_hold=self.input_hold,
+                          locate_impacts=self.locate_impacts)
 
     def simulate(self, F, q0=None, u0=None, t0: float = 0.0, label: str = "plant") -> Trajectory:
         """Simulate from ``(q0, u0)`` under the inputs F sampled at ``t_k = t0 + k h``.

@@ -46,17 +46,40 @@ def rigid_master():
     return system, F, plant, np.where(np.isnan(plant.t_impact), -1.0, plant.t_impact)
 
 
-def test_exact_time_stamps_take_V_to_round_off_with_no_jump_tolerance(rigid_master):
-    # exact model, the plant's own located impact times, delta = 0: V/V0 <= 1e-20 at every sample after
+@pytest.fixture(scope="module")
+def located_master():
+    """The rigid plant that applies its impacts where its partial step reaches the stop, as the observer applies a
+    time-stamped one: the exact model of an observer fed time stamps."""
+    system = paper_2dof()
+    F = excitation_record(20.0, H, 1)
+    plant = RigidPlant(system, H, locate_impacts=True).simulate(F, q0=[0.0, 1.5e-3], u0=[0.0, 0.1])
+    return system, F, plant, np.where(np.isnan(plant.t_impact), -1.0, plant.t_impact)
+
+
+def test_the_located_plant_reaches_the_stop_at_its_impact_times(located_master):
+    # g = 0 at each located t_c: the gap at the sample after the impact is the flight since t_c,
+    # (t_k - t_c) gamma, to within the change of gamma over that time (≤ 10 %)
+    system, F, plant, t_impact = located_master
+    rows = np.flatnonzero(np.diff(plant.onsets[:, 0]) > 0) + 1   # the samples that report a new onset
+    tc = t_impact[rows, 0]
+    lag = plant.t[rows] - tc
+    assert np.all((lag >= 0.0) & (lag <= H))
+    gamma_plus = plant.u[rows] @ system.W[:, 0]
+    assert np.all(gamma_plus > 0.0)
+    np.testing.assert_allclose(plant.g[rows, 0], lag * gamma_plus, rtol=0.1, atol=1e-12)
+
+
+def test_exact_time_stamps_take_V_to_round_off_with_no_jump_tolerance(located_master):
+    # exact model (the located plant), its own impact times, delta = 0: V/V0 <= 1e-20 at every sample after
     # 15 s; with the sampled level alone the same delta = 0 leaves the O(h |gamma|) timing floor
-    system, F, plant, t_impact = rigid_master
+    system, F, plant, t_impact = located_master
     start = dict(q0=[1e-3, -1e-3], u0=[0.05, 0.0])
     k15 = int(15.0 / H)
     stamped = SyncObserver(system, H, jump_tolerance=0.0).run(F, plant.chi, collisions=plant.onsets,
                                                              t_collision=t_impact, **start)
     V = lyapunov(system, plant, stamped)
     assert V[k15:].max() / V[0] <= 1e-20
-    sampled = SyncObserver(system, H, jump_tolerance=0.0).run(F, plant.chi, **start)
+    sampled = SyncObserver(system, H, jump_tolerance=0.0).run(F, plant.chi, collisions=plant.onsets, **start)
     assert lyapunov(system, plant, sampled)[k15:].max() / V[0] > 1e-12
     assert len(stamped.collisions) == int(plant.onsets[-1, 0]) > 50
 

@@ -137,6 +137,16 @@ class MoreauJean:
         offline (second order between impacts; an FMU gets it from the input derivative the master
         passes); ``"zoh"`` F_k held (first order).
     solver : ContactSolverOptions
+    locate_impacts : bool
+        Geometric mode: an impact is located inside its step, at the instant t_c where the free partial
+        step reaches ``g_i = 0``, and applied there (partial step to t_c, Newton's law at t_c, partial step
+        on), the way the observer applies a time-stamped collision (DESIGN §3). Default False: the plain
+        Moreau–Jean step with the contact closed.
+    stamp_latency : int
+        Switched mode: how many samples late a time stamp may come and still be applied (the observer
+        takes the samples since its impact again, in 0 … 64; DESIGN §3). A later stamp is counted in
+        ``stamps_dropped``. The same bound is the window in which a level edge, a counter rise and a
+        stamp are merged into one collision.
     """
 
     system: VibroImpactSystem
@@ -150,6 +160,8 @@ class MoreauJean:
     adaptive: bool = True
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
     input_hold: str = "foh"
+    locate_impacts: bool = False
+    stamp_latency: int = 20
     jump_metric: str = field(init=False)
     _native: _NativeIntegrator = field(init=False, repr=False)
 
@@ -163,6 +175,9 @@ class MoreauJean:
             raise ParameterRangeError(f"input_hold {self.input_hold!r} is not one of {', '.join(INPUT_HOLDS)}")
         if int(self.substeps) != self.substeps or self.substeps < 1:
             raise ParameterRangeError(f"substeps = {self.substeps} must be a positive integer")
+        if int(self.stamp_latency) != self.stamp_latency or not 0 <= self.stamp_latency <= native.STAMP_LATENCY_MAX:
+            raise ParameterRangeError(f"stamp_latency = {self.stamp_latency} must be an integer in "
+                                      f"0 … {native.STAMP_LATENCY_MAX} samples")
         if not (self.contact_stiffness > 0.0 and math.isfinite(self.contact_stiffness)):
             raise ParameterRangeError(f"contact_stiffness = {self.contact_stiffness} must be positive and finite")
         m = self.system.m
@@ -176,16 +191,19 @@ class MoreauJean:
             "h": h, "mode": native.MODE[self.mode], "jump": native.JUMP[self.jump], "jump_tolerance": delta,
             "jump_tolerance_auto": float(auto), "contact_stiffness": float(self.contact_stiffness),
             "substeps": int(self.substeps), "adaptive": float(bool(self.adaptive)), "tol": opts.tol,
-            "alpha": opts.alpha, "max_iter": opts.max_iter,
+            "alpha": opts.alpha, "max_iter": opts.max_iter, "locate_impacts": float(bool(self.locate_impacts)),
+            "stamp_latency": int(self.stamp_latency),
         })
         object.__setattr__(self, "h", h)
         object.__setattr__(self, "substeps", int(self.substeps))
+        object.__setattr__(self, "stamp_latency", int(self.stamp_latency))
         object.__setattr__(self, "_native", integ)
         object.__setattr__(self, "jump_metric", _METRIC_NAMES[int(integ.info["jump_metric"])])
 
     def __reduce__(self):
         return (_rebuild, (self.system, self.h, self.mode, self.jump, self.jump_tolerance, self.jump_tolerance_auto,
-                           self.contact_stiffness, self.substeps, self.adaptive, self.solver, self.input_hold))
+                           self.contact_stiffness, self.substeps, self.adaptive, self.solver, self.input_hold,
+                           self.locate_impacts, self.stamp_latency))
 
     @property
     def kernel_step(self) -> float:
@@ -202,7 +220,7 @@ class MoreauJean:
         layout.view(state, "u")[:] = self._vector("u0", u0, n)
         layout.view(state, "onset_time")[:] = -1.0  # no onset yet
         layout.view(state, "count_seen")[:] = -1.0  # no counter value yet
-        layout.view(state, "stamp_age")[:] = -1.0  # no time stamp yet
+        layout.view(state, "stamp_time")[:] = -1.0  # no time stamp yet
         return state
 
     def new_work(self) -> np.ndarray:

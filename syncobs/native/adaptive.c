@@ -271,7 +271,7 @@ so_adaptive *so_adaptive_new(const so_dims *d, const double *model, const double
             sv.q[i] = q0 != NULL ? q0[i] : 0.0;
             sv.u[i] = u0 != NULL ? u0[i] : 0.0;
         }
-        for (i = 0; i < d->m; i++) sv.onset_time[i] = sv.count_seen[i] = sv.stamp_age[i] = -1.0;
+        for (i = 0; i < d->m; i++) sv.onset_time[i] = sv.count_seen[i] = sv.stamp_time[i] = -1.0;
         if (retune(a, s, err, errlen) != 0) goto fail;
         so_run_bind(slave_run(a, s), a->integ[s], a->state[s], a->work);
     }

@@ -113,6 +113,12 @@ static int check_options(const so_dims *d, const so_option_view *o, char *err, s
         so_message(err, errlen, "solver max_iter = %g must be >= 1", *o->max_iter);
         return -1;
     }
+    if (!(*o->stamp_latency >= 0.0 && *o->stamp_latency <= SO_STAMP_LATENCY_MAX
+          && floor(*o->stamp_latency) == *o->stamp_latency)) {
+        so_message(err, errlen, "stamp_latency = %g must be an integer in 0 ... %d samples", *o->stamp_latency,
+                   SO_STAMP_LATENCY_MAX);
+        return -1;
+    }
     return 0;
 }
 
@@ -148,27 +154,18 @@ static double damping_ratio_for(double eps)
     return 0.5 * (lo + hi);
 }
 
-int so_constants_compute(so_integrator *integ, so_constants *k, double hk, const so_model_view *mv,
-                         const double *delta, double contact_stiffness, char *err, size_t errlen)
+/* The part of a constant set that depends on the step hk: A_u, A_q, A_F, H, MinvH, G and bound (DESIGN §2);
+ * Mt and Minv: n*n scratch each. Returns -1 if M + hk/2 C is singular. */
+static int step_matrices(const so_dims *d, so_constant_view *v, double hk, const so_model_view *mv, double *Mt,
+                         double *Minv)
 {
-    const so_dims *d = &integ->d;
     const int32_t n = d->n, r = d->r, m = d->m, p = d->p, c = m + p;
-    so_constant_view *v = &k->v;
-    double *Mt = malloc(sizeof(double) * (size_t)(2 * n * n + m * m + 1));
-    double *Minv = Mt + n * n, *X = Minv, *S = X + n * n;  /* X reuses Minv's storage once it is done */
     int32_t i, j, l;
-    int status = 0;
-    if (Mt == NULL) { so_message(err, errlen, "out of memory"); return -1; }
-    k->h = hk;
     /* M~ = M + hk/2 C, its inverse by LU */
     for (i = 0; i < n * n; i++) Mt[i] = mv->M[i] + 0.5 * hk * mv->C[i];
     for (i = 0; i < n; i++)
         for (j = 0; j < n; j++) Minv[i * n + j] = i == j ? 1.0 : 0.0;
-    if (so_lu_solve(n, Mt, Minv, n) != 0) {
-        so_message(err, errlen, "M + h/2 C is singular");
-        status = -1;
-        goto done;
-    }
+    if (so_lu_solve(n, Mt, Minv, n) != 0) return -1;
     for (i = 0; i < n; i++) {
         for (j = 0; j < n; j++) {
             double au = 0.0, aq = 0.0;
@@ -199,12 +196,42 @@ int so_constants_compute(so_integrator *integ, so_constants *k, double hk, const
             for (l = 0; l < n; l++) acc += v->H[l * c + i] * v->MinvH[l * c + j];
             v->G[i * c + j] = acc;
         }
+    for (j = 0; j < p; j++) v->bound[j] = hk * mv->mu[j] * mv->lambda_N[j];
+    return 0;
+}
+
+int so_constants_partial(const so_integrator *integ, so_constants *k, double hk, double *scratch)
+{
+    const int32_t n = integ->d.n;
+    memcpy(k->v.A_u, integ->fine.v.A_u, sizeof(double) * (size_t)so_layout_size(SO_LAYOUT_CONSTANTS, &integ->d));
+    k->h = hk;
+    k->tol = integ->fine.tol;
+    k->alpha = integ->fine.alpha;
+    return step_matrices(&integ->d, &k->v, hk, &integ->mv, scratch, scratch + n * n);
+}
+
+int so_constants_compute(so_integrator *integ, so_constants *k, double hk, const so_model_view *mv,
+                         const double *delta, double contact_stiffness, char *err, size_t errlen)
+{
+    const so_dims *d = &integ->d;
+    const int32_t n = d->n, m = d->m, p = d->p, c = m + p;
+    so_constant_view *v = &k->v;
+    double *Mt = malloc(sizeof(double) * (size_t)(2 * n * n + m * m + 1));
+    double *Minv = Mt + n * n, *X = Minv, *S = X + n * n;  /* X reuses Minv's storage once it is done */
+    int32_t i, j, l;
+    int status = 0;
+    if (Mt == NULL) { so_message(err, errlen, "out of memory"); return -1; }
+    k->h = hk;
+    if (step_matrices(d, v, hk, mv, Mt, Minv) != 0) {
+        so_message(err, errlen, "M + h/2 C is singular");
+        status = -1;
+        goto done;
+    }
     for (i = 0; i < m; i++) {
         v->w[i] = mv->w[i];
         v->eps[i] = mv->restitution[i];
         v->delta[i] = delta[i];
     }
-    for (j = 0; j < p; j++) v->bound[j] = hk * mv->mu[j] * mv->lambda_N[j];
 
     /* the jump metric X (K, or M when K is singular): XW = X^-1 W, S = W^T X^-1 W */
     if (m > 0) {
@@ -268,7 +295,7 @@ so_integrator *so_integrator_new(const so_dims *d, const double *model, const do
     integ = calloc(1, sizeof(*integ));
     if (integ == NULL) { so_message(err, errlen, "out of memory"); return NULL; }
     size = so_layout_size(SO_LAYOUT_CONSTANTS, d);
-    integ->storage = calloc((size_t)(2 * size), sizeof(double));
+    integ->storage = calloc((size_t)(3 * size + so_layout_size(SO_LAYOUT_MODEL, d)), sizeof(double));
     if (integ->storage == NULL) { free(integ); so_message(err, errlen, "out of memory"); return NULL; }
     integ->d = *d;
     integ->c = d->m + d->p;
@@ -286,13 +313,22 @@ so_integrator *so_integrator_new(const so_dims *d, const double *model, const do
     if (integ->jump_metric == SO_JUMP_NONE) integ->jump_metric = SO_JUMP_M;  /* so_project still has a metric */
     so_bind_constants(&integ->fine.v, integ->storage, d);
     so_bind_constants(&integ->coarse.v, integ->storage + size, d);
+    so_bind_constants(&integ->impact.v, integ->storage + 2 * size, d);
+    memcpy(integ->storage + 3 * size, model, sizeof(double) * (size_t)so_layout_size(SO_LAYOUT_MODEL, d));
+    so_bind_model(&integ->mv, integ->storage + 3 * size, d);
+    integ->locate = *ov.locate_impacts != 0.0;
+    integ->latency = (int32_t)*ov.stamp_latency;
+    integ->impact.tol = *ov.tol;
+    integ->impact.alpha = *ov.alpha;
     integ->fine.tol = integ->coarse.tol = *ov.tol;
     integ->fine.alpha = integ->coarse.alpha = *ov.alpha;
     h = *ov.h;
     if (so_constants_compute(integ, &integ->fine, h / integ->substeps, &mv, ov.jump_tolerance,
                              *ov.contact_stiffness, err, errlen) != 0
         || (integ->has_coarse && so_constants_compute(integ, &integ->coarse, h, &mv, ov.jump_tolerance,
-                                                      *ov.contact_stiffness, err, errlen) != 0)) {
+                                                      *ov.contact_stiffness, err, errlen) != 0)
+        || so_constants_compute(integ, &integ->impact, 0.0, &mv, ov.jump_tolerance, *ov.contact_stiffness, err,
+                                errlen) != 0) {
         so_integrator_free(integ);
         return NULL;
     }

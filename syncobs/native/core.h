@@ -21,8 +21,12 @@ struct so_integrator {
     int32_t max_iter;
     int32_t substeps;       /* kernel steps per sample */
     int32_t has_coarse;     /* compliant, adaptive, substeps > 1: a second set for the sample period */
+    int32_t locate;         /* geometric mode: impacts located inside the step (applied at t_c) */
+    int32_t latency;        /* stamp_latency: samples a time stamp may come late and still be applied */
     so_constants fine, coarse;
-    double *storage;        /* both sets of constants */
+    so_constants impact;    /* the set of a step of length 0: the impact law alone (u+ = u- + M^-1 H P) */
+    so_model_view mv;       /* the raw model, for the constants of a partial step */
+    double *storage;        /* the sets of constants and the model */
 };
 
 /* Scratch of one caller, carved out of so_work_bytes() bytes. */
@@ -31,14 +35,14 @@ typedef struct {
     double *gam_k, *gam_f;      /* c, c: contact velocities H^T u_k and H^T u_free */
     double *y0, *lo, *hi, *P;   /* c each: the contact problem of the step */
     double *closed, *rise;      /* m, m: contacts closed at t_k; g_pre of a rising edge, NaN elsewhere */
-    double *saved;              /* state size: the state before a coarse step */
+    double *saved;              /* core size: the core state before a coarse step */
     double *A, *b, *z;          /* m*m, m, m: the multi-contact position jump */
     double *Fm, *Fs;            /* r, r: F at the midpoint of a kernel step, at the start of a sample */
     double *target, *again;     /* m, m: the collision targets of a sample (see so_advance), of its retake */
-    double *stamped, *retaken;  /* m, m: 1 where a rising edge is a time-stamped collision; taken again */
-    double *saved_counts;       /* m: count_seen across a retaken sample */
-    const double *stamp_age;    /* m or NULL: where time stamps have come (>= 0), a sampled edge closes the
-                                   contact and its jump waits for the stamp */
+    double *stamped;            /* m: 1 where a rising edge is a time-stamped collision (no timing allowance) */
+    double *part_storage;       /* a constant set: the constants of a partial step (so_constants_partial) */
+    double *scratch;            /* 2 n n: its factorization */
+    double *located;            /* m: the offset of a located impact in the kernel step, NaN: none */
     int32_t *idx;               /* c: active unknowns */
     int32_t *jumped;            /* m: contacts that jump */
 } so_work;
@@ -121,6 +125,9 @@ int32_t so_pgs(const double *G, int32_t ldg, const int32_t *idx, int32_t nact, c
 /* ---- constants.c ---- */
 int so_constants_compute(so_integrator *integ, so_constants *k, double hk, const so_model_view *model,
                          const double *delta, double contact_stiffness, char *err, size_t errlen);
+/* The fine set with its step-dependent part recomputed for a step of hk (a partial step to or from an impact
+ * located inside a step); scratch: 2 n n doubles. -1 if M + hk/2 C is singular. */
+int so_constants_partial(const so_integrator *integ, so_constants *k, double hk, double *scratch);
 
 /* ---- messages ---- */
 /* Python's repr() of a double into out (32 bytes suffice); returns out (csv.c). */

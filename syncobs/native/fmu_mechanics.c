@@ -58,6 +58,7 @@ void so_fmu_observer_options(so_option_view *ov)
     *ov->tol = 1e-12;
     *ov->alpha = 1.0;
     *ov->max_iter = 1000;
+    *ov->stamp_latency = 20;
 }
 
 void so_fmu_observer_inputs(so_fmu *fmu, const so_fmu_observer_fields *f, double *F, double *Fdot, double *chi,
@@ -107,7 +108,7 @@ int so_fmu_mechanics_create(so_fmu *fmu, so_fmu_mechanics *mech, double *options
         mech->s.q[i] = so_fmu_value(fmu, q0_field, i);
         mech->s.u[i] = so_fmu_value(fmu, u0_field, i);
     }
-    for (i = 0; i < d->m; i++) mech->s.onset_time[i] = mech->s.count_seen[i] = mech->s.stamp_age[i] = -1.0;
+    for (i = 0; i < d->m; i++) mech->s.onset_time[i] = mech->s.count_seen[i] = mech->s.stamp_time[i] = -1.0;
     return 0;
 }
 

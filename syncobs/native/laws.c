@@ -96,9 +96,7 @@ int32_t so_position_jump(const so_integrator *integ, const so_constants *k, doub
         w->rise[i] = g_pre;
         tol = k->v.delta[i];
         if (integ->delta_auto && !(w->stamped[i] > 0.5)) tol += k->h * fabs(so_contact_velocity(k, d, c, i, u));
-        if (integ->jump != SO_JUMP_NONE && fabs(g_pre) > tol
-            && (w->stamped[i] > 0.5 || w->stamp_age == NULL || w->stamp_age[i] < 0.0))
-            w->jumped[nj++] = i;
+        if (integ->jump != SO_JUMP_NONE && fabs(g_pre) > tol) w->jumped[nj++] = i;
     }
     if (nj > 0) so_project_contacts(integ, k, q, w->rise, nj, w);
     return nj;

@@ -26,6 +26,7 @@ int64_t so_dim(so_size size, const so_dims *d)
 #define SO_SUM_FIELD(name, size) + so_dim(size, d)
     case SO_CORE: return 0 SO_STATE_CORE_FIELDS(SO_SUM_FIELD);
     case SO_THETA: return SO_THETA_COUNT;
+    case SO_RING: return (SO_STAMP_LATENCY_MAX + 1) * (so_dim(SO_CORE, d) + 2 * r + 4 * m);
 #undef SO_SUM_FIELD
     }
     return 0;
@@ -99,7 +100,8 @@ int64_t so_state_size(const so_dims *d) { return so_layout_size(SO_LAYOUT_STATE,
 static int64_t work_doubles(const so_dims *d)
 {
     const int64_t n = d->n, m = d->m, c = d->m + d->p;
-    return 2 * n + 6 * c + 2 * m + so_state_size(d) + m * m + 2 * m + 2 * d->r + 5 * m;
+    return 2 * n + 6 * c + 2 * m + so_dim(SO_CORE, d) + m * m + 2 * m + 2 * d->r + 4 * m
+           + so_layout_size(SO_LAYOUT_CONSTANTS, d) + 2 * n * n;
 }
 
 int64_t so_work_bytes(const so_dims *d)
@@ -122,7 +124,7 @@ void so_work_bind(so_work *w, void *bytes, const so_dims *d)
     w->P = x; x += c;
     w->closed = x; x += m;
     w->rise = x; x += m;
-    w->saved = x; x += so_state_size(d);
+    w->saved = x; x += so_dim(SO_CORE, d);
     w->A = x; x += m * m;
     w->b = x; x += m;
     w->z = x; x += m;
@@ -131,11 +133,11 @@ void so_work_bind(so_work *w, void *bytes, const so_dims *d)
     w->target = x; x += m;
     w->again = x; x += m;
     w->stamped = x; x += m;
-    w->retaken = x; x += m;
-    w->saved_counts = x; x += m;
+    w->located = x; x += m;
+    w->part_storage = x; x += so_layout_size(SO_LAYOUT_CONSTANTS, d);
+    w->scratch = x; x += 2 * n * n;
     w->idx = (int32_t *)x;
     w->jumped = w->idx + c;
-    w->stamp_age = NULL;
 }
 
 void so_message(char *err, size_t errlen, const char *fmt, ...)

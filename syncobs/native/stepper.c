@@ -29,7 +29,7 @@ static void active_set(const so_integrator *integ, const so_constants *k, const 
             continue;
         }
         g = k->v.w[i];
-        if (integ->mode == SO_MODE_GEOMETRIC)
+        if (integ->mode == SO_MODE_GEOMETRIC && !integ->locate)
             for (l = 0; l < n; l++) g += k->v.H[l * c + i] * (s->q[l] + 0.5 * k->h * s->u[l]);
         else
             for (l = 0; l < n; l++) g += k->v.H[l * c + i] * s->q[l];
@@ -67,50 +67,17 @@ static void compliant_onsets(const so_integrator *integ, const so_constants *k, 
     }
 }
 
-/* One step in place on s; returns the number of active unilateral contacts. target (m, or NULL): the
- * collisions of the step (see so_advance), their contacts closed and their position jump made with the
- * target gap target_i (0 for a counted collision: +INFINITY in the onset encoding). */
-static int32_t step(const so_integrator *integ, const so_constants *k, const so_state_view *s, const double *F,
-                    const double *chi, const double *target, so_work *w)
+/* The kernel of a step of k->h from s with the contacts w->closed: free flight, the contact problem of the closed
+ * normal contacts and the friction contacts, the update of q and u (no onsets, no clock). k = &integ->impact
+ * (a step of length 0) is the impact law alone. Returns the number of active unilateral contacts. */
+static int32_t kernel(const so_integrator *integ, const so_constants *k, const so_state_view *s, const double *F,
+                      so_work *w)
 {
     const so_dims *d = &integ->d;
     const int32_t n = d->n, r = d->r, m = d->m, p = d->p, c = integ->c;
     const double h = k->h;
     const so_constant_view *v = &k->v;
-    const double t_start = s->clock[0] * integ->fine.h;
-    int32_t i, j, l, nact = 0, n_normal, edges = 0;
-
-    s->clock[0] += k == &integ->fine ? 1.0 : (double)integ->substeps;  /* the time in kernel steps of the fine set */
-    /* contacts closed and rising edges (collisions) at t_k */
-    active_set(integ, k, s, chi, w->closed);
-    for (i = 0; i < m; i++) {
-        const int forced = target != NULL && !isnan(target[i]);
-        if (forced) w->closed[i] = 1.0;
-        if (integ->mode == SO_MODE_COMPLIANT) {
-            w->rise[i] = NAN;  /* the stop's onsets are located after the step (compliant_onsets) */
-            continue;
-        }
-        if (w->closed[i] > 0.5 && (s->chi_prev[i] < 0.5 || forced)) {
-            w->rise[i] = forced && isfinite(target[i]) ? target[i] : 0.0;
-            w->stamped[i] = forced && isfinite(target[i]) ? 1.0 : 0.0;
-            s->impacts[i] += 1.0;
-            if (!forced && s->count_seen[i] >= 0.0) s->count_seen[i] += 1.0;  /* the counter will count it too */
-            s->onset_time[i] = onset_time(integ, k, s, i, t_start);
-            edges++;
-        } else {
-            w->rise[i] = NAN;
-        }
-        s->chi_prev[i] = w->closed[i];
-    }
-    if (edges > 0 && integ->mode == SO_MODE_SWITCHED) {
-        const int32_t nj = so_position_jump(integ, k, s->q, s->u, w);
-        for (i = 0; i < m; i++)
-            if (!isnan(w->rise[i])) {
-                s->g_pre[i] = w->rise[i];
-                s->jumped[i] = 0.0;
-            }
-        for (j = 0; j < nj; j++) s->jumped[w->jumped[j]] = 1.0;
-    }
+    int32_t i, j, l, nact = 0, n_normal;
 
     /* free flight: u_f = M~^-1 ((M - h/2 C) u + h (B F - K q_M)) */
     for (l = 0; l < n; l++) w->qm[l] = s->q[l] + 0.5 * h * s->u[l];
@@ -147,12 +114,225 @@ static int32_t step(const so_integrator *integ, const so_constants *k, const so_
             for (l = 0; l < n; l++) w->uf[l] += v->MinvH[l * c + col] * w->P[a];
         }
     }
-    if (integ->mode == SO_MODE_COMPLIANT)
-        for (i = 0; i < m; i++) w->z[i] = so_gap(k, d, c, i, s->q);  /* g(q_k), for the onsets below */
     for (l = 0; l < n; l++) {
         s->u[l] = w->uf[l];
         s->q[l] = w->qm[l] + 0.5 * h * w->uf[l];
     }
+    return n_normal;
+}
+
+/* F at the midpoint of a part [t0, t0 + tau] of the sample (t0 from t_k): F + Fdot (t0 + tau/2), into w->Fm. */
+static const double *part_force(const so_integrator *integ, so_work *w, const double *F, const double *Fdot,
+                                double t0, double tau)
+{
+    int32_t j;
+    if (Fdot == NULL) return F;
+    for (j = 0; j < integ->d.r; j++) w->Fm[j] = F[j] + Fdot[j] * (t0 + 0.5 * tau);
+    return w->Fm;
+}
+
+/* A partial kernel step of tau (> 0) with the contacts w->closed, F at its midpoint (offset t0 in the sample). */
+static void partial_kernel(const so_integrator *integ, const so_state_view *s, const double *F, const double *Fdot,
+                           double t0, double tau, so_work *w)
+{
+    so_constants part;
+    if (!(tau > 0.0)) return;
+    so_bind_constants(&part.v, w->part_storage, &integ->d);
+    if (so_constants_partial(integ, &part, tau, w->scratch) != 0) {
+        *s->unconverged += 1.0;  /* M + tau/2 C singular: cannot happen for M > 0, C >= 0 */
+        return;
+    }
+    kernel(integ, &part, s, part_force(integ, w, F, Fdot, t0, tau), w);
+}
+
+/* The impact of contact i at time t (since the run's start), the slave at q(t^-), u(t^-) (DESIGN §3): the
+ * observer records g_pre = g_i(q^-) and jumps onto {g_i = 0} beyond the fixed tolerance (the time is known); the
+ * impact law acts with the contacts closed (w->closed, i among them) in a step of length 0. */
+static void impact_at(const so_integrator *integ, const so_state_view *s, int32_t i, double t, const double *F,
+                      so_work *w)
+{
+    int32_t j;
+    if (integ->mode == SO_MODE_SWITCHED) {
+        for (j = 0; j < integ->d.m; j++) w->rise[j] = NAN;
+        w->rise[i] = 0.0;
+        w->stamped[i] = 1.0;
+        s->jumped[i] = so_position_jump(integ, &integ->fine, s->q, s->u, w) > 0 ? 1.0 : 0.0;
+        s->g_pre[i] = w->rise[i];
+        s->impacts[i] += 1.0;
+        s->onset_time[i] = t;
+    }
+    w->closed[i] = 1.0;
+    kernel(integ, &integ->impact, s, F, w);
+}
+
+/* The rest of a kernel step of hk (from offset t0 in its sample, at t_start since the run's start) with the
+ * impacts located at w->located[i] (offsets in the step, NaN: none): partial steps to each in time order with its
+ * contact open, the impact there, its contact closed for the rest of the step. */
+static void located_kernel(const so_integrator *integ, const so_state_view *s, const double *F, const double *Fdot,
+                           double t0, double t_start, so_work *w)
+{
+    const int32_t m = integ->d.m;
+    const double hk = integ->fine.h;
+    double t_cur = 0.0;
+    int32_t i;
+    for (i = 0; i < m; i++)
+        if (!isnan(w->located[i])) w->closed[i] = 0.0;
+    for (;;) {
+        int32_t next = -1;
+        for (i = 0; i < m; i++)
+            if (!isnan(w->located[i]) && (next < 0 || w->located[i] < w->located[next])) next = i;
+        if (next < 0) break;
+        partial_kernel(integ, s, F, Fdot, t0 + t_cur, w->located[next] - t_cur, w);
+        t_cur = fmax(t_cur, w->located[next]);
+        w->located[next] = NAN;
+        impact_at(integ, s, next, t_start + t_cur, part_force(integ, w, F, Fdot, t0 + t_cur, 0.0), w);
+    }
+    partial_kernel(integ, s, F, Fdot, t0 + t_cur, hk - t_cur, w);
+}
+
+/* The located plant (geometric mode, locate_impacts): the time tau in (0, hk] at which contact i, open, reaches
+ * g_i = 0 in a partial step from s (the root of g_i(q(tau)) by the Illinois method), or -1 when the free step
+ * does not reach it. s is left as it was. */
+static double crossing_time(const so_integrator *integ, const so_state_view *s, int32_t i, const double *F,
+                            const double *Fdot, double t0, so_work *w)
+{
+    const so_dims *d = &integ->d;
+    const int32_t n = d->n, c = integ->c;
+    const double hk = integ->fine.h;
+    double a = 0.0, b = hk, fa = so_gap(&integ->fine, d, c, i, s->q), fb, tau = 0.0;
+    int side = 0, it;
+    double *keep = w->saved, closed_i = w->closed[i];
+    memcpy(keep, s->q, sizeof(double) * (size_t)n);
+    memcpy(keep + n, s->u, sizeof(double) * (size_t)n);
+    keep[2 * n] = *s->unconverged;
+    w->closed[i] = 0.0;
+#define SO_GAP_AFTER(t, out) do { \
+        partial_kernel(integ, s, F, Fdot, t0, (t), w); \
+        (out) = so_gap(&integ->fine, d, c, i, s->q); \
+        memcpy(s->q, keep, sizeof(double) * (size_t)n); \
+        memcpy(s->u, keep + n, sizeof(double) * (size_t)n); \
+    } while (0)
+    SO_GAP_AFTER(b, fb);
+    if (fb > 0.0) tau = -1.0;
+    else
+        for (it = 0; it < 100; it++) {
+            double fc;
+            tau = (a * fb - b * fa) / (fb - fa);
+            if (!(tau > a && tau < b)) tau = 0.5 * (a + b);
+            SO_GAP_AFTER(tau, fc);
+            if (fc == 0.0 || b - a <= 1e-15 * hk) break;
+            if (fc > 0.0) {
+                a = tau, fa = fc;
+                if (side == 1) fb *= 0.5;
+                side = 1;
+            } else {
+                b = tau, fb = fc;
+                if (side == -1) fa *= 0.5;
+                side = -1;
+            }
+            if (fabs(fc) <= 1e-15 * fmax(fabs(so_gap(&integ->fine, d, c, i, keep)), 1e-300)) break;
+        }
+#undef SO_GAP_AFTER
+    *s->unconverged = keep[2 * n];
+    w->closed[i] = closed_i;
+    return tau;
+}
+
+/* The located plant's step (geometric mode, locate_impacts; its contacts closed at the start are those with
+ * g(q_k) <= 0): the step with the others open; where one of them ends it with g <= 0, the step again from its
+ * start with that impact located at the crossing (crossing_time) and applied there. */
+static int32_t located_plant_step(const so_integrator *integ, const so_state_view *s, const double *F,
+                                  const double *Fdot, double t0, double t_start, so_work *w)
+{
+    const so_dims *d = &integ->d;
+    const int32_t m = d->m;
+    const size_t core = sizeof(double) * (size_t)so_dim(SO_CORE, d);
+    double *start = w->saved;
+    int32_t i, n_normal, crossings = 0;
+    for (i = 0; i < m; i++) {
+        w->z[i] = so_gap(&integ->fine, d, integ->c, i, s->q);
+        s->chi_prev[i] = w->closed[i];
+    }
+    memcpy(start, s->q, core);  /* q is the core's first field */
+    n_normal = kernel(integ, &integ->fine, s, part_force(integ, w, F, Fdot, t0, integ->fine.h), w);
+    for (i = 0; i < m; i++) {
+        w->located[i] = NAN;
+        if (w->closed[i] < 0.5 && w->z[i] > 0.0 && so_gap(&integ->fine, d, integ->c, i, s->q) <= 0.0) crossings++;
+        else w->z[i] = -1.0;  /* not a crossing */
+    }
+    if (crossings == 0) return n_normal;
+    memcpy(s->q, start, core);
+    for (i = 0; i < m; i++)
+        if (w->z[i] > 0.0) {
+            const double tau = crossing_time(integ, s, i, F, Fdot, t0, w);
+            w->located[i] = tau >= 0.0 ? tau : integ->fine.h;
+            s->impacts[i] += 1.0;
+            s->onset_time[i] = t_start + w->located[i];
+        }
+    located_kernel(integ, s, F, Fdot, t0, t_start, w);
+    for (i = 0; i < m; i++) s->chi_prev[i] = w->closed[i];
+    return 0;
+}
+
+/* One step in place on s; returns the number of active unilateral contacts. target (m, or NULL): the
+ * collisions at its start (the observer's, decided by sample()), their contacts closed and their position jump
+ * made with the target gap target_i (0 for a counted collision: +INFINITY in the onset encoding). F is the force
+ * at the step's midpoint; Fdot and t0 (the step's offset in its sample) serve the partial steps of a located
+ * impact (w->located, NaN: none; the located plant finds its own). */
+static int32_t step(const so_integrator *integ, const so_constants *k, const so_state_view *s, const double *F,
+                    const double *Fdot, double t0, const double *chi, const double *target, so_work *w)
+{
+    const so_dims *d = &integ->d;
+    const int32_t m = d->m;
+    const double t_start = s->clock[0] * integ->fine.h;
+    const double *Fs = F;
+    int32_t i, j, edges = 0, n_normal, located = 0;
+
+    s->clock[0] += k == &integ->fine ? 1.0 : (double)integ->substeps;  /* the time in kernel steps of the fine set */
+    /* contacts closed and onsets (collisions) at t_k */
+    active_set(integ, k, s, chi, w->closed);
+    for (i = 0; i < m; i++) {
+        const int forced = target != NULL && !isnan(target[i]);
+        if (forced) w->closed[i] = 1.0;
+        if (integ->mode == SO_MODE_COMPLIANT) {
+            w->rise[i] = NAN;  /* the stop's onsets are located after the step (compliant_onsets) */
+            continue;
+        }
+        if (w->closed[i] > 0.5 && (integ->mode == SO_MODE_SWITCHED ? forced : s->chi_prev[i] < 0.5)) {
+            w->rise[i] = forced && isfinite(target[i]) ? target[i] : 0.0;
+            w->stamped[i] = forced && isfinite(target[i]) ? 1.0 : 0.0;
+            s->impacts[i] += 1.0;
+            s->onset_time[i] = onset_time(integ, k, s, i, t_start);
+            edges++;
+        } else {
+            w->rise[i] = NAN;
+        }
+    }
+    if (edges > 0 && integ->mode == SO_MODE_SWITCHED) {
+        const int32_t nj = so_position_jump(integ, k, s->q, s->u, w);
+        for (i = 0; i < m; i++)
+            if (!isnan(w->rise[i])) {
+                s->g_pre[i] = w->rise[i];
+                s->jumped[i] = 0.0;
+            }
+        for (j = 0; j < nj; j++) s->jumped[w->jumped[j]] = 1.0;
+    }
+    if (integ->mode == SO_MODE_SWITCHED && k == &integ->fine)
+        for (i = 0; i < m; i++) located += !isnan(w->located[i]);
+    else if (integ->mode == SO_MODE_GEOMETRIC && integ->locate)
+        return located_plant_step(integ, s, F, Fdot, t0, t_start, w);
+
+    if (located > 0) {
+        for (i = 0; i < m; i++) w->z[i] = w->closed[i];
+        located_kernel(integ, s, Fs, Fdot, t0, t_start, w);
+        for (i = 0; i < m; i++) s->chi_prev[i] = w->closed[i] > 0.5 || w->z[i] > 0.5 ? 1.0 : 0.0;
+        return 0;
+    }
+    if (integ->mode == SO_MODE_COMPLIANT)
+        for (i = 0; i < m; i++) w->z[i] = so_gap(k, d, integ->c, i, s->q);  /* g(q_k), for the onsets below */
+    else
+        for (i = 0; i < m; i++) s->chi_prev[i] = w->closed[i];
+    n_normal = kernel(integ, k, s, part_force(integ, w, F, Fdot, t0, k->h), w);
     if (integ->mode == SO_MODE_COMPLIANT)
         compliant_onsets(integ, k, s, w->z, t_start);
     return n_normal;
@@ -195,6 +375,13 @@ struct so_run {
     so_work w;
 };
 
+/* What is called at each sample (so_run_record's outputs): phase 0 at t_k before the sample (after any sample
+ * taken again), phase 1 after its first kernel step; k the sample's index (a sample taken again has its own). */
+typedef struct {
+    void (*fn)(so_run *run, void *arg, int64_t k, int phase);
+    void *arg;
+} so_hook;
+
 size_t so_run_bytes(void) { return sizeof(so_run); }
 
 void so_run_bind(so_run *run, const so_integrator *integ, double *state, void *work)
@@ -209,157 +396,215 @@ void so_run_bind(so_run *run, const so_integrator *integ, double *state, void *w
 /* The sample period: substeps kernel steps. */
 static double sample_period(const so_integrator *integ) { return integ->fine.h * (double)integ->substeps; }
 
-/* F at the midpoint of a kernel step that starts `offset` after the sample's t_k (F + Fdot (offset + hk/2)). */
-static const double *midpoint_force(const so_integrator *integ, so_run *run, const double *F, const double *Fdot,
-                                    double offset, double hk)
-{
-    int32_t j;
-    if (Fdot == NULL) return F;
-    for (j = 0; j < integ->d.r; j++) run->w.Fm[j] = F[j] + Fdot[j] * (offset + 0.5 * hk);
-    return run->w.Fm;
-}
-
-/* One sample of the coarse set, kept if stays_open, else undone. */
+/* One sample of the coarse set, kept if stays_open, else undone (a compliant plant: only the core changes). */
 static int coarse_sample(const so_integrator *integ, so_run *run, const double *F, const double *Fdot,
                          const double *chi, const double *target)
 {
-    memcpy(run->w.saved, run->state, sizeof(double) * (size_t)run->state_size);
-    step(integ, &integ->coarse, &run->s, midpoint_force(integ, run, F, Fdot, 0.0, integ->coarse.h), chi, target,
-         &run->w);
+    const size_t core = sizeof(double) * (size_t)so_dim(SO_CORE, &integ->d);
+    memcpy(run->w.saved, run->state, core);
+    step(integ, &integ->coarse, &run->s, F, Fdot, 0.0, chi, target, &run->w);
     if (stays_open(integ, &integ->coarse, &run->s, &run->saved)) return 1;
-    memcpy(run->state, run->w.saved, sizeof(double) * (size_t)run->state_size);
+    memcpy(run->state, run->w.saved, core);
     return 0;
 }
 
-/* The kernel steps of one sample: one coarse step while the stops stay open, else substeps fine steps;
- * the collision targets (m or NULL) act on its first step. `each`, if given, is called after the first
- * fine step (the records take the contacts there). */
+/* The kernel steps of one sample (F at its start): one coarse step while the stops stay open, else substeps fine
+ * steps; the collision targets (m or NULL) act on its first step, the located impacts (offsets in the sample, m
+ * or NULL; NaN: none) in the step that holds them. */
 static void sample_steps(const so_integrator *integ, so_run *run, const double *F, const double *Fdot,
-                         const double *chi, const double *target, void (*each)(so_run *, void *), void *arg)
+                         const double *chi, const double *target, const double *located, const so_hook *hook,
+                         int64_t k)
 {
     const double hk = integ->fine.h;
-    int32_t s;
+    int32_t s, i;
     if (integ->has_coarse && coarse_sample(integ, run, F, Fdot, chi, target)) {
-        if (each != NULL) each(run, arg);
+        if (hook != NULL) hook->fn(run, hook->arg, k, 1);
         return;
     }
     for (s = 0; s < integ->substeps; s++) {
-        step(integ, &integ->fine, &run->s, midpoint_force(integ, run, F, Fdot, s * hk, hk), chi,
-             s == 0 ? target : NULL, &run->w);
-        if (s == 0 && each != NULL) each(run, arg);
-    }
-}
-
-/* Which time stamps (relative to t_k) are new this sample: a more recent onset than the last one seen
- * (whose age s->stamp_age keeps, -1 before one), at most two samples old (an onset located just before
- * the start of the sample it belongs to). Marks them in w->retaken, returns whether any is new. */
-static int new_stamps(const so_integrator *integ, so_run *run, const double *stamps)
-{
-    const double P = sample_period(integ);
-    int32_t i;
-    int any = 0;
-    for (i = 0; i < integ->d.m; i++) {
-        const double age = stamps != NULL && !isnan(stamps[i]) ? -stamps[i] : -1.0;
-        const double last = run->s.stamp_age[i];
-        run->w.retaken[i] = 0.0;
-        if (age >= 0.0 && (last < 0.0 || age < last + P * (1.0 - 1e-9))) {
-            if (integ->mode == SO_MODE_SWITCHED && run->s.back_valid[0] > 0.5 && age < 2.0 * P) {
-                run->w.retaken[i] = 1.0;
-                any = 1;
+        if (integ->mode == SO_MODE_SWITCHED)
+            for (i = 0; i < integ->d.m; i++) {
+                const double o = located != NULL ? located[i] - s * hk : NAN;
+                run->w.located[i] = o >= 0.0 && (o < hk || s == integ->substeps - 1) ? fmin(o, hk) : NAN;
             }
-        }
-        run->s.stamp_age[i] = age >= 0.0 ? age : last;
+        step(integ, &integ->fine, &run->s, F, Fdot, s * hk, chi, s == 0 ? target : NULL, &run->w);
+        if (s == 0 && hook != NULL) hook->fn(run, hook->arg, k, 1);
     }
-    return any;
 }
 
-/* A time-stamped collision reported at t_k happened during the last sample [t_{k-1}, t_k] (or just before
- * it): take that sample again from its start with the contact closed and the position jump made onto the
- * gap the real system had at t_{k-1}, gamma(u_{k-1}) (t_{k-1} - t_c) (it reaches the stop at t_c). The
- * stamps made new by new_stamps (w->retaken). */
-static void take_again(const so_integrator *integ, so_run *run, const double *stamps)
+/* ---- the observer's ring of its last samples (DESIGN §3, late information) ----
+ * Slot k mod (SO_STAMP_LATENCY_MAX + 1) holds sample k: the core state at its start, F and Fdot, chi, and per
+ * contact the collision applied in it (act: none, at its start, or located at offset off inside it) and the
+ * signals that reported that collision (src: level, counter, stamp bits). A signal of a collision matches the
+ * earliest collision of its contact within the latency that this signal has not reported yet: the level edge,
+ * the counter rise and the stamp of one impact are one collision, in whatever order they come. */
+enum { SO_ACT_NONE = 0, SO_ACT_START = 1, SO_ACT_LOCATED = 2 };
+enum { SO_SRC_LEVEL = 1, SO_SRC_COUNTER = 2, SO_SRC_STAMP = 4 };
+#define SO_RING_SLOTS (SO_STAMP_LATENCY_MAX + 1)
+
+typedef struct {
+    double *core, *F, *Fdot, *chi, *act, *off, *src;
+} so_slot;
+
+static so_slot ring_slot(const so_integrator *integ, const so_run *run, int64_t k)
 {
     const so_dims *d = &integ->d;
-    const double P = sample_period(integ);
-    double *target = run->w.again;
-    int32_t i;
-    memcpy(run->state, run->s.back_core, sizeof(double) * (size_t)so_dim(SO_CORE, d));
-    for (i = 0; i < d->m; i++) {
-        target[i] = run->s.back_target[i] > 0.5 ? INFINITY : NAN;  /* the sample's counted collisions */
-        if (run->w.retaken[i] > 0.5) {
-            const double gam = so_contact_velocity(&integ->fine, d, integ->c, i, run->s.u);
-            target[i] = -gam * (P + stamps[i]);
-        }
-    }
-    memcpy(run->w.saved_counts, run->s.count_seen, sizeof(double) * (size_t)d->m);  /* its edges are counted */
-    sample_steps(integ, run, run->s.back_F, run->s.back_Fdot, run->s.back_chi, target, NULL, NULL);
-    memcpy(run->s.count_seen, run->w.saved_counts, sizeof(double) * (size_t)d->m);
+    const int64_t core = so_dim(SO_CORE, d);
+    so_slot sl;
+    sl.core = run->s.ring + (k % SO_RING_SLOTS) * (core + 2 * d->r + 4 * d->m);
+    sl.F = sl.core + core;
+    sl.Fdot = sl.F + d->r;
+    sl.chi = sl.Fdot + d->r;
+    sl.act = sl.chi + d->m;
+    sl.off = sl.act + d->m;
+    sl.src = sl.off + d->m;
+    return sl;
 }
 
-/* The collisions a counter reports at t_k (counts, m, or NULL): where it rose above what the observer
- * has seen (its own edges included), a collision for this sample, closed and jumped at t_k (target
- * +INFINITY; NaN elsewhere); a contact whose collision was just placed by take_again is not taken twice.
- * The first value only sets the counter's origin. Returns whether any target is set. */
-static int counted_targets(const so_integrator *integ, so_run *run, const double *counts, const double *retaken,
-                           double *target)
+/* The index of the sample about to be taken. */
+static int64_t sample_index(const so_integrator *integ, const so_run *run)
 {
+    return (int64_t)llround(run->s.clock[0] / (double)integ->substeps);
+}
+
+/* The earliest sample in [from, now] (and in the ring) whose collision of contact i this signal has not reported
+ * (act != none, src without the bit); -1 if none. only_start: only a collision applied at a sample's start. */
+static int64_t unreported(const so_integrator *integ, const so_run *run, int64_t now, int64_t from, int32_t i,
+                          int bit, int only_start)
+{
+    const int64_t oldest = now - (int64_t)run->s.ring_valid[0] + 1;
+    int64_t k;
+    for (k = from > oldest ? from : oldest; k <= now; k++) {
+        const so_slot sl = ring_slot(integ, run, k);
+        const int act = (int)sl.act[i], src = (int)sl.src[i];
+        if (act != SO_ACT_NONE && !(src & bit) && (!only_start || act == SO_ACT_START)) return k;
+    }
+    return -1;
+}
+
+/* A level edge or a counter rise of contact i at sample now: the collision it reports (merged), or a new one at
+ * the sample's start. */
+static void report(const so_integrator *integ, so_run *run, int64_t now, int32_t i, int bit)
+{
+    const int64_t k = unreported(integ, run, now, now - integ->latency, i, bit, 0);
+    const so_slot here = ring_slot(integ, run, now);
+    if (k >= 0) {
+        const so_slot sl = ring_slot(integ, run, k);
+        sl.src[i] = (double)((int)sl.src[i] | bit);
+    } else if (here.act[i] == SO_ACT_NONE) {
+        here.act[i] = SO_ACT_START;
+        here.src[i] = bit;
+    }  /* else a second collision of the same signal in one sample: one collision, as a sampled signal shows it */
+}
+
+/* The new time stamps at sample now (relative to t_now; NaN: none): each places its collision at t_c in the
+ * sample that holds it, merged with a collision of its contact at a sample's start from one sample before t_c to
+ * now (the level edge or counter rise of the same impact); a stamp older than the declared latency is counted in
+ * stamps_dropped. Returns the earliest sample to take again (now if none). */
+static int64_t place_stamps(const so_integrator *integ, so_run *run, int64_t now, const double *stamps)
+{
+    const double P = sample_period(integ), t_now = run->s.clock[0] * integ->fine.h;
+    int64_t first = now;
     int32_t i;
-    int any = 0;
+    if (stamps == NULL) return now;
     for (i = 0; i < integ->d.m; i++) {
-        target[i] = NAN;
-        if (counts == NULL) continue;
-        if (run->s.count_seen[i] >= 0.0 && counts[i] > run->s.count_seen[i] && !(retaken[i] > 0.5)) {
-            target[i] = INFINITY;
-            any = 1;
+        double tc;
+        int64_t kc, k;
+        so_slot sl;
+        if (isnan(stamps[i])) continue;
+        tc = t_now + stamps[i];
+        if (!(run->s.stamp_time[i] < 0.0 || tc > run->s.stamp_time[i] + 1e-9 * P)) continue;  /* not new */
+        run->s.stamp_time[i] = tc;
+        kc = (int64_t)floor(tc / P);
+        if (kc > now) kc = now;
+        if (kc < 0 || now - kc > integ->latency || now - kc >= (int64_t)run->s.ring_valid[0]) {
+            run->s.stamps_dropped[i] += 1.0;
+            continue;
         }
-        run->s.count_seen[i] = counts[i];
+        sl = ring_slot(integ, run, kc);
+        k = unreported(integ, run, now, kc - 1, i, SO_SRC_STAMP, 1);
+        if (k >= 0) {
+            const so_slot old = ring_slot(integ, run, k);
+            const double src = old.src[i];
+            old.act[i] = SO_ACT_NONE;
+            old.src[i] = 0.0;
+            sl.src[i] = (double)((int)src | SO_SRC_STAMP);
+        } else {
+            sl.src[i] = SO_SRC_STAMP;
+        }
+        sl.act[i] = SO_ACT_LOCATED;
+        sl.off[i] = fmin(fmax(tc - (double)kc * P, 0.0), P);
+        if (k >= 0 && k < first) first = k;
+        if (kc < first) first = kc;
     }
-    return any;
+    return first;
 }
 
-/* Whether time stamps come (one has been seen, or comes now): only then can a sample be taken again, so
- * only then is it remembered. */
-static int stamps_flowing(const so_integrator *integ, const so_run *run, const double *stamps)
+/* Sample k of the ring taken from the present state with its inputs and collisions. */
+static void take_slot(const so_integrator *integ, so_run *run, int64_t k, const so_hook *hook)
 {
+    const so_slot sl = ring_slot(integ, run, k);
+    double *target = run->w.target, *located = run->w.again;
     int32_t i;
-    if (stamps == NULL) return 0;
-    for (i = 0; i < integ->d.m; i++)
-        if (run->s.stamp_age[i] >= 0.0) return 1;
-    return 0;
+    int forced = 0, placed = 0;
+    for (i = 0; i < integ->d.m; i++) {
+        const int act = (int)sl.act[i];
+        target[i] = act == SO_ACT_START ? INFINITY : NAN;
+        located[i] = act == SO_ACT_LOCATED ? sl.off[i] : NAN;
+        forced |= act == SO_ACT_START;
+        placed |= act == SO_ACT_LOCATED;
+    }
+    if (hook != NULL) hook->fn(run, hook->arg, k, 0);
+    sample_steps(integ, run, sl.F, sl.Fdot, sl.chi, forced ? target : NULL, placed ? located : NULL, hook, k);
 }
 
-/* Remember the sample about to be taken (the observer only), for take_again. */
-static void keep_back(const so_integrator *integ, so_run *run, const double *F, const double *Fdot,
-                      const double *chi, const double *target)
+/* One sample with its collision inputs (see so_advance). The observer first files the sample in its ring, places
+ * the new time stamps (taking again the samples since the earliest), then merges the level edges and counter
+ * rises with the collisions they report, and takes the sample. */
+static void sample(const so_integrator *integ, so_run *run, const double *F, const double *Fdot,
+                   const double *chi, const double *counts, const double *stamps, const so_hook *hook)
 {
     const so_dims *d = &integ->d;
-    int32_t j;
-    if (integ->mode != SO_MODE_SWITCHED) return;
-    memcpy(run->s.back_core, run->state, sizeof(double) * (size_t)so_dim(SO_CORE, d));
-    for (j = 0; j < d->r; j++) {
-        run->s.back_F[j] = F[j];
-        run->s.back_Fdot[j] = Fdot != NULL ? Fdot[j] : 0.0;
+    int64_t now, first, k;
+    so_slot here;
+    int32_t i;
+    if (integ->mode != SO_MODE_SWITCHED) {
+        if (hook != NULL) hook->fn(run, hook->arg, sample_index(integ, run), 0);
+        sample_steps(integ, run, F, Fdot, chi, NULL, NULL, hook, sample_index(integ, run));
+        return;
     }
-    for (j = 0; j < d->m; j++) {
-        run->s.back_chi[j] = chi[j];
-        run->s.back_target[j] = isinf(target[j]) ? 1.0 : 0.0;  /* finite in the state: 1 a counted collision */
+    now = sample_index(integ, run);
+    here = ring_slot(integ, run, now);
+    memcpy(here.F, F, sizeof(double) * (size_t)d->r);
+    for (i = 0; i < d->r; i++) here.Fdot[i] = Fdot != NULL ? Fdot[i] : 0.0;  /* none: F held, F + 0 */
+    for (i = 0; i < d->m; i++) {
+        here.chi[i] = chi[i];
+        here.act[i] = SO_ACT_NONE;
+        here.off[i] = 0.0;
+        here.src[i] = 0.0;
     }
-    run->s.back_valid[0] = 1.0;
-}
-
-/* One sample with its collision inputs (see so_advance): the last sample again first for time-stamped
- * ones, then the counted ones at t_k. */
-static void sample(const so_integrator *integ, so_run *run, const double *F, const double *Fdot,
-                   const double *chi, const double *counts, const double *stamps, void (*each)(so_run *, void *),
-                   void *arg)
-{
-    double *target = run->w.target;
-    int forced;
-    const int again = new_stamps(integ, run, stamps);
-    if (again) take_again(integ, run, stamps);
-    forced = counted_targets(integ, run, counts, run->w.retaken, target);
-    if (stamps_flowing(integ, run, stamps)) keep_back(integ, run, F, Fdot, chi, target);
-    sample_steps(integ, run, F, Fdot, chi, forced ? target : NULL, each, arg);
+    if (run->s.ring_valid[0] < SO_RING_SLOTS) run->s.ring_valid[0] += 1.0;
+    first = place_stamps(integ, run, now, stamps);
+    if (first < now) {
+        memcpy(run->state, ring_slot(integ, run, first).core, sizeof(double) * (size_t)so_dim(SO_CORE, d));
+        for (k = first; k < now; k++) {
+            memcpy(ring_slot(integ, run, k).core, run->state, sizeof(double) * (size_t)so_dim(SO_CORE, d));
+            take_slot(integ, run, k, hook);
+        }
+    }
+    memcpy(here.core, run->state, sizeof(double) * (size_t)so_dim(SO_CORE, d));
+    for (i = 0; i < d->m; i++) {
+        if (chi[i] > 0.5 && run->s.chi_prev[i] < 0.5) report(integ, run, now, i, SO_SRC_LEVEL);
+        if (counts != NULL && !isnan(counts[i])) {
+            if (run->s.count_seen[i] >= 0.0) {
+                double rise;
+                for (rise = counts[i] - run->s.count_seen[i]; rise > 0.5; rise -= 1.0)
+                    report(integ, run, now, i, SO_SRC_COUNTER);
+            }
+            run->s.count_seen[i] = counts[i];
+        }
+    }
+    take_slot(integ, run, now, hook);
 }
 
 void so_advance(const so_integrator *integ, double *state, const double *F, const double *Fdot, const double *chi,
@@ -369,28 +614,27 @@ void so_advance(const so_integrator *integ, double *state, const double *F, cons
     int64_t k;
     int32_t j;
     so_run_bind(&run, integ, state, work);
-    run.w.stamp_age = stamps != NULL ? run.s.stamp_age : NULL;
     for (k = 0; k < nsamples; k++) {
         const double *Fk = F;
         if (Fdot != NULL && k > 0) {  /* F at the sample's start: F + Fdot k h */
             for (j = 0; j < integ->d.r; j++) run.w.Fs[j] = F[j] + Fdot[j] * ((double)k * sample_period(integ));
             Fk = run.w.Fs;
         }
-        sample(integ, &run, Fk, Fdot, chi, counts, k == 0 ? stamps : NULL, NULL, NULL);
+        sample(integ, &run, Fk, Fdot, chi, counts, k == 0 ? stamps : NULL, NULL);
     }
 }
 
 void so_run_sample(const so_integrator *integ, so_run *run, const double *F, const double *Fdot, const double *chi,
                    const double *counts, const double *stamps)
 {
-    run->w.stamp_age = stamps != NULL ? run->s.stamp_age : NULL;
-    sample(integ, run, F, Fdot, chi, counts, stamps, NULL, NULL);
+    sample(integ, run, F, Fdot, chi, counts, stamps, NULL);
 }
 
 /* Sample k of the outputs is the state at t_k: q, u (N x n), g(q) (N x m); g_pre (NaN before the
- * first collision) and jumped held after the edge at t_k, the impact count and the contacts closed at
+ * first collision) and jumped held after the collision at t_k, the impact count and the contacts closed at
  * t_k (N x m). F[k] and chi[k] are held over [t_k, t_k+1]; at the last sample no step is taken (its
- * edge is counted, no jump made). */
+ * edge is counted, no jump made). A sample taken again (a late time stamp) is recorded again: the record is the
+ * estimate from all the information up to its end. */
 static void record_sample(const so_integrator *integ, const so_run *run, int64_t k, double *q_out, double *u_out,
                           double *g_out)
 {
@@ -418,18 +662,28 @@ static void record_contacts(const so_run *run, int32_t m, int64_t k, int32_t edg
 }
 
 typedef struct {
-    int64_t k;
+    const so_integrator *integ;
     int32_t m;
-    double *g_pre_out;
+    double *q_out, *u_out, *g_out, *g_pre_out, *since_out, *count_out;
     int8_t *jumped_out, *closed_out;
     int64_t *impacts_out;
-} so_contact_record;
+} so_record;
 
-static void record_first_step(so_run *run, void *arg)
+static void record_hook(so_run *run, void *arg, int64_t k, int phase)
 {
-    const so_contact_record *rec = arg;
-    record_contacts(run, rec->m, rec->k, 0, run->s.chi_prev, rec->g_pre_out, rec->jumped_out, rec->impacts_out,
-                    rec->closed_out);
+    const so_record *rec = arg;
+    int32_t i;
+    if (phase == 1) {
+        record_contacts(run, rec->m, k, 0, run->s.chi_prev, rec->g_pre_out, rec->jumped_out, rec->impacts_out,
+                        rec->closed_out);
+        return;
+    }
+    record_sample(rec->integ, run, k, rec->q_out, rec->u_out, rec->g_out);
+    if (rec->since_out != NULL)
+        for (i = 0; i < rec->m; i++) {
+            rec->since_out[k * rec->m + i] = run->s.onset_time[i];
+            rec->count_out[k * rec->m + i] = run->s.impacts[i];
+        }
 }
 
 int so_run_record(const so_integrator *integ, double *state, const double *F, const double *Fdot, const double *chi,
@@ -441,7 +695,9 @@ int so_run_record(const so_integrator *integ, double *state, const double *F, co
     const int32_t r = d->r, m = d->m;
     void *work = malloc((size_t)so_work_bytes(d));
     double *stamps = t_collision != NULL ? malloc(sizeof(double) * (size_t)(m > 0 ? m : 1)) : NULL;
-    so_contact_record rec = {0, m, g_pre_out, jumped_out, closed_out, impacts_out};
+    so_record rec = {integ, m, q_out, u_out, g_out, g_pre_out, since_out, count_out, jumped_out, closed_out,
+                     impacts_out};
+    const so_hook hook = {record_hook, &rec};
     so_run run;
     int64_t k;
     int32_t i;
@@ -451,7 +707,6 @@ int so_run_record(const so_integrator *integ, double *state, const double *F, co
         return -1;
     }
     so_run_bind(&run, integ, state, work);
-    run.w.stamp_age = stamps != NULL ? run.s.stamp_age : NULL;
     for (k = 0; k < N; k++) {
         const double *chik = chi + k * m;
         if (stamps != NULL)  /* relative to t_k = t0 + k h, as the observer FMU takes them; negative: none */
@@ -459,20 +714,14 @@ int so_run_record(const so_integrator *integ, double *state, const double *F, co
                 const double tc = t_collision[k * m + i];
                 stamps[i] = tc >= 0.0 ? tc - (t0 + (double)k * sample_period(integ)) : NAN;
             }
-        record_sample(integ, &run, k, q_out, u_out, g_out);
-        if (since_out != NULL)
-            for (i = 0; i < m; i++) {
-                since_out[k * m + i] = run.s.onset_time[i];
-                count_out[k * m + i] = run.s.impacts[i];
-            }
         if (k == N - 1) {
+            record_hook(&run, &rec, k, 0);
             active_set(integ, &integ->fine, &run.s, chik, run.w.closed);
             record_contacts(&run, m, k, 1, run.w.closed, g_pre_out, jumped_out, impacts_out, closed_out);
             break;
         }
-        rec.k = k;
         sample(integ, &run, F + k * r, Fdot != NULL ? Fdot + k * r : NULL, chik, counts != NULL ? counts + k * m : NULL,
-               stamps, record_first_step, &rec);
+               stamps, &hook);
     }
     free(work);
     free(stamps);

@@ -29,8 +29,12 @@ typedef struct {
 
 /* The size of a field, in terms of the dimensions. */
 typedef enum {
-    SO_ONE, SO_N, SO_R, SO_M, SO_P, SO_C, SO_NN, SO_NR, SO_NM, SO_NP, SO_NC, SO_CC, SO_MM, SO_CORE, SO_THETA
+    SO_ONE, SO_N, SO_R, SO_M, SO_P, SO_C, SO_NN, SO_NR, SO_NM, SO_NP, SO_NC, SO_CC, SO_MM, SO_CORE, SO_THETA,
+    SO_RING
 } so_size;
+
+/* The largest declared stamp latency (samples): the observer keeps the last SO_STAMP_LATENCY_MAX + 1 samples. */
+#define SO_STAMP_LATENCY_MAX 64
 
 /* ---- the blocks ------------------------------------------------------------ */
 
@@ -43,7 +47,7 @@ typedef enum {
 #define SO_OPTION_FIELDS(X) \
     X(h, SO_ONE) X(mode, SO_ONE) X(jump, SO_ONE) X(jump_tolerance, SO_M) X(jump_tolerance_auto, SO_ONE) \
     X(contact_stiffness, SO_ONE) X(substeps, SO_ONE) X(adaptive, SO_ONE) X(tol, SO_ONE) X(alpha, SO_ONE) \
-    X(max_iter, SO_ONE)
+    X(max_iter, SO_ONE) X(locate_impacts, SO_ONE) X(stamp_latency, SO_ONE)
 
 /* The constants of one step size hk (DESIGN §2), computed from the model:
  * M~ = M + hk/2 C (damping at the midpoint velocity), A_u = M~^-1 (M - hk/2 C), A_F = hk M~^-1 B,
@@ -63,13 +67,14 @@ typedef enum {
     X(q, SO_N) X(u, SO_N) X(g_pre, SO_M) X(jumped, SO_M) X(chi_prev, SO_M) X(impacts, SO_M) \
     X(onset_time, SO_M) X(clock, SO_ONE) X(unconverged, SO_ONE)
 
-/* ... the observer's account of its collision inputs: the counter value accounted for (-1 before the
- * first), the age of the latest time stamp seen (-1 before one); and its last sample, to take it again
- * with a time-stamped collision placed inside it (DESIGN §3): the core state at its start, its inputs,
- * its collision targets, whether it is valid. */
+/* ... the observer's account of its collision inputs (DESIGN §3): the counter value last seen (-1 before the
+ * first), the time of the latest time stamp seen since the run's start (-1 before one), the stamps that came
+ * later than the declared latency (counted, not applied); the ring of its last samples, one slot per sample (stepper.c: the core state at its start, its
+ * inputs F, Fdot, chi and the collision applied in it per contact, with its offset and the signals that
+ * reported it), and the samples held in the ring. */
 #define SO_STATE_FIELDS(X) \
-    SO_STATE_CORE_FIELDS(X) X(count_seen, SO_M) X(stamp_age, SO_M) X(back_core, SO_CORE) X(back_F, SO_R) \
-    X(back_Fdot, SO_R) X(back_chi, SO_M) X(back_target, SO_M) X(back_valid, SO_ONE)
+    SO_STATE_CORE_FIELDS(X) X(count_seen, SO_M) X(stamp_time, SO_M) X(stamps_dropped, SO_M) \
+    X(ring, SO_RING) X(ring_valid, SO_ONE)
 
 /* What an integrator reports about itself. */
 #define SO_INFO_FIELDS(X) \
