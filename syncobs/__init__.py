@@ -10,6 +10,7 @@ from .exceptions import (
     DefinitenessError,
     DependentConstraintsError,
     JumpFallbackWarning,
+    LateStampWarning,
     MeasurementFileError,
     ModelError,
     NonFiniteError,
@@ -95,5 +96,6 @@ __all__ = [
     "OutputError",
     "RunFileError",
     "JumpFallbackWarning",
+    "LateStampWarning",
     "__version__",
 ]

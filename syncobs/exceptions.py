@@ -18,6 +18,7 @@ __all__ = [
     "OutputError",
     "RunFileError",
     "JumpFallbackWarning",
+    "LateStampWarning",
 ]
 
 
@@ -71,3 +72,7 @@ class CosimError(RuntimeError):
 
 class JumpFallbackWarning(UserWarning):
     """The K-metric position jump was asked for with a singular K; the M metric is used."""
+
+
+class LateStampWarning(UserWarning):
+    """Time stamps came later than the observer's declared stamp_latency: counted, not applied."""

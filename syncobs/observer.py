@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .exceptions import JumpFallbackWarning
+from .exceptions import JumpFallbackWarning, LateStampWarning
 from .mechanics import ContactSolverOptions, MoreauJean
 from .model import VibroImpactSystem
 from .trajectory import Trajectory
@@ -98,11 +98,18 @@ class SyncObserver:
         -------
         Trajectory
             The estimate at the samples, with ``g_pre`` (held, NaN before the first
-            collision), ``impacts`` and one ``collisions`` row per detected collision.
+            collision), ``impacts``, one ``collisions`` row per detected collision and ``stamps_dropped``
+            (a :class:`~syncobs.exceptions.LateStampWarning` when any). A sample taken again for a late stamp
+            is recorded again: the record is the estimate from all the information up to its end.
         """
-        return self.integrator.simulate(F, chi=chi, q0=q0, u0=u0, t0=t0,
+        traj = self.integrator.simulate(F, chi=chi, q0=q0, u0=u0, t0=t0,
                                         label=label if label is not None else f"observer ({self.jump})",
                                         collisions=collisions, t_collision=t_collision)
+        for i in np.flatnonzero(traj.stamps_dropped):
+            warnings.warn(f"{traj.stamps_dropped[i]} time stamps of contact {i + 1} came later than stamp_latency = "
+                          f"{self.stamp_latency} samples and were not applied (see stamps_dropped)", LateStampWarning,
+                          stacklevel=2)
+        return traj
 
 
 def lyapunov(system: VibroImpactSystem, master: Trajectory, slave: Trajectory) -> np.ndarray:

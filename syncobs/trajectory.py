@@ -46,6 +46,9 @@ class Trajectory:
         edge-capture channels record at ``t_k``.
     unconverged_steps : int
         Steps whose contact problem missed the solver tolerance.
+    stamps_dropped : ndarray, shape (m,), int64
+        Observer only: per contact, the time stamps that came later than the declared ``stamp_latency``
+        (counted, not applied).
     label : str
     """
 
@@ -61,6 +64,7 @@ class Trajectory:
     t_impact: np.ndarray | None = None
     onsets: np.ndarray | None = None
     unconverged_steps: int = 0
+    stamps_dropped: np.ndarray | None = None
     label: str = ""
     meta: dict = field(default_factory=dict)
 

@@ -238,8 +238,8 @@ def _per_contact(m: int, name: str, type_: str, causality: str, description, uni
 
 
 def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
-    """SyncObserver: inputs F, chi, collisions, t_collision; outputs q, u, g, g_pre, impacts, jumped; model,
-    state and jump parameters."""
+    """SyncObserver: inputs F, chi, collisions, t_collision; outputs q, u, g, g_pre, impacts, jumped,
+    stamps_dropped; model, state, jump and stamp_latency parameters."""
     n, r, m = system.n, system.r, system.m
     return (
         _input_specs(r, "input", "measured input force")
@@ -261,8 +261,15 @@ def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
         + _per_contact(m, "jumped", "Boolean", "output",
                        lambda i: f"whether the position jump fired at the latest detected collision of contact {i} "
                        "(|g_pre| above the jump tolerance, jump not none)")
+        + _per_contact(m, "stamps_dropped", "Integer", "output",
+                       lambda i: f"time stamps of contact {i} that came later than stamp_latency samples: counted, "
+                       "not applied")
         + _system_parameters(system)
         + [
+           VariableSpec("stamp_latency", "Integer", "parameter",
+                        "samples a time stamp may come late and still be applied (the observer takes the samples "
+                        "since its impact again; 0 ... 64); also the window that merges the level edge, counter "
+                        "rise and stamp of one impact", None, 20),
            VariableSpec("jump", "Enumeration", "parameter",
                         "position jump at a detected collision: K (K-metric projection), M, or none", None, "K",
                         enumeration=JUMP),

@@ -393,6 +393,7 @@ class MoreauJean:
             t_impact=None if switched else np.where(out["onset"] >= 0.0, t0 + out["onset"], np.nan),
             onsets=None if switched else out["count"].astype(np.int64),
             unconverged_steps=int(self.split_state(state)["unconverged"][0]),
+            stamps_dropped=self.split_state(state)["stamps_dropped"].astype(np.int64) if switched else None,
             label=label,
         )
 

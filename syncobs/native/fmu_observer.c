@@ -1,6 +1,7 @@
 /* The SyncObserver FMU (DESIGN §3, §7): the slave system driven by F and the collision inputs (the
- * level chi; the onset counter collisions; the time of the latest onset t_collision), its outputs q, u,
- * g, g_pre, impacts and jumped. g_pre, impacts and jumped change in the doStep that sees the collision.
+ * level chi; the onset counter collisions; the time of the latest onset t_collision, applied up to
+ * stamp_latency samples late), its outputs q, u, g, g_pre, impacts, jumped and stamps_dropped (the stamps that
+ * came later than that). g_pre, impacts and jumped change in the doStep that sees the collision.
  * F may come with its time derivative (fmi2SetRealInputDerivatives): the steps then use F at their
  * midpoints. */
 #include <math.h>
@@ -12,9 +13,10 @@
 #define SO_OBSERVER_FIELDS(X) \
     X(q0, SO_N, SO_PARAMETER) X(u0, SO_N, SO_PARAMETER) X(h, SO_ONE, SO_PARAMETER) X(jump, SO_ONE, SO_PARAMETER) \
     X(jump_tolerance, SO_ONE, SO_PARAMETER) X(jump_tolerance_auto, SO_ONE, SO_PARAMETER) \
+    X(stamp_latency, SO_ONE, SO_PARAMETER) \
     X(F, SO_R, SO_INPUT) X(F_rate, SO_R, SO_INPUT) X(chi, SO_M, SO_INPUT) X(collisions, SO_M, SO_INPUT) X(t_collision, SO_M, SO_INPUT) \
     X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(g_pre, SO_M, SO_OUTPUT) \
-    X(impacts, SO_M, SO_OUTPUT) X(jumped, SO_M, SO_OUTPUT)
+    X(impacts, SO_M, SO_OUTPUT) X(jumped, SO_M, SO_OUTPUT) X(stamps_dropped, SO_M, SO_OUTPUT)
 
 #define SO_ENTRY(name, size, causality) {#name, size, causality},
 #define SO_ENUM(name, size, causality) F_##name,
@@ -30,6 +32,7 @@ static void outputs(so_fmu *fmu, so_fmu_mechanics *mech)
         so_fmu_set_output(fmu, F_g_pre, i, mech->s.g_pre[i]);
         so_fmu_set_output(fmu, F_impacts, i, mech->s.impacts[i]);
         so_fmu_set_output(fmu, F_jumped, i, mech->s.jumped[i] > 0.5 ? 1.0 : 0.0);
+        so_fmu_set_output(fmu, F_stamps_dropped, i, mech->s.stamps_dropped[i]);
     }
 }
 
@@ -53,6 +56,12 @@ static int create(so_fmu *fmu)
     so_fmu_observer_options(&ov);
     for (i = 0; i < fmu->d.m; i++) ov.jump_tolerance[i] = tolerance;
     *ov.jump_tolerance_auto = so_fmu_value(fmu, F_jump_tolerance_auto, 0);
+    *ov.stamp_latency = so_fmu_value(fmu, F_stamp_latency, 0);
+    if (!(*ov.stamp_latency >= 0.0 && *ov.stamp_latency <= SO_STAMP_LATENCY_MAX)) {
+        so_fmu_log(fmu, fmi2Error, "logStatusError", "stamp_latency = %g must lie in 0 ... %d samples",
+                   *ov.stamp_latency, SO_STAMP_LATENCY_MAX);
+        goto done;
+    }
     if (so_fmu_mechanics_create(fmu, mech, options, F_q0, F_u0) != 0) goto done;
     outputs(fmu, mech);
     status = 0;
