@@ -99,8 +99,9 @@ class SyncObserver:
         Trajectory
             The estimate at the samples, with ``g_pre`` (held, NaN before the first
             collision), ``impacts``, one ``collisions`` row per detected collision and ``stamps_dropped``
-            (a :class:`~syncobs.exceptions.LateStampWarning` when any). A sample taken again for a late stamp
-            is recorded again: the record is the estimate from all the information up to its end.
+            (a :class:`~syncobs.exceptions.LateStampWarning` when any). The record is causal, what the
+            observer FMU outputs: sample k as estimated at t_k; a late stamp corrects the samples from its
+            arrival on.
         """
         traj = self.integrator.simulate(F, chi=chi, q0=q0, u0=u0, t0=t0,
                                         label=label if label is not None else f"observer ({self.jump})",

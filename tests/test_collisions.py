@@ -71,16 +71,21 @@ def test_the_located_plant_reaches_the_stop_at_its_impact_times(located_master):
 
 def test_exact_time_stamps_take_V_to_round_off_with_no_jump_tolerance(located_master):
     # exact model (the located plant), its own impact times, delta = 0: V/V0 <= 1e-20 at every sample after
-    # 15 s; with the sampled level alone the same delta = 0 leaves the O(h |gamma|) timing floor
+    # 15 s that holds every impact before it (the record is causal: at the sample that brings a stamp the
+    # estimate is still the one before it); with the counter alone the same delta = 0 leaves the O(h |gamma|)
+    # timing floor
     system, F, plant, t_impact = located_master
     start = dict(q0=[1e-3, -1e-3], u0=[0.05, 0.0])
     k15 = int(15.0 / H)
     stamped = SyncObserver(system, H, jump_tolerance=0.0).run(F, plant.chi, collisions=plant.onsets,
                                                              t_collision=t_impact, **start)
     V = lyapunov(system, plant, stamped)
-    assert V[k15:].max() / V[0] <= 1e-20
+    holds = np.r_[True, np.diff(plant.onsets[:, 0]) == 0]  # no stamp arrives at this sample
+    assert np.count_nonzero(~holds[k15:]) > 10
+    assert V[k15:][holds[k15:]].max() / V[0] <= 1e-20
+    assert V[k15:][~holds[k15:]].min() / V[0] > 1e-12  # the impact not yet known there
     sampled = SyncObserver(system, H, jump_tolerance=0.0).run(F, plant.chi, collisions=plant.onsets, **start)
-    assert lyapunov(system, plant, sampled)[k15:].max() / V[0] > 1e-12
+    assert lyapunov(system, plant, sampled)[k15:][holds[k15:]].max() / V[0] > 1e-12
     assert len(stamped.collisions) == int(plant.onsets[-1, 0]) > 50
 
 

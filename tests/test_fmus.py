@@ -2,6 +2,7 @@
 agreement with the offline engine, replay, state rollback, isolation, and errors."""
 
 import re
+import warnings
 import subprocess
 import sys
 from pathlib import Path
@@ -12,7 +13,7 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from syncobs import CompliantPlant, Measurement, RigidPlant, SyncObserver, VibroImpactSystem, write_csv
+from syncobs import CompliantPlant, LateStampWarning, Measurement, RigidPlant, SyncObserver, VibroImpactSystem, write_csv
 from syncobs.fmi.build import build_fmus, interface_markdown
 
 from fmu_driver import Driver
@@ -192,6 +193,29 @@ def test_observer_fmu_with_collision_inputs_equals_offline_observer(fmus, driver
     np.testing.assert_array_equal(x, offline.x)
     np.testing.assert_array_equal(impacts[1:], offline.impacts[:-1])
     assert offline.impacts[-1, 0] >= 3
+
+
+@pytest.mark.parametrize("latency", [20, 3])
+def test_observer_fmu_applies_late_stamps_within_its_latency_as_offline(fmus, driver, paper, latency):
+    # the located plant's impact times, 5 samples late: within stamp_latency the FMU takes its samples again as the
+    # offline observer does (the same causal record); beyond it both count the stamps in stamps_dropped
+    F = excitation_record(1.0, H, 1)
+    plant = RigidPlant(paper, H, locate_impacts=True).simulate(F, q0=[0.0, 1.5e-3], u0=[0.0, 0.1])
+    stamps = np.nan_to_num(plant.t_impact, nan=-1.0)
+    late = np.vstack([np.full((5, 1), -1.0), stamps[:-5]])
+    q0 = np.array([1e-3, -5e-4])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LateStampWarning)
+        offline = SyncObserver(paper, H, jump_tolerance=0.0, stamp_latency=latency).run(
+            F, plant.chi, q0=q0, collisions=plant.onsets, t_collision=late)
+    d = driver(fmus["SyncObserver"])
+    x, _, impacts = _run_observer_fmu(d, paper, F.reshape(-1, 1), plant.chi, q0, plant.onsets, late,
+                                      jump_tolerance_auto=False, stamp_latency=latency)
+    np.testing.assert_array_equal(x, offline.x)
+    np.testing.assert_array_equal(impacts[1:], offline.impacts[:-1])
+    dropped = int(d.get("stamps_dropped[1]"))
+    assert dropped == offline.stamps_dropped[0] == (0 if latency == 20 else int(plant.onsets[-7, 0]))  # those taken
+    assert plant.onsets[-1, 0] >= 3
 
 
 @pytest.mark.parametrize("contact", ["rigid", "compliant"])

@@ -4,10 +4,11 @@ reference (``reference_event_driven.py``, no syncobs code): the observer, starte
 exact impact times, is as close to the exact solution one sample after an impact wherever in its sample the
 impact fell.
 
-Measured (the scenario below, 61 impacts; |e| = ‖q_s − q_exact‖ one sample after the impact; h = 5e-5 / 1e-4 s):
-before (the whole last sample taken again with the contact closed from its start): max |e| 2.44e-5 / 5.13e-5 m,
-r(phase, |e|) = −0.36 / −0.37; now: max |e| 5.7e-8 / 2.3e-7 m (the scheme's error between impacts),
-r = 0.17 / 0.08.
+The stamp of an impact in [t_{k−1}, t_k] comes at t_k (a DAQ's edge capture), so the first estimate that holds it
+is the one at t_{k+1}: |e| = ‖q_s − q_exact‖ there. Measured (the scenario below, 61 impacts; h = 1e-4 / 5e-5 s):
+before (the last sample taken again with the contact closed from its start and the jump at t_{k−1}): max |e|
+7.9e-5 / 3.8e-5 m, median 5.7e-6 / 2.7e-6 m, r(phase, |e|) = −0.23 / −0.10; now: max |e| 2.3e-7 / 5.8e-8 m, median
+1.2e-7 / 3.1e-8 m (the scheme's smooth error between impacts), r = 0.08 / 0.17.
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ F = 22.0
 
 def _stamped_runs(h):
     """Twelve starts of the frictionless preset under F = 22 N (0.3 s each): per impact at least 3 samples after
-    the previous one, its phase in the sample, |e| one sample after it, and h |γ⁺ − γ⁻|."""
+    the previous one, its phase in the sample, |e| at the first sample whose estimate holds its stamp, and
+    h |γ⁺ − γ⁻|."""
     system = paper_2dof(mu1=0.0, mu2=0.0)
     rng = np.random.default_rng(1)
     solver = ExactEventDriven(system, F)
@@ -45,10 +47,10 @@ def _stamped_runs(h):
                                           t_collision=latest[:, None])
         for j, c in enumerate(tc):
             k = int(np.ceil(c / h + 1e-12))
-            if k >= N or (j > 0 and c - tc[j - 1] < 3 * h):
+            if k + 1 >= N or (j > 0 and c - tc[j - 1] < 3 * h):
                 continue
             phase.append(c / h - (k - 1))
-            err.append(np.linalg.norm(obs.q[k] - ref.q[k]))
+            err.append(np.linalg.norm(obs.q[k + 1] - ref.q[k + 1]))
             scale.append(h * abs(ref.gamma_plus[j] - ref.gamma_minus[j]))
     return np.array(phase), np.array(err), np.array(scale)
 
@@ -59,5 +61,5 @@ def test_the_error_after_a_stamped_impact_does_not_depend_on_where_it_fell_in_th
     assert phase.size > 50
     assert abs(np.corrcoef(phase, err)[0, 1]) < 0.2
     # an impact applied anywhere but at t_c errs by up to h |Δγ| / 2 (the velocity jump held over the wrong part
-    # of the sample); at t_c only the scheme's smooth error between impacts remains (before: 0.8 max h |Δγ|)
+    # of the sample); at t_c only the scheme's smooth error between impacts remains (before: 1.2 max h |Δγ|)
     assert err.max() < 0.02 * scale.max()

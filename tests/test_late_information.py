@@ -42,8 +42,8 @@ def test_a_counter_lagging_the_level_counts_each_collision_once(twin, lag):
 
 @pytest.mark.parametrize("lag", [1, 3, 10])
 def test_late_time_stamps_are_applied_as_if_on_time(twin, lag):
-    # the late stamp takes the samples since its impact again: the record is the on-time one, and better than the
-    # open-loop simulation
+    # the late stamp takes the samples since its impact again: from its arrival on, the record is the on-time one
+    # (before, it is what the counter gave), and better than the open-loop simulation
     exp, real, meas = twin
     obs = SyncObserver(exp.model, exp.h)
     on_time = obs.run(meas.F, meas.chi, collisions=meas.collisions, t_collision=meas.t_collision)
@@ -51,7 +51,11 @@ def test_late_time_stamps_are_applied_as_if_on_time(twin, lag):
     e_on, e_late = _e_q(exp, meas, on_time), _e_q(exp, meas, late)
     assert e_late <= 1.15 * e_on, (e_late, e_on)
     assert e_late < _e_q(exp, meas, RigidPlant(exp.model, exp.h).simulate(meas.F))
-    np.testing.assert_allclose(late.q, on_time.q, rtol=0, atol=1e-12)
+    arrived = np.flatnonzero(np.diff(meas.t_collision[:, 0]) != 0) + 1  # where each stamp comes on time
+    waiting = np.zeros(len(meas.F), dtype=bool)
+    for k in arrived:
+        waiting[k - 1:k + lag + 1] = True
+    np.testing.assert_array_equal(late.q[~waiting], on_time.q[~waiting])
     assert len(late.collisions) == len(on_time.collisions) == int(real.onsets[-1, 0])
     assert late.stamps_dropped.tolist() == [0]
 
@@ -73,3 +77,18 @@ def test_stamp_latency_out_of_range_is_refused(twin, bad):
     exp, _, _ = twin
     with pytest.raises(ParameterRangeError, match="stamp_latency"):
         SyncObserver(exp.model, exp.h, stamp_latency=bad)
+
+
+@pytest.mark.parametrize("lag", [0, 4])
+def test_the_collision_table_names_the_instant_each_collision_was_applied_at(twin, lag):
+    exp, real, meas = twin
+    stamps = _late(meas.t_collision, lag) if lag else meas.t_collision
+    stamped = SyncObserver(exp.model, exp.h).run(meas.F, meas.chi, collisions=meas.collisions, t_collision=stamps)
+    rows = stamped.collisions
+    truth = np.unique(meas.t_collision[meas.t_collision >= 0.0])  # the real system's onset times, as stamped
+    assert rows["located"].all()
+    np.testing.assert_array_equal(rows["t_c"], truth[:rows.size])
+    assert np.all(rows["t_c"] <= rows["t"]) and np.all(rows["t"] - rows["t_c"] <= (lag + 2) * exp.h)
+    counted = SyncObserver(exp.model, exp.h).run(meas.F, meas.chi, collisions=meas.collisions).collisions
+    assert not counted["located"].any()
+    np.testing.assert_array_equal(counted["t_c"], counted["t"])

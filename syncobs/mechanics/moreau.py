@@ -314,17 +314,16 @@ class MoreauJean:
         -------
         dict
             ``q``, ``u`` (N, n); ``g``, ``g_pre`` (NaN before the first collision) (N, m); ``jumped``,
-            ``closed`` (int8) and ``impacts`` (int64) (N, m); for the plants also ``onset`` and ``count``
-            (N, m), at t_k before its sample: the time of each contact's latest onset since the start (−1
-            before one), s, and the onsets so far.
+            ``closed`` (int8) and ``impacts`` (int64) (N, m); ``onset`` and ``count`` (N, m), at t_k before
+            its sample: the time of each contact's latest onset (a plant's impact, an observer's applied
+            collision) since the start (−1 before one), s, and the onsets so far.
         """
         N = F.shape[0]
         n, m = self.system.n, self.system.m
         out = {"q": np.empty((N, n)), "u": np.empty((N, n)), "g": np.empty((N, m)), "g_pre": np.empty((N, m)),
                "jumped": np.empty((N, m), dtype=np.int8), "impacts": np.empty((N, m), dtype=np.int64),
                "closed": np.empty((N, m), dtype=np.int8)}
-        if self.mode != "switched":  # the plants' located impacts (an observer's collisions are its inputs)
-            out.update(onset=np.empty((N, m)), count=np.empty((N, m)))
+        out.update(onset=np.empty((N, m)), count=np.empty((N, m)))
         F = np.ascontiguousarray(F, dtype=float)
         chi = np.ascontiguousarray(chi, dtype=float)
         extra = [None if a is None else np.ascontiguousarray(a, dtype=float) for a in (Fdot, counts, t_collision)]
@@ -389,7 +388,8 @@ class MoreauJean:
             F=F,
             g_pre=out["g_pre"] if switched else None,
             impacts=out["impacts"],
-            collisions=self._collisions(out["impacts"], out["g_pre"], out["jumped"], t0) if switched else None,
+            collisions=self._collisions(out["impacts"], out["g_pre"], out["jumped"], out["onset"], t0)
+            if switched else None,
             t_impact=None if switched else np.where(out["onset"] >= 0.0, t0 + out["onset"], np.nan),
             onsets=None if switched else out["count"].astype(np.int64),
             unconverged_steps=int(self.split_state(state)["unconverged"][0]),
@@ -397,20 +397,33 @@ class MoreauJean:
             label=label,
         )
 
-    def _collisions(self, impacts, g_pre, jumped, t0) -> np.ndarray:
-        """One row per detected collision before the last sample (the samples where the count rose):
-        k, contact, t, g_pre, jumped."""
+    def _collisions(self, impacts, g_pre, jumped, onset, t0) -> np.ndarray:
+        """One row per collision applied before the last sample (the samples where the count rose): k, contact,
+        t (t_k), t_c (the instant it was applied at: t_k, or inside a sample for a time-stamped one), located
+        (t_c from a time stamp), g_pre, jumped. A collision first applied at t_k and placed by its stamp up to
+        ``stamp_latency`` samples later is described as placed: t_c, g_pre and jumped as the record holds them
+        then (before the contact's next collision)."""
+        N = impacts.shape[0]
         prev = np.vstack([np.zeros((1, impacts.shape[1]), dtype=impacts.dtype), impacts[:-1]])
         ks, contacts = np.nonzero(impacts > prev)
-        keep = ks < impacts.shape[0] - 1
+        keep = ks < N - 1
         ks, contacts = ks[keep], contacts[keep]
-        rows = np.zeros(ks.size, dtype=[("k", np.int64), ("contact", np.int64), ("t", float),
-                                        ("g_pre", float), ("jumped", bool)])
+        order = np.lexsort((ks, contacts))
+        ks, contacts = ks[order], contacts[order]
+        following = np.full(ks.size, N - 1)
+        same = contacts[1:] == contacts[:-1]
+        following[:-1][same] = ks[1:][same]
+        settled = np.minimum(np.minimum(following, ks + self.stamp_latency + 2), N - 1)
+        rows = np.zeros(ks.size, dtype=[("k", np.int64), ("contact", np.int64), ("t", float), ("t_c", float),
+                                        ("located", bool), ("g_pre", float), ("jumped", bool)])
         rows["k"], rows["contact"] = ks, contacts
         rows["t"] = t0 + ks * self.h
-        rows["g_pre"] = g_pre[ks, contacts]
-        rows["jumped"] = jumped[ks, contacts] != 0
-        return rows
+        since = onset[settled, contacts]
+        rows["t_c"] = t0 + since
+        rows["located"] = np.abs(since - ks * self.h) > 1e-9 * self.h
+        rows["g_pre"] = g_pre[settled - 1, contacts]
+        rows["jumped"] = jumped[settled - 1, contacts] != 0
+        return rows[np.lexsort((rows["contact"], rows["k"]))]
 
 
 def _optional(a: np.ndarray | None):

@@ -318,6 +318,8 @@ so_integrator *so_integrator_new(const so_dims *d, const double *model, const do
     so_bind_model(&integ->mv, integ->storage + 3 * size, d);
     integ->locate = *ov.locate_impacts != 0.0;
     integ->latency = (int32_t)*ov.stamp_latency;
+    integ->core_len = so_dim(SO_CORE, d);
+    integ->slot_len = integ->core_len + 2 * d->r + 4 * d->m;
     integ->impact.tol = *ov.tol;
     integ->impact.alpha = *ov.alpha;
     integ->fine.tol = integ->coarse.tol = *ov.tol;

@@ -23,6 +23,8 @@ struct so_integrator {
     int32_t has_coarse;     /* compliant, adaptive, substeps > 1: a second set for the sample period */
     int32_t locate;         /* geometric mode: impacts located inside the step (applied at t_c) */
     int32_t latency;        /* stamp_latency: samples a time stamp may come late and still be applied */
+    int64_t core_len;       /* so_dim(SO_CORE) */
+    int64_t slot_len;       /* doubles of one sample in the observer's ring (stepper.c) */
     so_constants fine, coarse;
     so_constants impact;    /* the set of a step of length 0: the impact law alone (u+ = u- + M^-1 H P) */
     so_model_view mv;       /* the raw model, for the constants of a partial step */
@@ -43,6 +45,8 @@ typedef struct {
     double *part_storage;       /* a constant set: the constants of a partial step (so_constants_partial) */
     double *scratch;            /* 2 n n: its factorization */
     double *located;            /* m: the offset of a located impact in the kernel step, NaN: none */
+    double *no_stamps;          /* m: NaN, the stamps of a sample that brings none */
+    int32_t any_located;        /* whether w->located holds the step's located impacts (else none) */
     int32_t *idx;               /* c: active unknowns */
     int32_t *jumped;            /* m: contacts that jump */
 } so_work;

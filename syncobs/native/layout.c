@@ -1,4 +1,5 @@
 /* The named blocks of syncobs.h: sizes, field tables for Python, binders for C. */
+#include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 
@@ -101,7 +102,7 @@ static int64_t work_doubles(const so_dims *d)
 {
     const int64_t n = d->n, m = d->m, c = d->m + d->p;
     return 2 * n + 6 * c + 2 * m + so_dim(SO_CORE, d) + m * m + 2 * m + 2 * d->r + 4 * m
-           + so_layout_size(SO_LAYOUT_CONSTANTS, d) + 2 * n * n;
+           + so_layout_size(SO_LAYOUT_CONSTANTS, d) + 2 * n * n + m;
 }
 
 int64_t so_work_bytes(const so_dims *d)
@@ -113,6 +114,7 @@ int64_t so_work_bytes(const so_dims *d)
 void so_work_bind(so_work *w, void *bytes, const so_dims *d)
 {
     double *x = (double *)bytes;
+    int64_t i;
     const int64_t n = d->n, m = d->m, c = d->m + d->p;
     w->qm = x; x += n;
     w->uf = x; x += n;
@@ -134,6 +136,9 @@ void so_work_bind(so_work *w, void *bytes, const so_dims *d)
     w->again = x; x += m;
     w->stamped = x; x += m;
     w->located = x; x += m;
+    w->no_stamps = x; x += m;
+    for (i = 0; i < m; i++) w->no_stamps[i] = NAN;
+    w->any_located = 0;
     w->part_storage = x; x += so_layout_size(SO_LAYOUT_CONSTANTS, d);
     w->scratch = x; x += 2 * n * n;
     w->idx = (int32_t *)x;

@@ -246,7 +246,7 @@ static int32_t located_plant_step(const so_integrator *integ, const so_state_vie
 {
     const so_dims *d = &integ->d;
     const int32_t m = d->m;
-    const size_t core = sizeof(double) * (size_t)so_dim(SO_CORE, d);
+    const size_t core = sizeof(double) * (size_t)integ->core_len;
     double *start = w->saved;
     int32_t i, n_normal, crossings = 0;
     for (i = 0; i < m; i++) {
@@ -317,7 +317,7 @@ static int32_t step(const so_integrator *integ, const so_constants *k, const so_
             }
         for (j = 0; j < nj; j++) s->jumped[w->jumped[j]] = 1.0;
     }
-    if (integ->mode == SO_MODE_SWITCHED && k == &integ->fine)
+    if (integ->mode == SO_MODE_SWITCHED && w->any_located)
         for (i = 0; i < m; i++) located += !isnan(w->located[i]);
     else if (integ->mode == SO_MODE_GEOMETRIC && integ->locate)
         return located_plant_step(integ, s, F, Fdot, t0, t_start, w);
@@ -375,8 +375,9 @@ struct so_run {
     so_work w;
 };
 
-/* What is called at each sample (so_run_record's outputs): phase 0 at t_k before the sample (after any sample
- * taken again), phase 1 after its first kernel step; k the sample's index (a sample taken again has its own). */
+/* What is called at each sample (so_run_record's outputs): phase 0 at t_k as the sample comes (before a late stamp
+ * takes samples again), phase 1 after its first kernel step; k the sample's index (a sample taken again has its
+ * own). */
 typedef struct {
     void (*fn)(so_run *run, void *arg, int64_t k, int phase);
     void *arg;
@@ -400,7 +401,7 @@ static double sample_period(const so_integrator *integ) { return integ->fine.h *
 static int coarse_sample(const so_integrator *integ, so_run *run, const double *F, const double *Fdot,
                          const double *chi, const double *target)
 {
-    const size_t core = sizeof(double) * (size_t)so_dim(SO_CORE, &integ->d);
+    const size_t core = sizeof(double) * (size_t)integ->core_len;
     memcpy(run->w.saved, run->state, core);
     step(integ, &integ->coarse, &run->s, F, Fdot, 0.0, chi, target, &run->w);
     if (stays_open(integ, &integ->coarse, &run->s, &run->saved)) return 1;
@@ -422,9 +423,10 @@ static void sample_steps(const so_integrator *integ, so_run *run, const double *
         return;
     }
     for (s = 0; s < integ->substeps; s++) {
-        if (integ->mode == SO_MODE_SWITCHED)
+        run->w.any_located = located != NULL;
+        if (located != NULL)
             for (i = 0; i < integ->d.m; i++) {
-                const double o = located != NULL ? located[i] - s * hk : NAN;
+                const double o = located[i] - s * hk;
                 run->w.located[i] = o >= 0.0 && (o < hk || s == integ->substeps - 1) ? fmin(o, hk) : NAN;
             }
         step(integ, &integ->fine, &run->s, F, Fdot, s * hk, chi, s == 0 ? target : NULL, &run->w);
@@ -449,10 +451,9 @@ typedef struct {
 static so_slot ring_slot(const so_integrator *integ, const so_run *run, int64_t k)
 {
     const so_dims *d = &integ->d;
-    const int64_t core = so_dim(SO_CORE, d);
     so_slot sl;
-    sl.core = run->s.ring + (k % SO_RING_SLOTS) * (core + 2 * d->r + 4 * d->m);
-    sl.F = sl.core + core;
+    sl.core = run->s.ring + (k % SO_RING_SLOTS) * integ->slot_len;
+    sl.F = sl.core + integ->core_len;
     sl.Fdot = sl.F + d->r;
     sl.chi = sl.Fdot + d->r;
     sl.act = sl.chi + d->m;
@@ -464,17 +465,16 @@ static so_slot ring_slot(const so_integrator *integ, const so_run *run, int64_t 
 /* The index of the sample about to be taken. */
 static int64_t sample_index(const so_integrator *integ, const so_run *run)
 {
-    return (int64_t)llround(run->s.clock[0] / (double)integ->substeps);
+    return integ->substeps == 1 ? (int64_t)run->s.clock[0] : (int64_t)llround(run->s.clock[0] / (double)integ->substeps);
 }
 
-/* The earliest sample in [from, now] (and in the ring) whose collision of contact i this signal has not reported
+/* The earliest sample in [from, now] (from >= now - SO_STAMP_LATENCY_MAX) whose collision of contact i this signal has not reported
  * (act != none, src without the bit); -1 if none. only_start: only a collision applied at a sample's start. */
 static int64_t unreported(const so_integrator *integ, const so_run *run, int64_t now, int64_t from, int32_t i,
                           int bit, int only_start)
 {
-    const int64_t oldest = now - (int64_t)run->s.ring_valid[0] + 1;
     int64_t k;
-    for (k = from > oldest ? from : oldest; k <= now; k++) {
+    for (k = from > 0 ? from : 0; k <= now; k++) {
         const so_slot sl = ring_slot(integ, run, k);
         const int act = (int)sl.act[i], src = (int)sl.src[i];
         if (act != SO_ACT_NONE && !(src & bit) && (!only_start || act == SO_ACT_START)) return k;
@@ -540,10 +540,10 @@ static int64_t place_stamps(const so_integrator *integ, so_run *run, int64_t now
     return first;
 }
 
-/* Sample k of the ring taken from the present state with its inputs and collisions. */
-static void take_slot(const so_integrator *integ, so_run *run, int64_t k, const so_hook *hook)
+/* Sample k of the ring (its slot sl) taken from the present state with its inputs and collisions. */
+static void take_slot(const so_integrator *integ, so_run *run, int64_t k, const so_slot sl, const double *F,
+                      const double *Fdot, const double *chi, const so_hook *hook)
 {
-    const so_slot sl = ring_slot(integ, run, k);
     double *target = run->w.target, *located = run->w.again;
     int32_t i;
     int forced = 0, placed = 0;
@@ -554,45 +554,52 @@ static void take_slot(const so_integrator *integ, so_run *run, int64_t k, const 
         forced |= act == SO_ACT_START;
         placed |= act == SO_ACT_LOCATED;
     }
-    if (hook != NULL) hook->fn(run, hook->arg, k, 0);
-    sample_steps(integ, run, sl.F, sl.Fdot, sl.chi, forced ? target : NULL, placed ? located : NULL, hook, k);
+    sample_steps(integ, run, F, Fdot, chi, forced ? target : NULL, placed ? located : NULL, hook, k);
 }
 
 /* One sample with its collision inputs (see so_advance). The observer first files the sample in its ring, places
  * the new time stamps (taking again the samples since the earliest), then merges the level edges and counter
  * rises with the collisions they report, and takes the sample. */
 static void sample(const so_integrator *integ, so_run *run, const double *F, const double *Fdot,
-                   const double *chi, const double *counts, const double *stamps, const so_hook *hook)
+                   const double *chi, const double *counts, const double *stamps, const so_hook *hook, int64_t k_rec)
 {
     const so_dims *d = &integ->d;
     int64_t now, first, k;
     so_slot here;
     int32_t i;
+    int keep;
     if (integ->mode != SO_MODE_SWITCHED) {
-        if (hook != NULL) hook->fn(run, hook->arg, sample_index(integ, run), 0);
-        sample_steps(integ, run, F, Fdot, chi, NULL, NULL, hook, sample_index(integ, run));
+        if (hook != NULL) hook->fn(run, hook->arg, k_rec, 0);
+        sample_steps(integ, run, F, Fdot, chi, NULL, NULL, hook, k_rec);
         return;
     }
     now = sample_index(integ, run);
+    if (hook != NULL) hook->fn(run, hook->arg, now, 0);
     here = ring_slot(integ, run, now);
-    memcpy(here.F, F, sizeof(double) * (size_t)d->r);
-    for (i = 0; i < d->r; i++) here.Fdot[i] = Fdot != NULL ? Fdot[i] : 0.0;  /* none: F held, F + 0 */
     for (i = 0; i < d->m; i++) {
-        here.chi[i] = chi[i];
         here.act[i] = SO_ACT_NONE;
         here.off[i] = 0.0;
         here.src[i] = 0.0;
     }
-    if (run->s.ring_valid[0] < SO_RING_SLOTS) run->s.ring_valid[0] += 1.0;
+    keep = stamps != NULL;  /* only a time stamp can take samples again: only then are they kept */
+    if (keep) {
+        memcpy(here.F, F, sizeof(double) * (size_t)d->r);
+        for (i = 0; i < d->r; i++) here.Fdot[i] = Fdot != NULL ? Fdot[i] : 0.0;  /* none: F held, F + 0 */
+        memcpy(here.chi, chi, sizeof(double) * (size_t)d->m);
+        if (run->s.ring_valid[0] < SO_RING_SLOTS) run->s.ring_valid[0] += 1.0;
+    } else {
+        run->s.ring_valid[0] = 0.0;
+    }
     first = place_stamps(integ, run, now, stamps);
     if (first < now) {
-        memcpy(run->state, ring_slot(integ, run, first).core, sizeof(double) * (size_t)so_dim(SO_CORE, d));
+        memcpy(run->state, ring_slot(integ, run, first).core, sizeof(double) * (size_t)integ->core_len);
         for (k = first; k < now; k++) {
-            memcpy(ring_slot(integ, run, k).core, run->state, sizeof(double) * (size_t)so_dim(SO_CORE, d));
-            take_slot(integ, run, k, hook);
+            memcpy(ring_slot(integ, run, k).core, run->state, sizeof(double) * (size_t)integ->core_len);
+            const so_slot sl = ring_slot(integ, run, k);
+            take_slot(integ, run, k, sl, sl.F, sl.Fdot, sl.chi, hook);
         }
     }
-    memcpy(here.core, run->state, sizeof(double) * (size_t)so_dim(SO_CORE, d));
+    if (keep) memcpy(here.core, run->state, sizeof(double) * (size_t)integ->core_len);
     for (i = 0; i < d->m; i++) {
         if (chi[i] > 0.5 && run->s.chi_prev[i] < 0.5) report(integ, run, now, i, SO_SRC_LEVEL);
         if (counts != NULL && !isnan(counts[i])) {
@@ -604,7 +611,7 @@ static void sample(const so_integrator *integ, so_run *run, const double *F, con
             run->s.count_seen[i] = counts[i];
         }
     }
-    take_slot(integ, run, now, hook);
+    take_slot(integ, run, now, here, F, Fdot, chi, hook);
 }
 
 void so_advance(const so_integrator *integ, double *state, const double *F, const double *Fdot, const double *chi,
@@ -620,21 +627,21 @@ void so_advance(const so_integrator *integ, double *state, const double *F, cons
             for (j = 0; j < integ->d.r; j++) run.w.Fs[j] = F[j] + Fdot[j] * ((double)k * sample_period(integ));
             Fk = run.w.Fs;
         }
-        sample(integ, &run, Fk, Fdot, chi, counts, k == 0 ? stamps : NULL, NULL);
+        sample(integ, &run, Fk, Fdot, chi, counts, k == 0 || stamps == NULL ? stamps : run.w.no_stamps, NULL, k);
     }
 }
 
 void so_run_sample(const so_integrator *integ, so_run *run, const double *F, const double *Fdot, const double *chi,
                    const double *counts, const double *stamps)
 {
-    sample(integ, run, F, Fdot, chi, counts, stamps, NULL);
+    sample(integ, run, F, Fdot, chi, counts, stamps, NULL, 0);
 }
 
 /* Sample k of the outputs is the state at t_k: q, u (N x n), g(q) (N x m); g_pre (NaN before the
  * first collision) and jumped held after the collision at t_k, the impact count and the contacts closed at
  * t_k (N x m). F[k] and chi[k] are held over [t_k, t_k+1]; at the last sample no step is taken (its
- * edge is counted, no jump made). A sample taken again (a late time stamp) is recorded again: the record is the
- * estimate from all the information up to its end. */
+ * edge is counted, no jump made). The record is causal, what an observer FMU outputs: sample k as it was at t_k
+ * (a late time stamp corrects the samples after it arrives, not the record before). */
 static void record_sample(const so_integrator *integ, const so_run *run, int64_t k, double *q_out, double *u_out,
                           double *g_out)
 {
@@ -664,6 +671,8 @@ static void record_contacts(const so_run *run, int32_t m, int64_t k, int32_t edg
 typedef struct {
     const so_integrator *integ;
     int32_t m;
+    int64_t live;       /* the sample being taken, in the record */
+    int64_t base;       /* the index (sample_index) of the record's first sample */
     double *q_out, *u_out, *g_out, *g_pre_out, *since_out, *count_out;
     int8_t *jumped_out, *closed_out;
     int64_t *impacts_out;
@@ -673,6 +682,8 @@ static void record_hook(so_run *run, void *arg, int64_t k, int phase)
 {
     const so_record *rec = arg;
     int32_t i;
+    k -= rec->base;  /* the switched mode's samples count from the state's clock */
+    if (k < rec->live) return;  /* a sample taken again: the record keeps what was known when it was taken */
     if (phase == 1) {
         record_contacts(run, rec->m, k, 0, run->s.chi_prev, rec->g_pre_out, rec->jumped_out, rec->impacts_out,
                         rec->closed_out);
@@ -695,8 +706,8 @@ int so_run_record(const so_integrator *integ, double *state, const double *F, co
     const int32_t r = d->r, m = d->m;
     void *work = malloc((size_t)so_work_bytes(d));
     double *stamps = t_collision != NULL ? malloc(sizeof(double) * (size_t)(m > 0 ? m : 1)) : NULL;
-    so_record rec = {integ, m, q_out, u_out, g_out, g_pre_out, since_out, count_out, jumped_out, closed_out,
-                     impacts_out};
+    so_record rec = {integ, m, 0, 0, q_out, u_out, g_out, g_pre_out, since_out, count_out,
+                     jumped_out, closed_out, impacts_out};
     const so_hook hook = {record_hook, &rec};
     so_run run;
     int64_t k;
@@ -707,6 +718,7 @@ int so_run_record(const so_integrator *integ, double *state, const double *F, co
         return -1;
     }
     so_run_bind(&run, integ, state, work);
+    rec.base = integ->mode == SO_MODE_SWITCHED ? sample_index(integ, &run) : 0;
     for (k = 0; k < N; k++) {
         const double *chik = chi + k * m;
         if (stamps != NULL)  /* relative to t_k = t0 + k h, as the observer FMU takes them; negative: none */
@@ -714,14 +726,15 @@ int so_run_record(const so_integrator *integ, double *state, const double *F, co
                 const double tc = t_collision[k * m + i];
                 stamps[i] = tc >= 0.0 ? tc - (t0 + (double)k * sample_period(integ)) : NAN;
             }
+        rec.live = k;
         if (k == N - 1) {
-            record_hook(&run, &rec, k, 0);
+            record_hook(&run, &rec, k + rec.base, 0);
             active_set(integ, &integ->fine, &run.s, chik, run.w.closed);
             record_contacts(&run, m, k, 1, run.w.closed, g_pre_out, jumped_out, impacts_out, closed_out);
             break;
         }
         sample(integ, &run, F + k * r, Fdot != NULL ? Fdot + k * r : NULL, chik, counts != NULL ? counts + k * m : NULL,
-               stamps, &hook);
+               stamps, &hook, k);
     }
     free(work);
     free(stamps);
