@@ -390,7 +390,7 @@ class AdaptiveSyncObserver:
         traj = Trajectory(
             t=sample_times(N, self.h, t0), q=out["q"], u=out["u"], g=out["g"], chi=out["closed"], F=F,
             g_pre=out["g_pre"], impacts=out["impacts"],
-            collisions=tmpl._collisions(out["impacts"], out["g_pre"], out["jumped"], t0),
+            collisions=tmpl._collisions(out["impacts"], out["g_pre"], out["jumped"], None, t0),
             unconverged_steps=int(tmpl.split_state(core.state())["unconverged"][0]), label=label)
         return AdaptiveRun(
             trajectory=traj, parameters=self.parameters, t=np.concatenate([[t0], log["t"][:k]]),

@@ -13,7 +13,8 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from syncobs import CompliantPlant, LateStampWarning, Measurement, RigidPlant, SyncObserver, VibroImpactSystem, write_csv
+from syncobs import (CompliantPlant, LateStampWarning, Measurement, RigidPlant, SyncObserver, VibroImpactSystem,
+                     write_csv)
 from syncobs.fmi.build import build_fmus, interface_markdown
 
 from fmu_driver import Driver

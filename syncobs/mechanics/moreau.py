@@ -402,7 +402,7 @@ class MoreauJean:
         t (t_k), t_c (the instant it was applied at: t_k, or inside a sample for a time-stamped one), located
         (t_c from a time stamp), g_pre, jumped. A collision first applied at t_k and placed by its stamp up to
         ``stamp_latency`` samples later is described as placed: t_c, g_pre and jumped as the record holds them
-        then (before the contact's next collision)."""
+        then (before the contact's next collision). ``onset`` None (not recorded): t_c NaN, located False."""
         N = impacts.shape[0]
         prev = np.vstack([np.zeros((1, impacts.shape[1]), dtype=impacts.dtype), impacts[:-1]])
         ks, contacts = np.nonzero(impacts > prev)
@@ -418,9 +418,12 @@ class MoreauJean:
                                         ("located", bool), ("g_pre", float), ("jumped", bool)])
         rows["k"], rows["contact"] = ks, contacts
         rows["t"] = t0 + ks * self.h
-        since = onset[settled, contacts]
-        rows["t_c"] = t0 + since
-        rows["located"] = np.abs(since - ks * self.h) > 1e-9 * self.h
+        if onset is None:
+            rows["t_c"] = np.nan
+        else:
+            since = onset[settled, contacts]
+            rows["t_c"] = t0 + since
+            rows["located"] = np.abs(since - ks * self.h) > 1e-9 * self.h
         rows["g_pre"] = g_pre[settled - 1, contacts]
         rows["jumped"] = jumped[settled - 1, contacts] != 0
         return rows[np.lexsort((rows["contact"], rows["k"]))]

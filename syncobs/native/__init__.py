@@ -22,7 +22,8 @@ from .build import BUILD_DIR, NativeBuildError, build_all, fmu_binary_name, host
 
 __all__ = ["lib", "Layout", "dims_array", "NativeBuildError", "solve_box_lcp", "csv_read", "csv_write", "CsvError",
            "first_order_filter", "theta_names", "LAYOUT_MODEL", "LAYOUT_OPTIONS",
-           "LAYOUT_CONSTANTS", "LAYOUT_STATE", "LAYOUT_INFO", "LAYOUT_SENSORS", "LAYOUT_ADAPTIVE", "MODE", "JUMP", "STAMP_LATENCY_MAX", "fmu_binary", "pointer"]
+           "LAYOUT_CONSTANTS", "LAYOUT_STATE", "LAYOUT_INFO", "LAYOUT_SENSORS", "LAYOUT_ADAPTIVE", "MODE", "JUMP",
+           "STAMP_LATENCY_MAX", "fmu_binary", "pointer"]
 
 LAYOUT_MODEL, LAYOUT_OPTIONS, LAYOUT_CONSTANTS, LAYOUT_STATE, LAYOUT_INFO, LAYOUT_SENSORS, LAYOUT_ADAPTIVE = range(7)
 MODE = {"geometric": 0, "switched": 1, "compliant": 2}

@@ -70,8 +70,11 @@ static void compliant_onsets(const so_integrator *integ, const so_constants *k, 
 /* The kernel of a step of k->h from s with the contacts w->closed: free flight, the contact problem of the closed
  * normal contacts and the friction contacts, the update of q and u (no onsets, no clock). k = &integ->impact
  * (a step of length 0) is the impact law alone. Returns the number of active unilateral contacts. */
-static int32_t kernel(const so_integrator *integ, const so_constants *k, const so_state_view *s, const double *F,
-                      so_work *w)
+#if defined(__GNUC__)
+__attribute__((always_inline))
+#endif
+static inline int32_t kernel(const so_integrator *integ, const so_constants *k, const so_state_view *s,
+                             const double *F, so_work *w)
 {
     const so_dims *d = &integ->d;
     const int32_t n = d->n, r = d->r, m = d->m, p = d->p, c = integ->c;
@@ -465,11 +468,13 @@ static so_slot ring_slot(const so_integrator *integ, const so_run *run, int64_t 
 /* The index of the sample about to be taken. */
 static int64_t sample_index(const so_integrator *integ, const so_run *run)
 {
-    return integ->substeps == 1 ? (int64_t)run->s.clock[0] : (int64_t)llround(run->s.clock[0] / (double)integ->substeps);
+    const double clock = run->s.clock[0];
+    return integ->substeps == 1 ? (int64_t)clock : (int64_t)llround(clock / (double)integ->substeps);
 }
 
-/* The earliest sample in [from, now] (from >= now - SO_STAMP_LATENCY_MAX) whose collision of contact i this signal has not reported
- * (act != none, src without the bit); -1 if none. only_start: only a collision applied at a sample's start. */
+/* The earliest sample in [from, now] (from >= now - SO_STAMP_LATENCY_MAX) whose collision of contact i this signal
+ * has not reported (act != none, src without the bit); -1 if none. only_start: only a collision applied at a
+ * sample's start. */
 static int64_t unreported(const so_integrator *integ, const so_run *run, int64_t now, int64_t from, int32_t i,
                           int bit, int only_start)
 {
