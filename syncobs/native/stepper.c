@@ -562,17 +562,45 @@ static void take_slot(const so_integrator *integ, so_run *run, int64_t k, const 
     sample_steps(integ, run, F, Fdot, chi, forced ? target : NULL, placed ? located : NULL, hook, k);
 }
 
-/* One sample with its collision inputs (see so_advance). The observer first files the sample in its ring, places
- * the new time stamps (taking again the samples since the earliest), then merges the level edges and counter
- * rises with the collisions they report, and takes the sample. */
+/* The sample about to be taken filed in the ring (slot here) while time stamps come, and the new stamps placed: the
+ * samples since the earliest taken again. Only a time stamp can take samples again: without stamps nothing is kept
+ * (ring_valid 0). */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+static void file_and_place(const so_integrator *integ, so_run *run, int64_t now, const so_slot here, const double *F,
+                           const double *Fdot, const double *chi, const double *stamps, const so_hook *hook)
+{
+    const so_dims *d = &integ->d;
+    const size_t core = sizeof(double) * (size_t)integ->core_len;
+    int64_t first, k;
+    int32_t i;
+    memcpy(here.F, F, sizeof(double) * (size_t)d->r);
+    for (i = 0; i < d->r; i++) here.Fdot[i] = Fdot != NULL ? Fdot[i] : 0.0;  /* none: F held, F + 0 */
+    memcpy(here.chi, chi, sizeof(double) * (size_t)d->m);
+    if (run->s.ring_valid[0] < SO_RING_SLOTS) run->s.ring_valid[0] += 1.0;
+    first = place_stamps(integ, run, now, stamps);
+    if (first < now) {
+        memcpy(run->state, ring_slot(integ, run, first).core, core);
+        for (k = first; k < now; k++) {
+            const so_slot sl = ring_slot(integ, run, k);
+            memcpy(sl.core, run->state, core);
+            take_slot(integ, run, k, sl, sl.F, sl.Fdot, sl.chi, hook);
+        }
+    }
+    memcpy(here.core, run->state, core);
+}
+
+/* One sample with its collision inputs (see so_advance). The observer first files the sample in its ring and
+ * places the new time stamps (file_and_place), then merges the level edges and counter rises with the collisions
+ * they report, and takes the sample. */
 static void sample(const so_integrator *integ, so_run *run, const double *F, const double *Fdot,
                    const double *chi, const double *counts, const double *stamps, const so_hook *hook, int64_t k_rec)
 {
     const so_dims *d = &integ->d;
-    int64_t now, first, k;
+    int64_t now;
     so_slot here;
     int32_t i;
-    int keep;
     if (integ->mode != SO_MODE_SWITCHED) {
         if (hook != NULL) hook->fn(run, hook->arg, k_rec, 0);
         sample_steps(integ, run, F, Fdot, chi, NULL, NULL, hook, k_rec);
@@ -581,30 +609,9 @@ static void sample(const so_integrator *integ, so_run *run, const double *F, con
     now = sample_index(integ, run);
     if (hook != NULL) hook->fn(run, hook->arg, now, 0);
     here = ring_slot(integ, run, now);
-    for (i = 0; i < d->m; i++) {
-        here.act[i] = SO_ACT_NONE;
-        here.off[i] = 0.0;
-        here.src[i] = 0.0;
-    }
-    keep = stamps != NULL;  /* only a time stamp can take samples again: only then are they kept */
-    if (keep) {
-        memcpy(here.F, F, sizeof(double) * (size_t)d->r);
-        for (i = 0; i < d->r; i++) here.Fdot[i] = Fdot != NULL ? Fdot[i] : 0.0;  /* none: F held, F + 0 */
-        memcpy(here.chi, chi, sizeof(double) * (size_t)d->m);
-        if (run->s.ring_valid[0] < SO_RING_SLOTS) run->s.ring_valid[0] += 1.0;
-    } else {
-        run->s.ring_valid[0] = 0.0;
-    }
-    first = place_stamps(integ, run, now, stamps);
-    if (first < now) {
-        memcpy(run->state, ring_slot(integ, run, first).core, sizeof(double) * (size_t)integ->core_len);
-        for (k = first; k < now; k++) {
-            memcpy(ring_slot(integ, run, k).core, run->state, sizeof(double) * (size_t)integ->core_len);
-            const so_slot sl = ring_slot(integ, run, k);
-            take_slot(integ, run, k, sl, sl.F, sl.Fdot, sl.chi, hook);
-        }
-    }
-    if (keep) memcpy(here.core, run->state, sizeof(double) * (size_t)integ->core_len);
+    for (i = 0; i < d->m; i++) here.act[i] = here.off[i] = here.src[i] = 0.0;
+    if (stamps != NULL) file_and_place(integ, run, now, here, F, Fdot, chi, stamps, hook);
+    else run->s.ring_valid[0] = 0.0;
     for (i = 0; i < d->m; i++) {
         if (chi[i] > 0.5 && run->s.chi_prev[i] < 0.5) report(integ, run, now, i, SO_SRC_LEVEL);
         if (counts != NULL && !isnan(counts[i])) {
