@@ -82,8 +82,7 @@ int so_project_contacts(const so_integrator *integ, const so_constants *k, doubl
  * collision, -gamma (t_c - t) at a time-stamped one; NaN elsewhere): record
  * g_pre,i = g_i(q^-) - target_i into w->rise and jump onto {g_J = target_J} for the edges J with
  * |g_pre,i| > delta_i (+ h |gamma_i(u^-)| when automatic and the collision time is known only to the
- * sample; a time-stamped collision has no timing error to allow for). Once time stamps have come for
- * a contact (w->stamp_age), a sampled edge makes no jump: the sample is taken again when its stamp arrives. */
+ * sample; a time-stamped collision has no timing error to allow for). */
 int32_t so_position_jump(const so_integrator *integ, const so_constants *k, double *q, const double *u, so_work *w)
 {
     const so_dims *d = &integ->d;

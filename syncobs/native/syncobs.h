@@ -163,9 +163,10 @@ SO_API int64_t so_work_bytes(const so_dims *d);
  * counts (m): a counter of contact onsets (a DAQ counter channel); where it rose above what the
  *   observer has seen (its own edges of chi included), the contact is closed for the sample and the
  *   jump made at t_k, even if chi was never sampled closed;
- * stamps (m): the time of the latest onset relative to t_k (NaN: none); a new one (more recent than the
- *   last seen) in the last sample (or just before its start) makes the observer take that sample again
- *   with the impact placed at that time. */
+ * stamps (m): the time of the latest onset relative to t_k (NaN: none); a new one (later than the last seen) is
+ *   applied at its instant t_c: the observer goes back to the sample that holds t_c (up to stamp_latency samples;
+ *   later: counted in stamps_dropped) and takes the samples since again with the impact placed there.
+ * A level edge, a counter rise and a stamp of one impact within stamp_latency samples are one collision. */
 
 /* nsamples samples with F, Fdot (r), chi (m) held, counts and stamps (m) for the first: one
  * communication step of an FMU. */
