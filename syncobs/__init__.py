@@ -10,6 +10,7 @@ from .exceptions import (
     DefinitenessError,
     DependentConstraintsError,
     JumpFallbackWarning,
+    LateStampWarning,
     MeasurementFileError,
     ModelError,
     NativeArrayError,
@@ -98,5 +99,6 @@ __all__ = [
     "OutputError",
     "RunFileError",
     "JumpFallbackWarning",
+    "LateStampWarning",
     "__version__",
 ]

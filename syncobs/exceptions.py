@@ -21,6 +21,7 @@ __all__ = [
     "OutputError",
     "RunFileError",
     "JumpFallbackWarning",
+    "LateStampWarning",
 ]
 
 
@@ -88,3 +89,7 @@ class LiveViewError(OSError):
 
 class JumpFallbackWarning(UserWarning):
     """The K-metric position jump was asked for with a singular K; the M metric is used."""
+
+
+class LateStampWarning(UserWarning):
+    """Time stamps came later than the observer's declared stamp_latency: counted, not applied."""

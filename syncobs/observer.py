@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .exceptions import JumpFallbackWarning
+from .exceptions import JumpFallbackWarning, LateStampWarning
 from .mechanics import ContactSolverOptions, MoreauJean
 from .model import VibroImpactSystem
 from .trajectory import Trajectory
@@ -49,6 +49,12 @@ class SyncObserver:
     solver : ContactSolverOptions
     input_hold : {"foh", "zoh"}
         F over a step (DESIGN §2): at its midpoint (default, second order) or held.
+    stamp_latency : int
+        How many samples late a time stamp may come and still be applied (0 … 64, default 20): the
+        observer keeps its last samples and, when a stamp for a past time arrives, takes them again from
+        the sample before t_c with the impact placed at t_c. A later stamp is counted per contact
+        (``stamps_dropped`` of the run's state) and not applied. Within the same bound a level edge, a
+        counter rise and a stamp of one impact are merged into one collision.
     """
 
     system: VibroImpactSystem
@@ -57,11 +63,13 @@ class SyncObserver:
     jump_tolerance: float | np.ndarray | None = None
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
     input_hold: str = "foh"
+    stamp_latency: int = 20
     integrator: MoreauJean = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         integ = MoreauJean(self.system, self.h, mode="switched", jump=self.jump,
-                           jump_tolerance=self.jump_tolerance, solver=self.solver, input_hold=self.input_hold)
+                           jump_tolerance=self.jump_tolerance, solver=self.solver, input_hold=self.input_hold,
+                           stamp_latency=self.stamp_latency)
         if self.jump == "K" and integ.jump_metric == "M":
             warnings.warn("K is singular: the position jump uses the M metric instead", JumpFallbackWarning,
                           stacklevel=3)
@@ -90,11 +98,19 @@ class SyncObserver:
         -------
         Trajectory
             The estimate at the samples, with ``g_pre`` (held, NaN before the first
-            collision), ``impacts`` and one ``collisions`` row per detected collision.
+            collision), ``impacts``, one ``collisions`` row per detected collision and ``stamps_dropped``
+            (a :class:`~syncobs.exceptions.LateStampWarning` when any). The record is causal, what the
+            observer FMU outputs: sample k as estimated at t_k; a late stamp corrects the samples from its
+            arrival on.
         """
-        return self.integrator.simulate(F, chi=chi, q0=q0, u0=u0, t0=t0,
+        traj = self.integrator.simulate(F, chi=chi, q0=q0, u0=u0, t0=t0,
                                         label=label if label is not None else f"observer ({self.jump})",
                                         collisions=collisions, t_collision=t_collision)
+        for i in np.flatnonzero(traj.stamps_dropped):
+            warnings.warn(f"{traj.stamps_dropped[i]} time stamps of contact {i + 1} came later than stamp_latency = "
+                          f"{self.stamp_latency} samples and were not applied (see stamps_dropped)", LateStampWarning,
+                          stacklevel=2)
+        return traj
 
 
 def lyapunov(system: VibroImpactSystem, master: Trajectory, slave: Trajectory) -> np.ndarray:

@@ -137,6 +137,16 @@ class MoreauJean:
         offline (second order between impacts; an FMU gets it from the input derivative the master
         passes); ``"zoh"`` F_k held (first order).
     solver : ContactSolverOptions
+    locate_impacts : bool
+        Geometric mode: an impact is located inside its step, at the instant t_c where the free partial
+        step reaches ``g_i = 0``, and applied there (partial step to t_c, Newton's law at t_c, partial step
+        on), the way the observer applies a time-stamped collision (DESIGN §3). Default False: the plain
+        Moreau–Jean step with the contact closed.
+    stamp_latency : int
+        Switched mode: how many samples late a time stamp may come and still be applied (the observer
+        takes the samples since its impact again, in 0 … 64; DESIGN §3). A later stamp is counted in
+        ``stamps_dropped``. The same bound is the window in which a level edge, a counter rise and a
+        stamp are merged into one collision.
     """
 
     system: VibroImpactSystem
@@ -150,6 +160,8 @@ class MoreauJean:
     adaptive: bool = True
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
     input_hold: str = "foh"
+    locate_impacts: bool = False
+    stamp_latency: int = 20
     jump_metric: str = field(init=False)
     _native: _NativeIntegrator = field(init=False, repr=False)
 
@@ -163,6 +175,9 @@ class MoreauJean:
             raise ParameterRangeError(f"input_hold {self.input_hold!r} is not one of {', '.join(INPUT_HOLDS)}")
         if int(self.substeps) != self.substeps or self.substeps < 1:
             raise ParameterRangeError(f"substeps = {self.substeps} must be a positive integer")
+        if int(self.stamp_latency) != self.stamp_latency or not 0 <= self.stamp_latency <= native.STAMP_LATENCY_MAX:
+            raise ParameterRangeError(f"stamp_latency = {self.stamp_latency} must be an integer in "
+                                      f"0 … {native.STAMP_LATENCY_MAX} samples")
         if not (self.contact_stiffness > 0.0 and math.isfinite(self.contact_stiffness)):
             raise ParameterRangeError(f"contact_stiffness = {self.contact_stiffness} must be positive and finite")
         m = self.system.m
@@ -176,16 +191,19 @@ class MoreauJean:
             "h": h, "mode": native.MODE[self.mode], "jump": native.JUMP[self.jump], "jump_tolerance": delta,
             "jump_tolerance_auto": float(auto), "contact_stiffness": float(self.contact_stiffness),
             "substeps": int(self.substeps), "adaptive": float(bool(self.adaptive)), "tol": opts.tol,
-            "alpha": opts.alpha, "max_iter": opts.max_iter,
+            "alpha": opts.alpha, "max_iter": opts.max_iter, "locate_impacts": float(bool(self.locate_impacts)),
+            "stamp_latency": int(self.stamp_latency),
         })
         object.__setattr__(self, "h", h)
         object.__setattr__(self, "substeps", int(self.substeps))
+        object.__setattr__(self, "stamp_latency", int(self.stamp_latency))
         object.__setattr__(self, "_native", integ)
         object.__setattr__(self, "jump_metric", _METRIC_NAMES[int(integ.info["jump_metric"])])
 
     def __reduce__(self):
         return (_rebuild, (self.system, self.h, self.mode, self.jump, self.jump_tolerance, self.jump_tolerance_auto,
-                           self.contact_stiffness, self.substeps, self.adaptive, self.solver, self.input_hold))
+                           self.contact_stiffness, self.substeps, self.adaptive, self.solver, self.input_hold,
+                           self.locate_impacts, self.stamp_latency))
 
     @property
     def kernel_step(self) -> float:
@@ -202,7 +220,7 @@ class MoreauJean:
         layout.view(state, "u")[:] = self._vector("u0", u0, n)
         layout.view(state, "onset_time")[:] = -1.0  # no onset yet
         layout.view(state, "count_seen")[:] = -1.0  # no counter value yet
-        layout.view(state, "stamp_age")[:] = -1.0  # no time stamp yet
+        layout.view(state, "stamp_time")[:] = -1.0  # no time stamp yet
         return state
 
     def new_work(self) -> np.ndarray:
@@ -305,9 +323,9 @@ class MoreauJean:
         -------
         dict
             ``q``, ``u`` (N, n); ``g``, ``g_pre`` (NaN before the first collision) (N, m); ``jumped``,
-            ``closed`` (int8) and ``impacts`` (int64) (N, m); for the plants also ``onset`` and ``count``
-            (N, m), at t_k before its sample: the time of each contact's latest onset since the start (−1
-            before one), s, and the onsets so far.
+            ``closed`` (int8) and ``impacts`` (int64) (N, m); ``onset`` and ``count`` (N, m), at t_k before
+            its sample: the time of each contact's latest onset (a plant's impact, an observer's applied
+            collision) since the start (−1 before one), s, and the onsets so far.
 
         Raises
         ------
@@ -335,8 +353,7 @@ class MoreauJean:
         out = {"q": np.empty((N, n)), "u": np.empty((N, n)), "g": np.empty((N, m)), "g_pre": np.empty((N, m)),
                "jumped": np.empty((N, m), dtype=np.int8), "impacts": np.empty((N, m), dtype=np.int64),
                "closed": np.empty((N, m), dtype=np.int8)}
-        if self.mode != "switched":  # the plants' located impacts (an observer's collisions are its inputs)
-            out.update(onset=np.empty((N, m)), count=np.empty((N, m)))
+        out.update(onset=np.empty((N, m)), count=np.empty((N, m)))
         extra = (Fdot, counts, t_collision)
         kinds = {"jumped": ctypes.c_int8, "impacts": ctypes.c_int64, "closed": ctypes.c_int8}
         if native.lib().so_run_record(self._native.handle, native.pointer(state), native.pointer(F),
@@ -399,27 +416,45 @@ class MoreauJean:
             F=F,
             g_pre=out["g_pre"] if switched else None,
             impacts=out["impacts"],
-            collisions=self._collisions(out["impacts"], out["g_pre"], out["jumped"], t0) if switched else None,
+            collisions=self._collisions(out["impacts"], out["g_pre"], out["jumped"], out["onset"], t0)
+            if switched else None,
             t_impact=None if switched else np.where(out["onset"] >= 0.0, t0 + out["onset"], np.nan),
             onsets=None if switched else out["count"].astype(np.int64),
             unconverged_steps=int(self.split_state(state)["unconverged"][0]),
+            stamps_dropped=self.split_state(state)["stamps_dropped"].astype(np.int64) if switched else None,
             label=label,
         )
 
-    def _collisions(self, impacts, g_pre, jumped, t0) -> np.ndarray:
-        """One row per detected collision before the last sample (the samples where the count rose):
-        k, contact, t, g_pre, jumped."""
+    def _collisions(self, impacts, g_pre, jumped, onset, t0) -> np.ndarray:
+        """One row per collision applied before the last sample (the samples where the count rose): k, contact,
+        t (t_k), t_c (the instant it was applied at: t_k, or inside a sample for a time-stamped one), located
+        (t_c from a time stamp), g_pre, jumped. A collision first applied at t_k and placed by its stamp up to
+        ``stamp_latency`` samples later is described as placed: t_c, g_pre and jumped as the record holds them
+        then (before the contact's next collision). ``onset`` None (not recorded): t_c NaN, located False."""
+        N = impacts.shape[0]
         prev = np.vstack([np.zeros((1, impacts.shape[1]), dtype=impacts.dtype), impacts[:-1]])
         ks, contacts = np.nonzero(impacts > prev)
-        keep = ks < impacts.shape[0] - 1
+        keep = ks < N - 1
         ks, contacts = ks[keep], contacts[keep]
-        rows = np.zeros(ks.size, dtype=[("k", np.int64), ("contact", np.int64), ("t", float),
-                                        ("g_pre", float), ("jumped", bool)])
+        order = np.lexsort((ks, contacts))
+        ks, contacts = ks[order], contacts[order]
+        following = np.full(ks.size, N - 1)
+        same = contacts[1:] == contacts[:-1]
+        following[:-1][same] = ks[1:][same]
+        settled = np.minimum(np.minimum(following, ks + self.stamp_latency + 2), N - 1)
+        rows = np.zeros(ks.size, dtype=[("k", np.int64), ("contact", np.int64), ("t", float), ("t_c", float),
+                                        ("located", bool), ("g_pre", float), ("jumped", bool)])
         rows["k"], rows["contact"] = ks, contacts
         rows["t"] = t0 + ks * self.h
-        rows["g_pre"] = g_pre[ks, contacts]
-        rows["jumped"] = jumped[ks, contacts] != 0
-        return rows
+        if onset is None:
+            rows["t_c"] = np.nan
+        else:
+            since = onset[settled, contacts]
+            rows["t_c"] = t0 + since
+            rows["located"] = np.abs(since - ks * self.h) > 1e-9 * self.h
+        rows["g_pre"] = g_pre[settled - 1, contacts]
+        rows["jumped"] = jumped[settled - 1, contacts] != 0
+        return rows[np.lexsort((rows["contact"], rows["k"]))]
 
 
 def _optional(a: np.ndarray | None):
