@@ -91,7 +91,7 @@ def test_summary_and_plots(tmp_path):
         ({"parameters": {"mismatch.stiffness": {"uniform": [1.1, 0.9]}}},
          r"parameters.mismatch.stiffness: empty range \[1.1, 0.9\]"),
         ({"parameters": {"sensors.chi_delay": {"grid": []}}}, r"parameters.sensors.chi_delay: grid needs a non-empty"),
-        ({"samples": -5}, r"samples: must be a whole number ≥ 1, got -5"),
+        ({"samples": -5}, r"samples: must be a whole number from 1 to 10_000_000, got -5"),
         ({"parameters": {"mismatch.stiffness": {"gauss": [1, 0.1]}}}, r"parameters.mismatch.stiffness: give one of"),
         ({"base": {"duraton": 1.0}}, r"base.duraton: unknown key"),
         ({"base": {"excitation": "each"}}, r"base.excitation: must be one of fixed, per_sample, got 'each'"),
