@@ -37,6 +37,10 @@ FMI2_CS_FUNCTIONS = [
     "fmi2GetBooleanStatus", "fmi2GetStringStatus",
 ]
 
+MACHO_LINKER_SYMBOLS = {"_mh_dylib_header", "__dso_handle"}
+"""What zig's Mach-O linker defines and exports in every dylib (the image's own header; C symbol names without
+the leading underscore), not code of ours."""
+
 
 @pytest.fixture(scope="module")
 def native(tmp_path_factory):
@@ -54,7 +58,7 @@ def _binary(fmu: Path, platform: str, tmp_path: Path) -> Path:
 
 # -- the binaries ------------------------------------------------------------------------------------------------
 
-def test_linux_binary_needs_no_python_and_nothing_newer_than_glibc_2_17(native, tmp_path):
+def test_linux_binary_needs_no_python_nothing_newer_than_glibc_2_17_and_exports_only_fmi2(native, tmp_path):
     from elftools.elf.elffile import ELFFile
 
     with open(_binary(native["SyncObserver"], "linux64", tmp_path), "rb") as fh:
@@ -74,10 +78,10 @@ def test_linux_binary_needs_no_python_and_nothing_newer_than_glibc_2_17(native, 
     too_new = sorted(f"{n}@{v}" for n, v in undefined.items()
                      if v and v.startswith("GLIBC_") and tuple(map(int, v[6:].split("."))) > (2, 17))
     assert not too_new, too_new
-    assert set(FMI2_CS_FUNCTIONS) <= exported
+    assert exported == set(FMI2_CS_FUNCTIONS)  # nothing of the core
 
 
-def test_windows_dll_exports_every_fmi2_function_and_imports_only_system_dlls(native, tmp_path):
+def test_windows_dll_exports_only_the_fmi2_functions_and_imports_only_system_dlls(native, tmp_path):
     import pefile
 
     pe = pefile.PE(str(_binary(native["SyncObserver"], "win64", tmp_path)), fast_load=True)
@@ -86,11 +90,11 @@ def test_windows_dll_exports_every_fmi2_function_and_imports_only_system_dlls(na
     assert pefile.MACHINE_TYPE[pe.FILE_HEADER.Machine] == "IMAGE_FILE_MACHINE_AMD64"
     exports = {s.name.decode() for s in pe.DIRECTORY_ENTRY_EXPORT.symbols if s.name}
     imports = {e.dll.decode().lower() for e in pe.DIRECTORY_ENTRY_IMPORT}
-    assert set(FMI2_CS_FUNCTIONS) <= exports
+    assert exports == set(FMI2_CS_FUNCTIONS)  # nothing of the core
     assert all(d == "kernel32.dll" or d.startswith("api-ms-win-crt-") for d in imports), imports
 
 
-def test_macos_binary_is_universal_and_exports_every_fmi2_function(native, tmp_path):
+def test_macos_binary_is_universal_and_exports_only_the_fmi2_functions(native, tmp_path):
     from macholib.MachO import MachO
     from macholib.SymbolTable import SymbolTable
     from macholib.mach_o import CPU_TYPE_NAMES
@@ -103,8 +107,24 @@ def test_macos_binary_is_universal_and_exports_every_fmi2_function(native, tmp_p
         archs[CPU_TYPE_NAMES.get(header.header.cputype)] = (exports, dylibs)
     assert set(archs) == {"x86_64", "ARM64"}
     for exports, dylibs in archs.values():
-        assert set(FMI2_CS_FUNCTIONS) <= exports
+        assert exports - MACHO_LINKER_SYMBOLS == set(FMI2_CS_FUNCTIONS)  # nothing of the core
         assert dylibs == ["/usr/lib/libSystem.B.dylib"]
+
+
+def test_the_host_library_still_exports_every_function_python_calls():
+    from elftools.elf.elffile import ELFFile
+
+    from syncobs import native as native_core
+    from syncobs.fmi import instance
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("reads the ELF dynamic symbols of the host library")
+    with open(native_core.lib()._name, "rb") as fh:
+        dynsym = ELFFile(fh).get_section_by_name(".dynsym")
+        exported = {s.name for s in dynsym.iter_symbols() if s.name and s["st_shndx"] != "SHN_UNDEF"}
+    called = set(native_core._SIGNATURES) | set(instance._SIGNATURES)
+    assert {n for n in called if n.startswith("so_")} and all(n.startswith(("so_", "fmi2")) for n in called)
+    assert called <= exported, sorted(called - exported)
 
 
 def test_macos_slices_load_on_macos_11(native, tmp_path):
@@ -377,3 +397,100 @@ def test_instantiate_refuses_null_and_wrong_arguments_without_crashing(native, t
     lib.fmi2FreeInstance.argtypes = [ctypes.c_void_p]
     lib.fmi2FreeInstance(ctypes.c_void_p(good))
     lib.fmi2FreeInstance(None)
+
+
+# -- FMUs that link anywhere: the standard headers, FMI2_FUNCTION_PREFIX, licenses -----------------------------
+
+def test_the_fmi2_headers_are_the_standards_unmodified():
+    standard = Path(pytest.importorskip("fmu_manipulation_toolbox").__file__).parent / "resources" / "fmi"
+    ours = ROOT / "syncobs" / "native" / "fmi2"
+    names = sorted(p.name for p in ours.glob("*.h"))
+    assert names == ["fmi2FunctionTypes.h", "fmi2Functions.h", "fmi2TypesPlatform.h"]
+    for name in names:
+        assert (ours / name).read_bytes() == (standard / name).read_bytes(), name
+
+
+def _c_compiler() -> tuple[list[str], list[str]]:
+    """zig cc (no system compiler needed), else gcc; and the warning flags it takes."""
+    from syncobs.native.build import NativeBuildError, zig_command
+
+    strict = ["-Wall", "-Wextra", "-Wpedantic", "-Werror"]
+    try:
+        return zig_command() + ["cc"], strict
+    except NativeBuildError:
+        if shutil.which("gcc"):
+            return [shutil.which("gcc")], strict
+    pytest.skip("neither zig (the ziglang package) nor gcc: cannot compile the source FMUs")
+
+
+def _prefixed_sources(fmu: Path, prefix: str, folder: Path) -> list[Path]:
+    """The source FMU's C files, each wrapped in a file that defines FMI2_FUNCTION_PREFIX first (what an
+    importer's -DFMI2_FUNCTION_PREFIX=<prefix> does for that FMU's files only)."""
+    from xml.etree.ElementTree import fromstring
+
+    src = folder / f"{prefix}src"
+    with zipfile.ZipFile(fmu) as zf:
+        for member in zf.namelist():
+            if member.startswith("sources/"):
+                zf.extract(member, folder / f"{prefix}fmu")
+        names = [f.get("name") for f in fromstring(zf.read("modelDescription.xml")).iter("File")]
+    (folder / f"{prefix}fmu" / "sources").rename(src)
+    wrappers = []
+    for name in names:
+        wrapper = folder / f"{prefix}{name}"
+        wrapper.write_text(f'#define FMI2_FUNCTION_PREFIX {prefix}\n#include "{src / name}"\n', encoding="utf-8")
+        wrappers.append(wrapper)
+    return wrappers
+
+
+def test_two_source_fmus_link_into_one_program_with_fmi2_function_prefix(native, tmp_path):
+    """SyncObserver (A_) and ImpactPlant (B_) from their sources/ into one executable with a C host calling both
+    prefixed APIs: it links (no symbol of one FMU collides with the other's: the FMI functions are renamed by
+    the standard header, the core's by so_prefix.h) and both give the numbers of their shipped binaries."""
+    cc, strict = _c_compiler()
+    fmus = {"A_": native["SyncObserver"], "B_": native["ImpactPlant"]}
+    sources = [f for prefix, fmu in fmus.items() for f in _prefixed_sources(fmu, prefix, tmp_path)]
+    exe = tmp_path / "two_fmus"
+    built = subprocess.run(cc + ["-std=c99", "-O2", "-ffp-contract=off", *strict, "-I", str(tmp_path / "A_src"),
+                                 str(ROOT / "tests" / "c_host" / "two_fmus.c"), *map(str, sources), "-o", str(exe),
+                                 "-lm"], capture_output=True, text=True, cwd=tmp_path, timeout=900)
+    assert built.returncode == 0, ("a symbol of the core missing from syncobs/native/so_prefix.h?\n"
+                                   + built.stderr[-4000:])
+    steps, toggle, every = 1200, 100, 200
+    args, drivers = [], {}
+    for prefix, fmu in fmus.items():
+        md = read_model_description(str(fmu))
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        unzipped = tmp_path / f"{prefix}unzipped"
+        with zipfile.ZipFile(fmu) as zf:
+            zf.extractall(unzipped)
+        args += [(unzipped / "resources").as_uri(), md.guid, str(vr["F[1]"]),
+                 str(vr["chi[1]"]) if md.modelName == "SyncObserver" else "-1", str(vr["q[1]"]), str(vr["q[2]"])]
+        drivers[prefix] = Driver(fmu, f"shipped-{prefix}")
+    done = subprocess.run([str(exe), *args, str(steps), repr(H), str(toggle), str(every)], env={},
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, f"{done.returncode}\n{done.stdout}\n{done.stderr}"
+    linked = {"A_": [], "B_": []}
+    for line in done.stdout.split("\n"):
+        if line:
+            label, k, q1, q2 = line.split()
+            linked[label + "_"].append((int(k), float(q1), float(q2)))
+    shipped = {"A_": [], "B_": []}
+    for d in drivers.values():
+        d.initialize()
+    for k in range(steps):
+        for prefix, d in drivers.items():
+            d.set_value("F[1]", 2.0 + (k // toggle) % 2)
+            if prefix == "A_":
+                d.set_value("chi[1]", (k // toggle) % 2 == 1)
+            d.step(k * H, H)
+            if (k + 1) % every == 0:
+                shipped[prefix].append((k + 1, *d.get_many(["q[1]", "q[2]"])))
+    for d in drivers.values():
+        d.close()
+    for prefix in fmus:
+        assert len(linked[prefix]) == steps // every
+        np.testing.assert_allclose(np.array(linked[prefix]), np.array(shipped[prefix]), rtol=1e-12, atol=1e-15,
+                                   err_msg=prefix)
+    assert not np.allclose(np.array(linked["A_"])[:, 1:], np.array(linked["B_"])[:, 1:])  # two different FMUs
+

@@ -43,7 +43,7 @@ FMU_SOURCES = ("fmi2.c", "fmu_mechanics.c", "fmu_observer.c", "fmu_plant.c", "fm
 """The FMI 2.0 layer of the native FMUs, the measurement reader and the sensor stage."""
 HOST_SOURCES = CORE_SOURCES + FMU_SOURCES + ("metrics.c", "loop.c")
 """Everything Python calls through ctypes."""
-HEADERS = ("syncobs.h", "core.h", "fmu.h", "sensors.h", "csv.h")
+HEADERS = ("syncobs.h", "core.h", "fmu.h", "sensors.h", "csv.h", "so_prefix.h")
 
 FMU_PLATFORMS = {
     "linux64": ("x86_64-linux-gnu.2.17",),
@@ -126,7 +126,10 @@ def zig_command() -> list[str]:
 
 
 def _compile(zig: list[str], target: str | None, sources, out: Path) -> None:
+    host_library = out.name.startswith("libsyncobs")
     cmd = zig + ["cc"] + (["-target", target] if target else []) + _CFLAGS + ["-shared"]
+    if host_library:
+        cmd.append("-DSO_EXPORT_API")  # the so_* functions Python calls; an FMU exports its fmi2 functions only
     os_name = _os_of(target) if target else ("windows" if sys.platform == "win32" else "macos"
                                               if sys.platform == "darwin" else "linux")
     if os_name != "windows":
@@ -135,7 +138,7 @@ def _compile(zig: list[str], target: str | None, sources, out: Path) -> None:
     if os_name == "linux":
         cmd.append("-lm")
     if os_name == "macos":
-        name = "libsyncobs" if out.name.startswith("libsyncobs") else "syncobs_fmu"
+        name = "libsyncobs" if host_library else "syncobs_fmu"
         cmd.append(f"-Wl,-install_name,@rpath/{name}.dylib")
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=out.parent)
     if proc.returncode != 0:

@@ -32,9 +32,13 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "so_prefix.h"
+
 #ifndef SO_CSV_API
 #if defined(SO_API)
 #define SO_CSV_API SO_API
+#elif !defined(SO_EXPORT_API)
+#define SO_CSV_API
 #elif defined(_WIN32)
 #define SO_CSV_API __declspec(dllexport)
 #else

@@ -4,6 +4,8 @@
 
 #include <stdint.h>
 
+#include "so_prefix.h"
+
 typedef struct {
     uint64_t s[4];
     double spare;

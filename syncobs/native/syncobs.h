@@ -15,7 +15,14 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#if defined(_WIN32)
+#include "so_prefix.h"
+
+/* SO_EXPORT_API is defined when compiling libsyncobs, the library Python loads with ctypes: it
+ * exports the so_* functions. In an FMU nothing is marked for export but the fmi2 functions
+ * (FMI2_Export of fmi2Functions.h); build.py compiles the FMU binaries with -fvisibility=hidden. */
+#if !defined(SO_EXPORT_API)
+#define SO_API
+#elif defined(_WIN32)
 #define SO_API __declspec(dllexport)
 #else
 #define SO_API __attribute__((visibility("default")))
