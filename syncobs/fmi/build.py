@@ -31,7 +31,8 @@ from ..shipped import package_dir
 from .description import BINDING_FILE, binding_text, guid_of, model_description, model_description_bytes
 from .interface import DEFAULT_STEP, FMU_DESCRIPTIONS, interface_of
 
-__all__ = ["FMU_SCRIPTS", "MODEL_RESOURCE", "DATA_RESOURCE", "build_fmus", "interface_markdown", "description_of"]
+__all__ = ["FMU_SCRIPTS", "MODEL_RESOURCE", "DATA_RESOURCE", "LICENSE_MEMBER", "FMI2_HEADERS_LICENSE",
+           "license_file", "build_fmus", "interface_markdown", "description_of"]
 
 FMU_SCRIPTS = {
     "SyncObserver": "syncobs_observer_fmu.py",
@@ -59,6 +60,32 @@ def description_of(model_name: str, kind: str, system: VibroImpactSystem, guid: 
         needs_execution_tool=kind == "pythonfmu", default_experiment=default_experiment,
         source_files=[p for p in sources if p.endswith(".c")] if sources else None,
         interpolates_inputs=kind == "native")
+
+
+LICENSE_MEMBER = "documentation/licenses/LICENSE"
+"""Member of every FMU holding syncobs' license (the repository's LICENSE, MIT)."""
+
+FMI2_HEADERS_LICENSE = "fmi2_headers_LICENSE.txt"
+"""File in a native FMU's ``sources/`` (and ``documentation/licenses/``) holding the license of the FMI 2.0 headers
+shipped there (third party: syncobs/native/fmi2/README)."""
+
+
+def license_file() -> Path:
+    """syncobs' LICENSE: the source tree's (a checkout or an editable install), else the one an installed wheel
+    carries in its metadata (``license-files``)."""
+    tree = package_dir().parent
+    if (tree / "pyproject.toml").is_file() and (tree / "LICENSE").is_file():
+        return tree / "LICENSE"
+    from importlib.metadata import PackageNotFoundError, distribution
+
+    try:
+        files = distribution("syncobs").files or []
+    except PackageNotFoundError:
+        files = []
+    for f in files:
+        if f.name == "LICENSE" and "licenses" in f.parts:
+            return Path(f.locate())
+    raise FileNotFoundError(f"syncobs' LICENSE is neither in the source tree {tree} nor in the installed metadata")
 
 
 def _source_files() -> list[str]:
@@ -141,9 +168,12 @@ def _build_pythonfmu(fmu_src: Path, out: Path, name: str, system: VibroImpactSys
     _stage_resources(resources, name, "pythonfmu", system, data_csv)
     (resources / REQUIREMENTS_RESOURCE).write_text("\n".join(host_requirements(name)) + "\n", encoding="utf-8")
     project_files = [package] + sorted(resources.iterdir())
+    documentation = staging / f"{name}.documentation"
+    (documentation / "licenses").mkdir(parents=True)
+    shutil.copyfile(license_file(), documentation / "licenses" / "LICENSE")
     built = Path(FmuBuilder.build_FMU(fmu_src / FMU_SCRIPTS[name], dest=staging / f"{name}.fmu",
-                                      project_files=project_files, canGetAndSetFMUstate=True,
-                                      canSerializeFMUstate=True))
+                                      project_files=project_files, documentation_folder=documentation,
+                                      canGetAndSetFMUstate=True, canSerializeFMUstate=True))
     fmu = out / built.name
     with atomic_write(fmu) as fh, built.open("rb") as src:
         shutil.copyfileobj(src, fh)
@@ -178,6 +208,9 @@ def _build_native(out: Path, name: str, system: VibroImpactSystem, data_csv: Pat
         for f in _source_files():
             source = NATIVE_DIR / f if (NATIVE_DIR / f).is_file() else NATIVE_DIR / "fmi2" / f
             zf.write(source, f"sources/{f}")
+        zf.write(NATIVE_DIR / "fmi2" / "LICENSE.txt", f"sources/{FMI2_HEADERS_LICENSE}")
+        zf.write(license_file(), LICENSE_MEMBER)
+        zf.write(NATIVE_DIR / "fmi2" / "LICENSE.txt", f"documentation/licenses/{FMI2_HEADERS_LICENSE}")
         for f in sorted(resources.iterdir()):
             zf.write(f, f"resources/{f.name}")
     return path
