@@ -496,8 +496,6 @@ def test_two_source_fmus_link_into_one_program_with_fmi2_function_prefix(native,
 
 
 def test_every_fmu_carries_the_license_and_the_native_ones_the_fmi_headers_license(native, tmp_path):
-    from syncobs.fmi.build import FMI2_HEADERS_LICENSE, LICENSE_MEMBER
-
     python_kind = build_fmus(ROOT / "fmu_src", tmp_path)
     ours = (ROOT / "LICENSE").read_bytes()
     headers_license = (ROOT / "syncobs" / "native" / "fmi2" / "LICENSE.txt").read_bytes()
@@ -507,7 +505,7 @@ def test_every_fmu_carries_the_license_and_the_native_ones_the_fmi_headers_licen
     assert len(fmus) == 2 * 4
     for fmu in fmus:
         with zipfile.ZipFile(fmu) as zf:
-            assert zf.read(LICENSE_MEMBER) == ours, fmu
+            assert zf.read("documentation/licenses/LICENSE") == ours, fmu
             if fmu in native.values():
                 assert any(n.startswith("sources/fmi2") and n.endswith(".h") for n in zf.namelist())
-                assert zf.read(f"sources/{FMI2_HEADERS_LICENSE}") == headers_license, fmu
+                assert zf.read("sources/fmi2_headers_LICENSE.txt") == headers_license, fmu
