@@ -22,6 +22,7 @@ __all__ = [
     "RunFileError",
     "JumpFallbackWarning",
     "LateStampWarning",
+    "RejectedOnsetWarning",
 ]
 
 
@@ -93,3 +94,7 @@ class JumpFallbackWarning(UserWarning):
 
 class LateStampWarning(UserWarning):
     """Time stamps came later than the observer's declared stamp_latency: counted, not applied."""
+
+
+class RejectedOnsetWarning(UserWarning):
+    """Collision onsets whose predicted gap lay beyond the observer's onset gate: counted, not applied."""

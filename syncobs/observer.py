@@ -19,8 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .exceptions import JumpFallbackWarning, LateStampWarning
-from .mechanics import ContactSolverOptions, MoreauJean
+from .exceptions import JumpFallbackWarning, LateStampWarning, RejectedOnsetWarning
+from .mechanics import ContactSolverOptions, MoreauJean, OnsetGate
 from .model import VibroImpactSystem
 from .trajectory import Trajectory
 
@@ -55,6 +55,10 @@ class SyncObserver:
         the sample before t_c with the impact placed at t_c. A later stamp is counted per contact
         (``stamps_dropped`` of the run's state) and not applied. Within the same bound a level edge, a
         counter rise and a stamp of one impact are merged into one collision.
+    onset_gate : OnsetGate or None
+        The onset gate and the synchronization signal (DESIGN §3; default :class:`OnsetGate`: an onset
+        beyond 6 robust scales of the accepted |g_pre| and beyond 0.2 mm, after 10 accepted collisions of
+        its contact, is rejected). None: every onset is applied and ``synchronized`` stays false.
     """
 
     system: VibroImpactSystem
@@ -64,12 +68,13 @@ class SyncObserver:
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
     input_hold: str = "foh"
     stamp_latency: int = 20
+    onset_gate: OnsetGate | None = field(default_factory=OnsetGate)
     integrator: MoreauJean = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         integ = MoreauJean(self.system, self.h, mode="switched", jump=self.jump,
                            jump_tolerance=self.jump_tolerance, solver=self.solver, input_hold=self.input_hold,
-                           stamp_latency=self.stamp_latency)
+                           stamp_latency=self.stamp_latency, onset_gate=self.onset_gate)
         if self.jump == "K" and integ.jump_metric == "M":
             warnings.warn("K is singular: the position jump uses the M metric instead", JumpFallbackWarning,
                           stacklevel=3)
@@ -99,7 +104,9 @@ class SyncObserver:
         Trajectory
             The estimate at the samples, with ``g_pre`` (held, NaN before the first
             collision), ``impacts``, one ``collisions`` row per detected collision and ``stamps_dropped``
-            (a :class:`~syncobs.exceptions.LateStampWarning` when any). The record is causal, what the
+            (a :class:`~syncobs.exceptions.LateStampWarning` when any), ``rejected`` and ``rejections`` (the
+            onsets the gate refused, a :class:`~syncobs.exceptions.RejectedOnsetWarning` when any),
+            ``synchronized`` (N,) and ``gate`` (N, m). The record is causal, what the
             observer FMU outputs: sample k as estimated at t_k; a late stamp corrects the samples from its
             arrival on.
         """
@@ -110,6 +117,13 @@ class SyncObserver:
             warnings.warn(f"{traj.stamps_dropped[i]} time stamps of contact {i + 1} came later than stamp_latency = "
                           f"{self.stamp_latency} samples and were not applied (see stamps_dropped)", LateStampWarning,
                           stacklevel=2)
+        for i in np.flatnonzero(traj.rejected):
+            rows = traj.rejections[traj.rejections["contact"] == i]
+            worst = rows[np.argmax(np.abs(rows["g_pre"]))]
+            warnings.warn(f"{traj.rejected[i]} onsets of contact {i + 1} were rejected by the onset gate: their "
+                          f"predicted gap lay beyond the gate (largest |g_pre| = {abs(worst['g_pre']):.3g} m at "
+                          f"t = {worst['t']:.6g} s, gate {worst['gate']:.3g} m; see rejections)",
+                          RejectedOnsetWarning, stacklevel=2)
         return traj
 
 

@@ -49,6 +49,15 @@ class Trajectory:
     stamps_dropped : ndarray, shape (m,), int64
         Observer only: per contact, the time stamps that came later than the declared ``stamp_latency``
         (counted, not applied).
+    rejected : ndarray, shape (m,), int64
+        Observer only: per contact, the onsets the onset gate rejected (DESIGN §3).
+    rejections : ndarray, structured
+        Observer only: one row per rejected onset with fields ``k``, ``contact``, ``t`` (s), ``g_pre``
+        (its predicted gap, m) and ``gate`` (the gate it exceeded, m).
+    synchronized : ndarray, shape (N,), bool
+        Observer only: the synchronization signal at ``t_k`` (after its collisions).
+    gate : ndarray, shape (N, m)
+        Observer only: the gate in force at ``t_k`` (after its collisions), m; inf while it does not act.
     label : str
     """
 
@@ -65,6 +74,10 @@ class Trajectory:
     onsets: np.ndarray | None = None
     unconverged_steps: int = 0
     stamps_dropped: np.ndarray | None = None
+    rejected: np.ndarray | None = None
+    rejections: np.ndarray | None = None
+    synchronized: np.ndarray | None = None
+    gate: np.ndarray | None = None
     label: str = ""
     meta: dict = field(default_factory=dict)
 

@@ -50,16 +50,17 @@ def test_parameters_of_gives_the_real_motion_per_unit_mass():
 
 
 def test_sensitivities_equal_the_fixed_observer_on_perturbed_models(rigid_record):
-    """Row k of the sensitivities = (g_pre of SyncObserver on the perturbed model − nominal) / δ."""
+    """Row k of the sensitivities = (g_pre of SyncObserver on the perturbed model − nominal) / δ (no onset gate:
+    the adaptive slaves have none)."""
     model, _, meas = rigid_record
     obs = AdaptiveSyncObserver(model, H, parameters=("stiffness", "stop_offset"), adapt=False)
     run = obs.run(meas.F, meas.chi)
-    nominal = SyncObserver(model, H, jump_tolerance=0.0).run(meas.F, meas.chi)
+    nominal = SyncObserver(model, H, jump_tolerance=0.0, onset_gate=None).run(meas.F, meas.chi)
     assert run.g_pre.size == nominal.collisions.size > 20
     steps = obs.fd_fraction * np.array([0.03, 2e-5])
     for j, (name, step) in enumerate(zip(obs.parameters, steps)):
         other = SyncObserver(model.scaled(**{name: (1.0 if name != "stop_offset" else 0.0) + step}), H,
-                             jump_tolerance=0.0).run(meas.F, meas.chi)
+                             jump_tolerance=0.0, onset_gate=None).run(meas.F, meas.chi)
         J = (other.collisions["g_pre"] - nominal.collisions["g_pre"]) / step
         np.testing.assert_allclose(run.sensitivity[:, j], J, rtol=1e-9, atol=1e-9 * np.max(np.abs(J)))
     # the segment-by-segment run of the adapted slave is the whole-record observer's run
@@ -228,7 +229,7 @@ def test_the_force_chain_correction_is_the_inverse_filter_of_the_daq(rigid_recor
     obs = AdaptiveSyncObserver(model, H, parameters=("force_highpass",), adapt=False, force_highpass_inverse=corner,
                                input_hold="zoh")
     run = obs.run(meas.F, meas.chi)
-    plain = SyncObserver(model, H, jump_tolerance=0.0, input_hold="zoh").run(meas.F, meas.chi)
+    plain = SyncObserver(model, H, jump_tolerance=0.0, input_hold="zoh", onset_gate=None).run(meas.F, meas.chi)
     np.testing.assert_allclose(run.trajectory.q, plain.q, rtol=0, atol=1e-12)
     step = obs.fd_fraction * 0.5
     pole = lambda f: math.exp(-2.0 * math.pi * f * H)  # noqa: E731
@@ -240,7 +241,7 @@ def test_the_force_chain_correction_is_the_inverse_filter_of_the_daq(rigid_recor
         prev_y = x[k] - a * prev_x + b * prev_y
         prev_x = x[k]
         y[k] = prev_y
-    perturbed = SyncObserver(model, H, jump_tolerance=0.0, input_hold="zoh").run(y, meas.chi)
+    perturbed = SyncObserver(model, H, jump_tolerance=0.0, input_hold="zoh", onset_gate=None).run(y, meas.chi)
     J = (perturbed.collisions["g_pre"] - plain.collisions["g_pre"]) / step
     np.testing.assert_allclose(run.sensitivity[:, 0], J, rtol=1e-6, atol=1e-9 * np.max(np.abs(J)))
     with pytest.raises(ParameterRangeError, match="force_highpass_inverse"):

@@ -239,7 +239,10 @@ def _per_contact(m: int, name: str, type_: str, causality: str, description, uni
 
 def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
     """SyncObserver: inputs F, chi, collisions, t_collision; outputs q, u, g, g_pre, impacts, jumped,
-    stamps_dropped; model, state, jump and stamp_latency parameters."""
+    stamps_dropped, rejected, synchronized; model, state, jump, stamp_latency and onset-gate parameters."""
+    from ..mechanics import OnsetGate
+
+    gate = OnsetGate()
     n, r, m = system.n, system.r, system.m
     return (
         _input_specs(r, "input", "measured input force")
@@ -264,12 +267,30 @@ def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
         + _per_contact(m, "stamps_dropped", "Integer", "output",
                        lambda i: f"time stamps of contact {i} that came later than stamp_latency samples: counted, "
                        "not applied")
+        + _per_contact(m, "rejected", "Integer", "output",
+                       lambda i: f"onsets of contact {i} the onset gate rejected (|g_pre| beyond the gate): counted, "
+                       "no constraint closed, no jump")
+        + [VariableSpec("synchronized", "Boolean", "output",
+                        "the synchronization signal: every contact with onsets past its warm-up, its robust |g_pre| "
+                        "scale within sync_multiple * gate_floor and at most sync_rejected of its onsets rejected")]
         + _system_parameters(system)
         + [
            VariableSpec("stamp_latency", "Integer", "parameter",
                         "samples a time stamp may come late and still be applied (the observer takes the samples "
                         "since its impact again; 0 ... 64); also the window that merges the level edge, counter "
                         "rise and stamp of one impact", None, 20),
+           VariableSpec("gate", "Real", "parameter",
+                        "onset gate: an onset with |g_pre| beyond gate times the contact's robust |g_pre| scale (and "
+                        "beyond gate_floor) is rejected; 0: none", "1", gate.gate),
+           VariableSpec("gate_floor", "Real", "parameter", "noise floor of g_pre: the onset gate is never below it",
+                        "m", gate.floor),
+           VariableSpec("gate_warmup", "Integer", "parameter",
+                        "accepted collisions of a contact before its onset gate acts", None, gate.warmup),
+           VariableSpec("sync_multiple", "Real", "parameter",
+                        "synchronized needs the robust |g_pre| scale within this multiple of gate_floor", "1",
+                        gate.sync_multiple),
+           VariableSpec("sync_rejected", "Real", "parameter",
+                        "synchronized needs at most this weighted share of onsets rejected", "1", gate.sync_rejected),
            VariableSpec("jump", "Enumeration", "parameter",
                         "position jump at a detected collision: K (K-metric projection), M, or none", None, "K",
                         enumeration=JUMP),

@@ -21,7 +21,7 @@ from ..exceptions import ParameterRangeError, ShapeError
 from ..model import VibroImpactSystem
 from ..trajectory import Trajectory, sample_times
 
-__all__ = ["ContactSolverOptions", "MoreauJean", "JUMP_OPTIONS", "INPUT_HOLDS"]
+__all__ = ["ContactSolverOptions", "MoreauJean", "OnsetGate", "JUMP_OPTIONS", "INPUT_HOLDS"]
 
 JUMP_OPTIONS = tuple(native.JUMP)
 """Position-jump options of the observer (DESIGN §3)."""
@@ -58,6 +58,62 @@ class ContactSolverOptions:
 
 INPUT_HOLDS = ("foh", "zoh")
 """How F enters a step (DESIGN §2)."""
+
+
+@dataclass(frozen=True)
+class OnsetGate:
+    """The observer's onset gate and synchronization signal (DESIGN §3, implausible onsets).
+
+    Per contact the core keeps a robust scale ``s`` of the accepted pre-impact gaps, an exponentially
+    weighted mean ``s ← s + w (|g_pre| − s)`` (``w = max(1/n, 1/8)`` over the n-th accepted collision:
+    a plain mean over the first eight). Once ``warmup`` collisions of the contact are accepted, an onset
+    with ``|g_pre| > max(gate · s, floor)`` is rejected: no constraint closed, no jump, the contact kept
+    open while its level stays closed, counted (``rejected``) with its g_pre. Four rejections in a row
+    start the contact's warm-up again (a slave that lost the events takes them again).
+
+    ``synchronized`` holds, per sample, whether every contact that has had onsets is warm, its ``s``
+    within ``sync_multiple · floor`` and its weighted share of rejected onsets (weight 1/8) at most
+    ``sync_rejected``; false before the first collision.
+
+    Attributes
+    ----------
+    gate : float
+        Multiple of the robust scale beyond which an onset is rejected (≥ 0; 0 or inf: none rejected).
+    floor : float
+        The noise floor of g_pre, m: the gate is never below it (≥ 0).
+    warmup : int
+        Accepted collisions of a contact before its gate acts (≥ 0).
+    sync_multiple : float
+        ``synchronized`` needs the robust scale within this multiple of ``floor`` (≥ 0).
+    sync_rejected : float
+        ``synchronized`` needs at most this weighted share of onsets rejected, in [0, 1].
+    """
+
+    gate: float = 6.0
+    floor: float = 2e-4
+    warmup: int = 10
+    sync_multiple: float = 2.0
+    sync_rejected: float = 0.25
+
+    def __post_init__(self) -> None:
+        if not self.gate >= 0.0:
+            raise ParameterRangeError(f"onset gate = {self.gate} must be ≥ 0")
+        if not (self.floor >= 0.0 and math.isfinite(self.floor)):
+            raise ParameterRangeError(f"onset gate floor = {self.floor} m must be ≥ 0 and finite")
+        if int(self.warmup) != self.warmup or not 0 <= self.warmup <= 1e9:
+            raise ParameterRangeError(f"onset gate warmup = {self.warmup} must be an integer ≥ 0 collisions")
+        if not (self.sync_multiple >= 0.0 and math.isfinite(self.sync_multiple)):
+            raise ParameterRangeError(f"sync_multiple = {self.sync_multiple} must be ≥ 0 and finite")
+        if not 0.0 <= self.sync_rejected <= 1.0:
+            raise ParameterRangeError(f"sync_rejected = {self.sync_rejected} must lie in [0, 1]")
+
+    def options(self) -> dict[str, float]:
+        """The core's option fields (syncobs.h SO_OPTION_FIELDS)."""
+        return {"gate": float(self.gate), "gate_floor": float(self.floor), "gate_warmup": int(self.warmup),
+                "sync_multiple": float(self.sync_multiple), "sync_rejected": float(self.sync_rejected)}
+
+
+_NO_GATE = {"gate": 0.0, "gate_floor": 0.0, "gate_warmup": 0, "sync_multiple": 0.0, "sync_rejected": 0.0}
 
 
 def _check_step(h: float) -> float:
@@ -147,6 +203,9 @@ class MoreauJean:
         takes the samples since its impact again, in 0 … 64; DESIGN §3). A later stamp is counted in
         ``stamps_dropped``. The same bound is the window in which a level edge, a counter rise and a
         stamp are merged into one collision.
+    onset_gate : OnsetGate or None
+        Switched mode: the onset gate and the synchronization signal (DESIGN §3); None (default): no onset
+        is rejected and ``synchronized`` stays false.
     """
 
     system: VibroImpactSystem
@@ -162,6 +221,7 @@ class MoreauJean:
     input_hold: str = "foh"
     locate_impacts: bool = False
     stamp_latency: int = 20
+    onset_gate: OnsetGate | None = None
     jump_metric: str = field(init=False)
     _native: _NativeIntegrator = field(init=False, repr=False)
 
@@ -193,6 +253,7 @@ class MoreauJean:
             "substeps": int(self.substeps), "adaptive": float(bool(self.adaptive)), "tol": opts.tol,
             "alpha": opts.alpha, "max_iter": opts.max_iter, "locate_impacts": float(bool(self.locate_impacts)),
             "stamp_latency": int(self.stamp_latency),
+            **(self.onset_gate.options() if self.onset_gate is not None else _NO_GATE),
         })
         object.__setattr__(self, "h", h)
         object.__setattr__(self, "substeps", int(self.substeps))
@@ -203,7 +264,7 @@ class MoreauJean:
     def __reduce__(self):
         return (_rebuild, (self.system, self.h, self.mode, self.jump, self.jump_tolerance, self.jump_tolerance_auto,
                            self.contact_stiffness, self.substeps, self.adaptive, self.solver, self.input_hold,
-                           self.locate_impacts, self.stamp_latency))
+                           self.locate_impacts, self.stamp_latency, self.onset_gate))
 
     @property
     def kernel_step(self) -> float:
@@ -353,15 +414,17 @@ class MoreauJean:
         out = {"q": np.empty((N, n)), "u": np.empty((N, n)), "g": np.empty((N, m)), "g_pre": np.empty((N, m)),
                "jumped": np.empty((N, m), dtype=np.int8), "impacts": np.empty((N, m), dtype=np.int64),
                "closed": np.empty((N, m), dtype=np.int8)}
-        out.update(onset=np.empty((N, m)), count=np.empty((N, m)))
+        out.update(onset=np.empty((N, m)), count=np.empty((N, m)), rejected=np.empty((N, m)),
+                   rejected_g=np.empty((N, m)), gate=np.empty((N, m)), synchronized=np.empty(N, dtype=np.int8))
         extra = (Fdot, counts, t_collision)
-        kinds = {"jumped": ctypes.c_int8, "impacts": ctypes.c_int64, "closed": ctypes.c_int8}
-        if native.lib().so_run_record(self._native.handle, native.pointer(state), native.pointer(F),
-                                      _optional(extra[0]), native.pointer(chi), _optional(extra[1]),
-                                      _optional(extra[2]), float(t0), N,
-                                      *(native.pointer(out[k], kinds.get(k, ctypes.c_double)) for k in
-                                        ("q", "u", "g", "g_pre", "jumped", "impacts", "closed")),
-                                      *(_optional(out.get(k)) for k in ("onset", "count"))):
+        kinds = {"jumped": ctypes.c_int8, "impacts": ctypes.c_int64, "closed": ctypes.c_int8,
+                 "synchronized": ctypes.c_int8}
+        if native.lib().so_run_record_gated(self._native.handle, native.pointer(state), native.pointer(F),
+                                            _optional(extra[0]), native.pointer(chi), _optional(extra[1]),
+                                            _optional(extra[2]), float(t0), N,
+                                            *(native.pointer(out[k], kinds.get(k, ctypes.c_double)) for k in
+                                              ("q", "u", "g", "g_pre", "jumped", "impacts", "closed", "onset",
+                                               "count", "rejected", "rejected_g", "gate", "synchronized"))):
             raise MemoryError("the native core could not allocate its scratch space")
         return out
 
@@ -422,6 +485,10 @@ class MoreauJean:
             onsets=None if switched else out["count"].astype(np.int64),
             unconverged_steps=int(self.split_state(state)["unconverged"][0]),
             stamps_dropped=self.split_state(state)["stamps_dropped"].astype(np.int64) if switched else None,
+            rejected=self.split_state(state)["rejected"].astype(np.int64) if switched else None,
+            rejections=_rejections(out["rejected"], out["rejected_g"], out["gate"], t0, self.h) if switched else None,
+            synchronized=out["synchronized"].astype(bool) if switched else None,
+            gate=out["gate"] if switched else None,
             label=label,
         )
 
@@ -455,6 +522,20 @@ class MoreauJean:
         rows["g_pre"] = g_pre[settled - 1, contacts]
         rows["jumped"] = jumped[settled - 1, contacts] != 0
         return rows[np.lexsort((rows["contact"], rows["k"]))]
+
+
+def _rejections(rejected, rejected_g, gate, t0: float, h: float) -> np.ndarray:
+    """One row per onset the gate rejected (the samples where the count rose): k, contact, t (t_k), g_pre (the
+    predicted gap, m) and gate (the gate it exceeded, m: the gate in force before that sample)."""
+    prev = np.vstack([np.zeros((1, rejected.shape[1])), rejected[:-1]])
+    ks, contacts = np.nonzero(rejected > prev)
+    before = np.vstack([np.full((1, gate.shape[1]), np.inf), gate[:-1]])
+    rows = np.zeros(ks.size, dtype=[("k", np.int64), ("contact", np.int64), ("t", float), ("g_pre", float),
+                                    ("gate", float)])
+    rows["k"], rows["contact"], rows["t"] = ks, contacts, t0 + ks * h
+    rows["g_pre"] = rejected_g[ks, contacts]
+    rows["gate"] = before[ks, contacts]
+    return rows
 
 
 def _optional(a: np.ndarray | None):

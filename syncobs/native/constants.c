@@ -119,6 +119,20 @@ static int check_options(const so_dims *d, const so_option_view *o, char *err, s
                    SO_STAMP_LATENCY_MAX);
         return -1;
     }
+    if (!(*o->gate >= 0.0) || !(*o->gate_floor >= 0.0 && isfinite(*o->gate_floor))) {
+        so_message(err, errlen, "gate = %g must be >= 0 and gate_floor = %g m >= 0 and finite", *o->gate,
+                   *o->gate_floor);
+        return -1;
+    }
+    if (!(*o->gate_warmup >= 0.0 && *o->gate_warmup <= 1e9 && floor(*o->gate_warmup) == *o->gate_warmup)) {
+        so_message(err, errlen, "gate_warmup = %g must be an integer >= 0 collisions", *o->gate_warmup);
+        return -1;
+    }
+    if (!(*o->sync_multiple >= 0.0) || !(*o->sync_rejected >= 0.0 && *o->sync_rejected <= 1.0)) {
+        so_message(err, errlen, "sync_multiple = %g must be >= 0 and sync_rejected = %g lie in [0, 1]",
+                   *o->sync_multiple, *o->sync_rejected);
+        return -1;
+    }
     return 0;
 }
 
@@ -318,6 +332,11 @@ so_integrator *so_integrator_new(const so_dims *d, const double *model, const do
     so_bind_model(&integ->mv, integ->storage + 3 * size, d);
     integ->locate = *ov.locate_impacts != 0.0;
     integ->latency = (int32_t)*ov.stamp_latency;
+    integ->gate = *ov.gate;
+    integ->gate_floor = *ov.gate_floor;
+    integ->gate_warmup = *ov.gate_warmup;
+    integ->sync_multiple = *ov.sync_multiple;
+    integ->sync_rejected = *ov.sync_rejected;
     integ->core_len = so_dim(SO_CORE, d);
     integ->slot_len = integ->core_len + 2 * d->r + 4 * d->m;
     integ->impact.tol = *ov.tol;

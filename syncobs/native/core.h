@@ -23,6 +23,7 @@ struct so_integrator {
     int32_t has_coarse;     /* compliant, adaptive, substeps > 1: a second set for the sample period */
     int32_t locate;         /* geometric mode: impacts located inside the step (applied at t_c) */
     int32_t latency;        /* stamp_latency: samples a time stamp may come late and still be applied */
+    double gate, gate_floor, gate_warmup, sync_multiple, sync_rejected;  /* the onset gate (syncobs.h options) */
     int64_t core_len;       /* so_dim(SO_CORE) */
     int64_t slot_len;       /* doubles of one sample in the observer's ring (stepper.c) */
     so_constants fine, coarse;

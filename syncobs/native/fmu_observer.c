@@ -1,7 +1,9 @@
 /* The SyncObserver FMU (DESIGN §3, §7): the slave system driven by F and the collision inputs (the
  * level chi; the onset counter collisions; the time of the latest onset t_collision, applied up to
  * stamp_latency samples late), its outputs q, u, g, g_pre, impacts, jumped and stamps_dropped (the stamps that
- * came later than that). g_pre, impacts and jumped change in the doStep that sees the collision.
+ * came later than that), rejected (the onsets the gate refused) and synchronized; the onset gate's parameters
+ * (syncobs.h options; invalid ones are refused when the integrator is made). g_pre, impacts and jumped change in
+ * the doStep that sees the collision.
  * F may come with its time derivative (fmi2SetRealInputDerivatives): the steps then use F at their
  * midpoints. */
 #include <math.h>
@@ -13,10 +15,12 @@
 #define SO_OBSERVER_FIELDS(X) \
     X(q0, SO_N, SO_PARAMETER) X(u0, SO_N, SO_PARAMETER) X(h, SO_ONE, SO_PARAMETER) X(jump, SO_ONE, SO_PARAMETER) \
     X(jump_tolerance, SO_ONE, SO_PARAMETER) X(jump_tolerance_auto, SO_ONE, SO_PARAMETER) \
-    X(stamp_latency, SO_ONE, SO_PARAMETER) \
+    X(stamp_latency, SO_ONE, SO_PARAMETER) X(gate, SO_ONE, SO_PARAMETER) X(gate_floor, SO_ONE, SO_PARAMETER) \
+    X(gate_warmup, SO_ONE, SO_PARAMETER) X(sync_multiple, SO_ONE, SO_PARAMETER) X(sync_rejected, SO_ONE, SO_PARAMETER) \
     X(F, SO_R, SO_INPUT) X(F_rate, SO_R, SO_INPUT) X(chi, SO_M, SO_INPUT) X(collisions, SO_M, SO_INPUT) X(t_collision, SO_M, SO_INPUT) \
     X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(g_pre, SO_M, SO_OUTPUT) \
-    X(impacts, SO_M, SO_OUTPUT) X(jumped, SO_M, SO_OUTPUT) X(stamps_dropped, SO_M, SO_OUTPUT)
+    X(impacts, SO_M, SO_OUTPUT) X(jumped, SO_M, SO_OUTPUT) X(stamps_dropped, SO_M, SO_OUTPUT) \
+    X(rejected, SO_M, SO_OUTPUT) X(synchronized, SO_ONE, SO_OUTPUT)
 
 #define SO_ENTRY(name, size, causality) {#name, size, causality},
 #define SO_ENUM(name, size, causality) F_##name,
@@ -33,7 +37,9 @@ static void outputs(so_fmu *fmu, so_fmu_mechanics *mech)
         so_fmu_set_output(fmu, F_impacts, i, mech->s.impacts[i]);
         so_fmu_set_output(fmu, F_jumped, i, mech->s.jumped[i] > 0.5 ? 1.0 : 0.0);
         so_fmu_set_output(fmu, F_stamps_dropped, i, mech->s.stamps_dropped[i]);
+        so_fmu_set_output(fmu, F_rejected, i, mech->s.rejected[i]);
     }
+    so_fmu_set_output(fmu, F_synchronized, 0, mech->s.synchronized[0] > 0.5 ? 1.0 : 0.0);
 }
 
 static int create(so_fmu *fmu)
@@ -62,6 +68,11 @@ static int create(so_fmu *fmu)
                    *ov.stamp_latency, SO_STAMP_LATENCY_MAX);
         goto done;
     }
+    *ov.gate = so_fmu_value(fmu, F_gate, 0);
+    *ov.gate_floor = so_fmu_value(fmu, F_gate_floor, 0);
+    *ov.gate_warmup = so_fmu_value(fmu, F_gate_warmup, 0);
+    *ov.sync_multiple = so_fmu_value(fmu, F_sync_multiple, 0);
+    *ov.sync_rejected = so_fmu_value(fmu, F_sync_rejected, 0);
     if (so_fmu_mechanics_create(fmu, mech, options, F_q0, F_u0) != 0) goto done;
     outputs(fmu, mech);
     status = 0;

@@ -25,7 +25,7 @@ static void active_set(const so_integrator *integ, const so_constants *k, const 
     for (i = 0; i < d->m; i++) {
         double g;
         if (integ->mode == SO_MODE_SWITCHED) {
-            out[i] = chi[i] > 0.5 ? 1.0 : 0.0;
+            out[i] = chi[i] > 0.5 && !(s->gate_hold[i] > 0.5) ? 1.0 : 0.0;
             continue;
         }
         g = k->v.w[i];
@@ -148,6 +148,53 @@ static void partial_kernel(const so_integrator *integ, const so_state_view *s, c
     kernel(integ, &part, s, part_force(integ, w, F, Fdot, t0, tau), w);
 }
 
+/* The gate in force for contact i: max(gate scale, gate_floor) once gate_warmup collisions are accepted, +inf
+ * before (a wrong initial state must be able to synchronize) or without a gate. */
+static double gate_in_force(const so_integrator *integ, const so_state_view *s, int32_t i)
+{
+    if (!(integ->gate > 0.0) || s->gate_accepted[i] < integ->gate_warmup) return INFINITY;
+    return fmax(integ->gate * s->gate_scale[i], integ->gate_floor);
+}
+
+/* The synchronization signal: some contact has had onsets, and each that has is warm (gate_warmup collisions
+ * accepted), its robust scale within sync_multiple gate_floor and its share rejected at most sync_rejected. */
+static void update_synchronized(const so_integrator *integ, const so_state_view *s)
+{
+    int32_t i, seen = 0, fit = 1;
+    for (i = 0; i < integ->d.m; i++) {
+        if (s->gate_accepted[i] + s->rejected[i] + s->impacts[i] <= 0.0) continue;
+        seen = 1;
+        fit &= s->gate_accepted[i] >= integ->gate_warmup && s->gate_accepted[i] > 0.0
+               && s->gate_scale[i] <= integ->sync_multiple * integ->gate_floor
+               && s->gate_share[i] <= integ->sync_rejected;
+    }
+    s->synchronized[0] = seen && fit ? 1.0 : 0.0;
+}
+
+/* The onset gate of DESIGN §3 on an onset of contact i with predicted gap g_pre (switched mode): accepted (1)
+ * when |g_pre| <= gate_in_force; then |g_pre| enters the contact's robust scale (a running mean over its first
+ * collisions, then the weight SO_GATE_WEIGHT). Rejected (0): counted, g_pre kept in rejected_g, the contact held
+ * open while its level stays closed; SO_GATE_PATIENCE rejections in a row start its warm-up again. */
+static int gate_onset(const so_integrator *integ, const so_state_view *s, int32_t i, double g_pre)
+{
+    const double a = fabs(g_pre), n = s->gate_accepted[i];
+    const int accept = a <= gate_in_force(integ, s, i);
+    if (accept) {
+        s->gate_scale[i] += fmax(1.0 / (n + 1.0), SO_GATE_WEIGHT) * (a - s->gate_scale[i]);
+        s->gate_accepted[i] = n + 1.0;
+        s->gate_streak[i] = 0.0;
+    } else {
+        s->rejected[i] += 1.0;
+        s->rejected_g[i] = g_pre;
+        s->gate_hold[i] = 1.0;
+        s->gate_streak[i] += 1.0;
+        if (s->gate_streak[i] >= SO_GATE_PATIENCE) s->gate_accepted[i] = s->gate_streak[i] = 0.0;
+    }
+    s->gate_share[i] += SO_GATE_WEIGHT * ((accept ? 0.0 : 1.0) - s->gate_share[i]);
+    update_synchronized(integ, s);
+    return accept;
+}
+
 /* The impact of contact i at time t (since the run's start), the slave at q(t^-), u(t^-) (DESIGN §3): the
  * observer records g_pre = g_i(q^-) and jumps onto {g_i = 0} beyond the fixed tolerance (the time is known); the
  * impact law acts with the contacts closed (w->closed, i among them) in a step of length 0. */
@@ -156,6 +203,7 @@ static void impact_at(const so_integrator *integ, const so_state_view *s, int32_
 {
     int32_t j;
     if (integ->mode == SO_MODE_SWITCHED) {
+        if (!gate_onset(integ, s, i, so_gap(&integ->fine, &integ->d, integ->c, i, s->q))) return;
         for (j = 0; j < integ->d.m; j++) w->rise[j] = NAN;
         w->rise[i] = 0.0;
         w->stamped[i] = 1.0;
@@ -292,6 +340,9 @@ static int32_t step(const so_integrator *integ, const so_constants *k, const so_
     int32_t i, j, edges = 0, n_normal, located = 0;
 
     s->clock[0] += k == &integ->fine ? 1.0 : (double)integ->substeps;  /* the time in kernel steps of the fine set */
+    if (integ->mode == SO_MODE_SWITCHED)
+        for (i = 0; i < m; i++)
+            if (!(chi[i] > 0.5)) s->gate_hold[i] = 0.0;  /* the level of a rejected onset has opened */
     /* contacts closed and onsets (collisions) at t_k */
     active_set(integ, k, s, chi, w->closed);
     for (i = 0; i < m; i++) {
@@ -303,6 +354,12 @@ static int32_t step(const so_integrator *integ, const so_constants *k, const so_
         }
         if (w->closed[i] > 0.5 && (integ->mode == SO_MODE_SWITCHED ? forced : s->chi_prev[i] < 0.5)) {
             w->rise[i] = forced && isfinite(target[i]) ? target[i] : 0.0;
+            if (integ->mode == SO_MODE_SWITCHED
+                && !gate_onset(integ, s, i, so_gap(k, d, integ->c, i, s->q) - w->rise[i])) {
+                w->closed[i] = 0.0;
+                w->rise[i] = NAN;
+                continue;
+            }
             w->stamped[i] = forced && isfinite(target[i]) ? 1.0 : 0.0;
             s->impacts[i] += 1.0;
             s->onset_time[i] = onset_time(integ, k, s, i, t_start);
@@ -613,7 +670,8 @@ static void sample(const so_integrator *integ, so_run *run, const double *F, con
     if (stamps != NULL) file_and_place(integ, run, now, here, F, Fdot, chi, stamps, hook);
     else run->s.ring_valid[0] = 0.0;
     for (i = 0; i < d->m; i++) {
-        if (chi[i] > 0.5 && run->s.chi_prev[i] < 0.5) report(integ, run, now, i, SO_SRC_LEVEL);
+        if (chi[i] > 0.5 && run->s.chi_prev[i] < 0.5 && !(run->s.gate_hold[i] > 0.5))
+            report(integ, run, now, i, SO_SRC_LEVEL);
         if (counts != NULL && !isnan(counts[i])) {
             if (run->s.count_seen[i] >= 0.0) {
                 double rise;
@@ -688,7 +746,22 @@ typedef struct {
     double *q_out, *u_out, *g_out, *g_pre_out, *since_out, *count_out;
     int8_t *jumped_out, *closed_out;
     int64_t *impacts_out;
+    double *rejected_out, *rejected_g_out, *gate_out;  /* the onset gate's record (NULL: none) */
+    int8_t *sync_out;
 } so_record;
+
+/* The onset gate's record of sample k (after its collisions). */
+static void record_gate(const so_integrator *integ, const so_run *run, const so_record *rec, int64_t k)
+{
+    int32_t i;
+    if (rec->sync_out != NULL) rec->sync_out[k] = (int8_t)(run->s.synchronized[0] > 0.5);
+    if (rec->rejected_out == NULL) return;
+    for (i = 0; i < rec->m; i++) {
+        rec->rejected_out[k * rec->m + i] = run->s.rejected[i];
+        rec->rejected_g_out[k * rec->m + i] = run->s.rejected[i] > 0.0 ? run->s.rejected_g[i] : NAN;
+        rec->gate_out[k * rec->m + i] = gate_in_force(integ, &run->s, i);
+    }
+}
 
 static void record_hook(so_run *run, void *arg, int64_t k, int phase)
 {
@@ -699,6 +772,7 @@ static void record_hook(so_run *run, void *arg, int64_t k, int phase)
     if (phase == 1) {
         record_contacts(run, rec->m, k, 0, run->s.chi_prev, rec->g_pre_out, rec->jumped_out, rec->impacts_out,
                         rec->closed_out);
+        record_gate(rec->integ, run, rec, k);
         return;
     }
     record_sample(rec->integ, run, k, rec->q_out, rec->u_out, rec->g_out);
@@ -714,12 +788,29 @@ int so_run_record(const so_integrator *integ, double *state, const double *F, co
                   int8_t *jumped_out, int64_t *impacts_out, int8_t *closed_out, double *since_out,
                   double *count_out)
 {
+    return so_run_record_gated(integ, state, F, Fdot, chi, counts, t_collision, t0, N, q_out, u_out, g_out, g_pre_out,
+                               jumped_out, impacts_out, closed_out, since_out, count_out, NULL, NULL, NULL, NULL);
+}
+
+double so_gate_of(const so_integrator *integ, const double *state, int32_t i)
+{
+    so_state_view s;
+    so_bind_state(&s, (double *)state, &integ->d);
+    return gate_in_force(integ, &s, i);
+}
+
+int so_run_record_gated(const so_integrator *integ, double *state, const double *F, const double *Fdot,
+                        const double *chi, const double *counts, const double *t_collision, double t0, int64_t N,
+                        double *q_out, double *u_out, double *g_out, double *g_pre_out, int8_t *jumped_out,
+                        int64_t *impacts_out, int8_t *closed_out, double *since_out, double *count_out,
+                        double *rejected_out, double *rejected_g_out, double *gate_out, int8_t *sync_out)
+{
     const so_dims *d = &integ->d;
     const int32_t r = d->r, m = d->m;
     void *work = malloc((size_t)so_work_bytes(d));
     double *stamps = t_collision != NULL ? malloc(sizeof(double) * (size_t)(m > 0 ? m : 1)) : NULL;
     so_record rec = {integ, m, 0, 0, q_out, u_out, g_out, g_pre_out, since_out, count_out,
-                     jumped_out, closed_out, impacts_out};
+                     jumped_out, closed_out, impacts_out, rejected_out, rejected_g_out, gate_out, sync_out};
     const so_hook hook = {record_hook, &rec};
     so_run run;
     int64_t k;
@@ -743,6 +834,7 @@ int so_run_record(const so_integrator *integ, double *state, const double *F, co
             record_hook(&run, &rec, k + rec.base, 0);
             active_set(integ, &integ->fine, &run.s, chik, run.w.closed);
             record_contacts(&run, m, k, 1, run.w.closed, g_pre_out, jumped_out, impacts_out, closed_out);
+            record_gate(integ, &run, &rec, k);
             break;
         }
         sample(integ, &run, F + k * r, Fdot != NULL ? Fdot + k * r : NULL, chik, counts != NULL ? counts + k * m : NULL,

@@ -33,6 +33,12 @@ typedef enum {
     SO_RING
 } so_size;
 
+/* The onset gate's weight of a collision in its running statistics (scale and rejected share), and the
+ * rejections in a row after which a contact's gate starts again from its warm-up (a slave that lost the events
+ * must be able to take them again). */
+#define SO_GATE_WEIGHT 0.125
+#define SO_GATE_PATIENCE 4
+
 /* The largest declared stamp latency (samples): the observer keeps the last SO_STAMP_LATENCY_MAX + 1 samples. */
 #define SO_STAMP_LATENCY_MAX 64
 
@@ -43,11 +49,16 @@ typedef enum {
     X(M, SO_NN) X(C, SO_NN) X(K, SO_NN) X(B, SO_NR) X(W, SO_NM) X(w, SO_M) X(restitution, SO_M) \
     X(W_T, SO_NP) X(mu, SO_P) X(lambda_N, SO_P)
 
-/* Settings of an integrator (integers are stored as doubles). */
+/* Settings of an integrator (integers are stored as doubles). The switched mode's onset gate (DESIGN §3,
+ * stepper.c gate_onset): gate, the multiple of a contact's robust g_pre scale beyond which an onset is
+ * rejected (0: none); gate_floor (m), the noise floor the gate is never below; gate_warmup, the accepted
+ * collisions of a contact before its gate acts; the synchronization signal: sync_multiple, the multiple of
+ * gate_floor the robust scale must be within, sync_rejected, the largest share of onsets rejected. */
 #define SO_OPTION_FIELDS(X) \
     X(h, SO_ONE) X(mode, SO_ONE) X(jump, SO_ONE) X(jump_tolerance, SO_M) X(jump_tolerance_auto, SO_ONE) \
     X(contact_stiffness, SO_ONE) X(substeps, SO_ONE) X(adaptive, SO_ONE) X(tol, SO_ONE) X(alpha, SO_ONE) \
-    X(max_iter, SO_ONE) X(locate_impacts, SO_ONE) X(stamp_latency, SO_ONE)
+    X(max_iter, SO_ONE) X(locate_impacts, SO_ONE) X(stamp_latency, SO_ONE) \
+    X(gate, SO_ONE) X(gate_floor, SO_ONE) X(gate_warmup, SO_ONE) X(sync_multiple, SO_ONE) X(sync_rejected, SO_ONE)
 
 /* The constants of one step size hk (DESIGN §2), computed from the model:
  * M~ = M + hk/2 C (damping at the midpoint velocity), A_u = M~^-1 (M - hk/2 C), A_F = hk M~^-1 B,
@@ -62,10 +73,16 @@ typedef enum {
  * collision and whether it jumped (1) or was within the tolerance (0), the contacts closed in the
  * previous step, collision counts, the time of each contact's latest onset since the run's start (-1
  * before the first: a plant's impact located inside its step), the time since the start in kernel steps of
- * the fine set (an integer), unconverged steps. SO_CORE is their length. */
+ * the fine set (an integer), unconverged steps; the onset gate (switched mode, stepper.c gate_onset): the onsets
+ * rejected, the robust scale of the accepted g_pre (an exponentially weighted mean |g_pre|, m), the collisions
+ * accepted since the contact's gate (re)started, the weighted share of onsets rejected, the rejections in a row,
+ * 1 while the level of a rejected onset stays closed (the contact kept open), the g_pre of the latest rejected
+ * onset (m), and the synchronization signal (0/1). SO_CORE is their length. */
 #define SO_STATE_CORE_FIELDS(X) \
     X(q, SO_N) X(u, SO_N) X(g_pre, SO_M) X(jumped, SO_M) X(chi_prev, SO_M) X(impacts, SO_M) \
-    X(onset_time, SO_M) X(clock, SO_ONE) X(unconverged, SO_ONE)
+    X(onset_time, SO_M) X(clock, SO_ONE) X(unconverged, SO_ONE) X(rejected, SO_M) X(gate_scale, SO_M) \
+    X(gate_accepted, SO_M) X(gate_share, SO_M) X(gate_streak, SO_M) X(gate_hold, SO_M) X(rejected_g, SO_M) \
+    X(synchronized, SO_ONE)
 
 /* ... the observer's account of its collision inputs (DESIGN §3): the counter value last seen (-1 before the
  * first), the time of the latest time stamp seen since the run's start (-1 before one), the stamps that came
@@ -186,6 +203,18 @@ SO_API int so_run_record(const so_integrator *integ, double *state, const double
                          double *u_out,
                          double *g_out, double *g_pre_out, int8_t *jumped_out, int64_t *impacts_out,
                          int8_t *closed_out, double *since_out, double *count_out);
+/* so_run_record with the onset gate's record (each may be NULL): per sample after its collisions the onsets
+ * rejected so far and the g_pre of the latest (N x m), the gate in force (N x m, m; +inf while it does not act)
+ * and the synchronization signal (N). */
+SO_API int so_run_record_gated(const so_integrator *integ, double *state, const double *F, const double *Fdot,
+                               const double *chi, const double *counts, const double *t_collision, double t0,
+                               int64_t N, double *q_out, double *u_out, double *g_out, double *g_pre_out,
+                               int8_t *jumped_out, int64_t *impacts_out, int8_t *closed_out, double *since_out,
+                               double *count_out, double *rejected_out, double *rejected_g_out, double *gate_out,
+                               int8_t *sync_out);
+/* The gate in force for contact i of a state (m): max(gate scale, gate_floor) once warm, +inf before or
+ * without a gate. */
+SO_API double so_gate_of(const so_integrator *integ, const double *state, int32_t i);
 /* Contacts closed for the step that starts at `state`, into out (m). */
 SO_API void so_active_set(const so_integrator *integ, const double *state, const double *chi, double *out);
 /* Contact distances g = W^T q + w (m) of the positions q (n). */
