@@ -13,8 +13,8 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from syncobs import (CompliantPlant, LateStampWarning, Measurement, RigidPlant, SyncObserver, VibroImpactSystem,
-                     write_csv)
+from syncobs import (CompliantPlant, LateStampWarning, Measurement, OnsetGate, RejectedOnsetWarning, RigidPlant,
+                     SyncObserver, VibroImpactSystem, write_csv)
 from syncobs.fmi.build import build_fmus, interface_markdown
 
 from fmu_driver import Driver
@@ -217,6 +217,38 @@ def test_observer_fmu_applies_late_stamps_within_its_latency_as_offline(fmus, dr
     dropped = int(d.get("stamps_dropped[1]"))
     assert dropped == offline.stamps_dropped[0] == (0 if latency == 20 else int(plant.onsets[-7, 0]))  # those taken
     assert plant.onsets[-1, 0] >= 3
+
+
+def test_observer_fmu_gates_onsets_and_signals_synchronization_as_offline(fmus, driver, paper):
+    # one-sample false onsets of chi where the rigid plant is more than 2 mm from its stop, past a warm-up of 2:
+    # the FMU rejects the same onsets and raises synchronized at the same samples as the offline observer
+    F, plant = _master_record(paper, duration=2.0)
+    chi = plant.chi.astype(float)
+    rises = np.flatnonzero(np.diff(chi[:, 0]) > 0) + 1
+    far = np.flatnonzero((plant.g[:, 0] > 2e-3) & (np.arange(len(F)) > rises[3]))
+    false = np.random.default_rng(3).choice(far, size=3, replace=False)
+    chi[false, 0] = 1.0
+    q0 = np.array([1e-3, -5e-4])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RejectedOnsetWarning)
+        offline = SyncObserver(paper, H, onset_gate=OnsetGate(warmup=2)).run(F, chi, q0=q0)
+    assert offline.rejected[0] == 3 and offline.synchronized.any()
+    d = driver(fmus["SyncObserver"])
+    d.initialize(**{"q0[1]": q0[0], "q0[2]": q0[1]}, gate_warmup=2)
+    rates = force_rates(F.reshape(-1, 1), H)
+    rejected, synchronized = np.empty(len(F)), np.empty(len(F))
+    for k in range(len(F)):
+        rejected[k], synchronized[k] = d.get_many(["rejected[1]", "synchronized"])
+        if k == len(F) - 1:
+            break
+        d.set_value("F[1]", F[k])
+        d.set_value("F_rate[1]", rates[k, 0])
+        d.set_value("chi[1]", chi[k, 0])
+        d.step(k * H, H)
+    # the FMU reports in the doStep that sees the onset: one sample after the offline record
+    counted = np.searchsorted(np.sort(offline.rejections["k"]), np.arange(len(F)), side="right")
+    np.testing.assert_array_equal(rejected[1:], counted[:-1])
+    np.testing.assert_array_equal(synchronized[1:], offline.synchronized[:-1])
 
 
 @pytest.mark.parametrize("contact", ["rigid", "compliant"])
