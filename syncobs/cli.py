@@ -83,6 +83,11 @@ def _twin(args: argparse.Namespace) -> int:
     result = exp.run()
     _stage(f"done in {time.perf_counter() - t0:.1f} s", args.quiet)
     print(result.table())
+    for label, est in result.estimates.items():
+        if est.synchronized is not None and not est.synchronized[-1]:
+            print(f"syncobs twin: warning: {label} ends not synchronized (synchronized "
+                  f"{100 * est.synchronized.mean():.0f} % of the record; {est.collisions.size} collisions applied, "
+                  f"{int(est.rejected.sum())} onsets rejected)", file=sys.stderr)
     if args.csv:
         from .measurement import write_csv
         write_csv(result.measurement, args.csv)

@@ -3,12 +3,14 @@ twin records with false onsets added: χ set to 1 for one sample at seeded rando
 contacts. Against the clean record's error, the same observer without a gate, and the record without the
 false onsets."""
 
+import re
 import warnings
 
 import numpy as np
 import pytest
 
 from syncobs import OnsetGate, RejectedOnsetWarning, SyncObserver, TwinExperiment
+from syncobs.cli import main
 from syncobs.exceptions import ParameterRangeError
 from syncobs.metrics import summarize_estimates
 
@@ -137,3 +139,16 @@ def test_synchronized_holds_on_the_clean_record_and_not_on_another_window(twin):
 def test_bad_gate_settings_are_refused(kwargs, match):
     with pytest.raises(ParameterRangeError, match=match):
         OnsetGate(**kwargs)
+
+
+def test_the_cli_warns_when_a_twin_ends_not_synchronized(capsys):
+    """A record with fewer collisions than the warm-up (5 s of the default twin: none) cannot end synchronized: a
+    warning; 8 s (38 collisions): none."""
+    assert main(["twin", "--duration", "5", "--quiet", "--jump", "K"]) == 0
+    out, err = capsys.readouterr()
+    detected = int(re.search(r"(\d+) detected collisions", out).group(1))
+    assert detected < OnsetGate().warmup
+    assert re.search(rf"observer \(K\) ends not synchronized \(synchronized 0 % of the record; {detected} "
+                     r"collisions applied, 0 onsets rejected\)", err)
+    assert main(["twin", "--duration", "8", "--quiet", "--jump", "K"]) == 0
+    assert "not synchronized" not in capsys.readouterr().err
