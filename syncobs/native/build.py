@@ -8,7 +8,12 @@ What is built, and when (at ``pip install``, by the setuptools command below; or
 - ``_build/fmu/<platform>/syncobs_fmu.<ext>``: the core and the FMI layer for every FMI platform
   (linux64 against glibc 2.17, win64, darwin64 as a universal x86_64 + arm64 binary), which
   ``build_fmu.py --native`` only packs into FMUs;
-- ``_build/manifest.json``: the hash of the sources the binaries were built from.
+- ``_build/manifest.json``: the hash of the sources the binaries were built from, and per binary the
+  hash of what went into it (its zig command, its C files and the headers they include): a build
+  compiles only the binaries whose hash changed, all of them in parallel.
+
+A wheel carries one host library: the platform's (``SYNCOBS_WHEEL_PLATFORM``, one of
+:data:`WHEEL_PLATFORMS`, cross-compiled; default this machine's), and the FMU binaries of all three.
 
 It uses the standard library only: setuptools loads it (through :mod:`.setup_command`) before
 syncobs is importable.
@@ -17,11 +22,13 @@ syncobs is importable.
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
 import hashlib
 import importlib.util
 import json
 import os
 import platform
+import re
 import shlex
 import shutil
 import struct
@@ -31,7 +38,8 @@ import tempfile
 from pathlib import Path
 
 __all__ = ["HERE", "BUILD_DIR", "CORE_SOURCES", "FMU_SOURCES", "HOST_SOURCES", "FMU_PLATFORMS", "source_hash",
-           "host_library_name", "fmu_binary_name", "build_all", "zig_command", "NativeBuildError", "MACOS_MIN"]
+           "host_library_name", "fmu_binary_name", "build_all", "zig_command", "NativeBuildError", "MACOS_MIN",
+           "WHEEL_PLATFORMS", "host_wheel_platform"]
 
 HERE = Path(__file__).resolve().parent
 BUILD_DIR = HERE / "_build"
@@ -55,6 +63,17 @@ pinned: glibc 2.17 on Linux, macOS 11.0 on both Mach-O slices (zig's default is 
 
 MACOS_MIN = "11.0"
 """The oldest macOS the darwin64 binaries load on (their LC_BUILD_VERSION ``minos``)."""
+
+WHEEL_PLATFORMS = {
+    "manylinux2014_x86_64": ("x86_64-linux-gnu.2.17",),
+    "manylinux2014_aarch64": ("aarch64-linux-gnu.2.17",),
+    "win_amd64": ("x86_64-windows-gnu",),
+    "macosx_11_0_x86_64": ("x86_64-macos.11.0",),
+    "macosx_11_0_arm64": ("aarch64-macos.11.0",),
+    "macosx_11_0_universal2": ("x86_64-macos.11.0", "aarch64-macos.11.0"),
+}
+"""Wheel platform tag → zig targets of its host library. The tags state the same floors as the
+targets: manylinux2014 is glibc 2.17, macosx_11_0 is ``minos`` 11.0."""
 
 _EXT = {"linux": ".so", "windows": ".dll", "macos": ".dylib"}
 # The loops run over n, m, p of a few: vectorized loop prologues would cost more than they save.
@@ -90,9 +109,17 @@ def _host_target() -> str | None:
     return None
 
 
-def host_library_name() -> str:
-    """File name of the host library on this machine."""
-    return "libsyncobs" + (".dll" if sys.platform == "win32" else ".dylib" if sys.platform == "darwin" else ".so")
+def host_wheel_platform() -> str | None:
+    """The wheel platform tag of this machine's host library, or None where no tag is known."""
+    target = _host_target()
+    return next((plat for plat, targets in WHEEL_PLATFORMS.items() if targets == (target,)), None)
+
+
+def host_library_name(os_name: str | None = None) -> str:
+    """File name of the host library on ``os_name`` (zig's name: linux, windows, macos; default this machine)."""
+    if os_name is None:
+        os_name = "windows" if sys.platform == "win32" else "macos" if sys.platform == "darwin" else "linux"
+    return "libsyncobs" + _EXT[os_name]
 
 
 def source_hash() -> str:
@@ -125,7 +152,7 @@ def zig_command() -> list[str]:
     return [sys.executable, "-m", "ziglang"]
 
 
-def _compile(zig: list[str], target: str | None, sources, out: Path) -> None:
+def _command(zig: list[str], target: str | None, sources, out: Path) -> list[str]:
     cmd = zig + ["cc"] + (["-target", target] if target else []) + _CFLAGS + ["-shared"]
     os_name = _os_of(target) if target else ("windows" if sys.platform == "win32" else "macos"
                                               if sys.platform == "darwin" else "linux")
@@ -137,6 +164,10 @@ def _compile(zig: list[str], target: str | None, sources, out: Path) -> None:
     if os_name == "macos":
         name = "libsyncobs" if out.name.startswith("libsyncobs") else "syncobs_fmu"
         cmd.append(f"-Wl,-install_name,@rpath/{name}.dylib")
+    return cmd
+
+
+def _compile(cmd: list[str], target: str | None, out: Path) -> None:
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=out.parent)
     if proc.returncode != 0:
         raise NativeBuildError(f"zig cc for {target or 'the host'} failed:\n{proc.stderr.strip()}")
@@ -167,42 +198,156 @@ def _fat_macho(thin: list[Path], out: Path) -> None:
     out.write_bytes(bytes(blob))
 
 
-def build_all(dest: Path | None = None, *, fmu_platforms=tuple(FMU_PLATFORMS), log=None) -> Path:
+_INCLUDE = re.compile(r'^\s*#\s*include\s*"([^"]+)"', re.MULTILINE)
+
+
+def _inputs(sources) -> list[Path]:
+    """The C files and every local header they include, directly or through another header."""
+    found: dict[Path, None] = {}
+    todo = [HERE / s for s in sources]
+    while todo:
+        path = todo.pop()
+        if path in found:
+            continue
+        found[path] = None
+        for name in _INCLUDE.findall(path.read_text(encoding="utf-8", errors="replace")):
+            todo += [d / name for d in (path.parent, HERE, HERE / "fmi2") if (d / name).is_file()][:1]
+    return sorted(found)
+
+
+def _zig_version(zig: list[str]) -> str:
+    proc = subprocess.run(zig + ["version"], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise NativeBuildError(f"{shlex.join(zig)} version failed: {proc.stderr.strip()}")
+    return proc.stdout.strip()
+
+
+@dataclasses.dataclass(frozen=True)
+class _Binary:
+    """One built file: its path under the build folder, and one zig compile per Mach-O slice."""
+
+    key: str
+    targets: tuple
+    sources: tuple
+
+    def commands(self, zig: list[str], tmp: Path) -> list[tuple[str | None, list[str], Path]]:
+        name = Path(self.key).name
+        return [(t, _command(zig, t, self.sources, tmp / str(i) / name), tmp / str(i) / name)
+                for i, t in enumerate(self.targets)]
+
+    def digest(self, zig_version: str) -> str:
+        """SHA-256 of the zig version, the commands (paths made relative) and every input file."""
+        h = hashlib.sha256(zig_version.encode())
+        for _, cmd, _ in self.commands(["zig"], Path("@out")):
+            h.update(json.dumps([c.replace(str(HERE), "@src") for c in cmd]).encode())
+        for path in _inputs(self.sources):
+            h.update(str(path.relative_to(HERE)).encode() + b"\0")
+            h.update(path.read_bytes())
+        return h.hexdigest()
+
+
+def _binaries(fmu_platforms, wheel_platform: str | None) -> list[_Binary]:
+    if wheel_platform is None:
+        host_targets = (_host_target(),)
+    elif wheel_platform in WHEEL_PLATFORMS:
+        host_targets = WHEEL_PLATFORMS[wheel_platform]
+    else:
+        raise NativeBuildError(f"unknown wheel platform {wheel_platform!r}: expected one of "
+                               f"{', '.join(WHEEL_PLATFORMS)}")
+    host_os = _os_of(host_targets[0]) if host_targets[0] else None
+    binaries = [_Binary(f"host/{host_library_name(host_os)}", host_targets, HOST_SOURCES)]
+    for plat in fmu_platforms:
+        if plat not in FMU_PLATFORMS:
+            raise NativeBuildError(f"unknown FMI platform {plat!r}: expected one of {', '.join(FMU_PLATFORMS)}")
+        binaries.append(_Binary(f"fmu/{plat}/{fmu_binary_name(plat, 'syncobs_fmu')}", FMU_PLATFORMS[plat],
+                                CORE_SOURCES + FMU_SOURCES))
+    return binaries
+
+
+def _write_json(path: Path, data: dict) -> None:
+    part = path.with_name(path.name + ".part")
+    part.write_text(json.dumps(data, indent=1), encoding="utf-8")
+    os.replace(part, path)
+
+
+def build_all(dest: Path | None = None, *, fmu_platforms=tuple(FMU_PLATFORMS), wheel_platform: str | None = None,
+              log=None) -> Path:
     """Compile the host library and the FMU binaries into ``dest`` (default: ``_build`` beside the sources).
+
+    A binary whose digest (see :class:`_Binary`) is the one ``manifest.json`` records, and whose file
+    is there, is kept; the others are compiled, all at once, each into a temporary folder and then
+    moved into place. Files of ``dest`` that are no binary of this build are removed.
+
+    Parameters
+    ----------
+    wheel_platform
+        A key of :data:`WHEEL_PLATFORMS`: the host library is cross-compiled for it; None: this machine.
 
     Returns
     -------
     Path
-        The folder, with ``manifest.json`` written last (a half-done build has none).
+        The folder, with ``manifest.json``'s ``sources`` written last (a half-done build has none).
     """
     say = log or (lambda line: None)
     dest = Path(dest).resolve() if dest is not None else BUILD_DIR  # zig runs in the output folder
     zig = zig_command()
-    if dest.exists():
-        shutil.rmtree(dest)
-    (dest / "host").mkdir(parents=True)
-    jobs = [(_host_target(), HOST_SOURCES, dest / "host" / host_library_name())]
-    thin: dict[str, list[Path]] = {}
-    with tempfile.TemporaryDirectory(prefix="syncobs_zig_") as tmp:
-        for plat in fmu_platforms:
-            (dest / "fmu" / plat).mkdir(parents=True)
-            for target in FMU_PLATFORMS[plat]:
-                out = Path(tmp) / f"{target}{_EXT[_os_of(target)]}"
-                thin.setdefault(plat, []).append(out)
-                jobs.append((target, CORE_SOURCES + FMU_SOURCES, out))
-        say(f"compiling the native core with zig for {len(jobs)} targets …")
-        with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
-            for future in [pool.submit(_compile, zig, *job) for job in jobs]:
-                future.result()
-        for plat, files in thin.items():
-            out = dest / "fmu" / plat / fmu_binary_name(plat, "syncobs_fmu")
-            if plat == "darwin64":
-                _fat_macho(files, out)
+    binaries = _binaries(fmu_platforms, wheel_platform)
+    manifest_path = dest / "manifest.json"
+    try:
+        built = json.loads(manifest_path.read_text(encoding="utf-8")).get("binaries", {})
+    except (OSError, ValueError, AttributeError):
+        built = {}
+    version = _zig_version(zig)
+    digests = {b.key: b.digest(version) for b in binaries}
+    todo = [b for b in binaries if built.get(b.key) != digests[b.key] or not (dest / b.key).is_file()]
+    keep = {b.key: digests[b.key] for b in binaries if b not in todo}
+    dest.mkdir(parents=True, exist_ok=True)
+    wanted = {dest / b.key for b in binaries} | {manifest_path}
+    for path in sorted(dest.rglob("*"), reverse=True):
+        if path.is_file() and path not in wanted:
+            path.unlink()
+        elif path.is_dir() and not any(path.iterdir()):
+            path.rmdir()
+    state = {"binaries": keep}  # no "sources" until every binary is in place
+    _write_json(manifest_path, state)
+    if todo:
+        say(f"compiling the native core with zig: {', '.join(b.key for b in todo)} "
+            f"({len(binaries) - len(todo)} of {len(binaries)} up to date)")
+    else:
+        say(f"native core in {dest} is up to date")
+    with tempfile.TemporaryDirectory(prefix="syncobs_zig_") as tmp, \
+            concurrent.futures.ThreadPoolExecutor(max_workers=max(1, sum(len(b.targets) for b in todo))) as pool:
+        pending = {}
+        for b in todo:
+            jobs = b.commands(zig, Path(tmp) / b.key.replace("/", "_"))
+            for _, _, out in jobs:
+                out.parent.mkdir(parents=True)
+            pending[b] = [pool.submit(_compile, cmd, target, out) for target, cmd, out in jobs]
+        errors = []
+        for b, futures in pending.items():
+            try:
+                for future in futures:
+                    future.result()
+            except NativeBuildError as exc:
+                errors.append(str(exc))
+                continue
+            outs = [out for _, _, out in b.commands(zig, Path(tmp) / b.key.replace("/", "_"))]
+            target = dest / b.key
+            target.parent.mkdir(parents=True, exist_ok=True)
+            part = target.with_name(target.name + ".part")
+            if len(outs) > 1:
+                _fat_macho(outs, part)
             else:
-                shutil.copyfile(files[0], out)
-    manifest = {"sources": source_hash(), "host_target": _host_target() or "native",
-                "fmu_platforms": list(fmu_platforms)}
-    (dest / "manifest.json").write_text(json.dumps(manifest, indent=1), encoding="utf-8")
+                shutil.copyfile(outs[0], part)
+            os.replace(part, target)
+            state["binaries"][b.key] = digests[b.key]
+            _write_json(manifest_path, state)
+        if errors:
+            raise NativeBuildError("\n".join(errors))
+    state = {"sources": source_hash(), "host_target": "+".join(t or "native" for t in binaries[0].targets),
+             "wheel_platform": wheel_platform or host_wheel_platform(), "fmu_platforms": list(fmu_platforms),
+             **state}
+    _write_json(manifest_path, state)
     say(f"native core built into {dest}")
     return dest
 
