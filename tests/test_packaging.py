@@ -1,6 +1,7 @@
 """The package as an adopter gets it: a non-editable install that finds its FMU scripts and
 scenarios, FMUs that declare what they need and import only that, complete FMU metadata."""
 
+import json
 import os
 import shutil
 import subprocess
@@ -146,3 +147,190 @@ def test_a_ziglang_without_its_main_module_is_no_compiler(tmp_path, monkeypatch)
     for name in [m for m in sys.modules if m == "ziglang" or m.startswith("ziglang.")]:
         monkeypatch.delitem(sys.modules, name)
     assert zig_command()[-2:] == ["-m", "ziglang"]
+
+
+_FAKE_ZIG = r'''
+import json, os, sys
+args = sys.argv[1:]
+if args == ["version"]:
+    print("0.0.0-fake")
+    sys.exit(0)
+with open(os.environ["FAKE_ZIG_LOG"], "a") as log:
+    log.write(json.dumps(args) + "\n")
+target = args[args.index("-target") + 1]
+head = {"x86_64-macos": b"\xcf\xfa\xed\xfe\x07\x00\x00\x01\x03\x00\x00\x00",
+        "aarch64-macos": b"\xcf\xfa\xed\xfe\x0c\x00\x00\x01\x00\x00\x00\x00"}.get(target.rsplit(".", 2)[0], b"bin")
+with open(args[args.index("-o") + 1], "wb") as out:
+    out.write(head + target.encode())
+'''
+
+
+def test_the_build_compiles_only_the_binaries_whose_inputs_changed(tmp_path, monkeypatch):
+    """A stand-in zig records each compile: an unchanged tree compiles nothing; a C file or a header
+    only the host library includes recompiles the host library alone; a header every binary includes,
+    or a compile flag, recompiles all five compiles (four binaries, darwin64 of two slices)."""
+    from syncobs.native import build
+
+    src = tmp_path / "native"
+    shutil.copytree(ROOT / "syncobs" / "native", src, ignore=shutil.ignore_patterns("_build", "__pycache__"))
+    (src / "host_only.h").write_text("#define SO_HOST_ONLY 1\n")
+    loop = src / "loop.c"
+    loop.write_text('#include "host_only.h"\n' + loop.read_text())
+    (tmp_path / "zig.py").write_text(_FAKE_ZIG)
+    calls = tmp_path / "calls.jsonl"
+    monkeypatch.setenv("FAKE_ZIG_LOG", str(calls))
+    monkeypatch.setenv("SYNCOBS_ZIG", f"{sys.executable} {tmp_path / 'zig.py'}")
+    monkeypatch.setattr(build, "HERE", src)
+    dest = tmp_path / "out"
+
+    def compiles() -> list[list[str]]:
+        build.build_all(dest)
+        done = [json.loads(line) for line in calls.read_text().splitlines()] if calls.exists() else []
+        calls.unlink(missing_ok=True)
+        return done
+
+    def outputs(done) -> list[str]:
+        return sorted(Path(c[c.index("-o") + 1]).name + "@" + c[c.index("-target") + 1] for c in done)
+
+    first = compiles()
+    assert len(first) == 5
+    manifest = json.loads((dest / "manifest.json").read_text())
+    assert manifest["sources"] and len(manifest["binaries"]) == 4
+    assert compiles() == []
+    with open(src / "metrics.c", "a") as f:
+        f.write("\n/* edited */\n")
+    assert outputs(compiles()) == ["libsyncobs.so@x86_64-linux-gnu.2.17"]
+    (src / "host_only.h").write_text("#define SO_HOST_ONLY 2\n")
+    assert outputs(compiles()) == ["libsyncobs.so@x86_64-linux-gnu.2.17"]
+    with open(src / "core.h", "a") as f:
+        f.write("\n/* edited */\n")
+    assert len(compiles()) == 5
+    monkeypatch.setattr(build, "_CFLAGS", build._CFLAGS + ["-DSO_EXTRA"])
+    assert len(compiles()) == 5
+    (dest / "fmu" / "win64" / "syncobs_fmu.dll").unlink()
+    assert outputs(compiles()) == ["syncobs_fmu.dll@x86_64-windows-gnu"]
+    fat = (dest / "fmu" / "darwin64" / "syncobs_fmu.dylib").read_bytes()
+    assert fat[:8] == bytes.fromhex("cafebabe00000002")
+
+
+def _wheel_tags(whl: Path) -> tuple[str, set[str], str]:
+    """The tag of a wheel's file name, its WHEEL metadata's tags and Root-Is-Purelib."""
+    with zipfile.ZipFile(whl) as zf:
+        wheel = next(n for n in zf.namelist() if n.endswith(".dist-info/WHEEL"))
+        meta = zf.read(wheel).decode().splitlines()
+    tags = {line.split(":", 1)[1].strip() for line in meta if line.startswith("Tag:")}
+    pure = next(line.split(":", 1)[1].strip() for line in meta if line.startswith("Root-Is-Purelib:"))
+    return "-".join(whl.stem.split("-")[-3:]), tags, pure
+
+
+def _binary_format(data: bytes) -> str:
+    """What an external reader says a binary is: ELF machine, PE machine, or the Mach-O architectures."""
+    import io
+
+    if data[:4] == b"\x7fELF":
+        from elftools.elf.elffile import ELFFile
+        return "ELF " + ELFFile(io.BytesIO(data)).header["e_machine"]
+    if data[:2] == b"MZ":
+        import pefile
+        return "PE " + pefile.MACHINE_TYPE[pefile.PE(data=data, fast_load=True).FILE_HEADER.Machine]
+    import tempfile
+
+    from macholib.mach_o import CPU_TYPE_NAMES
+    from macholib.MachO import MachO
+    with tempfile.NamedTemporaryFile(suffix=".dylib", delete=False) as f:
+        f.write(data)
+    try:
+        return "Mach-O " + "+".join(sorted(CPU_TYPE_NAMES[h.header.cputype] for h in MachO(f.name).headers))
+    finally:
+        os.unlink(f.name)
+
+
+def _pip(*args: str, env_extra: dict | None = None, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "SYNCOBS_ZIG", "SYNCOBS_WHEEL_PLATFORM")}
+    env.update(env_extra or {})
+    return subprocess.run([sys.executable, "-m", "pip", *args], cwd=cwd, env=env, capture_output=True, text=True,
+                          timeout=1800)
+
+
+def _would_install(whl: Path, platform_tag: str) -> bool:
+    proc = _pip("install", "--dry-run", "--no-index", "--platform", platform_tag, "--only-binary=:all:", "--no-deps",
+                "--python-version", "3.11", str(whl))
+    return proc.returncode == 0 and "Would install" in proc.stdout
+
+
+@pytest.fixture(scope="module")
+def dists(tmp_path_factory):
+    """From a copy of the tree: its sdist, and ``pip wheel .`` (this machine's wheel)."""
+    root = tmp_path_factory.mktemp("dists")
+    src = _source_copy(root / "src")
+    out = root / "dist"
+    proc = _pip("wheel", ".", "--no-deps", "-w", str(out), cwd=src)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    env_dir = root / "sdist-venv"
+    venv.EnvBuilder(with_pip=True).create(env_dir)
+    bindir = env_dir / ("Scripts" if os.name == "nt" else "bin")
+    proc = subprocess.run([str(bindir / "python"), "-m", "pip", "install", "-q", "setuptools>=77"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    proc = subprocess.run([str(bindir / "python"), "-c", f"from setuptools import build_meta as b; "
+                           f"print(b.build_sdist({str(out)!r}))"], cwd=src, capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return root, next(out.glob("*.whl")), out / proc.stdout.split()[-1]
+
+
+def test_the_wheel_is_tagged_with_the_platform_of_the_host_library_inside(dists):
+    _, whl, _ = dists
+    name_tag, tags, pure = _wheel_tags(whl)
+    assert name_tag == "py3-none-manylinux2014_x86_64" and tags == {name_tag} and pure == "false"
+    with zipfile.ZipFile(whl) as zf:
+        names = zf.namelist()
+        hosts = [n for n in names if n.startswith("syncobs/native/_build/host/") and not n.endswith("/")]
+        assert hosts == ["syncobs/native/_build/host/libsyncobs.so"]
+        assert _binary_format(zf.read(hosts[0])) == "ELF EM_X86_64"
+        fmus = {n.split("/")[-2]: _binary_format(zf.read(n)) for n in names if "/_build/fmu/" in n}
+        assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names), names
+    assert fmus == {"linux64": "ELF EM_X86_64", "win64": "PE IMAGE_FILE_MACHINE_AMD64",
+                    "darwin64": "Mach-O arm64+x86_64"}
+    assert not _would_install(whl, "win_amd64")
+    assert not _would_install(whl, "macosx_11_0_arm64")
+    assert _would_install(whl, "manylinux2014_x86_64")
+
+
+def test_the_sdist_carries_the_c_sources_the_build_and_the_license_but_no_binaries(dists):
+    import tarfile
+
+    _, _, sdist = dists
+    with tarfile.open(sdist) as tf:
+        names = {n.split("/", 1)[1] for n in tf.getnames() if "/" in n}
+    native = {p.name for p in (ROOT / "syncobs" / "native").iterdir() if p.suffix in (".c", ".h", ".py")}
+    assert {f"syncobs/native/{n}" for n in native} <= names
+    assert {f"syncobs/native/fmi2/{p.name}" for p in (ROOT / "syncobs" / "native" / "fmi2").glob("*.h")} <= names
+    assert {"LICENSE", "pyproject.toml"} <= names
+    assert not [n for n in names if "_build" in n or n.endswith((".so", ".dll", ".dylib"))]
+
+
+def test_a_cross_built_windows_wheel_from_the_sdist_carries_a_pe_host_library(dists):
+    """Cross-built (one more compile of the four binaries, about a minute): SYNCOBS_WHEEL_PLATFORM=win_amd64."""
+    root, _, sdist = dists
+    out = root / "win"
+    proc = _pip("wheel", str(sdist), "--no-deps", "-w", str(out), env_extra={"SYNCOBS_WHEEL_PLATFORM": "win_amd64"})
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    whl = next(out.glob("*.whl"))
+    name_tag, tags, pure = _wheel_tags(whl)
+    assert name_tag == "py3-none-win_amd64" and tags == {name_tag} and pure == "false"
+    with zipfile.ZipFile(whl) as zf:
+        hosts = [n for n in zf.namelist() if n.startswith("syncobs/native/_build/host/") and not n.endswith("/")]
+        assert hosts == ["syncobs/native/_build/host/libsyncobs.dll"]
+        assert _binary_format(zf.read(hosts[0])) == "PE IMAGE_FILE_MACHINE_AMD64"
+        assert len([n for n in zf.namelist() if "/_build/fmu/" in n and not n.endswith("/")]) == 3
+    assert _would_install(whl, "win_amd64")
+    assert not _would_install(whl, "manylinux2014_x86_64")
+
+
+def test_an_unknown_wheel_platform_is_refused_by_name(monkeypatch):
+    from syncobs.native.build import NativeBuildError, build_all
+
+    monkeypatch.setenv("SYNCOBS_ZIG", f"{sys.executable} -c pass")
+    with pytest.raises(NativeBuildError, match="unknown wheel platform 'win32'"):
+        build_all(ROOT / "no-such-build", wheel_platform="win32")

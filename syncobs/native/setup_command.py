@@ -9,6 +9,7 @@ no CPython extension, so the tag is ``py3-none-<platform>``.
 
 import importlib.util
 import os
+import sys
 from pathlib import Path
 
 from setuptools.command.bdist_wheel import bdist_wheel
@@ -16,6 +17,7 @@ from setuptools.command.build_py import build_py
 
 _spec = importlib.util.spec_from_file_location("_syncobs_native_build", Path(__file__).with_name("build.py"))
 _build = importlib.util.module_from_spec(_spec)
+sys.modules[_spec.name] = _build  # build.py's dataclass looks its module up
 _spec.loader.exec_module(_build)
 
 __all__ = ["BuildPy", "BdistWheel", "wheel_platform"]
