@@ -64,13 +64,12 @@ class BdistWheel(bdist_wheel):
 
     def finalize_options(self) -> None:
         super().finalize_options()
+        self.root_is_pure = False
         plat = wheel_platform()
         if plat is not None:
-            self.root_is_pure = False
             self.plat_name_supplied = True
             self.plat_name = plat
 
     def get_tag(self):
-        if wheel_platform() is None:
-            return super().get_tag()
-        return "py3", "none", self.plat_name
+        plat = wheel_platform()
+        return "py3", "none", plat if plat is not None else super().get_tag()[2]
