@@ -245,6 +245,21 @@ def _binary_format(data: bytes) -> str:
         os.unlink(f.name)
 
 
+def _glibc_needs(data: bytes) -> tuple[int, ...]:
+    """The newest GLIBC_x.y version an ELF library asks for; every symbol it imports must be versioned
+    (an unversioned one is no glibc or libm function: nothing on a manylinux system would provide it)."""
+    import io
+
+    from elftools.elf.elffile import ELFFile
+    elf = ELFFile(io.BytesIO(data))
+    dynsym, versym = elf.get_section_by_name(".dynsym"), elf.get_section_by_name(".gnu.version")
+    imported = [(sym.name, versym.get_symbol(i).entry["ndx"]) for i, sym in enumerate(dynsym.iter_symbols())
+                if sym.name and sym["st_shndx"] == "SHN_UNDEF" and sym["st_info"]["bind"] != "STB_WEAK"]
+    assert imported and all(ndx not in ("VER_NDX_LOCAL", "VER_NDX_GLOBAL", 0, 1) for _, ndx in imported), imported
+    needs = [aux.name for _, auxes in elf.get_section_by_name(".gnu.version_r").iter_versions() for aux in auxes]
+    return max(tuple(int(x) for x in n.split("_", 1)[1].split(".")) for n in needs if n.startswith("GLIBC_"))
+
+
 def _pip(*args: str, env_extra: dict | None = None, cwd: Path | None = None) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "SYNCOBS_ZIG", "SYNCOBS_WHEEL_PLATFORM")}
     env.update(env_extra or {})
@@ -288,6 +303,7 @@ def test_the_wheel_is_tagged_with_the_platform_of_the_host_library_inside(dists)
         hosts = [n for n in names if n.startswith("syncobs/native/_build/host/") and not n.endswith("/")]
         assert hosts == ["syncobs/native/_build/host/libsyncobs.so"]
         assert _binary_format(zf.read(hosts[0])) == "ELF EM_X86_64"
+        assert _glibc_needs(zf.read(hosts[0])) <= (2, 17)  # manylinux2014's floor
         fmus = {n.split("/")[-2]: _binary_format(zf.read(n)) for n in names if "/_build/fmu/" in n}
         assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names), names
     assert fmus == {"linux64": "ELF EM_X86_64", "win64": "PE IMAGE_FILE_MACHINE_AMD64",

@@ -157,7 +157,10 @@ def _command(zig: list[str], target: str | None, sources, out: Path) -> list[str
     os_name = _os_of(target) if target else ("windows" if sys.platform == "win32" else "macos"
                                               if sys.platform == "darwin" else "linux")
     if os_name != "windows":
-        cmd.append("-fPIC")
+        # no compiler-rt: the binaries are byte-identical without it (the code needs none of its builtins;
+        # macOS's libSystem has them), and compiling it for a cold zig cache costs more than the sources.
+        # Windows keeps it: zig's own libc parts there call into it.
+        cmd += ["-fPIC", "-rtlib=none"]
     cmd += ["-I", str(HERE), "-I", str(HERE / "fmi2")] + [str(HERE / s) for s in sources] + ["-o", str(out)]
     if os_name == "linux":
         cmd.append("-lm")
