@@ -268,8 +268,9 @@ def _pip(*args: str, env_extra: dict | None = None, cwd: Path | None = None) -> 
 
 
 def _would_install(whl: Path, platform_tag: str) -> bool:
-    proc = _pip("install", "--dry-run", "--no-index", "--platform", platform_tag, "--only-binary=:all:", "--no-deps",
-                "--python-version", "3.11", str(whl))
+    """pip's own answer (``--target`` only because pip < 24 wants one with ``--platform``; nothing is written)."""
+    proc = _pip("install", "--dry-run", "--no-index", "--target", str(whl.parent / "never-written"), "--platform",
+                platform_tag, "--only-binary=:all:", "--no-deps", "--python-version", "3.11", str(whl))
     return proc.returncode == 0 and "Would install" in proc.stdout
 
 

@@ -63,8 +63,10 @@ class BdistWheel(bdist_wheel):
     """``bdist_wheel`` tagged ``py3-none-<platform>`` of the host library it carries (not pure)."""
 
     def finalize_options(self) -> None:
+        # no extension module, but a platform's binary: build and install then use the platform folder
+        # (not .data/purelib) and the wheel is not pure
+        self.distribution.has_ext_modules = lambda: True
         super().finalize_options()
-        self.root_is_pure = False
         plat = wheel_platform()
         if plat is not None:
             self.plat_name_supplied = True
