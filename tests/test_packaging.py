@@ -308,7 +308,7 @@ def test_the_wheel_is_tagged_with_the_platform_of_the_host_library_inside(dists)
         fmus = {n.split("/")[-2]: _binary_format(zf.read(n)) for n in names if "/_build/fmu/" in n}
         assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names), names
     assert fmus == {"linux64": "ELF EM_X86_64", "win64": "PE IMAGE_FILE_MACHINE_AMD64",
-                    "darwin64": "Mach-O arm64+x86_64"}
+                    "darwin64": "Mach-O ARM64+x86_64"}
     assert not _would_install(whl, "win_amd64")
     assert not _would_install(whl, "macosx_11_0_arm64")
     assert _would_install(whl, "manylinux2014_x86_64")
