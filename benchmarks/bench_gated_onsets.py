@@ -19,7 +19,7 @@ import warnings
 
 import numpy as np
 
-from syncobs import OnsetGate, RejectedOnsetWarning, SyncObserver, TwinExperiment
+from syncobs import RECOMMENDED_GATE, OnsetGate, RejectedOnsetWarning, SyncObserver, TwinExperiment
 from syncobs.metrics import summarize_estimates
 
 
@@ -35,7 +35,7 @@ def main() -> None:
     chi = np.asarray(meas.chi).reshape(N, -1).astype(float)
     warnings.simplefilter("ignore", RejectedOnsetWarning)
 
-    def run(c, gate=OnsetGate(), F=meas.F):
+    def run(c, gate=OnsetGate(gate=RECOMMENDED_GATE), F=meas.F):
         return SyncObserver(exp.model, exp.h, onset_gate=gate).run(F, c)
 
     def e_q(traj):
@@ -74,7 +74,7 @@ def main() -> None:
             best = min(best, time.thread_time() - t0)
         return best
 
-    on, off = cpu(OnsetGate()), cpu(None)
+    on, off = cpu(OnsetGate(gate=RECOMMENDED_GATE)), cpu(None)
     print(f"observer on the clean record ({N} samples), thread CPU minimum: gated {on * 1e3:.1f} ms "
           f"({on / N * 1e9:.0f} ns/sample), without a gate {off * 1e3:.1f} ms ({off / N * 1e9:.0f} ns/sample)")
 

@@ -28,7 +28,7 @@ _LAZY = {
     "AdaptiveSyncObserver": "adaptive", "identify": "adaptive",
     "ModulatedExcitation": "excitation",
     "Measurement": "measurement", "read_csv": "measurement", "write_csv": "measurement",
-    "ContactSolverOptions": "mechanics", "MoreauJean": "mechanics", "OnsetGate": "mechanics",
+    "ContactSolverOptions": "mechanics", "MoreauJean": "mechanics", "OnsetGate": "mechanics", "RECOMMENDED_GATE": "mechanics",
     "ErrorSummary": "metrics", "euclidean_errors": "metrics", "paper_errors": "metrics",
     "peaking_free_error": "metrics", "summarize": "metrics",
     "VibroImpactSystem": "model", "load_system": "model", "paper_2dof": "model", "save_system": "model",
@@ -103,5 +103,6 @@ __all__ = [
     "LateStampWarning",
     "RejectedOnsetWarning",
     "OnsetGate",
+    "RECOMMENDED_GATE",
     "__version__",
 ]

@@ -231,10 +231,10 @@ def test_observer_fmu_gates_onsets_and_signals_synchronization_as_offline(fmus, 
     q0 = np.array([1e-3, -5e-4])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RejectedOnsetWarning)
-        offline = SyncObserver(paper, H, onset_gate=OnsetGate(warmup=2)).run(F, chi, q0=q0)
+        offline = SyncObserver(paper, H, onset_gate=OnsetGate(gate=6.0, warmup=2)).run(F, chi, q0=q0)
     assert offline.rejected[0] == 3 and offline.synchronized.any()
     d = driver(fmus["SyncObserver"])
-    d.initialize(**{"q0[1]": q0[0], "q0[2]": q0[1]}, gate_warmup=2)
+    d.initialize(**{"q0[1]": q0[0], "q0[2]": q0[1]}, gate=6.0, gate_warmup=2)
     rates = force_rates(F.reshape(-1, 1), H)
     rejected, synchronized = np.empty(len(F)), np.empty(len(F))
     for k in range(len(F)):

@@ -9,7 +9,7 @@ import warnings
 import numpy as np
 import pytest
 
-from syncobs import OnsetGate, RejectedOnsetWarning, SyncObserver, TwinExperiment
+from syncobs import RECOMMENDED_GATE, OnsetGate, RejectedOnsetWarning, SyncObserver, TwinExperiment
 from syncobs.cli import main
 from syncobs.exceptions import ParameterRangeError
 from syncobs.metrics import summarize_estimates
@@ -43,7 +43,10 @@ def _false_onsets(real, meas, share, seed, min_gap=0.0):
     return chi, np.sort(ks)
 
 
-def _run(exp, meas, chi, gate=OnsetGate(), F=None, q0=None):
+GATE = OnsetGate(gate=RECOMMENDED_GATE)
+
+
+def _run(exp, meas, chi, gate=GATE, F=None, q0=None):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RejectedOnsetWarning)
         return SyncObserver(exp.model, exp.h, onset_gate=gate).run(meas.F if F is None else F, chi, q0=q0)
@@ -82,7 +85,7 @@ def test_a_rejected_onset_closes_nothing_and_jumps_nothing(twin):
     chi = _chi(meas)
     chi[ks, 0] = 1.0
     with pytest.warns(RejectedOnsetWarning, match=rf"{ks.size} onsets of contact 1 were rejected"):
-        gated = SyncObserver(exp.model, exp.h).run(meas.F, chi)
+        gated = SyncObserver(exp.model, exp.h, onset_gate=GATE).run(meas.F, chi)
     clean = _run(exp, meas, _chi(meas))
     assert sorted(gated.rejections["k"].tolist()) == ks.tolist()
     np.testing.assert_array_equal(gated.q, clean.q)
@@ -112,20 +115,21 @@ def test_the_warm_up_lets_a_wrong_initial_state_synchronize(twin):
     assert np.abs(start.collisions["g_pre"][0]) > 10 * OnsetGate().floor
     half = len(start.t) // 2
     assert start.synchronized[half:].mean() >= 0.95
-    assert _run(exp, meas, _chi(meas), gate=OnsetGate(warmup=0), q0=[2e-2, -2e-2]).rejected.sum() > 0
+    assert _run(exp, meas, _chi(meas), gate=OnsetGate(gate=RECOMMENDED_GATE, warmup=0), q0=[2e-2, -2e-2]).rejected.sum() > 0
 
 
-def test_synchronized_holds_on_the_clean_record_and_not_on_another_window(twin):
+@pytest.mark.parametrize("gate", [OnsetGate(), GATE], ids=["default, rejecting nothing", "recommended gate"])
+def test_synchronized_holds_on_the_clean_record_and_not_on_another_window(twin, gate):
     exp, real, meas = twin
     N = 20 * int(exp.rate) + 1  # 20 s
     chi = _chi(meas)
-    clean = _run(exp, meas, chi[:N], F=meas.F[:N])
+    clean = _run(exp, meas, chi[:N], F=meas.F[:N], gate=gate)
     assert clean.synchronized.shape == (N,) and clean.synchronized.dtype == bool
     assert clean.synchronized[N // 2:].mean() >= 0.95
     tenth = clean.collisions["k"][OnsetGate().warmup - 1]
     assert not clean.synchronized[:tenth].any()  # warm-up: false until enough collisions
     for a, b in ((N - 1, 0), (0, N - 1)):  # the collision events of one 20 s window, F of the other
-        other = _run(exp, meas, chi[a:a + N], F=meas.F[b:b + N])
+        other = _run(exp, meas, chi[a:a + N], F=meas.F[b:b + N], gate=gate)
         assert other.synchronized.mean() <= 0.20
 
 

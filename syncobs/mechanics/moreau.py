@@ -60,6 +60,10 @@ INPUT_HOLDS = ("foh", "zoh")
 """How F enters a step (DESIGN §2)."""
 
 
+RECOMMENDED_GATE = 6.0
+"""The onset gate to use where the contact signal can glitch (a multiple of the robust |g_pre| scale)."""
+
+
 @dataclass(frozen=True)
 class OnsetGate:
     """The observer's onset gate and synchronization signal (DESIGN §3, implausible onsets).
@@ -75,6 +79,12 @@ class OnsetGate:
     within ``sync_multiple · floor`` and its weighted share of rejected onsets (weight 1/8) at most
     ``sync_rejected``; false before the first collision.
 
+    The default rejects nothing (``gate = 0``): it keeps the statistics and the synchronization signal.
+    Rejecting (:data:`RECOMMENDED_GATE`, 6) pays where the contact signal glitches (5–10 % false onsets cost
+    ≤ 13 % of e_q instead of 50–130 %), and costs where the model is off: a slave that drifts meets real onsets
+    beyond the gate and lets them go (on 4 twin draws of 50 whose K observer lost to the open-loop simulation,
+    e_q 3.2–9.0 % gated against 2.4–7.5 % without).
+
     Attributes
     ----------
     gate : float
@@ -89,7 +99,7 @@ class OnsetGate:
         ``synchronized`` needs at most this weighted share of onsets rejected, in [0, 1].
     """
 
-    gate: float = 6.0
+    gate: float = 0.0
     floor: float = 2e-4
     warmup: int = 10
     sync_multiple: float = 2.0
