@@ -1,11 +1,14 @@
-"""Shared fixtures: the paper preset with and without friction; a safe exit."""
+"""Shared fixtures: the paper preset with and without friction, FMU drivers; a safe exit."""
 
 import os
 import sys
 
 import pytest
+from fmpy.fmi1 import FMICallException
 
 from syncobs import paper_2dof
+
+from fmu_driver import Driver
 
 
 @pytest.fixture(scope="session")
@@ -16,6 +19,24 @@ def paper():
 @pytest.fixture(scope="session")
 def paper_frictionless():
     return paper_2dof(mu1=0.0, mu2=0.0)
+
+
+@pytest.fixture
+def driver():
+    """A maker of FMU drivers (tests/fmu_driver.py), each closed after the test."""
+    made = []
+
+    def make(path, name="instance"):
+        d = Driver(path, name)
+        made.append(d)
+        return d
+
+    yield make
+    for d in made:
+        try:
+            d.close()
+        except FMICallException:
+            pass
 
 
 # pythonfmu 0.7's library teardown (onLibraryUnload → finalizePythonInterpreter) runs after

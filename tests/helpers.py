@@ -40,3 +40,14 @@ def force_rates(F: np.ndarray, h: float) -> np.ndarray:
     rates = np.zeros_like(F)
     rates[:-1] = (F[1:] - F[:-1]) / h
     return rates
+
+
+def replay_doc(tmp_path, data, **changes) -> dict:
+    """A scenario document: the native MeasurementReplay of ``data`` feeding a SyncObserver (F, chi) for
+    0.01 s at 20 kHz, its log in ``tmp_path``; ``changes`` replace top-level keys."""
+    doc = {"name": "replayed", "step": H_PAPER, "stop": 0.01, "output": str(tmp_path / "run.mcap"), "native": True,
+           "instances": {"replay": {"fmu": "MeasurementReplay", "parameters": {"file": str(data)}},
+                         "observer": {"fmu": "SyncObserver"}},
+           "connections": ["replay.F -> observer.F", "replay.chi -> observer.chi"]}
+    doc.update(changes)
+    return doc

@@ -17,7 +17,6 @@ from syncobs import (CompliantPlant, LateStampWarning, Measurement, OnsetGate, R
                      SyncObserver, VibroImpactSystem, write_csv)
 from syncobs.fmi.build import build_fmus, interface_markdown
 
-from fmu_driver import Driver
 from helpers import excitation_record, force_rates
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -61,23 +60,6 @@ def fmus_3dof(tmp_path_factory, kind):
                     "--only", "SyncObserver", "--only", "ImpactPlant"] + (["--native"] if kind == "native" else []),
                    check=True)
     return {"SyncObserver": out / "SyncObserver.fmu", "ImpactPlant": out / "ImpactPlant.fmu"}
-
-
-@pytest.fixture
-def driver():
-    made = []
-
-    def make(path, name="instance"):
-        d = Driver(path, name)
-        made.append(d)
-        return d
-
-    yield make
-    for d in made:
-        try:
-            d.close()
-        except FMICallException:
-            pass
 
 
 # -- modelDescription ---------------------------------------------------------------

@@ -29,23 +29,6 @@ def native(tmp_path_factory):
     return {p.stem: p for p in build_fmus(ROOT / "fmu_src", out, native=True)}
 
 
-@pytest.fixture
-def driver():
-    made = []
-
-    def make(path, name="instance"):
-        d = Driver(path, name)
-        made.append(d)
-        return d
-
-    yield make
-    for d in made:
-        try:
-            d.close()
-        except FMICallException:
-            pass
-
-
 def _record(N, seed=3):
     """A measurement of N samples of H whose every sample differs from its neighbours: F random, chi and the
     counter changing every few samples, t_collision at the latest rise."""

@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 from syncobs import Measurement, OutputError, write_csv
-from syncobs.cli import main
 from syncobs.cosim import run_scenario
 from syncobs.cosim.scenario import parse_scenario
 from syncobs.mcaplog import read_run
@@ -22,7 +21,9 @@ from syncobs.mcaplog.export import export_run
 from syncobs.measurement import MeasurementCache, as_csv, read_csv, read_measurement, write_measurement
 from syncobs.outputs import (OutputBusyError, atomic_write, lock_path, open_partial, output_lock, output_of,
                              partial_files)
-from syncobs.sweep import parse_sweep, read_results, run_sweep
+from syncobs.sweep import read_results
+
+from helpers import replay_doc
 
 H = 5e-5
 
@@ -31,15 +32,6 @@ def _measurement(n: int = 400, seed: int = 0) -> Measurement:
     t = np.arange(n) * H
     rng = np.random.default_rng(seed)
     return Measurement(t=t, F=rng.normal(size=(n, 1)), chi=(rng.random((n, 1)) < 0.1).astype(np.int8))
-
-
-def _replay_doc(tmp_path: Path, data: Path, **changes) -> dict:
-    doc = {"name": "replayed", "step": H, "stop": 0.01, "output": str(tmp_path / "run.mcap"), "native": True,
-           "instances": {"replay": {"fmu": "MeasurementReplay", "parameters": {"file": str(data)}},
-                         "observer": {"fmu": "SyncObserver"}},
-           "connections": ["replay.F -> observer.F", "replay.chi -> observer.chi"]}
-    doc.update(changes)
-    return doc
 
 
 def _cli(*args: str, cwd: Path) -> subprocess.Popen:
@@ -98,7 +90,7 @@ def test_a_symlink_at_the_old_part_name_does_not_redirect_run_export_or_a_csv(tm
     write_csv(_measurement(), data)
     log = tmp_path / "run.mcap"
     (tmp_path / "run.mcap.part").symlink_to(victim)
-    assert run_scenario(parse_scenario(_replay_doc(tmp_path, data))).ok
+    assert run_scenario(parse_scenario(replay_doc(tmp_path, data))).ok
     out = tmp_path / "r.csv"
     (tmp_path / "r.csv.part").symlink_to(victim)
     export_run(log, out)
@@ -115,9 +107,9 @@ def test_an_output_locked_by_another_writer_is_refused_naming_it(tmp_path):
     log = tmp_path / "run.mcap"
     with output_lock([log]):
         with pytest.raises(OutputBusyError, match=rf"run.mcap is being written by process {os.getpid()} "):
-            run_scenario(parse_scenario(_replay_doc(tmp_path, data)))
+            run_scenario(parse_scenario(replay_doc(tmp_path, data)))
     assert not log.exists() and not partial_files(log) and not lock_path(log).exists()
-    assert run_scenario(parse_scenario(_replay_doc(tmp_path, data))).ok  # released
+    assert run_scenario(parse_scenario(replay_doc(tmp_path, data))).ok  # released
 
 
 def test_the_twin_measurement_file_of_a_run_is_locked(tmp_path):

@@ -29,6 +29,8 @@ from syncobs.outputs import atomic_write, partial_files
 from syncobs.sweep import (SweepError, failures_path, fingerprint_path, parse_sweep, read_failures, read_results,
                            run_sweep, sample_values, summarize_results)
 
+from helpers import replay_doc
+
 H = 5e-5
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -43,15 +45,6 @@ def _measurement(path: Path, n: int = 400) -> Path:
     return path
 
 
-def _replay_doc(tmp_path: Path, data: Path, **changes) -> dict:
-    doc = {"name": "replayed", "step": H, "stop": 0.01, "output": str(tmp_path / "run.mcap"), "native": True,
-           "instances": {"replay": {"fmu": "MeasurementReplay", "parameters": {"file": str(data)}},
-                         "observer": {"fmu": "SyncObserver"}},
-           "connections": ["replay.F -> observer.F", "replay.chi -> observer.chi"]}
-    doc.update(changes)
-    return doc
-
-
 def _cli(*args: str, cwd: Path, **kw) -> subprocess.Popen:
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     return subprocess.Popen([sys.executable, "-m", "syncobs", *args], cwd=cwd, env=env, stdout=subprocess.PIPE,
@@ -64,7 +57,7 @@ def test_an_output_that_is_an_input_is_refused_and_the_input_untouched(tmp_path)
     data = _measurement(tmp_path / "lab.csv")
     before = _sha(data)
     with pytest.raises(OutputError, match=r"lab.csv is also an input of this run"):
-        run_scenario(parse_scenario(_replay_doc(tmp_path, data, output=str(data))), force=True)
+        run_scenario(parse_scenario(replay_doc(tmp_path, data, output=str(data))), force=True)
     assert _sha(data) == before
     scenario_file = tmp_path / "s.toml"
     scenario_file.write_text(f'name = "s"\nstep = {H!r}\nstop = 0.01\nnative = true\n'
@@ -79,17 +72,17 @@ def test_existing_files_are_replaced_only_when_asked(tmp_path, capsys):
     data = _measurement(tmp_path / "lab.csv")
     precious = tmp_path / "precious.txt"
     precious.write_text("my notes\n")
-    doc = _replay_doc(tmp_path, data, output=str(precious))
+    doc = replay_doc(tmp_path, data, output=str(precious))
     with pytest.raises(OutputError, match=r"precious.txt exists; pass --force \(or set overwrite = true"):
         run_scenario(parse_scenario(doc))
     with pytest.raises(OutputError, match=r"precious.txt exists; pass --force to replace it"):
         run_scenario(parse_scenario({**doc, "overwrite": True}))  # overwrite replaces only files syncobs wrote
     assert precious.read_text() == "my notes\n"
     log = tmp_path / "run.mcap"
-    assert run_scenario(parse_scenario(_replay_doc(tmp_path, data))).ok
+    assert run_scenario(parse_scenario(replay_doc(tmp_path, data))).ok
     with pytest.raises(OutputError, match=r"run.mcap exists"):
-        run_scenario(parse_scenario(_replay_doc(tmp_path, data)))
-    assert run_scenario(parse_scenario(_replay_doc(tmp_path, data, overwrite=True))).ok  # its own log: replaced
+        run_scenario(parse_scenario(replay_doc(tmp_path, data)))
+    assert run_scenario(parse_scenario(replay_doc(tmp_path, data, overwrite=True))).ok  # its own log: replaced
     assert run_scenario(parse_scenario(doc), force=True).ok
     assert read_run(precious).metadata["ended"] == "completed"
     assert not list(tmp_path.glob("*.part"))
@@ -247,8 +240,8 @@ def test_extracted_fmus_are_removed_after_a_run(tmp_path, monkeypatch):
     monkeypatch.setenv("TMPDIR", str(scratch))
     monkeypatch.setattr(tempfile, "tempdir", None)
     data = _measurement(tmp_path / "lab.csv")
-    assert run_scenario(parse_scenario(_replay_doc(tmp_path, data))).ok
-    doc = _replay_doc(tmp_path, data, output=str(tmp_path / "bad.mcap"))
+    assert run_scenario(parse_scenario(replay_doc(tmp_path, data))).ok
+    doc = replay_doc(tmp_path, data, output=str(tmp_path / "bad.mcap"))
     doc["instances"]["observer"]["parameters"] = {"h": 3e-5}  # fails at its first step
     assert not run_scenario(parse_scenario(doc)).ok
     assert [p.name for p in scratch.iterdir() if p.is_dir() and "syncobs-measurements" not in p.name] == []
@@ -267,7 +260,7 @@ def test_the_coverage_check_names_the_file_and_the_fault(tmp_path, text, message
     data = tmp_path / "lab.csv"
     data.write_text(text)
     with pytest.raises(ScenarioError, match=message):
-        run_scenario(parse_scenario(_replay_doc(tmp_path, data)))
+        run_scenario(parse_scenario(replay_doc(tmp_path, data)))
 
 
 def test_the_coverage_check_reads_reordered_columns_comments_and_blank_lines(tmp_path):
@@ -275,7 +268,7 @@ def test_the_coverage_check_reads_reordered_columns_comments_and_blank_lines(tmp
     data = tmp_path / "lab.csv"
     data.write_text("F,t,chi\n" + rows + "\n")
     with pytest.raises(ScenarioError, match=r"covers t = 0 … 0.01 s, the run needs 0 … 0.02 s"):
-        run_scenario(parse_scenario(_replay_doc(tmp_path, data, stop=0.02)))
+        run_scenario(parse_scenario(replay_doc(tmp_path, data, stop=0.02)))
 
 
 def _rows(n: int = 400, header: str = "t,F,chi,q1,q2,u1,u2", row=None) -> str:
