@@ -290,6 +290,9 @@ class AdaptiveSyncObserver:
     misfit_z : float
         The test's one-sided normal quantile: the band's upper end is ``χ²_{W, p} / W`` with p = Φ(z)
         (Wilson–Hilferty); 3.09, a false alarm rate of 1e-3 per window of independent innovations.
+    stamp_latency : int
+        How many samples late a time stamp may come and still be applied (0 … 64), as
+        :class:`~syncobs.observer.SyncObserver`'s.
     adapt : bool
         False: θ stays at the start; the run only computes the sensitivities (see :func:`identify`).
     jump : {"K", "M", "none"}
@@ -312,6 +315,7 @@ class AdaptiveSyncObserver:
     force_highpass_inverse: float = 0.0
     misfit_window: int = 50
     misfit_z: float = 3.09
+    stamp_latency: int = 20
     adapt: bool = True
     jump: str = "K"
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
@@ -341,7 +345,7 @@ class AdaptiveSyncObserver:
                 raise ShapeError(f"directions must have shape ({len(names)}, d ≥ 1), got {np.shape(self.directions)}")
             object.__setattr__(self, "directions", V)
         template = MoreauJean(self.system, self.h, mode="switched", jump=self.jump, jump_tolerance=0.0,
-                              solver=self.solver, input_hold=self.input_hold)
+                              solver=self.solver, input_hold=self.input_hold, stamp_latency=self.stamp_latency)
         object.__setattr__(self, "_template", template)
 
     @property

@@ -475,6 +475,14 @@ def test_bad_parameters_give_an_error_status_with_message(fmus, driver, params, 
     assert re.search(message, d.log_text()), d.log_text()
 
 
+@pytest.mark.parametrize("name", ["SyncObserver", "AdaptiveSyncObserver"])
+def test_a_stamp_latency_beyond_its_bound_is_refused(fmus, driver, name):
+    d = driver(fmus[name])
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode failed with status [34]"):
+        d.initialize(stamp_latency=65)
+    assert re.search(r"stamp_latency = 65 must lie in 0 \.\.\. 64 samples", d.log_text()), d.log_text()
+
+
 @pytest.mark.parametrize("name, variable, value, message", [
     ("SyncObserver", "jump", 4, r"jump = 4 is not an item of its Enumeration: 1 \(K\), 2 \(M\), 3 \(none\)"),
     ("ImpactPlant", "contact", 0, r"contact = 0 is not an item of its Enumeration: 1 \(rigid\), 2 \(compliant\)"),
@@ -649,3 +657,32 @@ def test_adaptive_fmu_equals_the_offline_adaptive_observer(fmus, driver, paper):
     fmu.setFMUstate(state)
     assert fmu.getReal(vth) == theta_half
     fmu.freeFMUstate(state)
+
+
+@pytest.mark.parametrize("latency", [20, 3])
+def test_adaptive_fmu_applies_late_stamps_within_its_latency_as_offline(fmus, driver, paper, latency):
+    """The AdaptiveSyncObserver FMU's stamp_latency, as the SyncObserver's: the located plant's impact times 5
+    samples late are applied within the bound (none dropped, the same record as the offline adaptive observer
+    with that bound) and counted in stamps_dropped beyond it (every stamp)."""
+    from syncobs.adaptive import AdaptiveSyncObserver
+
+    F = excitation_record(1.0, H, 1)
+    plant = RigidPlant(paper, H, locate_impacts=True).simulate(F, q0=[0.0, 1.5e-3], u0=[0.0, 0.1])
+    stamps = np.nan_to_num(plant.t_impact, nan=-1.0)
+    late = np.vstack([np.full((5, 1), -1.0), stamps[:-5]])
+    settings = {"warmup": 0.2, "misfit_window": 2, "stamp_latency": latency}
+    offline = AdaptiveSyncObserver(paper, H, **settings).run(F, plant.chi, collisions=plant.onsets, t_collision=late)
+    unstamped = AdaptiveSyncObserver(paper, H, **settings).run(F, plant.chi, collisions=plant.onsets)
+    d = driver(fmus["AdaptiveSyncObserver"])
+    x, _, impacts = _run_observer_fmu(d, paper, F.reshape(-1, 1), plant.chi, np.zeros(2), plant.onsets, late,
+                                      **settings)
+    np.testing.assert_array_equal(x, offline.trajectory.x)
+    np.testing.assert_array_equal(impacts[1:], offline.trajectory.impacts[:-1])
+    dropped = int(d.get("stamps_dropped[1]"))
+    stamped = int(plant.onsets[-7, 0])  # the stamps that reached the observer before its last step
+    assert stamped >= 3
+    if latency == 20:
+        assert dropped == 0
+        assert not np.array_equal(offline.trajectory.x, unstamped.trajectory.x)  # the stamps moved the impacts
+    else:
+        assert dropped == stamped

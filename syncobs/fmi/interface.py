@@ -237,9 +237,23 @@ def _per_contact(m: int, name: str, type_: str, causality: str, description, uni
             for i in range(m)]
 
 
+def _stamp_latency_parameter() -> VariableSpec:
+    return VariableSpec("stamp_latency", "Integer", "parameter",
+                        "samples a time stamp may come late and still be applied (the observer takes the samples "
+                        "since its impact again; 0 ... 64); also the window that merges the level edge, counter "
+                        "rise and stamp of one impact", None, 20)
+
+
+def _stamps_dropped_outputs(m: int) -> list[VariableSpec]:
+    return _per_contact(m, "stamps_dropped", "Integer", "output",
+                        lambda i: f"time stamps of contact {i} that came later than stamp_latency samples: counted, "
+                        "not applied")
+
+
 def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
     """SyncObserver: inputs F, chi, collisions, t_collision; outputs q, u, g, g_pre, impacts, jumped,
-    stamps_dropped, rejected, synchronized; model, state, jump, stamp_latency and onset-gate parameters."""
+    stamps_dropped, rejected, rejected_g_pre, synchronized; model, state, jump, stamp_latency and onset-gate
+    parameters."""
     from ..mechanics import OnsetGate
 
     gate = OnsetGate()
@@ -264,21 +278,19 @@ def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
         + _per_contact(m, "jumped", "Boolean", "output",
                        lambda i: f"whether the position jump fired at the latest detected collision of contact {i} "
                        "(|g_pre| above the jump tolerance, jump not none)")
-        + _per_contact(m, "stamps_dropped", "Integer", "output",
-                       lambda i: f"time stamps of contact {i} that came later than stamp_latency samples: counted, "
-                       "not applied")
+        + _stamps_dropped_outputs(m)
         + _per_contact(m, "rejected", "Integer", "output",
                        lambda i: f"onsets of contact {i} the onset gate rejected (|g_pre| beyond the gate): counted, "
                        "no constraint closed, no jump")
+        + _per_contact(m, "rejected_g_pre", "Real", "output",
+                       lambda i: f"pre-jump contact distance of the latest onset of contact {i} the onset gate "
+                       "rejected (0 before any)", "m")
         + [VariableSpec("synchronized", "Boolean", "output",
                         "the synchronization signal: every contact with onsets past its warm-up, its robust |g_pre| "
                         "scale within sync_multiple * gate_floor and at most sync_rejected of its onsets rejected")]
         + _system_parameters(system)
         + [
-           VariableSpec("stamp_latency", "Integer", "parameter",
-                        "samples a time stamp may come late and still be applied (the observer takes the samples "
-                        "since its impact again; 0 ... 64); also the window that merges the level edge, counter "
-                        "rise and stamp of one impact", None, 20),
+           _stamp_latency_parameter(),
            VariableSpec("gate", "Real", "parameter",
                         "onset gate: an onset with |g_pre| beyond gate times the contact's robust |g_pre| scale (and "
                         "beyond gate_floor) is rejected; 0: none", "1", gate.gate),
@@ -305,7 +317,7 @@ def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
 def adaptive_interface(system: VibroImpactSystem) -> list[VariableSpec]:
     """AdaptiveSyncObserver: the observer's inputs and state outputs, and θ̂ with its standard deviation
     (``theta[i]``, ``theta_std[i]``, i over the adaptable parameters) and σ_g; a prior σ per parameter
-    (0: held) and the settings of the update (DESIGN §11)."""
+    (0: held) and the settings of the update (DESIGN §11); stamp_latency and stamps_dropped as the observer's."""
     from ..adaptive import PARAMETERS, PRIOR_STD, AdaptiveSyncObserver
 
     n, r, m = system.n, system.r, system.m
@@ -332,6 +344,7 @@ def adaptive_interface(system: VibroImpactSystem) -> list[VariableSpec]:
         + _per_contact(m, "g_pre", "Real", "output",
                        lambda i: f"pre-jump contact distance at the latest detected collision of contact {i}", "m")
         + _per_contact(m, "impacts", "Integer", "output", lambda i: f"detected collisions of contact {i} so far")
+        + _stamps_dropped_outputs(m)
         + [VariableSpec(f"theta[{i + 1}]", "Real", "output", f"adapted {what(i)}", units.get(p, "1"), index=i)
            for i, p in enumerate(PARAMETERS)]
         + [VariableSpec(f"theta_std[{i + 1}]", "Real", "output", f"standard deviation of theta[{i + 1}], {p} "
@@ -362,7 +375,8 @@ def adaptive_interface(system: VibroImpactSystem) -> list[VariableSpec]:
                 "prior_std for force_highpass the real corner is adapted and F corrected", "Hz"),
                ("misfit_z", "one-sided normal quantile of the misfit test's chi-square band (3.09: 1e-3)", "1"))]
         + [VariableSpec("misfit_window", "Integer", "parameter", "collisions over which the misfit test averages",
-                        None, int(defaults["misfit_window"].default))]
+                        None, int(defaults["misfit_window"].default)),
+           _stamp_latency_parameter()]
     )
 
 

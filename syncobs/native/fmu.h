@@ -119,6 +119,8 @@ double *so_fmu_model_block(const so_fmu *fmu);
 int so_fmu_jump_option(so_fmu *fmu, int32_t field, double *out);
 /* The options of an observer's switched slave beyond h, jump and its tolerance. */
 void so_fmu_observer_options(so_option_view *ov);
+/* The Integer parameter stamp_latency (0 ... SO_STAMP_LATENCY_MAX samples) into *out; -1 (logged) outside. */
+int so_fmu_stamp_latency(so_fmu *fmu, int32_t field, double *out);
 /* The input fields of an observer kind. */
 typedef struct {
     int32_t F, F_rate, chi, collisions, t_collision;

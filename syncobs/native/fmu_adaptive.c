@@ -3,7 +3,8 @@
  * observer's: the prior standard deviation of each of the SO_THETA_NAMES parameters (0: held at the model's
  * value; force_highpass needs force_highpass_inverse > 0) and the settings of SO_ADAPTIVE_FIELDS; outputs theta[i] and theta_std[i] of all of them (the held
  * ones at 1, the offset at 0, with sigma 0) and sigma_g; the model-misfit test (model_misfit: its sigma is then no
- * confidence) and its statistic. The slaves jump at every detected collision. */
+ * confidence) and its statistic. stamp_latency and stamps_dropped as the observer's. The slaves jump at every
+ * detected collision. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -16,11 +17,11 @@
     X(noise_adaptation, SO_ONE, SO_PARAMETER) X(forgetting, SO_ONE, SO_PARAMETER) \
     X(fd_fraction, SO_ONE, SO_PARAMETER) X(gate, SO_ONE, SO_PARAMETER) X(warmup, SO_ONE, SO_PARAMETER) \
     X(force_highpass_inverse, SO_ONE, SO_PARAMETER) X(misfit_window, SO_ONE, SO_PARAMETER) \
-    X(misfit_z, SO_ONE, SO_PARAMETER) \
+    X(misfit_z, SO_ONE, SO_PARAMETER) X(stamp_latency, SO_ONE, SO_PARAMETER) \
     X(F, SO_R, SO_INPUT) X(F_rate, SO_R, SO_INPUT) X(chi, SO_M, SO_INPUT) X(collisions, SO_M, SO_INPUT) \
     X(t_collision, SO_M, SO_INPUT) \
     X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(g_pre, SO_M, SO_OUTPUT) \
-    X(impacts, SO_M, SO_OUTPUT) X(theta, SO_THETA, SO_OUTPUT) X(theta_std, SO_THETA, SO_OUTPUT) \
+    X(impacts, SO_M, SO_OUTPUT) X(stamps_dropped, SO_M, SO_OUTPUT) X(theta, SO_THETA, SO_OUTPUT) X(theta_std, SO_THETA, SO_OUTPUT) \
     X(sigma_g, SO_ONE, SO_OUTPUT) X(model_misfit, SO_ONE, SO_OUTPUT) X(misfit_statistic, SO_ONE, SO_OUTPUT)
 
 #define SO_ENTRY(name, size, causality) {#name, size, causality},
@@ -53,6 +54,7 @@ static void outputs(so_fmu *fmu, so_fmu_adaptive *ad)
         so_fmu_set_output(fmu, F_g, i, ad->g[i]);
         so_fmu_set_output(fmu, F_g_pre, i, s.g_pre[i]);
         so_fmu_set_output(fmu, F_impacts, i, s.impacts[i]);
+        so_fmu_set_output(fmu, F_stamps_dropped, i, s.stamps_dropped[i]);
     }
     so_adaptive_estimate(ad->a, ad->theta, ad->std, &sigma);
     for (i = 0; i < SO_THETA_COUNT; i++) {
@@ -117,6 +119,7 @@ static int create(so_fmu *fmu)
     *sv.gate = so_fmu_value(fmu, F_gate, 0);
     *sv.adapt = 1.0;
     so_fmu_observer_options(&ov);
+    if (so_fmu_stamp_latency(fmu, F_stamp_latency, ov.stamp_latency) != 0) goto done;
     for (i = 0; i < d->m; i++) ov.jump_tolerance[i] = 0.0;  /* every slave jumps at every collision */
     *ov.jump_tolerance_auto = 0.0;
     for (i = 0; i < SO_THETA_COUNT; i++) {

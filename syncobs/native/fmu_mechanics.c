@@ -61,6 +61,18 @@ void so_fmu_observer_options(so_option_view *ov)
     *ov->stamp_latency = 20;
 }
 
+int so_fmu_stamp_latency(so_fmu *fmu, int32_t field, double *out)
+{
+    const double v = so_fmu_value(fmu, field, 0);
+    if (!(v >= 0.0 && v <= SO_STAMP_LATENCY_MAX)) {
+        so_fmu_log(fmu, fmi2Error, "logStatusError", "stamp_latency = %g must lie in 0 ... %d samples", v,
+                   SO_STAMP_LATENCY_MAX);
+        return -1;
+    }
+    *out = v;
+    return 0;
+}
+
 void so_fmu_observer_inputs(so_fmu *fmu, const so_fmu_observer_fields *f, double *F, double *Fdot, double *chi,
                             double *count, double *onset)
 {

@@ -1,7 +1,8 @@
 /* The SyncObserver FMU (DESIGN §3, §7): the slave system driven by F and the collision inputs (the
  * level chi; the onset counter collisions; the time of the latest onset t_collision, applied up to
  * stamp_latency samples late), its outputs q, u, g, g_pre, impacts, jumped and stamps_dropped (the stamps that
- * came later than that), rejected (the onsets the gate refused) and synchronized; the onset gate's parameters
+ * came later than that), rejected (the onsets the gate refused), rejected_g_pre (the g_pre of the latest) and
+ * synchronized; the onset gate's parameters
  * (syncobs.h options; invalid ones are refused when the integrator is made). g_pre, impacts and jumped change in
  * the doStep that sees the collision.
  * F may come with its time derivative (fmi2SetRealInputDerivatives): the steps then use F at their
@@ -20,7 +21,7 @@
     X(F, SO_R, SO_INPUT) X(F_rate, SO_R, SO_INPUT) X(chi, SO_M, SO_INPUT) X(collisions, SO_M, SO_INPUT) X(t_collision, SO_M, SO_INPUT) \
     X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(g_pre, SO_M, SO_OUTPUT) \
     X(impacts, SO_M, SO_OUTPUT) X(jumped, SO_M, SO_OUTPUT) X(stamps_dropped, SO_M, SO_OUTPUT) \
-    X(rejected, SO_M, SO_OUTPUT) X(synchronized, SO_ONE, SO_OUTPUT)
+    X(rejected, SO_M, SO_OUTPUT) X(rejected_g_pre, SO_M, SO_OUTPUT) X(synchronized, SO_ONE, SO_OUTPUT)
 
 #define SO_ENTRY(name, size, causality) {#name, size, causality},
 #define SO_ENUM(name, size, causality) F_##name,
@@ -38,6 +39,7 @@ static void outputs(so_fmu *fmu, so_fmu_mechanics *mech)
         so_fmu_set_output(fmu, F_jumped, i, mech->s.jumped[i] > 0.5 ? 1.0 : 0.0);
         so_fmu_set_output(fmu, F_stamps_dropped, i, mech->s.stamps_dropped[i]);
         so_fmu_set_output(fmu, F_rejected, i, mech->s.rejected[i]);
+        so_fmu_set_output(fmu, F_rejected_g_pre, i, mech->s.rejected_g[i]);
     }
     so_fmu_set_output(fmu, F_synchronized, 0, mech->s.synchronized[0] > 0.5 ? 1.0 : 0.0);
 }
@@ -62,12 +64,7 @@ static int create(so_fmu *fmu)
     so_fmu_observer_options(&ov);
     for (i = 0; i < fmu->d.m; i++) ov.jump_tolerance[i] = tolerance;
     *ov.jump_tolerance_auto = so_fmu_value(fmu, F_jump_tolerance_auto, 0);
-    *ov.stamp_latency = so_fmu_value(fmu, F_stamp_latency, 0);
-    if (!(*ov.stamp_latency >= 0.0 && *ov.stamp_latency <= SO_STAMP_LATENCY_MAX)) {
-        so_fmu_log(fmu, fmi2Error, "logStatusError", "stamp_latency = %g must lie in 0 ... %d samples",
-                   *ov.stamp_latency, SO_STAMP_LATENCY_MAX);
-        goto done;
-    }
+    if (so_fmu_stamp_latency(fmu, F_stamp_latency, ov.stamp_latency) != 0) goto done;
     *ov.gate = so_fmu_value(fmu, F_gate, 0);
     *ov.gate_floor = so_fmu_value(fmu, F_gate_floor, 0);
     *ov.gate_warmup = so_fmu_value(fmu, F_gate_warmup, 0);
