@@ -51,3 +51,75 @@ def replay_doc(tmp_path, data, **changes) -> dict:
            "connections": ["replay.F -> observer.F", "replay.chi -> observer.chi"]}
     doc.update(changes)
     return doc
+
+
+def unhealthy_replay(folder, duration: float = 8.0, stamp_lag: int = 5, clean: bool = False) -> dict:
+    """A scenario document whose observer (gate 6, stamp_latency 2) meets every health event: a twin record whose
+    χ after 5/8 of it comes from a third of the record later (events that no longer fit: onsets rejected,
+    synchronization lost), its time stamps ``stamp_lag`` samples late (dropped); ``clean``: the record as measured
+    (the observer ends synchronized). The measurement ``folder/<name>.csv``, the log ``folder/<name>.mcap``."""
+    import dataclasses
+
+    from syncobs import TwinExperiment, write_csv
+
+    name = "clean" if clean else "unhealthy"
+    exp = TwinExperiment(duration=duration)
+    _, meas = exp.measure()
+    if not clean:
+        chi = np.array(meas.chi)
+        n = len(meas.t)
+        cut = n // 2 + n // 8
+        chi[cut:] = np.roll(np.asarray(meas.chi), n // 3, axis=0)[cut:]
+        stamps = np.asarray(meas.t_collision)
+        late = np.vstack([np.full((stamp_lag, stamps.shape[1]), -1.0), stamps[:-stamp_lag]])
+        meas = dataclasses.replace(meas, chi=chi, t_collision=late)
+    write_csv(meas, folder / f"{name}.csv")
+    doc = replay_doc(folder, folder / f"{name}.csv", name=name, stop=float(meas.t[-1]), step=exp.h,
+                     output=str(folder / f"{name}.mcap"), compare={"measurement": "replay", "estimates": ["observer"]})
+    doc["instances"]["observer"]["parameters"] = {"gate": 6.0, "stamp_latency": 2}
+    doc["connections"] = doc["connections"] + ["replay.t_collision -> observer.t_collision"]
+    return doc
+
+
+def scenario_toml(doc: dict) -> str:
+    """A scenario document of :func:`replay_doc` as TOML text (strings, numbers, Booleans, lists of strings and
+    the tables of instances and compare)."""
+    import json
+
+    def value(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, (int, float)):
+            return repr(v)
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, list):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        return "{" + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + "}"
+
+    lines = [f"{k} = {value(v)}" for k, v in doc.items() if k not in ("instances", "compare")]
+    if "compare" in doc:
+        lines += ["", "[compare]"] + [f"{k} = {value(v)}" for k, v in doc["compare"].items()]
+    for name, inst in doc["instances"].items():
+        lines += ["", f"[instances.{name}]"] + [f"{k} = {value(v)}" for k, v in inst.items()]
+    return "\n".join(lines) + "\n"
+
+
+def decoded_messages(path, topic: str) -> list:
+    """(log_time, publish_time, message) of a topic of an MCAP file, the messages decoded by the protobuf runtime
+    from the file's own schema (not by our decoders)."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+    from mcap.reader import make_reader
+
+    out = []
+    with open(path, "rb") as fh:
+        reader = make_reader(fh)
+        classes = {}
+        for schema, channel, message in reader.iter_messages(topics=[topic]):
+            if schema.id not in classes:
+                pool = descriptor_pool.DescriptorPool()
+                for f in descriptor_pb2.FileDescriptorSet.FromString(schema.data).file:
+                    pool.Add(f)
+                classes[schema.id] = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
+            out.append((message.log_time, message.publish_time, classes[schema.id].FromString(message.data)))
+    return out

@@ -6,11 +6,10 @@ import time
 
 import numpy as np
 import pytest
-from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
-from mcap.reader import make_reader
 
 from syncobs.mcaplog import read_run
 
+from helpers import decoded_messages as _messages
 from helpers import run_shipped
 
 H = 5e-5
@@ -22,22 +21,6 @@ def logged(tmp_path_factory):
     path = run_shipped("sync_demo", tmp_path_factory.mktemp("events"), 1.0, native=True)
     after = time.time_ns()
     return path, read_run(path), (before, after)
-
-
-def _messages(path, topic):
-    """(log_time, publish_time, decoded message) of a topic, decoded from the file's own schema."""
-    out = []
-    with open(path, "rb") as fh:
-        reader = make_reader(fh)
-        classes = {}
-        for schema, channel, message in reader.iter_messages(topics=[topic]):
-            if schema.id not in classes:
-                pool = descriptor_pool.DescriptorPool()
-                for f in descriptor_pb2.FileDescriptorSet.FromString(schema.data).file:
-                    pool.Add(f)
-                classes[schema.id] = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
-            out.append((message.log_time, message.publish_time, classes[schema.id].FromString(message.data)))
-    return out
 
 
 def test_one_event_per_collision_equal_to_the_impact_counters(logged):
@@ -78,7 +61,7 @@ def test_log_times_start_at_the_runs_wall_clock_and_messages_keep_simulated_time
     path, run, (before, after) = logged
     origin = int(run.metadata["log_time_origin_ns"])
     assert before <= origin <= after
-    for topic in ("/observer/block", "/observer/view", "/events", "/error/observer"):
+    for topic in ("/observer/block", "/observer/view", "/events", "/error/observer", "/health"):
         messages = _messages(path, topic)
         assert messages
         for log_time, publish_time, m in messages:

@@ -25,7 +25,10 @@ import numpy as np
 import pytest
 
 from syncobs.cosim import load_scenario, run_scenario
+from syncobs.cosim.scenario import parse_scenario
 from syncobs.mcaplog import read_run
+
+from helpers import unhealthy_replay
 
 JS_DIR = Path(__file__).parent / "js"
 SCENARIOS = [("sync_demo", 0.5), ("paper_twin", 0.2)]
@@ -70,13 +73,25 @@ def js_reader():
     return node
 
 
-@pytest.fixture(scope="module")
-def js_summary(js_reader, logged):
-    path, _ = logged
-    proc = subprocess.run([js_reader, str(JS_DIR / "read_mcap.mjs"), str(path)], cwd=JS_DIR,
+def _js_read(node: str, path: Path) -> dict:
+    proc = subprocess.run([node, str(JS_DIR / "read_mcap.mjs"), str(path)], cwd=JS_DIR,
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, f"read_mcap.mjs failed on {path}:\n{proc.stderr}"
     return json.loads(proc.stdout)
+
+
+@pytest.fixture(scope="module")
+def js_summary(js_reader, logged):
+    path, _ = logged
+    return _js_read(js_reader, path)
+
+
+@pytest.fixture(scope="module")
+def unhealthy(tmp_path_factory):
+    """``(path, run)``: the log of a replay whose observer rejects onsets, loses synchronization and drops stamps."""
+    result = run_scenario(parse_scenario(unhealthy_replay(tmp_path_factory.mktemp("mcap_unhealthy"))))
+    assert result.ok, result.reason
+    return result.output, read_run(result.output)
 
 
 # ---------------------------------------------------------------- pymcap-cli doctor
@@ -194,3 +209,18 @@ def test_js_metadata_and_attachments(logged, js_summary):
         assert f"{instance}/modelDescription.xml" in names
     for name, attachment in js_summary["attachments"].items():
         assert attachment["size"] == len(run.attachments[name]), name
+
+
+def test_js_decodes_the_health_topic_as_read_run(js_reader, unhealthy):
+    path, run = unhealthy
+    entry = _js_read(js_reader, path)["topics"]["/health"]
+    assert entry["type"] == "syncobs.Health"
+    assert entry["fields"] == ["t", "instance", "kind", "contact", "sample", "synchronized", "count", "g_pre", "reason"]
+    assert entry["decode_errors"] == [] and entry["unknown_fields"] == 0
+    assert {m["kind"] for m in entry["messages"]} == {"warm-up", "synchronized", "lost", "rejected", "stamp_dropped"}
+    keys = ("t", "instance", "kind", "contact", "sample", "synchronized", "count", "reason")
+    seen = sorted((tuple(m[k] for k in keys) for m in entry["messages"]), key=lambda m: (m[4], m[3]))
+    assert seen == [tuple(h[k] for k in keys) for h in run.health]
+    g_pre = {(m["sample"], m["contact"]): m["g_pre"] for m in entry["messages"] if m["kind"] == "rejected"}
+    assert g_pre == {(h["sample"], h["contact"]): h["g_pre"] for h in run.health if h["kind"] == "rejected"}
+    assert all(g is None for m in entry["messages"] if m["kind"] != "rejected" for g in [m["g_pre"]])  # NaN: null

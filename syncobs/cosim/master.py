@@ -70,6 +70,11 @@ class RunResult:
     """The signal that interrupted the run (0: none)."""
     warnings: list[str] = field(default_factory=list)
     """What the run did that the scenario may not expect (also logged, and in the run's metadata)."""
+    health: dict[str, dict] = field(default_factory=dict)
+    """Per observer instance (one with ``synchronized``, ``rejected[i]`` or ``stamps_dropped[i]`` outputs):
+    ``synchronized_at_end`` and ``synchronized_share`` (of the samples logged; None without a ``synchronized``
+    output), ``rejected`` and ``stamps_dropped`` (per contact). Also the run metadata's ``health``; the
+    events behind it are the log's ``/health`` topic."""
 
     @property
     def ok(self) -> bool:
@@ -548,7 +553,10 @@ class _Run:
         plan = self.plan
         timings = (plan.step_time, plan.loop_time, plan.loop_log_time) if plan is not None else (0.0, 0.0, 0.0)
         return RunResult(sc.output, self.ended, k_done, n_steps, wall, writer.seconds, self.reason, *timings,
-                         time.perf_counter() - closing, self.signum, list(self.setup.warnings))
+                         time.perf_counter() - closing, self.signum, list(self.setup.warnings), self._health())
+
+    def _health(self) -> dict[str, dict]:
+        return {h.unit.name: h.summary() for h in self.plan.health_sources} if self.plan is not None else {}
 
     def _metadata(self, ended: str, k_done: int) -> dict[str, str]:
         sc, units = self.setup.scenario, self.setup.units
@@ -560,6 +568,7 @@ class _Run:
             "instances": json.dumps({u.name: u.md.modelName for u in units.values()}),
             "connections": json.dumps([str(c) for c in sc.connections]),
             "compare": json.dumps(sc.compare), "warnings": json.dumps(self.setup.warnings),
+            "health": json.dumps(self._health()),
         }
 
     def _free(self) -> None:
@@ -663,6 +672,130 @@ def _event_sources(units: list[_Unit]) -> list[_EventSource]:
     return sources
 
 
+def _parameter_value(unit: _Unit, values: list[tuple[Any, Any]], name: str) -> float | None:
+    """A numeric parameter of an instance as the run set it (the scenario's value, else its start); None
+    without one."""
+    given = {var.name: value for var, value in values}
+    var = unit.variables.get(name)
+    value = given.get(name, var.start if var is not None and var.causality == "parameter" else None)
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return None
+
+
+def _length_text(value: float) -> str:
+    """A length in µm below 1 mm, in mm from there."""
+    return f"{value * 1e6:.3g} µm" if abs(value) < 1e-3 else f"{value * 1e3:.3g} mm"
+
+
+@dataclass
+class _HealthSource:
+    """The health outputs of one observer instance (``synchronized``, ``rejected[i]`` with ``rejected_g_pre[i]``,
+    ``stamps_dropped[i]``), turned block by block into the messages of ``/health`` and a summary."""
+
+    unit: _Unit
+    synchronized: int | None
+    rejected: list[tuple[int, int, int | None]]
+    """(contact, column of rejected[i], column of rejected_g_pre[i] or None)."""
+    dropped: list[tuple[int, int]]
+    """(contact, column of stamps_dropped[i])."""
+    texts: dict[str, str]
+    state: float | None = None
+    was_synchronized: bool = False
+    counts: dict[int, float] = field(default_factory=dict)
+    samples: int = 0
+    samples_synchronized: int = 0
+
+    def messages(self, n: int):
+        """(row, kind, contact, synchronized, count, g_pre, reason) of the health messages in the first ``n``
+        rows of the block, in row order."""
+        block = self.unit.block
+        sync = block[:n, self.synchronized] > 0.5 if self.synchronized is not None else None
+        out = []
+        if sync is not None and n:
+            self.samples += n
+            self.samples_synchronized += int(np.count_nonzero(sync))
+            before = np.concatenate([[not sync[0] if self.state is None else self.state > 0.5], sync[:-1]])
+            for row in np.flatnonzero(sync != before):
+                if sync[row]:
+                    kind = "synchronized"
+                    self.was_synchronized = True
+                else:
+                    kind = "lost" if self.was_synchronized else "warm-up"
+                out.append((int(row), 0, kind, 0, kind == "synchronized", 0, float("nan"),
+                            self.texts[kind]))
+            self.state = float(sync[-1])
+        for kind, columns in (("rejected", self.rejected), ("stamp_dropped", [(i, c, None) for i, c in self.dropped])):
+            for contact, col, g_col in columns:
+                counter = block[:n, col]
+                rises = np.diff(counter, prepend=self.counts.get(col, 0.0))
+                if n:
+                    self.counts[col] = float(counter[-1])
+                for row in np.flatnonzero(rises > 0):
+                    g_pre = float(block[row, g_col]) if g_col is not None else float("nan")
+                    reason = self.texts[kind]
+                    if kind == "rejected" and g_col is not None:
+                        reason = f"|g_pre| = {_length_text(abs(g_pre))} beyond the onset gate: {reason}"
+                    for j in range(int(rises[row]), 0, -1):
+                        out.append((int(row), 1, kind, contact, bool(sync[row]) if sync is not None else False,
+                                    int(counter[row]) - j + 1, g_pre, reason))
+        out.sort(key=lambda m: m[:2])
+        return [(row, kind, contact, synced, count, g_pre, reason)
+                for row, _, kind, contact, synced, count, g_pre, reason in out]
+
+    def summary(self) -> dict:
+        """What the run's metadata and :attr:`RunResult.health` say of the instance."""
+        return {"synchronized_at_end": None if self.state is None else bool(self.state > 0.5),
+                "synchronized_share": self.samples_synchronized / self.samples if self.samples else None,
+                "rejected": [int(self.counts.get(c, 0)) for _, c, _ in self.rejected],
+                "stamps_dropped": [int(self.counts.get(c, 0)) for _, c in self.dropped]}
+
+
+def _health_texts(unit: _Unit, values: list[tuple[Any, Any]]) -> dict[str, str]:
+    """The reason of each kind of health message, with the instance's bounds."""
+    def value(name, fmt):
+        v = _parameter_value(unit, values, name)
+        return "?" if v is None else fmt(v)
+
+    floor = _parameter_value(unit, values, "gate_floor")
+    multiple = _parameter_value(unit, values, "sync_multiple")
+    scale = "?" if floor is None or multiple is None else _length_text(float(multiple) * float(floor))
+    return {
+        "warm-up": (f"not synchronized yet: no collision, or a contact with fewer than gate_warmup = "
+                    f"{value('gate_warmup', int)} accepted collisions"),
+        "synchronized": (f"synchronized: every contact with onsets past its warm-up, its robust |g_pre| scale within "
+                         f"sync_multiple * gate_floor = {scale}, at most sync_rejected = "
+                         f"{value('sync_rejected', lambda v: f'{v:g}')} of its onsets rejected"),
+        "lost": (f"synchronization lost: a contact's robust |g_pre| scale above sync_multiple * gate_floor = {scale}, "
+                 f"its rejected share above sync_rejected = {value('sync_rejected', lambda v: f'{v:g}')}, or its "
+                 "warm-up started again after rejections in a row"),
+        "rejected": (f"gate = {value('gate', lambda v: f'{v:g}')} times the contact's robust |g_pre| scale, at least "
+                     f"gate_floor = {value('gate_floor', _length_text)}; no constraint closed, no jump"),
+        "stamp_dropped": (f"a time stamp came later than stamp_latency = {value('stamp_latency', int)} samples: "
+                          "counted, not applied"),
+    }
+
+
+def _health_sources(units: list[_Unit], parameters: dict[str, list[tuple[Any, Any]]]) -> list[_HealthSource]:
+    """The instances with health outputs among their logged variables (observers)."""
+    sources = []
+    for unit in units:
+        logged = {name: j for j, name in enumerate(unit.logged)}
+        rejected, dropped = [], []
+        i = 1
+        while f"rejected[{i}]" in logged or f"stamps_dropped[{i}]" in logged:
+            if f"rejected[{i}]" in logged:
+                rejected.append((i, logged[f"rejected[{i}]"], logged.get(f"rejected_g_pre[{i}]")))
+            if f"stamps_dropped[{i}]" in logged:
+                dropped.append((i, logged[f"stamps_dropped[{i}]"]))
+            i += 1
+        if "synchronized" in logged or rejected or dropped:
+            sources.append(_HealthSource(unit, logged.get("synchronized"), rejected, dropped,
+                                         _health_texts(unit, parameters.get(unit.name, []))))
+    return sources
+
+
 class _Plan:
     """The block buffer and the plan of the compiled loop (:mod:`.loop`)."""
 
@@ -711,6 +844,9 @@ class _Plan:
         self.event_sources = _event_sources(self.units)
         if self.event_sources:
             writer.add_events_topic()
+        self.health_sources = _health_sources(self.units, setup.parameters)
+        if self.health_sources:
+            writer.add_health_topic()
         self.block_start = 0
         self.loop_state = np.zeros(4, dtype=np.int64)
         self.step_time = 0.0
@@ -849,6 +985,11 @@ class _Plan:
                 sample = self.block_start + k
                 self.writer.write_event(sc.start + sample * sc.step, source.unit.name, source.kind, source.contact,
                                         g_pre, jumped, sample)
+        for health in self.health_sources:
+            for k, kind, contact, synced, count, g_pre, reason in health.messages(n):
+                sample = self.block_start + k
+                self.writer.write_health(sc.start + sample * sc.step, health.unit.name, kind, contact, sample, synced,
+                                         count, g_pre, reason)
         self.block_start += n
         self.loop_state[1] = 0
 

@@ -25,10 +25,10 @@ from mcap.reader import make_reader
 from .._checks import input_file
 from ..exceptions import RunFileError
 from ..outputs import partial_files
-from .schema import EVENTS_TOPIC, decode_block, decode_event
+from .schema import EVENTS_TOPIC, HEALTH_TOPIC, decode_block, decode_event, decode_health
 from .writer import METADATA_NAME, START_METADATA_NAME
 
-__all__ = ["Run", "read_run", "describe"]
+__all__ = ["Run", "read_run", "describe", "health_text"]
 
 
 @dataclass
@@ -59,6 +59,9 @@ class Run:
     """Chunks read."""
     events: list[dict] = field(default_factory=list)
     """The ``/events`` messages in time order (:func:`syncobs.mcaplog.schema.decode_event` dicts)."""
+    health: list[dict] = field(default_factory=list)
+    """The ``/health`` messages in time order (:func:`syncobs.mcaplog.schema.decode_health` dicts): each change of
+    an observer's ``synchronized``, each rejected onset and dropped time stamp, with its reason."""
 
     @property
     def instances(self) -> list[str]:
@@ -115,18 +118,23 @@ def read_run(path: str | Path, instances: list[str] | None = None) -> Run:
         events: list[dict] = []
         if summary is None or not summary.chunk_indexes:
             recovered = _recover(path, instances)
+            health: list[dict] = []
             for topic, data in recovered.payloads:
                 if topic == EVENTS_TOPIC:
                     events.append(decode_event(data))
+                    continue
+                if topic == HEALTH_TOPIC:
+                    health.append(decode_health(data))
                     continue
                 name, first, _, t, signals = decode_block(data)
                 blocks.setdefault(name, []).append((first, t, signals))
             data = _common_span(_columns(blocks))
             t_end = max((cols["t"][-1] for cols in data.values() if cols["t"].size), default=-np.inf)
             events = [e for e in events if e["t"] <= t_end]
+            health = [e for e in health if e["t"] <= t_end]
             run = Run(path=path, metadata=recovered.metadata, data=data,
                       attachments=recovered.attachments, channels=recovered.counts, finished=False,
-                      chunks=recovered.chunks, events=_in_time_order(events))
+                      chunks=recovered.chunks, events=_in_time_order(events), health=_in_time_order(health))
             if recovered.metadata.get("ended") and summary is not None:
                 run.finished = True
             return run
@@ -135,10 +143,15 @@ def read_run(path: str | Path, instances: list[str] | None = None) -> Run:
         topics = [f"/{name}/block" for name in instances] if instances is not None else \
             [ch.topic for ch in summary.channels.values() if ch.topic.endswith("/block")]
         event_ids = {cid for cid, ch in summary.channels.items() if ch.topic == EVENTS_TOPIC}
-        ids = {cid for cid, ch in summary.channels.items() if ch.topic in topics} | event_ids
+        health_ids = {cid for cid, ch in summary.channels.items() if ch.topic == HEALTH_TOPIC}
+        ids = {cid for cid, ch in summary.channels.items() if ch.topic in topics} | event_ids | health_ids
+        health = []
         for cid, data in _chunked_messages(fh, summary.chunk_indexes, ids):
             if cid in event_ids:
                 events.append(decode_event(data))
+                continue
+            if cid in health_ids:
+                health.append(decode_health(data))
                 continue
             name, first, _, t, signals = decode_block(data)
             blocks.setdefault(name, []).append((first, t, signals))
@@ -146,10 +159,11 @@ def read_run(path: str | Path, instances: list[str] | None = None) -> Run:
         metadata = records.get(METADATA_NAME, records.get(START_METADATA_NAME, {}))
         attachments = {a.name: bytes(a.data) for a in reader.iter_attachments()}
     return Run(path=path, metadata=metadata, data=_columns(blocks), attachments=attachments, channels=channels,
-               chunks=len(summary.chunk_indexes), events=_in_time_order(events))
+               chunks=len(summary.chunk_indexes), events=_in_time_order(events), health=_in_time_order(health))
 
 
 def _in_time_order(events: list[dict]) -> list[dict]:
+    """By sample, instance and contact; messages of the same key keep the order they were written in."""
     return sorted(events, key=lambda e: (e["sample"], e["instance"], e["contact"]))
 
 
@@ -227,7 +241,7 @@ def _recover(path: Path, instances: list[str] | None) -> _Recovered:
         elif op == _OP_MESSAGE:
             topic = topics.get(struct.unpack_from("<H", body, 0)[0], "")
             counts[topic] = counts.get(topic, 0) + 1
-            if topic == EVENTS_TOPIC or (topic.endswith("/block")
+            if topic in (EVENTS_TOPIC, HEALTH_TOPIC) or (topic.endswith("/block")
                                          and (instances is None or topic[1:-len("/block")] in instances)):
                 payloads.append((topic, bytes(body[_MESSAGE_HEADER.size:])))
         elif op == _OP_METADATA and not inside:
@@ -317,6 +331,17 @@ def _chunked_messages(fh: BinaryIO, chunk_indexes, channel_ids: set[int]) -> Ite
                 pos = body + length
 
 
+def health_text(health: dict) -> str:
+    """One observer's entry of the run metadata's ``health`` as a phrase: its synchronization (at the end, the
+    share of the samples) and the inputs it counted and did not use."""
+    share, end = health.get("synchronized_share"), health.get("synchronized_at_end")
+    parts = [] if share is None else [f"{'synchronized' if end else 'not synchronized'} at the end, synchronized "
+                                      f"{100 * share:.1f} % of the run"]
+    parts.append(f"{sum(health.get('rejected', []))} onsets rejected, {sum(health.get('stamps_dropped', []))} "
+                 "time stamps dropped")
+    return "; ".join(parts)
+
+
 def describe(run: Run) -> str:
     """A human-readable summary of a run (what ``syncobs info`` prints)."""
     md = run.metadata
@@ -341,4 +366,6 @@ def describe(run: Run) -> str:
     if md.get("fmus"):
         for name, guid in json.loads(md["fmus"]).items():
             lines.append(f"  fmu {name}: {guid}")
+    for name, health in json.loads(md.get("health") or "{}").items():
+        lines.append(f"  health {name}: {health_text(health)}")
     return "\n".join(lines)

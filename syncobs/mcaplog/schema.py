@@ -16,6 +16,16 @@ without our code:
     One message per detected collision or plant impact: ``t`` (1, s), ``instance`` (2),
     ``kind`` (3: ``collision`` or ``impact``), ``contact`` (4, 1-based), ``g_pre`` (5, m; NaN
     for an impact), ``jumped`` (6), ``sample`` (7, the step index k of t = t0 + k h).
+``syncobs.Health`` (topic ``/health``)
+    What an observer's health outputs did, from its logged ``synchronized``, ``rejected[i]`` and
+    ``stamps_dropped[i]``: one message at the first sample (the state it starts in), at every change of
+    ``synchronized``, per onset the gate rejected and per time stamp dropped. ``t`` (1, s), ``instance`` (2),
+    ``kind`` (3, :data:`HEALTH_KINDS`: ``warm-up``, ``synchronized``, ``lost``, ``rejected``,
+    ``stamp_dropped``), ``contact`` (4, 1-based; 0 for a state), ``sample`` (5, k of t = t0 + k h: the
+    communication point at which the FMU output it), ``synchronized`` (6, the output at that sample), ``count``
+    (7, the contact's rejections or dropped stamps so far; 0 for a state), ``g_pre`` (8, m: the rejected onset's
+    pre-jump gap, ``rejected_g_pre[i]``; NaN where none is logged or for the other kinds), ``reason`` (9, a
+    sentence: why, with the bound in force).
 
 The encoders write the protobuf wire format directly with numpy, so a block of
 1000 steps costs one ``tobytes`` per signal rather than one call per value.
@@ -28,13 +38,15 @@ import re
 import numpy as np
 from google.protobuf import descriptor_pb2
 
-__all__ = ["BLOCK_SCHEMA_NAME", "EVENT_SCHEMA_NAME", "EVENTS_TOPIC", "block_schema", "encode_block", "decode_block",
-           "sample_schema", "SampleEncoder", "field_name", "event_schema", "encode_event", "decode_event"]
+__all__ = ["BLOCK_SCHEMA_NAME", "EVENT_SCHEMA_NAME", "EVENTS_TOPIC", "HEALTH_SCHEMA_NAME", "HEALTH_TOPIC", "HEALTH_KINDS",
+           "block_schema", "encode_block", "decode_block", "sample_schema", "SampleEncoder", "field_name",
+           "event_schema", "encode_event", "decode_event", "health_schema", "encode_health", "decode_health"]
 
 BLOCK_SCHEMA_NAME = "syncobs.Block"
 EVENT_SCHEMA_NAME = "syncobs.Event"
 EVENTS_TOPIC = "/events"
-_EVENT_FIELDS = ("t", "instance", "kind", "contact", "g_pre", "jumped", "sample")
+HEALTH_SCHEMA_NAME = "syncobs.Health"
+HEALTH_TOPIC = "/health"
 
 
 def _varint(value: int) -> bytes:
@@ -184,43 +196,103 @@ class SampleEncoder:
         return rec.tobytes()
 
 
+_PROTO_TYPES = {"double": descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,
+                "string": descriptor_pb2.FieldDescriptorProto.TYPE_STRING,
+                "uint32": descriptor_pb2.FieldDescriptorProto.TYPE_UINT32,
+                "uint64": descriptor_pb2.FieldDescriptorProto.TYPE_UINT64,
+                "bool": descriptor_pb2.FieldDescriptorProto.TYPE_BOOL}
+
+
+class _FlatMessage:
+    """A protobuf message of scalar fields numbered 1, 2, … in order (``(name, type)``, type one of
+    double, string, uint32, uint64, bool): its schema, and an encoder that writes every field, zeros included."""
+
+    def __init__(self, name: str, fields: tuple[tuple[str, str], ...]) -> None:
+        self.name, self.fields = name, fields
+        self.names = tuple(f for f, _ in fields)
+
+    def schema(self) -> bytes:
+        F = descriptor_pb2.FieldDescriptorProto
+        fp = descriptor_pb2.FileDescriptorProto(name=f"syncobs_{self.name.lower()}.proto", package="syncobs",
+                                                syntax="proto3")
+        msg = fp.message_type.add(name=self.name)
+        for number, (name, type_) in enumerate(self.fields, start=1):
+            msg.field.add(name=name, number=number, type=_PROTO_TYPES[type_], label=F.LABEL_OPTIONAL)
+        return _file_set(fp)
+
+    def encode(self, *values) -> bytes:
+        parts = []
+        for number, ((_, type_), value) in enumerate(zip(self.fields, values, strict=True), start=1):
+            if type_ == "double":
+                parts.append(bytes([number << 3 | 1]) + np.float64(value).tobytes())
+            elif type_ == "string":
+                parts.append(_length_delimited(number << 3 | 2, str(value).encode()))
+            else:
+                parts.append(bytes([number << 3]) + _varint(int(value)))
+        return b"".join(parts)
+
+    def decode(self, data: bytes) -> dict:
+        """A dict of the fields (zeros for the absent ones)."""
+        out: dict = {name: {"double": 0.0, "string": ""}.get(type_, False if type_ == "bool" else 0)
+                     for name, type_ in self.fields}
+        buf = memoryview(data)
+        pos = 0
+        while pos < len(buf):
+            key, pos = _read_varint(buf, pos)
+            name, type_ = self.fields[(key >> 3) - 1]
+            wire = key & 7
+            if wire == 0:
+                value, pos = _read_varint(buf, pos)
+                out[name] = bool(value) if type_ == "bool" else value
+            elif wire == 1:
+                out[name] = float(np.frombuffer(buf[pos:pos + 8], "<f8")[0])
+                pos += 8
+            elif wire == 2:
+                length, pos = _read_varint(buf, pos)
+                out[name] = bytes(buf[pos:pos + length]).decode()
+                pos += length
+            else:
+                raise ValueError(f"unexpected wire type {wire} in a syncobs.{self.name}")
+        return out
+
+
+_EVENT = _FlatMessage("Event", (("t", "double"), ("instance", "string"), ("kind", "string"), ("contact", "uint32"),
+                                ("g_pre", "double"), ("jumped", "bool"), ("sample", "uint64")))
+_HEALTH = _FlatMessage("Health", (("t", "double"), ("instance", "string"), ("kind", "string"), ("contact", "uint32"),
+                                  ("sample", "uint64"), ("synchronized", "bool"), ("count", "uint64"),
+                                  ("g_pre", "double"), ("reason", "string")))
+HEALTH_KINDS = ("warm-up", "synchronized", "lost", "rejected", "stamp_dropped")
+"""The ``kind`` of a ``syncobs.Health`` message: the state the observer's ``synchronized`` output entered
+(``warm-up``: not yet synchronized, ``synchronized``, ``lost``: not synchronized after having been), an onset the
+gate rejected, a time stamp dropped as later than ``stamp_latency``."""
+
+
 def event_schema() -> bytes:
     """The ``FileDescriptorSet`` of ``syncobs.Event``."""
-    F = descriptor_pb2.FieldDescriptorProto
-    fp = descriptor_pb2.FileDescriptorProto(name="syncobs_event.proto", package="syncobs", syntax="proto3")
-    msg = fp.message_type.add(name="Event")
-    types = (F.TYPE_DOUBLE, F.TYPE_STRING, F.TYPE_STRING, F.TYPE_UINT32, F.TYPE_DOUBLE, F.TYPE_BOOL, F.TYPE_UINT64)
-    for number, (name, type_) in enumerate(zip(_EVENT_FIELDS, types), start=1):
-        msg.field.add(name=name, number=number, type=type_, label=F.LABEL_OPTIONAL)
-    return _file_set(fp)
+    return _EVENT.schema()
 
 
 def encode_event(t: float, instance: str, kind: str, contact: int, g_pre: float, jumped: bool, sample: int) -> bytes:
     """A ``syncobs.Event`` (every field written, zeros included)."""
-    return b"".join([b"\x09" + np.float64(t).tobytes(), _length_delimited(0x12, instance.encode()),
-                     _length_delimited(0x1A, kind.encode()), b"\x20" + _varint(int(contact)),
-                     b"\x29" + np.float64(g_pre).tobytes(), b"\x30" + _varint(int(bool(jumped))),
-                     b"\x38" + _varint(int(sample))])
+    return _EVENT.encode(t, instance, kind, contact, g_pre, bool(jumped), sample)
 
 
 def decode_event(data: bytes) -> dict:
     """Inverse of :func:`encode_event`: a dict with the fields of ``syncobs.Event``."""
-    buf = memoryview(data)
-    out: dict = {"t": 0.0, "instance": "", "kind": "", "contact": 0, "g_pre": 0.0, "jumped": False, "sample": 0}
-    pos = 0
-    while pos < len(buf):
-        key, pos = _read_varint(buf, pos)
-        name, wire = _EVENT_FIELDS[(key >> 3) - 1], key & 7
-        if wire == 0:
-            value, pos = _read_varint(buf, pos)
-            out[name] = bool(value) if name == "jumped" else value
-        elif wire == 1:
-            out[name] = float(np.frombuffer(buf[pos:pos + 8], "<f8")[0])
-            pos += 8
-        elif wire == 2:
-            length, pos = _read_varint(buf, pos)
-            out[name] = bytes(buf[pos:pos + length]).decode()
-            pos += length
-        else:
-            raise ValueError(f"unexpected wire type {wire} in a syncobs.Event")
-    return out
+    return _EVENT.decode(data)
+
+
+def health_schema() -> bytes:
+    """The ``FileDescriptorSet`` of ``syncobs.Health``."""
+    return _HEALTH.schema()
+
+
+def encode_health(t: float, instance: str, kind: str, contact: int, sample: int, synchronized: bool, count: int,
+                  g_pre: float, reason: str) -> bytes:
+    """A ``syncobs.Health`` (every field written, zeros included)."""
+    return _HEALTH.encode(t, instance, kind, contact, sample, bool(synchronized), count, g_pre, reason)
+
+
+def decode_health(data: bytes) -> dict:
+    """Inverse of :func:`encode_health`: a dict with the fields of ``syncobs.Health``."""
+    return _HEALTH.decode(data)

@@ -10,6 +10,8 @@
   lost (written at the end, after the blocks, so that the full-rate data fill chunks of their own);
 - ``/error/<instance>``: ‖q̂ − q‖₂ and ‖û − u‖₂ of an estimate against the measurement, at the view rate;
 - ``/events``: one ``syncobs.Event`` per detected collision (observers) and per impact (plants);
+- ``/health``: one ``syncobs.Health`` per change of an observer's ``synchronized``, per rejected onset and per
+  dropped time stamp, with its reason (:mod:`.schema`);
 - metadata record ``syncobs`` (scenario, step, stop time, versions, FMU GUIDs, how the run ended);
 - attachments: the scenario file and each FMU's modelDescription.xml.
 
@@ -36,8 +38,9 @@ import numpy as np
 from mcap.writer import CompressionType, Writer
 
 from ..outputs import open_partial
-from .schema import (BLOCK_SCHEMA_NAME, EVENT_SCHEMA_NAME, EVENTS_TOPIC, SampleEncoder, block_schema, encode_block,
-                     encode_event, event_schema, field_name, sample_schema)
+from .schema import (BLOCK_SCHEMA_NAME, EVENT_SCHEMA_NAME, EVENTS_TOPIC, HEALTH_SCHEMA_NAME, HEALTH_TOPIC, SampleEncoder,
+                     block_schema, encode_block, encode_event, encode_health, event_schema, field_name, health_schema,
+                     sample_schema)
 
 __all__ = ["RunWriter", "METADATA_NAME", "START_METADATA_NAME", "DEFAULT_BLOCK_STEPS", "DEFAULT_VIEW_RATE"]
 
@@ -154,6 +157,7 @@ class RunWriter:
         self._instances: dict[str, _Instance] = {}
         self._errors: dict[str, _ErrorChannel] = {}
         self._events_channel: int | None = None
+        self._health_channel: int | None = None
         self._taps = tuple(taps)
         self._topics: dict[int, str] = {}
         self._closed = False
@@ -214,6 +218,26 @@ class RunWriter:
         self._submit(self._events_channel, log_time, data, publish_time)
         for tap in self._taps:
             tap.message(EVENTS_TOPIC, log_time, data)
+
+    def add_health_topic(self) -> None:
+        """Declare ``/health`` (``syncobs.Health``: t, instance, kind, contact, sample, synchronized, count,
+        g_pre, reason)."""
+        self._join()
+        schema = self._writer.register_schema(name=HEALTH_SCHEMA_NAME, encoding="protobuf", data=health_schema())
+        self._health_channel = self._register(HEALTH_TOPIC, HEALTH_SCHEMA_NAME, health_schema(), schema,
+                                              self._channel_metadata())
+
+    def write_health(self, t: float, instance: str, kind: str, contact: int, sample: int, synchronized: bool,
+                     count: int, g_pre: float, reason: str) -> None:
+        """One health message of an observer at sample ``sample``, time ``t`` (s): a state it entered
+        (``kind`` ``warm-up``, ``synchronized``, ``lost``; ``contact`` 0), an onset of contact ``contact``
+        (1-based) the gate rejected (``rejected``) or a time stamp it dropped (``stamp_dropped``), the
+        ``count``-th of that contact, with ``reason``."""
+        log_time, publish_time = self._times(t)
+        data = encode_health(t, instance, kind, contact, sample, synchronized, count, g_pre, reason)
+        self._submit(self._health_channel, log_time, data, publish_time)
+        for tap in self._taps:
+            tap.message(HEALTH_TOPIC, log_time, data)
 
     def add_error_topic(self, estimate: str) -> None:
         """Declare ``/error/<estimate>`` (fields ``t, e_q, e_u``)."""

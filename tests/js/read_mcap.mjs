@@ -13,7 +13,9 @@
 //                    unknown_fields, decode_errors, first_t, last_t, channel_metadata,
 //                    // block topics only:
 //                    samples, signals, signal_lengths_ok, first_steps_contiguous,
-//                    instances, step, signal_stats: {name: {first, last, sum, finite}}}}
+//                    instances, step, signal_stats: {name: {first, last, sum, finite}},
+//                    // syncobs.Health topics only: every message decoded, in file order
+//                    messages: [{t, instance, kind, contact, sample, synchronized, count, g_pre, reason}]}}
 //   statistics: {message_count, channel_count, schema_count, chunk_count, ...}
 //   metadata: {name: {key: value}}     (every metadata record; "syncobs" among them)
 //   attachments: {name: {media_type, size}}
@@ -142,6 +144,7 @@ for await (const message of reader.readMessages({ validateCrcs: true })) {
     });
   } else {
     const t = obj.t;
+    if (type.name === "Health") (entry.messages ??= []).push(obj);
     if (entry.first_t === null || t < entry.first_t) entry.first_t = t;
     if (entry.last_t === null || t > entry.last_t) entry.last_t = t;
     // publish_time is the sample time in ns, log_time the run's wall-clock origin plus it
