@@ -189,6 +189,12 @@ def _run(args: argparse.Namespace) -> int:
     per_step = result.wall_time / max(result.steps, 1) * 1e6
     print(f"{scenario.name}: {result.ended} after {result.steps} of {result.planned_steps} steps "
           f"({result.wall_time:.1f} s, {per_step:.1f} µs/step, logging {result.log_time:.1f} s) → {result.output}")
+    for name, health in result.health.items():
+        if health["synchronized_at_end"] is False:
+            print(f"syncobs run: warning: {name} ends not synchronized (synchronized "
+                  f"{100 * health['synchronized_share']:.1f} % of the run; {sum(health['rejected'])} onsets rejected, "
+                  f"{sum(health['stamps_dropped'])} time stamps dropped; when and why: the log's /health topic)",
+                  file=sys.stderr)
     if not result.ok:
         print(f"syncobs: {result.ended}: {result.reason}", file=sys.stderr)
         return 128 + result.signal if result.ended == "interrupted" else 1

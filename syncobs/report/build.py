@@ -1,8 +1,8 @@
 """``syncobs report``: a report folder for one run, and ``syncobs compare`` for several.
 
-The folder holds ``report.md`` and ``report.html`` (the table and the figures,
-embedded in the HTML), the PNG figures and ``metrics.json`` (stable keys, see
-the README).
+The folder holds ``report.md`` and ``report.html`` (the table, the observers' health from the log's
+``/health`` topic and the figures, embedded in the HTML), the PNG figures and ``metrics.json`` (stable keys,
+see the README).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from ..outputs import write_text
 from .adaptation import logged_theta_figure
 from .analysis import Comparison, analyse, choose_collision
 from .figures import make_figures
+from .health import HEALTH_HEADER, health_lines, health_metrics
 
 __all__ = ["make_report", "compare_runs", "parse_window"]
 
@@ -130,6 +131,9 @@ def make_report(run_path: str | Path, out: str | Path | None = None, window: str
     misfits = {i: bool(np.any(run[i]["model_misfit"] > 0.5)) for i in run.instances if "model_misfit" in run[i]}
     if misfits:
         metrics["model_misfit"] = misfits
+    health = health_metrics(run)
+    if health:
+        metrics["health"] = health
     write_text(out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     figures = make_figures(comp, out, win, collision=choice)
     captions = dict(_CAPTIONS)
@@ -157,6 +161,10 @@ def make_report(run_path: str | Path, out: str | Path | None = None, window: str
         if log:
             log(note)
     md = [f"# {title}", "", intro, ""] + _md_table(_HEADER, rows)
+    sentences, health_rows = health_lines(health)
+    if health:
+        md += ["", "## Health", ""] + [f"- {text}" for text in sentences]
+        md += ["", *_md_table(HEALTH_HEADER, health_rows)] if health_rows else []
     for name, path in figures.items():
         md += ["", f"![{name}]({path.name})", "", f"*{captions[name]}*"]
     write_text(out / "report.md", "\n".join(md) + "\n")
@@ -164,6 +172,13 @@ def make_report(run_path: str | Path, out: str | Path | None = None, window: str
             "<tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in _HEADER) + "</tr>"]
     body += ["<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows]
     body.append("</table>")
+    if health:
+        body += ["<h2>Health</h2>", "<ul>"] + [f"<li>{html.escape(text)}</li>" for text in sentences] + ["</ul>"]
+        if health_rows:
+            body += ["<table border='1' cellpadding='4'>",
+                     "<tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in HEALTH_HEADER) + "</tr>"]
+            body += ["<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in health_rows]
+            body.append("</table>")
     for name, path in figures.items():
         data = base64.b64encode(path.read_bytes()).decode()
         body.append(f"<figure><img alt='{name}' src='data:image/png;base64,{data}'/>"
