@@ -139,7 +139,7 @@ def test_js_decodes_every_message_by_its_schema(js_summary):
         assert entry["type"] == entry["schema"], topic  # the schema name is the message's full name
         assert entry["decode_errors"] == [], (topic, entry["decode_errors"])
         assert entry["unknown_fields"] == 0, topic  # nothing on the wire that the schema does not declare
-        assert entry["count"] > 0 or topic == "/events", topic  # a short run may see no collision
+        assert entry["count"] > 0 or topic in ("/events", "/health"), topic  # a short run may see no collision
 
 
 def test_js_blocks_equal_read_run(logged, js_summary):

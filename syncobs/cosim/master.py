@@ -735,8 +735,9 @@ class _HealthSource:
                 for row in np.flatnonzero(rises > 0):
                     g_pre = float(block[row, g_col]) if g_col is not None else float("nan")
                     reason = self.texts[kind]
-                    if kind == "rejected" and g_col is not None:
-                        reason = f"|g_pre| = {_length_text(abs(g_pre))} beyond the onset gate: {reason}"
+                    if kind == "rejected":
+                        size = f" = {_length_text(abs(g_pre))}" if g_col is not None else ""
+                        reason = f"|g_pre|{size} {reason}"
                     for j in range(int(rises[row]), 0, -1):
                         out.append((int(row), 1, kind, contact, bool(sync[row]) if sync is not None else False,
                                     int(counter[row]) - j + 1, g_pre, reason))
@@ -762,15 +763,16 @@ def _health_texts(unit: _Unit, values: list[tuple[Any, Any]]) -> dict[str, str]:
     multiple = _parameter_value(unit, values, "sync_multiple")
     scale = "?" if floor is None or multiple is None else _length_text(float(multiple) * float(floor))
     return {
-        "warm-up": (f"not synchronized yet: no collision, or a contact with fewer than gate_warmup = "
-                    f"{value('gate_warmup', int)} accepted collisions"),
+        "warm-up": (f"not synchronized yet: no collision, a contact within its warm-up (fewer than gate_warmup = "
+                    f"{value('gate_warmup', int)} accepted collisions) or its robust |g_pre| scale above "
+                    f"sync_multiple * gate_floor = {scale}"),
         "synchronized": (f"synchronized: every contact with onsets past its warm-up, its robust |g_pre| scale within "
                          f"sync_multiple * gate_floor = {scale}, at most sync_rejected = "
                          f"{value('sync_rejected', lambda v: f'{v:g}')} of its onsets rejected"),
         "lost": (f"synchronization lost: a contact's robust |g_pre| scale above sync_multiple * gate_floor = {scale}, "
                  f"its rejected share above sync_rejected = {value('sync_rejected', lambda v: f'{v:g}')}, or its "
                  "warm-up started again after rejections in a row"),
-        "rejected": (f"gate = {value('gate', lambda v: f'{v:g}')} times the contact's robust |g_pre| scale, at least "
+        "rejected": (f"beyond the onset gate: gate = {value('gate', lambda v: f'{v:g}')} times the contact's robust |g_pre| scale, at least "
                      f"gate_floor = {value('gate_floor', _length_text)}; no constraint closed, no jump"),
         "stamp_dropped": (f"a time stamp came later than stamp_latency = {value('stamp_latency', int)} samples: "
                           "counted, not applied"),
