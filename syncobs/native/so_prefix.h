@@ -60,6 +60,7 @@
 #define so_fmu_observer_options SO_PREFIXED(so_fmu_observer_options)
 #define so_fmu_parameter SO_PREFIXED(so_fmu_parameter)
 #define so_fmu_set_output SO_PREFIXED(so_fmu_set_output)
+#define so_fmu_stamp_latency SO_PREFIXED(so_fmu_stamp_latency)
 #define so_fmu_steps_in SO_PREFIXED(so_fmu_steps_in)
 #define so_fmu_string SO_PREFIXED(so_fmu_string)
 #define so_fmu_value SO_PREFIXED(so_fmu_value)
