@@ -701,53 +701,52 @@ class _HealthSource:
     dropped: list[tuple[int, int]]
     """(contact, column of stamps_dropped[i])."""
     texts: dict[str, str]
-    state: float | None = None
+    state: bool | None = None
+    """synchronized at the last row logged (None: no row yet)."""
     was_synchronized: bool = False
     counts: dict[int, float] = field(default_factory=dict)
+    """The last value logged of each counter, by column."""
     samples: int = 0
     samples_synchronized: int = 0
 
-    def messages(self, n: int):
+    def messages(self, n: int) -> list[tuple[int, str, int, bool, int, float, str]]:
         """(row, kind, contact, synchronized, count, g_pre, reason) of the health messages in the first ``n``
-        rows of the block, in row order."""
+        rows of the block, by row and contact (a state, contact 0, first)."""
         block = self.unit.block
         sync = block[:n, self.synchronized] > 0.5 if self.synchronized is not None else None
         out = []
         if sync is not None and n:
             self.samples += n
-            self.samples_synchronized += int(np.count_nonzero(sync))
-            before = np.concatenate([[not sync[0] if self.state is None else self.state > 0.5], sync[:-1]])
-            for row in np.flatnonzero(sync != before):
-                if sync[row]:
-                    kind = "synchronized"
-                    self.was_synchronized = True
-                else:
-                    kind = "lost" if self.was_synchronized else "warm-up"
-                out.append((int(row), 0, kind, 0, kind == "synchronized", 0, float("nan"),
-                            self.texts[kind]))
-            self.state = float(sync[-1])
+            on = int(np.count_nonzero(sync))
+            self.samples_synchronized += on
+            if on not in (0, n) or self.state is not (on == n):  # else the state held over the block
+                before = np.concatenate([[not sync[0] if self.state is None else self.state], sync[:-1]])
+                for row in np.flatnonzero(sync != before):
+                    self.was_synchronized |= bool(sync[row])
+                    kind = "synchronized" if sync[row] else "lost" if self.was_synchronized else "warm-up"
+                    out.append((int(row), kind, 0, bool(sync[row]), 0, float("nan"), self.texts[kind]))
+            self.state = bool(sync[-1])
         for kind, columns in (("rejected", self.rejected), ("stamp_dropped", [(i, c, None) for i, c in self.dropped])):
             for contact, col, g_col in columns:
                 counter = block[:n, col]
-                rises = np.diff(counter, prepend=self.counts.get(col, 0.0))
-                if n:
-                    self.counts[col] = float(counter[-1])
+                last = self.counts.get(col, 0.0)
+                if not n or counter[-1] == last:  # the counters only rise: none in the block
+                    continue
+                rises = np.diff(counter, prepend=last)
+                self.counts[col] = float(counter[-1])
                 for row in np.flatnonzero(rises > 0):
                     g_pre = float(block[row, g_col]) if g_col is not None else float("nan")
                     reason = self.texts[kind]
                     if kind == "rejected":
-                        size = f" = {_length_text(abs(g_pre))}" if g_col is not None else ""
-                        reason = f"|g_pre|{size} {reason}"
-                    for j in range(int(rises[row]), 0, -1):
-                        out.append((int(row), 1, kind, contact, bool(sync[row]) if sync is not None else False,
-                                    int(counter[row]) - j + 1, g_pre, reason))
-        out.sort(key=lambda m: m[:2])
-        return [(row, kind, contact, synced, count, g_pre, reason)
-                for row, _, kind, contact, synced, count, g_pre, reason in out]
+                        reason = f"|g_pre|{f' = {_length_text(abs(g_pre))}' if g_col is not None else ''} {reason}"
+                    synced = bool(sync[row]) if sync is not None else False
+                    out += [(int(row), kind, contact, synced, int(counter[row]) - j, g_pre, reason)
+                            for j in range(int(rises[row]) - 1, -1, -1)]
+        return sorted(out, key=lambda m: (m[0], m[2]))
 
     def summary(self) -> dict:
         """What the run's metadata and :attr:`RunResult.health` say of the instance."""
-        return {"synchronized_at_end": None if self.state is None else bool(self.state > 0.5),
+        return {"synchronized_at_end": self.state,
                 "synchronized_share": self.samples_synchronized / self.samples if self.samples else None,
                 "rejected": [int(self.counts.get(c, 0)) for _, c, _ in self.rejected],
                 "stamps_dropped": [int(self.counts.get(c, 0)) for _, c in self.dropped]}
@@ -772,8 +771,9 @@ def _health_texts(unit: _Unit, values: list[tuple[Any, Any]]) -> dict[str, str]:
         "lost": (f"synchronization lost: a contact's robust |g_pre| scale above sync_multiple * gate_floor = {scale}, "
                  f"its rejected share above sync_rejected = {value('sync_rejected', lambda v: f'{v:g}')}, or its "
                  "warm-up started again after rejections in a row"),
-        "rejected": (f"beyond the onset gate: gate = {value('gate', lambda v: f'{v:g}')} times the contact's robust |g_pre| scale, at least "
-                     f"gate_floor = {value('gate_floor', _length_text)}; no constraint closed, no jump"),
+        "rejected": (f"beyond the onset gate: gate = {value('gate', lambda v: f'{v:g}')} times the contact's robust "
+                     f"|g_pre| scale, at least gate_floor = {value('gate_floor', _length_text)}; no constraint "
+                     "closed, no jump"),
         "stamp_dropped": (f"a time stamp came later than stamp_latency = {value('stamp_latency', int)} samples: "
                           "counted, not applied"),
     }

@@ -38,9 +38,10 @@ import re
 import numpy as np
 from google.protobuf import descriptor_pb2
 
-__all__ = ["BLOCK_SCHEMA_NAME", "EVENT_SCHEMA_NAME", "EVENTS_TOPIC", "HEALTH_SCHEMA_NAME", "HEALTH_TOPIC", "HEALTH_KINDS",
-           "block_schema", "encode_block", "decode_block", "sample_schema", "SampleEncoder", "field_name",
-           "event_schema", "encode_event", "decode_event", "health_schema", "encode_health", "decode_health"]
+__all__ = ["BLOCK_SCHEMA_NAME", "EVENT_SCHEMA_NAME", "EVENTS_TOPIC", "HEALTH_SCHEMA_NAME", "HEALTH_TOPIC",
+           "HEALTH_STATES", "HEALTH_KINDS", "block_schema", "encode_block", "decode_block", "sample_schema",
+           "SampleEncoder", "field_name", "event_schema", "encode_event", "decode_event", "health_schema",
+           "encode_health", "decode_health"]
 
 BLOCK_SCHEMA_NAME = "syncobs.Block"
 EVENT_SCHEMA_NAME = "syncobs.Event"
@@ -261,10 +262,11 @@ _EVENT = _FlatMessage("Event", (("t", "double"), ("instance", "string"), ("kind"
 _HEALTH = _FlatMessage("Health", (("t", "double"), ("instance", "string"), ("kind", "string"), ("contact", "uint32"),
                                   ("sample", "uint64"), ("synchronized", "bool"), ("count", "uint64"),
                                   ("g_pre", "double"), ("reason", "string")))
-HEALTH_KINDS = ("warm-up", "synchronized", "lost", "rejected", "stamp_dropped")
-"""The ``kind`` of a ``syncobs.Health`` message: the state the observer's ``synchronized`` output entered
-(``warm-up``: not yet synchronized, ``synchronized``, ``lost``: not synchronized after having been), an onset the
-gate rejected, a time stamp dropped as later than ``stamp_latency``."""
+HEALTH_STATES = ("warm-up", "synchronized", "lost")
+HEALTH_KINDS = HEALTH_STATES + ("rejected", "stamp_dropped")
+"""The ``kind`` of a ``syncobs.Health`` message: a state the observer's ``synchronized`` output entered
+(:data:`HEALTH_STATES`: ``warm-up``, not yet synchronized; ``synchronized``; ``lost``, not synchronized after having
+been), an onset the gate rejected, a time stamp dropped as later than ``stamp_latency``."""
 
 
 def event_schema() -> bytes:

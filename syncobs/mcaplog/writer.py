@@ -38,9 +38,9 @@ import numpy as np
 from mcap.writer import CompressionType, Writer
 
 from ..outputs import open_partial
-from .schema import (BLOCK_SCHEMA_NAME, EVENT_SCHEMA_NAME, EVENTS_TOPIC, HEALTH_SCHEMA_NAME, HEALTH_TOPIC, SampleEncoder,
-                     block_schema, encode_block, encode_event, encode_health, event_schema, field_name, health_schema,
-                     sample_schema)
+from .schema import (BLOCK_SCHEMA_NAME, EVENT_SCHEMA_NAME, EVENTS_TOPIC, HEALTH_SCHEMA_NAME, HEALTH_TOPIC,
+                     SampleEncoder, block_schema, encode_block, encode_event, encode_health, event_schema, field_name,
+                     health_schema, sample_schema)
 
 __all__ = ["RunWriter", "METADATA_NAME", "START_METADATA_NAME", "DEFAULT_BLOCK_STEPS", "DEFAULT_VIEW_RATE"]
 

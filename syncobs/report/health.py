@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..mcaplog import Run
+from ..mcaplog.schema import HEALTH_STATES
 
 __all__ = ["health_metrics", "health_lines", "HEALTH_HEADER", "FIRST_SHOWN"]
 
@@ -13,7 +14,6 @@ FIRST_SHOWN = 3
 """How many of a kind's first messages the rejections table gives the times of."""
 HEALTH_HEADER = ["instance", "contact", "what", "count", "first at [s]"]
 _WHAT = {"rejected": "onset rejected by the gate", "stamp_dropped": "time stamp later than stamp_latency"}
-_STATES = ("warm-up", "synchronized", "lost")
 
 
 def _shares(states: list[dict], n: int) -> tuple[float | None, float | None, bool | None]:
@@ -37,7 +37,7 @@ def health_metrics(run: Run) -> dict[str, dict]:
     for instance in dict.fromkeys(m["instance"] for m in run.health):
         mine = [m for m in run.health if m["instance"] == instance]
         n = run[instance]["t"].size if instance in run.data else 0
-        share, second, end = _shares([m for m in mine if m["kind"] in _STATES], n)
+        share, second, end = _shares([m for m in mine if m["kind"] in HEALTH_STATES], n)
         unused: dict[tuple[int, str], dict] = {}
         for m in mine:
             if m["kind"] not in _WHAT:
