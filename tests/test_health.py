@@ -11,7 +11,7 @@ import pytest
 from syncobs.cli import main
 from syncobs.cosim import run_scenario
 from syncobs.cosim.scenario import parse_scenario
-from syncobs.mcaplog import read_run
+from syncobs.mcaplog import describe, read_run
 from syncobs.report import make_report
 
 from helpers import decoded_messages, scenario_toml, unhealthy_replay
@@ -86,6 +86,24 @@ def test_the_run_result_and_metadata_summarize_the_health(unhealthy):
     assert result.health == {"observer": summary}
     assert json.loads(run.metadata["health"]) == {"observer": summary}
     assert summary["synchronized_at_end"] is False and 0.2 < summary["synchronized_share"] < 0.8
+    assert (f"health observer: not synchronized at the end, synchronized {100 * sync.mean():.1f} % of the run; "
+            f"{summary['rejected'][0]} onsets rejected, {summary['stamps_dropped'][0]} time stamps dropped") \
+        in describe(run)
+
+
+def test_a_log_cut_short_keeps_the_health_messages_of_its_complete_chunks(unhealthy, tmp_path):
+    path, run, _ = unhealthy
+    cut = tmp_path / "cut.mcap"
+    data = path.read_bytes()
+    cut.write_bytes(data[:int(0.6 * len(data))])  # no summary, the last chunk incomplete
+    partial = read_run(cut)
+    assert not partial.finished
+    t_end = partial["observer"]["t"][-1]
+    def rows(health):  # NaN g_pre (a state, a dropped stamp) as None: comparable
+        return [{**h, "g_pre": None if np.isnan(h["g_pre"]) else h["g_pre"]} for h in health]
+
+    kept = rows([h for h in run.health if h["t"] <= t_end])
+    assert rows(partial.health) == kept[:len(partial.health)] and len(partial.health) >= 2
 
 
 def test_the_report_states_the_share_synchronized_and_the_inputs_not_used(unhealthy, tmp_path):
