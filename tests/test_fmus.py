@@ -107,12 +107,12 @@ def test_interface_table_comes_from_the_model_description(fmus):
     assert all(len(re.split(r"(?<!\\)\|", row)) == 8 for row in rows)  # a `|` in a description is escaped
 
 
-def test_the_readme_tables_are_the_generated_ones(fmus, kind):
+def test_the_fmus_page_tables_are_the_generated_ones(fmus, kind):
     if kind != "pythonfmu":
         pytest.skip("one kind: the tables of both are the same")
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    page = (ROOT / "docs" / "fmus.md").read_text(encoding="utf-8")
     for name in ("SyncObserver", "ImpactPlant", "MeasurementReplay", "AdaptiveSyncObserver"):
-        assert interface_markdown(fmus[name]) in readme, f"README: run build_fmu.py --tables for {name}"
+        assert interface_markdown(fmus[name]) in page, f"docs/fmus.md: run syncobs build-fmu --tables for {name}"
 
 
 # -- agreement with the offline engine ------------------------------------------------
@@ -578,7 +578,7 @@ def test_a_hundred_failing_calls_of_each_kind_then_good_calls(fmus, kind, name):
     lines = dict(line.rsplit(": ", 1) for line in out.stdout.splitlines() if not line.startswith("after"))
     failing = {k: v for k, v in lines.items() if v.startswith("status")}
     assert len(failing) == 11
-    # the native FMU: fmi2Error; pythonfmu's wrapper turns every exception into fmi2Fatal (README)
+    # the native FMU: fmi2Error; pythonfmu's wrapper turns every exception into fmi2Fatal (docs/fmus.md)
     expected = "status 3" if kind == "native" else "status 4"
     for call, result in failing.items():
         assert result.startswith(expected), (call, result)

@@ -20,7 +20,7 @@ from fmu_driver import Driver
 ROOT = Path(__file__).resolve().parents[1]
 H = 5e-5
 MAX_STEPS_PER_DOSTEP = 1 << 20
-"""The bound the README states: internal steps of h in one fmi2DoStep."""
+"""The bound docs/fmus.md states: internal steps of h in one fmi2DoStep."""
 
 
 @pytest.fixture(scope="module")

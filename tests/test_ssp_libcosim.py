@@ -148,7 +148,7 @@ def test_exported_ssp_runs_in_libcosim_like_our_orchestrator(exported, tmp_path)
 
 def test_fmpy_reads_the_ssd_and_runs_the_system(exported, tmp_path):
     # fmpy.ssp 0.3.32 validates the SSD against its schemas and runs the system; it ignores inline
-    # parameter bindings (README), so only what needs none is compared: the replayed force, from the
+    # parameter bindings (docs/cosim.md), so only what needs none is compared: the replayed force, from the
     # measurement embedded in the archive
     from fmpy.ssp.simulation import simulate_ssp
     from fmpy.ssp.ssd import read_ssd

@@ -57,7 +57,7 @@ class Comparison:
     step: float = 0.0
 
     def metrics(self) -> dict:
-        """The figures for metrics.json (keys documented in the README)."""
+        """The figures for metrics.json (keys documented in docs/cosim.md)."""
         out = {"scenario": self.scenario, "measurement": self.measurement, "samples": int(self.t.size),
                "duration_s": float(self.t[-1] - self.t[0]), "step_s": self.step,
                "collisions": int(np.sum(np.diff(self.chi[:, 0]) > 0)) if self.chi is not None else None,

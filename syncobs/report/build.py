@@ -2,7 +2,7 @@
 
 The folder holds ``report.md`` and ``report.html`` (the table and the figures,
 embedded in the HTML), the PNG figures and ``metrics.json`` (stable keys, see
-the README).
+docs/cosim.md).
 """
 
 from __future__ import annotations
