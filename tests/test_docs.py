@@ -141,6 +141,12 @@ def _shell(block: Block, cwd: Path, env: dict) -> None:
     assert done.returncode == 0, f"{block}: exit {done.returncode}\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}"
 
 
+def test_a_failing_command_in_a_shell_block_fails(tmp_path):
+    block = Block(tmp_path / "page.md", 1, "sh", "true\nfalse\ntrue\n", None)
+    with pytest.raises(AssertionError, match="exit 1"):
+        _shell(block, tmp_path, dict(os.environ))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("page", RUN_PAGES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_the_blocks_of_a_page_run_in_order(page, tmp_path, monkeypatch):
