@@ -241,8 +241,8 @@ def _recover(path: Path, instances: list[str] | None) -> _Recovered:
         elif op == _OP_MESSAGE:
             topic = topics.get(struct.unpack_from("<H", body, 0)[0], "")
             counts[topic] = counts.get(topic, 0) + 1
-            if topic in (EVENTS_TOPIC, HEALTH_TOPIC) or (topic.endswith("/block")
-                                         and (instances is None or topic[1:-len("/block")] in instances)):
+            wanted_block = topic.endswith("/block") and (instances is None or topic[1:-len("/block")] in instances)
+            if topic in (EVENTS_TOPIC, HEALTH_TOPIC) or wanted_block:
                 payloads.append((topic, bytes(body[_MESSAGE_HEADER.size:])))
         elif op == _OP_METADATA and not inside:
             name, pos = _string(body, 0)
