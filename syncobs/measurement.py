@@ -73,14 +73,10 @@ _WRITING = re.compile(r"[0-9a-f]{32}\.(\d+)\.[^/]*\.part")
 _HASH_CHUNK = 1 << 20
 
 
-def column_names(r: int, m: int, n: int | None) -> list[str]:
-    """CSV header for r inputs, m contacts and n coordinates (None: no q/u columns)."""
-    names = ["t"]
-    names += ["F"] if r == 1 else [f"F{j + 1}" for j in range(r)]
-    names += ["chi"] if m == 1 else [f"chi{i + 1}" for i in range(m)]
-    if n:
-        names += [f"q{i + 1}" for i in range(n)] + [f"u{i + 1}" for i in range(n)]
-    return names
+def column_names(r: int, m: int, n: int | None, *, collisions: bool = False, t_collision: bool = False) -> list[str]:
+    """CSV header for r inputs, m contacts, n coordinates (None: no q/u columns) and the optional
+    collision columns, as :func:`write_csv` writes it (the writer's own header, ``native.csv_header``)."""
+    return native.csv_header(r, m, n or 0, collisions, t_collision)
 
 
 def write_csv(measurement: Measurement, path: str | Path) -> None:

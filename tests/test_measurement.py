@@ -4,8 +4,19 @@ numbers read and written checked bit for bit against independent implementations
 against numpy.loadtxt (or, where numpy cannot read a file, the values written in it by hand), the
 writer against numpy.savetxt with %.17g."""
 
+import decimal
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from syncobs import Measurement, MeasurementFileError, native, read_csv, write_csv
 
@@ -368,3 +379,105 @@ def test_writer_replaces_existing_file(tmp_path):
     native.csv_write(p, np.arange(2.0), np.zeros((2, 1)), np.zeros((2, 1)))
     assert p.read_text() == "t,F,chi\n0,0,0\n1,0,0\n"
     assert [f.name for f in tmp_path.iterdir()] == ["replace.csv"]
+
+
+# ---------------------------------------------------------------------------- numbers: properties
+# The conversions are the C library's (strtod_l, snprintf): checked against Python's own, which is
+# independent of it (David Gay's correctly rounded dtoa in CPython, not the C library).
+
+def _decimal_strings():
+    """Decimal texts of Python's float() grammar: short and long digit strings, any exponent, and the
+    hardest ones, exactly halfway between two doubles or a hair beside."""
+    digits = st.text("0123456789", min_size=1, max_size=40)
+    plain = st.builds(lambda s, a, point, e: s + (a[:point] + "." + a[point:] if point is not None else a) + e,
+                      st.sampled_from(["", "-", "+"]), digits, st.one_of(st.none(), st.integers(0, 40)),
+                      st.one_of(st.just(""), st.integers(-360, 330).map(lambda e: f"e{e}")))
+
+    def halfway(x, side):
+        with decimal.localcontext() as ctx:
+            ctx.prec = 1200
+            mid = (decimal.Decimal(x) + decimal.Decimal(math.nextafter(x, math.inf))) / 2
+            return str(mid if side == 0 else mid.next_plus() if side > 0 else mid.next_minus())
+
+    doubles = st.floats(min_value=1e-300, max_value=1e300)
+    return st.one_of(plain, st.builds(halfway, doubles, st.sampled_from([-1, 0, 1])))
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(_decimal_strings(), min_size=1, max_size=30))
+def test_decimal_strings_read_as_python_float_reads_them(texts):
+    texts = [s for s in texts if math.isfinite(float(s))]
+    with tempfile.TemporaryDirectory() as folder:
+        p = Path(folder) / "decimals.csv"
+        p.write_text("t,F,chi\n" + "".join(f"{k},{s},0\n" for k, s in enumerate(texts + ["0", "0"])))
+        back = read_csv(p)
+    assert _bits_equal(back.F[:, 0], [float(s) for s in texts] + [0.0, 0.0])
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.floats(allow_nan=False, allow_infinity=False), min_size=2, max_size=50))
+def test_doubles_written_as_python_formats_them_read_back_to_the_same_bits(values):
+    x = np.array(values)[:, None]
+    with tempfile.TemporaryDirectory() as folder:
+        p = Path(folder) / "doubles.csv"
+        native.csv_write(p, np.arange(len(x)), x, np.zeros_like(x))
+        lines = p.read_text().splitlines()
+        back = read_csv(p)
+    assert [line.split(",")[1] for line in lines[1:]] == ["%.17g" % v for v in values]
+    assert _bits_equal(back.F, x)
+
+
+_IN_LOCALE = r"""
+import ctypes, json, locale, sys
+import numpy as np
+locale.setlocale(locale.LC_ALL, sys.argv[1])
+libc = ctypes.CDLL(None)
+libc.strtod.restype, libc.strtod.argtypes = ctypes.c_double, [ctypes.c_char_p, ctypes.c_void_p]
+assert libc.strtod(b"1.5", None) == 1.0, "the locale's decimal point is not a comma"
+from syncobs import MeasurementFileError, native, read_csv
+folder, values, texts = sys.argv[2], json.loads(sys.argv[3]), json.loads(sys.argv[4])
+x = np.array([float.fromhex(v) for v in values])[:, None]
+native.csv_write(folder + "/w.csv", np.arange(len(x)), x, np.zeros_like(x))
+with open(folder + "/h.csv", "w") as fh:
+    fh.write("t,F,chi\n" + "".join(f"{k},{s},0\n" for k, s in enumerate(texts)))
+try:
+    read_csv(folder + "/bad.csv")
+except MeasurementFileError as exc:
+    message = str(exc)
+print(json.dumps({"read": [v.hex() for v in read_csv(folder + "/w.csv").F[:, 0]],
+                  "hand": [v.hex() for v in read_csv(folder + "/h.csv").F[:, 0]], "message": message}))
+"""
+
+
+def _comma_locale(folder):
+    """A locale whose decimal point is a comma, and the environment that makes it available: an
+    installed one, or de_DE.UTF-8 compiled into folder by localedef (no root needed); None if neither."""
+    installed = subprocess.run(["locale", "-a"], capture_output=True, text=True).stdout.split()
+    for name in ("de_DE.utf8", "fr_FR.utf8", "de_DE.UTF-8", "fr_FR.UTF-8"):
+        if name in installed:
+            return name, dict(os.environ)
+    if shutil.which("localedef") is None:
+        return None
+    subprocess.run(["localedef", "-i", "de_DE", "-f", "UTF-8", str(folder / "de_DE.UTF-8")], capture_output=True)
+    if not (folder / "de_DE.UTF-8").exists():
+        return None
+    return "de_DE.UTF-8", dict(os.environ, LOCPATH=str(folder))
+
+
+def test_a_host_with_a_decimal_comma_locale_changes_nothing(tmp_path):
+    found = _comma_locale(tmp_path)
+    if found is None:
+        pytest.skip("no locale with a decimal comma installed, and localedef cannot make one")
+    name, env = found
+    values = [0.1, -2.5e-7, 5e-324, 2.2250738585072009e-308, 1.7976931348623157e308, 1e16, 123.456]
+    texts = ["0.1234567890123456789012345", "1.5", "-7.25e-3", "4.9406564584124654e-324", "1e-400"]
+    _file(tmp_path, "bad.csv", H + "0,0,0\n1e-3,0,0\n1e-3,0,0\n")
+    proc = subprocess.run([sys.executable, "-c", _IN_LOCALE, name, str(tmp_path), json.dumps([v.hex() for v in values]),
+                           json.dumps(texts)], capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    got = json.loads(proc.stdout)
+    lines = (tmp_path / "w.csv").read_text().splitlines()[1:]
+    assert [line.split(",")[1] for line in lines] == ["%.17g" % v for v in values]
+    assert got["read"] == [v.hex() for v in values]
+    assert got["hand"] == [float(s).hex() for s in texts]
+    assert got["message"] == f"{tmp_path}/bad.csv, line 4, column 1 (t): time 0.001 does not increase (previous 0.001)"

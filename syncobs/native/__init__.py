@@ -23,7 +23,7 @@ from .._checks import as_native, refuse_lone_onset_times
 from ..exceptions import NativeArrayError, ShapeError
 from .build import BUILD_DIR, NativeBuildError, build_all, fmu_binary_name, host_library_name, source_hash
 
-__all__ = ["lib", "Layout", "dims_array", "NativeBuildError", "solve_box_lcp", "csv_read", "csv_write", "CsvError",
+__all__ = ["lib", "Layout", "dims_array", "NativeBuildError", "solve_box_lcp", "csv_read", "csv_write", "csv_header", "CsvError",
            "first_order_filter", "theta_names", "LAYOUT_MODEL", "LAYOUT_OPTIONS",
            "LAYOUT_CONSTANTS", "LAYOUT_STATE", "LAYOUT_INFO", "LAYOUT_SENSORS", "LAYOUT_ADAPTIVE", "MODE", "JUMP",
            "STAMP_LATENCY_MAX", "fmu_binary", "pointer"]
@@ -58,6 +58,8 @@ _SIGNATURES = {
                                    ctypes.c_size_t]),
     "so_csv_write": (ctypes.c_int, [ctypes.c_char_p, ctypes.POINTER(_Measurement), ctypes.c_char_p, ctypes.c_size_t]),
     "so_measurement_free": (None, [ctypes.POINTER(_Measurement)]),
+    "so_csv_column": (ctypes.c_char_p, [ctypes.c_int32, ctypes.POINTER(ctypes.c_char_p)]),
+    "so_csv_header": (ctypes.c_int64, [ctypes.POINTER(_Measurement), ctypes.c_char_p, ctypes.c_size_t]),
     "so_version": (ctypes.c_char_p, []),
     "so_layout_size": (ctypes.c_int64, [ctypes.c_int32, _i32]),
     "so_layout_field": (ctypes.c_int32, [ctypes.c_int32, ctypes.c_int32, _i32, ctypes.POINTER(ctypes.c_char_p),
@@ -272,7 +274,25 @@ class CsvError(ValueError):
     """A measurement file the C reader or writer refused; the message names file, line and column."""
 
 
-_CSV_FIELDS = ("t", "F", "chi", "collisions", "t_collision", "q", "u")
+def _csv_columns() -> list[tuple[str, str]]:
+    """The column families of csv.c (``so_csv_column``), in the writer's order: (name, the so_measurement
+    count member giving the width: "r", "m", "n", or "" for one column)."""
+    library, out, count = lib(), [], ctypes.c_char_p()
+    while (name := library.so_csv_column(len(out), ctypes.byref(count))) is not None:
+        out.append((name.decode(), count.value.decode()))
+    return out
+
+
+def csv_header(r: int, m: int, n: int = 0, collisions: bool = False, t_collision: bool = False) -> list[str]:
+    """The column names the writer writes for r inputs, m contacts, n coordinates (0: no q/u columns) and
+    the optional collision columns (``so_csv_header``)."""
+    meas = _Measurement(r=r, m=m, n=n, has_collisions=int(collisions), has_t_collision=int(t_collision))
+    size = lib().so_csv_header(ctypes.byref(meas), None, 0)
+    if size < 0:
+        raise ShapeError(f"no header for r = {r}, m = {m}, n = {n}: r >= 1, m >= 1 and n >= 0 are needed")
+    out = ctypes.create_string_buffer(size + 1)
+    lib().so_csv_header(ctypes.byref(meas), out, len(out))
+    return out.value.decode().split(",")
 
 
 def csv_read(path, n: int | None = None) -> dict[str, np.ndarray | None]:
@@ -291,16 +311,14 @@ def csv_read(path, n: int | None = None) -> dict[str, np.ndarray | None]:
         raise CsvError(err.value.decode("utf-8", "replace"))
     try:
         N = meas.rows
-        width = {"t": 1, "F": meas.r, "chi": meas.m, "collisions": meas.m, "t_collision": meas.m, "q": meas.n,
-                 "u": meas.n}
         out = {}
-        for name in _CSV_FIELDS:
-            pointer_ = getattr(meas, name)
-            if not pointer_ or width[name] == 0:
+        for name, count in _csv_columns():
+            pointer_, width = getattr(meas, name), getattr(meas, count) if count else 1
+            if not pointer_ or width == 0:
                 out[name] = None
                 continue
-            a = np.ctypeslib.as_array(pointer_, shape=(N * width[name],)).copy()
-            out[name] = a if name == "t" else a.reshape(N, width[name])
+            a = np.ctypeslib.as_array(pointer_, shape=(N * width,)).copy()
+            out[name] = a.reshape(N, width) if count else a
         return out
     finally:
         library.so_measurement_free(ctypes.byref(meas))
@@ -324,7 +342,7 @@ def csv_write(path, t, F, chi, q=None, u=None, collisions=None, t_collision=None
     meas = _Measurement(rows=N, r=r, m=m, n=n, has_collisions=int(collisions is not None),
                         has_t_collision=int(t_collision is not None),
                         h=float((arrays["t"][-1] - arrays["t"][0]) / (N - 1)) if N > 1 else 0.0)
-    for name in _CSV_FIELDS:
+    for name, _ in _csv_columns():
         if arrays[name] is not None:
             setattr(meas, name, pointer(arrays[name]))
     err = ctypes.create_string_buffer(4096)

@@ -17,14 +17,11 @@
  *
  * Numbers follow Python's float() grammar for decimals (no underscores, no hex): [+-]digits[.digits]
  * [e[+-]digits], [+-].digits…, and inf/infinity/nan (parsed, then refused as not finite). The value is
- * the correctly rounded double (what strtod gives in the "C" locale), so a %.17g round trip is exact.
- * The C library's strtod and snprintf are used only for rare cases (over 19 significant digits,
- * subnormal or overflowing values, near-halfway cases) and assume the "C" numeric locale (a decimal
- * point '.'); this module never calls setlocale.
+ * the C library's strtod_l in a "C" locale object (correctly rounded), so a %.17g round trip is exact;
+ * a host that calls setlocale (a decimal comma) changes neither what is read nor what is written.
  *
  * Paths are UTF-8 (on Windows converted for _wfopen / MoveFileExW). No global or static mutable
- * state: the functions may run concurrently on different files. Messages reproduce those of
- * syncobs.measurement.read_csv (see csv.c for the few deliberate differences).
+ * state: the functions may run concurrently on different files.
  */
 #ifndef SYNCOBS_CSV_H
 #define SYNCOBS_CSV_H
@@ -72,6 +69,17 @@ typedef struct {
     double *t_collision;   /* N*m or NULL */
     double *q, *u;         /* N*n each, or NULL */
 } so_measurement;
+
+/* The column families, in the order the writer writes them (SO_CSV_COLUMNS in csv.c): i = 0, 1, …
+   Returns the family's name (the so_measurement array, and the header's base name) and in *count the
+   so_measurement member that gives its width ("r", "m" or "n"; "" for a single column), or NULL
+   past the last family. */
+SO_CSV_API const char *so_csv_column(int32_t i, const char **count);
+
+/* The header line the writer writes for meas's r, m, n and collision flags (its arrays unused), without
+   the line end, into out (NUL-terminated, truncated to len). Returns the full length, or -1 for
+   counts so_csv_write refuses. */
+SO_CSV_API int64_t so_csv_header(const so_measurement *meas, char *out, size_t len);
 
 /* Read and validate. expect_n < 0: any n; expect_n >= 0: q columns, if present, must be q1…q{expect_n}.
    Returns 0 on success; otherwise a nonzero SO_CSV_* code, a NUL-terminated message in err (truncated

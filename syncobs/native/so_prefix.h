@@ -43,6 +43,8 @@
 #define so_constants_compute SO_PREFIXED(so_constants_compute)
 #define so_constants_partial SO_PREFIXED(so_constants_partial)
 #define so_coulomb_row SO_PREFIXED(so_coulomb_row)
+#define so_csv_column SO_PREFIXED(so_csv_column)
+#define so_csv_header SO_PREFIXED(so_csv_header)
 #define so_csv_read SO_PREFIXED(so_csv_read)
 #define so_csv_write SO_PREFIXED(so_csv_write)
 #define so_delay_line_push SO_PREFIXED(so_delay_line_push)
