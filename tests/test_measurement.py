@@ -386,8 +386,9 @@ def test_writer_replaces_existing_file(tmp_path):
 # independent of it (David Gay's correctly rounded dtoa in CPython, not the C library).
 
 def _decimal_strings():
-    """Decimal texts of Python's float() grammar: short and long digit strings, any exponent, and the
-    hardest ones, exactly halfway between two doubles or a hair beside."""
+    """Decimal texts of Python's float() grammar: short and long digit strings, any exponent; the
+    hardest ones, exactly halfway between two doubles or a hair beside; the 15 to 19 digits of a double
+    (what writers write), the last one moved by one; and halfway points of 17 to 19 digits."""
     digits = st.text("0123456789", min_size=1, max_size=40)
     plain = st.builds(lambda s, a, point, e: s + (a[:point] + "." + a[point:] if point is not None else a) + e,
                       st.sampled_from(["", "-", "+"]), digits, st.one_of(st.none(), st.integers(0, 40)),
@@ -399,8 +400,21 @@ def _decimal_strings():
             mid = (decimal.Decimal(x) + decimal.Decimal(math.nextafter(x, math.inf))) / 2
             return str(mid if side == 0 else mid.next_plus() if side > 0 else mid.next_minus())
 
+    def nudged(x, p, last):
+        text = "%.*g" % (p, x)
+        mantissa, e, exponent = text.partition("e")
+        return mantissa[:-1] + str((int(mantissa[-1]) + last) % 10) + e + exponent if mantissa[-1].isdigit() else text
+
+    def short_tie(D, j):   # (2D + 1) / 2^j: exactly between two doubles, in 16 + j digits
+        with decimal.localcontext() as ctx:
+            ctx.prec = 60
+            return str(decimal.Decimal(2 * D + 1) / 2 ** j)
+
     doubles = st.floats(min_value=1e-300, max_value=1e300)
-    return st.one_of(plain, st.builds(halfway, doubles, st.sampled_from([-1, 0, 1])))
+    return st.one_of(plain, st.builds(halfway, doubles, st.sampled_from([-1, 0, 1])),
+                     st.builds(nudged, st.floats(min_value=1e-13, max_value=1e18), st.integers(15, 19),
+                               st.sampled_from([-1, 0, 1])),
+                     st.builds(short_tie, st.integers(2 ** 52, 2 ** 53 - 1), st.integers(1, 5)))
 
 
 @settings(max_examples=80, deadline=None)
@@ -415,7 +429,8 @@ def test_decimal_strings_read_as_python_float_reads_them(texts):
 
 
 @settings(max_examples=80, deadline=None)
-@given(st.lists(st.floats(allow_nan=False, allow_infinity=False), min_size=2, max_size=50))
+@given(st.lists(st.one_of(st.floats(allow_nan=False, allow_infinity=False), st.floats(min_value=1e-13, max_value=1e18),
+                          st.floats(min_value=-1e18, max_value=-1e-13)), min_size=2, max_size=50))
 def test_doubles_written_as_python_formats_them_read_back_to_the_same_bits(values):
     x = np.array(values)[:, None]
     with tempfile.TemporaryDirectory() as folder:

@@ -22,6 +22,7 @@
 #include "csv.h"
 
 #include <errno.h>
+#include <float.h>
 #include <locale.h>
 #include <math.h>
 #include <stdio.h>
@@ -198,13 +199,140 @@ static size_t format_double(char *out, const char *fmt, int p, double x)
     return k;
 }
 
+/* The fast paths: exact integer arithmetic where 128 bits hold every product, the C library for the
+   rest. Their reason is benchmarks/README.md; their check, tests/test_measurement.py against Python's
+   own (independent) conversions. */
+#if defined(__SIZEOF_INT128__)
+__extension__ typedef unsigned __int128 so_u128;
+#define SO_E16 UINT64_C(10000000000000000)
+
+static uint64_t pow5(int k)   /* k <= 27 */
+{
+    uint64_t r = 1, b = 5;
+    for (; k; k >>= 1, b *= b)
+        if (k & 1) r *= b;
+    return r;
+}
+
+/* The sign of w / 10^K - c 2^e (c < 2^56, K <= 27, p5 = 5^K): w against c 5^K 2^(e+K); 2 when 128 bits
+   do not hold it. */
+static int cmp_scaled(uint64_t w, int K, uint64_t p5, uint64_t c, int e)
+{
+    so_u128 a = w, b = (so_u128)c * p5;
+    int s = e + K;
+    if (s > 8 || s < -63) return 2;
+    if (s >= 0) b <<= s;
+    else a <<= -s;
+    return a < b ? -1 : a > b;
+}
+
+static const double so_pow10[23] = {1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13,
+                                    1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+
+/* w 10^q correctly rounded (w < 2^64), or 0 when left to strtod: w <= 2^53 and |q| <= 22 is one
+   rounding of exact operands (Clinger); for -27 <= q < 0 a close guess is moved to the double whose
+   rounding interval holds w 10^q, by exact comparisons with the midpoints on either side. */
+static int decimal_fast(uint64_t w, int64_t q, double *out)
+{
+    uint64_t bits, p5;
+    double d;
+    int K, step;
+    if (w == 0) { *out = 0.0; return 1; }
+    if (FLT_EVAL_METHOD != 0 || q > 22 || q < -27) return 0;
+    if (w <= (UINT64_C(1) << 53) && q >= -22) {
+        *out = q < 0 ? (double)w / so_pow10[-q] : (double)w * so_pow10[q];
+        return 1;
+    }
+    if (q >= 0) return 0;
+    K = (int)-q;
+    p5 = pow5(K);
+    d = K <= 22 ? (double)w / so_pow10[K] : (double)w / so_pow10[22] / so_pow10[K - 22];
+    memcpy(&bits, &d, sizeof bits);
+    for (step = 0; step < 4 && (bits >> 52) > 1; step++) {
+        uint64_t D = (bits & ((UINT64_C(1) << 52) - 1)) | (UINT64_C(1) << 52);
+        int F = (int)(bits >> 52) - 1075;
+        int up = cmp_scaled(w, K, p5, 2 * D + 1, F - 1);
+        int down = D == (UINT64_C(1) << 52) ? cmp_scaled(w, K, p5, 4 * D - 1, F - 2) : cmp_scaled(w, K, p5, 2 * D - 1, F - 1);
+        if (up == 2 || down == 2) return 0;
+        if (up > 0 || (up == 0 && (D & 1))) bits++;
+        else if (down < 0 || (down == 0 && (D & 1))) bits--;
+        else { memcpy(out, &bits, sizeof bits); return 1; }
+    }
+    return 0;
+}
+
+/* "%.17g" of |x| (normal, about 1e-11 <= |x| < 1e17: 10^p with 0 <= p <= 27 scales it to 17 digits)
+   into o: N = round(|x| 10^p), exact from |x| = M 2^E as (M 5^p) 2^(E+p), ties to even. Returns the
+   length, or 0 when left to snprintf. */
+static size_t format_17g_fast(double x, char *o)
+{
+    uint64_t bits, M, N;
+    so_u128 P = 0;
+    int E, k, p, i, nd = 17;
+    char d[17];
+    size_t n = 0;
+    memcpy(&bits, &x, sizeof bits);
+    if (((bits >> 52) & 0x7ff) == 0) return 0;
+    M = (bits & ((UINT64_C(1) << 52) - 1)) | (UINT64_C(1) << 52);
+    E = (int)((bits >> 52) & 0x7ff) - 1075;
+    k = E + 52 >= 0 ? ((E + 52) * 78913) >> 18 : -((-(E + 52) * 78913 + 262143) >> 18);   /* floor(log10 2^(E+52)) */
+    for (i = 0; i < 2; i++, k++) {   /* k is floor(log10 |x|) or one less */
+        int s;
+        p = 16 - k;
+        if (p < 0 || p > 27) return 0;
+        P = (so_u128)M * pow5(p);
+        s = E + p;
+        if (s >= 0) {
+            if (s > 8) return 0;
+            P <<= s;
+        } else {
+            so_u128 rem = P & (((so_u128)1 << -s) - 1), half = (so_u128)1 << (-s - 1);
+            P >>= -s;
+            if (rem > half || (rem == half && (P & 1))) P++;
+        }
+        if (P <= 10 * SO_E16) break;
+    }
+    if (P > 10 * SO_E16 || P < SO_E16) return 0;
+    N = (uint64_t)P;
+    if (N == 10 * SO_E16) { N = SO_E16; k++; }
+    if (k > 16) return 0;   /* 1e+17: exponent notation, left to snprintf */
+    for (i = 16; i >= 0; i--, N /= 10) d[i] = (char)('0' + (int)(N % 10));
+    while (nd > 1 && d[nd - 1] == '0') nd--;
+    if (x < 0) o[n++] = '-';
+    if (k < -4) {   /* only down to 1e-11 here: a two-digit exponent */
+        o[n++] = d[0];
+        if (nd > 1) { o[n++] = '.'; memcpy(o + n, d + 1, (size_t)nd - 1); n += (size_t)nd - 1; }
+        o[n++] = 'e'; o[n++] = '-'; o[n++] = (char)('0' + -k / 10); o[n++] = (char)('0' + -k % 10);
+    } else if (k >= 0) {
+        memcpy(o + n, d, (size_t)k + 1);
+        n += (size_t)k + 1;
+        if (nd > k + 1) { o[n++] = '.'; memcpy(o + n, d + k + 1, (size_t)(nd - k - 1)); n += (size_t)(nd - k - 1); }
+    } else {
+        o[n++] = '0'; o[n++] = '.';
+        for (i = 0; i < -k - 1; i++) o[n++] = '0';
+        memcpy(o + n, d, (size_t)nd);
+        n += (size_t)nd;
+    }
+    return n;
+}
+#else
+static int decimal_fast(uint64_t w, int64_t q, double *out) { (void)w; (void)q; (void)out; return 0; }
+static size_t format_17g_fast(double x, char *o) { (void)x; (void)o; return 0; }
+#endif
+
 /* x as C's (and Python's) "%.17g"; "nan" for every NaN. Returns the length (out: 40 bytes). */
 static size_t format_17g(double x, char *out)
 {
+    size_t n;
     if (x != x) { memcpy(out, "nan", 4); return 3; }
     if (x == HUGE_VAL) { memcpy(out, "inf", 4); return 3; }
     if (x == -HUGE_VAL) { memcpy(out, "-inf", 5); return 4; }
-    return format_double(out, "%.*g", 17, x);
+    if (x == 0.0) {
+        memcpy(out, signbit(x) ? "-0" : "0", 3);
+        return signbit(x) ? 2 : 1;
+    }
+    n = format_17g_fast(x, out);
+    return n ? n : format_double(out, "%.*g", 17, x);
 }
 
 /* Python's "%d" % x for a float: int(x) (truncation). Returns the length, or 0 for a NaN or infinity
@@ -216,8 +344,17 @@ static size_t format_int(double x, char *out)
     if (!isfinite(x)) return 0;
     t = x < 0 ? ceil(x) : floor(x);
     if (t == 0.0) t = 0.0;   /* -0.0 is written 0 */
-    if (t > -9.2e18 && t < 9.2e18) n = snprintf(out, 400, "%lld", (long long)t);
-    else n = snprintf(out, 400, "%.0f", t);   /* a whole double: exact digits, no radix */
+    if (t > -9.2e18 && t < 9.2e18) {
+        char tmp[24];
+        int64_t v = (int64_t)t;
+        uint64_t u = v < 0 ? (uint64_t)0 - (uint64_t)v : (uint64_t)v;
+        size_t k = 0, len = 0;
+        do { tmp[k++] = (char)('0' + (int)(u % 10u)); u /= 10u; } while (u);
+        if (v < 0) out[len++] = '-';
+        while (k) out[len++] = tmp[--k];
+        return len;
+    }
+    n = snprintf(out, 400, "%.0f", t);   /* a whole double: exact digits, no radix */
     return n > 0 ? (size_t)n : 0;
 }
 
@@ -237,12 +374,16 @@ static char *parse_number(char *p, so_locale loc, double *out, int *kind)
 {
     char *start = p, *digits, *end;
     size_t nd = 0;
-    int neg = *p == '-';
+    uint64_t w = 0;
+    int64_t ex = 0, nfrac = 0;
+    int nsig = 0, neg = *p == '-', eneg = 0;
     if (*p == '-' || *p == '+') p++;
     digits = p;
-    for (; SO_DIGIT(*p) < 10u; p++) nd++;
+    for (; SO_DIGIT(*p) < 10u; p++, nd++)
+        if ((w || *p != '0') && ++nsig <= 19) w = w * 10u + SO_DIGIT(*p);
     if (*p == '.')
-        for (p++; SO_DIGIT(*p) < 10u; p++) nd++;
+        for (p++; SO_DIGIT(*p) < 10u; p++, nd++, nfrac++)
+            if ((w || *p != '0') && ++nsig <= 19) w = w * 10u + SO_DIGIT(*p);
     if (nd == 0) {
         *kind = SO_NUM_NONFINITE;
         if (lower_is(digits, "infinity")) { *out = neg ? -HUGE_VAL : HUGE_VAL; return digits + 8; }
@@ -253,11 +394,17 @@ static char *parse_number(char *p, so_locale loc, double *out, int *kind)
     }
     if (*p == 'e' || *p == 'E') {
         char *x = p + 1;
-        if (*x == '-' || *x == '+') x++;
+        if (*x == '-' || *x == '+') eneg = *x++ == '-';
         if (SO_DIGIT(*x) < 10u) {
-            while (SO_DIGIT(*x) < 10u) x++;
+            for (; SO_DIGIT(*x) < 10u; x++)
+                if (ex < 100000) ex = ex * 10 + (int64_t)SO_DIGIT(*x);
             p = x;
         }   /* else "1e": p stays at the 'e', which the caller refuses */
+    }
+    if (nsig <= 19 && decimal_fast(w, (eneg ? -ex : ex) - nfrac, out)) {
+        if (neg) *out = -*out;
+        *kind = SO_NUM_OK;
+        return p;
     }
     *out = so_strtod(start, &end, loc);
     if (end != p) { *kind = SO_NUM_BAD; return start; }   /* strtod read on: "0x1p3" */
