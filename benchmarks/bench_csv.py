@@ -27,7 +27,7 @@ sys.path.insert(0, str(ROOT))
 
 from syncobs import native  # noqa: E402
 
-FIELDS = ("t", "F", "chi", "collisions", "t_collision", "q", "u")
+FIELDS = [name for name, _ in native._csv_columns()]
 
 
 def record(rows: int) -> dict[str, np.ndarray]:
@@ -76,8 +76,8 @@ def read(lib: ctypes.CDLL, path: Path) -> tuple[float, dict[str, np.ndarray]]:
     if lib.so_csv_read(str(path).encode(), -1, ctypes.byref(meas), err, len(err)):
         raise SystemExit(err.value.decode())
     elapsed = time.perf_counter() - start
-    width = {"t": 1, "F": meas.r, "chi": meas.m, "collisions": meas.m, "t_collision": meas.m, "q": meas.n, "u": meas.n}
-    out = {name: np.ctypeslib.as_array(getattr(meas, name), shape=(meas.rows * width[name],)).copy() for name in FIELDS}
+    out = {name: np.ctypeslib.as_array(getattr(meas, name), shape=(meas.rows * (getattr(meas, count) if count else 1),)).copy()
+           for name, count in native._csv_columns()}
     lib.so_measurement_free(ctypes.byref(meas))
     return elapsed, out
 

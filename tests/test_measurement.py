@@ -19,6 +19,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from syncobs import Measurement, MeasurementFileError, native, read_csv, write_csv
+from syncobs.measurement import column_names
 
 
 def _meas(N=50, with_state=True):
@@ -349,6 +350,8 @@ def test_writer_collisions_bytes_equal_savetxt(tmp_path):
                fmt=["%.17g", "%.17g", "%d", "%d", "%d", "%d"] + ["%.17g"] * 6)
     assert pc.read_bytes() == pn.read_bytes()
     assert pm.read_bytes() == pn.read_bytes()
+    assert column_names(1, 2, 2, collisions=True, t_collision=True) == names.split(",")
+    assert column_names(1, 1, None) == ["t", "F", "chi"] and column_names(3, 1, 1)[:6] == ["t", "F1", "F2", "F3", "chi", "q1"]
     back = read_csv(pc, n=2)
     assert _bits_equal(back.collisions, coll) and _bits_equal(back.t_collision, tc)
     assert _bits_equal(back.chi, chi) and _bits_equal(back.q, q) and _bits_equal(back.u, u)

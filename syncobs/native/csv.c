@@ -8,11 +8,11 @@
  * chi 0 or 1; collisions whole, >= 0 and <= 2^31 - 1 (an FMI Integer), then non-decreasing;
  * t_collision <= t, then non-decreasing (each in row order, then in the order of the contacts).
  *
- * Numbers: the grammar is checked here, the value is the C library's (strtod_l, _strtod_l on Windows,
- * in a "C" locale object made for each call: correctly rounded in glibc, macOS's libc and the UCRT);
- * values are written with snprintf("%.17g") (correctly rounded digits), the radix of the host's numeric
- * locale, if it is not '.', replaced by '.'. Why the library and not a faster conversion of our own:
- * benchmarks/README.md (bench_csv.py). The module expects IEEE binary64 doubles and is compiled with
+ * Numbers: the grammar is checked here. The common magnitudes are converted exactly in 128-bit
+ * integer arithmetic (no tables); the rest by the C library: strtod_l (_strtod_l on Windows) in a "C"
+ * locale object made for each call, correctly rounded in glibc, macOS's libc and the UCRT, and
+ * snprintf("%.17g"), correctly rounded digits, the radix of the host's numeric locale, if it is not
+ * '.', written '.'. Why both: benchmarks/README.md (bench_csv.py). The module expects IEEE binary64 doubles and is compiled with
  * floating-point contraction off (-ffp-contract=off; for clang also the pragma below), so that the
  * uniformity test rounds exactly as numpy's.
  */

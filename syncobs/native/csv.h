@@ -17,7 +17,7 @@
  *
  * Numbers follow Python's float() grammar for decimals (no underscores, no hex): [+-]digits[.digits]
  * [e[+-]digits], [+-].digits…, and inf/infinity/nan (parsed, then refused as not finite). The value is
- * the C library's strtod_l in a "C" locale object (correctly rounded), so a %.17g round trip is exact;
+ * the correctly rounded double (as strtod gives it in the "C" locale), so a %.17g round trip is exact;
  * a host that calls setlocale (a decimal comma) changes neither what is read nor what is written.
  *
  * Paths are UTF-8 (on Windows converted for _wfopen / MoveFileExW). No global or static mutable
