@@ -1,5 +1,9 @@
 """Helpers shared by the tests (importable as ``helpers``: tests/ is on sys.path under pytest)."""
 
+import os
+import shutil
+import subprocess
+
 import numpy as np
 
 from syncobs import ModulatedExcitation
@@ -51,3 +55,18 @@ def replay_doc(tmp_path, data, **changes) -> dict:
            "connections": ["replay.F -> observer.F", "replay.chi -> observer.chi"]}
     doc.update(changes)
     return doc
+
+
+def comma_locale(folder):
+    """A locale whose decimal point is a comma, and the environment that makes it available: an
+    installed one, or de_DE.UTF-8 compiled into folder by localedef (no root needed); None if neither."""
+    installed = subprocess.run(["locale", "-a"], capture_output=True, text=True).stdout.split() if shutil.which("locale") else []
+    for name in ("de_DE.utf8", "fr_FR.utf8", "de_DE.UTF-8", "fr_FR.UTF-8"):
+        if name in installed:
+            return name, dict(os.environ)
+    if shutil.which("localedef") is None:
+        return None
+    subprocess.run(["localedef", "-i", "de_DE", "-f", "UTF-8", str(folder / "de_DE.UTF-8")], capture_output=True)
+    if not (folder / "de_DE.UTF-8").exists():
+        return None
+    return "de_DE.UTF-8", dict(os.environ, LOCPATH=str(folder))

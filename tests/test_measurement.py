@@ -7,8 +7,6 @@ writer against numpy.savetxt with %.17g."""
 import decimal
 import json
 import math
-import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -20,6 +18,8 @@ from hypothesis import given, settings, strategies as st
 
 from syncobs import Measurement, MeasurementFileError, native, read_csv, write_csv
 from syncobs.measurement import column_names
+
+from helpers import comma_locale
 
 
 def _meas(N=50, with_state=True):
@@ -467,23 +467,8 @@ print(json.dumps({"read": [v.hex() for v in read_csv(folder + "/w.csv").F[:, 0]]
 """
 
 
-def _comma_locale(folder):
-    """A locale whose decimal point is a comma, and the environment that makes it available: an
-    installed one, or de_DE.UTF-8 compiled into folder by localedef (no root needed); None if neither."""
-    installed = subprocess.run(["locale", "-a"], capture_output=True, text=True).stdout.split()
-    for name in ("de_DE.utf8", "fr_FR.utf8", "de_DE.UTF-8", "fr_FR.UTF-8"):
-        if name in installed:
-            return name, dict(os.environ)
-    if shutil.which("localedef") is None:
-        return None
-    subprocess.run(["localedef", "-i", "de_DE", "-f", "UTF-8", str(folder / "de_DE.UTF-8")], capture_output=True)
-    if not (folder / "de_DE.UTF-8").exists():
-        return None
-    return "de_DE.UTF-8", dict(os.environ, LOCPATH=str(folder))
-
-
 def test_a_host_with_a_decimal_comma_locale_changes_nothing(tmp_path):
-    found = _comma_locale(tmp_path)
+    found = comma_locale(tmp_path)
     if found is None:
         pytest.skip("no locale with a decimal comma installed, and localedef cannot make one")
     name, env = found

@@ -3,6 +3,7 @@ modelDescriptions by two checkers, a source FMU that compiles, a host process wi
 syncobs, pythonfmu or Python packages, and bad calls that return statuses instead of crashing."""
 
 import ctypes
+import json
 import os
 import shutil
 import subprocess
@@ -21,7 +22,7 @@ from syncobs import RigidPlant, SyncObserver, TwinExperiment
 from syncobs.fmi.build import build_fmus
 
 from fmu_driver import Driver
-from helpers import excitation_record
+from helpers import comma_locale, excitation_record
 
 ROOT = Path(__file__).resolve().parents[1]
 H = 5e-5
@@ -509,3 +510,35 @@ def test_every_fmu_carries_the_license_and_the_native_ones_the_fmi_headers_licen
             if fmu in native.values():
                 assert any(n.startswith("sources/fmi2") and n.endswith(".h") for n in zf.namelist())
                 assert zf.read("sources/fmi2_headers_LICENSE.txt") == headers_license, fmu
+
+
+_START_VALUES_IN_LOCALE = r"""
+import json, locale, sys
+locale.setlocale(locale.LC_ALL, sys.argv[1])
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+md = read_model_description(sys.argv[2])
+fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(sys.argv[2]), modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName="comma")
+fmu.instantiate()
+fmu.setupExperiment(startTime=0.0)
+fmu.enterInitializationMode()
+fmu.exitInitializationMode()
+reals = [v for v in md.modelVariables if v.type == "Real" and v.causality == "parameter" and v.start is not None]
+print(json.dumps({v.name: [float(v.start), fmu.getReal([v.valueReference])[0]] for v in reals}))
+fmu.terminate()
+fmu.freeInstance()
+"""
+
+
+def test_a_host_with_a_decimal_comma_locale_gets_the_start_values_of_the_model_description(native, tmp_path):
+    found = comma_locale(tmp_path)
+    if found is None:
+        pytest.skip("no locale with a decimal comma installed, and localedef cannot make one")
+    name, env = found
+    done = subprocess.run([sys.executable, "-c", _START_VALUES_IN_LOCALE, name, str(native["ImpactPlant"])],
+                          capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    values = json.loads(done.stdout)
+    assert values["M[1,1]"][0] != int(values["M[1,1]"][0])   # a value a decimal comma would cut short
+    assert {k: v[1] for k, v in values.items()} == {k: v[0] for k, v in values.items()}

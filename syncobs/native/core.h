@@ -137,6 +137,8 @@ int so_constants_partial(const so_integrator *integ, so_constants *k, double hk,
 /* ---- messages ---- */
 /* Python's repr() of a double into out (32 bytes suffice); returns out (csv.c). */
 const char *so_repr_double(double x, char *out, size_t len);
+/* strtod in the "C" locale, whatever the host's numeric locale (csv.c). */
+double so_strtod_c(const char *s, char **end);
 void so_message(char *err, size_t errlen, const char *fmt, ...);
 
 #endif

@@ -516,6 +516,14 @@ const char *so_repr_double(double x, char *out, size_t len)
     return out;
 }
 
+double so_strtod_c(const char *s, char **end)
+{
+    so_locale loc = so_c_locale();
+    double v = loc ? so_strtod(s, end, loc) : strtod(s, end);
+    if (loc) so_free_locale(loc);
+    return v;
+}
+
 static void msg_g9(so_msg *m, double x)
 {
     char tmp[40];

@@ -9,7 +9,7 @@
  *                            a non-decreasing whole number >= 0, the contact onsets up to t
  *   t_collision | t_collision1 … t_collisionm   optional, one per contact: the time of the latest onset
  *                            at or before t (<= t + 1e-9 max(|t|, 1)), non-decreasing
- * Other columns are ignored (but, as in the Python reader, their values must be finite numbers).
+ * Other columns are ignored (but their values must be finite numbers, as in every column).
  * After the header, lines that are empty or white, or whose first non-blank character is '#', are
  * skipped, and a '#' ends a data line (a trailing comment, as numpy.loadtxt allows). Line numbers in
  * messages are physical line numbers of the file. \n and \r\n line ends; the last line may lack one;

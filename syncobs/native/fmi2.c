@@ -344,7 +344,7 @@ static so_fmu *read_binding(const char *resource_dir, const char *guid, char *er
                     goto done;
                 }
             } else {
-                fmu->start[vr] = start[0] ? strtod(start, NULL) : 0.0;
+                fmu->start[vr] = start[0] ? so_strtod_c(start, NULL) : 0.0;
             }
         } else if (strcmp(word, "items") == 0) {
             if (read_items(fmu, line) != 0) {

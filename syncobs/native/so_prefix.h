@@ -87,6 +87,7 @@
 #define so_project_contacts SO_PREFIXED(so_project_contacts)
 #define so_replay_kind SO_PREFIXED(so_replay_kind)
 #define so_repr_double SO_PREFIXED(so_repr_double)
+#define so_strtod_c SO_PREFIXED(so_strtod_c)
 #define so_rng_load SO_PREFIXED(so_rng_load)
 #define so_rng_normal SO_PREFIXED(so_rng_normal)
 #define so_rng_save SO_PREFIXED(so_rng_save)
