@@ -351,7 +351,7 @@ class AdaptiveSyncObserver:
 
     def _settings_block(self) -> np.ndarray:
         """The core's ``SO_ADAPTIVE_FIELDS`` block of these settings."""
-        layout = native.Layout(native.LAYOUT_ADAPTIVE, self._template._native.dims)
+        layout = native.Layout("adaptive", self._template._native.dims)
         block = layout.new()
         values = {"gap_noise": self.gap_noise, "noise_floor": self.noise_floor,
                   "noise_adaptation": self.noise_adaptation, "forgetting": self.forgetting,
@@ -417,10 +417,11 @@ class AdaptiveSyncObserver:
                 core.handle, ptr(F[seg]), None if Fdot is None else ptr(Fdot[seg]), ptr(chi[seg]),
                 None if counts is None else ptr(counts[seg]), None if tc is None else ptr(tc[seg]), b + 1 - a,
                 *_row_pointers(out, a))
-            if status == -1:
-                raise MemoryError("the native core could not allocate its scratch space")
-            if status == -2:
-                raise ParameterRangeError(f"{sysm.name}: the model at θ̂ = {core.estimate()[0].tolist()} was refused")
+            if status == native.status("failed"):
+                raise MemoryError(f"the native core could not allocate its scratch space: {core.error()}")
+            if status == native.status("model_refused"):
+                raise ParameterRangeError(f"{sysm.name}: the model at θ̂ = {core.estimate()[0].tolist()} was refused: "
+                                          f"{core.error()}")
             if progress is not None:
                 progress(b + 1, N)
             if b == N - 1:
@@ -483,6 +484,10 @@ class _NativeAdaptive:
         lib = native.lib()
         size = int(lib.so_adaptive_state_size(self.handle))
         return np.ctypeslib.as_array(lib.so_adaptive_state(self.handle), shape=(size,)).copy()
+
+    def error(self) -> str:
+        """The message of the latest failure of the core (``so_adaptive_error``)."""
+        return native.lib().so_adaptive_error(self.handle).decode("utf-8", "replace")
 
     def misfit(self) -> tuple[bool, float]:
         """Whether the model-misfit test is raised now, and the upper end of its band."""

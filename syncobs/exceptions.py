@@ -8,6 +8,7 @@ __all__ = [
     "ModelError",
     "ShapeError",
     "NativeArrayError",
+    "NativeNameError",
     "NonFiniteError",
     "SymmetryError",
     "DefinitenessError",
@@ -38,6 +39,10 @@ class NativeArrayError(ValueError):
     """An array the native core cannot read as given: an element type with no lossless conversion to the
     one it reads, or an array it writes in place that is not already a C-contiguous, aligned, writeable
     array of that type."""
+
+
+class NativeNameError(LookupError):
+    """A name the native core does not define: a block, a group of named constants or one of its names."""
 
 
 class NonFiniteError(ModelError):

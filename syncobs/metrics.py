@@ -128,7 +128,8 @@ def reset_map(system: VibroImpactSystem, q: np.ndarray, u: np.ndarray,
     G = np.ascontiguousarray(system.W.T @ M_inv_W)
     arrays = [np.ascontiguousarray(a, dtype=float) for a in (system.W, system.w, system.restitution, M_inv_W, G)]
     if native.lib().so_reset_map(u.shape[0], system.n, system.m, *(native.pointer(a) for a in arrays),
-                                 float(window), native.pointer(q), native.pointer(u), native.pointer(out)):
+                                 float(window), native.pointer(q), native.pointer(u),
+                                 native.pointer(out)) != native.status("ok"):
         raise ParameterRangeError("the reset map met contacts whose directions are dependent")
     return out
 

@@ -237,7 +237,7 @@ class VibroImpactSystem:
 
         lib = native.lib()
         dims = native.dims_array(self.n, self.r, self.m, self.p)
-        layout = native.Layout(native.LAYOUT_MODEL, dims)
+        layout = native.Layout("model", dims)
         model, out = layout.new(), layout.new()
         for name, view in layout.views(model).items():
             view[:] = np.ravel(getattr(self, name))

@@ -120,7 +120,7 @@ class SensorModel:
                   as_native("real.F", real.F, (N, "r"))]
         m, r = arrays[2].shape[1], arrays[3].shape[1]
         dims = native.dims_array(n, r, m, 0)
-        layout = native.Layout(native.LAYOUT_SENSORS, dims)
+        layout = native.Layout("sensors", dims)
         block = layout.new()
         values = {"chi_threshold": self.chi_threshold, "chi_delay": round(self.chi_delay / h),
                   "chi_jitter": round(self.chi_jitter / h), "noise_q": self.noise_q, "noise_u": self.noise_u,
@@ -134,7 +134,7 @@ class SensorModel:
         chi = np.empty((N, m), dtype=np.int8)
         if native.lib().so_measure(native.pointer(dims, ctypes.c_int32), N, native.pointer(block),
                                    *(native.pointer(a) for a in arrays), native.pointer(q), native.pointer(u),
-                                   native.pointer(F), native.pointer(chi, ctypes.c_int8)):
+                                   native.pointer(F), native.pointer(chi, ctypes.c_int8)) != native.status("ok"):
             raise MemoryError("the native core could not allocate the sensor stage's scratch space")
         collisions = t_collision = None
         if real.onsets is not None and real.t_impact is not None:  # the DAQ's counter and edge capture

@@ -168,6 +168,21 @@ def test_bad_settings_are_refused(kwargs, match):
         AdaptiveSyncObserver(paper_2dof(), H, **kwargs)
 
 
+def test_a_refused_model_at_the_adapted_theta_is_reported_with_the_cores_reason():
+    """θ̂ driven to a coupling that makes K indefinite: so_adaptive_run_record's SO_MODEL_REFUSED comes out
+    with the message so_integrator_new wrote (so_adaptive_error), not only the θ̂ refused."""
+    model = paper_2dof()
+    N = 4000
+    F = 20.0 * np.sin(2.0 * np.pi * 30.0 * H * np.arange(N))[:, None] * np.ones((1, model.r))
+    chi = np.zeros((N, model.m))
+    chi[::200] = 1.0
+    obs = AdaptiveSyncObserver(model, H, parameters=("coupling_stiffness",), prior_std={"coupling_stiffness": 3.0},
+                               gate=np.inf, warmup=0.0, gap_noise=1e-9, noise_floor=1e-12)
+    with pytest.raises(ParameterRangeError, match=r"paper_2dof: the model at θ̂ = \[[0-9.]+\] was refused: "
+                                                  r"K must be positive semidefinite; its smallest eigenvalue is -"):
+        obs.run(F, chi)
+
+
 def test_absent_parameter_and_bad_directions_are_refused():
     with pytest.raises(ParameterRangeError, match="no friction"):
         AdaptiveSyncObserver(paper_2dof(mu1=0.0, mu2=0.0), H, parameters=("friction",))

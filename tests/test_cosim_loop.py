@@ -146,8 +146,7 @@ def test_loop_reports_the_failed_call_and_keeps_the_steps_done():
     ibuf = np.zeros(2, dtype=np.int32)
     state = np.zeros(4, dtype=np.int64)
     assert loop.run_steps(plan, block, ibuf, moves, state, 50, 0.0, H, 1000) == -1
-    unit, call = divmod(int(state[3]) - 1, 16)
-    assert (unit, loop.CALL_NAMES[call]) == (1, "fmi2DoStep")
+    assert loop.failed_call(state) == (1, "fmi2DoStep")
     assert state[2] == 5 and state[0] == 5  # five steps done; the sixth failed
     assert state[1] == 6  # rows t_0 … t_5 were exchanged
     assert calls[-1] == (2, "doStep", 5 * H)

@@ -243,7 +243,7 @@ def test_adaptive_substepping_is_as_accurate_as_fixed_substepping(g0, seeds):
 def test_bad_integrator_settings_are_refused(paper):
     with pytest.raises(ParameterRangeError, match="step size h = 0.0 must be positive"):
         RigidPlant(paper, 0.0).simulate(np.zeros(3))
-    with pytest.raises(ParameterRangeError, match="jump 'X' is not one of K, M, none"):
+    with pytest.raises(ParameterRangeError, match="jump 'X' is not one of none, K, M"):
         MoreauJean(paper, 1e-3, mode="switched", jump="X")
     with pytest.raises(ParameterRangeError, match="solver tol = 0.0 must lie in"):
         ContactSolverOptions(tol=0.0)

@@ -115,14 +115,14 @@ def test_the_host_library_still_exports_every_function_python_calls():
     from elftools.elf.elffile import ELFFile
 
     from syncobs import native as native_core
-    from syncobs.fmi import instance
+    from syncobs.native import declarations
 
     if not sys.platform.startswith("linux"):
         pytest.skip("reads the ELF dynamic symbols of the host library")
     with open(native_core.lib()._name, "rb") as fh:
         dynsym = ELFFile(fh).get_section_by_name(".dynsym")
         exported = {s.name for s in dynsym.iter_symbols() if s.name and s["st_shndx"] != "SHN_UNDEF"}
-    called = set(native_core._SIGNATURES) | set(instance._SIGNATURES)
+    called = set(declarations.DECLARATIONS)
     assert {n for n in called if n.startswith("so_")} and all(n.startswith(("so_", "fmi2")) for n in called)
     assert called <= exported, sorted(called - exported)
 

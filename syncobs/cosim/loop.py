@@ -11,8 +11,8 @@ makes no Python objects and no ctypes conversions.
 ``plan`` (int64, shape (U, PLAN_COLUMNS)) has one row per instance in stepping order; its
 columns are named by the C code (:data:`COLUMNS`, ``SO_PLAN_FIELDS`` in loop.c).
 ``loop_state`` (int64, shape (4,)): the next communication point k, the rows filled in the
-block, the steps done, and the failed call (0: none; otherwise ``1 + 16 · instance + call``
-with call 0–7 as in :data:`CALL_NAMES`). It is updated in place as the loop goes.
+block, the steps done, and the failed call (0: none; otherwise ``1 + len(columns()) · instance +
+the plan column of the failed function``, :func:`failed_call`). It is updated in place as the loop goes.
 """
 
 from __future__ import annotations
@@ -23,40 +23,29 @@ import numpy as np
 
 from .. import native
 
-__all__ = ["run_steps", "columns", "CALL_NAMES"]
+__all__ = ["run_steps", "columns", "failed_call", "CALL_NAMES"]
 
 CALL_NAMES = ("fmi2GetReal", "fmi2SetReal", "fmi2GetInteger", "fmi2SetInteger", "fmi2GetBoolean",
               "fmi2SetBoolean", "fmi2DoStep", "fmi2SetRealInputDerivatives")
+"""The FMI functions the loop calls: each has a plan column of that name, its address."""
 
-_i64p = ctypes.POINTER(ctypes.c_int64)
-_ARGS = [_i64p, ctypes.c_int64, ctypes.POINTER(ctypes.c_double), ctypes.c_int64, ctypes.c_int64,
-         ctypes.POINTER(ctypes.c_int32), _i64p, _i64p, ctypes.c_int64, ctypes.c_double, ctypes.c_double,
-         ctypes.c_int64]
-_loops: dict[bool, object] = {}
 _columns: dict[str, int] = {}
-
-
-def _loop(hold_gil: bool):
-    fn = _loops.get(hold_gil)
-    if fn is None:
-        library = native.lib()
-        if hold_gil:  # the same library through PyDLL: the call keeps the GIL
-            library = ctypes.PyDLL(library._name)
-        fn = library.so_run_steps
-        fn.restype, fn.argtypes = ctypes.c_int32, _ARGS
-        _loops[hold_gil] = fn
-    return fn
 
 
 def columns() -> dict[str, int]:
     """Plan column by name (``component``, ``n_out_real``, …, ``fmi2DoStep``), as loop.c declares them."""
     if not _columns:
         library = native.lib()
-        library.so_plan_column_name.restype, library.so_plan_column_name.argtypes = ctypes.c_char_p, [ctypes.c_int32]
-        library.so_plan_columns.restype = ctypes.c_int32
         for i in range(library.so_plan_columns()):
             _columns[library.so_plan_column_name(i).decode()] = i
     return _columns
+
+
+def failed_call(loop_state: np.ndarray) -> tuple[int, str]:
+    """The instance (its row in the plan) and the FMI function of the failed call ``loop_state[3]``."""
+    names = {column: name for name, column in columns().items()}
+    unit, column = divmod(int(loop_state[3]) - 1, len(names))
+    return unit, names[column]
 
 
 def run_steps(plan: np.ndarray, block: np.ndarray, ibuf: np.ndarray, moves: np.ndarray, loop_state: np.ndarray,
@@ -84,7 +73,7 @@ def run_steps(plan: np.ndarray, block: np.ndarray, ibuf: np.ndarray, moves: np.n
         1 when the run is over, 0 when paused, −1 when an FMI call failed.
     """
     moves = np.ascontiguousarray(moves, dtype=np.int64)
-    return int(_loop(hold_gil)(
+    return int(native.lib(hold_gil).so_run_steps(
         native.pointer(plan, ctypes.c_int64), plan.shape[0], native.pointer(block), block.shape[0], block.shape[1],
         native.pointer(ibuf, ctypes.c_int32), native.pointer(moves, ctypes.c_int64),
         native.pointer(loop_state, ctypes.c_int64), int(n_steps), float(t0), float(h), int(every)))

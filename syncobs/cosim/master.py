@@ -808,9 +808,8 @@ class _Plan:
                                     hold_gil=self.hold_gil)
             self.step_time += time.perf_counter() - started
             if status < 0:
-                u, call = divmod(int(state[3]) - 1, 16)
-                what = loop.CALL_NAMES[call]
-                if call == 6:
+                u, what = loop.failed_call(state)
+                if what == "fmi2DoStep":
                     what += f" at t = {t0 + int(state[0]) * h!r} s"
                 self._failed(self.units[u], what)
             if self.rows == self.B:

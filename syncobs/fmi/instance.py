@@ -14,60 +14,23 @@ from typing import Callable
 import numpy as np
 
 from .. import native
+from ..native.declarations import fmi2CallbackFunctions, fmi2CallbackLogger
 from .description import read_binding_header
 
 __all__ = ["NativeInstance", "FMUError"]
 
 _c = ctypes
-_vr = _c.POINTER(_c.c_uint32)
-_LOGGER = _c.CFUNCTYPE(None, _c.c_void_p, _c.c_char_p, _c.c_int, _c.c_char_p, _c.c_char_p)
 
 
-class _Callbacks(_c.Structure):
-    """``fmi2CallbackFunctions``: logger, allocateMemory, freeMemory, stepFinished, componentEnvironment."""
-
-    _fields_ = [("logger", _LOGGER), ("allocateMemory", _c.c_void_p), ("freeMemory", _c.c_void_p),
-                ("stepFinished", _c.c_void_p), ("componentEnvironment", _c.c_void_p)]
-
-
-_SIGNATURES = {
-    "fmi2Instantiate": (_c.c_void_p, [_c.c_char_p, _c.c_int, _c.c_char_p, _c.c_char_p, _c.POINTER(_Callbacks),
-                                      _c.c_int, _c.c_int]),
-    "fmi2FreeInstance": (None, [_c.c_void_p]),
-    "fmi2SetupExperiment": (_c.c_int, [_c.c_void_p, _c.c_int, _c.c_double, _c.c_double, _c.c_int, _c.c_double]),
-    "fmi2EnterInitializationMode": (_c.c_int, [_c.c_void_p]),
-    "fmi2ExitInitializationMode": (_c.c_int, [_c.c_void_p]),
-    "fmi2Terminate": (_c.c_int, [_c.c_void_p]),
-    "fmi2Reset": (_c.c_int, [_c.c_void_p]),
-    "fmi2SetDebugLogging": (_c.c_int, [_c.c_void_p, _c.c_int, _c.c_size_t, _c.c_void_p]),
-    "fmi2GetReal": (_c.c_int, [_c.c_void_p, _vr, _c.c_size_t, _c.POINTER(_c.c_double)]),
-    "fmi2GetInteger": (_c.c_int, [_c.c_void_p, _vr, _c.c_size_t, _c.POINTER(_c.c_int)]),
-    "fmi2GetBoolean": (_c.c_int, [_c.c_void_p, _vr, _c.c_size_t, _c.POINTER(_c.c_int)]),
-    "fmi2GetString": (_c.c_int, [_c.c_void_p, _vr, _c.c_size_t, _c.POINTER(_c.c_char_p)]),
-    "fmi2SetReal": (_c.c_int, [_c.c_void_p, _vr, _c.c_size_t, _c.POINTER(_c.c_double)]),
-    "fmi2SetInteger": (_c.c_int, [_c.c_void_p, _vr, _c.c_size_t, _c.POINTER(_c.c_int)]),
-    "fmi2SetBoolean": (_c.c_int, [_c.c_void_p, _vr, _c.c_size_t, _c.POINTER(_c.c_int)]),
-    "fmi2SetString": (_c.c_int, [_c.c_void_p, _vr, _c.c_size_t, _c.POINTER(_c.c_char_p)]),
-    "fmi2DoStep": (_c.c_int, [_c.c_void_p, _c.c_double, _c.c_double, _c.c_int]),
-    "fmi2GetFMUstate": (_c.c_int, [_c.c_void_p, _c.POINTER(_c.c_void_p)]),
-    "fmi2SetFMUstate": (_c.c_int, [_c.c_void_p, _c.c_void_p]),
-    "fmi2FreeFMUstate": (_c.c_int, [_c.c_void_p, _c.POINTER(_c.c_void_p)]),
-    "fmi2SerializedFMUstateSize": (_c.c_int, [_c.c_void_p, _c.c_void_p, _c.POINTER(_c.c_size_t)]),
-    "fmi2SerializeFMUstate": (_c.c_int, [_c.c_void_p, _c.c_void_p, _c.c_char_p, _c.c_size_t]),
-    "fmi2DeSerializeFMUstate": (_c.c_int, [_c.c_void_p, _c.c_char_p, _c.c_size_t, _c.POINTER(_c.c_void_p)]),
-    "so_fmu_values": (_c.POINTER(_c.c_double), [_c.c_void_p, _c.POINTER(_c.c_int32)]),
-}
 _functions: dict[str, object] = {}
 
 
 def _fn(name: str):
-    if not _functions:
-        library = ctypes.PyDLL(native.lib()._name)  # the calls keep the GIL
-        for key, (restype, argtypes) in _SIGNATURES.items():
-            f = getattr(library, key)
-            f.restype, f.argtypes = restype, argtypes
-            _functions[key] = f
-    return _functions[name]
+    """The FMI layer's function ``name``; its calls keep the GIL (the layer logs through Python)."""
+    function = _functions.get(name)
+    if function is None:
+        function = _functions[name] = getattr(native.lib(hold_gil=True), name)
+    return function
 
 
 class FMUError(RuntimeError):
@@ -100,8 +63,8 @@ class NativeInstance:
             if log is not None:
                 log(status, (category or b"").decode(), text)
 
-        self._logger = _LOGGER(logger)
-        self._callbacks = _Callbacks(self._logger, None, None, None, None)
+        self._logger = fmi2CallbackLogger(logger)
+        self._callbacks = fmi2CallbackFunctions(self._logger, None, None, None, None)
         uri = Path(resources).resolve().as_uri()
         guid = read_binding_header(resources)[0] if guid is None else guid
         handle = _fn("fmi2Instantiate")(instance_name.encode(), 1, guid.encode(), uri.encode(),

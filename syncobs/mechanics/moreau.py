@@ -21,12 +21,7 @@ from ..exceptions import ParameterRangeError, ShapeError
 from ..model import VibroImpactSystem
 from ..trajectory import Trajectory, sample_times
 
-__all__ = ["ContactSolverOptions", "MoreauJean", "OnsetGate", "JUMP_OPTIONS", "INPUT_HOLDS"]
-
-JUMP_OPTIONS = tuple(native.JUMP)
-"""Position-jump options of the observer (DESIGN §3)."""
-
-_METRIC_NAMES = {v: k for k, v in native.JUMP.items()}
+__all__ = ["ContactSolverOptions", "MoreauJean", "OnsetGate", "INPUT_HOLDS"]
 
 
 @dataclass(frozen=True)
@@ -139,8 +134,8 @@ class _NativeIntegrator:
     def __init__(self, system: VibroImpactSystem, options: dict[str, float]) -> None:
         lib = native.lib()
         self.dims = native.dims_array(system.n, system.r, system.m, system.p)
-        self.model_layout = native.Layout(native.LAYOUT_MODEL, self.dims)
-        option_layout = native.Layout(native.LAYOUT_OPTIONS, self.dims)
+        self.model_layout = native.Layout("model", self.dims)
+        option_layout = native.Layout("options", self.dims)
         self.options = option_layout.new()
         for name, view in option_layout.views(self.options).items():
             view[:] = options[name]
@@ -154,11 +149,11 @@ class _NativeIntegrator:
             raise ParameterRangeError(f"{system.name}: {err.value.decode()}")
         self.handle = ctypes.c_void_p(handle)
         self._finalizer = weakref.finalize(self, lib.so_integrator_free, self.handle)
-        info_layout = native.Layout(native.LAYOUT_INFO, self.dims)
+        info_layout = native.Layout("info", self.dims)
         info = info_layout.new()
         lib.so_integrator_info(self.handle, native.pointer(info))
         self.info = {name: float(v[0]) for name, v in info_layout.views(info).items()}
-        self.state_layout = native.Layout(native.LAYOUT_STATE, self.dims)
+        self.state_layout = native.Layout("state", self.dims)
         self.work_bytes = int(lib.so_work_bytes(native.pointer(self.dims, ctypes.c_int32)))
 
 
@@ -237,17 +232,19 @@ class MoreauJean:
 
     def __post_init__(self) -> None:
         h = _check_step(self.h)
-        if self.mode not in native.MODE:
-            raise ParameterRangeError(f"mode {self.mode!r} is not one of {', '.join(native.MODE)}")
-        if self.jump not in JUMP_OPTIONS:
-            raise ParameterRangeError(f"jump {self.jump!r} is not one of {', '.join(JUMP_OPTIONS)}")
+        modes, jumps = native.named("mode"), native.named("jump")
+        if self.mode not in modes:
+            raise ParameterRangeError(f"mode {self.mode!r} is not one of {', '.join(modes)}")
+        if self.jump not in jumps:
+            raise ParameterRangeError(f"jump {self.jump!r} is not one of {', '.join(jumps)}")
         if self.input_hold not in INPUT_HOLDS:
             raise ParameterRangeError(f"input_hold {self.input_hold!r} is not one of {', '.join(INPUT_HOLDS)}")
         if int(self.substeps) != self.substeps or self.substeps < 1:
             raise ParameterRangeError(f"substeps = {self.substeps} must be a positive integer")
-        if int(self.stamp_latency) != self.stamp_latency or not 0 <= self.stamp_latency <= native.STAMP_LATENCY_MAX:
+        latency_max = native.named("limit")["stamp_latency_max"]
+        if int(self.stamp_latency) != self.stamp_latency or not 0 <= self.stamp_latency <= latency_max:
             raise ParameterRangeError(f"stamp_latency = {self.stamp_latency} must be an integer in "
-                                      f"0 … {native.STAMP_LATENCY_MAX} samples")
+                                      f"0 … {latency_max} samples")
         if not (self.contact_stiffness > 0.0 and math.isfinite(self.contact_stiffness)):
             raise ParameterRangeError(f"contact_stiffness = {self.contact_stiffness} must be positive and finite")
         m = self.system.m
@@ -258,7 +255,7 @@ class MoreauJean:
         auto = self.jump_tolerance is None if self.jump_tolerance_auto is None else bool(self.jump_tolerance_auto)
         opts = self.solver
         integ = _NativeIntegrator(self.system, {
-            "h": h, "mode": native.MODE[self.mode], "jump": native.JUMP[self.jump], "jump_tolerance": delta,
+            "h": h, "mode": modes[self.mode], "jump": jumps[self.jump], "jump_tolerance": delta,
             "jump_tolerance_auto": float(auto), "contact_stiffness": float(self.contact_stiffness),
             "substeps": int(self.substeps), "adaptive": float(bool(self.adaptive)), "tol": opts.tol,
             "alpha": opts.alpha, "max_iter": opts.max_iter, "locate_impacts": float(bool(self.locate_impacts)),
@@ -269,7 +266,7 @@ class MoreauJean:
         object.__setattr__(self, "substeps", int(self.substeps))
         object.__setattr__(self, "stamp_latency", int(self.stamp_latency))
         object.__setattr__(self, "_native", integ)
-        object.__setattr__(self, "jump_metric", _METRIC_NAMES[int(integ.info["jump_metric"])])
+        object.__setattr__(self, "jump_metric", {v: k for k, v in jumps.items()}[int(integ.info["jump_metric"])])
 
     def __reduce__(self):
         return (_rebuild, (self.system, self.h, self.mode, self.jump, self.jump_tolerance, self.jump_tolerance_auto,
@@ -337,7 +334,7 @@ class MoreauJean:
             raise ShapeError(f"contacts {contacts.tolist()} must be distinct indices in 0…{self.system.m - 1}")
         out = self._vector("q", q, self.system.n).copy()
         if native.lib().so_project(self._native.handle, native.pointer(out), native.pointer(contacts, ctypes.c_int32),
-                                   contacts.size) != 0:
+                                   contacts.size) != native.status("ok"):
             raise ShapeError(f"the contacts {contacts.tolist()} cannot be closed together")
         return out
 
@@ -434,7 +431,8 @@ class MoreauJean:
                                             _optional(extra[2]), float(t0), N,
                                             *(native.pointer(out[k], kinds.get(k, ctypes.c_double)) for k in
                                               ("q", "u", "g", "g_pre", "jumped", "impacts", "closed", "onset",
-                                               "count", "rejected", "rejected_g", "gate", "synchronized"))):
+                                               "count", "rejected", "rejected_g", "gate", "synchronized"))
+                                            ) != native.status("ok"):
             raise MemoryError("the native core could not allocate its scratch space")
         return out
 

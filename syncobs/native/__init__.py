@@ -2,8 +2,10 @@
 
 Every block of numbers that crosses the boundary is declared once, in ``syncobs.h``; a
 :class:`Layout` reads its fields (name, offset, length) from the library, so Python never
-restates an offset. The library is a plain C ABI (no Python C-API inside); ctypes releases
-the GIL around each call.
+restates an offset, and :func:`named` reads the blocks, the integrator's modes and jump metrics
+and the status codes by name. Every function is typed once, in :mod:`.declarations`. The library
+is a plain C ABI (no Python C-API inside); ctypes releases the GIL around each call (but see
+:func:`lib`).
 
 Built files live in ``_build/`` (see :mod:`syncobs.native.build`); a library older than its
 sources is rebuilt when zig is at hand and refused otherwise.
@@ -20,90 +22,16 @@ from pathlib import Path
 import numpy as np
 
 from .._checks import as_native, refuse_lone_onset_times
-from ..exceptions import NativeArrayError, ShapeError
+from ..exceptions import NativeArrayError, NativeNameError, ShapeError
+from . import declarations
 from .build import BUILD_DIR, NativeBuildError, build_all, fmu_binary_name, host_library_name, source_hash
 
-__all__ = ["lib", "Layout", "dims_array", "NativeBuildError", "solve_box_lcp", "csv_read", "csv_write", "CsvError",
-           "first_order_filter", "theta_names", "LAYOUT_MODEL", "LAYOUT_OPTIONS",
-           "LAYOUT_CONSTANTS", "LAYOUT_STATE", "LAYOUT_INFO", "LAYOUT_SENSORS", "LAYOUT_ADAPTIVE", "MODE", "JUMP",
-           "STAMP_LATENCY_MAX", "fmu_binary", "pointer"]
-
-LAYOUT_MODEL, LAYOUT_OPTIONS, LAYOUT_CONSTANTS, LAYOUT_STATE, LAYOUT_INFO, LAYOUT_SENSORS, LAYOUT_ADAPTIVE = range(7)
-MODE = {"geometric": 0, "switched": 1, "compliant": 2}
-"""The integrator modes of syncobs.h."""
-JUMP = {"K": 1, "M": 2, "none": 0}
-STAMP_LATENCY_MAX = 64
-"""The largest declared stamp latency, samples (SO_STAMP_LATENCY_MAX of syncobs.h: the ring's length − 1)."""
-"""The position-jump options of syncobs.h."""
+__all__ = ["lib", "named", "status", "Layout", "dims_array", "NativeBuildError", "solve_box_lcp",
+           "csv_read", "csv_write", "CsvError", "first_order_filter", "theta_names", "fmu_binary", "pointer"]
 
 _lock = threading.Lock()
-_lib: ctypes.CDLL | None = None
-
-_d = ctypes.POINTER(ctypes.c_double)
-_i32 = ctypes.POINTER(ctypes.c_int32)
-_vp = ctypes.c_void_p
-class _Measurement(ctypes.Structure):
-    """``so_measurement`` of csv.h."""
-
-    _fields_ = [("rows", ctypes.c_int64), ("r", ctypes.c_int32), ("m", ctypes.c_int32), ("n", ctypes.c_int32),
-                ("has_collisions", ctypes.c_int32), ("has_t_collision", ctypes.c_int32), ("h", ctypes.c_double),
-                ("t", ctypes.POINTER(ctypes.c_double)), ("F", ctypes.POINTER(ctypes.c_double)),
-                ("chi", ctypes.POINTER(ctypes.c_double)), ("collisions", ctypes.POINTER(ctypes.c_double)),
-                ("t_collision", ctypes.POINTER(ctypes.c_double)), ("q", ctypes.POINTER(ctypes.c_double)),
-                ("u", ctypes.POINTER(ctypes.c_double))]
-
-
-_SIGNATURES = {
-    "so_csv_read": (ctypes.c_int, [ctypes.c_char_p, ctypes.c_int32, ctypes.POINTER(_Measurement), ctypes.c_char_p,
-                                   ctypes.c_size_t]),
-    "so_csv_write": (ctypes.c_int, [ctypes.c_char_p, ctypes.POINTER(_Measurement), ctypes.c_char_p, ctypes.c_size_t]),
-    "so_measurement_free": (None, [ctypes.POINTER(_Measurement)]),
-    "so_version": (ctypes.c_char_p, []),
-    "so_layout_size": (ctypes.c_int64, [ctypes.c_int32, _i32]),
-    "so_layout_field": (ctypes.c_int32, [ctypes.c_int32, ctypes.c_int32, _i32, ctypes.POINTER(ctypes.c_char_p),
-                                         ctypes.POINTER(ctypes.c_int64), ctypes.POINTER(ctypes.c_int64)]),
-    "so_integrator_new": (_vp, [_i32, _d, _d, ctypes.c_char_p, ctypes.c_size_t]),
-    "so_integrator_free": (None, [_vp]),
-    "so_integrator_info": (None, [_vp, _d]),
-    "so_work_bytes": (ctypes.c_int64, [_i32]),
-    "so_advance": (None, [_vp, _d, _d, _d, _d, _d, _d, ctypes.c_int64, _vp]),
-    "so_run_record": (ctypes.c_int, [_vp, _d, _d, _d, _d, _d, _d, ctypes.c_double, ctypes.c_int64, _d, _d, _d, _d,
-                                     ctypes.POINTER(ctypes.c_int8), ctypes.POINTER(ctypes.c_int64),
-                                     ctypes.POINTER(ctypes.c_int8), _d, _d]),
-    "so_run_record_gated": (ctypes.c_int, [_vp, _d, _d, _d, _d, _d, _d, ctypes.c_double, ctypes.c_int64, _d, _d, _d,
-                                           _d, ctypes.POINTER(ctypes.c_int8), ctypes.POINTER(ctypes.c_int64),
-                                           ctypes.POINTER(ctypes.c_int8), _d, _d, _d, _d, _d,
-                                           ctypes.POINTER(ctypes.c_int8)]),
-    "so_gate_of": (ctypes.c_double, [_vp, _d, ctypes.c_int32]),
-    "so_active_set": (None, [_vp, _d, _d, _d]),
-    "so_project": (ctypes.c_int, [_vp, _d, _i32, ctypes.c_int32]),
-    "so_solve_box_lcp": (ctypes.c_int32, [ctypes.c_int32, _d, _d, _d, _d, _d, ctypes.c_double, ctypes.c_double,
-                                          ctypes.c_int32]),
-    "so_measure": (ctypes.c_int, [_i32, ctypes.c_int64, _d, _d, _d, _d, _d, _d, _d, _d, ctypes.POINTER(ctypes.c_int8)]),
-    "so_first_order_filter": (None, [ctypes.c_int64, ctypes.c_int32, ctypes.c_double, ctypes.c_double,
-                                      ctypes.c_double, _d, _d]),
-    "so_reset_map": (ctypes.c_int, [ctypes.c_int64, ctypes.c_int32, ctypes.c_int32, _d, _d, _d, _d, _d,
-                                    ctypes.c_double, _d, _d, _d]),
-    "so_row_norms": (None, [ctypes.c_int64, ctypes.c_int32, _d, _d, _d]),
-    "so_energy_norms": (None, [ctypes.c_int64, ctypes.c_int32, _d, _d, _d, _d, _d]),
-    "so_theta_name": (ctypes.c_char_p, [ctypes.c_int32]),
-    "so_scale_model": (None, [_i32, _d, _d, _d]),
-    "so_adaptive_new": (_vp, [_i32, _d, _d, _d, ctypes.c_int32, _i32, _d, ctypes.c_int32, _d, _d, _d, ctypes.c_double,
-                              ctypes.c_char_p, ctypes.c_size_t]),
-    "so_adaptive_free": (None, [_vp]),
-    "so_adaptive_state": (_d, [_vp]),
-    "so_adaptive_state_size": (ctypes.c_int64, [_vp]),
-    "so_adaptive_estimate": (None, [_vp, _d, _d, _d]),
-    "so_adaptive_log_to": (None, [_vp, ctypes.c_int64, _d, _i32, _d, _d, _d, _d, _d, ctypes.POINTER(ctypes.c_int8),
-                                  ctypes.POINTER(ctypes.c_int64)]),
-    "so_adaptive_run_record": (ctypes.c_int, [_vp, _d, _d, _d, _d, _d, ctypes.c_int64, _d, _d, _d, _d,
-                                              ctypes.POINTER(ctypes.c_int8), ctypes.POINTER(ctypes.c_int64),
-                                              ctypes.POINTER(ctypes.c_int8)]),
-    "so_adaptive_log_misfit_to": (None, [_vp, _d, ctypes.POINTER(ctypes.c_int8)]),
-    "so_adaptive_misfit": (ctypes.c_int32, [_vp, _d, _d]),
-    "so_chi2_upper": (ctypes.c_double, [ctypes.c_double, ctypes.c_double]),
-    "so_error_terms": (None, [ctypes.c_int64, ctypes.c_int32, _d, _d, _d, _d, _d, _d, _d, _d, _d, _d]),
-}
+_libraries: dict[bool, ctypes.CDLL] = {}
+_named: dict[str, dict[str, int]] = {}
 
 
 def _built_for_these_sources(folder: Path) -> bool:
@@ -121,22 +49,55 @@ def _load() -> ctypes.CDLL:
         except NativeBuildError as exc:
             raise NativeBuildError(f"the native core in {BUILD_DIR} is missing or older than its sources and "
                                    f"cannot be rebuilt here: {exc}") from None
-    library = ctypes.CDLL(str(BUILD_DIR / "host" / host_library_name()))
-    for name, (restype, argtypes) in _SIGNATURES.items():
-        fn = getattr(library, name)
-        fn.restype = restype
-        fn.argtypes = argtypes
+    library = declarations.bind(ctypes.CDLL(str(BUILD_DIR / "host" / host_library_name())))
+    group, value, index = ctypes.c_char_p(), ctypes.c_int64(), 0
+    while (name := library.so_named_constant(index, ctypes.byref(group), ctypes.byref(value))) is not None:
+        _named.setdefault(group.value.decode(), {})[name.decode()] = value.value
+        index += 1
     return library
 
 
-def lib() -> ctypes.CDLL:
-    """The host library (loaded, and rebuilt if stale, on first use)."""
-    global _lib
-    if _lib is None:
+def lib(hold_gil: bool = False) -> ctypes.CDLL:
+    """The host library (loaded, and rebuilt if stale, on first use), every function typed as
+    :mod:`syncobs.native.declarations` declares it.
+
+    Parameters
+    ----------
+    hold_gil : bool
+        The library as a ``ctypes.PyDLL``: its calls keep the GIL (the FMI layer, which calls back into
+        Python); otherwise ctypes releases the GIL around each call.
+    """
+    library = _libraries.get(hold_gil)
+    if library is None:
         with _lock:
-            if _lib is None:
-                _lib = _load()
-    return _lib
+            if False not in _libraries:
+                _libraries[False] = _load()
+            if hold_gil and True not in _libraries:
+                _libraries[True] = declarations.bind(ctypes.PyDLL(_libraries[False]._name))
+            library = _libraries[hold_gil]
+    return library
+
+
+def named(group: str) -> dict[str, int]:
+    """The integer constants of a group, by name, in the library's order (``so_named_constant``).
+
+    ``"layout"`` (the blocks of :class:`Layout`), ``"mode"`` and ``"jump"`` (the integrator options),
+    ``"status"`` (the return codes documented in syncobs.h), ``"limit"`` (``stamp_latency_max``).
+
+    Raises
+    ------
+    NativeNameError
+        The library has no such group.
+    """
+    lib()
+    if group not in _named:
+        raise NativeNameError(f"the native core has no constants {group!r} (it has {', '.join(_named)})")
+    return dict(_named[group])
+
+
+def status(name: str) -> int:
+    """The value of status code ``name`` (``ok``, ``failed``, ``model_refused``: ``SO_STATUSES`` of syncobs.h)."""
+    return named("status")[name]
 
 
 def fmu_binary(fmu_platform: str) -> Path:
@@ -193,20 +154,29 @@ class Layout:
 
     Parameters
     ----------
-    which : int
-        ``LAYOUT_MODEL``, ``LAYOUT_OPTIONS``, ``LAYOUT_CONSTANTS``, ``LAYOUT_STATE`` or ``LAYOUT_INFO``.
+    block : str
+        The block's name in ``SO_LAYOUTS`` of syncobs.h (``named("layout")``: ``"model"``, ``"options"``,
+        ``"state"``, …).
     dims : ndarray of int32, shape (4,)
+
+    Raises
+    ------
+    NativeNameError
+        ``block`` is not one of the library's blocks.
     """
 
-    def __init__(self, which: int, dims: np.ndarray) -> None:
-        library = lib()
+    def __init__(self, block: str, dims: np.ndarray) -> None:
+        library, layouts = lib(), named("layout")
+        if block not in layouts:
+            raise NativeNameError(f"the native core has no block {block!r} (it has {', '.join(layouts)})")
+        which = layouts[block]
         self.dims = dims
         self.size = int(library.so_layout_size(which, pointer(dims, ctypes.c_int32)))
         self.fields: dict[str, tuple[int, int]] = {}
         name, offset, length = ctypes.c_char_p(), ctypes.c_int64(), ctypes.c_int64()
         index = 0
         while library.so_layout_field(which, index, pointer(dims, ctypes.c_int32), ctypes.byref(name),
-                                      ctypes.byref(offset), ctypes.byref(length)) == 0:
+                                      ctypes.byref(offset), ctypes.byref(length)) == status("ok"):
             self.fields[name.value.decode()] = (offset.value, length.value)
             index += 1
 
@@ -285,7 +255,7 @@ def csv_read(path, n: int | None = None) -> dict[str, np.ndarray | None]:
         when absent), ``q``, ``u`` (N, n, or None).
     """
     library = lib()
-    meas = _Measurement()
+    meas = declarations.Measurement()
     err = ctypes.create_string_buffer(4096)
     if library.so_csv_read(str(path).encode(), -1 if n is None else int(n), ctypes.byref(meas), err, len(err)):
         raise CsvError(err.value.decode("utf-8", "replace"))
@@ -321,7 +291,7 @@ def csv_write(path, t, F, chi, q=None, u=None, collisions=None, t_collision=None
     refuse_lone_onset_times(collisions, t_collision)
     for name, value in (("collisions", collisions), ("t_collision", t_collision)):
         arrays[name] = None if value is None else as_native(name, value, (N, m))
-    meas = _Measurement(rows=N, r=r, m=m, n=n, has_collisions=int(collisions is not None),
+    meas = declarations.Measurement(rows=N, r=r, m=m, n=n, has_collisions=int(collisions is not None),
                         has_t_collision=int(t_collision is not None),
                         h=float((arrays["t"][-1] - arrays["t"][0]) / (N - 1)) if N > 1 else 0.0)
     for name in _CSV_FIELDS:

@@ -102,6 +102,7 @@ struct so_adaptive {
     int64_t nis_count;           /* collisions in it so far (the ring position is nis_count mod W) */
     int32_t misfit_seen;         /* the test was raised at a collision so far */
     so_adaptive_log log;
+    char error[256];             /* so_adaptive_error: the latest failure's message */
 };
 
 static void *zeros(size_t count, size_t size) { return calloc(count > 0 ? count : 1, size); }
@@ -481,8 +482,7 @@ int32_t so_adaptive_advance(so_adaptive *a, const double *F, const double *Fdot,
     double *Fk = a->Fk;
     so_state_view s0;
     int64_t k;
-    int32_t i, s, j, found = 0, status = 0;
-    char err[256];
+    int32_t i, s, j, found = 0, status = SO_OK;
     so_bind_state(&s0, a->state[0], d);
     for (k = 0; k < nsamples; k++) {
         const double t = a->t0 + (double)a->k * a->h;
@@ -502,11 +502,13 @@ int32_t so_adaptive_advance(so_adaptive *a, const double *F, const double *Fdot,
             }
         if (moved)
             for (s = 0; s < a->ns; s++)
-                if (retune(a, s, err, sizeof(err)) != 0) status = -1;
+                if (retune(a, s, a->error, sizeof(a->error)) != 0) status = SO_MODEL_REFUSED;
         a->k++;
     }
-    return status != 0 ? -1 : found;
+    return status != SO_OK ? status : found;
 }
+
+const char *so_adaptive_error(const so_adaptive *a) { return a->error; }
 
 int64_t so_adaptive_snapshot_size(const so_adaptive *a)
 {
@@ -577,11 +579,12 @@ int so_adaptive_run_record(so_adaptive *a, const double *F, const double *Fdot, 
     double *closed = zeros((size_t)m, sizeof(double));
     so_state_view s0;
     int64_t k;
-    int32_t i, status = 0;
+    int32_t i, status = SO_OK;
     if (closed == NULL || (t_collision != NULL && stamps == NULL)) {
         free(stamps);
         free(closed);
-        return -1;
+        so_message(a->error, sizeof(a->error), "out of memory");
+        return SO_FAILED;
     }
     so_bind_state(&s0, a->state[0], d);
     for (k = 0; k < N; k++) {
@@ -608,7 +611,7 @@ int so_adaptive_run_record(so_adaptive *a, const double *F, const double *Fdot, 
             }
         if (so_adaptive_advance(a, F + k * r, Fdot != NULL ? Fdot + k * r : NULL, chi + k * m,
                                 counts != NULL ? counts + k * m : NULL, stamps, 1) < 0)
-            status = -2;
+            status = SO_MODEL_REFUSED;
         for (i = 0; i < m; i++) {
             closed_out[k * m + i] = (int8_t)(s0.chi_prev[i] > 0.5);
             impacts_out[k * m + i] = (int64_t)s0.impacts[i];

@@ -1256,8 +1256,6 @@ static FILE *open_utf8(const char *path, const char *mode) { return fopen(path, 
 
 /* ---- for the pythonfmu FMUs, which drive this layer from Python --------------------------- */
 
-/* The values of an instance, by value reference (Reals, Integers, Booleans as doubles): read-only for
- * the caller. nvars receives their number. */
 SO_API const double *so_fmu_values(fmi2Component c, int32_t *nvars)
 {
     const so_fmu *fmu = (const so_fmu *)c;

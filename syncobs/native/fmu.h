@@ -150,4 +150,8 @@ void so_fmu_set_output(so_fmu *fmu, int32_t field, int32_t index, double value);
 /* Whole communication steps of the internal step h in `step`, or -1 (logged). */
 int64_t so_fmu_steps_in(so_fmu *fmu, double step, double h);
 
+/* The values of an instance, by value reference (Reals, Integers, Booleans as doubles), read-only for the
+ * caller (the host library's Python side); *nvars receives their number. NULL for a NULL argument. */
+SO_API const double *so_fmu_values(fmi2Component c, int32_t *nvars);
+
 #endif

@@ -178,7 +178,8 @@ static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
     (void)t_end;
     so_fmu_observer_inputs(fmu, &inputs, ad->F, ad->Fdot, ad->chi, ad->count, ad->onset);
     if (so_adaptive_advance(ad->a, ad->F, ad->Fdot, ad->chi, ad->count, ad->onset, nsteps) < 0) {
-        so_fmu_log(fmu, fmi2Error, "logStatusError", "the model at the adapted parameters was refused");
+        so_fmu_log(fmu, fmi2Error, "logStatusError", "the model at the adapted parameters was refused: %s",
+                   so_adaptive_error(ad->a));
         return -1;
     }
     outputs(fmu, ad);

@@ -39,28 +39,46 @@ typedef struct {
 } so_field;
 
 #define SO_FIELD_ENTRY(name, size) {#name, size},
-static const so_field model_fields[] = {SO_MODEL_FIELDS(SO_FIELD_ENTRY)};
-static const so_field option_fields[] = {SO_OPTION_FIELDS(SO_FIELD_ENTRY)};
-static const so_field constant_fields[] = {SO_CONSTANT_FIELDS(SO_FIELD_ENTRY)};
-static const so_field state_fields[] = {SO_STATE_FIELDS(SO_FIELD_ENTRY)};
-static const so_field info_fields[] = {SO_INFO_FIELDS(SO_FIELD_ENTRY)};
-static const so_field sensor_fields[] = {SO_SENSOR_FIELDS(SO_FIELD_ENTRY)};
-static const so_field adaptive_fields[] = {SO_ADAPTIVE_FIELDS(SO_FIELD_ENTRY)};
+#define SO_LAYOUT_TABLE(id, name, fields) static const so_field name##_fields[] = {fields(SO_FIELD_ENTRY)};
+SO_LAYOUTS(SO_LAYOUT_TABLE)
+#undef SO_LAYOUT_TABLE
+#undef SO_FIELD_ENTRY
 
 static const so_field *fields_of(int32_t layout, int32_t *count)
 {
-#define SO_TABLE(t) *count = (int32_t)(sizeof(t) / sizeof(t[0])); return t
+#define SO_LAYOUT_CASE(id, name, fields) \
+    case SO_LAYOUT_##id: *count = (int32_t)(sizeof(name##_fields) / sizeof(name##_fields[0])); return name##_fields;
     switch (layout) {
-    case SO_LAYOUT_MODEL: SO_TABLE(model_fields);
-    case SO_LAYOUT_OPTIONS: SO_TABLE(option_fields);
-    case SO_LAYOUT_CONSTANTS: SO_TABLE(constant_fields);
-    case SO_LAYOUT_STATE: SO_TABLE(state_fields);
-    case SO_LAYOUT_INFO: SO_TABLE(info_fields);
-    case SO_LAYOUT_SENSORS: SO_TABLE(sensor_fields);
-    case SO_LAYOUT_ADAPTIVE: SO_TABLE(adaptive_fields);
+    SO_LAYOUTS(SO_LAYOUT_CASE)
     default: *count = 0; return NULL;
     }
-#undef SO_TABLE
+#undef SO_LAYOUT_CASE
+}
+
+typedef struct {
+    const char *group, *name;
+    int64_t value;
+} so_named;
+
+#define SO_NAMED_LAYOUT(id, name, fields) {"layout", #name, SO_LAYOUT_##id},
+#define SO_NAMED_MODE(id, name) {"mode", #name, SO_MODE_##id},
+#define SO_NAMED_JUMP(id, name) {"jump", #name, SO_JUMP_##id},
+#define SO_NAMED_STATUS(id, name, value) {"status", #name, SO_##id},
+static const so_named named_constants[] = {
+    SO_LAYOUTS(SO_NAMED_LAYOUT) SO_MODES(SO_NAMED_MODE) SO_JUMPS(SO_NAMED_JUMP) SO_STATUSES(SO_NAMED_STATUS)
+    {"limit", "stamp_latency_max", SO_STAMP_LATENCY_MAX},
+};
+#undef SO_NAMED_LAYOUT
+#undef SO_NAMED_MODE
+#undef SO_NAMED_JUMP
+#undef SO_NAMED_STATUS
+
+const char *so_named_constant(int32_t index, const char **group, int64_t *value)
+{
+    if (index < 0 || index >= (int32_t)(sizeof(named_constants) / sizeof(named_constants[0]))) return NULL;
+    *group = named_constants[index].group;
+    *value = named_constants[index].value;
+    return named_constants[index].name;
 }
 
 int64_t so_layout_size(int32_t layout, const so_dims *d)
@@ -78,12 +96,12 @@ int32_t so_layout_field(int32_t layout, int32_t index, const so_dims *d, const c
     int32_t count, i;
     int64_t off = 0;
     const so_field *f = fields_of(layout, &count);
-    if (index < 0 || index >= count) return -1;
+    if (index < 0 || index >= count) return SO_FAILED;
     for (i = 0; i < index; i++) off += so_dim(f[i].size, d);
     *name = f[index].name;
     *offset = off;
     *length = so_dim(f[index].size, d);
-    return 0;
+    return SO_OK;
 }
 
 #define SO_BIND_FIELD(name, size) v->name = base + off; off += so_dim(size, d);

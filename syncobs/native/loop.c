@@ -37,7 +37,6 @@ enum { SO_PLAN_FIELDS(SO_PLAN_ENUM) SO_PLAN_COLUMNS };
 
 SO_API int32_t so_plan_columns(void) { return SO_PLAN_COLUMNS; }
 
-/* The name of plan column i (for Python, which builds the plan), or NULL past the last. */
 SO_API const char *so_plan_column_name(int32_t i)
 {
     static const char *const names[SO_PLAN_COLUMNS] = {SO_PLAN_FIELDS(SO_PLAN_NAME)};
@@ -47,9 +46,10 @@ SO_API const char *so_plan_column_name(int32_t i)
 #define FN(p, col, type) ((type)(intptr_t)(p)[col])
 #define PTR(p, col, type) ((type)(intptr_t)(p)[col])
 
-static int32_t fail(int64_t *loop_state, int64_t u, int32_t call)
+/* The failed call: instance u, the plan column of its function. */
+static int32_t fail(int64_t *loop_state, int64_t u, int32_t column)
 {
-    loop_state[3] = 1 + 16 * u + call;
+    loop_state[3] = 1 + SO_PLAN_COLUMNS * u + column;
     return 0;
 }
 
@@ -67,13 +67,13 @@ static int32_t exchange(const int64_t *plan, int64_t U, double *block, int64_t C
         if (p[P_n_out_real] > 0
             && FN(p, P_fmi2GetReal, fmi2GetRealTYPE *)(c, PTR(p, P_vr_out_real, const fmi2ValueReference *),
                                                    (size_t)p[P_n_out_real], r + p[P_col_out_real]) > fmi2Warning)
-            return fail(loop_state, u, 0);
+            return fail(loop_state, u, P_fmi2GetReal);
         if (n_oi > 0 && FN(p, P_fmi2GetInteger, fmi2GetIntegerTYPE *)(c, PTR(p, P_vr_out_int, const fmi2ValueReference *),
                                                                   (size_t)n_oi, ib) > fmi2Warning)
-            return fail(loop_state, u, 2);
+            return fail(loop_state, u, P_fmi2GetInteger);
         if (n_ob > 0 && FN(p, P_fmi2GetBoolean, fmi2GetBooleanTYPE *)(c, PTR(p, P_vr_out_bool, const fmi2ValueReference *),
                                                                   (size_t)n_ob, ib + n_oi) > fmi2Warning)
-            return fail(loop_state, u, 4);
+            return fail(loop_state, u, P_fmi2GetBoolean);
         for (j = 0; j < n_oi + n_ob; j++) r[p[P_col_out_discrete] + j] = ib[j];
         for (j = p[P_moves_first]; j < p[P_moves_end]; j++) r[moves[2 * j + 1]] = r[moves[2 * j]];
     }
@@ -86,7 +86,7 @@ static int32_t exchange(const int64_t *plan, int64_t U, double *block, int64_t C
         if (p[P_n_in_real] > 0
             && FN(p, P_fmi2SetReal, fmi2SetRealTYPE *)(c, PTR(p, P_vr_in_real, const fmi2ValueReference *),
                                                    (size_t)p[P_n_in_real], r + p[P_col_in_real]) > fmi2Warning)
-            return fail(loop_state, u, 1);
+            return fail(loop_state, u, P_fmi2SetReal);
         if (p[P_n_in_der] > 0) {
             const int64_t *cols = PTR(p, P_col_in_der, const int64_t *);
             double *slopes = PTR(p, P_buf_in_der, double *);
@@ -94,7 +94,7 @@ static int32_t exchange(const int64_t *plan, int64_t U, double *block, int64_t C
             if (FN(p, P_fmi2SetRealInputDerivatives, fmi2SetRealInputDerivativesTYPE *)(
                     c, PTR(p, P_vr_in_der, const fmi2ValueReference *), (size_t)p[P_n_in_der],
                     PTR(p, P_order_in_der, const fmi2Integer *), slopes) > fmi2Warning)
-                return fail(loop_state, u, 7);
+                return fail(loop_state, u, P_fmi2SetRealInputDerivatives);
         }
         if (n_ii + n_ib == 0) continue;
         for (j = 0; j < n_ii + n_ib; j++) {
@@ -107,19 +107,15 @@ static int32_t exchange(const int64_t *plan, int64_t U, double *block, int64_t C
         if (!changed) continue;
         if (n_ii > 0 && FN(p, P_fmi2SetInteger, fmi2SetIntegerTYPE *)(c, PTR(p, P_vr_in_int, const fmi2ValueReference *),
                                                                   (size_t)n_ii, ib) > fmi2Warning)
-            return fail(loop_state, u, 3);
+            return fail(loop_state, u, P_fmi2SetInteger);
         if (n_ib > 0 && FN(p, P_fmi2SetBoolean, fmi2SetBooleanTYPE *)(c, PTR(p, P_vr_in_bool, const fmi2ValueReference *),
                                                                   (size_t)n_ib, ib + n_ii) > fmi2Warning)
-            return fail(loop_state, u, 5);
+            return fail(loop_state, u, P_fmi2SetBoolean);
     }
     return 1;
 }
 
-/* Advance from point loop_state[0] until the block (B rows of C columns) is full, a multiple of
- * `every` steps is done (the caller reports progress) or the run is over. Each point k exchanges
- * the values (a row of the block), then, unless k = n_steps, steps every instance over
- * [t_k, t_k + h] with t_k = t0 + k h. Returns 1 when the run is over, 0 when paused, -1 when an
- * FMI call failed (loop_state[3] = 1 + 16 instance + call, call 0-7 as in the function columns). */
+/* See syncobs.h. */
 SO_API int32_t so_run_steps(const int64_t *plan, int64_t U, double *block, int64_t B, int64_t C, int32_t *ibuf,
                             const int64_t *moves, int64_t *loop_state, int64_t n_steps, double t0, double h,
                             int64_t every)
@@ -135,7 +131,7 @@ SO_API int32_t so_run_steps(const int64_t *plan, int64_t U, double *block, int64
         for (u = 0; u < U; u++) {
             const int64_t *p = plan + u * SO_PLAN_COLUMNS;
             if (FN(p, P_fmi2DoStep, fmi2DoStepTYPE *)(PTR(p, P_component, fmi2Component), t, h, fmi2True) > fmi2Warning) {
-                fail(loop_state, u, 6);
+                fail(loop_state, u, P_fmi2DoStep);
                 return -1;
             }
         }

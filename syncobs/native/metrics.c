@@ -82,10 +82,6 @@ void so_error_terms(int64_t N, int32_t n, const double *M, const double *K, cons
     free(dq);
 }
 
-/* The velocity reset map of the peaking-free measure (DESIGN §6): per sample, over the contacts A that
- * approach (gamma_i < 0) within `window` seconds of closing (g_i <= window |gamma_i|),
- * u+ = u + M^-1 W_A G_AA^-1 (-(1 + eps_A) gamma_A), G = W^T M^-1 W; other samples are copied. MinvW (n x m)
- * and G (m x m) come from the caller. Returns -1 when out of memory or a G_AA is singular, else 0. */
 SO_API int so_reset_map(int64_t N, int32_t n, int32_t m, const double *W, const double *w, const double *eps,
                         const double *MinvW, const double *G, double window, const double *q, const double *u,
                         double *u_out)
@@ -97,7 +93,7 @@ SO_API int so_reset_map(int64_t N, int32_t n, int32_t m, const double *W, const 
     if (gam == NULL || near == NULL) {
         free(gam);
         free(near);
-        return -1;
+        return SO_FAILED;
     }
     for (k = 0; k < N && status == 0; k++) {
         const double *qk = q + k * n, *uk = u + k * n;
@@ -118,7 +114,7 @@ SO_API int so_reset_map(int64_t N, int32_t n, int32_t m, const double *W, const 
             b[i] = -(1.0 + eps[near[i]]) * gam[near[i]];
             for (j = 0; j < na; j++) A[i * na + j] = G[near[i] * m + near[j]];
         }
-        if (so_lu_solve(na, A, b, 1) != 0) status = -1;
+        if (so_lu_solve(na, A, b, 1) != 0) status = SO_FAILED;
         for (i = 0; i < na && status == 0; i++)
             for (l = 0; l < n; l++) out[l] += MinvW[l * m + near[i]] * b[i];
     }

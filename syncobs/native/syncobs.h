@@ -135,8 +135,15 @@ typedef enum {
 enum { SO_THETA_NAMES(SO_THETA_ENUM) SO_THETA_COUNT };
 #undef SO_THETA_ENUM
 
-typedef enum { SO_LAYOUT_MODEL, SO_LAYOUT_OPTIONS, SO_LAYOUT_CONSTANTS, SO_LAYOUT_STATE, SO_LAYOUT_INFO,
-               SO_LAYOUT_SENSORS, SO_LAYOUT_ADAPTIVE, SO_LAYOUT_COUNT } so_layout;
+/* The blocks: the enumerator SO_LAYOUT_<ID>, the name callers look it up by (so_named_constant, group
+ * "layout") and its field list. A block is added here, with its list above and its view and binder below. */
+#define SO_LAYOUTS(X) \
+    X(MODEL, model, SO_MODEL_FIELDS) X(OPTIONS, options, SO_OPTION_FIELDS) \
+    X(CONSTANTS, constants, SO_CONSTANT_FIELDS) X(STATE, state, SO_STATE_FIELDS) X(INFO, info, SO_INFO_FIELDS) \
+    X(SENSORS, sensors, SO_SENSOR_FIELDS) X(ADAPTIVE, adaptive, SO_ADAPTIVE_FIELDS)
+#define SO_LAYOUT_ENUM(id, name, fields) SO_LAYOUT_##id,
+typedef enum { SO_LAYOUTS(SO_LAYOUT_ENUM) SO_LAYOUT_COUNT } so_layout;
+#undef SO_LAYOUT_ENUM
 
 #define SO_DECLARE_POINTER(name, size) double *name;
 typedef struct { SO_MODEL_FIELDS(SO_DECLARE_POINTER) } so_model_view;
@@ -147,8 +154,27 @@ typedef struct { SO_INFO_FIELDS(SO_DECLARE_POINTER) } so_info_view;
 typedef struct { SO_SENSOR_FIELDS(SO_DECLARE_POINTER) } so_sensor_view;
 typedef struct { SO_ADAPTIVE_FIELDS(SO_DECLARE_POINTER) } so_adaptive_view;
 
-enum { SO_MODE_GEOMETRIC = 0, SO_MODE_SWITCHED = 1, SO_MODE_COMPLIANT = 2 };
-enum { SO_JUMP_NONE = 0, SO_JUMP_K = 1, SO_JUMP_M = 2 };
+/* The integrator modes (option `mode`) and position-jump metrics (option `jump`, info `jump_metric`): the
+ * enumerator SO_MODE_<ID> / SO_JUMP_<ID> (0, 1, 2 in this order) and the name callers look it up by
+ * (so_named_constant, groups "mode" and "jump"). */
+#define SO_MODES(X) X(GEOMETRIC, geometric) X(SWITCHED, switched) X(COMPLIANT, compliant)
+#define SO_JUMPS(X) X(NONE, none) X(K, K) X(M, M)
+#define SO_MODE_ENUM(id, name) SO_MODE_##id,
+#define SO_JUMP_ENUM(id, name) SO_JUMP_##id,
+enum { SO_MODES(SO_MODE_ENUM) SO_MODE_COUNT };
+enum { SO_JUMPS(SO_JUMP_ENUM) SO_JUMP_COUNT };
+#undef SO_MODE_ENUM
+#undef SO_JUMP_ENUM
+
+/* The status codes of the functions below that return one (each lists those it can return), with the name
+ * callers look them up by (so_named_constant, group "status"): SO_OK; SO_FAILED, a call that could not be
+ * done (out of memory, an argument out of range, a singular system; the function says which); SO_MODEL_REFUSED,
+ * the adaptive observer's model at a new theta failed the checks of so_integrator_new (theta then stays; the
+ * reason in so_adaptive_error). */
+#define SO_STATUSES(X) X(OK, ok, 0) X(FAILED, failed, -1) X(MODEL_REFUSED, model_refused, -2)
+#define SO_STATUS_ENUM(id, name, value) SO_##id = value,
+enum { SO_STATUSES(SO_STATUS_ENUM) };
+#undef SO_STATUS_ENUM
 
 /* Tangential velocity below which a friction contact counts as stuck, m/s. */
 #define SO_STICK_VELOCITY 1e-12
@@ -157,11 +183,16 @@ enum { SO_JUMP_NONE = 0, SO_JUMP_K = 1, SO_JUMP_M = 2 };
 
 SO_API const char *so_version(void);
 SO_API int64_t so_dim(so_size size, const so_dims *d);
-/* Doubles in a block. */
+/* Doubles in a block (0 for a layout that is not one of SO_LAYOUTS). */
 SO_API int64_t so_layout_size(int32_t layout, const so_dims *d);
-/* Field `index` of a block: its name, offset and length. Returns 0, or -1 past the last field. */
+/* Field `index` of a block: its name, offset and length. Returns SO_OK, or SO_FAILED past the last field (or
+ * for a layout that is not one of SO_LAYOUTS). */
 SO_API int32_t so_layout_field(int32_t layout, int32_t index, const so_dims *d, const char **name,
                                int64_t *offset, int64_t *length);
+/* Entry `index` of the integer constants callers look up by name instead of by value: its name, returned, its
+ * group ("layout": SO_LAYOUTS, "mode": SO_MODES, "jump": SO_JUMPS, "status": SO_STATUSES, "limit":
+ * stamp_latency_max, the SO_STAMP_LATENCY_MAX above) and its value. NULL past the last entry. */
+SO_API const char *so_named_constant(int32_t index, const char **group, int64_t *value);
 
 void so_bind_model(so_model_view *v, double *base, const so_dims *d);
 void so_bind_options(so_option_view *v, double *base, const so_dims *d);
@@ -175,7 +206,8 @@ void so_bind_adaptive(so_adaptive_view *v, double *base, const so_dims *d);
 
 typedef struct so_integrator so_integrator;
 
-/* Check the model and the options and compute the constants. NULL on error, with a message. */
+/* Check the model and the options and compute the constants. NULL on error, with a message in err (errlen
+ * bytes, NUL-terminated, truncated to fit). */
 SO_API so_integrator *so_integrator_new(const so_dims *d, const double *model, const double *options,
                                         char *err, size_t errlen);
 SO_API void so_integrator_free(so_integrator *integ);
@@ -210,6 +242,7 @@ SO_API int so_run_record(const so_integrator *integ, double *state, const double
                          double *u_out,
                          double *g_out, double *g_pre_out, int8_t *jumped_out, int64_t *impacts_out,
                          int8_t *closed_out, double *since_out, double *count_out);
+/* Returns SO_OK, or SO_FAILED when out of memory (the state then unchanged). */
 /* so_run_record with the onset gate's record (each may be NULL): per sample after its collisions the onsets
  * rejected so far and the g_pre of the latest (N x m), the gate in force (N x m, m; +inf while it does not act)
  * and the synchronization signal (N). */
@@ -219,6 +252,7 @@ SO_API int so_run_record_gated(const so_integrator *integ, double *state, const 
                                int8_t *jumped_out, int64_t *impacts_out, int8_t *closed_out, double *since_out,
                                double *count_out, double *rejected_out, double *rejected_g_out, double *gate_out,
                                int8_t *sync_out);
+/* Returns SO_OK, or SO_FAILED when out of memory (the state then unchanged). */
 /* The gate in force for contact i of a state (m): max(gate scale, gate_floor) once warm, +inf before or
  * without a gate. */
 SO_API double so_gate_of(const so_integrator *integ, const double *state, int32_t i);
@@ -226,7 +260,9 @@ SO_API double so_gate_of(const so_integrator *integ, const double *state, int32_
 SO_API void so_active_set(const so_integrator *integ, const double *state, const double *chi, double *out);
 /* Contact distances g = W^T q + w (m) of the positions q (n). */
 SO_API void so_gaps(const so_integrator *integ, const double *q, double *g);
-/* The position jump alone: project q (n) onto {g_J = 0} in the jump metric; J = contacts (nj). */
+/* The position jump alone: project q (n) onto {g_J = 0} in the jump metric; J = contacts (nj, 0-based).
+ * Returns SO_OK, or SO_FAILED when out of memory, a contact is outside 0 ... m-1 or W_J^T X^-1 W_J is singular
+ * (q then unspecified). */
 SO_API int so_project(const so_integrator *integ, double *q, const int32_t *contacts, int32_t nj);
 
 /* Projected Gauss-Seidel for a box LCP (see solver.c); the sweeps done, max_iter + 1 if not converged. */
@@ -254,9 +290,13 @@ SO_API so_adaptive *so_adaptive_new(const so_dims *d, const double *model, const
                                     int32_t nd, const double *T, const double *q0, const double *u0, double t0,
                                     char *err, size_t errlen);
 SO_API void so_adaptive_free(so_adaptive *a);
+/* The message of the latest failure of so_adaptive_advance or so_adaptive_run_record ("" before one); it stays
+ * valid until the next call on `a`. */
+SO_API const char *so_adaptive_error(const so_adaptive *a);
 /* nsamples samples of every slave as so_advance; an update of theta at each collision the adapted slave
- * detects (theta, theta_std and sigma_g after it). Returns the collisions processed, or -1 if the model
- * at the new theta was refused (theta then stays). */
+ * detects (theta, theta_std and sigma_g after it). Returns the collisions processed (>= 0), or
+ * SO_MODEL_REFUSED if the model at a new theta was refused (the slaves keep their previous model; the reason
+ * in so_adaptive_error). */
 SO_API int32_t so_adaptive_advance(so_adaptive *a, const double *F, const double *Fdot, const double *chi,
                                    const double *counts, const double *stamps, int64_t nsamples);
 /* Contact distances (m) of the positions q (n) in the adapted slave's model. */
@@ -283,11 +323,15 @@ SO_API int32_t so_adaptive_misfit(const so_adaptive *a, double *statistic, doubl
  * the Wilson-Hilferty approximation k (1 - 2/(9k) + z sqrt(2/(9k)))^3. */
 SO_API double so_chi2_upper(double k, double z);
 /* Everything that evolves (every slave's state, z, P, sigma_g, the sample count, the misfit window): its size in doubles, a copy
- * out, and back in (theta follows from z; -1 with a message if a value is not finite). */
+ * out, and back in (theta follows from z). so_adaptive_restore returns SO_OK, or SO_FAILED with a message in err
+ * when a value is not finite, the misfit window's count is not a count, or the model at the restored theta is
+ * refused. */
 SO_API int64_t so_adaptive_snapshot_size(const so_adaptive *a);
 SO_API void so_adaptive_save(const so_adaptive *a, double *out);
-SO_API int so_adaptive_restore(so_adaptive *a, const double *in, char *err, size_t errlen);
-/* A whole record as so_run_record, for the adapted slave (outputs as there; since/count not recorded). */
+SO_API int so_adaptive_restore(so_adaptive *a, const double *snapshot, char *err, size_t errlen);
+/* A whole record as so_run_record, for the adapted slave (outputs as there; since/count not recorded). Returns
+ * SO_OK; SO_FAILED when out of memory (nothing taken); SO_MODEL_REFUSED when the model at a new theta was refused
+ * (the record is taken to its end all the same, with the model in force; the reason in so_adaptive_error). */
 SO_API int so_adaptive_run_record(so_adaptive *a, const double *F, const double *Fdot, const double *chi,
                                   const double *counts, const double *t_collision, int64_t N, double *q_out,
                                   double *u_out, double *g_out, double *g_pre_out, int8_t *jumped_out,
@@ -296,9 +340,11 @@ SO_API int so_adaptive_run_record(so_adaptive *a, const double *F, const double 
 /* ---- the measurement chain (sensors.c) ---------------------------------------------------- */
 
 /* The measurement of a record of the real system (N samples: q, u (N x n), g (N x m), F (N x r)) with the
- * sensor block `sensors` (SO_SENSOR_FIELDS): q_out, u_out, F_out and chi_out (0/1). 0, or -1 (memory). */
+ * sensor block `sensors` (SO_SENSOR_FIELDS): q_out, u_out, F_out and chi_out (0/1). Returns SO_OK, or SO_FAILED
+ * when out of memory. */
 SO_API int so_measure(const so_dims *d, int64_t N, const double *sensors, const double *q, const double *u,
                       const double *g, const double *F, double *q_out, double *u_out, double *F_out, int8_t *chi_out);
+/* y_k = b0 x_k + b1 x_{k-1} - a1 y_{k-1} along each of the r columns of x (N x r), from rest. */
 SO_API void so_first_order_filter(int64_t N, int32_t r, double b0, double b1, double a1, const double *x, double *y);
 
 /* ---- error measures (DESIGN §6) ------------------------------------------------------- */
@@ -312,5 +358,27 @@ SO_API void so_energy_norms(int64_t N, int32_t n, const double *M, const double 
 SO_API void so_error_terms(int64_t N, int32_t n, const double *M, const double *K, const double *q_hat,
                            const double *u_hat, const double *u_hat_reset, const double *q, const double *u,
                            const double *u_reset, double *d_out, double *sums);
+/* The velocity reset map of the peaking-free measure (DESIGN §6): per sample, over the contacts A that
+ * approach (gamma_i < 0) within `window` seconds of closing (g_i <= window |gamma_i|),
+ * u+ = u + M^-1 W_A G_AA^-1 (-(1 + eps_A) gamma_A), G = W^T M^-1 W; other samples are copied. MinvW (n x m)
+ * and G (m x m) come from the caller. Returns SO_OK, or SO_FAILED when out of memory or a G_AA is singular. */
+SO_API int so_reset_map(int64_t N, int32_t n, int32_t m, const double *W, const double *w, const double *eps,
+                        const double *MinvW, const double *G, double window, const double *q, const double *u,
+                        double *u_out);
+
+/* ---- the co-simulation master's step loop (loop.c, DESIGN §7) ---------------------------------- */
+
+/* The columns of a plan row (SO_PLAN_FIELDS of loop.c): their number, and the name of column i (NULL past the
+ * last). */
+SO_API int32_t so_plan_columns(void);
+SO_API const char *so_plan_column_name(int32_t i);
+/* Advance from point loop_state[0] until the block (B rows of C columns) is full, a multiple of `every` steps
+ * is done (the caller reports progress) or the run is over. Each point k exchanges the values (a row of the
+ * block), then, unless k = n_steps, steps every instance over [t_k, t_k + h] with t_k = t0 + k h. Returns 1 when
+ * the run is over, 0 when paused, SO_FAILED when an FMI call failed: then loop_state[3] = 1 + so_plan_columns()
+ * instance + the plan column of the failed function (fmi2GetReal ... fmi2SetRealInputDerivatives). */
+SO_API int32_t so_run_steps(const int64_t *plan, int64_t U, double *block, int64_t B, int64_t C, int32_t *ibuf,
+                            const int64_t *moves, int64_t *loop_state, int64_t n_steps, double t0, double h,
+                            int64_t every);
 
 #endif

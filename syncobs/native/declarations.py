@@ -1,0 +1,290 @@
+"""The C functions Python calls, one typed declaration each.
+
+Each declaration is a stub with the C function's name, its parameters under their names in the header
+(``syncobs.h``, ``csv.h``, ``fmu.h``; the FMI functions as ``fmi2FunctionTypes.h`` names them) and one
+named type per C type below; :func:`bind` sets ``restype`` and ``argtypes`` from them on a loaded library.
+``tests/test_declarations.py`` parses the headers and checks every stub against its prototype, and every
+``so_*`` function the library exports against a header and a stub. What each call returns (its status
+codes, its messages) is documented next to the prototype in the header.
+"""
+
+import ctypes
+from ctypes import POINTER, c_char_p, c_double, c_int, c_int8, c_int32, c_int64, c_size_t, c_uint, c_void_p
+from typing import NamedTuple
+
+__all__ = ["Declaration", "DECLARATIONS", "bind", "Measurement", "fmi2CallbackFunctions", "fmi2CallbackLogger"]
+
+# ---- the C types of the core's prototypes ----
+Doubles = POINTER(c_double)
+"""``double *`` and ``const double *``: a float64 array (:func:`syncobs.native.pointer`)."""
+Int8s, Int32s, Int64s = POINTER(c_int8), POINTER(c_int32), POINTER(c_int64)
+"""``int8_t *``, ``int32_t *``, ``int64_t *`` (and const)."""
+Dims = POINTER(c_int32)
+"""``const so_dims *``: the four int32 n, r, m, p (:func:`syncobs.native.dims_array`)."""
+Integrator = c_void_p
+"""``so_integrator *``."""
+Adaptive = c_void_p
+"""``so_adaptive *``."""
+Work = c_void_p
+"""``void *``: scratch bytes of ``so_work_bytes``."""
+Text = c_char_p
+"""``const char *`` (in or returned), and ``char *err``: a buffer of ``errlen`` bytes for a message."""
+TextOut = POINTER(c_char_p)
+"""``const char **``: where a name is written."""
+Status = c_int
+"""``int``: a status code (``SO_STATUSES`` of syncobs.h, or the ``SO_CSV_*`` codes of csv.h)."""
+
+
+class Measurement(ctypes.Structure):
+    """``so_measurement`` of csv.h."""
+
+    _fields_ = [("rows", c_int64), ("r", c_int32), ("m", c_int32), ("n", c_int32),
+                ("has_collisions", c_int32), ("has_t_collision", c_int32), ("h", c_double),
+                ("t", Doubles), ("F", Doubles), ("chi", Doubles), ("collisions", Doubles),
+                ("t_collision", Doubles), ("q", Doubles), ("u", Doubles)]
+
+
+# ---- the FMI 2.0 types, as FMPy's fmi2.py names them ----
+fmi2Component = fmi2FMUstate = fmi2ComponentEnvironment = c_void_p
+fmi2String, fmi2Real, fmi2Integer, fmi2Boolean, fmi2Status, fmi2Type = c_char_p, c_double, c_int, c_int, c_int, c_int
+fmi2ValueReference = c_uint
+fmi2Bytes = c_char_p
+"""``fmi2Byte[]``: a buffer of bytes."""
+fmi2CallbackLogger = ctypes.CFUNCTYPE(None, fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String,
+                                      fmi2String)
+
+
+class fmi2CallbackFunctions(ctypes.Structure):
+    """``fmi2CallbackFunctions``: logger, allocateMemory, freeMemory, stepFinished, componentEnvironment."""
+
+    _fields_ = [("logger", fmi2CallbackLogger), ("allocateMemory", c_void_p), ("freeMemory", c_void_p),
+                ("stepFinished", c_void_p), ("componentEnvironment", fmi2ComponentEnvironment)]
+
+
+class Declaration(NamedTuple):
+    """A C function: its name, return type and named parameters (name, ctypes type), in order."""
+
+    name: str
+    restype: object
+    parameters: tuple
+
+
+DECLARATIONS: dict[str, Declaration] = {}
+"""Every declaration, by the C function's name."""
+
+
+def _c(stub) -> Declaration:
+    code = stub.__code__
+    names = code.co_varnames[:code.co_argcount]
+    declaration = Declaration(stub.__name__, stub.__annotations__["return"],
+                              tuple((name, stub.__annotations__[name]) for name in names))
+    DECLARATIONS[declaration.name] = declaration
+    return declaration
+
+
+def bind(library: ctypes.CDLL) -> ctypes.CDLL:
+    """Set ``restype`` and ``argtypes`` of every declared function of ``library``; returns it."""
+    for declaration in DECLARATIONS.values():
+        function = getattr(library, declaration.name)
+        function.restype = declaration.restype
+        function.argtypes = [ctype for _, ctype in declaration.parameters]
+    return library
+
+
+# ---- syncobs.h: layouts and named constants ----
+@_c
+def so_version() -> Text: ...
+@_c
+def so_dim(size: c_int, d: Dims) -> c_int64: ...
+@_c
+def so_layout_size(layout: c_int32, d: Dims) -> c_int64: ...
+@_c
+def so_layout_field(layout: c_int32, index: c_int32, d: Dims, name: TextOut, offset: Int64s,
+                    length: Int64s) -> c_int32: ...
+@_c
+def so_named_constant(index: c_int32, group: TextOut, value: Int64s) -> Text: ...
+
+
+# ---- syncobs.h: the integrator ----
+@_c
+def so_integrator_new(d: Dims, model: Doubles, options: Doubles, err: Text, errlen: c_size_t) -> Integrator: ...
+@_c
+def so_integrator_free(integ: Integrator) -> None: ...
+@_c
+def so_integrator_info(integ: Integrator, info: Doubles) -> None: ...
+@_c
+def so_integrator_dims(integ: Integrator) -> Dims: ...
+@_c
+def so_work_bytes(d: Dims) -> c_int64: ...
+@_c
+def so_advance(integ: Integrator, state: Doubles, F: Doubles, Fdot: Doubles, chi: Doubles, counts: Doubles,
+               stamps: Doubles, nsamples: c_int64, work: Work) -> None: ...
+@_c
+def so_run_record(integ: Integrator, state: Doubles, F: Doubles, Fdot: Doubles, chi: Doubles, counts: Doubles,
+                  t_collision: Doubles, t0: c_double, N: c_int64, q_out: Doubles, u_out: Doubles, g_out: Doubles,
+                  g_pre_out: Doubles, jumped_out: Int8s, impacts_out: Int64s, closed_out: Int8s,
+                  since_out: Doubles, count_out: Doubles) -> Status: ...
+@_c
+def so_run_record_gated(integ: Integrator, state: Doubles, F: Doubles, Fdot: Doubles, chi: Doubles,
+                        counts: Doubles, t_collision: Doubles, t0: c_double, N: c_int64, q_out: Doubles,
+                        u_out: Doubles, g_out: Doubles, g_pre_out: Doubles, jumped_out: Int8s, impacts_out: Int64s,
+                        closed_out: Int8s, since_out: Doubles, count_out: Doubles, rejected_out: Doubles,
+                        rejected_g_out: Doubles, gate_out: Doubles, sync_out: Int8s) -> Status: ...
+@_c
+def so_gate_of(integ: Integrator, state: Doubles, i: c_int32) -> c_double: ...
+@_c
+def so_active_set(integ: Integrator, state: Doubles, chi: Doubles, out: Doubles) -> None: ...
+@_c
+def so_gaps(integ: Integrator, q: Doubles, g: Doubles) -> None: ...
+@_c
+def so_project(integ: Integrator, q: Doubles, contacts: Int32s, nj: c_int32) -> Status: ...
+@_c
+def so_solve_box_lcp(c: c_int32, G: Doubles, y0: Doubles, lo: Doubles, hi: Doubles, P: Doubles, tol: c_double,
+                     alpha: c_double, max_iter: c_int32) -> c_int32: ...
+
+
+# ---- syncobs.h: the adaptive observer ----
+@_c
+def so_theta_name(i: c_int32) -> Text: ...
+@_c
+def so_scale_model(d: Dims, model: Doubles, theta: Doubles, out: Doubles) -> None: ...
+@_c
+def so_adaptive_new(d: Dims, model: Doubles, options: Doubles, settings: Doubles, np: c_int32, params: Int32s,
+                    prior: Doubles, nd: c_int32, T: Doubles, q0: Doubles, u0: Doubles, t0: c_double, err: Text,
+                    errlen: c_size_t) -> Adaptive: ...
+@_c
+def so_adaptive_free(a: Adaptive) -> None: ...
+@_c
+def so_adaptive_error(a: Adaptive) -> Text: ...
+@_c
+def so_adaptive_advance(a: Adaptive, F: Doubles, Fdot: Doubles, chi: Doubles, counts: Doubles, stamps: Doubles,
+                        nsamples: c_int64) -> c_int32: ...
+@_c
+def so_adaptive_gaps(a: Adaptive, q: Doubles, g: Doubles) -> None: ...
+@_c
+def so_adaptive_state(a: Adaptive) -> Doubles: ...
+@_c
+def so_adaptive_state_size(a: Adaptive) -> c_int64: ...
+@_c
+def so_adaptive_estimate(a: Adaptive, theta: Doubles, theta_std: Doubles, gap_noise: Doubles) -> None: ...
+@_c
+def so_adaptive_log_to(a: Adaptive, capacity: c_int64, t: Doubles, contact: Int32s, g: Doubles, J: Doubles,
+                       theta: Doubles, theta_std: Doubles, sigma: Doubles, accepted: Int8s, count: Int64s) -> None: ...
+@_c
+def so_adaptive_log_misfit_to(a: Adaptive, statistic: Doubles, misfit: Int8s) -> None: ...
+@_c
+def so_adaptive_misfit(a: Adaptive, statistic: Doubles, band: Doubles) -> c_int32: ...
+@_c
+def so_chi2_upper(k: c_double, z: c_double) -> c_double: ...
+@_c
+def so_adaptive_snapshot_size(a: Adaptive) -> c_int64: ...
+@_c
+def so_adaptive_save(a: Adaptive, out: Doubles) -> None: ...
+@_c
+def so_adaptive_restore(a: Adaptive, snapshot: Doubles, err: Text, errlen: c_size_t) -> Status: ...
+@_c
+def so_adaptive_run_record(a: Adaptive, F: Doubles, Fdot: Doubles, chi: Doubles, counts: Doubles,
+                           t_collision: Doubles, N: c_int64, q_out: Doubles, u_out: Doubles, g_out: Doubles,
+                           g_pre_out: Doubles, jumped_out: Int8s, impacts_out: Int64s,
+                           closed_out: Int8s) -> Status: ...
+
+
+# ---- syncobs.h: the measurement chain, the error measures, the master's loop ----
+@_c
+def so_measure(d: Dims, N: c_int64, sensors: Doubles, q: Doubles, u: Doubles, g: Doubles, F: Doubles,
+               q_out: Doubles, u_out: Doubles, F_out: Doubles, chi_out: Int8s) -> Status: ...
+@_c
+def so_first_order_filter(N: c_int64, r: c_int32, b0: c_double, b1: c_double, a1: c_double, x: Doubles,
+                          y: Doubles) -> None: ...
+@_c
+def so_row_norms(N: c_int64, n: c_int32, a: Doubles, b: Doubles, out: Doubles) -> None: ...
+@_c
+def so_energy_norms(N: c_int64, n: c_int32, M: Doubles, K: Doubles, dq: Doubles, du: Doubles,
+                    out: Doubles) -> None: ...
+@_c
+def so_error_terms(N: c_int64, n: c_int32, M: Doubles, K: Doubles, q_hat: Doubles, u_hat: Doubles,
+                   u_hat_reset: Doubles, q: Doubles, u: Doubles, u_reset: Doubles, d_out: Doubles,
+                   sums: Doubles) -> None: ...
+@_c
+def so_reset_map(N: c_int64, n: c_int32, m: c_int32, W: Doubles, w: Doubles, eps: Doubles, MinvW: Doubles,
+                 G: Doubles, window: c_double, q: Doubles, u: Doubles, u_out: Doubles) -> Status: ...
+@_c
+def so_plan_columns() -> c_int32: ...
+@_c
+def so_plan_column_name(i: c_int32) -> Text: ...
+@_c
+def so_run_steps(plan: Int64s, U: c_int64, block: Doubles, B: c_int64, C: c_int64, ibuf: Int32s, moves: Int64s,
+                 loop_state: Int64s, n_steps: c_int64, t0: c_double, h: c_double, every: c_int64) -> c_int32: ...
+
+
+# ---- csv.h ----
+@_c
+def so_csv_read(path: Text, expect_n: c_int32, out: POINTER(Measurement), err: Text, errlen: c_size_t) -> Status: ...
+@_c
+def so_measurement_free(meas: POINTER(Measurement)) -> None: ...
+@_c
+def so_csv_write(path: Text, meas: POINTER(Measurement), err: Text, errlen: c_size_t) -> Status: ...
+
+
+# ---- fmu.h ----
+@_c
+def so_fmu_values(c: fmi2Component, nvars: Int32s) -> Doubles: ...
+
+
+# ---- fmi2FunctionTypes.h: the FMI functions of the host library's FMI layer (fmi2.c) ----
+_vr = POINTER(fmi2ValueReference)
+
+
+@_c
+def fmi2Instantiate(instanceName: fmi2String, fmuType: fmi2Type, fmuGUID: fmi2String,
+                    fmuResourceLocation: fmi2String, functions: POINTER(fmi2CallbackFunctions), visible: fmi2Boolean,
+                    loggingOn: fmi2Boolean) -> fmi2Component: ...
+@_c
+def fmi2FreeInstance(c: fmi2Component) -> None: ...
+@_c
+def fmi2SetupExperiment(c: fmi2Component, toleranceDefined: fmi2Boolean, tolerance: fmi2Real, startTime: fmi2Real,
+                        stopTimeDefined: fmi2Boolean, stopTime: fmi2Real) -> fmi2Status: ...
+@_c
+def fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status: ...
+@_c
+def fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status: ...
+@_c
+def fmi2Terminate(c: fmi2Component) -> fmi2Status: ...
+@_c
+def fmi2Reset(c: fmi2Component) -> fmi2Status: ...
+@_c
+def fmi2SetDebugLogging(c: fmi2Component, loggingOn: fmi2Boolean, nCategories: c_size_t,
+                        categories: POINTER(fmi2String)) -> fmi2Status: ...
+@_c
+def fmi2GetReal(c: fmi2Component, vr: _vr, nvr: c_size_t, value: POINTER(fmi2Real)) -> fmi2Status: ...
+@_c
+def fmi2GetInteger(c: fmi2Component, vr: _vr, nvr: c_size_t, value: POINTER(fmi2Integer)) -> fmi2Status: ...
+@_c
+def fmi2GetBoolean(c: fmi2Component, vr: _vr, nvr: c_size_t, value: POINTER(fmi2Boolean)) -> fmi2Status: ...
+@_c
+def fmi2GetString(c: fmi2Component, vr: _vr, nvr: c_size_t, value: POINTER(fmi2String)) -> fmi2Status: ...
+@_c
+def fmi2SetReal(c: fmi2Component, vr: _vr, nvr: c_size_t, value: POINTER(fmi2Real)) -> fmi2Status: ...
+@_c
+def fmi2SetInteger(c: fmi2Component, vr: _vr, nvr: c_size_t, value: POINTER(fmi2Integer)) -> fmi2Status: ...
+@_c
+def fmi2SetBoolean(c: fmi2Component, vr: _vr, nvr: c_size_t, value: POINTER(fmi2Boolean)) -> fmi2Status: ...
+@_c
+def fmi2SetString(c: fmi2Component, vr: _vr, nvr: c_size_t, value: POINTER(fmi2String)) -> fmi2Status: ...
+@_c
+def fmi2DoStep(c: fmi2Component, currentCommunicationPoint: fmi2Real, communicationStepSize: fmi2Real,
+               noSetFMUStatePriorToCurrentPoint: fmi2Boolean) -> fmi2Status: ...
+@_c
+def fmi2GetFMUstate(c: fmi2Component, FMUstate: POINTER(fmi2FMUstate)) -> fmi2Status: ...
+@_c
+def fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status: ...
+@_c
+def fmi2FreeFMUstate(c: fmi2Component, FMUstate: POINTER(fmi2FMUstate)) -> fmi2Status: ...
+@_c
+def fmi2SerializedFMUstateSize(c: fmi2Component, FMUstate: fmi2FMUstate, size: POINTER(c_size_t)) -> fmi2Status: ...
+@_c
+def fmi2SerializeFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate, serializedState: fmi2Bytes,
+                          size: c_size_t) -> fmi2Status: ...
+@_c
+def fmi2DeSerializeFMUstate(c: fmi2Component, serializedState: fmi2Bytes, size: c_size_t,
+                            FMUstate: POINTER(fmi2FMUstate)) -> fmi2Status: ...
