@@ -215,12 +215,11 @@ def test_an_unknown_name_is_refused_naming_the_known_ones():
 
 
 def test_no_python_file_restates_a_prototype_or_a_layout_id():
-    """ctypes types are set in declarations.py only (teardown.py types libc's and pythonfmu's functions, not
-    the core's), and nothing addresses a block or a mode by number."""
+    """ctypes types are set in declarations.py only, and nothing addresses a block or a mode by number."""
     root = NATIVE.parent
     for path in root.rglob("*.py"):
         text = path.read_text(encoding="utf-8")
         where = path.relative_to(root)
-        if path.name not in ("declarations.py", "teardown.py"):
+        if path != NATIVE / "declarations.py":
             assert not re.search(r"\.(argtypes|restype)\b", text), where
         assert not re.search(r"Layout\(\s*\d|LAYOUT_[A-Z]+\s*=|MODE\s*=\s*\{|JUMP\s*=\s*\{", text), where

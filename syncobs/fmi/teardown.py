@@ -26,6 +26,8 @@ import ctypes
 import os
 import sys
 
+from ..native.declarations import declare, typed
+
 __all__ = ["FINALIZER", "finalize_pythonfmu_libraries", "loaded_pythonfmu_libraries"]
 
 FINALIZER = "finalizePythonInterpreter"
@@ -46,6 +48,15 @@ class _DlInfo(ctypes.Structure):
 
 
 _CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.POINTER(_DlPhdrInfo), ctypes.c_size_t, ctypes.c_void_p)
+"""The callback of ``dl_iterate_phdr``: ``int callback(struct dl_phdr_info *info, size_t size, void *data)``."""
+
+
+@declare
+def dl_iterate_phdr(callback: _CALLBACK, data: ctypes.c_void_p) -> ctypes.c_int: ...
+@declare
+def dladdr(addr: ctypes.c_void_p, info: ctypes.POINTER(_DlInfo)) -> ctypes.c_int: ...
+@declare
+def finalizePythonInterpreter() -> None: ...
 
 
 def _loaded_object_names() -> list[bytes]:
@@ -59,8 +70,7 @@ def _loaded_object_names() -> list[bytes]:
             names.append(name)
         return 0
 
-    libc.dl_iterate_phdr.argtypes = [_CALLBACK, ctypes.c_void_p]
-    libc.dl_iterate_phdr(_CALLBACK(collect), None)
+    typed(libc, dl_iterate_phdr)(_CALLBACK(collect), None)
     return names
 
 
@@ -73,17 +83,15 @@ def _own_finalizer(name: bytes):
     except OSError:
         return None
     try:
-        fn = getattr(lib, FINALIZER)
+        fn = typed(lib, finalizePythonInterpreter)
     except AttributeError:
         _ctypes.dlclose(lib._handle)
         return None
     info = _DlInfo()
     libc = ctypes.CDLL(None)
-    libc.dladdr.argtypes = [ctypes.c_void_p, ctypes.POINTER(_DlInfo)]
-    if not libc.dladdr(ctypes.cast(fn, ctypes.c_void_p), ctypes.byref(info)) or info.dli_fname != name:
+    if not typed(libc, dladdr)(ctypes.cast(fn, ctypes.c_void_p), ctypes.byref(info)) or info.dli_fname != name:
         _ctypes.dlclose(lib._handle)
         return None
-    fn.restype, fn.argtypes = None, []
     return lib._handle, fn
 
 

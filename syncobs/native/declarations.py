@@ -10,9 +10,10 @@ codes, its messages) is documented next to the prototype in the header.
 
 import ctypes
 from ctypes import POINTER, c_char_p, c_double, c_int, c_int8, c_int32, c_int64, c_size_t, c_uint, c_void_p
-from typing import NamedTuple
+from typing import NamedTuple, get_type_hints
 
-__all__ = ["Declaration", "DECLARATIONS", "bind", "Measurement", "fmi2CallbackFunctions", "fmi2CallbackLogger"]
+__all__ = ["Declaration", "DECLARATIONS", "bind", "declare", "typed", "Measurement", "fmi2CallbackFunctions",
+           "fmi2CallbackLogger"]
 
 # ---- the C types of the core's prototypes ----
 Doubles = POINTER(c_double)
@@ -73,21 +74,34 @@ DECLARATIONS: dict[str, Declaration] = {}
 """Every declaration, by the C function's name."""
 
 
-def _c(stub) -> Declaration:
+def declare(stub) -> Declaration:
+    """The declaration an annotated stub ``def name(param: ctype, ...) -> ctype: ...`` stands for (a stub of a
+    function of another library than syncobs', bound with :func:`typed`)."""
+    hints = get_type_hints(stub)
     code = stub.__code__
-    names = code.co_varnames[:code.co_argcount]
-    declaration = Declaration(stub.__name__, stub.__annotations__["return"],
-                              tuple((name, stub.__annotations__[name]) for name in names))
+    restype = hints["return"]
+    return Declaration(stub.__name__, None if restype is type(None) else restype,
+                       tuple((name, hints[name]) for name in code.co_varnames[:code.co_argcount]))
+
+
+def _c(stub) -> Declaration:
+    declaration = declare(stub)
     DECLARATIONS[declaration.name] = declaration
     return declaration
 
 
+def typed(library: ctypes.CDLL, declaration: Declaration):
+    """The function ``declaration.name`` of ``library`` with the declared ``restype`` and ``argtypes``."""
+    function = getattr(library, declaration.name)
+    function.restype = declaration.restype
+    function.argtypes = [ctype for _, ctype in declaration.parameters]
+    return function
+
+
 def bind(library: ctypes.CDLL) -> ctypes.CDLL:
-    """Set ``restype`` and ``argtypes`` of every declared function of ``library``; returns it."""
+    """Type every function of :data:`DECLARATIONS` in ``library`` (the host library); returns it."""
     for declaration in DECLARATIONS.values():
-        function = getattr(library, declaration.name)
-        function.restype = declaration.restype
-        function.argtypes = [ctype for _, ctype in declaration.parameters]
+        typed(library, declaration)
     return library
 
 
