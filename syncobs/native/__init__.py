@@ -17,7 +17,9 @@ import ctypes
 import json
 import math
 import threading
+from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 
@@ -31,7 +33,7 @@ __all__ = ["lib", "named", "status", "Layout", "dims_array", "NativeBuildError",
 
 _lock = threading.Lock()
 _libraries: dict[bool, ctypes.CDLL] = {}
-_named: dict[str, dict[str, int]] = {}
+_named: dict[str, Mapping[str, int]] = {}
 
 
 def _built_for_these_sources(folder: Path) -> bool:
@@ -50,10 +52,11 @@ def _load() -> ctypes.CDLL:
             raise NativeBuildError(f"the native core in {BUILD_DIR} is missing or older than its sources and "
                                    f"cannot be rebuilt here: {exc}") from None
     library = declarations.bind(ctypes.CDLL(str(BUILD_DIR / "host" / host_library_name())))
-    group, value, index = ctypes.c_char_p(), ctypes.c_int64(), 0
+    group, value, index, groups = ctypes.c_char_p(), ctypes.c_int64(), 0, {}
     while (name := library.so_named_constant(index, ctypes.byref(group), ctypes.byref(value))) is not None:
-        _named.setdefault(group.value.decode(), {})[name.decode()] = value.value
+        groups.setdefault(group.value.decode(), {})[name.decode()] = value.value
         index += 1
+    _named.update((g, MappingProxyType(values)) for g, values in groups.items())
     return library
 
 
@@ -78,8 +81,8 @@ def lib(hold_gil: bool = False) -> ctypes.CDLL:
     return library
 
 
-def named(group: str) -> dict[str, int]:
-    """The integer constants of a group, by name, in the library's order (``so_named_constant``).
+def named(group: str) -> Mapping[str, int]:
+    """The integer constants of a group, by name, in the library's order (``so_named_constant``; read-only).
 
     ``"layout"`` (the blocks of :class:`Layout`), ``"mode"`` and ``"jump"`` (the integrator options),
     ``"status"`` (the return codes documented in syncobs.h), ``"limit"`` (``stamp_latency_max``).
@@ -89,10 +92,11 @@ def named(group: str) -> dict[str, int]:
     NativeNameError
         The library has no such group.
     """
-    lib()
+    if not _libraries:
+        lib()
     if group not in _named:
         raise NativeNameError(f"the native core has no constants {group!r} (it has {', '.join(_named)})")
-    return dict(_named[group])
+    return _named[group]
 
 
 def status(name: str) -> int:
@@ -174,9 +178,9 @@ class Layout:
         self.size = int(library.so_layout_size(which, pointer(dims, ctypes.c_int32)))
         self.fields: dict[str, tuple[int, int]] = {}
         name, offset, length = ctypes.c_char_p(), ctypes.c_int64(), ctypes.c_int64()
-        index = 0
+        index, ok = 0, status("ok")
         while library.so_layout_field(which, index, pointer(dims, ctypes.c_int32), ctypes.byref(name),
-                                      ctypes.byref(offset), ctypes.byref(length)) == status("ok"):
+                                      ctypes.byref(offset), ctypes.byref(length)) == ok:
             self.fields[name.value.decode()] = (offset.value, length.value)
             index += 1
 

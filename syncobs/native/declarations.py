@@ -77,7 +77,9 @@ DECLARATIONS: dict[str, Declaration] = {}
 def declare(stub) -> Declaration:
     """The declaration an annotated stub ``def name(param: ctype, ...) -> ctype: ...`` stands for (a stub of a
     function of another library than syncobs', bound with :func:`typed`)."""
-    hints = get_type_hints(stub)
+    hints = stub.__annotations__
+    if any(isinstance(hint, str) for hint in hints.values()):  # a module with postponed annotations
+        hints = get_type_hints(stub)
     code = stub.__code__
     restype = hints["return"]
     return Declaration(stub.__name__, None if restype is type(None) else restype,

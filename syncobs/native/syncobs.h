@@ -1,5 +1,9 @@
 /* syncobs native core: the numerics of DESIGN §2–§6 in C99.
  *
+ * Every function the host library exports is declared here (or in csv.h, fmu.h) with what it returns, and typed
+ * once for Python in native/declarations.py; tests/test_declarations.py compares the three. Integer constants
+ * a caller needs (the blocks, modes, jump metrics, status codes) it looks up by name (so_named_constant).
+ *
  * Everything that crosses the boundary (to Python through ctypes, to the FMI
  * layer) is a block of doubles with named fields. Each block's fields are
  * declared once, in the X-macro lists below; from a list the C code gets a
@@ -169,8 +173,8 @@ enum { SO_JUMPS(SO_JUMP_ENUM) SO_JUMP_COUNT };
 /* The status codes of the functions below that return one (each lists those it can return), with the name
  * callers look them up by (so_named_constant, group "status"): SO_OK; SO_FAILED, a call that could not be
  * done (out of memory, an argument out of range, a singular system; the function says which); SO_MODEL_REFUSED,
- * the adaptive observer's model at a new theta failed the checks of so_integrator_new (theta then stays; the
- * reason in so_adaptive_error). */
+ * the adaptive observer's model at a new theta failed the checks of so_integrator_new (the slaves keep the
+ * model they had; the reason in so_adaptive_error). */
 #define SO_STATUSES(X) X(OK, ok, 0) X(FAILED, failed, -1) X(MODEL_REFUSED, model_refused, -2)
 #define SO_STATUS_ENUM(id, name, value) SO_##id = value,
 enum { SO_STATUSES(SO_STATUS_ENUM) };
@@ -235,24 +239,22 @@ SO_API void so_advance(const so_integrator *integ, double *state, const double *
  * is the state at t_k
  * (see stepper.c); since_out and count_out (N x m): at t_k, before its sample is taken, the time of
  * each contact's latest onset since the start (-1 before one) and the onsets counted (a DAQ's edge
- * capture and counter); both NULL: not recorded. */
+ * capture and counter); both NULL: not recorded. Returns SO_OK, or SO_FAILED (see so_run_record_gated). */
 SO_API int so_run_record(const so_integrator *integ, double *state, const double *F, const double *Fdot,
                          const double *chi, const double *counts, const double *t_collision, double t0, int64_t N,
                          double *q_out,
                          double *u_out,
                          double *g_out, double *g_pre_out, int8_t *jumped_out, int64_t *impacts_out,
                          int8_t *closed_out, double *since_out, double *count_out);
-/* Returns SO_OK, or SO_FAILED when out of memory (the state then unchanged). */
 /* so_run_record with the onset gate's record (each may be NULL): per sample after its collisions the onsets
  * rejected so far and the g_pre of the latest (N x m), the gate in force (N x m, m; +inf while it does not act)
- * and the synchronization signal (N). */
+ * and the synchronization signal (N). Both return SO_OK, or SO_FAILED when out of memory (nothing taken). */
 SO_API int so_run_record_gated(const so_integrator *integ, double *state, const double *F, const double *Fdot,
                                const double *chi, const double *counts, const double *t_collision, double t0,
                                int64_t N, double *q_out, double *u_out, double *g_out, double *g_pre_out,
                                int8_t *jumped_out, int64_t *impacts_out, int8_t *closed_out, double *since_out,
                                double *count_out, double *rejected_out, double *rejected_g_out, double *gate_out,
                                int8_t *sync_out);
-/* Returns SO_OK, or SO_FAILED when out of memory (the state then unchanged). */
 /* The gate in force for contact i of a state (m): max(gate scale, gate_floor) once warm, +inf before or
  * without a gate. */
 SO_API double so_gate_of(const so_integrator *integ, const double *state, int32_t i);
