@@ -121,6 +121,7 @@ def test_fmu_error_stops_the_run_cleanly(workdir, tmp_path):
     result = run_scenario(parse_scenario(doc))
     assert result.ended == "error" and result.steps == 0
     assert "is not a whole multiple of the internal step" in result.reason
+    assert result.reason.startswith("plant: fmi2DoStep at t = 0.0 s failed: ")  # the call named from loop_state
     assert "Fatal py" not in result.reason and "unknown error" not in result.reason  # not pythonfmu's own report
     run = read_run(workdir / "bad_h.mcap")
     assert run.metadata["ended"] == "error" and "whole multiple" in run.metadata["reason"]
