@@ -610,6 +610,23 @@ def test_building_after_running_a_pythonfmu_fmu_still_packs_the_wrapper_binaries
     assert done.returncode == 0 and "ok" in done.stdout, done.stderr[-3000:]
 
 
+def test_adaptive_fmu_reports_why_the_model_at_the_adapted_theta_was_refused(fmus, driver):
+    """θ̂ driven to a coupling that makes K indefinite (as in test_adaptive.py): doStep fails and the FMU logs
+    the reason so_integrator_new gave (so_adaptive_error), not only that θ̂ was refused."""
+    from syncobs.adaptive import PARAMETERS
+
+    d = driver(fmus["AdaptiveSyncObserver"])
+    prior = {f"prior_std[{i + 1}]": 3.0 if name == "coupling_stiffness" else 0.0 for i, name in enumerate(PARAMETERS)}
+    d.initialize(warmup=0.0, gate=1e300, gap_noise=1e-9, noise_floor=1e-12, **prior)
+    with pytest.raises(FMICallException):
+        for k in range(4000):
+            d.fmu.setReal([d.vr("F[1]")], [20.0 * np.sin(2.0 * np.pi * 30.0 * H * k)])
+            d.fmu.setBoolean([d.vr("chi[1]")], [k % 200 == 0])
+            d.step(k * H, H)
+    assert re.search(r"the model at the adapted parameters was refused: K must be positive semidefinite; its "
+                     r"smallest eigenvalue is -", d.log_text()), d.log_text()
+
+
 def test_adaptive_fmu_equals_the_offline_adaptive_observer(fmus, driver, paper):
     """The AdaptiveSyncObserver FMU (the core's so_adaptive stepped per doStep) and the offline run of the
     same record (so_adaptive_run_record) agree bit for bit: the state, θ̂ and its σ; FMU state get/set
