@@ -1314,12 +1314,12 @@ done:
 
 /* ======================================================================== the writer */
 
-int64_t so_csv_header(const so_measurement *meas, char *out, size_t len)
+int64_t so_csv_header(const so_measurement *meas, char *out, size_t outlen)
 {
     so_msg msg;
     int f;
     int64_t i, total = 0;
-    msg_init(&msg, out, len);
+    msg_init(&msg, out, outlen);
     if (!meas || meas->r < 1 || meas->m < 1 || meas->n < 0) return -1;
     for (f = 0; f < SO_NCOL; f++) {
         const so_column *col = &so_columns[f];

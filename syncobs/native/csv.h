@@ -77,9 +77,9 @@ typedef struct {
 SO_CSV_API const char *so_csv_column(int32_t i, const char **count);
 
 /* The header line the writer writes for meas's r, m, n and collision flags (its arrays unused), without
-   the line end, into out (NUL-terminated, truncated to len). Returns the full length, or -1 for
+   the line end, into out (NUL-terminated, truncated to outlen). Returns the full length, or -1 for
    counts so_csv_write refuses. */
-SO_CSV_API int64_t so_csv_header(const so_measurement *meas, char *out, size_t len);
+SO_CSV_API int64_t so_csv_header(const so_measurement *meas, char *out, size_t outlen);
 
 /* Read and validate. expect_n < 0: any n; expect_n >= 0: q columns, if present, must be q1…q{expect_n}.
    Returns 0 on success; otherwise a nonzero SO_CSV_* code, a NUL-terminated message in err (truncated
