@@ -365,6 +365,8 @@ def _spoiled(draw, entry: Entry):
             ndim = draw(st.integers(0, 3))
             top = max(valid.shape + (2,)) + 3
             shape = tuple(draw(st.lists(st.integers(0, top), min_size=ndim, max_size=ndim)))
+            if math.prod(shape) > 4 * valid.size + 64:   # bounded memory: only the first axis long
+                shape = shape[:1] + tuple(min(s, 3) for s in shape[1:])
         if arg.accepts(valid, shape):
             shape = _refused_shape(arg, valid)
         return name, np.resize(valid, shape), "refused"
