@@ -56,9 +56,11 @@ class SyncObserver:
         (``stamps_dropped`` of the run's state) and not applied. Within the same bound a level edge, a
         counter rise and a stamp of one impact are merged into one collision.
     onset_gate : OnsetGate or None
-        The onset gate and the synchronization signal (DESIGN §3; default :class:`OnsetGate`: an onset
-        beyond 6 robust scales of the accepted |g_pre| and beyond 0.2 mm, after 10 accepted collisions of
-        its contact, is rejected). None: every onset is applied and ``synchronized`` stays false.
+        The onset gate and the synchronization signal (DESIGN §3). The default :class:`OnsetGate`
+        (``gate = 0``) rejects no onset: it keeps the robust scale of the accepted |g_pre|, the statistics
+        and ``synchronized``. With ``gate =`` :data:`~syncobs.mechanics.RECOMMENDED_GATE` (6) an onset
+        beyond 6 robust scales and beyond 0.2 mm, after 10 accepted collisions of its contact, is
+        rejected. None: every onset is applied and ``synchronized`` stays false.
     """
 
     system: VibroImpactSystem
