@@ -9,7 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from syncobs import ParameterRangeError, ShapeError
+from syncobs import LateStampWarning, ParameterRangeError, ShapeError
 from syncobs.adaptive import AdaptiveSyncObserver, PARAMETERS, identify, parameters_of
 from syncobs.metrics import paper_errors
 from syncobs.model import load_system, paper_2dof
@@ -28,6 +28,34 @@ def rigid_record():
     F = _excitation(20.0, 0, int(round(20.0 / H)) + 1, H)
     real = RigidPlant(model, H).simulate(F)
     return model, real, SensorModel().measure(real)
+
+
+def _late(a, lag):
+    """The column as it arrives lag samples late (the first value held before)."""
+    out = np.empty_like(a)
+    out[lag:] = a[:a.shape[0] - lag]
+    out[:lag] = a[0]
+    return out
+
+
+def _detected_g_pre(run):
+    """g_pre of each logged collision as the slave had it after the sample that detected it (the causal record)."""
+    rows = run.trajectory.collisions
+    return run.trajectory.g_pre[rows["k"], rows["contact"]]
+
+
+def _timing(model, run):
+    """h γ / 2 of each logged collision, γ = Wᵀ u at the start of the sample that detected it (m)."""
+    rows = run.trajectory.collisions
+    return 0.5 * H * model.contact_velocity(run.trajectory.u[rows["k"]])[np.arange(rows.size), rows["contact"]]
+
+
+def _placed_by_stamp(t_collision, rows):
+    """Whether each collision came with its stamp: a new stamp of its contact arrives in the sample that
+    detected it (else the level edge or the counter came first)."""
+    k, i = rows["k"], rows["contact"]
+    before = np.vstack([np.full((1, t_collision.shape[1]), -1.0), t_collision[:-1]])
+    return (t_collision[k, i] >= 0.0) & (t_collision[k, i] != before[k, i])
 
 
 def test_parameters_of_gives_the_real_motion_per_unit_mass():
@@ -286,9 +314,10 @@ def test_the_misfit_band_is_the_chi_square_quantile(k, z):
 
 def test_the_misfit_statistic_is_the_windowed_normalized_innovation(rigid_record):
     """Without updates P stays the prior (identity in the whitened z): the predicted variance is
-    Σ (J_j σ_j)² + noise_floor² with time stamps (no timing floor). The logged statistic against that
-    recomputed from the logged innovations and sensitivities: ν² / s capped at gate², after the warm-up,
-    averaged over the last W collisions."""
+    Σ (J_j σ_j)² + noise_floor², plus the timing floor (h γ)²/12 where the collision was applied at a sample's
+    start (its stamp came after the level edge). The logged statistic against that recomputed from the logged
+    innovations and sensitivities: ν² / s capped at gate², after the warm-up, averaged over the last W
+    collisions."""
     model, _, meas = rigid_record
     W, floor = 8, 2e-6
     obs = AdaptiveSyncObserver(model, H, adapt=False, misfit_window=W, noise_floor=floor, warmup=1.0)
@@ -296,7 +325,10 @@ def test_the_misfit_statistic_is_the_windowed_normalized_innovation(rigid_record
     prior = run.theta_std[0]
     after = run.t[1:] >= obs.warmup
     assert after.sum() > 3 * W
-    nis = np.minimum(run.g_pre ** 2 / (((run.sensitivity * prior) ** 2).sum(axis=1) + floor ** 2), obs.gate ** 2)
+    timing = np.where(_placed_by_stamp(meas.t_collision, run.trajectory.collisions), 0.0,
+                      (2.0 * _timing(model, run)) ** 2 / 12.0)
+    nis = np.minimum(run.g_pre ** 2 / (((run.sensitivity * prior) ** 2).sum(axis=1) + timing + floor ** 2),
+                     obs.gate ** 2)
     window = []
     for k in range(run.g_pre.size):
         if after[k]:
@@ -306,6 +338,33 @@ def test_the_misfit_statistic_is_the_windowed_normalized_innovation(rigid_record
     counted = np.cumsum(after)
     np.testing.assert_array_equal(run.misfit, (counted >= 2 * W) & (run.misfit_statistic > run.misfit_band))
     assert run.model_misfit == bool(np.any(run.misfit))
+
+
+def test_a_collision_is_time_stamped_in_the_update_only_where_its_stamp_placed_it(rigid_record):
+    """The innovation is g_pre itself where the collision's stamp placed it, else g_pre − h γ/2: applied at a
+    sample's start, its stamp dropped (later than stamp_latency) or still to come (the level edge came first: the
+    stamp then re-places the collision in the slaves, its update stays the sampled one). Stamps 5 samples late
+    with stamp_latency 3 are all dropped: the run is bit for bit the run without stamps."""
+    model, _, meas = rigid_record
+    obs = AdaptiveSyncObserver(model, H, stamp_latency=3)
+    late = _late(meas.t_collision, 5)
+    with pytest.warns(LateStampWarning):
+        fixed = SyncObserver(model, H, stamp_latency=3).run(meas.F, meas.chi, collisions=meas.collisions,
+                                                             t_collision=late)
+    assert fixed.stamps_dropped.tolist() == [np.count_nonzero(np.diff(late[:, 0]) > 0) + (late[0, 0] >= 0)]
+    counted = obs.run(meas.F, meas.chi, collisions=meas.collisions)
+    dropped = obs.run(meas.F, meas.chi, collisions=meas.collisions, t_collision=late)
+    for name in ("theta", "theta_std", "g_pre", "sensitivity", "gap_noise", "accepted", "misfit_statistic"):
+        np.testing.assert_array_equal(getattr(dropped, name), getattr(counted, name), err_msg=name)
+    np.testing.assert_array_equal(dropped.trajectory.q, counted.trajectory.q)
+    np.testing.assert_allclose(counted.g_pre, _detected_g_pre(counted) - _timing(model, counted), rtol=1e-12,
+                               atol=1e-18)
+    on_time = obs.run(meas.F, meas.chi, collisions=meas.collisions, t_collision=meas.t_collision)
+    placed = _placed_by_stamp(meas.t_collision, on_time.trajectory.collisions)
+    assert placed.sum() > 20 and (~placed).sum() > 20  # both on this record: the level edge comes first or not
+    expected = _detected_g_pre(on_time) - np.where(placed, 0.0, _timing(model, on_time))
+    np.testing.assert_allclose(on_time.g_pre, expected, rtol=1e-12, atol=1e-18)
+    assert np.all(np.abs(_timing(model, on_time)) > 1e-12 * np.abs(expected) + 1e-18)  # the forms differ beyond it
 
 
 def test_the_exact_model_raises_no_misfit(rigid_record):

@@ -1,11 +1,11 @@
 /* The adaptive observer of DESIGN §11: model parameters theta updated from the pre-impact gap.
  *
  * At a detected collision the real system is on its contact surface and the adapted slave is at
- * g_pre; the innovation is the gap the real system is expected to have at the detection (0 with time
- * stamps, h gamma / 2 for a sampled one) minus g_pre. One perturbed slave per parameter (theta + delta_j e_j,
- * the same inputs, jumps included) gives the sensitivities J = d g_pre / d theta by finite differences;
- * an extended Kalman (recursive Gauss-Newton) update moves the prior-whitened coordinates z of
- * theta = theta_0 + diag(prior) T z:
+ * g_pre; the innovation is the gap the real system is expected to have at the detection (0 for a collision
+ * its time stamp placed, h gamma / 2 for one applied at a sample's start) minus g_pre. One perturbed slave per
+ * parameter (theta + delta_j e_j, the same inputs, jumps included) gives the sensitivities J = d g_pre / d theta
+ * by finite differences; an extended Kalman (recursive Gauss-Newton) update moves the prior-whitened coordinates
+ * z of theta = theta_0 + diag(prior) T z:
  *
  *   s = Jz P Jz^T + R,  z <- z - P Jz^T innovation / s,  P <- Joseph form, then forgotten (forget()),
  *
@@ -486,6 +486,7 @@ int32_t so_adaptive_advance(so_adaptive *a, const double *F, const double *Fdot,
     so_bind_state(&s0, a->state[0], d);
     for (k = 0; k < nsamples; k++) {
         const double t = a->t0 + (double)a->k * a->h;
+        const double start = s0.clock[0] * a->integ[0]->fine.h;  /* as the stepper times a collision at t_k */
         int moved = 0;
         for (j = 0; j < d->r; j++) Fk[j] = F[j] + (Fdot != NULL ? Fdot[j] * ((double)k * a->h) : 0.0);
         memcpy(a->u_before, s0.u, sizeof(double) * (size_t)d->n);
@@ -495,9 +496,13 @@ int32_t so_adaptive_advance(so_adaptive *a, const double *F, const double *Fdot,
         for (s = 0; s < a->ns; s++)
             so_run_sample(a->integ[s], slave_run(a, s), corrected_force(a, s, Fk), Fdot, chi, counts,
                           stamps != NULL ? a->stamps : NULL);
+        /* Stamped: the collision slave 0 applied was placed by its stamp, i.e. its onset is not this sample's start
+         * (the collision table's located). A dropped stamp or one still to come leaves it sampled. A stamp within
+         * stamp_latency that arrives after its collision was applied at a sample's start re-places the collision
+         * in the slaves, but its update stays the sampled one made here at the first detection. */
         for (i = 0; i < d->m; i++)
             if (s0.impacts[i] > a->impacts_before[i]) {
-                moved |= collision(a, i, t, stamps != NULL && isfinite(stamps[i]));
+                moved |= collision(a, i, t, s0.onset_time[i] != start);
                 found++;
             }
         if (moved)
