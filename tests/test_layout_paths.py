@@ -88,3 +88,20 @@ def test_the_layout_command_finds_the_kinds_of_events_in_the_log(paper_twin_log,
     # an estimate without events (not in kinds) gets no event series rather than one that never matches
     plain = foxglove_layout("replay", ["observer", "simulation"])
     assert not any("/events" in p for p in _paths(plain))
+
+
+def _shown(layout):
+    """The topics the layout's panels read: the plotted message paths and the raw-message panels."""
+    return ({_PATH.fullmatch(p).group(1) for p in _paths(layout)}
+            | {panel["topicPath"] for panel in layout["configById"].values() if "topicPath" in panel})
+
+
+def test_every_topic_of_a_real_log_has_a_panel_but_the_full_rate_blocks(paper_twin_log):
+    # the blocks are for analysis (their views are plotted); a topic the log gains needs a panel or a place here
+    logged = set(_messages(paper_twin_log))
+    layout = json.loads(shipped_layout().read_text(encoding="utf-8"))
+    shown = _shown(layout)
+    omitted = {topic for topic in logged if topic.endswith("/block")}
+    assert {"/events", "/health"} <= logged and omitted
+    assert sorted(logged - omitted - shown) == []
+    assert sorted(shown - logged) == [] and not shown & omitted

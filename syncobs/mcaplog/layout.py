@@ -1,6 +1,7 @@
 """Foxglove layouts for run logs: positions of measurement and estimates, their errors, the contact
 signals with the pre-jump distances of the collisions an observer detected (and the impacts of a
-plant), and the event list.
+plant), the event list and the observers' health messages. The full-rate ``/<instance>/block`` topics
+have no panel: they are for analysis, and their per-sample views are what the plots draw.
 
 ``syncobs layout RUN.mcap`` writes one for any run with a ``[compare]`` table; the one for the
 shipped paper_twin scenario (replay, observer, simulation) ships as ``foxglove_layout.json``
@@ -13,7 +14,7 @@ import json
 from importlib import resources
 from pathlib import Path
 
-from .schema import EVENTS_TOPIC, field_name
+from .schema import EVENTS_TOPIC, HEALTH_TOPIC, field_name
 
 __all__ = ["foxglove_layout", "layout_text", "shipped_layout", "event_kinds", "SHIPPED_LAYOUT", "SHIPPED_KINDS"]
 
@@ -37,6 +38,11 @@ def _path(value: str, label: str, i: int, *, lines: bool = True) -> dict:
 def _plot(title: str, paths: list[dict], y_label: str) -> dict:
     return {"title": title, "paths": paths, "showXAxisLabels": True, "showYAxisLabels": True, "showLegend": True,
             "legendDisplay": "top", "isSynced": True, "xAxisVal": "timestamp", "yAxisLabel": y_label}
+
+
+def _raw_messages(topic: str) -> dict:
+    return {"topicPath": topic, "diffEnabled": False, "diffMethod": "custom", "diffTopicPath": "",
+            "showFullMessageForDiff": False}
 
 
 def _split(first, second, direction: str, percentage: float = 50.0) -> dict:
@@ -79,11 +85,12 @@ def foxglove_layout(measurement: str, estimates: list[str], coordinate: int = 1,
                               + [_event_path(name, (kinds or {}).get(name), contact, i + 1)
                                  for i, name in enumerate(estimates) if (kinds or {}).get(name) in _EVENT_FIELDS],
                               "χ (0 or 1), g_pre [m]"),
-        "RawMessages!events": {"topicPath": EVENTS_TOPIC, "diffEnabled": False, "diffMethod": "custom",
-                               "diffTopicPath": "", "showFullMessageForDiff": False},
+        "RawMessages!events": _raw_messages(EVENTS_TOPIC),
+        "RawMessages!health": _raw_messages(HEALTH_TOPIC),
     }
     tree = _split(_split("Plot!positions", "Plot!errors", "column"),
-                  _split("Plot!contact", "RawMessages!events", "column", 70.0), "row", 65.0)
+                  _split("Plot!contact", _split("RawMessages!events", "RawMessages!health", "column"), "column",
+                         60.0), "row", 65.0)
     return {"configById": config, "globalVariables": {}, "userNodes": {}, "linkedGlobalVariables": [],
             "playbackConfig": {"speed": 1.0, "messageOrder": "receiveTime"}, "layout": tree}
 
