@@ -49,13 +49,18 @@ from ._checks import as_chi, as_collision_inputs, as_samples
 from .exceptions import ParameterRangeError, ShapeError
 from .mechanics import ContactSolverOptions, MoreauJean
 from .model import VibroImpactSystem
+from .native.tables import theta_table
 from .trajectory import Trajectory, sample_times
 
-__all__ = ["PARAMETERS", "DEFAULT_PARAMETERS", "PRIOR_STD", "AdaptiveSyncObserver", "AdaptiveRun", "Identifiability",
+__all__ = ["THETA", "PARAMETERS", "DEFAULT_PARAMETERS", "PRIOR_STD", "AdaptiveSyncObserver", "AdaptiveRun", "Identifiability",
            "identify", "parameters_of"]
 
-PARAMETERS = native.theta_names()
-"""What can be adapted (``SO_THETA_NAMES`` of the core): the factors and the offset of
+THETA = {p.name: p for p in theta_table()}
+"""The parameters θ by name, as the core declares them (``SO_THETA_TABLE``): nominal value, unit, display,
+prior σ, additive or relative, bounds."""
+
+PARAMETERS = tuple(THETA)
+"""What can be adapted, in the core's order: the factors and the offset of
 :meth:`~syncobs.model.VibroImpactSystem.scaled_matrices` (nominal: 1, the offset 0 m)."""
 
 DEFAULT_PARAMETERS = tuple(p for p in PARAMETERS if p not in ("mass", "force_highpass"))
@@ -64,16 +69,20 @@ DEFAULT_PARAMETERS = tuple(p for p in PARAMETERS if p not in ("mass", "force_hig
 motion, so the masses are held and the others are per unit of the model's mass (:func:`parameters_of`
 maps a real system onto them)."""
 
-PRIOR_STD = {"stiffness": 0.03, "coupling_stiffness": 0.05, "damping": 0.45 / math.sqrt(12),
-             "friction": 0.6 / math.sqrt(12), "restitution": 1.0 / math.sqrt(12), "stop_offset": 2e-5,
-             "force_gain": 0.01, "force_highpass": 0.5, "mass": 0.01}
-"""Prior standard deviations: those of the twin's identification uncertainty
+PRIOR_STD = {name: p.prior_std for name, p in THETA.items()}
+"""Prior standard deviations (the core's): those of the twin's identification uncertainty
 (:data:`syncobs.twin.IDENTIFICATION_UNCERTAINTY`, a uniform on [a, b] has (b − a)/√12); the DAQ's
 high-pass corner is known to ±50 %."""
 
 
 def _nominal(name: str) -> float:
-    return 0.0 if name == "stop_offset" else 1.0
+    return THETA[name].nominal
+
+
+def _shown(name: str) -> tuple[float, str]:
+    """The display scale of a parameter and the unit to print after it (none for a factor)."""
+    p = THETA[name]
+    return p.display_scale, f" {p.display_unit}" if p.additive else ""
 
 
 def parameters_of(nominal: VibroImpactSystem, mass: float = 1.0, damping: float = 1.0, stiffness: float = 1.0,
@@ -218,7 +227,7 @@ class AdaptiveRun:
         """The estimate as text: start, final value and 1-σ band per parameter."""
         lines = [f"{'parameter':<20}{'start':>12}{'estimate':>14}{'1-σ':>12}{'prior σ':>12}"]
         for j, name in enumerate(self.parameters):
-            scale, unit = (1e6, " µm") if name == "stop_offset" else (1.0, "")
+            scale, unit = _shown(name)
             lines.append(f"{name:<20}{self.theta[0, j] * scale:>12.5g}{self.theta[-1, j] * scale:>14.6g}"
                          f"{self.theta_std[-1, j] * scale:>12.3g}{self.theta_std[0, j] * scale:>12.3g}{unit}")
         rejected = int(np.sum(~self.accepted))
@@ -554,7 +563,7 @@ class Identifiability:
                  f"(residual of the linearized fit); identifiable: eigenvalue ≥ {self.threshold:g}", "",
                  f"{'parameter':<20}{'prior σ':>12}{'posterior σ':>14}{'ratio':>9}"]
         for name, s0, s1 in zip(self.parameters, self.prior_std, self.posterior_std):
-            scale, unit = (1e6, " µm") if name == "stop_offset" else (1.0, "")
+            scale, unit = _shown(name)
             lines.append(f"{name:<20}{s0 * scale:>12.3g}{s1 * scale:>14.3g}{s1 / s0:>9.3f}{unit}")
         lines += ["", "directions of the whitened θ = (θ − θ_0)/σ_prior, by Fisher eigenvalue:"]
         for k, lam in enumerate(self.eigenvalues):

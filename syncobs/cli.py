@@ -407,13 +407,15 @@ def _adapt(args: argparse.Namespace) -> int:
 
 
 def _adaptive_arguments(a: argparse.ArgumentParser) -> None:
+    from .model import PAPER_G0
+    from .native.tables import theta_table
+
     a.add_argument("measurement", help="a measurement (CSV, DESIGN §8, or syncobs MCAP): F and the collision "
                                        "information are used, q and u only to evaluate")
     a.add_argument("--model", help="the nominal model: a TOML file with a [system] table (default: the paper preset)")
-    a.add_argument("--g0", type=_FINITE, default=2e-3, help="stop position of the paper preset, m (default 0.002)")
-    a.add_argument("--params", metavar="A,B", help="the parameters, comma-separated, of stiffness, "
-                                                   "coupling_stiffness, damping, friction, restitution, "
-                                                   "stop_offset, force_gain, force_highpass, mass")
+    a.add_argument("--g0", type=_FINITE, default=PAPER_G0, help=f"stop position of the paper preset, m (default {PAPER_G0:g})")
+    a.add_argument("--params", metavar="A,B", help="the parameters, comma-separated, of "
+                                                   f"{', '.join(p.name for p in theta_table())}")
     a.add_argument("--collision-input", choices=["level", "counter", "time"], default="level",
                    help="what the observer takes of the collisions (default level, the sampled χ)")
     a.add_argument("--force-highpass-inverse", type=_FINITE, default=0.0, metavar="HZ",
@@ -423,6 +425,8 @@ def _adaptive_arguments(a: argparse.ArgumentParser) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from .model import PAPER_G0
+
     from . import __version__
     from .fmi.interface import FMU_KINDS
 
@@ -433,7 +437,7 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--duration", type=_FINITE, default=130.0, help="record length, s (default 130, as in the paper)")
     t.add_argument("--rate", type=_FINITE, default=20e3, help="sampling rate, Hz (default 20000)")
     t.add_argument("--seed", type=_COUNT, default=0, help="excitation seed (default 0)")
-    t.add_argument("--g0", type=_FINITE, default=2e-3, help="stop position of the paper preset, m (default 0.002)")
+    t.add_argument("--g0", type=_FINITE, default=PAPER_G0, help=f"stop position of the paper preset, m (default {PAPER_G0:g})")
     t.add_argument("--model", help="a TOML file with a [system] table instead of the paper preset")
     t.add_argument("--jump", action="append", choices=["K", "M", "none"],
                    help="observer variants (repeatable; default K and none)")

@@ -18,166 +18,78 @@ from __future__ import annotations
 import ctypes
 import dataclasses
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ._checks import load_toml
-from .exceptions import (
-    DefinitenessError,
-    DependentConstraintsError,
-    NonFiniteError,
-    ParameterRangeError,
-    ShapeError,
-    SymmetryError,
-)
+from .exceptions import ParameterRangeError, ShapeError
+from .native import tables
 
-__all__ = ["VibroImpactSystem", "paper_2dof", "load_system", "save_system", "STANDARD_GRAVITY"]
+__all__ = ["VibroImpactSystem", "paper_2dof", "load_system", "save_system", "STANDARD_GRAVITY", "PAPER_G0"]
 
 STANDARD_GRAVITY = 9.81
 """Gravitational acceleration used for the known normal forces of the paper preset, m/s²."""
 
-_SYM_RTOL = 1e-12
+PAPER_G0 = 2e-3
+"""Stop position of the paper preset, m (:func:`paper_2dof`; the paper does not give it)."""
+
+_FIELDS = tables.model_fields()
+"""The model's fields as the core declares them (``SO_MODEL_TABLE``): the dataclass, its table, the FMUs'."""
+
+_OPTIONAL_DIM = "p"
+"""The fields sized by this dimension (the friction contacts) may be omitted from a table, together: p = 0."""
 
 
-def _as_matrix(name: str, value: Any, rows: int | None, cols: int | None) -> np.ndarray:
+def _shape_text(field: tables.ModelField, dims: dict[str, int]) -> str:
+    entries = [str(dims[d]) if d in dims else "·" for d in field.shape]
+    return f"({entries[0]},)" if len(entries) == 1 else f"({', '.join(entries)})"
+
+
+def _as_field(field: tables.ModelField, value: Any, dims: dict[str, int]) -> np.ndarray:
+    """``value`` as the array of ``field``, its shape checked against the dimensions ``dims`` bound so far
+    (and binding the others); a number fills a vector, a vector is a one-column matrix, an empty matrix has no
+    columns."""
     a = np.array(value, dtype=float)
-    if a.ndim == 1 and cols == 1:
-        a = a.reshape(-1, 1)
-    if a.ndim != 2:
-        raise ShapeError(f"{name} must be a 2-D matrix, got an array with {a.ndim} dimension(s)")
-    if (rows is not None and a.shape[0] != rows) or (cols is not None and a.shape[1] != cols):
-        want = f"({rows if rows is not None else '·'}, {cols if cols is not None else '·'})"
-        raise ShapeError(f"{name} has shape {a.shape}, expected {want}")
-    if not np.all(np.isfinite(a)):
-        raise NonFiniteError(f"{name} has non-finite entries (NaN or inf)")
+    if field.ndim == 1 and a.ndim == 0 and field.shape[0] in dims:
+        a = np.full(dims[field.shape[0]], float(a))
+    if field.ndim == 2:
+        rows, cols = field.shape
+        if a.ndim == 1 and dims.get(cols) == 1:
+            a = a.reshape(-1, 1)
+        elif a.size == 0 and a.ndim != 2 and rows in dims:
+            a = np.zeros((dims[rows], 0))
+        if a.ndim != 2:
+            raise ShapeError(f"{field.name} must be a 2-D matrix, got an array with {a.ndim} dimension(s)")
+    if a.ndim != field.ndim or any(dims.get(d, k) != k for d, k in zip(field.shape, a.shape)):
+        raise ShapeError(f"{field.name} has shape {a.shape}, expected {_shape_text(field, dims)}")
+    for d, k in zip(field.shape, a.shape):
+        dims.setdefault(d, k)
     a.setflags(write=False)
     return a
 
 
-def _as_vector(name: str, value: Any, length: int) -> np.ndarray:
-    a = np.array(value, dtype=float)
-    if a.ndim == 0:
-        a = np.full(length, float(a))
-    if a.ndim != 1 or a.shape[0] != length:
-        raise ShapeError(f"{name} has shape {a.shape}, expected ({length},)")
-    if not np.all(np.isfinite(a)):
-        raise NonFiniteError(f"{name} has non-finite entries (NaN or inf)")
-    a.setflags(write=False)
-    return a
-
-
-def _check_symmetric(name: str, a: np.ndarray) -> None:
-    scale = max(np.max(np.abs(a)), np.finfo(float).tiny)
-    if np.max(np.abs(a - a.T)) > _SYM_RTOL * scale:
-        raise SymmetryError(f"{name} must be symmetric; max |{name} - {name}ᵀ| = {np.max(np.abs(a - a.T)):.3g}")
-
-
-def _min_eig(a: np.ndarray) -> float:
-    return float(np.min(np.linalg.eigvalsh(0.5 * (a + a.T)))) if a.size else 0.0
-
-
-@dataclass(frozen=True, eq=False)
-class VibroImpactSystem:
-    """A linear vibro-impact system with switched or geometric unilateral contacts.
-
-    Parameters
-    ----------
-    M : array_like, shape (n, n)
-        Mass matrix, kg (or kg m² for rotational coordinates). Symmetric positive definite.
-    C : array_like, shape (n, n)
-        Damping matrix, N s/m. Positive semidefinite (its skew part would do no work).
-    K : array_like, shape (n, n)
-        Stiffness matrix, N/m. Symmetric positive semidefinite.
-    B : array_like, shape (n, r)
-        Input matrix: generalized force ``B F`` from the r inputs F (N).
-    W : array_like, shape (n, m)
-        Generalized force directions of the m unilateral contacts; columns linearly independent.
-    w : array_like, shape (m,)
-        Offsets of the contact distances ``g = Wᵀ q + w``, m.
-    restitution : array_like, shape (m,)
-        Newton restitution coefficients ε ∈ [0, 1].
-    W_T : array_like, shape (n, p)
-        Generalized force directions of the p non-opening friction contacts (p may be 0).
-    mu : array_like, shape (p,)
-        Coulomb friction coefficients μ ≥ 0.
-    lambda_N : array_like, shape (p,)
-        Known normal forces of the friction contacts, N (≥ 0).
-    name : str
-        A label, carried into tables and logs.
-
-    Raises
-    ------
-    ShapeError, NonFiniteError, SymmetryError, DefinitenessError,
-    DependentConstraintsError, ParameterRangeError
-        All subclasses of ``ValueError``; the message says which entry is wrong.
-    """
-
-    M: np.ndarray
-    C: np.ndarray
-    K: np.ndarray
-    B: np.ndarray
-    W: np.ndarray
-    w: np.ndarray
-    restitution: np.ndarray
-    W_T: np.ndarray
-    mu: np.ndarray
-    lambda_N: np.ndarray
-    name: str = "system"
+class _System:
+    """The methods of :class:`VibroImpactSystem`, whose fields are the core's (``SO_MODEL_TABLE``)."""
 
     def __post_init__(self) -> None:
-        M = _as_matrix("M", self.M, None, None)
-        n = M.shape[0]
-        if n == 0 or M.shape[1] != n:
-            raise ShapeError(f"M must be square and non-empty, got shape {M.shape}")
-        C = _as_matrix("C", self.C, n, n)
-        K = _as_matrix("K", self.K, n, n)
-        B = _as_matrix("B", self.B, n, None)
-        W = _as_matrix("W", self.W, n, None)
-        m = W.shape[1]
-        w = _as_vector("w", self.w, m)
-        restitution = _as_vector("restitution", self.restitution, m)
-        W_T = _as_matrix("W_T", np.zeros((n, 0)) if np.size(self.W_T) == 0 else self.W_T, n, None)
-        p = W_T.shape[1]
-        mu = _as_vector("mu", self.mu, p)
-        lambda_N = _as_vector("lambda_N", self.lambda_N, p)
-
-        _check_symmetric("M", M)
-        _check_symmetric("K", K)
-        if _min_eig(M) <= 0.0 or np.linalg.cond(M) > 1e12:
-            raise DefinitenessError(f"M must be positive definite; its smallest eigenvalue is {_min_eig(M):.3g}")
-        scale_k = max(np.max(np.abs(K)), 1.0)
-        if _min_eig(K) < -1e-12 * scale_k:
-            raise DefinitenessError(f"K must be positive semidefinite; its smallest eigenvalue is {_min_eig(K):.3g}")
-        scale_c = max(np.max(np.abs(C)), 1.0)
-        if _min_eig(C) < -1e-12 * scale_c:
-            raise DefinitenessError(
-                f"C must be positive semidefinite (symmetric part); its smallest eigenvalue is {_min_eig(C):.3g}"
-            )
-        if m > 0 and np.linalg.matrix_rank(W) < m:
-            raise DependentConstraintsError(
-                f"the {m} columns of W must be linearly independent (rank {np.linalg.matrix_rank(W)})"
-            )
-        for j in range(p):
-            if not np.any(W_T[:, j]):
-                raise ShapeError(f"column {j} of W_T is zero: a friction contact needs a direction")
-        bad = np.flatnonzero((restitution < 0.0) | (restitution > 1.0))
-        if bad.size:
-            raise ParameterRangeError(f"restitution[{bad[0]}] = {restitution[bad[0]]} is outside [0, 1]")
-        bad = np.flatnonzero(mu < 0.0)
-        if bad.size:
-            raise ParameterRangeError(f"mu[{bad[0]}] = {mu[bad[0]]} is negative; friction coefficients must be ≥ 0")
-        bad = np.flatnonzero(lambda_N < 0.0)
-        if bad.size:
-            raise ParameterRangeError(f"lambda_N[{bad[0]}] = {lambda_N[bad[0]]} is negative; normal forces must be ≥ 0")
+        dims: dict[str, int] = {}
+        arrays = {field.name: _as_field(field, getattr(self, field.name), dims) for field in _FIELDS}
+        if dims["n"] == 0:
+            raise ShapeError(f"M must be square and non-empty, got shape {arrays['M'].shape}")
         if not isinstance(self.name, str):
             raise TypeError(f"name must be a str, got {type(self.name).__name__}")
+        from . import native
 
-        for field, value in (("M", M), ("C", C), ("K", K), ("B", B), ("W", W), ("w", w),
-                             ("restitution", restitution), ("W_T", W_T), ("mu", mu), ("lambda_N", lambda_N)):
-            object.__setattr__(self, field, value)
+        block_dims = native.dims_array(dims["n"], dims["r"], dims["m"], dims["p"])
+        layout = native.Layout(native.LAYOUT_MODEL, block_dims)
+        block = layout.new()
+        for name, view in layout.views(block).items():
+            view[:] = np.ravel(arrays[name])
+        tables.check_model(block_dims, block)
+        for name, value in arrays.items():
+            object.__setattr__(self, name, value)
 
     # -- sizes ---------------------------------------------------------------
     @property
@@ -218,15 +130,14 @@ class VibroImpactSystem:
         """A copy with some fields changed, validated again."""
         return dataclasses.replace(self, **changes)
 
-    def scaled_matrices(self, mass: float = 1.0, damping: float = 1.0, stiffness: float = 1.0,
-                        coupling_stiffness: float = 1.0, friction: float = 1.0, restitution: float = 1.0,
-                        stop_offset: float = 0.0, force_gain: float = 1.0) -> dict[str, np.ndarray]:
-        """The matrices of this system with its physical parameters changed (not validated).
+    def scaled_matrices(self, **theta: float) -> dict[str, np.ndarray]:
+        """The matrices of this system with its physical parameters θ changed (not validated).
 
+        ``θ`` by name (:func:`syncobs.native.tables.theta_table`; the others at their nominal value):
         ``M, λ_N → mass · (M, λ_N)`` (the friction normal forces are weights), ``C → damping · C``,
         ``K → stiffness · K`` with its off-diagonal entries also times ``coupling_stiffness`` (the mode
         shapes), ``μ → friction · μ``, ``ε → clip(restitution · ε, 0, 1)``, ``w → w + stop_offset`` (m),
-        ``B → force_gain · B``.
+        ``B → force_gain · B``; ``force_highpass`` acts on the measured force, not on the model.
 
         Returns
         -------
@@ -235,17 +146,19 @@ class VibroImpactSystem:
         """
         from . import native
 
+        table = tables.theta_table()
+        unknown = sorted(set(theta) - {p.name for p in table})
+        if unknown:
+            raise TypeError(f"scaled_matrices() got unknown parameter(s) {', '.join(unknown)}; "
+                            f"known: {', '.join(p.name for p in table)}")
         lib = native.lib()
         dims = native.dims_array(self.n, self.r, self.m, self.p)
         layout = native.Layout(native.LAYOUT_MODEL, dims)
         model, out = layout.new(), layout.new()
         for name, view in layout.views(model).items():
             view[:] = np.ravel(getattr(self, name))
-        given = {"mass": mass, "damping": damping, "stiffness": stiffness, "coupling_stiffness": coupling_stiffness,
-                 "friction": friction, "restitution": restitution, "stop_offset": stop_offset,
-                 "force_gain": force_gain}
-        theta = np.array([float(given.get(name, 1.0)) for name in native.theta_names()])  # the force chain: 1
-        lib.so_scale_model(native.pointer(dims, ctypes.c_int32), native.pointer(model), native.pointer(theta),
+        values = np.array([float(theta.get(p.name, p.nominal)) for p in table])
+        lib.so_scale_model(native.pointer(dims, ctypes.c_int32), native.pointer(model), native.pointer(values),
                            native.pointer(out))
         return {name: view.reshape(np.shape(getattr(self, name))).copy() for name, view in layout.views(out).items()}
 
@@ -254,41 +167,39 @@ class VibroImpactSystem:
         return self.replace(**self.scaled_matrices(**factors), name=self.name if name is None else name)
 
     # -- TOML table ----------------------------------------------------------
-    _ARRAY_FIELDS = ("M", "C", "K", "B", "W", "w", "restitution", "W_T", "mu", "lambda_N")
-
     def to_table(self) -> dict[str, Any]:
         """The system as a plain dict of lists, the ``[system]`` table of a TOML file."""
         table: dict[str, Any] = {"name": self.name}
-        for field in self._ARRAY_FIELDS:
-            table[field] = getattr(self, field).tolist()
+        for field in _FIELDS:
+            table[field.name] = getattr(self, field.name).tolist()
         return table
 
     @classmethod
     def from_table(cls, table: dict[str, Any], *, source: str = "table") -> VibroImpactSystem:
         """Build a system from a ``[system]`` table (see :meth:`to_table`).
 
-        ``W_T``, ``mu`` and ``lambda_N`` may be omitted together (no friction).
+        The fields sized by the friction contacts (``W_T``, ``mu``, ``lambda_N``) may be omitted together.
         """
         if not isinstance(table, dict):
             raise ShapeError(f"{source}: must be a table of the system's arrays (M = [[…], …], …), "
                              f"got {type(table).__name__} {table!r}")
-        required = ("M", "C", "K", "B", "W", "w", "restitution")
-        missing = [key for key in required if key not in table]
+        missing = [f.name for f in _FIELDS if f.name not in table and _OPTIONAL_DIM not in f.shape]
         if missing:
             raise ShapeError(f"{source}: missing key(s) {', '.join(missing)}")
-        known = set(cls._ARRAY_FIELDS) | {"name"}
+        known = {f.name for f in _FIELDS} | {"name"}
         unknown = sorted(set(table) - known)
         if unknown:
             raise ShapeError(f"{source}: unknown key(s) {', '.join(unknown)}; known keys: {', '.join(sorted(known))}")
-        arrays = {key: _table_array(table[key], key, source) for key in cls._ARRAY_FIELDS if key in table}
-        n = arrays["M"].shape[0]
-        kwargs = {key: arrays[key] for key in required}
-        kwargs["W_T"] = arrays.get("W_T", np.zeros((n, 0)))
-        p = kwargs["W_T"].reshape(n, -1).shape[1] if kwargs["W_T"].size else 0
-        kwargs["mu"] = arrays.get("mu", np.zeros(p))
-        kwargs["lambda_N"] = arrays.get("lambda_N", np.zeros(p))
+        arrays = {f.name: _table_array(table[f.name], f, source) for f in _FIELDS if f.name in table}
+        dims: dict[str, int] = {}
+        for f in _FIELDS:
+            for d, k in zip(f.shape, arrays[f.name].shape if f.name in arrays else ()):
+                dims.setdefault(d, k)
+        dims.setdefault(_OPTIONAL_DIM, 0)
+        for f in _FIELDS:
+            arrays.setdefault(f.name, np.zeros(tuple(dims[d] for d in f.shape)))
         try:
-            return cls(name=str(table.get("name", "system")), **kwargs)
+            return cls(name=str(table.get("name", "system")), **arrays)
         except ValueError as exc:
             raise type(exc)(f"{source}: {exc}") from None
 
@@ -300,20 +211,46 @@ class VibroImpactSystem:
         return "\n".join(lines) + "\n"
 
 
-_TABLE_NDIM = {"M": 2, "C": 2, "K": 2, "B": 2, "W": 2, "W_T": 2, "w": 1, "restitution": 1, "mu": 1, "lambda_N": 1}
+def _parameters_section() -> str:
+    return "\n".join(f"    {f.name} : array_like, shape ({', '.join(f.shape)}{',' if f.ndim == 1 else ''})\n"
+                     f"        {f.description[0].upper()}{f.description[1:]}, {f.unit}." for f in _FIELDS)
 
 
-def _table_array(value: Any, key: str, source: str) -> np.ndarray:
+VibroImpactSystem = dataclasses.make_dataclass(
+    "VibroImpactSystem", [(f.name, np.ndarray) for f in _FIELDS] + [("name", str, dataclasses.field(default="system"))],
+    bases=(_System,), frozen=True, eq=False)
+VibroImpactSystem.__module__ = __name__
+VibroImpactSystem.__doc__ = f"""A linear vibro-impact system with switched or geometric unilateral contacts.
+
+    Its fields are the core's model block (``SO_MODEL_TABLE`` of syncobs.h), checked by the core's
+    ``so_check_model`` (DESIGN §1: M symmetric positive definite, C and K positive semidefinite, the columns
+    of W independent, ε ∈ [0, 1], μ ≥ 0, λ_N ≥ 0); matrices are row-major, n coordinates, r inputs, m
+    unilateral and p friction contacts (p may be 0).
+
+    Parameters
+    ----------
+{_parameters_section()}
+    name : str
+        A label, carried into tables and logs.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, SymmetryError, DefinitenessError,
+    DependentConstraintsError, ParameterRangeError
+        All subclasses of ``ValueError``; the message names the entry that is wrong (1-based, ``K[1,2]``).
+    """
+
+
+def _table_array(value: Any, field: tables.ModelField, source: str) -> np.ndarray:
     """One array of a ``[system]`` table: numbers nested as the field needs (a list of rows for a
     matrix, a list for a vector)."""
-    ndim = _TABLE_NDIM[key]
-    form = "a list of rows of numbers, e.g. [[1.0, 0.0], [0.0, 1.0]]" if ndim == 2 else "a list of numbers"
+    form = "a list of rows of numbers, e.g. [[1.0, 0.0], [0.0, 1.0]]" if field.ndim == 2 else "a list of numbers"
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise ShapeError(f"{source}: {key} must be {form}, got {value!r}") from None
-    if arr.ndim != ndim or (key == "M" and arr.shape[0] == 0):
-        raise ShapeError(f"{source}: {key} must be {form}, got {value!r}")
+        raise ShapeError(f"{source}: {field.name} must be {form}, got {value!r}") from None
+    if arr.ndim != field.ndim:
+        raise ShapeError(f"{source}: {field.name} must be {form}, got {value!r}")
     return arr
 
 
@@ -340,7 +277,7 @@ def save_system(system: VibroImpactSystem, path: str | Path, key: str = "system"
 
 
 def paper_2dof(
-    g0: float = 2e-3,
+    g0: float = PAPER_G0,
     *,
     m1: float = 0.76,
     m2: float = 0.696,

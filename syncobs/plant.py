@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .mechanics import ContactSolverOptions, MoreauJean
+from .mechanics import CONTACT_STIFFNESS, ContactSolverOptions, MoreauJean
 from .model import VibroImpactSystem
 from .trajectory import Trajectory
 
@@ -89,9 +89,9 @@ class CompliantPlant:
     h : float
         Sample period, s.
     contact_stiffness : float
-        k_c, N/m (default 1e8: about 0.3 ms of contact for the paper's mass 2).
+        k_c, N/m (default :data:`~syncobs.mechanics.CONTACT_STIFFNESS`).
     substeps : int
-        Integration steps per sample (k_c = 1e8 and h = 50 µs: ω_c h / substeps ≈ 0.06).
+        Integration steps per sample (k_c = 10⁸ N/m and h = 50 µs: ω_c h / substeps ≈ 0.06).
     adaptive : bool
         Sub-step only near contact: a sample in which every stop stays open is one
         step of h (:class:`MoreauJean`'s ``adaptive``).
@@ -102,7 +102,7 @@ class CompliantPlant:
 
     system: VibroImpactSystem
     h: float
-    contact_stiffness: float = 1e8
+    contact_stiffness: float = CONTACT_STIFFNESS
     substeps: int = 10
     adaptive: bool = True
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)

@@ -51,6 +51,7 @@ from ._checks import load_toml
 from .exceptions import OutputError, ScenarioError
 from .draws import sample_values
 from .interrupts import signals_interrupt
+from .model import PAPER_G0
 from .outputs import check_name, is_ours, output_lock, save_figure, write_text
 from .shipped import find_shipped, sweeps_dir
 
@@ -194,6 +195,7 @@ def load_sweep(path: str | Path) -> Sweep:
 
 
 def _experiment(sweep: dict[str, Any], i: int, values: dict[str, float]):
+    from .mechanics import CONTACT_STIFFNESS
     from .model import paper_2dof
     from .twin import Mismatch, SensorModel, TwinExperiment, drawn_system
 
@@ -208,10 +210,10 @@ def _experiment(sweep: dict[str, Any], i: int, values: dict[str, float]):
     sensors.update({k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("sensors.")})
     sensors["seed"] = int(np.random.default_rng([sweep["seed"], i, 1]).integers(2**31))
     seed = int(base.get("seed", 0)) + (i if base.get("excitation", "fixed") == "per_sample" else 0)
-    return TwinExperiment(model=paper_2dof(g0=float(base.get("g0", 2e-3))), duration=float(base.get("duration", 10.0)),
+    return TwinExperiment(model=paper_2dof(g0=float(base.get("g0", PAPER_G0))), duration=float(base.get("duration", 10.0)),
                           rate=float(values.get("twin.rate", base.get("rate", 20e3))), seed=seed,
                           mismatch=Mismatch(**mismatch), sensors=SensorModel(**sensors),
-                          contact_stiffness=float(base.get("contact_stiffness", 1e8)),
+                          contact_stiffness=float(base.get("contact_stiffness", CONTACT_STIFFNESS)),
                           jumps=tuple(base.get("jumps", ["K", "none"])),
                           collision_input=tuple(base.get("collision_inputs", ["level"])),
                           adaptive=bool(base.get("adaptive", False)))
@@ -581,7 +583,7 @@ def summarize_results(sweep: Sweep, rows: list[dict[str, Any]], out: str | Path,
     return out
 
 
-def twin_draws(n: int, *, duration: float = 130.0, rate: float = 20e3, seed: int = 0, g0: float = 2e-3,
+def twin_draws(n: int, *, duration: float = 130.0, rate: float = 20e3, seed: int = 0, g0: float = PAPER_G0,
                jumps: tuple[str, ...] = ("K", "none"), collision_inputs: tuple[str, ...] = ("level",),
                excitation: str = "per_sample") -> Sweep:
     """The sweep of ``n`` real systems drawn from the twin's identification uncertainty

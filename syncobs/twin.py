@@ -23,6 +23,7 @@ from ._checks import as_positive
 from .excitation import ModulatedExcitation
 from .exceptions import ParameterRangeError
 from .measurement import Measurement
+from .mechanics import CONTACT_STIFFNESS
 from .metrics import ErrorSummary, summarize_estimates
 from .model import VibroImpactSystem, paper_2dof
 from .observer import SyncObserver
@@ -233,7 +234,7 @@ class TwinExperiment:
     mismatch: Mismatch | None = None
     sensors: SensorModel = field(default_factory=lambda: SensorModel(
         noise_q=1e-6, noise_u=2e-4, noise_F=5e-3, force_highpass=0.5, force_highpass_inverse=0.34, seed=1))
-    contact_stiffness: float = 1e8
+    contact_stiffness: float = CONTACT_STIFFNESS
     jumps: tuple[str, ...] = ("K", "none")
     q0_observer: tuple[float, ...] | None = None
     u0_observer: tuple[float, ...] | None = None
@@ -422,12 +423,15 @@ class TwinResult:
             "peaking-free: energy-norm error with the impact-mirrored states (DESIGN §6).",
         ]
         if self.adaptation is not None:
+            from .adaptive import THETA
+
             truth = self.experiment.true_parameters()
             run = self.adaptation
             lines += ["", "adaptive observer (DESIGN §11): θ̂ at the end, the real system's value, and how far off",
                       run.table(), ""]
             for name, value, sd in zip(run.parameters, run.theta[-1], run.theta_std[-1]):
                 off = value - truth[name]
-                shown = f"{off * 1e6:+.2f} µm" if name == "stop_offset" else f"{100 * off / truth[name]:+.2f} %"
+                p = THETA[name]
+                shown = f"{p.shown(off):+.2f} {p.display_unit}" if p.additive else f"{100 * off / truth[name]:+.2f} %"
                 lines.append(f"  {name:<20} truth {truth[name]:.6g}, off by {shown} ({abs(off) / sd:.1f} σ)")
         return "\n".join(lines)

@@ -5,6 +5,7 @@ fixed observer run on a perturbed model), the exact model as start, and the twin
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -254,11 +255,13 @@ def test_the_adaptive_fmu_in_a_scenario_and_its_report(tmp_path, monkeypatch):
     from syncobs.cli import main
     from syncobs.mcaplog import read_run
 
+    scenario = Path(__file__).resolve().parents[1] / "scenarios" / "adaptive_twin.toml"
     monkeypatch.chdir(tmp_path)
-    assert main(["run", "adaptive_twin", "--stop-time", "12", "--out", "run.mcap", "--quiet"]) == 0
+    assert main(["run", str(scenario), "--stop-time", "12", "--out", "run.mcap", "--quiet"]) == 0
     log = read_run("run.mcap")
-    std = log.vector("adaptive", "theta_std")
-    assert np.all(std <= std[0] * (1 + 1e-12)) and np.all(std[-1, :8] < std[0, :8]) and np.all(std[:, 8] == 0.0)
+    std = {name: log["adaptive"][f"theta_std_{name}"] for name in PARAMETERS}  # θ by name, as the FMU names it
+    assert all(np.all(s <= s[0] * (1 + 1e-12)) for s in std.values())
+    assert all(s[-1] < s[0] for name, s in std.items() if name != "mass") and np.all(std["mass"] == 0.0)
     assert main(["report", "run.mcap", "--out", "rep"]) == 0
     assert (tmp_path / "rep" / "theta.png").stat().st_size > 0
     assert "theta.png" in (tmp_path / "rep" / "report.md").read_text(encoding="utf-8")
@@ -267,6 +270,33 @@ def test_the_adaptive_fmu_in_a_scenario_and_its_report(tmp_path, monkeypatch):
     assert json.loads((tmp_path / "rep" / "metrics.json").read_text())["model_misfit"] == {
         "adaptive": bool(np.any(log["adaptive"]["model_misfit"] > 0.5))}
     assert "Model misfit: no" in (tmp_path / "rep" / "report.md").read_text(encoding="utf-8")
+
+
+def test_theta_is_the_cores_table():
+    # θ is declared once (SO_THETA_TABLE of syncobs.h): read the header itself and compare what Python derives
+    import re
+
+    import syncobs.native
+    from syncobs.adaptive import PRIOR_STD, THETA
+    from syncobs.fmi.interface import adaptive_interface
+    from syncobs.fmi.units import SI_UNITS
+
+    header = (Path(syncobs.native.__file__).parent / "syncobs.h").read_text()
+    table = re.search(r"#define SO_THETA_TABLE\(X\)(.*?)\n#define", header, re.S).group(1)
+    rows = re.findall(r"X\((\w+), ([^,]+), \"([^\"]*)\", ([^,]+), \"[^\"]*\", ([^,/]+)(?:/\*[^*]*\*/)?, ([01]),",
+                      table)
+    assert [row[0] for row in rows] == list(PARAMETERS) == list(THETA)
+    for name, nominal, unit, scale, prior, additive in rows:
+        p = THETA[name]
+        assert (p.nominal, p.unit, p.display_scale, p.prior_std, p.additive) == (
+            float(nominal), unit, float(scale), float(prior), additive == "1") and PRIOR_STD[name] == float(prior)
+        assert unit in SI_UNITS
+        np.testing.assert_array_equal(paper_2dof().scaled(**{name: p.nominal}).K, paper_2dof().K)  # nominal: unchanged
+    specs = {spec.name: spec for spec in adaptive_interface(paper_2dof())}
+    for name, p in THETA.items():  # the FMU names θ, the position only in its field's index
+        assert specs[f"theta_{name}"].field == "theta" and specs[f"theta_{name}"].index == p.index
+        assert specs[f"prior_std_{name}"].unit == specs[f"theta_std_{name}"].unit == p.unit
+    assert not any("[" in name and name.split("[")[0] in ("theta", "theta_std", "prior_std") for name in specs)
 
 
 # -- the model-misfit test (DESIGN §3) ------------------------------------------------------------------------

@@ -624,8 +624,8 @@ def test_adaptive_fmu_equals_the_offline_adaptive_observer(fmus, driver, paper):
     d.initialize(warmup=0.5, misfit_window=2)
     fmu = d.fmu
     vq = [d.vr(n) for n in ("q[1]", "q[2]", "u[1]", "u[2]")]
-    vth = [d.vr(f"theta[{i + 1}]") for i in range(len(PARAMETERS))]
-    vsd = [d.vr(f"theta_std[{i + 1}]") for i in range(len(PARAMETERS))]
+    vth = [d.vr(f"theta_{name}") for name in PARAMETERS]
+    vsd = [d.vr(f"theta_std_{name}") for name in PARAMETERS]
     rates = force_rates(F.reshape(-1, 1), H)[:, 0]
     x = np.empty((F.shape[0], 4))
     saved = None

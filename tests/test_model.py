@@ -78,18 +78,69 @@ def test_toml_without_friction(tmp_path):
         (dict(C=np.diag([1.0, -1.0])), DefinitenessError, "C must be positive semidefinite"),
         (dict(W=np.array([[0.0, 0.0], [-1.0, -2.0]]), w=[0.0, 0.0], restitution=[0.1, 0.1]),
          DependentConstraintsError, "columns of W must be linearly independent"),
-        (dict(restitution=[1.5]), ParameterRangeError, r"restitution\[0\] = 1.5 is outside \[0, 1\]"),
-        (dict(restitution=[-0.1]), ParameterRangeError, r"restitution\[0\] = -0.1 is outside \[0, 1\]"),
-        (dict(mu=[0.1, -0.2]), ParameterRangeError, r"mu\[1\] = -0.2 is negative"),
-        (dict(lambda_N=[-1.0, 1.0]), ParameterRangeError, r"lambda_N\[0\] = -1.0 is negative"),
-        (dict(K=np.array([[np.nan, 0.0], [0.0, 1.0]])), NonFiniteError, "K has non-finite entries"),
-        (dict(w=[np.inf]), NonFiniteError, "w has non-finite entries"),
-        (dict(W_T=np.array([[0.0, -1.0], [0.0, 0.0]])), ShapeError, "column 0 of W_T is zero"),
+        (dict(restitution=[1.5]), ParameterRangeError, r"restitution\[1\] = 1.5 is outside \[0, 1\]"),
+        (dict(restitution=[-0.1]), ParameterRangeError, r"restitution\[1\] = -0.1 is outside \[0, 1\]"),
+        (dict(mu=[0.1, -0.2]), ParameterRangeError, r"mu\[2\] = -0.2 is negative"),
+        (dict(lambda_N=[-1.0, 1.0]), ParameterRangeError, r"lambda_N\[1\] = -1 is negative"),
+        (dict(K=np.array([[np.nan, 0.0], [0.0, 1.0]])), NonFiniteError, r"K\[1,1\] = nan is not finite"),
+        (dict(w=[np.inf]), NonFiniteError, r"w\[1\] = inf is not finite"),
+        (dict(W_T=np.array([[0.0, -1.0], [0.0, 0.0]])), ShapeError, "column 1 of W_T is zero"),
+        (dict(K=np.array([[3.0, 1.0], [1.0, np.inf]])), NonFiniteError, r"K\[2,2\] = inf is not finite"),
+        (dict(M=np.diag([1.0, 1e-13])), DefinitenessError, "M must be positive definite"),
+        (dict(W=np.array([[1.0, 1.0], [1.0, 1.0 + 1e-12]]), w=[0.0, 0.0], restitution=[0.1, 0.1]),
+         DependentConstraintsError, "2 columns of W must be linearly independent"),
     ],
 )
 def test_validation_errors(changes, exc, match):
     with pytest.raises(exc, match=match):
         VibroImpactSystem(**_kwargs(**changes))
+
+
+def test_the_fmus_refuse_what_the_class_refuses(paper):
+    # the class and the integrator (an FMU's model) make the one check of the core: same fault, same text
+    with pytest.raises(ParameterRangeError, match=r"restitution\[1\] = 1.5 is outside \[0, 1\]"):
+        VibroImpactSystem(**_kwargs(restitution=[1.5]))
+    import ctypes
+
+    from syncobs import native
+
+    dims = native.dims_array(2, 1, 1, 2)
+    layout = native.Layout(native.LAYOUT_MODEL, dims)
+    block = layout.new()
+    for name, view in layout.views(block).items():
+        view[:] = np.ravel(getattr(paper, name))
+    layout.view(block, "restitution")[:] = 1.5
+    options = native.Layout(native.LAYOUT_OPTIONS, dims).new()
+    err = ctypes.create_string_buffer(256)
+    assert not native.lib().so_integrator_new(native.pointer(dims, ctypes.c_int32), native.pointer(block),
+                                              native.pointer(options), err, len(err))
+    assert err.value.decode() == "restitution[1] = 1.5 is outside [0, 1]"
+
+
+def test_the_fields_are_the_cores():
+    # the dataclass, its TOML table and the FMU parameters come from the core's SO_MODEL_TABLE: read the
+    # header itself (an independent reader) and compare
+    import dataclasses
+    import re
+    from pathlib import Path
+
+    import syncobs.native
+    from syncobs.fmi.interface import model_parameters
+    from syncobs.fmi.units import SI_UNITS
+
+    header = (Path(syncobs.native.__file__).parent / "syncobs.h").read_text()
+    table = re.search(r"#define SO_MODEL_TABLE\(Y, X\)(.*?)\n#define", header, re.S).group(1)
+    declared = re.findall(r'Y\(X, (\w+), SO_(\w+), "([^"]*)", "([^"]*)"\)', table)
+    names = [name for name, *_ in declared]
+    assert [f.name for f in dataclasses.fields(VibroImpactSystem)] == names + ["name"]
+    system = paper_2dof()
+    assert list(system.to_table()) == ["name"] + names
+    assert all(unit in SI_UNITS for _, _, unit, _ in declared)
+    specs = {spec.name: spec for spec in model_parameters(system)}
+    for name, size, unit, description in declared:
+        first = f"{name}[1,1]" if len(size) == 2 else f"{name}[1]"
+        assert specs[first].unit == unit and specs[first].description.startswith(description)
+        assert specs[first].start == float(np.ravel(getattr(system, name))[0])
 
 
 def test_validation_errors_are_value_errors():
@@ -106,7 +157,7 @@ def test_toml_errors_name_file_and_key(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text('[system]\nM = [[1.0]]\nC = [[0.0]]\nK = [[1.0]]\nB = [[1.0]]\nW = [[-1.0]]\n'
                     'w = [0.01]\nrestitution = [3.0]\n')
-    with pytest.raises(ParameterRangeError, match=r"bad.toml \[system\]: restitution\[0\] = 3.0"):
+    with pytest.raises(ParameterRangeError, match=r"bad.toml \[system\]: restitution\[1\] = 3 is outside"):
         load_system(path)
     path.write_text('[system]\nM = [[1.0]]\n')
     with pytest.raises(ShapeError, match=r"missing key\(s\) C, K, B, W, w, restitution"):

@@ -209,3 +209,20 @@ def test_collision_falls_back_to_the_first(runs):
     choice = choose_collision(comp)
     assert (choice.reason, choice.index, choice.t) == ("first", 0, obs.t_collisions[0])
     assert "the first one (no collision after synchronization" in choice.describe()
+
+
+def test_an_old_log_names_theta_from_its_own_model_description():
+    # before the FMUs named θ, a log held theta[i]: the reader names those channels from the descriptions the
+    # log's modelDescription gave them, whatever the order of the build that reads it
+    from syncobs.mcaplog.reader import _theta_by_name
+
+    md = ('<fmiModelDescription><ModelVariables>'
+          '<ScalarVariable name="theta[1]" description="adapted friction (factor on the model)"><Real/></ScalarVariable>'
+          '<ScalarVariable name="theta[2]" description="adapted stop_offset (offset, m)"><Real/></ScalarVariable>'
+          '</ModelVariables></fmiModelDescription>').encode()
+    t = np.arange(3.0)
+    data = {"adaptive": {"t": t, "theta[1]": t + 1, "theta[2]": t + 2, "theta_std[1]": t + 3, "theta_std[2]": t + 4}}
+    named = _theta_by_name(data, {"adaptive/modelDescription.xml": md})["adaptive"]
+    assert sorted(named) == ["t", "theta_friction", "theta_std_friction", "theta_std_stop_offset", "theta_stop_offset"]
+    np.testing.assert_array_equal(named["theta_stop_offset"], t + 2)
+    np.testing.assert_array_equal(named["theta_std_friction"], t + 3)

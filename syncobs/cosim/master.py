@@ -127,6 +127,7 @@ def prepare_measurement(scenario: Scenario, log: Callable[[str], None]) -> Path 
     if not m.generate:
         return m.file
     from ..measurement import write_measurement
+    from ..mechanics import CONTACT_STIFFNESS
     from ..twin import Mismatch, SensorModel, TwinExperiment
 
     twin = dict(m.twin)
@@ -140,7 +141,7 @@ def prepare_measurement(scenario: Scenario, log: Callable[[str], None]) -> Path 
             rate=float(twin.get("rate", 1.0 / scenario.step)), seed=int(twin.get("seed", 0)),
             mismatch=Mismatch(**twin["mismatch"]) if "mismatch" in twin else None, draw=int(twin.get("draw", 0)),
             sensors=SensorModel(**twin["sensors"]) if "sensors" in twin else TwinExperiment().sensors,
-            contact_stiffness=float(twin.get("contact_stiffness", 1e8)),
+            contact_stiffness=float(twin.get("contact_stiffness", CONTACT_STIFFNESS)),
         )
     except TypeError as exc:
         raise ScenarioError(f"{scenario.path}: measurement.twin: {exc}") from None

@@ -121,76 +121,70 @@ class VariableSpec:
             raise ValueError(f"{self.name}: an Enumeration variable and only it has an enumeration type")
 
 
-_MATRIX_UNITS = {"M": "kg", "C": "N.s/m", "K": "N/m", "B": "1", "W": "1", "W_T": "1"}
-_VECTOR_UNITS = {"w": "m", "restitution": "1", "mu": "1", "lambda_N": "N"}
-_DESCRIPTIONS = {
-    "M": "mass matrix entry",
-    "C": "damping matrix entry",
-    "K": "stiffness matrix entry",
-    "B": "input matrix entry (generalized force per input)",
-    "W": "contact direction entry (g = W^T q + w)",
-    "W_T": "friction direction entry (gamma_T = W_T^T u)",
-    "w": "contact distance offset",
-    "restitution": "Newton restitution coefficient, in [0, 1]",
-    "mu": "Coulomb friction coefficient",
-    "lambda_N": "known normal force of the friction contact",
-}
+def _parameter_fields():
+    """The model's fields (``SO_MODEL_TABLE`` of the core), the matrices first (the FMUs' value references)."""
+    from ..native.tables import model_fields
+
+    return sorted(model_fields(), key=lambda f: -f.ndim)
+
+
+def _entries(shape: tuple[int, ...]):
+    """The indices of an array of this shape, row-major."""
+    return ((i, j) for i in range(shape[0]) for j in range(shape[1])) if len(shape) == 2 else \
+        ((i,) for i in range(shape[0]))
+
+
+def _entry_name(field: str, index: tuple[int, ...]) -> str:
+    return f"{field}[{','.join(str(i + 1) for i in index)}]"
 
 
 def model_parameters(system: VibroImpactSystem) -> list[VariableSpec]:
     """Parameters for every constant of the system: ``M[i,j]``, …, ``lambda_N[j]``."""
     specs = []
-    for field, unit in _MATRIX_UNITS.items():
-        a = getattr(system, field)
-        for i in range(a.shape[0]):
-            for j in range(a.shape[1]):
-                specs.append(VariableSpec(f"{field}[{i + 1},{j + 1}]", "Real", "parameter",
-                                          f"{_DESCRIPTIONS[field]} ({i + 1},{j + 1})", unit, float(a[i, j]),
-                                          index=i * a.shape[1] + j))
-    for field, unit in _VECTOR_UNITS.items():
-        a = getattr(system, field)
-        for i in range(a.shape[0]):
-            specs.append(VariableSpec(f"{field}[{i + 1}]", "Real", "parameter",
-                                      f"{_DESCRIPTIONS[field]} ({i + 1})", unit, float(a[i]), index=i))
+    for field in _parameter_fields():
+        a = getattr(system, field.name)
+        for k, index in enumerate(_entries(a.shape)):
+            specs.append(VariableSpec(_entry_name(field.name, index), "Real", "parameter",
+                                      f"{field.description} ({','.join(str(i + 1) for i in index)})", field.unit,
+                                      float(a[index]), index=k))
     return specs
 
 
 def system_from_parameters(template: VibroImpactSystem, values: dict[str, Any]) -> VibroImpactSystem:
     """The system whose constants are the parameter values (validated: raises ``ValueError``)."""
     changes = {}
-    for field in list(_MATRIX_UNITS) + list(_VECTOR_UNITS):
-        a = getattr(template, field).copy()
-        for index in ((i, j) for i in range(a.shape[0]) for j in range(a.shape[1])) if a.ndim == 2 else \
-                ((i,) for i in range(a.shape[0])):
-            name = f"{field}[{','.join(str(i + 1) for i in index)}]"
-            a[index] = values[name]
-        changes[field] = a
+    for field in _parameter_fields():
+        a = getattr(template, field.name).copy()
+        for index in _entries(a.shape):
+            a[index] = values[_entry_name(field.name, index)]
+        changes[field.name] = a
     return template.replace(**changes)
 
 
 def system_from_named_values(values: dict[str, Any], name: str = "system") -> VibroImpactSystem:
-    """A system from parameter values alone (``M[1,1]`` … ``lambda_N[p]``), sizes read from the names."""
+    """A system from parameter values alone (``M[1,1]`` … ``lambda_N[p]``), sizes read from the names: each
+    dimension of the model's fields is the largest index given along it."""
     import re
 
     import numpy as np
 
+    fields = _parameter_fields()
+    known = {f.name: f for f in fields}
     entries: dict[str, dict[tuple[int, ...], float]] = {}
+    dims: dict[str, int] = {}
     for key, value in values.items():
         m = re.fullmatch(r"(\w+)\[([\d,]+)\]", key)
-        if m and m.group(1) in _MATRIX_UNITS or m and m.group(1) in _VECTOR_UNITS:
-            entries.setdefault(m.group(1), {})[tuple(int(i) - 1 for i in m.group(2).split(","))] = float(value)
-    n = 1 + max(i for i, _ in entries["M"])
-    r = 1 + max((j for _, j in entries.get("B", {})), default=-1)
-    m_ = 1 + max((i for (i,) in entries.get("w", {})), default=-1)
-    p = 1 + max((i for (i,) in entries.get("mu", {})), default=-1)
-    shapes = {"M": (n, n), "C": (n, n), "K": (n, n), "B": (n, r), "W": (n, m_), "W_T": (n, p),
-              "w": (m_,), "restitution": (m_,), "mu": (p,), "lambda_N": (p,)}
+        if m and m.group(1) in known and len(index := tuple(int(i) - 1 for i in m.group(2).split(","))) == \
+                known[m.group(1)].ndim:
+            entries.setdefault(m.group(1), {})[index] = float(value)
+            for d, i in zip(known[m.group(1)].shape, index):
+                dims[d] = max(dims.get(d, 0), i + 1)
     arrays = {}
-    for field, shape in shapes.items():
-        a = np.zeros(shape)
-        for index, value in entries.get(field, {}).items():
+    for field in fields:
+        a = np.zeros(tuple(dims.get(d, 0) for d in field.shape))
+        for index, value in entries.get(field.name, {}).items():
             a[index] = value
-        arrays[field] = a
+        arrays[field.name] = a
     return VibroImpactSystem(name=name, **arrays)
 
 
@@ -304,20 +298,12 @@ def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
 
 def adaptive_interface(system: VibroImpactSystem) -> list[VariableSpec]:
     """AdaptiveSyncObserver: the observer's inputs and state outputs, and θ̂ with its standard deviation
-    (``theta[i]``, ``theta_std[i]``, i over the adaptable parameters) and σ_g; a prior σ per parameter
-    (0: held) and the settings of the update (DESIGN §11)."""
-    from ..adaptive import PARAMETERS, PRIOR_STD, AdaptiveSyncObserver
+    (``theta_<name>``, ``theta_std_<name>`` for each parameter of the core's θ table) and σ_g; a prior σ per
+    parameter (``prior_std_<name>``, 0: held) and the settings of the update (DESIGN §11)."""
+    from ..adaptive import DEFAULT_PARAMETERS, THETA, AdaptiveSyncObserver
 
     n, r, m = system.n, system.r, system.m
     defaults = AdaptiveSyncObserver.__dataclass_fields__
-    adapted = [p for p in PARAMETERS if p not in ("mass", "force_highpass")]
-    units = {"stop_offset": "m"}
-
-    def what(i: int) -> str:
-        name = PARAMETERS[i]
-        kind = {"stop_offset": "offset, m", "force_highpass": "real corner of the force high-pass over "
-                "force_highpass_inverse"}.get(name, "factor on the model")
-        return f"{name} ({kind})"
 
     return (
         _input_specs(r, "input", "measured input force")
@@ -332,10 +318,10 @@ def adaptive_interface(system: VibroImpactSystem) -> list[VariableSpec]:
         + _per_contact(m, "g_pre", "Real", "output",
                        lambda i: f"pre-jump contact distance at the latest detected collision of contact {i}", "m")
         + _per_contact(m, "impacts", "Integer", "output", lambda i: f"detected collisions of contact {i} so far")
-        + [VariableSpec(f"theta[{i + 1}]", "Real", "output", f"adapted {what(i)}", units.get(p, "1"), index=i)
-           for i, p in enumerate(PARAMETERS)]
-        + [VariableSpec(f"theta_std[{i + 1}]", "Real", "output", f"standard deviation of theta[{i + 1}], {p} "
-                        "(0: held)", units.get(p, "1"), index=i) for i, p in enumerate(PARAMETERS)]
+        + [VariableSpec(f"theta_{p.name}", "Real", "output", f"adapted {p.name}: {p.description}", p.unit,
+                        field="theta", index=p.index) for p in THETA.values()]
+        + [VariableSpec(f"theta_std_{p.name}", "Real", "output", f"standard deviation of theta_{p.name} (0: held)",
+                        p.unit, field="theta_std", index=p.index) for p in THETA.values()]
         + [VariableSpec("sigma_g", "Real", "output", "estimated standard deviation of the pre-impact gap", "m"),
            VariableSpec("model_misfit", "Boolean", "output", "the model-misfit test is raised: the collisions are "
                         "not explained by any theta of the model class, theta_std is no confidence", None),
@@ -344,10 +330,10 @@ def adaptive_interface(system: VibroImpactSystem) -> list[VariableSpec]:
         + _system_parameters(system)
         + [VariableSpec("jump", "Enumeration", "parameter", "position jump at a detected collision (every one)",
                         None, "K", enumeration=JUMP)]
-        + [VariableSpec(f"prior_std[{i + 1}]", "Real", "parameter",
-                        f"prior standard deviation of theta[{i + 1}], {p} (0: held at the model's value)",
-                        units.get(p, "1"), PRIOR_STD[p] if p in adapted else 0.0, index=i)
-           for i, p in enumerate(PARAMETERS)]
+        + [VariableSpec(f"prior_std_{p.name}", "Real", "parameter",
+                        f"prior standard deviation of theta_{p.name} (0: held at the model's value)", p.unit,
+                        p.prior_std if p.name in DEFAULT_PARAMETERS else 0.0, field="prior_std", index=p.index)
+           for p in THETA.values()]
         + [VariableSpec(name, "Real", "parameter", text, unit, float(defaults[name].default))
            for name, text, unit in (
                ("gap_noise", "initial standard deviation of the pre-impact gap", "m"),
@@ -369,6 +355,8 @@ def adaptive_interface(system: VibroImpactSystem) -> list[VariableSpec]:
 def plant_interface(system: VibroImpactSystem) -> list[VariableSpec]:
     """ImpactPlant: input F; outputs q, u, g, chi, collisions, t_collision; model, state, contact and sensor
     parameters."""
+    from ..mechanics import CONTACT_STIFFNESS
+
     n, r, m = system.n, system.r, system.m
     return (
         _input_specs(r, "input", "input force")
@@ -386,7 +374,7 @@ def plant_interface(system: VibroImpactSystem) -> list[VariableSpec]:
            VariableSpec("contact", "Enumeration", "parameter",
                         "contact model: rigid (Newton impacts) or compliant (Kelvin-Voigt stop)", None, "rigid",
                         enumeration=CONTACT),
-           VariableSpec("contact_stiffness", "Real", "parameter", "stiffness of the compliant stop", "N/m", 1e8),
+           VariableSpec("contact_stiffness", "Real", "parameter", "stiffness of the compliant stop", "N/m", CONTACT_STIFFNESS),
            VariableSpec("substeps", "Integer", "parameter", "internal sub-steps per step of the compliant plant",
                         None, 10),
            VariableSpec("chi_threshold", "Real", "parameter", "chi is true while g <= chi_threshold (compliant)",

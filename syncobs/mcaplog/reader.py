@@ -124,7 +124,7 @@ def read_run(path: str | Path, instances: list[str] | None = None) -> Run:
             data = _common_span(_columns(blocks))
             t_end = max((cols["t"][-1] for cols in data.values() if cols["t"].size), default=-np.inf)
             events = [e for e in events if e["t"] <= t_end]
-            run = Run(path=path, metadata=recovered.metadata, data=data,
+            run = Run(path=path, metadata=recovered.metadata, data=_theta_by_name(data, recovered.attachments),
                       attachments=recovered.attachments, channels=recovered.counts, finished=False,
                       chunks=recovered.chunks, events=_in_time_order(events))
             if recovered.metadata.get("ended") and summary is not None:
@@ -145,8 +145,31 @@ def read_run(path: str | Path, instances: list[str] | None = None) -> Run:
         records = {record.name: dict(record.metadata) for record in reader.iter_metadata()}
         metadata = records.get(METADATA_NAME, records.get(START_METADATA_NAME, {}))
         attachments = {a.name: bytes(a.data) for a in reader.iter_attachments()}
-    return Run(path=path, metadata=metadata, data=_columns(blocks), attachments=attachments, channels=channels,
+    return Run(path=path, metadata=metadata, data=_theta_by_name(_columns(blocks), attachments), attachments=attachments,
+               channels=channels,
                chunks=len(summary.chunk_indexes), events=_in_time_order(events))
+
+
+def _theta_by_name(data: dict[str, dict[str, np.ndarray]], attachments: dict[str, bytes]):
+    """Logs from before the FMUs named θ (``theta[i]``, ``theta_std[i]``): those channels renamed ``theta_<name>``
+    and ``theta_std_<name>`` with the names the log's own modelDescription gives them ("adapted <name> (…)");
+    without that attachment they stay as logged."""
+    import re
+    import xml.etree.ElementTree as ET
+
+    for instance, cols in data.items():
+        md = attachments.get(f"{instance}/modelDescription.xml")
+        if "theta[1]" not in cols or md is None:
+            continue
+        for sv in ET.fromstring(md).iter("ScalarVariable"):
+            index = re.fullmatch(r"theta\[(\d+)\]", sv.get("name", ""))
+            named = re.match(r"adapted (\w+) \(", sv.get("description", ""))
+            if index and named:
+                for old, new in ((f"theta[{index.group(1)}]", f"theta_{named.group(1)}"),
+                                 (f"theta_std[{index.group(1)}]", f"theta_std_{named.group(1)}")):
+                    if old in cols:
+                        cols[new] = cols.pop(old)
+    return data
 
 
 def _in_time_order(events: list[dict]) -> list[dict]:

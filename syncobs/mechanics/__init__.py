@@ -1,5 +1,5 @@
 """The Python face of the native core's Moreau–Jean stepper (DESIGN §2): settings, state, runs."""
 
-from .moreau import INPUT_HOLDS, JUMP_OPTIONS, RECOMMENDED_GATE, ContactSolverOptions, MoreauJean, OnsetGate
+from .moreau import CONTACT_STIFFNESS, INPUT_HOLDS, JUMP_OPTIONS, RECOMMENDED_GATE, ContactSolverOptions, MoreauJean, OnsetGate
 
-__all__ = ["ContactSolverOptions", "MoreauJean", "OnsetGate", "RECOMMENDED_GATE", "JUMP_OPTIONS", "INPUT_HOLDS"]
+__all__ = ["CONTACT_STIFFNESS", "ContactSolverOptions", "MoreauJean", "OnsetGate", "RECOMMENDED_GATE", "JUMP_OPTIONS", "INPUT_HOLDS"]

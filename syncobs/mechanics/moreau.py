@@ -16,12 +16,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import native
+from ..native import tables as _tables  # noqa: F401 - native.tables, read below
 from .._checks import as_chi, as_collision_inputs, as_native, as_samples
 from ..exceptions import ParameterRangeError, ShapeError
 from ..model import VibroImpactSystem
 from ..trajectory import Trajectory, sample_times
 
-__all__ = ["ContactSolverOptions", "MoreauJean", "OnsetGate", "JUMP_OPTIONS", "INPUT_HOLDS"]
+__all__ = ["ContactSolverOptions", "MoreauJean", "OnsetGate", "JUMP_OPTIONS", "INPUT_HOLDS", "CONTACT_STIFFNESS"]
+
+CONTACT_STIFFNESS = native.tables.constant("contact_stiffness")
+"""The default stiffness k_c of the compliant stop, N/m (SO_CONTACT_STIFFNESS of syncobs.h: about 0.3 ms of
+contact for the paper's mass 2)."""
 
 JUMP_OPTIONS = tuple(native.JUMP)
 """Position-jump options of the observer (DESIGN §3)."""
@@ -224,7 +229,7 @@ class MoreauJean:
     jump: str = "K"
     jump_tolerance: float | np.ndarray | None = None
     jump_tolerance_auto: bool | None = None
-    contact_stiffness: float = 1e8
+    contact_stiffness: float = CONTACT_STIFFNESS
     substeps: int = 1
     adaptive: bool = True
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)

@@ -35,15 +35,44 @@
 
 #define M_PI_SO 3.14159265358979323846
 
-#define SO_THETA_STRING(name) #name,
-static const char *const theta_names[] = {SO_THETA_NAMES(SO_THETA_STRING)};
-#undef SO_THETA_STRING
+typedef struct {
+    const char *name, *unit, *display_unit, *description;
+    double nominal, display_scale, prior_std, additive, lo, hi;
+} so_theta_entry;
 
-/* Bounds of each parameter (factors; the offset in m). The restitution factor is also capped at 1 / max eps. */
-static const double theta_lo[SO_THETA_COUNT] = {0.2, 0.2, 0.0, 0.0, 0.0, -INFINITY, 0.2, 0.1, 0.2};
-static const double theta_hi[SO_THETA_COUNT] = {5.0, 5.0, 20.0, 20.0, INFINITY, INFINITY, 5.0, 10.0, 5.0};
+#define SO_THETA_ENTRY(name, nominal, unit, scale, display_unit, prior_std, additive, lo, hi, description) \
+    {#name, unit, display_unit, description, nominal, scale, prior_std, additive, lo, hi},
+static const so_theta_entry theta_table[SO_THETA_COUNT] = {SO_THETA_TABLE(SO_THETA_ENTRY)};
+#undef SO_THETA_ENTRY
 
-const char *so_theta_name(int32_t i) { return i >= 0 && i < SO_THETA_COUNT ? theta_names[i] : NULL; }
+const char *so_theta_name(int32_t i) { return i >= 0 && i < SO_THETA_COUNT ? theta_table[i].name : NULL; }
+
+const char *so_theta_text(int32_t i, const char *key)
+{
+    if (i < 0 || i >= SO_THETA_COUNT || key == NULL) return NULL;
+    if (strcmp(key, "unit") == 0) return theta_table[i].unit;
+    if (strcmp(key, "display_unit") == 0) return theta_table[i].display_unit;
+    if (strcmp(key, "description") == 0) return theta_table[i].description;
+    return NULL;
+}
+
+double so_theta_value(int32_t i, const char *key)
+{
+    if (i < 0 || i >= SO_THETA_COUNT || key == NULL) return NAN;
+    if (strcmp(key, "nominal") == 0) return theta_table[i].nominal;
+    if (strcmp(key, "display_scale") == 0) return theta_table[i].display_scale;
+    if (strcmp(key, "prior_std") == 0) return theta_table[i].prior_std;
+    if (strcmp(key, "additive") == 0) return theta_table[i].additive;
+    if (strcmp(key, "lo") == 0) return theta_table[i].lo;
+    if (strcmp(key, "hi") == 0) return theta_table[i].hi;
+    return NAN;
+}
+
+void so_theta_nominal(double *theta)
+{
+    int32_t i;
+    for (i = 0; i < SO_THETA_COUNT; i++) theta[i] = theta_table[i].nominal;
+}
 
 void so_scale_model(const so_dims *d, const double *model, const double *theta, double *out)
 {
@@ -128,7 +157,7 @@ static so_run *slave_run(so_adaptive *a, int32_t s) { return (so_run *)(a->runs 
 static void full_theta(const so_adaptive *a, int32_t s, double *full)
 {
     int32_t i;
-    for (i = 0; i < SO_THETA_COUNT; i++) full[i] = i == SO_THETA_stop_offset ? 0.0 : 1.0;
+    so_theta_nominal(full);
     for (i = 0; i < a->np; i++) full[a->params[i]] = a->theta[i] + (s == i + 1 ? a->step[i] : 0.0);
 }
 
@@ -152,7 +181,7 @@ static void theta_of_z(so_adaptive *a)
 {
     int32_t i, j;
     for (i = 0; i < a->np; i++) {
-        double v = a->params[i] == SO_THETA_stop_offset ? 0.0 : 1.0;
+        double v = theta_table[a->params[i]].nominal;
         for (j = 0; j < a->nd; j++) v += a->T[i * a->nd + j] * a->z[j];
         a->theta[i] = fmin(fmax(v, a->lo[i]), a->hi[i]);
     }
@@ -268,7 +297,7 @@ so_adaptive *so_adaptive_new(const so_dims *d, const double *model, const double
             goto fail;
         }
         for (j = 0; j < i; j++)
-            if (params[j] == q) { so_message(err, errlen, "parameter %s named twice", theta_names[q]); goto fail; }
+            if (params[j] == q) { so_message(err, errlen, "parameter %s named twice", theta_table[q].name); goto fail; }
         if (q == SO_THETA_force_highpass && !(*a->set.force_highpass_inverse > 0.0)) {
             so_message(err, errlen, "force_highpass needs the corner the force high-pass was inverted with (> 0 Hz)");
             goto fail;
@@ -276,8 +305,8 @@ so_adaptive *so_adaptive_new(const so_dims *d, const double *model, const double
         a->params[i] = q;
         a->prior[i] = prior[i];
         a->step[i] = *a->set.fd_fraction * prior[i];
-        a->lo[i] = theta_lo[q];
-        a->hi[i] = q == SO_THETA_restitution && eps_max > 0.0 ? 1.0 / eps_max : theta_hi[q];
+        a->lo[i] = theta_table[q].lo;
+        a->hi[i] = q == SO_THETA_restitution && eps_max > 0.0 ? 1.0 / eps_max : theta_table[q].hi;
         for (j = 0; j < a->nd; j++) a->T[i * a->nd + j] = prior[i] * (T != NULL ? T[i * nd + j] : (double)(i == j));
     }
     for (j = 0; j < a->nd; j++) a->P[j * a->nd + j] = 1.0;

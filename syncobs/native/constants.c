@@ -1,6 +1,8 @@
 /* The integrator: the model checked (DESIGN §1) and everything constant computed once
  * per system and step size (DESIGN §2), from the raw matrices. */
+#include <float.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -38,102 +40,177 @@ static int symmetric(int32_t s, const double *A)
     return 1;
 }
 
-/* DESIGN §1 on the raw model; 0 or -1 with a message naming the entry (1-based, as in the FMUs). */
-static int check_model(const so_dims *d, const so_model_view *v, char *err, size_t errlen)
+/* The entry k of a field as its FMU parameter names it: "K[1,2]", "mu[2]" (1-based). */
+static const char *entry_name(char *buf, size_t len, const char *field, so_size size, int64_t k, const so_dims *d)
 {
-    const int32_t n = d->n, m = d->m, p = d->p;
-    int32_t i, j;
-#define SO_CHECK_FINITE(name, size) \
-    for (i = 0; i < so_dim(size, d); i++) \
-        if (!isfinite(v->name[i])) { so_message(err, errlen, #name " has a non-finite entry (%g)", v->name[i]); return -1; }
-    SO_MODEL_FIELDS(SO_CHECK_FINITE)
-#undef SO_CHECK_FINITE
-    if (!symmetric(n, v->M)) { so_message(err, errlen, "M must be symmetric"); return -1; }
-    if (!symmetric(n, v->K)) { so_message(err, errlen, "K must be symmetric"); return -1; }
-    if (!(min_eigenvalue(n, v->M) > 0.0)) {
-        so_message(err, errlen, "M must be positive definite; its smallest eigenvalue is %.3g", min_eigenvalue(n, v->M));
-        return -1;
+    const int64_t cols = so_columns(size, d);
+    if (cols > 0) snprintf(buf, len, "%s[%lld,%lld]", field, (long long)(k / cols + 1), (long long)(k % cols + 1));
+    else snprintf(buf, len, "%s[%lld]", field, (long long)(k + 1));
+    return buf;
+}
+
+static const char *const fault_names[] = {
+#define SO_FAULT_NAME(fault, exception) exception,
+    SO_FAULTS(SO_FAULT_NAME)
+#undef SO_FAULT_NAME
+};
+
+const char *so_fault_name(int32_t fault) { return fault >= 0 && fault < SO_FAULT_COUNT ? fault_names[fault] : NULL; }
+
+/* M positive definite and well conditioned (its eigenvalues within 1e12 of each other), K and C positive
+ * semidefinite (C: its symmetric part) to 1e-12 of their largest entry (1 at least). */
+static int32_t check_definite(int32_t n, const so_model_view *v, char *err, size_t errlen)
+{
+    double *buf = malloc(sizeof(double) * (size_t)(n * n + n)), *eig, lo, hi;
+    int32_t i;
+    if (buf == NULL) { so_message(err, errlen, "out of memory"); return SO_FAULT_RANGE; }
+    eig = buf + n * n;
+    so_symmetric_eigenvalues(n, v->M, eig, buf);
+    for (lo = hi = eig[0], i = 1; i < n; i++) { lo = fmin(lo, eig[i]); hi = fmax(hi, eig[i]); }
+    free(buf);
+    if (!(lo > 1e-12 * hi)) {
+        so_message(err, errlen, "M must be positive definite; its smallest eigenvalue is %.3g (largest %.3g)", lo, hi);
+        return SO_FAULT_DEFINITENESS;
     }
     if (min_eigenvalue(n, v->K) < -1e-12 * fmax(max_abs(v->K, (int64_t)n * n), 1.0)) {
         so_message(err, errlen, "K must be positive semidefinite; its smallest eigenvalue is %.3g", min_eigenvalue(n, v->K));
-        return -1;
+        return SO_FAULT_DEFINITENESS;
     }
     if (min_eigenvalue(n, v->C) < -1e-12 * fmax(max_abs(v->C, (int64_t)n * n), 1.0)) {
         so_message(err, errlen, "C must be positive semidefinite (symmetric part); its smallest eigenvalue is %.3g",
                    min_eigenvalue(n, v->C));
-        return -1;
+        return SO_FAULT_DEFINITENESS;
     }
-    for (i = 0; i < m; i++) {
-        if (!(v->restitution[i] >= 0.0 && v->restitution[i] <= 1.0)) {
-            so_message(err, errlen, "restitution[%d] = %g is outside [0, 1]", i + 1, v->restitution[i]);
-            return -1;
-        }
-    }
-    for (j = 0; j < p; j++) {
-        int32_t k, nonzero = 0;
-        if (v->mu[j] < 0.0) { so_message(err, errlen, "mu[%d] = %g must be >= 0", j + 1, v->mu[j]); return -1; }
-        if (v->lambda_N[j] < 0.0) {
-            so_message(err, errlen, "lambda_N[%d] = %g must be >= 0", j + 1, v->lambda_N[j]);
-            return -1;
-        }
-        for (k = 0; k < n; k++) nonzero |= v->W_T[k * p + j] != 0.0;
-        if (!nonzero) { so_message(err, errlen, "column %d of W_T is zero: a friction contact needs a direction", j + 1); return -1; }
-    }
-    return 0;
+    return SO_FAULT_NONE;
 }
 
-static int check_options(const so_dims *d, const so_option_view *o, char *err, size_t errlen)
+/* The m columns of W linearly independent: the smallest eigenvalue of W^T W above max(n, m) DBL_EPSILON times
+ * its largest (the singular values of W: sigma_min > sqrt(max(n, m) DBL_EPSILON) sigma_max). */
+static int32_t check_rank(int32_t n, int32_t m, const double *W, char *err, size_t errlen)
 {
+    double *gram, *eig, lo, hi;
+    int32_t i, j, k;
+    if (m == 0) return SO_FAULT_NONE;
+    gram = malloc(sizeof(double) * (size_t)(2 * m * m + m));
+    if (gram == NULL) { so_message(err, errlen, "out of memory"); return SO_FAULT_RANGE; }
+    eig = gram + m * m;
+    for (i = 0; i < m; i++)
+        for (j = 0; j < m; j++) {
+            double acc = 0.0;
+            for (k = 0; k < n; k++) acc += W[k * m + i] * W[k * m + j];
+            gram[i * m + j] = acc;
+        }
+    so_symmetric_eigenvalues(m, gram, eig, eig + m);
+    for (lo = hi = eig[0], i = 1; i < m; i++) { lo = fmin(lo, eig[i]); hi = fmax(hi, eig[i]); }
+    free(gram);
+    if (!(lo > (double)(n > m ? n : m) * DBL_EPSILON * hi)) {
+        so_message(err, errlen, "the %d columns of W must be linearly independent (W^T W has eigenvalues from %.3g "
+                   "to %.3g)", m, lo, hi);
+        return SO_FAULT_DEPENDENT;
+    }
+    return SO_FAULT_NONE;
+}
+
+int32_t so_check_model(const so_dims *d, const double *model, char *err, size_t errlen)
+{
+    const int32_t n = d->n, m = d->m, p = d->p;
+    so_model_view view, *v = &view;
+    char entry[96];
+    int32_t i, j, status;
+    int64_t k;
+    so_bind_model(v, (double *)model, d);
+#define SO_CHECK_FINITE(name, size) \
+    for (k = 0; k < so_dim(size, d); k++) \
+        if (!isfinite(v->name[k])) { \
+            so_message(err, errlen, "%s = %g is not finite", entry_name(entry, sizeof entry, #name, size, k, d), \
+                       v->name[k]); \
+            return SO_FAULT_NONFINITE; \
+        }
+    SO_MODEL_FIELDS(SO_CHECK_FINITE)
+#undef SO_CHECK_FINITE
+    if (!symmetric(n, v->M)) { so_message(err, errlen, "M must be symmetric"); return SO_FAULT_SYMMETRY; }
+    if (!symmetric(n, v->K)) { so_message(err, errlen, "K must be symmetric"); return SO_FAULT_SYMMETRY; }
+    if ((status = check_definite(n, v, err, errlen)) != SO_FAULT_NONE) return status;
+    if ((status = check_rank(n, m, v->W, err, errlen)) != SO_FAULT_NONE) return status;
+    for (j = 0; j < p; j++) {
+        int32_t nonzero = 0;
+        for (i = 0; i < n; i++) nonzero |= v->W_T[i * p + j] != 0.0;
+        if (!nonzero) {
+            so_message(err, errlen, "column %d of W_T is zero: a friction contact needs a direction", j + 1);
+            return SO_FAULT_SHAPE;
+        }
+    }
+    for (i = 0; i < m; i++)
+        if (!(v->restitution[i] >= 0.0 && v->restitution[i] <= 1.0)) {
+            so_message(err, errlen, "restitution[%d] = %g is outside [0, 1]", i + 1, v->restitution[i]);
+            return SO_FAULT_RANGE;
+        }
+    for (j = 0; j < p; j++)
+        if (v->mu[j] < 0.0) {
+            so_message(err, errlen, "mu[%d] = %g is negative; friction coefficients must be >= 0", j + 1, v->mu[j]);
+            return SO_FAULT_RANGE;
+        }
+    for (j = 0; j < p; j++)
+        if (v->lambda_N[j] < 0.0) {
+            so_message(err, errlen, "lambda_N[%d] = %g is negative; normal forces must be >= 0", j + 1, v->lambda_N[j]);
+            return SO_FAULT_RANGE;
+        }
+    return SO_FAULT_NONE;
+}
+int32_t so_check_options(const so_dims *d, const double *options, char *err, size_t errlen)
+{
+    so_option_view view, *o = &view;
     int32_t i;
-    if (!(*o->h > 0.0 && isfinite(*o->h))) { so_message(err, errlen, "step size h = %g must be positive and finite", *o->h); return -1; }
+    so_bind_options(o, (double *)options, d);
+    if (!(*o->h > 0.0 && isfinite(*o->h))) { so_message(err, errlen, "step size h = %g must be positive and finite", *o->h); return SO_FAULT_RANGE; }
     if (!(*o->mode == SO_MODE_GEOMETRIC || *o->mode == SO_MODE_SWITCHED || *o->mode == SO_MODE_COMPLIANT)) {
         so_message(err, errlen, "mode = %g is not one of 0 (geometric), 1 (switched), 2 (compliant)", *o->mode);
-        return -1;
+        return SO_FAULT_RANGE;
     }
     if (!(*o->jump == SO_JUMP_NONE || *o->jump == SO_JUMP_K || *o->jump == SO_JUMP_M)) {
         so_message(err, errlen, "jump = %g is not one of 0 (none), 1 (K), 2 (M)", *o->jump);
-        return -1;
+        return SO_FAULT_RANGE;
     }
     for (i = 0; i < d->m; i++)
         if (!(o->jump_tolerance[i] >= 0.0 && isfinite(o->jump_tolerance[i]))) {
             so_message(err, errlen, "jump_tolerance = %g must be >= 0 and finite", o->jump_tolerance[i]);
-            return -1;
+            return SO_FAULT_RANGE;
         }
     if (!(*o->contact_stiffness > 0.0 && isfinite(*o->contact_stiffness))) {
         so_message(err, errlen, "contact_stiffness = %g must be positive and finite", *o->contact_stiffness);
-        return -1;
+        return SO_FAULT_RANGE;
     }
     if (!(*o->substeps >= 1.0 && *o->substeps <= 1e6 && floor(*o->substeps) == *o->substeps)) {
         so_message(err, errlen, "substeps = %g must be a positive integer", *o->substeps);
-        return -1;
+        return SO_FAULT_RANGE;
     }
-    if (!(*o->tol > 0.0 && *o->tol < 1.0)) { so_message(err, errlen, "solver tol = %g must lie in (0, 1)", *o->tol); return -1; }
-    if (!(*o->alpha > 0.0 && *o->alpha < 2.0)) { so_message(err, errlen, "solver alpha = %g must lie in (0, 2)", *o->alpha); return -1; }
+    if (!(*o->tol > 0.0 && *o->tol < 1.0)) { so_message(err, errlen, "solver tol = %g must lie in (0, 1)", *o->tol); return SO_FAULT_RANGE; }
+    if (!(*o->alpha > 0.0 && *o->alpha < 2.0)) { so_message(err, errlen, "solver alpha = %g must lie in (0, 2)", *o->alpha); return SO_FAULT_RANGE; }
     if (!(*o->max_iter >= 1.0 && *o->max_iter <= 1e9)) {
         so_message(err, errlen, "solver max_iter = %g must be >= 1", *o->max_iter);
-        return -1;
+        return SO_FAULT_RANGE;
     }
     if (!(*o->stamp_latency >= 0.0 && *o->stamp_latency <= SO_STAMP_LATENCY_MAX
           && floor(*o->stamp_latency) == *o->stamp_latency)) {
         so_message(err, errlen, "stamp_latency = %g must be an integer in 0 ... %d samples", *o->stamp_latency,
                    SO_STAMP_LATENCY_MAX);
-        return -1;
+        return SO_FAULT_RANGE;
     }
     if (!(*o->gate >= 0.0) || !(*o->gate_floor >= 0.0 && isfinite(*o->gate_floor))) {
         so_message(err, errlen, "gate = %g must be >= 0 and gate_floor = %g m >= 0 and finite", *o->gate,
                    *o->gate_floor);
-        return -1;
+        return SO_FAULT_RANGE;
     }
     if (!(*o->gate_warmup >= 0.0 && *o->gate_warmup <= 1e9 && floor(*o->gate_warmup) == *o->gate_warmup)) {
         so_message(err, errlen, "gate_warmup = %g must be an integer >= 0 collisions", *o->gate_warmup);
-        return -1;
+        return SO_FAULT_RANGE;
     }
     if (!(*o->sync_multiple >= 0.0) || !(*o->sync_rejected >= 0.0 && *o->sync_rejected <= 1.0)) {
         so_message(err, errlen, "sync_multiple = %g must be >= 0 and sync_rejected = %g lie in [0, 1]",
                    *o->sync_multiple, *o->sync_rejected);
-        return -1;
+        return SO_FAULT_RANGE;
     }
-    return 0;
+    return SO_FAULT_NONE;
 }
 
 /* Restitution of a mass on a unilateral spring-damper of damping ratio zeta (omega = 1): the
@@ -305,7 +382,8 @@ so_integrator *so_integrator_new(const so_dims *d, const double *model, const do
     }
     so_bind_model(&mv, (double *)model, d);
     so_bind_options(&ov, (double *)options, d);
-    if (check_model(d, &mv, err, errlen) != 0 || check_options(d, &ov, err, errlen) != 0) return NULL;
+    if (so_check_model(d, model, err, errlen) != SO_FAULT_NONE || so_check_options(d, options, err, errlen) != SO_FAULT_NONE)
+        return NULL;
     integ = calloc(1, sizeof(*integ));
     if (integ == NULL) { so_message(err, errlen, "out of memory"); return NULL; }
     size = so_layout_size(SO_LAYOUT_CONSTANTS, d);

@@ -138,5 +138,9 @@ int so_constants_partial(const so_integrator *integ, so_constants *k, double hk,
 /* Python's repr() of a double into out (32 bytes suffice); returns out (csv.c). */
 const char *so_repr_double(double x, char *out, size_t len);
 void so_message(char *err, size_t errlen, const char *fmt, ...);
+/* The nominal value of every parameter of SO_THETA_TABLE into theta (SO_THETA_COUNT). */
+void so_theta_nominal(double *theta);
+/* The columns of a matrix of this size (0: a vector or a number). */
+int64_t so_columns(so_size size, const so_dims *d);
 
 #endif

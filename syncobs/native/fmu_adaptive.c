@@ -1,7 +1,7 @@
 /* The AdaptiveSyncObserver FMU (DESIGN §11): the observer of fmu_observer.c whose model parameters theta
  * are updated at every detected collision from its pre-impact gap (adaptive.c). Parameters beyond the
- * observer's: the prior standard deviation of each of the SO_THETA_NAMES parameters (0: held at the model's
- * value; force_highpass needs force_highpass_inverse > 0) and the settings of SO_ADAPTIVE_FIELDS; outputs theta[i] and theta_std[i] of all of them (the held
+ * observer's: the prior standard deviation of each of the SO_THETA_TABLE parameters (0: held at the model's
+ * value; force_highpass needs force_highpass_inverse > 0) and the settings of SO_ADAPTIVE_FIELDS; outputs theta and theta_std of all of them (theta_<name>, theta_std_<name>) (the held
  * ones at 1, the offset at 0, with sigma 0) and sigma_g; the model-misfit test (model_misfit: its sigma is then no
  * confidence) and its statistic. The slaves jump at every detected collision. */
 #include <math.h>
@@ -55,10 +55,8 @@ static void outputs(so_fmu *fmu, so_fmu_adaptive *ad)
         so_fmu_set_output(fmu, F_impacts, i, s.impacts[i]);
     }
     so_adaptive_estimate(ad->a, ad->theta, ad->std, &sigma);
-    for (i = 0; i < SO_THETA_COUNT; i++) {
-        full[i] = i == SO_THETA_stop_offset ? 0.0 : 1.0;
-        full_std[i] = 0.0;
-    }
+    so_theta_nominal(full);
+    for (i = 0; i < SO_THETA_COUNT; i++) full_std[i] = 0.0;
     for (i = 0; i < ad->np; i++) {
         full[ad->params[i]] = ad->theta[i];
         full_std[ad->params[i]] = ad->std[i];
@@ -122,8 +120,8 @@ static int create(so_fmu *fmu)
     for (i = 0; i < SO_THETA_COUNT; i++) {
         const double sd = so_fmu_value(fmu, F_prior_std, i);
         if (!(sd >= 0.0) || !isfinite(sd)) {
-            so_fmu_log(fmu, fmi2Error, "logStatusError", "parameter prior_std[%d] (%s) must be finite and >= 0 (0: held)",
-                       i + 1, so_theta_name(i));
+            so_fmu_log(fmu, fmi2Error, "logStatusError", "parameter prior_std_%s must be finite and >= 0 (0: held)",
+                       so_theta_name(i));
             goto done;
         }
         if (sd > 0.0) {

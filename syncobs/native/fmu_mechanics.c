@@ -52,7 +52,7 @@ int so_fmu_jump_option(so_fmu *fmu, int32_t field, double *out)
 void so_fmu_observer_options(so_option_view *ov)
 {
     *ov->mode = SO_MODE_SWITCHED;
-    *ov->contact_stiffness = 1e8;
+    *ov->contact_stiffness = SO_CONTACT_STIFFNESS;
     *ov->substeps = 1;
     *ov->adaptive = 1;
     *ov->tol = 1e-12;

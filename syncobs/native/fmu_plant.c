@@ -93,7 +93,7 @@ static int create(so_fmu *fmu)
     if (strcmp(contact, "rigid") == 0) {
         *ov.mode = SO_MODE_GEOMETRIC;
         *ov.substeps = 1;
-        *ov.contact_stiffness = 1e8;
+        *ov.contact_stiffness = SO_CONTACT_STIFFNESS;
     } else if (strcmp(contact, "compliant") == 0) {
         *ov.mode = SO_MODE_COMPLIANT;
         if (!(substeps >= 1.0)) {

@@ -2,10 +2,17 @@
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "core.h"
 
 const char *so_version(void) { return SO_VERSION; }
+
+double so_constant(const char *name)
+{
+    if (name != NULL && strcmp(name, "contact_stiffness") == 0) return SO_CONTACT_STIFFNESS;
+    return NAN;
+}
 
 int64_t so_dim(so_size size, const so_dims *d)
 {
@@ -33,13 +40,50 @@ int64_t so_dim(so_size size, const so_dims *d)
     return 0;
 }
 
+int64_t so_columns(so_size size, const so_dims *d)
+{
+    switch (size) {
+    case SO_NN: return d->n;
+    case SO_NR: return d->r;
+    case SO_NM: case SO_MM: return d->m;
+    case SO_NP: return d->p;
+    case SO_NC: case SO_CC: return d->m + d->p;
+    default: return 0;
+    }
+}
+
+static const char *shape_of(so_size size)
+{
+    switch (size) {
+    case SO_ONE: return "";
+    case SO_N: return "n";
+    case SO_R: return "r";
+    case SO_M: return "m";
+    case SO_P: return "p";
+    case SO_C: return "c";
+    case SO_NN: return "n,n";
+    case SO_NR: return "n,r";
+    case SO_NM: return "n,m";
+    case SO_NP: return "n,p";
+    case SO_NC: return "n,c";
+    case SO_CC: return "c,c";
+    case SO_MM: return "m,m";
+    case SO_CORE: return "core";
+    case SO_THETA: return "theta";
+    case SO_RING: return "ring";
+    }
+    return "";
+}
+
 typedef struct {
     const char *name;
     so_size size;
+    const char *unit, *description;
 } so_field;
 
-#define SO_FIELD_ENTRY(name, size) {#name, size},
-static const so_field model_fields[] = {SO_MODEL_FIELDS(SO_FIELD_ENTRY)};
+#define SO_FIELD_ENTRY(name, size) {#name, size, NULL, NULL},
+#define SO_DOCUMENTED_ENTRY(name, size, unit, description) {#name, size, unit, description},
+static const so_field model_fields[] = {SO_MODEL_TABLE(SO_FIELD_DOCUMENTED, SO_DOCUMENTED_ENTRY)};
 static const so_field option_fields[] = {SO_OPTION_FIELDS(SO_FIELD_ENTRY)};
 static const so_field constant_fields[] = {SO_CONSTANT_FIELDS(SO_FIELD_ENTRY)};
 static const so_field state_fields[] = {SO_STATE_FIELDS(SO_FIELD_ENTRY)};
@@ -83,6 +127,18 @@ int32_t so_layout_field(int32_t layout, int32_t index, const so_dims *d, const c
     *name = f[index].name;
     *offset = off;
     *length = so_dim(f[index].size, d);
+    return 0;
+}
+
+int32_t so_layout_field_doc(int32_t layout, int32_t index, const char **shape, const char **unit,
+                            const char **description)
+{
+    int32_t count;
+    const so_field *f = fields_of(layout, &count);
+    if (index < 0 || index >= count) return -1;
+    *shape = shape_of(f[index].size);
+    *unit = f[index].unit;
+    *description = f[index].description;
     return 0;
 }
 

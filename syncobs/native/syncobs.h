@@ -46,15 +46,33 @@ typedef enum {
 #define SO_GATE_WEIGHT 0.125
 #define SO_GATE_PATIENCE 4
 
+/* The default stiffness k_c of the compliant stop, N/m (about 0.3 ms of contact for the paper's mass 2); a
+ * valid placeholder where the mode is not compliant. */
+#define SO_CONTACT_STIFFNESS 1e8
+
 /* The largest declared stamp latency (samples): the observer keeps the last SO_STAMP_LATENCY_MAX + 1 samples. */
 #define SO_STAMP_LATENCY_MAX 64
 
 /* ---- the blocks ------------------------------------------------------------ */
 
-/* The raw model of DESIGN §1, row-major matrices (what a user or an FMU host sets). */
-#define SO_MODEL_FIELDS(X) \
-    X(M, SO_NN) X(C, SO_NN) X(K, SO_NN) X(B, SO_NR) X(W, SO_NM) X(w, SO_M) X(restitution, SO_M) \
-    X(W_T, SO_NP) X(mu, SO_P) X(lambda_N, SO_P)
+/* The raw model of DESIGN §1, row-major matrices (what a user or an FMU host sets): each field's name, size,
+ * SI unit (a key of syncobs/fmi/units.py) and the description of one entry. Python reads the table through
+ * so_layout_field and so_layout_field_doc (the dataclass, the TOML table, the FMU parameters); so_check_model
+ * checks it. SO_MODEL_FIELDS(X) gives X(name, size) as the other blocks do. */
+#define SO_MODEL_TABLE(Y, X) \
+    Y(X, M, SO_NN, "kg", "mass matrix entry") \
+    Y(X, C, SO_NN, "N.s/m", "damping matrix entry") \
+    Y(X, K, SO_NN, "N/m", "stiffness matrix entry") \
+    Y(X, B, SO_NR, "1", "input matrix entry (generalized force per input)") \
+    Y(X, W, SO_NM, "1", "contact direction entry (g = W^T q + w)") \
+    Y(X, w, SO_M, "m", "contact distance offset") \
+    Y(X, restitution, SO_M, "1", "Newton restitution coefficient, in [0, 1]") \
+    Y(X, W_T, SO_NP, "1", "friction direction entry (gamma_T = W_T^T u)") \
+    Y(X, mu, SO_P, "1", "Coulomb friction coefficient") \
+    Y(X, lambda_N, SO_P, "N", "known normal force of the friction contact")
+#define SO_FIELD_ONLY(X, name, size, unit, description) X(name, size)
+#define SO_FIELD_DOCUMENTED(X, name, size, unit, description) X(name, size, unit, description)
+#define SO_MODEL_FIELDS(X) SO_MODEL_TABLE(SO_FIELD_ONLY, X)
 
 /* Settings of an integrator (integers are stored as doubles). The switched mode's onset gate (DESIGN §3,
  * stepper.c gate_onset): gate, the multiple of a contact's robust g_pre scale beyond which an onset is
@@ -125,14 +143,32 @@ typedef enum {
     X(fd_fraction, SO_ONE) X(gate, SO_ONE) X(warmup, SO_ONE) X(adapt, SO_ONE) X(force_highpass_inverse, SO_ONE) \
     X(misfit_window, SO_ONE) X(misfit_z, SO_ONE)
 
-/* The parameters theta it can adapt: factors on the model's matrices and the stop offset (m), in this
- * order (so_scale_model); force_highpass, the real corner of the DAQ's force high-pass as a factor on the
- * corner it was inverted with, corrects the measured F instead (adaptive.c). */
-#define SO_THETA_NAMES(X) \
-    X(stiffness) X(coupling_stiffness) X(damping) X(friction) X(restitution) X(stop_offset) X(force_gain) \
-    X(force_highpass) X(mass)
-#define SO_THETA_ENUM(name) SO_THETA_##name,
-enum { SO_THETA_NAMES(SO_THETA_ENUM) SO_THETA_COUNT };
+/* The parameters theta it can adapt, declared once: name; nominal value (the model as given); SI unit; the
+ * scale and unit they are shown in; the prior standard deviation of the adaptive observer (that of the twin's
+ * identification uncertainty, syncobs/twin.py: a uniform on [a, b] has (b - a)/sqrt(12)); whether additive (an
+ * offset, 1) or relative (a factor on the model, 0); the bounds an update keeps it in; the description. Factors
+ * on the model's matrices and the stop offset (m) act through so_scale_model; force_highpass, the real corner of
+ * the DAQ's force high-pass as a factor on the corner it was inverted with, corrects the measured F instead
+ * (adaptive.c). The restitution factor is also capped at 1 / max eps. Python reads the table through
+ * so_theta_name, so_theta_text and so_theta_value. */
+#define SO_THETA_TABLE(X) \
+    X(stiffness, 1.0, "1", 1.0, "factor", 0.03, 0, 0.2, 5.0, "factor on the model's stiffness K") \
+    X(coupling_stiffness, 1.0, "1", 1.0, "factor", 0.05, 0, 0.2, 5.0, \
+      "factor on the off-diagonal entries of K (the mode shapes), after stiffness") \
+    X(damping, 1.0, "1", 1.0, "factor", 0.1299038105676658 /* 0.45/sqrt(12) */, 0, 0.0, 20.0, \
+      "factor on the model's damping C") \
+    X(friction, 1.0, "1", 1.0, "factor", 0.17320508075688773 /* 0.6/sqrt(12) */, 0, 0.0, 20.0, \
+      "factor on the friction coefficients mu") \
+    X(restitution, 1.0, "1", 1.0, "factor", 0.2886751345948129 /* 1/sqrt(12) */, 0, 0.0, INFINITY, \
+      "factor on the restitution coefficients (clipped to [0, 1])") \
+    X(stop_offset, 0.0, "m", 1e6, "\xc2\xb5m", 2e-5, 1, -INFINITY, INFINITY, \
+      "offset added to the contact distances w") \
+    X(force_gain, 1.0, "1", 1.0, "factor", 0.01, 0, 0.2, 5.0, "factor on the input matrix B (the force sensor's gain)") \
+    X(force_highpass, 1.0, "1", 1.0, "factor", 0.5, 0, 0.1, 10.0, \
+      "real corner of the force high-pass over force_highpass_inverse") \
+    X(mass, 1.0, "1", 1.0, "factor", 0.01, 0, 0.2, 5.0, "factor on the masses M and the normal forces lambda_N")
+#define SO_THETA_ENUM(name, ...) SO_THETA_##name,
+enum { SO_THETA_TABLE(SO_THETA_ENUM) SO_THETA_COUNT };
 #undef SO_THETA_ENUM
 
 typedef enum { SO_LAYOUT_MODEL, SO_LAYOUT_OPTIONS, SO_LAYOUT_CONSTANTS, SO_LAYOUT_STATE, SO_LAYOUT_INFO,
@@ -156,6 +192,8 @@ enum { SO_JUMP_NONE = 0, SO_JUMP_K = 1, SO_JUMP_M = 2 };
 /* ---- layouts ------------------------------------------------------------------ */
 
 SO_API const char *so_version(void);
+/* A named constant of this header: "contact_stiffness" (SO_CONTACT_STIFFNESS); NaN for another name. */
+SO_API double so_constant(const char *name);
 SO_API int64_t so_dim(so_size size, const so_dims *d);
 /* Doubles in a block. */
 SO_API int64_t so_layout_size(int32_t layout, const so_dims *d);
@@ -170,6 +208,32 @@ void so_bind_state(so_state_view *v, double *base, const so_dims *d);
 void so_bind_info(so_info_view *v, double *base, const so_dims *d);
 void so_bind_sensors(so_sensor_view *v, double *base, const so_dims *d);
 void so_bind_adaptive(so_adaptive_view *v, double *base, const so_dims *d);
+
+/* The SI unit and the description of field `index` of a block (NULL where the block does not document them:
+ * all but the model) and its shape, the dimension of each index ("n,n", "n,r", "m"; "" for one number).
+ * Returns 0, or -1 past the last field. */
+SO_API int32_t so_layout_field_doc(int32_t layout, int32_t index, const char **shape, const char **unit,
+                                   const char **description);
+
+/* ---- the checks -------------------------------------------------------------------- */
+
+/* What a check found: SO_FAULT_NONE, or the fault and the syncobs exception (syncobs/exceptions.py) it is
+ * raised as in Python. */
+#define SO_FAULTS(X) \
+    X(NONE, "") X(NONFINITE, "NonFiniteError") X(SYMMETRY, "SymmetryError") X(DEFINITENESS, "DefinitenessError") \
+    X(DEPENDENT, "DependentConstraintsError") X(RANGE, "ParameterRangeError") X(SHAPE, "ShapeError")
+#define SO_FAULT_ENUM(fault, exception) SO_FAULT_##fault,
+typedef enum { SO_FAULTS(SO_FAULT_ENUM) SO_FAULT_COUNT } so_fault;
+#undef SO_FAULT_ENUM
+
+/* DESIGN §1 on a model block (SO_MODEL_FIELDS): SO_FAULT_NONE, or the fault with a message naming the field and
+ * its entry (1-based, the FMU parameters' names: "K[1,2]", "mu[2]"). The one check of a model: the integrator,
+ * the FMUs and VibroImpactSystem make it. */
+SO_API int32_t so_check_model(const so_dims *d, const double *model, char *err, size_t errlen);
+/* The options of an integrator (SO_OPTION_FIELDS): SO_FAULT_NONE, or SO_FAULT_RANGE with a message. */
+SO_API int32_t so_check_options(const so_dims *d, const double *options, char *err, size_t errlen);
+/* The exception a fault is raised as ("" for none, NULL past the last). */
+SO_API const char *so_fault_name(int32_t fault);
 
 /* ---- the integrator -------------------------------------------------------------- */
 
@@ -235,8 +299,12 @@ SO_API int32_t so_solve_box_lcp(int32_t c, const double *G, const double *y0, co
 
 /* ---- the adaptive observer (adaptive.c, DESIGN §11) ------------------------------------------ */
 
-/* The name of parameter i of SO_THETA_NAMES, NULL past the last. */
+/* Parameter i of SO_THETA_TABLE: its name (NULL past the last); its "unit", "display_unit" or "description"
+ * (NULL for another key or past the last); its "nominal", "display_scale", "prior_std", "additive" (1: an
+ * offset, 0: a factor), "lo" or "hi" (NaN for another key or past the last). */
 SO_API const char *so_theta_name(int32_t i);
+SO_API const char *so_theta_text(int32_t i, const char *key);
+SO_API double so_theta_value(int32_t i, const char *key);
 /* The model (SO_MODEL_FIELDS) with its parameters changed: theta holds SO_THETA_COUNT values (factors 1 and
  * the offset 0: unchanged). M, lambda_N * mass; C * damping; K * stiffness, its off-diagonal entries also *
  * coupling_stiffness; mu * friction; restitution * restitution clipped to [0, 1]; w + stop_offset;
@@ -247,7 +315,7 @@ typedef struct so_adaptive so_adaptive;
 
 /* An adaptive observer: the slave at theta_0 (the model as given) and one perturbed slave per adapted
  * parameter, all with `options` (switched mode), from (q0, u0) (NULL: zeros) at t0. np parameters (indices
- * of SO_THETA_NAMES), their prior standard deviations, and nd directions T (np x nd, row-major; NULL:
+ * of SO_THETA_TABLE), their prior standard deviations, and nd directions T (np x nd, row-major; NULL:
  * nd = np, the identity) of the prior-whitened theta to update in. NULL on error, with a message. */
 SO_API so_adaptive *so_adaptive_new(const so_dims *d, const double *model, const double *options,
                                     const double *settings, int32_t np, const int32_t *params, const double *prior,

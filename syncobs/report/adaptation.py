@@ -29,7 +29,11 @@ def _pyplot():
 
 
 def _scale(name: str) -> tuple[float, str]:
-    return (1e6, "µm") if name == "stop_offset" else (1.0, "factor")
+    """The display scale and unit of a parameter θ (the core's table; a name it does not know: as logged)."""
+    from ..adaptive import THETA
+
+    p = THETA.get(name)
+    return (p.display_scale, p.display_unit) if p is not None else (1.0, "as logged")
 
 
 def theta_figure(t: np.ndarray, names, theta: np.ndarray, theta_std: np.ndarray,
@@ -77,22 +81,23 @@ def run_theta_figure(run: AdaptiveRun, truth: dict[str, float] | None = None):
 
 def logged_theta_figure(log, path: Path) -> str | None:
     """``path``: the θ̂ figure of the first instance of a run log (:class:`~syncobs.mcaplog.Run`) that logged
-    ``theta[i]`` and ``theta_std[i]`` (an AdaptiveSyncObserver FMU), the parameters it adapted (σ > 0);
-    returns that instance (None: no such instance, nothing written)."""
-    from ..adaptive import PARAMETERS
-
+    ``theta_<name>`` and ``theta_std_<name>`` (an AdaptiveSyncObserver FMU), the parameters it adapted (σ > 0),
+    named as the log names them; returns that instance (None: no such instance, nothing written)."""
     for instance in log.instances:
-        if "theta[1]" in log[instance] and "theta_std[1]" in log[instance]:
-            theta, std = log.vector(instance, "theta"), log.vector(instance, "theta_std")
-            adapted = np.flatnonzero(np.any(std > 0.0, axis=0))
-            names = [PARAMETERS[j] for j in adapted if j < len(PARAMETERS)]
-            if not names:
-                return None
-            fig = theta_figure(log[instance]["t"], names, theta[:, adapted[:len(names)]], std[:, adapted[:len(names)]],
-                               title=f"{instance}: θ̂ with its 1-σ band")
-            save_figure(fig, path)
-            _pyplot().close(fig)
-            return instance
+        channels = log[instance]
+        names = [key[len("theta_std_"):] for key in channels
+                 if key.startswith("theta_std_") and f"theta_{key[len('theta_std_'):]}" in channels]
+        if not names:
+            continue
+        adapted = [name for name in names if np.any(channels[f"theta_std_{name}"] > 0.0)]
+        if not adapted:
+            return None
+        theta = np.column_stack([channels[f"theta_{name}"] for name in adapted])
+        std = np.column_stack([channels[f"theta_std_{name}"] for name in adapted])
+        fig = theta_figure(channels["t"], adapted, theta, std, title=f"{instance}: θ̂ with its 1-σ band")
+        save_figure(fig, path)
+        _pyplot().close(fig)
+        return instance
     return None
 
 
