@@ -2,6 +2,7 @@
 folder on a short paper_twin run, Markdown tables that keep their columns, legible error
 distributions, the collision of the close-up, and refusal of a run without a measurement."""
 
+import dataclasses
 import json
 import os
 import re
@@ -12,6 +13,7 @@ import matplotlib.pyplot as plt
 from matplotlib.image import imread
 
 from syncobs.cli import main
+from syncobs.exceptions import RunFileError
 from syncobs.cosim import load_scenario, run_scenario
 from syncobs.cosim.scenario import parse_scenario
 from syncobs.mcaplog import read_run
@@ -209,6 +211,23 @@ def test_collision_falls_back_to_the_first(runs):
     choice = choose_collision(comp)
     assert (choice.reason, choice.index, choice.t) == ("first", 0, obs.t_collisions[0])
     assert "the first one (no collision after synchronization" in choice.describe()
+
+
+def test_the_report_reads_the_logged_model_and_an_old_log_through_the_reader(runs):
+    # a log with <instance>/model.toml: the report's model is that table; a log from before it (the attachment
+    # removed): the reader rebuilds it from the logged modelDescription and scenario, the same system
+    from syncobs.report import system_of_run
+
+    run = read_run(runs["paper_twin"])
+    estimate = json.loads(run.metadata["compare"])["estimates"][0]
+    logged = system_of_run(run, estimate)
+    old = dataclasses.replace(run, attachments={k: v for k, v in run.attachments.items()
+                                                if not k.endswith("/model.toml")})
+    assert system_of_run(old, estimate).to_table() == logged.to_table()
+    import tomllib
+    assert logged.to_table() == tomllib.loads(run.attachments[f"{estimate}/model.toml"].decode())["system"]
+    with pytest.raises(RunFileError, match="logged no model"):
+        dataclasses.replace(run, attachments={}).model_table(estimate)
 
 
 def test_an_old_log_names_theta_from_its_own_model_description():

@@ -74,6 +74,50 @@ class Run:
 
         return run_dataframe(self, instances)
 
+    def model_table(self, instance: str) -> dict:
+        """The ``[system]`` table an instance ran with: the ``<instance>/model.toml`` the run logged; for a log
+        from before that attachment, rebuilt from its modelDescription's parameter starts and the scenario's
+        values (the model parameters ``M[1,1]`` … of DESIGN §1).
+
+        Raises
+        ------
+        RunFileError
+            The log carries neither (an instance without a model).
+        """
+        import tomllib
+
+        logged = self.attachments.get(f"{instance}/model.toml")
+        if logged is not None:
+            return tomllib.loads(logged.decode())["system"]
+        md = self.attachments.get(f"{instance}/modelDescription.xml")
+        if md is None:
+            raise RunFileError(f"{self.path}: {instance} logged no model (no model.toml, no modelDescription)")
+        import xml.etree.ElementTree as ET
+
+        from ..fmi.interface import system_from_named_values
+
+        values = {sv.get("name"): next(iter(sv)).get("start") for sv in ET.fromstring(md).iter("ScalarVariable")
+                  if sv.get("causality") == "parameter"}
+        values.update(self.scenario().get("instances", {}).get(instance, {}).get("parameters", {}))
+        return system_from_named_values(values, name=instance).to_table()
+
+    def scenario(self) -> dict:
+        """The scenario table the run was made from: its file (``scenario.toml``), or for a scenario given as
+        a dict, that dict (``scenario.json``).
+
+        Raises
+        ------
+        RunFileError
+            The log carries neither attachment.
+        """
+        import tomllib
+
+        if "scenario.toml" in self.attachments:
+            return tomllib.loads(self.attachments["scenario.toml"].decode())
+        if "scenario.json" in self.attachments:
+            return json.loads(self.attachments["scenario.json"])
+        raise RunFileError(f"{self.path}: the log carries no scenario (no scenario.toml or scenario.json attachment)")
+
     def vector(self, instance: str, name: str) -> np.ndarray:
         """Stack ``name[1]``, ``name[2]``, … of an instance into shape (N, k)."""
         cols = []

@@ -3,10 +3,7 @@
 from __future__ import annotations
 
 import json
-import tomllib
-import xml.etree.ElementTree as ET
 
-from ..fmi.interface import system_from_named_values
 from ..mcaplog import Run
 from ..metrics import ErrorSummary, summarize
 from ..model import VibroImpactSystem
@@ -17,25 +14,12 @@ __all__ = ["scenario_of_run", "system_of_run", "run_summaries", "comparison_tabl
 def scenario_of_run(run: Run) -> dict:
     """The scenario table a run was made from: its file (``scenario.toml``), or for a scenario given as
     a dict, that dict (``scenario.json``)."""
-    if "scenario.toml" in run.attachments:
-        return tomllib.loads(run.attachments["scenario.toml"].decode())
-    if "scenario.json" in run.attachments:
-        return json.loads(run.attachments["scenario.json"])
-    raise ValueError(f"{run.path}: the log carries no scenario (no scenario.toml or scenario.json attachment)")
+    return run.scenario()
 
 
 def system_of_run(run: Run, instance: str) -> VibroImpactSystem:
-    """The model an instance ran with: the ``<instance>/model.toml`` the run logged; for logs from
-    before that attachment, rebuilt from the modelDescription's parameter starts and the scenario's values."""
-    logged = run.attachments.get(f"{instance}/model.toml")
-    if logged is not None:
-        return VibroImpactSystem.from_table(tomllib.loads(logged.decode())["system"], source=f"{run.path} {instance}")
-    md = ET.fromstring(run.attachments[f"{instance}/modelDescription.xml"])
-    values = {sv.get("name"): next(iter(sv)).get("start") for sv in md.iter("ScalarVariable")
-              if sv.get("causality") == "parameter"}
-    scenario = scenario_of_run(run)
-    values.update(scenario.get("instances", {}).get(instance, {}).get("parameters", {}))
-    return system_from_named_values(values, name=instance)
+    """The model an instance ran with, as its log gives it (:meth:`~syncobs.mcaplog.Run.model_table`)."""
+    return VibroImpactSystem.from_table(run.model_table(instance), source=f"{run.path} {instance}")
 
 
 def run_summaries(run: Run) -> dict[str, ErrorSummary]:
