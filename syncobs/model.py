@@ -38,10 +38,6 @@ PAPER_G0 = 2e-3
 _FIELDS = tables.model_fields()
 """The model's fields as the core declares them (``SO_MODEL_TABLE``): the dataclass, its table, the FMUs'."""
 
-_OPTIONAL_DIM = "p"
-"""The fields sized by this dimension (the friction contacts) may be omitted from a table, together: p = 0."""
-
-
 def _shape_text(field: tables.ModelField, dims: dict[str, int]) -> str:
     entries = [str(dims[d]) if d in dims else "·" for d in field.shape]
     return f"({entries[0]},)" if len(entries) == 1 else f"({', '.join(entries)})"
@@ -75,7 +71,10 @@ class _System:
 
     def __post_init__(self) -> None:
         dims: dict[str, int] = {}
-        arrays = {field.name: _as_field(field, getattr(self, field.name), dims) for field in _FIELDS}
+        given = {f.name: _as_field(f, getattr(self, f.name), dims) for f in _FIELDS if getattr(self, f.name) is not None}
+        omitted = {f.name: np.zeros(tuple(dims.setdefault(d, 0) for d in f.shape)) for f in _FIELDS
+                   if f.name not in given}
+        arrays = {f.name: given[f.name] if f.name in given else omitted[f.name] for f in _FIELDS}
         if dims["n"] == 0:
             raise ShapeError(f"M must be square and non-empty, got shape {arrays['M'].shape}")
         if not isinstance(self.name, str):
@@ -178,12 +177,13 @@ class _System:
     def from_table(cls, table: dict[str, Any], *, source: str = "table") -> VibroImpactSystem:
         """Build a system from a ``[system]`` table (see :meth:`to_table`).
 
-        The fields sized by the friction contacts (``W_T``, ``mu``, ``lambda_N``) may be omitted together.
+        The optional fields of the core's table may be omitted (the friction contacts' ``W_T``, ``mu``,
+        ``lambda_N``: none).
         """
         if not isinstance(table, dict):
             raise ShapeError(f"{source}: must be a table of the system's arrays (M = [[…], …], …), "
                              f"got {type(table).__name__} {table!r}")
-        missing = [f.name for f in _FIELDS if f.name not in table and _OPTIONAL_DIM not in f.shape]
+        missing = [f.name for f in _FIELDS if f.name not in table and not f.optional]
         if missing:
             raise ShapeError(f"{source}: missing key(s) {', '.join(missing)}")
         known = {f.name for f in _FIELDS} | {"name"}
@@ -191,13 +191,6 @@ class _System:
         if unknown:
             raise ShapeError(f"{source}: unknown key(s) {', '.join(unknown)}; known keys: {', '.join(sorted(known))}")
         arrays = {f.name: _table_array(table[f.name], f, source) for f in _FIELDS if f.name in table}
-        dims: dict[str, int] = {}
-        for f in _FIELDS:
-            for d, k in zip(f.shape, arrays[f.name].shape if f.name in arrays else ()):
-                dims.setdefault(d, k)
-        dims.setdefault(_OPTIONAL_DIM, 0)
-        for f in _FIELDS:
-            arrays.setdefault(f.name, np.zeros(tuple(dims[d] for d in f.shape)))
         try:
             return cls(name=str(table.get("name", "system")), **arrays)
         except ValueError as exc:
@@ -217,7 +210,8 @@ def _parameters_section() -> str:
 
 
 VibroImpactSystem = dataclasses.make_dataclass(
-    "VibroImpactSystem", [(f.name, np.ndarray) for f in _FIELDS] + [("name", str, dataclasses.field(default="system"))],
+    "VibroImpactSystem", [(f.name, np.ndarray, dataclasses.field(default=None, kw_only=True)) if f.optional else
+                          (f.name, np.ndarray) for f in _FIELDS] + [("name", str, dataclasses.field(default="system"))],
     bases=(_System,), frozen=True, eq=False)
 VibroImpactSystem.__module__ = __name__
 VibroImpactSystem.__doc__ = f"""A linear vibro-impact system with switched or geometric unilateral contacts.
@@ -225,7 +219,8 @@ VibroImpactSystem.__doc__ = f"""A linear vibro-impact system with switched or ge
     Its fields are the core's model block (``SO_MODEL_TABLE`` of syncobs.h), checked by the core's
     ``so_check_model`` (DESIGN §1: M symmetric positive definite, C and K positive semidefinite, the columns
     of W independent, ε ∈ [0, 1], μ ≥ 0, λ_N ≥ 0); matrices are row-major, n coordinates, r inputs, m
-    unilateral and p friction contacts (p may be 0).
+    unilateral and p friction contacts (p may be 0). The optional fields (keyword-only) may be omitted: zeros,
+    a dimension no given field sets 0 (``W_T``, ``mu``, ``lambda_N`` omitted: no friction).
 
     Parameters
     ----------

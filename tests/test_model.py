@@ -130,14 +130,18 @@ def test_the_fields_are_the_cores():
 
     header = (Path(syncobs.native.__file__).parent / "syncobs.h").read_text()
     table = re.search(r"#define SO_MODEL_TABLE\(Y, X\)(.*?)\n#define", header, re.S).group(1)
-    declared = re.findall(r'Y\(X, (\w+), SO_(\w+), "([^"]*)", "([^"]*)"\)', table)
+    declared = re.findall(r'Y\(X, (\w+), SO_(\w+), "([^"]*)", ([01]), "([^"]*)"\)', table)
     names = [name for name, *_ in declared]
     assert [f.name for f in dataclasses.fields(VibroImpactSystem)] == names + ["name"]
     system = paper_2dof()
     assert list(system.to_table()) == ["name"] + names
-    assert all(unit in SI_UNITS for _, _, unit, _ in declared)
+    assert all(unit in SI_UNITS for _, _, unit, _, _ in declared)
+    optional = [name for name, _, _, flag, _ in declared if flag == "1"]
+    assert {"W_T", "mu", "lambda_N"} <= set(optional)  # the friction contacts: omitted, none
+    bare = VibroImpactSystem(**{name: getattr(system, name) for name in names if name not in optional})
+    assert bare.p == 0 and all(getattr(bare, name).size == 0 for name in optional)
     specs = {spec.name: spec for spec in model_parameters(system)}
-    for name, size, unit, description in declared:
+    for name, size, unit, _, description in declared:
         first = f"{name}[1,1]" if len(size) == 2 else f"{name}[1]"
         assert specs[first].unit == unit and specs[first].description.startswith(description)
         assert specs[first].start == float(np.ravel(getattr(system, name))[0])

@@ -90,7 +90,7 @@ _SIGNATURES = {
     "so_theta_text": (ctypes.c_char_p, [ctypes.c_int32, ctypes.c_char_p]),
     "so_theta_value": (ctypes.c_double, [ctypes.c_int32, ctypes.c_char_p]),
     "so_layout_field_doc": (ctypes.c_int32, [ctypes.c_int32, ctypes.c_int32, ctypes.POINTER(ctypes.c_char_p),
-                                             ctypes.POINTER(ctypes.c_char_p), ctypes.POINTER(ctypes.c_char_p)]),
+                                             ctypes.POINTER(ctypes.c_char_p), _i32, ctypes.POINTER(ctypes.c_char_p)]),
     "so_check_model": (ctypes.c_int32, [_i32, _d, ctypes.c_char_p, ctypes.c_size_t]),
     "so_check_options": (ctypes.c_int32, [_i32, _d, ctypes.c_char_p, ctypes.c_size_t]),
     "so_fault_name": (ctypes.c_char_p, [ctypes.c_int32]),

@@ -78,11 +78,13 @@ static const char *shape_of(so_size size)
 typedef struct {
     const char *name;
     so_size size;
-    const char *unit, *description;
+    const char *unit;
+    int32_t optional;
+    const char *description;
 } so_field;
 
-#define SO_FIELD_ENTRY(name, size) {#name, size, NULL, NULL},
-#define SO_DOCUMENTED_ENTRY(name, size, unit, description) {#name, size, unit, description},
+#define SO_FIELD_ENTRY(name, size) {#name, size, NULL, 0, NULL},
+#define SO_DOCUMENTED_ENTRY(name, size, unit, optional, description) {#name, size, unit, optional, description},
 static const so_field model_fields[] = {SO_MODEL_TABLE(SO_FIELD_DOCUMENTED, SO_DOCUMENTED_ENTRY)};
 static const so_field option_fields[] = {SO_OPTION_FIELDS(SO_FIELD_ENTRY)};
 static const so_field constant_fields[] = {SO_CONSTANT_FIELDS(SO_FIELD_ENTRY)};
@@ -131,13 +133,14 @@ int32_t so_layout_field(int32_t layout, int32_t index, const so_dims *d, const c
 }
 
 int32_t so_layout_field_doc(int32_t layout, int32_t index, const char **shape, const char **unit,
-                            const char **description)
+                            int32_t *optional, const char **description)
 {
     int32_t count;
     const so_field *f = fields_of(layout, &count);
     if (index < 0 || index >= count) return -1;
     *shape = shape_of(f[index].size);
     *unit = f[index].unit;
+    *optional = f[index].optional;
     *description = f[index].description;
     return 0;
 }

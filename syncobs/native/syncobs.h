@@ -56,22 +56,23 @@ typedef enum {
 /* ---- the blocks ------------------------------------------------------------ */
 
 /* The raw model of DESIGN §1, row-major matrices (what a user or an FMU host sets): each field's name, size,
- * SI unit (a key of syncobs/fmi/units.py) and the description of one entry. Python reads the table through
+ * SI unit (a key of syncobs/fmi/units.py), whether it may be omitted (1: zeros, a dimension no given field
+ * sets then 0, as the friction contacts' p) and the description of one entry. Python reads the table through
  * so_layout_field and so_layout_field_doc (the dataclass, the TOML table, the FMU parameters); so_check_model
  * checks it. SO_MODEL_FIELDS(X) gives X(name, size) as the other blocks do. */
 #define SO_MODEL_TABLE(Y, X) \
-    Y(X, M, SO_NN, "kg", "mass matrix entry") \
-    Y(X, C, SO_NN, "N.s/m", "damping matrix entry") \
-    Y(X, K, SO_NN, "N/m", "stiffness matrix entry") \
-    Y(X, B, SO_NR, "1", "input matrix entry (generalized force per input)") \
-    Y(X, W, SO_NM, "1", "contact direction entry (g = W^T q + w)") \
-    Y(X, w, SO_M, "m", "contact distance offset") \
-    Y(X, restitution, SO_M, "1", "Newton restitution coefficient, in [0, 1]") \
-    Y(X, W_T, SO_NP, "1", "friction direction entry (gamma_T = W_T^T u)") \
-    Y(X, mu, SO_P, "1", "Coulomb friction coefficient") \
-    Y(X, lambda_N, SO_P, "N", "known normal force of the friction contact")
-#define SO_FIELD_ONLY(X, name, size, unit, description) X(name, size)
-#define SO_FIELD_DOCUMENTED(X, name, size, unit, description) X(name, size, unit, description)
+    Y(X, M, SO_NN, "kg", 0, "mass matrix entry") \
+    Y(X, C, SO_NN, "N.s/m", 0, "damping matrix entry") \
+    Y(X, K, SO_NN, "N/m", 0, "stiffness matrix entry") \
+    Y(X, B, SO_NR, "1", 0, "input matrix entry (generalized force per input)") \
+    Y(X, W, SO_NM, "1", 0, "contact direction entry (g = W^T q + w)") \
+    Y(X, w, SO_M, "m", 0, "contact distance offset") \
+    Y(X, restitution, SO_M, "1", 0, "Newton restitution coefficient, in [0, 1]") \
+    Y(X, W_T, SO_NP, "1", 1, "friction direction entry (gamma_T = W_T^T u)") \
+    Y(X, mu, SO_P, "1", 1, "Coulomb friction coefficient") \
+    Y(X, lambda_N, SO_P, "N", 1, "known normal force of the friction contact")
+#define SO_FIELD_ONLY(X, name, size, unit, optional, description) X(name, size)
+#define SO_FIELD_DOCUMENTED(X, name, size, unit, optional, description) X(name, size, unit, optional, description)
 #define SO_MODEL_FIELDS(X) SO_MODEL_TABLE(SO_FIELD_ONLY, X)
 
 /* Settings of an integrator (integers are stored as doubles). The switched mode's onset gate (DESIGN §3,
@@ -209,11 +210,11 @@ void so_bind_info(so_info_view *v, double *base, const so_dims *d);
 void so_bind_sensors(so_sensor_view *v, double *base, const so_dims *d);
 void so_bind_adaptive(so_adaptive_view *v, double *base, const so_dims *d);
 
-/* The SI unit and the description of field `index` of a block (NULL where the block does not document them:
- * all but the model) and its shape, the dimension of each index ("n,n", "n,r", "m"; "" for one number).
- * Returns 0, or -1 past the last field. */
+/* The SI unit, whether it may be omitted (0 where the block does not say) and the description of field `index`
+ * of a block (NULL where the block does not document them: all but the model), and its shape, the dimension
+ * of each index ("n,n", "n,r", "m"; "" for one number). Returns 0, or -1 past the last field. */
 SO_API int32_t so_layout_field_doc(int32_t layout, int32_t index, const char **shape, const char **unit,
-                                   const char **description);
+                                   int32_t *optional, const char **description);
 
 /* ---- the checks -------------------------------------------------------------------- */
 

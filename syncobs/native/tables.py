@@ -32,6 +32,9 @@ class ModelField:
         The dimension of each index: ``("n", "n")`` for M, ``("m",)`` for w.
     unit : str
         SI unit of an entry (a key of :data:`syncobs.fmi.units.SI_UNITS`).
+    optional : bool
+        Whether a system may omit it: zeros, a dimension that no given field sets then 0 (the friction
+        contacts' W_T, mu, lambda_N).
     description : str
         What an entry is (the FMU parameters' description).
     """
@@ -39,6 +42,7 @@ class ModelField:
     name: str
     shape: tuple[str, ...]
     unit: str
+    optional: bool
     description: str
 
     @property
@@ -94,14 +98,14 @@ def model_fields() -> tuple[ModelField, ...]:
     dims = dims_array(1, 1, 1, 1)
     fields = []
     name, offset, length = ctypes.c_char_p(), ctypes.c_int64(), ctypes.c_int64()
-    shape, unit, description = ctypes.c_char_p(), ctypes.c_char_p(), ctypes.c_char_p()
+    shape, unit, description, optional = ctypes.c_char_p(), ctypes.c_char_p(), ctypes.c_char_p(), ctypes.c_int32()
     index = 0
     while library.so_layout_field(LAYOUT_MODEL, index, pointer(dims, ctypes.c_int32), ctypes.byref(name),
                                   ctypes.byref(offset), ctypes.byref(length)) == 0:
         library.so_layout_field_doc(LAYOUT_MODEL, index, ctypes.byref(shape), ctypes.byref(unit),
-                                    ctypes.byref(description))
+                                    ctypes.byref(optional), ctypes.byref(description))
         fields.append(ModelField(name.value.decode(), tuple(shape.value.decode().split(",")) if shape.value else (),
-                                 unit.value.decode(), description.value.decode()))
+                                 unit.value.decode(), bool(optional.value), description.value.decode()))
         index += 1
     return tuple(fields)
 
