@@ -1,6 +1,8 @@
 """The Moreau–Jean kernel against closed forms: free vibration, impacts, Coulomb friction,
 and its contact solver against exact enumeration."""
 
+import re
+
 import numpy as np
 import pytest
 from scipy.linalg import expm
@@ -241,7 +243,7 @@ def test_adaptive_substepping_is_as_accurate_as_fixed_substepping(g0, seeds):
 
 
 def test_bad_integrator_settings_are_refused(paper):
-    with pytest.raises(ParameterRangeError, match="step size h = 0.0 must be positive"):
+    with pytest.raises(ParameterRangeError, match="step size h = 0 must be positive"):
         RigidPlant(paper, 0.0).simulate(np.zeros(3))
     with pytest.raises(ParameterRangeError, match="jump 'X' is not one of K, M, none"):
         MoreauJean(paper, 1e-3, mode="switched", jump="X")
@@ -267,3 +269,18 @@ def test_native_stepper_equals_a_second_implementation_with_an_exact_contact_sol
     assert obs.collisions["jumped"].any()
     np.testing.assert_allclose(obs.q, q_ref, rtol=0, atol=1e-10 * scale_q)
     np.testing.assert_allclose(obs.u, u_ref, rtol=0, atol=1e-10 * scale_u)
+
+
+@pytest.mark.parametrize("setting, text", [
+    (dict(h=0.0), "step size h = 0 must be positive and finite"),
+    (dict(substeps=0.5), "substeps = 0.5 must be a positive integer"),
+    (dict(stamp_latency=65), "stamp_latency = 65 must be an integer in 0 ... 64 samples"),
+    (dict(contact_stiffness=-1.0), "contact_stiffness = -1 must be positive and finite"),
+    (dict(jump_tolerance=np.inf), "jump_tolerance = inf must be >= 0 and finite"),
+])
+def test_the_settings_are_refused_by_the_cores_check(paper, setting, text):
+    # one check of the settings, the core's so_check_options (the FMUs' too): its text, named by the system
+    from syncobs import ParameterRangeError
+
+    with pytest.raises(ParameterRangeError, match=re.escape(f"paper_2dof: {text}")):
+        MoreauJean(paper, **{"h": 1e-4, **setting})

@@ -131,13 +131,6 @@ class OnsetGate:
 _NO_GATE = {"gate": 0.0, "gate_floor": 0.0, "gate_warmup": 0, "sync_multiple": 0.0, "sync_rejected": 0.0}
 
 
-def _check_step(h: float) -> float:
-    h = float(h)
-    if not (h > 0.0 and math.isfinite(h)):
-        raise ParameterRangeError(f"step size h = {h} must be positive and finite")
-    return h
-
-
 class _NativeIntegrator:
     """An ``so_integrator`` of the native core, freed with its owner."""
 
@@ -241,33 +234,25 @@ class MoreauJean:
     _native: _NativeIntegrator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        h = _check_step(self.h)
+        # the names are Python's; the ranges of the numbers are the core's so_check_options (the FMUs' check)
+        h = float(self.h)
         if self.mode not in native.MODE:
             raise ParameterRangeError(f"mode {self.mode!r} is not one of {', '.join(native.MODE)}")
         if self.jump not in JUMP_OPTIONS:
             raise ParameterRangeError(f"jump {self.jump!r} is not one of {', '.join(JUMP_OPTIONS)}")
         if self.input_hold not in INPUT_HOLDS:
             raise ParameterRangeError(f"input_hold {self.input_hold!r} is not one of {', '.join(INPUT_HOLDS)}")
-        if int(self.substeps) != self.substeps or self.substeps < 1:
-            raise ParameterRangeError(f"substeps = {self.substeps} must be a positive integer")
-        if int(self.stamp_latency) != self.stamp_latency or not 0 <= self.stamp_latency <= native.STAMP_LATENCY_MAX:
-            raise ParameterRangeError(f"stamp_latency = {self.stamp_latency} must be an integer in "
-                                      f"0 … {native.STAMP_LATENCY_MAX} samples")
-        if not (self.contact_stiffness > 0.0 and math.isfinite(self.contact_stiffness)):
-            raise ParameterRangeError(f"contact_stiffness = {self.contact_stiffness} must be positive and finite")
         m = self.system.m
         delta = np.broadcast_to(np.asarray(0.0 if self.jump_tolerance is None else self.jump_tolerance,
                                            dtype=float), (m,)).copy()
-        if np.any(delta < 0.0) or not np.all(np.isfinite(delta)):
-            raise ParameterRangeError(f"jump_tolerance = {self.jump_tolerance} must be ≥ 0 and finite")
         auto = self.jump_tolerance is None if self.jump_tolerance_auto is None else bool(self.jump_tolerance_auto)
         opts = self.solver
         integ = _NativeIntegrator(self.system, {
             "h": h, "mode": native.MODE[self.mode], "jump": native.JUMP[self.jump], "jump_tolerance": delta,
             "jump_tolerance_auto": float(auto), "contact_stiffness": float(self.contact_stiffness),
-            "substeps": int(self.substeps), "adaptive": float(bool(self.adaptive)), "tol": opts.tol,
+            "substeps": float(self.substeps), "adaptive": float(bool(self.adaptive)), "tol": opts.tol,
             "alpha": opts.alpha, "max_iter": opts.max_iter, "locate_impacts": float(bool(self.locate_impacts)),
-            "stamp_latency": int(self.stamp_latency),
+            "stamp_latency": float(self.stamp_latency),
             **(self.onset_gate.options() if self.onset_gate is not None else _NO_GATE),
         })
         object.__setattr__(self, "h", h)
