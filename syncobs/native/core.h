@@ -140,5 +140,9 @@ const char *so_repr_double(double x, char *out, size_t len);
 /* strtod in the "C" locale, whatever the host's numeric locale (csv.c). */
 double so_strtod_c(const char *s, char **end);
 void so_message(char *err, size_t errlen, const char *fmt, ...);
+/* The nominal value of every parameter of SO_THETA_TABLE into theta (SO_THETA_COUNT). */
+void so_theta_nominal(double *theta);
+/* The columns of a matrix of this size (0: a vector or a number). */
+int64_t so_columns(so_size size, const so_dims *d);
 
 #endif

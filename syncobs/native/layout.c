@@ -2,10 +2,17 @@
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "core.h"
 
 const char *so_version(void) { return SO_VERSION; }
+
+double so_constant(const char *name)
+{
+    if (name != NULL && strcmp(name, "contact_stiffness") == 0) return SO_CONTACT_STIFFNESS;
+    return NAN;
+}
 
 int64_t so_dim(so_size size, const so_dims *d)
 {
@@ -33,16 +40,58 @@ int64_t so_dim(so_size size, const so_dims *d)
     return 0;
 }
 
+int64_t so_columns(so_size size, const so_dims *d)
+{
+    switch (size) {
+    case SO_NN: return d->n;
+    case SO_NR: return d->r;
+    case SO_NM: case SO_MM: return d->m;
+    case SO_NP: return d->p;
+    case SO_NC: case SO_CC: return d->m + d->p;
+    default: return 0;
+    }
+}
+
+static const char *shape_of(so_size size)
+{
+    switch (size) {
+    case SO_ONE: return "";
+    case SO_N: return "n";
+    case SO_R: return "r";
+    case SO_M: return "m";
+    case SO_P: return "p";
+    case SO_C: return "c";
+    case SO_NN: return "n,n";
+    case SO_NR: return "n,r";
+    case SO_NM: return "n,m";
+    case SO_NP: return "n,p";
+    case SO_NC: return "n,c";
+    case SO_CC: return "c,c";
+    case SO_MM: return "m,m";
+    case SO_CORE: return "core";
+    case SO_THETA: return "theta";
+    case SO_RING: return "ring";
+    }
+    return "";
+}
+
 typedef struct {
     const char *name;
     so_size size;
+    const char *unit;
+    int32_t optional;
+    const char *description;
 } so_field;
 
-#define SO_FIELD_ENTRY(name, size) {#name, size},
+/* An entry of a field table: the model's fields carry their unit, optional flag and description
+   (SO_MODEL_DOCUMENTED), the other blocks' names and sizes only (the rest NULL, 0, NULL). */
+#define SO_FIELD_ROW(name, size, unit, optional, description, ...) {#name, size, unit, optional, description},
+#define SO_FIELD_ENTRY(...) SO_FIELD_ROW(__VA_ARGS__, NULL, 0, NULL, 0)
 #define SO_LAYOUT_TABLE(id, name, fields) static const so_field name##_fields[] = {fields(SO_FIELD_ENTRY)};
 SO_LAYOUTS(SO_LAYOUT_TABLE)
 #undef SO_LAYOUT_TABLE
 #undef SO_FIELD_ENTRY
+#undef SO_FIELD_ROW
 
 static const so_field *fields_of(int32_t layout, int32_t *count)
 {
@@ -102,6 +151,19 @@ int32_t so_layout_field(int32_t layout, int32_t index, const so_dims *d, const c
     *offset = off;
     *length = so_dim(f[index].size, d);
     return SO_OK;
+}
+
+int32_t so_layout_field_doc(int32_t layout, int32_t index, const char **shape, const char **unit,
+                            int32_t *optional, const char **description)
+{
+    int32_t count;
+    const so_field *f = fields_of(layout, &count);
+    if (index < 0 || index >= count) return -1;
+    *shape = shape_of(f[index].size);
+    *unit = f[index].unit;
+    *optional = f[index].optional;
+    *description = f[index].description;
+    return 0;
 }
 
 #define SO_BIND_FIELD(name, size) v->name = base + off; off += so_dim(size, d);
