@@ -32,25 +32,32 @@ struct so_integrator {
     double *storage;        /* the sets of constants and the model */
 };
 
-/* Scratch of one caller, carved out of so_work_bytes() bytes. */
+/* Scratch of one caller, carved out of so_work_bytes() bytes by so_work_bind (layout.c): the doubles first (8-byte
+ * aligned), then the int32 index arrays. Each X(name, length), the length in n, r, m, c (= m + p), core
+ * (so_dim(SO_CORE)) and consts (a constant set, so_layout_size(SO_LAYOUT_CONSTANTS)):
+ * qm, uf: midpoint positions, free-flight velocity; gam_k, gam_f: contact velocities H^T u_k and H^T u_free;
+ * y0, lo, hi, P: the contact problem of the step; closed: contacts closed at t_k; rise: g_pre of a rising edge, NaN
+ * elsewhere; saved: the core state before a coarse step; A, b, z: the multi-contact position jump; Fm, Fs: F at the
+ * midpoint of a kernel step, at the start of a sample; target, again: the collision targets of a sample (see
+ * so_advance), of its retake; stamped: 1 where a rising edge is a time-stamped collision (no timing allowance);
+ * located: the offset of a located impact in the kernel step, NaN: none; no_stamps: NaN, the stamps of a sample
+ * that brings none; part_storage: the constants of a partial step (so_constants_partial), scratch: their
+ * factorization; idx: active unknowns; jumped: contacts that jump. */
+#define SO_WORK_DOUBLES(X) \
+    X(qm, n) X(uf, n) X(gam_k, c) X(gam_f, c) X(y0, c) X(lo, c) X(hi, c) X(P, c) X(closed, m) X(rise, m) \
+    X(saved, core) X(A, m * m) X(b, m) X(z, m) X(Fm, r) X(Fs, r) X(target, m) X(again, m) X(stamped, m) \
+    X(located, m) X(no_stamps, m) X(part_storage, consts) X(scratch, 2 * n * n)
+#define SO_WORK_INDICES(X) X(idx, c) X(jumped, m)
+
+#define SO_WORK_DOUBLE(name, length) double *name;
+#define SO_WORK_INDEX(name, length) int32_t *name;
 typedef struct {
-    double *qm, *uf;            /* n, n: midpoint positions, free-flight velocity */
-    double *gam_k, *gam_f;      /* c, c: contact velocities H^T u_k and H^T u_free */
-    double *y0, *lo, *hi, *P;   /* c each: the contact problem of the step */
-    double *closed, *rise;      /* m, m: contacts closed at t_k; g_pre of a rising edge, NaN elsewhere */
-    double *saved;              /* core size: the core state before a coarse step */
-    double *A, *b, *z;          /* m*m, m, m: the multi-contact position jump */
-    double *Fm, *Fs;            /* r, r: F at the midpoint of a kernel step, at the start of a sample */
-    double *target, *again;     /* m, m: the collision targets of a sample (see so_advance), of its retake */
-    double *stamped;            /* m: 1 where a rising edge is a time-stamped collision (no timing allowance) */
-    double *part_storage;       /* a constant set: the constants of a partial step (so_constants_partial) */
-    double *scratch;            /* 2 n n: its factorization */
-    double *located;            /* m: the offset of a located impact in the kernel step, NaN: none */
-    double *no_stamps;          /* m: NaN, the stamps of a sample that brings none */
-    int32_t any_located;        /* whether w->located holds the step's located impacts (else none) */
-    int32_t *idx;               /* c: active unknowns */
-    int32_t *jumped;            /* m: contacts that jump */
+    SO_WORK_DOUBLES(SO_WORK_DOUBLE)
+    SO_WORK_INDICES(SO_WORK_INDEX)
+    int32_t any_located;        /* whether located holds the step's located impacts (else none) */
 } so_work;
+#undef SO_WORK_DOUBLE
+#undef SO_WORK_INDEX
 
 void so_work_bind(so_work *w, void *bytes, const so_dims *d);
 

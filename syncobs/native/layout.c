@@ -97,52 +97,34 @@ void so_bind_adaptive(so_adaptive_view *v, double *base, const so_dims *d) { int
 
 int64_t so_state_size(const so_dims *d) { return so_layout_size(SO_LAYOUT_STATE, d); }
 
-/* Scratch layout: the doubles first (8-byte aligned), then the int32 index arrays. */
-static int64_t work_doubles(const so_dims *d)
-{
-    const int64_t n = d->n, m = d->m, c = d->m + d->p;
-    return 2 * n + 6 * c + 2 * m + so_dim(SO_CORE, d) + m * m + 2 * m + 2 * d->r + 4 * m
-           + so_layout_size(SO_LAYOUT_CONSTANTS, d) + 2 * n * n + m;
-}
+/* The lengths the scratch block's fields are declared in (SO_WORK_DOUBLES of core.h). */
+#define SO_WORK_LENGTHS(d) \
+    const int64_t n = (d)->n, r = (d)->r, m = (d)->m, c = (d)->m + (d)->p, core = so_dim(SO_CORE, d), \
+                  consts = so_layout_size(SO_LAYOUT_CONSTANTS, d)
+#define SO_WORK_SUM(name, length) + (length)
 
+/* The doubles, the int32 index arrays and 8 bytes more (never a request of 0 bytes). */
 int64_t so_work_bytes(const so_dims *d)
 {
-    const int64_t c = d->m + d->p;
-    return 8 * work_doubles(d) + 4 * (c + d->m) + 8;
+    SO_WORK_LENGTHS(d);
+    return 8 * (0 SO_WORK_DOUBLES(SO_WORK_SUM)) + 4 * (0 SO_WORK_INDICES(SO_WORK_SUM)) + 8;
 }
 
 void so_work_bind(so_work *w, void *bytes, const so_dims *d)
 {
+    SO_WORK_LENGTHS(d);
     double *x = (double *)bytes;
+    int32_t *ix;
     int64_t i;
-    const int64_t n = d->n, m = d->m, c = d->m + d->p;
-    w->qm = x; x += n;
-    w->uf = x; x += n;
-    w->gam_k = x; x += c;
-    w->gam_f = x; x += c;
-    w->y0 = x; x += c;
-    w->lo = x; x += c;
-    w->hi = x; x += c;
-    w->P = x; x += c;
-    w->closed = x; x += m;
-    w->rise = x; x += m;
-    w->saved = x; x += so_dim(SO_CORE, d);
-    w->A = x; x += m * m;
-    w->b = x; x += m;
-    w->z = x; x += m;
-    w->Fm = x; x += d->r;
-    w->Fs = x; x += d->r;
-    w->target = x; x += m;
-    w->again = x; x += m;
-    w->stamped = x; x += m;
-    w->located = x; x += m;
-    w->no_stamps = x; x += m;
+#define SO_WORK_BIND_DOUBLE(name, length) w->name = x; x += (length);
+#define SO_WORK_BIND_INDEX(name, length) w->name = ix; ix += (length);
+    SO_WORK_DOUBLES(SO_WORK_BIND_DOUBLE)
+    ix = (int32_t *)x;
+    SO_WORK_INDICES(SO_WORK_BIND_INDEX)
+#undef SO_WORK_BIND_DOUBLE
+#undef SO_WORK_BIND_INDEX
     for (i = 0; i < m; i++) w->no_stamps[i] = NAN;
     w->any_located = 0;
-    w->part_storage = x; x += so_layout_size(SO_LAYOUT_CONSTANTS, d);
-    w->scratch = x; x += 2 * n * n;
-    w->idx = (int32_t *)x;
-    w->jumped = w->idx + c;
 }
 
 void so_message(char *err, size_t errlen, const char *fmt, ...)
