@@ -14,22 +14,29 @@
 
 #include "core.h"
 
-/* Contacts closed for the step that starts at s: geometric g(q + h/2 u) <= 0, switched chi = 1,
- * compliant g(q) <= 0 (the stop is being compressed). */
-static void active_set(const so_integrator *integ, const so_constants *k, const so_state_view *s,
-                       const double *chi, double *out)
+/* The phases of a step are inlined into the step of each mode (the mode a constant there). */
+#if defined(__GNUC__)
+#define SO_INLINE static inline __attribute__((always_inline))
+#else
+#define SO_INLINE static inline
+#endif
+
+/* Contacts closed for the step that starts at s (mode: integ->mode): geometric g(q + h/2 u) <= 0, switched
+ * chi = 1 (and no rejected onset held open), compliant g(q) <= 0 (the stop is being compressed). */
+SO_INLINE void active_set(const so_integrator *integ, const so_constants *k, const so_state_view *s,
+                          const double *chi, double *out, int32_t mode)
 {
     const so_dims *d = &integ->d;
     const int32_t n = d->n, c = integ->c;
     int32_t i, l;
     for (i = 0; i < d->m; i++) {
         double g;
-        if (integ->mode == SO_MODE_SWITCHED) {
+        if (mode == SO_MODE_SWITCHED) {
             out[i] = chi[i] > 0.5 && !(s->gate_hold[i] > 0.5) ? 1.0 : 0.0;
             continue;
         }
         g = k->v.w[i];
-        if (integ->mode == SO_MODE_GEOMETRIC && !integ->locate)
+        if (mode == SO_MODE_GEOMETRIC && !integ->locate)
             for (l = 0; l < n; l++) g += k->v.H[l * c + i] * (s->q[l] + 0.5 * k->h * s->u[l]);
         else
             for (l = 0; l < n; l++) g += k->v.H[l * c + i] * s->q[l];
@@ -67,22 +74,16 @@ static void compliant_onsets(const so_integrator *integ, const so_constants *k, 
     }
 }
 
-/* The kernel of a step of k->h from s with the contacts w->closed: free flight, the contact problem of the closed
- * normal contacts and the friction contacts, the update of q and u (no onsets, no clock). k = &integ->impact
- * (a step of length 0) is the impact law alone. Returns the number of active unilateral contacts. */
-#if defined(__GNUC__)
-__attribute__((always_inline))
-#endif
-static inline int32_t kernel(const so_integrator *integ, const so_constants *k, const so_state_view *s,
-                             const double *F, so_work *w)
+/* Free flight over the step (the state before the contact impulses): q_M = q + h/2 u,
+ * u_f = M~^-1 ((M - h/2 C) u + h (B F - K q_M)) and gam_k = H^T u; the compliant stops' impulses in u_f. */
+SO_INLINE void free_state(const so_integrator *integ, const so_constants *k, const so_state_view *s,
+                          const double *F, so_work *w, int32_t mode)
 {
     const so_dims *d = &integ->d;
-    const int32_t n = d->n, r = d->r, m = d->m, p = d->p, c = integ->c;
+    const int32_t n = d->n, r = d->r;
     const double h = k->h;
     const so_constant_view *v = &k->v;
-    int32_t i, j, l, nact = 0, n_normal;
-
-    /* free flight: u_f = M~^-1 ((M - h/2 C) u + h (B F - K q_M)) */
+    int32_t j, l;
     for (l = 0; l < n; l++) w->qm[l] = s->q[l] + 0.5 * h * s->u[l];
     for (l = 0; l < n; l++) {
         const double *au = v->A_u + l * n, *aq = v->A_q + l * n, *af = v->A_F + l * r;
@@ -91,36 +92,79 @@ static inline int32_t kernel(const so_integrator *integ, const so_constants *k, 
         for (j = 0; j < r; j++) acc += af[j] * F[j];
         w->uf[l] = acc;
     }
-    so_contact_velocities(k, d, c, s->u, w->gam_k);
-    if (integ->mode == SO_MODE_COMPLIANT)
-        so_compliant_stops(k, d, c, w->qm, w->gam_k, w->b, w->uf);
+    so_contact_velocities(k, d, integ->c, s->u, w->gam_k);
+    if (mode == SO_MODE_COMPLIANT)
+        so_compliant_stops(k, d, integ->c, w->qm, w->gam_k, w->b, w->uf);
+}
 
-    /* the contact problem on the closed normal contacts and the friction contacts */
-    so_contact_velocities(k, d, c, w->uf, w->gam_f);
-    if (integ->mode != SO_MODE_COMPLIANT)
-        for (i = 0; i < m; i++)
-            if (w->closed[i] > 0.5) {
-                so_newton_impact_row(k, i, w->gam_k[i], w->gam_f[i], w->y0 + nact, w->lo + nact, w->hi + nact);
-                w->idx[nact++] = i;
-            }
-    n_normal = nact;
-    for (j = 0; j < p; j++)
+/* Newton's impact law: a row of the contact problem per closed normal contact (w->closed), from nact on.
+ * Returns the rows' end. */
+SO_INLINE int32_t newton_rows(const so_integrator *integ, const so_constants *k, so_work *w, int32_t nact)
+{
+    int32_t i;
+    for (i = 0; i < integ->d.m; i++)
+        if (w->closed[i] > 0.5) {
+            so_newton_impact_row(k, i, w->gam_k[i], w->gam_f[i], w->y0 + nact, w->lo + nact, w->hi + nact);
+            w->idx[nact++] = i;
+        }
+    return nact;
+}
+
+/* Coulomb's law with known normal forces: a row per friction contact that can stick, from nact on. Returns the
+ * rows' end. */
+SO_INLINE int32_t coulomb_rows(const so_integrator *integ, const so_constants *k, so_work *w, int32_t nact)
+{
+    const int32_t m = integ->d.m;
+    int32_t j;
+    for (j = 0; j < integ->d.p; j++)
         if (so_coulomb_row(k, j, w->gam_f[m + j], w->y0 + nact, w->lo + nact, w->hi + nact)) w->idx[nact++] = m + j;
+    return nact;
+}
+
+/* The contact impulses: the contact problem of the closed normal contacts (not in compliant mode) and the friction
+ * contacts at gam_f = H^T u_f, solved (PGS) and applied, u_f += M~^-1 H P. Returns the number of normal rows. */
+SO_INLINE int32_t contact_impulses(const so_integrator *integ, const so_constants *k, const so_state_view *s,
+                                   so_work *w, int32_t mode)
+{
+    const int32_t n = integ->d.n, c = integ->c;
+    int32_t a, l, nact = 0, n_normal;
+    so_contact_velocities(k, &integ->d, c, w->uf, w->gam_f);
+    if (mode != SO_MODE_COMPLIANT) nact = newton_rows(integ, k, w, nact);
+    n_normal = nact;
+    nact = coulomb_rows(integ, k, w, nact);
     if (nact > 0) {
-        int32_t a;
         for (a = 0; a < nact; a++) w->P[a] = 0.0;
-        if (so_pgs(v->G, c, w->idx, nact, w->y0, w->lo, w->hi, w->P, k->tol, k->alpha, integ->max_iter)
+        if (so_pgs(k->v.G, c, w->idx, nact, w->y0, w->lo, w->hi, w->P, k->tol, k->alpha, integ->max_iter)
             > integ->max_iter)
             *s->unconverged += 1.0;
         for (a = 0; a < nact; a++) {
             const int32_t col = w->idx[a];
-            for (l = 0; l < n; l++) w->uf[l] += v->MinvH[l * c + col] * w->P[a];
+            for (l = 0; l < n; l++) w->uf[l] += k->v.MinvH[l * c + col] * w->P[a];
         }
     }
-    for (l = 0; l < n; l++) {
+    return n_normal;
+}
+
+/* The update: u_{k+1} = u_f, q_{k+1} = q_M + h/2 u_{k+1}. */
+SO_INLINE void update(const so_integrator *integ, const so_constants *k, const so_state_view *s, const so_work *w)
+{
+    int32_t l;
+    for (l = 0; l < integ->d.n; l++) {
         s->u[l] = w->uf[l];
-        s->q[l] = w->qm[l] + 0.5 * h * w->uf[l];
+        s->q[l] = w->qm[l] + 0.5 * k->h * w->uf[l];
     }
+}
+
+/* The kernel of a step of k->h from s with the contacts w->closed: free state, contact impulses, update (no
+ * onsets, no clock). k = &integ->impact (a step of length 0) is the impact law alone. Returns the number of
+ * active unilateral contacts. */
+SO_INLINE int32_t kernel(const so_integrator *integ, const so_constants *k, const so_state_view *s, const double *F,
+                         so_work *w, int32_t mode)
+{
+    int32_t n_normal;
+    free_state(integ, k, s, F, w, mode);
+    n_normal = contact_impulses(integ, k, s, w, mode);
+    update(integ, k, s, w);
     return n_normal;
 }
 
@@ -145,7 +189,7 @@ static void partial_kernel(const so_integrator *integ, const so_state_view *s, c
         *s->unconverged += 1.0;  /* M + tau/2 C singular: cannot happen for M > 0, C >= 0 */
         return;
     }
-    kernel(integ, &part, s, part_force(integ, w, F, Fdot, t0, tau), w);
+    kernel(integ, &part, s, part_force(integ, w, F, Fdot, t0, tau), w, integ->mode);
 }
 
 /* The gate in force for contact i: max(gate scale, gate_floor) once gate_warmup collisions are accepted, +inf
@@ -213,7 +257,7 @@ static void impact_at(const so_integrator *integ, const so_state_view *s, int32_
         s->onset_time[i] = t;
     }
     w->closed[i] = 1.0;
-    kernel(integ, &integ->impact, s, F, w);
+    kernel(integ, &integ->impact, s, F, w, integ->mode);
 }
 
 /* The rest of a kernel step of hk (from offset t0 in its sample, at t_start since the run's start) with the
@@ -305,7 +349,8 @@ static int32_t located_plant_step(const so_integrator *integ, const so_state_vie
         s->chi_prev[i] = w->closed[i];
     }
     memcpy(start, s->q, core);  /* q is the core's first field */
-    n_normal = kernel(integ, &integ->fine, s, part_force(integ, w, F, Fdot, t0, integ->fine.h), w);
+    n_normal = kernel(integ, &integ->fine, s, part_force(integ, w, F, Fdot, t0, integ->fine.h), w,
+                      SO_MODE_GEOMETRIC);
     for (i = 0; i < m; i++) {
         w->located[i] = NAN;
         if (w->closed[i] < 0.5 && w->z[i] > 0.0 && so_gap(&integ->fine, d, integ->c, i, s->q) <= 0.0) crossings++;
@@ -325,50 +370,37 @@ static int32_t located_plant_step(const so_integrator *integ, const so_state_vie
     return 0;
 }
 
-/* One step in place on s; returns the number of active unilateral contacts. target (m, or NULL): the
- * collisions at its start (the observer's, decided by sample()), their contacts closed and their position jump
- * made with the target gap target_i (0 for a counted collision: +INFINITY in the onset encoding). F is the force
- * at the step's midpoint; Fdot and t0 (the step's offset in its sample) serve the partial steps of a located
- * impact (w->located, NaN: none; the located plant finds its own). */
-static int32_t step(const so_integrator *integ, const so_constants *k, const so_state_view *s, const double *F,
-                    const double *Fdot, double t0, const double *chi, const double *target, so_work *w)
+/* The observer's step (switched mode): the contacts closed at t_k from chi; the collisions of target at its start
+ * (decided by sample(): +INFINITY a counted collision, else the stamped target gap), each through the onset gate
+ * (rejected: left open) and with its position jump; then the located impacts (w->located, NaN: none) or the
+ * kernel. */
+static int32_t switched_step(const so_integrator *integ, const so_constants *k, const so_state_view *s,
+                             const double *F, const double *Fdot, double t0, double t_start, const double *chi,
+                             const double *target, so_work *w)
 {
-    const so_dims *d = &integ->d;
-    const int32_t m = d->m;
-    const double t_start = s->clock[0] * integ->fine.h;
-    const double *Fs = F;
-    int32_t i, j, edges = 0, n_normal, located = 0;
-
-    s->clock[0] += k == &integ->fine ? 1.0 : (double)integ->substeps;  /* the time in kernel steps of the fine set */
-    if (integ->mode == SO_MODE_SWITCHED)
-        for (i = 0; i < m; i++)
-            if (!(chi[i] > 0.5)) s->gate_hold[i] = 0.0;  /* the level of a rejected onset has opened */
-    /* contacts closed and onsets (collisions) at t_k */
-    active_set(integ, k, s, chi, w->closed);
+    const int32_t m = integ->d.m;
+    int32_t i, j, edges = 0, located = 0;
+    for (i = 0; i < m; i++)
+        if (!(chi[i] > 0.5)) s->gate_hold[i] = 0.0;  /* the level of a rejected onset has opened */
+    active_set(integ, k, s, chi, w->closed, SO_MODE_SWITCHED);
     for (i = 0; i < m; i++) {
-        const int forced = target != NULL && !isnan(target[i]);
-        if (forced) w->closed[i] = 1.0;
-        if (integ->mode == SO_MODE_COMPLIANT) {
-            w->rise[i] = NAN;  /* the stop's onsets are located after the step (compliant_onsets) */
+        if (target == NULL || isnan(target[i])) {
+            w->rise[i] = NAN;
             continue;
         }
-        if (w->closed[i] > 0.5 && (integ->mode == SO_MODE_SWITCHED ? forced : s->chi_prev[i] < 0.5)) {
-            w->rise[i] = forced && isfinite(target[i]) ? target[i] : 0.0;
-            if (integ->mode == SO_MODE_SWITCHED
-                && !gate_onset(integ, s, i, so_gap(k, d, integ->c, i, s->q) - w->rise[i])) {
-                w->closed[i] = 0.0;
-                w->rise[i] = NAN;
-                continue;
-            }
-            w->stamped[i] = forced && isfinite(target[i]) ? 1.0 : 0.0;
-            s->impacts[i] += 1.0;
-            s->onset_time[i] = onset_time(integ, k, s, i, t_start);
-            edges++;
-        } else {
+        w->closed[i] = 1.0;
+        w->rise[i] = isfinite(target[i]) ? target[i] : 0.0;
+        if (!gate_onset(integ, s, i, so_gap(k, &integ->d, integ->c, i, s->q) - w->rise[i])) {
+            w->closed[i] = 0.0;
             w->rise[i] = NAN;
+            continue;
         }
+        w->stamped[i] = isfinite(target[i]) ? 1.0 : 0.0;
+        s->impacts[i] += 1.0;
+        s->onset_time[i] = onset_time(integ, k, s, i, t_start);
+        edges++;
     }
-    if (edges > 0 && integ->mode == SO_MODE_SWITCHED) {
+    if (edges > 0) {
         const int32_t nj = so_position_jump(integ, k, s->q, s->u, w);
         for (i = 0; i < m; i++)
             if (!isnan(w->rise[i])) {
@@ -377,25 +409,78 @@ static int32_t step(const so_integrator *integ, const so_constants *k, const so_
             }
         for (j = 0; j < nj; j++) s->jumped[w->jumped[j]] = 1.0;
     }
-    if (integ->mode == SO_MODE_SWITCHED && w->any_located)
+    if (w->any_located)
         for (i = 0; i < m; i++) located += !isnan(w->located[i]);
-    else if (integ->mode == SO_MODE_GEOMETRIC && integ->locate)
-        return located_plant_step(integ, s, F, Fdot, t0, t_start, w);
-
     if (located > 0) {
         for (i = 0; i < m; i++) w->z[i] = w->closed[i];
-        located_kernel(integ, s, Fs, Fdot, t0, t_start, w);
+        located_kernel(integ, s, F, Fdot, t0, t_start, w);
         for (i = 0; i < m; i++) s->chi_prev[i] = w->closed[i] > 0.5 || w->z[i] > 0.5 ? 1.0 : 0.0;
         return 0;
     }
-    if (integ->mode == SO_MODE_COMPLIANT)
-        for (i = 0; i < m; i++) w->z[i] = so_gap(k, d, integ->c, i, s->q);  /* g(q_k), for the onsets below */
-    else
-        for (i = 0; i < m; i++) s->chi_prev[i] = w->closed[i];
-    n_normal = kernel(integ, k, s, part_force(integ, w, F, Fdot, t0, k->h), w);
-    if (integ->mode == SO_MODE_COMPLIANT)
-        compliant_onsets(integ, k, s, w->z, t_start);
+    for (i = 0; i < m; i++) s->chi_prev[i] = w->closed[i];
+    return kernel(integ, k, s, part_force(integ, w, F, Fdot, t0, k->h), w, SO_MODE_SWITCHED);
+}
+
+/* The rigid plant's step (geometric mode): the contacts closed from the gaps (and target), an onset where one
+ * closes (counted, its time located); the located plant's step, or the kernel. */
+static int32_t geometric_step(const so_integrator *integ, const so_constants *k, const so_state_view *s,
+                              const double *F, const double *Fdot, double t0, double t_start, const double *target,
+                              so_work *w)
+{
+    const int32_t m = integ->d.m;
+    int32_t i;
+    active_set(integ, k, s, NULL, w->closed, SO_MODE_GEOMETRIC);
+    for (i = 0; i < m; i++) {
+        const int forced = target != NULL && !isnan(target[i]);
+        if (forced) w->closed[i] = 1.0;
+        if (w->closed[i] > 0.5 && s->chi_prev[i] < 0.5) {
+            w->rise[i] = forced && isfinite(target[i]) ? target[i] : 0.0;
+            w->stamped[i] = forced && isfinite(target[i]) ? 1.0 : 0.0;
+            s->impacts[i] += 1.0;
+            s->onset_time[i] = onset_time(integ, k, s, i, t_start);
+        } else {
+            w->rise[i] = NAN;
+        }
+    }
+    if (integ->locate) return located_plant_step(integ, s, F, Fdot, t0, t_start, w);
+    for (i = 0; i < m; i++) s->chi_prev[i] = w->closed[i];
+    return kernel(integ, k, s, part_force(integ, w, F, Fdot, t0, k->h), w, SO_MODE_GEOMETRIC);
+}
+
+/* The "real" system's step (compliant mode): no constraint, the stops' force in the kernel; the onsets located
+ * after the step (compliant_onsets). */
+static int32_t compliant_step(const so_integrator *integ, const so_constants *k, const so_state_view *s,
+                              const double *F, const double *Fdot, double t0, double t_start, const double *target,
+                              so_work *w)
+{
+    const int32_t m = integ->d.m;
+    int32_t i, n_normal;
+    active_set(integ, k, s, NULL, w->closed, SO_MODE_COMPLIANT);
+    for (i = 0; i < m; i++) {
+        if (target != NULL && !isnan(target[i])) w->closed[i] = 1.0;
+        w->rise[i] = NAN;
+        w->z[i] = so_gap(k, &integ->d, integ->c, i, s->q);  /* g(q_k), for the onsets */
+    }
+    n_normal = kernel(integ, k, s, part_force(integ, w, F, Fdot, t0, k->h), w, SO_MODE_COMPLIANT);
+    compliant_onsets(integ, k, s, w->z, t_start);
     return n_normal;
+}
+
+/* One step in place on s; returns the number of active unilateral contacts. target (m, or NULL): the
+ * collisions at its start (the observer's, decided by sample()), their contacts closed and their position jump
+ * made with the target gap target_i (0 for a counted collision: +INFINITY in the onset encoding). F is the force
+ * at the step's midpoint; Fdot and t0 (the step's offset in its sample) serve the partial steps of a located
+ * impact (w->located, NaN: none; the located plant finds its own). */
+static int32_t step(const so_integrator *integ, const so_constants *k, const so_state_view *s, const double *F,
+                    const double *Fdot, double t0, const double *chi, const double *target, so_work *w)
+{
+    const double t_start = s->clock[0] * integ->fine.h;
+    s->clock[0] += k == &integ->fine ? 1.0 : (double)integ->substeps;  /* the time in kernel steps of the fine set */
+    switch (integ->mode) {
+    case SO_MODE_SWITCHED: return switched_step(integ, k, s, F, Fdot, t0, t_start, chi, target, w);
+    case SO_MODE_COMPLIANT: return compliant_step(integ, k, s, F, Fdot, t0, t_start, target, w);
+    default: return geometric_step(integ, k, s, F, Fdot, t0, t_start, target, w);
+    }
 }
 
 /* Whether a coarse step of H kept every stop open and every friction contact in one state:
@@ -435,11 +520,11 @@ struct so_run {
     so_work w;
 };
 
-/* What is called at each sample (so_run_record's outputs): phase 0 at t_k as the sample comes (before a late stamp
- * takes samples again), phase 1 after its first kernel step; k the sample's index (a sample taken again has its
- * own). */
+/* What is called after the first kernel step of each sample taken (so_run_record's outputs), a sample taken again
+ * too; k the sample's index (a sample taken again has its own). What is recorded at t_k as the sample comes is
+ * the caller's, before the sample. */
 typedef struct {
-    void (*fn)(so_run *run, void *arg, int64_t k, int phase);
+    void (*fn)(so_run *run, void *arg, int64_t k);
     void *arg;
 } so_hook;
 
@@ -479,7 +564,7 @@ static void sample_steps(const so_integrator *integ, so_run *run, const double *
     const double hk = integ->fine.h;
     int32_t s, i;
     if (integ->has_coarse && coarse_sample(integ, run, F, Fdot, chi, target)) {
-        if (hook != NULL) hook->fn(run, hook->arg, k, 1);
+        if (hook != NULL) hook->fn(run, hook->arg, k);
         return;
     }
     for (s = 0; s < integ->substeps; s++) {
@@ -490,7 +575,7 @@ static void sample_steps(const so_integrator *integ, so_run *run, const double *
                 run->w.located[i] = o >= 0.0 && (o < hk || s == integ->substeps - 1) ? fmin(o, hk) : NAN;
             }
         step(integ, &integ->fine, &run->s, F, Fdot, s * hk, chi, s == 0 ? target : NULL, &run->w);
-        if (s == 0 && hook != NULL) hook->fn(run, hook->arg, k, 1);
+        if (s == 0 && hook != NULL) hook->fn(run, hook->arg, k);
     }
 }
 
@@ -545,7 +630,10 @@ static int64_t unreported(const so_integrator *integ, const so_run *run, int64_t
 }
 
 /* A level edge or a counter rise of contact i at sample now: the collision it reports (merged), or a new one at
- * the sample's start. */
+ * the sample's start. Out of line: it comes with a collision, not with each sample. */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
 static void report(const so_integrator *integ, so_run *run, int64_t now, int32_t i, int bit)
 {
     const int64_t k = unreported(integ, run, now, now - integ->latency, i, bit, 0);
@@ -611,11 +699,15 @@ static void take_slot(const so_integrator *integ, so_run *run, int64_t k, const 
     int forced = 0, placed = 0;
     for (i = 0; i < integ->d.m; i++) {
         const int act = (int)sl.act[i];
-        target[i] = act == SO_ACT_START ? INFINITY : NAN;
-        located[i] = act == SO_ACT_LOCATED ? sl.off[i] : NAN;
         forced |= act == SO_ACT_START;
         placed |= act == SO_ACT_LOCATED;
     }
+    if (forced || placed)
+        for (i = 0; i < integ->d.m; i++) {
+            const int act = (int)sl.act[i];
+            target[i] = act == SO_ACT_START ? INFINITY : NAN;
+            located[i] = act == SO_ACT_LOCATED ? sl.off[i] : NAN;
+        }
     sample_steps(integ, run, F, Fdot, chi, forced ? target : NULL, placed ? located : NULL, hook, k);
 }
 
@@ -625,11 +717,12 @@ static void take_slot(const so_integrator *integ, so_run *run, int64_t k, const 
 #if defined(__GNUC__)
 __attribute__((noinline))
 #endif
-static void file_and_place(const so_integrator *integ, so_run *run, int64_t now, const so_slot here, const double *F,
-                           const double *Fdot, const double *chi, const double *stamps, const so_hook *hook)
+static void file_and_place(const so_integrator *integ, so_run *run, int64_t now, const double *F, const double *Fdot,
+                           const double *chi, const double *stamps, const so_hook *hook)
 {
     const so_dims *d = &integ->d;
     const size_t core = sizeof(double) * (size_t)integ->core_len;
+    const so_slot here = ring_slot(integ, run, now);
     int64_t first, k;
     int32_t i;
     memcpy(here.F, F, sizeof(double) * (size_t)d->r);
@@ -659,15 +752,13 @@ static void sample(const so_integrator *integ, so_run *run, const double *F, con
     so_slot here;
     int32_t i;
     if (integ->mode != SO_MODE_SWITCHED) {
-        if (hook != NULL) hook->fn(run, hook->arg, k_rec, 0);
         sample_steps(integ, run, F, Fdot, chi, NULL, NULL, hook, k_rec);
         return;
     }
     now = sample_index(integ, run);
-    if (hook != NULL) hook->fn(run, hook->arg, now, 0);
     here = ring_slot(integ, run, now);
     for (i = 0; i < d->m; i++) here.act[i] = here.off[i] = here.src[i] = 0.0;
-    if (stamps != NULL) file_and_place(integ, run, now, here, F, Fdot, chi, stamps, hook);
+    if (stamps != NULL) file_and_place(integ, run, now, F, Fdot, chi, stamps, hook);
     else run->s.ring_valid[0] = 0.0;
     for (i = 0; i < d->m; i++) {
         if (chi[i] > 0.5 && run->s.chi_prev[i] < 0.5 && !(run->s.gate_hold[i] > 0.5))
@@ -763,24 +854,27 @@ static void record_gate(const so_integrator *integ, const so_run *run, const so_
     }
 }
 
-static void record_hook(so_run *run, void *arg, int64_t k, int phase)
+/* Sample k of the record at t_k, as the sample comes (before a late stamp takes samples again). */
+static void record_start(const so_run *run, const so_record *rec, int64_t k)
 {
-    const so_record *rec = arg;
     int32_t i;
-    k -= rec->base;  /* the switched mode's samples count from the state's clock */
-    if (k < rec->live) return;  /* a sample taken again: the record keeps what was known when it was taken */
-    if (phase == 1) {
-        record_contacts(run, rec->m, k, 0, run->s.chi_prev, rec->g_pre_out, rec->jumped_out, rec->impacts_out,
-                        rec->closed_out);
-        record_gate(rec->integ, run, rec, k);
-        return;
-    }
     record_sample(rec->integ, run, k, rec->q_out, rec->u_out, rec->g_out);
     if (rec->since_out != NULL)
         for (i = 0; i < rec->m; i++) {
             rec->since_out[k * rec->m + i] = run->s.onset_time[i];
             rec->count_out[k * rec->m + i] = run->s.impacts[i];
         }
+}
+
+/* The hook: sample k's collisions after its first kernel step. */
+static void record_first_step(so_run *run, void *arg, int64_t k)
+{
+    const so_record *rec = arg;
+    k -= rec->base;  /* the switched mode's samples count from the state's clock */
+    if (k < rec->live) return;  /* a sample taken again: the record keeps what was known when it was taken */
+    record_contacts(run, rec->m, k, 0, run->s.chi_prev, rec->g_pre_out, rec->jumped_out, rec->impacts_out,
+                    rec->closed_out);
+    record_gate(rec->integ, run, rec, k);
 }
 
 int so_run_record(const so_integrator *integ, double *state, const double *F, const double *Fdot, const double *chi,
@@ -811,7 +905,7 @@ int so_run_record_gated(const so_integrator *integ, double *state, const double 
     double *stamps = t_collision != NULL ? malloc(sizeof(double) * (size_t)(m > 0 ? m : 1)) : NULL;
     so_record rec = {integ, m, 0, 0, q_out, u_out, g_out, g_pre_out, since_out, count_out,
                      jumped_out, closed_out, impacts_out, rejected_out, rejected_g_out, gate_out, sync_out};
-    const so_hook hook = {record_hook, &rec};
+    const so_hook hook = {record_first_step, &rec};
     so_run run;
     int64_t k;
     int32_t i;
@@ -830,9 +924,9 @@ int so_run_record_gated(const so_integrator *integ, double *state, const double 
                 stamps[i] = tc >= 0.0 ? tc - (t0 + (double)k * sample_period(integ)) : NAN;
             }
         rec.live = k;
+        record_start(&run, &rec, k);
         if (k == N - 1) {
-            record_hook(&run, &rec, k + rec.base, 0);
-            active_set(integ, &integ->fine, &run.s, chik, run.w.closed);
+            active_set(integ, &integ->fine, &run.s, chik, run.w.closed, integ->mode);
             record_contacts(&run, m, k, 1, run.w.closed, g_pre_out, jumped_out, impacts_out, closed_out);
             record_gate(integ, &run, &rec, k);
             break;
@@ -849,7 +943,7 @@ void so_active_set(const so_integrator *integ, const double *state, const double
 {
     so_state_view s;
     so_bind_state(&s, (double *)state, &integ->d);
-    active_set(integ, &integ->fine, &s, chi, out);
+    active_set(integ, &integ->fine, &s, chi, out, integ->mode);
 }
 
 void so_gaps(const so_integrator *integ, const double *q, double *g)
