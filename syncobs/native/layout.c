@@ -7,7 +7,9 @@
 
 const char *so_version(void) { return SO_VERSION; }
 
-int64_t so_dim(so_size size, const so_dims *d)
+/* The sizes but the sums SO_CORE and SO_RING (not recursive: so_dim inlines into the binders, a run's binding
+ * costs a few additions). */
+static int64_t base_dim(so_size size, const so_dims *d)
 {
     const int64_t n = d->n, r = d->r, m = d->m, p = d->p, c = d->m + d->p;
     switch (size) {
@@ -24,14 +26,23 @@ int64_t so_dim(so_size size, const so_dims *d)
     case SO_NC: return n * c;
     case SO_CC: return c * c;
     case SO_MM: return m * m;
-#define SO_SUM_FIELD(name, size) + so_dim(size, d)
-    case SO_CORE: return 0 SO_STATE_CORE_FIELDS(SO_SUM_FIELD);
     case SO_THETA: return SO_THETA_COUNT;
-    case SO_RING: return (SO_STAMP_LATENCY_MAX + 1) * (so_dim(SO_CORE, d) + 2 * r + 4 * m);
-#undef SO_SUM_FIELD
+    case SO_CORE: case SO_RING: break;
     }
     return 0;
 }
+
+#define SO_SUM_BASE(name, size) + base_dim(size, d)
+int64_t so_dim(so_size size, const so_dims *d)
+{
+    const int64_t core = 0 SO_STATE_CORE_FIELDS(SO_SUM_BASE);
+    switch (size) {
+    case SO_CORE: return core;
+    case SO_RING: return (SO_STAMP_LATENCY_MAX + 1) * (core + 2 * (int64_t)d->r + 4 * (int64_t)d->m);
+    default: return base_dim(size, d);
+    }
+}
+#undef SO_SUM_BASE
 
 typedef struct {
     const char *name;
@@ -95,12 +106,13 @@ void so_bind_info(so_info_view *v, double *base, const so_dims *d) { int64_t off
 void so_bind_sensors(so_sensor_view *v, double *base, const so_dims *d) { int64_t off = 0; SO_SENSOR_FIELDS(SO_BIND_FIELD) }
 void so_bind_adaptive(so_adaptive_view *v, double *base, const so_dims *d) { int64_t off = 0; SO_ADAPTIVE_FIELDS(SO_BIND_FIELD) }
 
-int64_t so_state_size(const so_dims *d) { return so_layout_size(SO_LAYOUT_STATE, d); }
+#define SO_SUM_FIELD(name, size) + so_dim(size, d)
+int64_t so_state_size(const so_dims *d) { return 0 SO_STATE_FIELDS(SO_SUM_FIELD); }
 
 /* The lengths the scratch block's fields are declared in (SO_WORK_DOUBLES of core.h). */
 #define SO_WORK_LENGTHS(d) \
     const int64_t n = (d)->n, r = (d)->r, m = (d)->m, c = (d)->m + (d)->p, core = so_dim(SO_CORE, d), \
-                  consts = so_layout_size(SO_LAYOUT_CONSTANTS, d)
+                  consts = 0 SO_CONSTANT_FIELDS(SO_SUM_FIELD)
 #define SO_WORK_SUM(name, length) + (length)
 
 /* The doubles, the int32 index arrays and 8 bytes more (never a request of 0 bytes). */
