@@ -14,7 +14,9 @@ double so_constant(const char *name)
     return NAN;
 }
 
-int64_t so_dim(so_size size, const so_dims *d)
+/* The sizes but the sums SO_CORE and SO_RING (not recursive: so_dim inlines into the binders, a run's binding
+ * costs a few additions). */
+static int64_t base_dim(so_size size, const so_dims *d)
 {
     const int64_t n = d->n, r = d->r, m = d->m, p = d->p, c = d->m + d->p;
     switch (size) {
@@ -31,14 +33,23 @@ int64_t so_dim(so_size size, const so_dims *d)
     case SO_NC: return n * c;
     case SO_CC: return c * c;
     case SO_MM: return m * m;
-#define SO_SUM_FIELD(name, size) + so_dim(size, d)
-    case SO_CORE: return 0 SO_STATE_CORE_FIELDS(SO_SUM_FIELD);
     case SO_THETA: return SO_THETA_COUNT;
-    case SO_RING: return (SO_STAMP_LATENCY_MAX + 1) * (so_dim(SO_CORE, d) + 2 * r + 4 * m);
-#undef SO_SUM_FIELD
+    case SO_CORE: case SO_RING: break;
     }
     return 0;
 }
+
+#define SO_SUM_BASE(name, size) + base_dim(size, d)
+int64_t so_dim(so_size size, const so_dims *d)
+{
+    const int64_t core = 0 SO_STATE_CORE_FIELDS(SO_SUM_BASE);
+    switch (size) {
+    case SO_CORE: return core;
+    case SO_RING: return (SO_STAMP_LATENCY_MAX + 1) * (core + 2 * (int64_t)d->r + 4 * (int64_t)d->m);
+    default: return base_dim(size, d);
+    }
+}
+#undef SO_SUM_BASE
 
 int64_t so_columns(so_size size, const so_dims *d)
 {
@@ -175,54 +186,37 @@ void so_bind_info(so_info_view *v, double *base, const so_dims *d) { int64_t off
 void so_bind_sensors(so_sensor_view *v, double *base, const so_dims *d) { int64_t off = 0; SO_SENSOR_FIELDS(SO_BIND_FIELD) }
 void so_bind_adaptive(so_adaptive_view *v, double *base, const so_dims *d) { int64_t off = 0; SO_ADAPTIVE_FIELDS(SO_BIND_FIELD) }
 
-int64_t so_state_size(const so_dims *d) { return so_layout_size(SO_LAYOUT_STATE, d); }
+#define SO_SUM_FIELD(name, size) + so_dim(size, d)
+int64_t so_state_size(const so_dims *d) { return 0 SO_STATE_FIELDS(SO_SUM_FIELD); }
 
-/* Scratch layout: the doubles first (8-byte aligned), then the int32 index arrays. */
-static int64_t work_doubles(const so_dims *d)
-{
-    const int64_t n = d->n, m = d->m, c = d->m + d->p;
-    return 2 * n + 6 * c + 2 * m + so_dim(SO_CORE, d) + m * m + 2 * m + 2 * d->r + 4 * m
-           + so_layout_size(SO_LAYOUT_CONSTANTS, d) + 2 * n * n + m;
-}
+/* The lengths the scratch block's fields are declared in (SO_WORK_DOUBLES of core.h). */
+#define SO_WORK_LENGTHS(d) \
+    const int64_t n = (d)->n, r = (d)->r, m = (d)->m, c = (d)->m + (d)->p, core = so_dim(SO_CORE, d), \
+                  consts = 0 SO_CONSTANT_FIELDS(SO_SUM_FIELD)
+#define SO_WORK_SUM(name, length) + (length)
 
+/* The doubles, the int32 index arrays and 8 bytes more (never a request of 0 bytes). */
 int64_t so_work_bytes(const so_dims *d)
 {
-    const int64_t c = d->m + d->p;
-    return 8 * work_doubles(d) + 4 * (c + d->m) + 8;
+    SO_WORK_LENGTHS(d);
+    return 8 * (0 SO_WORK_DOUBLES(SO_WORK_SUM)) + 4 * (0 SO_WORK_INDICES(SO_WORK_SUM)) + 8;
 }
 
 void so_work_bind(so_work *w, void *bytes, const so_dims *d)
 {
+    SO_WORK_LENGTHS(d);
     double *x = (double *)bytes;
+    int32_t *ix;
     int64_t i;
-    const int64_t n = d->n, m = d->m, c = d->m + d->p;
-    w->qm = x; x += n;
-    w->uf = x; x += n;
-    w->gam_k = x; x += c;
-    w->gam_f = x; x += c;
-    w->y0 = x; x += c;
-    w->lo = x; x += c;
-    w->hi = x; x += c;
-    w->P = x; x += c;
-    w->closed = x; x += m;
-    w->rise = x; x += m;
-    w->saved = x; x += so_dim(SO_CORE, d);
-    w->A = x; x += m * m;
-    w->b = x; x += m;
-    w->z = x; x += m;
-    w->Fm = x; x += d->r;
-    w->Fs = x; x += d->r;
-    w->target = x; x += m;
-    w->again = x; x += m;
-    w->stamped = x; x += m;
-    w->located = x; x += m;
-    w->no_stamps = x; x += m;
+#define SO_WORK_BIND_DOUBLE(name, length) w->name = x; x += (length);
+#define SO_WORK_BIND_INDEX(name, length) w->name = ix; ix += (length);
+    SO_WORK_DOUBLES(SO_WORK_BIND_DOUBLE)
+    ix = (int32_t *)x;
+    SO_WORK_INDICES(SO_WORK_BIND_INDEX)
+#undef SO_WORK_BIND_DOUBLE
+#undef SO_WORK_BIND_INDEX
     for (i = 0; i < m; i++) w->no_stamps[i] = NAN;
     w->any_located = 0;
-    w->part_storage = x; x += so_layout_size(SO_LAYOUT_CONSTANTS, d);
-    w->scratch = x; x += 2 * n * n;
-    w->idx = (int32_t *)x;
-    w->jumped = w->idx + c;
 }
 
 void so_message(char *err, size_t errlen, const char *fmt, ...)
