@@ -4,7 +4,7 @@ import numpy as np
 from mcap.writer import Writer
 
 from syncobs.mcaplog import RunWriter, read_run
-from syncobs.mcaplog.schema import BLOCK_SCHEMA_NAME, block_schema, encode_block
+from syncobs.mcaplog.schema import BLOCK_SCHEMA_NAME, BlockEncoder, block_schema, encode_block
 
 H = 5e-5
 
@@ -51,3 +51,36 @@ def test_chunk_reader_equals_mcaps_linear_reader(tmp_path):
             np.testing.assert_array_equal(ours[name][var], expected[:, j])
             np.testing.assert_array_equal(theirs[name][var], expected[:, j])
     assert read_run(chunked, instances=["b"]).data.keys() == {"b"}
+
+
+def test_block_encoder_equals_encode_block():
+    # the templated encoder against the field-by-field one, on strided column slices of a wider
+    # block (as the master hands them), for full, short and empty blocks and multi-byte varints
+    rng = np.random.default_rng(5)
+    names = [f"q[{i}]" for i in range(1, 15)] + ["a_long_signal_name_" * 8]
+    wide = rng.normal(size=(1000, 40))
+    encoder = BlockEncoder("observer", H, names)
+    for rows in (1000, 17, 1, 0, 1000):
+        values = wide[:rows, 3:3 + len(names)]
+        t = 2.0 + np.arange(rows) * H
+        for first in (0, 127, 128, 2 ** 40):
+            assert encoder.encode(first, t, values) == encode_block("observer", first, H, t, names, values)
+
+
+def test_bulk_message_index_equals_mcaps(tmp_path):
+    # the view messages' index written in bulk against mcap's own MessageIndex of the same entries
+    from mcap.records import MessageIndex
+    from mcap.data_stream import RecordBuilder
+
+    from syncobs.mcaplog.writer import _BulkMessageIndex
+
+    times = np.array([0, 1, 2 ** 53 + 1, 2 ** 62 + 3], dtype=np.int64)
+    offsets = np.array([5, 2 ** 33, 7, 9], dtype=np.uint64)
+    bulk, plain = _BulkMessageIndex(4), MessageIndex(channel_id=4, records=[])
+    bulk.add(times[:1], offsets[:1])
+    bulk.add(times[1:], offsets[1:])
+    plain.records.extend(zip(times.tolist(), offsets.tolist()))
+    ours, theirs = RecordBuilder(), RecordBuilder()
+    bulk.write(ours)
+    plain.write(theirs)
+    assert ours.end() == theirs.end()

@@ -28,7 +28,8 @@ import re
 import numpy as np
 from google.protobuf import descriptor_pb2
 
-__all__ = ["BLOCK_SCHEMA_NAME", "EVENT_SCHEMA_NAME", "EVENTS_TOPIC", "block_schema", "encode_block", "decode_block",
+__all__ = ["BLOCK_SCHEMA_NAME", "EVENT_SCHEMA_NAME", "EVENTS_TOPIC", "block_schema", "encode_block", "BlockEncoder",
+           "decode_block",
            "sample_schema", "SampleEncoder", "field_name", "event_schema", "encode_event", "decode_event"]
 
 BLOCK_SCHEMA_NAME = "syncobs.Block"
@@ -106,6 +107,51 @@ def encode_block(instance: str, first_step: int, step: float, t: np.ndarray, nam
     return b"".join(parts)
 
 
+class BlockEncoder:
+    """:func:`encode_block` for one instance's blocks, the same bytes at a fraction of the calls.
+
+    For a block of N rows, everything but ``first_step``, ``t`` and the values is fixed: it is built
+    once per N as a template with the offsets of ``t`` and of each signal's packed values, and a
+    block is the template with those ranges filled from ``t`` and the transposed values.
+    """
+
+    def __init__(self, instance: str, step: float, names: list[str]) -> None:
+        self._head = _length_delimited(0x0A, instance.encode()) + b"\x10"
+        self._step = b"\x19" + np.float64(step).tobytes()
+        self._names = [name.encode() for name in names]
+        self._templates: dict[int, tuple[bytes, list[int]]] = {}
+
+    def _template(self, n: int) -> tuple[bytes, list[int]]:
+        found = self._templates.get(n)
+        if found is None:
+            data = bytes(8 * n)
+            parts, offsets, size = [], [], 0
+            for piece in [_length_delimited(0x22, data)] + [
+                    _length_delimited(0x2A, _length_delimited(0x0A, name) + _length_delimited(0x12, data))
+                    for name in self._names]:
+                offsets.append(size + len(piece) - len(data))
+                parts.append(piece)
+                size += len(piece)
+            found = self._templates[n] = (b"".join(parts), offsets)
+        return found
+
+    def encode(self, first_step: int, t: np.ndarray, values: np.ndarray) -> bytes:
+        """A ``syncobs.Block`` of ``t`` (N,) and ``values`` (N, len(names)), as :func:`encode_block`."""
+        n = t.shape[0]
+        template, offsets = self._template(n)
+        head = self._head + _varint(int(first_step)) + self._step
+        out = bytearray(len(head) + len(template))
+        out[:len(head)] = head
+        out[len(head):] = template
+        view = memoryview(out)
+        width = 8 * n
+        columns = memoryview(np.ascontiguousarray(np.column_stack([t, values]).T, "<f8").reshape(-1).view(np.uint8))
+        for j, offset in enumerate(offsets):
+            start = len(head) + offset
+            view[start:start + width] = columns[j * width:(j + 1) * width]
+        return bytes(out)
+
+
 def decode_block(data: bytes) -> tuple[str, int, float, np.ndarray, dict[str, np.ndarray]]:
     """Inverse of :func:`encode_block` for our own messages: ``(instance, first_step, step, t, signals)``."""
     buf = memoryview(data)
@@ -170,14 +216,16 @@ class SampleEncoder:
             tag = _varint((number << 3) | 1)
             fields += [(f"k{number}", f"V{len(tag)}"), (f"v{number}", "<f8")]
         self.dtype = np.dtype(fields)
-        self._tags = [_varint((number << 3) | 1) for number in range(1, n_values + 2)]
         self.size = self.dtype.itemsize
+        self._tagged = np.zeros((), dtype=self.dtype)
+        """A message with its tags and zero values: every row starts as a copy of it."""
+        for number in range(1, n_values + 2):
+            tag = _varint((number << 3) | 1)
+            self._tagged[f"k{number}"] = np.frombuffer(tag, dtype=f"V{len(tag)}")[0]
 
     def encode(self, t: np.ndarray, values: np.ndarray) -> bytes:
         """Concatenated messages for ``t`` of shape (N,) and ``values`` of shape (N, n)."""
-        rec = np.empty(t.shape[0], dtype=self.dtype)
-        for number, tag in enumerate(self._tags, start=1):
-            rec[f"k{number}"] = np.frombuffer(tag, dtype=f"V{len(tag)}")[0]
+        rec = np.full(t.shape[0], self._tagged, dtype=self.dtype)
         rec["v1"] = t
         for j in range(values.shape[1]):
             rec[f"v{j + 2}"] = values[:, j]

@@ -33,10 +33,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from mcap.opcode import Opcode
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from ..outputs import open_partial
-from .schema import (BLOCK_SCHEMA_NAME, EVENT_SCHEMA_NAME, EVENTS_TOPIC, SampleEncoder, block_schema, encode_block,
+from .schema import (BLOCK_SCHEMA_NAME, EVENT_SCHEMA_NAME, EVENTS_TOPIC, BlockEncoder, SampleEncoder, block_schema,
                      encode_event, event_schema, field_name, sample_schema)
 
 __all__ = ["RunWriter", "METADATA_NAME", "START_METADATA_NAME", "DEFAULT_BLOCK_STEPS", "DEFAULT_VIEW_RATE"]
@@ -54,14 +56,35 @@ def _ns(t: float) -> int:
     return int(round(t * 1e9))
 
 
+class _BulkMessageIndex(MessageIndex):
+    """A MessageIndex record (opcode 0x07) whose entries are kept as arrays and written with one
+    ``tobytes``: the same record as ``MessageIndex.write`` makes from its list of (log_time, offset)."""
+
+    def __init__(self, channel_id: int) -> None:
+        super().__init__(channel_id=channel_id, records=[])
+        self._entries: list[np.ndarray] = []
+
+    def add(self, log_times: np.ndarray, offsets: np.ndarray) -> None:
+        entries = np.empty((log_times.size, 2), "<u8")
+        entries[:, 0], entries[:, 1] = log_times, offsets
+        self._entries.append(entries)
+
+    def write(self, stream) -> None:
+        entries = np.concatenate(self._entries) if self._entries else np.zeros((0, 2), "<u8")
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write2(self.channel_id)
+        stream.write4(entries.size * 8)
+        stream.write(entries.tobytes())
+        stream.finish_record()
+
+
 def _add_fixed_size_messages(writer: Writer, channel: int, log_times: np.ndarray, publish_times: np.ndarray,
                              blob: bytes, size: int) -> None:
     """``Writer.add_message`` for many messages of one size at once: the Message records (MCAP
     opcode 0x05: channel, sequence, log and publish time, data) built with numpy and appended to the
     open chunk in slices of about a chunk, with the chunk's message index and the statistics kept as
-    ``add_message`` keeps them (mcap 1.6's Writer; the version is pinned in pyproject.toml)."""
-    from mcap.records import MessageIndex
-
+    ``add_message`` keeps them (mcap 1.6's Writer; the version is pinned in pyproject.toml). The
+    channel's messages all come this way (its index is a :class:`_BulkMessageIndex`)."""
     n = log_times.size
     if n == 0:
         return
@@ -77,21 +100,20 @@ def _add_fixed_size_messages(writer: Writer, channel: int, log_times: np.ndarray
     builder = writer._Writer__chunk_builder
     stats = writer._Writer__statistics
     per = max(1, writer._Writer__chunk_size // rec.itemsize)
-    times = log_times.tolist()
     for first in range(0, n, per):
         part = rec[first:first + per]
         start = builder.count
-        lo, hi = times[first], times[min(first + per, n) - 1]
+        lo, hi = int(log_times[first]), int(log_times[min(first + per, n) - 1])
         builder.message_start_time = lo if builder.num_messages == 0 else min(builder.message_start_time, lo)
         builder.message_end_time = max(builder.message_end_time, hi)
-        index = builder.message_indices.setdefault(channel, MessageIndex(channel_id=channel, records=[]))
-        index.records.extend(zip(times[first:first + per], range(start, start + part.size * rec.itemsize,
-                                                                  rec.itemsize)))
+        index = builder.message_indices.setdefault(channel, _BulkMessageIndex(channel))
+        index.add(log_times[first:first + per], start + rec.itemsize * np.arange(part.size, dtype=np.uint64))
         builder.num_messages += part.size
         builder.record_writer._buffer.write(part.tobytes())
         writer._Writer__maybe_finalize_chunk()
-    stats.message_start_time = times[0] if stats.message_count == 0 else min(stats.message_start_time, times[0])
-    stats.message_end_time = max(stats.message_end_time, times[-1])
+    first_time, last_time = int(log_times[0]), int(log_times[-1])
+    stats.message_start_time = first_time if stats.message_count == 0 else min(stats.message_start_time, first_time)
+    stats.message_end_time = max(stats.message_end_time, last_time)
     stats.channel_message_counts[channel] += n
     stats.message_count += n
 
@@ -103,6 +125,7 @@ class _Instance:
     block_channel: int
     view_channel: int
     encoder: SampleEncoder
+    block_encoder: BlockEncoder
     stride: int
     discrete: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     """Columns of discrete variables, whose changes the view keeps."""
@@ -195,7 +218,8 @@ class RunWriter:
                                                         schema_id=self._block_schema, metadata=meta),
             view_channel=self._register(f"/{name}/view", view_name, view_data, view_schema,
                                         {**meta, "stride": str(self.stride)}),
-            encoder=SampleEncoder(len(variables)), stride=self.stride,
+            encoder=SampleEncoder(len(variables)), block_encoder=BlockEncoder(name, self.step, list(variables)),
+            stride=self.stride,
             discrete=np.array([variables.index(v) for v in discrete or []], dtype=np.int64))
 
     def add_events_topic(self) -> None:
@@ -230,7 +254,7 @@ class RunWriter:
         n = values.shape[0]
         steps = first_step + np.arange(n)
         t = self.t0 + steps * self.step
-        data = encode_block(name, first_step, self.step, t, inst.variables, values)
+        data = inst.block_encoder.encode(first_step, t, values)
         log_time, publish_time = self._times(t[0])
         self._submit(inst.block_channel, log_time, data, publish_time)
         keep = steps % inst.stride == 0
