@@ -145,6 +145,13 @@ def _doc(**changes):
         ({"instances": {"plant": {"fmu": "Plant"}}}, r"instances.plant.fmu: unknown FMU 'Plant'"),
         ({"connections": ["plant.chi observer.chi"]}, r"connections\[0\]: 'plant.chi observer.chi' is not of the form"),
         ({"connections": ["plant.chi -> obs.chi"]}, r"unknown instance 'obs'"),
+        ({"log": ["observer.q"]}, r"log: must be a table with signals and views"),
+        ({"log": {"signal": ["observer.q"]}}, r"log.signal: unknown key; the log table has signals and views"),
+        ({"log": {"signals": "observer.q"}}, r"log.signals: must be a list"),
+        ({"log": {"signals": ["observer"]}}, r"log.signals\[0\]: 'observer' is not of the form \"instance.variable\""),
+        ({"log": {"signals": ["plant.q", "obsrver.q"]}},
+         r"log.signals\[1\]: unknown instance 'obsrver' \(did you mean 'observer'\?\)"),
+        ({"log": {"views": ["plnt"]}}, r"log.views\[0\]: unknown instance 'plnt' \(did you mean 'plant'\?\)"),
     ],
 )
 def test_scenario_file_errors(changes, message):
@@ -167,11 +174,53 @@ def test_scenario_file_errors(changes, message):
          r"instances.plant.parameters.contact: 3 is not one of the items \(rigid = 1, compliant = 2\)"),
         ({"instances": {"plant": {"fmu": "ImpactPlant", "parameters": {"contact": "spring"}}}, "connections": []},
          r"instances.plant.parameters.contact: 'spring' is not one of the items \(rigid = 1, compliant = 2\)"),
+        ({"log": {"signals": ["observer.qq"]}},
+         r"log.signals\[0\] \(observer.qq\): unknown variable of SyncObserver \(did you mean q"),
+        ({"log": {"signals": ["observer.h"]}},
+         r"log.signals\[0\] \(observer.h\): a parameter; observer logs its outputs and connected inputs"),
+        ({"log": {"signals": ["plant.q", "observer.F"]}},
+         r"log.signals\[1\] \(observer.F\): an input that is not connected; observer logs its outputs"),
     ],
 )
 def test_scenario_errors_found_against_the_fmus(workdir, changes, message):
+    doc = _doc(**changes, output=str(workdir / "bad_scenario.mcap"))
     with pytest.raises(ScenarioError, match=message):
-        run_scenario(parse_scenario(_doc(**changes), Path("bad.toml")))
+        run_scenario(parse_scenario(doc, Path("bad.toml")))
+    assert not (workdir / "bad_scenario.mcap").exists()
+
+
+def test_log_table_keeps_the_chosen_signals_and_views(workdir):
+    # the same run logged whole (the default) and through a [log] table: the kept columns equal the
+    # whole log's, bit for bit; only the named instances have views; errors and events stay
+    full_doc = _doc(output=str(workdir / "log_full.mcap"), stop=0.05,
+                    compare={"measurement": "plant", "estimates": ["observer"]})
+    part_doc = dict(full_doc, output=str(workdir / "log_part.mcap"),
+                    log={"signals": ["observer.q", "observer.impacts", "plant.*"], "views": ["plant"]})
+    for doc in (full_doc, part_doc):
+        assert run_scenario(parse_scenario(doc), force=True).ok
+    full, part = read_run(workdir / "log_full.mcap"), read_run(workdir / "log_part.mcap")
+    assert set(part.data["observer"]) == {"t", "q[1]", "q[2]", "impacts[1]"}
+    assert set(part.data["plant"]) == set(full.data["plant"])
+    for name, columns in part.data.items():
+        for column, values in columns.items():
+            np.testing.assert_array_equal(values, full.data[name][column])
+    from mcap.reader import make_reader
+
+    def topics(path):
+        with open(path, "rb") as fh:
+            return {c.topic for c in make_reader(fh).get_summary().channels.values()}
+
+    assert topics(workdir / "log_full.mcap") - topics(workdir / "log_part.mcap") == {"/observer/view"}
+
+
+def test_cli_refuses_a_bad_log_table(workdir, capsys):
+    path = workdir / "bad_log.toml"
+    path.write_text('step = 5e-5\nstop = 0.01\nconnections = ["plant.chi -> observer.chi"]\n'
+                    '[instances.plant]\nfmu = "ImpactPlant"\n[instances.observer]\nfmu = "SyncObserver"\n'
+                    '[log]\nsignals = ["observer.qq"]\n')
+    assert main(["run", str(path), "--out", str(workdir / "bad_log.mcap"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "log.signals[0] (observer.qq): unknown variable of SyncObserver" in err and "Traceback" not in err
 
 
 def test_cli_run_and_info(workdir, capsys):

@@ -87,6 +87,9 @@ class _Unit:
     fmu: FMU2Slave | None = None
     variables: dict[str, Any] = field(default_factory=dict)
     logged: list[str] = field(default_factory=list)
+    """The block's columns of the instance: its outputs and connected inputs."""
+    log_columns: list[int] = field(default_factory=list)
+    """Those of :attr:`logged` the log keeps (the scenario's ``[log]`` table)."""
     block: np.ndarray | None = None
     col0: int = 0
     # outputs: Reals straight into the block row, Integers/Booleans through int arrays
@@ -282,6 +285,37 @@ class _Setup:
                 self.links.append((c.source, sv, c.target, dv))
         self.slopes = self._slopes(targets)
         self.order = self._order()
+        self.log_signals = self._log_signals(targets)
+
+    def _log_signals(self, targets: dict[tuple[str, str], str]) -> dict[str, set[str]] | None:
+        """The variables the ``[log]`` table keeps, per instance (None: every signal): each entry
+        checked against the instance's outputs and connected inputs, which are what an instance logs."""
+        selection = self.scenario.log.signals
+        if selection is None:
+            return None
+        path = _name_of(self.scenario)
+        kept: dict[str, set[str]] = {name: set() for name in self.units}
+        for i, (name, variable) in enumerate(selection):
+            unit = self.units[name]
+            loggable = [v.name for v in unit.md.modelVariables
+                        if v.causality == "output" or (name, v.name) in targets]
+            if variable == "*":
+                chosen = loggable
+            elif variable in loggable:
+                chosen = [variable]
+            else:
+                chosen = [v for v in loggable if v.startswith(f"{variable}[")]
+            if not chosen:
+                where = f"{path}: log.signals[{i}] ({name}.{variable})"
+                var = unit.variables.get(variable) or unit.variables.get(f"{variable}[1]")
+                if var is not None:
+                    what = "an input that is not connected" if var.causality == "input" else f"a {var.causality}"
+                    raise ScenarioError(f"{where}: {what}; {name} logs its outputs and connected inputs")
+                close = difflib.get_close_matches(variable, sorted({re.sub(r"\[.*", "", v) for v in loggable}), n=3)
+                hint = f" (did you mean {', '.join(close)}?)" if close else ""
+                raise ScenarioError(f"{where}: unknown variable of {unit.md.modelName}{hint}")
+            kept[name].update(chosen)
+        return kept
 
     def _slopes(self, targets: dict[tuple[str, str], str]) -> list[tuple[str, Any, str, Any]]:
         """The input slopes the master hands over: for a connection ``a.F[j] -> b.F[j]`` whose source
@@ -671,6 +705,7 @@ class _Plan:
         self.writer = writer
         self.B = block_steps
         self.units = [setup.units[n] for n in setup.order]
+        views = setup.scenario.log.views
         connected_inputs = {(d, dv.name) for _, _, d, dv in setup.links}
         for unit in self.units:
             outs = [v for v in unit.md.modelVariables if v.causality == "output"]
@@ -682,7 +717,13 @@ class _Plan:
             unit.in_int = [v.name for v in ins if v.type in ("Integer", "Enumeration")]
             unit.in_bool = [v.name for v in ins if v.type == "Boolean"]
             unit.logged = unit.out_real + unit.in_real + unit.out_int + unit.out_bool + unit.in_int + unit.in_bool
-            writer.add_instance(unit.name, unit.logged, discrete=unit.logged[len(unit.out_real + unit.in_real):])
+            kept = setup.log_signals[unit.name] if setup.log_signals is not None else set(unit.logged)
+            unit.log_columns = [j for j, name in enumerate(unit.logged) if name in kept]
+            names = [unit.logged[j] for j in unit.log_columns]
+            discrete = set(unit.logged[len(unit.out_real + unit.in_real):])
+            if names:
+                writer.add_instance(unit.name, names, discrete=[n for n in names if n in discrete],
+                                    view=views is None or unit.name in views)
         # one block for all instances, each its own columns: a row is one communication point
         widths = [len(unit.logged) for unit in self.units]
         self.block = np.zeros((block_steps, max(sum(widths), 1)))
@@ -838,7 +879,10 @@ class _Plan:
             return
         n = self.rows
         for unit in self.units:
-            self.writer.write_block(unit.name, self.block_start, unit.block[:n, :len(unit.logged)])
+            if len(unit.log_columns) == len(unit.logged):
+                self.writer.write_block(unit.name, self.block_start, unit.block[:n, :len(unit.logged)])
+            elif unit.log_columns:
+                self.writer.write_block(unit.name, self.block_start, unit.block[:n, unit.log_columns])
         for est_name, ref, est, q_ref, u_ref, q_est, u_est in self.compare:
             e_q = np.linalg.norm(est.block[:n, q_est] - ref.block[:n, q_ref], axis=1)
             e_u = np.linalg.norm(est.block[:n, u_est] - ref.block[:n, u_ref], axis=1)

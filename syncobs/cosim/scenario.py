@@ -33,6 +33,10 @@ and the output, validated on load with messages naming the file, the key and the
     measurement = "replay"
     estimates = ["observer"]
 
+    [log]                        # optional: what the log holds (default: every signal, every view)
+    signals = ["observer.q", "replay.*"]  # instance.variable (a vector by its name), or instance.* for all
+    views = ["observer"]         # instances with a /<instance>/view topic ([] for none)
+
 ``a.x -> b.y`` connects output x of instance a to input y of b; a name without
 an index (``chi``) stands for all of ``chi[1] … chi[m]``. Relative paths are
 taken from the scenario file's folder, except ``output`` and the twin's
@@ -54,7 +58,7 @@ from ..model import VibroImpactSystem, load_system, paper_2dof
 from ..outputs import check_name
 from ..shipped import find_shipped, scenarios_dir
 
-__all__ = ["Scenario", "Instance", "Connection", "Measurement", "load_scenario", "ScenarioError",
+__all__ = ["Scenario", "Instance", "Connection", "Measurement", "LogSelection", "load_scenario", "ScenarioError",
            "MEASUREMENT_REF", "BUILT_FMUS"]
 
 MEASUREMENT_REF = "@measurement"
@@ -63,7 +67,7 @@ MEASUREMENT_REF = "@measurement"
 BUILT_FMUS = ("SyncObserver", "ImpactPlant", "MeasurementReplay", "AdaptiveSyncObserver")
 
 _TOP_KEYS = {"name", "description", "model", "step", "start", "stop", "output", "connections", "measurement",
-             "instances", "compare", "block_steps", "view_rate", "native", "overwrite"}
+             "instances", "compare", "block_steps", "view_rate", "native", "overwrite", "log"}
 _CONNECTION = re.compile(r"^\s*([A-Za-z_][\w]*)\.(\S+)\s*->\s*([A-Za-z_][\w]*)\.(\S+)\s*$")
 
 
@@ -105,6 +109,20 @@ class Measurement:
 
 
 @dataclass(frozen=True)
+class LogSelection:
+    """The ``[log]`` table: which signals go into the blocks and which instances get a view topic.
+
+    ``signals`` holds ``(instance, variable)`` pairs as written (``variable`` a scalar's name, a
+    vector's name for all its entries, or ``*`` for every signal of the instance), None for every
+    signal; ``views`` the instances whose ``/<instance>/view`` topic is written, None for all. The
+    variables are checked against the FMUs when the run starts (an instance logs its outputs and
+    its connected inputs)."""
+
+    signals: tuple[tuple[str, str], ...] | None = None
+    views: tuple[str, ...] | None = None
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario (see the module docstring for the file format)."""
 
@@ -133,6 +151,8 @@ class Scenario:
     """Our FMUs in their native kind (C, no Python inside) unless an instance says otherwise."""
     overwrite: bool = False
     """Replace the outputs of an earlier run of this scenario (files syncobs wrote; others need --force)."""
+    log: LogSelection = field(default_factory=LogSelection)
+    """What the log holds (the ``[log]`` table; default: every signal and every view)."""
 
     @property
     def n_steps(self) -> int:
@@ -243,6 +263,40 @@ def _model(path: Path | None, base: Path, value: Any) -> tuple[str, VibroImpactS
         raise _err(path, "model", str(exc)) from None
 
 
+def _log_selection(path, value: Any, instances: dict[str, Instance]) -> LogSelection:
+    """The ``[log]`` table: ``signals`` as ``instance.variable`` strings, ``views`` as instance names."""
+    if not isinstance(value, dict):
+        raise _err(path, "log", "must be a table with signals and views")
+    bad = sorted(set(value) - {"signals", "views"})
+    if bad:
+        raise _err(path, f"log.{bad[0]}", "unknown key; the log table has signals and views")
+
+    def instance(key: str, name: Any) -> str:
+        if name not in instances:
+            close = difflib.get_close_matches(str(name), list(instances), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise _err(path, key, f"unknown instance {name!r}{hint}; instances: {', '.join(instances)}")
+        return name
+
+    signals = views = None
+    if "signals" in value:
+        if not isinstance(value["signals"], list):
+            raise _err(path, "log.signals", "must be a list of \"instance.variable\" strings")
+        pairs = []
+        for i, item in enumerate(value["signals"]):
+            key = f"log.signals[{i}]"
+            if not isinstance(item, str) or "." not in item:
+                raise _err(path, key, f"{item!r} is not of the form \"instance.variable\" (or \"instance.*\")")
+            name, variable = item.split(".", 1)
+            pairs.append((instance(key, name), variable.strip()))
+        signals = tuple(pairs)
+    if "views" in value:
+        if not isinstance(value["views"], list):
+            raise _err(path, "log.views", "must be a list of instance names")
+        views = tuple(instance(f"log.views[{i}]", name) for i, name in enumerate(value["views"]))
+    return LogSelection(signals, views)
+
+
 def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = "") -> Scenario:
     """Validate a scenario document (the parsed TOML)."""
     base = path.parent if path is not None else None
@@ -340,6 +394,7 @@ def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = ""
     view_rate = _number(path, doc, "view_rate", 1000.0)
     if view_rate <= 0:
         raise _err(path, "view_rate", f"must be > 0, got {view_rate}")
+    log = _log_selection(path, doc["log"], instances) if "log" in doc else LogSelection()
     native, overwrite = doc.get("native", False), doc.get("overwrite", False)
     for key, value in (("native", native), ("overwrite", overwrite)):
         if not isinstance(value, bool):
@@ -349,7 +404,7 @@ def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = ""
         step=step, start=start,
         stop=stop, output=Path(str(doc.get("output", f"runs/{name}.mcap"))), instances=instances,
         connections=connections, measurement=measurement, compare=compare, block_steps=block_steps,
-        view_rate=view_rate, text=text, doc=doc, native=native, overwrite=overwrite,
+        view_rate=view_rate, text=text, doc=doc, native=native, overwrite=overwrite, log=log,
     )
 
 

@@ -123,7 +123,8 @@ class _Instance:
     name: str
     variables: list[str]
     block_channel: int
-    view_channel: int
+    view_channel: int | None
+    """None: no view topic."""
     encoder: SampleEncoder
     block_encoder: BlockEncoder
     stride: int
@@ -205,19 +206,21 @@ class RunWriter:
     def _channel_metadata(self, **extra: str) -> dict[str, str]:
         return {"log_time_origin_ns": str(self.origin_ns - _ns(self.t0)), **extra}
 
-    def add_instance(self, name: str, variables: list[str], discrete: list[str] | None = None) -> None:
+    def add_instance(self, name: str, variables: list[str], discrete: list[str] | None = None,
+                     view: bool = True) -> None:
         """Declare an instance and the variables logged for it (their order is the column order of
-        blocks); the view keeps every change of the ``discrete`` ones."""
+        blocks); its view topic (unless ``view`` is false) keeps every change of the ``discrete`` ones."""
         self._join()
         view_name, view_data = f"syncobs.{field_name(name)}_view", sample_schema(f"{field_name(name)}_view", variables)
-        view_schema = self._writer.register_schema(name=view_name, encoding="protobuf", data=view_data)
+        if view:
+            view_schema = self._writer.register_schema(name=view_name, encoding="protobuf", data=view_data)
         meta = self._channel_metadata(variables=json.dumps(list(variables)))
+        block_channel = self._writer.register_channel(topic=f"/{name}/block", message_encoding="protobuf",
+                                                      schema_id=self._block_schema, metadata=meta)
+        view_channel = self._register(f"/{name}/view", view_name, view_data, view_schema,
+                                      {**meta, "stride": str(self.stride)}) if view else None
         self._instances[name] = _Instance(
-            name=name, variables=list(variables),
-            block_channel=self._writer.register_channel(topic=f"/{name}/block", message_encoding="protobuf",
-                                                        schema_id=self._block_schema, metadata=meta),
-            view_channel=self._register(f"/{name}/view", view_name, view_data, view_schema,
-                                        {**meta, "stride": str(self.stride)}),
+            name=name, variables=list(variables), block_channel=block_channel, view_channel=view_channel,
             encoder=SampleEncoder(len(variables)), block_encoder=BlockEncoder(name, self.step, list(variables)),
             stride=self.stride,
             discrete=np.array([variables.index(v) for v in discrete or []], dtype=np.int64))
@@ -257,6 +260,10 @@ class RunWriter:
         data = inst.block_encoder.encode(first_step, t, values)
         log_time, publish_time = self._times(t[0])
         self._submit(inst.block_channel, log_time, data, publish_time)
+        self.bytes_logged += len(data)
+        if inst.view_channel is None:
+            self.seconds += time.perf_counter() - started
+            return
         keep = steps % inst.stride == 0
         if inst.discrete.size and n:
             d = values[:, inst.discrete]
@@ -268,7 +275,6 @@ class RunWriter:
         sel = np.flatnonzero(keep)
         if sel.size:
             self._write_samples(inst.view_channel, inst.encoder, t[sel], values[sel])
-        self.bytes_logged += len(data)
         self.seconds += time.perf_counter() - started
 
     def write_errors(self, estimate: str, first_step: int, e_q: np.ndarray, e_u: np.ndarray) -> None:
