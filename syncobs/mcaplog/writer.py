@@ -78,16 +78,11 @@ class _BulkMessageIndex(MessageIndex):
         stream.finish_record()
 
 
-def _add_fixed_size_messages(writer: Writer, channel: int, log_times: np.ndarray, publish_times: np.ndarray,
-                             blob: bytes, size: int) -> None:
-    """``Writer.add_message`` for many messages of one size at once: the Message records (MCAP
-    opcode 0x05: channel, sequence, log and publish time, data) built with numpy and appended to the
-    open chunk in slices of about a chunk, with the chunk's message index and the statistics kept as
-    ``add_message`` keeps them (mcap 1.6's Writer; the version is pinned in pyproject.toml). The
-    channel's messages all come this way (its index is a :class:`_BulkMessageIndex`)."""
+def _message_records(channel: int, log_times: np.ndarray, publish_times: np.ndarray, blob: bytes,
+                     size: int) -> np.ndarray:
+    """The Message records (MCAP opcode 0x05: channel, sequence, log and publish time, data) of
+    messages of one size, built with numpy: ``blob`` holds their data one after the other."""
     n = log_times.size
-    if n == 0:
-        return
     rec = np.empty(n, dtype=np.dtype([("op", "u1"), ("length", "<u8"), ("channel", "<u2"), ("sequence", "<u4"),
                                       ("log_time", "<u8"), ("publish_time", "<u8"), ("data", f"V{size}")]))
     rec["op"] = 0x05
@@ -97,6 +92,18 @@ def _add_fixed_size_messages(writer: Writer, channel: int, log_times: np.ndarray
     rec["log_time"] = log_times
     rec["publish_time"] = publish_times
     rec["data"] = np.frombuffer(blob, dtype=f"V{size}", count=n)
+    return rec
+
+
+def _add_message_records(writer: Writer, channel: int, rec: np.ndarray) -> None:
+    """``Writer.add_message`` for the records of :func:`_message_records`, at once: appended to the open
+    chunk in slices of about a chunk, with the chunk's message index and the statistics kept as
+    ``add_message`` keeps them (mcap 1.6's Writer; the version is pinned in pyproject.toml). The
+    channel's messages all come this way (its index is a :class:`_BulkMessageIndex`)."""
+    n = rec.size
+    if n == 0:
+        return
+    log_times = rec["log_time"]
     builder = writer._Writer__chunk_builder
     stats = writer._Writer__statistics
     per = max(1, writer._Writer__chunk_size // rec.itemsize)
@@ -340,9 +347,21 @@ class RunWriter:
                 tap.messages(self._topics[channel], log_times, blob, encoder.size)
 
     def _flush_samples(self) -> None:
+        """The per-sample messages, in the order they were made: the records of each channel built at
+        once, then appended one batch (one block's samples) at a time."""
+        batches: dict[int, list[tuple[int, bytes, np.ndarray]]] = {}
         for channel, size, blob, t in self._pending:
-            log_times, publish_times = self._times(t)
-            _add_fixed_size_messages(self._writer, channel, log_times, publish_times, blob, size)
+            batches.setdefault(channel, []).append((size, blob, t))
+        records, used = {}, {}
+        for channel, items in batches.items():
+            log_times, publish_times = self._times(np.concatenate([t for _, _, t in items]))
+            records[channel] = _message_records(channel, log_times, publish_times, b"".join(b for _, b, _ in items),
+                                                items[0][0])
+            used[channel] = 0
+        for channel, _, _, t in self._pending:
+            first = used[channel]
+            used[channel] = first + t.size
+            _add_message_records(self._writer, channel, records[channel][first:first + t.size])
         self._pending = []
 
     def _run_metadata(self, metadata: dict[str, str]) -> dict[str, str]:
