@@ -1,10 +1,11 @@
 """The run log's own reader: its chunk reader against mcap's reader on the same blocks."""
 
 import numpy as np
+import pytest
 from mcap.writer import Writer
 
 from syncobs.mcaplog import RunWriter, read_run
-from syncobs.mcaplog.schema import BLOCK_SCHEMA_NAME, BlockEncoder, block_schema, encode_block
+from syncobs.mcaplog.schema import BLOCK_SCHEMA_NAME, BlockEncoder, SampleEncoder, block_schema, encode_block, sample_schema
 
 H = 5e-5
 
@@ -84,3 +85,25 @@ def test_bulk_message_index_equals_mcaps(tmp_path):
     bulk.write(ours)
     plain.write(theirs)
     assert ours.end() == theirs.end()
+
+
+@pytest.mark.parametrize("n_values", [1, 14, 15, 40])
+def test_sample_encoder_messages_decode_with_protobuf(n_values):
+    # the encoder's fixed-size messages parsed by protobuf from the schema written beside them
+    # (one-byte tags up to field 15, two-byte ones beyond), on a strided slice as the writer passes
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    names = [f"x[{i}]" for i in range(1, n_values + 1)]
+    pool = descriptor_pool.DescriptorPool()
+    pool.Add(descriptor_pb2.FileDescriptorSet.FromString(sample_schema("s_view", names)).file[0])
+    message = message_factory.GetMessageClass(pool.FindMessageTypeByName("syncobs.s_view"))
+    rng = np.random.default_rng(n_values)
+    wide = rng.normal(size=(60, n_values + 7))
+    t, values = rng.normal(size=60)[::3], wide[::3, 2:2 + n_values]
+    encoder = SampleEncoder(n_values)
+    blob = encoder.encode(t, values)
+    assert len(blob) == t.size * encoder.size and encoder.encode(t[:0], values[:0]) == b""
+    for i in range(t.size):
+        decoded = message.FromString(blob[i * encoder.size:(i + 1) * encoder.size])
+        assert decoded.t == t[i]
+        assert [getattr(decoded, f"x_{j}") for j in range(1, n_values + 1)] == values[i].tolist()

@@ -110,46 +110,39 @@ def encode_block(instance: str, first_step: int, step: float, t: np.ndarray, nam
 class BlockEncoder:
     """:func:`encode_block` for one instance's blocks, the same bytes at a fraction of the calls.
 
-    For a block of N rows, everything but ``first_step``, ``t`` and the values is fixed: it is built
-    once per N as a template with the offsets of ``t`` and of each signal's packed values, and a
-    block is the template with those ranges filled from ``t`` and the transposed values.
+    For a block of N rows, the bytes between ``t`` and the signals' packed values are fixed: they
+    are built once per N, and a block is joined from them and slices of the transposed values.
     """
 
     def __init__(self, instance: str, step: float, names: list[str]) -> None:
         self._head = _length_delimited(0x0A, instance.encode()) + b"\x10"
         self._step = b"\x19" + np.float64(step).tobytes()
         self._names = [name.encode() for name in names]
-        self._templates: dict[int, tuple[bytes, list[int]]] = {}
+        self._headers: dict[int, list[bytes]] = {}
 
-    def _template(self, n: int) -> tuple[bytes, list[int]]:
-        found = self._templates.get(n)
+    def _headers_of(self, n: int) -> list[bytes]:
+        """The bytes before ``t`` and before each signal's values, for blocks of n rows."""
+        found = self._headers.get(n)
         if found is None:
-            data = bytes(8 * n)
-            parts, offsets, size = [], [], 0
-            for piece in [_length_delimited(0x22, data)] + [
-                    _length_delimited(0x2A, _length_delimited(0x0A, name) + _length_delimited(0x12, data))
-                    for name in self._names]:
-                offsets.append(size + len(piece) - len(data))
-                parts.append(piece)
-                size += len(piece)
-            found = self._templates[n] = (b"".join(parts), offsets)
+            values = _varint(8 * n)
+            found = self._headers[n] = [b"\x22" + values] + [
+                b"\x2A" + _varint(len(name) + 2 + len(_varint(len(name))) + len(values) + 8 * n)
+                + _length_delimited(0x0A, name) + b"\x12" + values for name in self._names]
         return found
 
     def encode(self, first_step: int, t: np.ndarray, values: np.ndarray) -> bytes:
         """A ``syncobs.Block`` of ``t`` (N,) and ``values`` (N, len(names)), as :func:`encode_block`."""
         n = t.shape[0]
-        template, offsets = self._template(n)
-        head = self._head + _varint(int(first_step)) + self._step
-        out = bytearray(len(head) + len(template))
-        out[:len(head)] = head
-        out[len(head):] = template
-        view = memoryview(out)
+        headers = self._headers_of(n)
+        columns = np.empty((len(headers), n), "<f8")
+        columns[0] = t
+        columns[1:] = values.T
+        rows = memoryview(columns.reshape(-1).view(np.uint8))
         width = 8 * n
-        columns = memoryview(np.ascontiguousarray(np.column_stack([t, values]).T, "<f8").reshape(-1).view(np.uint8))
-        for j, offset in enumerate(offsets):
-            start = len(head) + offset
-            view[start:start + width] = columns[j * width:(j + 1) * width]
-        return bytes(out)
+        parts = [self._head + _varint(int(first_step)) + self._step]
+        for j, header in enumerate(headers):
+            parts += (header, rows[j * width:(j + 1) * width])
+        return b"".join(parts)
 
 
 def decode_block(data: bytes) -> tuple[str, int, float, np.ndarray, dict[str, np.ndarray]]:
@@ -222,13 +215,33 @@ class SampleEncoder:
         for number in range(1, n_values + 2):
             tag = _varint((number << 3) | 1)
             self._tagged[f"k{number}"] = np.frombuffer(tag, dtype=f"V{len(tag)}")[0]
+        offsets = [self.dtype.fields[f"v{number}"][1] for number in range(1, n_values + 2)]
+        self._runs: list[tuple[int, int, int, int]] = []
+        """(first column, columns, byte offset, byte stride): the value fields in runs of equal spacing
+        (the tags are one byte up to field 15, two beyond), each written as one strided view."""
+        first = 0
+        while first < len(offsets):
+            stride = offsets[first + 1] - offsets[first] if first + 1 < len(offsets) else 8
+            end = first + 1
+            while end < len(offsets) and offsets[end] - offsets[end - 1] == stride:
+                end += 1
+            self._runs.append((first, end - first, offsets[first], stride))
+            first = end
+        self._rows: dict[int, np.ndarray] = {}
 
     def encode(self, t: np.ndarray, values: np.ndarray) -> bytes:
         """Concatenated messages for ``t`` of shape (N,) and ``values`` of shape (N, n)."""
-        rec = np.full(t.shape[0], self._tagged, dtype=self.dtype)
-        rec["v1"] = t
-        for j in range(values.shape[1]):
-            rec[f"v{j + 2}"] = values[:, j]
+        n = t.shape[0]
+        if n == 0:
+            return b""
+        rows = self._rows.get(n)
+        if rows is None:
+            rows = self._rows[n] = np.full(n, self._tagged, dtype=self.dtype)
+        rec = rows.copy()
+        columns = np.column_stack([t, values])
+        for first, count, offset, stride in self._runs:
+            view = np.ndarray((n, count), dtype="<f8", buffer=rec, offset=offset, strides=(self.size, stride))
+            view[...] = columns[:, first:first + count]
         return rec.tobytes()
 
 
