@@ -1,0 +1,55 @@
+"""paper_twin's loop split by thread CPU time, for a loaded machine where wall time means little (issue 23).
+
+    .venv/bin/python benchmarks/bench_cosim_cpu.py [--stop 10] [--workdir /tmp/syncobs_bench_cpu]
+
+Per communication step: the C step loop (the FMI calls, main thread), the flushes into the log
+(blocks, views, errors, events: main thread, serial with the loop), the log's writer thread
+(mcap's records, zstd: beside the loop), and closing the log (main thread).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import os
+import time
+from pathlib import Path
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--stop", type=float, default=10.0)
+    ap.add_argument("--workdir", type=Path, default=Path("/tmp/syncobs_bench_cpu"))
+    args = ap.parse_args()
+    args.workdir.mkdir(parents=True, exist_ok=True)
+    os.chdir(args.workdir)
+
+    from syncobs.cosim import load_scenario, loop, master, run_scenario
+    from syncobs.mcaplog import writer
+
+    cpu: dict[str, float] = collections.defaultdict(float)
+
+    def timed(owner, name: str, part: str) -> None:
+        call = getattr(owner, name)
+
+        def wrapper(*a, **k):
+            started = time.thread_time()
+            try:
+                return call(*a, **k)
+            finally:
+                cpu[part] += time.thread_time() - started
+
+        setattr(owner, name, wrapper)
+
+    timed(loop, "run_steps", "C step loop (main thread)")
+    timed(master._Plan, "flush", "flushes into the log (main thread)")
+    timed(writer.RunWriter, "_drain", "writer thread (records, zstd)")
+    timed(writer.RunWriter, "close", "closing the log (main thread)")
+    scenario = load_scenario("paper_twin").with_stop(args.stop).with_output(args.workdir / "paper_twin.mcap")
+    result = run_scenario(scenario.with_native(True), force=True)
+    for part, seconds in cpu.items():
+        print(f"{part:40s} {seconds:7.3f} s CPU  {seconds / result.steps * 1e9:7.0f} ns a step")
+
+
+if __name__ == "__main__":
+    main()
