@@ -125,6 +125,11 @@ def _add_message_records(writer: Writer, channel: int, rec: np.ndarray) -> None:
     stats.message_count += n
 
 
+def _on_stride(first_step: int, n: int, stride: int) -> np.ndarray:
+    """The rows i < n whose step ``first_step + i`` is a multiple of ``stride``."""
+    return np.arange(-first_step % stride, n, stride)
+
+
 @dataclass
 class _Instance:
     name: str
@@ -271,7 +276,8 @@ class RunWriter:
         if inst.view_channel is None:
             self.seconds += time.perf_counter() - started
             return
-        keep = steps % inst.stride == 0
+        keep = np.zeros(n, dtype=bool)
+        keep[_on_stride(first_step, n, inst.stride)] = True
         if inst.discrete.size and n:
             d = values[:, inst.discrete]
             before = np.vstack([d[:1] if inst.last is None else inst.last[None, :], d[:-1]])
@@ -288,7 +294,7 @@ class RunWriter:
         """Log the error signals of an estimate for steps ``first_step …`` (decimated like the views)."""
         started = time.perf_counter()
         steps = first_step + np.arange(e_q.shape[0])
-        sel = np.flatnonzero(steps % self.stride == 0)
+        sel = _on_stride(first_step, e_q.shape[0], self.stride)
         if sel.size:
             ch = self._errors[estimate]
             self._write_samples(ch.channel, ch.encoder, self.t0 + steps[sel] * self.step,
