@@ -115,10 +115,7 @@ class SyncObserver:
         traj = self.integrator.simulate(F, chi=chi, q0=q0, u0=u0, t0=t0,
                                         label=label if label is not None else f"observer ({self.jump})",
                                         collisions=collisions, t_collision=t_collision)
-        for i in np.flatnonzero(traj.stamps_dropped):
-            warnings.warn(f"{traj.stamps_dropped[i]} time stamps of contact {i + 1} came later than stamp_latency = "
-                          f"{self.stamp_latency} samples and were not applied (see stamps_dropped)", LateStampWarning,
-                          stacklevel=2)
+        warn_late_stamps(traj.stamps_dropped, self.stamp_latency)
         for i in np.flatnonzero(traj.rejected):
             rows = traj.rejections[traj.rejections["contact"] == i]
             worst = rows[np.argmax(np.abs(rows["g_pre"]))]
@@ -127,6 +124,23 @@ class SyncObserver:
                           f"t = {worst['t']:.6g} s, gate {worst['gate']:.3g} m; see rejections)",
                           RejectedOnsetWarning, stacklevel=2)
         return traj
+
+
+def warn_late_stamps(stamps_dropped: np.ndarray, stamp_latency: int) -> None:
+    """One :class:`~syncobs.exceptions.LateStampWarning` per contact with dropped time stamps, naming the contact
+    (1-based) and the count; attributed to the caller of the observer's ``run``.
+
+    Parameters
+    ----------
+    stamps_dropped : ndarray of int, shape (m,)
+        Per contact, the time stamps that came later than ``stamp_latency`` samples.
+    stamp_latency : int
+        The observer's bound, samples.
+    """
+    for i in np.flatnonzero(stamps_dropped):
+        warnings.warn(f"{stamps_dropped[i]} time stamps of contact {i + 1} came later than stamp_latency = "
+                      f"{stamp_latency} samples and were not applied (see stamps_dropped)", LateStampWarning,
+                      stacklevel=3)
 
 
 def lyapunov(system: VibroImpactSystem, master: Trajectory, slave: Trajectory) -> np.ndarray:
