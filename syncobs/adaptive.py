@@ -50,6 +50,7 @@ from .exceptions import ParameterRangeError, ShapeError
 from .mechanics import ContactSolverOptions, MoreauJean
 from .model import VibroImpactSystem
 from .native.tables import theta_table
+from .observer import warn_late_stamps
 from .trajectory import Trajectory, sample_times
 
 __all__ = ["THETA", "PARAMETERS", "DEFAULT_PARAMETERS", "PRIOR_STD", "AdaptiveSyncObserver", "AdaptiveRun", "Identifiability",
@@ -149,7 +150,7 @@ class AdaptiveRun:
     Attributes
     ----------
     trajectory : Trajectory
-        The adapted slave's estimate at the samples (g_pre, impacts, collisions as for
+        The adapted slave's estimate at the samples (g_pre, impacts, collisions and stamps_dropped as for
         :class:`~syncobs.observer.SyncObserver`).
     parameters : tuple of str
     t : ndarray, shape (K + 1,)
@@ -200,6 +201,12 @@ class AdaptiveRun:
         reaches what the model class lacks). Then no θ of the class explains the collisions: θ̂ is the best
         fit, but ``theta_std`` is no confidence."""
         return bool(np.any(self.misfit))
+
+    @property
+    def stamps_dropped(self) -> np.ndarray:
+        """Per contact, the time stamps that came later than ``stamp_latency`` samples (counted, not applied; a
+        :class:`~syncobs.exceptions.LateStampWarning` when any), shape (m,), int64."""
+        return self.trajectory.stamps_dropped
 
     @property
     def estimate(self) -> dict[str, float]:
@@ -394,6 +401,9 @@ class AdaptiveSyncObserver:
         Returns
         -------
         AdaptiveRun
+            With :attr:`AdaptiveRun.stamps_dropped` and, when any, one
+            :class:`~syncobs.exceptions.LateStampWarning` per contact, as :meth:`SyncObserver.run
+            <syncobs.observer.SyncObserver.run>`.
         """
         sysm, tmpl = self.system, self._template
         F = as_samples("F", F, sysm.r)
@@ -445,11 +455,14 @@ class AdaptiveSyncObserver:
         if self.directions is not None:
             T = self._prior[:, None] * self.directions
             std0 = np.sqrt(np.diag(T @ T.T))
+        state = tmpl.split_state(core.state())
         traj = Trajectory(
             t=sample_times(N, self.h, t0), q=out["q"], u=out["u"], g=out["g"], chi=out["closed"], F=F,
             g_pre=out["g_pre"], impacts=out["impacts"],
             collisions=tmpl._collisions(out["impacts"], out["g_pre"], out["jumped"], None, t0),
-            unconverged_steps=int(tmpl.split_state(core.state())["unconverged"][0]), label=label)
+            unconverged_steps=int(state["unconverged"][0]), stamps_dropped=state["stamps_dropped"].astype(np.int64),
+            label=label)
+        warn_late_stamps(traj.stamps_dropped, self.stamp_latency)
         return AdaptiveRun(
             trajectory=traj, parameters=self.parameters, t=np.concatenate([[t0], log["t"][:k]]),
             theta=np.vstack([theta0[None, :], log["theta"][:k]]),

@@ -5,6 +5,7 @@ fixed observer run on a perturbed model), the exact model as start, and the twin
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -398,7 +399,8 @@ def test_a_collision_is_time_stamped_in_the_update_only_where_its_stamp_placed_i
                                                              t_collision=late)
     assert fixed.stamps_dropped.tolist() == [np.count_nonzero(np.diff(late[:, 0]) > 0) + (late[0, 0] >= 0)]
     counted = obs.run(meas.F, meas.chi, collisions=meas.collisions)
-    dropped = obs.run(meas.F, meas.chi, collisions=meas.collisions, t_collision=late)
+    with pytest.warns(LateStampWarning):
+        dropped = obs.run(meas.F, meas.chi, collisions=meas.collisions, t_collision=late)
     for name in ("theta", "theta_std", "g_pre", "sensitivity", "gap_noise", "accepted", "misfit_statistic"):
         np.testing.assert_array_equal(getattr(dropped, name), getattr(counted, name), err_msg=name)
     np.testing.assert_array_equal(dropped.trajectory.q, counted.trajectory.q)
@@ -410,6 +412,32 @@ def test_a_collision_is_time_stamped_in_the_update_only_where_its_stamp_placed_i
     expected = _detected_g_pre(on_time) - np.where(placed, 0.0, _timing(model, on_time))
     np.testing.assert_allclose(on_time.g_pre, expected, rtol=1e-12, atol=1e-18)
     assert np.all(np.abs(_timing(model, on_time)) > 1e-12 * np.abs(expected) + 1e-18)  # the forms differ beyond it
+
+
+def test_late_stamps_are_counted_and_warned_of_as_by_the_fixed_observer(rigid_record):
+    """Stamps 5 samples late with stamp_latency 3: the adaptive run counts per contact the stamps it dropped, as
+    the fixed observer (a second implementation) and the stamp record do, with the same LateStampWarning; with
+    stamp_latency 20 none is dropped and nothing is warned of."""
+    model, _, meas = rigid_record
+    n = int(round(5.0 / H)) + 1
+    F, chi, counts = meas.F[:n], meas.chi[:n], meas.collisions[:n]
+    late = _late(meas.t_collision[:n], 5)
+    stamps = [np.count_nonzero(np.diff(late[:, i]) > 0) + int(late[0, i] >= 0) for i in range(model.m)]
+    with pytest.warns(LateStampWarning) as fixed_warnings:
+        fixed = SyncObserver(model, H, stamp_latency=3).run(F, chi, collisions=counts, t_collision=late)
+    with pytest.warns(LateStampWarning, match=rf"^{stamps[0]} time stamps of contact 1 came later than "
+                                              r"stamp_latency = 3 samples and were not applied") as adaptive_warnings:
+        run = AdaptiveSyncObserver(model, H, stamp_latency=3).run(F, chi, collisions=counts, t_collision=late)
+    assert min(stamps) > 0
+    assert run.stamps_dropped.dtype == np.int64
+    assert run.stamps_dropped.tolist() == fixed.stamps_dropped.tolist() == stamps
+    assert ([str(w.message) for w in adaptive_warnings if w.category is LateStampWarning]
+            == [str(w.message) for w in fixed_warnings if w.category is LateStampWarning])
+    assert {w.filename for w in [*adaptive_warnings, *fixed_warnings] if w.category is LateStampWarning} == {__file__}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LateStampWarning)
+        on_time = AdaptiveSyncObserver(model, H, stamp_latency=20).run(F, chi, collisions=counts, t_collision=late)
+    assert on_time.stamps_dropped.tolist() == [0] * model.m
 
 
 def test_the_exact_model_raises_no_misfit(rigid_record):
