@@ -65,6 +65,8 @@ from syncobs.fmi.build import build_fmus
 from fmu_driver import Driver
 
 ROOT = Path(__file__).resolve().parents[1]
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]  # a C host built with gcc
 HOST_SOURCE = ROOT / "tests" / "c_host" / "fmu_host.c"
 
 N_STEPS = 2000

@@ -49,6 +49,8 @@ from fmpy import read_model_description
 pytest.importorskip("fmpy")
 pytest.importorskip("libcosimpy")
 
+pytestmark = [pytest.mark.integration, pytest.mark.slow]  # libcosim runs the FMUs in its own process
+
 from fmu_driver import Driver  # noqa: E402
 from libcosim_driver import (KEYS, OBSERVER_BOOLEANS, OBSERVER_INTEGERS, OBSERVER_REALS, PLANT_BOOLEANS,  # noqa: E402
                              PLANT_REALS, SERIES)

@@ -30,6 +30,8 @@ from syncobs.mcaplog import read_run
 JS_DIR = Path(__file__).parent / "js"
 SCENARIOS = [("sync_demo", 0.5), ("paper_twin", 0.2)]
 
+pytestmark = [pytest.mark.integration, pytest.mark.slow]  # pymcap-cli and node read the logs
+
 
 def _pymcap_cli() -> str | None:
     here = Path(sys.executable).with_name("pymcap-cli")

@@ -253,12 +253,19 @@ def test_bad_integrator_settings_are_refused(paper):
 
 def test_native_stepper_equals_a_second_implementation_with_an_exact_contact_solver(paper):
     # the plain numpy stepper of reference_moreau.py (enumerated LCP) against the native core: rigid plant
-    # with impacts and stick-slip, then the observer (switched constraints, K jumps) on its contact signal
-    h = 5e-5
-    F = excitation_record(1.0, h)
-    plant = RigidPlant(paper, h).simulate(F, q0=[0, 1.5e-3], u0=[0, 0.2])
-    q_ref, u_ref = reference_run(paper, h, F, q0=[0, 1.5e-3], u0=[0, 0.2])
-    assert plant.impacts[-1, 0] >= 5
+    # with impacts and stick-slip, then the observer (switched constraints, K jumps) on its contact signal.
+    # 850 steps of the paper record from the state at step 6850 (no contact closed there) hold a stick of
+    # mass 1 under friction, its slip again, and an impact of mass 2: what the whole record holds, 24× shorter.
+    h, k0, n = 5e-5, 6850, 850
+    record = excitation_record(0.4, h)
+    lead = RigidPlant(paper, h).simulate(record[:k0 + 1], q0=[0, 1.5e-3], u0=[0, 0.2])
+    assert not lead.chi[-1].any()
+    F, q0, u0 = record[k0:k0 + n], lead.q[-1], lead.u[-1]
+    plant = RigidPlant(paper, h).simulate(F, q0=q0, u0=u0)
+    q_ref, u_ref = reference_run(paper, h, F, q0=q0, u0=u0)
+    assert plant.impacts[-1, 0] >= 1
+    stuck = u_ref[:, 0] == 0.0
+    assert stuck.sum() > 100 and (~stuck[np.argmax(stuck):]).any()  # a stick of mass 1, then a slip
     scale_q, scale_u = np.abs(q_ref).max(), np.abs(u_ref).max()
     np.testing.assert_allclose(plant.q, q_ref, rtol=0, atol=1e-10 * scale_q)
     np.testing.assert_allclose(plant.u, u_ref, rtol=0, atol=1e-10 * scale_u)

@@ -23,6 +23,8 @@ import pytest
 
 pytest.importorskip("libcosimpy")
 
+pytestmark = [pytest.mark.integration, pytest.mark.slow]  # libcosim runs the exported SSP
+
 from syncobs.cosim import load_scenario, run_scenario  # noqa: E402
 from syncobs.cosim.ssp import export_ssp  # noqa: E402
 from syncobs.mcaplog import read_run  # noqa: E402
