@@ -33,18 +33,30 @@ def _source_copy(dest: Path) -> Path:
     return dest
 
 
-@pytest.fixture(scope="module")
-def installed(tmp_path_factory):
-    """A fresh venv with ``pip install .`` of a copy of the project (not editable)."""
-    root = tmp_path_factory.mktemp("wheel")
-    src = _source_copy(root / "src")
-    env_dir = root / "venv"
-    venv.EnvBuilder(with_pip=True).create(env_dir)
+def _venv_over_this_environment(env_dir: Path) -> Path:
+    """A venv without pip whose site-packages also lists this interpreter's site folders (one line each in
+    a .pth: the installed wheel's dependencies are this environment's, already resolved by its own install;
+    no .pth file of theirs runs, so no editable syncobs either). Returns its bin folder."""
+    import sysconfig
+
+    venv.EnvBuilder(with_pip=False).create(env_dir)
     bindir = env_dir / ("Scripts" if os.name == "nt" else "bin")
-    proc = subprocess.run([str(bindir / "python"), "-m", "pip", "install", "-q", str(src)], capture_output=True,
-                          text=True, timeout=1800)
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
-    shutil.rmtree(src)  # nothing of the source tree is left to find
+    site = subprocess.run([str(bindir / "python"), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    ours = dict.fromkeys(sysconfig.get_paths()[key] for key in ("purelib", "platlib"))
+    (Path(site) / "_this_environment.pth").write_text("\n".join(ours) + "\n", encoding="utf-8")
+    return bindir
+
+
+@pytest.fixture(scope="module")
+def installed(dists):
+    """The wheel of :func:`dists` installed (not editable) into a fresh venv over this environment's
+    dependencies; pip checks that they satisfy what the wheel requires."""
+    root, whl, _ = dists
+    bindir = _venv_over_this_environment(root / "venv")
+    for args in (("install", "-q", "--no-deps", "--no-index", str(whl)), ("check",)):
+        proc = _pip("--python", str(bindir / "python"), *args)
+        assert proc.returncode == 0, (args, proc.stdout[-2000:] + proc.stderr[-4000:])
     return bindir, root
 
 
@@ -55,13 +67,15 @@ def _run(bindir: Path, cwd: Path, *args: str) -> subprocess.CompletedProcess:
                           timeout=1200)
 
 
+@pytest.mark.integration
+@pytest.mark.slow
 def test_a_wheel_install_runs_scenarios_builds_fmus_and_says_its_version(installed):
     bindir, root = installed
     work = root / "elsewhere"
     work.mkdir()
     where = subprocess.run([str(bindir / "python"), "-c", "import syncobs.shipped as s; print(s.scenarios_dir())"],
                            cwd=work, capture_output=True, text=True)
-    assert "site-packages" in where.stdout, where.stdout + where.stderr
+    assert where.stdout.startswith(str(root / "venv")) and "site-packages" in where.stdout, where.stdout + where.stderr
     version = _run(bindir, work, "--version")
     assert version.returncode == 0 and version.stdout.startswith("syncobs "), version.stderr
     for args in (("run", "sync_demo", "--stop-time", "0.5", "--quiet"),
@@ -94,6 +108,7 @@ def test_every_fmu_declares_its_outputs_experiment_and_variants(built):
         assert any(v.type == "Enumeration" for v in md.modelVariables), name
 
 
+@pytest.mark.integration
 def test_pythonfmu_fmus_list_their_host_requirements_for_pythonfmu_deploy(built, tmp_path):
     kind, fmus = built
     if kind != "pythonfmu":
@@ -283,18 +298,20 @@ def dists(tmp_path_factory):
     proc = _pip("wheel", ".", "--no-deps", "-w", str(out), cwd=src)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
     env_dir = root / "sdist-venv"
-    venv.EnvBuilder(with_pip=True).create(env_dir)
+    venv.EnvBuilder(with_pip=False).create(env_dir)
     bindir = env_dir / ("Scripts" if os.name == "nt" else "bin")
-    proc = subprocess.run([str(bindir / "python"), "-m", "pip", "install", "-q", "setuptools>=77"],
-                          capture_output=True, text=True, timeout=600)
+    proc = _pip("--python", str(bindir / "python"), "install", "-q", "setuptools>=77")
     assert proc.returncode == 0, proc.stderr[-2000:]
     proc = subprocess.run([str(bindir / "python"), "-c", f"from setuptools import build_meta as b; "
                            f"print(b.build_sdist({str(out)!r}))"], cwd=src, capture_output=True, text=True,
                           timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
+    shutil.rmtree(src)  # nothing of the source tree is left to find
     return root, next(out.glob("*.whl")), out / proc.stdout.split()[-1]
 
 
+@pytest.mark.integration
+@pytest.mark.slow
 def test_the_wheel_is_tagged_with_the_platform_of_the_host_library_inside(dists):
     _, whl, _ = dists
     name_tag, tags, pure = _wheel_tags(whl)
@@ -314,6 +331,8 @@ def test_the_wheel_is_tagged_with_the_platform_of_the_host_library_inside(dists)
     assert _would_install(whl, "manylinux2014_x86_64")
 
 
+@pytest.mark.integration
+@pytest.mark.slow
 def test_the_sdist_carries_the_c_sources_the_build_and_the_license_but_no_binaries(dists):
     import tarfile
 
@@ -327,6 +346,8 @@ def test_the_sdist_carries_the_c_sources_the_build_and_the_license_but_no_binari
     assert not [n for n in names if "_build" in n or n.endswith((".so", ".dll", ".dylib"))]
 
 
+@pytest.mark.integration
+@pytest.mark.slow
 def test_a_cross_built_windows_wheel_from_the_sdist_carries_a_pe_host_library(dists):
     """Cross-built (one more compile of the four binaries, about a minute): SYNCOBS_WHEEL_PLATFORM=win_amd64."""
     root, _, sdist = dists
@@ -351,3 +372,30 @@ def test_an_unknown_wheel_platform_is_refused_by_name(monkeypatch):
     monkeypatch.setenv("SYNCOBS_ZIG", f"{sys.executable} -c pass")
     with pytest.raises(NativeBuildError, match="unknown wheel platform 'win32'"):
         build_all(ROOT / "no-such-build", wheel_platform="win32")
+
+
+def test_the_package_zig_compiles_with_its_lib_folder_at_a_path_that_does_not_change(tmp_path, monkeypatch):
+    """zig keys its cache of libc parts by its lib folder's path, which pip's build environments change at
+    every install: the build points ``ZIG_LIB_DIR`` at one copy per zig version in zig's global cache
+    (hard links of the package's files), made once and found complete the next time."""
+    from syncobs.native import build
+
+    monkeypatch.delenv("SYNCOBS_ZIG", raising=False)
+    monkeypatch.delenv("ZIG_LIB_DIR", raising=False)
+    monkeypatch.setenv("ZIG_GLOBAL_CACHE_DIR", str(tmp_path / "zig-cache"))
+    zig = build.zig_command()
+    env = build._zig_env(zig)
+    version = build._zig_version(zig)
+    stable = tmp_path / "zig-cache" / "syncobs" / f"zig-lib-{version}"
+    assert env is not None and env["ZIG_LIB_DIR"] == str(stable)
+    package_lib = build._zig_settings(zig)["lib_dir"]
+    assert "ziglang" in package_lib.parts
+    some = next(p for p in sorted(package_lib.rglob("*.h")))
+    copy = stable / some.relative_to(package_lib)
+    assert copy.read_bytes() == some.read_bytes()
+    marker = stable / ".syncobs-complete"
+    made = marker.stat().st_mtime_ns
+    assert build._zig_env(zig)["ZIG_LIB_DIR"] == str(stable) and marker.stat().st_mtime_ns == made
+    assert not list(stable.parent.glob("*.part"))
+    monkeypatch.setenv("SYNCOBS_ZIG", " ".join(zig))
+    assert build._zig_env(zig) is None  # a zig command of the user's own: its own settings

@@ -152,6 +152,56 @@ def zig_command() -> list[str]:
     return [sys.executable, "-m", "ziglang"]
 
 
+def _zig_settings(zig: list[str]) -> dict:
+    """``zig env``'s lib folder and global cache folder (Paths) and version, those it states."""
+    proc = subprocess.run(zig + ["env"], capture_output=True, text=True, cwd=HERE)
+    if proc.returncode != 0:
+        return {}
+    # ZON (.name = "text") from zig 0.14 on, JSON ("name": "text") before
+    found = dict(re.findall(r'\.?"?(lib_dir|global_cache_dir|version)"?\s*[=:]\s*("(?:[^"\\]|\\.)*")', proc.stdout))
+    settings = {key: json.loads(text) for key, text in found.items()}
+    return {key: HERE / value if key != "version" else value for key, value in settings.items()}
+
+
+def _zig_env(zig: list[str]) -> dict[str, str] | None:
+    """The environment for the ``ziglang`` package's zig: ``ZIG_LIB_DIR`` at a stable copy of its lib folder.
+
+    zig keys its global cache of libc parts (the mingw CRT and compiler-rt of win64, the glibc 2.17
+    stubs) by the path of its lib folder. pip builds in a temporary environment of a new name each
+    time, so without a stable lib folder every ``pip install`` compiles those again, which costs more
+    than the project's own sources. The copy (hard links where the file system allows) lives in zig's
+    global cache, one per zig version, made once and renamed into place whole. None (zig's own
+    settings) for a ``$SYNCOBS_ZIG`` command, a ``$ZIG_LIB_DIR`` already set, or where it cannot be made.
+    """
+    if os.environ.get("SYNCOBS_ZIG") or os.environ.get("ZIG_LIB_DIR"):
+        return None
+    fields = _zig_settings(zig)
+    if not {"lib_dir", "global_cache_dir", "version"} <= fields.keys() or not fields["lib_dir"].is_dir():
+        return None
+    lib_dir = fields["lib_dir"]
+    stable = fields["global_cache_dir"] / "syncobs" / f"zig-lib-{fields['version']}"
+    complete = stable / ".syncobs-complete"
+    if not complete.is_file():
+        part = stable.with_name(f"{stable.name}.{os.getpid()}.part")
+
+        def link_or_copy(src, dst):
+            try:
+                os.link(src, dst)
+            except OSError:
+                shutil.copy2(src, dst)
+
+        try:
+            shutil.rmtree(part, ignore_errors=True)
+            shutil.copytree(lib_dir, part, copy_function=link_or_copy)
+            (part / complete.name).write_text(str(lib_dir), encoding="utf-8")
+            os.rename(part, stable)
+        except OSError:
+            shutil.rmtree(part, ignore_errors=True)
+            if not complete.is_file():  # another build renamed its copy into place first, or none can be made
+                return None
+    return {**os.environ, "ZIG_LIB_DIR": str(stable)}
+
+
 def _command(zig: list[str], target: str | None, sources, out: Path) -> list[str]:
     host_library = out.name.startswith("libsyncobs")
     cmd = zig + ["cc"] + (["-target", target] if target else []) + _CFLAGS + ["-shared"]
@@ -173,8 +223,8 @@ def _command(zig: list[str], target: str | None, sources, out: Path) -> list[str
     return cmd
 
 
-def _compile(cmd: list[str], target: str | None, out: Path) -> None:
-    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=out.parent)
+def _compile(cmd: list[str], target: str | None, out: Path, env: dict[str, str] | None = None) -> None:
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=out.parent, env=env)
     if proc.returncode != 0:
         raise NativeBuildError(f"zig cc for {target or 'the host'} failed:\n{proc.stderr.strip()}")
 
@@ -316,6 +366,7 @@ def build_all(dest: Path | None = None, *, fmu_platforms=tuple(FMU_PLATFORMS), w
             path.rmdir()
     state = {"binaries": keep}  # no "sources" until every binary is in place
     _write_json(manifest_path, state)
+    env = _zig_env(zig) if todo else None
     if todo:
         say(f"compiling the native core with zig: {', '.join(b.key for b in todo)} "
             f"({len(binaries) - len(todo)} of {len(binaries)} up to date)")
@@ -328,7 +379,7 @@ def build_all(dest: Path | None = None, *, fmu_platforms=tuple(FMU_PLATFORMS), w
             jobs = b.commands(zig, Path(tmp) / b.key.replace("/", "_"))
             for _, _, out in jobs:
                 out.parent.mkdir(parents=True)
-            pending[b] = [pool.submit(_compile, cmd, target, out) for target, cmd, out in jobs]
+            pending[b] = [pool.submit(_compile, cmd, target, out, env) for target, cmd, out in jobs]
         errors = []
         for b, futures in pending.items():
             try:
