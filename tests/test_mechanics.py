@@ -146,16 +146,20 @@ def test_contact_problem_solved_to_tolerance_on_paper_record(paper):
 
 
 def test_one_step_path_equals_offline_record(paper):
-    # the FMU path (advance one sample at a time) and the offline path share the kernel: identical
+    # the FMU path (advance one sample at a time) and the offline path share the kernel: identical. 1200
+    # steps from mass 2 moving towards its stop: impacts and rests in geometric mode, four rising edges of
+    # chi (K jumps) in switched mode
     h = 5e-5
-    F = excitation_record(2.0)
+    F = excitation_record(0.06)
+    q0, u0 = [0.0, 1.5e-3], [0.0, 0.2]
     for hold in ("foh", "zoh"):
-        for mode, chi in (("geometric", None), ("switched", (np.arange(F.size) // 3000) % 2)):
+        for mode, chi in (("geometric", None), ("switched", (np.arange(F.size) // 150) % 2)):
             integ = MoreauJean(paper, h, mode=mode, input_hold=hold)
             chi2 = np.zeros((F.size, 1)) if chi is None else chi.reshape(-1, 1).astype(float)
-            offline = integ.simulate(F, chi=None if chi is None else chi, q0=[1e-4, 0.0])
+            offline = integ.simulate(F, chi=None if chi is None else chi, q0=q0, u0=u0)
+            assert offline.impacts[-1, 0] >= 1 if chi is None else offline.collisions["jumped"].sum() >= 4
             rates = integ.force_rates(F.reshape(-1, 1))
-            state = integ.new_state([1e-4, 0.0])
+            state = integ.new_state(q0, u0)
             work = integ.new_work()
             q = np.empty((F.size, 2))
             for k in range(F.size):
