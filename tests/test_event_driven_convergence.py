@@ -272,6 +272,7 @@ def test_second_order_without_impacts(c):
         assert np.min(_pairwise_orders(e)) >= 1.8, f"orders {_pairwise_orders(e)}, errors {e}"
 
 
+@pytest.mark.slow
 def test_first_order_with_impacts_second_scenario(system):
     """F = 20 N, u0 = (0, 0.6) m/s, 0.5 s, 8 impacts (|γ⁻| = 0.59 … 0.052 m/s), h = 1e-4 … 3.125e-6.
 

@@ -222,7 +222,8 @@ def test_adaptive_substepping_takes_one_step_of_h_while_the_stops_stay_open():
     assert not np.array_equal(adaptive.x, CompliantPlant(system, 5e-5, adaptive=False).simulate(F).x)
 
 
-@pytest.mark.parametrize("g0, seeds", [(2e-3, (1, 2, 4, 6)), (1.0, (3,))], ids=["impacts", "stick-slip only"])
+@pytest.mark.parametrize("g0, seeds", [pytest.param(2e-3, (1, 2, 4, 6), marks=pytest.mark.slow), (1.0, (3,))],
+                         ids=["impacts", "stick-slip only"])
 def test_adaptive_substepping_is_as_accurate_as_fixed_substepping(g0, seeds):
     # against a 100-sub-step reference the adaptive plant errs no more than fixed sub-steps: near the
     # stop and at friction's stick–slip transitions (first order in the step) it sub-steps too. With

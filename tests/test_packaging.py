@@ -60,8 +60,13 @@ def installed(dists):
     return bindir, root
 
 
+def _clean_env() -> dict[str, str]:
+    """This environment without what would point the installed package back at a source tree."""
+    return {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "SYNCOBS_ZIG")}
+
+
 def _run(bindir: Path, cwd: Path, *args: str) -> subprocess.CompletedProcess:
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "SYNCOBS_ZIG")}
+    env = _clean_env()
     env["SYNCOBS_FMU_CACHE"] = str(cwd / "fmu-cache")
     return subprocess.run([str(bindir / "syncobs"), *args], cwd=cwd, env=env, capture_output=True, text=True,
                           timeout=1200)
@@ -74,7 +79,7 @@ def test_a_wheel_install_runs_scenarios_builds_fmus_and_says_its_version(install
     work = root / "elsewhere"
     work.mkdir()
     where = subprocess.run([str(bindir / "python"), "-c", "import syncobs.shipped as s; print(s.scenarios_dir())"],
-                           cwd=work, capture_output=True, text=True)
+                           cwd=work, env=_clean_env(), capture_output=True, text=True)
     assert where.stdout.startswith(str(root / "venv")) and "site-packages" in where.stdout, where.stdout + where.stderr
     version = _run(bindir, work, "--version")
     assert version.returncode == 0 and version.stdout.startswith("syncobs "), version.stderr
