@@ -28,6 +28,7 @@ VALGRIND = shutil.which("valgrind")
 GCC = shutil.which("gcc")
 needs_valgrind = pytest.mark.skipif(VALGRIND is None, reason="valgrind is not installed")
 needs_linux = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the pythonfmu teardown on Linux")
+pytestmark = [pytest.mark.integration, pytest.mark.slow]  # valgrind, and a C host built with gcc
 
 
 @pytest.fixture(scope="module")
