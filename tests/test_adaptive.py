@@ -248,6 +248,7 @@ def test_the_force_chain_correction_is_the_inverse_filter_of_the_daq(rigid_recor
         AdaptiveSyncObserver(model, H, parameters=("force_highpass",))
 
 
+@pytest.mark.slow
 def test_the_adaptive_fmu_in_a_scenario_and_its_report(tmp_path, monkeypatch):
     """The shipped adaptive_twin scenario runs the AdaptiveSyncObserver FMU through the master; the report of
     its log shows θ̂ with its band (the parameters it adapted, with a σ that never exceeds the prior)."""

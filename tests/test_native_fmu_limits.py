@@ -88,6 +88,7 @@ def _master(native, csv, meas, steps, summed, interpolation):
     return out, t
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("interpolation", ["hold", "linear"])
 def test_a_master_that_adds_up_its_time_gets_the_outputs_of_one_that_counts(native, tmp_path, interpolation):
     steps = 100_000

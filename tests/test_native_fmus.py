@@ -171,6 +171,7 @@ def test_model_description_is_honest(native, name):
     assert all(u.dependencies == [] for u in md.outputs)  # dependencies="": no direct feedthrough
 
 
+@pytest.mark.slow
 def test_source_fmu_compiles_with_fmpys_helper_and_gives_the_same_numbers(native, tmp_path, paper, monkeypatch):
     if shutil.which("gcc") is None and shutil.which("cc") is None:
         pytest.skip("no C compiler on this machine")
@@ -291,6 +292,7 @@ def test_native_observer_in_a_plain_c_host_without_any_python_environment(native
 
 # -- the same numbers as the offline engine and the pythonfmu FMUs, over a twin record -------------------------
 
+@pytest.mark.slow
 def test_native_and_pythonfmu_fmus_equal_the_offline_engine_on_a_2s_twin(native, tmp_path_factory, tmp_path):
     python_kind = {p.stem: p for p in build_fmus(ROOT / "fmu_src", tmp_path_factory.mktemp("py"))}
     result = TwinExperiment(duration=2.0, jumps=("K",)).run()
@@ -443,6 +445,7 @@ def _prefixed_sources(fmu: Path, prefix: str, folder: Path) -> list[Path]:
     return wrappers
 
 
+@pytest.mark.slow
 def test_two_source_fmus_link_into_one_program_with_fmi2_function_prefix(native, tmp_path):
     """SyncObserver (A_) and ImpactPlant (B_) from their sources/ into one executable with a C host calling both
     prefixed APIs: it links (no symbol of one FMU collides with the other's: the FMI functions are renamed by

@@ -183,6 +183,7 @@ def test_a_signal_stops_the_run_between_steps_and_finishes_the_log(tmp_path, sig
     assert not partial_files(log)
 
 
+@pytest.mark.slow
 def test_a_killed_run_leaves_a_log_that_is_recovered(tmp_path, capsys):
     child, log = _long_run(tmp_path, 3_000_000)
     child.kill()

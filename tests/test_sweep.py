@@ -27,6 +27,7 @@ def test_samples_depend_only_on_seed_and_index():
     assert len({v["mismatch.stiffness"] for v in a}) == 4
 
 
+@pytest.mark.slow
 def test_serial_pool_and_dask_give_identical_results(tmp_path):
     distributed = pytest.importorskip("distributed")
     sw = parse_sweep(DOC)
