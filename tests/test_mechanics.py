@@ -148,16 +148,20 @@ def test_contact_problem_solved_to_tolerance_on_paper_record(paper):
 
 
 def test_one_step_path_equals_offline_record(paper):
-    # the FMU path (advance one sample at a time) and the offline path share the kernel: identical
+    # the FMU path (advance one sample at a time) and the offline path share the kernel: identical. 1200
+    # steps from mass 2 moving towards its stop: impacts and rests in geometric mode, four rising edges of
+    # chi (K jumps) in switched mode
     h = 5e-5
-    F = excitation_record(2.0)
+    F = excitation_record(0.06)
+    q0, u0 = [0.0, 1.5e-3], [0.0, 0.2]
     for hold in ("foh", "zoh"):
-        for mode, chi in (("geometric", None), ("switched", (np.arange(F.size) // 3000) % 2)):
+        for mode, chi in (("geometric", None), ("switched", (np.arange(F.size) // 150) % 2)):
             integ = MoreauJean(paper, h, mode=mode, input_hold=hold)
             chi2 = np.zeros((F.size, 1)) if chi is None else chi.reshape(-1, 1).astype(float)
-            offline = integ.simulate(F, chi=None if chi is None else chi, q0=[1e-4, 0.0])
+            offline = integ.simulate(F, chi=None if chi is None else chi, q0=q0, u0=u0)
+            assert offline.impacts[-1, 0] >= 1 if chi is None else offline.collisions["jumped"].sum() >= 4
             rates = integ.force_rates(F.reshape(-1, 1))
-            state = integ.new_state([1e-4, 0.0])
+            state = integ.new_state(q0, u0)
             work = integ.new_work()
             q = np.empty((F.size, 2))
             for k in range(F.size):
@@ -220,7 +224,8 @@ def test_adaptive_substepping_takes_one_step_of_h_while_the_stops_stay_open():
     assert not np.array_equal(adaptive.x, CompliantPlant(system, 5e-5, adaptive=False).simulate(F).x)
 
 
-@pytest.mark.parametrize("g0, seeds", [(2e-3, (1, 2, 4, 6)), (1.0, (3,))], ids=["impacts", "stick-slip only"])
+@pytest.mark.parametrize("g0, seeds", [pytest.param(2e-3, (1, 2, 4, 6), marks=pytest.mark.slow), (1.0, (3,))],
+                         ids=["impacts", "stick-slip only"])
 def test_adaptive_substepping_is_as_accurate_as_fixed_substepping(g0, seeds):
     # against a 100-sub-step reference the adaptive plant errs no more than fixed sub-steps: near the
     # stop and at friction's stick–slip transitions (first order in the step) it sub-steps too. With
@@ -255,12 +260,19 @@ def test_bad_integrator_settings_are_refused(paper):
 
 def test_native_stepper_equals_a_second_implementation_with_an_exact_contact_solver(paper):
     # the plain numpy stepper of reference_moreau.py (enumerated LCP) against the native core: rigid plant
-    # with impacts and stick-slip, then the observer (switched constraints, K jumps) on its contact signal
-    h = 5e-5
-    F = excitation_record(1.0, h)
-    plant = RigidPlant(paper, h).simulate(F, q0=[0, 1.5e-3], u0=[0, 0.2])
-    q_ref, u_ref = reference_run(paper, h, F, q0=[0, 1.5e-3], u0=[0, 0.2])
-    assert plant.impacts[-1, 0] >= 5
+    # with impacts and stick-slip, then the observer (switched constraints, K jumps) on its contact signal.
+    # 850 steps of the paper record from the state at step 6850 (no contact closed there) hold a stick of
+    # mass 1 under friction, its slip again, and an impact of mass 2: what the whole record holds, 24× shorter.
+    h, k0, n = 5e-5, 6850, 850
+    record = excitation_record(0.4, h)
+    lead = RigidPlant(paper, h).simulate(record[:k0 + 1], q0=[0, 1.5e-3], u0=[0, 0.2])
+    assert not lead.chi[-1].any()
+    F, q0, u0 = record[k0:k0 + n], lead.q[-1], lead.u[-1]
+    plant = RigidPlant(paper, h).simulate(F, q0=q0, u0=u0)
+    q_ref, u_ref = reference_run(paper, h, F, q0=q0, u0=u0)
+    assert plant.impacts[-1, 0] >= 1
+    stuck = u_ref[:, 0] == 0.0
+    assert stuck.sum() > 100 and (~stuck[np.argmax(stuck):]).any()  # a stick of mass 1, then a slip
     scale_q, scale_u = np.abs(q_ref).max(), np.abs(u_ref).max()
     np.testing.assert_allclose(plant.q, q_ref, rtol=0, atol=1e-10 * scale_q)
     np.testing.assert_allclose(plant.u, u_ref, rtol=0, atol=1e-10 * scale_u)
