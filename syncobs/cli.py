@@ -424,7 +424,7 @@ def _adaptive_arguments(a: argparse.ArgumentParser) -> None:
 
 def _parser() -> argparse.ArgumentParser:
     from . import __version__
-    from .fmi.interface import FMU_KINDS
+    from .fmi.interface import FMUS
 
     p = argparse.ArgumentParser(prog="syncobs", description=__doc__.splitlines()[0])
     p.add_argument("--version", action="version", version=f"syncobs {__version__}")
@@ -514,13 +514,13 @@ def _parser() -> argparse.ArgumentParser:
     lo.add_argument("--out", help="the layout file (default: <run>.layout.json)")
     lo.add_argument("--force", action="store_true", help="replace an existing file that is not one of ours")
     lo.set_defaults(func=_layout)
-    about = f"build the FMUs ({', '.join(FMU_KINDS)})"
+    about = f"build the FMUs ({', '.join(FMUS)})"
     b = sub.add_parser("build-fmu", help=about, description=about)
     b.add_argument("--out", default="build/fmus", help="destination folder (default build/fmus)")
     b.add_argument("--model", help="a TOML file with a [system] table (default: the paper preset)")
     b.add_argument("--data", help="a measurement (CSV or syncobs MCAP) to embed in MeasurementReplay")
     b.add_argument("--native", action="store_true", help="the native kind (C, no Python inside) instead of pythonfmu")
-    b.add_argument("--only", action="append", choices=sorted(FMU_KINDS),
+    b.add_argument("--only", action="append", choices=sorted(FMUS),
                    help="build only this FMU (repeatable)")
     b.add_argument("--tables", action="store_true", help="print the interface tables (markdown) of the built FMUs")
     b.set_defaults(func=_build_fmu)

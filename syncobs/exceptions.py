@@ -20,6 +20,7 @@ __all__ = [
     "LiveViewError",
     "OutputError",
     "RunFileError",
+    "InterfaceError",
     "JumpFallbackWarning",
     "LateStampWarning",
     "RejectedOnsetWarning",
@@ -78,6 +79,11 @@ class OutputError(ValueError):
 
 class RunFileError(ValueError):
     """A file that is not a readable syncobs run log (not MCAP, or nothing of ours in it)."""
+
+
+class InterfaceError(ValueError):
+    """An FMU declaration that its C kind cannot bind: a field the kind lacks, or a causality other than the
+    field's (fmu_<kind>.c field tables)."""
 
 
 class CosimError(RuntimeError):

@@ -1,11 +1,11 @@
-"""The help of ``syncobs build-fmu`` names every FMU the builder knows (syncobs.fmi.build.FMU_SCRIPTS)."""
+"""The help of ``syncobs build-fmu`` names every FMU the builder knows (syncobs.fmi.interface.FMUS)."""
 
 import re
 
 import pytest
 
 from syncobs.cli import main
-from syncobs.fmi.build import FMU_SCRIPTS
+from syncobs.fmi.interface import FMUS
 
 
 def _help(argv, capsys):
@@ -16,13 +16,13 @@ def _help(argv, capsys):
 
 
 def test_build_fmu_help_names_every_fmu_the_builder_builds(capsys):
-    assert len(FMU_SCRIPTS) == 4
+    assert len(FMUS) == 4
     text = _help(["build-fmu", "--help"], capsys)
     described = re.search(r"build the FMUs \(([^)]*)\)", text)
     assert described, text
-    assert sorted(described.group(1).split(", ")) == sorted(FMU_SCRIPTS)
+    assert sorted(described.group(1).split(", ")) == sorted(FMUS)
     choices = re.search(r"--only \{([^}]*)\}", text).group(1).split(",")
-    assert sorted(choices) == sorted(FMU_SCRIPTS)
+    assert sorted(choices) == sorted(FMUS)
     overview = _help(["--help"], capsys)
     line = re.search(r"build-fmu build the FMUs \(([^)]*)\)", overview)
-    assert line and sorted(line.group(1).split(", ")) == sorted(FMU_SCRIPTS)
+    assert line and sorted(line.group(1).split(", ")) == sorted(FMUS)

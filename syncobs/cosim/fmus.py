@@ -33,9 +33,10 @@ def fmu_cache_dir(model: VibroImpactSystem, native: bool = False) -> Path:
 
 def resolve_fmu(fmu: str, model: VibroImpactSystem, log=None, native: bool = False) -> Path:
     """The .fmu file for a scenario's ``fmu`` entry (building ours, of the kind asked for, when needed)."""
-    from ..fmi.build import FMU_SCRIPTS, build_fmus
+    from ..fmi.build import build_fmus
+    from ..fmi.interface import FMUS
 
-    if fmu not in FMU_SCRIPTS:
+    if fmu not in FMUS:
         return Path(fmu)
     folder = fmu_cache_dir(model, native)
     path = folder / f"{fmu}.fmu"

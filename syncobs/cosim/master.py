@@ -41,7 +41,8 @@ from ..outputs import check_output, output_lock
 from ..measurement import as_csv
 from . import fmilog, loop
 from .fmus import resolve_fmu
-from .scenario import BUILT_FMUS, MEASUREMENT_REF, Scenario
+from ..fmi.interface import FMUS
+from .scenario import MEASUREMENT_REF, Scenario
 
 __all__ = ["run_scenario", "RunResult", "prepare_measurement", "check_scenario_outputs", "scenario_inputs",
            "Interrupted"]
@@ -229,7 +230,7 @@ class _Setup:
             if unit.md.modelName == "MeasurementReplay" and "file" not in params and self.measurement is not None:
                 params["file"] = MEASUREMENT_REF
             step_var = unit.variables.get("h")
-            if inst.fmu in BUILT_FMUS and "h" not in params and step_var is not None and step_var.causality == "parameter":
+            if inst.fmu in FMUS and "h" not in params and step_var is not None and step_var.causality == "parameter":
                 # our FMUs' internal step is the sample period, as offline: one step per communication step
                 params["h"] = scenario.step
                 if step_var.start is not None and float(step_var.start) != scenario.step:
@@ -316,7 +317,7 @@ class _Setup:
             input_file(data, "measurement file", ScenarioError)
         except ScenarioError as exc:
             raise ScenarioError(f"{where}: {exc}") from None
-        ours = sc.instances[instance].fmu in BUILT_FMUS
+        ours = sc.instances[instance].fmu in FMUS
         try:
             meas = _read_data(data, sc.system.n if ours else None)
         except ScenarioError as exc:

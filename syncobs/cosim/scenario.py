@@ -50,17 +50,16 @@ from typing import Any
 
 from .._checks import input_file, load_toml
 from ..exceptions import OutputError, ScenarioError
+from ..fmi.interface import FMUS
 from ..model import VibroImpactSystem, load_system, paper_2dof
 from ..outputs import check_name
 from ..shipped import find_shipped, scenarios_dir
 
 __all__ = ["Scenario", "Instance", "Connection", "Measurement", "load_scenario", "ScenarioError",
-           "MEASUREMENT_REF", "BUILT_FMUS"]
+           "MEASUREMENT_REF"]
 
 MEASUREMENT_REF = "@measurement"
 """A string parameter value that stands for the scenario's measurement file."""
-
-BUILT_FMUS = ("SyncObserver", "ImpactPlant", "MeasurementReplay", "AdaptiveSyncObserver")
 
 _TOP_KEYS = {"name", "description", "model", "step", "start", "stop", "output", "connections", "measurement",
              "instances", "compare", "block_steps", "view_rate", "native", "overwrite"}
@@ -280,10 +279,10 @@ def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = ""
         if "fmu" not in table:
             raise _err(path, f"{where}.fmu", "missing")
         fmu = str(table["fmu"])
-        if fmu not in BUILT_FMUS:
+        if fmu not in FMUS:
             candidate = _resolve(base, fmu)
             if candidate.suffix != ".fmu" or not candidate.is_file():
-                raise _err(path, f"{where}.fmu", f"unknown FMU {fmu!r}: give one of {', '.join(BUILT_FMUS)} "
+                raise _err(path, f"{where}.fmu", f"unknown FMU {fmu!r}: give one of {', '.join(FMUS)} "
                                                  "or the path of an existing .fmu file")
             fmu = str(candidate)
         params = table.get("parameters", {})

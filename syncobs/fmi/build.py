@@ -1,4 +1,4 @@
-"""Building the three FMUs, in two kinds from one declaration per FMU (:mod:`.interface`).
+"""Building the FMUs of :data:`.interface.FMUS`, in two kinds from one declaration per FMU (:mod:`.interface`).
 
 - **pythonfmu** (``build_fmus(..., native=False)``): the scripts in fmu_src/ packed by pythonfmu
   with the syncobs package (which brings the host build of the native core) in the resources;
@@ -29,18 +29,10 @@ from ..outputs import atomic_write
 from ..native.build import CORE_SOURCES, FMU_PLATFORMS, FMU_SOURCES, HERE as NATIVE_DIR, fmu_binary_name
 from ..shipped import package_dir
 from .description import BINDING_FILE, binding_text, guid_of, model_description, model_description_bytes
-from .interface import DEFAULT_STEP, FMU_DESCRIPTIONS, interface_of
+from .interface import DEFAULT_STEP, FMUS, interface_of, record_of
 
-__all__ = ["FMU_SCRIPTS", "MODEL_RESOURCE", "DATA_RESOURCE", "LICENSE_MEMBER", "FMI2_HEADERS_LICENSE",
+__all__ = ["MODEL_RESOURCE", "DATA_RESOURCE", "LICENSE_MEMBER", "FMI2_HEADERS_LICENSE",
            "license_file", "build_fmus", "interface_markdown", "description_of"]
-
-FMU_SCRIPTS = {
-    "SyncObserver": "syncobs_observer_fmu.py",
-    "ImpactPlant": "syncobs_plant_fmu.py",
-    "MeasurementReplay": "syncobs_replay_fmu.py",
-    "AdaptiveSyncObserver": "syncobs_adaptive_fmu.py",
-}
-"""FMU model name → script in fmu_src/ (each with a module name of its own)."""
 
 MODEL_RESOURCE = "model.toml"
 """File in an FMU's resources holding the ``[system]`` table it was built for."""
@@ -54,7 +46,7 @@ def description_of(model_name: str, kind: str, system: VibroImpactSystem, guid: 
     specs = interface_of(model_name, system)
     sources = [p for p in _source_files()] if kind == "native" else None
     return model_description(
-        model_name, FMU_DESCRIPTIONS[model_name], specs, guid,
+        model_name, record_of(model_name).description, specs, guid,
         generation_tool=(f"PythonFMU 0.7 (syncobs {__version__})" if kind == "pythonfmu"
                          else f"syncobs {__version__} (native C core)"),
         needs_execution_tool=kind == "pythonfmu", default_experiment=default_experiment,
@@ -101,7 +93,7 @@ def _stage_resources(folder: Path, model_name: str, kind: str, system: VibroImpa
     specs = interface_of(model_name, system)
     experiment = {"startTime": 0.0, "stepSize": DEFAULT_STEP}
     extra = ""
-    if model_name == "MeasurementReplay" and data_csv is not None:
+    if record_of(model_name).embeds_data and data_csv is not None:
         shutil.copyfile(data_csv, folder / DATA_RESOURCE)
         meas = read_measurement(data_csv, n=system.n)
         experiment = {"startTime": float(meas.t[0]), "stopTime": float(meas.t[-1]), "stepSize": meas.h}
@@ -140,11 +132,6 @@ def _stage_package(staging: Path) -> Path:
 REQUIREMENTS_RESOURCE = "requirements.txt"
 """File in a pythonfmu FMU's resources listing what the host's Python needs (``pythonfmu deploy``)."""
 
-_HOST_PACKAGES = {"SyncObserver": ("numpy",), "ImpactPlant": ("numpy",), "AdaptiveSyncObserver": ("numpy",),
-                  "MeasurementReplay": ("numpy", "mcap", "zstandard", "protobuf")}
-"""What each pythonfmu FMU imports from the host's Python (the replay reads MCAP measurements too)."""
-
-
 def host_requirements(name: str) -> list[str]:
     """The requirement lines (as syncobs declares them) of the packages a pythonfmu FMU needs from its host."""
     from importlib.metadata import PackageNotFoundError, requires
@@ -158,7 +145,7 @@ def host_requirements(name: str) -> list[str]:
         if "extra ==" not in line:
             spec = line.split(";")[0].strip()
             by_name[re.match(r"[A-Za-z0-9._-]+", spec).group(0).lower()] = spec
-    return [by_name.get(pkg, pkg) for pkg in _HOST_PACKAGES[name]]
+    return [by_name.get(pkg, pkg) for pkg in record_of(name).host_packages]
 
 
 def _build_pythonfmu(fmu_src: Path, out: Path, name: str, system: VibroImpactSystem, data_csv: Path | None,
@@ -171,7 +158,7 @@ def _build_pythonfmu(fmu_src: Path, out: Path, name: str, system: VibroImpactSys
     documentation = staging / f"{name}.documentation"
     (documentation / "licenses").mkdir(parents=True)
     shutil.copyfile(license_file(), documentation / "licenses" / "LICENSE")
-    built = Path(FmuBuilder.build_FMU(fmu_src / FMU_SCRIPTS[name], dest=staging / f"{name}.fmu",
+    built = Path(FmuBuilder.build_FMU(fmu_src / record_of(name).script, dest=staging / f"{name}.fmu",
                                       project_files=project_files, documentation_folder=documentation,
                                       canGetAndSetFMUstate=True, canSerializeFMUstate=True))
     fmu = out / built.name
@@ -232,7 +219,7 @@ def build_fmus(fmu_src: str | Path, out: str | Path, model: VibroImpactSystem | 
     data : Path, optional
         A measurement file (CSV or syncobs MCAP) to embed in the replay FMU.
     only : tuple of str, optional
-        Model names to build (default: all three).
+        Model names to build (default: all of :data:`.interface.FMUS`).
     log : callable, optional
         Receives progress lines.
     native : bool
@@ -247,10 +234,10 @@ def build_fmus(fmu_src: str | Path, out: str | Path, model: VibroImpactSystem | 
     fmu_src, out = Path(fmu_src), Path(out)
     data = Path(data) if data is not None else None
     model = model or paper_2dof()
-    names = only or tuple(FMU_SCRIPTS)
-    unknown = sorted(set(names) - set(FMU_SCRIPTS))
+    names = only or tuple(FMUS)
+    unknown = sorted(set(names) - set(FMUS))
     if unknown:
-        raise ValueError(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(FMU_SCRIPTS)}")
+        raise ValueError(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(FMUS)}")
     out.mkdir(parents=True, exist_ok=True)
     built = []
     with tempfile.TemporaryDirectory(prefix="syncobs_fmu_") as tmp:
@@ -258,7 +245,7 @@ def build_fmus(fmu_src: str | Path, out: str | Path, model: VibroImpactSystem | 
         data_csv = _embedded_csv(data, model, staging)
         package = None if native else _stage_package(staging)
         for name in names:
-            embed = data_csv if name == "MeasurementReplay" else None
+            embed = data_csv if FMUS[name].embeds_data else None
             fmu = (_build_native(out, name, model, embed, staging) if native
                    else _build_pythonfmu(fmu_src, out, name, model, embed, staging, package))
             say(f"built {fmu} ({'native' if native else 'pythonfmu'})")

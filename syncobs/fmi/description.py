@@ -15,10 +15,11 @@ from urllib.parse import quote
 from xml.etree.ElementTree import Element, SubElement, indent, tostring
 
 from .. import __version__
-from .interface import FMU_KINDS, VariableSpec
+from ..exceptions import InterfaceError
+from .interface import VariableSpec, record_of
 from .units import unit_definitions
 
-__all__ = ["BINDING_FILE", "guid_of", "binding_text", "read_binding_header", "model_description", "model_description_bytes",
+__all__ = ["BINDING_FILE", "guid_of", "check_binding", "binding_text", "read_binding_header", "model_description", "model_description_bytes",
            "enumeration_alias",
            "variability_of", "LOG_CATEGORIES"]
 
@@ -72,11 +73,39 @@ def _start_text(spec: VariableSpec) -> str:
     return repr(float(spec.start))
 
 
+def check_binding(model_name: str, specs: list[VariableSpec], fields: dict[str, str]) -> None:
+    """Check that every variable is bound to a field of its FMU's C kind with the field's causality.
+
+    Parameters
+    ----------
+    fields : dict
+        The kind's field table, field name → causality (:func:`.instance.kind_fields`).
+
+    Raises
+    ------
+    InterfaceError
+        Naming the first variable whose field the kind lacks or whose causality differs from its field's.
+    """
+    kind = record_of(model_name).kind
+    for s in specs:
+        if s.field not in fields:
+            raise InterfaceError(f"{model_name}: {s.name} is bound to field {s.field!r}, which the C {kind} kind "
+                                 f"does not have (fmu_{kind}.c)")
+        if s.causality != fields[s.field]:
+            raise InterfaceError(f"{model_name}: {s.name} is declared {s.causality} but field {s.field} of the C "
+                                 f"{kind} kind is {fields[s.field]} (fmu_{kind}.c)")
+
+
 def binding_text(model_name: str, specs: list[VariableSpec], dims: tuple[int, int, int, int], guid: str,
                  experiment: dict[str, float]) -> str:
     """The binding file of an FMU (format: fmi2.c ``read_binding``; the C layer skips the
-    ``experiment`` line, the modelDescription's DefaultExperiment)."""
-    lines = ["syncobs-fmu 1", f"kind {FMU_KINDS[model_name]}", f"guid {guid}", "dims {} {} {} {}".format(*dims),
+    ``experiment`` line, the modelDescription's DefaultExperiment), checked against its C kind's field table
+    (:func:`check_binding`)."""
+    from .instance import kind_fields
+
+    kind = record_of(model_name).kind
+    check_binding(model_name, specs, kind_fields(kind))
+    lines = ["syncobs-fmu 1", f"kind {kind}", f"guid {guid}", "dims {} {} {} {}".format(*dims),
              "experiment " + " ".join(f"{k}={float(v)!r}" for k, v in experiment.items()), f"vars {len(specs)}"]
     for vr, s in enumerate(specs):
         stored = "Integer" if s.type == "Enumeration" else s.type  # an Enumeration is an Integer of 1 … k

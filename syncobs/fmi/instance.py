@@ -16,7 +16,7 @@ import numpy as np
 from .. import native
 from .description import read_binding_header
 
-__all__ = ["NativeInstance", "FMUError"]
+__all__ = ["NativeInstance", "FMUError", "kind_fields"]
 
 _c = ctypes
 _vr = _c.POINTER(_c.c_uint32)
@@ -56,6 +56,7 @@ _SIGNATURES = {
     "fmi2SerializeFMUstate": (_c.c_int, [_c.c_void_p, _c.c_void_p, _c.c_char_p, _c.c_size_t]),
     "fmi2DeSerializeFMUstate": (_c.c_int, [_c.c_void_p, _c.c_char_p, _c.c_size_t, _c.POINTER(_c.c_void_p)]),
     "so_fmu_values": (_c.POINTER(_c.c_double), [_c.c_void_p, _c.POINTER(_c.c_int32)]),
+    "so_fmu_kind_field": (_c.c_int32, [_c.c_char_p, _c.c_int32, _c.POINTER(_c.c_char_p), _c.POINTER(_c.c_char_p)]),
 }
 _functions: dict[str, object] = {}
 
@@ -68,6 +69,18 @@ def _fn(name: str):
             f.restype, f.argtypes = restype, argtypes
             _functions[key] = f
     return _functions[name]
+
+
+def kind_fields(kind: str) -> dict[str, str]:
+    """The field table of a kind of the C FMI layer (fmu_<kind>.c): field name → causality (``"parameter"``,
+    ``"input"``, ``"output"``), in the table's order. ``ValueError`` for a kind the layer does not have."""
+    fields: dict[str, str] = {}
+    name, causality = _c.c_char_p(), _c.c_char_p()
+    while (found := _fn("so_fmu_kind_field")(kind.encode(), len(fields), _c.byref(name), _c.byref(causality))) == 1:
+        fields[name.value.decode()] = causality.value.decode()
+    if found < 0:
+        raise ValueError(f"the C FMI layer has no kind {kind!r}")
+    return fields
 
 
 class FMUError(RuntimeError):

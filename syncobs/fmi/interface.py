@@ -1,17 +1,20 @@
-"""The variables of the four FMUs (DESIGN §7): one declaration per FMU, the source of
-truth for both kinds (pythonfmu and native), their modelDescriptions, the binding files
-the C FMI layer reads, the orchestrator and the README tables.
+"""The FMUs syncobs builds (DESIGN §7): one :class:`FmuRecord` per FMU in :data:`FMUS` and the
+declaration of its variables, the source of truth for both kinds (pythonfmu and native), their
+modelDescriptions, the binding files the C FMI layer reads, the orchestrator and the README tables.
 
 Names follow the FMI structured naming convention with 1-based indices
 (``q[1]``, ``M[1,2]``); value references are the positions in the declaration. Each
-variable is bound to a field of the C layer's kind (``field``, ``index``: fmu_observer.c,
-fmu_plant.c, fmu_replay.c).
+variable is bound to a field of the C layer's kind (``field``, ``index``: the field tables of
+fmu_observer.c, fmu_plant.c, fmu_replay.c, fmu_adaptive.c), whose causality it has. The two
+observers share their inputs, state and contact outputs and the model parameters
+(:func:`_observer_io`; SO_OBSERVER_IO_FIELDS in fmu.h).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from types import MappingProxyType
+from typing import Any, Callable
 
 from ..model import VibroImpactSystem
 
@@ -29,8 +32,9 @@ __all__ = [
     "system_from_parameters",
     "system_from_named_values",
     "DEFAULT_STEP",
-    "FMU_KINDS",
-    "FMU_DESCRIPTIONS",
+    "FmuRecord",
+    "FMUS",
+    "record_of",
     "interface_of",
 ]
 
@@ -237,15 +241,13 @@ def _per_contact(m: int, name: str, type_: str, causality: str, description, uni
             for i in range(m)]
 
 
-def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
-    """SyncObserver: inputs F, chi, collisions, t_collision; outputs q, u, g, g_pre, impacts, jumped,
-    stamps_dropped, rejected, synchronized; model, state, jump, stamp_latency and onset-gate parameters."""
-    from ..mechanics import OnsetGate
-
-    gate = OnsetGate()
-    n, r, m = system.n, system.r, system.m
-    return (
-        _input_specs(r, "input", "measured input force")
+def _observer_io(system: VibroImpactSystem) -> tuple[list[VariableSpec], list[VariableSpec], list[VariableSpec]]:
+    """The variables both observers have (SO_OBSERVER_IO_FIELDS): the inputs F, F_rate, chi, collisions,
+    t_collision; the outputs q, u, g, g_pre, impacts; the model, state, step and jump parameters. Returned as
+    (inputs, outputs, parameters), each observer placing its own after each part."""
+    n, m = system.n, system.m
+    inputs = (
+        _input_specs(system.r, "input", "measured input force")
         + _per_contact(m, "chi", "Boolean", "input",
                        lambda i: f"measured contact signal of contact {i} (true while closed)", None, False)
         + _per_contact(m, "collisions", "Integer", "input",
@@ -253,14 +255,32 @@ def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
                        "collision even if chi was never seen closed; leave unconnected for chi alone", None, 0)
         + _per_contact(m, "t_collision", "Real", "input",
                        lambda i: f"time of the latest onset of contact {i} (negative: none): places the impact "
-                       "inside the step it happened in", "s", -1.0)
-        + _state_outputs(n, "estimated")
+                       "inside the step it happened in", "s", -1.0))
+    outputs = (
+        _state_outputs(n, "estimated")
         + _per_contact(m, "g", "Real", "output", lambda i: f"estimated contact distance g[{i}]", "m")
         + _per_contact(m, "g_pre", "Real", "output",
                        lambda i: f"pre-jump contact distance at the latest detected collision of contact {i} "
-                       "(0 before any; updated by the doStep that sees the rising edge)", "m")
-        + _per_contact(m, "impacts", "Integer", "output",
-                       lambda i: f"detected collisions (rising edges of chi[{i}]) so far")
+                       "(0 before any; updated by the doStep that sees the collision)", "m")
+        + _per_contact(m, "impacts", "Integer", "output", lambda i: f"detected collisions of contact {i} so far"))
+    parameters = _system_parameters(system) + [
+        VariableSpec("jump", "Enumeration", "parameter",
+                     "position jump at a detected collision: K (K-metric projection), M, or none", None, "K",
+                     enumeration=JUMP)]
+    return inputs, outputs, parameters
+
+
+def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
+    """SyncObserver: the observers' variables (:func:`_observer_io`) and the outputs jumped, stamps_dropped,
+    rejected, synchronized; the jump tolerance, stamp_latency and onset-gate parameters."""
+    from ..mechanics import OnsetGate
+
+    gate = OnsetGate()
+    m = system.m
+    inputs, outputs, parameters = _observer_io(system)
+    return (
+        inputs
+        + outputs
         + _per_contact(m, "jumped", "Boolean", "output",
                        lambda i: f"whether the position jump fired at the latest detected collision of contact {i} "
                        "(|g_pre| above the jump tolerance, jump not none)")
@@ -273,7 +293,7 @@ def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
         + [VariableSpec("synchronized", "Boolean", "output",
                         "the synchronization signal: every contact with onsets past its warm-up, its robust |g_pre| "
                         "scale within sync_multiple * gate_floor and at most sync_rejected of its onsets rejected")]
-        + _system_parameters(system)
+        + parameters
         + [
            VariableSpec("stamp_latency", "Integer", "parameter",
                         "samples a time stamp may come late and still be applied (the observer takes the samples "
@@ -291,9 +311,6 @@ def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
                         gate.sync_multiple),
            VariableSpec("sync_rejected", "Real", "parameter",
                         "synchronized needs at most this weighted share of onsets rejected", "1", gate.sync_rejected),
-           VariableSpec("jump", "Enumeration", "parameter",
-                        "position jump at a detected collision: K (K-metric projection), M, or none", None, "K",
-                        enumeration=JUMP),
            VariableSpec("jump_tolerance", "Real", "parameter",
                         "fixed part of the jump tolerance delta: the jump fires only if |g_pre| > delta", "m", 0.0),
            VariableSpec("jump_tolerance_auto", "Boolean", "parameter",
@@ -303,12 +320,11 @@ def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
 
 
 def adaptive_interface(system: VibroImpactSystem) -> list[VariableSpec]:
-    """AdaptiveSyncObserver: the observer's inputs and state outputs, and θ̂ with its standard deviation
+    """AdaptiveSyncObserver: the observers' variables (:func:`_observer_io`), and θ̂ with its standard deviation
     (``theta[i]``, ``theta_std[i]``, i over the adaptable parameters) and σ_g; a prior σ per parameter
-    (0: held) and the settings of the update (DESIGN §11)."""
+    (0: held) and the settings of the update (DESIGN §11). Its slaves jump at every detected collision."""
     from ..adaptive import PARAMETERS, PRIOR_STD, AdaptiveSyncObserver
 
-    n, r, m = system.n, system.r, system.m
     defaults = AdaptiveSyncObserver.__dataclass_fields__
     adapted = [p for p in PARAMETERS if p not in ("mass", "force_highpass")]
     units = {"stop_offset": "m"}
@@ -319,19 +335,10 @@ def adaptive_interface(system: VibroImpactSystem) -> list[VariableSpec]:
                 "force_highpass_inverse"}.get(name, "factor on the model")
         return f"{name} ({kind})"
 
+    inputs, outputs, parameters = _observer_io(system)
     return (
-        _input_specs(r, "input", "measured input force")
-        + _per_contact(m, "chi", "Boolean", "input",
-                       lambda i: f"measured contact signal of contact {i} (true while closed)", None, False)
-        + _per_contact(m, "collisions", "Integer", "input",
-                       lambda i: f"counter of contact onsets of contact {i}; leave unconnected for chi alone", None, 0)
-        + _per_contact(m, "t_collision", "Real", "input",
-                       lambda i: f"time of the latest onset of contact {i} (negative: none)", "s", -1.0)
-        + _state_outputs(n, "estimated")
-        + _per_contact(m, "g", "Real", "output", lambda i: f"estimated contact distance g[{i}]", "m")
-        + _per_contact(m, "g_pre", "Real", "output",
-                       lambda i: f"pre-jump contact distance at the latest detected collision of contact {i}", "m")
-        + _per_contact(m, "impacts", "Integer", "output", lambda i: f"detected collisions of contact {i} so far")
+        inputs
+        + outputs
         + [VariableSpec(f"theta[{i + 1}]", "Real", "output", f"adapted {what(i)}", units.get(p, "1"), index=i)
            for i, p in enumerate(PARAMETERS)]
         + [VariableSpec(f"theta_std[{i + 1}]", "Real", "output", f"standard deviation of theta[{i + 1}], {p} "
@@ -341,9 +348,7 @@ def adaptive_interface(system: VibroImpactSystem) -> list[VariableSpec]:
                         "not explained by any theta of the model class, theta_std is no confidence", None),
            VariableSpec("misfit_statistic", "Real", "output", "mean normalized innovation squared over the "
                         "misfit window (the test is raised above the upper end of its chi-square band)", "1")]
-        + _system_parameters(system)
-        + [VariableSpec("jump", "Enumeration", "parameter", "position jump at a detected collision (every one)",
-                        None, "K", enumeration=JUMP)]
+        + parameters
         + [VariableSpec(f"prior_std[{i + 1}]", "Real", "parameter",
                         f"prior standard deviation of theta[{i + 1}], {p} (0: held at the model's value)",
                         units.get(p, "1"), PRIOR_STD[p] if p in adapted else 0.0, index=i)
@@ -420,29 +425,68 @@ def replay_interface(r: int, m: int, n: int) -> list[VariableSpec]:
     )
 
 
-FMU_KINDS = {"SyncObserver": "observer", "ImpactPlant": "plant", "MeasurementReplay": "replay",
-             "AdaptiveSyncObserver": "adaptive"}
-"""FMU model name → the kind of the C FMI layer that implements it."""
+def _replay_of(system: VibroImpactSystem) -> list[VariableSpec]:
+    return replay_interface(system.r, system.m, system.n)
 
-FMU_DESCRIPTIONS = {
-    "SyncObserver": "Synchronization-based state observer using only collision time information (syncobs)",
-    "ImpactPlant": "Vibro-impact plant with rigid (Newton) or compliant (Kelvin-Voigt) stops and a contact sensor "
-                   "(syncobs)",
-    "MeasurementReplay": "Replay of a logged measurement (t, F, chi, q, u) at the communication points (syncobs)",
-    "AdaptiveSyncObserver": "Synchronization-based observer that adapts its model parameters from the pre-impact "
-                            "gaps (syncobs)",
-}
-"""FMU model name → the description in its modelDescription."""
+
+@dataclass(frozen=True)
+class FmuRecord:
+    """One FMU syncobs builds: all that the builder, the C layer, the master and the docs need to know of it.
+
+    Attributes
+    ----------
+    model_name : str
+        Its modelName and modelIdentifier (``"SyncObserver"``).
+    kind : str
+        The kind of the C FMI layer that runs it: ``so_<kind>_kind`` in fmu_<kind>.c (SO_FMU_KINDS in fmu.h).
+    description : str
+        The description in its modelDescription.
+    interface : callable
+        ``interface(system) -> list[VariableSpec]``: its variables, sized for a system.
+    host_packages : tuple of str
+        What its pythonfmu kind imports from the host's Python.
+    embeds_data : bool
+        Whether a measurement given to the builder is embedded in its resources (``data.csv``).
+    """
+
+    model_name: str
+    kind: str
+    description: str
+    interface: Callable[[VibroImpactSystem], list[VariableSpec]]
+    host_packages: tuple[str, ...] = ("numpy",)
+    embeds_data: bool = False
+
+    @property
+    def script(self) -> str:
+        """Its pythonfmu script in fmu_src/ (a module name of its own, a class named :attr:`model_name`)."""
+        return f"syncobs_{self.kind}_fmu.py"
+
+
+FMUS = MappingProxyType({record.model_name: record for record in (
+    FmuRecord("SyncObserver", "observer",
+              "Synchronization-based state observer using only collision time information (syncobs)",
+              observer_interface),
+    FmuRecord("ImpactPlant", "plant",
+              "Vibro-impact plant with rigid (Newton) or compliant (Kelvin-Voigt) stops and a contact sensor (syncobs)",
+              plant_interface),
+    FmuRecord("MeasurementReplay", "replay",
+              "Replay of a logged measurement (t, F, chi, q, u) at the communication points (syncobs)",
+              _replay_of, host_packages=("numpy", "mcap", "zstandard", "protobuf"), embeds_data=True),
+    FmuRecord("AdaptiveSyncObserver", "adaptive",
+              "Synchronization-based observer that adapts its model parameters from the pre-impact gaps (syncobs)",
+              adaptive_interface),
+)})
+"""The FMUs syncobs builds, by model name; adding one is a record here, its C kind and its script."""
+
+
+def record_of(model_name: str) -> FmuRecord:
+    """The record of one of the FMUs syncobs builds; ``ValueError`` naming the known ones otherwise."""
+    try:
+        return FMUS[model_name]
+    except KeyError:
+        raise ValueError(f"unknown FMU {model_name!r}; known: {', '.join(FMUS)}") from None
 
 
 def interface_of(model_name: str, system: VibroImpactSystem) -> list[VariableSpec]:
-    """The declaration of one of the three FMUs, sized for ``system``."""
-    if model_name == "SyncObserver":
-        return observer_interface(system)
-    if model_name == "ImpactPlant":
-        return plant_interface(system)
-    if model_name == "MeasurementReplay":
-        return replay_interface(system.r, system.m, system.n)
-    if model_name == "AdaptiveSyncObserver":
-        return adaptive_interface(system)
-    raise ValueError(f"unknown FMU {model_name!r}; known: {', '.join(FMU_KINDS)}")
+    """The declaration of one of the FMUs, sized for ``system``."""
+    return record_of(model_name).interface(system)

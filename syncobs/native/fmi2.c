@@ -11,7 +11,9 @@
 
 #include "fmu.h"
 
-static const so_fmu_kind *const kinds[] = {&so_observer_kind, &so_plant_kind, &so_replay_kind, &so_adaptive_kind};
+#define SO_FMU_KIND_ENTRY(name) &so_##name##_kind,
+static const so_fmu_kind *const kinds[] = {SO_FMU_KINDS(SO_FMU_KIND_ENTRY)};
+static const char *const causality_names[] = {"parameter", "input", "output"}; /* by so_causality */
 
 /* ---- messages ------------------------------------------------------------------ */
 
@@ -253,7 +255,6 @@ static int read_items(so_fmu *fmu, const char *line)
 static so_fmu *read_binding(const char *resource_dir, const char *guid, char *err, size_t errlen)
 {
     static const char *const type_names[] = {"Real", "Integer", "Boolean", "String"};
-    static const char *const causality_names[] = {"parameter", "input", "output"};
     char path[SO_STRING_MAX + 64], line[2 * SO_STRING_MAX], word[64], file_guid[128] = "";
     FILE *fh;
     so_fmu *fmu = calloc(1, sizeof(so_fmu));
@@ -335,6 +336,12 @@ static so_fmu *read_binding(const char *resource_dir, const char *guid, char *er
                 if (strcmp(fmu->kind->fields[f].name, field) == 0) v->field = f;
             if ((int)v->type < 0 || (int)v->causality < 0 || v->field < 0 || v->name == NULL) {
                 so_message(err, errlen, "%s, line %d: unknown type, causality or field of %s", path, line_no, name);
+                goto done;
+            }
+            if (v->causality != fmu->kind->fields[v->field].causality) {
+                so_message(err, errlen, "%s, line %d: %s is declared %s but field %s of the %s kind is %s", path,
+                           line_no, name, causality, field, fmu->kind->name,
+                           causality_names[fmu->kind->fields[v->field].causality]);
                 goto done;
             }
             if (v->type == SO_STRING) {
@@ -1255,6 +1262,20 @@ static FILE *open_utf8(const char *path, const char *mode) { return fopen(path, 
 #endif
 
 /* ---- for the pythonfmu FMUs, which drive this layer from Python --------------------------- */
+
+SO_API int32_t so_fmu_kind_field(const char *kind, int32_t index, const char **name, const char **causality)
+{
+    size_t i;
+    if (kind == NULL || name == NULL || causality == NULL) return -1;
+    for (i = 0; i < sizeof kinds / sizeof kinds[0]; i++)
+        if (strcmp(kinds[i]->name, kind) == 0) {
+            if (index < 0 || index >= kinds[i]->nfields) return 0;
+            *name = kinds[i]->fields[index].name;
+            *causality = causality_names[kinds[i]->fields[index].causality];
+            return 1;
+        }
+    return -1;
+}
 
 /* The values of an instance, by value reference (Reals, Integers, Booleans as doubles): read-only for
  * the caller. nvars receives their number. */

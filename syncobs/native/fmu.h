@@ -94,6 +94,21 @@ struct so_fmu {
 #define SO_FMU_MODEL_ENUM(name, size) SO_FIELD_##name,
 enum { SO_MODEL_FIELDS(SO_FMU_MODEL_ENUM) SO_MODEL_FIELD_COUNT };
 
+/* A kind's own fields, X(name, size, causality): its table entries and its enum F_<name>. */
+#define SO_FMU_FIELD_ENTRY(name, size, causality) {#name, size, causality},
+#define SO_FMU_FIELD_ENUM(name, size, causality) F_##name,
+
+/* The fields both observer kinds (fmu_observer.c, fmu_adaptive.c) have, right after the model fields: the
+ * shared observer I/O block (its variables: syncobs.fmi.interface._observer_io). */
+#define SO_OBSERVER_IO_FIELDS(X) \
+    X(q0, SO_N, SO_PARAMETER) X(u0, SO_N, SO_PARAMETER) X(h, SO_ONE, SO_PARAMETER) X(jump, SO_ONE, SO_PARAMETER) \
+    X(F, SO_R, SO_INPUT) X(F_rate, SO_R, SO_INPUT) X(chi, SO_M, SO_INPUT) X(collisions, SO_M, SO_INPUT) \
+    X(t_collision, SO_M, SO_INPUT) \
+    X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(g_pre, SO_M, SO_OUTPUT) \
+    X(impacts, SO_M, SO_OUTPUT)
+#define SO_FMU_OBSERVER_ENUM(name, size, causality) SO_OBS_##name,
+enum { SO_OBS_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_OBSERVER_IO_FIELDS(SO_FMU_OBSERVER_ENUM) SO_OBSERVER_IO_COUNT };
+
 /* What the observer and the plant share: an integrator made from the model fields, its state
  * and scratch, the held inputs. */
 typedef struct {
@@ -119,21 +134,25 @@ double *so_fmu_model_block(const so_fmu *fmu);
 int so_fmu_jump_option(so_fmu *fmu, int32_t field, double *out);
 /* The options of an observer's switched slave beyond h, jump and its tolerance. */
 void so_fmu_observer_options(so_option_view *ov);
-/* The input fields of an observer kind. */
-typedef struct {
-    int32_t F, F_rate, chi, collisions, t_collision;
-} so_fmu_observer_fields;
-/* The inputs of a doStep for so_advance: F and its rate (r), chi (m), the counter values, and the time of the
- * latest onset relative to the step's start (NaN while t_collision is negative: no onset yet) (m). */
-void so_fmu_observer_inputs(so_fmu *fmu, const so_fmu_observer_fields *f, double *F, double *Fdot, double *chi,
-                            double *count, double *onset);
+/* The inputs of a doStep of an observer kind for so_advance, from its SO_OBSERVER_IO_FIELDS: F and its rate
+ * (r), chi (m), the counter values, and the time of the latest onset relative to the step's start (NaN while
+ * t_collision is negative: no onset yet) (m). */
+void so_fmu_observer_inputs(so_fmu *fmu, double *F, double *Fdot, double *chi, double *count, double *onset);
 /* Outputs q, u and g of the current state into the fields. */
 void so_fmu_mechanics_outputs(so_fmu *fmu, so_fmu_mechanics *mech, int32_t q_field, int32_t u_field,
                               int32_t g_field);
 /* A parameter that must be finite (and >= lo when lower is set); -1 with a message otherwise. */
 int so_fmu_parameter(so_fmu *fmu, int32_t field, int lower, double lo, double *out);
 
-extern const so_fmu_kind so_observer_kind, so_plant_kind, so_replay_kind, so_adaptive_kind;
+/* The kinds, so_<name>_kind, each in fmu_<name>.c: fmi2.c's table of kinds, read by so_fmu_kind_field. */
+#define SO_FMU_KINDS(X) X(observer) X(plant) X(replay) X(adaptive)
+#define SO_FMU_KIND_EXTERN(name) extern const so_fmu_kind so_##name##_kind;
+SO_FMU_KINDS(SO_FMU_KIND_EXTERN)
+
+/* Field `index` of the kind named `kind`: its name and causality ("parameter", "input" or "output"; static
+ * strings); 1, or 0 past its last field, or -1 for an unknown kind or a NULL argument. What syncobs checks its
+ * FMU declarations against. */
+SO_API int32_t so_fmu_kind_field(const char *kind, int32_t index, const char **name, const char **causality);
 
 /* Messages through the host's logger: errors always, the rest when logging is on. */
 void so_fmu_log(const so_fmu *fmu, fmi2Status status, const char *category, const char *fmt, ...);

@@ -11,23 +11,18 @@
 #include "fmu.h"
 
 #define SO_ADAPTIVE_FMU_FIELDS(X) \
-    X(q0, SO_N, SO_PARAMETER) X(u0, SO_N, SO_PARAMETER) X(h, SO_ONE, SO_PARAMETER) X(jump, SO_ONE, SO_PARAMETER) \
     X(prior_std, SO_THETA, SO_PARAMETER) X(gap_noise, SO_ONE, SO_PARAMETER) X(noise_floor, SO_ONE, SO_PARAMETER) \
     X(noise_adaptation, SO_ONE, SO_PARAMETER) X(forgetting, SO_ONE, SO_PARAMETER) \
     X(fd_fraction, SO_ONE, SO_PARAMETER) X(gate, SO_ONE, SO_PARAMETER) X(warmup, SO_ONE, SO_PARAMETER) \
     X(force_highpass_inverse, SO_ONE, SO_PARAMETER) X(misfit_window, SO_ONE, SO_PARAMETER) \
     X(misfit_z, SO_ONE, SO_PARAMETER) \
-    X(F, SO_R, SO_INPUT) X(F_rate, SO_R, SO_INPUT) X(chi, SO_M, SO_INPUT) X(collisions, SO_M, SO_INPUT) \
-    X(t_collision, SO_M, SO_INPUT) \
-    X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(g_pre, SO_M, SO_OUTPUT) \
-    X(impacts, SO_M, SO_OUTPUT) X(theta, SO_THETA, SO_OUTPUT) X(theta_std, SO_THETA, SO_OUTPUT) \
+    X(theta, SO_THETA, SO_OUTPUT) X(theta_std, SO_THETA, SO_OUTPUT) \
     X(sigma_g, SO_ONE, SO_OUTPUT) X(model_misfit, SO_ONE, SO_OUTPUT) X(misfit_statistic, SO_ONE, SO_OUTPUT)
 
-#define SO_ENTRY(name, size, causality) {#name, size, causality},
-#define SO_ENUM(name, size, causality) F_##name,
-enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_ADAPTIVE_FMU_FIELDS(SO_ENUM) F_COUNT };
-static const so_fmu_observer_fields inputs = {F_F, F_F_rate, F_chi, F_collisions, F_t_collision};
-static const so_fmu_field fields[] = {SO_MODEL_FIELDS(SO_FMU_MODEL_FIELD) SO_ADAPTIVE_FMU_FIELDS(SO_ENTRY)};
+enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_OBSERVER_IO_FIELDS(SO_FMU_FIELD_ENUM)
+       SO_ADAPTIVE_FMU_FIELDS(SO_FMU_FIELD_ENUM) F_COUNT };
+static const so_fmu_field fields[] = {SO_MODEL_FIELDS(SO_FMU_MODEL_FIELD) SO_OBSERVER_IO_FIELDS(SO_FMU_FIELD_ENTRY)
+                                      SO_ADAPTIVE_FMU_FIELDS(SO_FMU_FIELD_ENTRY)};
 
 typedef struct {
     so_adaptive *a;
@@ -176,7 +171,7 @@ static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
 {
     so_fmu_adaptive *ad = fmu->model;
     (void)t_end;
-    so_fmu_observer_inputs(fmu, &inputs, ad->F, ad->Fdot, ad->chi, ad->count, ad->onset);
+    so_fmu_observer_inputs(fmu, ad->F, ad->Fdot, ad->chi, ad->count, ad->onset);
     if (so_adaptive_advance(ad->a, ad->F, ad->Fdot, ad->chi, ad->count, ad->onset, nsteps) < 0) {
         so_fmu_log(fmu, fmi2Error, "logStatusError", "the model at the adapted parameters was refused");
         return -1;

@@ -61,18 +61,17 @@ void so_fmu_observer_options(so_option_view *ov)
     *ov->stamp_latency = 20;
 }
 
-void so_fmu_observer_inputs(so_fmu *fmu, const so_fmu_observer_fields *f, double *F, double *Fdot, double *chi,
-                            double *count, double *onset)
+void so_fmu_observer_inputs(so_fmu *fmu, double *F, double *Fdot, double *chi, double *count, double *onset)
 {
     int32_t i;
     for (i = 0; i < fmu->d.r; i++) {
-        F[i] = so_fmu_value(fmu, f->F, i);
-        Fdot[i] = so_fmu_input_rate(fmu, f->F, f->F_rate, i);
+        F[i] = so_fmu_value(fmu, SO_OBS_F, i);
+        Fdot[i] = so_fmu_input_rate(fmu, SO_OBS_F, SO_OBS_F_rate, i);
     }
     for (i = 0; i < fmu->d.m; i++) {
-        const double tc = so_fmu_value(fmu, f->t_collision, i);
-        chi[i] = so_fmu_value(fmu, f->chi, i) != 0.0;
-        count[i] = so_fmu_value(fmu, f->collisions, i);
+        const double tc = so_fmu_value(fmu, SO_OBS_t_collision, i);
+        chi[i] = so_fmu_value(fmu, SO_OBS_chi, i) != 0.0;
+        count[i] = so_fmu_value(fmu, SO_OBS_collisions, i);
         onset[i] = tc >= 0.0 ? tc - fmu->time : NAN;
     }
 }

@@ -13,20 +13,16 @@
 #include "fmu.h"
 
 #define SO_OBSERVER_FIELDS(X) \
-    X(q0, SO_N, SO_PARAMETER) X(u0, SO_N, SO_PARAMETER) X(h, SO_ONE, SO_PARAMETER) X(jump, SO_ONE, SO_PARAMETER) \
     X(jump_tolerance, SO_ONE, SO_PARAMETER) X(jump_tolerance_auto, SO_ONE, SO_PARAMETER) \
     X(stamp_latency, SO_ONE, SO_PARAMETER) X(gate, SO_ONE, SO_PARAMETER) X(gate_floor, SO_ONE, SO_PARAMETER) \
     X(gate_warmup, SO_ONE, SO_PARAMETER) X(sync_multiple, SO_ONE, SO_PARAMETER) X(sync_rejected, SO_ONE, SO_PARAMETER) \
-    X(F, SO_R, SO_INPUT) X(F_rate, SO_R, SO_INPUT) X(chi, SO_M, SO_INPUT) X(collisions, SO_M, SO_INPUT) X(t_collision, SO_M, SO_INPUT) \
-    X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(g_pre, SO_M, SO_OUTPUT) \
-    X(impacts, SO_M, SO_OUTPUT) X(jumped, SO_M, SO_OUTPUT) X(stamps_dropped, SO_M, SO_OUTPUT) \
+    X(jumped, SO_M, SO_OUTPUT) X(stamps_dropped, SO_M, SO_OUTPUT) \
     X(rejected, SO_M, SO_OUTPUT) X(synchronized, SO_ONE, SO_OUTPUT)
 
-#define SO_ENTRY(name, size, causality) {#name, size, causality},
-#define SO_ENUM(name, size, causality) F_##name,
-enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_OBSERVER_FIELDS(SO_ENUM) F_COUNT };
-static const so_fmu_observer_fields inputs = {F_F, F_F_rate, F_chi, F_collisions, F_t_collision};
-static const so_fmu_field fields[] = {SO_MODEL_FIELDS(SO_FMU_MODEL_FIELD) SO_OBSERVER_FIELDS(SO_ENTRY)};
+enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_OBSERVER_IO_FIELDS(SO_FMU_FIELD_ENUM) SO_OBSERVER_FIELDS(SO_FMU_FIELD_ENUM)
+       F_COUNT };
+static const so_fmu_field fields[] = {SO_MODEL_FIELDS(SO_FMU_MODEL_FIELD) SO_OBSERVER_IO_FIELDS(SO_FMU_FIELD_ENTRY)
+                                      SO_OBSERVER_FIELDS(SO_FMU_FIELD_ENTRY)};
 
 static void outputs(so_fmu *fmu, so_fmu_mechanics *mech)
 {
@@ -93,7 +89,7 @@ static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
 {
     so_fmu_mechanics *mech = fmu->model;
     (void)t_end;
-    so_fmu_observer_inputs(fmu, &inputs, mech->F, mech->Fdot, mech->chi, mech->count, mech->onset);
+    so_fmu_observer_inputs(fmu, mech->F, mech->Fdot, mech->chi, mech->count, mech->onset);
     so_advance(mech->integ, mech->state, mech->F, mech->Fdot, mech->chi, mech->count, mech->onset, nsteps,
                mech->work);
     outputs(fmu, mech);

@@ -21,10 +21,8 @@
     X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(chi, SO_M, SO_OUTPUT) \
     X(collisions, SO_M, SO_OUTPUT) X(t_collision, SO_M, SO_OUTPUT)
 
-#define SO_ENTRY(name, size, causality) {#name, size, causality},
-#define SO_ENUM(name, size, causality) F_##name,
-enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_PLANT_FIELDS(SO_ENUM) F_COUNT };
-static const so_fmu_field fields[] = {SO_MODEL_FIELDS(SO_FMU_MODEL_FIELD) SO_PLANT_FIELDS(SO_ENTRY)};
+enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_PLANT_FIELDS(SO_FMU_FIELD_ENUM) F_COUNT };
+static const so_fmu_field fields[] = {SO_MODEL_FIELDS(SO_FMU_MODEL_FIELD) SO_PLANT_FIELDS(SO_FMU_FIELD_ENTRY)};
 
 typedef struct {
     so_fmu_mechanics mech;

@@ -18,10 +18,8 @@
     X(F, SO_R, SO_OUTPUT) X(chi, SO_M, SO_OUTPUT) X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) \
     X(collisions, SO_M, SO_OUTPUT) X(t_collision, SO_M, SO_OUTPUT) X(F_rate, SO_R, SO_OUTPUT)
 
-#define SO_ENTRY(name, size, causality) {#name, size, causality},
-#define SO_ENUM(name, size, causality) F_##name,
-enum { SO_REPLAY_FIELDS(SO_ENUM) F_COUNT };
-static const so_fmu_field fields[] = {SO_REPLAY_FIELDS(SO_ENTRY)};
+enum { SO_REPLAY_FIELDS(SO_FMU_FIELD_ENUM) F_COUNT };
+static const so_fmu_field fields[] = {SO_REPLAY_FIELDS(SO_FMU_FIELD_ENTRY)};
 
 #define SO_EMBEDDED_DATA "data.csv"
 #define SO_REPLAY_SNAP 1e-3 /* samples: as the observer's tolerance on communication points, 1e-3 h */

@@ -51,6 +51,7 @@
 #define so_fmu_input_rate SO_PREFIXED(so_fmu_input_rate)
 #define so_fmu_item SO_PREFIXED(so_fmu_item)
 #define so_fmu_jump_option SO_PREFIXED(so_fmu_jump_option)
+#define so_fmu_kind_field SO_PREFIXED(so_fmu_kind_field)
 #define so_fmu_log SO_PREFIXED(so_fmu_log)
 #define so_fmu_mechanics_create SO_PREFIXED(so_fmu_mechanics_create)
 #define so_fmu_mechanics_destroy SO_PREFIXED(so_fmu_mechanics_destroy)
