@@ -109,6 +109,16 @@ enum { SO_MODEL_FIELDS(SO_FMU_MODEL_ENUM) SO_MODEL_FIELD_COUNT };
 #define SO_FMU_OBSERVER_ENUM(name, size, causality) SO_OBS_##name,
 enum { SO_OBS_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_OBSERVER_IO_FIELDS(SO_FMU_OBSERVER_ENUM) SO_OBSERVER_IO_COUNT };
 
+/* The inputs of a doStep as so_advance takes them, and the contact distances. */
+typedef struct {
+    double *F, *Fdot, *chi;           /* r, r, m: the held inputs, dF/dt over the step (0: zoh) */
+    double *count, *onset;            /* m, m: the observer's collision counters and onset times (so_advance) */
+    double *g;                        /* m: contact distances */
+} so_fmu_held;
+/* Allocate them: 0, or -1 when out of memory (so_fmu_held_free frees what was allocated). */
+int so_fmu_held_new(so_fmu_held *held, const so_dims *d);
+void so_fmu_held_free(so_fmu_held *held);
+
 /* What the observer and the plant share: an integrator made from the model fields, its state
  * and scratch, the held inputs. */
 typedef struct {
@@ -117,9 +127,7 @@ typedef struct {
     int64_t state_size;
     so_state_view s;
     void *work;
-    double *F, *Fdot, *chi;           /* r, r, m: the held inputs, dF/dt over the step (0: zoh) */
-    double *count, *onset;            /* m, m: the observer's collision counters and onset times (so_advance) */
-    double *g;                        /* m: contact distances */
+    so_fmu_held in;
     double h;                         /* the internal step */
 } so_fmu_mechanics;
 
@@ -137,7 +145,7 @@ void so_fmu_observer_options(so_option_view *ov);
 /* The inputs of a doStep of an observer kind for so_advance, from its SO_OBSERVER_IO_FIELDS: F and its rate
  * (r), chi (m), the counter values, and the time of the latest onset relative to the step's start (NaN while
  * t_collision is negative: no onset yet) (m). */
-void so_fmu_observer_inputs(so_fmu *fmu, double *F, double *Fdot, double *chi, double *count, double *onset);
+void so_fmu_observer_inputs(so_fmu *fmu, so_fmu_held *in);
 /* Outputs q, u and g of the current state into the fields. */
 void so_fmu_mechanics_outputs(so_fmu *fmu, so_fmu_mechanics *mech, int32_t q_field, int32_t u_field,
                               int32_t g_field);

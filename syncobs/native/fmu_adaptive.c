@@ -28,7 +28,7 @@ typedef struct {
     so_adaptive *a;
     int32_t np, params[SO_THETA_COUNT];
     double theta[SO_THETA_COUNT], std[SO_THETA_COUNT];
-    double *F, *Fdot, *chi, *count, *onset, *g;
+    so_fmu_held in;
     double h;
 } so_fmu_adaptive;
 
@@ -43,9 +43,9 @@ static void outputs(so_fmu *fmu, so_fmu_adaptive *ad)
         so_fmu_set_output(fmu, F_q, i, s.q[i]);
         so_fmu_set_output(fmu, F_u, i, s.u[i]);
     }
-    so_adaptive_gaps(ad->a, s.q, ad->g);
+    so_adaptive_gaps(ad->a, s.q, ad->in.g);
     for (i = 0; i < d->m; i++) {
-        so_fmu_set_output(fmu, F_g, i, ad->g[i]);
+        so_fmu_set_output(fmu, F_g, i, ad->in.g[i]);
         so_fmu_set_output(fmu, F_g_pre, i, s.g_pre[i]);
         so_fmu_set_output(fmu, F_impacts, i, s.impacts[i]);
     }
@@ -82,17 +82,8 @@ static int create(so_fmu *fmu)
     int32_t i;
     int status = -1;
     fmu->model = ad;
-    if (ad == NULL || options == NULL || settings == NULL || model == NULL || q0 == NULL || u0 == NULL) {
-        so_fmu_log(fmu, fmi2Error, "logStatusError", "out of memory");
-        goto done;
-    }
-    ad->F = calloc((size_t)d->r + 1, sizeof(double));
-    ad->Fdot = calloc((size_t)d->r + 1, sizeof(double));
-    ad->chi = calloc((size_t)d->m + 1, sizeof(double));
-    ad->count = calloc((size_t)d->m + 1, sizeof(double));
-    ad->onset = calloc((size_t)d->m + 1, sizeof(double));
-    ad->g = calloc((size_t)d->m + 1, sizeof(double));
-    if (!ad->F || !ad->Fdot || !ad->chi || !ad->count || !ad->onset || !ad->g) {
+    if (ad == NULL || options == NULL || settings == NULL || model == NULL || q0 == NULL || u0 == NULL
+        || so_fmu_held_new(&ad->in, d) != 0) {
         so_fmu_log(fmu, fmi2Error, "logStatusError", "out of memory");
         goto done;
     }
@@ -157,12 +148,7 @@ static void destroy(so_fmu *fmu)
     so_fmu_adaptive *ad = fmu->model;
     if (ad == NULL) return;
     so_adaptive_free(ad->a);
-    free(ad->F);
-    free(ad->Fdot);
-    free(ad->chi);
-    free(ad->count);
-    free(ad->onset);
-    free(ad->g);
+    so_fmu_held_free(&ad->in);
     free(ad);
     fmu->model = NULL;
 }
@@ -171,8 +157,8 @@ static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
 {
     so_fmu_adaptive *ad = fmu->model;
     (void)t_end;
-    so_fmu_observer_inputs(fmu, ad->F, ad->Fdot, ad->chi, ad->count, ad->onset);
-    if (so_adaptive_advance(ad->a, ad->F, ad->Fdot, ad->chi, ad->count, ad->onset, nsteps) < 0) {
+    so_fmu_observer_inputs(fmu, &ad->in);
+    if (so_adaptive_advance(ad->a, ad->in.F, ad->in.Fdot, ad->in.chi, ad->in.count, ad->in.onset, nsteps) < 0) {
         so_fmu_log(fmu, fmi2Error, "logStatusError", "the model at the adapted parameters was refused");
         return -1;
     }

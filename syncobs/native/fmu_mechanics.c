@@ -61,19 +61,41 @@ void so_fmu_observer_options(so_option_view *ov)
     *ov->stamp_latency = 20;
 }
 
-void so_fmu_observer_inputs(so_fmu *fmu, double *F, double *Fdot, double *chi, double *count, double *onset)
+void so_fmu_observer_inputs(so_fmu *fmu, so_fmu_held *in)
 {
     int32_t i;
     for (i = 0; i < fmu->d.r; i++) {
-        F[i] = so_fmu_value(fmu, SO_OBS_F, i);
-        Fdot[i] = so_fmu_input_rate(fmu, SO_OBS_F, SO_OBS_F_rate, i);
+        in->F[i] = so_fmu_value(fmu, SO_OBS_F, i);
+        in->Fdot[i] = so_fmu_input_rate(fmu, SO_OBS_F, SO_OBS_F_rate, i);
     }
     for (i = 0; i < fmu->d.m; i++) {
         const double tc = so_fmu_value(fmu, SO_OBS_t_collision, i);
-        chi[i] = so_fmu_value(fmu, SO_OBS_chi, i) != 0.0;
-        count[i] = so_fmu_value(fmu, SO_OBS_collisions, i);
-        onset[i] = tc >= 0.0 ? tc - fmu->time : NAN;
+        in->chi[i] = so_fmu_value(fmu, SO_OBS_chi, i) != 0.0;
+        in->count[i] = so_fmu_value(fmu, SO_OBS_collisions, i);
+        in->onset[i] = tc >= 0.0 ? tc - fmu->time : NAN;
     }
+}
+
+int so_fmu_held_new(so_fmu_held *held, const so_dims *d)
+{
+    held->F = calloc((size_t)d->r + 1, sizeof(double));
+    held->Fdot = calloc((size_t)d->r + 1, sizeof(double));
+    held->chi = calloc((size_t)d->m + 1, sizeof(double));
+    held->count = calloc((size_t)d->m + 1, sizeof(double));
+    held->onset = calloc((size_t)d->m + 1, sizeof(double));
+    held->g = calloc((size_t)d->m + 1, sizeof(double));
+    return held->F && held->Fdot && held->chi && held->count && held->onset && held->g ? 0 : -1;
+}
+
+void so_fmu_held_free(so_fmu_held *held)
+{
+    free(held->F);
+    free(held->Fdot);
+    free(held->chi);
+    free(held->count);
+    free(held->onset);
+    free(held->g);
+    memset(held, 0, sizeof *held);
 }
 
 int so_fmu_mechanics_create(so_fmu *fmu, so_fmu_mechanics *mech, double *options, int32_t q0_field,
@@ -94,13 +116,7 @@ int so_fmu_mechanics_create(so_fmu *fmu, so_fmu_mechanics *mech, double *options
     mech->state_size = so_state_size(d);
     mech->state = calloc((size_t)mech->state_size, sizeof(double));
     mech->work = malloc((size_t)so_work_bytes(d));
-    mech->F = calloc((size_t)d->r + 1, sizeof(double));
-    mech->Fdot = calloc((size_t)d->r + 1, sizeof(double));
-    mech->chi = calloc((size_t)d->m + 1, sizeof(double));
-    mech->onset = calloc((size_t)d->m + 1, sizeof(double));
-    mech->count = calloc((size_t)d->m + 1, sizeof(double));
-    mech->g = calloc((size_t)d->m + 1, sizeof(double));
-    if (!mech->state || !mech->work || !mech->F || !mech->Fdot || !mech->chi || !mech->onset || !mech->count || !mech->g)
+    if (so_fmu_held_new(&mech->in, d) != 0 || !mech->state || !mech->work)
         return so_fmu_log(fmu, fmi2Error, "logStatusError", "out of memory"), -1;
     so_bind_state(&mech->s, mech->state, d);
     for (i = 0; i < d->n; i++) {
@@ -116,12 +132,7 @@ void so_fmu_mechanics_destroy(so_fmu_mechanics *mech)
     so_integrator_free(mech->integ);
     free(mech->state);
     free(mech->work);
-    free(mech->F);
-    free(mech->Fdot);
-    free(mech->chi);
-    free(mech->onset);
-    free(mech->count);
-    free(mech->g);
+    so_fmu_held_free(&mech->in);
     memset(mech, 0, sizeof *mech);
 }
 
@@ -134,6 +145,6 @@ void so_fmu_mechanics_outputs(so_fmu *fmu, so_fmu_mechanics *mech, int32_t q_fie
         so_fmu_set_output(fmu, q_field, i, mech->s.q[i]);
         so_fmu_set_output(fmu, u_field, i, mech->s.u[i]);
     }
-    so_gaps(mech->integ, mech->s.q, mech->g);
-    for (i = 0; i < d->m; i++) so_fmu_set_output(fmu, g_field, i, mech->g[i]);
+    so_gaps(mech->integ, mech->s.q, mech->in.g);
+    for (i = 0; i < d->m; i++) so_fmu_set_output(fmu, g_field, i, mech->in.g[i]);
 }

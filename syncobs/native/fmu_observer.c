@@ -89,9 +89,9 @@ static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
 {
     so_fmu_mechanics *mech = fmu->model;
     (void)t_end;
-    so_fmu_observer_inputs(fmu, mech->F, mech->Fdot, mech->chi, mech->count, mech->onset);
-    so_advance(mech->integ, mech->state, mech->F, mech->Fdot, mech->chi, mech->count, mech->onset, nsteps,
-               mech->work);
+    so_fmu_observer_inputs(fmu, &mech->in);
+    so_advance(mech->integ, mech->state, mech->in.F, mech->in.Fdot, mech->in.chi, mech->in.count, mech->in.onset,
+               nsteps, mech->work);
     outputs(fmu, mech);
     return 0;
 }

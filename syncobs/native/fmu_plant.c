@@ -39,10 +39,10 @@ static void contact_signal(so_fmu *fmu, so_plant *plant)
     so_fmu_mechanics *mech = &plant->mech;
     int32_t i;
     if (plant->compliant) {
-        so_gaps(mech->integ, mech->s.q, mech->g);
-        for (i = 0; i < fmu->d.m; i++) plant->chi[i] = mech->g[i] <= plant->chi_threshold ? 1.0 : 0.0;
+        so_gaps(mech->integ, mech->s.q, mech->in.g);
+        for (i = 0; i < fmu->d.m; i++) plant->chi[i] = mech->in.g[i] <= plant->chi_threshold ? 1.0 : 0.0;
     } else {
-        so_active_set(mech->integ, mech->state, mech->chi, plant->chi);
+        so_active_set(mech->integ, mech->state, mech->in.chi, plant->chi);
     }
 }
 
@@ -151,17 +151,17 @@ static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
     int32_t j;
     (void)t_end;
     for (j = 0; j < fmu->d.r; j++) {
-        mech->F[j] = so_fmu_value(fmu, F_F, j);
-        mech->Fdot[j] = so_fmu_input_rate(fmu, F_F, F_F_rate, j);
+        mech->in.F[j] = so_fmu_value(fmu, F_F, j);
+        mech->in.Fdot[j] = so_fmu_input_rate(fmu, F_F, F_F_rate, j);
     }
     if (plant->delay.delay == 0) {
-        so_advance(mech->integ, mech->state, mech->F, mech->Fdot, mech->chi, NULL, NULL, nsteps, mech->work);
+        so_advance(mech->integ, mech->state, mech->in.F, mech->in.Fdot, mech->in.chi, NULL, NULL, nsteps, mech->work);
     } else {
         /* the delayed signal moves one entry per internal step */
         for (i = 0; i < nsteps; i++) {
             for (j = 0; j < fmu->d.r; j++)
-                mech->F[j] = so_fmu_value(fmu, F_F, j) + mech->Fdot[j] * ((double)i * mech->h);
-            so_advance(mech->integ, mech->state, mech->F, mech->Fdot, mech->chi, NULL, NULL, 1, mech->work);
+                mech->in.F[j] = so_fmu_value(fmu, F_F, j) + mech->in.Fdot[j] * ((double)i * mech->h);
+            so_advance(mech->integ, mech->state, mech->in.F, mech->in.Fdot, mech->in.chi, NULL, NULL, 1, mech->work);
             if (i < nsteps - 1) {
                 contact_signal(fmu, plant);
                 so_delay_line_push(&plant->delay, plant->chi, fmu->k + i + 1);

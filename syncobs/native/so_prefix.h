@@ -48,6 +48,8 @@
 #define so_delay_line_push SO_PREFIXED(so_delay_line_push)
 #define so_dim SO_PREFIXED(so_dim)
 #define so_first_order_filter SO_PREFIXED(so_first_order_filter)
+#define so_fmu_held_free SO_PREFIXED(so_fmu_held_free)
+#define so_fmu_held_new SO_PREFIXED(so_fmu_held_new)
 #define so_fmu_input_rate SO_PREFIXED(so_fmu_input_rate)
 #define so_fmu_item SO_PREFIXED(so_fmu_item)
 #define so_fmu_jump_option SO_PREFIXED(so_fmu_jump_option)
