@@ -200,11 +200,20 @@ static int parse_enum(const char *word, const char *const *names, int count)
     return -1;
 }
 
+/* The kind's model, destroyed and freed (none: nothing to do). */
+static void destroy_model(so_fmu *fmu)
+{
+    if (fmu->model == NULL) return;
+    fmu->kind->destroy(fmu->model);
+    free(fmu->model);
+    fmu->model = NULL;
+}
+
 static void free_fmu(so_fmu *fmu)
 {
     int32_t i;
     if (fmu == NULL) return;
-    if (fmu->kind != NULL && fmu->model != NULL) fmu->kind->destroy(fmu);
+    if (fmu->kind != NULL) destroy_model(fmu);
     if (fmu->vars != NULL)
         for (i = 0; i < fmu->nvars; i++) {
             int32_t k;
@@ -521,7 +530,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     fmu->k = 0;
     fmu->time = fmu->t0;
     if (fmu->kind->create(fmu) != 0) {
-        fmu->kind->destroy(fmu);
+        destroy_model(fmu);
         return fmi2Error;  /* create logged why; the parameters can be corrected and the call repeated */
     }
     fmu->mode = SO_MODE_STEPPING;
@@ -541,7 +550,7 @@ fmi2Status fmi2Reset(fmi2Component c)
 {
     so_fmu *fmu = (so_fmu *)c;
     if (fmu == NULL) return fmi2Error;
-    fmu->kind->destroy(fmu);
+    destroy_model(fmu);
     fmu->k = 0;
     fmu->t0 = fmu->time = 0.0;
     fmu->stop_defined = 0;
@@ -1093,7 +1102,7 @@ static fmi2Status deserialize_into(so_fmu *fmu, const unsigned char *bytes)
     fmu->stop_defined = (h.flags & SO_STATE_STOP_DEFINED) != 0;
     fmu->mode = (so_fmu_mode)h.mode;
     fmu->k = 0;
-    fmu->kind->destroy(fmu);
+    destroy_model(fmu);
     if (h.flags & SO_STATE_CREATED) {
         const int64_t n = (int64_t)(h.kind_bytes / sizeof(double));
         int64_t kind_size;

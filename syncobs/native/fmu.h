@@ -40,8 +40,10 @@ typedef struct {
     const char *name;                 /* "observer", "plant", "replay" */
     const so_fmu_field *fields;
     int32_t nfields;
-    int (*create)(so_fmu *fmu);       /* exitInitializationMode: the model from the parameters, outputs at t0 */
-    void (*destroy)(so_fmu *fmu);     /* frees what create made (safe when create did not run) */
+    /* exitInitializationMode: the model from the parameters (fmu->model, malloc'd), outputs at t0 */
+    int (*create)(so_fmu *fmu);
+    /* Frees what the model fmu->model holds (also one whose create failed); fmi2.c then frees the model. */
+    void (*destroy)(void *model);
     /* Advance by nsteps internal steps (kinds with an internal step) to the time t_end. */
     int (*do_step)(so_fmu *fmu, int64_t nsteps, double t_end);
     /* The dynamic state beyond the values (doubles): size, and copies out and in. */
@@ -115,7 +117,7 @@ typedef struct {
     double *count, *onset;            /* m, m: the observer's collision counters and onset times (so_advance) */
     double *g;                        /* m: contact distances */
 } so_fmu_held;
-/* Allocate them: 0, or -1 when out of memory (so_fmu_held_free frees what was allocated). */
+/* Allocate them (one block): 0, or -1 when out of memory. */
 int so_fmu_held_new(so_fmu_held *held, const so_dims *d);
 void so_fmu_held_free(so_fmu_held *held);
 

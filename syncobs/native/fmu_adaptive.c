@@ -143,14 +143,11 @@ done:
     return status;
 }
 
-static void destroy(so_fmu *fmu)
+static void destroy(void *model)
 {
-    so_fmu_adaptive *ad = fmu->model;
-    if (ad == NULL) return;
+    so_fmu_adaptive *ad = model;
     so_adaptive_free(ad->a);
     so_fmu_held_free(&ad->in);
-    free(ad);
-    fmu->model = NULL;
 }
 
 static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)

@@ -78,23 +78,21 @@ void so_fmu_observer_inputs(so_fmu *fmu, so_fmu_held *in)
 
 int so_fmu_held_new(so_fmu_held *held, const so_dims *d)
 {
-    held->F = calloc((size_t)d->r + 1, sizeof(double));
-    held->Fdot = calloc((size_t)d->r + 1, sizeof(double));
-    held->chi = calloc((size_t)d->m + 1, sizeof(double));
-    held->count = calloc((size_t)d->m + 1, sizeof(double));
-    held->onset = calloc((size_t)d->m + 1, sizeof(double));
-    held->g = calloc((size_t)d->m + 1, sizeof(double));
-    return held->F && held->Fdot && held->chi && held->count && held->onset && held->g ? 0 : -1;
+    double *block = calloc((size_t)(2 * d->r + 4 * d->m) + 1, sizeof(double));
+    memset(held, 0, sizeof *held);
+    if (block == NULL) return -1;
+    held->F = block;
+    held->Fdot = held->F + d->r;
+    held->chi = held->Fdot + d->r;
+    held->count = held->chi + d->m;
+    held->onset = held->count + d->m;
+    held->g = held->onset + d->m;
+    return 0;
 }
 
 void so_fmu_held_free(so_fmu_held *held)
 {
     free(held->F);
-    free(held->Fdot);
-    free(held->chi);
-    free(held->count);
-    free(held->onset);
-    free(held->g);
     memset(held, 0, sizeof *held);
 }
 

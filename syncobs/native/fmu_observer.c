@@ -77,13 +77,7 @@ done:
     return status;
 }
 
-static void destroy(so_fmu *fmu)
-{
-    if (fmu->model == NULL) return;
-    so_fmu_mechanics_destroy(fmu->model);
-    free(fmu->model);
-    fmu->model = NULL;
-}
+static void destroy(void *model) { so_fmu_mechanics_destroy(model); }
 
 static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
 {

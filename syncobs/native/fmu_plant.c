@@ -132,15 +132,12 @@ done:
     return status;
 }
 
-static void destroy(so_fmu *fmu)
+static void destroy(void *model)
 {
-    so_plant *plant = fmu->model;
-    if (plant == NULL) return;
+    so_plant *plant = model;
     so_fmu_mechanics_destroy(&plant->mech);
     free(plant->delay.history);
     free(plant->chi);
-    free(plant);
-    fmu->model = NULL;
 }
 
 static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)

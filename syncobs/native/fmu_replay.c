@@ -130,14 +130,7 @@ static int create(so_fmu *fmu)
     return 0;
 }
 
-static void destroy(so_fmu *fmu)
-{
-    so_replay *replay = fmu->model;
-    if (replay == NULL) return;
-    so_measurement_free(&replay->data);
-    free(replay);
-    fmu->model = NULL;
-}
+static void destroy(void *model) { so_measurement_free(&((so_replay *)model)->data); }
 
 static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
 {
