@@ -1,6 +1,6 @@
 /* The FMI 2.0 co-simulation interface of the native FMUs: the state machine, the checks of every
- * call, the values by value reference, logging and the FMU state. Written once for the three
- * kinds (fmu.h); a bad call returns fmi2Error with a logged message and leaves the instance
+ * call, the values by value reference, logging and the FMU state. Written once for all the
+ * kinds (SO_FMU_KINDS in fmu.h); a bad call returns fmi2Error with a logged message and leaves the instance
  * usable; NULL arguments never crash. */
 #include <ctype.h>
 #include <math.h>

@@ -1,5 +1,5 @@
 /* The FMI 2.0 co-simulation layer of the native FMUs (fmi2.c: the state machine, written once)
- * and the three kinds of FMU behind it (fmu_observer.c, fmu_plant.c, fmu_replay.c: the models).
+ * and the kinds of FMU behind it (SO_FMU_KINDS: fmu_observer.c, fmu_plant.c, fmu_replay.c, fmu_adaptive.c).
  *
  * An FMU's variables are not declared here: its resources hold a binding file, written by
  * syncobs from the same interface declaration that makes the modelDescription, that lists each
@@ -37,7 +37,7 @@ typedef struct {
 typedef struct so_fmu so_fmu;
 
 typedef struct {
-    const char *name;                 /* "observer", "plant", "replay" */
+    const char *name;                 /* "observer", "plant", "replay", "adaptive" */
     const so_fmu_field *fields;
     int32_t nfields;
     /* exitInitializationMode: the model from the parameters (fmu->model, malloc'd), outputs at t0 */
