@@ -243,8 +243,9 @@ def _per_contact(m: int, name: str, type_: str, causality: str, description, uni
 
 def _observer_io(system: VibroImpactSystem) -> tuple[list[VariableSpec], list[VariableSpec], list[VariableSpec]]:
     """The variables both observers have (SO_OBSERVER_IO_FIELDS): the inputs F, F_rate, chi, collisions,
-    t_collision; the outputs q, u, g, g_pre, impacts; the model, state, step and jump parameters. Returned as
-    (inputs, outputs, parameters), each observer placing its own after each part."""
+    t_collision; the outputs q, u, g, g_pre, impacts, stamps_dropped; the model, state, step, jump and
+    stamp_latency parameters. Returned as (inputs, outputs, parameters), each observer placing its own after
+    each part."""
     n, m = system.n, system.m
     inputs = (
         _input_specs(system.r, "input", "measured input force")
@@ -262,17 +263,24 @@ def _observer_io(system: VibroImpactSystem) -> tuple[list[VariableSpec], list[Va
         + _per_contact(m, "g_pre", "Real", "output",
                        lambda i: f"pre-jump contact distance at the latest detected collision of contact {i} "
                        "(0 before any; updated by the doStep that sees the collision)", "m")
-        + _per_contact(m, "impacts", "Integer", "output", lambda i: f"detected collisions of contact {i} so far"))
+        + _per_contact(m, "impacts", "Integer", "output", lambda i: f"detected collisions of contact {i} so far")
+        + _per_contact(m, "stamps_dropped", "Integer", "output",
+                       lambda i: f"time stamps of contact {i} that came later than stamp_latency samples: counted, "
+                       "not applied"))
     parameters = _system_parameters(system) + [
         VariableSpec("jump", "Enumeration", "parameter",
                      "position jump at a detected collision: K (K-metric projection), M, or none", None, "K",
-                     enumeration=JUMP)]
+                     enumeration=JUMP),
+        VariableSpec("stamp_latency", "Integer", "parameter",
+                     "samples a time stamp may come late and still be applied (the observer takes the samples "
+                     "since its impact again; 0 ... 64); also the window that merges the level edge, counter "
+                     "rise and stamp of one impact", None, 20)]
     return inputs, outputs, parameters
 
 
 def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
-    """SyncObserver: the observers' variables (:func:`_observer_io`) and the outputs jumped, stamps_dropped,
-    rejected, synchronized; the jump tolerance, stamp_latency and onset-gate parameters."""
+    """SyncObserver: the observers' variables (:func:`_observer_io`) and the outputs jumped, rejected,
+    rejected_g_pre, synchronized; the jump tolerance and onset-gate parameters."""
     from ..mechanics import OnsetGate
 
     gate = OnsetGate()
@@ -284,21 +292,17 @@ def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
         + _per_contact(m, "jumped", "Boolean", "output",
                        lambda i: f"whether the position jump fired at the latest detected collision of contact {i} "
                        "(|g_pre| above the jump tolerance, jump not none)")
-        + _per_contact(m, "stamps_dropped", "Integer", "output",
-                       lambda i: f"time stamps of contact {i} that came later than stamp_latency samples: counted, "
-                       "not applied")
         + _per_contact(m, "rejected", "Integer", "output",
                        lambda i: f"onsets of contact {i} the onset gate rejected (|g_pre| beyond the gate): counted, "
                        "no constraint closed, no jump")
+        + _per_contact(m, "rejected_g_pre", "Real", "output",
+                       lambda i: f"pre-jump contact distance of the latest onset of contact {i} the onset gate "
+                       "rejected (0 before any)", "m")
         + [VariableSpec("synchronized", "Boolean", "output",
                         "the synchronization signal: every contact with onsets past its warm-up, its robust |g_pre| "
                         "scale within sync_multiple * gate_floor and at most sync_rejected of its onsets rejected")]
         + parameters
         + [
-           VariableSpec("stamp_latency", "Integer", "parameter",
-                        "samples a time stamp may come late and still be applied (the observer takes the samples "
-                        "since its impact again; 0 ... 64); also the window that merges the level edge, counter "
-                        "rise and stamp of one impact", None, 20),
            VariableSpec("gate", "Real", "parameter",
                         "onset gate: an onset with |g_pre| beyond gate times the contact's robust |g_pre| scale (and "
                         "beyond gate_floor) is rejected; 0: none", "1", gate.gate),

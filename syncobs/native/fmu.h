@@ -104,10 +104,11 @@ enum { SO_MODEL_FIELDS(SO_FMU_MODEL_ENUM) SO_MODEL_FIELD_COUNT };
  * shared observer I/O block (its variables: syncobs.fmi.interface._observer_io). */
 #define SO_OBSERVER_IO_FIELDS(X) \
     X(q0, SO_N, SO_PARAMETER) X(u0, SO_N, SO_PARAMETER) X(h, SO_ONE, SO_PARAMETER) X(jump, SO_ONE, SO_PARAMETER) \
+    X(stamp_latency, SO_ONE, SO_PARAMETER) \
     X(F, SO_R, SO_INPUT) X(F_rate, SO_R, SO_INPUT) X(chi, SO_M, SO_INPUT) X(collisions, SO_M, SO_INPUT) \
     X(t_collision, SO_M, SO_INPUT) \
     X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(g_pre, SO_M, SO_OUTPUT) \
-    X(impacts, SO_M, SO_OUTPUT)
+    X(impacts, SO_M, SO_OUTPUT) X(stamps_dropped, SO_M, SO_OUTPUT)
 #define SO_FMU_OBSERVER_ENUM(name, size, causality) SO_OBS_##name,
 enum { SO_OBS_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_OBSERVER_IO_FIELDS(SO_FMU_OBSERVER_ENUM) SO_OBSERVER_IO_COUNT };
 
@@ -144,6 +145,9 @@ double *so_fmu_model_block(const so_fmu *fmu);
 int so_fmu_jump_option(so_fmu *fmu, int32_t field, double *out);
 /* The options of an observer's switched slave beyond h, jump and its tolerance. */
 void so_fmu_observer_options(so_option_view *ov);
+/* The Integer parameter stamp_latency of an observer kind (0 ... SO_STAMP_LATENCY_MAX samples) into *out; -1
+ * (logged) outside. */
+int so_fmu_stamp_latency(so_fmu *fmu, double *out);
 /* The inputs of a doStep of an observer kind for so_advance, from its SO_OBSERVER_IO_FIELDS: F and its rate
  * (r), chi (m), the counter values, and the time of the latest onset relative to the step's start (NaN while
  * t_collision is negative: no onset yet) (m). */

@@ -3,7 +3,8 @@
  * observer's: the prior standard deviation of each of the SO_THETA_NAMES parameters (0: held at the model's
  * value; force_highpass needs force_highpass_inverse > 0) and the settings of SO_ADAPTIVE_FIELDS; outputs theta[i] and theta_std[i] of all of them (the held
  * ones at 1, the offset at 0, with sigma 0) and sigma_g; the model-misfit test (model_misfit: its sigma is then no
- * confidence) and its statistic. The slaves jump at every detected collision. */
+ * confidence) and its statistic. stamp_latency and stamps_dropped as the observer's. The slaves jump at every
+ * detected collision. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -48,6 +49,7 @@ static void outputs(so_fmu *fmu, so_fmu_adaptive *ad)
         so_fmu_set_output(fmu, F_g, i, ad->in.g[i]);
         so_fmu_set_output(fmu, F_g_pre, i, s.g_pre[i]);
         so_fmu_set_output(fmu, F_impacts, i, s.impacts[i]);
+        so_fmu_set_output(fmu, F_stamps_dropped, i, s.stamps_dropped[i]);
     }
     so_adaptive_estimate(ad->a, ad->theta, ad->std, &sigma);
     for (i = 0; i < SO_THETA_COUNT; i++) {
@@ -103,6 +105,7 @@ static int create(so_fmu *fmu)
     *sv.gate = so_fmu_value(fmu, F_gate, 0);
     *sv.adapt = 1.0;
     so_fmu_observer_options(&ov);
+    if (so_fmu_stamp_latency(fmu, ov.stamp_latency) != 0) goto done;
     for (i = 0; i < d->m; i++) ov.jump_tolerance[i] = 0.0;  /* every slave jumps at every collision */
     *ov.jump_tolerance_auto = 0.0;
     for (i = 0; i < SO_THETA_COUNT; i++) {
