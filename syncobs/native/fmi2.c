@@ -360,7 +360,7 @@ static so_fmu *read_binding(const char *resource_dir, const char *guid, char *er
                     goto done;
                 }
             } else {
-                fmu->start[vr] = start[0] ? strtod(start, NULL) : 0.0;
+                fmu->start[vr] = start[0] ? so_strtod_c(start, NULL) : 0.0;
             }
         } else if (strcmp(word, "items") == 0) {
             if (read_items(fmu, line) != 0) {
@@ -1286,8 +1286,6 @@ SO_API int32_t so_fmu_kind_field(const char *kind, int32_t index, const char **n
     return -1;
 }
 
-/* The values of an instance, by value reference (Reals, Integers, Booleans as doubles): read-only for
- * the caller. nvars receives their number. */
 SO_API const double *so_fmu_values(fmi2Component c, int32_t *nvars)
 {
     const so_fmu *fmu = (const so_fmu *)c;
