@@ -5,11 +5,13 @@ fixed observer run on a perturbed model), the exact model as start, and the twin
 from __future__ import annotations
 
 import dataclasses
+import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from syncobs import ParameterRangeError, ShapeError
+from syncobs import LateStampWarning, ParameterRangeError, ShapeError
 from syncobs.adaptive import AdaptiveSyncObserver, PARAMETERS, identify, parameters_of
 from syncobs.metrics import paper_errors
 from syncobs.model import load_system, paper_2dof
@@ -28,6 +30,34 @@ def rigid_record():
     F = _excitation(20.0, 0, int(round(20.0 / H)) + 1, H)
     real = RigidPlant(model, H).simulate(F)
     return model, real, SensorModel().measure(real)
+
+
+def _late(a, lag):
+    """The column as it arrives lag samples late (the first value held before)."""
+    out = np.empty_like(a)
+    out[lag:] = a[:a.shape[0] - lag]
+    out[:lag] = a[0]
+    return out
+
+
+def _detected_g_pre(run):
+    """g_pre of each logged collision as the slave had it after the sample that detected it (the causal record)."""
+    rows = run.trajectory.collisions
+    return run.trajectory.g_pre[rows["k"], rows["contact"]]
+
+
+def _timing(model, run):
+    """h γ / 2 of each logged collision, γ = Wᵀ u at the start of the sample that detected it (m)."""
+    rows = run.trajectory.collisions
+    return 0.5 * H * model.contact_velocity(run.trajectory.u[rows["k"]])[np.arange(rows.size), rows["contact"]]
+
+
+def _placed_by_stamp(t_collision, rows):
+    """Whether each collision came with its stamp: a new stamp of its contact arrives in the sample that
+    detected it (else the level edge or the counter came first)."""
+    k, i = rows["k"], rows["contact"]
+    before = np.vstack([np.full((1, t_collision.shape[1]), -1.0), t_collision[:-1]])
+    return (t_collision[k, i] >= 0.0) & (t_collision[k, i] != before[k, i])
 
 
 def test_parameters_of_gives_the_real_motion_per_unit_mass():
@@ -269,11 +299,13 @@ def test_the_adaptive_fmu_in_a_scenario_and_its_report(tmp_path, monkeypatch):
     from syncobs.cli import main
     from syncobs.mcaplog import read_run
 
+    scenario = Path(__file__).resolve().parents[1] / "scenarios" / "adaptive_twin.toml"
     monkeypatch.chdir(tmp_path)
-    assert main(["run", "adaptive_twin", "--stop-time", "12", "--out", "run.mcap", "--quiet"]) == 0
+    assert main(["run", str(scenario), "--stop-time", "12", "--out", "run.mcap", "--quiet"]) == 0
     log = read_run("run.mcap")
-    std = log.vector("adaptive", "theta_std")
-    assert np.all(std <= std[0] * (1 + 1e-12)) and np.all(std[-1, :8] < std[0, :8]) and np.all(std[:, 8] == 0.0)
+    std = {name: log["adaptive"][f"theta_std_{name}"] for name in PARAMETERS}  # θ by name, as the FMU names it
+    assert all(np.all(s <= s[0] * (1 + 1e-12)) for s in std.values())
+    assert all(s[-1] < s[0] for name, s in std.items() if name != "mass") and np.all(std["mass"] == 0.0)
     assert main(["report", "run.mcap", "--out", "rep"]) == 0
     assert (tmp_path / "rep" / "theta.png").stat().st_size > 0
     assert "theta.png" in (tmp_path / "rep" / "report.md").read_text(encoding="utf-8")
@@ -282,6 +314,33 @@ def test_the_adaptive_fmu_in_a_scenario_and_its_report(tmp_path, monkeypatch):
     assert json.loads((tmp_path / "rep" / "metrics.json").read_text())["model_misfit"] == {
         "adaptive": bool(np.any(log["adaptive"]["model_misfit"] > 0.5))}
     assert "Model misfit: no" in (tmp_path / "rep" / "report.md").read_text(encoding="utf-8")
+
+
+def test_theta_is_the_cores_table():
+    # θ is declared once (SO_THETA_TABLE of syncobs.h): read the header itself and compare what Python derives
+    import re
+
+    import syncobs.native
+    from syncobs.adaptive import PRIOR_STD, THETA
+    from syncobs.fmi.interface import adaptive_interface
+    from syncobs.fmi.units import SI_UNITS
+
+    header = (Path(syncobs.native.__file__).parent / "syncobs.h").read_text()
+    table = re.search(r"#define SO_THETA_TABLE\(X\)(.*?)\n#define", header, re.S).group(1)
+    rows = re.findall(r"X\((\w+), ([^,]+), \"([^\"]*)\", ([^,]+), \"[^\"]*\", ([^,/]+)(?:/\*[^*]*\*/)?, ([01]),",
+                      table)
+    assert [row[0] for row in rows] == list(PARAMETERS) == list(THETA)
+    for name, nominal, unit, scale, prior, additive in rows:
+        p = THETA[name]
+        assert (p.nominal, p.unit, p.display_scale, p.prior_std, p.additive) == (
+            float(nominal), unit, float(scale), float(prior), additive == "1") and PRIOR_STD[name] == float(prior)
+        assert unit in SI_UNITS
+        np.testing.assert_array_equal(paper_2dof().scaled(**{name: p.nominal}).K, paper_2dof().K)  # nominal: unchanged
+    specs = {spec.name: spec for spec in adaptive_interface(paper_2dof())}
+    for name, p in THETA.items():  # the FMU names θ, the position only in its field's index
+        assert specs[f"theta_{name}"].field == "theta" and specs[f"theta_{name}"].index == p.index
+        assert specs[f"prior_std_{name}"].unit == specs[f"theta_std_{name}"].unit == p.unit
+    assert not any("[" in name and name.split("[")[0] in ("theta", "theta_std", "prior_std") for name in specs)
 
 
 # -- the model-misfit test (DESIGN §3) ------------------------------------------------------------------------
@@ -301,9 +360,10 @@ def test_the_misfit_band_is_the_chi_square_quantile(k, z):
 
 def test_the_misfit_statistic_is_the_windowed_normalized_innovation(rigid_record):
     """Without updates P stays the prior (identity in the whitened z): the predicted variance is
-    Σ (J_j σ_j)² + noise_floor² with time stamps (no timing floor). The logged statistic against that
-    recomputed from the logged innovations and sensitivities: ν² / s capped at gate², after the warm-up,
-    averaged over the last W collisions."""
+    Σ (J_j σ_j)² + noise_floor², plus the timing floor (h γ)²/12 where the collision was applied at a sample's
+    start (its stamp came after the level edge). The logged statistic against that recomputed from the logged
+    innovations and sensitivities: ν² / s capped at gate², after the warm-up, averaged over the last W
+    collisions."""
     model, _, meas = rigid_record
     W, floor = 8, 2e-6
     obs = AdaptiveSyncObserver(model, H, adapt=False, misfit_window=W, noise_floor=floor, warmup=1.0)
@@ -311,7 +371,10 @@ def test_the_misfit_statistic_is_the_windowed_normalized_innovation(rigid_record
     prior = run.theta_std[0]
     after = run.t[1:] >= obs.warmup
     assert after.sum() > 3 * W
-    nis = np.minimum(run.g_pre ** 2 / (((run.sensitivity * prior) ** 2).sum(axis=1) + floor ** 2), obs.gate ** 2)
+    timing = np.where(_placed_by_stamp(meas.t_collision, run.trajectory.collisions), 0.0,
+                      (2.0 * _timing(model, run)) ** 2 / 12.0)
+    nis = np.minimum(run.g_pre ** 2 / (((run.sensitivity * prior) ** 2).sum(axis=1) + timing + floor ** 2),
+                     obs.gate ** 2)
     window = []
     for k in range(run.g_pre.size):
         if after[k]:
@@ -321,6 +384,60 @@ def test_the_misfit_statistic_is_the_windowed_normalized_innovation(rigid_record
     counted = np.cumsum(after)
     np.testing.assert_array_equal(run.misfit, (counted >= 2 * W) & (run.misfit_statistic > run.misfit_band))
     assert run.model_misfit == bool(np.any(run.misfit))
+
+
+def test_a_collision_is_time_stamped_in_the_update_only_where_its_stamp_placed_it(rigid_record):
+    """The innovation is g_pre itself where the collision's stamp placed it, else g_pre − h γ/2: applied at a
+    sample's start, its stamp dropped (later than stamp_latency) or still to come (the level edge came first: the
+    stamp then re-places the collision in the slaves, its update stays the sampled one). Stamps 5 samples late
+    with stamp_latency 3 are all dropped: the run is bit for bit the run without stamps."""
+    model, _, meas = rigid_record
+    obs = AdaptiveSyncObserver(model, H, stamp_latency=3)
+    late = _late(meas.t_collision, 5)
+    with pytest.warns(LateStampWarning):
+        fixed = SyncObserver(model, H, stamp_latency=3).run(meas.F, meas.chi, collisions=meas.collisions,
+                                                             t_collision=late)
+    assert fixed.stamps_dropped.tolist() == [np.count_nonzero(np.diff(late[:, 0]) > 0) + (late[0, 0] >= 0)]
+    counted = obs.run(meas.F, meas.chi, collisions=meas.collisions)
+    with pytest.warns(LateStampWarning):
+        dropped = obs.run(meas.F, meas.chi, collisions=meas.collisions, t_collision=late)
+    for name in ("theta", "theta_std", "g_pre", "sensitivity", "gap_noise", "accepted", "misfit_statistic"):
+        np.testing.assert_array_equal(getattr(dropped, name), getattr(counted, name), err_msg=name)
+    np.testing.assert_array_equal(dropped.trajectory.q, counted.trajectory.q)
+    np.testing.assert_allclose(counted.g_pre, _detected_g_pre(counted) - _timing(model, counted), rtol=1e-12,
+                               atol=1e-18)
+    on_time = obs.run(meas.F, meas.chi, collisions=meas.collisions, t_collision=meas.t_collision)
+    placed = _placed_by_stamp(meas.t_collision, on_time.trajectory.collisions)
+    assert placed.sum() > 20 and (~placed).sum() > 20  # both on this record: the level edge comes first or not
+    expected = _detected_g_pre(on_time) - np.where(placed, 0.0, _timing(model, on_time))
+    np.testing.assert_allclose(on_time.g_pre, expected, rtol=1e-12, atol=1e-18)
+    assert np.all(np.abs(_timing(model, on_time)) > 1e-12 * np.abs(expected) + 1e-18)  # the forms differ beyond it
+
+
+def test_late_stamps_are_counted_and_warned_of_as_by_the_fixed_observer(rigid_record):
+    """Stamps 5 samples late with stamp_latency 3: the adaptive run counts per contact the stamps it dropped, as
+    the fixed observer (a second implementation) and the stamp record do, with the same LateStampWarning; with
+    stamp_latency 20 none is dropped and nothing is warned of."""
+    model, _, meas = rigid_record
+    n = int(round(5.0 / H)) + 1
+    F, chi, counts = meas.F[:n], meas.chi[:n], meas.collisions[:n]
+    late = _late(meas.t_collision[:n], 5)
+    stamps = [np.count_nonzero(np.diff(late[:, i]) > 0) + int(late[0, i] >= 0) for i in range(model.m)]
+    with pytest.warns(LateStampWarning) as fixed_warnings:
+        fixed = SyncObserver(model, H, stamp_latency=3).run(F, chi, collisions=counts, t_collision=late)
+    with pytest.warns(LateStampWarning, match=rf"^{stamps[0]} time stamps of contact 1 came later than "
+                                              r"stamp_latency = 3 samples and were not applied") as adaptive_warnings:
+        run = AdaptiveSyncObserver(model, H, stamp_latency=3).run(F, chi, collisions=counts, t_collision=late)
+    assert min(stamps) > 0
+    assert run.stamps_dropped.dtype == np.int64
+    assert run.stamps_dropped.tolist() == fixed.stamps_dropped.tolist() == stamps
+    assert ([str(w.message) for w in adaptive_warnings if w.category is LateStampWarning]
+            == [str(w.message) for w in fixed_warnings if w.category is LateStampWarning])
+    assert {w.filename for w in [*adaptive_warnings, *fixed_warnings] if w.category is LateStampWarning} == {__file__}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LateStampWarning)
+        on_time = AdaptiveSyncObserver(model, H, stamp_latency=20).run(F, chi, collisions=counts, t_collision=late)
+    assert on_time.stamps_dropped.tolist() == [0] * model.m
 
 
 def test_the_exact_model_raises_no_misfit(rigid_record):

@@ -159,15 +159,16 @@ def test_every_declared_function_is_bound_with_its_types():
 def _x_macro(name: str) -> str:
     """The body of ``#define name(X) ...`` in syncobs.h, continuation lines joined."""
     text = (NATIVE / "syncobs.h").read_text(encoding="utf-8")
-    match = re.search(rf"^#define {name}\(X\)((?:[^\n]*\\\n)*[^\n]*)", text, re.M)
+    match = re.search(rf"^#define {name}\((?:Y, )?X\)((?:[^\n]*\\\n)*[^\n]*)", text, re.M)
     assert match, name
     return match.group(1).replace("\\\n", " ")
 
 
 def _entries(name: str) -> list[list[str]]:
-    """The X(...) entries of an X-macro list, nested lists (``SO_STATE_CORE_FIELDS(X)``) expanded."""
+    """The X(...) entries of an X-macro list (and the Y(X, ...) rows of a table such as ``SO_MODEL_TABLE(Y, X)``),
+    nested lists (``SO_STATE_CORE_FIELDS(X)``, ``SO_MODEL_TABLE(SO_FIELD_DOCUMENTED, X)``) expanded."""
     out = []
-    for nested, args in re.findall(r"(\w+)\(X\)|X\(([^)]*)\)", _x_macro(name)):
+    for nested, args in re.findall(r"(\w+)\((?:\w+, )?X\)|(?:Y\(X, |X\()([^)]*)\)", _x_macro(name)):
         out += _entries(nested) if nested else [[a.strip() for a in args.split(",")]]
     return out
 

@@ -2,6 +2,7 @@
 folder on a short paper_twin run, Markdown tables that keep their columns, legible error
 distributions, the collision of the close-up, and refusal of a run without a measurement."""
 
+import dataclasses
 import json
 import os
 import re
@@ -12,6 +13,7 @@ import matplotlib.pyplot as plt
 from matplotlib.image import imread
 
 from syncobs.cli import main
+from syncobs.exceptions import RunFileError
 from syncobs.cosim import load_scenario, run_scenario
 from syncobs.cosim.scenario import parse_scenario
 from syncobs.mcaplog import read_run
@@ -209,3 +211,37 @@ def test_collision_falls_back_to_the_first(runs):
     choice = choose_collision(comp)
     assert (choice.reason, choice.index, choice.t) == ("first", 0, obs.t_collisions[0])
     assert "the first one (no collision after synchronization" in choice.describe()
+
+
+def test_the_report_reads_the_logged_model_and_an_old_log_through_the_reader(runs):
+    # a log with <instance>/model.toml: the report's model is that table; a log from before it (the attachment
+    # removed): the reader rebuilds it from the logged modelDescription and scenario, the same system
+    from syncobs.report import system_of_run
+
+    run = read_run(runs["paper_twin"])
+    estimate = json.loads(run.metadata["compare"])["estimates"][0]
+    logged = system_of_run(run, estimate)
+    old = dataclasses.replace(run, attachments={k: v for k, v in run.attachments.items()
+                                                if not k.endswith("/model.toml")})
+    assert system_of_run(old, estimate).to_table() == logged.to_table()
+    import tomllib
+    assert logged.to_table() == tomllib.loads(run.attachments[f"{estimate}/model.toml"].decode())["system"]
+    with pytest.raises(RunFileError, match="logged no model"):
+        dataclasses.replace(run, attachments={}).model_table(estimate)
+
+
+def test_an_old_log_names_theta_from_its_own_model_description():
+    # before the FMUs named θ, a log held theta[i]: the reader names those channels from the descriptions the
+    # log's modelDescription gave them, whatever the order of the build that reads it
+    from syncobs.mcaplog.reader import _theta_by_name
+
+    md = ('<fmiModelDescription><ModelVariables>'
+          '<ScalarVariable name="theta[1]" description="adapted friction (factor on the model)"><Real/></ScalarVariable>'
+          '<ScalarVariable name="theta[2]" description="adapted stop_offset (offset, m)"><Real/></ScalarVariable>'
+          '</ModelVariables></fmiModelDescription>').encode()
+    t = np.arange(3.0)
+    data = {"adaptive": {"t": t, "theta[1]": t + 1, "theta[2]": t + 2, "theta_std[1]": t + 3, "theta_std[2]": t + 4}}
+    named = _theta_by_name(data, {"adaptive/modelDescription.xml": md})["adaptive"]
+    assert sorted(named) == ["t", "theta_friction", "theta_std_friction", "theta_std_stop_offset", "theta_stop_offset"]
+    np.testing.assert_array_equal(named["theta_stop_offset"], t + 2)
+    np.testing.assert_array_equal(named["theta_std_friction"], t + 3)

@@ -77,6 +77,50 @@ class Run:
 
         return run_dataframe(self, instances)
 
+    def model_table(self, instance: str) -> dict:
+        """The ``[system]`` table an instance ran with: the ``<instance>/model.toml`` the run logged; for a log
+        from before that attachment, rebuilt from its modelDescription's parameter starts and the scenario's
+        values (the model parameters ``M[1,1]`` … of DESIGN §1).
+
+        Raises
+        ------
+        RunFileError
+            The log carries neither (an instance without a model).
+        """
+        import tomllib
+
+        logged = self.attachments.get(f"{instance}/model.toml")
+        if logged is not None:
+            return tomllib.loads(logged.decode())["system"]
+        md = self.attachments.get(f"{instance}/modelDescription.xml")
+        if md is None:
+            raise RunFileError(f"{self.path}: {instance} logged no model (no model.toml, no modelDescription)")
+        import xml.etree.ElementTree as ET
+
+        from ..fmi.interface import system_from_named_values
+
+        values = {sv.get("name"): next(iter(sv)).get("start") for sv in ET.fromstring(md).iter("ScalarVariable")
+                  if sv.get("causality") == "parameter"}
+        values.update(self.scenario().get("instances", {}).get(instance, {}).get("parameters", {}))
+        return system_from_named_values(values, name=instance).to_table()
+
+    def scenario(self) -> dict:
+        """The scenario table the run was made from: its file (``scenario.toml``), or for a scenario given as
+        a dict, that dict (``scenario.json``).
+
+        Raises
+        ------
+        RunFileError
+            The log carries neither attachment.
+        """
+        import tomllib
+
+        if "scenario.toml" in self.attachments:
+            return tomllib.loads(self.attachments["scenario.toml"].decode())
+        if "scenario.json" in self.attachments:
+            return json.loads(self.attachments["scenario.json"])
+        raise RunFileError(f"{self.path}: the log carries no scenario (no scenario.toml or scenario.json attachment)")
+
     def vector(self, instance: str, name: str) -> np.ndarray:
         """Stack ``name[1]``, ``name[2]``, … of an instance into shape (N, k)."""
         cols = []
@@ -132,7 +176,7 @@ def read_run(path: str | Path, instances: list[str] | None = None) -> Run:
             t_end = max((cols["t"][-1] for cols in data.values() if cols["t"].size), default=-np.inf)
             events = [e for e in events if e["t"] <= t_end]
             health = [e for e in health if e["t"] <= t_end]
-            run = Run(path=path, metadata=recovered.metadata, data=data,
+            run = Run(path=path, metadata=recovered.metadata, data=_theta_by_name(data, recovered.attachments),
                       attachments=recovered.attachments, channels=recovered.counts, finished=False,
                       chunks=recovered.chunks, events=_in_time_order(events), health=_in_time_order(health))
             if recovered.metadata.get("ended") and summary is not None:
@@ -158,8 +202,31 @@ def read_run(path: str | Path, instances: list[str] | None = None) -> Run:
         records = {record.name: dict(record.metadata) for record in reader.iter_metadata()}
         metadata = records.get(METADATA_NAME, records.get(START_METADATA_NAME, {}))
         attachments = {a.name: bytes(a.data) for a in reader.iter_attachments()}
-    return Run(path=path, metadata=metadata, data=_columns(blocks), attachments=attachments, channels=channels,
-               chunks=len(summary.chunk_indexes), events=_in_time_order(events), health=_in_time_order(health))
+    return Run(path=path, metadata=metadata, data=_theta_by_name(_columns(blocks), attachments), attachments=attachments,
+               channels=channels, chunks=len(summary.chunk_indexes), events=_in_time_order(events),
+               health=_in_time_order(health))
+
+
+def _theta_by_name(data: dict[str, dict[str, np.ndarray]], attachments: dict[str, bytes]):
+    """Logs from before the FMUs named θ (``theta[i]``, ``theta_std[i]``): those channels renamed ``theta_<name>``
+    and ``theta_std_<name>`` with the names the log's own modelDescription gives them ("adapted <name> (…)");
+    without that attachment they stay as logged."""
+    import re
+    import xml.etree.ElementTree as ET
+
+    for instance, cols in data.items():
+        md = attachments.get(f"{instance}/modelDescription.xml")
+        if "theta[1]" not in cols or md is None:
+            continue
+        for sv in ET.fromstring(md).iter("ScalarVariable"):
+            index = re.fullmatch(r"theta\[(\d+)\]", sv.get("name", ""))
+            named = re.match(r"adapted (\w+) \(", sv.get("description", ""))
+            if index and named:
+                for old, new in ((f"theta[{index.group(1)}]", f"theta_{named.group(1)}"),
+                                 (f"theta_std[{index.group(1)}]", f"theta_std_{named.group(1)}")):
+                    if old in cols:
+                        cols[new] = cols.pop(old)
+    return data
 
 
 def _in_time_order(events: list[dict]) -> list[dict]:

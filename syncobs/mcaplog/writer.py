@@ -35,11 +35,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from mcap.opcode import Opcode
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from ..outputs import open_partial
 from .schema import (BLOCK_SCHEMA_NAME, EVENT_SCHEMA_NAME, EVENTS_TOPIC, HEALTH_SCHEMA_NAME, HEALTH_TOPIC,
-                     SampleEncoder, block_schema, encode_block, encode_event, encode_health, event_schema, field_name,
+                     BlockEncoder, SampleEncoder, block_schema, encode_event, encode_health, event_schema, field_name,
                      health_schema, sample_schema)
 
 __all__ = ["RunWriter", "METADATA_NAME", "START_METADATA_NAME", "DEFAULT_BLOCK_STEPS", "DEFAULT_VIEW_RATE"]
@@ -57,17 +59,33 @@ def _ns(t: float) -> int:
     return int(round(t * 1e9))
 
 
-def _add_fixed_size_messages(writer: Writer, channel: int, log_times: np.ndarray, publish_times: np.ndarray,
-                             blob: bytes, size: int) -> None:
-    """``Writer.add_message`` for many messages of one size at once: the Message records (MCAP
-    opcode 0x05: channel, sequence, log and publish time, data) built with numpy and appended to the
-    open chunk in slices of about a chunk, with the chunk's message index and the statistics kept as
-    ``add_message`` keeps them (mcap 1.6's Writer; the version is pinned in pyproject.toml)."""
-    from mcap.records import MessageIndex
+class _BulkMessageIndex(MessageIndex):
+    """A MessageIndex record (opcode 0x07) whose entries are kept as arrays and written with one
+    ``tobytes``: the same record as ``MessageIndex.write`` makes from its list of (log_time, offset)."""
 
+    def __init__(self, channel_id: int) -> None:
+        super().__init__(channel_id=channel_id, records=[])
+        self._entries: list[np.ndarray] = []
+
+    def add(self, log_times: np.ndarray, offsets: np.ndarray) -> None:
+        entries = np.empty((log_times.size, 2), "<u8")
+        entries[:, 0], entries[:, 1] = log_times, offsets
+        self._entries.append(entries)
+
+    def write(self, stream) -> None:
+        entries = np.concatenate(self._entries) if self._entries else np.zeros((0, 2), "<u8")
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write2(self.channel_id)
+        stream.write4(entries.size * 8)
+        stream.write(entries.tobytes())
+        stream.finish_record()
+
+
+def _message_records(channel: int, log_times: np.ndarray, publish_times: np.ndarray, blob: bytes,
+                     size: int) -> np.ndarray:
+    """The Message records (MCAP opcode 0x05: channel, sequence, log and publish time, data) of
+    messages of one size, built with numpy: ``blob`` holds their data one after the other."""
     n = log_times.size
-    if n == 0:
-        return
     rec = np.empty(n, dtype=np.dtype([("op", "u1"), ("length", "<u8"), ("channel", "<u2"), ("sequence", "<u4"),
                                       ("log_time", "<u8"), ("publish_time", "<u8"), ("data", f"V{size}")]))
     rec["op"] = 0x05
@@ -77,26 +95,42 @@ def _add_fixed_size_messages(writer: Writer, channel: int, log_times: np.ndarray
     rec["log_time"] = log_times
     rec["publish_time"] = publish_times
     rec["data"] = np.frombuffer(blob, dtype=f"V{size}", count=n)
+    return rec
+
+
+def _add_message_records(writer: Writer, channel: int, rec: np.ndarray) -> None:
+    """``Writer.add_message`` for the records of :func:`_message_records`, at once: appended to the open
+    chunk in slices of about a chunk, with the chunk's message index and the statistics kept as
+    ``add_message`` keeps them (mcap 1.6's Writer; the version is pinned in pyproject.toml). The
+    channel's messages all come this way (its index is a :class:`_BulkMessageIndex`)."""
+    n = rec.size
+    if n == 0:
+        return
+    log_times = rec["log_time"]
     builder = writer._Writer__chunk_builder
     stats = writer._Writer__statistics
     per = max(1, writer._Writer__chunk_size // rec.itemsize)
-    times = log_times.tolist()
     for first in range(0, n, per):
         part = rec[first:first + per]
         start = builder.count
-        lo, hi = times[first], times[min(first + per, n) - 1]
+        lo, hi = int(log_times[first]), int(log_times[min(first + per, n) - 1])
         builder.message_start_time = lo if builder.num_messages == 0 else min(builder.message_start_time, lo)
         builder.message_end_time = max(builder.message_end_time, hi)
-        index = builder.message_indices.setdefault(channel, MessageIndex(channel_id=channel, records=[]))
-        index.records.extend(zip(times[first:first + per], range(start, start + part.size * rec.itemsize,
-                                                                  rec.itemsize)))
+        index = builder.message_indices.setdefault(channel, _BulkMessageIndex(channel))
+        index.add(log_times[first:first + per], start + rec.itemsize * np.arange(part.size, dtype=np.uint64))
         builder.num_messages += part.size
         builder.record_writer._buffer.write(part.tobytes())
         writer._Writer__maybe_finalize_chunk()
-    stats.message_start_time = times[0] if stats.message_count == 0 else min(stats.message_start_time, times[0])
-    stats.message_end_time = max(stats.message_end_time, times[-1])
+    first_time, last_time = int(log_times[0]), int(log_times[-1])
+    stats.message_start_time = first_time if stats.message_count == 0 else min(stats.message_start_time, first_time)
+    stats.message_end_time = max(stats.message_end_time, last_time)
     stats.channel_message_counts[channel] += n
     stats.message_count += n
+
+
+def _on_stride(first_step: int, n: int, stride: int) -> np.ndarray:
+    """The rows i < n whose step ``first_step + i`` is a multiple of ``stride``."""
+    return np.arange(-first_step % stride, n, stride)
 
 
 @dataclass
@@ -104,8 +138,10 @@ class _Instance:
     name: str
     variables: list[str]
     block_channel: int
-    view_channel: int
+    view_channel: int | None
+    """None: no view topic."""
     encoder: SampleEncoder
+    block_encoder: BlockEncoder
     stride: int
     discrete: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     """Columns of discrete variables, whose changes the view keeps."""
@@ -186,20 +222,23 @@ class RunWriter:
     def _channel_metadata(self, **extra: str) -> dict[str, str]:
         return {"log_time_origin_ns": str(self.origin_ns - _ns(self.t0)), **extra}
 
-    def add_instance(self, name: str, variables: list[str], discrete: list[str] | None = None) -> None:
+    def add_instance(self, name: str, variables: list[str], discrete: list[str] | None = None,
+                     view: bool = True) -> None:
         """Declare an instance and the variables logged for it (their order is the column order of
-        blocks); the view keeps every change of the ``discrete`` ones."""
+        blocks); its view topic (unless ``view`` is false) keeps every change of the ``discrete`` ones."""
         self._join()
         view_name, view_data = f"syncobs.{field_name(name)}_view", sample_schema(f"{field_name(name)}_view", variables)
-        view_schema = self._writer.register_schema(name=view_name, encoding="protobuf", data=view_data)
+        if view:
+            view_schema = self._writer.register_schema(name=view_name, encoding="protobuf", data=view_data)
         meta = self._channel_metadata(variables=json.dumps(list(variables)))
+        block_channel = self._writer.register_channel(topic=f"/{name}/block", message_encoding="protobuf",
+                                                      schema_id=self._block_schema, metadata=meta)
+        view_channel = self._register(f"/{name}/view", view_name, view_data, view_schema,
+                                      {**meta, "stride": str(self.stride)}) if view else None
         self._instances[name] = _Instance(
-            name=name, variables=list(variables),
-            block_channel=self._writer.register_channel(topic=f"/{name}/block", message_encoding="protobuf",
-                                                        schema_id=self._block_schema, metadata=meta),
-            view_channel=self._register(f"/{name}/view", view_name, view_data, view_schema,
-                                        {**meta, "stride": str(self.stride)}),
-            encoder=SampleEncoder(len(variables)), stride=self.stride,
+            name=name, variables=list(variables), block_channel=block_channel, view_channel=view_channel,
+            encoder=SampleEncoder(len(variables)), block_encoder=BlockEncoder(name, self.step, list(variables)),
+            stride=self.stride,
             discrete=np.array([variables.index(v) for v in discrete or []], dtype=np.int64))
 
     def add_events_topic(self) -> None:
@@ -254,10 +293,15 @@ class RunWriter:
         n = values.shape[0]
         steps = first_step + np.arange(n)
         t = self.t0 + steps * self.step
-        data = encode_block(name, first_step, self.step, t, inst.variables, values)
+        data = inst.block_encoder.encode(first_step, t, values)
         log_time, publish_time = self._times(t[0])
         self._submit(inst.block_channel, log_time, data, publish_time)
-        keep = steps % inst.stride == 0
+        self.bytes_logged += len(data)
+        if inst.view_channel is None:
+            self.seconds += time.perf_counter() - started
+            return
+        keep = np.zeros(n, dtype=bool)
+        keep[_on_stride(first_step, n, inst.stride)] = True
         if inst.discrete.size and n:
             d = values[:, inst.discrete]
             before = np.vstack([d[:1] if inst.last is None else inst.last[None, :], d[:-1]])
@@ -268,14 +312,13 @@ class RunWriter:
         sel = np.flatnonzero(keep)
         if sel.size:
             self._write_samples(inst.view_channel, inst.encoder, t[sel], values[sel])
-        self.bytes_logged += len(data)
         self.seconds += time.perf_counter() - started
 
     def write_errors(self, estimate: str, first_step: int, e_q: np.ndarray, e_u: np.ndarray) -> None:
         """Log the error signals of an estimate for steps ``first_step …`` (decimated like the views)."""
         started = time.perf_counter()
         steps = first_step + np.arange(e_q.shape[0])
-        sel = np.flatnonzero(steps % self.stride == 0)
+        sel = _on_stride(first_step, e_q.shape[0], self.stride)
         if sel.size:
             ch = self._errors[estimate]
             self._write_samples(ch.channel, ch.encoder, self.t0 + steps[sel] * self.step,
@@ -334,9 +377,21 @@ class RunWriter:
                 tap.messages(self._topics[channel], log_times, blob, encoder.size)
 
     def _flush_samples(self) -> None:
+        """The per-sample messages, in the order they were made: the records of each channel built at
+        once, then appended one batch (one block's samples) at a time."""
+        batches: dict[int, list[tuple[int, bytes, np.ndarray]]] = {}
         for channel, size, blob, t in self._pending:
-            log_times, publish_times = self._times(t)
-            _add_fixed_size_messages(self._writer, channel, log_times, publish_times, blob, size)
+            batches.setdefault(channel, []).append((size, blob, t))
+        records, used = {}, {}
+        for channel, items in batches.items():
+            log_times, publish_times = self._times(np.concatenate([t for _, _, t in items]))
+            records[channel] = _message_records(channel, log_times, publish_times, b"".join(b for _, b, _ in items),
+                                                items[0][0])
+            used[channel] = 0
+        for channel, _, _, t in self._pending:
+            first = used[channel]
+            used[channel] = first + t.size
+            _add_message_records(self._writer, channel, records[channel][first:first + t.size])
         self._pending = []
 
     def _run_metadata(self, metadata: dict[str, str]) -> dict[str, str]:

@@ -16,12 +16,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import native
+from ..native import tables as _tables  # noqa: F401 - native.tables, read below
 from .._checks import as_chi, as_collision_inputs, as_native, as_samples
 from ..exceptions import ParameterRangeError, ShapeError
 from ..model import VibroImpactSystem
 from ..trajectory import Trajectory, sample_times
 
-__all__ = ["ContactSolverOptions", "MoreauJean", "OnsetGate", "INPUT_HOLDS"]
+__all__ = ["ContactSolverOptions", "MoreauJean", "OnsetGate", "INPUT_HOLDS", "CONTACT_STIFFNESS"]
+
+CONTACT_STIFFNESS = native.tables.constant("contact_stiffness")
+"""The default stiffness k_c of the compliant stop, N/m (SO_CONTACT_STIFFNESS of syncobs.h: about 0.3 ms of
+contact for the paper's mass 2)."""
 
 
 @dataclass(frozen=True)
@@ -121,13 +126,6 @@ class OnsetGate:
 _NO_GATE = {"gate": 0.0, "gate_floor": 0.0, "gate_warmup": 0, "sync_multiple": 0.0, "sync_rejected": 0.0}
 
 
-def _check_step(h: float) -> float:
-    h = float(h)
-    if not (h > 0.0 and math.isfinite(h)):
-        raise ParameterRangeError(f"step size h = {h} must be positive and finite")
-    return h
-
-
 class _NativeIntegrator:
     """An ``so_integrator`` of the native core, freed with its owner."""
 
@@ -219,7 +217,7 @@ class MoreauJean:
     jump: str = "K"
     jump_tolerance: float | np.ndarray | None = None
     jump_tolerance_auto: bool | None = None
-    contact_stiffness: float = 1e8
+    contact_stiffness: float = CONTACT_STIFFNESS
     substeps: int = 1
     adaptive: bool = True
     solver: ContactSolverOptions = field(default_factory=ContactSolverOptions)
@@ -231,7 +229,8 @@ class MoreauJean:
     _native: _NativeIntegrator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        h = _check_step(self.h)
+        # the names are Python's; the ranges of the numbers are the core's so_check_options (the FMUs' check)
+        h = float(self.h)
         modes, jumps = native.named("mode"), native.named("jump")
         if self.mode not in modes:
             raise ParameterRangeError(f"mode {self.mode!r} is not one of {', '.join(modes)}")
@@ -239,27 +238,17 @@ class MoreauJean:
             raise ParameterRangeError(f"jump {self.jump!r} is not one of {', '.join(jumps)}")
         if self.input_hold not in INPUT_HOLDS:
             raise ParameterRangeError(f"input_hold {self.input_hold!r} is not one of {', '.join(INPUT_HOLDS)}")
-        if int(self.substeps) != self.substeps or self.substeps < 1:
-            raise ParameterRangeError(f"substeps = {self.substeps} must be a positive integer")
-        latency_max = native.named("limit")["stamp_latency_max"]
-        if int(self.stamp_latency) != self.stamp_latency or not 0 <= self.stamp_latency <= latency_max:
-            raise ParameterRangeError(f"stamp_latency = {self.stamp_latency} must be an integer in "
-                                      f"0 … {latency_max} samples")
-        if not (self.contact_stiffness > 0.0 and math.isfinite(self.contact_stiffness)):
-            raise ParameterRangeError(f"contact_stiffness = {self.contact_stiffness} must be positive and finite")
         m = self.system.m
         delta = np.broadcast_to(np.asarray(0.0 if self.jump_tolerance is None else self.jump_tolerance,
                                            dtype=float), (m,)).copy()
-        if np.any(delta < 0.0) or not np.all(np.isfinite(delta)):
-            raise ParameterRangeError(f"jump_tolerance = {self.jump_tolerance} must be ≥ 0 and finite")
         auto = self.jump_tolerance is None if self.jump_tolerance_auto is None else bool(self.jump_tolerance_auto)
         opts = self.solver
         integ = _NativeIntegrator(self.system, {
             "h": h, "mode": modes[self.mode], "jump": jumps[self.jump], "jump_tolerance": delta,
             "jump_tolerance_auto": float(auto), "contact_stiffness": float(self.contact_stiffness),
-            "substeps": int(self.substeps), "adaptive": float(bool(self.adaptive)), "tol": opts.tol,
+            "substeps": float(self.substeps), "adaptive": float(bool(self.adaptive)), "tol": opts.tol,
             "alpha": opts.alpha, "max_iter": opts.max_iter, "locate_impacts": float(bool(self.locate_impacts)),
-            "stamp_latency": int(self.stamp_latency),
+            "stamp_latency": float(self.stamp_latency),
             **(self.onset_gate.options() if self.onset_gate is not None else _NO_GATE),
         })
         object.__setattr__(self, "h", h)
