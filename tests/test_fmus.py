@@ -624,7 +624,7 @@ def test_adaptive_fmu_reports_why_the_model_at_the_adapted_theta_was_refused(fmu
     from syncobs.adaptive import PARAMETERS
 
     d = driver(fmus["AdaptiveSyncObserver"])
-    prior = {f"prior_std[{i + 1}]": 3.0 if name == "coupling_stiffness" else 0.0 for i, name in enumerate(PARAMETERS)}
+    prior = {f"prior_std_{name}": 3.0 if name == "coupling_stiffness" else 0.0 for name in PARAMETERS}
     d.initialize(warmup=0.0, gate=1e300, gap_noise=1e-9, noise_floor=1e-12, **prior)
     with pytest.raises(FMICallException):
         for k in range(4000):
