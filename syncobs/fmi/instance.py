@@ -17,7 +17,7 @@ from .. import native
 from ..native.declarations import fmi2CallbackFunctions, fmi2CallbackLogger
 from .description import read_binding_header
 
-__all__ = ["NativeInstance", "FMUError"]
+__all__ = ["NativeInstance", "FMUError", "kind_fields"]
 
 _c = ctypes
 
@@ -31,6 +31,18 @@ def _fn(name: str):
     if function is None:
         function = _functions[name] = getattr(native.lib(hold_gil=True), name)
     return function
+
+
+def kind_fields(kind: str) -> dict[str, str]:
+    """The field table of a kind of the C FMI layer (fmu_<kind>.c): field name → causality (``"parameter"``,
+    ``"input"``, ``"output"``), in the table's order. ``ValueError`` for a kind the layer does not have."""
+    fields: dict[str, str] = {}
+    name, causality = _c.c_char_p(), _c.c_char_p()
+    while (found := _fn("so_fmu_kind_field")(kind.encode(), len(fields), _c.byref(name), _c.byref(causality))) == 1:
+        fields[name.value.decode()] = causality.value.decode()
+    if found < 0:
+        raise ValueError(f"the C FMI layer has no kind {kind!r}")
+    return fields
 
 
 class FMUError(RuntimeError):

@@ -264,6 +264,8 @@ def so_csv_header(meas: POINTER(Measurement), out: Text, outlen: c_size_t) -> c_
 # ---- fmu.h ----
 @_c
 def so_fmu_values(c: fmi2Component, nvars: Int32s) -> Doubles: ...
+@_c
+def so_fmu_kind_field(kind: Text, index: c_int32, name: TextOut, causality: TextOut) -> c_int32: ...
 
 
 # ---- fmi2FunctionTypes.h: the FMI functions of the host library's FMI layer (fmi2.c) ----

@@ -1,6 +1,6 @@
 /* The FMI 2.0 co-simulation interface of the native FMUs: the state machine, the checks of every
- * call, the values by value reference, logging and the FMU state. Written once for the three
- * kinds (fmu.h); a bad call returns fmi2Error with a logged message and leaves the instance
+ * call, the values by value reference, logging and the FMU state. Written once for all the
+ * kinds (SO_FMU_KINDS in fmu.h); a bad call returns fmi2Error with a logged message and leaves the instance
  * usable; NULL arguments never crash. */
 #include <ctype.h>
 #include <math.h>
@@ -11,7 +11,9 @@
 
 #include "fmu.h"
 
-static const so_fmu_kind *const kinds[] = {&so_observer_kind, &so_plant_kind, &so_replay_kind, &so_adaptive_kind};
+#define SO_FMU_KIND_ENTRY(name) &so_##name##_kind,
+static const so_fmu_kind *const kinds[] = {SO_FMU_KINDS(SO_FMU_KIND_ENTRY)};
+static const char *const causality_names[] = {"parameter", "input", "output"}; /* by so_causality */
 
 /* ---- messages ------------------------------------------------------------------ */
 
@@ -198,11 +200,20 @@ static int parse_enum(const char *word, const char *const *names, int count)
     return -1;
 }
 
+/* The kind's model, destroyed and freed (none: nothing to do). */
+static void destroy_model(so_fmu *fmu)
+{
+    if (fmu->model == NULL) return;
+    fmu->kind->destroy(fmu->model);
+    free(fmu->model);
+    fmu->model = NULL;
+}
+
 static void free_fmu(so_fmu *fmu)
 {
     int32_t i;
     if (fmu == NULL) return;
-    if (fmu->kind != NULL && fmu->model != NULL) fmu->kind->destroy(fmu);
+    if (fmu->kind != NULL) destroy_model(fmu);
     if (fmu->vars != NULL)
         for (i = 0; i < fmu->nvars; i++) {
             int32_t k;
@@ -253,7 +264,6 @@ static int read_items(so_fmu *fmu, const char *line)
 static so_fmu *read_binding(const char *resource_dir, const char *guid, char *err, size_t errlen)
 {
     static const char *const type_names[] = {"Real", "Integer", "Boolean", "String"};
-    static const char *const causality_names[] = {"parameter", "input", "output"};
     char path[SO_STRING_MAX + 64], line[2 * SO_STRING_MAX], word[64], file_guid[128] = "";
     FILE *fh;
     so_fmu *fmu = calloc(1, sizeof(so_fmu));
@@ -335,6 +345,12 @@ static so_fmu *read_binding(const char *resource_dir, const char *guid, char *er
                 if (strcmp(fmu->kind->fields[f].name, field) == 0) v->field = f;
             if ((int)v->type < 0 || (int)v->causality < 0 || v->field < 0 || v->name == NULL) {
                 so_message(err, errlen, "%s, line %d: unknown type, causality or field of %s", path, line_no, name);
+                goto done;
+            }
+            if (v->causality != fmu->kind->fields[v->field].causality) {
+                so_message(err, errlen, "%s, line %d: %s is declared %s but field %s of the %s kind is %s", path,
+                           line_no, name, causality, field, fmu->kind->name,
+                           causality_names[fmu->kind->fields[v->field].causality]);
                 goto done;
             }
             if (v->type == SO_STRING) {
@@ -514,7 +530,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     fmu->k = 0;
     fmu->time = fmu->t0;
     if (fmu->kind->create(fmu) != 0) {
-        fmu->kind->destroy(fmu);
+        destroy_model(fmu);
         return fmi2Error;  /* create logged why; the parameters can be corrected and the call repeated */
     }
     fmu->mode = SO_MODE_STEPPING;
@@ -534,7 +550,7 @@ fmi2Status fmi2Reset(fmi2Component c)
 {
     so_fmu *fmu = (so_fmu *)c;
     if (fmu == NULL) return fmi2Error;
-    fmu->kind->destroy(fmu);
+    destroy_model(fmu);
     fmu->k = 0;
     fmu->t0 = fmu->time = 0.0;
     fmu->stop_defined = 0;
@@ -1086,7 +1102,7 @@ static fmi2Status deserialize_into(so_fmu *fmu, const unsigned char *bytes)
     fmu->stop_defined = (h.flags & SO_STATE_STOP_DEFINED) != 0;
     fmu->mode = (so_fmu_mode)h.mode;
     fmu->k = 0;
-    fmu->kind->destroy(fmu);
+    destroy_model(fmu);
     if (h.flags & SO_STATE_CREATED) {
         const int64_t n = (int64_t)(h.kind_bytes / sizeof(double));
         int64_t kind_size;
@@ -1255,6 +1271,20 @@ static FILE *open_utf8(const char *path, const char *mode) { return fopen(path, 
 #endif
 
 /* ---- for the pythonfmu FMUs, which drive this layer from Python --------------------------- */
+
+SO_API int32_t so_fmu_kind_field(const char *kind, int32_t index, const char **name, const char **causality)
+{
+    size_t i;
+    if (kind == NULL || name == NULL || causality == NULL) return -1;
+    for (i = 0; i < sizeof kinds / sizeof kinds[0]; i++)
+        if (strcmp(kinds[i]->name, kind) == 0) {
+            if (index < 0 || index >= kinds[i]->nfields) return 0;
+            *name = kinds[i]->fields[index].name;
+            *causality = causality_names[kinds[i]->fields[index].causality];
+            return 1;
+        }
+    return -1;
+}
 
 SO_API const double *so_fmu_values(fmi2Component c, int32_t *nvars)
 {

@@ -12,29 +12,24 @@
 #include "fmu.h"
 
 #define SO_ADAPTIVE_FMU_FIELDS(X) \
-    X(q0, SO_N, SO_PARAMETER) X(u0, SO_N, SO_PARAMETER) X(h, SO_ONE, SO_PARAMETER) X(jump, SO_ONE, SO_PARAMETER) \
     X(prior_std, SO_THETA, SO_PARAMETER) X(gap_noise, SO_ONE, SO_PARAMETER) X(noise_floor, SO_ONE, SO_PARAMETER) \
     X(noise_adaptation, SO_ONE, SO_PARAMETER) X(forgetting, SO_ONE, SO_PARAMETER) \
     X(fd_fraction, SO_ONE, SO_PARAMETER) X(gate, SO_ONE, SO_PARAMETER) X(warmup, SO_ONE, SO_PARAMETER) \
     X(force_highpass_inverse, SO_ONE, SO_PARAMETER) X(misfit_window, SO_ONE, SO_PARAMETER) \
-    X(misfit_z, SO_ONE, SO_PARAMETER) X(stamp_latency, SO_ONE, SO_PARAMETER) \
-    X(F, SO_R, SO_INPUT) X(F_rate, SO_R, SO_INPUT) X(chi, SO_M, SO_INPUT) X(collisions, SO_M, SO_INPUT) \
-    X(t_collision, SO_M, SO_INPUT) \
-    X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(g_pre, SO_M, SO_OUTPUT) \
-    X(impacts, SO_M, SO_OUTPUT) X(stamps_dropped, SO_M, SO_OUTPUT) X(theta, SO_THETA, SO_OUTPUT) X(theta_std, SO_THETA, SO_OUTPUT) \
+    X(misfit_z, SO_ONE, SO_PARAMETER) \
+    X(theta, SO_THETA, SO_OUTPUT) X(theta_std, SO_THETA, SO_OUTPUT) \
     X(sigma_g, SO_ONE, SO_OUTPUT) X(model_misfit, SO_ONE, SO_OUTPUT) X(misfit_statistic, SO_ONE, SO_OUTPUT)
 
-#define SO_ENTRY(name, size, causality) {#name, size, causality},
-#define SO_ENUM(name, size, causality) F_##name,
-enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_ADAPTIVE_FMU_FIELDS(SO_ENUM) F_COUNT };
-static const so_fmu_observer_fields inputs = {F_F, F_F_rate, F_chi, F_collisions, F_t_collision};
-static const so_fmu_field fields[] = {SO_MODEL_FIELDS(SO_FMU_MODEL_FIELD) SO_ADAPTIVE_FMU_FIELDS(SO_ENTRY)};
+enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_OBSERVER_IO_FIELDS(SO_FMU_FIELD_ENUM)
+       SO_ADAPTIVE_FMU_FIELDS(SO_FMU_FIELD_ENUM) F_COUNT };
+static const so_fmu_field fields[] = {SO_MODEL_FIELDS(SO_FMU_MODEL_FIELD) SO_OBSERVER_IO_FIELDS(SO_FMU_FIELD_ENTRY)
+                                      SO_ADAPTIVE_FMU_FIELDS(SO_FMU_FIELD_ENTRY)};
 
 typedef struct {
     so_adaptive *a;
     int32_t np, params[SO_THETA_COUNT];
     double theta[SO_THETA_COUNT], std[SO_THETA_COUNT];
-    double *F, *Fdot, *chi, *count, *onset, *g;
+    so_fmu_held in;
     double h;
 } so_fmu_adaptive;
 
@@ -49,9 +44,9 @@ static void outputs(so_fmu *fmu, so_fmu_adaptive *ad)
         so_fmu_set_output(fmu, F_q, i, s.q[i]);
         so_fmu_set_output(fmu, F_u, i, s.u[i]);
     }
-    so_adaptive_gaps(ad->a, s.q, ad->g);
+    so_adaptive_gaps(ad->a, s.q, ad->in.g);
     for (i = 0; i < d->m; i++) {
-        so_fmu_set_output(fmu, F_g, i, ad->g[i]);
+        so_fmu_set_output(fmu, F_g, i, ad->in.g[i]);
         so_fmu_set_output(fmu, F_g_pre, i, s.g_pre[i]);
         so_fmu_set_output(fmu, F_impacts, i, s.impacts[i]);
         so_fmu_set_output(fmu, F_stamps_dropped, i, s.stamps_dropped[i]);
@@ -87,17 +82,8 @@ static int create(so_fmu *fmu)
     int32_t i;
     int status = -1;
     fmu->model = ad;
-    if (ad == NULL || options == NULL || settings == NULL || model == NULL || q0 == NULL || u0 == NULL) {
-        so_fmu_log(fmu, fmi2Error, "logStatusError", "out of memory");
-        goto done;
-    }
-    ad->F = calloc((size_t)d->r + 1, sizeof(double));
-    ad->Fdot = calloc((size_t)d->r + 1, sizeof(double));
-    ad->chi = calloc((size_t)d->m + 1, sizeof(double));
-    ad->count = calloc((size_t)d->m + 1, sizeof(double));
-    ad->onset = calloc((size_t)d->m + 1, sizeof(double));
-    ad->g = calloc((size_t)d->m + 1, sizeof(double));
-    if (!ad->F || !ad->Fdot || !ad->chi || !ad->count || !ad->onset || !ad->g) {
+    if (ad == NULL || options == NULL || settings == NULL || model == NULL || q0 == NULL || u0 == NULL
+        || so_fmu_held_new(&ad->in, d) != 0) {
         so_fmu_log(fmu, fmi2Error, "logStatusError", "out of memory");
         goto done;
     }
@@ -117,7 +103,7 @@ static int create(so_fmu *fmu)
     *sv.gate = so_fmu_value(fmu, F_gate, 0);
     *sv.adapt = 1.0;
     so_fmu_observer_options(&ov);
-    if (so_fmu_stamp_latency(fmu, F_stamp_latency, ov.stamp_latency) != 0) goto done;
+    if (so_fmu_stamp_latency(fmu, ov.stamp_latency) != 0) goto done;
     for (i = 0; i < d->m; i++) ov.jump_tolerance[i] = 0.0;  /* every slave jumps at every collision */
     *ov.jump_tolerance_auto = 0.0;
     for (i = 0; i < SO_THETA_COUNT; i++) {
@@ -158,27 +144,19 @@ done:
     return status;
 }
 
-static void destroy(so_fmu *fmu)
+static void destroy(void *model)
 {
-    so_fmu_adaptive *ad = fmu->model;
-    if (ad == NULL) return;
+    so_fmu_adaptive *ad = model;
     so_adaptive_free(ad->a);
-    free(ad->F);
-    free(ad->Fdot);
-    free(ad->chi);
-    free(ad->count);
-    free(ad->onset);
-    free(ad->g);
-    free(ad);
-    fmu->model = NULL;
+    so_fmu_held_free(&ad->in);
 }
 
 static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
 {
     so_fmu_adaptive *ad = fmu->model;
     (void)t_end;
-    so_fmu_observer_inputs(fmu, &inputs, ad->F, ad->Fdot, ad->chi, ad->count, ad->onset);
-    if (so_adaptive_advance(ad->a, ad->F, ad->Fdot, ad->chi, ad->count, ad->onset, nsteps) < 0) {
+    so_fmu_observer_inputs(fmu, &ad->in);
+    if (so_adaptive_advance(ad->a, ad->in.F, ad->in.Fdot, ad->in.chi, ad->in.count, ad->in.onset, nsteps) < 0) {
         so_fmu_log(fmu, fmi2Error, "logStatusError", "the model at the adapted parameters was refused: %s",
                    so_adaptive_error(ad->a));
         return -1;

@@ -61,9 +61,9 @@ void so_fmu_observer_options(so_option_view *ov)
     *ov->stamp_latency = 20;
 }
 
-int so_fmu_stamp_latency(so_fmu *fmu, int32_t field, double *out)
+int so_fmu_stamp_latency(so_fmu *fmu, double *out)
 {
-    const double v = so_fmu_value(fmu, field, 0);
+    const double v = so_fmu_value(fmu, SO_OBS_stamp_latency, 0);
     if (!(v >= 0.0 && v <= SO_STAMP_LATENCY_MAX)) {
         so_fmu_log(fmu, fmi2Error, "logStatusError", "stamp_latency = %g must lie in 0 ... %d samples", v,
                    SO_STAMP_LATENCY_MAX);
@@ -73,20 +73,39 @@ int so_fmu_stamp_latency(so_fmu *fmu, int32_t field, double *out)
     return 0;
 }
 
-void so_fmu_observer_inputs(so_fmu *fmu, const so_fmu_observer_fields *f, double *F, double *Fdot, double *chi,
-                            double *count, double *onset)
+void so_fmu_observer_inputs(so_fmu *fmu, so_fmu_held *in)
 {
     int32_t i;
     for (i = 0; i < fmu->d.r; i++) {
-        F[i] = so_fmu_value(fmu, f->F, i);
-        Fdot[i] = so_fmu_input_rate(fmu, f->F, f->F_rate, i);
+        in->F[i] = so_fmu_value(fmu, SO_OBS_F, i);
+        in->Fdot[i] = so_fmu_input_rate(fmu, SO_OBS_F, SO_OBS_F_rate, i);
     }
     for (i = 0; i < fmu->d.m; i++) {
-        const double tc = so_fmu_value(fmu, f->t_collision, i);
-        chi[i] = so_fmu_value(fmu, f->chi, i) != 0.0;
-        count[i] = so_fmu_value(fmu, f->collisions, i);
-        onset[i] = tc >= 0.0 ? tc - fmu->time : NAN;
+        const double tc = so_fmu_value(fmu, SO_OBS_t_collision, i);
+        in->chi[i] = so_fmu_value(fmu, SO_OBS_chi, i) != 0.0;
+        in->count[i] = so_fmu_value(fmu, SO_OBS_collisions, i);
+        in->onset[i] = tc >= 0.0 ? tc - fmu->time : NAN;
     }
+}
+
+int so_fmu_held_new(so_fmu_held *held, const so_dims *d)
+{
+    double *block = calloc((size_t)(2 * d->r + 4 * d->m) + 1, sizeof(double));
+    memset(held, 0, sizeof *held);
+    if (block == NULL) return -1;
+    held->F = block;
+    held->Fdot = held->F + d->r;
+    held->chi = held->Fdot + d->r;
+    held->count = held->chi + d->m;
+    held->onset = held->count + d->m;
+    held->g = held->onset + d->m;
+    return 0;
+}
+
+void so_fmu_held_free(so_fmu_held *held)
+{
+    free(held->F);
+    memset(held, 0, sizeof *held);
 }
 
 int so_fmu_mechanics_create(so_fmu *fmu, so_fmu_mechanics *mech, double *options, int32_t q0_field,
@@ -107,13 +126,7 @@ int so_fmu_mechanics_create(so_fmu *fmu, so_fmu_mechanics *mech, double *options
     mech->state_size = so_state_size(d);
     mech->state = calloc((size_t)mech->state_size, sizeof(double));
     mech->work = malloc((size_t)so_work_bytes(d));
-    mech->F = calloc((size_t)d->r + 1, sizeof(double));
-    mech->Fdot = calloc((size_t)d->r + 1, sizeof(double));
-    mech->chi = calloc((size_t)d->m + 1, sizeof(double));
-    mech->onset = calloc((size_t)d->m + 1, sizeof(double));
-    mech->count = calloc((size_t)d->m + 1, sizeof(double));
-    mech->g = calloc((size_t)d->m + 1, sizeof(double));
-    if (!mech->state || !mech->work || !mech->F || !mech->Fdot || !mech->chi || !mech->onset || !mech->count || !mech->g)
+    if (so_fmu_held_new(&mech->in, d) != 0 || !mech->state || !mech->work)
         return so_fmu_log(fmu, fmi2Error, "logStatusError", "out of memory"), -1;
     so_bind_state(&mech->s, mech->state, d);
     for (i = 0; i < d->n; i++) {
@@ -129,12 +142,7 @@ void so_fmu_mechanics_destroy(so_fmu_mechanics *mech)
     so_integrator_free(mech->integ);
     free(mech->state);
     free(mech->work);
-    free(mech->F);
-    free(mech->Fdot);
-    free(mech->chi);
-    free(mech->onset);
-    free(mech->count);
-    free(mech->g);
+    so_fmu_held_free(&mech->in);
     memset(mech, 0, sizeof *mech);
 }
 
@@ -147,6 +155,6 @@ void so_fmu_mechanics_outputs(so_fmu *fmu, so_fmu_mechanics *mech, int32_t q_fie
         so_fmu_set_output(fmu, q_field, i, mech->s.q[i]);
         so_fmu_set_output(fmu, u_field, i, mech->s.u[i]);
     }
-    so_gaps(mech->integ, mech->s.q, mech->g);
-    for (i = 0; i < d->m; i++) so_fmu_set_output(fmu, g_field, i, mech->g[i]);
+    so_gaps(mech->integ, mech->s.q, mech->in.g);
+    for (i = 0; i < d->m; i++) so_fmu_set_output(fmu, g_field, i, mech->in.g[i]);
 }

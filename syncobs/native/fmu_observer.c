@@ -14,20 +14,16 @@
 #include "fmu.h"
 
 #define SO_OBSERVER_FIELDS(X) \
-    X(q0, SO_N, SO_PARAMETER) X(u0, SO_N, SO_PARAMETER) X(h, SO_ONE, SO_PARAMETER) X(jump, SO_ONE, SO_PARAMETER) \
     X(jump_tolerance, SO_ONE, SO_PARAMETER) X(jump_tolerance_auto, SO_ONE, SO_PARAMETER) \
-    X(stamp_latency, SO_ONE, SO_PARAMETER) X(gate, SO_ONE, SO_PARAMETER) X(gate_floor, SO_ONE, SO_PARAMETER) \
+    X(gate, SO_ONE, SO_PARAMETER) X(gate_floor, SO_ONE, SO_PARAMETER) \
     X(gate_warmup, SO_ONE, SO_PARAMETER) X(sync_multiple, SO_ONE, SO_PARAMETER) X(sync_rejected, SO_ONE, SO_PARAMETER) \
-    X(F, SO_R, SO_INPUT) X(F_rate, SO_R, SO_INPUT) X(chi, SO_M, SO_INPUT) X(collisions, SO_M, SO_INPUT) X(t_collision, SO_M, SO_INPUT) \
-    X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(g_pre, SO_M, SO_OUTPUT) \
-    X(impacts, SO_M, SO_OUTPUT) X(jumped, SO_M, SO_OUTPUT) X(stamps_dropped, SO_M, SO_OUTPUT) \
-    X(rejected, SO_M, SO_OUTPUT) X(rejected_g_pre, SO_M, SO_OUTPUT) X(synchronized, SO_ONE, SO_OUTPUT)
+    X(jumped, SO_M, SO_OUTPUT) X(rejected, SO_M, SO_OUTPUT) X(rejected_g_pre, SO_M, SO_OUTPUT) \
+    X(synchronized, SO_ONE, SO_OUTPUT)
 
-#define SO_ENTRY(name, size, causality) {#name, size, causality},
-#define SO_ENUM(name, size, causality) F_##name,
-enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_OBSERVER_FIELDS(SO_ENUM) F_COUNT };
-static const so_fmu_observer_fields inputs = {F_F, F_F_rate, F_chi, F_collisions, F_t_collision};
-static const so_fmu_field fields[] = {SO_MODEL_FIELDS(SO_FMU_MODEL_FIELD) SO_OBSERVER_FIELDS(SO_ENTRY)};
+enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_OBSERVER_IO_FIELDS(SO_FMU_FIELD_ENUM) SO_OBSERVER_FIELDS(SO_FMU_FIELD_ENUM)
+       F_COUNT };
+static const so_fmu_field fields[] = {SO_MODEL_FIELDS(SO_FMU_MODEL_FIELD) SO_OBSERVER_IO_FIELDS(SO_FMU_FIELD_ENTRY)
+                                      SO_OBSERVER_FIELDS(SO_FMU_FIELD_ENTRY)};
 
 static void outputs(so_fmu *fmu, so_fmu_mechanics *mech)
 {
@@ -64,7 +60,7 @@ static int create(so_fmu *fmu)
     so_fmu_observer_options(&ov);
     for (i = 0; i < fmu->d.m; i++) ov.jump_tolerance[i] = tolerance;
     *ov.jump_tolerance_auto = so_fmu_value(fmu, F_jump_tolerance_auto, 0);
-    if (so_fmu_stamp_latency(fmu, F_stamp_latency, ov.stamp_latency) != 0) goto done;
+    if (so_fmu_stamp_latency(fmu, ov.stamp_latency) != 0) goto done;
     *ov.gate = so_fmu_value(fmu, F_gate, 0);
     *ov.gate_floor = so_fmu_value(fmu, F_gate_floor, 0);
     *ov.gate_warmup = so_fmu_value(fmu, F_gate_warmup, 0);
@@ -78,21 +74,15 @@ done:
     return status;
 }
 
-static void destroy(so_fmu *fmu)
-{
-    if (fmu->model == NULL) return;
-    so_fmu_mechanics_destroy(fmu->model);
-    free(fmu->model);
-    fmu->model = NULL;
-}
+static void destroy(void *model) { so_fmu_mechanics_destroy(model); }
 
 static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
 {
     so_fmu_mechanics *mech = fmu->model;
     (void)t_end;
-    so_fmu_observer_inputs(fmu, &inputs, mech->F, mech->Fdot, mech->chi, mech->count, mech->onset);
-    so_advance(mech->integ, mech->state, mech->F, mech->Fdot, mech->chi, mech->count, mech->onset, nsteps,
-               mech->work);
+    so_fmu_observer_inputs(fmu, &mech->in);
+    so_advance(mech->integ, mech->state, mech->in.F, mech->in.Fdot, mech->in.chi, mech->in.count, mech->in.onset,
+               nsteps, mech->work);
     outputs(fmu, mech);
     return 0;
 }

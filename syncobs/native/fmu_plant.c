@@ -21,10 +21,8 @@
     X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(chi, SO_M, SO_OUTPUT) \
     X(collisions, SO_M, SO_OUTPUT) X(t_collision, SO_M, SO_OUTPUT)
 
-#define SO_ENTRY(name, size, causality) {#name, size, causality},
-#define SO_ENUM(name, size, causality) F_##name,
-enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_PLANT_FIELDS(SO_ENUM) F_COUNT };
-static const so_fmu_field fields[] = {SO_MODEL_FIELDS(SO_FMU_MODEL_FIELD) SO_PLANT_FIELDS(SO_ENTRY)};
+enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_PLANT_FIELDS(SO_FMU_FIELD_ENUM) F_COUNT };
+static const so_fmu_field fields[] = {SO_MODEL_FIELDS(SO_FMU_MODEL_FIELD) SO_PLANT_FIELDS(SO_FMU_FIELD_ENTRY)};
 
 typedef struct {
     so_fmu_mechanics mech;
@@ -41,10 +39,10 @@ static void contact_signal(so_fmu *fmu, so_plant *plant)
     so_fmu_mechanics *mech = &plant->mech;
     int32_t i;
     if (plant->compliant) {
-        so_gaps(mech->integ, mech->s.q, mech->g);
-        for (i = 0; i < fmu->d.m; i++) plant->chi[i] = mech->g[i] <= plant->chi_threshold ? 1.0 : 0.0;
+        so_gaps(mech->integ, mech->s.q, mech->in.g);
+        for (i = 0; i < fmu->d.m; i++) plant->chi[i] = mech->in.g[i] <= plant->chi_threshold ? 1.0 : 0.0;
     } else {
-        so_active_set(mech->integ, mech->state, mech->chi, plant->chi);
+        so_active_set(mech->integ, mech->state, mech->in.chi, plant->chi);
     }
 }
 
@@ -134,15 +132,12 @@ done:
     return status;
 }
 
-static void destroy(so_fmu *fmu)
+static void destroy(void *model)
 {
-    so_plant *plant = fmu->model;
-    if (plant == NULL) return;
+    so_plant *plant = model;
     so_fmu_mechanics_destroy(&plant->mech);
     free(plant->delay.history);
     free(plant->chi);
-    free(plant);
-    fmu->model = NULL;
 }
 
 static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
@@ -153,17 +148,17 @@ static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
     int32_t j;
     (void)t_end;
     for (j = 0; j < fmu->d.r; j++) {
-        mech->F[j] = so_fmu_value(fmu, F_F, j);
-        mech->Fdot[j] = so_fmu_input_rate(fmu, F_F, F_F_rate, j);
+        mech->in.F[j] = so_fmu_value(fmu, F_F, j);
+        mech->in.Fdot[j] = so_fmu_input_rate(fmu, F_F, F_F_rate, j);
     }
     if (plant->delay.delay == 0) {
-        so_advance(mech->integ, mech->state, mech->F, mech->Fdot, mech->chi, NULL, NULL, nsteps, mech->work);
+        so_advance(mech->integ, mech->state, mech->in.F, mech->in.Fdot, mech->in.chi, NULL, NULL, nsteps, mech->work);
     } else {
         /* the delayed signal moves one entry per internal step */
         for (i = 0; i < nsteps; i++) {
             for (j = 0; j < fmu->d.r; j++)
-                mech->F[j] = so_fmu_value(fmu, F_F, j) + mech->Fdot[j] * ((double)i * mech->h);
-            so_advance(mech->integ, mech->state, mech->F, mech->Fdot, mech->chi, NULL, NULL, 1, mech->work);
+                mech->in.F[j] = so_fmu_value(fmu, F_F, j) + mech->in.Fdot[j] * ((double)i * mech->h);
+            so_advance(mech->integ, mech->state, mech->in.F, mech->in.Fdot, mech->in.chi, NULL, NULL, 1, mech->work);
             if (i < nsteps - 1) {
                 contact_signal(fmu, plant);
                 so_delay_line_push(&plant->delay, plant->chi, fmu->k + i + 1);
