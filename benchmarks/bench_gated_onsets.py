@@ -1,4 +1,4 @@
-"""The onset gate (DESIGN §3): what false onsets cost with and without it, the synchronization signal, and the
+"""The onset gate (docs/design.md §3): what false onsets cost with and without it, the synchronization signal, and the
 gate's per-sample cost.
 
     .venv/bin/python benchmarks/bench_gated_onsets.py [--duration 40] [--seeds 4] [--repeat 7]

@@ -1,4 +1,4 @@
-"""MeasurementReplay FMU: a measurement file of DESIGN §8 played back (outputs F, chi, q, u)."""
+"""MeasurementReplay FMU: a measurement file of docs/design.md §8 played back (outputs F, chi, q, u)."""
 
 from syncobs.fmi.slave import SyncobsSlave as Fmi2Slave
 

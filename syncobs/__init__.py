@@ -2,7 +2,7 @@
 only collision time information (Preiswerk & Leine, after Baumann & Leine).
 
 The engine (model, Moreau–Jean kernel, plant, observer, metrics) in plain numpy
-arrays; see DESIGN.md for the equations.
+arrays; see docs/design.md for the equations.
 """
 
 from .exceptions import (

@@ -127,7 +127,7 @@ def refuse_lone_onset_times(collisions, t_collision) -> None:
 
 
 def as_collision_inputs(collisions, t_collision, width: int, length: int):
-    """The observer's optional collision inputs (DESIGN §3): the onset counter as floats (N, width), and with
+    """The observer's optional collision inputs (docs/design.md §3): the onset counter as floats (N, width), and with
     it the onset times (N, width; negative: none). Either may be None; the times only with the counter (alone
     they are refused, not ignored)."""
     refuse_lone_onset_times(collisions, t_collision)

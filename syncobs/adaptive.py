@@ -1,4 +1,4 @@
-"""The adaptive observer of DESIGN §11: the model's parameters updated from the pre-impact gap.
+"""The adaptive observer of docs/design.md §11: the model's parameters updated from the pre-impact gap.
 
 At a detected collision the real system is on its contact surface, ``g_i = 0``; the slave
 is at ``g_pre,i = g_i(q_s⁻)``. With θ the model parameters, the slave's pre-impact gap is a
@@ -26,7 +26,7 @@ instead of drifting (:func:`identify` computes these directions from the Fisher 
 sampling's timing error ``h |γ| / √12``.
 
 Every slave jumps at every detected collision (jump tolerance 0): the perturbed slaves then
-take the same discrete decisions as the adapted one, which a finite difference needs (DESIGN §3:
+take the same discrete decisions as the adapted one, which a finite difference needs (docs/design.md §3:
 the tolerance changes no twin-experiment error).
 
 The observer itself — the bank, the update, the slaves retuned after it — is the native core's
@@ -254,7 +254,7 @@ class AdaptiveRun:
 
 @dataclass(frozen=True, eq=False)
 class AdaptiveSyncObserver:
-    """The synchronization-based observer (DESIGN §3) that also adapts model parameters θ (§11).
+    """The synchronization-based observer (docs/design.md §3) that also adapts model parameters θ (§11).
 
     Parameters
     ----------
@@ -531,7 +531,7 @@ class _NativeAdaptive:
 
 @dataclass(frozen=True, eq=False)
 class Identifiability:
-    """What the collision times of a record tell about θ (DESIGN §11).
+    """What the collision times of a record tell about θ (docs/design.md §11).
 
     Attributes
     ----------

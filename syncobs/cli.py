@@ -416,7 +416,7 @@ def _adaptive_arguments(a: argparse.ArgumentParser) -> None:
     from .model import PAPER_G0
     from .native.tables import theta_table
 
-    a.add_argument("measurement", help="a measurement (CSV, DESIGN §8, or syncobs MCAP): F and the collision "
+    a.add_argument("measurement", help="a measurement (CSV, docs/design.md §8, or syncobs MCAP): F and the collision "
                                        "information are used, q and u only to evaluate")
     a.add_argument("--model", help="the nominal model: a TOML file with a [system] table (default: the paper preset)")
     a.add_argument("--g0", type=_FINITE, default=PAPER_G0, help=f"stop position of the paper preset, m (default {PAPER_G0:g})")
@@ -459,8 +459,8 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--workers", type=_AT_LEAST_ONE, help="with --draws: local worker processes (default: all cores)")
     t.add_argument("--out", help="with --draws: the results folder (default runs/twin_draws_<N>x<duration>s)")
     t.add_argument("--adaptive", action="store_true",
-                   help="also run the adaptive observer (DESIGN §11) and the oracle observer (the real parameters)")
-    t.add_argument("--csv", help="also write the measurement to this CSV file (DESIGN §8)")
+                   help="also run the adaptive observer (docs/design.md §11) and the oracle observer (the real parameters)")
+    t.add_argument("--csv", help="also write the measurement to this CSV file (docs/design.md §8)")
     t.add_argument("--force", action="store_true", help="replace an existing --csv file")
     t.add_argument("--quiet", action="store_true", help="print only the table")
     t.set_defaults(func=_twin)

@@ -29,7 +29,7 @@ __all__ = [
 
 
 class ModelError(ValueError):
-    """A system description that does not satisfy DESIGN §1."""
+    """A system description that does not satisfy docs/design.md §1."""
 
 
 class ShapeError(ModelError):
@@ -67,7 +67,7 @@ class ParameterRangeError(ValueError):
 
 
 class MeasurementFileError(ValueError):
-    """A measurement file (DESIGN §8) that cannot be used; the message names file, line, column."""
+    """A measurement file (docs/design.md §8) that cannot be used; the message names file, line, column."""
 
 
 class InputFileError(ValueError):

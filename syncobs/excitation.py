@@ -1,4 +1,4 @@
-"""The modulated excitation of DESIGN §5, eq. (16).
+"""The modulated excitation of docs/design.md §5, eq. (16).
 
 .. math::
 

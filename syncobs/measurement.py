@@ -1,4 +1,4 @@
-"""The measurement record of DESIGN §8: what the replay FMU reads and twin experiments write.
+"""The measurement record of docs/design.md §8: what the replay FMU reads and twin experiments write.
 
 CSV, comma-separated, one header line, SI units::
 
@@ -80,7 +80,7 @@ def column_names(r: int, m: int, n: int | None, *, collisions: bool = False, t_c
 
 
 def write_csv(measurement: Measurement, path: str | Path) -> None:
-    """Write a measurement as the CSV of DESIGN §8 (17 significant digits: lossless), into a
+    """Write a measurement as the CSV of docs/design.md §8 (17 significant digits: lossless), into a
     temporary file renamed into place when complete."""
     with atomic_path(path) as tmp:
         try:
@@ -178,7 +178,7 @@ def clean_cache(cache: MeasurementCache = MeasurementCache(), keep: Path | None 
 
 
 def as_csv(path: str | Path, cache: MeasurementCache = MeasurementCache()) -> Path:
-    """A measurement file as the CSV of DESIGN §8, for the replay FMUs: the file itself, or for a
+    """A measurement file as the CSV of docs/design.md §8, for the replay FMUs: the file itself, or for a
     syncobs MCAP file its CSV copy in the private cache (:class:`MeasurementCache`: found by the MCAP
     file's content hash, verified by its own, made if missing; the cache is then trimmed to its bounds).
 

@@ -1,4 +1,4 @@
-"""Error measures of DESIGN §6 for an estimate ``x̂ = (q̂, û)`` against the measured ``x = (q, u)``.
+"""Error measures of docs/design.md §6 for an estimate ``x̂ = (q̂, û)`` against the measured ``x = (q, u)``.
 
 - The paper measure: ``e_q% = 100 · mean_k ‖q̂_k − q_k‖₂ / max_k ‖q_k‖₂``, likewise e_u%.
 - The Euclidean error signals ``‖q̂ − q‖₂(t)``, ``‖û − u‖₂(t)`` (the paper's Fig. 5).

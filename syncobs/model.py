@@ -1,4 +1,4 @@
-"""The system class of DESIGN §1: a linear time-invariant multibody system with
+"""The system class of docs/design.md §1: a linear time-invariant multibody system with
 unilateral contacts (Newton impacts) and non-opening Coulomb friction contacts.
 
 .. math::
@@ -217,7 +217,7 @@ VibroImpactSystem.__module__ = __name__
 VibroImpactSystem.__doc__ = f"""A linear vibro-impact system with switched or geometric unilateral contacts.
 
     Its fields are the core's model block (``SO_MODEL_TABLE`` of syncobs.h), checked by the core's
-    ``so_check_model`` (DESIGN §1: M symmetric positive definite, C and K positive semidefinite, the columns
+    ``so_check_model`` (docs/design.md §1: M symmetric positive definite, C and K positive semidefinite, the columns
     of W independent, ε ∈ [0, 1], μ ≥ 0, λ_N ≥ 0); matrices are row-major, n coordinates, r inputs, m
     unilateral and p friction contacts (p may be 0). The optional fields (keyword-only) may be omitted: zeros,
     a dimension no given field sets 0 (``W_T``, ``mu``, ``lambda_N`` omitted: no friction).

@@ -1,4 +1,4 @@
-"""The synchronization-based state observer of DESIGN §3 (Baumann & Leine; Preiswerk & Leine).
+"""The synchronization-based state observer of docs/design.md §3 (Baumann & Leine; Preiswerk & Leine).
 
 A copy of the model, the slave, whose unilateral constraints are switched by
 the measured contact signal χ(t) of the real system, eq. (6):
@@ -48,7 +48,7 @@ class SyncObserver:
         sample, below which a sampled χ cannot tell the slave is off. 0: always jump.
     solver : ContactSolverOptions
     input_hold : {"foh", "zoh"}
-        F over a step (DESIGN §2): at its midpoint (default, second order) or held.
+        F over a step (docs/design.md §2): at its midpoint (default, second order) or held.
     stamp_latency : int
         How many samples late a time stamp may come and still be applied (0 … 64, default 20): the
         observer keeps its last samples and, when a stamp for a past time arrives, takes them again from
@@ -56,7 +56,7 @@ class SyncObserver:
         (``stamps_dropped`` of the run's state) and not applied. Within the same bound a level edge, a
         counter rise and a stamp of one impact are merged into one collision.
     onset_gate : OnsetGate or None
-        The onset gate and the synchronization signal (DESIGN §3). The default :class:`OnsetGate`
+        The onset gate and the synchronization signal (docs/design.md §3). The default :class:`OnsetGate`
         (``gate = 0``) rejects no onset: it keeps the robust scale of the accepted |g_pre|, the statistics
         and ``synchronized``. With ``gate =`` :data:`~syncobs.mechanics.RECOMMENDED_GATE` (6) an onset
         beyond 6 robust scales and beyond 0.2 mm, after 10 accepted collisions of its contact, is
@@ -98,7 +98,7 @@ class SyncObserver:
             A counter of contact onsets: a rise is a collision even if χ was never sampled closed.
         t_collision : array_like, shape (N, m), optional
             With ``collisions``: the time of the latest onset, s; the impact and the position jump are
-            then placed at that time, inside the sample (DESIGN §3), and the jump tolerance needs no
+            then placed at that time, inside the sample (docs/design.md §3), and the jump tolerance needs no
             allowance for timing (only the fixed part of δ applies).
 
         Returns

@@ -1,4 +1,4 @@
-"""The plant of DESIGN §4: the master system, rigid or compliant.
+"""The plant of docs/design.md §4: the master system, rigid or compliant.
 
 - :class:`RigidPlant`: the geometric unilateral constraint with Newton's law,
   integrated with the same Moreau–Jean scheme as the observer, so plant and
@@ -35,7 +35,7 @@ class RigidPlant:
         Sample period = integration step, s.
     solver : ContactSolverOptions
     input_hold : {"foh", "zoh"}
-        F over a step (DESIGN §2).
+        F over a step (docs/design.md §2).
     locate_impacts : bool
         Apply each impact at the instant its free partial step reaches the stop, inside the step (as the
         observer applies a time-stamped collision), instead of the plain closed step (default).
@@ -97,7 +97,7 @@ class CompliantPlant:
         step of h (:class:`MoreauJean`'s ``adaptive``).
     solver : ContactSolverOptions
     input_hold : {"foh", "zoh"}
-        F over a step (DESIGN §2).
+        F over a step (docs/design.md §2).
     """
 
     system: VibroImpactSystem

@@ -1,4 +1,4 @@
-"""The measured record (DESIGN §8) as arrays: what the measurement files hold, below both
+"""The measured record (docs/design.md §8) as arrays: what the measurement files hold, below both
 the CSV (:mod:`syncobs.measurement`) and the MCAP (:mod:`syncobs.mcaplog.measurement`) formats."""
 
 from __future__ import annotations

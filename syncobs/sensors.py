@@ -1,4 +1,4 @@
-"""Sensor models of DESIGN §4: what the laboratory measures of the real system.
+"""Sensor models of docs/design.md §4: what the laboratory measures of the real system.
 
 Each effect is optional and seeded:
 

@@ -50,7 +50,7 @@ class Trajectory:
         Observer only: per contact, the time stamps that came later than the declared ``stamp_latency``
         (counted, not applied).
     rejected : ndarray, shape (m,), int64
-        Observer only: per contact, the onsets the onset gate rejected (DESIGN §3).
+        Observer only: per contact, the onsets the onset gate rejected (docs/design.md §3).
     rejections : ndarray, structured
         Observer only: one row per rejected onset with fields ``k``, ``contact``, ``t`` (s), ``g_pre``
         (its predicted gap, m) and ``gate`` (the gate it exceeded, m).

@@ -4,7 +4,7 @@ A compliant plant whose parameters deviate from the model by a few per cent
 stands in for the laboratory setup; the sensor models turn its motion into a
 measurement (F, χ, q, u). The observer (fed F and χ) and the open-loop
 simulation (fed F only) are then compared with the measurement by the
-measures of DESIGN §6, as in the paper's results section.
+measures of docs/design.md §6, as in the paper's results section.
 """
 
 from __future__ import annotations
@@ -84,7 +84,7 @@ class Mismatch:
 @dataclass(frozen=True)
 class Unmodelled:
     """What a "real" system has that the model class lacks: a twin outside the model class, on which the
-    adaptive observer's model-misfit test must say so (DESIGN §3). The real system gets extra coordinates
+    adaptive observer's model-misfit test must say so (docs/design.md §3). The real system gets extra coordinates
     (measured are the model's n); all zero by default: in the class.
 
     Attributes
@@ -159,7 +159,7 @@ IDENTIFICATION_UNCERTAINTY = {
     "mismatch.stop_offset": {"normal": [0.0, 2e-5]},
     "sensors.force_gain_error": {"normal": [0.0, 0.01]},
 }
-"""How well the model is known (DESIGN §4): one distribution per parameter of the "real" system, as a
+"""How well the model is known (docs/design.md §4): one distribution per parameter of the "real" system, as a
 sweep's [parameters] table (factors on the model; the stop offset in m; the DAQ's force gain error).
 Masses from a scale (1 %), stiffnesses from static tests (3 %, the coupling 5 %), damping from decay
 records (±20 %), friction (±30 %) and restitution (−40 … +60 %) the least known, the stop within
@@ -183,7 +183,7 @@ REAL_KERNEL_STEP = 5e-6
 """The longest kernel step of a twin's real (compliant) plant, s: the paper's 20 kHz with 10 sub-steps."""
 
 COLLISION_INPUTS = ("level", "counter", "time")
-"""What a twin's observers get of the collisions (DESIGN §3)."""
+"""What a twin's observers get of the collisions (docs/design.md §3)."""
 
 
 @dataclass(frozen=True)
@@ -215,11 +215,11 @@ class TwinExperiment:
     q0_observer, u0_observer : array_like or None
         The observer's initial state (the paper: the correct one, zero).
     collision_input : {"level", "counter", "time"} or tuple of them
-        What the observers get of the collisions (DESIGN §3): the sampled contact level χ (the
+        What the observers get of the collisions (docs/design.md §3): the sampled contact level χ (the
         paper), also the DAQ's onset counter, or also the onset time stamps; several: one observer per
         variant and input (labels ``observer (K, counter)``).
     adaptive : bool
-        Also run the adaptive observer (DESIGN §11, from the model, on the first collision input) and,
+        Also run the adaptive observer (docs/design.md §11, from the model, on the first collision input) and,
         as its yardstick, the oracle observer: the fixed observer given the real system's parameters
         (per unit mass, :func:`syncobs.adaptive.parameters_of`).
     unmodelled : Unmodelled or None
@@ -284,7 +284,7 @@ class TwinExperiment:
     def lowest_rate(self) -> float:
         """The sampling rate, Hz, a twin needs more than: ``max(ω_max / 2, 2 f_exc)``.
 
-        The midpoint scheme (DESIGN §2) is the Störmer–Verlet of the free motion, stable for
+        The midpoint scheme (docs/design.md §2) is the Störmer–Verlet of the free motion, stable for
         ``ω_max h < 2`` with ω_max (rad/s) the model's highest undamped eigenfrequency (a closed
         contact only lowers it); the excitation's highest frequency ``f_exc = ω(t)_max / 2π`` needs
         more than two samples a period. Paper preset: 46.26 Hz (ω_max = 92.51 rad/s; f_exc = 10 Hz).
@@ -419,15 +419,15 @@ class TwinResult:
         lines += [
             "",
             f"paper (experiment): observer {po[0]} / {po[1]} %, simulation {ps[0]} / {ps[1]} %",
-            "e_q, e_u: 100 · mean ‖x̂ − x‖₂ / max ‖x‖₂ (DESIGN §6); e_E: the same in the energy norm;",
-            "peaking-free: energy-norm error with the impact-mirrored states (DESIGN §6).",
+            "e_q, e_u: 100 · mean ‖x̂ − x‖₂ / max ‖x‖₂ (docs/design.md §6); e_E: the same in the energy norm;",
+            "peaking-free: energy-norm error with the impact-mirrored states (docs/design.md §6).",
         ]
         if self.adaptation is not None:
             from .adaptive import THETA
 
             truth = self.experiment.true_parameters()
             run = self.adaptation
-            lines += ["", "adaptive observer (DESIGN §11): θ̂ at the end, the real system's value, and how far off",
+            lines += ["", "adaptive observer (docs/design.md §11): θ̂ at the end, the real system's value, and how far off",
                       run.table(), ""]
             for name, value, sd in zip(run.parameters, run.theta[-1], run.theta_std[-1]):
                 off = value - truth[name]

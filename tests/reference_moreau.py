@@ -1,4 +1,4 @@
-"""A second implementation of the Moreau–Jean midpoint step of DESIGN §2–§3, written from the
+"""A second implementation of the Moreau–Jean midpoint step of docs/design.md §2–§3, written from the
 equations with dense numpy and an exact contact solver (enumeration of the box LCP), slow and
 plain: the reference the native core is checked against."""
 

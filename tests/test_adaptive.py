@@ -1,4 +1,4 @@
-"""The adaptive observer (DESIGN §11) against independent references: the exact invariance of the
+"""The adaptive observer (docs/design.md §11) against independent references: the exact invariance of the
 motion under a common scaling of the model, a second implementation of the sensitivities (the
 fixed observer run on a perturbed model), the exact model as start, and the twin's oracle."""
 
@@ -344,7 +344,7 @@ def test_theta_is_the_cores_table():
     assert not any("[" in name and name.split("[")[0] in ("theta", "theta_std", "prior_std") for name in specs)
 
 
-# -- the model-misfit test (DESIGN §3) ------------------------------------------------------------------------
+# -- the model-misfit test (docs/design.md §3) ------------------------------------------------------------------------
 
 @pytest.mark.parametrize("k", [10, 50, 200])
 @pytest.mark.parametrize("z", [1.645, 3.09])

@@ -1,5 +1,5 @@
-"""Collision time information beyond a sampled level (DESIGN §3), F between samples (DESIGN §2) and
-the unilateral compliant stop (DESIGN §4): each against a closed form, an exact solution or a
+"""Collision time information beyond a sampled level (docs/design.md §3), F between samples (docs/design.md §2) and
+the unilateral compliant stop (docs/design.md §4): each against a closed form, an exact solution or a
 property of the mechanics."""
 
 import numpy as np

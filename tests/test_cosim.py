@@ -1,4 +1,4 @@
-"""The orchestrator (DESIGN §7, §9): shipped scenarios, agreement with the offline engine,
+"""The orchestrator (docs/design.md §7, §9): shipped scenarios, agreement with the offline engine,
 interruption, and scenario validation."""
 
 import dataclasses

@@ -129,10 +129,24 @@ def test_every_cited_design_section_exists():
     assert not missing, f"citations of sections docs/design.md does not have: {missing}"
 
 
-def test_the_pages_cite_no_document_outside_the_repository():
-    for page in PAGES:
-        text = page.read_text(encoding="utf-8")
-        assert "DESIGN" not in text and "shared/" not in text, f"{page.relative_to(ROOT)} cites outside the repository"
+def _tracked_text_files() -> list[Path]:
+    """The project's own text files: sources, tests, benchmarks, scenarios, pages (not this test, not builds)."""
+    skip = {".git", ".venv", "build", "_build", "node_modules", "__pycache__", "runs"}
+    out = []
+    for path in ROOT.rglob("*"):
+        if (path.suffix in {".py", ".c", ".h", ".md", ".toml", ".mjs", ".json", ".txt", ".xml"} and path.is_file()
+                and not skip.intersection(path.relative_to(ROOT).parts) and path != Path(__file__)
+                and not path.relative_to(ROOT).parts[0].endswith(".egg-info")):
+            out.append(path)
+    return out
+
+
+def test_nothing_cites_a_document_outside_the_repository():
+    files = _tracked_text_files()
+    assert set(PAGES) <= set(files) and any(p.suffix == ".c" for p in files)
+    for path in files:
+        text = path.read_text(encoding="utf-8", errors="replace")
+        assert "DESIGN" not in text and "shared/" not in text, f"{path.relative_to(ROOT)} cites outside the repository"
 
 
 def _shell(block: Block, cwd: Path, env: dict) -> None:

@@ -1,4 +1,4 @@
-"""Convergence of the Moreau–Jean plant (DESIGN §2) against an exact event-driven reference.
+"""Convergence of the Moreau–Jean plant (docs/design.md §2) against an exact event-driven reference.
 
 The reference (``reference_event_driven.py``) integrates the frictionless system
 exactly between impacts with the matrix exponential, locates the impacts with
@@ -30,7 +30,7 @@ Measured (h = 1e-4, 5e-5, 2.5e-5, 1.25e-5, 6.25e-6 s; max-norm errors):
 
 The order with impacts is 1 (the impact instant is resolved to within one step),
 between impacts 2 (the kernel takes the damping at (u_k + u_{k+1})/2; with C u_k
-alone, as the scheme is often written (DESIGN §2), the impact-free order drops to 1 — measured
+alone, as the scheme is often written (docs/design.md §2), the impact-free order drops to 1 — measured
 with a separate leapfrog, 1.02 and 1.00). The per-h errors with impacts are not
 a clean power law: each impact adds an error ∝ h·|γ⁻|·φ, φ the position of the
 exact impact instant within its step, which varies with h, so successive ratios
@@ -250,7 +250,7 @@ def test_second_order_before_the_first_impact(study):
 def test_second_order_without_impacts(c):
     """0.5 s impact-free (g0 = 1 m), with the preset's damping and with c1 = c2 = 10 N s/m.
 
-    A damping force taken at u_k alone (the scheme as often written, DESIGN §2) would make this order 1.
+    A damping force taken at u_k alone (the scheme as often written, docs/design.md §2) would make this order 1.
     """
     kw = {} if c is None else dict(c1=c, c2=c)
     sysm = paper_2dof(g0=1.0, mu1=0.0, mu2=0.0, **kw)

@@ -1,4 +1,4 @@
-"""The run log's events and views (DESIGN §9): one ``/events`` message per collision, views that
+"""The run log's events and views (docs/design.md §9): one ``/events`` message per collision, views that
 keep every χ edge of the full-rate data, log times at the run's wall-clock start. The messages are
 decoded with the protobuf runtime from the schemas in the file, not with our decoders."""
 

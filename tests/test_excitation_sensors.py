@@ -1,4 +1,4 @@
-"""The excitation of DESIGN §5 and the sensor models of §4."""
+"""The excitation of docs/design.md §5 and the sensor models of §4."""
 
 from pathlib import Path
 

@@ -1,4 +1,4 @@
-"""The built FMUs (DESIGN §7–§8), driven through fmpy: valid and honest modelDescriptions,
+"""The built FMUs (docs/design.md §7–§8), driven through fmpy: valid and honest modelDescriptions,
 agreement with the offline engine, replay, state rollback, isolation, and errors."""
 
 import re
@@ -339,7 +339,7 @@ def test_replay_reads_a_syncobs_mcap_measurement(fmus, driver, tmp_path, kind):
     if kind == "native":
         with pytest.raises(FMICallException, match="status 3"):
             d.initialize(file=str(tmp_path / "m.mcap"))
-        assert "the native replay reads the CSV of DESIGN §8, not MCAP" in d.log_text()
+        assert "the native replay reads the CSV of docs/design.md §8, not MCAP" in d.log_text()
         return
     d.initialize(file=str(tmp_path / "m.mcap"))
     got = []

@@ -1,4 +1,4 @@
-"""The onset gate and the synchronization signal (DESIGN §3, "Implausible onsets", "Synchronized or not"), on
+"""The onset gate and the synchronization signal (docs/design.md §3, "Implausible onsets", "Synchronized or not"), on
 twin records with false onsets added: χ set to 1 for one sample at seeded random times away from the real
 contacts. Against the clean record's error, the same observer without a gate, and the record without the
 false onsets."""

@@ -1,4 +1,4 @@
-"""The observers' health in a co-simulation (DESIGN §3 "Synchronized or not", §9): the log's ``/health`` topic,
+"""The observers' health in a co-simulation (docs/design.md §3 "Synchronized or not", §9): the log's ``/health`` topic,
 the run report's health lines and the warning of ``syncobs run``, each against what the observer's logged
 outputs (synchronized, rejected[i], rejected_g_pre[i], stamps_dropped[i]) say, read independently here."""
 

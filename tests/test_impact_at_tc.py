@@ -1,4 +1,4 @@
-"""A time-stamped collision is applied at its instant t_c (DESIGN §3): the observer integrates to t_c, jumps onto
+"""A time-stamped collision is applied at its instant t_c (docs/design.md §3): the observer integrates to t_c, jumps onto
 {g = 0} and applies Newton's law there, and goes on to the next sample. Checked against the exact event-driven
 reference (``reference_event_driven.py``, no syncobs code): the observer, started on the exact state and fed the
 exact impact times, is as close to the exact solution one sample after an impact wherever in its sample the

@@ -1,4 +1,4 @@
-"""Late and repeated collision information (DESIGN §3, "Real collision signals"): a counter or time stamps that
+"""Late and repeated collision information (docs/design.md §3, "Real collision signals"): a counter or time stamps that
 arrive L samples after the impact, made from a twin's own measurement by delaying its columns. Against the truth
 of the twin (the real plant's onsets), the same stamps on time, and properties of the rollback."""
 

@@ -1,4 +1,4 @@
-"""The measurement CSV of DESIGN §8 (syncobs/native/csv.c through read_csv, write_csv and
+"""The measurement CSV of docs/design.md §8 (syncobs/native/csv.c through read_csv, write_csv and
 native.csv_write): lossless round trip, refused bad files with their exact messages, and the
 numbers read and written checked bit for bit against independent implementations — the reader
 against numpy.loadtxt (or, where numpy cannot read a file, the values written in it by hand), the

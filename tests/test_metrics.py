@@ -1,4 +1,4 @@
-"""Error measures (DESIGN §6) against hand-computed values."""
+"""Error measures (docs/design.md §6) against hand-computed values."""
 
 import numpy as np
 import pytest

@@ -35,7 +35,7 @@ def test_paper_preset_eigenfrequencies_match_closed_form(paper):
     c = (k1 + k2) * (k2 + k3) - k2**2
     w2 = np.sort([(-b - np.sqrt(b * b - 4 * a * c)) / (2 * a), (-b + np.sqrt(b * b - 4 * a * c)) / (2 * a)])
     np.testing.assert_allclose(paper.eigenfrequencies(), np.sqrt(w2) / (2 * np.pi), rtol=1e-12)
-    np.testing.assert_allclose(paper.eigenfrequencies(), [7.94, 14.72], atol=5e-3)  # DESIGN §1
+    np.testing.assert_allclose(paper.eigenfrequencies(), [7.94, 14.72], atol=5e-3)  # docs/design.md §1
     assert (paper.n, paper.r, paper.m, paper.p) == (2, 1, 1, 2)
     np.testing.assert_allclose(paper.lambda_N, [0.76 * 9.81, 0.696 * 9.81])
     np.testing.assert_allclose(paper.gap([0.0, 2e-3]), [0.0], atol=1e-18)

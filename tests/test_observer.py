@@ -1,4 +1,4 @@
-"""Synchronization with an exact model (DESIGN §3): a rigid plant as master, the observer
+"""Synchronization with an exact model (docs/design.md §3): a rigid plant as master, the observer
 started from a wrong state, every jump option, with and without friction.
 
 Bounds tested:

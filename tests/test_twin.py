@@ -1,4 +1,4 @@
-"""The twin experiment (DESIGN §4–§6): a compliant plant with a few per cent mismatch,
+"""The twin experiment (docs/design.md §4–§6): a compliant plant with a few per cent mismatch,
 60 s at 20 kHz; the observer must beat the open-loop simulation, and jumps must help."""
 
 import numpy as np

@@ -1,7 +1,7 @@
 """The master's step loop: ``so_run_steps`` of the native core (loop.c), which calls the FMUs'
 FMI 2.0 functions through plain C function pointers.
 
-:func:`run_steps` does, for a range of communication points, what DESIGN §7 asks of the master
+:func:`run_steps` does, for a range of communication points, what docs/design.md §7 asks of the master
 at each ``t_k = t0 + k h``: every instance's outputs in dependency order (straight into the row
 of the block buffer), the moves along the connections, the inputs (the discrete ones only when
 they changed: the FMU holds the last value set), the slopes of inputs handed to an FMU that

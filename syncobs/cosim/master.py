@@ -1,4 +1,4 @@
-"""The fmpy-driven co-simulation master of DESIGN §7, logging into MCAP (DESIGN §9).
+"""The fmpy-driven co-simulation master of docs/design.md §7, logging into MCAP (docs/design.md §9).
 
 Each FMU is loaded and instantiated once; at every communication point
 ``t_k = t0 + k h`` (an integer counter) the master reads each instance's
@@ -106,7 +106,7 @@ class _Unit:
     in_bool: list[str] = field(default_factory=list)
     in_int: list[str] = field(default_factory=list)
     system: Any = None
-    """The model the instance runs (an FMU with the parameters M[1,1] … of DESIGN §1), or None."""
+    """The model the instance runs (an FMU with the parameters M[1,1] … of docs/design.md §1), or None."""
 
 
 def _system_of(unit: _Unit, values: list[tuple[Any, Any]]):
@@ -163,7 +163,7 @@ def prepare_measurement(scenario: Scenario, log: Callable[[str], None]) -> Path 
 
 def _read_data(path: Path, n: int | None) -> Any:
     """A replay's measurement file read and checked whole by the replays' own reader (the native CSV
-    reader of DESIGN §8; an MCAP's blocks): ScenarioError with its message (file, line, column, fault)."""
+    reader of docs/design.md §8; an MCAP's blocks): ScenarioError with its message (file, line, column, fault)."""
     from ..measurement import read_measurement
     try:
         return read_measurement(path, n=n)
@@ -265,7 +265,7 @@ class _Setup:
                 file_value = dict((v.name, x) for v, x in values).get("file")
                 if file_value:
                     self._check_data(Path(file_value), inst.name)
-                    # our replays read the CSV of DESIGN §8: an MCAP measurement goes as its CSV copy
+                    # our replays read the CSV of docs/design.md §8: an MCAP measurement goes as its CSV copy
                     values = [(v, str(as_csv(x)) if v.name == "file" else x) for v, x in values]
                     self.parameters[inst.name] = values
 

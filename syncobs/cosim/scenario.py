@@ -18,7 +18,7 @@ and the output, validated on load with messages naming the file, the key and the
     g0 = 3e-3                    # [model.system] table of arrays)
 
     [measurement]                # optional
-    source = "twin"              # or the path of a measurement CSV (DESIGN §8) or MCAP, e.g. your lab data
+    source = "twin"              # or the path of a measurement CSV (docs/design.md §8) or MCAP, e.g. your lab data
     file = "runs/paper_twin_measurement.mcap"  # where the twin experiment writes it (.mcap or .csv)
 
     [measurement.twin]           # TwinExperiment settings (duration defaults to stop)

@@ -106,7 +106,7 @@ def _stage_resources(folder: Path, model_name: str, kind: str, system: VibroImpa
 
 
 def _embedded_csv(data: Path | None, system: VibroImpactSystem, staging: Path) -> Path | None:
-    """The measurement to embed, as the CSV of DESIGN §8 (an MCAP file is converted)."""
+    """The measurement to embed, as the CSV of docs/design.md §8 (an MCAP file is converted)."""
     if data is None:
         return None
     meas = read_measurement(data, n=system.n)
@@ -255,7 +255,7 @@ def build_fmus(fmu_src: str | Path, out: str | Path, model: VibroImpactSystem | 
 
 def interface_markdown(fmu: Path) -> str:
     """A markdown table of an FMU's variables, read from its modelDescription, in a collapsible
-    ``<details>`` block (the README's interface tables are these, verbatim)."""
+    ``<details>`` block (the interface tables of docs/fmus.md are these, verbatim)."""
     from fmpy import read_model_description
 
     md = read_model_description(str(fmu))

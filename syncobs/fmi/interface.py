@@ -1,6 +1,6 @@
-"""The FMUs syncobs builds (DESIGN §7): one :class:`FmuRecord` per FMU in :data:`FMUS` and the
+"""The FMUs syncobs builds (docs/design.md §7): one :class:`FmuRecord` per FMU in :data:`FMUS` and the
 declaration of its variables, the source of truth for both kinds (pythonfmu and native), their
-modelDescriptions, the binding files the C FMI layer reads, the orchestrator and the README tables.
+modelDescriptions, the binding files the C FMI layer reads, the orchestrator and the interface tables of docs/fmus.md.
 
 Names follow the FMI structured naming convention with 1-based indices
 (``q[1]``, ``M[1,2]``); value references are the positions in the declaration. Each
@@ -71,7 +71,7 @@ class EnumerationType:
 
 
 JUMP = EnumerationType("Jump", "position jump of the observer at a detected collision", (
-    ("K", "projection in the metric of the stiffness matrix K (DESIGN §3)"),
+    ("K", "projection in the metric of the stiffness matrix K (docs/design.md §3)"),
     ("M", "projection in the metric of the mass matrix M"),
     ("none", "no position jump (velocity impact law only)"),
 ))
@@ -220,7 +220,7 @@ def _state_outputs(n: int, what: str) -> list[VariableSpec]:
 def _input_specs(r: int, causality: str, what: str) -> list[VariableSpec]:
     specs = [VariableSpec(f"F[{j + 1}]", "Real", causality, f"{what} F[{j + 1}]", "N", 0.0 if causality == "input"
                           else None, index=j) for j in range(r)]
-    if causality == "input":  # its slope over the step: F at the steps' midpoints (DESIGN §2)
+    if causality == "input":  # its slope over the step: F at the steps' midpoints (docs/design.md §2)
         specs += [VariableSpec(f"F_rate[{j + 1}]", "Real", "input",
                                f"dF[{j + 1}]/dt over the coming step (0: F held; a replay's F_rate, or the "
                                "derivative of fmi2SetRealInputDerivatives in the native kind)", "N/s", 0.0, index=j)
@@ -320,7 +320,7 @@ def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
 def adaptive_interface(system: VibroImpactSystem) -> list[VariableSpec]:
     """AdaptiveSyncObserver: the observers' variables (:func:`_observer_io`), and θ̂ with its standard deviation
     (``theta_<name>``, ``theta_std_<name>`` for each parameter of the core's θ table) and σ_g; a prior σ per
-    parameter (``prior_std_<name>``, 0: held) and the settings of the update (DESIGN §11). Its slaves jump at
+    parameter (``prior_std_<name>``, 0: held) and the settings of the update (docs/design.md §11). Its slaves jump at
     every detected collision."""
     from ..adaptive import DEFAULT_PARAMETERS, THETA, AdaptiveSyncObserver
 

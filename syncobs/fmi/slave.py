@@ -187,7 +187,7 @@ class SyncobsSlave(Fmi2Slave):
         self._set("boolean", vrs, values)
 
     def set_string(self, vrs, values):
-        # the replay's C layer reads the CSV of DESIGN §8: a syncobs MCAP measurement goes as its CSV copy
+        # the replay's C layer reads the CSV of docs/design.md §8: a syncobs MCAP measurement goes as its CSV copy
         values = [str(as_csv(v)) if vr in self._file_vrs and v else v for vr, v in zip(vrs, values)]
         self._call(self.native.set_string, vrs, values)
 

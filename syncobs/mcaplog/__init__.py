@@ -1,4 +1,4 @@
-"""The MCAP run log of DESIGN §9: writer, reader and the protobuf schemas."""
+"""The MCAP run log of docs/design.md §9: writer, reader and the protobuf schemas."""
 
 from .reader import Run, describe, read_run
 from .writer import RunWriter

@@ -1,4 +1,4 @@
-"""A measurement record (DESIGN §8) as a syncobs MCAP file — the fast alternative to the CSV.
+"""A measurement record (docs/design.md §8) as a syncobs MCAP file — the fast alternative to the CSV.
 
 Written as one instance, ``measurement``, whose block topic holds ``F[j]``,
 ``chi[i]``, ``q[i]``, ``u[i]``. Read from such a file, or from any syncobs run

@@ -80,7 +80,7 @@ class Run:
     def model_table(self, instance: str) -> dict:
         """The ``[system]`` table an instance ran with: the ``<instance>/model.toml`` the run logged; for a log
         from before that attachment, rebuilt from its modelDescription's parameter starts and the scenario's
-        values (the model parameters ``M[1,1]`` … of DESIGN §1).
+        values (the model parameters ``M[1,1]`` … of docs/design.md §1).
 
         Raises
         ------

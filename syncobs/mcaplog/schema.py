@@ -1,4 +1,4 @@
-"""Protobuf schemas of the run log (DESIGN §9) and fast, vectorized encoders for them.
+"""Protobuf schemas of the run log (docs/design.md §9) and fast, vectorized encoders for them.
 
 Two kinds of message, each with a real schema (a serialized
 ``FileDescriptorSet``) so that Foxglove and generic readers decode them

@@ -1,4 +1,4 @@
-"""The MCAP run log of DESIGN §9, written while the co-simulation runs.
+"""The MCAP run log of docs/design.md §9, written while the co-simulation runs.
 
 - publish_time = simulated time in integer nanoseconds, from the step counter; log_time = the
   run's wall-clock start plus the simulated time since t0 (``log_time_origin_ns`` in every

@@ -1,4 +1,4 @@
-"""The Python face of the native core's Moreau–Jean stepper (DESIGN §2): settings, state, runs."""
+"""The Python face of the native core's Moreau–Jean stepper (docs/design.md §2): settings, state, runs."""
 
 from .moreau import CONTACT_STIFFNESS, INPUT_HOLDS, RECOMMENDED_GATE, ContactSolverOptions, MoreauJean, OnsetGate
 

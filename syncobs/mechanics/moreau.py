@@ -1,4 +1,4 @@
-"""The Moreau–Jean midpoint integrator of DESIGN §2 as a Python object over the native core.
+"""The Moreau–Jean midpoint integrator of docs/design.md §2 as a Python object over the native core.
 
 :class:`MoreauJean` hands the system's raw matrices and its settings to the C core, which
 checks them and computes everything constant once per system and step (``M̃⁻¹``, the
@@ -36,7 +36,7 @@ class ContactSolverOptions:
     Attributes
     ----------
     tol : float
-        Relative tolerance ``‖ΔP‖ ≤ tol ‖P‖`` over a sweep (DESIGN §2: 1e-12).
+        Relative tolerance ``‖ΔP‖ ≤ tol ‖P‖`` over a sweep (docs/design.md §2: 1e-12).
     alpha : float
         Relaxation in ``r = α / diag(G)``, in (0, 2).
     max_iter : int
@@ -57,7 +57,7 @@ class ContactSolverOptions:
 
 
 INPUT_HOLDS = ("foh", "zoh")
-"""How F enters a step (DESIGN §2)."""
+"""How F enters a step (docs/design.md §2)."""
 
 
 RECOMMENDED_GATE = 6.0
@@ -66,7 +66,7 @@ RECOMMENDED_GATE = 6.0
 
 @dataclass(frozen=True)
 class OnsetGate:
-    """The observer's onset gate and synchronization signal (DESIGN §3, implausible onsets).
+    """The observer's onset gate and synchronization signal (docs/design.md §3, implausible onsets).
 
     Per contact the core keeps a robust scale ``s`` of the accepted pre-impact gaps, an exponentially
     weighted mean ``s ← s + w (|g_pre| − s)`` (``w = max(1/n, 1/8)`` over the n-th accepted collision:
@@ -165,7 +165,7 @@ class MoreauJean:
         M (u_{k+1} - u_k) = h \\big(B F_k - C \\tfrac{u_k + u_{k+1}}{2} - K q_M\\big)
         + W_A P_A + W_T P_T, \\quad q_{k+1} = q_M + \\tfrac{h}{2} u_{k+1}
 
-    The damping acts at the midpoint velocity (DESIGN §2): second order between impacts and an
+    The damping acts at the midpoint velocity (docs/design.md §2): second order between impacts and an
     exact discrete dissipation inequality, at no extra cost.
 
     Parameters
@@ -180,7 +180,7 @@ class MoreauJean:
     jump : {"K", "M", "none"}
         Position jump at rising edges of χ (switched mode only).
     jump_tolerance : float or array_like of shape (m,) or None
-        δ of DESIGN §3, m. ``None``: ``δ_i = h |γ_i(u⁻)|``; a number: that fixed δ.
+        δ of docs/design.md §3, m. ``None``: ``δ_i = h |γ_i(u⁻)|``; a number: that fixed δ.
     jump_tolerance_auto : bool or None
         Add ``h |γ_i(u⁻)|`` to the fixed δ; default: only when ``jump_tolerance`` is None.
     contact_stiffness : float
@@ -199,15 +199,15 @@ class MoreauJean:
     locate_impacts : bool
         Geometric mode: an impact is located inside its step, at the instant t_c where the free partial
         step reaches ``g_i = 0``, and applied there (partial step to t_c, Newton's law at t_c, partial step
-        on), the way the observer applies a time-stamped collision (DESIGN §3). Default False: the plain
+        on), the way the observer applies a time-stamped collision (docs/design.md §3). Default False: the plain
         Moreau–Jean step with the contact closed.
     stamp_latency : int
         Switched mode: how many samples late a time stamp may come and still be applied (the observer
-        takes the samples since its impact again, in 0 … 64; DESIGN §3). A later stamp is counted in
+        takes the samples since its impact again, in 0 … 64; docs/design.md §3). A later stamp is counted in
         ``stamps_dropped``. The same bound is the window in which a level edge, a counter rise and a
         stamp are merged into one collision.
     onset_gate : OnsetGate or None
-        Switched mode: the onset gate and the synchronization signal (DESIGN §3); None (default): no onset
+        Switched mode: the onset gate and the synchronization signal (docs/design.md §3); None (default): no onset
         is rejected and ``synchronized`` stays false.
     """
 
@@ -451,7 +451,7 @@ class MoreauJean:
             even if χ was never sampled closed.
         t_collision : array_like, shape (N, m), optional
             With ``collisions``: the time of the latest onset, s; the impact is then placed inside the
-            sample it happened in (DESIGN §3).
+            sample it happened in (docs/design.md §3).
         """
         sysm = self.system
         F = as_samples("F", F, sysm.r)

@@ -268,7 +268,7 @@ def csv_header(r: int, m: int, n: int = 0, collisions: bool = False, t_collision
 
 
 def csv_read(path, n: int | None = None) -> dict[str, np.ndarray | None]:
-    """Read and check the measurement CSV of DESIGN §8 (``so_csv_read`` in csv.c).
+    """Read and check the measurement CSV of docs/design.md §8 (``so_csv_read`` in csv.c).
 
     Returns
     -------
@@ -297,7 +297,7 @@ def csv_read(path, n: int | None = None) -> dict[str, np.ndarray | None]:
 
 
 def csv_write(path, t, F, chi, q=None, u=None, collisions=None, t_collision=None) -> None:
-    """Write the measurement CSV of DESIGN §8 (``so_csv_write``: a temporary file renamed into place)."""
+    """Write the measurement CSV of docs/design.md §8 (``so_csv_write``: a temporary file renamed into place)."""
     arrays = {"t": as_native("t", t, ("N",))}
     N = arrays["t"].shape[0]
     arrays["F"] = as_native("F", F, (N, "r"))

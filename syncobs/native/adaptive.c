@@ -1,4 +1,4 @@
-/* The adaptive observer of DESIGN §11: model parameters theta updated from the pre-impact gap.
+/* The adaptive observer of docs/design.md §11: model parameters theta updated from the pre-impact gap.
  *
  * At a detected collision the real system is on its contact surface and the adapted slave is at
  * g_pre; the innovation is the gap the real system is expected to have at the detection (0 for a collision

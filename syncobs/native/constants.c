@@ -1,5 +1,5 @@
-/* The integrator: the model checked (DESIGN §1) and everything constant computed once
- * per system and step size (DESIGN §2), from the raw matrices. */
+/* The integrator: the model checked (docs/design.md §1) and everything constant computed once
+ * per system and step size (docs/design.md §2), from the raw matrices. */
 #include <float.h>
 #include <math.h>
 #include <stdio.h>
@@ -245,7 +245,7 @@ static double damping_ratio_for(double eps)
     return 0.5 * (lo + hi);
 }
 
-/* The part of a constant set that depends on the step hk: A_u, A_q, A_F, H, MinvH, G and bound (DESIGN §2);
+/* The part of a constant set that depends on the step hk: A_u, A_q, A_F, H, MinvH, G and bound (docs/design.md §2);
  * Mt and Minv: n*n scratch each. Returns -1 if M + hk/2 C is singular. */
 static int step_matrices(const so_dims *d, so_constant_view *v, double hk, const so_model_view *mv, double *Mt,
                          double *Minv)

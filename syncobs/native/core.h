@@ -122,7 +122,7 @@ int so_coulomb_row(const so_constants *k, int32_t j, double gam_free, double *y0
  * scratch). */
 void so_compliant_stops(const so_constants *k, const so_dims *d, int32_t c, const double *q_mid, const double *gam_k,
                         double *lam, double *u_free);
-/* The position jump of DESIGN §3 at the rising edges in w->rise; g_pre on exit, the contacts
+/* The position jump of docs/design.md §3 at the rising edges in w->rise; g_pre on exit, the contacts
  * that jumped in w->jumped; returns their number. */
 int32_t so_position_jump(const so_integrator *integ, const so_constants *k, double *q, const double *u,
                       so_work *w);

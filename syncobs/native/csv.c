@@ -1,4 +1,4 @@
-/* syncobs native core: the measurement file of DESIGN §8 (csv.h) — reader with validation, and writer.
+/* syncobs native core: the measurement file of docs/design.md §8 (csv.h) — reader with validation, and writer.
  *
  * The reader reads the file in blocks into one buffer and parses it in place: one pass over the rows,
  * no allocation per value. Line numbers in messages are physical lines. The order of the checks: the

@@ -1,4 +1,4 @@
-/* syncobs native core: the measurement file of DESIGN §8 (CSV), read with validation and written.
+/* syncobs native core: the measurement file of docs/design.md §8 (CSV), read with validation and written.
  *
  * The format: comma-separated, one header line (line 1), SI units. Columns by name, any order:
  *   t                        required; strictly increasing and uniformly sampled
@@ -90,7 +90,7 @@ SO_CSV_API int so_csv_read(const char *path, int32_t expect_n, so_measurement *o
 /* Frees the arrays and zeroes the struct; safe on a zeroed struct and on NULL. */
 SO_CSV_API void so_measurement_free(so_measurement *meas);
 
-/* Write the CSV of DESIGN §8 byte for byte as numpy.savetxt(..., fmt="%.17g" (chi and collisions
+/* Write the CSV of docs/design.md §8 byte for byte as numpy.savetxt(..., fmt="%.17g" (chi and collisions
    "%d"), delimiter=",", header=..., comments="") does: the header t, F or F1…Fr, chi or chi1…chim,
    [collisions…], [t_collision…], [q1…qn, u1…un], then one line per sample, "\n" line ends. Writes
    path + ".part", then renames it over path (Windows: MoveFileExW with MOVEFILE_REPLACE_EXISTING;

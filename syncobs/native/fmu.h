@@ -91,7 +91,7 @@ struct so_fmu {
     void *model;                      /* the kind's own data, made by create */
 };
 
-/* The fields every mechanical kind (observer, plant) starts with: the model of DESIGN §1. */
+/* The fields every mechanical kind (observer, plant) starts with: the model of docs/design.md §1. */
 #define SO_FMU_MODEL_FIELD(name, size) {#name, size, SO_PARAMETER},
 #define SO_FMU_MODEL_ENUM(name, size) SO_FIELD_##name,
 enum { SO_MODEL_FIELDS(SO_FMU_MODEL_ENUM) SO_MODEL_FIELD_COUNT };

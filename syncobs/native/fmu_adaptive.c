@@ -1,4 +1,4 @@
-/* The AdaptiveSyncObserver FMU (DESIGN §11): the observer of fmu_observer.c whose model parameters theta
+/* The AdaptiveSyncObserver FMU (docs/design.md §11): the observer of fmu_observer.c whose model parameters theta
  * are updated at every detected collision from its pre-impact gap (adaptive.c). Parameters beyond the
  * observer's: the prior standard deviation of each of the SO_THETA_TABLE parameters (0: held at the model's
  * value; force_highpass needs force_highpass_inverse > 0) and the settings of SO_ADAPTIVE_FIELDS; outputs theta and theta_std of all of them (theta_<name>, theta_std_<name>) (the held

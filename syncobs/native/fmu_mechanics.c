@@ -1,4 +1,4 @@
-/* What the observer and the plant FMUs share: the model of DESIGN §1 from their parameters,
+/* What the observer and the plant FMUs share: the model of docs/design.md §1 from their parameters,
  * the integrator, the state it advances and the kinematic outputs. */
 #include <math.h>
 #include <stdlib.h>

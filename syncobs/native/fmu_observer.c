@@ -1,4 +1,4 @@
-/* The SyncObserver FMU (DESIGN §3, §7): the slave system driven by F and the collision inputs (the
+/* The SyncObserver FMU (docs/design.md §3, §7): the slave system driven by F and the collision inputs (the
  * level chi; the onset counter collisions; the time of the latest onset t_collision, applied up to
  * stamp_latency samples late), its outputs q, u, g, g_pre, impacts, jumped and stamps_dropped (the stamps that
  * came later than that), rejected (the onsets the gate refused), rejected_g_pre (the g_pre of the latest) and

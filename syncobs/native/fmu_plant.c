@@ -1,4 +1,4 @@
-/* The ImpactPlant FMU (DESIGN §4, §7): the rigid or compliant plant fed F, and its sensors.
+/* The ImpactPlant FMU (docs/design.md §4, §7): the rigid or compliant plant fed F, and its sensors.
  *
  * Outputs q, u (with white noise), g (noise-free), chi and the collision outputs: collisions (the
  * contact onsets counted by the integrator) and t_collision (the time of the latest, located inside its

@@ -1,4 +1,4 @@
-/* The MeasurementReplay FMU (DESIGN §7, §8): a measurement file played back at the
+/* The MeasurementReplay FMU (docs/design.md §7, §8): a measurement file played back at the
  * communication points. Reals are held (the last sample at or before t) or linearly
  * interpolated; chi and the collision counter are always held, and so is the time of the
  * latest onset (0 and -1 when the file has no collision columns). der(F) is the slope of F
@@ -104,7 +104,7 @@ static int create(so_fmu *fmu)
         const size_t len = strlen(path);
         if (len >= 5 && (strcmp(path + len - 5, ".mcap") == 0 || strcmp(path + len - 5, ".MCAP") == 0)) {
             so_fmu_log(fmu, fmi2Error, "logStatusError",
-                       "%s: the native replay reads the CSV of DESIGN §8, not MCAP: convert it first "
+                       "%s: the native replay reads the CSV of docs/design.md §8, not MCAP: convert it first "
                        "(syncobs.measurement.as_csv; syncobs run does it for its replays)", path);
             return -1;
         }

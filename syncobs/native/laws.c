@@ -1,4 +1,4 @@
-/* The contact laws of DESIGN §2–§4, one function each: the kinematics of a contact, Newton's
+/* The contact laws of docs/design.md §2–§4, one function each: the kinematics of a contact, Newton's
  * impact law and Coulomb friction as rows of the step's contact problem, the compliant stop,
  * and the observer's position jump. */
 #include <math.h>

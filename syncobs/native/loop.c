@@ -1,4 +1,4 @@
-/* The co-simulation master's step loop (DESIGN §7): FMI 2.0 calls through plain C function pointers.
+/* The co-simulation master's step loop (docs/design.md §7): FMI 2.0 calls through plain C function pointers.
  *
  * For a range of communication points t_k = t0 + k h: every instance's outputs in dependency order
  * (fmi2GetReal straight into the row of the block buffer, Integers and Booleans through an int

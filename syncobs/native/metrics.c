@@ -1,4 +1,4 @@
-/* The error measures of DESIGN §6 over whole records: Euclidean and energy norms of the
+/* The error measures of docs/design.md §6 over whole records: Euclidean and energy norms of the
  * error, and the one pass behind the peaking-free measure. */
 #include <math.h>
 #include <stdlib.h>

@@ -1,4 +1,4 @@
-/* The sensor stage of DESIGN §4 on the hot path of the plant FMU: a seeded normal random
+/* The sensor stage of docs/design.md §4 on the hot path of the plant FMU: a seeded normal random
  * generator for the measurement noise and the delay line of the contact signal. */
 #include <math.h>
 #include <string.h>

@@ -1,4 +1,4 @@
-/* The sensor stage of DESIGN §4: noise and the delayed contact signal (sensors.c). */
+/* The sensor stage of docs/design.md §4: noise and the delayed contact signal (sensors.c). */
 #ifndef SYNCOBS_SENSORS_H
 #define SYNCOBS_SENSORS_H
 

@@ -1,4 +1,4 @@
-/* The per-step contact problem (DESIGN §2): a box-constrained LCP solved by projected
+/* The per-step contact problem (docs/design.md §2): a box-constrained LCP solved by projected
  * Gauss-Seidel with r-factors r = alpha / diag(G).
  *
  * Find P with lo <= P <= hi and, for y = y0 + G P:

@@ -1,4 +1,4 @@
-/* The Moreau-Jean midpoint stepper of DESIGN §2-§4 and the runs built on it.
+/* The Moreau-Jean midpoint stepper of docs/design.md §2-§4 and the runs built on it.
  *
  *   q_M = q_k + h/2 u_k
  *   M (u_{k+1} - u_k) = h (B F - C (u_k + u_{k+1})/2 - K q_M) + W_A P_A + W_T P_T
@@ -215,7 +215,7 @@ static void update_synchronized(const so_integrator *integ, const so_state_view 
     s->synchronized[0] = seen && fit ? 1.0 : 0.0;
 }
 
-/* The onset gate of DESIGN §3 on an onset of contact i with predicted gap g_pre (switched mode): accepted (1)
+/* The onset gate of docs/design.md §3 on an onset of contact i with predicted gap g_pre (switched mode): accepted (1)
  * when |g_pre| <= gate_in_force; then |g_pre| enters the contact's robust scale (a running mean over its first
  * collisions, then the weight SO_GATE_WEIGHT). Rejected (0): counted, g_pre kept in rejected_g, the contact held
  * open while its level stays closed; SO_GATE_PATIENCE rejections in a row start its warm-up again. */
@@ -239,7 +239,7 @@ static int gate_onset(const so_integrator *integ, const so_state_view *s, int32_
     return accept;
 }
 
-/* The impact of contact i at time t (since the run's start), the slave at q(t^-), u(t^-) (DESIGN §3): the
+/* The impact of contact i at time t (since the run's start), the slave at q(t^-), u(t^-) (docs/design.md §3): the
  * observer records g_pre = g_i(q^-) and jumps onto {g_i = 0} beyond the fixed tolerance (the time is known); the
  * impact law acts with the contacts closed (w->closed, i among them) in a step of length 0. */
 static void impact_at(const so_integrator *integ, const so_state_view *s, int32_t i, double t, const double *F,
@@ -579,7 +579,7 @@ static void sample_steps(const so_integrator *integ, so_run *run, const double *
     }
 }
 
-/* ---- the observer's ring of its last samples (DESIGN §3, late information) ----
+/* ---- the observer's ring of its last samples (docs/design.md §3, late information) ----
  * Slot k mod (SO_STAMP_LATENCY_MAX + 1) holds sample k: the core state at its start, F and Fdot, chi, and per
  * contact the collision applied in it (act: none, at its start, or located at offset off inside it) and the
  * signals that reported that collision (src: level, counter, stamp bits). A signal of a collision matches the

@@ -1,4 +1,4 @@
-/* syncobs native core: the numerics of DESIGN §2–§6 in C99.
+/* syncobs native core: the numerics of docs/design.md §2–§6 in C99.
  *
  * Every function the host library exports is declared here (or in csv.h, fmu.h) with what it returns, and typed
  * once for Python in native/declarations.py; tests/test_declarations.py compares the three. Integer constants
@@ -59,7 +59,7 @@ typedef enum {
 
 /* ---- the blocks ------------------------------------------------------------ */
 
-/* The raw model of DESIGN §1, row-major matrices (what a user or an FMU host sets): each field's name, size,
+/* The raw model of docs/design.md §1, row-major matrices (what a user or an FMU host sets): each field's name, size,
  * SI unit (a key of syncobs/fmi/units.py), whether it may be omitted (1: zeros, a dimension no given field
  * sets then 0, as the friction contacts' p) and the description of one entry. Python reads the table through
  * so_layout_field and so_layout_field_doc (the dataclass, the TOML table, the FMU parameters); so_check_model
@@ -80,7 +80,7 @@ typedef enum {
 #define SO_MODEL_FIELDS(X) SO_MODEL_TABLE(SO_FIELD_ONLY, X)
 #define SO_MODEL_DOCUMENTED(X) SO_MODEL_TABLE(SO_FIELD_DOCUMENTED, X)
 
-/* Settings of an integrator (integers are stored as doubles). The switched mode's onset gate (DESIGN §3,
+/* Settings of an integrator (integers are stored as doubles). The switched mode's onset gate (docs/design.md §3,
  * stepper.c gate_onset): gate, the multiple of a contact's robust g_pre scale beyond which an onset is
  * rejected (0: none); gate_floor (m), the noise floor the gate is never below; gate_warmup, the accepted
  * collisions of a contact before its gate acts; the synchronization signal: sync_multiple, the multiple of
@@ -91,7 +91,7 @@ typedef enum {
     X(max_iter, SO_ONE) X(locate_impacts, SO_ONE) X(stamp_latency, SO_ONE) \
     X(gate, SO_ONE) X(gate_floor, SO_ONE) X(gate_warmup, SO_ONE) X(sync_multiple, SO_ONE) X(sync_rejected, SO_ONE)
 
-/* The constants of one step size hk (DESIGN §2), computed from the model:
+/* The constants of one step size hk (docs/design.md §2), computed from the model:
  * M~ = M + hk/2 C (damping at the midpoint velocity), A_u = M~^-1 (M - hk/2 C), A_F = hk M~^-1 B,
  * A_q = hk M~^-1 K, H = [W W_T], MinvH = M~^-1 H, G = H^T M~^-1 H, bound = hk mu lambda_N,
  * XW = X^-1 W and S = W^T X^-1 W (X the jump metric), delta the fixed jump tolerance,
@@ -115,7 +115,7 @@ typedef enum {
     X(gate_accepted, SO_M) X(gate_share, SO_M) X(gate_streak, SO_M) X(gate_hold, SO_M) X(rejected_g, SO_M) \
     X(synchronized, SO_ONE)
 
-/* ... the observer's account of its collision inputs (DESIGN §3): the counter value last seen (-1 before the
+/* ... the observer's account of its collision inputs (docs/design.md §3): the counter value last seen (-1 before the
  * first), the time of the latest time stamp seen since the run's start (-1 before one), the stamps that came
  * later than the declared latency (counted, not applied); the ring of its last samples, one slot per sample (stepper.c: the core state at its start, its
  * inputs F, Fdot, chi and the collision applied in it per contact, with its offset and the signals that
@@ -128,7 +128,7 @@ typedef enum {
 #define SO_INFO_FIELDS(X) \
     X(kernel_step, SO_ONE) X(jump_metric, SO_ONE) X(coarse, SO_ONE) X(substeps, SO_ONE)
 
-/* The measurement chain of DESIGN §4 (sensors.c): chi from g <= chi_threshold, delayed by whole
+/* The measurement chain of docs/design.md §4 (sensors.c): chi from g <= chi_threshold, delayed by whole
  * samples and each detected collision by a random 0 ... chi_jitter samples more; F through the DAQ's
  * first-order high-pass (pole a = exp(-2 pi f_c h), 0: none) and its inversion (0: none), a gain,
  * noise; white noise on q and u. One seeded generator: per sample the noise of F, then q, then u
@@ -137,7 +137,7 @@ typedef enum {
     X(chi_threshold, SO_ONE) X(chi_delay, SO_ONE) X(chi_jitter, SO_ONE) X(noise_q, SO_ONE) X(noise_u, SO_ONE) \
     X(noise_F, SO_ONE) X(highpass_pole, SO_ONE) X(inverse_pole, SO_ONE) X(gain, SO_ONE) X(seed, SO_ONE)
 
-/* The adaptive observer of DESIGN §11 (adaptive.c): its settings. The initial sigma_g of the pre-impact
+/* The adaptive observer of docs/design.md §11 (adaptive.c): its settings. The initial sigma_g of the pre-impact
  * gap and its floor (m), the weight of a collision in the running sigma_g^2, the forgetting factor, the
  * finite-difference step of the perturbed slaves (a fraction of each prior sigma), the outlier gate
  * (predicted standard deviations; inf: none), the seconds before the first update, whether to update (0:
@@ -263,7 +263,7 @@ SO_API int32_t so_layout_field_doc(int32_t layout, int32_t index, const char **s
 typedef enum { SO_FAULTS(SO_FAULT_ENUM) SO_FAULT_COUNT } so_fault;
 #undef SO_FAULT_ENUM
 
-/* DESIGN §1 on a model block (SO_MODEL_FIELDS): SO_FAULT_NONE, or the fault with a message naming the field and
+/* docs/design.md §1 on a model block (SO_MODEL_FIELDS): SO_FAULT_NONE, or the fault with a message naming the field and
  * its entry (1-based, the FMU parameters' names: "K[1,2]", "mu[2]"). The one check of a model: the integrator,
  * the FMUs and VibroImpactSystem make it. */
 SO_API int32_t so_check_model(const so_dims *d, const double *model, char *err, size_t errlen);
@@ -337,7 +337,7 @@ SO_API int so_project(const so_integrator *integ, double *q, const int32_t *cont
 SO_API int32_t so_solve_box_lcp(int32_t c, const double *G, const double *y0, const double *lo, const double *hi,
                                 double *P, double tol, double alpha, int32_t max_iter);
 
-/* ---- the adaptive observer (adaptive.c, DESIGN §11) ------------------------------------------ */
+/* ---- the adaptive observer (adaptive.c, docs/design.md §11) ------------------------------------------ */
 
 /* Parameter i of SO_THETA_TABLE: its name (NULL past the last); its "unit", "display_unit" or "description"
  * (NULL for another key or past the last); its "nominal", "display_scale", "prior_std", "additive" (1: an
@@ -419,7 +419,7 @@ SO_API int so_measure(const so_dims *d, int64_t N, const double *sensors, const 
 /* y_k = b0 x_k + b1 x_{k-1} - a1 y_{k-1} along each of the r columns of x (N x r), from rest. */
 SO_API void so_first_order_filter(int64_t N, int32_t r, double b0, double b1, double a1, const double *x, double *y);
 
-/* ---- error measures (DESIGN §6) ------------------------------------------------------- */
+/* ---- error measures (docs/design.md §6) ------------------------------------------------------- */
 
 /* ||a_k - b_k||_2 per row; a, b of shape (N, n). */
 SO_API void so_row_norms(int64_t N, int32_t n, const double *a, const double *b, double *out);
@@ -430,7 +430,7 @@ SO_API void so_energy_norms(int64_t N, int32_t n, const double *M, const double 
 SO_API void so_error_terms(int64_t N, int32_t n, const double *M, const double *K, const double *q_hat,
                            const double *u_hat, const double *u_hat_reset, const double *q, const double *u,
                            const double *u_reset, double *d_out, double *sums);
-/* The velocity reset map of the peaking-free measure (DESIGN §6): per sample, over the contacts A that
+/* The velocity reset map of the peaking-free measure (docs/design.md §6): per sample, over the contacts A that
  * approach (gamma_i < 0) within `window` seconds of closing (g_i <= window |gamma_i|),
  * u+ = u + M^-1 W_A G_AA^-1 (-(1 + eps_A) gamma_A), G = W^T M^-1 W; other samples are copied. MinvW (n x m)
  * and G (m x m) come from the caller. Returns SO_OK, or SO_FAILED when out of memory or a G_AA is singular. */
@@ -438,7 +438,7 @@ SO_API int so_reset_map(int64_t N, int32_t n, int32_t m, const double *W, const 
                         const double *MinvW, const double *G, double window, const double *q, const double *u,
                         double *u_out);
 
-/* ---- the co-simulation master's step loop (loop.c, DESIGN §7) ---------------------------------- */
+/* ---- the co-simulation master's step loop (loop.c, docs/design.md §7) ---------------------------------- */
 
 /* The columns of a plan row (SO_PLAN_FIELDS of loop.c): their number, and the name of column i (NULL past the
  * last). */

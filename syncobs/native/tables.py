@@ -137,7 +137,7 @@ def theta_table() -> tuple[ThetaParameter, ...]:
 
 
 def check_model(dims: np.ndarray, model: np.ndarray) -> None:
-    """DESIGN §1 on a model block (``so_check_model``, the check the integrator and the FMUs make).
+    """docs/design.md §1 on a model block (``so_check_model``, the check the integrator and the FMUs make).
 
     Raises
     ------

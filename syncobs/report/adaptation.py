@@ -1,4 +1,4 @@
-"""The adaptive observer's report (DESIGN §11): θ̂ against time with its band, g_pre shrinking,
+"""The adaptive observer's report (docs/design.md §11): θ̂ against time with its band, g_pre shrinking,
 and the error with and without adaptation, as figures and a Markdown page."""
 
 from __future__ import annotations
@@ -167,7 +167,7 @@ def write_adaptation_report(out: Path, run: AdaptiveRun, measurement: Measuremen
         files.append(save_figure(fig, out / "error.png"))
         plt.close(fig)
         half = len(measurement) // 2
-        lines += ["## Errors against the measurement (DESIGN §6)", "",
+        lines += ["## Errors against the measurement (docs/design.md §6)", "",
                   "| estimate | e_q [%] | e_u [%] | e_q second half [%] | e_u second half [%] |", "|---|---|---|---|---|"]
         for label, est in estimates.items():
             whole = paper_errors(est.q, est.u, measurement.q, measurement.u)

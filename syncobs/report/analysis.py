@@ -1,6 +1,6 @@
 """The figures of a comparison run, as numbers: what ``syncobs report`` tabulates and plots.
 
-From a run log: the measurement and each estimate (DESIGN §6 measures), the
+From a run log: the measurement and each estimate (docs/design.md §6 measures), the
 per-collision pre-jump distances g_pre of the observers (the synchronization
 indicator of the paper's conclusion), impact counts, the time to synchronize and
 the collision the close-up (the paper's Fig. 6) shows.

@@ -140,7 +140,7 @@ def make_report(run_path: str | Path, out: str | Path | None = None, window: str
     instance = logged_theta_figure(run, out / "theta.png")
     if instance is not None:
         figures["theta"] = out / "theta.png"
-        captions["theta"] = (f"The parameters {instance} adapted from the pre-impact gaps (DESIGN §11), with their "
+        captions["theta"] = (f"The parameters {instance} adapted from the pre-impact gaps (docs/design.md §11), with their "
                              "1-σ band.")
         if instance in misfits:
             verdict = ("yes — the collisions are not explained by the model class; the band is no confidence"
@@ -152,7 +152,7 @@ def make_report(run_path: str | Path, out: str | Path | None = None, window: str
     title = f"syncobs report — {comp.scenario}"
     intro = (f"Run `{Path(run_path).name}`: {metrics['samples']} samples of {comp.step:g} s "
              f"({metrics['duration_s']:g} s), {metrics['collisions']} detected collisions; estimates against "
-             f"`{comp.measurement}`. e_q, e_u: 100 · mean ‖x̂ − x‖₂ / max ‖x‖₂ (DESIGN §6); e_E: the same in "
+             f"`{comp.measurement}`. e_q, e_u: 100 · mean ‖x̂ − x‖₂ / max ‖x‖₂ (docs/design.md §6); e_E: the same in "
              "the energy norm; peaking-free: with impact-mirrored states.")
     if not run.finished:
         note = (f"This log is unfinished (the run was killed before it closed the file): the report covers its "

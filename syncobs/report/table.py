@@ -1,4 +1,4 @@
-"""The paper-style error table of a logged run (DESIGN §6)."""
+"""The paper-style error table of a logged run (docs/design.md §6)."""
 
 from __future__ import annotations
 
