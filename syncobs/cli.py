@@ -191,7 +191,8 @@ def _run(args: argparse.Namespace) -> int:
           f"({result.wall_time:.1f} s, {per_step:.1f} µs/step, logging {result.log_time:.1f} s) → {result.output}")
     for name, health in result.health.items():
         if health["synchronized_at_end"] is False:
-            print(f"syncobs run: warning: {name} ends not synchronized (synchronized "
+            state = "ends not synchronized" if health.get("ever_synchronized") else "never synchronized (its warm-up not over)"
+            print(f"syncobs run: warning: {name} {state} (synchronized "
                   f"{100 * health['synchronized_share']:.1f} % of the run; {sum(health['rejected'])} onsets rejected, "
                   f"{sum(health['stamps_dropped'])} time stamps dropped; when and why: the log's /health topic)",
                   file=sys.stderr)

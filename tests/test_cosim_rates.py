@@ -129,7 +129,8 @@ def test_the_cli_prints_the_zoh_warning(tmp_path, records, capsys):
     assert "warning: observer.F[1] is held over each step (zoh)" in err
     assert main(["run", str(scenario), "--native", "--force"]) == 0
     err = capsys.readouterr().err
-    assert "warning" not in err and "observer.F[1]: its slope replay.F_rate[1] handed over as der(F[1])" in err
+    assert "held over each step" not in err and "observer.F[1]: its slope replay.F_rate[1] handed over as der(F[1])" in err
+    assert "warning: observer never synchronized (its warm-up not over)" in err   # 0.1 s: fewer collisions than the warm-up
 
 
 def test_a_run_stepping_other_than_the_data_says_so(tmp_path, records):

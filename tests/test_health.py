@@ -81,7 +81,8 @@ def test_the_run_result_and_metadata_summarize_the_health(unhealthy):
     _, run, result = unhealthy
     cols = run["observer"]
     sync = cols["synchronized"] > 0.5
-    summary = {"synchronized_at_end": bool(sync[-1]), "synchronized_share": float(sync.mean()),
+    summary = {"synchronized_at_end": bool(sync[-1]), "ever_synchronized": bool(sync.any()),
+               "synchronized_share": float(sync.mean()),
                "rejected": [int(cols["rejected[1]"][-1])], "stamps_dropped": [int(cols["stamps_dropped[1]"][-1])]}
     assert result.health == {"observer": summary}
     assert json.loads(run.metadata["health"]) == {"observer": summary}

@@ -73,7 +73,7 @@ class RunResult:
     """What the run did that the scenario may not expect (also logged, and in the run's metadata)."""
     health: dict[str, dict] = field(default_factory=dict)
     """Per observer instance (one with ``synchronized``, ``rejected[i]`` or ``stamps_dropped[i]`` outputs):
-    ``synchronized_at_end`` and ``synchronized_share`` (of the samples logged; None without a ``synchronized``
+    ``synchronized_at_end``, ``ever_synchronized`` and ``synchronized_share`` (of the samples logged; None without a ``synchronized``
     output), ``rejected`` and ``stamps_dropped`` (per contact). Also the run metadata's ``health``; the
     events behind it are the log's ``/health`` topic."""
 
@@ -782,7 +782,7 @@ class _HealthSource:
 
     def summary(self) -> dict:
         """What the run's metadata and :attr:`RunResult.health` say of the instance."""
-        return {"synchronized_at_end": self.state,
+        return {"synchronized_at_end": self.state, "ever_synchronized": self.was_synchronized,
                 "synchronized_share": self.samples_synchronized / self.samples if self.samples else None,
                 "rejected": [int(self.counts.get(c, 0)) for _, c, _ in self.rejected],
                 "stamps_dropped": [int(self.counts.get(c, 0)) for _, c in self.dropped]}
