@@ -327,10 +327,8 @@ static size_t format_17g(double x, char *out)
     if (x != x) { memcpy(out, "nan", 4); return 3; }
     if (x == HUGE_VAL) { memcpy(out, "inf", 4); return 3; }
     if (x == -HUGE_VAL) { memcpy(out, "-inf", 5); return 4; }
-    if (x == 0.0) {
-        memcpy(out, signbit(x) ? "-0" : "0", 3);
-        return signbit(x) ? 2 : 1;
-    }
+    if (x == 0.0 && signbit(x)) { memcpy(out, "-0", 3); return 2; }
+    if (x == 0.0) { memcpy(out, "0", 2); return 1; }
     n = format_17g_fast(x, out);
     return n ? n : format_double(out, "%.*g", 17, x);
 }
