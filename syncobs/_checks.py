@@ -3,6 +3,7 @@ everything that reads an input file (measurements, models, scenarios, sweeps, ru
 
 from __future__ import annotations
 
+import math
 import stat
 import tomllib
 from pathlib import Path
@@ -11,7 +12,7 @@ import numpy as np
 
 from .exceptions import InputFileError, NativeArrayError, ParameterRangeError, ShapeError
 
-__all__ = ["as_native", "as_samples", "as_chi", "as_positive", "as_collision_inputs", "refuse_lone_onset_times",
+__all__ = ["as_native", "as_samples", "as_chi", "as_positive", "as_nonnegative", "as_collision_inputs", "refuse_lone_onset_times",
            "input_file", "load_toml"]
 
 
@@ -118,6 +119,13 @@ def as_positive(name: str, value) -> float:
     if not (v > 0.0 and np.isfinite(v)):
         raise ParameterRangeError(f"{name} = {value} must be positive and finite")
     return v
+
+
+def as_nonnegative(name: str, value) -> float:
+    """A finite number ≥ 0, returned as given."""
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ParameterRangeError(f"{name} = {value} must be finite and ≥ 0")
+    return value
 
 
 def refuse_lone_onset_times(collisions, t_collision) -> None:

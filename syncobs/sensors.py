@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import native
-from ._checks import as_native
+from ._checks import as_native, as_nonnegative
 from .exceptions import ParameterRangeError, ShapeError
 from .measurement import Measurement
 from .trajectory import Trajectory
@@ -86,9 +86,7 @@ class SensorModel:
     def __post_init__(self) -> None:
         for name in ("chi_delay", "chi_jitter", "noise_q", "noise_u", "noise_F", "force_highpass",
                      "force_highpass_inverse"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ParameterRangeError(f"{name} = {value} must be finite and ≥ 0")
+            as_nonnegative(name, getattr(self, name))
         if not math.isfinite(self.chi_threshold):
             raise ParameterRangeError(f"chi_threshold = {self.chi_threshold} must be finite")
         if not (math.isfinite(self.force_gain_error) and self.force_gain_error > -1.0):

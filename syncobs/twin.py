@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ._checks import as_positive
+from ._checks import as_nonnegative, as_positive
 from .excitation import ModulatedExcitation
 from .exceptions import ParameterRangeError
 from .measurement import Measurement
@@ -68,9 +68,7 @@ class Mismatch:
 
     def __post_init__(self) -> None:
         for name in ("mass", "damping", "stiffness", "coupling_stiffness", "friction", "restitution"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ParameterRangeError(f"mismatch {name} = {value} must be a finite factor ≥ 0")
+            as_nonnegative(f"mismatch {name}", getattr(self, name))
         if self.mass <= 0.0:
             raise ParameterRangeError(f"mismatch mass = {self.mass} must be > 0")
         if not math.isfinite(self.stop_offset):
@@ -110,9 +108,7 @@ class Unmodelled:
 
     def __post_init__(self) -> None:
         for name in ("third_mass", "third_mass_damping_ratio", "inter_mass_damping"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ParameterRangeError(f"unmodelled {name} = {value} must be finite and ≥ 0")
+            as_nonnegative(f"unmodelled {name}", getattr(self, name))
         as_positive("third_mass_frequency", self.third_mass_frequency)
         if not (isinstance(self.on, int) and self.on >= 0):
             raise ParameterRangeError(f"unmodelled on = {self.on!r} must be a coordinate index ≥ 0")
