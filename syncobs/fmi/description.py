@@ -58,6 +58,16 @@ def guid_of(model_name: str, kind: str, specs: list[VariableSpec], extra: str = 
     return "{" + str(uuid.UUID(bytes=h.digest()[:16], version=5)) + "}"
 
 
+def _number_text(spec: VariableSpec) -> str:
+    """The start value of an Integer, an Enumeration (its item's number) or a Real (17 significant digits:
+    round-trips a double) as the binding file and the modelDescription both write it."""
+    if spec.type == "Integer":
+        return str(int(spec.start))
+    if spec.type == "Enumeration":
+        return str(spec.enumeration.value_of(spec.start))
+    return repr(float(spec.start))
+
+
 def _start_text(spec: VariableSpec) -> str:
     """The start value as the binding file writes it (Strings: '=' and percent-encoded)."""
     if spec.type == "String":
@@ -66,11 +76,7 @@ def _start_text(spec: VariableSpec) -> str:
         return "0"
     if spec.type == "Boolean":
         return "1" if spec.start else "0"
-    if spec.type == "Integer":
-        return str(int(spec.start))
-    if spec.type == "Enumeration":
-        return str(spec.enumeration.value_of(spec.start))
-    return repr(float(spec.start))
+    return _number_text(spec)
 
 
 def check_binding(model_name: str, specs: list[VariableSpec], fields: dict[str, str]) -> None:
@@ -135,13 +141,9 @@ def _xml_start(spec: VariableSpec) -> str | None:
         return None if spec.type != "String" or spec.causality == "output" else ""
     if spec.type == "Boolean":
         return "true" if spec.start else "false"
-    if spec.type == "Integer":
-        return str(int(spec.start))
-    if spec.type == "Enumeration":
-        return str(spec.enumeration.value_of(spec.start))
-    if spec.type == "Real":
-        return repr(float(spec.start))  # 17 significant digits round-trip a double
-    return str(spec.start)
+    if spec.type == "String":
+        return str(spec.start)
+    return _number_text(spec)
 
 
 def model_description(model_name: str, description: str, specs: list[VariableSpec], guid: str, *,
