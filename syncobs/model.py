@@ -66,6 +66,11 @@ def _as_field(field: tables.ModelField, value: Any, dims: dict[str, int]) -> np.
     return a
 
 
+def _size(field: str, axis: int, doc: str) -> property:
+    """A size of the system (an int): the length of ``axis`` of the array ``field``."""
+    return property(lambda self: getattr(self, field).shape[axis], doc=doc)
+
+
 class _System:
     """The methods of :class:`VibroImpactSystem`, whose fields are the core's (``SO_MODEL_TABLE``)."""
 
@@ -90,26 +95,11 @@ class _System:
         for name, value in arrays.items():
             object.__setattr__(self, name, value)
 
-    # -- sizes ---------------------------------------------------------------
-    @property
-    def n(self) -> int:
-        """Number of generalized coordinates."""
-        return self.M.shape[0]
-
-    @property
-    def r(self) -> int:
-        """Number of inputs F."""
-        return self.B.shape[1]
-
-    @property
-    def m(self) -> int:
-        """Number of unilateral contacts."""
-        return self.W.shape[1]
-
-    @property
-    def p(self) -> int:
-        """Number of friction contacts."""
-        return self.W_T.shape[1]
+    # -- sizes: the axis of a field each is the length of ---------------------
+    n = _size("M", 0, "Number of generalized coordinates.")
+    r = _size("B", 1, "Number of inputs F.")
+    m = _size("W", 1, "Number of unilateral contacts.")
+    p = _size("W_T", 1, "Number of friction contacts.")
 
     # -- kinematics ----------------------------------------------------------
     def gap(self, q: np.ndarray) -> np.ndarray:
