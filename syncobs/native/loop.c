@@ -53,6 +53,15 @@ static int32_t fail(int64_t *loop_state, int64_t u, int32_t column)
     return 0;
 }
 
+/* In exchange: fmi2<fn> of instance u (plan row p, component c) on its n values at the value references of plan
+ * column vr_col (n == 0: no call); exchange fails where the call returns an error. */
+#define CALL_OR_FAIL(fn, vr_col, n, values)                                                                     \
+    do {                                                                                                        \
+        if ((n) > 0 && FN(p, P_fmi2##fn, fmi2##fn##TYPE *)(c, PTR(p, vr_col, const fmi2ValueReference *),     \
+                                                           (size_t)(n), values) > fmi2Warning)                 \
+            return fail(loop_state, u, P_fmi2##fn);                                                             \
+    } while (0)
+
 /* Outputs, moves and inputs of every instance at one communication point; 0 on a failed call. */
 static int32_t exchange(const int64_t *plan, int64_t U, double *block, int64_t C, int32_t *ibuf,
                         const int64_t *moves, int64_t row, int first, int64_t *loop_state)
@@ -64,16 +73,9 @@ static int32_t exchange(const int64_t *plan, int64_t U, double *block, int64_t C
         const fmi2Component c = PTR(p, P_component, fmi2Component);
         const int64_t n_oi = p[P_n_out_int], n_ob = p[P_n_out_bool];
         int32_t *ib = ibuf + p[P_ibuf_out];
-        if (p[P_n_out_real] > 0
-            && FN(p, P_fmi2GetReal, fmi2GetRealTYPE *)(c, PTR(p, P_vr_out_real, const fmi2ValueReference *),
-                                                   (size_t)p[P_n_out_real], r + p[P_col_out_real]) > fmi2Warning)
-            return fail(loop_state, u, P_fmi2GetReal);
-        if (n_oi > 0 && FN(p, P_fmi2GetInteger, fmi2GetIntegerTYPE *)(c, PTR(p, P_vr_out_int, const fmi2ValueReference *),
-                                                                  (size_t)n_oi, ib) > fmi2Warning)
-            return fail(loop_state, u, P_fmi2GetInteger);
-        if (n_ob > 0 && FN(p, P_fmi2GetBoolean, fmi2GetBooleanTYPE *)(c, PTR(p, P_vr_out_bool, const fmi2ValueReference *),
-                                                                  (size_t)n_ob, ib + n_oi) > fmi2Warning)
-            return fail(loop_state, u, P_fmi2GetBoolean);
+        CALL_OR_FAIL(GetReal, P_vr_out_real, p[P_n_out_real], r + p[P_col_out_real]);
+        CALL_OR_FAIL(GetInteger, P_vr_out_int, n_oi, ib);
+        CALL_OR_FAIL(GetBoolean, P_vr_out_bool, n_ob, ib + n_oi);
         for (j = 0; j < n_oi + n_ob; j++) r[p[P_col_out_discrete] + j] = ib[j];
         for (j = p[P_moves_first]; j < p[P_moves_end]; j++) r[moves[2 * j + 1]] = r[moves[2 * j]];
     }
@@ -83,10 +85,7 @@ static int32_t exchange(const int64_t *plan, int64_t U, double *block, int64_t C
         const int64_t n_ii = p[P_n_in_int], n_ib = p[P_n_in_bool];
         int32_t *ib = ibuf + p[P_ibuf_in];
         int changed = first;
-        if (p[P_n_in_real] > 0
-            && FN(p, P_fmi2SetReal, fmi2SetRealTYPE *)(c, PTR(p, P_vr_in_real, const fmi2ValueReference *),
-                                                   (size_t)p[P_n_in_real], r + p[P_col_in_real]) > fmi2Warning)
-            return fail(loop_state, u, P_fmi2SetReal);
+        CALL_OR_FAIL(SetReal, P_vr_in_real, p[P_n_in_real], r + p[P_col_in_real]);
         if (p[P_n_in_der] > 0) {
             const int64_t *cols = PTR(p, P_col_in_der, const int64_t *);
             double *slopes = PTR(p, P_buf_in_der, double *);
@@ -105,15 +104,12 @@ static int32_t exchange(const int64_t *plan, int64_t U, double *block, int64_t C
             }
         }
         if (!changed) continue;
-        if (n_ii > 0 && FN(p, P_fmi2SetInteger, fmi2SetIntegerTYPE *)(c, PTR(p, P_vr_in_int, const fmi2ValueReference *),
-                                                                  (size_t)n_ii, ib) > fmi2Warning)
-            return fail(loop_state, u, P_fmi2SetInteger);
-        if (n_ib > 0 && FN(p, P_fmi2SetBoolean, fmi2SetBooleanTYPE *)(c, PTR(p, P_vr_in_bool, const fmi2ValueReference *),
-                                                                  (size_t)n_ib, ib + n_ii) > fmi2Warning)
-            return fail(loop_state, u, P_fmi2SetBoolean);
+        CALL_OR_FAIL(SetInteger, P_vr_in_int, n_ii, ib);
+        CALL_OR_FAIL(SetBoolean, P_vr_in_bool, n_ib, ib + n_ii);
     }
     return 1;
 }
+#undef CALL_OR_FAIL
 
 /* See syncobs.h. */
 SO_API int32_t so_run_steps(const int64_t *plan, int64_t U, double *block, int64_t B, int64_t C, int32_t *ibuf,

@@ -370,6 +370,16 @@ static int32_t located_plant_step(const so_integrator *integ, const so_state_vie
     return 0;
 }
 
+/* The kernel's step of k with the contacts w->closed, which the next step finds in chi_prev. */
+SO_INLINE int32_t closed_step(const so_integrator *integ, const so_constants *k, const so_state_view *s,
+                              const double *F, const double *Fdot, double t0, so_work *w, int32_t mode)
+{
+    const int32_t m = integ->d.m;
+    int32_t i;
+    for (i = 0; i < m; i++) s->chi_prev[i] = w->closed[i];
+    return kernel(integ, k, s, part_force(integ, w, F, Fdot, t0, k->h), w, mode);
+}
+
 /* The observer's step (switched mode): the contacts closed at t_k from chi; the collisions of target at its start
  * (decided by sample(): +INFINITY a counted collision, else the stamped target gap), each through the onset gate
  * (rejected: left open) and with its position jump; then the located impacts (w->located, NaN: none) or the
@@ -417,8 +427,7 @@ static int32_t switched_step(const so_integrator *integ, const so_constants *k, 
         for (i = 0; i < m; i++) s->chi_prev[i] = w->closed[i] > 0.5 || w->z[i] > 0.5 ? 1.0 : 0.0;
         return 0;
     }
-    for (i = 0; i < m; i++) s->chi_prev[i] = w->closed[i];
-    return kernel(integ, k, s, part_force(integ, w, F, Fdot, t0, k->h), w, SO_MODE_SWITCHED);
+    return closed_step(integ, k, s, F, Fdot, t0, w, SO_MODE_SWITCHED);
 }
 
 /* The rigid plant's step (geometric mode): the contacts closed from the gaps (and target), an onset where one
@@ -443,8 +452,7 @@ static int32_t geometric_step(const so_integrator *integ, const so_constants *k,
         }
     }
     if (integ->locate) return located_plant_step(integ, s, F, Fdot, t0, t_start, w);
-    for (i = 0; i < m; i++) s->chi_prev[i] = w->closed[i];
-    return kernel(integ, k, s, part_force(integ, w, F, Fdot, t0, k->h), w, SO_MODE_GEOMETRIC);
+    return closed_step(integ, k, s, F, Fdot, t0, w, SO_MODE_GEOMETRIC);
 }
 
 /* The "real" system's step (compliant mode): no constraint, the stops' force in the kernel; the onsets located
