@@ -24,7 +24,7 @@ from ..trajectory import Trajectory, sample_times
 
 __all__ = ["ContactSolverOptions", "MoreauJean", "OnsetGate", "INPUT_HOLDS", "CONTACT_STIFFNESS"]
 
-CONTACT_STIFFNESS = native.tables.constant("contact_stiffness")
+CONTACT_STIFFNESS = float(native.named("default")["contact_stiffness"])
 """The default stiffness k_c of the compliant stop, N/m (SO_CONTACT_STIFFNESS of syncobs.h: about 0.3 ms of
 contact for the paper's mass 2)."""
 

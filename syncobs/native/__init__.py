@@ -85,7 +85,8 @@ def named(group: str) -> Mapping[str, int]:
     """The integer constants of a group, by name, in the library's order (``so_named_constant``; read-only).
 
     ``"layout"`` (the blocks of :class:`Layout`), ``"mode"`` and ``"jump"`` (the integrator options),
-    ``"status"`` (the return codes documented in syncobs.h), ``"limit"`` (``stamp_latency_max``).
+    ``"status"`` (the return codes documented in syncobs.h), ``"limit"`` (``stamp_latency_max``), ``"default"``
+    (``contact_stiffness``, N/m).
 
     Raises
     ------

@@ -2,7 +2,8 @@
 
 Each declaration is a stub with the C function's name, its parameters under their names in the header
 (``syncobs.h``, ``csv.h``, ``fmu.h``; the FMI functions as ``fmi2FunctionTypes.h`` names them) and one
-named type per C type below; :func:`bind` sets ``restype`` and ``argtypes`` from them on a loaded library.
+named type per C type below (the eight FMI value accessors, alike but for their type, from one table);
+:func:`bind` sets ``restype`` and ``argtypes`` from them on a loaded library.
 ``tests/test_declarations.py`` parses the headers and checks every stub against its prototype, and every
 ``so_*`` function the library exports against a header and a stub. What each call returns (its status
 codes, its messages) is documented next to the prototype in the header.

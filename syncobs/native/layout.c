@@ -8,12 +8,6 @@
 
 const char *so_version(void) { return SO_VERSION; }
 
-double so_constant(const char *name)
-{
-    if (name != NULL && strcmp(name, "contact_stiffness") == 0) return SO_CONTACT_STIFFNESS;
-    return NAN;
-}
-
 /* The sizes but the sums SO_CORE and SO_RING (not recursive: so_dim inlines into the binders, a run's binding
  * costs a few additions). */
 static int64_t base_dim(so_size size, const so_dims *d)
@@ -127,6 +121,7 @@ typedef struct {
 static const so_named named_constants[] = {
     SO_LAYOUTS(SO_NAMED_LAYOUT) SO_MODES(SO_NAMED_MODE) SO_JUMPS(SO_NAMED_JUMP) SO_STATUSES(SO_NAMED_STATUS)
     {"limit", "stamp_latency_max", SO_STAMP_LATENCY_MAX},
+    {"default", "contact_stiffness", (int64_t)SO_CONTACT_STIFFNESS},
 };
 #undef SO_NAMED_LAYOUT
 #undef SO_NAMED_MODE

@@ -43,7 +43,6 @@
 #define so_cholesky SO_PREFIXED(so_cholesky)
 #define so_cholesky_solve SO_PREFIXED(so_cholesky_solve)
 #define so_columns SO_PREFIXED(so_columns)
-#define so_constant SO_PREFIXED(so_constant)
 #define so_compliant_stops SO_PREFIXED(so_compliant_stops)
 #define so_constants_compute SO_PREFIXED(so_constants_compute)
 #define so_constants_partial SO_PREFIXED(so_constants_partial)

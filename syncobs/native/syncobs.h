@@ -51,7 +51,8 @@ typedef enum {
 #define SO_GATE_PATIENCE 4
 
 /* The default stiffness k_c of the compliant stop, N/m (about 0.3 ms of contact for the paper's mass 2); a
- * valid placeholder where the mode is not compliant. */
+ * valid placeholder where the mode is not compliant. A whole number: callers read it as an integer constant
+ * (so_named_constant, group "default"). */
 #define SO_CONTACT_STIFFNESS 1e8
 
 /* The largest declared stamp latency (samples): the observer keeps the last SO_STAMP_LATENCY_MAX + 1 samples. */
@@ -224,8 +225,6 @@ enum { SO_STATUSES(SO_STATUS_ENUM) };
 /* ---- layouts ------------------------------------------------------------------ */
 
 SO_API const char *so_version(void);
-/* A named constant of this header: "contact_stiffness" (SO_CONTACT_STIFFNESS); NaN for another name. */
-SO_API double so_constant(const char *name);
 SO_API int64_t so_dim(so_size size, const so_dims *d);
 /* Doubles in a block (0 for a layout that is not one of SO_LAYOUTS). */
 SO_API int64_t so_layout_size(int32_t layout, const so_dims *d);
@@ -235,7 +234,8 @@ SO_API int32_t so_layout_field(int32_t layout, int32_t index, const so_dims *d, 
                                int64_t *offset, int64_t *length);
 /* Entry `index` of the integer constants callers look up by name instead of by value: its name, returned, its
  * group ("layout": SO_LAYOUTS, "mode": SO_MODES, "jump": SO_JUMPS, "status": SO_STATUSES, "limit":
- * stamp_latency_max, the SO_STAMP_LATENCY_MAX above) and its value. NULL past the last entry. */
+ * stamp_latency_max, the SO_STAMP_LATENCY_MAX above; "default": contact_stiffness, SO_CONTACT_STIFFNESS) and its
+ * value. NULL past the last entry. */
 SO_API const char *so_named_constant(int32_t index, const char **group, int64_t *value);
 
 void so_bind_model(so_model_view *v, double *base, const so_dims *d);

@@ -17,7 +17,7 @@ import numpy as np
 from .. import exceptions
 from . import dims_array, lib, named, pointer
 
-__all__ = ["ModelField", "ThetaParameter", "model_fields", "theta_table", "check_model", "constant"]
+__all__ = ["ModelField", "ThetaParameter", "model_fields", "theta_table", "check_model"]
 
 
 @dataclass(frozen=True)
@@ -150,11 +150,3 @@ def check_model(dims: np.ndarray, model: np.ndarray) -> None:
     if fault:
         cls = getattr(exceptions, lib().so_fault_name(fault).decode())
         raise cls(err.value.decode())
-
-
-def constant(name: str) -> float:
-    """A named constant of syncobs.h (``so_constant``): ``contact_stiffness``."""
-    value = float(lib().so_constant(name.encode()))
-    if math.isnan(value):
-        raise KeyError(f"syncobs.h has no constant {name!r}")
-    return value
