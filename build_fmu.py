@@ -1,5 +1,5 @@
-"""Build the syncobs FMUs (SyncObserver, ImpactPlant, MeasurementReplay): with pythonfmu, or
-native (C, no Python inside; the binaries were compiled at install time, this only packs).
+"""Build the four syncobs FMUs (SyncObserver, ImpactPlant, MeasurementReplay, AdaptiveSyncObserver): with
+pythonfmu, or native (C, no Python inside; the binaries were compiled at install time, this only packs).
 The same as ``syncobs build-fmu``:
 
     python build_fmu.py                      # the paper preset, into build/fmus/

@@ -1,8 +1,8 @@
 """syncobs: a synchronization-based state observer for vibro-impact systems that uses
 only collision time information (Preiswerk & Leine, after Baumann & Leine).
 
-The engine (model, Moreau–Jean kernel, plant, observer, metrics) in plain numpy
-arrays; see docs/design.md for the equations.
+The engine (Moreau–Jean kernel, plants, observer, sensor stage, error measures) is the C99 core in
+syncobs/native, bound with ctypes; see docs/design.md for the equations.
 """
 
 from .exceptions import (
