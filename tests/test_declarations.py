@@ -54,7 +54,7 @@ def header_prototypes() -> dict[str, tuple[str, list[tuple[str, str]]]]:
 
 def fmi2_prototypes() -> dict[str, tuple[str, list[tuple[str, str]]]]:
     """The FMI 2.0 function types of fmi2FunctionTypes.h: fmi2X → (return type, [(type, name)])."""
-    code = _code(NATIVE / "fmi2" / "fmi2FunctionTypes.h")
+    code = _code(NATIVE / "third_party" / "fmi2" / "fmi2FunctionTypes.h")
     return {name: (" ".join(ret.replace("*", " * ").split()), _parameters(params))
             for ret, name, params in re.findall(r"typedef\s+([\w\s*]+?[\s*])(fmi2\w+)TYPE\s*\(([^)]*)\)\s*;", code)}
 

@@ -406,7 +406,7 @@ def test_instantiate_refuses_null_and_wrong_arguments_without_crashing(native, t
 
 def test_the_fmi2_headers_are_the_standards_unmodified():
     standard = Path(pytest.importorskip("fmu_manipulation_toolbox").__file__).parent / "resources" / "fmi"
-    ours = ROOT / "syncobs" / "native" / "fmi2"
+    ours = ROOT / "syncobs" / "native" / "third_party" / "fmi2"
     names = sorted(p.name for p in ours.glob("*.h"))
     assert names == ["fmi2FunctionTypes.h", "fmi2Functions.h", "fmi2TypesPlatform.h"]
     for name in names:
@@ -502,9 +502,10 @@ def test_two_source_fmus_link_into_one_program_with_fmi2_function_prefix(native,
 def test_every_fmu_carries_the_license_and_the_native_ones_the_fmi_headers_license(native, tmp_path):
     python_kind = build_fmus(ROOT / "fmu_src", tmp_path)
     ours = (ROOT / "LICENSE").read_bytes()
-    headers_license = (ROOT / "syncobs" / "native" / "fmi2" / "LICENSE.txt").read_bytes()
+    headers = ROOT / "syncobs" / "native" / "third_party" / "fmi2"
+    headers_license = (headers / "LICENSE.txt").read_bytes()
     assert b"MIT License" in ours and b"2-Clause BSD License" in headers_license
-    assert b"Modelica Association" in (ROOT / "syncobs" / "native" / "fmi2" / "fmi2Functions.h").read_bytes()
+    assert b"Modelica Association" in (headers / "fmi2Functions.h").read_bytes()
     fmus = [*native.values(), *python_kind]
     assert len(fmus) == 2 * 4
     for fmu in fmus:

@@ -346,7 +346,8 @@ def test_the_sdist_carries_the_c_sources_the_build_and_the_license_but_no_binari
         names = {n.split("/", 1)[1] for n in tf.getnames() if "/" in n}
     native = {p.name for p in (ROOT / "syncobs" / "native").iterdir() if p.suffix in (".c", ".h", ".py")}
     assert {f"syncobs/native/{n}" for n in native} <= names
-    assert {f"syncobs/native/fmi2/{p.name}" for p in (ROOT / "syncobs" / "native" / "fmi2").glob("*.h")} <= names
+    fmi2 = ROOT / "syncobs" / "native" / "third_party" / "fmi2"
+    assert {f"syncobs/native/third_party/fmi2/{p.name}" for p in fmi2.glob("*.h")} <= names
     assert {"LICENSE", "pyproject.toml"} <= names
     assert not [n for n in names if "_build" in n or n.endswith((".so", ".dll", ".dylib"))]
 

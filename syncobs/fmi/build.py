@@ -26,7 +26,7 @@ from .. import __version__, native
 from ..measurement import read_measurement, write_csv
 from ..model import VibroImpactSystem, paper_2dof
 from ..outputs import atomic_write
-from ..native.build import CORE_SOURCES, FMU_PLATFORMS, FMU_SOURCES, HERE as NATIVE_DIR, fmu_binary_name
+from ..native.build import CORE_SOURCES, FMI2_HEADERS, FMU_PLATFORMS, FMU_SOURCES, HERE as NATIVE_DIR, fmu_binary_name
 from ..shipped import package_dir
 from .description import BINDING_FILE, binding_text, guid_of, model_description, model_description_bytes
 from .interface import DEFAULT_STEP, FMUS, interface_of, record_of
@@ -59,7 +59,7 @@ LICENSE_MEMBER = "documentation/licenses/LICENSE"
 
 FMI2_HEADERS_LICENSE = "fmi2_headers_LICENSE.txt"
 """File in a native FMU's ``sources/`` (and ``documentation/licenses/``) holding the license of the FMI 2.0 headers
-shipped there (third party: syncobs/native/fmi2/README)."""
+shipped there (third party: syncobs/native/third_party/fmi2/README)."""
 
 
 def license_file() -> Path:
@@ -82,7 +82,8 @@ def license_file() -> Path:
 
 def _source_files() -> list[str]:
     """What ``sources/`` of a native FMU holds: the C files of the FMU and every header they include."""
-    headers = sorted(p.name for p in NATIVE_DIR.glob("*.h")) + sorted(p.name for p in (NATIVE_DIR / "fmi2").glob("*.h"))
+    headers = (sorted(p.name for p in NATIVE_DIR.glob("*.h"))
+               + sorted(p.name for p in (NATIVE_DIR / FMI2_HEADERS).glob("*.h")))
     return list(CORE_SOURCES + FMU_SOURCES) + headers
 
 
@@ -193,11 +194,11 @@ def _build_native(out: Path, name: str, system: VibroImpactSystem, data_csv: Pat
         for plat in FMU_PLATFORMS:
             zf.write(native.fmu_binary(plat), f"binaries/{plat}/{fmu_binary_name(plat, name)}")
         for f in _source_files():
-            source = NATIVE_DIR / f if (NATIVE_DIR / f).is_file() else NATIVE_DIR / "fmi2" / f
+            source = NATIVE_DIR / f if (NATIVE_DIR / f).is_file() else NATIVE_DIR / FMI2_HEADERS / f
             zf.write(source, f"sources/{f}")
-        zf.write(NATIVE_DIR / "fmi2" / "LICENSE.txt", f"sources/{FMI2_HEADERS_LICENSE}")
+        zf.write(NATIVE_DIR / FMI2_HEADERS / "LICENSE.txt", f"sources/{FMI2_HEADERS_LICENSE}")
         zf.write(license_file(), LICENSE_MEMBER)
-        zf.write(NATIVE_DIR / "fmi2" / "LICENSE.txt", f"documentation/licenses/{FMI2_HEADERS_LICENSE}")
+        zf.write(NATIVE_DIR / FMI2_HEADERS / "LICENSE.txt", f"documentation/licenses/{FMI2_HEADERS_LICENSE}")
         for f in sorted(resources.iterdir()):
             zf.write(f, f"resources/{f.name}")
     return path

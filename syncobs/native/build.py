@@ -37,11 +37,14 @@ import sys
 import tempfile
 from pathlib import Path
 
-__all__ = ["HERE", "BUILD_DIR", "CORE_SOURCES", "FMU_SOURCES", "HOST_SOURCES", "FMU_PLATFORMS", "source_hash",
-           "host_library_name", "fmu_binary_name", "build_all", "zig_command", "NativeBuildError", "MACOS_MIN",
-           "WHEEL_PLATFORMS", "host_wheel_platform"]
+__all__ = ["HERE", "FMI2_HEADERS", "BUILD_DIR", "CORE_SOURCES", "FMU_SOURCES", "HOST_SOURCES", "FMU_PLATFORMS",
+           "source_hash", "host_library_name", "fmu_binary_name", "build_all", "zig_command", "NativeBuildError",
+           "MACOS_MIN", "WHEEL_PLATFORMS", "host_wheel_platform"]
 
 HERE = Path(__file__).resolve().parent
+FMI2_HEADERS = Path("third_party", "fmi2")
+"""The folder below :data:`HERE` of the FMI 2.0 headers of the standard, unmodified (third party: its README and
+LICENSE.txt)."""
 BUILD_DIR = HERE / "_build"
 
 CORE_SOURCES = ("layout.c", "linalg.c", "constants.c", "laws.c", "solver.c", "stepper.c", "adaptive.c")
@@ -129,7 +132,7 @@ def source_hash() -> str:
     for name in files:
         h.update(name.encode())
         h.update((HERE / name).read_bytes())
-    for p in sorted((HERE / "fmi2").glob("*.h")):
+    for p in sorted((HERE / FMI2_HEADERS).glob("*.h")):
         h.update(p.read_bytes())
     h.update(Path(__file__).read_bytes())
     return h.hexdigest()
@@ -214,7 +217,7 @@ def _command(zig: list[str], target: str | None, sources, out: Path) -> list[str
         # macOS's libSystem has them), and compiling it for a cold zig cache costs more than the sources.
         # Windows keeps it: zig's own libc parts there call into it.
         cmd += ["-fPIC", "-rtlib=none"]
-    cmd += ["-I", str(HERE), "-I", str(HERE / "fmi2")] + [str(HERE / s) for s in sources] + ["-o", str(out)]
+    cmd += ["-I", str(HERE), "-I", str(HERE / FMI2_HEADERS)] + [str(HERE / s) for s in sources] + ["-o", str(out)]
     if os_name == "linux":
         cmd.append("-lm")
     if os_name == "macos":
@@ -267,7 +270,7 @@ def _inputs(sources) -> list[Path]:
             continue
         found[path] = None
         for name in _INCLUDE.findall(path.read_text(encoding="utf-8", errors="replace")):
-            todo += [d / name for d in (path.parent, HERE, HERE / "fmi2") if (d / name).is_file()][:1]
+            todo += [d / name for d in (path.parent, HERE, HERE / FMI2_HEADERS) if (d / name).is_file()][:1]
     return sorted(found)
 
 
