@@ -12,8 +12,8 @@ import numpy as np
 
 from .exceptions import InputFileError, NativeArrayError, ParameterRangeError, ShapeError
 
-__all__ = ["as_native", "as_samples", "as_chi", "as_positive", "as_nonnegative", "as_collision_inputs", "refuse_lone_onset_times",
-           "input_file", "load_toml"]
+__all__ = ["as_native", "as_samples", "as_chi", "as_positive", "as_nonnegative", "as_collision_inputs",
+           "refuse_lone_onset_times", "input_file", "load_toml"]
 
 
 def _describe(value) -> str:
@@ -122,7 +122,7 @@ def as_positive(name: str, value) -> float:
 
 
 def as_nonnegative(name: str, value) -> float:
-    """A finite number ≥ 0, returned as given."""
+    """``value``, unchanged, if it is a finite number ≥ 0."""
     if not (math.isfinite(value) and value >= 0.0):
         raise ParameterRangeError(f"{name} = {value} must be finite and ≥ 0")
     return value

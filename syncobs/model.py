@@ -95,7 +95,7 @@ class _System:
         for name, value in arrays.items():
             object.__setattr__(self, name, value)
 
-    # -- sizes: the axis of a field each is the length of ---------------------
+    # -- sizes (each the length of an axis of a field) -----------------------
     n = _size("M", 0, "Number of generalized coordinates.")
     r = _size("B", 1, "Number of inputs F.")
     m = _size("W", 1, "Number of unilateral contacts.")
