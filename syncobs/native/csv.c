@@ -1,20 +1,17 @@
 /* syncobs native core: the measurement file of docs/design.md §8 (csv.h) — reader with validation, and writer.
  *
- * The reader reads the file in blocks into one buffer and parses it in place: one pass over the rows,
- * no allocation per value. Line numbers in messages are physical lines. The order of the checks: the
- * header (empty, duplicate names, then the families of SO_CSV_COLUMNS in order: t, F, chi,
- * collisions…, t_collision…, q1…qn with the expected n, u1…un); then line by line, the count of values,
- * numbers, finiteness; no data line, one data line; over all rows: time increases, then time uniform;
- * chi 0 or 1; collisions whole, >= 0 and <= 2^31 - 1 (an FMI Integer), then non-decreasing;
- * t_collision <= t, then non-decreasing (each in row order, then in the order of the contacts).
+ * The reader reads the file in blocks into one buffer and parses it line by line in place, no allocation
+ * per value. The order of the checks: the header (empty, a name twice, then the families of
+ * SO_CSV_COLUMNS in order); line by line, the count of values, then a value that is not a number, then
+ * one not finite; no data line, one data line; over all rows: time increases, then time uniform; chi 0
+ * or 1; collisions whole, >= 0 and <= 2^31 - 1 (an FMI Integer), then non-decreasing; t_collision <= t,
+ * then non-decreasing (each in row order, then in the order of the contacts).
  *
- * Numbers: the grammar is checked here. The common magnitudes are converted exactly in 128-bit
- * integer arithmetic (no tables); the rest by the C library: strtod_l (_strtod_l on Windows) in a "C"
- * locale object made for each call, correctly rounded in glibc, macOS's libc and the UCRT, and
- * snprintf("%.17g"), correctly rounded digits, the radix of the host's numeric locale, if it is not
- * '.', written '.'. Why both: benchmarks/README.md (bench_csv.py). The module expects IEEE binary64 doubles and is compiled with
- * floating-point contraction off (-ffp-contract=off; for clang also the pragma below), so that the
- * uniformity test rounds exactly as numpy's.
+ * Numbers: the grammar is checked here. The common magnitudes are converted exactly in 128-bit integer
+ * arithmetic (no tables); the rest by the C library: strtod_l (_strtod_l on Windows) in a "C" locale
+ * object, and snprintf with the radix of the host's numeric locale written '.'. Why not the C library
+ * alone: benchmarks/README.md (bench_csv.py). IEEE binary64 doubles, floating-point contraction off
+ * (-ffp-contract=off; for clang also the pragma below), so that the uniformity test rounds as numpy's.
  */
 #if defined(__linux__) && !defined(_POSIX_C_SOURCE)
 #define _POSIX_C_SOURCE 200809L   /* locale_t, newlocale */
@@ -25,6 +22,7 @@
 #include <float.h>
 #include <locale.h>
 #include <math.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -56,7 +54,6 @@ typedef locale_t so_locale;
 #pragma STDC FP_CONTRACT OFF
 #endif
 
-#define SO_TRY(x) do { int so_rc_ = (x); if (so_rc_) { rc = so_rc_; goto done; } } while (0)
 #define SO_DIGIT(c) ((unsigned)(unsigned char)(c) - 48u)
 #define SO_BLANK(c) ((c) == ' ' || (c) == '\t' || (c) == '\r' || (c) == '\v' || (c) == '\f')
 
@@ -101,25 +98,25 @@ static const so_column so_columns[SO_NCOL] = {
 #undef SO_X
 };
 
-static double **col_array(so_measurement *M, int f) { return (double **)((char *)M + so_columns[f].array); }
+#define SO_ROWS offsetof(so_measurement, rows)
+#define SO_MEMBER(M, off) (*(int32_t *)((char *)(M) + (off)))
+
+static double **col_array(const so_measurement *M, int f) { return (double **)((char *)M + so_columns[f].array); }
 
 static int64_t col_width(const so_measurement *M, int f)
 {
-    if (so_columns[f].width == offsetof(so_measurement, rows)) return 1;
-    return *(const int32_t *)((const char *)M + so_columns[f].width);
+    return so_columns[f].width == SO_ROWS ? 1 : SO_MEMBER(M, so_columns[f].width);
 }
 
 static int col_present(const so_measurement *M, int f)
 {
-    if (so_columns[f].flag != offsetof(so_measurement, rows) && !*(const int32_t *)((const char *)M + so_columns[f].flag))
-        return 0;
-    return col_width(M, f) > 0;
+    return (so_columns[f].flag == SO_ROWS || SO_MEMBER(M, so_columns[f].flag)) && col_width(M, f) > 0;
 }
 
 const char *so_csv_column(int32_t i, const char **count)
 {
     if (i < 0 || i >= SO_NCOL) return NULL;
-    if (count) *count = so_columns[i].width == offsetof(so_measurement, rows) ? "" : so_columns[i].count;
+    if (count) *count = so_columns[i].width == SO_ROWS ? "" : so_columns[i].count;
     return so_columns[i].name;
 }
 
@@ -139,46 +136,42 @@ static void msg_init(so_msg *m, char *buf, size_t cap)
     if (m->buf) m->buf[0] = '\0';
 }
 
-static void msg_put(so_msg *m, const char *s, size_t n)
+/* Appends printf(fmt, …) (no floating-point conversions: those depend on the locale), truncated. */
+static void msg_add(so_msg *m, const char *fmt, ...)
 {
-    size_t room;
+    va_list ap;
+    int n;
     if (!m->buf || m->len + 1 >= m->cap) return;
-    room = m->cap - 1 - m->len;
-    if (n > room) n = room;
-    memcpy(m->buf + m->len, s, n);
-    m->len += n;
-    m->buf[m->len] = '\0';
-}
-
-static void msg_str(so_msg *m, const char *s) { msg_put(m, s, strlen(s)); }
-
-static void msg_i64(so_msg *m, int64_t v)
-{
-    char tmp[24];
-    snprintf(tmp, sizeof tmp, "%lld", (long long)v);
-    msg_str(m, tmp);
+    va_start(ap, fmt);
+    n = vsnprintf(m->buf + m->len, m->cap - m->len, fmt, ap);
+    va_end(ap);
+    if (n > 0) m->len = m->len + (size_t)n < m->cap ? m->len + (size_t)n : m->cap - 1;
 }
 
 /* Python's repr() of a str (the bytes taken as UTF-8 text; non-ASCII bytes passed through). */
 static void msg_repr_text(so_msg *m, const char *s, size_t n)
 {
-    static const char hex[] = "0123456789abcdef";
-    char quote = '\'';
+    char quote = memchr(s, '\'', n) && !memchr(s, '"', n) ? '"' : '\'';
     size_t i;
-    if (memchr(s, '\'', n) && !memchr(s, '"', n)) quote = '"';
-    msg_put(m, &quote, 1);
+    msg_add(m, "%c", quote);
     for (i = 0; i < n; i++) {
         unsigned char c = (unsigned char)s[i];
-        char e[4];
-        if (c == (unsigned char)quote || c == '\\') { e[0] = '\\'; e[1] = (char)c; msg_put(m, e, 2); }
-        else if (c == '\t') msg_put(m, "\\t", 2);
-        else if (c == '\n') msg_put(m, "\\n", 2);
-        else if (c == '\r') msg_put(m, "\\r", 2);
-        else if (c < 0x20 || c == 0x7f) {
-            e[0] = '\\'; e[1] = 'x'; e[2] = hex[c >> 4]; e[3] = hex[c & 15]; msg_put(m, e, 4);
-        } else msg_put(m, (const char *)&s[i], 1);
+        if (c == (unsigned char)quote || c == '\\') msg_add(m, "\\%c", c);
+        else if (c == '\t') msg_add(m, "\\t");
+        else if (c == '\n') msg_add(m, "\\n");
+        else if (c == '\r') msg_add(m, "\\r");
+        else if (c < 0x20 || c == 0x7f) msg_add(m, "\\x%02x", c);
+        else msg_add(m, "%c", c);
     }
-    msg_put(m, &quote, 1);
+    msg_add(m, "%c", quote);
+}
+
+/* "{path}, line {L}, column {j} ({name}): " (without the column for j = 0). */
+static void msg_at(so_msg *m, const char *path, int64_t line, int64_t col, const char *name, size_t name_len)
+{
+    msg_add(m, "%s, line %lld", path, (long long)line);
+    if (col > 0) msg_add(m, ", column %lld (%.*s)", (long long)col, (int)name_len, name);
+    msg_add(m, ": ");
 }
 
 /* ======================================================================== numbers */
@@ -199,10 +192,7 @@ static size_t format_double(char *out, const char *fmt, int p, double x)
     return k;
 }
 
-/* The fast paths: exact integer arithmetic where 128 bits hold every product, the C library for the
-   rest. Their reason is benchmarks/README.md; their check, tests/test_measurement.py against Python's
-   own (independent) conversions. */
-#if defined(__SIZEOF_INT128__)
+#if defined(__SIZEOF_INT128__) && !defined(SO_CSV_LIBC)   /* -DSO_CSV_LIBC: the C library alone */
 __extension__ typedef unsigned __int128 so_u128;
 #define SO_E16 UINT64_C(10000000000000000)
 
@@ -324,11 +314,12 @@ static size_t format_17g_fast(double x, char *o) { (void)x; (void)o; return 0; }
 static size_t format_17g(double x, char *out)
 {
     size_t n;
-    if (x != x) { memcpy(out, "nan", 4); return 3; }
-    if (x == HUGE_VAL) { memcpy(out, "inf", 4); return 3; }
-    if (x == -HUGE_VAL) { memcpy(out, "-inf", 5); return 4; }
-    if (x == 0.0 && signbit(x)) { memcpy(out, "-0", 3); return 2; }
-    if (x == 0.0) { memcpy(out, "0", 2); return 1; }
+    if (x != x || x == HUGE_VAL || x == -HUGE_VAL || x == 0.0) {
+        const char *s = x != x ? "nan" : x > 0 ? "inf" : x < 0 ? "-inf" : signbit(x) ? "-0" : "0";
+        n = strlen(s);
+        memcpy(out, s, n + 1);
+        return n;
+    }
     n = format_17g_fast(x, out);
     return n ? n : format_double(out, "%.*g", 17, x);
 }
@@ -384,9 +375,11 @@ static char *parse_number(char *p, so_locale loc, double *out, int *kind)
             if ((w || *p != '0') && ++nsig <= 19) w = w * 10u + SO_DIGIT(*p);
     if (nd == 0) {
         *kind = SO_NUM_NONFINITE;
-        if (lower_is(digits, "infinity")) { *out = neg ? -HUGE_VAL : HUGE_VAL; return digits + 8; }
-        if (lower_is(digits, "inf")) { *out = neg ? -HUGE_VAL : HUGE_VAL; return digits + 3; }
-        if (lower_is(digits, "nan")) { *out = NAN; return digits + 3; }
+        *out = neg ? -HUGE_VAL : HUGE_VAL;
+        if (lower_is(digits, "infinity")) return digits + 8;
+        if (lower_is(digits, "inf")) return digits + 3;
+        *out = NAN;
+        if (lower_is(digits, "nan")) return digits + 3;
         *kind = SO_NUM_BAD;
         return start;
     }
@@ -410,99 +403,66 @@ static char *parse_number(char *p, so_locale loc, double *out, int *kind)
     return p;
 }
 
-/* The p significant digits of x (> 0, finite): ds (p chars) and the decimal exponent of the first. */
-static int dec_digits(double x, int p, char *ds, int *exp10)
+/* s ("d.ddd…e±x", p digits) plus or minus one unit in its last place; 0 when a step down leaves fewer
+   digits (those were tried with a shorter p). A carry out of the first digit leaves "10.0…". */
+static int step_last_digit(char *s, int p, int up)
 {
-    char tmp[40];
-    int i, k = 0, n = (int)format_double(tmp, "%.*e", p - 1, x);
-    for (i = 0; i < n && tmp[i] != 'e'; i++)
-        if (SO_DIGIT(tmp[i]) < 10u) ds[k++] = tmp[i];
-    if (k != p || i >= n) return -1;
-    *exp10 = atoi(tmp + i + 1);
-    return 0;
-}
-
-static int digits_read_back(const char *ds, int p, int exp10, double x, so_locale loc)
-{
-    char tmp[48];
-    snprintf(tmp, sizeof tmp, "%c.%.*se%d", ds[0], p - 1, ds + 1, exp10);
-    return so_strtod(tmp, NULL, loc) == x;
-}
-
-/* ds (p digits) plus or minus one unit in its last place; the exponent follows a carry. */
-static int digits_step(char *ds, int p, int *exp10, int up)
-{
-    int i;
-    if (up) {
-        for (i = p - 1; i >= 0 && ds[i] == '9'; i--) ds[i] = '0';
-        if (i < 0) { ds[0] = '1'; (*exp10)++; } else ds[i]++;
-        return 0;
+    char *d = s + (p > 1 ? p : 0);   /* the last digit */
+    for (; d >= s && (*d == '.' || *d == (up ? '9' : '0')); d--)
+        if (*d != '.') *d = up ? '0' : '9';
+    if (d >= s) {
+        *d = (char)(*d + (up ? 1 : -1));
+        return s[0] != '0';
     }
-    for (i = p - 1; i >= 0 && ds[i] == '0'; i--) ds[i] = '9';
-    if (i < 0) return -1;
-    ds[i]--;
-    return ds[0] == '0' ? -1 : 0;   /* 1000… - 1: fewer digits, found by a shorter p already */
+    if (!up) return 0;
+    memmove(s + 1, s, strlen(s) + 1);
+    s[0] = '1';
+    return 1;
 }
 
-/* The shortest digits of x (> 0, finite) that read back, the closest of those: Python's repr. At a
-   power of two the closest 16 digits may miss where a neighbour reads back. Returns p, or 0. */
-static int shortest_digits(double x, char *ds, int *e, so_locale loc)
-{
-    int p, up;
-    for (p = 1; p <= 17; p++) {
-        if (dec_digits(x, p, ds, e)) return 0;
-        if (digits_read_back(ds, p, *e, x, loc)) return p;
-        for (up = 0; p == 16 && up < 2; up++) {
-            char alt[20];
-            int ea = *e;
-            memcpy(alt, ds, (size_t)p);
-            if (!digits_step(alt, p, &ea, up) && digits_read_back(alt, p, ea, x, loc)) {
-                memcpy(ds, alt, (size_t)p);
-                *e = ea;
-                return p;
-            }
-        }
-    }
-    return 0;
-}
-
-/* Python's repr() of a float: fixed-point with ".0" for -4 <= exponent < 16, else d.ddde±XX. */
+/* Python's repr() of a float: the shortest digits that read back, the closest of those (at a power of
+   two the closest 16 digits may miss where a neighbour reads back); fixed-point with ".0" for
+   -4 <= exponent < 16, else d.ddde±XX. */
 static void msg_repr_double(so_msg *m, double x)
 {
-    char ds[20], out[48];
-    int e = 0, nd, i;
-    size_t n = 0;
+    char s[48], ds[20];
+    int p = 1, e, nd = 0, i, up;
     so_locale loc;
-    if (x != x) { msg_str(m, "nan"); return; }
-    if (x == HUGE_VAL || x == -HUGE_VAL) { msg_str(m, x > 0 ? "inf" : "-inf"); return; }
-    if (x == 0.0) { msg_str(m, signbit(x) ? "-0.0" : "0.0"); return; }
-    if (x < 0) { out[n++] = '-'; x = -x; }
-    loc = so_c_locale();
-    nd = loc ? shortest_digits(x, ds, &e, loc) : 0;
-    if (loc) so_free_locale(loc);
-    if (!nd) {   /* no locale object: the 17 digits, which always read back */
-        msg_put(m, out, n);
-        n = format_17g(x, out);
-        msg_put(m, out, n);
+    if (x != x || x == HUGE_VAL || x == -HUGE_VAL || x == 0.0) {
+        msg_add(m, "%s", x != x ? "nan" : x > 0 ? "inf" : x < 0 ? "-inf" : signbit(x) ? "-0.0" : "0.0");
         return;
     }
+    if (x < 0) msg_add(m, "-");
+    x = fabs(x);
+    if (!(loc = so_c_locale())) {   /* no locale object: the 17 digits, which always read back */
+        msg_add(m, "%.*s", (int)format_17g(x, s), s);
+        return;
+    }
+    for (; p <= 17; p++) {
+        format_double(s, "%.*e", p - 1, x);
+        if (so_strtod(s, NULL, loc) == x) break;
+        if (p == 16) {
+            char alt[48];
+            for (up = 0; up < 2; up++) {
+                memcpy(alt, s, sizeof alt);
+                if (step_last_digit(alt, p, up) && so_strtod(alt, NULL, loc) == x) break;
+            }
+            if (up < 2) { memcpy(s, alt, sizeof alt); break; }
+        }
+    }
+    so_free_locale(loc);
+    for (i = 0; s[i] && s[i] != 'e'; i++)
+        if (SO_DIGIT(s[i]) < 10u && nd < 18) ds[nd++] = s[i];
+    e = atoi(s + i + 1) + (nd > p);   /* a carry: "10.0…" */
     while (nd > 1 && ds[nd - 1] == '0') nd--;
     if (e >= 16 || e < -4) {
-        int ae = e < 0 ? -e : e;
-        out[n++] = ds[0];
-        if (nd > 1) { out[n++] = '.'; for (i = 1; i < nd; i++) out[n++] = ds[i]; }
-        n += (size_t)snprintf(out + n, sizeof out - n, "e%c%02d", e < 0 ? '-' : '+', ae);
+        msg_add(m, "%c%s%.*se%c%02d", ds[0], nd > 1 ? "." : "", nd - 1, ds + 1, e < 0 ? '-' : '+', e < 0 ? -e : e);
     } else if (e >= 0) {
-        for (i = 0; i <= e; i++) out[n++] = i < nd ? ds[i] : '0';
-        out[n++] = '.';
-        if (nd > e + 1) for (i = e + 1; i < nd; i++) out[n++] = ds[i];
-        else out[n++] = '0';
+        for (i = 0; i <= e; i++) msg_add(m, "%c", i < nd ? ds[i] : '0');
+        msg_add(m, ".%.*s", nd > e + 1 ? nd - e - 1 : 1, nd > e + 1 ? ds + e + 1 : "0");
     } else {
-        out[n++] = '0'; out[n++] = '.';
-        for (i = 0; i < -e - 1; i++) out[n++] = '0';
-        for (i = 0; i < nd; i++) out[n++] = ds[i];
+        msg_add(m, "0.%.*s%.*s", -e - 1, "0000", nd, ds);
     }
-    msg_put(m, out, n);
 }
 
 /* Python's repr() of a double into out (at least 32 bytes): for messages elsewhere in the core. */
@@ -522,29 +482,6 @@ double so_strtod_c(const char *s, char **end)
     return v;
 }
 
-static void msg_g9(so_msg *m, double x)
-{
-    char tmp[40];
-    format_double(tmp, "%.*g", 9, x);
-    msg_str(m, tmp);
-}
-
-/* "{path}, line {L}, column {j} ({name}): " */
-static void msg_at(so_msg *m, const char *path, int64_t line, int64_t col, const char *name, size_t name_len)
-{
-    msg_str(m, path);
-    msg_str(m, ", line ");
-    msg_i64(m, line);
-    if (col > 0) {
-        msg_str(m, ", column ");
-        msg_i64(m, col);
-        msg_str(m, " (");
-        msg_put(m, name, name_len);
-        msg_str(m, ")");
-    }
-    msg_str(m, ": ");
-}
-
 /* ======================================================================== files */
 
 #ifdef _WIN32
@@ -557,176 +494,167 @@ static wchar_t *so_widen(const char *s)
     if (w) MultiByteToWideChar(CP_UTF8, MB_ERR_INVALID_CHARS, s, -1, w, n);
     return w;
 }
-#endif
 
 static FILE *so_fopen(const char *path, const char *mode)
 {
-#ifdef _WIN32
-    wchar_t wmode[8], *w = so_widen(path);
-    FILE *f = NULL;
-    int i;
-    for (i = 0; mode[i] && i < 7; i++) wmode[i] = (wchar_t)mode[i];
-    wmode[i] = 0;
-    if (w) f = _wfopen(w, wmode);
+    wchar_t *w = so_widen(path);
+    FILE *f = w ? _wfopen(w, mode[0] == 'r' ? L"rb" : L"wb") : NULL;
     free(w);
     return f;
-#else
-    return fopen(path, mode);
-#endif
 }
 
 static void so_remove(const char *path)
 {
-#ifdef _WIN32
     wchar_t *w = so_widen(path);
-    if (w) { _wremove(w); free(w); }
-#else
-    remove(path);
-#endif
+    if (w) _wremove(w);
+    free(w);
 }
 
 static int so_replace(const char *from, const char *to)
 {
-#ifdef _WIN32
-    int ok = 0;
     wchar_t *wf = so_widen(from), *wt = so_widen(to);
-    if (wf && wt) ok = MoveFileExW(wf, wt, MOVEFILE_REPLACE_EXISTING) != 0;
+    int ok = wf && wt && MoveFileExW(wf, wt, MOVEFILE_REPLACE_EXISTING);
     free(wf);
     free(wt);
     return ok ? 0 : -1;
-#else
-    return rename(from, to) == 0 ? 0 : -1;
-#endif
 }
-
-/* The file, read in blocks of SO_BLOCK bytes into one reused buffer (grown only for a longer line):
-   [pos, len) holds the bytes not yet consumed, followed by a NUL and SO_PAD zero bytes. */
-#ifndef SO_BLOCK
-#define SO_BLOCK ((size_t)8 << 20)   /* may be set smaller to test the block boundaries */
+#else
+#define so_fopen fopen
+#define so_remove remove
+#define so_replace rename
 #endif
-#define SO_PAD 16
-
-typedef struct {
-    FILE *f;
-    char *buf;
-    size_t cap, len, pos;
-    int eof;
-    long size;      /* the file size from ftell, or -1 */
-} so_stream;
 
 static int out_of_memory(so_msg *msg, const char *path)
 {
-    msg->len = 0;
-    if (msg->buf) msg->buf[0] = '\0';
-    msg_str(msg, path);
-    msg_str(msg, ": out of memory");
+    msg_init(msg, msg->buf, msg->cap);
+    msg_add(msg, "%s: out of memory", path);
     return SO_CSV_ENOMEM;
 }
 
-static int stream_open(so_stream *S, const char *path, so_msg *msg)
-{
-    memset(S, 0, sizeof *S);
-    S->size = -1;
-    S->f = so_fopen(path, "rb");
-    if (!S->f) {
-        msg_str(msg, path);
-        msg_str(msg, ": no such file");
-        return SO_CSV_ENOFILE;
-    }
-    if (fseek(S->f, 0, SEEK_END) == 0) S->size = ftell(S->f);   /* a hint (long: -1 beyond 2 GB on Windows) */
-    if (fseek(S->f, 0, SEEK_SET) != 0) rewind(S->f);
-    S->cap = SO_BLOCK;
-    if (S->size >= 0 && (unsigned long)S->size < (unsigned long)SO_BLOCK) S->cap = (size_t)S->size + 64;
-    S->buf = (char *)malloc(S->cap + 1 + SO_PAD);
-    if (!S->buf) return out_of_memory(msg, path);
-    memset(S->buf, 0, 1 + SO_PAD);
-    return 0;
-}
+/* ======================================================================== the reader */
 
-/* Reads more: keeps [pos, len), moved to the front; grows the buffer when it is full. */
-static int stream_fill(so_stream *S, const char *path, so_msg *msg)
-{
-    size_t got;
-    if (S->pos) {
-        memmove(S->buf, S->buf + S->pos, S->len - S->pos);
-        S->len -= S->pos;
-        S->pos = 0;
-    }
-    if (S->len == S->cap) {
-        char *nb = S->cap <= ((size_t)-1 - 1 - SO_PAD) / 2 ? (char *)realloc(S->buf, 2 * S->cap + 1 + SO_PAD) : NULL;
-        if (!nb) return out_of_memory(msg, path);
-        S->buf = nb;
-        S->cap *= 2;
-    }
-    got = fread(S->buf + S->len, 1, S->cap - S->len, S->f);
-    S->len += got;
-    memset(S->buf + S->len, 0, 1 + SO_PAD);
-    if (got == 0) {
-        if (ferror(S->f)) {
-            int e = errno;
-            msg_str(msg, path);
-#ifdef EISDIR
-            if (e == EISDIR) { msg_str(msg, ": no such file"); return SO_CSV_ENOFILE; }
-#endif
-            (void)e;
-            msg_str(msg, ": read error");
-            return SO_CSV_EIO;
-        }
-        S->eof = 1;
-    }
-    return 0;
-}
-
-/* ======================================================================== the header */
+#define SO_BLOCK ((size_t)1 << 20)
+#define SO_PAD 16   /* zero bytes after the data in the buffer: what the parsers may look at past a line */
 
 typedef struct {
-    const char *s;     /* the stripped name (in the names buffer) */
+    const char *s;     /* the stripped header name (in the names buffer) */
     size_t len;
     int32_t col;       /* 0-based header position */
-} so_name;
+    int32_t fam;       /* its family, or -1 (ignored) */
+    size_t stride;     /* the width of its family (0: ignored) */
+    double *dst;       /* where its next value goes */
+} so_field;
 
-static int cmp_name(const void *a, const void *b)
-{
-    const so_name *x = (const so_name *)a, *y = (const so_name *)b;
-    size_t n = x->len < y->len ? x->len : y->len;
-    int c = memcmp(x->s, y->s, n);
-    if (c) return c;
-    if (x->len != y->len) return x->len < y->len ? -1 : 1;
-    return x->col < y->col ? -1 : x->col > y->col;
-}
+typedef struct {
+    const char *path;
+    so_msg *msg;
+    so_locale loc;
+    FILE *f;
+    char *buf;                  /* [pos, len) not yet consumed, then a NUL and SO_PAD zero bytes */
+    size_t cap, len, pos;
+    int eof;
+    char *names;
+    so_field *cols, *tmp;
+    int32_t c;                  /* header columns */
+    int32_t *idx;               /* family f: the header positions of its columns at idx + f c */
+    double sink;                /* the values of ignored columns */
+    size_t cap_rows;
+    int64_t rows, line;         /* data rows so far; the physical line read last */
+    so_measurement meas;
+} so_reader;
 
-/* Sort key of a family member: the number of its digit suffix, ties by header position. */
-static int cmp_suffix(const void *a, const void *b)
+/* The next line [*ls, *le) (*le its '\n', or the NUL after the last line): 1, or 0 at the end of the
+   file, or an SO_CSV_* code (negated). */
+static int next_line(so_reader *R, char **ls, char **le)
 {
-    const so_name *x = (const so_name *)a, *y = (const so_name *)b;   /* s, len: the digits */
-    const char *p = x->s, *q = y->s;
-    size_t n = x->len, m = y->len;
-    int c;
-    while (n > 1 && *p == '0') { p++; n--; }
-    while (m > 1 && *q == '0') { q++; m--; }
-    if (n != m) return n < m ? -1 : 1;
-    c = memcmp(p, q, n);
-    if (c) return c;
-    return x->col < y->col ? -1 : x->col > y->col;
-}
-
-static int32_t find_name(const so_name *sorted, int32_t c, const char *s, size_t len)
-{
-    int32_t lo = 0, hi = c;
-    while (lo < hi) {
-        int32_t mid = lo + (hi - lo) / 2;
-        so_name key;
-        int cmp;
-        key.s = s; key.len = len; key.col = sorted[mid].col;
-        cmp = cmp_name(&sorted[mid], &key);
-        if (cmp < 0) lo = mid + 1;
-        else if (cmp > 0) hi = mid;
-        else return sorted[mid].col;
+    size_t from = R->pos;
+    char *nl;
+    while (!(nl = (char *)memchr(R->buf + from, '\n', R->len - from)) && !R->eof) {
+        size_t got;
+        memmove(R->buf, R->buf + R->pos, R->len - R->pos);
+        R->len -= R->pos;
+        from = R->len;
+        R->pos = 0;
+        if (R->len == R->cap) {
+            char *nb = R->cap < ((size_t)-1 - SO_PAD) / 4 ? (char *)realloc(R->buf, 2 * R->cap + 1 + SO_PAD) : NULL;
+            if (!nb) return -out_of_memory(R->msg, R->path);
+            R->buf = nb;
+            R->cap *= 2;
+        }
+        got = fread(R->buf + R->len, 1, R->cap - R->len, R->f);
+        R->len += got;
+        memset(R->buf + R->len, 0, 1 + SO_PAD);
+        if (got == 0 && ferror(R->f)) {
+#ifdef EISDIR
+            if (errno == EISDIR) return msg_add(R->msg, "%s: no such file", R->path), -SO_CSV_ENOFILE;
+#endif
+            return msg_add(R->msg, "%s: read error", R->path), -SO_CSV_EIO;
+        }
+        R->eof = got == 0;
     }
+    if (!nl && R->pos == R->len) return 0;
+    *ls = R->buf + R->pos;
+    *le = nl ? nl : R->buf + R->len;
+    R->pos = nl ? (size_t)(nl + 1 - R->buf) : R->len;
+    R->line++;
+    return 1;
+}
+
+static int header_error(so_reader *R, const char *what, const char *name, size_t len)
+{
+    msg_add(R->msg, "%s, line 1: %s", R->path, what);
+    if (name) msg_add(R->msg, "'%.*s'", (int)len, name);
+    return SO_CSV_EFORMAT;
+}
+
+static int is_blank_byte(unsigned char c) { return c == ' ' || (c >= 9 && c <= 13) || (c >= 0x1c && c <= 0x1f); }
+
+/* The fields of the header line, as Python's csv.reader splits them (quotes, "" inside quotes), then
+   stripped: R->cols, R->c. */
+static int split_header(so_reader *R, const char *q, const char *hend)
+{
+    const char *p;
+    char *w;
+    int32_t c = 1, k;
+    for (p = q; p < hend; p++) c += (*p == ',');   /* an upper bound */
+    R->names = w = (char *)malloc((size_t)(hend - q) + 1);
+    R->cols = (so_field *)calloc((size_t)c, sizeof(so_field));
+    R->tmp = (so_field *)calloc((size_t)c, sizeof(so_field));
+    R->idx = (int32_t *)calloc((size_t)c * SO_NCOL, sizeof(int32_t));
+    if (!R->names || !R->cols || !R->tmp || !R->idx) return out_of_memory(R->msg, R->path);
+    for (k = 0; k < c;) {
+        char *a = w, *b;
+        int state = 0;   /* 0 start, 1 unquoted, 2 quoted, 3 quote in quoted */
+        while (q < hend) {
+            char ch = *q++;
+            if (state == 2 && ch == '"') state = 3;
+            else if (state == 2 || (state == 3 && ch == '"')) { *w++ = ch; state = 2; }
+            else if (ch == ',') break;
+            else if (state == 0 && ch == '"') state = 2;
+            else { *w++ = ch; state = 1; }
+        }
+        for (b = w; a < b && is_blank_byte((unsigned char)*a);) a++;
+        while (b > a && is_blank_byte((unsigned char)b[-1])) b--;
+        R->cols[k].s = a;
+        R->cols[k].len = (size_t)(b - a);
+        R->cols[k].col = k;
+        R->cols[k].fam = -1;
+        k++;
+        if (q >= hend) break;
+    }
+    R->c = k;
+    return 0;
+}
+
+static int32_t find_name(const so_reader *R, const char *s, size_t len)
+{
+    int32_t j;
+    for (j = 0; j < R->c; j++)
+        if (R->cols[j].len == len && !memcmp(R->cols[j].s, s, len)) return j;
     return -1;
 }
 
-static int is_member(const so_name *nm, const char *base, size_t plen)   /* base<digits> */
+static int is_member(const so_field *nm, const char *base, size_t plen)   /* base<digits> */
 {
     size_t i;
     if (nm->len <= plen || memcmp(nm->s, base, plen) != 0) return 0;
@@ -735,495 +663,290 @@ static int is_member(const so_name *nm, const char *base, size_t plen)   /* base
     return 1;
 }
 
-static int is_blank_byte(unsigned char c) { return c == ' ' || (c >= 9 && c <= 13) || (c >= 0x1c && c <= 0x1f); }
-
-/* ======================================================================== the reader */
-
-typedef struct {
-    const char *path;
-    so_msg *msg;
-    so_locale loc;
-    so_stream S;
-    char *names;                /* the stripped header names */
-    so_name *cols, *sorted, *tmp;
-    int32_t c;                  /* header columns */
-    int32_t *idx[SO_NCOL];      /* per family: the header positions of its columns (c each) */
-    double **dst;               /* per column: where its next value goes */
-    int32_t *fam;               /* per column: its family, or -1 (ignored) */
-    size_t *off, *stride;       /* per column: place in the row, row width */
-    double sink;                /* the values of ignored columns */
-    size_t cap_rows;
-    int64_t rows, line;         /* data lines so far; the physical line being read */
-    int64_t *gaps;              /* (row, line) pairs: row k is at line gap.line + k - gap.row */
-    size_t ngaps, cap_gaps;
-    so_measurement meas;
-} so_reader;
-
-static int header_error(so_reader *R, const char *what, const char *name, size_t len)
+/* Sort key of a family member (s, len: its digits): their number, ties by header position. */
+static int cmp_suffix(const void *a, const void *b)
 {
-    msg_str(R->msg, R->path);
-    msg_str(R->msg, ", line 1: ");
-    msg_str(R->msg, what);
-    if (name) {
-        msg_str(R->msg, "'");
-        msg_put(R->msg, name, len);
-        msg_str(R->msg, "'");
-    }
-    return SO_CSV_EFORMAT;
+    const so_field *x = (const so_field *)a, *y = (const so_field *)b;
+    const char *p = x->s, *q = y->s;
+    size_t n = x->len, m = y->len;
+    int c;
+    while (n > 1 && *p == '0') { p++; n--; }
+    while (m > 1 && *q == '0') { q++; m--; }
+    if (n != m) return n < m ? -1 : 1;
+    if ((c = memcmp(p, q, n)) != 0) return c;
+    return x->col < y->col ? -1 : x->col > y->col;
 }
 
-/* The fields of the header line, as Python's csv.reader splits them (quotes, "" inside quotes), then
-   stripped: R->cols, R->c. */
-static int split_header(so_reader *R, char *p, char *hend)
-{
-    char *q, *w;
-    int32_t c = 1, k = 0;
-    for (q = p; q < hend; q++) c += (*q == ',');   /* an upper bound */
-    R->names = (char *)malloc((size_t)(hend - p) + 1);
-    R->cols = (so_name *)calloc((size_t)c, sizeof(so_name));
-    R->sorted = (so_name *)calloc((size_t)c, sizeof(so_name));
-    R->tmp = (so_name *)calloc((size_t)c, sizeof(so_name));
-    for (k = 0; k < SO_NCOL; k++) R->idx[k] = (int32_t *)calloc((size_t)c, sizeof(int32_t));
-    for (k = 0; k < SO_NCOL && R->idx[k]; k++) {}
-    if (!R->names || !R->cols || !R->sorted || !R->tmp || k < SO_NCOL) return out_of_memory(R->msg, R->path);
-    q = p;
-    w = R->names;
-    for (k = 0; k < c;) {
-        char *fs = w, *a, *b;
-        int state = 0;   /* 0 start, 1 unquoted, 2 quoted, 3 quote in quoted */
-        while (q < hend) {
-            char ch = *q++;
-            if (state == 2) { if (ch == '"') state = 3; else *w++ = ch; continue; }
-            if (state == 3) {
-                if (ch == '"') { *w++ = '"'; state = 2; continue; }
-                if (ch == ',') break;
-                *w++ = ch; state = 1; continue;
-            }
-            if (ch == ',') break;
-            if (state == 0 && ch == '"') { state = 2; continue; }
-            *w++ = ch;
-            state = 1;
-        }
-        for (a = fs, b = w; a < b && is_blank_byte((unsigned char)*a);) a++;
-        while (b > a && is_blank_byte((unsigned char)b[-1])) b--;
-        R->cols[k].s = a;
-        R->cols[k].len = (size_t)(b - a);
-        R->cols[k].col = k;
-        k++;
-        if (q >= hend) break;
-    }
-    R->c = k;
-    return 0;
-}
-
-/* The columns of family f into R->idx[f]; their count, or -1 after an error. */
+/* The columns of family f into its idx; their count, or -1 after an error. */
 static int32_t find_family(so_reader *R, int f, int32_t expect_n)
 {
     const so_column *col = &so_columns[f];
     const char *base = col->name;
     size_t bl = strlen(base);
-    int32_t j, k = 0, c = R->c, *idx = R->idx[f];
+    int32_t j, k = 0, c = R->c, *idx = R->idx + (size_t)f * (size_t)c;
     char nm[64];
     if (col->naming == SO_ONE || col->naming == SO_FAMILY) {
-        int32_t at = find_name(R->sorted, c, base, bl);
-        if (at >= 0) { idx[0] = at; return 1; }
+        if ((idx[0] = find_name(R, base, bl)) >= 0) return 1;
         if (col->naming == SO_ONE) return header_error(R, "missing column ", base, bl), -1;
     }
     if (col->naming == SO_PARTNER) {
-        const so_column *of = &so_columns[col->partner];
-        int32_t np = col_width(&R->meas, col->partner);
-        size_t ol = strlen(of->name);
+        const int32_t *of = R->idx + (size_t)col->partner * (size_t)c;
+        int32_t np = (int32_t)col_width(&R->meas, col->partner);
+        size_t ol = strlen(so_columns[col->partner].name);
         int present = col->required && np > 0;
         for (j = 0; j < c && !present; j++)
             present = (R->cols[j].len == bl && !memcmp(R->cols[j].s, base, bl)) || is_member(&R->cols[j], base, bl);
         for (k = 0; present && k < np; k++) {   /* base + the suffix of the partner's column */
-            const so_name *pn = &R->cols[R->idx[col->partner][k]];
-            size_t len = bl + pn->len - ol;
-            if (len >= sizeof nm) len = sizeof nm - 1;
+            const so_field *pn = &R->cols[of[k]];
+            size_t len = bl + pn->len - ol < sizeof nm ? bl + pn->len - ol : sizeof nm - 1;
             memcpy(nm, base, bl);
             memcpy(nm + bl, pn->s + ol, len - bl);
-            if ((idx[k] = find_name(R->sorted, c, nm, len)) < 0) return header_error(R, "missing column ", nm, len), -1;
+            if ((idx[k] = find_name(R, nm, len)) < 0) return header_error(R, "missing column ", nm, len), -1;
         }
-        if (present && col->flag != offsetof(so_measurement, rows)) *(int32_t *)((char *)&R->meas + col->flag) = 1;
+        if (present && col->flag != SO_ROWS) SO_MEMBER(&R->meas, col->flag) = 1;
         return k;
     }
     for (j = 0; j < c; j++)   /* base<digits>, sorted by number */
         if (is_member(&R->cols[j], base, bl)) {
-            R->tmp[k].s = R->cols[j].s + bl;
-            R->tmp[k].len = R->cols[j].len - bl;
-            R->tmp[k].col = j;
-            k++;
+            R->tmp[k] = R->cols[j];
+            R->tmp[k].s += bl;
+            R->tmp[k++].len -= bl;
         }
-    if (k > 1) qsort(R->tmp, (size_t)k, sizeof *R->tmp, cmp_suffix);
+    qsort(R->tmp, (size_t)k, sizeof *R->tmp, cmp_suffix);
     for (j = 0; j < k; j++) idx[j] = R->tmp[j].col;
     if (k == 0 && col->required) return header_error(R, "missing column ", base, bl), -1;
     if (col->naming != SO_INDEXED) return k;
     if (expect_n >= 0 && k != 0 && k != expect_n) {
-        msg_str(R->msg, R->path);
-        msg_str(R->msg, ", line 1: expected columns ");
-        snprintf(nm, sizeof nm, "%s1\xE2\x80\xA6%s%ld, found [", base, base, (long)expect_n);
-        msg_str(R->msg, nm);
+        msg_add(R->msg, "%s, line 1: expected columns %s1\xE2\x80\xA6%s%ld, found [", R->path, base, base, (long)expect_n);
         for (j = 0; j < k; j++) {
-            if (j) msg_str(R->msg, ", ");
+            if (j) msg_add(R->msg, ", ");
             msg_repr_text(R->msg, R->cols[idx[j]].s, R->cols[idx[j]].len);
         }
-        msg_str(R->msg, "]");
+        msg_add(R->msg, "]");
         return -1;
     }
     for (j = 0; j < k; j++) {   /* exactly base1…base<k> */
         int len = snprintf(nm, sizeof nm, "%s%ld", base, (long)(j + 1));
-        if ((idx[j] = find_name(R->sorted, c, nm, (size_t)len)) < 0) return header_error(R, "missing column ", nm, (size_t)len), -1;
+        if ((idx[j] = find_name(R, nm, (size_t)len)) < 0) return header_error(R, "missing column ", nm, (size_t)len), -1;
     }
     return k;
 }
 
-static int parse_header(so_reader *R, char *p, char *eol, int32_t expect_n)
+static int parse_header(so_reader *R, const char *p, const char *hend, int32_t expect_n)
 {
-    char *hend = eol;
-    int32_t j, c;
+    int32_t i, j, k;
     int f, rc;
-    if (eol - p >= 3 && (unsigned char)p[0] == 0xEF && (unsigned char)p[1] == 0xBB && (unsigned char)p[2] == 0xBF)
-        p += 3;
+    if (hend - p >= 3 && !memcmp(p, "\xEF\xBB\xBF", 3)) p += 3;
     if (hend > p && hend[-1] == '\r') hend--;
     if ((rc = split_header(R, p, hend)) != 0) return rc;
-    c = R->c;
-    if (c == 1 && R->cols[0].len == 0)
+    if (R->c == 1 && R->cols[0].len == 0)
         return header_error(R, "empty file, expected the header t,F,chi,\xE2\x80\xA6", NULL, 0);
-    memcpy(R->sorted, R->cols, (size_t)c * sizeof(so_name));
-    qsort(R->sorted, (size_t)c, sizeof(so_name), cmp_name);
-    for (j = 1; j < c; j++)
-        if (R->sorted[j].len == R->sorted[j - 1].len && !memcmp(R->sorted[j].s, R->sorted[j - 1].s, R->sorted[j].len)) {
-            while (p < hend && is_blank_byte((unsigned char)*p)) p++;
-            while (hend > p && is_blank_byte((unsigned char)hend[-1])) hend--;
-            msg_str(R->msg, R->path);
-            msg_str(R->msg, ", line 1: a column name appears twice in ");
-            msg_repr_text(R->msg, p, (size_t)(hend - p));
-            return SO_CSV_EFORMAT;
-        }
+    for (i = 0; i < R->c; i++)
+        for (j = i + 1; j < R->c; j++)
+            if (R->cols[i].len == R->cols[j].len && !memcmp(R->cols[i].s, R->cols[j].s, R->cols[i].len)) {
+                while (p < hend && is_blank_byte((unsigned char)*p)) p++;
+                while (hend > p && is_blank_byte((unsigned char)hend[-1])) hend--;
+                msg_add(R->msg, "%s, line 1: a column name appears twice in ", R->path);
+                msg_repr_text(R->msg, p, (size_t)(hend - p));
+                return SO_CSV_EFORMAT;
+            }
     for (f = 0; f < SO_NCOL; f++) {
-        int32_t k = find_family(R, f, expect_n);
-        if (k < 0) return SO_CSV_EFORMAT;
-        if (so_columns[f].naming != SO_PARTNER && so_columns[f].width != offsetof(so_measurement, rows))
-            *(int32_t *)((char *)&R->meas + so_columns[f].width) = k;
+        if ((k = find_family(R, f, expect_n)) < 0) return SO_CSV_EFORMAT;
+        if (so_columns[f].naming != SO_PARTNER && so_columns[f].width != SO_ROWS) SO_MEMBER(&R->meas, so_columns[f].width) = k;
     }
-    return 0;
-}
-
-/* The physical line of data row k. */
-static int64_t line_of_row(const so_reader *R, int64_t k)
-{
-    size_t lo = 0, hi = R->ngaps;
-    while (lo < hi) {   /* the last gap with row <= k */
-        size_t mid = lo + (hi - lo) / 2;
-        if (R->gaps[2 * mid] <= k) lo = mid + 1;
-        else hi = mid;
-    }
-    if (lo == 0) return k + 2;
-    return R->gaps[2 * (lo - 1) + 1] + (k - R->gaps[2 * (lo - 1)]);
-}
-
-/* A line was skipped: the next data row (R->rows) is at line R->line. */
-static int note_gap(so_reader *R)
-{
-    if (R->ngaps && R->gaps[2 * (R->ngaps - 1)] == R->rows) {
-        R->gaps[2 * (R->ngaps - 1) + 1] = R->line;
-        return 0;
-    }
-    if (R->ngaps == R->cap_gaps) {
-        size_t nc = R->cap_gaps ? 2 * R->cap_gaps : 64;
-        int64_t *ng = nc < ((size_t)-1 / 32) ? (int64_t *)realloc(R->gaps, nc * 2 * sizeof(int64_t)) : NULL;
-        if (!ng) return out_of_memory(R->msg, R->path);
-        R->gaps = ng;
-        R->cap_gaps = nc;
-    }
-    R->gaps[2 * R->ngaps] = R->rows;
-    R->gaps[2 * R->ngaps + 1] = R->line;
-    R->ngaps++;
-    return 0;
-}
-
-/* A data line the fast loop did not take: the first error of it, in Python's order (the count of
-   values, then a value that is not a number, then one not finite). */
-static int diagnose_line(so_reader *R, char *ls, char *end, int64_t line)
-{
-    char *le = (char *)memchr(ls, '\n', (size_t)(end - ls)), *ce, *fs;
-    int64_t count = 1;
-    int32_t j;
-    int pass;
-    if (!le) le = end;
-    ce = (char *)memchr(ls, '#', (size_t)(le - ls));
-    if (!ce) ce = le;
-    for (fs = ls; fs < ce; fs++) count += (*fs == ',');
-    if (count != R->c) {
-        msg_at(R->msg, R->path, line, 0, NULL, 0);
-        msg_i64(R->msg, count);
-        msg_str(R->msg, " values, the header has ");
-        msg_i64(R->msg, R->c);
-        msg_str(R->msg, " columns");
-        return SO_CSV_EFORMAT;
-    }
-    for (pass = 0; pass < 2; pass++) {
-        fs = ls;
-        for (j = 0; j < R->c; j++) {
-            char *fe = (char *)memchr(fs, ',', (size_t)(ce - fs)), *a, *b, *after;
-            double v = 0.0;
-            int kind = SO_NUM_BAD;
-            if (!fe) fe = ce;
-            a = fs; b = fe;
-            while (a < b && SO_BLANK(*a)) a++;
-            while (b > a && SO_BLANK(b[-1])) b--;
-            after = a < b ? parse_number(a, R->loc, &v, &kind) : a;
-            if (pass == 0 && (kind == SO_NUM_BAD || after != b)) {
-                msg_at(R->msg, R->path, line, j + 1, R->cols[j].s, R->cols[j].len);
-                msg_repr_text(R->msg, a, (size_t)(b - a));
-                msg_str(R->msg, " is not a number");
-                return SO_CSV_EFORMAT;
-            }
-            if (pass == 1 && kind == SO_NUM_NONFINITE) {
-                msg_at(R->msg, R->path, line, j + 1, R->cols[j].s, R->cols[j].len);
-                msg_str(R->msg, v != v ? "nan" : v > 0 ? "inf" : "-inf");
-                msg_str(R->msg, " is not finite");
-                return SO_CSV_EFORMAT;
-            }
-            fs = fe + 1;
+    for (f = 0; f < SO_NCOL; f++)
+        for (j = 0; col_present(&R->meas, f) && j < col_width(&R->meas, f); j++) {
+            so_field *fd = &R->cols[R->idx[(size_t)f * (size_t)R->c + (size_t)j]];
+            fd->fam = f;
+            fd->col = j;   /* now: the place in its family's row */
+            fd->stride = (size_t)col_width(&R->meas, f);
         }
-    }
-    msg_str(R->msg, R->path);   /* not reached: the fast loop stops only at an error */
-    msg_str(R->msg, ", line ");
-    msg_i64(R->msg, line);
-    msg_str(R->msg, ": cannot be read as numbers");
-    return SO_CSV_EFORMAT;
+    return 0;
 }
 
-/* Room for rows rows in every array present; dst[j]: where the next value of column j goes. */
+/* Room for rows rows in every array present, and every column's dst at row R->rows. */
 static int reserve_rows(so_reader *R, size_t rows)
 {
     so_measurement *M = &R->meas;
     int f;
     int32_t j;
-    if (rows <= R->cap_rows) return 0;
     for (f = 0; f < SO_NCOL; f++) {
         double **a = col_array(M, f), *p;
         size_t w = (size_t)col_width(M, f);
         if (!col_present(M, f)) continue;
-        if (rows > ((size_t)-1 / sizeof(double)) / w) return out_of_memory(R->msg, R->path);
-        if (!(p = (double *)realloc(*a, rows * w * sizeof(double)))) return out_of_memory(R->msg, R->path);
+        if (rows > ((size_t)-1 / sizeof(double)) / w || !(p = (double *)realloc(*a, rows * w * sizeof(double))))
+            return out_of_memory(R->msg, R->path);
         *a = p;
     }
     R->cap_rows = rows;
-    for (j = 0; j < R->c; j++)
-        R->dst[j] = R->fam[j] < 0 ? &R->sink : *col_array(M, R->fam[j]) + (size_t)R->rows * R->stride[j] + R->off[j];
-    return 0;
-}
-
-/* The data lines in [p, end): whole lines (end just after a '\n'), or the last line of the file
-   (*end is then the NUL after it). */
-static int parse_block(so_reader *R, char *p, char *end)
-{
-    double **dst = R->dst;
-    const size_t *stride = R->stride;
-    const int32_t c = R->c;
-    int64_t line = R->line, rows = R->rows;
-    int32_t j;
-    int rc = 0;
-    while (p < end) {
-        char *ls = p;
-        while (SO_BLANK(*p)) p++;
-        if (*p == '\n' || *p == '#' || p >= end) {   /* a white or comment line */
-            p = (char *)memchr(p, '\n', (size_t)(end - p));
-            line++;
-            R->line = line;
-            R->rows = rows;
-            if ((rc = note_gap(R)) != 0) return rc;
-            if (!p) break;
-            p++;
-            continue;
-        }
-        if ((size_t)rows == R->cap_rows) {
-            size_t more = R->cap_rows / 2 > 4096 ? R->cap_rows / 2 : 4096;
-            R->rows = rows;
-            if ((rc = reserve_rows(R, R->cap_rows + more)) != 0) return rc;
-        }
-        for (j = 0;; j++) {
-            double v;
-            int kind;
-            char *q;
-            while (SO_BLANK(*p)) p++;
-            q = parse_number(p, R->loc, &v, &kind);
-            if (kind != SO_NUM_OK) return diagnose_line(R, ls, end, line);
-            while (SO_BLANK(*q)) q++;
-            *dst[j] = v;
-            if (j + 1 < c) {
-                if (*q != ',') return diagnose_line(R, ls, end, line);
-                p = q + 1;
-                continue;
-            }
-            if (*q == '\n') p = q + 1;
-            else if (q >= end) p = end;
-            else if (*q == '#') {
-                p = (char *)memchr(q, '\n', (size_t)(end - q));
-                p = p ? p + 1 : end;
-            } else return diagnose_line(R, ls, end, line);
-            break;
-        }
-        for (j = 0; j < c; j++) dst[j] += stride[j];
-        rows++;
-        line++;
-    }
-    R->line = line;
-    R->rows = rows;
-    return 0;
-}
-
-static int parse_rows(so_reader *R)
-{
-    so_measurement *M = &R->meas;
-    so_stream *S = &R->S;
-    int32_t j, c = R->c;
-    int f, rc;
-    size_t est;
-    R->dst = (double **)malloc((size_t)c * sizeof(double *));
-    R->fam = (int32_t *)malloc((size_t)c * sizeof(int32_t));
-    R->off = (size_t *)calloc((size_t)c, sizeof(size_t));
-    R->stride = (size_t *)calloc((size_t)c, sizeof(size_t));
-    if (!R->dst || !R->fam || !R->off || !R->stride) return out_of_memory(R->msg, R->path);
-    for (j = 0; j < c; j++) R->fam[j] = -1;
-    for (f = 0; f < SO_NCOL; f++)
-        for (j = 0; col_present(M, f) && j < col_width(M, f); j++) {
-            int32_t at = R->idx[f][j];
-            R->fam[at] = f;
-            R->off[at] = (size_t)j;
-            R->stride[at] = (size_t)col_width(M, f);
-        }
-    /* the first guess of the row count: the file size over the mean length of the lines in hand */
-    {
-        size_t lines = 0, bytes = S->len - S->pos;
-        const char *q = S->buf + S->pos, *e = S->buf + S->len;
-        while ((q = (const char *)memchr(q, '\n', (size_t)(e - q))) != NULL) { lines++; q++; }
-        if (S->eof) est = lines + 1;
-        else if (S->size > 0 && lines > 0) est = (size_t)((double)S->size / (double)bytes * (double)lines * 1.125) + 16;
-        else est = 65536;
-    }
-    if ((rc = reserve_rows(R, est)) != 0) return rc;
-    for (;;) {
-        char *b = S->buf + S->pos, *e = S->buf + S->len;
-        while (e > b && e[-1] != '\n') e--;   /* whole lines only */
-        if (e > b) {
-            if ((rc = parse_block(R, b, e)) != 0) return rc;
-            S->pos = (size_t)(e - S->buf);
-        }
-        if (S->eof) {
-            if (S->pos < S->len && (rc = parse_block(R, S->buf + S->pos, S->buf + S->len)) != 0) return rc;
-            break;
-        }
-        if ((rc = stream_fill(S, R->path, R->msg)) != 0) return rc;
-    }
-    M->rows = R->rows;
-    for (f = 0; R->rows > 0 && (size_t)R->rows < R->cap_rows && f < SO_NCOL; f++) {   /* the spare rows back */
-        double **a = col_array(M, f), *p;
-        if (*a && (p = (double *)realloc(*a, (size_t)R->rows * (size_t)col_width(M, f) * sizeof(double))) != NULL) *a = p;
+    for (j = 0; j < R->c; j++) {
+        so_field *fd = &R->cols[j];
+        fd->dst = fd->fam < 0 ? &R->sink : *col_array(M, fd->fam) + (size_t)R->rows * fd->stride + (size_t)fd->col;
     }
     return 0;
 }
 
-static int value_error(so_reader *R, int64_t row, int32_t col)
+/* A data line with an error at value j (at a), or with a wrong count of values (j < 0): the first of
+   them in the order of the checks. */
+static int line_error(so_reader *R, const char *ls, const char *ce, int32_t j, const char *a)
 {
-    msg_at(R->msg, R->path, line_of_row(R, row), col + 1, R->cols[col].s, R->cols[col].len);
+    int64_t count = 1;
+    const char *b;
+    for (b = ls; b < ce; b++) count += (*b == ',');
+    if (count != R->c || j < 0) {
+        msg_at(R->msg, R->path, R->line, 0, NULL, 0);
+        msg_add(R->msg, "%lld values, the header has %ld columns", (long long)count, (long)R->c);
+        return SO_CSV_EFORMAT;
+    }
+    if (!(b = (const char *)memchr(a, ',', (size_t)(ce - a)))) b = ce;
+    while (b > a && SO_BLANK(b[-1])) b--;
+    msg_at(R->msg, R->path, R->line, j + 1, R->cols[j].s, R->cols[j].len);
+    msg_repr_text(R->msg, a, (size_t)(b - a));
+    msg_add(R->msg, " is not a number");
     return SO_CSV_EFORMAT;
 }
 
-/* A collision count or time that goes down from row k - 1 to row k (its family f, contact i). */
+/* The end of the values of line [ls, le) ('#' starts a comment) into *ce, and where they start; that is
+   *ce when the line is white or a comment, which is skipped. */
+static char *data_start(char *ls, char *le, char **ce)
+{
+    if (!(*ce = (char *)memchr(ls, '#', (size_t)(le - ls)))) *ce = le;
+    while (SO_BLANK(*ls)) ls++;
+    return ls;
+}
+
+/* One line [ls, le) into the next row, unless it is skipped. */
+static int parse_line(so_reader *R, char *ls, char *le)
+{
+    char *ce, *p = data_start(ls, le, &ce), *a, *q;
+    int32_t j, bad = -1;
+    int kind;
+    double v, bad_v = 0.0;
+    if (p == ce) return 0;
+    if ((size_t)R->rows == R->cap_rows && reserve_rows(R, R->cap_rows + (R->cap_rows / 2 > 4096 ? R->cap_rows / 2 : 4096)))
+        return SO_CSV_ENOMEM;
+    for (j = 0;; j++) {
+        while (SO_BLANK(*p)) p++;
+        q = parse_number(a = p, R->loc, &v, &kind);
+        if (kind == SO_NUM_BAD) return line_error(R, ls, ce, j, a);
+        if (kind == SO_NUM_NONFINITE && bad < 0) { bad = j; bad_v = v; }
+        while (SO_BLANK(*q)) q++;
+        *R->cols[j].dst = v;
+        if (q == ce) break;
+        if (*q != ',' || j + 1 == R->c) return line_error(R, ls, ce, j, a);
+        p = q + 1;
+    }
+    if (j + 1 != R->c) return line_error(R, ls, ce, -1, NULL);
+    if (bad >= 0) {
+        msg_at(R->msg, R->path, R->line, bad + 1, R->cols[bad].s, R->cols[bad].len);
+        msg_add(R->msg, "%s is not finite", bad_v != bad_v ? "nan" : bad_v > 0 ? "inf" : "-inf");
+        return SO_CSV_EFORMAT;
+    }
+    for (j = 0; j < R->c; j++) R->cols[j].dst += R->cols[j].stride;
+    R->rows++;
+    return 0;
+}
+
+/* The physical line of data row k: the file read again (for a message only). */
+static int64_t line_of_row(so_reader *R, int64_t k)
+{
+    char *ls, *le, *ce;
+    rewind(R->f);
+    R->pos = R->len = 0;
+    R->eof = 0;
+    R->line = 0;
+    if (next_line(R, &ls, &le) <= 0) return -1;
+    while (next_line(R, &ls, &le) > 0)
+        if (data_start(ls, le, &ce) != ce && k-- == 0) return R->line;
+    return -1;
+}
+
+/* "{path}, line {L}, column {j} ({name}): " for row k and the j-th column of family f. */
+static void value_error(so_reader *R, int64_t k, int f, int32_t j)
+{
+    int32_t at = R->idx[(size_t)f * (size_t)R->c + (size_t)j];
+    msg_at(R->msg, R->path, line_of_row(R, k), at + 1, R->cols[at].s, R->cols[at].len);
+}
+
+/* A collision count or time that goes down from row k - 1 to row k (family f, contact i). */
 static int decreases(so_reader *R, int f, int64_t k, int32_t i)
 {
     const double *c = *col_array(&R->meas, f);
     int32_t m = R->meas.m;
     char a[400], b[400];
-    so_msg tmp;
-    value_error(R, k, R->idx[f][i]);
-    msg_str(R->msg, so_columns[f].name);
-    msg_str(R->msg, " decreases from ");
+    so_msg ta, tb;
+    value_error(R, k, f, i);
+    msg_init(&ta, a, sizeof a);
+    msg_init(&tb, b, sizeof b);
     if (so_columns[f].integer) {
         a[format_int(c[(k - 1) * m + i], a)] = '\0';
         b[format_int(c[k * m + i], b)] = '\0';
     } else {
-        msg_init(&tmp, a, sizeof a);
-        msg_repr_double(&tmp, c[(k - 1) * m + i]);
-        msg_init(&tmp, b, sizeof b);
-        msg_repr_double(&tmp, c[k * m + i]);
+        msg_repr_double(&ta, c[(k - 1) * m + i]);
+        msg_repr_double(&tb, c[k * m + i]);
     }
-    msg_str(R->msg, a);
-    msg_str(R->msg, " to ");
-    msg_str(R->msg, b);
+    msg_add(R->msg, "%s decreases from %s to %s", so_columns[f].name, a, b);
     return SO_CSV_EFORMAT;
 }
 
 static int check_rows(so_reader *R)
 {
     so_measurement *M = &R->meas;
-    const double *t = M->t;
+    const double *t = M->t, *c;
     int64_t N = M->rows, k;
     int32_t i, m = M->m;
-    double h, rel;
+    double h;
+    char tmp[40];
     if (N < 2) {
-        msg_str(R->msg, R->path);
-        msg_str(R->msg, N ? ": only one data line; at least two are needed for the sample period"
-                          : ": no data lines after the header");
+        msg_add(R->msg, "%s: %s", R->path, N ? "only one data line; at least two are needed for the sample period"
+                                             : "no data lines after the header");
         return SO_CSV_EFORMAT;
     }
     for (k = 1; k < N; k++)
         if (t[k] - t[k - 1] <= 0.0) {
-            value_error(R, k, R->idx[SO_COL_t][0]);
-            msg_str(R->msg, "time ");
+            value_error(R, k, SO_COL_t, 0);
+            msg_add(R->msg, "time ");
             msg_repr_double(R->msg, t[k]);
-            msg_str(R->msg, " does not increase (previous ");
+            msg_add(R->msg, " does not increase (previous ");
             msg_repr_double(R->msg, t[k - 1]);
-            msg_str(R->msg, ")");
+            msg_add(R->msg, ")");
             return SO_CSV_EFORMAT;
         }
-    h = (t[N - 1] - t[0]) / (double)(N - 1);
-    rel = 1e-6 * h;
+    M->h = h = (t[N - 1] - t[0]) / (double)(N - 1);
     for (k = 1; k < N; k++) {
         double dt = t[k] - t[k - 1], at = fabs(t[k]);
-        double tol = rel + 4.0 * (nextafter(at, HUGE_VAL) - at);   /* numpy.spacing */
-        if (fabs(dt - h) > tol) {
-            value_error(R, k, R->idx[SO_COL_t][0]);
-            msg_str(R->msg, "not uniformly sampled (step ");
-            msg_g9(R->msg, dt);
-            msg_str(R->msg, " s, mean step ");
-            msg_g9(R->msg, h);
-            msg_str(R->msg, " s)");
+        if (fabs(dt - h) > 1e-6 * h + 4.0 * (nextafter(at, HUGE_VAL) - at)) {   /* numpy.spacing */
+            value_error(R, k, SO_COL_t, 0);
+            format_double(tmp, "%.*g", 9, dt);
+            msg_add(R->msg, "not uniformly sampled (step %s s, ", tmp);
+            format_double(tmp, "%.*g", 9, h);
+            msg_add(R->msg, "mean step %s s)", tmp);
             return SO_CSV_EFORMAT;
         }
     }
-    M->h = h;
     for (k = 0; k < N; k++)
-        for (i = 0; i < m; i++) {
-            double v = M->chi[k * m + i];
-            if (v != 0.0 && v != 1.0) {
-                value_error(R, k, R->idx[SO_COL_chi][i]);
-                msg_str(R->msg, "chi must be 0 or 1, got ");
-                msg_repr_double(R->msg, v);
+        for (i = 0; i < m; i++)
+            if (M->chi[k * m + i] != 0.0 && M->chi[k * m + i] != 1.0) {
+                value_error(R, k, SO_COL_chi, i);
+                msg_add(R->msg, "chi must be 0 or 1, got ");
+                msg_repr_double(R->msg, M->chi[k * m + i]);
                 return SO_CSV_EFORMAT;
             }
-        }
-    if (M->has_collisions) {
-        const double *c = M->collisions;
+    if ((c = M->collisions) != NULL) {
         for (k = 0; k < N; k++)
             for (i = 0; i < m; i++) {
                 double v = c[k * m + i];
                 if (!(v >= 0.0) || v != floor(v)) {
-                    value_error(R, k, R->idx[SO_COL_collisions][i]);
-                    msg_str(R->msg, "collisions must be a whole number >= 0, got ");
+                    value_error(R, k, SO_COL_collisions, i);
+                    msg_add(R->msg, "collisions must be a whole number >= 0, got ");
                     msg_repr_double(R->msg, v);
                     return SO_CSV_EFORMAT;
                 }
                 if (v > 2147483647.0) {
                     char a[400];
-                    value_error(R, k, R->idx[SO_COL_collisions][i]);
                     a[format_int(v, a)] = '\0';
-                    msg_str(R->msg, "collisions ");
-                    msg_str(R->msg, a);
-                    msg_str(R->msg, " is beyond 2147483647, the largest count an FMU's Integer holds");
+                    value_error(R, k, SO_COL_collisions, i);
+                    msg_add(R->msg, "collisions %s is beyond 2147483647, the largest count an FMU's Integer holds", a);
                     return SO_CSV_EFORMAT;
                 }
             }
@@ -1231,20 +954,17 @@ static int check_rows(so_reader *R)
             for (i = 0; i < m; i++)
                 if (c[k * m + i] < c[(k - 1) * m + i]) return decreases(R, SO_COL_collisions, k, i);
     }
-    if (M->has_t_collision) {
-        const double *c = M->t_collision;
-        for (k = 0; k < N; k++) {
-            double limit = t[k] + 1e-9 * (fabs(t[k]) > 1.0 ? fabs(t[k]) : 1.0);
+    if ((c = M->t_collision) != NULL) {
+        for (k = 0; k < N; k++)
             for (i = 0; i < m; i++)
-                if (c[k * m + i] > limit) {
-                    value_error(R, k, R->idx[SO_COL_t_collision][i]);
-                    msg_str(R->msg, "t_collision ");
+                if (c[k * m + i] > t[k] + 1e-9 * (fabs(t[k]) > 1.0 ? fabs(t[k]) : 1.0)) {
+                    value_error(R, k, SO_COL_t_collision, i);
+                    msg_add(R->msg, "t_collision ");
                     msg_repr_double(R->msg, c[k * m + i]);
-                    msg_str(R->msg, " is later than t = ");
+                    msg_add(R->msg, " is later than t = ");
                     msg_repr_double(R->msg, t[k]);
                     return SO_CSV_EFORMAT;
                 }
-        }
         for (k = 1; k < N; k++)
             for (i = 0; i < m; i++)
                 if (c[k * m + i] < c[(k - 1) * m + i]) return decreases(R, SO_COL_t_collision, k, i);
@@ -1260,53 +980,52 @@ void so_measurement_free(so_measurement *meas)
     memset(meas, 0, sizeof *meas);
 }
 
+static int read_file(so_reader *R, int32_t expect_n)
+{
+    so_measurement *M = &R->meas;
+    char *ls = NULL, *le = NULL;
+    int rc, f;
+    if (!(R->f = so_fopen(R->path, "rb"))) return msg_add(R->msg, "%s: no such file", R->path), SO_CSV_ENOFILE;
+    if (!(R->loc = so_c_locale()) || !(R->buf = (char *)malloc(SO_BLOCK + 1 + SO_PAD))) return out_of_memory(R->msg, R->path);
+    R->cap = SO_BLOCK;
+    memset(R->buf, 0, 1 + SO_PAD);
+    if ((rc = next_line(R, &ls, &le)) < 0) return -rc;
+    if (rc == 0) ls = le = R->buf;   /* an empty file: an empty header */
+    if ((rc = parse_header(R, ls, le, expect_n)) != 0) return rc;
+    while ((rc = next_line(R, &ls, &le)) > 0)
+        if ((rc = parse_line(R, ls, le)) != 0) return rc;
+    if (rc < 0) return -rc;
+    M->rows = R->rows;
+    for (f = 0; R->rows > 0 && (size_t)R->rows < R->cap_rows && f < SO_NCOL; f++) {   /* the spare rows back */
+        double **a = col_array(M, f), *p;
+        if (*a && (p = (double *)realloc(*a, (size_t)R->rows * (size_t)col_width(M, f) * sizeof(double))) != NULL) *a = p;
+    }
+    return check_rows(R);
+}
+
 int so_csv_read(const char *path, int32_t expect_n, so_measurement *out, char *err, size_t errlen)
 {
     so_msg msg;
     so_reader R;
-    int rc = 0, f;
+    int rc;
     msg_init(&msg, err, errlen);
     if (out) memset(out, 0, sizeof *out);
-    if (!out || !path) {
-        msg_str(&msg, "so_csv_read: NULL argument");
-        return SO_CSV_EINVAL;
-    }
+    if (!out || !path) return msg_add(&msg, "so_csv_read: NULL argument"), SO_CSV_EINVAL;
     memset(&R, 0, sizeof R);
     R.path = path;
     R.msg = &msg;
-    R.line = 2;
-    R.loc = so_c_locale();
-    if (!R.loc) return out_of_memory(&msg, path);
-    SO_TRY(stream_open(&R.S, path, &msg));
-    for (;;) {   /* the header line */
-        char *eol = (char *)memchr(R.S.buf, '\n', R.S.len);
-        if (eol || R.S.eof) {
-            if (!eol) eol = R.S.buf + R.S.len;
-            SO_TRY(parse_header(&R, R.S.buf, eol, expect_n));
-            R.S.pos = eol < R.S.buf + R.S.len ? (size_t)(eol + 1 - R.S.buf) : R.S.len;
-            break;
-        }
-        SO_TRY(stream_fill(&R.S, path, &msg));
+    if ((rc = read_file(&R, expect_n)) == 0) {
+        *out = R.meas;
+        memset(&R.meas, 0, sizeof R.meas);
     }
-    SO_TRY(parse_rows(&R));
-    SO_TRY(check_rows(&R));
-    *out = R.meas;
-    memset(&R.meas, 0, sizeof R.meas);
-done:
     so_measurement_free(&R.meas);
-    if (R.S.f) fclose(R.S.f);
-    free(R.S.buf);
-    so_free_locale(R.loc);
+    if (R.f) fclose(R.f);
+    if (R.loc) so_free_locale(R.loc);
+    free(R.buf);
     free(R.names);
     free(R.cols);
-    free(R.sorted);
     free(R.tmp);
-    for (f = 0; f < SO_NCOL; f++) free(R.idx[f]);
-    free(R.dst);
-    free(R.fam);
-    free(R.off);
-    free(R.stride);
-    free(R.gaps);
+    free(R.idx);
     return rc;
 }
 
@@ -1328,119 +1047,83 @@ int64_t so_csv_header(const so_measurement *meas, char *out, size_t outlen)
             char tmp[48];
             int n = snprintf(tmp, sizeof tmp, "%s%s", total ? "," : "", col->name);
             if (!alone) n += snprintf(tmp + n, sizeof tmp - (size_t)n, "%lld", (long long)(i + 1));
-            msg_str(&msg, tmp);
+            msg_add(&msg, "%s", tmp);
             total += n;
         }
     }
     return total;
 }
 
-typedef struct {
-    FILE *f;
-    char *buf;
-    size_t len, cap;
-    int failed;
-} so_out;
-
-static void out_flush(so_out *o)
+/* The lines of meas into f through buf (cap bytes, the header in its first len); 0, or the family of a
+   value that cannot be written (its sample and column in *k, *i), or -1 after a write error. */
+static int write_rows(FILE *f, const so_measurement *meas, char *buf, size_t cap, size_t len, int64_t *k, int64_t *i)
 {
-    if (o->len && !o->failed && fwrite(o->buf, 1, o->len, o->f) != o->len) o->failed = 1;
-    o->len = 0;
+    int c;
+    for (*k = 0; *k < meas->rows; ++*k) {
+        for (c = 0; c < SO_NCOL; c++) {
+            const double *a = *col_array(meas, c);
+            int64_t w = col_width(meas, c);
+            for (*i = 0; col_present(meas, c) && *i < w; ++*i) {
+                size_t n;
+                if (cap - len < 440) {
+                    if (fwrite(buf, 1, len, f) != len) return -1;
+                    len = 0;
+                }
+                if (!(n = (so_columns[c].integer ? format_int : format_17g)(a[*k * w + *i], buf + len))) return c;
+                len += n;
+                buf[len++] = ',';
+            }
+        }
+        buf[len - 1] = '\n';
+    }
+    return fwrite(buf, 1, len, f) == len ? 0 : -1;
 }
 
 int so_csv_write(const char *path, const so_measurement *meas, char *err, size_t errlen)
 {
     so_msg msg;
-    so_out o;
-    char *tmp = NULL;
-    size_t plen;
-    int rc = 0, f, bad_f = -1;
-    int64_t N, k, i, hlen, bad_i = 0;
+    FILE *f = NULL;
+    char *tmp = NULL, *buf = NULL;
+    size_t plen, cap;
+    int rc = SO_CSV_EIO, c = 0;
+    int64_t hlen, k = 0, i = 0;
     const char *bad = NULL;
     msg_init(&msg, err, errlen);
-    memset(&o, 0, sizeof o);
-    if (!path || !meas) {
-        msg_str(&msg, "so_csv_write: NULL argument");
-        return SO_CSV_EINVAL;
-    }
-    N = meas->rows;
-    if (N < 0 || meas->r < 1 || meas->m < 1 || meas->n < 0) bad = "rows >= 0, r >= 1, m >= 1 and n >= 0";
-    for (f = 0; !bad && N > 0 && f < SO_NCOL; f++)
-        if (col_present(meas, f) && !*col_array((so_measurement *)meas, f)) bad = "every array of its columns";
-    if (bad) {
-        msg_str(&msg, path);
-        msg_str(&msg, ": cannot write the measurement: it needs ");
-        msg_str(&msg, bad);
-        return SO_CSV_EINVAL;
-    }
+    if (!path || !meas) return msg_add(&msg, "so_csv_write: NULL argument"), SO_CSV_EINVAL;
+    if (meas->rows < 0 || meas->r < 1 || meas->m < 1 || meas->n < 0) bad = "rows >= 0, r >= 1, m >= 1 and n >= 0";
+    for (c = 0; !bad && meas->rows > 0 && c < SO_NCOL; c++)
+        if (col_present(meas, c) && !*col_array(meas, c)) bad = "every array of its columns";
+    if (bad) return msg_add(&msg, "%s: cannot write the measurement: it needs %s", path, bad), SO_CSV_EINVAL;
     plen = strlen(path);
     hlen = so_csv_header(meas, NULL, 0);
-    tmp = (char *)malloc(plen + 6);
-    o.cap = ((size_t)1 << 20) + (size_t)hlen + 2;
-    o.buf = (char *)malloc(o.cap);
-    if (!tmp || !o.buf) {
-        rc = out_of_memory(&msg, path);
-        goto done;
+    cap = ((size_t)1 << 20) + (size_t)hlen + 2;
+    if (!(tmp = (char *)malloc(plen + 6)) || !(buf = (char *)malloc(cap))) {
+        free(tmp);
+        return out_of_memory(&msg, path);
     }
     memcpy(tmp, path, plen);
     memcpy(tmp + plen, ".part", 6);
-    o.f = so_fopen(tmp, "wb");
-    if (!o.f) {
-        msg_str(&msg, tmp);
-        msg_str(&msg, ": cannot be created");
-        rc = SO_CSV_EIO;
+    if (!(f = so_fopen(tmp, "wb"))) {
+        msg_add(&msg, "%s: cannot be created", tmp);
         goto done;
     }
-    o.len = (size_t)so_csv_header(meas, o.buf, o.cap);
-    o.buf[o.len++] = '\n';
-    for (k = 0; k < N && bad_f < 0; k++) {
-        for (f = 0; f < SO_NCOL && bad_f < 0; f++) {
-            const double *a = *col_array((so_measurement *)meas, f);
-            int64_t w = col_width(meas, f);
-            for (i = 0; col_present(meas, f) && i < w; i++) {
-                size_t len;
-                if (o.cap - o.len < 440) out_flush(&o);
-                len = (so_columns[f].integer ? format_int : format_17g)(a[k * w + i], o.buf + o.len);
-                if (!len) { bad_f = f; bad_i = i; break; }
-                o.len += len;
-                o.buf[o.len++] = ',';
-            }
-        }
-        o.buf[o.len - 1] = '\n';
-    }
-    if (bad_f >= 0) {
-        msg_str(&msg, path);
-        msg_str(&msg, ": sample ");
-        msg_i64(&msg, k - 1);
-        msg_str(&msg, ", ");
-        msg_str(&msg, so_columns[bad_f].name);
-        if (meas->m > 1) msg_i64(&msg, bad_i + 1);
-        msg_str(&msg, " = ");
-        msg_repr_double(&msg, (*col_array((so_measurement *)meas, bad_f))[(k - 1) * col_width(meas, bad_f) + bad_i]);
-        msg_str(&msg, " cannot be written as an integer");
+    so_csv_header(meas, buf, cap);
+    buf[hlen] = '\n';
+    c = write_rows(f, meas, buf, cap, (size_t)hlen + 1, &k, &i);
+    if (fclose(f) != 0 && c == 0) c = -1;
+    if (c > 0) {
+        msg_add(&msg, "%s: sample %lld, %s", path, (long long)k, so_columns[c].name);
+        if (meas->m > 1) msg_add(&msg, "%lld", (long long)(i + 1));
+        msg_add(&msg, " = ");
+        msg_repr_double(&msg, (*col_array(meas, c))[k * col_width(meas, c) + i]);
+        msg_add(&msg, " cannot be written as an integer");
         rc = SO_CSV_EINVAL;
-        goto done;
-    }
-    out_flush(&o);
-    if (fclose(o.f) != 0) o.failed = 1;
-    o.f = NULL;
-    if (o.failed) {
-        msg_str(&msg, tmp);
-        msg_str(&msg, ": write error");
-        rc = SO_CSV_EIO;
-        goto done;
-    }
-    if (so_replace(tmp, path) != 0) {
-        msg_str(&msg, path);
-        msg_str(&msg, ": cannot be replaced by ");
-        msg_str(&msg, tmp);
-        rc = SO_CSV_EIO;
-        goto done;
-    }
+    } else if (c < 0) msg_add(&msg, "%s: write error", tmp);
+    else if (so_replace(tmp, path) != 0) msg_add(&msg, "%s: cannot be replaced by %s", path, tmp);
+    else rc = 0;
+    if (rc) so_remove(tmp);
 done:
-    if (o.f) fclose(o.f);
-    if (rc && tmp && o.buf) so_remove(tmp);
     free(tmp);
-    free(o.buf);
+    free(buf);
     return rc;
 }
