@@ -868,35 +868,15 @@ static void value_error(so_reader *R, int64_t k, int f, int32_t j)
     msg_at(R->msg, R->path, line_of_row(R, k), at + 1, R->cols[at].s, R->cols[at].len);
 }
 
-/* A collision count or time that goes down from row k - 1 to row k (family f, contact i). */
-static int decreases(so_reader *R, int f, int64_t k, int32_t i)
-{
-    const double *c = *col_array(&R->meas, f);
-    int32_t m = R->meas.m;
-    char a[400], b[400];
-    so_msg ta, tb;
-    value_error(R, k, f, i);
-    msg_init(&ta, a, sizeof a);
-    msg_init(&tb, b, sizeof b);
-    if (so_columns[f].integer) {
-        a[format_int(c[(k - 1) * m + i], a)] = '\0';
-        b[format_int(c[k * m + i], b)] = '\0';
-    } else {
-        msg_repr_double(&ta, c[(k - 1) * m + i]);
-        msg_repr_double(&tb, c[k * m + i]);
-    }
-    msg_add(R->msg, "%s decreases from %s to %s", so_columns[f].name, a, b);
-    return SO_CSV_EFORMAT;
-}
-
 static int check_rows(so_reader *R)
 {
     so_measurement *M = &R->meas;
-    const double *t = M->t, *c;
+    const double *t = M->t;
     int64_t N = M->rows, k;
     int32_t i, m = M->m;
+    int f;
     double h;
-    char tmp[40];
+    char a[400];
     if (N < 2) {
         msg_add(R->msg, "%s: %s", R->path, N ? "only one data line; at least two are needed for the sample period"
                                              : "no data lines after the header");
@@ -917,10 +897,10 @@ static int check_rows(so_reader *R)
         double dt = t[k] - t[k - 1], at = fabs(t[k]);
         if (fabs(dt - h) > 1e-6 * h + 4.0 * (nextafter(at, HUGE_VAL) - at)) {   /* numpy.spacing */
             value_error(R, k, SO_COL_t, 0);
-            format_double(tmp, "%.*g", 9, dt);
-            msg_add(R->msg, "not uniformly sampled (step %s s, ", tmp);
-            format_double(tmp, "%.*g", 9, h);
-            msg_add(R->msg, "mean step %s s)", tmp);
+            format_double(a, "%.*g", 9, dt);
+            msg_add(R->msg, "not uniformly sampled (step %s s, ", a);
+            format_double(a, "%.*g", 9, h);
+            msg_add(R->msg, "mean step %s s)", a);
             return SO_CSV_EFORMAT;
         }
     }
@@ -932,42 +912,45 @@ static int check_rows(so_reader *R)
                 msg_repr_double(R->msg, M->chi[k * m + i]);
                 return SO_CSV_EFORMAT;
             }
-    if ((c = M->collisions) != NULL) {
-        for (k = 0; k < N; k++)
+    for (f = SO_COL_collisions; f <= SO_COL_t_collision; f++) {   /* a value, then one that goes down */
+        const double *c = *col_array(M, f);
+        for (k = 0; c && k < N; k++)
             for (i = 0; i < m; i++) {
                 double v = c[k * m + i];
-                if (!(v >= 0.0) || v != floor(v)) {
-                    value_error(R, k, SO_COL_collisions, i);
-                    msg_add(R->msg, "collisions must be a whole number >= 0, got ");
-                    msg_repr_double(R->msg, v);
-                    return SO_CSV_EFORMAT;
-                }
-                if (v > 2147483647.0) {
-                    char a[400];
-                    a[format_int(v, a)] = '\0';
-                    value_error(R, k, SO_COL_collisions, i);
-                    msg_add(R->msg, "collisions %s is beyond 2147483647, the largest count an FMU's Integer holds", a);
-                    return SO_CSV_EFORMAT;
-                }
-            }
-        for (k = 1; k < N; k++)
-            for (i = 0; i < m; i++)
-                if (c[k * m + i] < c[(k - 1) * m + i]) return decreases(R, SO_COL_collisions, k, i);
-    }
-    if ((c = M->t_collision) != NULL) {
-        for (k = 0; k < N; k++)
-            for (i = 0; i < m; i++)
-                if (c[k * m + i] > t[k] + 1e-9 * (fabs(t[k]) > 1.0 ? fabs(t[k]) : 1.0)) {
-                    value_error(R, k, SO_COL_t_collision, i);
+                if (f == SO_COL_collisions ? v >= 0.0 && v == floor(v) && v <= 2147483647.0
+                                           : v <= t[k] + 1e-9 * (fabs(t[k]) > 1.0 ? fabs(t[k]) : 1.0)) continue;
+                value_error(R, k, f, i);
+                if (f == SO_COL_t_collision) {
                     msg_add(R->msg, "t_collision ");
-                    msg_repr_double(R->msg, c[k * m + i]);
+                    msg_repr_double(R->msg, v);
                     msg_add(R->msg, " is later than t = ");
                     msg_repr_double(R->msg, t[k]);
+                } else if (v >= 0.0 && v == floor(v)) {
+                    a[format_int(v, a)] = '\0';
+                    msg_add(R->msg, "collisions %s is beyond 2147483647, the largest count an FMU's Integer holds", a);
+                } else {
+                    msg_add(R->msg, "collisions must be a whole number >= 0, got ");
+                    msg_repr_double(R->msg, v);
+                }
+                return SO_CSV_EFORMAT;
+            }
+        for (k = 1; c && k < N; k++)
+            for (i = 0; i < m; i++)
+                if (c[k * m + i] < c[(k - 1) * m + i]) {
+                    value_error(R, k, f, i);
+                    msg_add(R->msg, "%s decreases from ", so_columns[f].name);
+                    if (so_columns[f].integer) {
+                        a[format_int(c[(k - 1) * m + i], a)] = '\0';
+                        msg_add(R->msg, "%s to ", a);
+                        a[format_int(c[k * m + i], a)] = '\0';
+                        msg_add(R->msg, "%s", a);
+                    } else {
+                        msg_repr_double(R->msg, c[(k - 1) * m + i]);
+                        msg_add(R->msg, " to ");
+                        msg_repr_double(R->msg, c[k * m + i]);
+                    }
                     return SO_CSV_EFORMAT;
                 }
-        for (k = 1; k < N; k++)
-            for (i = 0; i < m; i++)
-                if (c[k * m + i] < c[(k - 1) * m + i]) return decreases(R, SO_COL_t_collision, k, i);
     }
     return 0;
 }
