@@ -554,7 +554,7 @@ typedef struct {
     size_t cap, len, pos;
     int eof;
     char *names;
-    so_field *cols, *tmp;
+    so_field *cols, *sorted, *tmp;   /* the header; sorted by name; scratch */
     int32_t c;                  /* header columns */
     int32_t *idx;               /* family f: the header positions of its columns at idx + f c */
     double sink;                /* the values of ignored columns */
@@ -619,9 +619,10 @@ static int split_header(so_reader *R, const char *q, const char *hend)
     for (p = q; p < hend; p++) c += (*p == ',');   /* an upper bound */
     R->names = w = (char *)malloc((size_t)(hend - q) + 1);
     R->cols = (so_field *)calloc((size_t)c, sizeof(so_field));
+    R->sorted = (so_field *)calloc((size_t)c, sizeof(so_field));
     R->tmp = (so_field *)calloc((size_t)c, sizeof(so_field));
     R->idx = (int32_t *)calloc((size_t)c * SO_NCOL, sizeof(int32_t));
-    if (!R->names || !R->cols || !R->tmp || !R->idx) return out_of_memory(R->msg, R->path);
+    if (!R->names || !R->cols || !R->sorted || !R->tmp || !R->idx) return out_of_memory(R->msg, R->path);
     for (k = 0; k < c;) {
         char *a = w, *b;
         int state = 0;   /* 0 start, 1 unquoted, 2 quoted, 3 quote in quoted */
@@ -646,12 +647,27 @@ static int split_header(so_reader *R, const char *q, const char *hend)
     return 0;
 }
 
-static int32_t find_name(const so_reader *R, const char *s, size_t len)
+static int cmp_name(const void *a, const void *b)   /* by name, then by header position */
 {
-    int32_t j;
-    for (j = 0; j < R->c; j++)
-        if (R->cols[j].len == len && !memcmp(R->cols[j].s, s, len)) return j;
-    return -1;
+    const so_field *x = (const so_field *)a, *y = (const so_field *)b;
+    int c = memcmp(x->s, y->s, x->len < y->len ? x->len : y->len);
+    if (c || x->len != y->len) return c ? c : x->len < y->len ? -1 : 1;
+    return x->col < y->col ? -1 : x->col > y->col;
+}
+
+static int32_t find_name(const so_reader *R, const char *s, size_t len)   /* the header position, or -1 */
+{
+    int32_t lo = 0, hi = R->c;
+    so_field key;
+    key.s = s;
+    key.len = len;
+    key.col = -1;
+    while (lo < hi) {   /* the first entry not before (s, -1) */
+        int32_t mid = lo + (hi - lo) / 2;
+        if (cmp_name(&R->sorted[mid], &key) < 0) lo = mid + 1;
+        else hi = mid;
+    }
+    return lo < R->c && R->sorted[lo].len == len && !memcmp(R->sorted[lo].s, s, len) ? R->sorted[lo].col : -1;
 }
 
 static int is_member(const so_field *nm, const char *base, size_t plen)   /* base<digits> */
@@ -734,22 +750,23 @@ static int32_t find_family(so_reader *R, int f, int32_t expect_n)
 
 static int parse_header(so_reader *R, const char *p, const char *hend, int32_t expect_n)
 {
-    int32_t i, j, k;
+    int32_t j, k;
     int f, rc;
     if (hend - p >= 3 && !memcmp(p, "\xEF\xBB\xBF", 3)) p += 3;
     if (hend > p && hend[-1] == '\r') hend--;
     if ((rc = split_header(R, p, hend)) != 0) return rc;
     if (R->c == 1 && R->cols[0].len == 0)
         return header_error(R, "empty file, expected the header t,F,chi,\xE2\x80\xA6", NULL, 0);
-    for (i = 0; i < R->c; i++)
-        for (j = i + 1; j < R->c; j++)
-            if (R->cols[i].len == R->cols[j].len && !memcmp(R->cols[i].s, R->cols[j].s, R->cols[i].len)) {
-                while (p < hend && is_blank_byte((unsigned char)*p)) p++;
-                while (hend > p && is_blank_byte((unsigned char)hend[-1])) hend--;
-                msg_add(R->msg, "%s, line 1: a column name appears twice in ", R->path);
-                msg_repr_text(R->msg, p, (size_t)(hend - p));
-                return SO_CSV_EFORMAT;
-            }
+    memcpy(R->sorted, R->cols, (size_t)R->c * sizeof(so_field));
+    qsort(R->sorted, (size_t)R->c, sizeof(so_field), cmp_name);
+    for (j = 1; j < R->c; j++)
+        if (R->sorted[j].len == R->sorted[j - 1].len && !memcmp(R->sorted[j].s, R->sorted[j - 1].s, R->sorted[j].len)) {
+            while (p < hend && is_blank_byte((unsigned char)*p)) p++;
+            while (hend > p && is_blank_byte((unsigned char)hend[-1])) hend--;
+            msg_add(R->msg, "%s, line 1: a column name appears twice in ", R->path);
+            msg_repr_text(R->msg, p, (size_t)(hend - p));
+            return SO_CSV_EFORMAT;
+        }
     for (f = 0; f < SO_NCOL; f++) {
         if ((k = find_family(R, f, expect_n)) < 0) return SO_CSV_EFORMAT;
         if (so_columns[f].naming != SO_PARTNER && so_columns[f].width != SO_ROWS) SO_MEMBER(&R->meas, so_columns[f].width) = k;
@@ -1007,6 +1024,7 @@ int so_csv_read(const char *path, int32_t expect_n, so_measurement *out, char *e
     free(R.buf);
     free(R.names);
     free(R.cols);
+    free(R.sorted);
     free(R.tmp);
     free(R.idx);
     return rc;
