@@ -175,6 +175,34 @@ def test_bad_files_are_refused_with_line_and_column(tmp_path, text, n, expected)
     assert str(info.value) == expected.format(p=p)
 
 
+def test_lines_past_the_first_read_blocks_are_named_by_their_physical_line(tmp_path):
+    # 3.7 MB (the reader takes 1 MB blocks) of rows with white and comment lines between them: the line
+    # of a late error is the one Python counts, for an error in a line and for one found over all rows
+    lines = ["t,F,chi"]
+    for k in range(120_000):
+        lines += [f"{k * 1e-3!r},{k % 7 * 0.25!r},0"] + ["   "] * (k % 5 == 0) + ["# note"] * (k % 977 == 0)
+    for bad, expected in (("3", "chi must be 0 or 1, got 3.0"), ("abc", "'abc' is not a number")):
+        text = lines.copy()
+        at = 1 + next(i for i, line in enumerate(text) if line.startswith(f"{110_000 * 1e-3!r},"))
+        text[at - 1] = text[at - 1][:-1] + bad
+        p = _file(tmp_path, f"long_{bad}.csv", "\n".join(text) + "\n")
+        with pytest.raises(MeasurementFileError) as info:
+            read_csv(p)
+        assert str(info.value) == f"{p}, line {at}, column 3 (chi): {expected}"
+
+
+def test_a_line_longer_than_the_read_block_is_read_whole(tmp_path):
+    names = [f"x{j}" for j in range(300_000)]   # 2.2 MB header, 1.2 MB rows
+    rows = ["0,0.5," + "1," * len(names) + "0", "1,-0.5," + "2," * len(names) + "1"]
+    p = _file(tmp_path, "wide.csv", ",".join(["t", "F", *names, "chi"]) + "\n" + "\n".join(rows) + "\n")
+    back = read_csv(p)
+    assert back.F.tolist() == [[0.5], [-0.5]] and back.chi.tolist() == [[0], [1]] and back.t.tolist() == [0, 1]
+    _file(tmp_path, "wide.csv", p.read_text()[:-4] + "\n")   # the last line one value short
+    with pytest.raises(MeasurementFileError) as info:
+        read_csv(p)
+    assert str(info.value) == f"{p}, line 3: {len(names) + 2} values, the header has {len(names) + 3} columns"
+
+
 CLEAN = H + "0,0,0\n1e-3,0,0\n"
 
 

@@ -803,12 +803,13 @@ static int reserve_rows(so_reader *R, size_t rows)
     return 0;
 }
 
-/* A data line with an error at value j (at a), or with a wrong count of values (j < 0): the first of
-   them in the order of the checks. */
-static int line_error(so_reader *R, const char *ls, const char *ce, int32_t j, const char *a)
+/* A data line [ls, le) with an error at value j (at a), or with a wrong count of values (j < 0): the
+   first of them in the order of the checks. */
+static int line_error(so_reader *R, const char *ls, const char *le, int32_t j, const char *a)
 {
     int64_t count = 1;
-    const char *b;
+    const char *b, *ce = (const char *)memchr(ls, '#', (size_t)(le - ls));
+    if (!ce) ce = le;
     for (b = ls; b < ce; b++) count += (*b == ',');
     if (count != R->c || j < 0) {
         msg_at(R->msg, R->path, R->line, 0, NULL, 0);
@@ -823,37 +824,35 @@ static int line_error(so_reader *R, const char *ls, const char *ce, int32_t j, c
     return SO_CSV_EFORMAT;
 }
 
-/* The end of the values of line [ls, le) ('#' starts a comment) into *ce, and where they start; that is
-   *ce when the line is white or a comment, which is skipped. */
-static char *data_start(char *ls, char *le, char **ce)
+/* Where the values of line [ls, le) start, or NULL when it is white or a comment ('#' starts one). */
+static char *data_start(char *ls, const char *le)
 {
-    if (!(*ce = (char *)memchr(ls, '#', (size_t)(le - ls)))) *ce = le;
     while (SO_BLANK(*ls)) ls++;
-    return ls;
+    return ls == le || *ls == '#' ? NULL : ls;
 }
 
 /* One line [ls, le) into the next row, unless it is skipped. */
 static int parse_line(so_reader *R, char *ls, char *le)
 {
-    char *ce, *p = data_start(ls, le, &ce), *a, *q;
+    char *p = data_start(ls, le), *a, *q;
     int32_t j, bad = -1;
     int kind;
     double v, bad_v = 0.0;
-    if (p == ce) return 0;
+    if (!p) return 0;
     if ((size_t)R->rows == R->cap_rows && reserve_rows(R, R->cap_rows + (R->cap_rows / 2 > 4096 ? R->cap_rows / 2 : 4096)))
         return SO_CSV_ENOMEM;
     for (j = 0;; j++) {
         while (SO_BLANK(*p)) p++;
         q = parse_number(a = p, R->loc, &v, &kind);
-        if (kind == SO_NUM_BAD) return line_error(R, ls, ce, j, a);
+        if (kind == SO_NUM_BAD) return line_error(R, ls, le, j, a);
         if (kind == SO_NUM_NONFINITE && bad < 0) { bad = j; bad_v = v; }
         while (SO_BLANK(*q)) q++;
         *R->cols[j].dst = v;
-        if (q == ce) break;
-        if (*q != ',' || j + 1 == R->c) return line_error(R, ls, ce, j, a);
+        if (q == le || *q == '#') break;
+        if (*q != ',' || j + 1 == R->c) return line_error(R, ls, le, j, a);
         p = q + 1;
     }
-    if (j + 1 != R->c) return line_error(R, ls, ce, -1, NULL);
+    if (j + 1 != R->c) return line_error(R, ls, le, -1, NULL);
     if (bad >= 0) {
         msg_at(R->msg, R->path, R->line, bad + 1, R->cols[bad].s, R->cols[bad].len);
         msg_add(R->msg, "%s is not finite", bad_v != bad_v ? "nan" : bad_v > 0 ? "inf" : "-inf");
@@ -867,14 +866,14 @@ static int parse_line(so_reader *R, char *ls, char *le)
 /* The physical line of data row k: the file read again (for a message only). */
 static int64_t line_of_row(so_reader *R, int64_t k)
 {
-    char *ls, *le, *ce;
+    char *ls, *le;
     rewind(R->f);
     R->pos = R->len = 0;
     R->eof = 0;
     R->line = 0;
     if (next_line(R, &ls, &le) <= 0) return -1;
     while (next_line(R, &ls, &le) > 0)
-        if (data_start(ls, le, &ce) != ce && k-- == 0) return R->line;
+        if (data_start(ls, le) && k-- == 0) return R->line;
     return -1;
 }
 
