@@ -66,6 +66,11 @@ void so_work_bind(so_work *w, void *bytes, const so_dims *d);
 typedef struct so_run so_run;
 size_t so_run_bytes(void);
 void so_run_bind(so_run *run, const so_integrator *integ, double *state, void *work);
+/* so_advance on a run bound once (so_run_bind) instead of at every call: the same samples. */
+void so_run_advance(const so_integrator *integ, so_run *run, const double *F, const double *Fdot, const double *chi,
+                    const double *counts, const double *stamps, int64_t nsamples);
+/* so_active_set of the run's state. */
+void so_run_active_set(const so_integrator *integ, const so_run *run, const double *chi, double *out);
 /* One sample, as so_advance with nsamples = 1. */
 void so_run_sample(const so_integrator *integ, so_run *run, const double *F, const double *Fdot, const double *chi,
                    const double *counts, const double *stamps);

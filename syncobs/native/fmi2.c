@@ -78,20 +78,9 @@ static const char *mode_name(so_fmu_mode mode)
 
 /* ---- access for the kinds -------------------------------------------------------- */
 
-double so_fmu_value(const so_fmu *fmu, int32_t field, int32_t index)
-{
-    return fmu->values[fmu->vr_of[field][index]];
-}
-
 const char *so_fmu_string(const so_fmu *fmu, int32_t field)
 {
     return fmu->strings[fmu->vr_of[field][0]];
-}
-
-double so_fmu_input_rate(const so_fmu *fmu, int32_t field, int32_t rate_field, int32_t index)
-{
-    const int32_t vr = fmu->vr_of[field][index];
-    return fmu->derivs_set[vr] ? fmu->derivs[vr] : so_fmu_value(fmu, rate_field, index);
 }
 
 const char *so_fmu_item(const so_fmu *fmu, int32_t field)
@@ -99,11 +88,6 @@ const char *so_fmu_item(const so_fmu *fmu, int32_t field)
     const so_var *v = &fmu->vars[fmu->vr_of[field][0]];
     const int32_t value = (int32_t)fmu->values[fmu->vr_of[field][0]];
     return v->n_items > 0 && value >= 1 && value <= v->n_items ? v->items[value - 1] : "";
-}
-
-void so_fmu_set_output(so_fmu *fmu, int32_t field, int32_t index, double value)
-{
-    fmu->values[fmu->vr_of[field][index]] = value;
 }
 
 int64_t so_fmu_steps_in(so_fmu *fmu, double step, double h)
@@ -230,6 +214,7 @@ static void free_fmu(so_fmu *fmu)
     free(fmu->values);
     free(fmu->derivs);
     free(fmu->derivs_set);
+    free(fmu->access);
     free(fmu->start);
     free(fmu->strings);
     free(fmu->start_strings);
@@ -430,6 +415,8 @@ static int restore_start(so_fmu *fmu)
 
 /* ---- life cycle -------------------------------------------------------------------- */
 
+static int index_access(so_fmu *fmu);
+
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
@@ -459,7 +446,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         if (functions != NULL) fmu->callbacks = *functions;
         fmu->logging_on = loggingOn != fmi2False;
         fmu->mode = SO_MODE_INSTANTIATED;
-        if (fmu->instance_name == NULL || restore_start(fmu) != 0) {
+        if (fmu->instance_name == NULL || restore_start(fmu) != 0 || index_access(fmu) != 0) {
             free_fmu(fmu);
             fmu = NULL;
             so_message(err, sizeof err, "out of memory");
@@ -567,8 +554,71 @@ static const char *type_name(so_type t)
     return names[t];
 }
 
-static fmi2Status check_vr(so_fmu *fmu, const char *call, const fmi2ValueReference vr[], size_t nvr,
-                           const void *values, so_type type)
+/* A variable's access for the checks of a call, by value reference (fmu->access; the entry past the last is 0): its
+ * type, and the bits a call may forbid. */
+enum {
+    SO_ACCESS_TYPE = 3,               /* its so_type */
+    SO_ACCESS_OUTPUT = 4,             /* an output: never set */
+    SO_ACCESS_FIXED = 8,              /* a fixed parameter: set only before fmi2ExitInitializationMode */
+    SO_ACCESS_NOT_INPUT = 16,         /* no input: no derivative */
+    SO_ACCESS_ITEMS = 32,             /* an Enumeration: its value checked against its items */
+    SO_ACCESS_VAR = 64                /* every variable */
+};
+
+static int index_access(so_fmu *fmu)
+{
+    int32_t i;
+    fmu->access = calloc((size_t)fmu->nvars + 1, 1);
+    if (fmu->access == NULL) return -1;
+    for (i = 0; i < fmu->nvars; i++) {
+        const so_var *v = &fmu->vars[i];
+        fmu->access[i] = (uint8_t)((unsigned)v->type | SO_ACCESS_VAR | (v->causality == SO_OUTPUT ? SO_ACCESS_OUTPUT : 0)
+                                   | (v->causality == SO_PARAMETER && v->fixed ? SO_ACCESS_FIXED : 0)
+                                   | (v->causality != SO_INPUT ? SO_ACCESS_NOT_INPUT : 0)
+                                   | (v->n_items > 0 ? SO_ACCESS_ITEMS : 0));
+    }
+    return 0;
+}
+
+/* The usual call, which passes, in one pass over its vector: 1 when every value reference names a variable of
+ * `type` with none of the access bits `forbidden`. 0 sends the call through the checks value by value, which say
+ * what is wrong (when anything is). */
+static inline int passes(const so_fmu *fmu, const fmi2ValueReference vr[], size_t nvr, const void *values,
+                         so_type type, unsigned forbidden)
+{
+    const uint8_t *access;
+    fmi2ValueReference n;
+    const unsigned mask = SO_ACCESS_TYPE | forbidden;
+    unsigned bad = 0;
+    size_t i;
+    if (fmu == NULL || (nvr > 0 && (vr == NULL || values == NULL))) return 0;
+    access = fmu->access;
+    n = (fmi2ValueReference)fmu->nvars;
+    for (i = 0; i < nvr; i++) {
+        const fmi2ValueReference r = vr[i];
+        if (r >= n) return 0;
+        bad |= ((unsigned)access[r] & mask) ^ (unsigned)type;
+    }
+    return bad == 0;
+}
+
+static inline int all_finite(const fmi2Real x[], size_t n)
+{
+    size_t i;
+    int finite = 1;
+    for (i = 0; i < n; i++) finite &= isfinite(x[i]) != 0;
+    return finite;
+}
+
+/* The slow paths of the checks stay out of line, so that the usual call's one pass inlines into each entry point. */
+#if defined(__GNUC__)
+#define SO_NOINLINE __attribute__((noinline))
+#else
+#define SO_NOINLINE
+#endif
+
+SO_NOINLINE static fmi2Status check_vr(so_fmu *fmu, const char *call, const fmi2ValueReference vr[], size_t nvr,
+                                       const void *values, so_type type)
 {
     size_t i;
     if (fmu == NULL) return fmi2Error;
@@ -594,104 +644,154 @@ static fmi2Status check_settable(so_fmu *fmu, const char *call, fmi2ValueReferen
     return fmi2OK;
 }
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
+/* The access bits that make a variable unsettable now (check_settable), and those whose value needs a check of its
+ * own (an Enumeration's items). */
+static unsigned unsettable(const so_fmu *fmu)
+{
+    if (fmu->mode == SO_MODE_TERMINATED) return SO_ACCESS_VAR;
+    return SO_ACCESS_OUTPUT | SO_ACCESS_ITEMS | (fmu->mode == SO_MODE_STEPPING ? SO_ACCESS_FIXED : 0);
+}
+
+/* The check of value i of an fmi2Set<type> call beyond its variable being settable (NULL: none). */
+typedef fmi2Status (*so_value_check)(so_fmu *fmu, const so_var *v, const void *values, size_t i);
+
+static fmi2Status real_value(so_fmu *fmu, const so_var *v, const void *values, size_t i)
+{
+    const fmi2Real x = ((const fmi2Real *)values)[i];
+    char a[32];
+    if (!isfinite(x)) return SO_FAIL(fmu, "fmi2SetReal: %s = %s is not finite", v->name, so_repr_double(x, a, sizeof a));
+    return fmi2OK;
+}
+
+static fmi2Status integer_value(so_fmu *fmu, const so_var *v, const void *values, size_t i)
+{
+    const fmi2Integer x = ((const fmi2Integer *)values)[i];
+    if (v->n_items > 0 && (x < 1 || x > v->n_items)) {
+        char items[1024] = "";
+        int32_t k;
+        for (k = 0; k < v->n_items; k++) {
+            size_t used = strlen(items);
+            snprintf(items + used, sizeof items - used, "%s%d (%s)", k ? ", " : "", (int)(k + 1), v->items[k]);
+        }
+        return SO_FAIL(fmu, "fmi2SetInteger: %s = %d is not an item of its Enumeration: %s", v->name, (int)x, items);
+    }
+    return fmi2OK;
+}
+
+static fmi2Status string_value(so_fmu *fmu, const so_var *v, const void *values, size_t i)
+{
+    const fmi2String x = ((const fmi2String *)values)[i];
+    if (x == NULL) return SO_FAIL(fmu, "fmi2SetString: NULL string for %s", v->name);
+    if (strlen(x) >= SO_STRING_MAX)
+        return SO_FAIL(fmu, "fmi2SetString: %s is longer than %d bytes", v->name, SO_STRING_MAX - 1);
+    return fmi2OK;
+}
+
+/* The checks of an fmi2Set<type> call before anything is set: the value references (check_vr), then value by
+ * value its variable settable now (check_settable) and the value itself (check). */
+SO_NOINLINE static fmi2Status check_set_values(so_fmu *fmu, const char *call, const fmi2ValueReference vr[],
+                                               size_t nvr, const void *values, so_type type, so_value_check check)
+{
+    size_t i;
+    if (check_vr(fmu, call, vr, nvr, values, type) != fmi2OK) return fmi2Error;
+    for (i = 0; i < nvr; i++) {
+        if (check_settable(fmu, call, vr[i]) != fmi2OK) return fmi2Error;
+        if (check != NULL && check(fmu, &fmu->vars[vr[i]], values, i) != fmi2OK) return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+/* The checks of an fmi2Set<type> call: the usual call, which passes, in one pass (Strings always value by value). */
+static inline fmi2Status check_set(so_fmu *fmu, const char *call, const fmi2ValueReference vr[], size_t nvr,
+                                   const void *values, so_type type, so_value_check check)
+{
+    if (fmu != NULL && type != SO_STRING && passes(fmu, vr, nvr, values, type, unsettable(fmu))
+        && (type != SO_REAL || all_finite(values, nvr)))
+        return fmi2OK;
+    return check_set_values(fmu, call, vr, nvr, values, type, check);
+}
+
+/* The checks of an fmi2Get<type> call (check_vr), the usual call in one pass. */
+static inline fmi2Status check_get(so_fmu *fmu, const char *call, const fmi2ValueReference vr[], size_t nvr,
+                                   const void *values, so_type type)
+{
+    return passes(fmu, vr, nvr, values, type, 0) ? fmi2OK : check_vr(fmu, call, vr, nvr, values, type);
+}
+
+/* An fmi2Get<type> call of Reals, Integers or Booleans (held as doubles): checked, then copied out. */
+static inline fmi2Status get_values(fmi2Component c, const char *call, const fmi2ValueReference vr[], size_t nvr,
+                                    void *values, so_type type)
 {
     so_fmu *fmu = (so_fmu *)c;
     size_t i;
-    if (check_vr(fmu, "fmi2GetReal", vr, nvr, value, SO_REAL) != fmi2OK) return fmi2Error;
-    for (i = 0; i < nvr; i++) value[i] = fmu->values[vr[i]];
+    if (check_get(fmu, call, vr, nvr, values, type) != fmi2OK) return fmi2Error;
+    for (i = 0; i < nvr; i++) {
+        const double x = fmu->values[vr[i]];
+        if (type == SO_REAL) ((fmi2Real *)values)[i] = x;
+        else if (type == SO_INTEGER) ((fmi2Integer *)values)[i] = (fmi2Integer)x;
+        else ((fmi2Boolean *)values)[i] = x != 0.0 ? fmi2True : fmi2False;
+    }
     return fmi2OK;
+}
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
+{
+    return get_values(c, "fmi2GetReal", vr, nvr, value, SO_REAL);
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
 {
-    so_fmu *fmu = (so_fmu *)c;
-    size_t i;
-    if (check_vr(fmu, "fmi2GetInteger", vr, nvr, value, SO_INTEGER) != fmi2OK) return fmi2Error;
-    for (i = 0; i < nvr; i++) value[i] = (fmi2Integer)fmu->values[vr[i]];
-    return fmi2OK;
+    return get_values(c, "fmi2GetInteger", vr, nvr, value, SO_INTEGER);
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
 {
-    so_fmu *fmu = (so_fmu *)c;
-    size_t i;
-    if (check_vr(fmu, "fmi2GetBoolean", vr, nvr, value, SO_BOOLEAN) != fmi2OK) return fmi2Error;
-    for (i = 0; i < nvr; i++) value[i] = fmu->values[vr[i]] != 0.0 ? fmi2True : fmi2False;
-    return fmi2OK;
+    return get_values(c, "fmi2GetBoolean", vr, nvr, value, SO_BOOLEAN);
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
     so_fmu *fmu = (so_fmu *)c;
     size_t i;
-    if (check_vr(fmu, "fmi2GetString", vr, nvr, value, SO_STRING) != fmi2OK) return fmi2Error;
+    if (check_get(fmu, "fmi2GetString", vr, nvr, value, SO_STRING) != fmi2OK) return fmi2Error;
     for (i = 0; i < nvr; i++) value[i] = fmu->strings[vr[i]] != NULL ? fmu->strings[vr[i]] : "";
+    return fmi2OK;
+}
+
+/* An fmi2Set<type> call of Reals, Integers or Booleans (held as doubles): checked, then copied in. */
+static inline fmi2Status set_values(fmi2Component c, const char *call, const fmi2ValueReference vr[], size_t nvr,
+                                    const void *values, so_type type, so_value_check check)
+{
+    so_fmu *fmu = (so_fmu *)c;
+    size_t i;
+    if (check_set(fmu, call, vr, nvr, values, type, check) != fmi2OK) return fmi2Error;
+    for (i = 0; i < nvr; i++)
+        fmu->values[vr[i]] = type == SO_REAL      ? ((const fmi2Real *)values)[i]
+                             : type == SO_INTEGER ? (double)((const fmi2Integer *)values)[i]
+                             : ((const fmi2Boolean *)values)[i] != fmi2False ? 1.0 : 0.0;
     return fmi2OK;
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
 {
-    so_fmu *fmu = (so_fmu *)c;
-    size_t i;
-    if (check_vr(fmu, "fmi2SetReal", vr, nvr, value, SO_REAL) != fmi2OK) return fmi2Error;
-    for (i = 0; i < nvr; i++) {
-        if (check_settable(fmu, "fmi2SetReal", vr[i]) != fmi2OK) return fmi2Error;
-        if (!isfinite(value[i])) {
-            char a[32];
-            return SO_FAIL(fmu, "fmi2SetReal: %s = %s is not finite", fmu->vars[vr[i]].name,
-                           so_repr_double(value[i], a, sizeof a));
-        }
-    }
-    for (i = 0; i < nvr; i++) fmu->values[vr[i]] = value[i];
-    return fmi2OK;
+    return set_values(c, "fmi2SetReal", vr, nvr, value, SO_REAL, real_value);
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
 {
-    so_fmu *fmu = (so_fmu *)c;
-    size_t i;
-    if (check_vr(fmu, "fmi2SetInteger", vr, nvr, value, SO_INTEGER) != fmi2OK) return fmi2Error;
-    for (i = 0; i < nvr; i++) {
-        const so_var *v = &fmu->vars[vr[i]];
-        if (check_settable(fmu, "fmi2SetInteger", vr[i]) != fmi2OK) return fmi2Error;
-        if (v->n_items > 0 && (value[i] < 1 || value[i] > v->n_items)) {
-            char items[1024] = "";
-            int32_t k;
-            for (k = 0; k < v->n_items; k++) {
-                size_t used = strlen(items);
-                snprintf(items + used, sizeof items - used, "%s%d (%s)", k ? ", " : "", (int)(k + 1), v->items[k]);
-            }
-            return SO_FAIL(fmu, "fmi2SetInteger: %s = %d is not an item of its Enumeration: %s", v->name,
-                           (int)value[i], items);
-        }
-    }
-    for (i = 0; i < nvr; i++) fmu->values[vr[i]] = value[i];
-    return fmi2OK;
+    return set_values(c, "fmi2SetInteger", vr, nvr, value, SO_INTEGER, integer_value);
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
 {
-    so_fmu *fmu = (so_fmu *)c;
-    size_t i;
-    if (check_vr(fmu, "fmi2SetBoolean", vr, nvr, value, SO_BOOLEAN) != fmi2OK) return fmi2Error;
-    for (i = 0; i < nvr; i++)
-        if (check_settable(fmu, "fmi2SetBoolean", vr[i]) != fmi2OK) return fmi2Error;
-    for (i = 0; i < nvr; i++) fmu->values[vr[i]] = value[i] != fmi2False ? 1.0 : 0.0;
-    return fmi2OK;
+    return set_values(c, "fmi2SetBoolean", vr, nvr, value, SO_BOOLEAN, NULL);
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
     so_fmu *fmu = (so_fmu *)c;
     size_t i;
-    if (check_vr(fmu, "fmi2SetString", vr, nvr, value, SO_STRING) != fmi2OK) return fmi2Error;
-    for (i = 0; i < nvr; i++) {
-        if (check_settable(fmu, "fmi2SetString", vr[i]) != fmi2OK) return fmi2Error;
-        if (value[i] == NULL) return SO_FAIL(fmu, "fmi2SetString: NULL string for %s", fmu->vars[vr[i]].name);
-        if (strlen(value[i]) >= SO_STRING_MAX)
-            return SO_FAIL(fmu, "fmi2SetString: %s is longer than %d bytes", fmu->vars[vr[i]].name, SO_STRING_MAX - 1);
-    }
+    if (check_set(fmu, "fmi2SetString", vr, nvr, value, SO_STRING, string_value) != fmi2OK) return fmi2Error;
     for (i = 0; i < nvr; i++) {
         char *copy = copy_string(value[i]);
         if (copy == NULL) return SO_FAIL(fmu, "out of memory");
@@ -721,10 +821,23 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     if (fabs(currentCommunicationPoint - fmu->time) > 1e-9 * fmax(fabs(fmu->time), 1.0) + (h > 0.0 ? 1e-3 * h : 0.0))
         return SO_FAIL(fmu, "fmi2DoStep at t = %s s, but the FMU is at t = %s s",
                        so_repr_double(currentCommunicationPoint, a, sizeof a), so_repr_double(fmu->time, b, sizeof b));
-    if (h > 0.0 && (nsteps = so_fmu_steps_in(fmu, communicationStepSize, h)) < 0) return fmi2Error;
+    if (h > 0.0) {
+        if (communicationStepSize == fmu->steps_of && h == fmu->steps_h) {
+            nsteps = fmu->steps_n;  /* the step checked before */
+        } else {
+            if ((nsteps = so_fmu_steps_in(fmu, communicationStepSize, h)) < 0) return fmi2Error;
+            fmu->steps_of = communicationStepSize;
+            fmu->steps_h = h;
+            fmu->steps_n = nsteps;
+        }
+    }
     if (fmu->kind->do_step(fmu, nsteps, currentCommunicationPoint + communicationStepSize) != 0) return fmi2Error;
-    memset(fmu->derivs, 0, sizeof(double) * (size_t)fmu->nvars);  /* they hold for one step */
-    memset(fmu->derivs_set, 0, (size_t)fmu->nvars);
+    if (fmu->derivs_hi > fmu->derivs_lo) {  /* they hold for one step */
+        const size_t lo = (size_t)fmu->derivs_lo, count = (size_t)(fmu->derivs_hi - fmu->derivs_lo);
+        memset(fmu->derivs + lo, 0, sizeof(double) * count);
+        memset(fmu->derivs_set + lo, 0, count);
+        fmu->derivs_lo = fmu->derivs_hi = 0;
+    }
     fmu->k += nsteps;
     fmu->time = h > 0.0 ? fmu->t0 + (double)fmu->k * h : currentCommunicationPoint + communicationStepSize;
     return fmi2OK;
@@ -735,14 +848,12 @@ fmi2Status fmi2CancelStep(fmi2Component c)
     return SO_FAIL((so_fmu *)c, "fmi2CancelStep: doStep always completes synchronously");
 }
 
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                       const fmi2Integer order[], const fmi2Real value[])
+/* The checks of fmi2SetRealInputDerivatives value by value: an input, the first derivative, finite. */
+SO_NOINLINE static fmi2Status check_derivatives(so_fmu *fmu, const fmi2ValueReference vr[], size_t nvr,
+                                                const fmi2Integer order[], const fmi2Real value[])
 {
-    so_fmu *fmu = (so_fmu *)c;
     size_t i;
     char text[32];
-    if (require_mode(fmu, "fmi2SetRealInputDerivatives", IN(SO_MODE_INITIALIZATION) | IN(SO_MODE_STEPPING)) != fmi2OK)
-        return fmi2Error;
     if (check_vr(fmu, "fmi2SetRealInputDerivatives", vr, nvr, value, SO_REAL) != fmi2OK) return fmi2Error;
     if (nvr > 0 && order == NULL) return SO_FAIL(fmu, "fmi2SetRealInputDerivatives: NULL order");
     for (i = 0; i < nvr; i++) {
@@ -756,9 +867,39 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
             return SO_FAIL(fmu, "fmi2SetRealInputDerivatives: der(%s) = %s is not finite", v->name,
                            so_repr_double(value[i], text, sizeof text));
     }
+    return fmi2OK;
+}
+
+static int first_orders(const fmi2Integer order[], size_t n)
+{
+    size_t i;
+    int first = 1;
+    for (i = 0; i < n; i++) first &= order[i] == 1;
+    return first;
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{
+    so_fmu *fmu = (so_fmu *)c;
+    size_t i;
+    if (require_mode(fmu, "fmi2SetRealInputDerivatives", IN(SO_MODE_INITIALIZATION) | IN(SO_MODE_STEPPING)) != fmi2OK)
+        return fmi2Error;
+    if (!(passes(fmu, vr, nvr, value, SO_REAL, SO_ACCESS_NOT_INPUT) && (nvr == 0 || order != NULL)
+          && first_orders(order, nvr) && all_finite(value, nvr))
+        && check_derivatives(fmu, vr, nvr, order, value) != fmi2OK)
+        return fmi2Error;
     for (i = 0; i < nvr; i++) {
-        fmu->derivs[vr[i]] = value[i];
-        fmu->derivs_set[vr[i]] = 1;
+        const int32_t r = (int32_t)vr[i];
+        fmu->derivs[r] = value[i];
+        fmu->derivs_set[r] = 1;
+        if (fmu->derivs_hi <= fmu->derivs_lo) {
+            fmu->derivs_lo = r;
+            fmu->derivs_hi = r + 1;
+        } else {
+            if (r < fmu->derivs_lo) fmu->derivs_lo = r;
+            if (r >= fmu->derivs_hi) fmu->derivs_hi = r + 1;
+        }
     }
     return fmi2OK;
 }

@@ -84,6 +84,10 @@ struct so_fmu {
     char **strings;                   /* by value reference: Strings (NULL elsewhere) */
     char **start_strings;
     int32_t **vr_of;                  /* per field of the kind: the value reference of each entry */
+    uint8_t *access;                  /* by value reference, for the checks of Get/Set: SO_ACCESS_* (fmi2.c) */
+    int32_t derivs_lo, derivs_hi;     /* the value references [lo, hi) that hold derivatives set for this step */
+    double steps_of, steps_h;         /* the last communication step and internal step fmi2DoStep checked ... */
+    int64_t steps_n;                  /* ... and its internal steps */
     double t0, stop_time;
     int32_t stop_defined;
     int64_t k;                        /* internal steps done: t = t0 + k h */
@@ -131,6 +135,7 @@ typedef struct {
     so_state_view s;
     void *work;
     so_fmu_held in;
+    so_run *run;                      /* state and work bound once, for so_run_advance */
     double h;                         /* the internal step */
 } so_fmu_mechanics;
 
@@ -139,6 +144,10 @@ typedef struct {
 int so_fmu_mechanics_create(so_fmu *fmu, so_fmu_mechanics *mech, double *options, int32_t q0_field,
                             int32_t u0_field);
 void so_fmu_mechanics_destroy(so_fmu_mechanics *mech);
+/* The start of an observer's or a plant's create: its model of model_size bytes (zeroed, into fmu->model) and an
+ * options block bound to *ov holding the internal step h from the parameter field h_field. The block (the caller
+ * frees it), or NULL with the reason logged. */
+double *so_fmu_options_new(so_fmu *fmu, size_t model_size, int32_t h_field, so_option_view *ov);
 /* The model block (SO_MODEL_FIELDS) from the kind's first fields (malloc'd; NULL: out of memory). */
 double *so_fmu_model_block(const so_fmu *fmu);
 /* The jump option of an Enumeration parameter into *out; -1 (logged) for an unknown item. */
@@ -170,16 +179,27 @@ SO_API int32_t so_fmu_kind_field(const char *kind, int32_t index, const char **n
 
 /* Messages through the host's logger: errors always, the rest when logging is on. */
 void so_fmu_log(const so_fmu *fmu, fmi2Status status, const char *category, const char *fmt, ...);
-/* The value of entry `index` of field `field` (a parameter or an input). */
-double so_fmu_value(const so_fmu *fmu, int32_t field, int32_t index);
+/* The value of entry `index` of field `field` (a parameter or an input). Inline, as the other two accessors of
+ * every step below: a call each would cost more than the access. */
+static inline double so_fmu_value(const so_fmu *fmu, int32_t field, int32_t index)
+{
+    return fmu->values[fmu->vr_of[field][index]];
+}
 const char *so_fmu_string(const so_fmu *fmu, int32_t field);
 /* The time derivative of entry `index` of input field `field` over the coming step: the one the master
  * passed with fmi2SetRealInputDerivatives for this step, else the input field `rate_field` (0 unless connected). */
-double so_fmu_input_rate(const so_fmu *fmu, int32_t field, int32_t rate_field, int32_t index);
+static inline double so_fmu_input_rate(const so_fmu *fmu, int32_t field, int32_t rate_field, int32_t index)
+{
+    const int32_t vr = fmu->vr_of[field][index];
+    return fmu->derivs_set[vr] ? fmu->derivs[vr] : so_fmu_value(fmu, rate_field, index);
+}
 /* The name of the item an Enumeration parameter is set to (its values are checked when set). */
 const char *so_fmu_item(const so_fmu *fmu, int32_t field);
 /* Write an output. */
-void so_fmu_set_output(so_fmu *fmu, int32_t field, int32_t index, double value);
+static inline void so_fmu_set_output(so_fmu *fmu, int32_t field, int32_t index, double value)
+{
+    fmu->values[fmu->vr_of[field][index]] = value;
+}
 /* Whole communication steps of the internal step h in `step`, or -1 (logged). */
 int64_t so_fmu_steps_in(so_fmu *fmu, double step, double h);
 

@@ -126,9 +126,11 @@ int so_fmu_mechanics_create(so_fmu *fmu, so_fmu_mechanics *mech, double *options
     mech->state_size = so_state_size(d);
     mech->state = calloc((size_t)mech->state_size, sizeof(double));
     mech->work = malloc((size_t)so_work_bytes(d));
-    if (so_fmu_held_new(&mech->in, d) != 0 || !mech->state || !mech->work)
+    mech->run = malloc(so_run_bytes());
+    if (so_fmu_held_new(&mech->in, d) != 0 || !mech->state || !mech->work || !mech->run)
         return so_fmu_log(fmu, fmi2Error, "logStatusError", "out of memory"), -1;
     so_bind_state(&mech->s, mech->state, d);
+    so_run_bind(mech->run, mech->integ, mech->state, mech->work);
     for (i = 0; i < d->n; i++) {
         mech->s.q[i] = so_fmu_value(fmu, q0_field, i);
         mech->s.u[i] = so_fmu_value(fmu, u0_field, i);
@@ -137,11 +139,29 @@ int so_fmu_mechanics_create(so_fmu *fmu, so_fmu_mechanics *mech, double *options
     return 0;
 }
 
+double *so_fmu_options_new(so_fmu *fmu, size_t model_size, int32_t h_field, so_option_view *ov)
+{
+    double *options = calloc((size_t)so_layout_size(SO_LAYOUT_OPTIONS, &fmu->d) + 1, sizeof(double));
+    fmu->model = calloc(1, model_size);
+    if (fmu->model == NULL || options == NULL) {
+        so_fmu_log(fmu, fmi2Error, "logStatusError", "out of memory");
+        free(options);
+        return NULL;
+    }
+    so_bind_options(ov, options, &fmu->d);
+    if (so_fmu_parameter(fmu, h_field, 1, 1e-300, ov->h) != 0) {
+        free(options);
+        return NULL;
+    }
+    return options;
+}
+
 void so_fmu_mechanics_destroy(so_fmu_mechanics *mech)
 {
     so_integrator_free(mech->integ);
     free(mech->state);
     free(mech->work);
+    free(mech->run);
     so_fmu_held_free(&mech->in);
     memset(mech, 0, sizeof *mech);
 }

@@ -42,19 +42,13 @@ static void outputs(so_fmu *fmu, so_fmu_mechanics *mech)
 
 static int create(so_fmu *fmu)
 {
-    so_fmu_mechanics *mech = calloc(1, sizeof(so_fmu_mechanics));
-    double *options = calloc((size_t)so_layout_size(SO_LAYOUT_OPTIONS, &fmu->d) + 1, sizeof(double));
     so_option_view ov;
+    double *options = so_fmu_options_new(fmu, sizeof(so_fmu_mechanics), F_h, &ov);
+    so_fmu_mechanics *mech = fmu->model;
     double tolerance;
     int32_t i;
     int status = -1;
-    fmu->model = mech;
-    if (mech == NULL || options == NULL) {
-        so_fmu_log(fmu, fmi2Error, "logStatusError", "out of memory");
-        goto done;
-    }
-    so_bind_options(&ov, options, &fmu->d);
-    if (so_fmu_parameter(fmu, F_h, 1, 1e-300, ov.h) != 0 || so_fmu_parameter(fmu, F_jump_tolerance, 1, 0.0, &tolerance) != 0
+    if (options == NULL || so_fmu_parameter(fmu, F_jump_tolerance, 1, 0.0, &tolerance) != 0
         || so_fmu_jump_option(fmu, F_jump, ov.jump) != 0)
         goto done;
     so_fmu_observer_options(&ov);
@@ -81,8 +75,8 @@ static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
     so_fmu_mechanics *mech = fmu->model;
     (void)t_end;
     so_fmu_observer_inputs(fmu, &mech->in);
-    so_advance(mech->integ, mech->state, mech->in.F, mech->in.Fdot, mech->in.chi, mech->in.count, mech->in.onset,
-               nsteps, mech->work);
+    so_run_advance(mech->integ, mech->run, mech->in.F, mech->in.Fdot, mech->in.chi, mech->in.count, mech->in.onset,
+                   nsteps);
     outputs(fmu, mech);
     return 0;
 }

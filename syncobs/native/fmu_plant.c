@@ -42,7 +42,7 @@ static void contact_signal(so_fmu *fmu, so_plant *plant)
         so_gaps(mech->integ, mech->s.q, mech->in.g);
         for (i = 0; i < fmu->d.m; i++) plant->chi[i] = mech->in.g[i] <= plant->chi_threshold ? 1.0 : 0.0;
     } else {
-        so_active_set(mech->integ, mech->state, mech->in.chi, plant->chi);
+        so_run_active_set(mech->integ, mech->run, mech->in.chi, plant->chi);
     }
 }
 
@@ -69,21 +69,14 @@ static void outputs(so_fmu *fmu, so_plant *plant, int64_t k)
 
 static int create(so_fmu *fmu)
 {
-    so_plant *plant = calloc(1, sizeof(so_plant));
-    double *options = calloc((size_t)so_layout_size(SO_LAYOUT_OPTIONS, &fmu->d) + 1, sizeof(double));
+    so_option_view ov;
+    double *options = so_fmu_options_new(fmu, sizeof(so_plant), F_h, &ov);
+    so_plant *plant = fmu->model;
     const char *contact = so_fmu_item(fmu, F_contact);
     const double substeps = so_fmu_value(fmu, F_substeps, 0), seed = so_fmu_value(fmu, F_seed, 0);
     double delay;
-    so_option_view ov;
     int status = -1;
-    fmu->model = plant;
-    if (plant == NULL || options == NULL) {
-        so_fmu_log(fmu, fmi2Error, "logStatusError", "out of memory");
-        goto done;
-    }
-    so_bind_options(&ov, options, &fmu->d);
-    if (so_fmu_parameter(fmu, F_h, 1, 1e-300, ov.h) != 0
-        || so_fmu_parameter(fmu, F_chi_threshold, 0, 0.0, &plant->chi_threshold) != 0
+    if (options == NULL || so_fmu_parameter(fmu, F_chi_threshold, 0, 0.0, &plant->chi_threshold) != 0
         || so_fmu_parameter(fmu, F_chi_delay, 1, 0.0, &delay) != 0
         || so_fmu_parameter(fmu, F_noise_q, 1, 0.0, &plant->noise_q) != 0
         || so_fmu_parameter(fmu, F_noise_u, 1, 0.0, &plant->noise_u) != 0)
@@ -152,13 +145,13 @@ static int do_step(so_fmu *fmu, int64_t nsteps, double t_end)
         mech->in.Fdot[j] = so_fmu_input_rate(fmu, F_F, F_F_rate, j);
     }
     if (plant->delay.delay == 0) {
-        so_advance(mech->integ, mech->state, mech->in.F, mech->in.Fdot, mech->in.chi, NULL, NULL, nsteps, mech->work);
+        so_run_advance(mech->integ, mech->run, mech->in.F, mech->in.Fdot, mech->in.chi, NULL, NULL, nsteps);
     } else {
         /* the delayed signal moves one entry per internal step */
         for (i = 0; i < nsteps; i++) {
             for (j = 0; j < fmu->d.r; j++)
                 mech->in.F[j] = so_fmu_value(fmu, F_F, j) + mech->in.Fdot[j] * ((double)i * mech->h);
-            so_advance(mech->integ, mech->state, mech->in.F, mech->in.Fdot, mech->in.chi, NULL, NULL, 1, mech->work);
+            so_run_advance(mech->integ, mech->run, mech->in.F, mech->in.Fdot, mech->in.chi, NULL, NULL, 1);
             if (i < nsteps - 1) {
                 contact_signal(fmu, plant);
                 so_delay_line_push(&plant->delay, plant->chi, fmu->k + i + 1);

@@ -775,21 +775,33 @@ static void sample(const so_integrator *integ, so_run *run, const double *F, con
     take_slot(integ, run, now, here, F, Fdot, chi, hook);
 }
 
+void so_run_advance(const so_integrator *integ, so_run *run, const double *F, const double *Fdot, const double *chi,
+                    const double *counts, const double *stamps, int64_t nsamples)
+{
+    int64_t k;
+    int32_t j;
+    run->w.any_located = 0;  /* as a fresh binding: no located impacts left from an earlier call */
+    for (k = 0; k < nsamples; k++) {
+        const double *Fk = F;
+        if (Fdot != NULL && k > 0) {  /* F at the sample's start: F + Fdot k h */
+            for (j = 0; j < integ->d.r; j++) run->w.Fs[j] = F[j] + Fdot[j] * ((double)k * sample_period(integ));
+            Fk = run->w.Fs;
+        }
+        sample(integ, run, Fk, Fdot, chi, counts, k == 0 || stamps == NULL ? stamps : run->w.no_stamps, NULL, k);
+    }
+}
+
 void so_advance(const so_integrator *integ, double *state, const double *F, const double *Fdot, const double *chi,
                 const double *counts, const double *stamps, int64_t nsamples, void *work)
 {
     so_run run;
-    int64_t k;
-    int32_t j;
     so_run_bind(&run, integ, state, work);
-    for (k = 0; k < nsamples; k++) {
-        const double *Fk = F;
-        if (Fdot != NULL && k > 0) {  /* F at the sample's start: F + Fdot k h */
-            for (j = 0; j < integ->d.r; j++) run.w.Fs[j] = F[j] + Fdot[j] * ((double)k * sample_period(integ));
-            Fk = run.w.Fs;
-        }
-        sample(integ, &run, Fk, Fdot, chi, counts, k == 0 || stamps == NULL ? stamps : run.w.no_stamps, NULL, k);
-    }
+    so_run_advance(integ, &run, F, Fdot, chi, counts, stamps, nsamples);
+}
+
+void so_run_active_set(const so_integrator *integ, const so_run *run, const double *chi, double *out)
+{
+    active_set(integ, &integ->fine, &run->s, chi, out, integ->mode);
 }
 
 void so_run_sample(const so_integrator *integ, so_run *run, const double *F, const double *Fdot, const double *chi,
