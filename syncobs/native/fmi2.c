@@ -572,7 +572,8 @@ static int index_access(so_fmu *fmu)
     if (fmu->access == NULL) return -1;
     for (i = 0; i < fmu->nvars; i++) {
         const so_var *v = &fmu->vars[i];
-        fmu->access[i] = (uint8_t)((unsigned)v->type | SO_ACCESS_VAR | (v->causality == SO_OUTPUT ? SO_ACCESS_OUTPUT : 0)
+        fmu->access[i] = (uint8_t)((unsigned)v->type | SO_ACCESS_VAR
+                                   | (v->causality == SO_OUTPUT ? SO_ACCESS_OUTPUT : 0)
                                    | (v->causality == SO_PARAMETER && v->fixed ? SO_ACCESS_FIXED : 0)
                                    | (v->causality != SO_INPUT ? SO_ACCESS_NOT_INPUT : 0)
                                    | (v->n_items > 0 ? SO_ACCESS_ITEMS : 0));
@@ -659,7 +660,8 @@ static fmi2Status real_value(so_fmu *fmu, const so_var *v, const void *values, s
 {
     const fmi2Real x = ((const fmi2Real *)values)[i];
     char a[32];
-    if (!isfinite(x)) return SO_FAIL(fmu, "fmi2SetReal: %s = %s is not finite", v->name, so_repr_double(x, a, sizeof a));
+    if (!isfinite(x))
+        return SO_FAIL(fmu, "fmi2SetReal: %s = %s is not finite", v->name, so_repr_double(x, a, sizeof a));
     return fmi2OK;
 }
 
@@ -701,36 +703,42 @@ SO_NOINLINE static fmi2Status check_set_values(so_fmu *fmu, const char *call, co
     return fmi2OK;
 }
 
-/* The checks of an fmi2Set<type> call: the usual call, which passes, in one pass (Strings always value by value). */
-static inline fmi2Status check_set(so_fmu *fmu, const char *call, const fmi2ValueReference vr[], size_t nvr,
-                                   const void *values, so_type type, so_value_check check)
+/* Whether an fmi2Set<type> call of Reals, Integers or Booleans passes check_set_values: the usual call, in one pass. */
+static inline int settable(const so_fmu *fmu, const fmi2ValueReference vr[], size_t nvr, const void *values,
+                           so_type type)
 {
-    if (fmu != NULL && type != SO_STRING && passes(fmu, vr, nvr, values, type, unsettable(fmu))
-        && (type != SO_REAL || all_finite(values, nvr)))
-        return fmi2OK;
-    return check_set_values(fmu, call, vr, nvr, values, type, check);
+    return fmu != NULL && passes(fmu, vr, nvr, values, type, unsettable(fmu))
+           && (type != SO_REAL || all_finite(values, nvr));
 }
 
-/* The checks of an fmi2Get<type> call (check_vr), the usual call in one pass. */
-static inline fmi2Status check_get(so_fmu *fmu, const char *call, const fmi2ValueReference vr[], size_t nvr,
-                                   const void *values, so_type type)
+/* The values of an fmi2Get<type> call of Reals, Integers or Booleans (held as doubles), copied out. */
+static inline void copy_out(const so_fmu *fmu, const fmi2ValueReference vr[], size_t nvr, void *values, so_type type)
 {
-    return passes(fmu, vr, nvr, values, type, 0) ? fmi2OK : check_vr(fmu, call, vr, nvr, values, type);
-}
-
-/* An fmi2Get<type> call of Reals, Integers or Booleans (held as doubles): checked, then copied out. */
-static inline fmi2Status get_values(fmi2Component c, const char *call, const fmi2ValueReference vr[], size_t nvr,
-                                    void *values, so_type type)
-{
-    so_fmu *fmu = (so_fmu *)c;
     size_t i;
-    if (check_get(fmu, call, vr, nvr, values, type) != fmi2OK) return fmi2Error;
     for (i = 0; i < nvr; i++) {
         const double x = fmu->values[vr[i]];
         if (type == SO_REAL) ((fmi2Real *)values)[i] = x;
         else if (type == SO_INTEGER) ((fmi2Integer *)values)[i] = (fmi2Integer)x;
         else ((fmi2Boolean *)values)[i] = x != 0.0 ? fmi2True : fmi2False;
     }
+}
+
+SO_NOINLINE static fmi2Status get_checked(so_fmu *fmu, const char *call, const fmi2ValueReference vr[], size_t nvr,
+                                          void *values, so_type type)
+{
+    if (check_vr(fmu, call, vr, nvr, values, type) != fmi2OK) return fmi2Error;
+    copy_out(fmu, vr, nvr, values, type);
+    return fmi2OK;
+}
+
+/* An fmi2Get<type> call of Reals, Integers or Booleans: the usual call in one pass, calling nothing (any other
+ * through check_vr). */
+static inline fmi2Status get_values(fmi2Component c, const char *call, const fmi2ValueReference vr[], size_t nvr,
+                                    void *values, so_type type)
+{
+    so_fmu *fmu = (so_fmu *)c;
+    if (!passes(fmu, vr, nvr, values, type, 0)) return get_checked(fmu, call, vr, nvr, values, type);
+    copy_out(fmu, vr, nvr, values, type);
     return fmi2OK;
 }
 
@@ -753,22 +761,39 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 {
     so_fmu *fmu = (so_fmu *)c;
     size_t i;
-    if (check_get(fmu, "fmi2GetString", vr, nvr, value, SO_STRING) != fmi2OK) return fmi2Error;
+    if (!passes(fmu, vr, nvr, value, SO_STRING, 0)
+        && check_vr(fmu, "fmi2GetString", vr, nvr, value, SO_STRING) != fmi2OK)
+        return fmi2Error;
     for (i = 0; i < nvr; i++) value[i] = fmu->strings[vr[i]] != NULL ? fmu->strings[vr[i]] : "";
     return fmi2OK;
 }
 
-/* An fmi2Set<type> call of Reals, Integers or Booleans (held as doubles): checked, then copied in. */
-static inline fmi2Status set_values(fmi2Component c, const char *call, const fmi2ValueReference vr[], size_t nvr,
-                                    const void *values, so_type type, so_value_check check)
+/* The values of an fmi2Set<type> call of Reals, Integers or Booleans (held as doubles), copied in. */
+static inline void copy_in(so_fmu *fmu, const fmi2ValueReference vr[], size_t nvr, const void *values, so_type type)
 {
-    so_fmu *fmu = (so_fmu *)c;
     size_t i;
-    if (check_set(fmu, call, vr, nvr, values, type, check) != fmi2OK) return fmi2Error;
     for (i = 0; i < nvr; i++)
         fmu->values[vr[i]] = type == SO_REAL      ? ((const fmi2Real *)values)[i]
                              : type == SO_INTEGER ? (double)((const fmi2Integer *)values)[i]
                              : ((const fmi2Boolean *)values)[i] != fmi2False ? 1.0 : 0.0;
+}
+
+SO_NOINLINE static fmi2Status set_checked(so_fmu *fmu, const char *call, const fmi2ValueReference vr[], size_t nvr,
+                                          const void *values, so_type type, so_value_check check)
+{
+    if (check_set_values(fmu, call, vr, nvr, values, type, check) != fmi2OK) return fmi2Error;
+    copy_in(fmu, vr, nvr, values, type);
+    return fmi2OK;
+}
+
+/* An fmi2Set<type> call of Reals, Integers or Booleans: the usual call in one pass, calling nothing (any other
+ * through check_set_values). */
+static inline fmi2Status set_values(fmi2Component c, const char *call, const fmi2ValueReference vr[], size_t nvr,
+                                    const void *values, so_type type, so_value_check check)
+{
+    so_fmu *fmu = (so_fmu *)c;
+    if (!settable(fmu, vr, nvr, values, type)) return set_checked(fmu, call, vr, nvr, values, type, check);
+    copy_in(fmu, vr, nvr, values, type);
     return fmi2OK;
 }
 
@@ -791,7 +816,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 {
     so_fmu *fmu = (so_fmu *)c;
     size_t i;
-    if (check_set(fmu, "fmi2SetString", vr, nvr, value, SO_STRING, string_value) != fmi2OK) return fmi2Error;
+    if (check_set_values(fmu, "fmi2SetString", vr, nvr, value, SO_STRING, string_value) != fmi2OK) return fmi2Error;
     for (i = 0; i < nvr; i++) {
         char *copy = copy_string(value[i]);
         if (copy == NULL) return SO_FAIL(fmu, "out of memory");
