@@ -46,7 +46,7 @@ BUILD_DIR = HERE / "_build"
 
 CORE_SOURCES = ("layout.c", "linalg.c", "constants.c", "laws.c", "solver.c", "stepper.c", "adaptive.c")
 """The numerics (docs/design.md §2–§4)."""
-FMU_SOURCES = ("fmi2.c", "fmu_mechanics.c", "fmu_observer.c", "fmu_plant.c", "fmu_replay.c", "fmu_adaptive.c",
+FMU_SOURCES = ("fmi2.c", "fmu_instance.c", "fmu_mechanics.c", "fmu_observer.c", "fmu_plant.c", "fmu_replay.c", "fmu_adaptive.c",
                "sensors.c", "csv.c")
 """The FMI 2.0 layer of the native FMUs, the measurement reader and the sensor stage."""
 HOST_SOURCES = CORE_SOURCES + FMU_SOURCES + ("metrics.c", "loop.c")

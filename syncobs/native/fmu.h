@@ -1,5 +1,5 @@
-/* The FMI 2.0 co-simulation layer of the native FMUs (fmi2.c: the state machine, written once)
- * and the kinds of FMU behind it (SO_FMU_KINDS: fmu_observer.c, fmu_plant.c, fmu_replay.c, fmu_adaptive.c).
+/* The FMI layers of the native FMUs (fmi2.c for FMI 2.0, over the shared instance of fmu_instance.c)
+ * and the kinds of FMU behind them (SO_FMU_KINDS: fmu_observer.c, fmu_plant.c, fmu_replay.c, fmu_adaptive.c).
  *
  * An FMU's variables are not declared here: its resources hold a binding file, written by
  * syncobs from the same interface declaration that makes the modelDescription, that lists each
@@ -11,6 +11,7 @@
 #ifndef SYNCOBS_FMU_H
 #define SYNCOBS_FMU_H
 
+#include <stdarg.h>
 #include <stdint.h>
 
 #include "fmi2Functions.h"
@@ -35,6 +36,10 @@ typedef struct {
 } so_fmu_field;
 
 typedef struct so_fmu so_fmu;
+
+/* How a layer hands a message (plain text) to its host: FMI 2.0's logger takes a format string, FMI 3.0's
+ * logMessage plain text. Set by the layer at instantiation. */
+typedef void (*so_fmu_sender)(const so_fmu *fmu, fmi2Status status, const char *category, const char *text);
 
 typedef struct {
     const char *name;                 /* "observer", "plant", "replay", "adaptive" */
@@ -72,6 +77,7 @@ struct so_fmu {
     char *instance_name;
     char *resource_dir;
     fmi2CallbackFunctions callbacks;
+    so_fmu_sender send;               /* the layer's way to the host's logger (NULL: none) */
     int32_t logging_on;
     so_fmu_mode mode;
     so_dims d;
@@ -168,8 +174,11 @@ SO_FMU_KINDS(SO_FMU_KIND_EXTERN)
  * FMU declarations against. */
 SO_API int32_t so_fmu_kind_field(const char *kind, int32_t index, const char **name, const char **causality);
 
-/* Messages through the host's logger: errors always, the rest when logging is on. */
+/* Messages through the layer's sender: errors always, the rest when logging is on. */
 void so_fmu_log(const so_fmu *fmu, fmi2Status status, const char *category, const char *fmt, ...);
+void so_fmu_vlog(const so_fmu *fmu, fmi2Status status, const char *category, const char *fmt, va_list ap);
+/* Log an error (category logStatusError) and return fmi2Error; a NULL fmu logs nothing. */
+fmi2Status so_fmu_fail(const so_fmu *fmu, const char *fmt, ...);
 /* The value of entry `index` of field `field` (a parameter or an input). */
 double so_fmu_value(const so_fmu *fmu, int32_t field, int32_t index);
 const char *so_fmu_string(const so_fmu *fmu, int32_t field);
@@ -182,6 +191,40 @@ const char *so_fmu_item(const so_fmu *fmu, int32_t field);
 void so_fmu_set_output(so_fmu *fmu, int32_t field, int32_t index, double value);
 /* Whole communication steps of the internal step h in `step`, or -1 (logged). */
 int64_t so_fmu_steps_in(so_fmu *fmu, double step, double h);
+
+/* ---- the instance below the layers (fmu_instance.c) ---- */
+
+char *so_fmu_copy_string(const char *s);
+const char *so_fmu_mode_name(so_fmu_mode mode);
+/* The path of a resource location: file:///C:/x, file:/x, file://localhost/x or a plain path, percent-decoded
+ * (malloc'd; NULL for another host or out of memory). */
+char *so_fmu_path_of_uri(const char *uri);
+/* A new instance from resource_dir/syncobs_fmu.txt, whose GUID (instantiation token) must be `guid`; NULL with a
+ * message in err. The caller sets its name, sender and mode, and its values with so_fmu_restore_start. */
+so_fmu *so_fmu_read_binding(const char *resource_dir, const char *guid, char *err, size_t errlen);
+void so_fmu_free(so_fmu *fmu);
+/* The kind's model, destroyed and freed (none: nothing to do). */
+void so_fmu_destroy_model(so_fmu *fmu);
+/* Every value back at its start value, no input derivative set: 0, or -1 when out of memory. */
+int so_fmu_restore_start(so_fmu *fmu);
+
+/* An FMU state (fmi2FMUstate, fmi3FMUState): the serialized form of fmu_instance.c, tagged while alive. */
+typedef struct {
+    uint64_t tag;                     /* SO_STATE_TAG while the state is alive */
+    const so_fmu_kind *kind;          /* made by an instance of this kind (of this binary) */
+    size_t size;
+    unsigned char *bytes;
+} so_fmu_state;
+#define SO_STATE_TAG 0x736f2d7374617465ULL /* the tag of a so_fmu_state made here */
+
+/* A new, empty state of the instance's kind (NULL: out of memory). */
+so_fmu_state *so_fmu_new_state(const so_fmu *fmu);
+/* The instance into `state` (its bytes resized): fmi2OK, or fmi2Error when out of memory (nothing logged). */
+fmi2Status so_fmu_serialize(const so_fmu *fmu, so_fmu_state *state);
+/* Whether bytes[size] is a state this instance can take, before anything changes (else logged, naming `call`). */
+fmi2Status so_fmu_check_serialized(so_fmu *fmu, const char *call, const unsigned char *bytes, size_t size);
+/* Set a serialized state (checked first); on failure the instance returns to the state it had. */
+fmi2Status so_fmu_set_serialized(so_fmu *fmu, const char *call, const unsigned char *bytes, size_t size);
 
 /* The values of an instance, by value reference (Reals, Integers, Booleans as doubles), read-only for the
  * caller (the host library's Python side); *nvars receives their number. NULL for a NULL argument. */
