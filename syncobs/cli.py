@@ -311,7 +311,7 @@ def _build_fmu(args: argparse.Namespace) -> int:
     model = load_system(args.model) if args.model else None
     fmus = build_fmus(fmu_scripts_dir(), _folder(args.out), model=model, data=args.data,
                       only=tuple(args.only) if args.only else None, native=args.native,
-                      log=lambda line: print(line, file=sys.stderr))
+                      fmi_version=f"{args.fmi}.0", log=lambda line: print(line, file=sys.stderr))
     if args.tables:
         for fmu in fmus:
             print(interface_markdown(fmu) + "\n")
@@ -531,6 +531,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--model", help="a TOML file with a [system] table (default: the paper preset)")
     b.add_argument("--data", help="a measurement (CSV or syncobs MCAP) to embed in MeasurementReplay")
     b.add_argument("--native", action="store_true", help="the native kind (C, no Python inside) instead of pythonfmu")
+    b.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="FMI version of the native kind (default 2; 3: <name>_fmi3.fmu, with arrays)")
     b.add_argument("--only", action="append", choices=sorted(FMUS),
                    help="build only this FMU (repeatable)")
     b.add_argument("--tables", action="store_true", help="print the interface tables (markdown) of the built FMUs")

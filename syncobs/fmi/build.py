@@ -6,7 +6,8 @@
 - **native** (``native=True``): no Python inside. The C core and FMI layer compiled at install
   time for linux64 (glibc 2.17), win64 and darwin64 (x86_64 + arm64), and the C sources
   (``sources/``, listed in ``<SourceFiles>``) so that any host can compile it; building only
-  packs.
+  packs. With ``fmi="3.0"``: the FMI 3.0 FMUs of the same declaration (``<name>_fmi3.fmu``: arrays,
+  the FMI 3.0 layer fmi3.c, the sources listed in ``sources/buildDescription.xml``).
 
 Both carry in ``resources/``: the binding file (variables → fields of the C layer), the
 ``[system]`` table the FMU was sized for (``model.toml``) and, for the replay, an embedded
@@ -26,12 +27,15 @@ from .. import __version__, native
 from ..measurement import read_measurement, write_csv
 from ..model import VibroImpactSystem, paper_2dof
 from ..outputs import atomic_write
-from ..native.build import CORE_SOURCES, FMU_PLATFORMS, FMU_SOURCES, HERE as NATIVE_DIR, fmu_binary_name
+from ..native.build import CORE_SOURCES, FMU_BINARY, FMU_PLATFORMS, HERE as NATIVE_DIR, fmu_binary_name
 from ..shipped import package_dir
-from .description import BINDING_FILE, binding_text, guid_of, model_description, model_description_bytes
+from .description import (BINDING_FILE, FMI_VERSIONS, binding_text, build_description, guid_of, model_description,
+                          model_description_bytes)
 from .interface import DEFAULT_STEP, FMUS, interface_of, record_of
 
-__all__ = ["MODEL_RESOURCE", "DATA_RESOURCE", "LICENSE_MEMBER", "FMI2_HEADERS_LICENSE",
+__all__ = ["MODEL_RESOURCE", "DATA_RESOURCE", "LICENSE_MEMBER", "FMI2_HEADERS_LICENSE", "FMI3_HEADERS_LICENSE",
+           "FMI3_PLATFORMS",
+           "fmu_file_name",
            "license_file", "build_fmus", "interface_markdown", "description_of"]
 
 MODEL_RESOURCE = "model.toml"
@@ -41,17 +45,17 @@ DATA_RESOURCE = "data.csv"
 """File in the replay FMU's resources holding a measurement embedded at build time (SO_EMBEDDED_DATA)."""
 
 def description_of(model_name: str, kind: str, system: VibroImpactSystem, guid: str,
-                   default_experiment: dict[str, float]):
-    """The modelDescription element of one FMU of a kind (``"pythonfmu"`` or ``"native"``)."""
+                   default_experiment: dict[str, float], fmi_version: str = "2.0"):
+    """The modelDescription element of one FMU of a kind (``"pythonfmu"`` or ``"native"``) and FMI version."""
     specs = interface_of(model_name, system)
-    sources = [p for p in _source_files()] if kind == "native" else None
+    sources = _source_files(fmi_version) if kind == "native" and fmi_version == "2.0" else None
     return model_description(
         model_name, record_of(model_name).description, specs, guid,
         generation_tool=(f"PythonFMU 0.7 (syncobs {__version__})" if kind == "pythonfmu"
                          else f"syncobs {__version__} (native C core)"),
         needs_execution_tool=kind == "pythonfmu", default_experiment=default_experiment,
         source_files=[p for p in sources if p.endswith(".c")] if sources else None,
-        interpolates_inputs=kind == "native")
+        interpolates_inputs=kind == "native", fmi_version=fmi_version)
 
 
 LICENSE_MEMBER = "documentation/licenses/LICENSE"
@@ -60,6 +64,20 @@ LICENSE_MEMBER = "documentation/licenses/LICENSE"
 FMI2_HEADERS_LICENSE = "fmi2_headers_LICENSE.txt"
 """File in a native FMU's ``sources/`` (and ``documentation/licenses/``) holding the license of the FMI 2.0 headers
 shipped there (third party: syncobs/native/fmi2/README)."""
+
+FMI3_HEADERS_LICENSE = "fmi3_headers_LICENSE.txt"
+"""The same for the FMI 3.0 headers of an FMI 3.0 FMU (syncobs/native/fmi3/README)."""
+
+
+FMI3_PLATFORMS = {"linux64": ("x86_64-linux",), "win64": ("x86_64-windows",),
+                  "darwin64": ("x86_64-darwin", "aarch64-darwin")}
+"""The FMI 2.0 platform of each native binary → the FMI 3.0 platform tuples (binaries/<tuple>/) it serves: the
+universal darwin64 binary is both macOS ones."""
+
+
+def fmu_file_name(model_name: str, fmi_version: str = "2.0") -> str:
+    """The file an FMU is built into: ``SyncObserver.fmu``, ``SyncObserver_fmi3.fmu``."""
+    return f"{model_name}.fmu" if fmi_version == "2.0" else f"{model_name}_fmi3.fmu"
 
 
 def license_file() -> Path:
@@ -80,14 +98,20 @@ def license_file() -> Path:
     raise FileNotFoundError(f"syncobs' LICENSE is neither in the source tree {tree} nor in the installed metadata")
 
 
-def _source_files() -> list[str]:
+def _header_dirs(fmi_version: str) -> list[Path]:
+    """Where the headers of a native FMU's sources are: the core's, the FMI 2.0 headers (fmu.h takes its types
+    from them) and, for FMI 3.0, the FMI 3.0 headers."""
+    return [NATIVE_DIR, NATIVE_DIR / "fmi2"] + ([NATIVE_DIR / "fmi3"] if fmi_version == "3.0" else [])
+
+
+def _source_files(fmi_version: str = "2.0") -> list[str]:
     """What ``sources/`` of a native FMU holds: the C files of the FMU and every header they include."""
-    headers = sorted(p.name for p in NATIVE_DIR.glob("*.h")) + sorted(p.name for p in (NATIVE_DIR / "fmi2").glob("*.h"))
-    return list(CORE_SOURCES + FMU_SOURCES) + headers
+    headers = [p.name for folder in _header_dirs(fmi_version) for p in sorted(folder.glob("*.h"))]
+    return list(CORE_SOURCES + FMU_BINARY[fmi_version][1]) + headers
 
 
 def _stage_resources(folder: Path, model_name: str, kind: str, system: VibroImpactSystem,
-                     data_csv: Path | None) -> tuple[str, dict[str, float]]:
+                     data_csv: Path | None, fmi_version: str = "2.0") -> tuple[str, dict[str, float]]:
     """Write an FMU's resources (binding, model, data); return its GUID and default experiment."""
     folder.mkdir(parents=True, exist_ok=True)
     specs = interface_of(model_name, system)
@@ -98,9 +122,10 @@ def _stage_resources(folder: Path, model_name: str, kind: str, system: VibroImpa
         meas = read_measurement(data_csv, n=system.n)
         experiment = {"startTime": float(meas.t[0]), "stopTime": float(meas.t[-1]), "stepSize": meas.h}
         extra = hashlib.sha256((folder / DATA_RESOURCE).read_bytes()).hexdigest()
-    guid = guid_of(model_name, kind, specs, extra + system.to_toml())
+    guid = guid_of(model_name, kind if fmi_version == "2.0" else f"{kind} FMI {fmi_version}", specs,
+                   extra + system.to_toml())
     (folder / BINDING_FILE).write_text(binding_text(model_name, specs, (system.n, system.r, system.m, system.p),
-                                                    guid, experiment), encoding="utf-8")
+                                                    guid, experiment, fmi_version), encoding="utf-8")
     (folder / MODEL_RESOURCE).write_text(system.to_toml("system"), encoding="utf-8")
     return guid, experiment
 
@@ -183,21 +208,31 @@ def _installed_pythonfmu_builder():
     return builder.FmuBuilder
 
 
-def _build_native(out: Path, name: str, system: VibroImpactSystem, data_csv: Path | None, staging: Path) -> Path:
-    resources = staging / f"{name}.native"
-    guid, experiment = _stage_resources(resources, name, "native", system, data_csv)
-    md = description_of(name, "native", system, guid, experiment)
-    path = out / f"{name}.fmu"
+def _build_native(out: Path, name: str, system: VibroImpactSystem, data_csv: Path | None, staging: Path,
+                  fmi_version: str = "2.0") -> Path:
+    resources = staging / f"{name}.native{fmi_version}"
+    guid, experiment = _stage_resources(resources, name, "native", system, data_csv, fmi_version)
+    md = description_of(name, "native", system, guid, experiment, fmi_version)
+    path = out / fmu_file_name(name, fmi_version)
+    licenses = {FMI2_HEADERS_LICENSE: NATIVE_DIR / "fmi2" / "LICENSE.txt"}
+    if fmi_version == "3.0":
+        licenses[FMI3_HEADERS_LICENSE] = NATIVE_DIR / "fmi3" / "LICENSE.txt"
     with atomic_write(path) as fh, zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED) as zf:
         zf.writestr("modelDescription.xml", model_description_bytes(md))
         for plat in FMU_PLATFORMS:
-            zf.write(native.fmu_binary(plat), f"binaries/{plat}/{fmu_binary_name(plat, name)}")
-        for f in _source_files():
-            source = NATIVE_DIR / f if (NATIVE_DIR / f).is_file() else NATIVE_DIR / "fmi2" / f
-            zf.write(source, f"sources/{f}")
-        zf.write(NATIVE_DIR / "fmi2" / "LICENSE.txt", f"sources/{FMI2_HEADERS_LICENSE}")
+            for folder in (plat,) if fmi_version == "2.0" else FMI3_PLATFORMS[plat]:
+                zf.write(native.fmu_binary(plat, fmi_version), f"binaries/{folder}/{fmu_binary_name(plat, name)}")
+        sources = _source_files(fmi_version)
+        for f in sources:
+            zf.write(next(d / f for d in _header_dirs(fmi_version) if (d / f).is_file()), f"sources/{f}")
+        if fmi_version == "3.0":
+            zf.writestr("sources/buildDescription.xml", model_description_bytes(
+                build_description(name, [f for f in sources if f.endswith(".c")])))
+        for member, license_text in licenses.items():
+            zf.write(license_text, f"sources/{member}")
         zf.write(license_file(), LICENSE_MEMBER)
-        zf.write(NATIVE_DIR / "fmi2" / "LICENSE.txt", f"documentation/licenses/{FMI2_HEADERS_LICENSE}")
+        for member, license_text in licenses.items():
+            zf.write(license_text, f"documentation/licenses/{member}")
         for f in sorted(resources.iterdir()):
             zf.write(f, f"resources/{f.name}")
     return path
@@ -205,7 +240,8 @@ def _build_native(out: Path, name: str, system: VibroImpactSystem, data_csv: Pat
 
 def build_fmus(fmu_src: str | Path, out: str | Path, model: VibroImpactSystem | None = None,
                data: str | Path | None = None,
-               only: tuple[str, ...] | None = None, log=None, native: bool = False) -> list[Path]:
+               only: tuple[str, ...] | None = None, log=None, native: bool = False,
+               fmi_version: str = "2.0") -> list[Path]:
     """Build the FMUs into ``out``.
 
     Parameters
@@ -224,6 +260,8 @@ def build_fmus(fmu_src: str | Path, out: str | Path, model: VibroImpactSystem | 
         Receives progress lines.
     native : bool
         The native kind (no Python inside) instead of the pythonfmu kind.
+    fmi_version : {"2.0", "3.0"}
+        The FMI version of the native kind (the pythonfmu kind is FMI 2.0).
 
     Returns
     -------
@@ -235,6 +273,10 @@ def build_fmus(fmu_src: str | Path, out: str | Path, model: VibroImpactSystem | 
     data = Path(data) if data is not None else None
     model = model or paper_2dof()
     names = only or tuple(FMUS)
+    if fmi_version not in FMI_VERSIONS:
+        raise ValueError(f"FMI version {fmi_version!r}: expected one of {', '.join(FMI_VERSIONS)}")
+    if fmi_version != "2.0" and not native:
+        raise ValueError(f"FMI {fmi_version} FMUs are of the native kind only (pythonfmu makes FMI 2.0 FMUs)")
     unknown = sorted(set(names) - set(FMUS))
     if unknown:
         raise ValueError(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(FMUS)}")
@@ -246,9 +288,9 @@ def build_fmus(fmu_src: str | Path, out: str | Path, model: VibroImpactSystem | 
         package = None if native else _stage_package(staging)
         for name in names:
             embed = data_csv if FMUS[name].embeds_data else None
-            fmu = (_build_native(out, name, model, embed, staging) if native
+            fmu = (_build_native(out, name, model, embed, staging, fmi_version) if native
                    else _build_pythonfmu(fmu_src, out, name, model, embed, staging, package))
-            say(f"built {fmu} ({'native' if native else 'pythonfmu'})")
+            say(f"built {fmu} ({f'native, FMI {fmi_version}' if native else 'pythonfmu'})")
             built.append(fmu)
     return built
 

@@ -1,15 +1,22 @@
 """The modelDescription.xml and the binding file of an FMU, both from its declaration
 (:mod:`.interface`), for both kinds of FMU (pythonfmu and native).
 
-The binding file (``resources/syncobs_fmu.txt``) tells the C FMI layer (fmi2.c) each
-variable's value reference, type, causality, variability, start value and the field of the
-kind it is bound to; the C code declares no variable of its own.
+The binding file (``resources/syncobs_fmu.txt``) tells the C FMI layers (fmu_instance.c, read by fmi2.c
+and fmi3.c) each variable's value reference, type, causality, variability, start value and the field of
+the kind it is bound to; the C code declares no variable of its own.
+
+FMI 3.0 (``fmi_version="3.0"``) is written from the same declaration: the entries ``q[1] … q[n]`` of a field
+become one array variable ``q`` with its ``<Dimension>``s (:func:`fmi3_variables`), whose value reference is that
+of its first entry; the binding file then says so (``array <vr> <count>``). The independent variable ``time``
+has the value reference after the last variable's.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import hashlib
+import re
 import uuid
 from urllib.parse import quote
 from xml.etree.ElementTree import Element, SubElement, indent, tostring
@@ -19,12 +26,15 @@ from ..exceptions import InterfaceError
 from .interface import VariableSpec, record_of
 from .units import unit_definitions
 
-__all__ = ["BINDING_FILE", "guid_of", "check_binding", "binding_text", "read_binding_header", "model_description", "model_description_bytes",
+__all__ = ["BINDING_FILE", "FMI_VERSIONS", "Fmi3Variable", "fmi3_variables", "guid_of", "check_binding", "binding_text", "read_binding_header", "model_description", "model_description_bytes",
            "enumeration_alias",
-           "variability_of", "LOG_CATEGORIES"]
+           "variability_of", "LOG_CATEGORIES", "build_description"]
 
 BINDING_FILE = "syncobs_fmu.txt"
 """Name of the binding file in an FMU's resources (SO_BINDING_FILE in fmu.h)."""
+
+FMI_VERSIONS = ("2.0", "3.0")
+"""The FMI versions the native FMUs are made for (fmi2.c, fmi3.c)."""
 
 LOG_CATEGORIES = {
     "logStatusWarning": "Log messages with fmi2Warning status.",
@@ -97,10 +107,11 @@ def check_binding(model_name: str, specs: list[VariableSpec], fields: dict[str, 
 
 
 def binding_text(model_name: str, specs: list[VariableSpec], dims: tuple[int, int, int, int], guid: str,
-                 experiment: dict[str, float]) -> str:
-    """The binding file of an FMU (format: fmi2.c ``read_binding``; the C layer skips the
+                 experiment: dict[str, float], fmi_version: str = "2.0") -> str:
+    """The binding file of an FMU (format: fmu_instance.c ``so_fmu_read_binding``; the C layer skips the
     ``experiment`` line, the modelDescription's DefaultExperiment), checked against its C kind's field table
-    (:func:`check_binding`)."""
+    (:func:`check_binding`). For FMI 3.0 it says so (``fmi 3``) and lists the arrays (``array <vr> <count>``,
+    :func:`fmi3_variables`) after the variables."""
     from .instance import kind_fields
 
     kind = record_of(model_name).kind
@@ -113,6 +124,9 @@ def binding_text(model_name: str, specs: list[VariableSpec], dims: tuple[int, in
                      f"{_start_text(s)}")
         if s.enumeration is not None:
             lines.append(f"items {vr} " + " ".join(quote(name, safe="") for name in s.enumeration.names))
+    if fmi_version == "3.0":
+        lines.append("fmi 3")
+        lines += [f"array {v.value_reference} {v.size}" for v in fmi3_variables(specs) if v.shape]
     return "\n".join(lines) + "\n"
 
 
@@ -146,7 +160,8 @@ def _xml_start(spec: VariableSpec) -> str | None:
 
 def model_description(model_name: str, description: str, specs: list[VariableSpec], guid: str, *,
                       generation_tool: str, needs_execution_tool: bool, default_experiment: dict[str, float],
-                      source_files: list[str] | None = None, interpolates_inputs: bool = False) -> Element:
+                      source_files: list[str] | None = None, interpolates_inputs: bool = False,
+                      fmi_version: str = "2.0") -> Element:
     """The ``fmiModelDescription`` element of a co-simulation FMU.
 
     Parameters
@@ -162,7 +177,15 @@ def model_description(model_name: str, description: str, specs: list[VariableSpe
     interpolates_inputs : bool
         The FMU takes input derivatives (``fmi2SetRealInputDerivatives``: the native kind; pythonfmu's
         wrapper does not pass them on).
+    fmi_version : {"2.0", "3.0"}
+        FMI 3.0: arrays (:func:`fmi3_variables`), ``instantiationToken`` = ``guid``; its source files are in
+        ``sources/buildDescription.xml`` (:func:`build_description`), its inputs take no derivatives.
     """
+    if fmi_version not in FMI_VERSIONS:
+        raise ValueError(f"FMI version {fmi_version!r}: expected one of {', '.join(FMI_VERSIONS)}")
+    if fmi_version == "3.0":
+        return _model_description_3(model_name, description, specs, guid, generation_tool=generation_tool,
+                                    needs_execution_tool=needs_execution_tool, default_experiment=default_experiment)
     now = datetime.datetime.now(datetime.timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
     root = Element("fmiModelDescription", {
         "fmiVersion": "2.0", "modelName": model_name, "guid": guid, "description": description,
@@ -241,3 +264,184 @@ def model_description_bytes(root: Element) -> bytes:
     """The modelDescription.xml file content."""
     indent(root, space="  ")
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="utf-8") + b"\n"
+
+
+# ---- FMI 3.0 ---------------------------------------------------------------------------------------------------
+
+_ENTRY = re.compile(r"(\w+)\[(\d+(?:,\d+)*)\]")
+_FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String",
+               "Enumeration": "Enumeration"}
+"""The FMI 3.0 element of each type of the declaration (an Enumeration is an Int64 at the C interface)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Fmi3Variable:
+    """One FMI 3.0 variable: a scalar of the declaration, or the entries ``name[1] …`` of one field as an array.
+
+    Attributes
+    ----------
+    name : str
+        ``q`` for the entries ``q[1] … q[n]``; a scalar's own name.
+    value_reference : int
+        The value reference of its first entry (the entries follow it: fmi3.c addresses ``size`` values from it).
+    shape : tuple of int
+        Its dimensions, row-major like the entries (``()``: a scalar).
+    specs : tuple of VariableSpec
+        Its entries in the declaration.
+    """
+
+    name: str
+    value_reference: int
+    shape: tuple[int, ...]
+    specs: tuple[VariableSpec, ...]
+
+    @property
+    def size(self) -> int:
+        return len(self.specs)
+
+
+def _row_major(shape: tuple[int, ...]) -> list[tuple[int, ...]]:
+    """The 1-based indices of an array of this shape, row-major."""
+    out = [()]
+    for extent in shape:
+        out = [index + (i,) for index in out for i in range(1, extent + 1)]
+    return out
+
+
+def fmi3_variables(specs: list[VariableSpec]) -> list[Fmi3Variable]:
+    """The FMI 3.0 variables of a declaration: each run of consecutive entries ``base[i]`` or ``base[i,j]`` of
+    one field, complete and row-major, is one array; every other variable is a scalar.
+
+    Raises
+    ------
+    InterfaceError
+        For entries of one name that are not a complete row-major array of one type, causality, unit and field,
+        or an array whose name is also a scalar's.
+    """
+    out: list[Fmi3Variable] = []
+    i = 0
+    while i < len(specs):
+        m = _ENTRY.fullmatch(specs[i].name)
+        if m is None:
+            out.append(Fmi3Variable(specs[i].name, i, (), (specs[i],)))
+            i += 1
+            continue
+        j, indices = i, []
+        while j < len(specs) and (mj := _ENTRY.fullmatch(specs[j].name)) and mj.group(1) == m.group(1):
+            indices.append(tuple(int(x) for x in mj.group(2).split(",")))
+            j += 1
+        group = tuple(specs[i:j])
+        shape = tuple(max(index[d] for index in indices) for d in range(len(indices[0])))
+        first = group[0]
+        if indices != _row_major(shape) or any(
+                (s.type, s.causality, s.unit, s.field, s.enumeration) !=
+                (first.type, first.causality, first.unit, first.field, first.enumeration) for s in group) \
+                or [s.index for s in group] != list(range(first.index, first.index + len(group))):
+            raise InterfaceError(f"{m.group(1)}: its entries {', '.join(s.name for s in group)} are not one "
+                                 "complete row-major array of one type, causality, unit and field")
+        out.append(Fmi3Variable(m.group(1), i, shape, group))
+        i = j
+    names = [v.name for v in out]
+    if len(set(names)) != len(names):
+        raise InterfaceError("FMI 3.0 variable names twice: "
+                             + ", ".join(sorted({n for n in names if names.count(n) > 1})))
+    return out
+
+
+def _array_description(v: Fmi3Variable) -> str:
+    """The entries' description with their index written ``i`` (``i,j``); the first's when they differ beyond it."""
+    if not v.shape:
+        return v.specs[0].description
+    letters = "ij"[:len(v.shape)] if len(v.shape) <= 2 else ",".join(f"i{d + 1}" for d in range(len(v.shape)))
+    generic = ",".join(letters)
+    texts = set()
+    for s, index in zip(v.specs, _row_major(v.shape)):
+        text, at = s.description, ",".join(map(str, index))
+        for before, after in ((f"[{at}]", f"[{generic}]"), (f"({at})", f"({generic})"),
+                              (f"contact {at}", f"contact {generic}")):
+            text = text.replace(before, after)
+        texts.add(text)
+    return texts.pop() if len(texts) == 1 else v.specs[0].description
+
+
+def _fmi3_start(v: Fmi3Variable) -> str | None:
+    """The start attribute (space-separated for an array); None for outputs and Strings (a <Start> element)."""
+    starts = [_xml_start(s) for s in v.specs]
+    if v.specs[0].type == "String" or any(x is None for x in starts):
+        return None
+    return " ".join(starts)
+
+
+def _model_description_3(model_name: str, description: str, specs: list[VariableSpec], token: str, *,
+                         generation_tool: str, needs_execution_tool: bool,
+                         default_experiment: dict[str, float]) -> Element:
+    now = datetime.datetime.now(datetime.timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
+    root = Element("fmiModelDescription", {
+        "fmiVersion": "3.0", "modelName": model_name, "instantiationToken": token, "description": description,
+        "author": "syncobs", "license": "MIT", "version": __version__, "generationTool": generation_tool,
+        "generationDateAndTime": now, "variableNamingConvention": "structured",
+    })
+    SubElement(root, "CoSimulation", {
+        "modelIdentifier": model_name, "needsExecutionTool": str(needs_execution_tool).lower(),
+        "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "true",
+        "canSerializeFMUState": "true", "providesDirectionalDerivatives": "false",
+        "providesAdjointDerivatives": "false", "providesPerElementDependencies": "false",
+        "canHandleVariableCommunicationStepSize": "true", "maxOutputDerivativeOrder": "0",
+        "providesIntermediateUpdate": "false", "mightReturnEarlyFromDoStep": "false",
+        "canReturnEarlyAfterIntermediateUpdate": "false", "hasEventMode": "false",
+        "providesEvaluateDiscreteStates": "false",
+    })
+    root.append(unit_definitions({s.unit for s in specs if s.type == "Real" and s.unit is not None} | {"s"}))
+    enumerations = {s.enumeration.name: s.enumeration for s in specs if s.enumeration is not None}
+    if enumerations:
+        types = SubElement(root, "TypeDefinitions")
+        for enum in enumerations.values():
+            simple = SubElement(types, "EnumerationType", {"name": enum.name, "description": enum.description})
+            for value, (name, text) in enumerate(enum.items, start=1):
+                SubElement(simple, "Item", {"name": name, "value": str(value), "description": text})
+    categories = SubElement(root, "LogCategories")
+    for name, text in LOG_CATEGORIES.items():
+        SubElement(categories, "Category", {"name": name, "description": text.replace("fmi2", "fmi3")})
+    SubElement(root, "DefaultExperiment", {k: repr(float(v)) for k, v in default_experiment.items()})
+    variables = SubElement(root, "ModelVariables")
+    SubElement(variables, "Float64", {"name": "time", "valueReference": str(len(specs)), "causality": "independent",
+                                      "variability": "continuous", "description": "simulation time", "unit": "s"})
+    outputs = []
+    for v in fmi3_variables(specs):
+        s = v.specs[0]
+        attrs = {"name": v.name, "valueReference": str(v.value_reference), "description": _array_description(v),
+                 "causality": s.causality}
+        variability = variability_of(s)
+        if variability != "continuous":
+            attrs["variability"] = variability
+        if s.enumeration is not None:
+            attrs["declaredType"] = s.enumeration.name
+        start = _fmi3_start(v)
+        if start is not None:
+            attrs["start"] = start
+        if s.type == "Real" and s.unit is not None:
+            attrs["unit"] = s.unit
+        element = SubElement(variables, _FMI3_TYPES[s.type], attrs)
+        for extent in v.shape:
+            SubElement(element, "Dimension", {"start": str(extent)})
+        if s.type == "String" and s.causality != "output":
+            for entry in v.specs:
+                SubElement(element, "Start", {"value": _xml_start(entry) or ""})
+        if s.causality == "output":
+            outputs.append(v.value_reference)
+    structure = SubElement(root, "ModelStructure")
+    for vr in outputs:  # no direct feedthrough: an output depends on no input
+        SubElement(structure, "Output", {"valueReference": str(vr), "dependencies": ""})
+    for vr in outputs:
+        SubElement(structure, "InitialUnknown", {"valueReference": str(vr)})
+    return root
+
+
+def build_description(model_name: str, source_files: list[str]) -> Element:
+    """``sources/buildDescription.xml`` (FMI 3.0) of a source FMU: one C99 build configuration of its C files."""
+    root = Element("fmiBuildDescription", {"fmiVersion": "3.0"})
+    config = SubElement(root, "BuildConfiguration", {"modelIdentifier": model_name})
+    files = SubElement(config, "SourceFileSet", {"language": "C99"})
+    for name in source_files:
+        SubElement(files, "SourceFile", {"name": name})
+    return root

@@ -26,7 +26,7 @@ import numpy as np
 from .._checks import as_native, refuse_lone_onset_times
 from ..exceptions import NativeArrayError, NativeNameError, ShapeError
 from . import declarations
-from .build import BUILD_DIR, NativeBuildError, build_all, fmu_binary_name, host_library_name, source_hash
+from .build import BUILD_DIR, FMU_BINARY, NativeBuildError, build_all, fmu_binary_name, host_library_name, source_hash
 
 __all__ = ["lib", "named", "status", "Layout", "dims_array", "NativeBuildError", "solve_box_lcp",
            "csv_read", "csv_write", "csv_header", "CsvError", "first_order_filter", "theta_names", "fmu_binary", "pointer"]
@@ -104,10 +104,10 @@ def status(name: str) -> int:
     return named("status")[name]
 
 
-def fmu_binary(fmu_platform: str) -> Path:
-    """The native FMU binary for an FMI platform (``linux64``, ``win64``, ``darwin64``)."""
+def fmu_binary(fmu_platform: str, fmi_version: str = "2.0") -> Path:
+    """The native FMU binary for an FMI platform (``linux64``, ``win64``, ``darwin64``) and FMI version."""
     lib()  # rebuilds a stale build
-    path = BUILD_DIR / "fmu" / fmu_platform / fmu_binary_name(fmu_platform, "syncobs_fmu")
+    path = BUILD_DIR / "fmu" / fmu_platform / fmu_binary_name(fmu_platform, FMU_BINARY[fmi_version][0])
     if not path.is_file():
         raise NativeBuildError(f"no native FMU binary for {fmu_platform} in {BUILD_DIR} (built: "
                                f"{', '.join(p.name for p in (BUILD_DIR / 'fmu').iterdir())})")

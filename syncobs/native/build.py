@@ -5,9 +5,10 @@ What is built, and when (at ``pip install``, by the setuptools command below; or
 
 - ``_build/host/libsyncobs.<so|dylib|dll>``: the core, the master loop, the error measures, the
   measurement reader and the FMI layer, for this machine; loaded by :mod:`syncobs.native` with ctypes;
-- ``_build/fmu/<platform>/syncobs_fmu.<ext>``: the core and the FMI layer for every FMI platform
+- ``_build/fmu/<platform>/syncobs_fmu.<ext>``: the core and the FMI 2.0 layer for every FMI platform
   (linux64 against glibc 2.17, win64, darwin64 as a universal x86_64 + arm64 binary), which
-  ``build_fmu.py --native`` only packs into FMUs;
+  ``build_fmu.py --native`` only packs into FMUs; ``syncobs_fmu3.<ext>`` beside it: the same with the
+  FMI 3.0 layer (``build_fmu.py --native --fmi 3``);
 - ``_build/manifest.json``: the hash of the sources the binaries were built from, and per binary the
   hash of what went into it (its zig command, its C files and the headers they include): a build
   compiles only the binaries whose hash changed, all of them in parallel.
@@ -37,7 +38,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-__all__ = ["HERE", "BUILD_DIR", "CORE_SOURCES", "FMU_SOURCES", "HOST_SOURCES", "FMU_PLATFORMS", "source_hash",
+__all__ = ["HERE", "BUILD_DIR", "CORE_SOURCES", "FMU_SOURCES", "FMU3_SOURCES", "FMU_BINARY", "HOST_SOURCES", "FMU_PLATFORMS", "source_hash",
            "host_library_name", "fmu_binary_name", "build_all", "zig_command", "NativeBuildError", "MACOS_MIN",
            "WHEEL_PLATFORMS", "host_wheel_platform"]
 
@@ -49,6 +50,11 @@ CORE_SOURCES = ("layout.c", "linalg.c", "constants.c", "laws.c", "solver.c", "st
 FMU_SOURCES = ("fmi2.c", "fmu_instance.c", "fmu_mechanics.c", "fmu_observer.c", "fmu_plant.c", "fmu_replay.c", "fmu_adaptive.c",
                "sensors.c", "csv.c")
 """The FMI 2.0 layer of the native FMUs, the measurement reader and the sensor stage."""
+FMU3_SOURCES = tuple("fmi3.c" if s == "fmi2.c" else s for s in FMU_SOURCES)
+"""The same with the FMI 3.0 layer instead: an FMU binary exports the functions of its FMI version only."""
+FMU_BINARY = {"2.0": ("syncobs_fmu", FMU_SOURCES), "3.0": ("syncobs_fmu3", FMU3_SOURCES)}
+"""FMI version → the name of its FMU binaries in ``_build/fmu/<platform>/`` and the FMI layer sources in them
+(with :data:`CORE_SOURCES`)."""
 HOST_SOURCES = CORE_SOURCES + FMU_SOURCES + ("metrics.c", "loop.c")
 """Everything Python calls through ctypes."""
 HEADERS = ("syncobs.h", "core.h", "fmu.h", "sensors.h", "csv.h", "so_prefix.h")
@@ -129,7 +135,7 @@ def source_hash() -> str:
     for name in files:
         h.update(name.encode())
         h.update((HERE / name).read_bytes())
-    for p in sorted((HERE / "fmi2").glob("*.h")):
+    for p in sorted((HERE / "fmi2").glob("*.h")) + sorted((HERE / "fmi3").glob("*.h")):
         h.update(p.read_bytes())
     h.update(Path(__file__).read_bytes())
     return h.hexdigest()
@@ -214,12 +220,11 @@ def _command(zig: list[str], target: str | None, sources, out: Path) -> list[str
         # macOS's libSystem has them), and compiling it for a cold zig cache costs more than the sources.
         # Windows keeps it: zig's own libc parts there call into it.
         cmd += ["-fPIC", "-rtlib=none"]
-    cmd += ["-I", str(HERE), "-I", str(HERE / "fmi2")] + [str(HERE / s) for s in sources] + ["-o", str(out)]
+    cmd += ["-I", str(HERE), "-I", str(HERE / "fmi2"), "-I", str(HERE / "fmi3")] + [str(HERE / s) for s in sources] + ["-o", str(out)]
     if os_name == "linux":
         cmd.append("-lm")
     if os_name == "macos":
-        name = "libsyncobs" if host_library else "syncobs_fmu"
-        cmd.append(f"-Wl,-install_name,@rpath/{name}.dylib")
+        cmd.append(f"-Wl,-install_name,@rpath/{out.name}")
     return cmd
 
 
@@ -267,7 +272,7 @@ def _inputs(sources) -> list[Path]:
             continue
         found[path] = None
         for name in _INCLUDE.findall(path.read_text(encoding="utf-8", errors="replace")):
-            todo += [d / name for d in (path.parent, HERE, HERE / "fmi2") if (d / name).is_file()][:1]
+            todo += [d / name for d in (path.parent, HERE, HERE / "fmi2", HERE / "fmi3") if (d / name).is_file()][:1]
     return sorted(found)
 
 
@@ -315,8 +320,9 @@ def _binaries(fmu_platforms, wheel_platform: str | None) -> list[_Binary]:
     for plat in fmu_platforms:
         if plat not in FMU_PLATFORMS:
             raise NativeBuildError(f"unknown FMI platform {plat!r}: expected one of {', '.join(FMU_PLATFORMS)}")
-        binaries.append(_Binary(f"fmu/{plat}/{fmu_binary_name(plat, 'syncobs_fmu')}", FMU_PLATFORMS[plat],
-                                CORE_SOURCES + FMU_SOURCES))
+        for binary, layer in FMU_BINARY.values():
+            binaries.append(_Binary(f"fmu/{plat}/{fmu_binary_name(plat, binary)}", FMU_PLATFORMS[plat],
+                                    CORE_SOURCES + layer))
     return binaries
 
 

@@ -1,4 +1,5 @@
-/* The FMI layers of the native FMUs (fmi2.c for FMI 2.0, over the shared instance of fmu_instance.c)
+/* The FMI layers of the native FMUs (fmi2.c for FMI 2.0, fmi3.c for FMI 3.0, over the shared instance of
+ * fmu_instance.c)
  * and the kinds of FMU behind them (SO_FMU_KINDS: fmu_observer.c, fmu_plant.c, fmu_replay.c, fmu_adaptive.c).
  *
  * An FMU's variables are not declared here: its resources hold a binding file, written by
@@ -78,6 +79,13 @@ struct so_fmu {
     char *resource_dir;
     fmi2CallbackFunctions callbacks;
     so_fmu_sender send;               /* the layer's way to the host's logger (NULL: none) */
+    void *host_env;                   /* FMI 3.0: the instanceEnvironment of logMessage */
+    void (*host_log)(void);           /* FMI 3.0: logMessage (fmi3.c casts it back) */
+    int32_t fmi3;                     /* the binding file is one of an FMI 3.0 FMU ("fmi 3") */
+    int32_t *extent;                  /* by value reference: how many values the FMI 3.0 variable there
+                                       * addresses (an array's size; 1 for a scalar; 0 inside an array) */
+    uint8_t *access;                  /* FMI 3.0, by value reference (and time at nvars): fmi3.c's type code and
+                                       * what may set it, made at instantiation */
     int32_t logging_on;
     so_fmu_mode mode;
     so_dims d;
@@ -225,6 +233,25 @@ fmi2Status so_fmu_serialize(const so_fmu *fmu, so_fmu_state *state);
 fmi2Status so_fmu_check_serialized(so_fmu *fmu, const char *call, const unsigned char *bytes, size_t size);
 /* Set a serialized state (checked first); on failure the instance returns to the state it had. */
 fmi2Status so_fmu_set_serialized(so_fmu *fmu, const char *call, const unsigned char *bytes, size_t size);
+
+/* The shared steps of the state machines: exitInitializationMode (the model made; fmi2Error, logged by the
+ * kind, leaves it unmade), reset (back to instantiated at the start values), and doStep from t by `step` (the
+ * checks of the times, logged naming `call`; the inputs' derivatives hold for one step). */
+fmi2Status so_fmu_exit_initialization(so_fmu *fmu);
+fmi2Status so_fmu_reset(so_fmu *fmu);
+fmi2Status so_fmu_do_step(so_fmu *fmu, const char *call, double t, double step);
+
+/* FMU states handed to the host, for the layer's calls (named `call` in messages); *slot is the host's state
+ * pointer (NULL: a new state). A state pointer must be one of so_fmu_state made by an instance of this kind. */
+fmi2Status so_fmu_check_state_pointer(so_fmu *fmu, const char *call, const so_fmu_state *state);
+fmi2Status so_fmu_get_state(so_fmu *fmu, const char *call, void **slot);
+fmi2Status so_fmu_set_state(so_fmu *fmu, const char *call, const void *state);
+fmi2Status so_fmu_free_state(so_fmu *fmu, const char *call, void **slot);
+/* Its size into *needed (when not NULL) and its bytes into out[size] (when not NULL). */
+fmi2Status so_fmu_state_bytes(so_fmu *fmu, const char *call, const void *state, unsigned char *out, size_t size,
+                              size_t *needed);
+fmi2Status so_fmu_deserialize_state(so_fmu *fmu, const char *call, const unsigned char *bytes, size_t size,
+                                    void **slot);
 
 /* The values of an instance, by value reference (Reals, Integers, Booleans as doubles), read-only for the
  * caller (the host library's Python side); *nvars receives their number. NULL for a NULL argument. */

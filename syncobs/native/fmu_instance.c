@@ -219,6 +219,8 @@ void so_fmu_free(so_fmu *fmu)
     free(fmu->start);
     free(fmu->strings);
     free(fmu->start_strings);
+    free(fmu->extent);
+    free(fmu->access);
     free(fmu->instance_name);
     free(fmu->resource_dir);
     free(fmu);
@@ -244,6 +246,25 @@ static int read_items(so_fmu *fmu, const char *line)
         p += used;
     }
     return count > 0 && fmu->start[vr] >= 1 && fmu->start[vr] <= count ? 0 : -1;
+}
+
+/* "array <vr> <count>": the FMI 3.0 variable at vr addresses the values vr ... vr + count - 1, declared before,
+ * alike, and in no other array. */
+static int read_array(so_fmu *fmu, const char *line)
+{
+    int32_t vr, count, i;
+    if (fmu->vars == NULL || sscanf(line, "array %d %d", &vr, &count) != 2 || vr < 0 || count < 1
+        || count > fmu->nvars - vr)
+        return -1;
+    for (i = vr; i < vr + count; i++) {
+        const so_var *v = &fmu->vars[i], *first = &fmu->vars[vr];
+        if (v->name == NULL || fmu->extent[i] != 1 || v->type != first->type || v->causality != first->causality
+            || v->fixed != first->fixed || v->n_items != first->n_items)
+            return -1;
+    }
+    for (i = vr; i < vr + count; i++) fmu->extent[i] = 0;
+    fmu->extent[vr] = count;
+    return 0;
 }
 
 /* Read resources/syncobs_fmu.txt into a new instance; NULL with a message in err. */
@@ -302,11 +323,16 @@ so_fmu *so_fmu_read_binding(const char *resource_dir, const char *guid, char *er
             fmu->start = calloc((size_t)fmu->nvars + 1, sizeof(double));
             fmu->strings = calloc((size_t)fmu->nvars + 1, sizeof(char *));
             fmu->start_strings = calloc((size_t)fmu->nvars + 1, sizeof(char *));
-            if (!fmu->vars || !fmu->values || !fmu->derivs || !fmu->derivs_set || !fmu->start || !fmu->strings || !fmu->start_strings) {
+            fmu->extent = calloc((size_t)fmu->nvars + 1, sizeof(int32_t));
+            if (!fmu->vars || !fmu->values || !fmu->derivs || !fmu->derivs_set || !fmu->start || !fmu->strings || !fmu->start_strings
+                || !fmu->extent) {
                 so_message(err, errlen, "out of memory");
                 goto done;
             }
-            for (i = 0; i < fmu->nvars; i++) fmu->vars[i].field = -1;
+            for (i = 0; i < fmu->nvars; i++) {
+                fmu->vars[i].field = -1;
+                fmu->extent[i] = 1;
+            }
         } else if (strcmp(word, "var") == 0) {
             char type[16], causality[16], variability[16], name[512], field[64], start[2 * SO_STRING_MAX];
             int32_t vr, index, f;
@@ -351,6 +377,14 @@ so_fmu *so_fmu_read_binding(const char *resource_dir, const char *guid, char *er
         } else if (strcmp(word, "items") == 0) {
             if (read_items(fmu, line) != 0) {
                 so_message(err, errlen, "%s, line %d: bad items line", path, line_no);
+                goto done;
+            }
+        } else if (strcmp(word, "fmi") == 0) {
+            fmu->fmi3 = strncmp(line, "fmi 3", 5) == 0;
+        } else if (strcmp(word, "array") == 0) {
+            if (read_array(fmu, line) != 0) {
+                so_message(err, errlen, "%s, line %d: bad array line (after the variables: entries of one type, "
+                           "causality and variability, in no other array)", path, line_no);
                 goto done;
             }
         }
@@ -739,6 +773,134 @@ so_fmu_state *so_fmu_new_state(const so_fmu *fmu)
         state->kind = fmu->kind;
     }
     return state;
+}
+
+/* ---- the life cycle below the state machines ------------------------------------------ */
+
+fmi2Status so_fmu_exit_initialization(so_fmu *fmu)
+{
+    fmu->k = 0;
+    fmu->time = fmu->t0;
+    if (fmu->kind->create(fmu) != 0) {
+        so_fmu_destroy_model(fmu);
+        return fmi2Error;  /* create logged why; the parameters can be corrected and the call repeated */
+    }
+    fmu->mode = SO_MODE_STEPPING;
+    return fmi2OK;
+}
+
+fmi2Status so_fmu_reset(so_fmu *fmu)
+{
+    so_fmu_destroy_model(fmu);
+    fmu->k = 0;
+    fmu->t0 = fmu->time = 0.0;
+    fmu->stop_defined = 0;
+    if (so_fmu_restore_start(fmu) != 0) return SO_FAIL(fmu, "out of memory");
+    fmu->mode = SO_MODE_INSTANTIATED;
+    return fmi2OK;
+}
+
+fmi2Status so_fmu_do_step(so_fmu *fmu, const char *call, double t, double step)
+{
+    const double h = fmu->kind->internal_step(fmu);
+    int64_t nsteps = 0;
+    char a[32], b[32];
+    if (!isfinite(t)) return SO_FAIL(fmu, "%s: current time %g is not finite", call, t);
+    if (!(step > 0.0 && isfinite(step)))
+        return SO_FAIL(fmu, "%s: communication step %s must be positive and finite", call,
+                       so_repr_double(step, a, sizeof a));
+    if (fabs(t - fmu->time) > 1e-9 * fmax(fabs(fmu->time), 1.0) + (h > 0.0 ? 1e-3 * h : 0.0))
+        return SO_FAIL(fmu, "%s at t = %s s, but the FMU is at t = %s s", call, so_repr_double(t, a, sizeof a),
+                       so_repr_double(fmu->time, b, sizeof b));
+    if (h > 0.0 && (nsteps = so_fmu_steps_in(fmu, step, h)) < 0) return fmi2Error;
+    if (fmu->kind->do_step(fmu, nsteps, t + step) != 0) return fmi2Error;
+    memset(fmu->derivs, 0, sizeof(double) * (size_t)fmu->nvars);  /* they hold for one step */
+    memset(fmu->derivs_set, 0, (size_t)fmu->nvars);
+    fmu->k += nsteps;
+    fmu->time = h > 0.0 ? fmu->t0 + (double)fmu->k * h : t + step;
+    return fmi2OK;
+}
+
+/* ---- FMU states handed to the host -------------------------------------------------------- */
+
+fmi2Status so_fmu_check_state_pointer(so_fmu *fmu, const char *call, const so_fmu_state *state)
+{
+    if (state->tag != SO_STATE_TAG || state->kind != fmu->kind)
+        return SO_FAIL(fmu, "%s: not an FMU state made by this FMU's get or deserialize FMU-state call of a %s FMU "
+                       "of this binary (or one already freed)", call, fmu->kind->name);
+    return fmi2OK;
+}
+
+fmi2Status so_fmu_get_state(so_fmu *fmu, const char *call, void **slot)
+{
+    so_fmu_state *state;
+    if (slot == NULL) return SO_FAIL(fmu, "%s: NULL FMU state pointer", call);
+    state = (so_fmu_state *)*slot;
+    if (state != NULL && so_fmu_check_state_pointer(fmu, call, state) != fmi2OK) return fmi2Error;
+    if (state == NULL && (state = so_fmu_new_state(fmu)) == NULL) return SO_FAIL(fmu, "out of memory");
+    if (so_fmu_serialize(fmu, state) != fmi2OK) {
+        if (*slot == NULL) free(state);
+        return SO_FAIL(fmu, "out of memory");
+    }
+    *slot = state;
+    return fmi2OK;
+}
+
+fmi2Status so_fmu_set_state(so_fmu *fmu, const char *call, const void *pointer)
+{
+    const so_fmu_state *state = (const so_fmu_state *)pointer;
+    if (state == NULL) return SO_FAIL(fmu, "%s: NULL FMU state", call);
+    if (so_fmu_check_state_pointer(fmu, call, state) != fmi2OK) return fmi2Error;
+    return so_fmu_set_serialized(fmu, call, state->bytes, state->size);
+}
+
+fmi2Status so_fmu_free_state(so_fmu *fmu, const char *call, void **slot)
+{
+    so_fmu_state *state;
+    if (slot == NULL || *slot == NULL) return fmi2OK;
+    state = (so_fmu_state *)*slot;
+    if (so_fmu_check_state_pointer(fmu, call, state) != fmi2OK) return fmi2Error;
+    state->tag = 0;
+    free(state->bytes);
+    free(state);
+    *slot = NULL;
+    return fmi2OK;
+}
+
+fmi2Status so_fmu_state_bytes(so_fmu *fmu, const char *call, const void *pointer, unsigned char *out, size_t size,
+                              size_t *needed)
+{
+    const so_fmu_state *state = (const so_fmu_state *)pointer;
+    if (state == NULL || (out == NULL && needed == NULL)) return SO_FAIL(fmu, "%s: NULL argument", call);
+    if (so_fmu_check_state_pointer(fmu, call, state) != fmi2OK) return fmi2Error;
+    if (needed != NULL) *needed = state->size;
+    if (out == NULL) return fmi2OK;
+    if (size < state->size) return SO_FAIL(fmu, "%s: %zu bytes given, %zu needed", call, size, state->size);
+    memcpy(out, state->bytes, state->size);
+    return fmi2OK;
+}
+
+fmi2Status so_fmu_deserialize_state(so_fmu *fmu, const char *call, const unsigned char *bytes, size_t size,
+                                    void **slot)
+{
+    so_fmu_state *state;
+    if (bytes == NULL || slot == NULL) return SO_FAIL(fmu, "%s: NULL argument", call);
+    if (so_fmu_check_serialized(fmu, call, bytes, size) != fmi2OK) return fmi2Error;
+    state = (so_fmu_state *)*slot;
+    if (state != NULL && so_fmu_check_state_pointer(fmu, call, state) != fmi2OK) return fmi2Error;
+    if (state == NULL && (state = so_fmu_new_state(fmu)) == NULL) return SO_FAIL(fmu, "out of memory");
+    if (state->size != size) {
+        unsigned char *copy = realloc(state->bytes, size);
+        if (copy == NULL) {
+            if (*slot == NULL) free(state);
+            return SO_FAIL(fmu, "out of memory");
+        }
+        state->bytes = copy;
+        state->size = size;
+    }
+    memcpy(state->bytes, bytes, size);
+    *slot = state;
+    return fmi2OK;
 }
 
 /* ---- files with UTF-8 names ------------------------------------------------------------ */

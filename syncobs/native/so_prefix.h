@@ -1,4 +1,4 @@
-/* FMI2_FUNCTION_PREFIX for the whole FMU: an importer that compiles several source FMUs into one
+/* FMI2_FUNCTION_PREFIX (FMI3_FUNCTION_PREFIX for an FMI 3.0 FMU) for the whole FMU: an importer that compiles several source FMUs into one
  * binary defines FMI2_FUNCTION_PREFIX (e.g. -DFMI2_FUNCTION_PREFIX=A_) for every C file of each;
  * fmi2Functions.h then renames the fmi2 functions (A_fmi2DoStep, ...), and this header renames
  * every other symbol with external linkage of the FMU's C files the same way (A_so_advance, ...),
@@ -8,10 +8,14 @@
 #ifndef SYNCOBS_SO_PREFIX_H
 #define SYNCOBS_SO_PREFIX_H
 
-#if defined(FMI2_FUNCTION_PREFIX)
+#if defined(FMI2_FUNCTION_PREFIX) || defined(FMI3_FUNCTION_PREFIX)
 #define SO_PREFIX_PASTE(a, b) a##b
 #define SO_PREFIX_PASTE2(a, b) SO_PREFIX_PASTE(a, b)
+#if defined(FMI2_FUNCTION_PREFIX)
 #define SO_PREFIXED(name) SO_PREFIX_PASTE2(FMI2_FUNCTION_PREFIX, name)
+#else
+#define SO_PREFIXED(name) SO_PREFIX_PASTE2(FMI3_FUNCTION_PREFIX, name)
+#endif
 #define so_active_set SO_PREFIXED(so_active_set)
 #define so_adaptive_advance SO_PREFIXED(so_adaptive_advance)
 #define so_adaptive_error SO_PREFIXED(so_adaptive_error)
@@ -57,10 +61,16 @@
 #define so_fault_name SO_PREFIXED(so_fault_name)
 #define so_first_order_filter SO_PREFIXED(so_first_order_filter)
 #define so_fmu_check_serialized SO_PREFIXED(so_fmu_check_serialized)
+#define so_fmu_check_state_pointer SO_PREFIXED(so_fmu_check_state_pointer)
 #define so_fmu_copy_string SO_PREFIXED(so_fmu_copy_string)
+#define so_fmu_deserialize_state SO_PREFIXED(so_fmu_deserialize_state)
 #define so_fmu_destroy_model SO_PREFIXED(so_fmu_destroy_model)
+#define so_fmu_do_step SO_PREFIXED(so_fmu_do_step)
+#define so_fmu_exit_initialization SO_PREFIXED(so_fmu_exit_initialization)
 #define so_fmu_fail SO_PREFIXED(so_fmu_fail)
 #define so_fmu_free SO_PREFIXED(so_fmu_free)
+#define so_fmu_free_state SO_PREFIXED(so_fmu_free_state)
+#define so_fmu_get_state SO_PREFIXED(so_fmu_get_state)
 #define so_fmu_held_free SO_PREFIXED(so_fmu_held_free)
 #define so_fmu_held_new SO_PREFIXED(so_fmu_held_new)
 #define so_fmu_input_rate SO_PREFIXED(so_fmu_input_rate)
@@ -79,11 +89,14 @@
 #define so_fmu_parameter SO_PREFIXED(so_fmu_parameter)
 #define so_fmu_path_of_uri SO_PREFIXED(so_fmu_path_of_uri)
 #define so_fmu_read_binding SO_PREFIXED(so_fmu_read_binding)
+#define so_fmu_reset SO_PREFIXED(so_fmu_reset)
 #define so_fmu_restore_start SO_PREFIXED(so_fmu_restore_start)
 #define so_fmu_serialize SO_PREFIXED(so_fmu_serialize)
 #define so_fmu_set_output SO_PREFIXED(so_fmu_set_output)
 #define so_fmu_set_serialized SO_PREFIXED(so_fmu_set_serialized)
+#define so_fmu_set_state SO_PREFIXED(so_fmu_set_state)
 #define so_fmu_stamp_latency SO_PREFIXED(so_fmu_stamp_latency)
+#define so_fmu_state_bytes SO_PREFIXED(so_fmu_state_bytes)
 #define so_fmu_steps_in SO_PREFIXED(so_fmu_steps_in)
 #define so_fmu_string SO_PREFIXED(so_fmu_string)
 #define so_fmu_value SO_PREFIXED(so_fmu_value)

@@ -1,0 +1,564 @@
+/* The FMI 3.0 co-simulation interface of the native FMUs, over the same instance as the FMI 2.0 layer
+ * (fmu_instance.c: binding file, messages, FMU state) and the same kinds (SO_FMU_KINDS in fmu.h). An FMI 3.0
+ * variable is an array when its binding file says so ("array <vr> <count>"): its value reference is that of its
+ * first entry, and it addresses `count` consecutive values. The independent variable, time, has the value
+ * reference one past the last (nvars; read only). A bad call returns fmi3Error with a logged message and
+ * leaves the instance usable; NULL arguments never crash; what the FMUs do not provide (model exchange,
+ * scheduled execution, clocks, event mode, derivatives) returns fmi3Error and says so. */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmu.h"
+#include "fmi3Functions.h"
+
+#define SO_FAIL (fmi3Status)so_fmu_fail
+#define IN(mode) (1 << (mode))
+
+/* The layer's sender of so_fmu (fmu.h): logMessage, which takes plain text. */
+static void send_fmi3(const so_fmu *fmu, fmi2Status status, const char *category, const char *text)
+{
+    ((fmi3LogMessageCallback)fmu->host_log)(fmu->host_env, (fmi3Status)status, category, text);
+}
+
+static fmi3Status require_mode(so_fmu *fmu, const char *call, int allowed)
+{
+    if (fmu == NULL) return fmi3Error;
+    if (!(allowed & (1 << fmu->mode)))
+        return SO_FAIL(fmu, "%s is not allowed in %s", call, so_fmu_mode_name(fmu->mode));
+    return fmi3OK;
+}
+
+/* ---- life cycle -------------------------------------------------------------------- */
+
+static int make_access(so_fmu *fmu);
+
+const char *fmi3GetVersion(void) { return fmi3Version; }
+
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
+                                         fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                         fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed,
+                                         const fmi3ValueReference requiredIntermediateVariables[],
+                                         size_t nRequiredIntermediateVariables,
+                                         fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage,
+                                         fmi3IntermediateUpdateCallback intermediateUpdate)
+{
+    char err[2 * SO_STRING_MAX] = "";
+    char *dir = NULL;
+    so_fmu *fmu = NULL;
+    (void)visible;
+    (void)earlyReturnAllowed;
+    (void)requiredIntermediateVariables;
+    (void)intermediateUpdate;
+    if (instanceName == NULL || instanceName[0] == 0) {
+        so_message(err, sizeof err, "the instance name must be a non-empty string");
+    } else if (eventModeUsed) {
+        so_message(err, sizeof err, "this FMU has no event mode (hasEventMode=\"false\"): eventModeUsed must be false");
+    } else if (nRequiredIntermediateVariables > 0) {
+        so_message(err, sizeof err, "this FMU provides no intermediate update: no intermediate variable can be required");
+    } else if (resourcePath == NULL || (dir = so_fmu_path_of_uri(resourcePath)) == NULL) {
+        so_message(err, sizeof err, "bad resource path %s (expected the FMU's resources folder)",
+                   resourcePath ? resourcePath : "(NULL)");
+    } else {
+        fmu = so_fmu_read_binding(dir, instantiationToken, err, sizeof err);
+        if (fmu != NULL && !fmu->fmi3) {
+            so_fmu_free(fmu);
+            fmu = NULL;
+            so_message(err, sizeof err, "the binding file in %s is not one of an FMI 3.0 FMU", dir);
+        }
+    }
+    if (fmu != NULL) {
+        fmu->instance_name = so_fmu_copy_string(instanceName);
+        fmu->resource_dir = dir;
+        dir = NULL;
+        if (logMessage != NULL) {
+            fmu->send = send_fmi3;
+            fmu->host_env = instanceEnvironment;
+            fmu->host_log = (void (*)(void))logMessage;
+        }
+        fmu->logging_on = loggingOn;
+        fmu->mode = SO_MODE_INSTANTIATED;
+        if (fmu->instance_name == NULL || so_fmu_restore_start(fmu) != 0 || make_access(fmu) != 0) {
+            so_fmu_free(fmu);
+            fmu = NULL;
+            so_message(err, sizeof err, "out of memory");
+        }
+    }
+    free(dir);
+    if (fmu == NULL && logMessage != NULL) {
+        char message[sizeof err + 40];
+        snprintf(message, sizeof message, "fmi3InstantiateCoSimulation: %s", err);
+        logMessage(instanceEnvironment, fmi3Error, "logStatusError", message);
+    }
+    return fmu;
+}
+
+void fmi3FreeInstance(fmi3Instance instance) { so_fmu_free((so_fmu *)instance); }
+
+fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
+                               const fmi3String categories[])
+{
+    so_fmu *fmu = (so_fmu *)instance;
+    (void)nCategories;
+    (void)categories;
+    if (fmu == NULL) return fmi3Error;
+    fmu->logging_on = loggingOn;
+    return fmi3OK;
+}
+
+fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
+                                       fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime)
+{
+    so_fmu *fmu = (so_fmu *)instance;
+    (void)toleranceDefined;
+    (void)tolerance;
+    if (require_mode(fmu, "fmi3EnterInitializationMode", IN(SO_MODE_INSTANTIATED)) != fmi3OK) return fmi3Error;
+    if (!isfinite(startTime)) return SO_FAIL(fmu, "start time %g must be finite", startTime);
+    if (stopTimeDefined && !(stopTime >= startTime))
+        return SO_FAIL(fmu, "stop time %g before the start time %g", stopTime, startTime);
+    fmu->t0 = startTime;
+    fmu->stop_defined = stopTimeDefined;
+    fmu->stop_time = stopTime;
+    fmu->mode = SO_MODE_INITIALIZATION;
+    return fmi3OK;
+}
+
+fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
+{
+    so_fmu *fmu = (so_fmu *)instance;
+    if (require_mode(fmu, "fmi3ExitInitializationMode", IN(SO_MODE_INITIALIZATION)) != fmi3OK) return fmi3Error;
+    return (fmi3Status)so_fmu_exit_initialization(fmu);
+}
+
+fmi3Status fmi3Terminate(fmi3Instance instance)
+{
+    so_fmu *fmu = (so_fmu *)instance;
+    if (require_mode(fmu, "fmi3Terminate", IN(SO_MODE_STEPPING) | IN(SO_MODE_INITIALIZATION)) != fmi3OK)
+        return fmi3Error;
+    fmu->mode = SO_MODE_TERMINATED;
+    return fmi3OK;
+}
+
+fmi3Status fmi3Reset(fmi3Instance instance)
+{
+    so_fmu *fmu = (so_fmu *)instance;
+    if (fmu == NULL) return fmi3Error;
+    return (fmi3Status)so_fmu_reset(fmu);
+}
+
+/* ---- values ------------------------------------------------------------------------ */
+
+/* The FMI 3.0 type of a variable: Float64, Int32, Enumeration (an Int64 at the interface), Boolean, String. */
+typedef enum { T_FLOAT64, T_INT32, T_ENUMERATION, T_BOOLEAN, T_STRING } type3;
+static const char *const type3_names[] = {"Float64", "Int32", "Enumeration", "Boolean", "String"};
+
+static type3 type_of(const so_var *v)
+{
+    switch (v->type) {
+    case SO_REAL: return T_FLOAT64;
+    case SO_INTEGER: return v->n_items > 0 ? T_ENUMERATION : T_INT32;
+    case SO_BOOLEAN: return T_BOOLEAN;
+    case SO_STRING: return T_STRING;
+    }
+    return T_FLOAT64;
+}
+
+/* Whether the variable at vr may be set now: no outputs; fixed parameters before initialization ends (the
+ * instance not terminated: check_vr). */
+static fmi3Status check_settable(so_fmu *fmu, const char *call, fmi3ValueReference vr)
+{
+    const so_var *v = &fmu->vars[vr];
+    if (v->causality == SO_OUTPUT) return SO_FAIL(fmu, "%s: %s is an output and cannot be set", call, v->name);
+    if (v->causality == SO_PARAMETER && v->fixed && fmu->mode == SO_MODE_STEPPING)
+        return SO_FAIL(fmu, "%s: %s is a fixed parameter: it can only be set before fmi3ExitInitializationMode",
+                       call, v->name);
+    return fmi3OK;
+}
+
+/* The values the variable at value reference vr addresses (1 for time). */
+/* fmu->access[vr]: the type code (type3 + 1; 0: no FMI 3.0 variable at vr) and what may not set it. */
+enum { ACCESS_TYPE = 7, ACCESS_OUTPUT = 8, ACCESS_FIXED = 16 };
+
+/* fmu->access and the extent of time, for an instance just read. */
+static int make_access(so_fmu *fmu)
+{
+    int32_t i;
+    fmu->access = malloc((size_t)fmu->nvars + 1);
+    if (fmu->access == NULL) return -1;
+    for (i = 0; i < fmu->nvars; i++) {
+        const so_var *v = &fmu->vars[i];
+        fmu->access[i] = (uint8_t)(fmu->extent[i] == 0 ? 0
+                                   : (type_of(v) + 1) | (v->causality == SO_OUTPUT ? ACCESS_OUTPUT : 0)
+                                         | (v->causality == SO_PARAMETER && v->fixed ? ACCESS_FIXED : 0));
+    }
+    fmu->access[fmu->nvars] = (T_FLOAT64 + 1) | ACCESS_OUTPUT;
+    fmu->extent[fmu->nvars] = 1;
+    return 0;
+}
+
+/* Why the variable at vr cannot be read as a `type`, or set now: logged, fmi3Error. */
+static fmi3Status refuse(so_fmu *fmu, const char *call, fmi3ValueReference vr, type3 type)
+{
+    if (vr == (fmi3ValueReference)fmu->nvars) {
+        if (type != T_FLOAT64) return SO_FAIL(fmu, "%s: time (value reference %u) is a Float64", call, vr);
+        return SO_FAIL(fmu, "%s: time (value reference %u) is the independent variable", call, vr);
+    }
+    if (vr > (fmi3ValueReference)fmu->nvars || fmu->access[vr] == 0)
+        return SO_FAIL(fmu, "%s: unknown value reference %u", call, vr);
+    if (type_of(&fmu->vars[vr]) != type)
+        return SO_FAIL(fmu, "%s: the variable of value reference %u (%s) is a %s, not a %s", call, vr,
+                       fmu->vars[vr].name, type3_names[type_of(&fmu->vars[vr])], type3_names[type]);
+    return check_settable(fmu, call, vr);
+}
+
+/* The value references name variables of `type` (time only to read it; when setting, variables that may be set
+ * now), and nValues is the number of values they address. */
+static fmi3Status check_vr(so_fmu *fmu, const char *call, const fmi3ValueReference vr[], size_t nvr,
+                           const void *values, size_t nValues, type3 type, int setting)
+{
+    size_t i, total = 0;
+    unsigned refused = 0;
+    if (fmu == NULL) return fmi3Error;
+    if (nvr > 0 && (vr == NULL || values == NULL)) return SO_FAIL(fmu, "%s: NULL value reference or value array", call);
+    if (setting) {
+        if (fmu->mode == SO_MODE_TERMINATED) return SO_FAIL(fmu, "%s: the instance is terminated", call);
+        refused = ACCESS_OUTPUT | (fmu->mode == SO_MODE_STEPPING ? ACCESS_FIXED : 0);
+    }
+    for (i = 0; i < nvr; i++) {
+        const unsigned a = vr[i] <= (fmi3ValueReference)fmu->nvars ? fmu->access[vr[i]] : 0;
+        if ((a & ACCESS_TYPE) != (unsigned)type + 1 || (a & refused)) return refuse(fmu, call, vr[i], type);
+        total += (size_t)fmu->extent[vr[i]];
+    }
+    if (total != nValues)
+        return SO_FAIL(fmu, "%s: %zu values for value references that address %zu", call, nValues, total);
+    return fmi3OK;
+}
+
+/* Each value of the variables, in order: the loop of the getters and setters. */
+#define FOR_VALUES(body)                                                       \
+    {                                                                          \
+        size_t i_, k_ = 0;                                                     \
+        for (i_ = 0; i_ < nValueReferences; i_++) {                            \
+            const int32_t first_ = (int32_t)valueReferences[i_];               \
+            const int32_t n_ = fmu->extent[first_];                            \
+            int32_t e_;                                                        \
+            for (e_ = 0; e_ < n_; e_++, k_++) {                                \
+                const int32_t at = first_ + e_;                                \
+                const size_t k = k_;                                           \
+                body;                                                          \
+            }                                                                  \
+        }                                                                      \
+    }
+
+#define GETTER(Name, ctype, type, expr)                                                                         \
+    fmi3Status fmi3Get##Name(fmi3Instance instance, const fmi3ValueReference valueReferences[],                   \
+                             size_t nValueReferences, ctype values[], size_t nValues)                             \
+    {                                                                                                             \
+        so_fmu *fmu = (so_fmu *)instance;                                                                         \
+        if (check_vr(fmu, "fmi3Get" #Name, valueReferences, nValueReferences, values, nValues, type, 0) != fmi3OK) \
+            return fmi3Error;                                                                                     \
+        FOR_VALUES(values[k] = (expr))                                                                            \
+        return fmi3OK;                                                                                            \
+    }
+
+GETTER(Float64, fmi3Float64, T_FLOAT64, at == fmu->nvars ? fmu->time : fmu->values[at])
+GETTER(Int32, fmi3Int32, T_INT32, (fmi3Int32)fmu->values[at])
+GETTER(Int64, fmi3Int64, T_ENUMERATION, (fmi3Int64)fmu->values[at])
+GETTER(Boolean, fmi3Boolean, T_BOOLEAN, fmu->values[at] != 0.0)
+GETTER(String, fmi3String, T_STRING, fmu->strings[at] != NULL ? fmu->strings[at] : "")
+
+/* A setter: `check` on each value (k, at) before anything is stored. */
+#define SETTER(Name, ctype, type, check, store)                                                                  \
+    fmi3Status fmi3Set##Name(fmi3Instance instance, const fmi3ValueReference valueReferences[],                   \
+                             size_t nValueReferences, const ctype values[], size_t nValues)                       \
+    {                                                                                                             \
+        so_fmu *fmu = (so_fmu *)instance;                                                                         \
+        if (check_vr(fmu, "fmi3Set" #Name, valueReferences, nValueReferences, values, nValues, type, 1) != fmi3OK) \
+            return fmi3Error;                                                                                     \
+        FOR_VALUES(check)                                                                                         \
+        FOR_VALUES(store)                                                                                         \
+        return fmi3OK;                                                                                            \
+    }
+
+static fmi3Status bad_float(so_fmu *fmu, int32_t at, double x)
+{
+    char a[32];
+    return SO_FAIL(fmu, "fmi3SetFloat64: %s = %s is not finite", fmu->vars[at].name, so_repr_double(x, a, sizeof a));
+}
+
+static fmi3Status bad_item(so_fmu *fmu, int32_t at, long long x)
+{
+    const so_var *v = &fmu->vars[at];
+    char items[1024] = "";
+    int32_t j;
+    for (j = 0; j < v->n_items; j++) {
+        size_t used = strlen(items);
+        snprintf(items + used, sizeof items - used, "%s%d (%s)", j ? ", " : "", (int)(j + 1), v->items[j]);
+    }
+    return SO_FAIL(fmu, "fmi3SetInt64: %s = %lld is not an item of its Enumeration: %s", v->name, x, items);
+}
+
+static fmi3Status bad_string(so_fmu *fmu, int32_t at, const char *s)
+{
+    if (s == NULL) return SO_FAIL(fmu, "fmi3SetString: NULL string for %s", fmu->vars[at].name);
+    return SO_FAIL(fmu, "fmi3SetString: %s is longer than %d bytes", fmu->vars[at].name, SO_STRING_MAX - 1);
+}
+
+static fmi3Status store_string(so_fmu *fmu, int32_t at, const char *s)
+{
+    char *copy = so_fmu_copy_string(s);
+    if (copy == NULL) return SO_FAIL(fmu, "out of memory");
+    free(fmu->strings[at]);
+    fmu->strings[at] = copy;
+    return fmi3OK;
+}
+
+SETTER(Float64, fmi3Float64, T_FLOAT64, if (!isfinite(values[k])) return bad_float(fmu, at, values[k]),
+       fmu->values[at] = values[k])
+SETTER(Int32, fmi3Int32, T_INT32, ((void)at, (void)k), fmu->values[at] = values[k])
+SETTER(Int64, fmi3Int64, T_ENUMERATION,
+       if (values[k] < 1 || values[k] > fmu->vars[at].n_items) return bad_item(fmu, at, (long long)values[k]),
+       fmu->values[at] = (double)values[k])
+SETTER(Boolean, fmi3Boolean, T_BOOLEAN, ((void)at, (void)k), fmu->values[at] = values[k] ? 1.0 : 0.0)
+SETTER(String, fmi3String, T_STRING,
+       if (values[k] == NULL || strlen(values[k]) >= SO_STRING_MAX) return bad_string(fmu, at, values[k]),
+       if (store_string(fmu, at, values[k]) != fmi3OK) return fmi3Error)
+
+/* ---- stepping ---------------------------------------------------------------------- */
+
+fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint, fmi3Float64 communicationStepSize,
+                      fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *eventHandlingNeeded,
+                      fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime)
+{
+    so_fmu *fmu = (so_fmu *)instance;
+    fmi3Status status;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (require_mode(fmu, "fmi3DoStep", IN(SO_MODE_STEPPING)) != fmi3OK) return fmi3Error;
+    if (eventHandlingNeeded == NULL || terminateSimulation == NULL || earlyReturn == NULL || lastSuccessfulTime == NULL)
+        return SO_FAIL(fmu, "fmi3DoStep: NULL output argument");
+    status = (fmi3Status)so_fmu_do_step(fmu, "fmi3DoStep", currentCommunicationPoint, communicationStepSize);
+    *eventHandlingNeeded = fmi3False;
+    *terminateSimulation = fmi3False;
+    *earlyReturn = fmi3False;
+    *lastSuccessfulTime = fmu->time;
+    return status;
+}
+
+/* ---- FMU state ----------------------------------------------------------------------- */
+
+fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
+{
+    so_fmu *fmu = (so_fmu *)instance;
+    if (fmu == NULL) return fmi3Error;
+    return (fmi3Status)so_fmu_get_state(fmu, "fmi3GetFMUState", FMUState);
+}
+
+fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState)
+{
+    so_fmu *fmu = (so_fmu *)instance;
+    if (fmu == NULL) return fmi3Error;
+    return (fmi3Status)so_fmu_set_state(fmu, "fmi3SetFMUState", FMUState);
+}
+
+fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
+{
+    so_fmu *fmu = (so_fmu *)instance;
+    if (fmu == NULL) return fmi3Error;
+    return (fmi3Status)so_fmu_free_state(fmu, "fmi3FreeFMUState", FMUState);
+}
+
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size)
+{
+    so_fmu *fmu = (so_fmu *)instance;
+    if (fmu == NULL) return fmi3Error;
+    if (size == NULL) return SO_FAIL(fmu, "fmi3SerializedFMUStateSize: NULL argument");
+    return (fmi3Status)so_fmu_state_bytes(fmu, "fmi3SerializedFMUStateSize", FMUState, NULL, 0, size);
+}
+
+fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size)
+{
+    so_fmu *fmu = (so_fmu *)instance;
+    if (fmu == NULL) return fmi3Error;
+    if (serializedState == NULL) return SO_FAIL(fmu, "fmi3SerializeFMUState: NULL argument");
+    return (fmi3Status)so_fmu_state_bytes(fmu, "fmi3SerializeFMUState", FMUState, serializedState, size, NULL);
+}
+
+fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
+                                   fmi3FMUState *FMUState)
+{
+    so_fmu *fmu = (so_fmu *)instance;
+    if (fmu == NULL) return fmi3Error;
+    return (fmi3Status)so_fmu_deserialize_state(fmu, "fmi3DeserializeFMUState", serializedState, size, FMUState);
+}
+
+/* ---- what the FMUs do not provide ------------------------------------------------------- */
+
+static fmi3Status not_provided(fmi3Instance instance, const char *call, const char *what)
+{
+    return SO_FAIL((so_fmu *)instance, "%s: %s", call, what);
+}
+
+#define NO_ME "this FMU is for co-simulation only (no model exchange)"
+#define NO_SE "this FMU is for co-simulation only (no scheduled execution)"
+#define NO_CLOCK "this FMU has no clocks"
+#define NO_EVENT "this FMU has no event mode (hasEventMode=\"false\")"
+#define NO_TYPE "this FMU has no variable of this type"
+#define NOT_PROVIDED(call, what, params, ...) \
+    fmi3Status call params { __VA_ARGS__; return not_provided(instance, #call, what); }
+#define UNUSED_VALUES (void)valueReferences; (void)nValueReferences; (void)values; (void)nValues
+
+fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
+                                          fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                          fmi3InstanceEnvironment instanceEnvironment,
+                                          fmi3LogMessageCallback logMessage)
+{
+    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
+    if (logMessage != NULL)
+        logMessage(instanceEnvironment, fmi3Error, "logStatusError", "fmi3InstantiateModelExchange: " NO_ME);
+    return NULL;
+}
+
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
+                                               fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                               fmi3InstanceEnvironment instanceEnvironment,
+                                               fmi3LogMessageCallback logMessage,
+                                               fmi3ClockUpdateCallback clockUpdate,
+                                               fmi3LockPreemptionCallback lockPreemption,
+                                               fmi3UnlockPreemptionCallback unlockPreemption)
+{
+    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
+    (void)clockUpdate; (void)lockPreemption; (void)unlockPreemption;
+    if (logMessage != NULL)
+        logMessage(instanceEnvironment, fmi3Error, "logStatusError", "fmi3InstantiateScheduledExecution: " NO_SE);
+    return NULL;
+}
+
+NOT_PROVIDED(fmi3EnterEventMode, NO_EVENT, (fmi3Instance instance), (void)0)
+NOT_PROVIDED(fmi3EnterStepMode, NO_EVENT, (fmi3Instance instance), (void)0)
+NOT_PROVIDED(fmi3EnterConfigurationMode, "this FMU has no structural parameters", (fmi3Instance instance), (void)0)
+NOT_PROVIDED(fmi3ExitConfigurationMode, "this FMU has no structural parameters", (fmi3Instance instance), (void)0)
+NOT_PROVIDED(fmi3EvaluateDiscreteStates, NO_EVENT, (fmi3Instance instance), (void)0)
+NOT_PROVIDED(fmi3UpdateDiscreteStates, NO_EVENT,
+             (fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate, fmi3Boolean *terminateSimulation,
+              fmi3Boolean *nominalsOfContinuousStatesChanged, fmi3Boolean *valuesOfContinuousStatesChanged,
+              fmi3Boolean *nextEventTimeDefined, fmi3Float64 *nextEventTime),
+             (void)discreteStatesNeedUpdate; (void)terminateSimulation; (void)nominalsOfContinuousStatesChanged;
+             (void)valuesOfContinuousStatesChanged; (void)nextEventTimeDefined; (void)nextEventTime)
+
+#define NO_GETTER(Name, ctype) \
+    NOT_PROVIDED(fmi3Get##Name, NO_TYPE, (fmi3Instance instance, const fmi3ValueReference valueReferences[], \
+                 size_t nValueReferences, ctype values[], size_t nValues), UNUSED_VALUES)
+#define NO_SETTER(Name, ctype) \
+    NOT_PROVIDED(fmi3Set##Name, NO_TYPE, (fmi3Instance instance, const fmi3ValueReference valueReferences[], \
+                 size_t nValueReferences, const ctype values[], size_t nValues), UNUSED_VALUES)
+#define NO_TYPE_ACCESS(Name, ctype) NO_GETTER(Name, ctype) NO_SETTER(Name, ctype)
+NO_TYPE_ACCESS(Float32, fmi3Float32)
+NO_TYPE_ACCESS(Int8, fmi3Int8)
+NO_TYPE_ACCESS(UInt8, fmi3UInt8)
+NO_TYPE_ACCESS(Int16, fmi3Int16)
+NO_TYPE_ACCESS(UInt16, fmi3UInt16)
+NO_TYPE_ACCESS(UInt32, fmi3UInt32)
+NO_TYPE_ACCESS(UInt64, fmi3UInt64)
+
+NOT_PROVIDED(fmi3GetBinary, NO_TYPE,
+             (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+              size_t valueSizes[], fmi3Binary values[], size_t nValues),
+             UNUSED_VALUES; (void)valueSizes)
+NOT_PROVIDED(fmi3SetBinary, NO_TYPE,
+             (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+              const size_t valueSizes[], const fmi3Binary values[], size_t nValues),
+             UNUSED_VALUES; (void)valueSizes)
+NOT_PROVIDED(fmi3GetClock, NO_CLOCK,
+             (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+              fmi3Clock values[]),
+             (void)valueReferences; (void)nValueReferences; (void)values)
+NOT_PROVIDED(fmi3SetClock, NO_CLOCK,
+             (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+              const fmi3Clock values[]),
+             (void)valueReferences; (void)nValueReferences; (void)values)
+NOT_PROVIDED(fmi3GetIntervalDecimal, NO_CLOCK,
+             (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+              fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]),
+             (void)valueReferences; (void)nValueReferences; (void)intervals; (void)qualifiers)
+NOT_PROVIDED(fmi3GetIntervalFraction, NO_CLOCK,
+             (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+              fmi3UInt64 counters[], fmi3UInt64 resolutions[], fmi3IntervalQualifier qualifiers[]),
+             (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions; (void)qualifiers)
+NOT_PROVIDED(fmi3GetShiftDecimal, NO_CLOCK,
+             (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+              fmi3Float64 shifts[]),
+             (void)valueReferences; (void)nValueReferences; (void)shifts)
+NOT_PROVIDED(fmi3GetShiftFraction, NO_CLOCK,
+             (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+              fmi3UInt64 counters[], fmi3UInt64 resolutions[]),
+             (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions)
+NOT_PROVIDED(fmi3SetIntervalDecimal, NO_CLOCK,
+             (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+              const fmi3Float64 intervals[]),
+             (void)valueReferences; (void)nValueReferences; (void)intervals)
+NOT_PROVIDED(fmi3SetIntervalFraction, NO_CLOCK,
+             (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+              const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]),
+             (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions)
+NOT_PROVIDED(fmi3SetShiftDecimal, NO_CLOCK,
+             (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+              const fmi3Float64 shifts[]),
+             (void)valueReferences; (void)nValueReferences; (void)shifts)
+NOT_PROVIDED(fmi3SetShiftFraction, NO_CLOCK,
+             (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+              const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]),
+             (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions)
+NOT_PROVIDED(fmi3ActivateModelPartition, NO_SE,
+             (fmi3Instance instance, fmi3ValueReference clockReference, fmi3Float64 activationTime),
+             (void)clockReference; (void)activationTime)
+
+NOT_PROVIDED(fmi3GetNumberOfVariableDependencies, "variable dependencies are in the modelDescription only",
+             (fmi3Instance instance, fmi3ValueReference valueReference, size_t *nDependencies),
+             (void)valueReference; (void)nDependencies)
+NOT_PROVIDED(fmi3GetVariableDependencies, "variable dependencies are in the modelDescription only",
+             (fmi3Instance instance, fmi3ValueReference dependent, size_t elementIndicesOfDependent[],
+              fmi3ValueReference independents[], size_t elementIndicesOfIndependents[],
+              fmi3DependencyKind dependencyKinds[], size_t nDependencies),
+             (void)dependent; (void)elementIndicesOfDependent; (void)independents; (void)elementIndicesOfIndependents;
+             (void)dependencyKinds; (void)nDependencies)
+#define DERIVATIVE_PARAMS                                                                                      \
+    (fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns, const fmi3ValueReference knowns[], \
+     size_t nKnowns, const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity)
+#define DERIVATIVE_UNUSED \
+    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity; \
+    (void)nSensitivity
+NOT_PROVIDED(fmi3GetDirectionalDerivative, "directional derivatives are not provided", DERIVATIVE_PARAMS,
+             DERIVATIVE_UNUSED)
+NOT_PROVIDED(fmi3GetAdjointDerivative, "adjoint derivatives are not provided", DERIVATIVE_PARAMS, DERIVATIVE_UNUSED)
+NOT_PROVIDED(fmi3GetOutputDerivatives, "output derivatives are not provided",
+             (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+              const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues),
+             UNUSED_VALUES; (void)orders)
+
+NOT_PROVIDED(fmi3EnterContinuousTimeMode, NO_ME, (fmi3Instance instance), (void)0)
+NOT_PROVIDED(fmi3CompletedIntegratorStep, NO_ME,
+             (fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *enterEventMode,
+              fmi3Boolean *terminateSimulation),
+             (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation)
+NOT_PROVIDED(fmi3SetTime, NO_ME, (fmi3Instance instance, fmi3Float64 time), (void)time)
+NOT_PROVIDED(fmi3SetContinuousStates, NO_ME,
+             (fmi3Instance instance, const fmi3Float64 continuousStates[], size_t nContinuousStates),
+             (void)continuousStates; (void)nContinuousStates)
+NOT_PROVIDED(fmi3GetContinuousStateDerivatives, NO_ME,
+             (fmi3Instance instance, fmi3Float64 derivatives[], size_t nContinuousStates),
+             (void)derivatives; (void)nContinuousStates)
+NOT_PROVIDED(fmi3GetEventIndicators, NO_ME,
+             (fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators),
+             (void)eventIndicators; (void)nEventIndicators)
+NOT_PROVIDED(fmi3GetContinuousStates, NO_ME,
+             (fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates),
+             (void)continuousStates; (void)nContinuousStates)
+NOT_PROVIDED(fmi3GetNominalsOfContinuousStates, NO_ME,
+             (fmi3Instance instance, fmi3Float64 nominals[], size_t nContinuousStates),
+             (void)nominals; (void)nContinuousStates)
+NOT_PROVIDED(fmi3GetNumberOfEventIndicators, NO_ME, (fmi3Instance instance, size_t *nEventIndicators),
+             (void)nEventIndicators)
+NOT_PROVIDED(fmi3GetNumberOfContinuousStates, NO_ME, (fmi3Instance instance, size_t *nContinuousStates),
+             (void)nContinuousStates)

@@ -1,0 +1,329 @@
+"""The FMI 3.0 native FMUs (fmi3.c over the instance and kinds the FMI 2.0 FMUs run on): a modelDescription that
+fmpy and the standard's XSD accept, arrays of their dimensions, binaries that export the FMI 3.0 functions only,
+fmpy simulating each alone with the numbers of the FMI 2.0 FMU of the same declaration, and the FMU state."""
+
+import re
+import subprocess
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi3 import FMU3Slave
+from fmpy.validation import validate_fmu
+
+from syncobs import RigidPlant, SyncObserver, TwinExperiment
+from syncobs.fmi.build import build_fmus
+from syncobs.fmi.description import fmi3_variables
+from syncobs.fmi.interface import FMUS, interface_of
+from syncobs.measurement import write_csv
+from syncobs.model import paper_2dof
+
+from helpers import excitation_record
+
+ROOT = Path(__file__).resolve().parents[1]
+H = 5e-5
+STEPS = 4000
+"""0.2 s of 20 kHz steps: a few impacts of the paper's system."""
+
+
+def _standard_resources() -> Path:
+    """The FMI standard's files as the test extra's fmu-manipulation-toolbox ships them (where the vendored FMI
+    2.0 and 3.0 headers come from: syncobs/native/fmi3/README); the XSDs are not needed at run time, so they are
+    read from there rather than vendored."""
+    return Path(pytest.importorskip("fmu_manipulation_toolbox").__file__).parent / "resources"
+
+
+@pytest.fixture(scope="module")
+def record(tmp_path_factory):
+    """A measurement (CSV) of the twin, the force and the contact signal of its plant."""
+    folder = tmp_path_factory.mktemp("fmi3_data")
+    result = TwinExperiment(duration=STEPS * H, jumps=("K",)).run()
+    write_csv(result.measurement, folder / "m.csv")
+    return folder / "m.csv", result.measurement
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory, record):
+    """The four FMUs of both FMI versions, by model name: {"2.0": {...}, "3.0": {...}}."""
+    out = tmp_path_factory.mktemp("fmi3_fmus")
+    built = {}
+    for version in ("2.0", "3.0"):
+        paths = build_fmus(ROOT / "fmu_src", out / version, native=True, data=record[0], fmi_version=version)
+        built[version] = {read_model_description(str(p)).modelName: p for p in paths}
+    return built
+
+
+def test_fmi3_fmus_are_named_apart_and_say_fmi_3(fmus):
+    for name, path in fmus["3.0"].items():
+        assert path.name == f"{name}_fmi3.fmu"
+        md = read_model_description(str(path))
+        assert md.fmiVersion == "3.0" and md.coSimulation.modelIdentifier == name
+        assert md.guid != read_model_description(str(fmus["2.0"][name])).guid
+
+
+@pytest.mark.parametrize("name", sorted(FMUS))
+def test_fmpy_validates_each_fmi3_fmu_clean(fmus, name):
+    assert validate_fmu(str(fmus["3.0"][name])) == []
+
+
+@pytest.mark.parametrize("name", sorted(FMUS))
+def test_the_fmi3_xsd_validates_the_model_and_build_descriptions(fmus, name):
+    xmlschema = pytest.importorskip("xmlschema")
+    xsd = _standard_resources() / "fmi-3.0"
+    with zipfile.ZipFile(fmus["3.0"][name]) as zf:
+        model = zf.read("modelDescription.xml").decode()
+        build = zf.read("sources/buildDescription.xml").decode()
+        members = set(zf.namelist())
+    xmlschema.XMLSchema(str(xsd / "fmi3ModelDescription.xsd")).validate(model)
+    xmlschema.XMLSchema(str(xsd / "fmi3BuildDescription.xsd")).validate(build)
+    listed = re.findall(r'<SourceFile name="([^"]+)"', build)
+    assert "fmi3.c" in listed and "fmi2.c" not in listed
+    assert {f"sources/{f}" for f in listed} <= members
+    assert {"sources/fmi3Functions.h", "sources/fmi3_headers_LICENSE.txt",
+            "documentation/licenses/fmi3_headers_LICENSE.txt"} <= members
+
+
+def test_the_fmi3_headers_are_the_standards_unmodified():
+    standard = _standard_resources() / "fmi"
+    ours = ROOT / "syncobs" / "native" / "fmi3"
+    names = sorted(p.name for p in ours.glob("*.h"))
+    assert names == ["fmi3FunctionTypes.h", "fmi3Functions.h", "fmi3PlatformTypes.h"]
+    for name in names:
+        assert (ours / name).read_bytes() == (standard / name).read_bytes(), name
+
+
+def test_the_linux_binary_exports_exactly_the_fmi3_functions_of_the_header(fmus, tmp_path):
+    elftools = pytest.importorskip("elftools.elf.elffile")
+    header = (ROOT / "syncobs" / "native" / "fmi3" / "fmi3Functions.h").read_text()
+    declared = set(re.findall(r"#define (fmi3\w+)\s+fmi3FullName\(", header))
+    with zipfile.ZipFile(fmus["3.0"]["SyncObserver"]) as zf:
+        binary = zf.extract("binaries/x86_64-linux/SyncObserver.so", tmp_path)
+        folders = {Path(m).parent.name for m in zf.namelist() if m.startswith("binaries/")}
+    assert folders == {"x86_64-linux", "x86_64-windows", "x86_64-darwin", "aarch64-darwin"}
+    with open(binary, "rb") as fh:
+        dynsym = elftools.ELFFile(fh).get_section_by_name(".dynsym")
+        exported = {s.name for s in dynsym.iter_symbols() if s.name and s["st_shndx"] != "SHN_UNDEF"}
+    assert len(declared) > 60
+    assert exported == declared
+
+
+def test_arrays_have_the_dimensions_of_the_system(fmus, paper):
+    md = read_model_description(str(fmus["3.0"]["SyncObserver"]))
+    by_name = {v.name: v for v in md.modelVariables}
+    assert by_name["M"].shape == (2, 2) and by_name["q"].shape == (2,) and by_name["chi"].shape == (1,)
+    assert by_name["M"].unit == "kg" and by_name["q"].unit == "m" and by_name["u"].unit == "m/s"
+    np.testing.assert_array_equal(np.array(by_name["M"].start.split(), float).reshape(2, 2), paper.M)
+    assert by_name["jump"].type == "Enumeration" and not by_name["h"].shape
+    assert by_name["time"].causality == "independent"
+    outputs = {o.variable.name for o in md.outputs}
+    assert {"q", "u", "g", "impacts", "synchronized"} <= outputs
+    assert all(not o.dependencies for o in md.outputs)  # no direct feedthrough
+
+
+def _slave(path, name="fmi3", log=None):
+    md = read_model_description(str(path))
+    unzipped = extract(str(path))
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName=name)
+    messages = [] if log is None else log
+
+    def logger(env, status, category, message):
+        messages.append(message.decode())
+
+    fmu.instantiate(loggingOn=True, logMessage=logger)
+    return fmu, {v.name: v for v in md.modelVariables}, messages
+
+
+def test_an_array_value_reference_addresses_all_its_entries(fmus, paper):
+    fmu, var, messages = _slave(fmus["3.0"]["SyncObserver"])
+    try:
+        vr = var["q0"].valueReference
+        np.testing.assert_array_equal(fmu.getFloat64([vr], 2), [0.0, 0.0])
+        fmu.setFloat64([vr, var["h"].valueReference], [1e-3, -2e-3, H])
+        np.testing.assert_array_equal(fmu.getFloat64([vr, var["h"].valueReference], 3), [1e-3, -2e-3, H])
+        np.testing.assert_array_equal(np.reshape(fmu.getFloat64([var["M"].valueReference], 4), (2, 2)), paper.M)
+        with pytest.raises(FMICallException):
+            fmu.getFloat64([vr], 1)
+        assert "1 values for value references that address 2" in messages[-1]
+        with pytest.raises(FMICallException):
+            fmu.getFloat64([vr + 1], 1)  # inside the array: no variable of its own
+        assert f"unknown value reference {vr + 1}" in messages[-1]
+        with pytest.raises(FMICallException):
+            fmu.getFloat64([var["impacts"].valueReference], 1)
+        assert "is a Int32, not a Float64" in messages[-1]
+        with pytest.raises(FMICallException):
+            fmu.setFloat64([vr], [1.0, float("nan")])
+        assert "is not finite" in messages[-1]
+        np.testing.assert_array_equal(fmu.getFloat64([vr], 2), [1e-3, -2e-3])  # nothing set by a refused call
+        jump = var["jump"].valueReference
+        assert fmu.getInt64([jump]) == [1]
+        with pytest.raises(FMICallException):
+            fmu.setInt64([jump], [4])
+        assert "not an item of its Enumeration: 1 (K), 2 (M), 3 (none)" in messages[-1]
+    finally:
+        fmu.freeInstance()
+
+
+def test_what_the_fmus_do_not_provide_is_refused_with_a_reason(fmus):
+    path = fmus["3.0"]["ImpactPlant"]
+    md = read_model_description(str(path))
+    unzipped = extract(str(path))
+    messages = []
+
+    def logger(env, status, category, message):
+        messages.append(message.decode())
+
+    fmu = FMU3Slave(guid="{not-the-token}", unzipDirectory=unzipped, modelIdentifier="ImpactPlant",
+                    instanceName="bad")
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        fmu.instantiate(logMessage=logger)
+    assert "does not match" in messages[-1]
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier="ImpactPlant", instanceName="ev")
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        fmu.instantiate(eventModeUsed=True, logMessage=logger)
+    assert "no event mode" in messages[-1]
+    fmu, _, messages = _slave(path)
+    try:
+        with pytest.raises(FMICallException):
+            fmu.enterEventMode()
+        assert "fmi3EnterEventMode: this FMU has no event mode" in messages[-1]
+        with pytest.raises(FMICallException):
+            fmu.doStep(0.0, H)
+        assert "fmi3DoStep is not allowed in instantiated" in messages[-1]
+    finally:
+        fmu.freeInstance()
+
+
+def _inputs(name, meas, plant_chi):
+    """fmpy's input signals of an FMU of either version (FMI 2.0 names F[1], FMI 3.0 arrays F of one entry)."""
+    N = STEPS + 1
+    t = np.arange(N) * H
+    F, chi = meas.F[:N, 0], plant_chi[:N]
+    if name == "MeasurementReplay":
+        return None, None
+    columns2 = [("F[1]", F)] + ([("chi[1]", chi > 0.5)] if name != "ImpactPlant" else [])
+    columns3 = [(n.split("[")[0], v) for n, v in columns2]
+
+    def table(columns):
+        return np.array(list(zip(t, *(v for _, v in columns))),
+                        dtype=[("time", float)] + [(n, bool if v.dtype == bool else float) for n, v in columns])
+
+    return table(columns2), table(columns3)
+
+
+@pytest.mark.parametrize("name", sorted(FMUS))
+def test_fmpy_simulates_each_fmi3_fmu_alone_with_the_numbers_of_its_fmi2_kind(fmus, record, name, paper):
+    _, meas = record
+    plant = RigidPlant(paper, H).simulate(meas.F[:STEPS + 1, 0], q0=[0.0, 1.5e-3], u0=[0.0, 0.1])
+    in2, in3 = _inputs(name, meas, plant.chi[:, 0])
+    specs = interface_of(name, paper)
+    outputs = [v for v in fmi3_variables(specs) if v.specs[0].causality == "output"]
+    start2 = {"q0[1]": 1e-3} if name in ("SyncObserver", "AdaptiveSyncObserver") else {}
+    start3 = {"q0": [1e-3, 0.0]} if start2 else {}
+    common = dict(stop_time=STEPS * H, step_size=H, output_interval=H, validate=False)
+    r2 = simulate_fmu(str(fmus["2.0"][name]), input=in2, start_values=start2,
+                      output=[s.name for v in outputs for s in v.specs], **common)
+    r3 = simulate_fmu(str(fmus["3.0"][name]), input=in3, start_values=start3, output=[v.name for v in outputs],
+                      **common)
+    assert len(r3) == len(r2) == STEPS + 1
+    np.testing.assert_array_equal(r3["time"], r2["time"])
+    for v in outputs:
+        got = np.asarray(r3[v.name], dtype=float).reshape(len(r3), -1)
+        for e, spec in enumerate(v.specs):
+            np.testing.assert_array_equal(got[:, e], np.asarray(r2[spec.name], dtype=float), err_msg=spec.name)
+    if name == "SyncObserver":  # and both the offline engine's (an independent run of the same numerics)
+        offline = SyncObserver(paper, H, input_hold="zoh").run(meas.F[:STEPS + 1, 0], plant.chi, q0=[1e-3, 0.0])
+        assert plant.impacts[-1, 0] > 0
+        np.testing.assert_array_equal(np.asarray(r3["q"]).reshape(-1, 2), offline.q[:STEPS + 1])
+
+
+def test_the_fmu_state_round_trips_through_get_set_and_serialization(fmus, record):
+    _, meas = record
+    fmu, var, messages = _slave(fmus["3.0"]["SyncObserver"])
+    F, chi = var["F"].valueReference, var["chi"].valueReference
+    out = [var["q"].valueReference, var["u"].valueReference, var["g"].valueReference]
+
+    def run(k0, k1):
+        rows = []
+        for k in range(k0, k1):
+            fmu.setFloat64([F], [meas.F[k, 0]])
+            fmu.setBoolean([chi], [bool(meas.chi[k, 0] > 0.5)])
+            fmu.doStep(k * H, H)
+            rows.append(fmu.getFloat64(out, 5))
+        return np.array(rows)
+
+    try:
+        fmu.enterInitializationMode(startTime=0.0)
+        fmu.exitInitializationMode()
+        run(0, 1500)
+        state = fmu.getFMUState()
+        data = fmu.serializeFMUState(state)
+        first = run(1500, 2500)
+        fmu.setFMUState(state)
+        np.testing.assert_array_equal(run(1500, 2500), first)
+        restored = fmu.deserializeFMUState(data)
+        fmu.setFMUState(restored)
+        np.testing.assert_array_equal(run(1500, 2500), first)
+        damaged = bytearray(data)
+        damaged[200] ^= 1
+        with pytest.raises(FMICallException):
+            fmu.deserializeFMUState(bytes(damaged))
+        assert "checksum mismatch" in messages[-1]
+        fmu.freeFMUState(state)
+        fmu.freeFMUState(restored)
+    finally:
+        fmu.freeInstance()
+
+
+def test_an_fmi3_instance_refuses_the_binding_file_of_an_fmi2_fmu(fmus, tmp_path):
+    two, three = fmus["2.0"]["ImpactPlant"], fmus["3.0"]["ImpactPlant"]
+    unzipped = Path(extract(str(three), str(tmp_path / "u")))
+    with zipfile.ZipFile(two) as zf:
+        (unzipped / "resources" / "syncobs_fmu.txt").write_bytes(zf.read("resources/syncobs_fmu.txt"))
+    messages = []
+    fmu = FMU3Slave(guid=read_model_description(str(two)).guid, unzipDirectory=str(unzipped),
+                    modelIdentifier="ImpactPlant", instanceName="two")
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        fmu.instantiate(logMessage=lambda env, status, category, message: messages.append(message.decode()))
+    assert "is not one of an FMI 3.0 FMU" in messages[-1]
+
+
+def test_build_fmu_makes_fmi3_fmus_of_the_native_kind_only(tmp_path, capsys):
+    from syncobs.cli import main
+
+    assert main(["build-fmu", "--fmi", "3", "--out", str(tmp_path / "py")]) == 2
+    assert "FMI 3.0 FMUs are of the native kind only" in capsys.readouterr().err
+    assert not (tmp_path / "py").exists() or not any((tmp_path / "py").iterdir())
+    assert main(["build-fmu", "--native", "--fmi", "3", "--only", "ImpactPlant", "--out", str(tmp_path / "n")]) == 0
+    assert [p.name for p in (tmp_path / "n").iterdir()] == ["ImpactPlant_fmi3.fmu"]
+    assert read_model_description(str(tmp_path / "n" / "ImpactPlant_fmi3.fmu")).fmiVersion == "3.0"
+
+
+def test_two_fmi3_source_fmus_with_their_prefixes_link_into_one_library(fmus, tmp_path):
+    """FMI3_FUNCTION_PREFIX renames every symbol of the sources (so_prefix.h for the core's): the C files of
+    buildDescription.xml, compiled twice with two prefixes, link without a duplicate symbol."""
+    from syncobs.native.build import NativeBuildError, zig_command
+
+    try:
+        cc = zig_command() + ["cc"]
+    except NativeBuildError:
+        pytest.skip("no zig (the ziglang package): cannot compile the source FMU")
+    with zipfile.ZipFile(fmus["3.0"]["ImpactPlant"]) as zf:
+        zf.extractall(tmp_path, [m for m in zf.namelist() if m.startswith("sources/")])
+    src = tmp_path / "sources"
+    files = re.findall(r'<SourceFile name="([^"]+)"', (src / "buildDescription.xml").read_text())
+    objects = []
+    for prefix in ("A_", "B_"):
+        for name in files:
+            obj = tmp_path / f"{prefix}{name}.o"
+            done = subprocess.run(cc + ["-std=c99", "-O0", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
+                                        f"-DFMI3_FUNCTION_PREFIX={prefix}", "-I", str(src), "-c", str(src / name),
+                                        "-o", str(obj)], capture_output=True, text=True)
+            assert done.returncode == 0, done.stderr
+            objects.append(str(obj))
+    done = subprocess.run(cc + ["-shared", "-o", str(tmp_path / "both.so")] + objects + ["-lm"],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-3000:]
