@@ -4,6 +4,7 @@ fmpy simulating each alone with the numbers of the FMI 2.0 FMU of the same decla
 
 import re
 import subprocess
+import sys
 import zipfile
 from pathlib import Path
 
@@ -65,8 +66,13 @@ def test_fmi3_fmus_are_named_apart_and_say_fmi_3(fmus):
 
 
 @pytest.mark.parametrize("name", sorted(FMUS))
-def test_fmpy_validates_each_fmi3_fmu_clean(fmus, name):
+def test_fmpy_and_fmutool_validate_each_fmi3_fmu_clean(fmus, name):
     assert validate_fmu(str(fmus["3.0"][name])) == []
+    done = subprocess.run([str(Path(sys.executable).with_name("fmutool")), "-input", str(fmus["3.0"][name]),
+                           "-check"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "compliant with FMI-3.0" in done.stdout and "No semantic error" in done.stdout, done.stdout
+    assert "ERROR" not in done.stdout, done.stdout
 
 
 @pytest.mark.parametrize("name", sorted(FMUS))
@@ -108,6 +114,27 @@ def test_the_linux_binary_exports_exactly_the_fmi3_functions_of_the_header(fmus,
         exported = {s.name for s in dynsym.iter_symbols() if s.name and s["st_shndx"] != "SHN_UNDEF"}
     assert len(declared) > 60
     assert exported == declared
+
+
+def test_the_windows_and_macos_binaries_export_the_same_functions(fmus, tmp_path):
+    pefile = pytest.importorskip("pefile")
+    macholib = pytest.importorskip("macholib.MachO")
+    from macholib.SymbolTable import SymbolTable
+
+    header = (ROOT / "syncobs" / "native" / "fmi3" / "fmi3Functions.h").read_text()
+    declared = set(re.findall(r"#define (fmi3\w+)\s+fmi3FullName\(", header))
+    with zipfile.ZipFile(fmus["3.0"]["SyncObserver"]) as zf:
+        dll = zf.extract("binaries/x86_64-windows/SyncObserver.dll", tmp_path)
+        dylibs = [zf.read(f"binaries/{arch}-darwin/SyncObserver.dylib") for arch in ("x86_64", "aarch64")]
+    pe = pefile.PE(dll)
+    assert {s.name.decode() for s in pe.DIRECTORY_ENTRY_EXPORT.symbols if s.name} == declared
+    assert dylibs[0] == dylibs[1]  # the universal binary serves both platform tuples
+    (tmp_path / "SyncObserver.dylib").write_bytes(dylibs[0])
+    macho = macholib.MachO(str(tmp_path / "SyncObserver.dylib"))
+    assert len(macho.headers) == 2
+    for h in macho.headers:
+        exports = {n.decode()[1:] for _, n in SymbolTable(macho, h).extdefsyms if n.startswith(b"_")}
+        assert exports - {"_mh_dylib_header", "__dso_handle"} == declared
 
 
 def test_arrays_have_the_dimensions_of_the_system(fmus, paper):
@@ -276,6 +303,49 @@ def test_the_fmu_state_round_trips_through_get_set_and_serialization(fmus, recor
         fmu.freeFMUState(restored)
     finally:
         fmu.freeInstance()
+
+
+def test_reset_returns_to_the_start_values_and_a_second_run_repeats_the_first(fmus, record):
+    _, meas = record
+    fmu, var, _ = _slave(fmus["3.0"]["SyncObserver"])
+    q0, F, chi, q = (var[n].valueReference for n in ("q0", "F", "chi", "q"))
+
+    def run():
+        fmu.setFloat64([q0], [2e-3, 0.0])
+        fmu.enterInitializationMode(startTime=0.0)
+        fmu.exitInitializationMode()
+        for k in range(800):
+            fmu.setFloat64([F], [meas.F[k, 0]])
+            fmu.setBoolean([chi], [bool(meas.chi[k, 0] > 0.5)])
+            fmu.doStep(k * H, H)
+        return fmu.getFloat64([q], 2)
+
+    try:
+        first = run()
+        fmu.terminate()
+        fmu.reset()
+        assert fmu.getFloat64([q0], 2) == [0.0, 0.0]
+        assert run() == first
+    finally:
+        fmu.freeInstance()
+
+
+@pytest.mark.parametrize("line", ["array 0 100000", "array 0 0", "array -1 2", "array 2 2"])
+def test_a_bad_array_line_of_the_binding_file_is_refused(fmus, tmp_path, line):
+    """An array beyond the variables, empty, before the first, or over entries already in an array (the plant's
+    q, an array at value reference 2 already) is named, not read."""
+    path = fmus["3.0"]["ImpactPlant"]
+    unzipped = Path(extract(str(path), str(tmp_path / "u")))
+    binding = unzipped / "resources" / "syncobs_fmu.txt"
+    text = binding.read_text()
+    assert "\narray 2 2\n" in text
+    binding.write_text(text + line + "\n")
+    messages = []
+    fmu = FMU3Slave(guid=read_model_description(str(path)).guid, unzipDirectory=str(unzipped),
+                    modelIdentifier="ImpactPlant", instanceName="bad")
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        fmu.instantiate(logMessage=lambda env, status, category, message: messages.append(message.decode()))
+    assert "bad array line" in messages[-1]
 
 
 def test_an_fmi3_instance_refuses_the_binding_file_of_an_fmi2_fmu(fmus, tmp_path):
