@@ -372,6 +372,7 @@ def test_build_fmu_makes_fmi3_fmus_of_the_native_kind_only(tmp_path, capsys):
     assert read_model_description(str(tmp_path / "n" / "ImpactPlant_fmi3.fmu")).fmiVersion == "3.0"
 
 
+@pytest.mark.slow
 def test_two_fmi3_source_fmus_with_their_prefixes_link_into_one_library(fmus, tmp_path):
     """FMI3_FUNCTION_PREFIX renames every symbol of the sources (so_prefix.h for the core's): the C files of
     buildDescription.xml, compiled twice with two prefixes, link without a duplicate symbol."""
