@@ -2,6 +2,7 @@
 fmpy and the standard's XSD accept, arrays of their dimensions, binaries that export the FMI 3.0 functions only,
 fmpy simulating each alone with the numbers of the FMI 2.0 FMU of the same declaration, and the FMU state."""
 
+import ctypes
 import re
 import subprocess
 import sys
@@ -208,18 +209,27 @@ def test_what_the_fmus_do_not_provide_is_refused_with_a_reason(fmus):
     with pytest.raises(Exception, match="Failed to instantiate"):
         fmu.instantiate(logMessage=logger)
     assert "does not match" in messages[-1]
-    fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier="ImpactPlant", instanceName="ev")
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier="ImpactPlant", instanceName="iv")
     with pytest.raises(Exception, match="Failed to instantiate"):
-        fmu.instantiate(eventModeUsed=True, logMessage=logger)
-    assert "no event mode" in messages[-1]
-    fmu, _, messages = _slave(path)
+        fmu.instantiate(requiredIntermediateVariables=[0], logMessage=logger)
+    assert "provides no intermediate update" in messages[-1]
+    fmu, var, messages = _slave(path)
     try:
-        with pytest.raises(FMICallException):
-            fmu.enterEventMode()
-        assert "fmi3EnterEventMode: this FMU has no event mode" in messages[-1]
         with pytest.raises(FMICallException):
             fmu.doStep(0.0, H)
         assert "fmi3DoStep is not allowed in instantiated" in messages[-1]
+        fmu.enterInitializationMode(startTime=0.0)
+        fmu.exitInitializationMode()
+        with pytest.raises(FMICallException):
+            fmu.enterEventMode()
+        assert "fmi3EnterEventMode: the instance was made with eventModeUsed false" in messages[-1]
+        with pytest.raises(FMICallException):
+            fmu.fmi3GetIntervalDecimal(fmu.component, (ctypes.c_uint32 * 1)(var["collision"].valueReference), 1,
+                                       (ctypes.c_double * 1)(), (ctypes.c_int * 1)())
+        assert "the collision clock is triggered" in messages[-1]
+        with pytest.raises(FMICallException):
+            fmu.getDirectionalDerivative([var["q"].valueReference], [var["F"].valueReference], [1.0])
+        assert "directional derivatives are not provided" in messages[-1]
     finally:
         fmu.freeInstance()
 
@@ -398,3 +408,122 @@ def test_two_fmi3_source_fmus_with_their_prefixes_link_into_one_library(fmus, tm
     done = subprocess.run(cc + ["-shared", "-o", str(tmp_path / "both.so")] + objects + ["-lm"],
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-3000:]
+
+
+# -- collisions as a clock ---------------------------------------------------------------------------------------
+
+PLANT_START = {"q0": [0.0, 1.5e-3], "u0": [0.0, 0.1]}
+"""The plant from near its stop, moving towards it."""
+FORCE = 40.0 * np.sin(2 * np.pi * 8.0 * np.arange(STEPS + 1) * H)
+"""A force near the plant's first mode, N: a few impacts in STEPS steps."""
+
+
+def _clock_slave(path, name, start=None):
+    """An FMI 3.0 instance with event mode, its Float64 parameters `start` set, initialized and in step mode."""
+    md = read_model_description(str(path))
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName=name)
+    messages = []
+    fmu.instantiate(loggingOn=True, eventModeUsed=True,
+                    logMessage=lambda env, status, category, message: messages.append(message.decode()))
+    by_name = {v.name: v.valueReference for v in md.modelVariables}
+    for key, values in (start or {}).items():
+        fmu.setFloat64([by_name[key]], values)
+    fmu.enterInitializationMode(startTime=0.0)
+    fmu.exitInitializationMode()
+    fmu.updateDiscreteStates()  # event mode after initialization
+    fmu.enterStepMode()
+    return fmu, by_name, messages
+
+
+def test_the_collision_clocks_are_declared_with_their_clocked_variables(fmus):
+    for name in FMUS:
+        md = read_model_description(str(fmus["3.0"][name]))
+        by_name = {v.name: v for v in md.modelVariables}
+        clock = by_name["collision"]
+        assert clock.type == "Clock" and md.coSimulation.hasEventMode
+        assert clock.causality == ("output" if name in ("ImpactPlant", "MeasurementReplay") else "input")
+        for clocked in ("collisions", "t_collision") + (("collision_contact",) if clock.causality == "output" else ()):
+            assert [c.name for c in by_name[clocked].clocks] == ["collision"], clocked
+            assert by_name[clocked].variability == "discrete"
+        assert not by_name["q" if name != "MeasurementReplay" else "F"].clocks
+
+
+def test_the_plant_clock_ticks_after_each_onset_with_its_time_and_contact(fmus):
+    N = STEPS
+    F = FORCE[:N]
+    two = simulate_fmu(str(fmus["2.0"]["ImpactPlant"]), stop_time=(N - 1) * H, step_size=H, output_interval=H,
+                       input=np.array(list(zip(np.arange(N) * H, F)), dtype=[("time", float), ("F[1]", float)]),
+                       output=["collisions[1]", "t_collision[1]"], start_values={"q0[2]": 1.5e-3, "u0[2]": 0.1})
+    rose = np.flatnonzero(np.diff(two["collisions[1]"]) > 0)  # step k raised the counter (row k + 1)
+    assert rose.size >= 3
+    fmu, vr, messages = _clock_slave(fmus["3.0"]["ImpactPlant"], "plant", PLANT_START)
+    ticks, stamps, contacts = [], [], []
+    try:
+        for k in range(N - 1):
+            fmu.setFloat64([vr["F"]], [F[k]])
+            event, terminate, early, last = fmu.doStep(k * H, H)
+            assert not terminate and not early and last == (k + 1) * H
+            with pytest.raises(FMICallException):
+                fmu.getClock([vr["collision"]])  # only in event mode
+            if event:
+                fmu.enterEventMode()
+                assert fmu.getClock([vr["collision"]]) == [True]
+                assert fmu.getClock([vr["collision"]]) == [False]  # reading deactivates it
+                ticks.append(k)
+                stamps.append(fmu.getFloat64([vr["t_collision"]])[0])
+                contacts.append(fmu.getInt32([vr["collision_contact"]])[0])
+                assert fmu.updateDiscreteStates()[:2] == (False, False)
+                fmu.enterStepMode()
+        assert "not allowed in step mode" in messages[-1]
+    finally:
+        fmu.freeInstance()
+    np.testing.assert_array_equal(ticks, rose)
+    np.testing.assert_array_equal(stamps, two["t_collision[1]"][rose + 1])
+    assert contacts == [1] * len(ticks)
+
+
+def test_an_observer_fed_through_its_input_clock_equals_one_fed_the_counter_every_step(fmus):
+    """A small master: the FMI 3.0 plant's clock ticks, and the collision goes to the FMI 3.0 observer in event mode
+    (clock, counter, located time); the FMI 2.0 pair passes the counter and the time at every step. Same q."""
+    from fmu_driver import Driver
+
+    N = STEPS
+    plant3, p3, _ = _clock_slave(fmus["3.0"]["ImpactPlant"], "plant", PLANT_START)
+    obs3, o3, _ = _clock_slave(fmus["3.0"]["SyncObserver"], "observer")
+    plant2, obs2 = Driver(fmus["2.0"]["ImpactPlant"], "plant2"), Driver(fmus["2.0"]["SyncObserver"], "observer2")
+    try:
+        plant2.initialize(**{"q0[2]": 1.5e-3, "u0[2]": 0.1})
+        obs2.initialize()
+        q2, q3, events = [], [], 0
+        for k in range(N):
+            F = FORCE[k]
+            plant2.set_value("F[1]", F)
+            obs2.set(**{"F[1]": F, "collisions[1]": plant2.get("collisions[1]"),
+                        "t_collision[1]": plant2.get("t_collision[1]")})
+            plant2.step(k * H, H)
+            obs2.step(k * H, H)
+            q2.append(obs2.get_many(["q[1]", "q[2]"]))
+            plant3.setFloat64([p3["F"]], [F])
+            obs3.setFloat64([o3["F"]], [F])
+            event = plant3.doStep(k * H, H)[0]
+            assert obs3.doStep(k * H, H)[0] is False  # an input clock raises no event
+            q3.append(obs3.getFloat64([o3["q"]], 2))
+            if event:
+                events += 1
+                plant3.enterEventMode()
+                obs3.enterEventMode()
+                assert plant3.getClock([p3["collision"]]) == [True]
+                obs3.setClock([o3["collision"]], [True])
+                obs3.setInt32([o3["collisions"]], plant3.getInt32([p3["collisions"]]))
+                obs3.setFloat64([o3["t_collision"]], plant3.getFloat64([p3["t_collision"]]))
+                for fmu in (plant3, obs3):
+                    fmu.updateDiscreteStates()
+                    fmu.enterStepMode()
+        assert events >= 3
+        np.testing.assert_array_equal(np.array(q3), np.array(q2))
+    finally:
+        for fmu in (plant3, obs3):
+            fmu.freeInstance()
+        plant2.close()
+        obs2.close()

@@ -8,7 +8,8 @@ the kind it is bound to; the C code declares no variable of its own.
 FMI 3.0 (``fmi_version="3.0"``) is written from the same declaration: the entries ``q[1] … q[n]`` of a field
 become one array variable ``q`` with its ``<Dimension>``s (:func:`fmi3_variables`), whose value reference is that
 of its first entry; the binding file then says so (``array <vr> <count>``). The independent variable ``time``
-has the value reference after the last variable's.
+has the value reference after the last variable's; collisions are a clock (:func:`collision_clock`) of the two
+after it.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ from .units import unit_definitions
 
 __all__ = ["BINDING_FILE", "FMI_VERSIONS", "Fmi3Variable", "fmi3_variables", "guid_of", "check_binding", "binding_text", "read_binding_header", "model_description", "model_description_bytes",
            "enumeration_alias",
-           "variability_of", "LOG_CATEGORIES", "build_description"]
+           "variability_of", "LOG_CATEGORIES", "build_description",
+           "collision_clock", "CLOCKED_FIELDS"]
 
 BINDING_FILE = "syncobs_fmu.txt"
 """Name of the binding file in an FMU's resources (SO_BINDING_FILE in fmu.h)."""
@@ -372,6 +374,19 @@ def _fmi3_start(v: Fmi3Variable) -> str | None:
     return " ".join(starts)
 
 
+CLOCKED_FIELDS = ("collisions", "t_collision")
+"""The fields of a collision (its counter and located time) whose FMI 3.0 variables the collision clock clocks."""
+
+
+def collision_clock(specs: list[VariableSpec]) -> str | None:
+    """The causality of the FMI 3.0 collision clock of a declaration: ``"output"`` when it has the output
+    counters ``collisions`` (the plant, the replay: the clock ticks at the communication point after a step in
+    which one rose, with the clocked Int32 ``collision_contact``), ``"input"`` when it has them as inputs (the
+    observers), else None. Its value reference is ``len(specs) + 1``, the contact's ``len(specs) + 2`` (fmi3.c)."""
+    causalities = {s.causality for s in specs if s.field == "collisions"}
+    return "output" if "output" in causalities else "input" if "input" in causalities else None
+
+
 def _model_description_3(model_name: str, description: str, specs: list[VariableSpec], token: str, *,
                          generation_tool: str, needs_execution_tool: bool,
                          default_experiment: dict[str, float]) -> Element:
@@ -388,7 +403,8 @@ def _model_description_3(model_name: str, description: str, specs: list[Variable
         "providesAdjointDerivatives": "false", "providesPerElementDependencies": "false",
         "canHandleVariableCommunicationStepSize": "true", "maxOutputDerivativeOrder": "0",
         "providesIntermediateUpdate": "false", "mightReturnEarlyFromDoStep": "false",
-        "canReturnEarlyAfterIntermediateUpdate": "false", "hasEventMode": "false",
+        "canReturnEarlyAfterIntermediateUpdate": "false",
+        "hasEventMode": "true" if collision_clock(specs) else "false",
         "providesEvaluateDiscreteStates": "false",
     })
     root.append(unit_definitions({s.unit for s in specs if s.type == "Real" and s.unit is not None} | {"s"}))
@@ -406,12 +422,24 @@ def _model_description_3(model_name: str, description: str, specs: list[Variable
     variables = SubElement(root, "ModelVariables")
     SubElement(variables, "Float64", {"name": "time", "valueReference": str(len(specs)), "causality": "independent",
                                       "variability": "continuous", "description": "simulation time", "unit": "s"})
-    outputs = []
+    clock, clock_vr = collision_clock(specs), len(specs) + 1
+    outputs, clocked = [], set()
+    if clock is not None:
+        SubElement(variables, "Clock", {
+            "name": "collision", "valueReference": str(clock_vr), "causality": clock, "intervalVariability": "triggered",
+            "description": ("ticks at the communication point after a step in which a contact closed (a collisions "
+                            "counter rose); collisions, t_collision and collision_contact are its variables"
+                            if clock == "output" else
+                            "a collision was detected: collisions and t_collision are set with it (event mode)")})
     for v in fmi3_variables(specs):
         s = v.specs[0]
         attrs = {"name": v.name, "valueReference": str(v.value_reference), "description": _array_description(v),
                  "causality": s.causality}
         variability = variability_of(s)
+        if clock is not None and s.field in CLOCKED_FIELDS and s.causality == clock:
+            attrs["clocks"] = str(clock_vr)
+            variability = "discrete"
+            clocked.add(v.value_reference)
         if variability != "continuous":
             attrs["variability"] = variability
         if s.enumeration is not None:
@@ -429,11 +457,19 @@ def _model_description_3(model_name: str, description: str, specs: list[Variable
                 SubElement(element, "Start", {"value": _xml_start(entry) or ""})
         if s.causality == "output":
             outputs.append(v.value_reference)
+    if clock == "output":
+        SubElement(variables, "Int32", {
+            "name": "collision_contact", "valueReference": str(clock_vr + 1), "causality": "output",
+            "variability": "discrete", "clocks": str(clock_vr),
+            "description": "the contact (1 ... m) of the latest onset, the one of the largest t_collision (0 before any)"})
+        outputs += [clock_vr, clock_vr + 1]
+        clocked.add(clock_vr + 1)  # the clock itself is an initial unknown (it is clocked by nothing)
     structure = SubElement(root, "ModelStructure")
-    for vr in outputs:  # no direct feedthrough: an output depends on no input
+    for vr in sorted(outputs):  # no direct feedthrough: an output depends on no input
         SubElement(structure, "Output", {"valueReference": str(vr), "dependencies": ""})
-    for vr in outputs:
-        SubElement(structure, "InitialUnknown", {"valueReference": str(vr)})
+    for vr in outputs:  # a clocked output has no initial value to compute
+        if vr not in clocked:
+            SubElement(structure, "InitialUnknown", {"valueReference": str(vr)})
     return root
 
 

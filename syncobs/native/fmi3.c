@@ -2,7 +2,14 @@
  * (fmu_instance.c: binding file, messages, FMU state) and the same kinds (SO_FMU_KINDS in fmu.h). An FMI 3.0
  * variable is an array when its binding file says so ("array <vr> <count>"): its value reference is that of its
  * first entry, and it addresses `count` consecutive values. The independent variable, time, has the value
- * reference one past the last (nvars; read only). A bad call returns fmi3Error with a logged message and
+ * reference one past the last (nvars; read only).
+ *
+ * Collisions as a clock: a kind with an output field `collisions` (the plant, the replay) has the output clock
+ * `collision` (value reference nvars + 1), which ticks at the end of a doStep in which a counter rose, and the
+ * clocked Int32 output `collision_contact` (nvars + 2: the contact of the latest onset, 1 ... m; 0 before any); a
+ * kind with an input field `collisions` (the observers) has the input clock `collision`, whose clocked inputs are
+ * `collisions` and `t_collision`. With eventModeUsed, a tick sets eventHandlingNeeded, and the master reads the
+ * clock (fmi3GetClock, which deactivates it) and its variables in event mode. A bad call returns fmi3Error with a logged message and
  * leaves the instance usable; NULL arguments never crash; what the FMUs do not provide (model exchange,
  * scheduled execution, clocks, event mode, derivatives) returns fmi3Error and says so. */
 #include <math.h>
@@ -35,6 +42,57 @@ static fmi3Status require_mode(so_fmu *fmu, const char *call, int allowed)
 
 static int make_access(so_fmu *fmu);
 
+/* The collision clock of an instance (fmu->layer). */
+typedef struct {
+    int32_t collisions, t_collision;  /* the kind's fields (collisions -1: no clock) */
+    int32_t output;                   /* an output clock (plant, replay); else an input clock (observers) */
+    int32_t event_mode;               /* the master uses event mode (eventModeUsed) */
+    int32_t active;                   /* an output clock: ticked and not read since; an input clock: set */
+    double before[];                  /* m: the counters at the step's start */
+} clock3;
+
+static int32_t field_of(const so_fmu_kind *kind, const char *name)
+{
+    int32_t f;
+    for (f = 0; f < kind->nfields; f++)
+        if (strcmp(kind->fields[f].name, name) == 0) return f;
+    return -1;
+}
+
+/* The clock of a new instance: 0, or -1 when out of memory. */
+static int make_clock(so_fmu *fmu, int event_mode)
+{
+    clock3 *clock = calloc(1, sizeof(clock3) + sizeof(double) * (size_t)(fmu->d.m + 1));
+    if (clock == NULL) return -1;
+    clock->collisions = field_of(fmu->kind, "collisions");
+    clock->t_collision = field_of(fmu->kind, "t_collision");
+    if (clock->t_collision < 0) clock->collisions = -1;
+    clock->output = clock->collisions >= 0 && fmu->kind->fields[clock->collisions].causality == SO_OUTPUT;
+    clock->event_mode = event_mode;
+    fmu->layer = clock;
+    return 0;
+}
+
+#define CLOCK(fmu) ((clock3 *)(fmu)->layer)
+#define VR_CLOCK(fmu) ((fmu)->nvars + 1)
+#define VR_CONTACT(fmu) ((fmu)->nvars + 2)
+
+/* The contact of the latest onset (1 ... m; 0 before any): the one of the largest t_collision >= 0. */
+static int32_t latest_contact(const so_fmu *fmu)
+{
+    const clock3 *clock = CLOCK(fmu);
+    int32_t i, contact = 0;
+    double latest = -1.0;
+    for (i = 0; i < fmu->d.m; i++) {
+        const double t = so_fmu_value(fmu, clock->t_collision, i);
+        if (t >= 0.0 && t > latest) {
+            latest = t;
+            contact = i + 1;
+        }
+    }
+    return contact;
+}
+
 const char *fmi3GetVersion(void) { return fmi3Version; }
 
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
@@ -54,8 +112,6 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     (void)intermediateUpdate;
     if (instanceName == NULL || instanceName[0] == 0) {
         so_message(err, sizeof err, "the instance name must be a non-empty string");
-    } else if (eventModeUsed) {
-        so_message(err, sizeof err, "this FMU has no event mode (hasEventMode=\"false\"): eventModeUsed must be false");
     } else if (nRequiredIntermediateVariables > 0) {
         so_message(err, sizeof err, "this FMU provides no intermediate update: no intermediate variable can be required");
     } else if (resourcePath == NULL || (dir = so_fmu_path_of_uri(resourcePath)) == NULL) {
@@ -67,6 +123,14 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
             so_fmu_free(fmu);
             fmu = NULL;
             so_message(err, sizeof err, "the binding file in %s is not one of an FMI 3.0 FMU", dir);
+        } else if (fmu != NULL && make_clock(fmu, eventModeUsed) != 0) {
+            so_fmu_free(fmu);
+            fmu = NULL;
+            so_message(err, sizeof err, "out of memory");
+        } else if (fmu != NULL && eventModeUsed && CLOCK(fmu)->collisions < 0) {
+            so_fmu_free(fmu);
+            fmu = NULL;
+            so_message(err, sizeof err, "this FMU has no clock and no event mode: eventModeUsed must be false");
         }
     }
     if (fmu != NULL) {
@@ -129,13 +193,17 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
 {
     so_fmu *fmu = (so_fmu *)instance;
     if (require_mode(fmu, "fmi3ExitInitializationMode", IN(SO_MODE_INITIALIZATION)) != fmi3OK) return fmi3Error;
-    return (fmi3Status)so_fmu_exit_initialization(fmu);
+    if (so_fmu_exit_initialization(fmu) != fmi2OK) return fmi3Error;
+    CLOCK(fmu)->active = 0;
+    if (CLOCK(fmu)->event_mode) fmu->mode = SO_MODE_EVENT;  /* the master updates the discrete states first */
+    return fmi3OK;
 }
 
 fmi3Status fmi3Terminate(fmi3Instance instance)
 {
     so_fmu *fmu = (so_fmu *)instance;
-    if (require_mode(fmu, "fmi3Terminate", IN(SO_MODE_STEPPING) | IN(SO_MODE_INITIALIZATION)) != fmi3OK)
+    if (require_mode(fmu, "fmi3Terminate", IN(SO_MODE_STEPPING) | IN(SO_MODE_INITIALIZATION) | IN(SO_MODE_EVENT))
+        != fmi3OK)
         return fmi3Error;
     fmu->mode = SO_MODE_TERMINATED;
     return fmi3OK;
@@ -145,14 +213,15 @@ fmi3Status fmi3Reset(fmi3Instance instance)
 {
     so_fmu *fmu = (so_fmu *)instance;
     if (fmu == NULL) return fmi3Error;
+    CLOCK(fmu)->active = 0;
     return (fmi3Status)so_fmu_reset(fmu);
 }
 
 /* ---- values ------------------------------------------------------------------------ */
 
 /* The FMI 3.0 type of a variable: Float64, Int32, Enumeration (an Int64 at the interface), Boolean, String. */
-typedef enum { T_FLOAT64, T_INT32, T_ENUMERATION, T_BOOLEAN, T_STRING } type3;
-static const char *const type3_names[] = {"Float64", "Int32", "Enumeration", "Boolean", "String"};
+typedef enum { T_FLOAT64, T_INT32, T_ENUMERATION, T_BOOLEAN, T_STRING, T_CLOCK } type3;
+static const char *const type3_names[] = {"Float64", "Int32", "Enumeration", "Boolean", "String", "Clock"};
 
 static type3 type_of(const so_var *v)
 {
@@ -171,7 +240,7 @@ static fmi3Status check_settable(so_fmu *fmu, const char *call, fmi3ValueReferen
 {
     const so_var *v = &fmu->vars[vr];
     if (v->causality == SO_OUTPUT) return SO_FAIL(fmu, "%s: %s is an output and cannot be set", call, v->name);
-    if (v->causality == SO_PARAMETER && v->fixed && fmu->mode == SO_MODE_STEPPING)
+    if (v->causality == SO_PARAMETER && v->fixed && (fmu->mode == SO_MODE_STEPPING || fmu->mode == SO_MODE_EVENT))
         return SO_FAIL(fmu, "%s: %s is a fixed parameter: it can only be set before fmi3ExitInitializationMode",
                        call, v->name);
     return fmi3OK;
@@ -181,11 +250,15 @@ static fmi3Status check_settable(so_fmu *fmu, const char *call, fmi3ValueReferen
 /* fmu->access[vr]: the type code (type3 + 1; 0: no FMI 3.0 variable at vr) and what may not set it. */
 enum { ACCESS_TYPE = 7, ACCESS_OUTPUT = 8, ACCESS_FIXED = 16 };
 
-/* fmu->access and the extent of time, for an instance just read. */
+/* fmu->access and the extents of time, the clock and the contact, for an instance just read. */
 static int make_access(so_fmu *fmu)
 {
+    const clock3 *clock = CLOCK(fmu);
+    int32_t *extent = realloc(fmu->extent, sizeof(int32_t) * ((size_t)fmu->nvars + 3));
     int32_t i;
-    fmu->access = malloc((size_t)fmu->nvars + 1);
+    if (extent == NULL) return -1;
+    fmu->extent = extent;
+    fmu->access = malloc((size_t)fmu->nvars + 3);
     if (fmu->access == NULL) return -1;
     for (i = 0; i < fmu->nvars; i++) {
         const so_var *v = &fmu->vars[i];
@@ -194,7 +267,9 @@ static int make_access(so_fmu *fmu)
                                          | (v->causality == SO_PARAMETER && v->fixed ? ACCESS_FIXED : 0));
     }
     fmu->access[fmu->nvars] = (T_FLOAT64 + 1) | ACCESS_OUTPUT;
-    fmu->extent[fmu->nvars] = 1;
+    fmu->access[VR_CLOCK(fmu)] = clock->collisions < 0 ? 0 : (T_CLOCK + 1) | (clock->output ? ACCESS_OUTPUT : 0);
+    fmu->access[VR_CONTACT(fmu)] = clock->output ? (T_INT32 + 1) | ACCESS_OUTPUT : 0;
+    for (i = fmu->nvars; i < fmu->nvars + 3; i++) fmu->extent[i] = 1;
     return 0;
 }
 
@@ -205,8 +280,13 @@ static fmi3Status refuse(so_fmu *fmu, const char *call, fmi3ValueReference vr, t
         if (type != T_FLOAT64) return SO_FAIL(fmu, "%s: time (value reference %u) is a Float64", call, vr);
         return SO_FAIL(fmu, "%s: time (value reference %u) is the independent variable", call, vr);
     }
-    if (vr > (fmi3ValueReference)fmu->nvars || fmu->access[vr] == 0)
+    if (vr > (fmi3ValueReference)VR_CONTACT(fmu) || fmu->access[vr] == 0)
         return SO_FAIL(fmu, "%s: unknown value reference %u", call, vr);
+    if (vr == (fmi3ValueReference)VR_CLOCK(fmu))
+        return SO_FAIL(fmu, "%s: collision (value reference %u) is a clock: fmi3%sClock", call, vr,
+                       type == T_CLOCK ? "Get" : "Set/Get");
+    if (vr == (fmi3ValueReference)VR_CONTACT(fmu))
+        return SO_FAIL(fmu, "%s: collision_contact (value reference %u) is an Int32 output", call, vr);
     if (type_of(&fmu->vars[vr]) != type)
         return SO_FAIL(fmu, "%s: the variable of value reference %u (%s) is a %s, not a %s", call, vr,
                        fmu->vars[vr].name, type3_names[type_of(&fmu->vars[vr])], type3_names[type]);
@@ -224,10 +304,10 @@ static fmi3Status check_vr(so_fmu *fmu, const char *call, const fmi3ValueReferen
     if (nvr > 0 && (vr == NULL || values == NULL)) return SO_FAIL(fmu, "%s: NULL value reference or value array", call);
     if (setting) {
         if (fmu->mode == SO_MODE_TERMINATED) return SO_FAIL(fmu, "%s: the instance is terminated", call);
-        refused = ACCESS_OUTPUT | (fmu->mode == SO_MODE_STEPPING ? ACCESS_FIXED : 0);
+        refused = ACCESS_OUTPUT | (fmu->mode == SO_MODE_STEPPING || fmu->mode == SO_MODE_EVENT ? ACCESS_FIXED : 0);
     }
     for (i = 0; i < nvr; i++) {
-        const unsigned a = vr[i] <= (fmi3ValueReference)fmu->nvars ? fmu->access[vr[i]] : 0;
+        const unsigned a = vr[i] <= (fmi3ValueReference)VR_CONTACT(fmu) ? fmu->access[vr[i]] : 0;
         if ((a & ACCESS_TYPE) != (unsigned)type + 1 || (a & refused)) return refuse(fmu, call, vr[i], type);
         total += (size_t)fmu->extent[vr[i]];
     }
@@ -264,7 +344,7 @@ static fmi3Status check_vr(so_fmu *fmu, const char *call, const fmi3ValueReferen
     }
 
 GETTER(Float64, fmi3Float64, T_FLOAT64, at == fmu->nvars ? fmu->time : fmu->values[at])
-GETTER(Int32, fmi3Int32, T_INT32, (fmi3Int32)fmu->values[at])
+GETTER(Int32, fmi3Int32, T_INT32, at == VR_CONTACT(fmu) ? latest_contact(fmu) : (fmi3Int32)fmu->values[at])
 GETTER(Int64, fmi3Int64, T_ENUMERATION, (fmi3Int64)fmu->values[at])
 GETTER(Boolean, fmi3Boolean, T_BOOLEAN, fmu->values[at] != 0.0)
 GETTER(String, fmi3String, T_STRING, fmu->strings[at] != NULL ? fmu->strings[at] : "")
@@ -334,16 +414,100 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
 {
     so_fmu *fmu = (so_fmu *)instance;
     fmi3Status status;
+    clock3 *clock;
+    int32_t i;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (require_mode(fmu, "fmi3DoStep", IN(SO_MODE_STEPPING)) != fmi3OK) return fmi3Error;
     if (eventHandlingNeeded == NULL || terminateSimulation == NULL || earlyReturn == NULL || lastSuccessfulTime == NULL)
         return SO_FAIL(fmu, "fmi3DoStep: NULL output argument");
+    clock = CLOCK(fmu);
+    if (clock->output)
+        for (i = 0; i < fmu->d.m; i++) clock->before[i] = so_fmu_value(fmu, clock->collisions, i);
     status = (fmi3Status)so_fmu_do_step(fmu, "fmi3DoStep", currentCommunicationPoint, communicationStepSize);
-    *eventHandlingNeeded = fmi3False;
+    if (clock->output && status == fmi3OK)
+        for (i = 0; i < fmu->d.m; i++)
+            if (so_fmu_value(fmu, clock->collisions, i) > clock->before[i]) clock->active = 1;
+    *eventHandlingNeeded = clock->event_mode && clock->active;
     *terminateSimulation = fmi3False;
     *earlyReturn = fmi3False;
     *lastSuccessfulTime = fmu->time;
     return status;
+}
+
+/* ---- event mode and the collision clock ------------------------------------------------ */
+
+fmi3Status fmi3EnterEventMode(fmi3Instance instance)
+{
+    so_fmu *fmu = (so_fmu *)instance;
+    if (require_mode(fmu, "fmi3EnterEventMode", IN(SO_MODE_STEPPING)) != fmi3OK) return fmi3Error;
+    if (!CLOCK(fmu)->event_mode)
+        return SO_FAIL(fmu, "fmi3EnterEventMode: the instance was made with eventModeUsed false");
+    fmu->mode = SO_MODE_EVENT;
+    return fmi3OK;
+}
+
+fmi3Status fmi3EnterStepMode(fmi3Instance instance)
+{
+    so_fmu *fmu = (so_fmu *)instance;
+    if (require_mode(fmu, "fmi3EnterStepMode", IN(SO_MODE_EVENT)) != fmi3OK) return fmi3Error;
+    if (!CLOCK(fmu)->output) CLOCK(fmu)->active = 0;  /* an input clock ticks for one event */
+    fmu->mode = SO_MODE_STEPPING;
+    return fmi3OK;
+}
+
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
+                                    fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
+                                    fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
+                                    fmi3Float64 *nextEventTime)
+{
+    so_fmu *fmu = (so_fmu *)instance;
+    if (require_mode(fmu, "fmi3UpdateDiscreteStates", IN(SO_MODE_EVENT)) != fmi3OK) return fmi3Error;
+    if (discreteStatesNeedUpdate == NULL || terminateSimulation == NULL || nominalsOfContinuousStatesChanged == NULL
+        || valuesOfContinuousStatesChanged == NULL || nextEventTimeDefined == NULL || nextEventTime == NULL)
+        return SO_FAIL(fmu, "fmi3UpdateDiscreteStates: NULL output argument");
+    *discreteStatesNeedUpdate = *terminateSimulation = *nominalsOfContinuousStatesChanged = fmi3False;
+    *valuesOfContinuousStatesChanged = *nextEventTimeDefined = fmi3False;
+    *nextEventTime = 0.0;
+    return fmi3OK;
+}
+
+/* The value references are the collision clock (of the causality `output`), in event mode. */
+static fmi3Status check_clock(so_fmu *fmu, const char *call, const fmi3ValueReference vr[], size_t nvr,
+                              const void *values, int output)
+{
+    size_t i;
+    if (require_mode(fmu, call, IN(SO_MODE_EVENT)) != fmi3OK) return fmi3Error;
+    if (nvr > 0 && (vr == NULL || values == NULL)) return SO_FAIL(fmu, "%s: NULL value reference or value array", call);
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] != (fmi3ValueReference)VR_CLOCK(fmu) || CLOCK(fmu)->collisions < 0)
+            return SO_FAIL(fmu, "%s: value reference %u is not a clock (the collision clock is %d)", call, vr[i],
+                           (int)VR_CLOCK(fmu));
+        if (CLOCK(fmu)->output != output)
+            return SO_FAIL(fmu, "%s: the collision clock of this FMU is an %s clock", call,
+                           CLOCK(fmu)->output ? "output" : "input");
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                        fmi3Clock values[])
+{
+    so_fmu *fmu = (so_fmu *)instance;
+    size_t i;
+    if (check_clock(fmu, "fmi3GetClock", valueReferences, nValueReferences, values, 1) != fmi3OK) return fmi3Error;
+    for (i = 0; i < nValueReferences; i++) values[i] = CLOCK(fmu)->active;
+    CLOCK(fmu)->active = 0;  /* an output clock is deactivated by reading it */
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                        const fmi3Clock values[])
+{
+    so_fmu *fmu = (so_fmu *)instance;
+    size_t i;
+    if (check_clock(fmu, "fmi3SetClock", valueReferences, nValueReferences, values, 0) != fmi3OK) return fmi3Error;
+    for (i = 0; i < nValueReferences; i++) CLOCK(fmu)->active = CLOCK(fmu)->active || values[i];
+    return fmi3OK;
 }
 
 /* ---- FMU state ----------------------------------------------------------------------- */
@@ -351,14 +515,15 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
     so_fmu *fmu = (so_fmu *)instance;
-    if (fmu == NULL) return fmi3Error;
+    if (require_mode(fmu, "fmi3GetFMUState", ~IN(SO_MODE_EVENT)) != fmi3OK) return fmi3Error;
     return (fmi3Status)so_fmu_get_state(fmu, "fmi3GetFMUState", FMUState);
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState)
 {
     so_fmu *fmu = (so_fmu *)instance;
-    if (fmu == NULL) return fmi3Error;
+    if (require_mode(fmu, "fmi3SetFMUState", ~IN(SO_MODE_EVENT)) != fmi3OK) return fmi3Error;
+    CLOCK(fmu)->active = 0;
     return (fmi3Status)so_fmu_set_state(fmu, "fmi3SetFMUState", FMUState);
 }
 
@@ -402,7 +567,7 @@ static fmi3Status not_provided(fmi3Instance instance, const char *call, const ch
 
 #define NO_ME "this FMU is for co-simulation only (no model exchange)"
 #define NO_SE "this FMU is for co-simulation only (no scheduled execution)"
-#define NO_CLOCK "this FMU has no clocks"
+#define NO_CLOCK "the collision clock is triggered: it has no interval or shift"
 #define NO_EVENT "this FMU has no event mode (hasEventMode=\"false\")"
 #define NO_TYPE "this FMU has no variable of this type"
 #define NOT_PROVIDED(call, what, params, ...) \
@@ -435,17 +600,9 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
     return NULL;
 }
 
-NOT_PROVIDED(fmi3EnterEventMode, NO_EVENT, (fmi3Instance instance), (void)0)
-NOT_PROVIDED(fmi3EnterStepMode, NO_EVENT, (fmi3Instance instance), (void)0)
 NOT_PROVIDED(fmi3EnterConfigurationMode, "this FMU has no structural parameters", (fmi3Instance instance), (void)0)
 NOT_PROVIDED(fmi3ExitConfigurationMode, "this FMU has no structural parameters", (fmi3Instance instance), (void)0)
 NOT_PROVIDED(fmi3EvaluateDiscreteStates, NO_EVENT, (fmi3Instance instance), (void)0)
-NOT_PROVIDED(fmi3UpdateDiscreteStates, NO_EVENT,
-             (fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate, fmi3Boolean *terminateSimulation,
-              fmi3Boolean *nominalsOfContinuousStatesChanged, fmi3Boolean *valuesOfContinuousStatesChanged,
-              fmi3Boolean *nextEventTimeDefined, fmi3Float64 *nextEventTime),
-             (void)discreteStatesNeedUpdate; (void)terminateSimulation; (void)nominalsOfContinuousStatesChanged;
-             (void)valuesOfContinuousStatesChanged; (void)nextEventTimeDefined; (void)nextEventTime)
 
 #define NO_GETTER(Name, ctype) \
     NOT_PROVIDED(fmi3Get##Name, NO_TYPE, (fmi3Instance instance, const fmi3ValueReference valueReferences[], \
@@ -470,14 +627,6 @@ NOT_PROVIDED(fmi3SetBinary, NO_TYPE,
              (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
               const size_t valueSizes[], const fmi3Binary values[], size_t nValues),
              UNUSED_VALUES; (void)valueSizes)
-NOT_PROVIDED(fmi3GetClock, NO_CLOCK,
-             (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
-              fmi3Clock values[]),
-             (void)valueReferences; (void)nValueReferences; (void)values)
-NOT_PROVIDED(fmi3SetClock, NO_CLOCK,
-             (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
-              const fmi3Clock values[]),
-             (void)valueReferences; (void)nValueReferences; (void)values)
 NOT_PROVIDED(fmi3GetIntervalDecimal, NO_CLOCK,
              (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
               fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]),

@@ -27,7 +27,8 @@
 
 typedef enum { SO_REAL, SO_INTEGER, SO_BOOLEAN, SO_STRING } so_type;
 typedef enum { SO_PARAMETER, SO_INPUT, SO_OUTPUT } so_causality;
-typedef enum { SO_MODE_INSTANTIATED, SO_MODE_INITIALIZATION, SO_MODE_STEPPING, SO_MODE_TERMINATED } so_fmu_mode;
+/* SO_MODE_EVENT: FMI 3.0's event mode (fmi3.c), between steps. */
+typedef enum { SO_MODE_INSTANTIATED, SO_MODE_INITIALIZATION, SO_MODE_STEPPING, SO_MODE_TERMINATED, SO_MODE_EVENT } so_fmu_mode;
 
 /* A field of a kind: its name in binding files, its length, and what it is. */
 typedef struct {
@@ -86,6 +87,8 @@ struct so_fmu {
                                        * addresses (an array's size; 1 for a scalar; 0 inside an array) */
     uint8_t *access;                  /* FMI 3.0, by value reference (and time at nvars): fmi3.c's type code and
                                        * what may set it, made at instantiation */
+    void *layer;                      /* the layer's own data (fmi3.c: the collision clock; one block, freed with
+                                       * the instance) */
     int32_t logging_on;
     so_fmu_mode mode;
     so_dims d;

@@ -58,6 +58,7 @@ const char *so_fmu_mode_name(so_fmu_mode mode)
     case SO_MODE_INITIALIZATION: return "initialization mode";
     case SO_MODE_STEPPING: return "step mode";
     case SO_MODE_TERMINATED: return "terminated";
+    case SO_MODE_EVENT: return "event mode";
     }
     return "?";
 }
@@ -221,6 +222,7 @@ void so_fmu_free(so_fmu *fmu)
     free(fmu->start_strings);
     free(fmu->extent);
     free(fmu->access);
+    free(fmu->layer);
     free(fmu->instance_name);
     free(fmu->resource_dir);
     free(fmu);
