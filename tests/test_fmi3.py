@@ -527,3 +527,64 @@ def test_an_observer_fed_through_its_input_clock_equals_one_fed_the_counter_ever
             fmu.freeInstance()
         plant2.close()
         obs2.close()
+
+
+def test_the_plant_returns_early_at_the_end_of_the_internal_step_of_an_onset(fmus):
+    """Communication steps of 10 h: a step that sees an onset ends at the internal step of the counter's rise
+    (earlyReturn, lastSuccessfulTime), at the state the FMI 2.0 plant stepped by h with the same held force has
+    there; the master goes on from that time."""
+    from fmu_driver import Driver
+
+    md = read_model_description(str(fmus["3.0"]["ImpactPlant"]))
+    assert md.coSimulation.mightReturnEarlyFromDoStep
+    assert not read_model_description(str(fmus["3.0"]["MeasurementReplay"])).coSimulation.mightReturnEarlyFromDoStep
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(fmus["3.0"]["ImpactPlant"])),
+                    modelIdentifier="ImpactPlant", instanceName="early")
+    fmu.instantiate(eventModeUsed=True, earlyReturnAllowed=True)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    for key, values in PLANT_START.items():
+        fmu.setFloat64([vr[key]], values)
+    fmu.enterInitializationMode(startTime=0.0)
+    fmu.exitInitializationMode()
+    fmu.updateDiscreteStates()
+    fmu.enterStepMode()
+    held = np.empty(STEPS)
+    ends = {}  # internal step index at a step's end -> (early, q, u)
+    k = 0
+    try:
+        while k < STEPS - 10:
+            held[k:k + 10] = FORCE[k]
+            fmu.setFloat64([vr["F"]], [FORCE[k]])
+            event, _, early, last = fmu.doStep(k * H, 10 * H)
+            k_end = int(round(last / H))
+            assert last == k_end * H and k < k_end <= k + 10 and early == (k_end < k + 10)
+            ends[k_end] = (early, fmu.getFloat64([vr["q"]], 2), fmu.getFloat64([vr["u"]], 2))
+            if event:
+                fmu.enterEventMode()
+                assert fmu.getClock([vr["collision"]]) == [True]
+                fmu.updateDiscreteStates()
+                fmu.enterStepMode()
+            k = k_end
+    finally:
+        fmu.freeInstance()
+    two = Driver(fmus["2.0"]["ImpactPlant"], "by_h")
+    try:
+        two.initialize(**{"q0[2]": 1.5e-3, "u0[2]": 0.1})
+        before = 0
+        early_at = []
+        for j in range(k):
+            two.set_value("F[1]", held[j])
+            two.step(j * H, H)
+            count = two.get("collisions[1]")
+            if count > before:
+                early_at.append(j + 1)
+            before = count
+            if j + 1 in ends:
+                early, q, u = ends[j + 1]
+                np.testing.assert_array_equal(q, two.get_many(["q[1]", "q[2]"]))
+                np.testing.assert_array_equal(u, two.get_many(["u[1]", "u[2]"]))
+    finally:
+        two.close()
+    returned = [j for j, (early, _, _) in ends.items() if early]
+    assert len(returned) >= 3 and set(returned) <= set(early_at)  # an early return only at a rise
+    assert set(early_at) <= set(ends)  # and a step ends at every rise

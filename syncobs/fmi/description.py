@@ -387,6 +387,11 @@ def collision_clock(specs: list[VariableSpec]) -> str | None:
     return "output" if "output" in causalities else "input" if "input" in causalities else None
 
 
+def _returns_early(specs: list[VariableSpec]) -> bool:
+    """Whether the FMU returns early at an onset (earlyReturnAllowed): an output clock and an internal step ``h``."""
+    return collision_clock(specs) == "output" and any(s.name == "h" and s.causality == "parameter" for s in specs)
+
+
 def _model_description_3(model_name: str, description: str, specs: list[VariableSpec], token: str, *,
                          generation_tool: str, needs_execution_tool: bool,
                          default_experiment: dict[str, float]) -> Element:
@@ -402,7 +407,8 @@ def _model_description_3(model_name: str, description: str, specs: list[Variable
         "canSerializeFMUState": "true", "providesDirectionalDerivatives": "false",
         "providesAdjointDerivatives": "false", "providesPerElementDependencies": "false",
         "canHandleVariableCommunicationStepSize": "true", "maxOutputDerivativeOrder": "0",
-        "providesIntermediateUpdate": "false", "mightReturnEarlyFromDoStep": "false",
+        "providesIntermediateUpdate": "false",
+        "mightReturnEarlyFromDoStep": "true" if _returns_early(specs) else "false",
         "canReturnEarlyAfterIntermediateUpdate": "false",
         "hasEventMode": "true" if collision_clock(specs) else "false",
         "providesEvaluateDiscreteStates": "false",

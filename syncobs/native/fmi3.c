@@ -9,7 +9,10 @@
  * clocked Int32 output `collision_contact` (nvars + 2: the contact of the latest onset, 1 ... m; 0 before any); a
  * kind with an input field `collisions` (the observers) has the input clock `collision`, whose clocked inputs are
  * `collisions` and `t_collision`. With eventModeUsed, a tick sets eventHandlingNeeded, and the master reads the
- * clock (fmi3GetClock, which deactivates it) and its variables in event mode. A bad call returns fmi3Error with a logged message and
+ * clock (fmi3GetClock, which deactivates it) and its variables in event mode. With earlyReturnAllowed, a kind with
+ * the output clock and an internal step (the plant) returns early from fmi3DoStep at the end of the internal step
+ * in which a counter rose (earlyReturn, lastSuccessfulTime), when its input rates F_rate are zero (held inputs:
+ * each internal step then is the one of a whole step; a step with a slope runs whole). A bad call returns fmi3Error with a logged message and
  * leaves the instance usable; NULL arguments never crash; what the FMUs do not provide (model exchange,
  * scheduled execution, clocks, event mode, derivatives) returns fmi3Error and says so. */
 #include <math.h>
@@ -47,6 +50,8 @@ typedef struct {
     int32_t collisions, t_collision;  /* the kind's fields (collisions -1: no clock) */
     int32_t output;                   /* an output clock (plant, replay); else an input clock (observers) */
     int32_t event_mode;               /* the master uses event mode (eventModeUsed) */
+    int32_t early_return;             /* the master allows an early return (earlyReturnAllowed) */
+    int32_t rate;                     /* the kind's input field F_rate (-1: none) */
     int32_t active;                   /* an output clock: ticked and not read since; an input clock: set */
     double before[];                  /* m: the counters at the step's start */
 } clock3;
@@ -60,7 +65,7 @@ static int32_t field_of(const so_fmu_kind *kind, const char *name)
 }
 
 /* The clock of a new instance: 0, or -1 when out of memory. */
-static int make_clock(so_fmu *fmu, int event_mode)
+static int make_clock(so_fmu *fmu, int event_mode, int early_return)
 {
     clock3 *clock = calloc(1, sizeof(clock3) + sizeof(double) * (size_t)(fmu->d.m + 1));
     if (clock == NULL) return -1;
@@ -69,6 +74,9 @@ static int make_clock(so_fmu *fmu, int event_mode)
     if (clock->t_collision < 0) clock->collisions = -1;
     clock->output = clock->collisions >= 0 && fmu->kind->fields[clock->collisions].causality == SO_OUTPUT;
     clock->event_mode = event_mode;
+    clock->early_return = early_return && clock->output;
+    clock->rate = field_of(fmu->kind, "F_rate");
+    if (clock->rate >= 0 && fmu->kind->fields[clock->rate].causality != SO_INPUT) clock->rate = -1;
     fmu->layer = clock;
     return 0;
 }
@@ -107,7 +115,6 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     char *dir = NULL;
     so_fmu *fmu = NULL;
     (void)visible;
-    (void)earlyReturnAllowed;
     (void)requiredIntermediateVariables;
     (void)intermediateUpdate;
     if (instanceName == NULL || instanceName[0] == 0) {
@@ -123,7 +130,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
             so_fmu_free(fmu);
             fmu = NULL;
             so_message(err, sizeof err, "the binding file in %s is not one of an FMI 3.0 FMU", dir);
-        } else if (fmu != NULL && make_clock(fmu, eventModeUsed) != 0) {
+        } else if (fmu != NULL && make_clock(fmu, eventModeUsed, earlyReturnAllowed) != 0) {
             so_fmu_free(fmu);
             fmu = NULL;
             so_message(err, sizeof err, "out of memory");
@@ -408,6 +415,50 @@ SETTER(String, fmi3String, T_STRING,
 
 /* ---- stepping ---------------------------------------------------------------------- */
 
+/* Whether a collisions counter rose since clock->before. */
+static int counter_rose(const so_fmu *fmu)
+{
+    const clock3 *clock = CLOCK(fmu);
+    int32_t i;
+    for (i = 0; i < fmu->d.m; i++)
+        if (so_fmu_value(fmu, clock->collisions, i) > clock->before[i]) return 1;
+    return 0;
+}
+
+/* Whether this step may return early: allowed, an internal step, held inputs. */
+static int may_return_early(const so_fmu *fmu)
+{
+    const clock3 *clock = CLOCK(fmu);
+    int32_t i, n;
+    if (!clock->early_return || !(fmu->kind->internal_step(fmu) > 0.0)) return 0;
+    n = clock->rate >= 0 ? (int32_t)so_dim(fmu->kind->fields[clock->rate].size, &fmu->d) : 0;
+    for (i = 0; i < n; i++)
+        if (so_fmu_value(fmu, clock->rate, i) != 0.0) return 0;
+    return 1;
+}
+
+/* The step one internal step at a time, up to the end of the one in which a counter rose: *early when that is
+ * before the step's end. */
+static fmi3Status step_to_onset(so_fmu *fmu, double t, double step, fmi3Boolean *early)
+{
+    const double h = fmu->kind->internal_step(fmu);
+    int64_t j, n;
+    char a[32], b[32];
+    if (!isfinite(t) || fabs(t - fmu->time) > 1e-9 * fmax(fabs(fmu->time), 1.0) + 1e-3 * h)
+        return SO_FAIL(fmu, "fmi3DoStep at t = %s s, but the FMU is at t = %s s", so_repr_double(t, a, sizeof a),
+                       so_repr_double(fmu->time, b, sizeof b));
+    if ((n = so_fmu_steps_in(fmu, step, h)) < 0) return fmi3Error;
+    for (j = 0; j < n; j++) {
+        if (so_fmu_do_step(fmu, "fmi3DoStep", fmu->time, h) != fmi2OK) return fmi3Error;
+        if (counter_rose(fmu)) {
+            *early = j < n - 1;
+            return fmi3OK;
+        }
+    }
+    return fmi3OK;
+}
+
+
 fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint, fmi3Float64 communicationStepSize,
                       fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *eventHandlingNeeded,
                       fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime)
@@ -421,15 +472,16 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     if (eventHandlingNeeded == NULL || terminateSimulation == NULL || earlyReturn == NULL || lastSuccessfulTime == NULL)
         return SO_FAIL(fmu, "fmi3DoStep: NULL output argument");
     clock = CLOCK(fmu);
+    *earlyReturn = fmi3False;
     if (clock->output)
         for (i = 0; i < fmu->d.m; i++) clock->before[i] = so_fmu_value(fmu, clock->collisions, i);
-    status = (fmi3Status)so_fmu_do_step(fmu, "fmi3DoStep", currentCommunicationPoint, communicationStepSize);
-    if (clock->output && status == fmi3OK)
-        for (i = 0; i < fmu->d.m; i++)
-            if (so_fmu_value(fmu, clock->collisions, i) > clock->before[i]) clock->active = 1;
+    if (may_return_early(fmu))
+        status = step_to_onset(fmu, currentCommunicationPoint, communicationStepSize, earlyReturn);
+    else
+        status = (fmi3Status)so_fmu_do_step(fmu, "fmi3DoStep", currentCommunicationPoint, communicationStepSize);
+    if (clock->output && status == fmi3OK && counter_rose(fmu)) clock->active = 1;
     *eventHandlingNeeded = clock->event_mode && clock->active;
     *terminateSimulation = fmi3False;
-    *earlyReturn = fmi3False;
     *lastSuccessfulTime = fmu->time;
     return status;
 }
