@@ -12,9 +12,11 @@
  * clock (fmi3GetClock, which deactivates it) and its variables in event mode. With earlyReturnAllowed, a kind with
  * the output clock and an internal step (the plant) returns early from fmi3DoStep at the end of the internal step
  * in which a counter rose (earlyReturn, lastSuccessfulTime), when its input rates F_rate are zero (held inputs:
- * each internal step then is the one of a whole step; a step with a slope runs whole). A bad call returns fmi3Error with a logged message and
- * leaves the instance usable; NULL arguments never crash; what the FMUs do not provide (model exchange,
- * scheduled execution, clocks, event mode, derivatives) returns fmi3Error and says so. */
+ * each internal step then is the one of a whole step; a step with a slope runs whole).
+ *
+ * A bad call returns fmi3Error with a logged message and leaves the instance usable; NULL arguments never crash;
+ * what the FMUs do not provide (model exchange, scheduled execution, intermediate update, clock intervals,
+ * derivatives) returns fmi3Error and says so. */
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
