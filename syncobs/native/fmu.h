@@ -1,5 +1,6 @@
-/* The FMI 2.0 co-simulation layer of the native FMUs (fmi2.c: the state machine, written once)
- * and the kinds of FMU behind it (SO_FMU_KINDS: fmu_observer.c, fmu_plant.c, fmu_replay.c, fmu_adaptive.c).
+/* The FMI layers of the native FMUs (fmi2.c for FMI 2.0, fmi3.c for FMI 3.0, over the shared instance of
+ * fmu_instance.c)
+ * and the kinds of FMU behind them (SO_FMU_KINDS: fmu_observer.c, fmu_plant.c, fmu_replay.c, fmu_adaptive.c).
  *
  * An FMU's variables are not declared here: its resources hold a binding file, written by
  * syncobs from the same interface declaration that makes the modelDescription, that lists each
@@ -11,6 +12,7 @@
 #ifndef SYNCOBS_FMU_H
 #define SYNCOBS_FMU_H
 
+#include <stdarg.h>
 #include <stdint.h>
 
 #include "fmi2Functions.h"
@@ -25,7 +27,8 @@
 
 typedef enum { SO_REAL, SO_INTEGER, SO_BOOLEAN, SO_STRING } so_type;
 typedef enum { SO_PARAMETER, SO_INPUT, SO_OUTPUT } so_causality;
-typedef enum { SO_MODE_INSTANTIATED, SO_MODE_INITIALIZATION, SO_MODE_STEPPING, SO_MODE_TERMINATED } so_fmu_mode;
+/* SO_MODE_EVENT: FMI 3.0's event mode (fmi3.c), between steps. */
+typedef enum { SO_MODE_INSTANTIATED, SO_MODE_INITIALIZATION, SO_MODE_STEPPING, SO_MODE_TERMINATED, SO_MODE_EVENT } so_fmu_mode;
 
 /* A field of a kind: its name in binding files, its length, and what it is. */
 typedef struct {
@@ -35,6 +38,10 @@ typedef struct {
 } so_fmu_field;
 
 typedef struct so_fmu so_fmu;
+
+/* How a layer hands a message (plain text) to its host: FMI 2.0's logger takes a format string, FMI 3.0's
+ * logMessage plain text. Set by the layer at instantiation. */
+typedef void (*so_fmu_sender)(const so_fmu *fmu, fmi2Status status, const char *category, const char *text);
 
 typedef struct {
     const char *name;                 /* "observer", "plant", "replay", "adaptive" */
@@ -72,6 +79,16 @@ struct so_fmu {
     char *instance_name;
     char *resource_dir;
     fmi2CallbackFunctions callbacks;
+    so_fmu_sender send;               /* the layer's way to the host's logger (NULL: none) */
+    void *host_env;                   /* FMI 3.0: the instanceEnvironment of logMessage */
+    void (*host_log)(void);           /* FMI 3.0: logMessage (fmi3.c casts it back) */
+    int32_t fmi3;                     /* the binding file is one of an FMI 3.0 FMU ("fmi 3") */
+    int32_t *extent;                  /* by value reference: how many values the FMI 3.0 variable there
+                                       * addresses (an array's size; 1 for a scalar; 0 inside an array) */
+    uint8_t *access3;                 /* FMI 3.0, by value reference (and time at nvars): fmi3.c's type code and
+                                       * what may set it, made at instantiation */
+    void *layer;                      /* the layer's own data (fmi3.c: the collision clock; one block, freed with
+                                       * the instance) */
     int32_t logging_on;
     so_fmu_mode mode;
     so_dims d;
@@ -177,8 +194,11 @@ SO_FMU_KINDS(SO_FMU_KIND_EXTERN)
  * FMU declarations against. */
 SO_API int32_t so_fmu_kind_field(const char *kind, int32_t index, const char **name, const char **causality);
 
-/* Messages through the host's logger: errors always, the rest when logging is on. */
+/* Messages through the layer's sender: errors always, the rest when logging is on. */
 void so_fmu_log(const so_fmu *fmu, fmi2Status status, const char *category, const char *fmt, ...);
+void so_fmu_vlog(const so_fmu *fmu, fmi2Status status, const char *category, const char *fmt, va_list ap);
+/* Log an error (category logStatusError) and return fmi2Error; a NULL fmu logs nothing. */
+fmi2Status so_fmu_fail(const so_fmu *fmu, const char *fmt, ...);
 /* The value of entry `index` of field `field` (a parameter or an input). Inline, as the other two accessors of
  * every step below: a call each would cost more than the access. */
 static inline double so_fmu_value(const so_fmu *fmu, int32_t field, int32_t index)
@@ -202,6 +222,59 @@ static inline void so_fmu_set_output(so_fmu *fmu, int32_t field, int32_t index, 
 }
 /* Whole communication steps of the internal step h in `step`, or -1 (logged). */
 int64_t so_fmu_steps_in(so_fmu *fmu, double step, double h);
+
+/* ---- the instance below the layers (fmu_instance.c) ---- */
+
+char *so_fmu_copy_string(const char *s);
+const char *so_fmu_mode_name(so_fmu_mode mode);
+/* The path of a resource location: file:///C:/x, file:/x, file://localhost/x or a plain path, percent-decoded
+ * (malloc'd; NULL for another host or out of memory). */
+char *so_fmu_path_of_uri(const char *uri);
+/* A new instance from resource_dir/syncobs_fmu.txt, whose GUID (instantiation token) must be `guid`; NULL with a
+ * message in err. The caller sets its name, sender and mode, and its values with so_fmu_restore_start. */
+so_fmu *so_fmu_read_binding(const char *resource_dir, const char *guid, char *err, size_t errlen);
+void so_fmu_free(so_fmu *fmu);
+/* The kind's model, destroyed and freed (none: nothing to do). */
+void so_fmu_destroy_model(so_fmu *fmu);
+/* Every value back at its start value, no input derivative set: 0, or -1 when out of memory. */
+int so_fmu_restore_start(so_fmu *fmu);
+
+/* An FMU state (fmi2FMUstate, fmi3FMUState): the serialized form of fmu_instance.c, tagged while alive. */
+typedef struct {
+    uint64_t tag;                     /* SO_STATE_TAG while the state is alive */
+    const so_fmu_kind *kind;          /* made by an instance of this kind (of this binary) */
+    size_t size;
+    unsigned char *bytes;
+} so_fmu_state;
+#define SO_STATE_TAG 0x736f2d7374617465ULL /* the tag of a so_fmu_state made here */
+
+/* A new, empty state of the instance's kind (NULL: out of memory). */
+so_fmu_state *so_fmu_new_state(const so_fmu *fmu);
+/* The instance into `state` (its bytes resized): fmi2OK, or fmi2Error when out of memory (nothing logged). */
+fmi2Status so_fmu_serialize(const so_fmu *fmu, so_fmu_state *state);
+/* Whether bytes[size] is a state this instance can take, before anything changes (else logged, naming `call`). */
+fmi2Status so_fmu_check_serialized(so_fmu *fmu, const char *call, const unsigned char *bytes, size_t size);
+/* Set a serialized state (checked first); on failure the instance returns to the state it had. */
+fmi2Status so_fmu_set_serialized(so_fmu *fmu, const char *call, const unsigned char *bytes, size_t size);
+
+/* The shared steps of the state machines: exitInitializationMode (the model made; fmi2Error, logged by the
+ * kind, leaves it unmade), reset (back to instantiated at the start values), and doStep from t by `step` (the
+ * checks of the times, logged naming `call`; the inputs' derivatives hold for one step). */
+fmi2Status so_fmu_exit_initialization(so_fmu *fmu);
+fmi2Status so_fmu_reset(so_fmu *fmu);
+fmi2Status so_fmu_do_step(so_fmu *fmu, const char *call, double t, double step);
+
+/* FMU states handed to the host, for the layer's calls (named `call` in messages); *slot is the host's state
+ * pointer (NULL: a new state). A state pointer must be one of so_fmu_state made by an instance of this kind. */
+fmi2Status so_fmu_check_state_pointer(so_fmu *fmu, const char *call, const so_fmu_state *state);
+fmi2Status so_fmu_get_state(so_fmu *fmu, const char *call, void **slot);
+fmi2Status so_fmu_set_state(so_fmu *fmu, const char *call, const void *state);
+fmi2Status so_fmu_free_state(so_fmu *fmu, const char *call, void **slot);
+/* Its size into *needed (when not NULL) and its bytes into out[size] (when not NULL). */
+fmi2Status so_fmu_state_bytes(so_fmu *fmu, const char *call, const void *state, unsigned char *out, size_t size,
+                              size_t *needed);
+fmi2Status so_fmu_deserialize_state(so_fmu *fmu, const char *call, const unsigned char *bytes, size_t size,
+                                    void **slot);
 
 /* The values of an instance, by value reference (Reals, Integers, Booleans as doubles), read-only for the
  * caller (the host library's Python side); *nvars receives their number. NULL for a NULL argument. */
