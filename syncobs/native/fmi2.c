@@ -66,6 +66,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         dir = NULL;
         if (functions != NULL) fmu->callbacks = *functions;
         fmu->send = send_fmi2;
+        fmu->state_calls = "fmi2GetFMUstate or fmi2DeSerializeFMUstate";
         fmu->logging_on = loggingOn != fmi2False;
         fmu->mode = SO_MODE_INSTANTIATED;
         if (fmu->instance_name == NULL || so_fmu_restore_start(fmu) != 0 || index_access(fmu) != 0) {
@@ -136,14 +137,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     so_fmu *fmu = (so_fmu *)c;
     if (require_mode(fmu, "fmi2ExitInitializationMode", IN(SO_MODE_INITIALIZATION)) != fmi2OK) return fmi2Error;
-    fmu->k = 0;
-    fmu->time = fmu->t0;
-    if (fmu->kind->create(fmu) != 0) {
-        so_fmu_destroy_model(fmu);
-        return fmi2Error;  /* create logged why; the parameters can be corrected and the call repeated */
-    }
-    fmu->mode = SO_MODE_STEPPING;
-    return fmi2OK;
+    return so_fmu_exit_initialization(fmu);
 }
 
 fmi2Status fmi2Terminate(fmi2Component c)
@@ -158,14 +152,7 @@ fmi2Status fmi2Terminate(fmi2Component c)
 fmi2Status fmi2Reset(fmi2Component c)
 {
     so_fmu *fmu = (so_fmu *)c;
-    if (fmu == NULL) return fmi2Error;
-    so_fmu_destroy_model(fmu);
-    fmu->k = 0;
-    fmu->t0 = fmu->time = 0.0;
-    fmu->stop_defined = 0;
-    if (so_fmu_restore_start(fmu) != 0) return so_fmu_fail(fmu, "out of memory");
-    fmu->mode = SO_MODE_INSTANTIATED;
-    return fmi2OK;
+    return fmu == NULL ? fmi2Error : so_fmu_reset(fmu);
 }
 
 /* ---- values ------------------------------------------------------------------------ */
@@ -454,40 +441,9 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
     so_fmu *fmu = (so_fmu *)c;
-    double h;
-    int64_t nsteps = 0;
-    char a[32], b[32];
     (void)noSetFMUStatePriorToCurrentPoint;
     if (require_mode(fmu, "fmi2DoStep", IN(SO_MODE_STEPPING)) != fmi2OK) return fmi2Error;
-    h = fmu->kind->internal_step(fmu);
-    if (!isfinite(currentCommunicationPoint))
-        return so_fmu_fail(fmu, "fmi2DoStep: current time %g is not finite", currentCommunicationPoint);
-    if (!(communicationStepSize > 0.0 && isfinite(communicationStepSize)))
-        return so_fmu_fail(fmu, "fmi2DoStep: communication step %s must be positive and finite",
-                       so_repr_double(communicationStepSize, a, sizeof a));
-    if (fabs(currentCommunicationPoint - fmu->time) > 1e-9 * fmax(fabs(fmu->time), 1.0) + (h > 0.0 ? 1e-3 * h : 0.0))
-        return so_fmu_fail(fmu, "fmi2DoStep at t = %s s, but the FMU is at t = %s s",
-                       so_repr_double(currentCommunicationPoint, a, sizeof a), so_repr_double(fmu->time, b, sizeof b));
-    if (h > 0.0) {
-        if (communicationStepSize == fmu->steps_of && h == fmu->steps_h) {
-            nsteps = fmu->steps_n;  /* the step checked before */
-        } else {
-            if ((nsteps = so_fmu_steps_in(fmu, communicationStepSize, h)) < 0) return fmi2Error;
-            fmu->steps_of = communicationStepSize;
-            fmu->steps_h = h;
-            fmu->steps_n = nsteps;
-        }
-    }
-    if (fmu->kind->do_step(fmu, nsteps, currentCommunicationPoint + communicationStepSize) != 0) return fmi2Error;
-    if (fmu->derivs_hi > fmu->derivs_lo) {  /* they hold for one step */
-        const size_t lo = (size_t)fmu->derivs_lo, count = (size_t)(fmu->derivs_hi - fmu->derivs_lo);
-        memset(fmu->derivs + lo, 0, sizeof(double) * count);
-        memset(fmu->derivs_set + lo, 0, count);
-        fmu->derivs_lo = fmu->derivs_hi = 0;
-    }
-    fmu->k += nsteps;
-    fmu->time = h > 0.0 ? fmu->t0 + (double)fmu->k * h : currentCommunicationPoint + communicationStepSize;
-    return fmi2OK;
+    return so_fmu_do_step(fmu, "fmi2DoStep", currentCommunicationPoint, communicationStepSize);
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c)
@@ -607,104 +563,42 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
 
 /* ---- FMU state ----------------------------------------------------------------------- */
 
-/* A state pointer handed back by the host: one that fmi2GetFMUstate or fmi2DeSerializeFMUstate of an instance
- * of this kind made (and not yet freed). */
-static fmi2Status check_state_pointer(so_fmu *fmu, const char *call, const so_fmu_state *state)
-{
-    if (state->tag != SO_STATE_TAG || state->kind != fmu->kind)
-        return so_fmu_fail(fmu, "%s: not an FMU state made by fmi2GetFMUstate or fmi2DeSerializeFMUstate of a %s FMU "
-                       "of this binary (or one already freed)", call, fmu->kind->name);
-    return fmi2OK;
-}
-
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    so_fmu *fmu = (so_fmu *)c;
-    so_fmu_state *state;
-    if (fmu == NULL) return fmi2Error;
-    if (FMUstate == NULL) return so_fmu_fail(fmu, "fmi2GetFMUstate: NULL FMUstate pointer");
-    state = (so_fmu_state *)*FMUstate;
-    if (state != NULL && check_state_pointer(fmu, "fmi2GetFMUstate", state) != fmi2OK) return fmi2Error;
-    if (state == NULL && (state = so_fmu_new_state(fmu)) == NULL) return so_fmu_fail(fmu, "out of memory");
-    if (so_fmu_serialize(fmu, state) != fmi2OK) {
-        if (*FMUstate == NULL) free(state);
-        return so_fmu_fail(fmu, "out of memory");
-    }
-    *FMUstate = state;
-    return fmi2OK;
+    return c == NULL ? fmi2Error : so_fmu_get_state((so_fmu *)c, "fmi2GetFMUstate", FMUstate);
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
-    so_fmu *fmu = (so_fmu *)c;
-    const so_fmu_state *state = (const so_fmu_state *)FMUstate;
-    if (fmu == NULL) return fmi2Error;
-    if (state == NULL) return so_fmu_fail(fmu, "fmi2SetFMUstate: NULL FMUstate");
-    if (check_state_pointer(fmu, "fmi2SetFMUstate", state) != fmi2OK) return fmi2Error;
-    return so_fmu_set_serialized(fmu, "fmi2SetFMUstate", state->bytes, state->size);
+    return c == NULL ? fmi2Error : so_fmu_set_state((so_fmu *)c, "fmi2SetFMUstate", FMUstate);
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    so_fmu *fmu = (so_fmu *)c;
-    so_fmu_state *state;
-    if (fmu == NULL) return fmi2Error;
-    if (FMUstate == NULL || *FMUstate == NULL) return fmi2OK;
-    state = (so_fmu_state *)*FMUstate;
-    if (check_state_pointer(fmu, "fmi2FreeFMUstate", state) != fmi2OK) return fmi2Error;
-    state->tag = 0;
-    free(state->bytes);
-    free(state);
-    *FMUstate = NULL;
-    return fmi2OK;
+    return c == NULL ? fmi2Error : so_fmu_free_state((so_fmu *)c, "fmi2FreeFMUstate", FMUstate);
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
 {
-    so_fmu *fmu = (so_fmu *)c;
-    if (fmu == NULL) return fmi2Error;
-    if (FMUstate == NULL || size == NULL) return so_fmu_fail(fmu, "fmi2SerializedFMUstateSize: NULL argument");
-    if (check_state_pointer(fmu, "fmi2SerializedFMUstateSize", FMUstate) != fmi2OK) return fmi2Error;
-    *size = ((so_fmu_state *)FMUstate)->size;
-    return fmi2OK;
+    if (c == NULL) return fmi2Error;
+    if (size == NULL) return so_fmu_fail((so_fmu *)c, "fmi2SerializedFMUstateSize: NULL argument");
+    return so_fmu_state_bytes((so_fmu *)c, "fmi2SerializedFMUstateSize", FMUstate, NULL, 0, size);
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size)
 {
-    so_fmu *fmu = (so_fmu *)c;
-    const so_fmu_state *state = (const so_fmu_state *)FMUstate;
-    if (fmu == NULL) return fmi2Error;
-    if (state == NULL || serializedState == NULL) return so_fmu_fail(fmu, "fmi2SerializeFMUstate: NULL argument");
-    if (check_state_pointer(fmu, "fmi2SerializeFMUstate", state) != fmi2OK) return fmi2Error;
-    if (size < state->size) return so_fmu_fail(fmu, "fmi2SerializeFMUstate: %zu bytes given, %zu needed", size, state->size);
-    memcpy(serializedState, state->bytes, state->size);
-    return fmi2OK;
+    if (c == NULL) return fmi2Error;
+    if (serializedState == NULL) return so_fmu_fail((so_fmu *)c, "fmi2SerializeFMUstate: NULL argument");
+    return so_fmu_state_bytes((so_fmu *)c, "fmi2SerializeFMUstate", FMUstate, (unsigned char *)serializedState, size,
+                              NULL);
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate)
 {
-    so_fmu *fmu = (so_fmu *)c;
-    so_fmu_state *state;
-    if (fmu == NULL) return fmi2Error;
-    if (serializedState == NULL || FMUstate == NULL) return so_fmu_fail(fmu, "fmi2DeSerializeFMUstate: NULL argument");
-    if (so_fmu_check_serialized(fmu, "fmi2DeSerializeFMUstate", (const unsigned char *)serializedState, size) != fmi2OK)
-        return fmi2Error;
-    state = (so_fmu_state *)*FMUstate;
-    if (state != NULL && check_state_pointer(fmu, "fmi2DeSerializeFMUstate", state) != fmi2OK) return fmi2Error;
-    if (state == NULL && (state = so_fmu_new_state(fmu)) == NULL) return so_fmu_fail(fmu, "out of memory");
-    if (state->size != size) {
-        unsigned char *bytes = realloc(state->bytes, size);
-        if (bytes == NULL) {
-            if (*FMUstate == NULL) free(state);
-            return so_fmu_fail(fmu, "out of memory");
-        }
-        state->bytes = bytes;
-        state->size = size;
-    }
-    memcpy(state->bytes, serializedState, size);
-    *FMUstate = state;
-    return fmi2OK;
+    return c == NULL ? fmi2Error
+                     : so_fmu_deserialize_state((so_fmu *)c, "fmi2DeSerializeFMUstate",
+                                                (const unsigned char *)serializedState, size, FMUstate);
 }
 
 /* ---- model exchange: not provided ---------------------------------------------------- */

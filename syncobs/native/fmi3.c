@@ -148,6 +148,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
         dir = NULL;
         if (logMessage != NULL) {
             fmu->send = send_fmi3;
+            fmu->state_calls = "fmi3GetFMUState or fmi3DeserializeFMUState";
             fmu->host_env = instanceEnvironment;
             fmu->host_log = (void (*)(void))logMessage;
         }

@@ -80,6 +80,7 @@ struct so_fmu {
     char *resource_dir;
     fmi2CallbackFunctions callbacks;
     so_fmu_sender send;               /* the layer's way to the host's logger (NULL: none) */
+    const char *state_calls;          /* the layer's calls that make FMU states, for the message on a foreign one */
     void *host_env;                   /* FMI 3.0: the instanceEnvironment of logMessage */
     void (*host_log)(void);           /* FMI 3.0: logMessage (fmi3.c casts it back) */
     int32_t fmi3;                     /* the binding file is one of an FMI 3.0 FMU ("fmi 3") */

@@ -800,10 +800,23 @@ fmi2Status so_fmu_do_step(so_fmu *fmu, const char *call, double t, double step)
     if (fabs(t - fmu->time) > 1e-9 * fmax(fabs(fmu->time), 1.0) + (h > 0.0 ? 1e-3 * h : 0.0))
         return SO_FAIL(fmu, "%s at t = %s s, but the FMU is at t = %s s", call, so_repr_double(t, a, sizeof a),
                        so_repr_double(fmu->time, b, sizeof b));
-    if (h > 0.0 && (nsteps = so_fmu_steps_in(fmu, step, h)) < 0) return fmi2Error;
+    if (h > 0.0) {
+        if (step == fmu->steps_of && h == fmu->steps_h) {
+            nsteps = fmu->steps_n;  /* the step checked before */
+        } else {
+            if ((nsteps = so_fmu_steps_in(fmu, step, h)) < 0) return fmi2Error;
+            fmu->steps_of = step;
+            fmu->steps_h = h;
+            fmu->steps_n = nsteps;
+        }
+    }
     if (fmu->kind->do_step(fmu, nsteps, t + step) != 0) return fmi2Error;
-    memset(fmu->derivs, 0, sizeof(double) * (size_t)fmu->nvars);  /* they hold for one step */
-    memset(fmu->derivs_set, 0, (size_t)fmu->nvars);
+    if (fmu->derivs_hi > fmu->derivs_lo) {  /* they hold for one step */
+        const size_t lo = (size_t)fmu->derivs_lo, count = (size_t)(fmu->derivs_hi - fmu->derivs_lo);
+        memset(fmu->derivs + lo, 0, sizeof(double) * count);
+        memset(fmu->derivs_set + lo, 0, count);
+        fmu->derivs_lo = fmu->derivs_hi = 0;
+    }
     fmu->k += nsteps;
     fmu->time = h > 0.0 ? fmu->t0 + (double)fmu->k * h : t + step;
     return fmi2OK;
@@ -814,8 +827,8 @@ fmi2Status so_fmu_do_step(so_fmu *fmu, const char *call, double t, double step)
 fmi2Status so_fmu_check_state_pointer(so_fmu *fmu, const char *call, const so_fmu_state *state)
 {
     if (state->tag != SO_STATE_TAG || state->kind != fmu->kind)
-        return SO_FAIL(fmu, "%s: not an FMU state made by this FMU's get or deserialize FMU-state call of a %s FMU "
-                       "of this binary (or one already freed)", call, fmu->kind->name);
+        return SO_FAIL(fmu, "%s: not an FMU state made by %s of a %s FMU of this binary (or one already freed)", call,
+                       fmu->state_calls, fmu->kind->name);
     return fmi2OK;
 }
 
