@@ -1,21 +1,29 @@
 """Two run logs of the same run compared record by record (issue 23: a faster log, the same content).
 
-    .venv/bin/python benchmarks/compare_logs.py OLD.mcap NEW.mcap
+    .venv/bin/python benchmarks/compare_logs.py OLD.mcap NEW.mcap [--same-layout]
 
 Asserts, with the wall-clock origin of each log taken out of its log times: every message
-(topic, publish time, log time, sequence, data), the statistics, every MessageIndex record
-(log time, offset in its chunk), the chunks' uncompressed sizes, channels and spans, and the
-columns :func:`syncobs.mcaplog.read_run` returns (``array_equal``). What may differ: the
-compressed bytes, the wall-clock times, the metadata's timings.
+(topic, publish time, log time, sequence, data, in the order of its topic), the statistics, each
+channel's MessageIndex entries (their log times, in order), that every MessageIndex entry of the
+new log points at a Message record of its channel and log time in its decompressed chunk, and the
+columns :func:`syncobs.mcaplog.read_run` returns (``array_equal``), the metadata records (but for the
+run's wall time) and the attachments (name, media type, data; an FMU's ``generationDateAndTime`` is
+when it was built). With ``--same-layout`` also the
+chunks (uncompressed sizes, channels, spans, in file order) and every entry's offset in its chunk.
+What may differ: the compressed bytes, the wall-clock times, the metadata's timings and, without
+``--same-layout``, how the messages are cut into chunks and where the chunks lie.
 """
 
 from __future__ import annotations
 
-import sys
+import argparse
+import re
+import struct
 
 import numpy as np
+import zstandard
 from mcap.reader import make_reader
-from mcap.records import MessageIndex
+from mcap.records import Chunk, MessageIndex
 from mcap.stream_reader import StreamReader
 
 from syncobs.mcaplog import read_run
@@ -47,8 +55,50 @@ def _indexes(path, origin):
                 for r in StreamReader(fh, skip_magic=False, emit_chunks=True).records if isinstance(r, MessageIndex)]
 
 
+def _records(path) -> tuple[dict, list]:
+    """The metadata records without the wall-clock ones, and the attachments (name, media type, data)."""
+    with open(path, "rb") as fh:
+        reader = make_reader(fh)
+        metadata = {m.name: {k: v for k, v in m.metadata.items() if k not in ("wall_time", "log_time_origin_ns")}
+                    for m in reader.iter_metadata()}
+        attachments = [(a.name, a.media_type, re.sub(rb'generationDateAndTime="[^"]*"', b"", bytes(a.data)))
+                       for a in reader.iter_attachments()]
+    return metadata, attachments
+
+
+def _by_channel(indexes) -> dict[int, list[int]]:
+    """Each channel's index entries' log times, in file order."""
+    out: dict[int, list[int]] = {}
+    for channel, entries in indexes:
+        out.setdefault(channel, []).extend(t for t, _ in entries)
+    return out
+
+
+def _check_offsets(path) -> int:
+    """Every MessageIndex entry points at a Message record (opcode 0x05) of its channel and log time in the
+    decompressed chunk before it; the number of entries checked."""
+    checked, data = 0, b""
+    with open(path, "rb") as fh:
+        for r in StreamReader(fh, skip_magic=False, emit_chunks=True).records:
+            if isinstance(r, Chunk):
+                data = zstandard.ZstdDecompressor().decompress(r.data, max_output_size=r.uncompressed_size) \
+                    if r.compression == "zstd" else r.data
+                assert len(data) == r.uncompressed_size
+            elif isinstance(r, MessageIndex):
+                for t, o in r.records:
+                    op, _, channel, _, log_time = struct.unpack_from("<BQHIQ", data, o)
+                    assert (op, channel, log_time) == (0x05, r.channel_id, t), (r.channel_id, t, o)
+                    checked += 1
+    return checked
+
+
 def main() -> None:
-    old, new = sys.argv[1], sys.argv[2]
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("old")
+    ap.add_argument("new")
+    ap.add_argument("--same-layout", action="store_true", help="also the chunks and the entries' offsets")
+    args = ap.parse_args()
+    old, new = args.old, args.new
     (ma, sa, ca, oa), (mb, sb, cb, ob) = _messages(old), _messages(new)
     assert sa == sb, (sa, sb)
     assert ma.keys() == mb.keys(), (ma.keys(), mb.keys())
@@ -56,10 +106,17 @@ def main() -> None:
         assert ma[topic] == mb[topic], topic
     print("messages equal:", {t: len(v) for t, v in ma.items()})
     ia, ib = _indexes(old, oa), _indexes(new, ob)
-    assert ia == ib
-    print("message indexes equal:", len(ia), "records,", sum(len(r) for _, r in ia), "entries")
-    assert ca == cb
-    print("chunks equal (uncompressed sizes, channels, spans):", len(ca))
+    assert _by_channel(ia) == _by_channel(ib)
+    print("message index entries equal:", sum(len(r) for _, r in ia), "entries")
+    print("entries point at their messages:", _check_offsets(new))
+    if args.same_layout:
+        assert ia == ib
+        assert ca == cb
+        print("same layout: message index records", len(ia), "chunks", len(ca))
+    else:
+        print("chunks:", len(ca), "old,", len(cb), "new")
+    assert _records(old) == _records(new)
+    print("metadata and attachments equal")
     ra, rb = read_run(old), read_run(new)
     assert ra.data.keys() == rb.data.keys()
     for name in ra.data:

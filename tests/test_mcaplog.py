@@ -107,3 +107,92 @@ def test_sample_encoder_messages_decode_with_protobuf(n_values):
         decoded = message.FromString(blob[i * encoder.size:(i + 1) * encoder.size])
         assert decoded.t == t[i]
         assert [getattr(decoded, f"x_{j}") for j in range(1, n_values + 1)] == values[i].tolist()
+
+
+def test_a_block_is_logged_as_it_was_when_handed_over(tmp_path):
+    # the writer thread encodes blocks later: what the caller does with its buffer after the call (the
+    # master's loop fills it again at once) must not reach the log; checked against copies kept here
+    rng = np.random.default_rng(11)
+    path = tmp_path / "reuse.mcap"
+    writer = RunWriter(path, H)
+    writer.add_instance("a", ["x", "y", "k"], discrete=["k"])
+    buffer, kept = np.empty((1000, 3)), []
+    for b in range(30):
+        buffer[:] = rng.normal(size=buffer.shape)
+        buffer[:, 2] = rng.integers(0, 3, size=1000)
+        kept.append(buffer.copy())
+        writer.write_block("a", 1000 * b, buffer)
+        buffer[:] = np.nan
+    writer.close({"steps": "29999"})
+    run = read_run(path)
+    np.testing.assert_array_equal(np.column_stack([run["a"][v] for v in ("x", "y", "k")]), np.vstack(kept))
+
+
+def test_deferred_calls_run_in_order_on_the_writer_thread(tmp_path):
+    # defer() runs after what was handed over before it, on the writer thread; what it logs there goes in
+    # in its place; wait() returns once it has run
+    import threading
+
+    path = tmp_path / "deferred.mcap"
+    writer = RunWriter(path, H)
+    writer.add_instance("a", ["x"])
+    seen = []
+
+    def later(first):
+        seen.append((first, threading.current_thread() is not threading.main_thread()))
+        writer.write_block("a", first, np.full((10, 1), float(first)))
+
+    writer.write_block("a", 0, np.zeros((10, 1)))
+    writer.defer(later, 10)
+    writer.write_block("a", 20, np.full((10, 1), 20.0))
+    writer.defer(later, 30)
+    writer.wait()
+    assert seen == [(10, True), (30, True)]
+    writer.close({"steps": "39"})
+    np.testing.assert_array_equal(read_run(path)["a"]["x"], np.repeat([0.0, 10.0, 20.0, 30.0], 10))
+
+
+def test_a_block_of_the_wrong_width_is_refused_at_the_call(tmp_path):
+    from syncobs.exceptions import ShapeError
+
+    writer = RunWriter(tmp_path / "w.mcap", H)
+    writer.add_instance("a", ["x", "y"])
+    with pytest.raises(ShapeError, match=r"a block of a: shape \(10, 3\), expected \(N, 2\)"):
+        writer.write_block("a", 0, np.zeros((10, 3)))
+    writer.close({"steps": "0"})
+
+
+def test_view_chunks_come_after_their_channels_and_apart_from_the_blocks(tmp_path):
+    # the views are written into chunks of their own while the blocks go on (no chunk holds both), every
+    # chunk after the Channel records of its messages (a KeyError here otherwise): the file read record by
+    # record with mcap's stream reader, each chunk's records split by the MCAP spec (opcode u8, length u64)
+    import struct
+
+    import zstandard
+    from mcap.records import Channel, Chunk
+    from mcap.stream_reader import StreamReader
+
+    rng = np.random.default_rng(2)
+    path = tmp_path / "views.mcap"
+    writer = RunWriter(path, H, view_rate=20000.0)  # every sample in the view: many view chunks
+    writer.add_instance("a", [f"x[{i}]" for i in range(1, 9)])
+    for b in range(120):
+        writer.write_block("a", 1000 * b, rng.normal(size=(1000, 8)))
+    writer.close({"steps": "119999"})
+    channels, kinds = {}, []
+    with path.open("rb") as fh:
+        for record in StreamReader(fh, skip_magic=False, emit_chunks=True).records:
+            if isinstance(record, Channel):
+                channels[record.id] = record.topic
+            elif isinstance(record, Chunk):
+                inner = zstandard.ZstdDecompressor().decompress(record.data, max_output_size=record.uncompressed_size)
+                topics, pos = set(), 0
+                while pos < len(inner):
+                    op, length = struct.unpack_from("<BQ", inner, pos)
+                    if op == 0x05:
+                        topics.add(channels[struct.unpack_from("<H", inner, pos + 9)[0]])
+                    pos += 9 + length
+                assert len(topics) == 1, topics
+                kinds.append(topics.pop())
+    assert kinds.count("/a/view") >= 3 and kinds.count("/a/block") >= 3
+    assert kinds.index("/a/view") < len(kinds) - 1 - kinds[::-1].index("/a/block")  # interleaved, not all at the end

@@ -19,6 +19,7 @@ import ctypes
 import difflib
 import json
 import platform
+import queue
 import re
 import shutil
 import signal
@@ -677,16 +678,16 @@ class _EventSource:
     jumped: int | None
     count: float = 0.0
 
-    def events(self, n: int):
-        """(row, g_pre, jumped) of each collision in the first ``n`` rows of the block (a row whose
-        counter rose by two holds two)."""
-        counter = self.unit.block[:n, self.impacts]
+    def events(self, block: np.ndarray):
+        """(row, g_pre, jumped) of each collision in ``block``, the instance's rows since the last call (a
+        row whose counter rose by two holds two)."""
+        counter = block[:, self.impacts]
         rises = np.diff(counter, prepend=self.count)
-        if n:
+        if counter.size:
             self.count = counter[-1]
         for row in np.flatnonzero(rises > 0):
-            g_pre = float(self.unit.block[row, self.g_pre]) if self.g_pre is not None else float("nan")
-            jumped = bool(self.unit.block[row, self.jumped]) if self.jumped is not None else False
+            g_pre = float(block[row, self.g_pre]) if self.g_pre is not None else float("nan")
+            jumped = bool(block[row, self.jumped]) if self.jumped is not None else False
             for _ in range(int(rises[row])):
                 yield int(row), g_pre, jumped
 
@@ -745,10 +746,10 @@ class _HealthSource:
     samples: int = 0
     samples_synchronized: int = 0
 
-    def messages(self, n: int) -> list[tuple[int, str, int, bool, int, float, str]]:
-        """(row, kind, contact, synchronized, count, g_pre, reason) of the health messages in the first ``n``
-        rows of the block, by row and contact (a state, contact 0, first)."""
-        block = self.unit.block
+    def messages(self, block: np.ndarray) -> list[tuple[int, str, int, bool, int, float, str]]:
+        """(row, kind, contact, synchronized, count, g_pre, reason) of the health messages in ``block``, the
+        instance's rows since the last call, by row and contact (a state, contact 0, first)."""
+        n = block.shape[0]
         sync = block[:n, self.synchronized] > 0.5 if self.synchronized is not None else None
         out = []
         if sync is not None and n:
@@ -864,10 +865,11 @@ class _Plan:
         # one block for all instances, each its own columns: a row is one communication point
         widths = [len(unit.logged) for unit in self.units]
         self.block = np.zeros((block_steps, max(sum(widths), 1)))
+        self._free: queue.SimpleQueue = queue.SimpleQueue()
+        """Block buffers the log is done with (:meth:`flush`)."""
         col = 0
         for unit, width in zip(self.units, widths):
             unit.col0 = col
-            unit.block = self.block[:, col:col + width]
             col += width
         self.compare = []
         cmp = setup.scenario.compare
@@ -1013,30 +1015,49 @@ class _Plan:
         raise CosimError(f"{unit.name}: {what} failed{': ' + messages if messages else ''}")
 
     def flush(self) -> None:
-        """Log the rows gathered since the last flush."""
+        """Log the rows gathered since the last flush: the error signals, events and health messages made
+        here, the blocks and their views on the log's writer thread (:meth:`_log`), while the loop goes on in
+        another block buffer."""
         if self.rows == 0:
             return
-        n = self.rows
-        for unit in self.units:
-            if len(unit.log_columns) == len(unit.logged):
-                self.writer.write_block(unit.name, self.block_start, unit.block[:n, :len(unit.logged)])
-            elif unit.log_columns:
-                self.writer.write_block(unit.name, self.block_start, unit.block[:n, unit.log_columns])
-        for est_name, ref, est, q_ref, u_ref, q_est, u_est in self.compare:
-            e_q = np.linalg.norm(est.block[:n, q_est] - ref.block[:n, q_ref], axis=1)
-            e_u = np.linalg.norm(est.block[:n, u_est] - ref.block[:n, u_ref], axis=1)
-            self.writer.write_errors(est_name, self.block_start, e_q, e_u)
-        sc = self.setup.scenario
-        for source in self.event_sources:
-            for k, g_pre, jumped in source.events(n):
-                sample = self.block_start + k
-                self.writer.write_event(sc.start + sample * sc.step, source.unit.name, source.kind, source.contact,
-                                        g_pre, jumped, sample)
-        for health in self.health_sources:
-            for k, kind, contact, synced, count, g_pre, reason in health.messages(n):
-                sample = self.block_start + k
-                self.writer.write_health(sc.start + sample * sc.step, health.unit.name, kind, contact, sample, synced,
-                                         count, g_pre, reason)
+        n, block = self.rows, self.block
+        rows = {unit.name: block[:n, unit.col0:unit.col0 + len(unit.logged)] for unit in self.units}
+        errors = [(est_name, np.linalg.norm(rows[est.name][:, q_est] - rows[ref.name][:, q_ref], axis=1),
+                   np.linalg.norm(rows[est.name][:, u_est] - rows[ref.name][:, u_ref], axis=1))
+                  for est_name, ref, est, q_ref, u_ref, q_est, u_est in self.compare]
+        events = [(source, list(source.events(rows[source.unit.name]))) for source in self.event_sources]
+        health = [(source, source.messages(rows[source.unit.name])) for source in self.health_sources]
+        self.writer.defer(self._log, block, n, self.block_start, errors, events, health)
+        try:
+            self.block = self._free.get_nowait()
+        except queue.Empty:
+            self.block = np.zeros_like(block)
         self.block_start += n
         self.loop_state[1] = 0
 
+    def _log(self, block: np.ndarray, n: int, block_start: int, errors, events, health) -> None:
+        """On the log's writer thread: the first ``n`` rows of ``block`` (steps ``block_start …``) as blocks,
+        then the error signals, events and health messages :meth:`flush` made of them; then the buffer is
+        free again."""
+        try:
+            for unit in self.units:
+                rows = block[:n, unit.col0:unit.col0 + len(unit.logged)]
+                if len(unit.log_columns) == len(unit.logged):
+                    self.writer.write_block(unit.name, block_start, rows)
+                elif unit.log_columns:
+                    self.writer.write_block(unit.name, block_start, rows[:, unit.log_columns])
+        finally:
+            self._free.put(block)
+        for est_name, e_q, e_u in errors:
+            self.writer.write_errors(est_name, block_start, e_q, e_u)
+        sc = self.setup.scenario
+        for source, found in events:
+            for k, g_pre, jumped in found:
+                sample = block_start + k
+                self.writer.write_event(sc.start + sample * sc.step, source.unit.name, source.kind, source.contact,
+                                        g_pre, jumped, sample)
+        for source, found in health:
+            for k, kind, contact, synced, count, g_pre, reason in found:
+                sample = block_start + k
+                self.writer.write_health(sc.start + sample * sc.step, source.unit.name, kind, contact, sample,
+                                         synced, count, g_pre, reason)

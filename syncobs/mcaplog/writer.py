@@ -7,7 +7,8 @@
 - ``/<instance>/block``: full-rate, lossless blocks (``syncobs.Block``);
 - ``/<instance>/view``: per-sample messages decimated to at most ``view_rate`` Hz, plus both
   samples around every change of a discrete variable (χ, impacts, jumped), so that no edge is
-  lost (written at the end, after the blocks, so that the full-rate data fill chunks of their own);
+  lost (gathered into chunks of their own, with the error topics, so that the full-rate data fill
+  chunks without them: a reader of the blocks skips the views' chunks);
 - ``/error/<instance>``: ‖q̂ − q‖₂ and ‖û − u‖₂ of an estimate against the measurement, at the view rate;
 - ``/events``: one ``syncobs.Event`` per detected collision (observers) and per impact (plants);
 - ``/health``: one ``syncobs.Health`` per change of an observer's ``synchronized``, per rejected onset and per
@@ -19,9 +20,11 @@ The log is written to a temporary file of its own beside it, ``<file>.<pid>.<ran
 (:func:`syncobs.outputs.open_partial`), and renamed when it is closed: leaving a run
 by success, exception or a signal, :meth:`RunWriter.close` writes the metadata,
 finalizes the file and renames it, so that everything logged so far stays readable;
-after a kill, the ``.part`` file holds every complete chunk (the reader finds and recovers it). The blocks are encoded on the caller's thread and handed to a writer
-thread, whose chunk compression (zstd, without the GIL) then runs beside the
-co-simulation on another core.
+after a kill, the ``.part`` file holds every complete chunk (the reader finds and recovers it).
+
+The caller's thread only copies what it logs and hands it over: a writer thread encodes the
+blocks and their views, builds the records and compresses the chunks (zstd at ``ZSTD_LEVEL``,
+without the GIL), beside the co-simulation on another core, in the order the calls came.
 """
 
 from __future__ import annotations
@@ -31,28 +34,39 @@ import os
 import queue
 import threading
 import time
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import zstandard
 from mcap.opcode import Opcode
-from mcap.records import MessageIndex
+from mcap.records import Chunk, ChunkIndex, MessageIndex
 from mcap.writer import CompressionType, Writer
 
+from ..exceptions import ShapeError
 from ..outputs import open_partial
 from .schema import (BLOCK_SCHEMA_NAME, EVENT_SCHEMA_NAME, EVENTS_TOPIC, HEALTH_SCHEMA_NAME, HEALTH_TOPIC,
                      BlockEncoder, SampleEncoder, block_schema, encode_event, encode_health, event_schema, field_name,
                      health_schema, sample_schema)
 
-__all__ = ["RunWriter", "METADATA_NAME", "START_METADATA_NAME", "DEFAULT_BLOCK_STEPS", "DEFAULT_VIEW_RATE"]
+__all__ = ["RunWriter", "METADATA_NAME", "START_METADATA_NAME", "DEFAULT_BLOCK_STEPS", "DEFAULT_VIEW_RATE",
+           "ZSTD_LEVEL", "CHUNK_SIZE"]
 
 METADATA_NAME = "syncobs"
 START_METADATA_NAME = "syncobs.start"
 """The record written when a run starts: what a log killed before its close says about the run."""
 DEFAULT_BLOCK_STEPS = 1000
 DEFAULT_VIEW_RATE = 1000.0
-_BATCH = 30
-"""Block messages per hand-over to the writer thread (3 instances: 10 blocks, ~2.4 MB)."""
+ZSTD_LEVEL = -1
+"""zstd level of the chunks. The writer thread, which compresses them, is the longer of the run's two
+threads: on paper_twin's 4 MB chunks level −1 takes a quarter of the time of level 3 (mcap's, which its
+Writer does not let one change) and level 1 about half, for a 7 % (level 1: 2 %) larger log."""
+CHUNK_SIZE = 4 * 1024 * 1024
+"""Uncompressed bytes after which a chunk is written."""
+_BATCH = 8
+"""Calls per hand-over to the writer thread (paper_twin: about one flush of the master, 3 blocks, their
+errors and events): the thread takes the GIL once per batch, not once per call."""
 
 
 def _ns(t: float) -> int:
@@ -98,34 +112,112 @@ def _message_records(channel: int, log_times: np.ndarray, publish_times: np.ndar
     return rec
 
 
-def _add_message_records(writer: Writer, channel: int, rec: np.ndarray) -> None:
-    """``Writer.add_message`` for the records of :func:`_message_records`, at once: appended to the open
-    chunk in slices of about a chunk, with the chunk's message index and the statistics kept as
-    ``add_message`` keeps them (mcap 1.6's Writer; the version is pinned in pyproject.toml). The
-    channel's messages all come this way (its index is a :class:`_BulkMessageIndex`)."""
-    n = rec.size
-    if n == 0:
-        return
-    log_times = rec["log_time"]
-    builder = writer._Writer__chunk_builder
-    stats = writer._Writer__statistics
-    per = max(1, writer._Writer__chunk_size // rec.itemsize)
-    for first in range(0, n, per):
-        part = rec[first:first + per]
-        start = builder.count
-        lo, hi = int(log_times[first]), int(log_times[min(first + per, n) - 1])
-        builder.message_start_time = lo if builder.num_messages == 0 else min(builder.message_start_time, lo)
-        builder.message_end_time = max(builder.message_end_time, hi)
-        index = builder.message_indices.setdefault(channel, _BulkMessageIndex(channel))
-        index.add(log_times[first:first + per], start + rec.itemsize * np.arange(part.size, dtype=np.uint64))
-        builder.num_messages += part.size
-        builder.record_writer._buffer.write(part.tobytes())
-        writer._Writer__maybe_finalize_chunk()
-    first_time, last_time = int(log_times[0]), int(log_times[-1])
-    stats.message_start_time = first_time if stats.message_count == 0 else min(stats.message_start_time, first_time)
-    stats.message_end_time = max(stats.message_end_time, last_time)
-    stats.channel_message_counts[channel] += n
-    stats.message_count += n
+class _ChunkWriter(Writer):
+    """mcap 1.6's Writer (the version is pinned in pyproject.toml), its chunks compressed with zstd at
+    :data:`ZSTD_LEVEL`, which also writes chunks built elsewhere (:meth:`write_chunk`, the view topics), and
+    its schemas and channels outside the chunks."""
+
+    def __init__(self, stream, chunk_size: int) -> None:
+        super().__init__(stream, compression=CompressionType.ZSTD, chunk_size=chunk_size)
+        self._zstd = zstandard.ZstdCompressor(level=ZSTD_LEVEL)
+
+    def register_schema(self, *args, **kwargs) -> int:
+        """``Writer.register_schema``, the record written outside the chunks (see :meth:`register_channel`)."""
+        return self._unchunked(super().register_schema, *args, **kwargs)
+
+    def register_channel(self, *args, **kwargs) -> int:
+        """``Writer.register_channel``, the record written outside the chunks, before the next chunk: the
+        blocks' and the views' chunks are written in turn, and each must come after its channels."""
+        return self._unchunked(super().register_channel, *args, **kwargs)
+
+    def _unchunked(self, register, *args, **kwargs) -> int:
+        builder, self._Writer__chunk_builder = self._Writer__chunk_builder, None
+        try:
+            return register(*args, **kwargs)
+        finally:
+            self._Writer__chunk_builder = builder
+
+    def _Writer__finalize_chunk(self) -> None:
+        """Writer's private ``__finalize_chunk``, through :meth:`write_chunk`."""
+        builder = self._Writer__chunk_builder
+        if builder is None or builder.num_messages == 0:
+            return
+        self.write_chunk(builder.end(), builder.message_indices, builder.message_start_time,
+                         builder.message_end_time)
+        builder.reset()
+
+    def write_chunk(self, data: bytes, indices: dict[int, MessageIndex], start: int, end: int) -> None:
+        """A Chunk record of the records ``data`` (log times ``start`` … ``end``, ns), then the MessageIndex
+        records ``indices`` (by channel), and its ChunkIndex for the summary: what ``Writer`` writes for
+        the chunk it builds. The messages' statistics are the caller's."""
+        self._Writer__statistics.chunk_count += 1
+        compressed = self._zstd.compress(data)
+        chunk = Chunk(compression="zstd", data=compressed, message_start_time=start, message_end_time=end,
+                      uncompressed_crc=zlib.crc32(data), uncompressed_size=len(data))
+        records, stream = self._Writer__record_builder, self._Writer__stream
+        self._Writer__flush()
+        offset = stream.tell()
+        chunk.write(records)
+        index = ChunkIndex(message_start_time=start, message_end_time=end, chunk_start_offset=offset,
+                           chunk_length=records.count, message_index_offsets={}, message_index_length=0,
+                           compression=chunk.compression, compressed_size=len(compressed),
+                           uncompressed_size=len(data))
+        self._Writer__flush()
+        first = stream.tell()
+        for channel, message_index in indices.items():
+            index.message_index_offsets[channel] = first + records.count
+            message_index.write(records)
+        index.message_index_length = records.count
+        self._Writer__flush()
+        self._Writer__chunk_indices.append(index)
+
+
+class _SampleChunks:
+    """The per-sample messages (the views and the errors) gathered into chunks of their own, in the order
+    they are made, each written once it exceeds the chunk size; the messages' statistics kept as
+    ``Writer.add_message`` keeps them."""
+
+    def __init__(self, writer: _ChunkWriter, chunk_size: int) -> None:
+        self._writer, self._chunk_size = writer, chunk_size
+        self._stats = writer._Writer__statistics
+        self._parts: list[bytes] = []
+        self._size = 0
+        self._indices: dict[int, _BulkMessageIndex] = {}
+        self._start = self._end = 0
+
+    def add(self, channel: int, rec: np.ndarray) -> None:
+        """The records of :func:`_message_records`, appended in slices of about a chunk."""
+        n = rec.size
+        if n == 0:
+            return
+        log_times = rec["log_time"]
+        per = max(1, self._chunk_size // rec.itemsize)
+        for first in range(0, n, per):
+            part = rec[first:first + per]
+            times = log_times[first:first + per]
+            lo, hi = int(times[0]), int(times[-1])
+            self._start = lo if not self._parts else min(self._start, lo)
+            self._end = max(self._end, hi) if self._parts else hi
+            self._indices.setdefault(channel, _BulkMessageIndex(channel)).add(
+                times, self._size + rec.itemsize * np.arange(part.size, dtype=np.uint64))
+            self._parts.append(part.tobytes())
+            self._size += part.nbytes
+            if self._size > self._chunk_size:
+                self.flush()
+        stats = self._stats
+        first_time, last_time = int(log_times[0]), int(log_times[-1])
+        stats.message_start_time = first_time if stats.message_count == 0 else min(stats.message_start_time,
+                                                                                   first_time)
+        stats.message_end_time = max(stats.message_end_time, last_time)
+        stats.channel_message_counts[channel] += n
+        stats.message_count += n
+
+    def flush(self) -> None:
+        """Write the chunk gathered so far (none if empty)."""
+        if not self._parts:
+            return
+        self._writer.write_chunk(b"".join(self._parts), self._indices, self._start, self._end)
+        self._parts, self._size, self._indices = [], 0, {}
 
 
 def _on_stride(first_step: int, n: int, stride: int) -> np.ndarray:
@@ -186,8 +278,9 @@ class RunWriter:
         self.origin_ns = time.time_ns()
         """log_time of the sample at t0: the wall-clock time the run started."""
         self._file, self.part = open_partial(self.path)
-        self._writer = Writer(self._file, compression=CompressionType.ZSTD, chunk_size=4 * 1024 * 1024)
+        self._writer = _ChunkWriter(self._file, CHUNK_SIZE)
         self._writer.start(profile="", library="syncobs")
+        self._samples = _SampleChunks(self._writer, CHUNK_SIZE)
         self._block_schema = self._writer.register_schema(name=BLOCK_SCHEMA_NAME, encoding="protobuf",
                                                           data=block_schema())
         self._instances: dict[str, _Instance] = {}
@@ -197,13 +290,16 @@ class RunWriter:
         self._taps = tuple(taps)
         self._topics: dict[int, str] = {}
         self._closed = False
-        self._pending: list[tuple[int, int, bytes, np.ndarray]] = []
-        self._batch: list[tuple[int, int, bytes, int]] = []
+        self._batch: list[tuple] = []
+        """Calls for the writer thread: (function, arguments)."""
         self._queue: queue.Queue = queue.Queue(maxsize=8)
         self._thread: threading.Thread | None = None
         self._thread_error: BaseException | None = None
         self.bytes_logged = 0
+        """Bytes of the block messages (complete once the log is closed)."""
         self.seconds = 0.0
+        """Seconds the caller's thread spent in this writer's calls, waiting for the writer thread when it was
+        behind included (the writer thread's own work is beside it)."""
 
     def _register(self, topic: str, schema_name: str, schema_data: bytes, schema_id: int, metadata: dict) -> int:
         channel = self._writer.register_channel(topic=topic, message_encoding="protobuf", schema_id=schema_id,
@@ -254,9 +350,7 @@ class RunWriter:
         (``kind="impact"``) of contact ``contact`` (1-based) at sample ``sample``, time ``t`` (s)."""
         log_time, publish_time = self._times(t)
         data = encode_event(t, instance, kind, contact, g_pre, jumped, sample)
-        self._submit(self._events_channel, log_time, data, publish_time)
-        for tap in self._taps:
-            tap.message(EVENTS_TOPIC, log_time, data)
+        self._submit(self._message, self._events_channel, EVENTS_TOPIC, log_time, data, publish_time)
 
     def add_health_topic(self) -> None:
         """Declare ``/health`` (``syncobs.Health``: t, instance, kind, contact, sample, synchronized, count,
@@ -274,9 +368,7 @@ class RunWriter:
         ``count``-th of that contact, with ``reason``."""
         log_time, publish_time = self._times(t)
         data = encode_health(t, instance, kind, contact, sample, synchronized, count, g_pre, reason)
-        self._submit(self._health_channel, log_time, data, publish_time)
-        for tap in self._taps:
-            tap.message(HEALTH_TOPIC, log_time, data)
+        self._submit(self._message, self._health_channel, HEALTH_TOPIC, log_time, data, publish_time)
 
     def add_error_topic(self, estimate: str) -> None:
         """Declare ``/error/<estimate>`` (fields ``t, e_q, e_u``)."""
@@ -287,18 +379,38 @@ class RunWriter:
                                                               self._channel_metadata()))
 
     def write_block(self, name: str, first_step: int, values: np.ndarray) -> None:
-        """Log ``values`` (shape (N, n_variables)) for steps ``first_step … first_step + N − 1``."""
+        """Log ``values`` (shape (N, n_variables)) for steps ``first_step … first_step + N − 1`` (copied: the
+        caller may reuse its array at once)."""
         started = time.perf_counter()
         inst = self._instances[name]
+        on_thread = self._on_thread()
+        values = np.asarray(values, dtype=np.float64) if on_thread else np.array(values, dtype=np.float64)
+        if values.ndim != 2 or values.shape[1] != len(inst.variables):
+            raise ShapeError(f"a block of {name}: shape {values.shape}, expected (N, {len(inst.variables)}) for its "
+                             f"variables {inst.variables}")
+        self._submit(self._block, inst, int(first_step), values)
+        if not on_thread:
+            self.seconds += time.perf_counter() - started
+
+    def write_errors(self, estimate: str, first_step: int, e_q: np.ndarray, e_u: np.ndarray) -> None:
+        """Log the error signals of an estimate for steps ``first_step …`` (decimated like the views)."""
+        started = time.perf_counter()
+        on_thread = self._on_thread()
+        keep = np.asarray if on_thread else np.array
+        self._submit(self._error_samples, self._errors[estimate], int(first_step), keep(e_q, dtype=np.float64),
+                     keep(e_u, dtype=np.float64))
+        if not on_thread:
+            self.seconds += time.perf_counter() - started
+
+    # -- the writer thread's side of the calls -----------------------------------------------------------
+    def _block(self, inst: _Instance, first_step: int, values: np.ndarray) -> None:
         n = values.shape[0]
-        steps = first_step + np.arange(n)
-        t = self.t0 + steps * self.step
+        t = self.t0 + (first_step + np.arange(n)) * self.step
         data = inst.block_encoder.encode(first_step, t, values)
         log_time, publish_time = self._times(t[0])
-        self._submit(inst.block_channel, log_time, data, publish_time)
+        self._writer.add_message(inst.block_channel, log_time=log_time, data=data, publish_time=publish_time)
         self.bytes_logged += len(data)
         if inst.view_channel is None:
-            self.seconds += time.perf_counter() - started
             return
         keep = np.zeros(n, dtype=bool)
         keep[_on_stride(first_step, n, inst.stride)] = True
@@ -312,25 +424,52 @@ class RunWriter:
         sel = np.flatnonzero(keep)
         if sel.size:
             self._write_samples(inst.view_channel, inst.encoder, t[sel], values[sel])
-        self.seconds += time.perf_counter() - started
 
-    def write_errors(self, estimate: str, first_step: int, e_q: np.ndarray, e_u: np.ndarray) -> None:
-        """Log the error signals of an estimate for steps ``first_step …`` (decimated like the views)."""
-        started = time.perf_counter()
-        steps = first_step + np.arange(e_q.shape[0])
+    def _error_samples(self, channel: _ErrorChannel, first_step: int, e_q: np.ndarray, e_u: np.ndarray) -> None:
         sel = _on_stride(first_step, e_q.shape[0], self.stride)
         if sel.size:
-            ch = self._errors[estimate]
-            self._write_samples(ch.channel, ch.encoder, self.t0 + steps[sel] * self.step,
+            self._write_samples(channel.channel, channel.encoder, self.t0 + (first_step + sel) * self.step,
                                 np.column_stack([e_q[sel], e_u[sel]]))
+
+    def _message(self, channel: int, topic: str, log_time: int, data: bytes, publish_time: int) -> None:
+        self._writer.add_message(channel, log_time=log_time, data=data, publish_time=publish_time)
+        for tap in self._taps:
+            tap.message(topic, log_time, data)
+
+    def _write_samples(self, channel: int, encoder: SampleEncoder, t: np.ndarray, values: np.ndarray) -> None:
+        blob = encoder.encode(t, values)
+        log_times, publish_times = self._times(t)
+        self._samples.add(channel, _message_records(channel, log_times, publish_times, blob, encoder.size))
+        for tap in self._taps:
+            tap.messages(self._topics[channel], log_times, blob, encoder.size)
+
+    def defer(self, call, *args) -> None:
+        """Run ``call(*args)`` on the writer thread, after everything handed over before it. What it logs
+        through this writer is written there and then (a master's flush: its blocks, errors and events, in
+        their order). Its arguments must not change until it has run (:meth:`wait`). The time it takes here,
+        waiting for the writer thread if that is behind, counts in :attr:`seconds`."""
+        started = time.perf_counter()
+        self._submit(call, *args)
+        self._hand_over()
         self.seconds += time.perf_counter() - started
 
-    def _submit(self, channel: int, log_time: int, data: bytes, publish_time: int) -> None:
-        """Hand a message to the writer thread (started with the first one), in batches: the
-        thread then takes the GIL once per batch, not once per message."""
+    def wait(self) -> None:
+        """Wait until every call handed over is done (what a deferred call updates is then final); re-raise
+        the writer thread's error."""
+        self._join()
+
+    def _on_thread(self) -> bool:
+        return self._thread is not None and threading.current_thread() is self._thread
+
+    def _submit(self, call, *args) -> None:
+        """Hand a call to the writer thread (started with the first one), in batches: the thread then takes
+        the GIL once per batch. On the writer thread (a deferred call), the call is made at once."""
+        if self._on_thread():
+            call(*args)
+            return
         if self._thread_error is not None:
             raise self._thread_error
-        self._batch.append((channel, log_time, data, publish_time))
+        self._batch.append((call, args))
         if len(self._batch) >= _BATCH:
             self._hand_over()
 
@@ -344,15 +483,14 @@ class RunWriter:
         self._queue.put(batch)
 
     def _drain(self) -> None:
-        add = self._writer.add_message
         while True:
             batch = self._queue.get()
             if batch is None:
                 return
             if self._thread_error is None:
                 try:
-                    for channel, log_time, data, publish_time in batch:
-                        add(channel, log_time=log_time, data=data, publish_time=publish_time)
+                    for call, args in batch:
+                        call(*args)
                 except BaseException as exc:  # noqa: BLE001 - re-raised on the caller's thread
                     self._thread_error = exc
 
@@ -365,34 +503,6 @@ class RunWriter:
             self._thread = None
         if self._thread_error is not None:
             raise self._thread_error
-
-    def _write_samples(self, channel: int, encoder: SampleEncoder, t: np.ndarray, values: np.ndarray) -> None:
-        # Per-sample messages wait until the end: the block topics then sit in chunks of their
-        # own, which a reader of the full-rate data skips the views' chunks for.
-        blob = encoder.encode(t, values)
-        self._pending.append((channel, encoder.size, blob, t.copy()))
-        if self._taps:
-            log_times, _ = self._times(t)
-            for tap in self._taps:
-                tap.messages(self._topics[channel], log_times, blob, encoder.size)
-
-    def _flush_samples(self) -> None:
-        """The per-sample messages, in the order they were made: the records of each channel built at
-        once, then appended one batch (one block's samples) at a time."""
-        batches: dict[int, list[tuple[int, bytes, np.ndarray]]] = {}
-        for channel, size, blob, t in self._pending:
-            batches.setdefault(channel, []).append((size, blob, t))
-        records, used = {}, {}
-        for channel, items in batches.items():
-            log_times, publish_times = self._times(np.concatenate([t for _, _, t in items]))
-            records[channel] = _message_records(channel, log_times, publish_times, b"".join(b for _, b, _ in items),
-                                                items[0][0])
-            used[channel] = 0
-        for channel, _, _, t in self._pending:
-            first = used[channel]
-            used[channel] = first + t.size
-            _add_message_records(self._writer, channel, records[channel][first:first + t.size])
-        self._pending = []
 
     def _run_metadata(self, metadata: dict[str, str]) -> dict[str, str]:
         return {**{k: str(v) for k, v in metadata.items()}, "log_time_origin_ns": str(self.origin_ns - _ns(self.t0))}
@@ -416,7 +526,7 @@ class RunWriter:
         started = time.perf_counter()
         try:
             self._join()
-            self._flush_samples()
+            self._samples.flush()
             self.seconds += time.perf_counter() - started
             self._writer.add_metadata(METADATA_NAME, self._run_metadata(metadata))
             self._writer.finish()
