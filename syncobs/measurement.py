@@ -225,11 +225,12 @@ def read_measurement(path: str | Path, *, n: int | None = None) -> Measurement:
     return read_csv(path, n=n)
 
 
-def write_measurement(measurement: Measurement, path: str | Path) -> None:
-    """Write a measurement as CSV or, for ``.mcap``, as a syncobs MCAP file (much faster for long records)."""
+def write_measurement(measurement: Measurement, path: str | Path, metadata: dict[str, str] | None = None) -> None:
+    """Write a measurement as CSV or, for ``.mcap``, as a syncobs MCAP file (much faster for long records;
+    ``metadata`` goes into its metadata record, a CSV file has none)."""
     if Path(path).suffix.lower() == ".mcap":
         from .mcaplog.measurement import write_measurement_mcap
 
-        write_measurement_mcap(measurement, path)
+        write_measurement_mcap(measurement, path, metadata=metadata)
     else:
         write_csv(measurement, path)

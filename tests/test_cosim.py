@@ -263,3 +263,35 @@ def test_the_model_table_sets_the_model_of_every_instance_and_is_logged(workdir)
     assert system_of_run(run, "plant").to_table() == {**paper_2dof(g0=3e-3, mu1=0.0).to_table(), "name": "plant"}
     observer = system_of_run(run, "observer")
     assert observer.restitution.tolist() == [0.5] and observer.w.tolist() == [3e-3]  # the scenario's value on top
+
+
+def test_a_twin_measurement_is_made_again_only_when_its_settings_change(tmp_path):
+    # a generated measurement carries the key of its settings and code: the same scenario reuses the file
+    # (which then holds what a new generation makes: compared with one made under another name), another
+    # seed or a file without the key makes it again
+    from syncobs.cosim.master import prepare_measurement
+    from syncobs.measurement import read_measurement
+
+    def scenario(file, **twin):
+        sc = load_scenario("paper_twin").with_stop(0.05)
+        return dataclasses.replace(sc, measurement=dataclasses.replace(
+            sc.measurement, file=file, twin={**sc.measurement.twin, **twin}))
+
+    said: list[str] = []
+    file = tmp_path / "m.mcap"
+    prepare_measurement(scenario(file), said.append)
+    made, stat = file.read_bytes(), file.stat()
+    prepare_measurement(scenario(file), said.append)
+    assert "reused" in said[-1] and file.read_bytes() == made and file.stat().st_mtime_ns == stat.st_mtime_ns
+    other = tmp_path / "other.mcap"
+    prepare_measurement(scenario(other), said.append)
+    assert "reused" not in said[-1]
+    a, b = read_measurement(file), read_measurement(other)
+    for name in ("t", "F", "chi", "q", "u"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+    prepare_measurement(scenario(file, seed=7), said.append)
+    assert "reused" not in said[-1] and not np.array_equal(read_measurement(file).F, a.F)
+    file.write_bytes(b"not a measurement")
+    prepare_measurement(scenario(file), said.append)
+    assert "reused" not in said[-1] and np.array_equal(read_measurement(file).F, a.F)

@@ -17,12 +17,14 @@ from __future__ import annotations
 import _ctypes
 import ctypes
 import difflib
+import hashlib
 import json
 import platform
 import queue
 import re
 import shutil
 import signal
+import sys
 import time
 import zipfile
 from dataclasses import dataclass, field
@@ -38,6 +40,7 @@ from .._checks import input_file
 from ..exceptions import CosimError, ScenarioError
 from ..interrupts import Interrupted, StopRequest, deferred_signals, signals_interrupt, signum_of
 from ..mcaplog import RunWriter
+from ..mcaplog.writer import METADATA_NAME
 from ..outputs import check_output, output_lock
 from ..measurement import as_csv
 from . import fmilog, loop
@@ -155,11 +158,46 @@ def prepare_measurement(scenario: Scenario, log: Callable[[str], None]) -> Path 
         )
     except TypeError as exc:
         raise ScenarioError(f"{scenario.path}: measurement.twin: {exc}") from None
+    key = _twin_key(exp)
+    if _made_with(m.file, key):
+        log(f"measurement: twin experiment as when {m.file} was made (same settings and code): reused")
+        return m.file
     log(f"measurement: twin experiment, {exp.duration:g} s at {exp.rate:g} Hz → {m.file}")
     _, meas = exp.measure()
     m.file.parent.mkdir(parents=True, exist_ok=True)
-    write_measurement(meas, m.file)
+    write_measurement(meas, m.file, metadata={_TWIN_KEY: key})
     return m.file
+
+
+_TWIN_KEY = "twin_key"
+"""The metadata entry of a generated measurement (MCAP) naming what made it (:func:`_twin_key`)."""
+
+
+def _twin_key(exp) -> str:
+    """SHA-256 of a twin experiment's settings (every field, floats as their shortest exact repr) and of the
+    syncobs sources (its Python and C files): the same key, the same measurement."""
+    digest = hashlib.sha256()
+    with np.printoptions(floatmode="unique", threshold=sys.maxsize):
+        digest.update(repr(exp).encode())
+    package = Path(__file__).resolve().parents[1]
+    for source in sorted(p for p in package.rglob("*") if p.suffix in (".py", ".c", ".h") and "_build" not in p.parts):
+        digest.update(str(source.relative_to(package)).encode() + b"\0" + source.read_bytes())
+    return digest.hexdigest()
+
+
+def _made_with(path: Path, key: str) -> bool:
+    """Whether ``path`` is a finished syncobs MCAP measurement whose metadata names ``key``."""
+    if path.suffix.lower() != ".mcap" or not path.is_file():
+        return False
+    from mcap.reader import make_reader
+
+    try:
+        with path.open("rb") as fh:
+            records = {r.name: r.metadata for r in make_reader(fh).iter_metadata()}
+    except Exception:  # noqa: BLE001 - unreadable, unfinished: made again
+        return False
+    made = records.get(METADATA_NAME, {})
+    return made.get(_TWIN_KEY) == key and made.get("ended") == "completed"
 
 
 def _read_data(path: Path, n: int | None) -> Any:

@@ -21,8 +21,9 @@ __all__ = ["write_measurement_mcap", "read_measurement_mcap", "MEASUREMENT_INSTA
 MEASUREMENT_INSTANCE = "measurement"
 
 
-def write_measurement_mcap(meas: Measurement, path: str | Path, block_steps: int = 10000) -> None:
-    """Write ``meas`` as a syncobs MCAP file."""
+def write_measurement_mcap(meas: Measurement, path: str | Path, block_steps: int = 10000,
+                           metadata: dict[str, str] | None = None) -> None:
+    """Write ``meas`` as a syncobs MCAP file (with ``metadata`` in its metadata record)."""
     r, m = meas.F.shape[1], meas.chi.shape[1]
     names = [f"F[{j + 1}]" for j in range(r)] + [f"chi[{i + 1}]" for i in range(m)]
     cols = [meas.F, meas.chi.astype(float)]
@@ -39,7 +40,7 @@ def write_measurement_mcap(meas: Measurement, path: str | Path, block_steps: int
     except BaseException:
         writer.abort()  # a measurement is whole or absent: no half record under the file's name
         raise
-    writer.close({"scenario": "measurement", "ended": "completed", "steps": len(meas) - 1,
+    writer.close({**(metadata or {}), "scenario": "measurement", "ended": "completed", "steps": len(meas) - 1,
                   "step": repr(meas.h), "start_time": repr(float(meas.t[0]))})
 
 
