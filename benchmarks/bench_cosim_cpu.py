@@ -2,9 +2,11 @@
 
     .venv/bin/python benchmarks/bench_cosim_cpu.py [--stop 10] [--workdir /tmp/syncobs_bench_cpu]
 
-Per communication step: the C step loop (the FMI calls, main thread), the flushes into the log
-(blocks, views, errors, events: main thread, serial with the loop), the log's writer thread
-(mcap's records, zstd: beside the loop), and closing the log (main thread).
+Per communication step: the C step loop (the FMI calls, main thread), the flushes into the log (the
+error signals, events and health messages, handing the block buffer over: main thread, serial with the
+loop), the log's writer thread (encoding the blocks and their views, mcap's records, zstd: beside the
+loop; of it, the master's blocks), and closing the log (main thread). The loop's wall time is at least
+the longer of the two threads: the main thread's first two lines, or the writer thread's.
 """
 
 from __future__ import annotations
@@ -43,7 +45,8 @@ def main() -> None:
 
     timed(loop, "run_steps", "C step loop (main thread)")
     timed(master._Plan, "flush", "flushes into the log (main thread)")
-    timed(writer.RunWriter, "_drain", "writer thread (records, zstd)")
+    timed(writer.RunWriter, "_drain", "writer thread (all of it)")
+    timed(master._Plan, "_log", "writer thread: the master's blocks")
     timed(writer.RunWriter, "close", "closing the log (main thread)")
     scenario = load_scenario("paper_twin").with_stop(args.stop).with_output(args.workdir / "paper_twin.mcap")
     result = run_scenario(scenario.with_native(True), force=True)

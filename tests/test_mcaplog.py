@@ -196,3 +196,30 @@ def test_view_chunks_come_after_their_channels_and_apart_from_the_blocks(tmp_pat
                 kinds.append(topics.pop())
     assert kinds.count("/a/view") >= 3 and kinds.count("/a/block") >= 3
     assert kinds.index("/a/view") < len(kinds) - 1 - kinds[::-1].index("/a/block")  # interleaved, not all at the end
+
+
+def test_decode_block_equals_protobufs_decoding():
+    # our block decoder (its fast path for the layout we write, the general loop for a name of 128 bytes
+    # or more) against protobuf's parser built from the schema written in every log
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    from syncobs.mcaplog.schema import decode_block
+
+    pool = descriptor_pool.DescriptorPool()
+    for proto in descriptor_pb2.FileDescriptorSet.FromString(block_schema()).file:
+        pool.Add(proto)
+    message = message_factory.GetMessageClass(pool.FindMessageTypeByName(BLOCK_SCHEMA_NAME))
+    rng = np.random.default_rng(8)
+    names = ["q[1]", "chi[1]", "x" * 127, "a_long_signal_name_" * 8]
+    encoder = BlockEncoder("observer", H, names)
+    for rows in (1000, 3, 0):
+        values = rng.normal(size=(rows, len(names)))
+        t = np.arange(rows) * H
+        data = encoder.encode(2 ** 35, t, values)
+        instance, first, step, t_out, signals = decode_block(data)
+        parsed = message.FromString(data)
+        assert (instance, first, step) == (parsed.instance, parsed.first_step, parsed.step) == ("observer", 2 ** 35, H)
+        assert t_out.tolist() == list(parsed.t) == t.tolist()
+        assert list(signals) == [s.name for s in parsed.signals] == names
+        for j, s in enumerate(parsed.signals):
+            assert signals[s.name].tolist() == list(s.values) == values[:, j].tolist()

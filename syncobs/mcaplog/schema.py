@@ -157,6 +157,21 @@ class BlockEncoder:
         return b"".join(parts)
 
 
+def _signal_as_encoded(chunk: memoryview) -> tuple[str, np.ndarray] | None:
+    """A ``syncobs.Signal`` laid out as :func:`encode_block` writes it (name of < 128 bytes, then the
+    values), read without the general field loop; None for any other layout."""
+    n = len(chunk)
+    if n < 3 or chunk[0] != 0x0A or chunk[1] >= 0x80:
+        return None
+    end = 2 + chunk[1]
+    if end >= n or chunk[end] != 0x12:
+        return None
+    length, pos = _read_varint(chunk, end + 1)
+    if pos + length != n or length % 8:
+        return None
+    return bytes(chunk[2:end]).decode(), np.frombuffer(chunk[pos:], "<f8")
+
+
 def decode_block(data: bytes) -> tuple[str, int, float, np.ndarray, dict[str, np.ndarray]]:
     """Inverse of :func:`encode_block` for our own messages: ``(instance, first_step, step, t, signals)``."""
     buf = memoryview(data)
@@ -183,6 +198,10 @@ def decode_block(data: bytes) -> tuple[str, int, float, np.ndarray, dict[str, np
             elif field == 4:
                 t = np.frombuffer(chunk, "<f8")
             elif field == 5:
+                signal = _signal_as_encoded(chunk)
+                if signal is not None:
+                    signals[signal[0]] = signal[1]
+                    continue
                 name, values, p = "", np.zeros(0), 0
                 while p < len(chunk):
                     k2, p = _read_varint(chunk, p)
