@@ -33,6 +33,7 @@ import json
 import os
 import queue
 import threading
+import struct
 import time
 import zlib
 from dataclasses import dataclass, field
@@ -113,12 +114,12 @@ def _message_records(channel: int, log_times: np.ndarray, publish_times: np.ndar
 
 
 class _ChunkWriter(Writer):
-    """mcap 1.6's Writer (the version is pinned in pyproject.toml), its chunks compressed with zstd at
-    :data:`ZSTD_LEVEL`, which also writes chunks built elsewhere (:meth:`write_chunk`, the view topics), and
-    its schemas and channels outside the chunks."""
+    """mcap 1.6's Writer (the version is pinned in pyproject.toml) for the records around the messages,
+    which writes chunks built elsewhere (:meth:`write_chunk`, :class:`_Chunks`) compressed with zstd at
+    :data:`ZSTD_LEVEL` (its own chunks take no level), and its schemas and channels outside the chunks."""
 
-    def __init__(self, stream, chunk_size: int) -> None:
-        super().__init__(stream, compression=CompressionType.ZSTD, chunk_size=chunk_size)
+    def __init__(self, stream) -> None:
+        super().__init__(stream, compression=CompressionType.ZSTD)
         self._zstd = zstandard.ZstdCompressor(level=ZSTD_LEVEL)
 
     def register_schema(self, *args, **kwargs) -> int:
@@ -136,15 +137,6 @@ class _ChunkWriter(Writer):
             return register(*args, **kwargs)
         finally:
             self._Writer__chunk_builder = builder
-
-    def _Writer__finalize_chunk(self) -> None:
-        """Writer's private ``__finalize_chunk``, through :meth:`write_chunk`."""
-        builder = self._Writer__chunk_builder
-        if builder is None or builder.num_messages == 0:
-            return
-        self.write_chunk(builder.end(), builder.message_indices, builder.message_start_time,
-                         builder.message_end_time)
-        builder.reset()
 
     def write_chunk(self, data: bytes, indices: dict[int, MessageIndex], start: int, end: int) -> None:
         """A Chunk record of the records ``data`` (log times ``start`` … ``end``, ns), then the MessageIndex
@@ -172,9 +164,14 @@ class _ChunkWriter(Writer):
         self._Writer__chunk_indices.append(index)
 
 
-class _SampleChunks:
-    """The per-sample messages (the views and the errors) gathered into chunks of their own, in the order
-    they are made, each written once it exceeds the chunk size; the messages' statistics kept as
+_MESSAGE_HEADER = struct.Struct("<BQHIQQ")
+"""A Message record's opcode, length, channel, sequence, log and publish time (MCAP opcode 0x05)."""
+
+
+class _Chunks:
+    """Messages gathered into chunks (the full-rate ones in one, the per-sample ones in another), in the
+    order they come, each chunk written once it exceeds the chunk size: what ``Writer.add_message`` does
+    with its chunk builder, the records joined once per chunk. The messages' statistics are kept as
     ``Writer.add_message`` keeps them."""
 
     def __init__(self, writer: _ChunkWriter, chunk_size: int) -> None:
@@ -211,6 +208,22 @@ class _SampleChunks:
         stats.message_end_time = max(stats.message_end_time, last_time)
         stats.channel_message_counts[channel] += n
         stats.message_count += n
+
+    def add_message(self, channel: int, log_time: int, publish_time: int, data: bytes) -> None:
+        """One message (sequence 0)."""
+        self._start = min(self._start, log_time) if self._parts else log_time
+        self._end = max(self._end, log_time) if self._parts else log_time
+        self._indices.setdefault(channel, _BulkMessageIndex(channel)).add(
+            np.array([log_time]), np.array([self._size], dtype=np.uint64))
+        self._parts += (_MESSAGE_HEADER.pack(0x05, 22 + len(data), channel, 0, log_time, publish_time), data)
+        self._size += _MESSAGE_HEADER.size + len(data)
+        stats = self._stats
+        stats.message_start_time = log_time if stats.message_count == 0 else min(stats.message_start_time, log_time)
+        stats.message_end_time = max(stats.message_end_time, log_time)
+        stats.channel_message_counts[channel] += 1
+        stats.message_count += 1
+        if self._size > self._chunk_size:
+            self.flush()
 
     def flush(self) -> None:
         """Write the chunk gathered so far (none if empty)."""
@@ -278,9 +291,12 @@ class RunWriter:
         self.origin_ns = time.time_ns()
         """log_time of the sample at t0: the wall-clock time the run started."""
         self._file, self.part = open_partial(self.path)
-        self._writer = _ChunkWriter(self._file, CHUNK_SIZE)
+        self._writer = _ChunkWriter(self._file)
         self._writer.start(profile="", library="syncobs")
-        self._samples = _SampleChunks(self._writer, CHUNK_SIZE)
+        self._full_rate = _Chunks(self._writer, CHUNK_SIZE)
+        """The blocks, events and health messages."""
+        self._samples = _Chunks(self._writer, CHUNK_SIZE)
+        """The views and error signals."""
         self._block_schema = self._writer.register_schema(name=BLOCK_SCHEMA_NAME, encoding="protobuf",
                                                           data=block_schema())
         self._instances: dict[str, _Instance] = {}
@@ -408,7 +424,7 @@ class RunWriter:
         t = self.t0 + (first_step + np.arange(n)) * self.step
         data = inst.block_encoder.encode(first_step, t, values)
         log_time, publish_time = self._times(t[0])
-        self._writer.add_message(inst.block_channel, log_time=log_time, data=data, publish_time=publish_time)
+        self._full_rate.add_message(inst.block_channel, log_time, publish_time, data)
         self.bytes_logged += len(data)
         if inst.view_channel is None:
             return
@@ -432,7 +448,7 @@ class RunWriter:
                                 np.column_stack([e_q[sel], e_u[sel]]))
 
     def _message(self, channel: int, topic: str, log_time: int, data: bytes, publish_time: int) -> None:
-        self._writer.add_message(channel, log_time=log_time, data=data, publish_time=publish_time)
+        self._full_rate.add_message(channel, log_time, publish_time, data)
         for tap in self._taps:
             tap.message(topic, log_time, data)
 
@@ -527,6 +543,7 @@ class RunWriter:
         try:
             self._join()
             self._samples.flush()
+            self._full_rate.flush()
             self.seconds += time.perf_counter() - started
             self._writer.add_metadata(METADATA_NAME, self._run_metadata(metadata))
             self._writer.finish()
