@@ -9,6 +9,7 @@ from scipy.linalg import expm
 
 from syncobs import CompliantPlant, ContactSolverOptions, MoreauJean, ParameterRangeError, RigidPlant, \
     VibroImpactSystem, paper_2dof
+from syncobs.mechanics import OnsetGate
 from syncobs.native import solve_box_lcp
 
 from helpers import excitation_record
@@ -296,3 +297,52 @@ def test_the_settings_are_refused_by_the_cores_check(paper, setting, text):
 
     with pytest.raises(ParameterRangeError, match=re.escape(f"paper_2dof: {text}")):
         MoreauJean(paper, **{"h": 1e-4, **setting})
+
+
+def _glitched_record():
+    """The paper preset under a stronger §5 excitation (10 s, impacts from the start) and its plant's chi with
+    false onsets in the second half, for the onset gate to reject."""
+    system, h = paper_2dof(), 5e-5
+    F = excitation_record(10.0, h, seed=0) * 3.0
+    chi = RigidPlant(system, h).simulate(F).chi.astype(float)
+    chi[np.arange(F.size // 2, F.size, 3331)] = 1.0
+    return system, h, F, chi
+
+
+def test_run_records_the_outputs_asked_for_and_the_same_values():
+    """A record of some outputs holds, bit for bit, what the record of all holds; q and u always come."""
+    from syncobs.mechanics import RUN_OUTPUTS
+
+    system, h, F, chi = _glitched_record()
+    integ = MoreauJean(system, h, mode="switched", onset_gate=OnsetGate(gate=6.0, warmup=2))
+    full = integ.run(integ.new_state([1e-3, 0.0]), F.reshape(-1, 1), chi)
+    assert set(full) == set(RUN_OUTPUTS)
+    for names in (("g",), ("rejected", "gate"), ("count", "synchronized", "impacts"), ()):
+        part = integ.run(integ.new_state([1e-3, 0.0]), F.reshape(-1, 1), chi, outputs=names)
+        assert set(part) == {"q", "u", *names}
+        for name, values in part.items():
+            assert values.dtype == full[name].dtype and values.tobytes() == full[name].tobytes(), name
+    with pytest.raises(ParameterRangeError, match="outputs 'chi', 'x': not among q, u, g"):
+        integ.run(integ.new_state(), F.reshape(-1, 1), chi, outputs=("x", "g", "chi"))
+
+
+@pytest.mark.parametrize("gate", [OnsetGate(gate=6.0, warmup=2), OnsetGate(), None])
+def test_simulate_rejections_and_collisions_as_the_whole_record_gives_them(gate):
+    """The observer's rows of rejected onsets and of collisions, from a record of what simulate() needs, are
+    those computed here from the record of every output (the rises of the counts against the sample before)."""
+    system, h, F, chi = _glitched_record()
+    integ = MoreauJean(system, h, mode="switched", onset_gate=gate)
+    traj = integ.simulate(F, chi, q0=[1e-3, 0.0])
+    full = integ.run(integ.new_state([1e-3, 0.0]), F.reshape(-1, 1), chi, Fdot=integ.force_rates(F.reshape(-1, 1)))
+    before = np.vstack([np.zeros((1, 1)), full["rejected"][:-1]])
+    ks, contacts = np.nonzero(full["rejected"] > before)
+    gate_before = np.vstack([np.full((1, 1), np.inf), full["gate"][:-1]])
+    assert traj.rejections.size == ks.size == int(traj.rejected.sum())
+    assert (gate is not None and gate.gate > 0) == (ks.size > 0)
+    np.testing.assert_array_equal(traj.rejections["k"], ks)
+    np.testing.assert_array_equal(traj.rejections["g_pre"], full["rejected_g"][ks, contacts])
+    np.testing.assert_array_equal(traj.rejections["gate"], gate_before[ks, contacts])
+    rose = np.nonzero(full["impacts"] > np.vstack([np.zeros((1, 1), dtype=np.int64), full["impacts"][:-1]]))[0]
+    np.testing.assert_array_equal(traj.collisions["k"], rose[rose < F.size - 1])
+    np.testing.assert_array_equal(traj.synchronized, full["synchronized"] != 0)
+    assert traj.synchronized.dtype == bool

@@ -22,7 +22,7 @@ from ..exceptions import ParameterRangeError, ShapeError
 from ..model import VibroImpactSystem
 from ..trajectory import Trajectory, sample_times
 
-__all__ = ["ContactSolverOptions", "MoreauJean", "OnsetGate", "INPUT_HOLDS", "CONTACT_STIFFNESS"]
+__all__ = ["ContactSolverOptions", "MoreauJean", "OnsetGate", "INPUT_HOLDS", "CONTACT_STIFFNESS", "RUN_OUTPUTS"]
 
 CONTACT_STIFFNESS = native.tables.constant("contact_stiffness")
 """The default stiffness k_c of the compliant stop, N/m (SO_CONTACT_STIFFNESS of syncobs.h: about 0.3 ms of
@@ -55,6 +55,19 @@ class ContactSolverOptions:
         if self.max_iter < 1:
             raise ParameterRangeError(f"solver max_iter = {self.max_iter} must be ≥ 1")
 
+
+RUN_OUTPUTS = ("q", "u", "g", "g_pre", "jumped", "impacts", "closed", "onset", "count", "rejected", "rejected_g",
+               "gate", "synchronized")
+"""What :meth:`MoreauJean.run` can record per sample, in the order of so_run_record_gated's outputs."""
+_RUN_OUTPUT_TYPES = {"jumped": (np.int8, ctypes.c_int8), "impacts": (np.int64, ctypes.c_int64),
+                     "closed": (np.int8, ctypes.c_int8), "synchronized": (np.int8, ctypes.c_int8)}
+_FLOAT64 = (np.float64, ctypes.c_double)
+
+_SWITCHED_OUTPUTS = ("g", "g_pre", "jumped", "impacts", "closed", "onset", "gate", "synchronized")
+"""What :meth:`MoreauJean.simulate` reads of an observer's record (and the onset gate's rejected and rejected_g,
+where the gate can act)."""
+_PLANT_OUTPUTS = ("g", "impacts", "closed", "onset", "count")
+"""What :meth:`MoreauJean.simulate` reads of a plant's record."""
 
 INPUT_HOLDS = ("foh", "zoh")
 """How F enters a step (docs/design.md §2)."""
@@ -356,7 +369,7 @@ class MoreauJean:
 
     def run(self, state: np.ndarray, F: np.ndarray, chi: np.ndarray, Fdot: np.ndarray | None = None,
             counts: np.ndarray | None = None, t_collision: np.ndarray | None = None,
-            t0: float = 0.0) -> dict[str, np.ndarray]:
+            t0: float = 0.0, outputs=None) -> dict[str, np.ndarray]:
         """Run a whole record from ``state`` (advanced in place).
 
         Parameters
@@ -375,6 +388,9 @@ class MoreauJean:
             Time of each contact's latest onset, s (negative: none), at ``t_k = t0 + k h``.
         t0 : float
             Time of the first sample, s.
+        outputs : iterable of str, optional
+            The outputs to record, names of :data:`RUN_OUTPUTS` (``q`` and ``u`` always are); default: all.
+            Each output costs its memory, written once per sample: a caller records what it reads.
 
         Returns
         -------
@@ -382,7 +398,10 @@ class MoreauJean:
             ``q``, ``u`` (N, n); ``g``, ``g_pre`` (NaN before the first collision) (N, m); ``jumped``,
             ``closed`` (int8) and ``impacts`` (int64) (N, m); ``onset`` and ``count`` (N, m), at t_k before
             its sample: the time of each contact's latest onset (a plant's impact, an observer's applied
-            collision) since the start (−1 before one), s, and the onsets so far.
+            collision) since the start (−1 before one), s, and the onsets so far; the onset gate's
+            ``rejected`` (onsets rejected so far), ``rejected_g`` (the g_pre of the latest, NaN before one),
+            ``gate`` (the gate in force, m; inf while it does not act) (N, m) and ``synchronized`` (N,), int8,
+            after the sample's collisions. Only those of ``outputs``.
 
         Raises
         ------
@@ -392,7 +411,17 @@ class MoreauJean:
         NativeArrayError
             A state that is not this integrator's float64 block (it is advanced in place), or an element
             type that does not convert losslessly to float64.
+        ParameterRangeError
+            An output not in :data:`RUN_OUTPUTS`.
         """
+        if outputs is None:
+            outputs = RUN_OUTPUTS
+        else:
+            outputs = tuple(outputs)
+            unknown = sorted(set(outputs) - set(RUN_OUTPUTS))
+            if unknown:
+                raise ParameterRangeError(f"outputs {', '.join(map(repr, unknown))}: not among "
+                                          f"{', '.join(RUN_OUTPUTS)}")
         sysm = self.system
         state = self._state(state)
         F = as_samples("F", F, sysm.r)
@@ -401,27 +430,21 @@ class MoreauJean:
         Fdot = None if Fdot is None else as_samples("Fdot", Fdot, sysm.r, N)
         counts = None if counts is None else as_samples("counts", counts, sysm.m, N)
         t_collision = None if t_collision is None else as_native("t_collision", t_collision, (N, sysm.m))
-        return self._run(state, F, chi, Fdot, counts, t_collision, t0)
+        return self._run(state, F, chi, Fdot, counts, t_collision, t0, outputs)
 
-    def _run(self, state, F, chi, Fdot, counts, t_collision, t0) -> dict[str, np.ndarray]:
-        """:meth:`run` with its arguments checked."""
+    def _run(self, state, F, chi, Fdot, counts, t_collision, t0, outputs=RUN_OUTPUTS) -> dict[str, np.ndarray]:
+        """:meth:`run` with its arguments checked (``outputs`` names of :data:`RUN_OUTPUTS`)."""
         N = F.shape[0]
         n, m = self.system.n, self.system.m
-        out = {"q": np.empty((N, n)), "u": np.empty((N, n)), "g": np.empty((N, m)), "g_pre": np.empty((N, m)),
-               "jumped": np.empty((N, m), dtype=np.int8), "impacts": np.empty((N, m), dtype=np.int64),
-               "closed": np.empty((N, m), dtype=np.int8)}
-        out.update(onset=np.empty((N, m)), count=np.empty((N, m)), rejected=np.empty((N, m)),
-                   rejected_g=np.empty((N, m)), gate=np.empty((N, m)), synchronized=np.empty(N, dtype=np.int8))
-        extra = (Fdot, counts, t_collision)
-        kinds = {"jumped": ctypes.c_int8, "impacts": ctypes.c_int64, "closed": ctypes.c_int8,
-                 "synchronized": ctypes.c_int8}
+        wanted = {"q", "u", *outputs}
+        out = {name: np.empty((N, n) if name in ("q", "u") else (N,) if name == "synchronized" else (N, m),
+                              dtype=_RUN_OUTPUT_TYPES.get(name, _FLOAT64)[0])
+               for name in RUN_OUTPUTS if name in wanted}
+        pointers = [native.pointer(out[name], _RUN_OUTPUT_TYPES.get(name, _FLOAT64)[1]) if name in out else None
+                    for name in RUN_OUTPUTS]
         if native.lib().so_run_record_gated(self._native.handle, native.pointer(state), native.pointer(F),
-                                            _optional(extra[0]), native.pointer(chi), _optional(extra[1]),
-                                            _optional(extra[2]), float(t0), N,
-                                            *(native.pointer(out[k], kinds.get(k, ctypes.c_double)) for k in
-                                              ("q", "u", "g", "g_pre", "jumped", "impacts", "closed", "onset",
-                                               "count", "rejected", "rejected_g", "gate", "synchronized"))
-                                            ) != native.status("ok"):
+                                            _optional(Fdot), native.pointer(chi), _optional(counts),
+                                            _optional(t_collision), float(t0), N, *pointers) != native.status("ok"):
             raise MemoryError("the native core could not allocate its scratch space")
         return out
 
@@ -465,8 +488,18 @@ class MoreauJean:
         t = sample_times(N, self.h, t0)
         counts, tc = as_collision_inputs(collisions, t_collision, sysm.m, N)
         state = self.new_state(q0, u0)
-        out = self._run(state, F, chi, self.force_rates(F), counts, tc, t0)
+        rates = self.force_rates(F)
         switched = self.mode == "switched"
+        if not switched:
+            out = self._run(state, F, chi, rates, counts, tc, t0, _PLANT_OUTPUTS)
+        elif self.onset_gate is not None and self.onset_gate.gate > 0.0:
+            out = self._run(state, F, chi, rates, counts, tc, t0, _SWITCHED_OUTPUTS + ("rejected", "rejected_g"))
+        else:
+            # without a gate only a NaN g_pre is rejected: the record is taken again with the rejections' columns
+            out = self._run(state, F, chi, rates, counts, tc, t0, _SWITCHED_OUTPUTS)
+            if self.split_state(state)["rejected"].any():
+                state = self.new_state(q0, u0)
+                out = self._run(state, F, chi, rates, counts, tc, t0, _SWITCHED_OUTPUTS + ("rejected", "rejected_g"))
         return Trajectory(
             t=t,
             q=out["q"],
@@ -483,8 +516,9 @@ class MoreauJean:
             unconverged_steps=int(self.split_state(state)["unconverged"][0]),
             stamps_dropped=self.split_state(state)["stamps_dropped"].astype(np.int64) if switched else None,
             rejected=self.split_state(state)["rejected"].astype(np.int64) if switched else None,
-            rejections=_rejections(out["rejected"], out["rejected_g"], out["gate"], t0, self.h) if switched else None,
-            synchronized=out["synchronized"].astype(bool) if switched else None,
+            rejections=_rejections(out.get("rejected"), out.get("rejected_g"), out["gate"], t0, self.h)
+            if switched else None,
+            synchronized=out["synchronized"].view(bool) if switched else None,
             gate=out["gate"] if switched else None,
             label=label,
         )
@@ -496,8 +530,7 @@ class MoreauJean:
         ``stamp_latency`` samples later is described as placed: t_c, g_pre and jumped as the record holds them
         then (before the contact's next collision). ``onset`` None (not recorded): t_c NaN, located False."""
         N = impacts.shape[0]
-        prev = np.vstack([np.zeros((1, impacts.shape[1]), dtype=impacts.dtype), impacts[:-1]])
-        ks, contacts = np.nonzero(impacts > prev)
+        ks, contacts = np.nonzero(_rises(impacts))
         keep = ks < N - 1
         ks, contacts = ks[keep], contacts[keep]
         order = np.lexsort((ks, contacts))
@@ -523,16 +556,27 @@ class MoreauJean:
 
 def _rejections(rejected, rejected_g, gate, t0: float, h: float) -> np.ndarray:
     """One row per onset the gate rejected (the samples where the count rose): k, contact, t (t_k), g_pre (the
-    predicted gap, m) and gate (the gate it exceeded, m: the gate in force before that sample)."""
-    prev = np.vstack([np.zeros((1, rejected.shape[1])), rejected[:-1]])
-    ks, contacts = np.nonzero(rejected > prev)
-    before = np.vstack([np.full((1, gate.shape[1]), np.inf), gate[:-1]])
+    predicted gap, m) and gate (the gate it exceeded, m: the gate in force before that sample). ``rejected`` None
+    (not recorded: none was rejected): no rows."""
+    if rejected is None:
+        ks = contacts = np.zeros(0, dtype=np.intp)
+    else:
+        ks, contacts = np.nonzero(_rises(rejected))
     rows = np.zeros(ks.size, dtype=[("k", np.int64), ("contact", np.int64), ("t", float), ("g_pre", float),
                                     ("gate", float)])
     rows["k"], rows["contact"], rows["t"] = ks, contacts, t0 + ks * h
-    rows["g_pre"] = rejected_g[ks, contacts]
-    rows["gate"] = before[ks, contacts]
+    if ks.size:
+        rows["g_pre"] = rejected_g[ks, contacts]
+        rows["gate"] = np.where(ks > 0, gate[np.maximum(ks - 1, 0), contacts], np.inf)
     return rows
+
+
+def _rises(counts: np.ndarray) -> np.ndarray:
+    """Where a count (N, m) rose: sample 0 against 0, sample k against sample k − 1 (bool, N × m)."""
+    rose = np.empty(counts.shape, dtype=bool)
+    np.greater(counts[:1], 0, out=rose[:1])
+    np.greater(counts[1:], counts[:-1], out=rose[1:])
+    return rose
 
 
 def _optional(a: np.ndarray | None):

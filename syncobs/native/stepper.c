@@ -812,7 +812,8 @@ static void record_sample(const so_integrator *integ, const so_run *run, int64_t
         q_out[k * d->n + i] = run->s.q[i];
         u_out[k * d->n + i] = run->s.u[i];
     }
-    for (i = 0; i < d->m; i++) g_out[k * d->m + i] = so_gap(&integ->fine, d, integ->c, i, run->s.q);
+    if (g_out != NULL)
+        for (i = 0; i < d->m; i++) g_out[k * d->m + i] = so_gap(&integ->fine, d, integ->c, i, run->s.q);
 }
 
 static void record_contacts(const so_run *run, int32_t m, int64_t k, int32_t edge_at_end, const double *closed,
@@ -820,12 +821,12 @@ static void record_contacts(const so_run *run, int32_t m, int64_t k, int32_t edg
 {
     int32_t i;
     for (i = 0; i < m; i++) {
-        const int64_t impacts = (int64_t)run->s.impacts[i] + (edge_at_end && closed[i] > 0.5
-                                                             && run->s.chi_prev[i] < 0.5);
-        closed_out[k * m + i] = (int8_t)(closed[i] > 0.5);
-        impacts_out[k * m + i] = impacts;
-        g_pre_out[k * m + i] = run->s.impacts[i] > 0.0 ? run->s.g_pre[i] : NAN;
-        jumped_out[k * m + i] = (int8_t)(run->s.jumped[i] > 0.5);
+        if (closed_out != NULL) closed_out[k * m + i] = (int8_t)(closed[i] > 0.5);
+        if (impacts_out != NULL)
+            impacts_out[k * m + i] = (int64_t)run->s.impacts[i] + (edge_at_end && closed[i] > 0.5
+                                                                   && run->s.chi_prev[i] < 0.5);
+        if (g_pre_out != NULL) g_pre_out[k * m + i] = run->s.impacts[i] > 0.0 ? run->s.g_pre[i] : NAN;
+        if (jumped_out != NULL) jumped_out[k * m + i] = (int8_t)(run->s.jumped[i] > 0.5);
     }
 }
 
@@ -846,11 +847,11 @@ static void record_gate(const so_integrator *integ, const so_run *run, const so_
 {
     int32_t i;
     if (rec->sync_out != NULL) rec->sync_out[k] = (int8_t)(run->s.synchronized[0] > 0.5);
-    if (rec->rejected_out == NULL) return;
     for (i = 0; i < rec->m; i++) {
-        rec->rejected_out[k * rec->m + i] = run->s.rejected[i];
-        rec->rejected_g_out[k * rec->m + i] = run->s.rejected[i] > 0.0 ? run->s.rejected_g[i] : NAN;
-        rec->gate_out[k * rec->m + i] = gate_in_force(integ, &run->s, i);
+        if (rec->rejected_out != NULL) rec->rejected_out[k * rec->m + i] = run->s.rejected[i];
+        if (rec->rejected_g_out != NULL)
+            rec->rejected_g_out[k * rec->m + i] = run->s.rejected[i] > 0.0 ? run->s.rejected_g[i] : NAN;
+        if (rec->gate_out != NULL) rec->gate_out[k * rec->m + i] = gate_in_force(integ, &run->s, i);
     }
 }
 
@@ -859,11 +860,10 @@ static void record_start(const so_run *run, const so_record *rec, int64_t k)
 {
     int32_t i;
     record_sample(rec->integ, run, k, rec->q_out, rec->u_out, rec->g_out);
-    if (rec->since_out != NULL)
-        for (i = 0; i < rec->m; i++) {
-            rec->since_out[k * rec->m + i] = run->s.onset_time[i];
-            rec->count_out[k * rec->m + i] = run->s.impacts[i];
-        }
+    for (i = 0; i < rec->m; i++) {
+        if (rec->since_out != NULL) rec->since_out[k * rec->m + i] = run->s.onset_time[i];
+        if (rec->count_out != NULL) rec->count_out[k * rec->m + i] = run->s.impacts[i];
+    }
 }
 
 /* The hook: sample k's collisions after its first kernel step. */

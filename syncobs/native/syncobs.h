@@ -305,7 +305,8 @@ SO_API void so_advance(const so_integrator *integ, double *state, const double *
  * is the state at t_k
  * (see stepper.c); since_out and count_out (N x m): at t_k, before its sample is taken, the time of
  * each contact's latest onset since the start (-1 before one) and the onsets counted (a DAQ's edge
- * capture and counter); both NULL: not recorded. Returns SO_OK, or SO_FAILED (see so_run_record_gated). */
+ * capture and counter). Every output but q_out and u_out may be NULL: not recorded. Returns SO_OK, or SO_FAILED
+ * (see so_run_record_gated). */
 SO_API int so_run_record(const so_integrator *integ, double *state, const double *F, const double *Fdot,
                          const double *chi, const double *counts, const double *t_collision, double t0, int64_t N,
                          double *q_out,
