@@ -478,12 +478,29 @@ def _run_sweep(sweep: Sweep, results: Path, workers: int | None, scheduler, resu
     return read_results(results)
 
 
+WORKER_THREADS = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+"""The environment of a local pool's workers: one BLAS/OpenMP thread each, since the workers already fill the
+cores (numpy's and scipy's OpenBLAS otherwise start a thread per core in every worker, which spin between
+calls)."""
+
+
 def _run_pool(workers: int, plain: dict[str, Any], todo: list[int], take) -> None:
     """A local process pool fed lazily (a few samples ahead, not all at once); any exception or signal
-    here terminates the workers at once (leaving the ``with``), so that nothing runs on."""
+    here terminates the workers at once (leaving the ``with``), so that nothing runs on. The workers are
+    started with :data:`WORKER_THREADS` in their environment (this process's is left as it was)."""
     import multiprocessing
 
-    with multiprocessing.get_context("spawn").Pool(workers, initializer=_worker_start) as pool:
+    saved = {key: os.environ.get(key) for key in WORKER_THREADS}
+    os.environ.update(WORKER_THREADS)
+    try:
+        pool = multiprocessing.get_context("spawn").Pool(workers, initializer=_worker_start)
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+    with pool:
         for row in pool.imap_unordered(_worker, ((plain, i) for i in todo)):
             take(row)
 
