@@ -77,14 +77,26 @@ def main() -> None:
 
     integ = observer.integrator
     F2, chi = np.ascontiguousarray(F.reshape(-1, 1)), plant.chi.astype(float)
-    core = []
-    for _ in range(args.repeat):
-        state = integ.new_state([1e-3, 0.0])
-        t0 = time.perf_counter()
-        integ.run(state, F2, chi)
-        core.append(time.perf_counter() - t0)
-    print(f"the native core alone (MoreauJean.run, the observer): {statistics.median(core) / N * 1e9:.0f} ns per step "
-          "(median, includes first-touching the output arrays)")
+    from syncobs.mechanics.moreau import _SWITCHED_OUTPUTS
+    for label, outputs in (("all outputs", None), ("the outputs SyncObserver.run records", _SWITCHED_OUTPUTS)):
+        wall, cpu = [], []
+        for _ in range(args.repeat):
+            state = integ.new_state([1e-3, 0.0])
+            t0, c0 = time.perf_counter(), time.thread_time()
+            integ.run(state, F2, chi, outputs=outputs)
+            cpu.append(time.thread_time() - c0)
+            wall.append(time.perf_counter() - t0)
+        print(f"the native core alone (MoreauJean.run, the observer, {label}): {statistics.median(wall) / N * 1e9:.0f} "
+              f"ns per step wall, {statistics.median(cpu) / N * 1e9:.0f} ns thread CPU (medians; first-touching the "
+              "output arrays included)")
+    for label, fn in (("SyncObserver.run", lambda: observer.run(F, plant.chi, q0=[1e-3, 0.0])),
+                      ("RigidPlant.simulate", lambda: simulation.simulate(F))):
+        cpu = []
+        for _ in range(args.repeat):
+            c0 = time.thread_time()
+            fn()
+            cpu.append(time.thread_time() - c0)
+        print(f"{label}: {statistics.median(cpu) / N * 1e9:.0f} ns per step thread CPU (median, with its Trajectory)")
 
 
 if __name__ == "__main__":
