@@ -4,12 +4,15 @@
 
 Runs 10 s twin experiments at 20 kHz (offline engine, observer K and none, the
 simulation) over a stiffness mismatch: ``--one`` samples with 1 worker, then
-``--samples`` with 2 workers (the wall time of the whole sweep, and per sample).
+``--samples`` with 2 workers (the wall time of the whole sweep, and per sample; and the CPU time per sample
+of the 2-worker sweep, which a loaded machine leaves nearly as it is).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -33,12 +36,22 @@ def main() -> None:
         run_sweep(one, Path(tmp) / "one.csv", workers=1)
         t1 = (time.perf_counter() - t0) / one.samples
         two = parse_sweep(doc)
+        c0 = _cpu()
         t0 = time.perf_counter()
         run_sweep(two, Path(tmp) / "two.csv", workers=2)
         wall = time.perf_counter() - t0
+        cpu = (_cpu() - c0) / two.samples
         t2 = wall / two.samples
     print(f"10 s twin at 20 kHz per sample: 1 worker {t1:.3f} s, 2 workers {t2:.3f} s wall per sample "
-          f"(speed-up {t1 / t2:.2f}×); {two.samples} samples with 2 workers took {wall:.1f} s")
+          f"(speed-up {t1 / t2:.2f}×); {two.samples} samples with 2 workers took {wall:.1f} s; CPU time per sample "
+          f"with 2 workers (the workers' and this process's, user + system) {cpu * 1e3:.0f} ms; "
+          f"load {os.getloadavg()[0]:.1f}")
+
+
+def _cpu() -> float:
+    """User + system CPU time of this process and its finished children (the pool's workers), s."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 if __name__ == "__main__":
