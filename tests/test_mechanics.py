@@ -346,3 +346,24 @@ def test_simulate_rejections_and_collisions_as_the_whole_record_gives_them(gate)
     np.testing.assert_array_equal(traj.collisions["k"], rose[rose < F.size - 1])
     np.testing.assert_array_equal(traj.synchronized, full["synchronized"] != 0)
     assert traj.synchronized.dtype == bool
+
+
+def test_simulate_takes_the_record_again_when_an_onset_is_rejected_without_a_gate():
+    """Without a gate (gate 0) simulate() does not record the rejections' columns; where the state shows a
+    rejection all the same (here one carried in the initial state), the record is taken again with them and the
+    rows are those of the full record."""
+    system, h, F, chi = _glitched_record()
+    integ = MoreauJean(system, h, mode="switched", onset_gate=OnsetGate())
+    plain_state = integ.new_state
+
+    def carried(q0=None, u0=None):
+        state = plain_state(q0, u0)
+        integ.split_state(state)["rejected"][:] = 1.0
+        return state
+
+    object.__setattr__(integ, "new_state", carried)
+    traj = integ.simulate(F, chi, q0=[1e-3, 0.0])
+    full = integ.run(carried([1e-3, 0.0]), F.reshape(-1, 1), chi, Fdot=integ.force_rates(F.reshape(-1, 1)))
+    assert traj.rejections.size == 1 and traj.rejections["k"][0] == 0
+    assert traj.rejections["g_pre"].tobytes() == full["rejected_g"][:1, 0].tobytes()
+    assert np.isinf(traj.rejections["gate"][0])
