@@ -201,8 +201,8 @@ def _run(args: argparse.Namespace) -> int:
         return 128 + result.signal if result.ended == "interrupted" else 1
     if scenario.compare and not args.quiet:
         from .mcaplog import read_run
-        from .report import comparison_table
-        print(comparison_table(read_run(result.output)))
+        from .report.table import TABLE_VECTORS, comparison_table
+        print(comparison_table(read_run(result.output, vectors=TABLE_VECTORS)))
     return 0
 
 

@@ -1,17 +1,21 @@
-"""The command line: version, build-fmu, the Foxglove layout, the progress bar."""
+"""The command line: version, build-fmu, the Foxglove layout, the progress bar, the run's table."""
 
+import dataclasses
 import io
 import json
 import re
 import zipfile
 
+import numpy as np
 import pytest
 from google.protobuf import descriptor_pb2
 from mcap.reader import make_reader
 
 from syncobs import __version__
 from syncobs.cli import _Progress, main
+from syncobs.mcaplog import read_run
 from syncobs.mcaplog.layout import SHIPPED_KINDS, foxglove_layout, layout_text, shipped_layout
+from syncobs.report.table import TABLE_VECTORS, comparison_table, run_summaries
 
 from helpers import run_shipped
 
@@ -81,3 +85,23 @@ def test_the_shipped_layout_is_the_paper_twin_layout_and_its_paths_exist(paper_t
         assert m.group(1) in fields, path
         assert m.group(3) in fields[m.group(1)], path
     assert layout["configById"]["RawMessages!events"]["topicPath"] in fields
+
+
+def test_the_run_table_reads_q_and_u_only_and_equals_the_table_of_the_whole_log(tmp_path, monkeypatch, capsys):
+    """``syncobs run`` prints its table from q, u and t of the log alone: the same numbers as the measures of the
+    whole log read back (``read_run`` of every variable, then :func:`run_summaries`)."""
+    monkeypatch.chdir(tmp_path)
+    log = tmp_path / "paper_twin.mcap"
+    assert main(["run", "paper_twin", "--native", "--stop-time", "0.5", "--out", str(log)]) == 0
+    printed = capsys.readouterr().out
+    whole = read_run(log)
+    assert printed.endswith(comparison_table(whole) + "\n")
+    part = read_run(log, vectors=TABLE_VECTORS)
+    assert {name: set(cols) for name, cols in part.data.items()} == \
+        {name: {"t", "q[1]", "q[2]", "u[1]", "u[2]"} for name in ("replay", "observer", "simulation")}
+    assert set(whole.data["observer"]) > set(part.data["observer"])
+    ours, theirs = run_summaries(part), run_summaries(whole)
+    assert list(ours) == list(theirs) == ["observer", "simulation"]
+    for name in ours:
+        assert dataclasses.astuple(ours[name]) == dataclasses.astuple(theirs[name])
+        assert all(np.isfinite(dataclasses.astuple(ours[name])))

@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
 import struct
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO, Iterator
+from typing import BinaryIO, Collection, Iterator
 
 import numpy as np
 import zstandard
@@ -143,8 +144,11 @@ def _locate(path: Path) -> Path:
     return path
 
 
-def read_run(path: str | Path, instances: list[str] | None = None) -> Run:
+def read_run(path: str | Path, instances: list[str] | None = None, vectors: Collection[str] | None = None) -> Run:
     """Load a run: every block topic (or those of ``instances``) into arrays, plus metadata and attachments.
+
+    ``vectors`` keeps only ``t`` and the variables ``<name>[i]`` of those names (``("q", "u")``: what
+    :meth:`Run.vector` stacks for ``q`` and ``u``); None keeps every variable.
 
     Raises
     ------
@@ -172,7 +176,7 @@ def read_run(path: str | Path, instances: list[str] | None = None) -> Run:
                     continue
                 name, first, _, t, signals = decode_block(data)
                 blocks.setdefault(name, []).append((first, t, signals))
-            data = _common_span(_columns(blocks))
+            data = _common_span(_columns(blocks, vectors))
             t_end = max((cols["t"][-1] for cols in data.values() if cols["t"].size), default=-np.inf)
             events = [e for e in events if e["t"] <= t_end]
             health = [e for e in health if e["t"] <= t_end]
@@ -202,8 +206,8 @@ def read_run(path: str | Path, instances: list[str] | None = None) -> Run:
         records = {record.name: dict(record.metadata) for record in reader.iter_metadata()}
         metadata = records.get(METADATA_NAME, records.get(START_METADATA_NAME, {}))
         attachments = {a.name: bytes(a.data) for a in reader.iter_attachments()}
-    return Run(path=path, metadata=metadata, data=_theta_by_name(_columns(blocks), attachments), attachments=attachments,
-               channels=channels, chunks=len(summary.chunk_indexes), events=_in_time_order(events),
+    return Run(path=path, metadata=metadata, data=_theta_by_name(_columns(blocks, vectors), attachments),
+               attachments=attachments, channels=channels, chunks=len(summary.chunk_indexes), events=_in_time_order(events),
                health=_in_time_order(health))
 
 
@@ -211,7 +215,6 @@ def _theta_by_name(data: dict[str, dict[str, np.ndarray]], attachments: dict[str
     """Logs from before the FMUs named θ (``theta[i]``, ``theta_std[i]``): those channels renamed ``theta_<name>``
     and ``theta_std_<name>`` with the names the log's own modelDescription gives them ("adapted <name> (…)");
     without that attachment they stay as logged."""
-    import re
     import xml.etree.ElementTree as ET
 
     for instance, cols in data.items():
@@ -241,15 +244,22 @@ def _common_span(data: dict[str, dict[str, np.ndarray]]) -> dict[str, dict[str, 
     return {name: {var: values[:n] for var, values in cols.items()} for name, cols in data.items()}
 
 
-def _columns(blocks) -> dict[str, dict[str, np.ndarray]]:
+def _columns(blocks, vectors: Collection[str] | None = None) -> dict[str, dict[str, np.ndarray]]:
     data = {}
     for name, items in blocks.items():
         items.sort(key=lambda item: item[0])
         cols = {"t": np.concatenate([t for _, t, _ in items])}
         for var in items[0][2]:
-            cols[var] = np.concatenate([s[var] for _, _, s in items])
+            if vectors is None or _element_of(var, vectors):
+                cols[var] = np.concatenate([s[var] for _, _, s in items])
         data[name] = cols
     return data
+
+
+def _element_of(var: str, vectors: Collection[str]) -> bool:
+    """Whether ``var`` is ``<name>[i]`` for a name of ``vectors``."""
+    element = re.fullmatch(r"(.+)\[\d+\]", var)
+    return element is not None and element.group(1) in vectors
 
 
 @dataclass

@@ -8,7 +8,11 @@ from ..mcaplog import Run
 from ..metrics import ErrorSummary, summarize
 from ..model import VibroImpactSystem
 
-__all__ = ["scenario_of_run", "system_of_run", "run_summaries", "comparison_table"]
+__all__ = ["TABLE_VECTORS", "scenario_of_run", "system_of_run", "run_summaries", "comparison_table"]
+
+TABLE_VECTORS = ("q", "u")
+"""The variables :func:`run_summaries` reads of each instance: ``read_run(path, vectors=TABLE_VECTORS)`` loads
+only those (and ``t``) for :func:`comparison_table`."""
 
 
 def scenario_of_run(run: Run) -> dict:
