@@ -246,7 +246,7 @@ def _run_sample_fmu(exp) -> dict:
     from .cosim.scenario import parse_scenario
     from .mcaplog import read_run
     from .measurement import write_measurement
-    from .report.table import run_summaries
+    from .report.table import TABLE_VECTORS, run_summaries
 
     with tempfile.TemporaryDirectory(prefix="syncobs_sweep_") as tmp:
         _, meas = exp.measure()
@@ -274,7 +274,7 @@ def _run_sample_fmu(exp) -> dict:
         result = run_scenario(parse_scenario(doc))
         if not result.ok:
             raise RuntimeError(f"co-simulation {result.ended}: {result.reason}")
-        summaries = run_summaries(read_run(Path(tmp) / "run.mcap"))
+        summaries = run_summaries(read_run(Path(tmp) / "run.mcap", vectors=TABLE_VECTORS))
     return {(f"observer ({k.split('_', 1)[1].replace('_', ', ')})" if k.startswith("observer_") else k): v
             for k, v in summaries.items()}
 
