@@ -2,13 +2,22 @@
 
 import os
 import sys
+import warnings
 
-import pytest
-from fmpy.fmi1 import FMICallException
+# One BLAS thread per test process (set before numpy loads; the FMUs and children inherit it): the tests'
+# matrices are tiny, and OpenBLAS's spinning threads on a busy machine cost up to 40x the work (the exact
+# event-driven reference: 0.3 s of CPU with one thread, 10-15 s with two at load 12); parallelism is xdist's.
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+if "numpy" in sys.modules:
+    warnings.warn("numpy was loaded before tests/conftest.py: its BLAS keeps its own thread count", stacklevel=1)
 
-from syncobs import paper_2dof
+import pytest  # noqa: E402
+from fmpy.fmi1 import FMICallException  # noqa: E402
 
-from fmu_driver import Driver
+from syncobs import paper_2dof  # noqa: E402
+
+from fmu_driver import Driver  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -138,7 +138,9 @@ class ExactEventDriven:
         P = self._powers.get(key)
         if P is None:
             P = expm(self.Z[None, :, :] * (np.arange(L) * dtau)[:, None, None])
-            self._powers = {key: P}  # keep only the latest step
+            if len(self._powers) >= 4:  # the scan step and the sample step alternate: keep a few
+                self._powers.pop(next(iter(self._powers)))
+            self._powers[key] = P
         n_blocks = -(-count // L)
         anchors = self.flow(z0, tau0 + np.arange(n_blocks) * (L * dtau))  # (B, 2n+1)
         z = np.einsum("jab,kb->kja", P, anchors).reshape(n_blocks * L, -1)

@@ -28,6 +28,9 @@ VALGRIND = shutil.which("valgrind")
 GCC = shutil.which("gcc")
 needs_valgrind = pytest.mark.skipif(VALGRIND is None, reason="valgrind is not installed")
 needs_linux = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the pythonfmu teardown on Linux")
+# memcheck's addressability checks only: an access in freed memory is an "Invalid read/write" either way; the
+# definedness tracking and the leak scan at exit (a quarter of the run's time here) report nothing read below
+MEMCHECK = ("--num-callers=8", "--undef-value-errors=no", "--leak-check=no")
 pytestmark = [pytest.mark.integration, pytest.mark.slow]  # valgrind, and a C host built with gcc
 
 
@@ -64,7 +67,7 @@ def test_a_python_host_that_ran_pythonfmu_fmus_exits_without_touching_freed_memo
     control, pythonfmu alone) valgrind sees the wrapper's destructor read the freed PyState."""
     errors = {}
     for finalize in (False, True):
-        done = subprocess.run([VALGRIND, "--num-callers=8", sys.executable, "-c", _python_child(pythonfmu_fmus, finalize)],
+        done = subprocess.run([VALGRIND, *MEMCHECK, sys.executable, "-c", _python_child(pythonfmu_fmus, finalize)],
                               capture_output=True, text=True, timeout=900, cwd=tmp_path,
                               env={**os.environ, "PYTHONMALLOC": "malloc"})
         assert done.returncode == 0 and "ok" in done.stdout, done.stderr[-3000:]
@@ -161,7 +164,7 @@ def test_a_c_host_that_skips_the_finalizer_releases_freed_memory_at_exit(host, h
     the exit handlers freed; with it, no access through the finalizer touches freed memory."""
     errors = {}
     for options in (["--no-finalize"], []):
-        argv = [VALGRIND, "--num-callers=8", str(host), "--instances", "2", *options, *host_args[:-1], "20"]
+        argv = [VALGRIND, *MEMCHECK, str(host), "--instances", "2", *options, *host_args[:-1], "20"]
         done = subprocess.run(argv, env={**_host_env(), "PYTHONMALLOC": "malloc"}, capture_output=True, text=True,
                               timeout=900)
         assert "q[1]=" in done.stdout, done.stderr[-3000:]
