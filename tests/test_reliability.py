@@ -214,7 +214,7 @@ def test_a_killed_run_leaves_a_log_that_is_recovered(tmp_path, capsys):
         errors = {f["code"] for f in findings if f.get("severity") == "error"}
         assert errors <= {"BAD_TRAILING_MAGIC", "MISSING_FOOTER", "MISSING_DATA_END", "TRUNCATED_RECORD"}, findings
         text = subprocess.run([str(cli), "doctor", str(part)], capture_output=True, text=True).stdout
-        chunks = int(re.search(r"([\d,]+) chunks", text).group(1).replace(",", ""))
+        chunks = int(re.search(r"([\d,]+)\s+chunks", text).group(1).replace(",", ""))  # wrapped at 80 columns
         assert chunks - run.chunks in (0, 1)  # the last one may be cut
 
 
