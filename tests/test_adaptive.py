@@ -154,6 +154,7 @@ def test_forgetting_is_the_information_filter_with_the_prior_restored(rigid_reco
     assert np.all(kept.theta_std[-1] < run.theta_std[-1])
 
 
+@pytest.mark.slow
 def test_adaptive_reaches_the_oracle_on_the_default_twin():
     """A drawn real system (compliant stop, noisy sensors, the DAQ's 0.5 Hz force high-pass inverted with
     0.34 Hz): the adaptive observer, told the inversion's corner, has an e_q over the second half within
@@ -221,6 +222,7 @@ def test_absent_parameter_and_bad_directions_are_refused():
     assert set(PARAMETERS) >= {"stiffness", "stop_offset", "force_gain"}
 
 
+@pytest.mark.slow
 def test_adapt_and_identify_commands(tmp_path, capsys):
     from syncobs.cli import main
 
@@ -453,6 +455,7 @@ def test_the_exact_model_raises_no_misfit(rigid_record):
 
 
 @pytest.mark.parametrize("draw", [0, 1])
+@pytest.mark.slow
 def test_misfit_is_raised_outside_the_model_class_and_not_inside(draw):
     """Twins of 60 s (compliant stop, noisy sensors, level χ): drawn in-class real systems give no misfit;
     the same draws with a third mass of 3 % on mass 2 (25 Hz) or a damper of 2 N s/m between the masses
@@ -489,6 +492,7 @@ def test_unmodelled_parts_grow_the_real_system():
     assert meas.q.shape[1] == model.n
 
 
+@pytest.mark.slow
 def test_adapt_command_warns_of_a_misfit(tmp_path, capsys):
     """`syncobs adapt` on a measurement of a real system outside the model class: a warning on stderr,
     report.md says `model misfit: yes`, and so does the adapted TOML's header."""

@@ -37,6 +37,7 @@ H = 5e-5
 N = 8
 
 
+@pytest.mark.slow
 def test_crash_prone_cases_survive_in_a_child_process(tmp_path):
     if CHILD:
         pytest.skip("this is the child")

@@ -36,10 +36,11 @@ def three_dof():
 
 
 KINDS = ["pythonfmu", "native"]
-"""The two kinds of FMU, built from one declaration: every test here runs against both."""
+"""The two kinds of FMU, built from one declaration: every test here runs against both (the pythonfmu kind,
+about a second or two a test, in the slow lane)."""
 
 
-@pytest.fixture(scope="session", params=KINDS)
+@pytest.fixture(scope="session", params=[pytest.param(k, marks=pytest.mark.slow) if k == "pythonfmu" else k for k in KINDS])
 def kind(request):
     return request.param
 

@@ -135,6 +135,7 @@ def test_the_report_states_the_share_synchronized_and_the_inputs_not_used(unheal
     assert "<h2>Health</h2>" in (out / "report.html").read_text()
 
 
+@pytest.mark.slow
 def test_syncobs_run_warns_when_the_observer_ends_not_synchronized(tmp_path, capsys):
     for clean in (False, True):
         doc = unhealthy_replay(tmp_path, duration=8.0, clean=clean)

@@ -467,6 +467,7 @@ print(json.dumps({"read": [v.hex() for v in read_csv(folder + "/w.csv").F[:, 0]]
 """
 
 
+@pytest.mark.slow
 def test_a_host_with_a_decimal_comma_locale_changes_nothing(tmp_path):
     found = comma_locale(tmp_path)
     if found is None:

@@ -534,6 +534,7 @@ fmu.freeInstance()
 """
 
 
+@pytest.mark.slow
 def test_a_host_with_a_decimal_comma_locale_gets_the_start_values_of_the_model_description(native, tmp_path):
     found = comma_locale(tmp_path)
     if found is None:

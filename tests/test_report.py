@@ -54,6 +54,7 @@ def test_time_to_synchronize_by_hand():
     assert time_to_synchronize(t[:100], d[:100]) is None
 
 
+@pytest.mark.slow
 def test_collision_g_pre_from_logged_outputs(runs):
     run = read_run(runs["sync_demo"])
     t_c, g_pre = collision_g_pre(run, "observer")
@@ -101,6 +102,7 @@ def test_run_without_measurement_is_refused(runs, tmp_path, capsys):
     assert "no measurement to compare with" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_cli_report_and_compare(runs, tmp_path, capsys):
     assert main(["report", str(runs["paper_twin"]), "--window", "0:1", "--out", str(tmp_path / "r")]) == 0
     assert (tmp_path / "r" / "report.html").is_file()
@@ -190,6 +192,7 @@ def test_collision_close_up_is_representative_after_synchronization(runs, tmp_pa
     assert f"t = {t_c[k]:.4f} s" in md and "representative" in md
 
 
+@pytest.mark.slow
 def test_collision_close_up_at_an_asked_time(runs, tmp_path):
     t_c, g_pre = collision_g_pre(read_run(runs["sync_demo"]), "observer")
     asked = 0.5 * (t_c[2] + t_c[3]) - 1e-3  # nearer the third collision than the fourth
