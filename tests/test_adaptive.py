@@ -389,6 +389,7 @@ def test_the_misfit_statistic_is_the_windowed_normalized_innovation(rigid_record
     assert run.model_misfit == bool(np.any(run.misfit))
 
 
+@pytest.mark.slow
 def test_a_collision_is_time_stamped_in_the_update_only_where_its_stamp_placed_it(rigid_record):
     """The innovation is g_pre itself where the collision's stamp placed it, else g_pre − h γ/2: applied at a
     sample's start, its stamp dropped (later than stamp_latency) or still to come (the level edge came first: the

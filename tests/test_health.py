@@ -107,6 +107,7 @@ def test_a_log_cut_short_keeps_the_health_messages_of_its_complete_chunks(unheal
     assert rows(partial.health) == kept[:len(partial.health)] and len(partial.health) >= 2
 
 
+@pytest.mark.slow
 def test_the_report_states_the_share_synchronized_and_the_inputs_not_used(unhealthy, tmp_path):
     path, run, _ = unhealthy
     out = make_report(path, tmp_path / "report")

@@ -178,6 +178,7 @@ def test_two_runs_to_the_same_out_one_runs_the_other_is_refused(tmp_path):
     assert not partial_files(log) and not lock_path(log).exists()
 
 
+@pytest.mark.slow
 def test_two_sweeps_into_one_folder_the_second_is_refused_and_no_row_is_doubled(tmp_path):
     sweep_file = tmp_path / "big.toml"
     sweep_file.write_text('name = "big"\nsamples = 10000\nseed = 1\n[base]\nduration = 0.05\njumps = ["K"]\n'

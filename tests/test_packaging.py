@@ -114,6 +114,7 @@ def test_every_fmu_declares_its_outputs_experiment_and_variants(built):
 
 
 @pytest.mark.integration
+@pytest.mark.slow
 def test_pythonfmu_fmus_list_their_host_requirements_for_pythonfmu_deploy(built, tmp_path):
     kind, fmus = built
     if kind != "pythonfmu":
