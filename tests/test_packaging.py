@@ -213,10 +213,13 @@ def test_the_build_compiles_only_the_binaries_whose_inputs_changed(tmp_path, mon
     def outputs(done) -> list[str]:
         return sorted(Path(c[c.index("-o") + 1]).name + "@" + c[c.index("-target") + 1] for c in done)
 
-    first = compiles()
-    assert len(first) == 5
+    every = ["libsyncobs.so@x86_64-linux-gnu.2.17"] + [
+        f"{stem}{ext}@{target}" for stem in ("syncobs_fmu", "syncobs_fmu3")
+        for ext, target in ((".dll", "x86_64-windows-gnu"), (".dylib", "aarch64-macos.11.0"),
+                            (".dylib", "x86_64-macos.11.0"), (".so", "x86_64-linux-gnu.2.17"))]
+    assert outputs(compiles()) == sorted(every)
     manifest = json.loads((dest / "manifest.json").read_text())
-    assert manifest["sources"] and len(manifest["binaries"]) == 4
+    assert manifest["sources"] and len(manifest["binaries"]) == 7  # the two darwin slices make one binary
     assert compiles() == []
     with open(src / "metrics.c", "a") as f:
         f.write("\n/* edited */\n")
@@ -225,9 +228,9 @@ def test_the_build_compiles_only_the_binaries_whose_inputs_changed(tmp_path, mon
     assert outputs(compiles()) == ["libsyncobs.so@x86_64-linux-gnu.2.17"]
     with open(src / "core.h", "a") as f:
         f.write("\n/* edited */\n")
-    assert len(compiles()) == 5
+    assert outputs(compiles()) == sorted(every)
     monkeypatch.setattr(build, "_CFLAGS", build._CFLAGS + ["-DSO_EXTRA"])
-    assert len(compiles()) == 5
+    assert outputs(compiles()) == sorted(every)
     (dest / "fmu" / "win64" / "syncobs_fmu.dll").unlink()
     assert outputs(compiles()) == ["syncobs_fmu.dll@x86_64-windows-gnu"]
     fat = (dest / "fmu" / "darwin64" / "syncobs_fmu.dylib").read_bytes()
