@@ -1,5 +1,6 @@
 """AdaptiveSyncObserver FMU: the synchronization observer that adapts its model parameters from the
-pre-impact gaps (docs/design.md §11; inputs F, chi; outputs q, u, g, g_pre, impacts, theta, theta_std, sigma_g)."""
+pre-impact gaps (docs/design.md §11); its variables are its record's (syncobs.fmi.interface.FMUS), its outputs
+those fmu_adaptive.c declares."""
 
 from syncobs.fmi.slave import SyncobsSlave as Fmi2Slave
 

@@ -1,4 +1,5 @@
-"""SyncObserver FMU: the synchronization observer of docs/design.md §3 (inputs F, chi; outputs q, u, g, g_pre, impacts)."""
+"""SyncObserver FMU: the synchronization observer of docs/design.md §3; its variables are its record's
+(syncobs.fmi.interface.FMUS), its outputs those fmu_observer.c declares."""
 
 from syncobs.fmi.slave import SyncobsSlave as Fmi2Slave
 

@@ -97,6 +97,33 @@ def test_units_match_the_physics(fmus):
     assert (base["N"].kg, base["N"].m, base["N"].s) == (1, 1, -2)
 
 
+@pytest.mark.parametrize("name", ["SyncObserver", "ImpactPlant", "MeasurementReplay", "AdaptiveSyncObserver"])
+def test_the_outputs_are_the_ones_the_c_kind_declares(fmus, name, paper):
+    """Every output field of the C kind's table (fmu_<kind>.c) declares its variables there, and those are the
+    outputs of the FMU's modelDescription, in either kind (expanded here by the rule of so_fmu_field)."""
+    from syncobs.fmi.instance import kind_fields, kind_output_fields
+    from syncobs.fmi.interface import FMUS
+    from syncobs.native.tables import theta_table
+
+    kind = FMUS[name].kind
+    declared = kind_output_fields(kind)
+    assert [d[0] for d in declared] == [f for f, causality in kind_fields(kind).items() if causality == "output"]
+    sizes = {"n": paper.n, "r": paper.r, "m": paper.m}
+    expected = []
+    for field, shape, type_, unit, text in declared:
+        assert text and type_ in ("Real", "Integer", "Boolean"), field
+        if shape == "theta":
+            expected += [(f"{field}_{p.name}", type_, p.unit, text.replace("{theta}", p.name).replace(
+                "{theta_description}", p.description)) for p in theta_table()]
+        elif shape:
+            expected += [(f"{field}[{i}]", type_, unit, text.replace("{i}", str(i))) for i in range(1, sizes[shape] + 1)]
+        else:
+            expected.append((field, type_, unit, text))
+    md = read_model_description(str(fmus[name]))
+    assert [(v.name, v.type, v.unit or "", v.description) for v in md.modelVariables if v.causality == "output"] \
+        == expected
+
+
 def test_interface_table_comes_from_the_model_description(fmus):
     table = interface_markdown(fmus["SyncObserver"])
     md = read_model_description(str(fmus["SyncObserver"]))

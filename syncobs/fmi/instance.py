@@ -17,7 +17,7 @@ from .. import native
 from ..native.declarations import fmi2CallbackFunctions, fmi2CallbackLogger
 from .description import read_binding_header
 
-__all__ = ["NativeInstance", "FMUError", "kind_fields"]
+__all__ = ["NativeInstance", "FMUError", "kind_fields", "kind_output_fields"]
 
 _c = ctypes
 
@@ -43,6 +43,15 @@ def kind_fields(kind: str) -> dict[str, str]:
     if found < 0:
         raise ValueError(f"the C FMI layer has no kind {kind!r}")
     return fields
+
+
+def kind_output_fields(kind: str) -> list[tuple[str, str, str, str, str]]:
+    """The output fields of a kind of the C FMI layer as it declares them (``so_fmu_kind_output``), in its table's
+    order: (name, shape ``""``/``"n"``/``"m"``/``"r"``/``"theta"``, type, unit ``""`` for none, description with
+    ``{i}``, ``{theta}``, ``{theta_description}``). ``ValueError`` for a kind the layer does not have."""
+    texts = [_c.c_char_p() for _ in range(4)]
+    return [(field, *(t.value.decode() for t in texts)) for index, field in enumerate(kind_fields(kind))
+            if _fn("so_fmu_kind_output")(kind.encode(), index, *(_c.byref(t) for t in texts)) == 1]
 
 
 class FMUError(RuntimeError):

@@ -5,9 +5,10 @@ modelDescriptions, the binding files the C FMI layer reads, the orchestrator and
 Names follow the FMI structured naming convention with 1-based indices
 (``q[1]``, ``M[1,2]``); value references are the positions in the declaration. Each
 variable is bound to a field of the C layer's kind (``field``, ``index``: the field tables of
-fmu_observer.c, fmu_plant.c, fmu_replay.c, fmu_adaptive.c), whose causality it has. The two
-observers share their inputs, state and contact outputs and the model parameters
-(:func:`_observer_io`; SO_OBSERVER_IO_FIELDS in fmu.h).
+fmu_observer.c, fmu_plant.c, fmu_replay.c, fmu_adaptive.c), whose causality it has. The outputs are
+declared there, in the C kind that computes them (type, unit, description), and read from the library
+(:func:`kind_outputs`); the inputs and parameters here. The two observers share their inputs, state and
+contact outputs and the model parameters (:func:`_observer_io`; SO_OBSERVER_IO_FIELDS in fmu.h).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ __all__ = [
     "replay_interface",
     "system_from_parameters",
     "system_from_named_values",
+    "kind_outputs",
     "DEFAULT_STEP",
     "FmuRecord",
     "FMUS",
@@ -210,22 +212,53 @@ def _system_parameters(system: VibroImpactSystem) -> list[VariableSpec]:
     return model_parameters(system) + _state_parameters(system.n) + [_step_parameter()]
 
 
-def _state_outputs(n: int, what: str) -> list[VariableSpec]:
-    return ([VariableSpec(f"q[{i + 1}]", "Real", "output", f"{what} position q[{i + 1}]", "m", index=i)
-             for i in range(n)]
-            + [VariableSpec(f"u[{i + 1}]", "Real", "output", f"{what} velocity u[{i + 1}]", "m/s", index=i)
-               for i in range(n)])
+def kind_outputs(kind: str, dims: dict[str, int]) -> list[VariableSpec]:
+    """The output variables of a kind of the C FMI layer, in its field table's order, as it declares them
+    (``so_fmu_kind_output``: fmu_<kind>.c, and SO_OBSERVER_IO_FIELDS for the observers).
 
+    Parameters
+    ----------
+    kind : str
+        ``"observer"``, ``"plant"``, ``"replay"``, ``"adaptive"``.
+    dims : dict
+        The sizes ``n``, ``r``, ``m`` the fields' entries run over.
 
-def _input_specs(r: int, causality: str, what: str) -> list[VariableSpec]:
-    specs = [VariableSpec(f"F[{j + 1}]", "Real", causality, f"{what} F[{j + 1}]", "N", 0.0 if causality == "input"
-                          else None, index=j) for j in range(r)]
-    if causality == "input":  # its slope over the step: F at the steps' midpoints (docs/design.md §2)
-        specs += [VariableSpec(f"F_rate[{j + 1}]", "Real", "input",
-                               f"dF[{j + 1}]/dt over the coming step (0: F held; a replay's F_rate, or the "
-                               "derivative of fmi2SetRealInputDerivatives in the native kind)", "N/s", 0.0, index=j)
-                  for j in range(r)]
+    Returns
+    -------
+    list of VariableSpec
+        ``name`` for a field of one entry, ``name[i]`` (1-based) for each entry of a field of size n, r or m,
+        ``name_<θ name>`` for each parameter of the core's θ table for a field of size theta (its unit the
+        parameter's).
+    """
+    from ..adaptive import THETA
+    from .instance import kind_output_fields
+
+    specs = []
+    for field, dim, typ, unit, description in kind_output_fields(kind):
+        unit_of = unit or None
+        if dim == "theta":
+            specs += [VariableSpec(f"{field}_{p.name}", typ, "output",
+                                   description.format(theta=p.name, theta_description=p.description), p.unit,
+                                   field=field, index=p.index) for p in THETA.values()]
+        elif dim:
+            specs += [VariableSpec(f"{field}[{i + 1}]", typ, "output", description.format(i=i + 1), unit_of,
+                                   index=i) for i in range(dims[dim])]
+        else:
+            specs.append(VariableSpec(field, typ, "output", description, unit_of))
     return specs
+
+
+def _dims(system: VibroImpactSystem) -> dict[str, int]:
+    return {"n": system.n, "r": system.r, "m": system.m}
+
+
+def _input_specs(r: int, what: str) -> list[VariableSpec]:
+    """The inputs F and their slope over the step (F at the steps' midpoints, docs/design.md §2)."""
+    return ([VariableSpec(f"F[{j + 1}]", "Real", "input", f"{what} F[{j + 1}]", "N", 0.0, index=j) for j in range(r)]
+            + [VariableSpec(f"F_rate[{j + 1}]", "Real", "input",
+                            f"dF[{j + 1}]/dt over the coming step (0: F held; a replay's F_rate, or the "
+                            "derivative of fmi2SetRealInputDerivatives in the native kind)", "N/s", 0.0, index=j)
+               for j in range(r)])
 
 
 def _per_contact(m: int, name: str, type_: str, causality: str, description, unit: str | None = None,
@@ -235,14 +268,14 @@ def _per_contact(m: int, name: str, type_: str, causality: str, description, uni
             for i in range(m)]
 
 
-def _observer_io(system: VibroImpactSystem) -> tuple[list[VariableSpec], list[VariableSpec], list[VariableSpec]]:
-    """The variables both observers have (SO_OBSERVER_IO_FIELDS): the inputs F, F_rate, chi, collisions,
-    t_collision; the outputs q, u, g, g_pre, impacts, stamps_dropped; the model, state, step, jump and
-    stamp_latency parameters. Returned as (inputs, outputs, parameters), each observer placing its own after
-    each part."""
-    n, m = system.n, system.m
+def _observer_io(system: VibroImpactSystem) -> tuple[list[VariableSpec], list[VariableSpec]]:
+    """The inputs and parameters both observers have (SO_OBSERVER_IO_FIELDS, whose outputs q, u, g, g_pre,
+    impacts and stamps_dropped the C layer declares): the inputs F, F_rate, chi, collisions, t_collision; the
+    model, state, step, jump and stamp_latency parameters. Returned as (inputs, parameters), each observer
+    placing its own after each part."""
+    m = system.m
     inputs = (
-        _input_specs(system.r, "input", "measured input force")
+        _input_specs(system.r, "measured input force")
         + _per_contact(m, "chi", "Boolean", "input",
                        lambda i: f"measured contact signal of contact {i} (true while closed)", None, False)
         + _per_contact(m, "collisions", "Integer", "input",
@@ -251,16 +284,6 @@ def _observer_io(system: VibroImpactSystem) -> tuple[list[VariableSpec], list[Va
         + _per_contact(m, "t_collision", "Real", "input",
                        lambda i: f"time of the latest onset of contact {i} (negative: none): places the impact "
                        "inside the step it happened in", "s", -1.0))
-    outputs = (
-        _state_outputs(n, "estimated")
-        + _per_contact(m, "g", "Real", "output", lambda i: f"estimated contact distance g[{i}]", "m")
-        + _per_contact(m, "g_pre", "Real", "output",
-                       lambda i: f"pre-jump contact distance at the latest detected collision of contact {i} "
-                       "(0 before any; updated by the doStep that sees the collision)", "m")
-        + _per_contact(m, "impacts", "Integer", "output", lambda i: f"detected collisions of contact {i} so far")
-        + _per_contact(m, "stamps_dropped", "Integer", "output",
-                       lambda i: f"time stamps of contact {i} that came later than stamp_latency samples: counted, "
-                       "not applied"))
     parameters = _system_parameters(system) + [
         VariableSpec("jump", "Enumeration", "parameter",
                      "position jump at a detected collision: K (K-metric projection), M, or none", None, "K",
@@ -269,32 +292,19 @@ def _observer_io(system: VibroImpactSystem) -> tuple[list[VariableSpec], list[Va
                      "samples a time stamp may come late and still be applied (the observer takes the samples "
                      "since its impact again; 0 ... 64); also the window that merges the level edge, counter "
                      "rise and stamp of one impact", None, 20)]
-    return inputs, outputs, parameters
+    return inputs, parameters
 
 
 def observer_interface(system: VibroImpactSystem) -> list[VariableSpec]:
-    """SyncObserver: the observers' variables (:func:`_observer_io`) and the outputs jumped, rejected,
-    rejected_g_pre, synchronized; the jump tolerance and onset-gate parameters."""
+    """SyncObserver: the observers' variables (:func:`_observer_io`) and the outputs of fmu_observer.c (jumped,
+    rejected, rejected_g_pre, synchronized); the jump tolerance and onset-gate parameters."""
     from ..mechanics import OnsetGate
 
     gate = OnsetGate()
-    m = system.m
-    inputs, outputs, parameters = _observer_io(system)
+    inputs, parameters = _observer_io(system)
     return (
         inputs
-        + outputs
-        + _per_contact(m, "jumped", "Boolean", "output",
-                       lambda i: f"whether the position jump fired at the latest detected collision of contact {i} "
-                       "(|g_pre| above the jump tolerance, jump not none)")
-        + _per_contact(m, "rejected", "Integer", "output",
-                       lambda i: f"onsets of contact {i} the onset gate rejected (|g_pre| beyond the gate): counted, "
-                       "no constraint closed, no jump")
-        + _per_contact(m, "rejected_g_pre", "Real", "output",
-                       lambda i: f"pre-jump contact distance of the latest onset of contact {i} the onset gate "
-                       "rejected (0 before any)", "m")
-        + [VariableSpec("synchronized", "Boolean", "output",
-                        "the synchronization signal: every contact with onsets past its warm-up, its robust |g_pre| "
-                        "scale within sync_multiple * gate_floor and at most sync_rejected of its onsets rejected")]
+        + kind_outputs("observer", _dims(system))
         + parameters
         + [
            VariableSpec("gate", "Real", "parameter",
@@ -326,19 +336,10 @@ def adaptive_interface(system: VibroImpactSystem) -> list[VariableSpec]:
 
     defaults = AdaptiveSyncObserver.__dataclass_fields__
 
-    inputs, outputs, parameters = _observer_io(system)
+    inputs, parameters = _observer_io(system)
     return (
         inputs
-        + outputs
-        + [VariableSpec(f"theta_{p.name}", "Real", "output", f"adapted {p.name}: {p.description}", p.unit,
-                        field="theta", index=p.index) for p in THETA.values()]
-        + [VariableSpec(f"theta_std_{p.name}", "Real", "output", f"standard deviation of theta_{p.name} (0: held)",
-                        p.unit, field="theta_std", index=p.index) for p in THETA.values()]
-        + [VariableSpec("sigma_g", "Real", "output", "estimated standard deviation of the pre-impact gap", "m"),
-           VariableSpec("model_misfit", "Boolean", "output", "the model-misfit test is raised: the collisions are "
-                        "not explained by any theta of the model class, theta_std is no confidence", None),
-           VariableSpec("misfit_statistic", "Real", "output", "mean normalized innovation squared over the "
-                        "misfit window (the test is raised above the upper end of its chi-square band)", "1")]
+        + kind_outputs("adaptive", _dims(system))
         + parameters
         + [VariableSpec(f"prior_std_{p.name}", "Real", "parameter",
                         f"prior standard deviation of theta_{p.name} (0: held at the model's value)", p.unit,
@@ -367,18 +368,9 @@ def plant_interface(system: VibroImpactSystem) -> list[VariableSpec]:
     parameters."""
     from ..mechanics import CONTACT_STIFFNESS
 
-    n, r, m = system.n, system.r, system.m
     return (
-        _input_specs(r, "input", "input force")
-        + _state_outputs(n, "measured")
-        + _per_contact(m, "g", "Real", "output", lambda i: f"contact distance g[{i}] (noise-free)", "m")
-        + _per_contact(m, "chi", "Boolean", "output",
-                       lambda i: f"detected contact signal of contact {i} (after threshold and delay)")
-        + _per_contact(m, "collisions", "Integer", "output",
-                       lambda i: f"onsets of contact {i} so far (the stop closing: g <= 0; a DAQ counter channel)")
-        + _per_contact(m, "t_collision", "Real", "output",
-                       lambda i: f"time of the latest onset of contact {i}, located inside its step (-1 before one)",
-                       "s")
+        _input_specs(system.r, "input force")
+        + kind_outputs("plant", _dims(system))
         + _system_parameters(system)
         + [
            VariableSpec("contact", "Enumeration", "parameter",
@@ -399,17 +391,7 @@ def plant_interface(system: VibroImpactSystem) -> list[VariableSpec]:
 def replay_interface(r: int, m: int, n: int) -> list[VariableSpec]:
     """MeasurementReplay: outputs F, chi, q, u, collisions, t_collision and der(F) of a measurement file."""
     return (
-        _input_specs(r, "output", "measured input force")
-        + _per_contact(m, "chi", "Boolean", "output", lambda i: f"measured contact signal of contact {i} (held)")
-        + _state_outputs(n, "measured")
-        + _per_contact(m, "collisions", "Integer", "output",
-                       lambda i: f"measured onset counter of contact {i} (0 without collision columns)")
-        + _per_contact(m, "t_collision", "Real", "output",
-                       lambda i: f"measured time of the latest onset of contact {i} (-1 before one or without the "
-                       "column)", "s")
-        + [VariableSpec(f"F_rate[{j + 1}]", "Real", "output",
-                        f"slope of F[{j + 1}] to the next sample (connect it to an FMU's F_rate: F at the steps' "
-                        "midpoints, second order)", "N/s", index=j) for j in range(r)]
+        kind_outputs("replay", {"n": n, "r": r, "m": m})
         + [VariableSpec("file", "String", "parameter",
                         "measurement file: CSV (t,F,chi,q1..,u1..) or a syncobs MCAP; empty: the file embedded at build time", None, ""),
            VariableSpec("interpolation", "Enumeration", "parameter",

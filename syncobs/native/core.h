@@ -151,5 +151,7 @@ void so_message(char *err, size_t errlen, const char *fmt, ...);
 void so_theta_nominal(double *theta);
 /* The columns of a matrix of this size (0: a vector or a number). */
 int64_t so_columns(so_size size, const so_dims *d);
+/* The dimensions an entry of this size runs over, as so_layout_field_doc names them ("", "m", "n,n", "theta"). */
+const char *so_shape_name(so_size size);
 
 #endif

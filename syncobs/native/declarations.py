@@ -266,6 +266,9 @@ def so_csv_header(meas: POINTER(Measurement), out: Text, outlen: c_size_t) -> c_
 def so_fmu_values(c: fmi2Component, nvars: Int32s) -> Doubles: ...
 @_c
 def so_fmu_kind_field(kind: Text, index: c_int32, name: TextOut, causality: TextOut) -> c_int32: ...
+@_c
+def so_fmu_kind_output(kind: Text, index: c_int32, shape: TextOut, vartype: TextOut, unit: TextOut,
+                       description: TextOut) -> c_int32: ...
 
 
 # ---- fmi2FunctionTypes.h: the FMI functions of the host library's FMI layer (fmi2.c) ----

@@ -1286,6 +1286,25 @@ SO_API int32_t so_fmu_kind_field(const char *kind, int32_t index, const char **n
     return -1;
 }
 
+SO_API int32_t so_fmu_kind_output(const char *kind, int32_t index, const char **shape, const char **vartype,
+                                  const char **unit, const char **description)
+{
+    const char *name, *causality;
+    const so_fmu_field *f;
+    size_t i;
+    const int32_t found = so_fmu_kind_field(kind, index, &name, &causality);
+    if (found != 1 || shape == NULL || vartype == NULL || unit == NULL || description == NULL)
+        return found == 1 ? -1 : found;
+    for (i = 0; strcmp(kinds[i]->name, kind) != 0; i++) continue;
+    f = &kinds[i]->fields[index];
+    if (f->causality != SO_OUTPUT) return 0;
+    *shape = so_shape_name(f->size);
+    *vartype = type_name(f->type);
+    *unit = f->unit != NULL ? f->unit : "";
+    *description = f->description != NULL ? f->description : "";
+    return 1;
+}
+
 SO_API const double *so_fmu_values(fmi2Component c, int32_t *nvars)
 {
     const so_fmu *fmu = (const so_fmu *)c;

@@ -27,11 +27,17 @@ typedef enum { SO_REAL, SO_INTEGER, SO_BOOLEAN, SO_STRING } so_type;
 typedef enum { SO_PARAMETER, SO_INPUT, SO_OUTPUT } so_causality;
 typedef enum { SO_MODE_INSTANTIATED, SO_MODE_INITIALIZATION, SO_MODE_STEPPING, SO_MODE_TERMINATED } so_fmu_mode;
 
-/* A field of a kind: its name in binding files, its length, and what it is. */
+/* A field of a kind: its name in binding files, its length, and what it is. An output declares its FMU
+ * variables here too (syncobs.fmi.interface reads them with so_fmu_kind_output): their type, unit (NULL: none)
+ * and description ({i}: the entry's 1-based index; a field of size SO_THETA is one variable <name>_<theta name>
+ * per parameter, {theta} and {theta_description} its name and description, its unit the parameter's). */
 typedef struct {
     const char *name;
     so_size size;
     so_causality causality;
+    so_type type;
+    const char *unit;
+    const char *description;
 } so_fmu_field;
 
 typedef struct so_fmu so_fmu;
@@ -92,13 +98,17 @@ struct so_fmu {
 };
 
 /* The fields every mechanical kind (observer, plant) starts with: the model of docs/design.md §1. */
-#define SO_FMU_MODEL_FIELD(name, size) {#name, size, SO_PARAMETER},
+#define SO_FMU_MODEL_FIELD(name, size) {#name, size, SO_PARAMETER, SO_REAL, NULL, NULL},
 #define SO_FMU_MODEL_ENUM(name, size) SO_FIELD_##name,
 enum { SO_MODEL_FIELDS(SO_FMU_MODEL_ENUM) SO_MODEL_FIELD_COUNT };
 
-/* A kind's own fields, X(name, size, causality): its table entries and its enum F_<name>. */
-#define SO_FMU_FIELD_ENTRY(name, size, causality) {#name, size, causality},
-#define SO_FMU_FIELD_ENUM(name, size, causality) F_##name,
+/* A kind's own fields, X(name, size, causality) or, for an output, X(name, size, SO_OUTPUT, type, unit,
+ * description): its table entries and its enum F_<name>. */
+#define SO_FMU_FIELD_ROW(name, size, causality, type, unit, description, ...) \
+    {#name, size, causality, type, unit, description},
+#define SO_FMU_FIELD_ENTRY(...) SO_FMU_FIELD_ROW(__VA_ARGS__, SO_REAL, NULL, NULL, 0)
+#define SO_FMU_FIELD_NAME(name, ...) F_##name,
+#define SO_FMU_FIELD_ENUM(...) SO_FMU_FIELD_NAME(__VA_ARGS__, 0)
 
 /* The fields both observer kinds (fmu_observer.c, fmu_adaptive.c) have, right after the model fields: the
  * shared observer I/O block (its variables: syncobs.fmi.interface._observer_io). */
@@ -107,9 +117,16 @@ enum { SO_MODEL_FIELDS(SO_FMU_MODEL_ENUM) SO_MODEL_FIELD_COUNT };
     X(stamp_latency, SO_ONE, SO_PARAMETER) \
     X(F, SO_R, SO_INPUT) X(F_rate, SO_R, SO_INPUT) X(chi, SO_M, SO_INPUT) X(collisions, SO_M, SO_INPUT) \
     X(t_collision, SO_M, SO_INPUT) \
-    X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(g_pre, SO_M, SO_OUTPUT) \
-    X(impacts, SO_M, SO_OUTPUT) X(stamps_dropped, SO_M, SO_OUTPUT)
-#define SO_FMU_OBSERVER_ENUM(name, size, causality) SO_OBS_##name,
+    X(q, SO_N, SO_OUTPUT, SO_REAL, "m", "estimated position q[{i}]") \
+    X(u, SO_N, SO_OUTPUT, SO_REAL, "m/s", "estimated velocity u[{i}]") \
+    X(g, SO_M, SO_OUTPUT, SO_REAL, "m", "estimated contact distance g[{i}]") \
+    X(g_pre, SO_M, SO_OUTPUT, SO_REAL, "m", "pre-jump contact distance at the latest detected collision of contact {i} " \
+      "(0 before any; updated by the doStep that sees the collision)") \
+    X(impacts, SO_M, SO_OUTPUT, SO_INTEGER, NULL, "detected collisions of contact {i} so far") \
+    X(stamps_dropped, SO_M, SO_OUTPUT, SO_INTEGER, NULL, "time stamps of contact {i} that came later than " \
+      "stamp_latency samples: counted, not applied")
+#define SO_FMU_OBSERVER_NAME(name, ...) SO_OBS_##name,
+#define SO_FMU_OBSERVER_ENUM(...) SO_FMU_OBSERVER_NAME(__VA_ARGS__, 0)
 enum { SO_OBS_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_OBSERVER_IO_FIELDS(SO_FMU_OBSERVER_ENUM) SO_OBSERVER_IO_COUNT };
 
 /* The inputs of a doStep as so_advance takes them, and the contact distances. */
@@ -167,6 +184,12 @@ SO_FMU_KINDS(SO_FMU_KIND_EXTERN)
  * strings); 1, or 0 past its last field, or -1 for an unknown kind or a NULL argument. What syncobs checks its
  * FMU declarations against. */
 SO_API int32_t so_fmu_kind_field(const char *kind, int32_t index, const char **name, const char **causality);
+/* The FMU variables field `index` of the kind named `kind` declares, if it is an output: the dimension its entries
+ * run over (so_layout_field_doc's shape: "" for one variable, "n", "m", "r", "theta"), the type ("Real",
+ * "Integer", "Boolean"), the unit ("" for none) and the description (so_fmu_field); static strings. 1 for an
+ * output, 0 for another field or past the last, -1 for an unknown kind or a NULL argument. */
+SO_API int32_t so_fmu_kind_output(const char *kind, int32_t index, const char **shape, const char **vartype,
+                                  const char **unit, const char **description);
 
 /* Messages through the host's logger: errors always, the rest when logging is on. */
 void so_fmu_log(const so_fmu *fmu, fmi2Status status, const char *category, const char *fmt, ...);

@@ -17,8 +17,13 @@
     X(fd_fraction, SO_ONE, SO_PARAMETER) X(gate, SO_ONE, SO_PARAMETER) X(warmup, SO_ONE, SO_PARAMETER) \
     X(force_highpass_inverse, SO_ONE, SO_PARAMETER) X(misfit_window, SO_ONE, SO_PARAMETER) \
     X(misfit_z, SO_ONE, SO_PARAMETER) \
-    X(theta, SO_THETA, SO_OUTPUT) X(theta_std, SO_THETA, SO_OUTPUT) \
-    X(sigma_g, SO_ONE, SO_OUTPUT) X(model_misfit, SO_ONE, SO_OUTPUT) X(misfit_statistic, SO_ONE, SO_OUTPUT)
+    X(theta, SO_THETA, SO_OUTPUT, SO_REAL, NULL, "adapted {theta}: {theta_description}") \
+    X(theta_std, SO_THETA, SO_OUTPUT, SO_REAL, NULL, "standard deviation of theta_{theta} (0: held)") \
+    X(sigma_g, SO_ONE, SO_OUTPUT, SO_REAL, "m", "estimated standard deviation of the pre-impact gap") \
+    X(model_misfit, SO_ONE, SO_OUTPUT, SO_BOOLEAN, NULL, "the model-misfit test is raised: the collisions are not " \
+      "explained by any theta of the model class, theta_std is no confidence") \
+    X(misfit_statistic, SO_ONE, SO_OUTPUT, SO_REAL, "1", "mean normalized innovation squared over the misfit window " \
+      "(the test is raised above the upper end of its chi-square band)")
 
 enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_OBSERVER_IO_FIELDS(SO_FMU_FIELD_ENUM)
        SO_ADAPTIVE_FMU_FIELDS(SO_FMU_FIELD_ENUM) F_COUNT };

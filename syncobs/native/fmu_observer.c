@@ -17,8 +17,15 @@
     X(jump_tolerance, SO_ONE, SO_PARAMETER) X(jump_tolerance_auto, SO_ONE, SO_PARAMETER) \
     X(gate, SO_ONE, SO_PARAMETER) X(gate_floor, SO_ONE, SO_PARAMETER) \
     X(gate_warmup, SO_ONE, SO_PARAMETER) X(sync_multiple, SO_ONE, SO_PARAMETER) X(sync_rejected, SO_ONE, SO_PARAMETER) \
-    X(jumped, SO_M, SO_OUTPUT) X(rejected, SO_M, SO_OUTPUT) X(rejected_g_pre, SO_M, SO_OUTPUT) \
-    X(synchronized, SO_ONE, SO_OUTPUT)
+    X(jumped, SO_M, SO_OUTPUT, SO_BOOLEAN, NULL, "whether the position jump fired at the latest detected collision " \
+      "of contact {i} (|g_pre| above the jump tolerance, jump not none)") \
+    X(rejected, SO_M, SO_OUTPUT, SO_INTEGER, NULL, "onsets of contact {i} the onset gate rejected (|g_pre| beyond " \
+      "the gate): counted, no constraint closed, no jump") \
+    X(rejected_g_pre, SO_M, SO_OUTPUT, SO_REAL, "m", "pre-jump contact distance of the latest onset of contact {i} " \
+      "the onset gate rejected (0 before any)") \
+    X(synchronized, SO_ONE, SO_OUTPUT, SO_BOOLEAN, NULL, "the synchronization signal: every contact with onsets past " \
+      "its warm-up, its robust |g_pre| scale within sync_multiple * gate_floor and at most sync_rejected of its " \
+      "onsets rejected")
 
 enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_OBSERVER_IO_FIELDS(SO_FMU_FIELD_ENUM) SO_OBSERVER_FIELDS(SO_FMU_FIELD_ENUM)
        F_COUNT };

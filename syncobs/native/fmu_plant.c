@@ -18,8 +18,14 @@
     X(chi_threshold, SO_ONE, SO_PARAMETER) X(chi_delay, SO_ONE, SO_PARAMETER) X(noise_q, SO_ONE, SO_PARAMETER) \
     X(noise_u, SO_ONE, SO_PARAMETER) X(seed, SO_ONE, SO_PARAMETER) \
     X(F, SO_R, SO_INPUT) X(F_rate, SO_R, SO_INPUT) \
-    X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) X(g, SO_M, SO_OUTPUT) X(chi, SO_M, SO_OUTPUT) \
-    X(collisions, SO_M, SO_OUTPUT) X(t_collision, SO_M, SO_OUTPUT)
+    X(q, SO_N, SO_OUTPUT, SO_REAL, "m", "measured position q[{i}]") \
+    X(u, SO_N, SO_OUTPUT, SO_REAL, "m/s", "measured velocity u[{i}]") \
+    X(g, SO_M, SO_OUTPUT, SO_REAL, "m", "contact distance g[{i}] (noise-free)") \
+    X(chi, SO_M, SO_OUTPUT, SO_BOOLEAN, NULL, "detected contact signal of contact {i} (after threshold and delay)") \
+    X(collisions, SO_M, SO_OUTPUT, SO_INTEGER, NULL, "onsets of contact {i} so far (the stop closing: g <= 0; a DAQ " \
+      "counter channel)") \
+    X(t_collision, SO_M, SO_OUTPUT, SO_REAL, "s", "time of the latest onset of contact {i}, located inside its step " \
+      "(-1 before one)")
 
 enum { F_FIRST = SO_MODEL_FIELD_COUNT - 1, SO_PLANT_FIELDS(SO_FMU_FIELD_ENUM) F_COUNT };
 static const so_fmu_field fields[] = {SO_MODEL_FIELDS(SO_FMU_MODEL_FIELD) SO_PLANT_FIELDS(SO_FMU_FIELD_ENTRY)};

@@ -15,8 +15,16 @@
 
 #define SO_REPLAY_FIELDS(X) \
     X(file, SO_ONE, SO_PARAMETER) X(interpolation, SO_ONE, SO_PARAMETER) \
-    X(F, SO_R, SO_OUTPUT) X(chi, SO_M, SO_OUTPUT) X(q, SO_N, SO_OUTPUT) X(u, SO_N, SO_OUTPUT) \
-    X(collisions, SO_M, SO_OUTPUT) X(t_collision, SO_M, SO_OUTPUT) X(F_rate, SO_R, SO_OUTPUT)
+    X(F, SO_R, SO_OUTPUT, SO_REAL, "N", "measured input force F[{i}]") \
+    X(chi, SO_M, SO_OUTPUT, SO_BOOLEAN, NULL, "measured contact signal of contact {i} (held)") \
+    X(q, SO_N, SO_OUTPUT, SO_REAL, "m", "measured position q[{i}]") \
+    X(u, SO_N, SO_OUTPUT, SO_REAL, "m/s", "measured velocity u[{i}]") \
+    X(collisions, SO_M, SO_OUTPUT, SO_INTEGER, NULL, "measured onset counter of contact {i} (0 without collision " \
+      "columns)") \
+    X(t_collision, SO_M, SO_OUTPUT, SO_REAL, "s", "measured time of the latest onset of contact {i} (-1 before one " \
+      "or without the column)") \
+    X(F_rate, SO_R, SO_OUTPUT, SO_REAL, "N/s", "slope of F[{i}] to the next sample (connect it to an FMU's F_rate: " \
+      "F at the steps' midpoints, second order)")
 
 enum { SO_REPLAY_FIELDS(SO_FMU_FIELD_ENUM) F_COUNT };
 static const so_fmu_field fields[] = {SO_REPLAY_FIELDS(SO_FMU_FIELD_ENTRY)};

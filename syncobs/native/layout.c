@@ -86,6 +86,8 @@ static const char *shape_of(so_size size)
     return "";
 }
 
+const char *so_shape_name(so_size size) { return shape_of(size); }
+
 typedef struct {
     const char *name;
     so_size size;
