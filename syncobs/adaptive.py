@@ -112,8 +112,7 @@ def parameters_of(nominal: VibroImpactSystem, mass: float = 1.0, damping: float 
 
 def _check_parameters(system: VibroImpactSystem, parameters: Sequence[str] | None, prior_std: Mapping | None,
                       force_highpass_inverse: float):
-    if not (math.isfinite(force_highpass_inverse) and force_highpass_inverse >= 0.0):
-        raise ParameterRangeError(f"force_highpass_inverse = {force_highpass_inverse} Hz must be finite and ≥ 0")
+    native.tables.check_setting("adaptive", "force_highpass_inverse", force_highpass_inverse)
     if parameters is None:
         parameters = DEFAULT_PARAMETERS + (("force_highpass",) if force_highpass_inverse > 0 else ())
     names = tuple(parameters)
@@ -341,19 +340,8 @@ class AdaptiveSyncObserver:
         names, std = _check_parameters(self.system, self.parameters, self.prior_std, self.force_highpass_inverse)
         object.__setattr__(self, "parameters", names)
         object.__setattr__(self, "_prior", std)
-        for label, value, ok in (("gap_noise", self.gap_noise, self.gap_noise > 0.0),
-                                 ("noise_adaptation", self.noise_adaptation, 0.0 <= self.noise_adaptation < 1.0),
-                                 ("forgetting", self.forgetting, 0.0 < self.forgetting <= 1.0),
-                                 ("fd_fraction", self.fd_fraction, 0.0 < self.fd_fraction <= 1.0),
-                                 ("gate", self.gate, self.gate > 0.0),
-                                 ("noise_floor", self.noise_floor, self.noise_floor >= 0.0),
-                                 ("warmup", self.warmup, self.warmup >= 0.0),
-                                 ("misfit_z", self.misfit_z, True)):
-            if not (ok and (math.isfinite(value) or label == "gate")):
-                raise ParameterRangeError(f"{label} = {value} is out of range")
-        if not (isinstance(self.misfit_window, (int, np.integer)) and 1 <= self.misfit_window <= 10**6):
-            raise ParameterRangeError(f"misfit_window = {self.misfit_window!r} must be a whole number of collisions "
-                                      "in [1, 1e6]")
+        for name, value in self._settings().items():  # the core's ranges (so_check_setting), the FMU's check
+            native.tables.check_setting("adaptive", name, value)
         if self.directions is not None:
             V = np.asarray(self.directions, dtype=float)
             V = V[:, None] if V.ndim == 1 else V
@@ -369,15 +357,19 @@ class AdaptiveSyncObserver:
         """θ_0: the nominal model, shape (p,)."""
         return np.array([_nominal(n) for n in self.parameters])
 
+    def _settings(self) -> dict[str, float]:
+        """These settings by their names in the core's ``SO_ADAPTIVE_FIELDS``."""
+        return {"gap_noise": self.gap_noise, "noise_floor": self.noise_floor,
+                "noise_adaptation": self.noise_adaptation, "forgetting": self.forgetting,
+                "fd_fraction": self.fd_fraction, "gate": self.gate, "warmup": self.warmup,
+                "adapt": float(self.adapt), "force_highpass_inverse": self.force_highpass_inverse,
+                "misfit_window": float(self.misfit_window), "misfit_z": self.misfit_z}
+
     def _settings_block(self) -> np.ndarray:
         """The core's ``SO_ADAPTIVE_FIELDS`` block of these settings."""
         layout = native.Layout("adaptive", self._template._native.dims)
         block = layout.new()
-        values = {"gap_noise": self.gap_noise, "noise_floor": self.noise_floor,
-                  "noise_adaptation": self.noise_adaptation, "forgetting": self.forgetting,
-                  "fd_fraction": self.fd_fraction, "gate": self.gate, "warmup": self.warmup,
-                  "adapt": float(self.adapt), "force_highpass_inverse": self.force_highpass_inverse,
-                  "misfit_window": float(self.misfit_window), "misfit_z": self.misfit_z}
+        values = self._settings()
         for name, view in layout.views(block).items():
             view[:] = values[name]
         return block

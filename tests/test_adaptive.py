@@ -241,7 +241,7 @@ def test_adapt_and_identify_commands(tmp_path, capsys):
     assert main(["adapt", str(csv), "--params", "mass,spring", "--out", str(tmp_path / "x"), "--quiet"]) == 2
     assert "not one of" in capsys.readouterr().err
     assert main(["adapt", str(csv), "--forgetting", "1.5", "--out", str(tmp_path / "y"), "--quiet"]) == 2
-    assert "forgetting = 1.5 is out of range" in capsys.readouterr().err
+    assert "forgetting = 1.5 must lie in (0, 1]" in capsys.readouterr().err
     # λ = 1 keeps every collision: σ never grows
     assert main(["adapt", str(csv), "--params", "stiffness,stop_offset", "--forgetting", "1", "--out",
                  str(tmp_path / "kept"), "--quiet"]) == 0

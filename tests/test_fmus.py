@@ -13,8 +13,9 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from syncobs import (CompliantPlant, LateStampWarning, Measurement, OnsetGate, RejectedOnsetWarning, RigidPlant,
-                     SyncObserver, VibroImpactSystem, write_csv)
+from syncobs import (AdaptiveSyncObserver, CompliantPlant, LateStampWarning, Measurement, OnsetGate,
+                     ParameterRangeError, RejectedOnsetWarning, RigidPlant, SyncObserver, VibroImpactSystem, paper_2dof,
+                     write_csv)
 from syncobs.fmi.build import build_fmus, interface_markdown
 
 from helpers import excitation_record, force_rates
@@ -507,7 +508,32 @@ def test_a_stamp_latency_beyond_its_bound_is_refused(fmus, driver, name):
     d = driver(fmus[name])
     with pytest.raises(FMICallException, match="fmi2ExitInitializationMode failed with status [34]"):
         d.initialize(stamp_latency=65)
-    assert re.search(r"stamp_latency = 65 must lie in 0 \.\.\. 64 samples", d.log_text()), d.log_text()
+    assert re.search(r"stamp_latency = 65 must be an integer in 0 \.\.\. 64 samples", d.log_text()), d.log_text()
+
+
+@pytest.mark.parametrize("name, setting, value, offline, message", [
+    ("SyncObserver", "gate_floor", -1.0, lambda: OnsetGate(floor=-1.0), "gate_floor = -1 must be >= 0 and finite"),
+    ("SyncObserver", "gate_warmup", -3, lambda: OnsetGate(warmup=-3),
+     "gate_warmup = -3 must be an integer >= 0 collisions"),
+    ("SyncObserver", "sync_rejected", 1.5, lambda: OnsetGate(sync_rejected=1.5),
+     r"sync_rejected = 1.5 must lie in \[0, 1\]"),
+    ("AdaptiveSyncObserver", "forgetting", 1.5, lambda: AdaptiveSyncObserver(paper_2dof(), H, forgetting=1.5),
+     r"forgetting = 1.5 must lie in \(0, 1\]"),
+    ("AdaptiveSyncObserver", "misfit_window", 0, lambda: AdaptiveSyncObserver(paper_2dof(), H, misfit_window=0),
+     r"misfit_window = 0 must be a whole number of collisions in \[1, 1e6\]"),
+    ("AdaptiveSyncObserver", "gate", 0.0, lambda: AdaptiveSyncObserver(paper_2dof(), H, gate=0.0),
+     r"gate = 0 must be positive \(inf: none rejected\)"),
+])
+def test_a_bad_setting_is_refused_with_the_cores_message_offline_and_by_the_fmus(fmus, driver, name, setting, value,
+                                                                                 offline, message):
+    """One check of the settings (so_check_settings): the Python class raises its message, the FMU (either kind)
+    logs it with fmi2Error."""
+    with pytest.raises(ParameterRangeError, match=f"^{message}$") as refused:
+        offline()
+    d = driver(fmus[name])
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode failed with status [34]"):
+        d.initialize(**{setting: value})
+    assert any(status >= 3 and str(refused.value) in text for status, text in d.messages), d.log_text()
 
 
 @pytest.mark.parametrize("name, variable, value, message", [

@@ -134,11 +134,11 @@ def test_synchronized_holds_on_the_clean_record_and_not_on_another_window(twin, 
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    ({"gate": -1.0}, "onset gate = -1.0 must be ≥ 0"),
-    ({"floor": float("nan")}, "floor = nan m must be ≥ 0 and finite"),
-    ({"warmup": 2.5}, "warmup = 2.5 must be an integer"),
-    ({"sync_multiple": -2.0}, "sync_multiple = -2.0 must be ≥ 0"),
-    ({"sync_rejected": 1.5}, r"sync_rejected = 1.5 must lie in \[0, 1\]"),
+    ({"gate": -1.0}, r"^gate = -1 must be >= 0 \(0 or inf: none rejected\)$"),
+    ({"floor": float("nan")}, "^gate_floor = nan must be >= 0 and finite$"),
+    ({"warmup": 2.5}, "^gate_warmup = 2.5 must be an integer >= 0 collisions$"),
+    ({"sync_multiple": np.inf}, "^sync_multiple = inf must be >= 0 and finite$"),
+    ({"sync_rejected": 1.5}, r"^sync_rejected = 1.5 must lie in \[0, 1\]$"),
 ])
 def test_bad_gate_settings_are_refused(kwargs, match):
     with pytest.raises(ParameterRangeError, match=match):

@@ -252,7 +252,7 @@ def test_bad_integrator_settings_are_refused(paper):
         RigidPlant(paper, 0.0).simulate(np.zeros(3))
     with pytest.raises(ParameterRangeError, match="jump 'X' is not one of none, K, M"):
         MoreauJean(paper, 1e-3, mode="switched", jump="X")
-    with pytest.raises(ParameterRangeError, match="solver tol = 0.0 must lie in"):
+    with pytest.raises(ParameterRangeError, match=r"^solver tol = 0 must lie in \(0, 1\)$"):
         ContactSolverOptions(tol=0.0)
     with pytest.raises(ParameterRangeError, match="solver alpha = 2.5"):
         ContactSolverOptions(alpha=2.5)
@@ -291,7 +291,7 @@ def test_native_stepper_equals_a_second_implementation_with_an_exact_contact_sol
     (dict(jump_tolerance=np.inf), "jump_tolerance = inf must be >= 0 and finite"),
 ])
 def test_the_settings_are_refused_by_the_cores_check(paper, setting, text):
-    # one check of the settings, the core's so_check_options (the FMUs' too): its text, named by the system
+    # one check of the settings, the core's so_check_settings (the FMUs' too): its text, named by the system
     from syncobs import ParameterRangeError
 
     with pytest.raises(ParameterRangeError, match=re.escape(f"paper_2dof: {text}")):

@@ -9,7 +9,6 @@ the observer and the FMUs all use it.
 from __future__ import annotations
 
 import ctypes
-import math
 import weakref
 from dataclasses import dataclass, field
 
@@ -48,12 +47,8 @@ class ContactSolverOptions:
     max_iter: int = 1000
 
     def __post_init__(self) -> None:
-        if not (0.0 < self.tol < 1.0):
-            raise ParameterRangeError(f"solver tol = {self.tol} must lie in (0, 1)")
-        if not (0.0 < self.alpha < 2.0):
-            raise ParameterRangeError(f"solver alpha = {self.alpha} must lie in (0, 2)")
-        if self.max_iter < 1:
-            raise ParameterRangeError(f"solver max_iter = {self.max_iter} must be ≥ 1")
+        for name in ("tol", "alpha", "max_iter"):  # the core's ranges (so_check_setting), the FMUs' check
+            native.tables.check_setting("options", name, getattr(self, name))
 
 
 INPUT_HOLDS = ("foh", "zoh")
@@ -106,20 +101,12 @@ class OnsetGate:
     sync_rejected: float = 0.25
 
     def __post_init__(self) -> None:
-        if not self.gate >= 0.0:
-            raise ParameterRangeError(f"onset gate = {self.gate} must be ≥ 0")
-        if not (self.floor >= 0.0 and math.isfinite(self.floor)):
-            raise ParameterRangeError(f"onset gate floor = {self.floor} m must be ≥ 0 and finite")
-        if int(self.warmup) != self.warmup or not 0 <= self.warmup <= 1e9:
-            raise ParameterRangeError(f"onset gate warmup = {self.warmup} must be an integer ≥ 0 collisions")
-        if not (self.sync_multiple >= 0.0 and math.isfinite(self.sync_multiple)):
-            raise ParameterRangeError(f"sync_multiple = {self.sync_multiple} must be ≥ 0 and finite")
-        if not 0.0 <= self.sync_rejected <= 1.0:
-            raise ParameterRangeError(f"sync_rejected = {self.sync_rejected} must lie in [0, 1]")
+        for name, value in self.options().items():  # the core's ranges (so_check_setting), the FMUs' check
+            native.tables.check_setting("options", name, value)
 
     def options(self) -> dict[str, float]:
         """The core's option fields (syncobs.h SO_OPTION_FIELDS)."""
-        return {"gate": float(self.gate), "gate_floor": float(self.floor), "gate_warmup": int(self.warmup),
+        return {"gate": float(self.gate), "gate_floor": float(self.floor), "gate_warmup": float(self.warmup),
                 "sync_multiple": float(self.sync_multiple), "sync_rejected": float(self.sync_rejected)}
 
 
@@ -229,7 +216,7 @@ class MoreauJean:
     _native: _NativeIntegrator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        # the names are Python's; the ranges of the numbers are the core's so_check_options (the FMUs' check)
+        # the names are Python's; the ranges of the numbers are the core's so_check_settings (the FMUs' check)
         h = float(self.h)
         modes, jumps = native.named("mode"), native.named("jump")
         if self.mode not in modes:

@@ -274,19 +274,7 @@ so_adaptive *so_adaptive_new(const so_dims *d, const double *model, const double
     so_bind_options(&ov, a->options, d);
     so_bind_model(&mv, a->nominal, d);
     if (*ov.mode != SO_MODE_SWITCHED) { so_message(err, errlen, "the adaptive observer is a switched slave"); goto fail; }
-    if (!(*a->set.gap_noise > 0.0) || !(*a->set.noise_floor >= 0.0) || !(*a->set.noise_adaptation >= 0.0)
-        || !(*a->set.noise_adaptation < 1.0) || !(*a->set.forgetting > 0.0) || !(*a->set.forgetting <= 1.0)
-        || !(*a->set.fd_fraction > 0.0) || !(*a->set.gate > 0.0) || !(*a->set.warmup >= 0.0)
-        || !(*a->set.force_highpass_inverse >= 0.0) || !isfinite(*a->set.force_highpass_inverse)) {
-        so_message(err, errlen, "adaptive settings out of range");
-        goto fail;
-    }
-    if (!(*a->set.misfit_window >= 1.0) || !(*a->set.misfit_window <= 1e6)
-        || *a->set.misfit_window != floor(*a->set.misfit_window) || !isfinite(*a->set.misfit_z)) {
-        so_message(err, errlen, "misfit_window %g must be a whole number of collisions in [1, 1e6], misfit_z %g finite",
-                   *a->set.misfit_window, *a->set.misfit_z);
-        goto fail;
-    }
+    if (so_check_settings(SO_LAYOUT_ADAPTIVE, d, a->settings, err, errlen) != SO_FAULT_NONE) goto fail;
     a->window = (int32_t)*a->set.misfit_window;
     a->nis = zeros((size_t)a->window, sizeof(double));
     if (a->nis == NULL) { so_message(err, errlen, "out of memory"); goto fail; }

@@ -157,58 +157,109 @@ int32_t so_check_model(const so_dims *d, const double *model, char *err, size_t 
         }
     return SO_FAULT_NONE;
 }
-int32_t so_check_options(const so_dims *d, const double *options, char *err, size_t errlen)
+/* The admissible values of the settings, entry by entry: X(layout, field, label, lo, hi, flags, text). An entry v
+ * passes if lo <= v <= hi (lo < v with SO_ABOVE, v < hi with SO_BELOW), v is finite (or +inf with SO_INF_OK)
+ * and, with SO_WHOLE, a whole number; else the message is "<label> = <v> <text>". Every field of the layouts
+ * OPTIONS (SO_OPTION_FIELDS) and ADAPTIVE (SO_ADAPTIVE_FIELDS) has its row. */
+#define SO_ABOVE 1
+#define SO_BELOW 2
+#define SO_WHOLE 4
+#define SO_INF_OK 8
+#define SO_STR(x) SO_STR_(x)
+#define SO_STR_(x) #x
+#define SO_SETTING_RANGES(X) \
+    X(OPTIONS, h, "step size h", 0.0, HUGE_VAL, SO_ABOVE, "must be positive and finite") \
+    X(OPTIONS, mode, "mode", 0.0, SO_MODE_COUNT - 1, SO_WHOLE, "is not one of 0 (geometric), 1 (switched), 2 (compliant)") \
+    X(OPTIONS, jump, "jump", 0.0, SO_JUMP_COUNT - 1, SO_WHOLE, "is not one of 0 (none), 1 (K), 2 (M)") \
+    X(OPTIONS, jump_tolerance, "jump_tolerance", 0.0, HUGE_VAL, 0, "must be >= 0 and finite") \
+    X(OPTIONS, jump_tolerance_auto, "jump_tolerance_auto", 0.0, 1.0, SO_WHOLE, "must be 0 or 1") \
+    X(OPTIONS, contact_stiffness, "contact_stiffness", 0.0, HUGE_VAL, SO_ABOVE, "must be positive and finite") \
+    X(OPTIONS, substeps, "substeps", 1.0, 1e6, SO_WHOLE, "must be a positive integer") \
+    X(OPTIONS, adaptive, "adaptive", 0.0, 1.0, SO_WHOLE, "must be 0 or 1") \
+    X(OPTIONS, tol, "solver tol", 0.0, 1.0, SO_ABOVE | SO_BELOW, "must lie in (0, 1)") \
+    X(OPTIONS, alpha, "solver alpha", 0.0, 2.0, SO_ABOVE | SO_BELOW, "must lie in (0, 2)") \
+    X(OPTIONS, max_iter, "solver max_iter", 1.0, 1e9, SO_WHOLE, "must be an integer >= 1") \
+    X(OPTIONS, locate_impacts, "locate_impacts", 0.0, 1.0, SO_WHOLE, "must be 0 or 1") \
+    X(OPTIONS, stamp_latency, "stamp_latency", 0.0, SO_STAMP_LATENCY_MAX, SO_WHOLE, \
+      "must be an integer in 0 ... " SO_STR(SO_STAMP_LATENCY_MAX) " samples") \
+    X(OPTIONS, gate, "gate", 0.0, HUGE_VAL, SO_INF_OK, "must be >= 0 (0 or inf: none rejected)") \
+    X(OPTIONS, gate_floor, "gate_floor", 0.0, HUGE_VAL, 0, "must be >= 0 and finite") \
+    X(OPTIONS, gate_warmup, "gate_warmup", 0.0, 1e9, SO_WHOLE, "must be an integer >= 0 collisions") \
+    X(OPTIONS, sync_multiple, "sync_multiple", 0.0, HUGE_VAL, 0, "must be >= 0 and finite") \
+    X(OPTIONS, sync_rejected, "sync_rejected", 0.0, 1.0, 0, "must lie in [0, 1]") \
+    X(ADAPTIVE, gap_noise, "gap_noise", 0.0, HUGE_VAL, SO_ABOVE, "must be positive and finite") \
+    X(ADAPTIVE, noise_floor, "noise_floor", 0.0, HUGE_VAL, 0, "must be >= 0 and finite") \
+    X(ADAPTIVE, noise_adaptation, "noise_adaptation", 0.0, 1.0, SO_BELOW, "must lie in [0, 1)") \
+    X(ADAPTIVE, forgetting, "forgetting", 0.0, 1.0, SO_ABOVE, "must lie in (0, 1]") \
+    X(ADAPTIVE, fd_fraction, "fd_fraction", 0.0, 1.0, SO_ABOVE, "must lie in (0, 1]") \
+    X(ADAPTIVE, gate, "gate", 0.0, HUGE_VAL, SO_ABOVE | SO_INF_OK, "must be positive (inf: none rejected)") \
+    X(ADAPTIVE, warmup, "warmup", 0.0, HUGE_VAL, 0, "must be >= 0 and finite") \
+    X(ADAPTIVE, adapt, "adapt", 0.0, 1.0, SO_WHOLE, "must be 0 or 1") \
+    X(ADAPTIVE, force_highpass_inverse, "force_highpass_inverse", 0.0, HUGE_VAL, 0, "must be >= 0 and finite") \
+    X(ADAPTIVE, misfit_window, "misfit_window", 1.0, 1e6, SO_WHOLE, "must be a whole number of collisions in [1, 1e6]") \
+    X(ADAPTIVE, misfit_z, "misfit_z", -HUGE_VAL, HUGE_VAL, 0, "must be finite")
+
+typedef struct {
+    int32_t layout;
+    const char *field, *label;
+    double lo, hi;
+    int32_t flags;
+    const char *text;
+} so_setting_range;
+
+static const so_setting_range setting_ranges[] = {
+#define SO_SETTING_ROW(layout, field, label, lo, hi, flags, text) {SO_LAYOUT_##layout, #field, label, lo, hi, flags, text},
+    SO_SETTING_RANGES(SO_SETTING_ROW)
+#undef SO_SETTING_ROW
+};
+
+static const so_setting_range *setting_range(int32_t layout, const char *name)
 {
-    so_option_view view, *o = &view;
-    int32_t i;
-    so_bind_options(o, (double *)options, d);
-    if (!(*o->h > 0.0 && isfinite(*o->h))) { so_message(err, errlen, "step size h = %g must be positive and finite", *o->h); return SO_FAULT_RANGE; }
-    if (!(*o->mode == SO_MODE_GEOMETRIC || *o->mode == SO_MODE_SWITCHED || *o->mode == SO_MODE_COMPLIANT)) {
-        so_message(err, errlen, "mode = %g is not one of 0 (geometric), 1 (switched), 2 (compliant)", *o->mode);
-        return SO_FAULT_RANGE;
+    size_t i;
+    for (i = 0; name != NULL && i < sizeof setting_ranges / sizeof setting_ranges[0]; i++)
+        if (setting_ranges[i].layout == layout && strcmp(setting_ranges[i].field, name) == 0) return &setting_ranges[i];
+    return NULL;
+}
+
+/* Entry `entry` (-1: the only one) of a setting against its range. */
+static int32_t check_entry(const so_setting_range *s, int64_t entry, double v, char *err, size_t errlen)
+{
+    char label[96];
+    const int ok = !isnan(v) && ((s->flags & SO_ABOVE) ? v > s->lo : v >= s->lo)
+                   && ((s->flags & SO_BELOW) ? v < s->hi : v <= s->hi) && (isfinite(v) || (s->flags & SO_INF_OK))
+                   && (!(s->flags & SO_WHOLE) || floor(v) == v);
+    if (ok) return SO_FAULT_NONE;
+    if (entry < 0) snprintf(label, sizeof label, "%s", s->label);
+    else snprintf(label, sizeof label, "%s[%lld]", s->label, (long long)(entry + 1));
+    so_message(err, errlen, "%s = %g %s", label, v, s->text);
+    return SO_FAULT_RANGE;
+}
+
+int32_t so_check_setting(int32_t layout, const char *name, double value, char *err, size_t errlen)
+{
+    const so_setting_range *s = setting_range(layout, name);
+    if (s == NULL) {
+        so_message(err, errlen, "no setting %s in layout %d", name != NULL ? name : "(NULL)", layout);
+        return -1;
     }
-    if (!(*o->jump == SO_JUMP_NONE || *o->jump == SO_JUMP_K || *o->jump == SO_JUMP_M)) {
-        so_message(err, errlen, "jump = %g is not one of 0 (none), 1 (K), 2 (M)", *o->jump);
-        return SO_FAULT_RANGE;
+    return check_entry(s, -1, value, err, errlen);
+}
+
+int32_t so_check_settings(int32_t layout, const so_dims *d, const double *block, char *err, size_t errlen)
+{
+    const char *name;
+    int64_t offset, length, k;
+    int32_t index, fault;
+    if (d == NULL || block == NULL || (layout != SO_LAYOUT_OPTIONS && layout != SO_LAYOUT_ADAPTIVE)) {
+        so_message(err, errlen, "no settings block %d", layout);
+        return -1;
     }
-    for (i = 0; i < d->m; i++)
-        if (!(o->jump_tolerance[i] >= 0.0 && isfinite(o->jump_tolerance[i]))) {
-            so_message(err, errlen, "jump_tolerance = %g must be >= 0 and finite", o->jump_tolerance[i]);
-            return SO_FAULT_RANGE;
-        }
-    if (!(*o->contact_stiffness > 0.0 && isfinite(*o->contact_stiffness))) {
-        so_message(err, errlen, "contact_stiffness = %g must be positive and finite", *o->contact_stiffness);
-        return SO_FAULT_RANGE;
-    }
-    if (!(*o->substeps >= 1.0 && *o->substeps <= 1e6 && floor(*o->substeps) == *o->substeps)) {
-        so_message(err, errlen, "substeps = %g must be a positive integer", *o->substeps);
-        return SO_FAULT_RANGE;
-    }
-    if (!(*o->tol > 0.0 && *o->tol < 1.0)) { so_message(err, errlen, "solver tol = %g must lie in (0, 1)", *o->tol); return SO_FAULT_RANGE; }
-    if (!(*o->alpha > 0.0 && *o->alpha < 2.0)) { so_message(err, errlen, "solver alpha = %g must lie in (0, 2)", *o->alpha); return SO_FAULT_RANGE; }
-    if (!(*o->max_iter >= 1.0 && *o->max_iter <= 1e9)) {
-        so_message(err, errlen, "solver max_iter = %g must be >= 1", *o->max_iter);
-        return SO_FAULT_RANGE;
-    }
-    if (!(*o->stamp_latency >= 0.0 && *o->stamp_latency <= SO_STAMP_LATENCY_MAX
-          && floor(*o->stamp_latency) == *o->stamp_latency)) {
-        so_message(err, errlen, "stamp_latency = %g must be an integer in 0 ... %d samples", *o->stamp_latency,
-                   SO_STAMP_LATENCY_MAX);
-        return SO_FAULT_RANGE;
-    }
-    if (!(*o->gate >= 0.0) || !(*o->gate_floor >= 0.0 && isfinite(*o->gate_floor))) {
-        so_message(err, errlen, "gate = %g must be >= 0 and gate_floor = %g m >= 0 and finite", *o->gate,
-                   *o->gate_floor);
-        return SO_FAULT_RANGE;
-    }
-    if (!(*o->gate_warmup >= 0.0 && *o->gate_warmup <= 1e9 && floor(*o->gate_warmup) == *o->gate_warmup)) {
-        so_message(err, errlen, "gate_warmup = %g must be an integer >= 0 collisions", *o->gate_warmup);
-        return SO_FAULT_RANGE;
-    }
-    if (!(*o->sync_multiple >= 0.0) || !(*o->sync_rejected >= 0.0 && *o->sync_rejected <= 1.0)) {
-        so_message(err, errlen, "sync_multiple = %g must be >= 0 and sync_rejected = %g lie in [0, 1]",
-                   *o->sync_multiple, *o->sync_rejected);
-        return SO_FAULT_RANGE;
+    for (index = 0; so_layout_field(layout, index, d, &name, &offset, &length) == 0; index++) {
+        const so_setting_range *s = setting_range(layout, name);
+        if (s == NULL) { so_message(err, errlen, "setting %s has no range", name); return -1; }
+        for (k = 0; k < length; k++)
+            if ((fault = check_entry(s, length > 1 ? k : -1, block[offset + k], err, errlen)) != SO_FAULT_NONE)
+                return fault;
     }
     return SO_FAULT_NONE;
 }
@@ -382,7 +433,7 @@ so_integrator *so_integrator_new(const so_dims *d, const double *model, const do
     }
     so_bind_model(&mv, (double *)model, d);
     so_bind_options(&ov, (double *)options, d);
-    if (so_check_model(d, model, err, errlen) != SO_FAULT_NONE || so_check_options(d, options, err, errlen) != SO_FAULT_NONE)
+    if (so_check_model(d, model, err, errlen) != SO_FAULT_NONE || so_check_settings(SO_LAYOUT_OPTIONS, d, options, err, errlen) != SO_FAULT_NONE)
         return NULL;
     integ = calloc(1, sizeof(*integ));
     if (integ == NULL) { so_message(err, errlen, "out of memory"); return NULL; }

@@ -94,18 +94,13 @@ static int create(so_fmu *fmu)
     }
     so_bind_options(&ov, options, d);
     so_bind_adaptive(&sv, settings, d);
-    if (so_fmu_parameter(fmu, F_h, 1, 1e-300, ov.h) != 0 || so_fmu_jump_option(fmu, F_jump, ov.jump) != 0
-        || so_fmu_parameter(fmu, F_gap_noise, 1, 1e-300, sv.gap_noise) != 0
-        || so_fmu_parameter(fmu, F_noise_floor, 1, 0.0, sv.noise_floor) != 0
-        || so_fmu_parameter(fmu, F_noise_adaptation, 1, 0.0, sv.noise_adaptation) != 0
-        || so_fmu_parameter(fmu, F_forgetting, 1, 1e-300, sv.forgetting) != 0
-        || so_fmu_parameter(fmu, F_fd_fraction, 1, 1e-300, sv.fd_fraction) != 0
-        || so_fmu_parameter(fmu, F_warmup, 1, 0.0, sv.warmup) != 0
-        || so_fmu_parameter(fmu, F_force_highpass_inverse, 1, 0.0, sv.force_highpass_inverse) != 0
-        || so_fmu_parameter(fmu, F_misfit_window, 1, 1.0, sv.misfit_window) != 0)
-        goto done;
-    *sv.misfit_z = so_fmu_value(fmu, F_misfit_z, 0);
-    *sv.gate = so_fmu_value(fmu, F_gate, 0);
+    if (so_fmu_parameter(fmu, F_h, 1, 1e-300, ov.h) != 0 || so_fmu_jump_option(fmu, F_jump, ov.jump) != 0) goto done;
+    /* the settings as set: so_adaptive_new checks them (so_check_settings) */
+#define SO_FMU_SETTING(name) *sv.name = so_fmu_value(fmu, F_##name, 0);
+    SO_FMU_SETTING(gap_noise) SO_FMU_SETTING(noise_floor) SO_FMU_SETTING(noise_adaptation) SO_FMU_SETTING(forgetting)
+    SO_FMU_SETTING(fd_fraction) SO_FMU_SETTING(warmup) SO_FMU_SETTING(force_highpass_inverse)
+    SO_FMU_SETTING(misfit_window) SO_FMU_SETTING(misfit_z) SO_FMU_SETTING(gate)
+#undef SO_FMU_SETTING
     *sv.adapt = 1.0;
     so_fmu_observer_options(&ov);
     if (so_fmu_stamp_latency(fmu, ov.stamp_latency) != 0) goto done;

@@ -64,9 +64,9 @@ void so_fmu_observer_options(so_option_view *ov)
 int so_fmu_stamp_latency(so_fmu *fmu, double *out)
 {
     const double v = so_fmu_value(fmu, SO_OBS_stamp_latency, 0);
-    if (!(v >= 0.0 && v <= SO_STAMP_LATENCY_MAX)) {
-        so_fmu_log(fmu, fmi2Error, "logStatusError", "stamp_latency = %g must lie in 0 ... %d samples", v,
-                   SO_STAMP_LATENCY_MAX);
+    char err[256];
+    if (so_check_setting(SO_LAYOUT_OPTIONS, "stamp_latency", v, err, sizeof err) != SO_FAULT_NONE) {
+        so_fmu_log(fmu, fmi2Error, "logStatusError", "%s", err);
         return -1;
     }
     *out = v;

@@ -267,8 +267,14 @@ typedef enum { SO_FAULTS(SO_FAULT_ENUM) SO_FAULT_COUNT } so_fault;
  * its entry (1-based, the FMU parameters' names: "K[1,2]", "mu[2]"). The one check of a model: the integrator,
  * the FMUs and VibroImpactSystem make it. */
 SO_API int32_t so_check_model(const so_dims *d, const double *model, char *err, size_t errlen);
-/* The options of an integrator (SO_OPTION_FIELDS): SO_FAULT_NONE, or SO_FAULT_RANGE with a message. */
-SO_API int32_t so_check_options(const so_dims *d, const double *options, char *err, size_t errlen);
+/* The one check of the settings: every entry of a block of the layout SO_LAYOUT_OPTIONS (an integrator's options)
+ * or SO_LAYOUT_ADAPTIVE (the adaptive observer's settings) in its range. SO_FAULT_NONE, or SO_FAULT_RANGE with a
+ * message naming the setting and the value ("gate_floor = -1 must be >= 0 and finite"; an entry of a longer field
+ * 1-based: "jump_tolerance[2]"); -1 for another layout or a NULL argument. The integrator, the adaptive observer,
+ * the FMUs and the Python settings classes make it. */
+SO_API int32_t so_check_settings(int32_t layout, const so_dims *d, const double *block, char *err, size_t errlen);
+/* so_check_settings on one value of the setting `name` of the layout; -1 for a name the layout has no range for. */
+SO_API int32_t so_check_setting(int32_t layout, const char *name, double value, char *err, size_t errlen);
 /* The exception a fault is raised as ("" for none, NULL past the last). */
 SO_API const char *so_fault_name(int32_t fault);
 

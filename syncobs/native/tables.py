@@ -1,5 +1,6 @@
 """The tables the core declares once, read from the library: the model's fields (``SO_MODEL_TABLE``), the
-adaptable parameters θ (``SO_THETA_TABLE``), the one model check (``so_check_model``) and the named constants.
+adaptable parameters θ (``SO_THETA_TABLE``), the one model check (``so_check_model``), the one check of the settings
+(``so_check_settings``) and the named constants.
 
 Python derives from these what it used to restate: the :class:`~syncobs.model.VibroImpactSystem` dataclass
 and its TOML table, the FMU parameters, the θ of the adaptive observer, its units and its display.
@@ -17,7 +18,8 @@ import numpy as np
 from .. import exceptions
 from . import dims_array, lib, named, pointer
 
-__all__ = ["ModelField", "ThetaParameter", "model_fields", "theta_table", "check_model", "constant"]
+__all__ = ["ModelField", "ThetaParameter", "model_fields", "theta_table", "check_model", "check_setting",
+           "check_settings", "constant"]
 
 
 @dataclass(frozen=True)
@@ -146,10 +148,51 @@ def check_model(dims: np.ndarray, model: np.ndarray) -> None:
         as the FMU parameters name them.
     """
     err = ctypes.create_string_buffer(512)
-    fault = lib().so_check_model(pointer(dims, ctypes.c_int32), pointer(model), err, len(err))
+    _raise_fault(lib().so_check_model(pointer(dims, ctypes.c_int32), pointer(model), err, len(err)), err)
+
+
+def _raise_fault(fault: int, err) -> None:
+    if fault < 0:
+        raise exceptions.NativeNameError(err.value.decode())
     if fault:
-        cls = getattr(exceptions, lib().so_fault_name(fault).decode())
-        raise cls(err.value.decode())
+        raise getattr(exceptions, lib().so_fault_name(fault).decode())(err.value.decode())
+
+
+def check_settings(layout: str, dims: np.ndarray, block: np.ndarray) -> None:
+    """Every entry of a settings block in its range (``so_check_settings``: the check the integrator, the adaptive
+    observer and the FMUs make).
+
+    Parameters
+    ----------
+    layout : {"options", "adaptive"}
+        ``SO_OPTION_FIELDS`` (an integrator's options) or ``SO_ADAPTIVE_FIELDS`` (the adaptive observer's).
+    dims : ndarray of int32, shape (4,)
+    block : ndarray of float64
+        The block of that layout for these dimensions.
+
+    Raises
+    ------
+    ParameterRangeError
+        With the core's message naming the setting and its value (entries of a longer field 1-based).
+    """
+    err = ctypes.create_string_buffer(512)
+    _raise_fault(lib().so_check_settings(named("layout")[layout], pointer(dims, ctypes.c_int32), pointer(block),
+                                         err, len(err)), err)
+
+
+def check_setting(layout: str, name: str, value: float) -> None:
+    """One value of the setting ``name`` of a settings layout in its range (``so_check_setting``): what a settings
+    class checks when it is made, with the message the FMUs log for the same value.
+
+    Raises
+    ------
+    ParameterRangeError
+        With the core's message.
+    NativeNameError
+        A name the layout has no setting of.
+    """
+    err = ctypes.create_string_buffer(512)
+    _raise_fault(lib().so_check_setting(named("layout")[layout], name.encode(), float(value), err, len(err)), err)
 
 
 def constant(name: str) -> float:
