@@ -139,7 +139,7 @@ def test_the_fields_are_the_cores():
     optional = [name for name, _, _, flag, _ in declared if flag == "1"]
     assert {"W_T", "mu", "lambda_N"} <= set(optional)  # the friction contacts: omitted, none
     bare = VibroImpactSystem(**{name: getattr(system, name) for name in names if name not in optional})
-    assert bare.p == 0 and all(getattr(bare, name).size == 0 for name in optional)
+    assert bare.p == 0 and not any(np.any(getattr(bare, name)) for name in optional)  # omitted: zeros (or none)
     specs = {spec.name: spec for spec in model_parameters(system)}
     for name, size, unit, _, description in declared:
         first = f"{name}[1,1]" if len(size) == 2 else f"{name}[1]"
