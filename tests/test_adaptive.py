@@ -306,7 +306,7 @@ def test_the_adaptive_fmu_in_a_scenario_and_its_report(tmp_path, monkeypatch):
     log = read_run("run.mcap")
     std = {name: log["adaptive"][f"theta_std_{name}"] for name in PARAMETERS}  # θ by name, as the FMU names it
     assert all(np.all(s <= s[0] * (1 + 1e-12)) for s in std.values())
-    assert all(s[-1] < s[0] for name, s in std.items() if name != "mass") and np.all(std["mass"] == 0.0)
+    assert all(s[-1] < s[0] for s in std.values() if s[0] > 0.0) and np.all(std["mass"] == 0.0)  # held: 0
     assert main(["report", "run.mcap", "--out", "rep"]) == 0
     assert (tmp_path / "rep" / "theta.png").stat().st_size > 0
     assert "theta.png" in (tmp_path / "rep" / "report.md").read_text(encoding="utf-8")
