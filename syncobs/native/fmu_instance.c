@@ -13,6 +13,7 @@
 
 #define SO_FMU_KIND_ENTRY(name) &so_##name##_kind,
 static const so_fmu_kind *const kinds[] = {SO_FMU_KINDS(SO_FMU_KIND_ENTRY)};
+static const char *const type_names[] = {"Real", "Integer", "Boolean", "String"}; /* by so_type */
 static const char *const causality_names[] = {"parameter", "input", "output"}; /* by so_causality */
 
 /* ---- messages ------------------------------------------------------------------ */
@@ -257,7 +258,6 @@ static int read_array(so_fmu *fmu, const char *line)
 /* Read resources/syncobs_fmu.txt into a new instance; NULL with a message in err. */
 so_fmu *so_fmu_read_binding(const char *resource_dir, const char *guid, char *err, size_t errlen)
 {
-    static const char *const type_names[] = {"Real", "Integer", "Boolean", "String"};
     char path[SO_STRING_MAX + 64], line[2 * SO_STRING_MAX], word[64], file_guid[128] = "";
     FILE *fh;
     so_fmu *fmu = calloc(1, sizeof(so_fmu));
@@ -933,6 +933,25 @@ SO_API int32_t so_fmu_kind_field(const char *kind, int32_t index, const char **n
             return 1;
         }
     return -1;
+}
+
+SO_API int32_t so_fmu_kind_output(const char *kind, int32_t index, const char **shape, const char **vartype,
+                                  const char **unit, const char **description)
+{
+    const char *name, *causality;
+    const so_fmu_field *f;
+    size_t i;
+    const int32_t found = so_fmu_kind_field(kind, index, &name, &causality);
+    if (found != 1 || shape == NULL || vartype == NULL || unit == NULL || description == NULL)
+        return found == 1 ? -1 : found;
+    for (i = 0; strcmp(kinds[i]->name, kind) != 0; i++) continue;
+    f = &kinds[i]->fields[index];
+    if (f->causality != SO_OUTPUT) return 0;
+    *shape = so_shape_name(f->size);
+    *vartype = type_names[f->type];
+    *unit = f->unit != NULL ? f->unit : "";
+    *description = f->description != NULL ? f->description : "";
+    return 1;
 }
 
 SO_API const double *so_fmu_values(fmi2Component c, int32_t *nvars)
