@@ -350,12 +350,7 @@ def test_a_bad_array_line_of_the_binding_file_is_refused(fmus, tmp_path, line):
     text = binding.read_text()
     assert "\narray 2 2\n" in text
     binding.write_text(text + line + "\n")
-    messages = []
-    fmu = FMU3Slave(guid=read_model_description(str(path)).guid, unzipDirectory=str(unzipped),
-                    modelIdentifier="ImpactPlant", instanceName="bad")
-    with pytest.raises(Exception, match="Failed to instantiate"):
-        fmu.instantiate(logMessage=lambda env, status, category, message: messages.append(message.decode()))
-    assert "bad array line" in messages[-1]
+    assert "bad array line" in _refused_instantiation(path, unzipped)[-1]
 
 
 def test_an_fmi3_instance_refuses_the_binding_file_of_an_fmi2_fmu(fmus, tmp_path):
@@ -363,12 +358,18 @@ def test_an_fmi3_instance_refuses_the_binding_file_of_an_fmi2_fmu(fmus, tmp_path
     unzipped = Path(extract(str(three), str(tmp_path / "u")))
     with zipfile.ZipFile(two) as zf:
         (unzipped / "resources" / "syncobs_fmu.txt").write_bytes(zf.read("resources/syncobs_fmu.txt"))
+    assert "is not one of an FMI 3.0 FMU" in _refused_instantiation(two, unzipped)[-1]
+
+
+def _refused_instantiation(guid_of: Path, unzipped: Path) -> list[str]:
+    """The messages of an ImpactPlant instantiation from `unzipped` (with the GUID of the FMU `guid_of`) that
+    must fail."""
     messages = []
-    fmu = FMU3Slave(guid=read_model_description(str(two)).guid, unzipDirectory=str(unzipped),
-                    modelIdentifier="ImpactPlant", instanceName="two")
+    fmu = FMU3Slave(guid=read_model_description(str(guid_of)).guid, unzipDirectory=str(unzipped),
+                    modelIdentifier="ImpactPlant", instanceName="refused")
     with pytest.raises(Exception, match="Failed to instantiate"):
         fmu.instantiate(logMessage=lambda env, status, category, message: messages.append(message.decode()))
-    assert "is not one of an FMI 3.0 FMU" in messages[-1]
+    return messages
 
 
 def test_build_fmu_makes_fmi3_fmus_of_the_native_kind_only(tmp_path, capsys):

@@ -331,10 +331,11 @@ def test_the_wheel_is_tagged_with_the_platform_of_the_host_library_inside(dists)
         assert hosts == ["syncobs/native/_build/host/libsyncobs.so"]
         assert _binary_format(zf.read(hosts[0])) == "ELF EM_X86_64"
         assert _glibc_needs(zf.read(hosts[0])) <= (2, 17)  # manylinux2014's floor
-        fmus = {n.split("/")[-2]: _binary_format(zf.read(n)) for n in names if "/_build/fmu/" in n}
+        fmus = {(n.split("/")[-2], n.split("/")[-1].split(".")[0]): _binary_format(zf.read(n))
+                for n in names if "/_build/fmu/" in n}
         assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names), names
-    assert fmus == {"linux64": "ELF EM_X86_64", "win64": "PE IMAGE_FILE_MACHINE_AMD64",
-                    "darwin64": "Mach-O ARM64+x86_64"}
+    formats = {"linux64": "ELF EM_X86_64", "win64": "PE IMAGE_FILE_MACHINE_AMD64", "darwin64": "Mach-O ARM64+x86_64"}
+    assert fmus == {(plat, stem): f for plat, f in formats.items() for stem in ("syncobs_fmu", "syncobs_fmu3")}
     assert not _would_install(whl, "win_amd64")
     assert not _would_install(whl, "macosx_11_0_arm64")
     assert _would_install(whl, "manylinux2014_x86_64")
@@ -371,7 +372,9 @@ def test_a_cross_built_windows_wheel_from_the_sdist_carries_a_pe_host_library(di
         hosts = [n for n in zf.namelist() if n.startswith("syncobs/native/_build/host/") and not n.endswith("/")]
         assert hosts == ["syncobs/native/_build/host/libsyncobs.dll"]
         assert _binary_format(zf.read(hosts[0])) == "PE IMAGE_FILE_MACHINE_AMD64"
-        assert len([n for n in zf.namelist() if "/_build/fmu/" in n and not n.endswith("/")]) == 3
+        fmus = sorted(n.split("/_build/fmu/")[1] for n in zf.namelist() if "/_build/fmu/" in n and not n.endswith("/"))
+        assert fmus == [f"{plat}/syncobs_fmu{v}.{ext}" for plat, ext in
+                        (("darwin64", "dylib"), ("linux64", "so"), ("win64", "dll")) for v in ("", "3")]
     assert _would_install(whl, "win_amd64")
     assert not _would_install(whl, "manylinux2014_x86_64")
 
