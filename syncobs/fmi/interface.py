@@ -256,8 +256,8 @@ def _input_specs(r: int, what: str) -> list[VariableSpec]:
     """The inputs F and their slope over the step (F at the steps' midpoints, docs/design.md §2)."""
     return ([VariableSpec(f"F[{j + 1}]", "Real", "input", f"{what} F[{j + 1}]", "N", 0.0, index=j) for j in range(r)]
             + [VariableSpec(f"F_rate[{j + 1}]", "Real", "input",
-                            f"dF[{j + 1}]/dt over the coming step (0: F held; a replay's F_rate, or the "
-                            "derivative of fmi2SetRealInputDerivatives in the native kind)", "N/s", 0.0, index=j)
+                            f"dF[{j + 1}]/dt over the coming step (0: F held; a replay's F_rate, or, in the "
+                            "native FMI 2.0 kind, the derivative passed with fmi2SetRealInputDerivatives)", "N/s", 0.0, index=j)
                for j in range(r)])
 
 
