@@ -146,7 +146,12 @@ def test_close_is_bounded_while_a_viewer_stalls():
         closer.start()
         closer.join(60.0)  # a guard for the old, unbounded stop: not a measure of speed
         assert not closer.is_alive(), "close() still waiting on the stalled viewer"
-        assert outcome["stopped"] is False  # it says it left the server's stop behind
+        # False: the server's stop was left running behind it (the SDK waits on the stalled connection);
+        # True only if the stop ended (the SDK may also drop that queue), so no stop thread is left.
+        if outcome["stopped"]:
+            assert not any(t.name == "syncobs-live-stop" and t.is_alive() for t in threading.enumerate())
+        else:
+            assert outcome["stopped"] is False
         assert viewer.poll() is None  # the viewer is still connected and stalled
     finally:
         viewer.kill()
