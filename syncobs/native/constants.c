@@ -349,7 +349,9 @@ int so_constants_partial(const so_integrator *integ, so_constants *k, double hk,
     k->h = hk;
     k->tol = integ->fine.tol;
     k->alpha = integ->fine.alpha;
-    return step_matrices(&integ->d, &k->v, hk, &integ->mv, scratch, scratch + n * n);
+    if (step_matrices(&integ->d, &k->v, hk, &integ->mv, scratch, scratch + n * n) != 0) return -1;
+    k->uncoupled = so_uncoupled(integ->c, k->v.G, k->alpha);
+    return 0;
 }
 
 int so_constants_compute(so_integrator *integ, so_constants *k, double hk, const so_model_view *mv,
@@ -369,6 +371,7 @@ int so_constants_compute(so_integrator *integ, so_constants *k, double hk, const
         status = -1;
         goto done;
     }
+    k->uncoupled = so_uncoupled(c, v->G, k->alpha);
     for (i = 0; i < m; i++) {
         v->w[i] = mv->w[i];
         v->eps[i] = mv->restitution[i];

@@ -3,11 +3,14 @@
 #ifndef SYNCOBS_CORE_H
 #define SYNCOBS_CORE_H
 
+#include <math.h>
+
 #include "syncobs.h"
 
 /* One set of constants for one step size. */
 typedef struct {
     double h, tol, alpha;
+    int32_t uncoupled;      /* alpha = 1 and G diagonal: every contact problem in closed form (so_pgs_uncoupled) */
     so_constant_view v;
 } so_constants;
 
@@ -117,12 +120,28 @@ static inline void so_contact_velocities(const so_constants *k, const so_dims *d
     }
 }
 
-/* ---- laws.c: one function per law ---- */
-/* Newton impact law on a closed contact i: the row of the step's LCP from gamma_i(u_k), gamma_i(u_free). */
-void so_newton_impact_row(const so_constants *k, int32_t i, double gam_k, double gam_free, double *y0, double *lo,
-                          double *hi);
-/* Coulomb friction with known normal force on friction contact j: the row, or 0 if mu lambda_N = 0. */
-int so_coulomb_row(const so_constants *k, int32_t j, double gam_free, double *y0, double *lo, double *hi);
+/* ---- the laws: one function per law (the rows of a step's contact problem inline, here; laws.c) ---- */
+/* Generalized Newton law on a closed contact i: 0 <= P _|_ xi >= 0 with xi = gamma(u_{k+1}) + eps gamma(u_k),
+ * the row of the step's LCP from the free xi = gamma_i(u_free) + eps gamma_i(u_k). */
+static inline void so_newton_impact_row(const so_constants *k, int32_t i, double gam_k, double gam_free, double *y0,
+                                        double *lo, double *hi)
+{
+    *y0 = gam_free + k->v.eps[i] * gam_k;
+    *lo = 0.0;
+    *hi = INFINITY;
+}
+/* Coulomb friction with the known normal force on friction contact j: -P_T in h mu lambda_N Sign(gamma_T(u_{k+1})),
+ * a box [-h mu lambda_N, h mu lambda_N] on the free gamma_T; 0 (no row) if mu lambda_N = 0. */
+static inline int so_coulomb_row(const so_constants *k, int32_t j, double gam_free, double *y0, double *lo,
+                                 double *hi)
+{
+    const double b = k->v.bound[j];
+    if (!(b > 0.0)) return 0;
+    *y0 = gam_free;
+    *lo = -b;
+    *hi = b;
+    return 1;
+}
 /* The compliant (Kelvin-Voigt) stops: impulses h lambda of the compressed ones over the step into u_free (lam: m
  * scratch). */
 void so_compliant_stops(const so_constants *k, const so_dims *d, int32_t c, const double *q_mid, const double *gam_k,
@@ -136,6 +155,29 @@ int so_project_contacts(const so_integrator *integ, const so_constants *k, doubl
                         int32_t nj, so_work *w);
 
 /* ---- solver.c ---- */
+/* The contact problem where the active block of G is diagonal and alpha = 1: so_pgs's first sweep from P = 0 is
+ * exact, P_a = proj[lo_a, hi_a](-y0_a / G_aa) (P overwritten). Returns the sweeps, 1. */
+static inline int32_t so_pgs_uncoupled(const double *G, int32_t ldg, const int32_t *idx, int32_t nact,
+                                       const double *y0, const double *lo, const double *hi, double *P)
+{
+    int32_t a;
+    for (a = 0; a < nact; a++) {
+        const double next = -y0[a] / G[idx[a] * ldg + idx[a]];
+        P[a] = next < lo[a] ? lo[a] : next > hi[a] ? hi[a] : next;
+    }
+    return 1;
+}
+/* 1 if alpha = 1 and the c x c G has no off-diagonal entry other than 0: so_pgs_uncoupled solves every contact
+ * problem of G. */
+static inline int32_t so_uncoupled(int32_t c, const double *G, double alpha)
+{
+    int32_t a, b;
+    if (alpha != 1.0) return 0;
+    for (a = 0; a < c; a++)
+        for (b = 0; b < c; b++)
+            if (b != a && G[a * c + b] != 0.0) return 0;
+    return 1;
+}
 int32_t so_pgs(const double *G, int32_t ldg, const int32_t *idx, int32_t nact, const double *y0,
                const double *lo, const double *hi, double *P, double tol, double alpha, int32_t max_iter);
 

@@ -1,31 +1,9 @@
-/* The contact laws of docs/design.md §2–§4, one function each: the kinematics of a contact, Newton's
- * impact law and Coulomb friction as rows of the step's contact problem, the compliant stop,
- * and the observer's position jump. */
+/* The contact laws of docs/design.md §2–§4, one function each: the compliant stop and the observer's position
+ * jump (the kinematics of a contact, Newton's impact law and Coulomb friction as rows of the step's contact
+ * problem are inline, in core.h). */
 #include <math.h>
 
 #include "core.h"
-
-/* Generalized Newton law on a closed contact: 0 <= P _|_ xi >= 0 with xi = gamma(u_{k+1}) + eps gamma(u_k),
- * the free xi = gamma(u_free) + eps gamma(u_k). */
-void so_newton_impact_row(const so_constants *k, int32_t i, double gam_k, double gam_free, double *y0, double *lo,
-                          double *hi)
-{
-    *y0 = gam_free + k->v.eps[i] * gam_k;
-    *lo = 0.0;
-    *hi = INFINITY;
-}
-
-/* Coulomb friction with the known normal force: -P_T in h mu lambda_N Sign(gamma_T(u_{k+1})),
- * a box [-h mu lambda_N, h mu lambda_N] on the free gamma_T. */
-int so_coulomb_row(const so_constants *k, int32_t j, double gam_free, double *y0, double *lo, double *hi)
-{
-    const double b = k->v.bound[j];
-    if (!(b > 0.0)) return 0;
-    *y0 = gam_free;
-    *lo = -b;
-    *hi = b;
-    return 1;
-}
 
 /* Unilateral Kelvin-Voigt stops: lambda_i = max(0, -k_c g_i(q_M) - d_c (gamma_i,k + gamma_i,k+1) / 2) while
  * g_i(q_M) < 0 (they push, never pull), their impulses h lambda into u_free. The spring acts at the midpoint

@@ -21,13 +21,7 @@ int32_t so_pgs(const double *G, int32_t ldg, const int32_t *idx, int32_t nact, c
     for (a = 0; a < nact && !coupled; a++)
         for (b = 0; b < nact; b++)
             if (b != a && G[idx[a] * ldg + idx[b]] != 0.0) { coupled = 1; break; }
-    if (!coupled && alpha == 1.0) {  /* the sweep from P = 0 in closed form: P_a = proj(-y0_a / G_aa) */
-        for (a = 0; a < nact; a++) {
-            const double next = -y0[a] / G[idx[a] * ldg + idx[a]];
-            P[a] = next < lo[a] ? lo[a] : next > hi[a] ? hi[a] : next;
-        }
-        return 1;
-    }
+    if (!coupled && alpha == 1.0) return so_pgs_uncoupled(G, ldg, idx, nact, y0, lo, hi, P);
     for (it = 0; it < max_iter; it++) {
         double d2 = 0.0, p2 = 0.0;
         for (a = 0; a < nact; a++) {

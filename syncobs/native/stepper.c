@@ -75,34 +75,36 @@ static void compliant_onsets(const so_integrator *integ, const so_constants *k, 
 }
 
 /* Free flight over the step (the state before the contact impulses): q_M = q + h/2 u,
- * u_f = M~^-1 ((M - h/2 C) u + h (B F - K q_M)) and gam_k = H^T u; the compliant stops' impulses in u_f. */
-SO_INLINE void free_state(const so_integrator *integ, const so_constants *k, const so_state_view *s,
-                          const double *F, so_work *w, int32_t mode)
+ * u_f = M~^-1 ((M - h/2 C) u + h (B F - K q_M)) and gam_k = H^T u; the compliant stops' impulses in u_f.
+ * d: the dimensions (integ->d, or a copy with constants the compiler folds, see kernel). */
+SO_INLINE void free_state(const so_dims *d, const so_constants *k, const so_state_view *s, const double *F,
+                          so_work *w, int32_t mode)
 {
-    const so_dims *d = &integ->d;
-    const int32_t n = d->n, r = d->r;
+    const int32_t n = d->n, r = d->r, c = d->m + d->p;
     const double h = k->h;
     const so_constant_view *v = &k->v;
+    const double *restrict q = s->q, *restrict u = s->u;
+    double *restrict qm = w->qm, *restrict uf = w->uf;
     int32_t j, l;
-    for (l = 0; l < n; l++) w->qm[l] = s->q[l] + 0.5 * h * s->u[l];
+    for (l = 0; l < n; l++) qm[l] = q[l] + 0.5 * h * u[l];
     for (l = 0; l < n; l++) {
         const double *au = v->A_u + l * n, *aq = v->A_q + l * n, *af = v->A_F + l * r;
         double acc = 0.0;
-        for (j = 0; j < n; j++) acc += au[j] * s->u[j] - aq[j] * w->qm[j];
+        for (j = 0; j < n; j++) acc += au[j] * u[j] - aq[j] * qm[j];
         for (j = 0; j < r; j++) acc += af[j] * F[j];
-        w->uf[l] = acc;
+        uf[l] = acc;
     }
-    so_contact_velocities(k, d, integ->c, s->u, w->gam_k);
+    so_contact_velocities(k, d, c, u, w->gam_k);
     if (mode == SO_MODE_COMPLIANT)
-        so_compliant_stops(k, d, integ->c, w->qm, w->gam_k, w->b, w->uf);
+        so_compliant_stops(k, d, c, qm, w->gam_k, w->b, uf);
 }
 
 /* Newton's impact law: a row of the contact problem per closed normal contact (w->closed), from nact on.
  * Returns the rows' end. */
-SO_INLINE int32_t newton_rows(const so_integrator *integ, const so_constants *k, so_work *w, int32_t nact)
+SO_INLINE int32_t newton_rows(const so_dims *d, const so_constants *k, so_work *w, int32_t nact)
 {
     int32_t i;
-    for (i = 0; i < integ->d.m; i++)
+    for (i = 0; i < d->m; i++)
         if (w->closed[i] > 0.5) {
             so_newton_impact_row(k, i, w->gam_k[i], w->gam_f[i], w->y0 + nact, w->lo + nact, w->hi + nact);
             w->idx[nact++] = i;
@@ -112,60 +114,80 @@ SO_INLINE int32_t newton_rows(const so_integrator *integ, const so_constants *k,
 
 /* Coulomb's law with known normal forces: a row per friction contact that can stick, from nact on. Returns the
  * rows' end. */
-SO_INLINE int32_t coulomb_rows(const so_integrator *integ, const so_constants *k, so_work *w, int32_t nact)
+SO_INLINE int32_t coulomb_rows(const so_dims *d, const so_constants *k, so_work *w, int32_t nact)
 {
-    const int32_t m = integ->d.m;
+    const int32_t m = d->m;
     int32_t j;
-    for (j = 0; j < integ->d.p; j++)
+    for (j = 0; j < d->p; j++)
         if (so_coulomb_row(k, j, w->gam_f[m + j], w->y0 + nact, w->lo + nact, w->hi + nact)) w->idx[nact++] = m + j;
     return nact;
 }
 
 /* The contact impulses: the contact problem of the closed normal contacts (not in compliant mode) and the friction
- * contacts at gam_f = H^T u_f, solved (PGS) and applied, u_f += M~^-1 H P. Returns the number of normal rows. */
-SO_INLINE int32_t contact_impulses(const so_integrator *integ, const so_constants *k, const so_state_view *s,
-                                   so_work *w, int32_t mode)
+ * contacts at gam_f = H^T u_f, solved (PGS; in closed form where G is diagonal, see so_pgs) and applied,
+ * u_f += M~^-1 H P. Returns the number of normal rows. */
+SO_INLINE int32_t contact_impulses(const so_integrator *integ, const so_dims *d, const so_constants *k,
+                                   const so_state_view *s, so_work *w, int32_t mode)
 {
-    const int32_t n = integ->d.n, c = integ->c;
+    const int32_t n = d->n, c = d->m + d->p;
+    double *restrict uf = w->uf, *restrict P = w->P;
     int32_t a, l, nact = 0, n_normal;
-    so_contact_velocities(k, &integ->d, c, w->uf, w->gam_f);
-    if (mode != SO_MODE_COMPLIANT) nact = newton_rows(integ, k, w, nact);
+    so_contact_velocities(k, d, c, uf, w->gam_f);
+    if (mode != SO_MODE_COMPLIANT) nact = newton_rows(d, k, w, nact);
     n_normal = nact;
-    nact = coulomb_rows(integ, k, w, nact);
+    nact = coulomb_rows(d, k, w, nact);
     if (nact > 0) {
-        for (a = 0; a < nact; a++) w->P[a] = 0.0;
-        if (so_pgs(k->v.G, c, w->idx, nact, w->y0, w->lo, w->hi, w->P, k->tol, k->alpha, integ->max_iter)
-            > integ->max_iter)
-            *s->unconverged += 1.0;
+        int32_t sweeps;
+        if (k->uncoupled) {
+            sweeps = so_pgs_uncoupled(k->v.G, c, w->idx, nact, w->y0, w->lo, w->hi, P);
+        } else {
+            for (a = 0; a < nact; a++) P[a] = 0.0;
+            sweeps = so_pgs(k->v.G, c, w->idx, nact, w->y0, w->lo, w->hi, P, k->tol, k->alpha, integ->max_iter);
+        }
+        if (sweeps > integ->max_iter) *s->unconverged += 1.0;
         for (a = 0; a < nact; a++) {
             const int32_t col = w->idx[a];
-            for (l = 0; l < n; l++) w->uf[l] += k->v.MinvH[l * c + col] * w->P[a];
+            for (l = 0; l < n; l++) uf[l] += k->v.MinvH[l * c + col] * P[a];
         }
     }
     return n_normal;
 }
 
 /* The update: u_{k+1} = u_f, q_{k+1} = q_M + h/2 u_{k+1}. */
-SO_INLINE void update(const so_integrator *integ, const so_constants *k, const so_state_view *s, const so_work *w)
+SO_INLINE void update(const so_dims *d, const so_constants *k, const so_state_view *s, const so_work *w)
 {
+    const double *restrict uf = w->uf, *restrict qm = w->qm;
+    double *restrict q = s->q, *restrict u = s->u;
     int32_t l;
-    for (l = 0; l < integ->d.n; l++) {
-        s->u[l] = w->uf[l];
-        s->q[l] = w->qm[l] + 0.5 * k->h * w->uf[l];
+    for (l = 0; l < d->n; l++) {
+        u[l] = uf[l];
+        q[l] = qm[l] + 0.5 * k->h * uf[l];
     }
+}
+
+/* The kernel for the dimensions d. */
+SO_INLINE int32_t kernel_of(const so_integrator *integ, const so_dims *d, const so_constants *k,
+                            const so_state_view *s, const double *F, so_work *w, int32_t mode)
+{
+    int32_t n_normal;
+    free_state(d, k, s, F, w, mode);
+    n_normal = contact_impulses(integ, d, k, s, w, mode);
+    update(d, k, s, w);
+    return n_normal;
 }
 
 /* The kernel of a step of k->h from s with the contacts w->closed: free state, contact impulses, update (no
  * onsets, no clock). k = &integ->impact (a step of length 0) is the impact law alone. Returns the number of
- * active unilateral contacts. */
+ * active unilateral contacts. Two degrees of freedom and one input (the paper's systems) have a copy of their own,
+ * its loops of known length unrolled: the same operations in the same order. */
 SO_INLINE int32_t kernel(const so_integrator *integ, const so_constants *k, const so_state_view *s, const double *F,
                          so_work *w, int32_t mode)
 {
-    int32_t n_normal;
-    free_state(integ, k, s, F, w, mode);
-    n_normal = contact_impulses(integ, k, s, w, mode);
-    update(integ, k, s, w);
-    return n_normal;
+    if (integ->d.n == 2 && integ->d.r == 1) {
+        const so_dims d2 = {2, 1, integ->d.m, integ->d.p};
+        return kernel_of(integ, &d2, k, s, F, w, mode);
+    }
+    return kernel_of(integ, &integ->d, k, s, F, w, mode);
 }
 
 /* F at the midpoint of a part [t0, t0 + tau] of the sample (t0 from t_k): F + Fdot (t0 + tau/2), into w->Fm. */
