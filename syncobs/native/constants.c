@@ -350,7 +350,8 @@ int so_constants_partial(const so_integrator *integ, so_constants *k, double hk,
     k->tol = integ->fine.tol;
     k->alpha = integ->fine.alpha;
     if (step_matrices(&integ->d, &k->v, hk, &integ->mv, scratch, scratch + n * n) != 0) return -1;
-    k->uncoupled = so_uncoupled(integ->c, k->v.G, k->alpha);
+    k->uncoupled = so_uncoupled(integ->c, k->v.G, k->alpha, 0);
+    k->slip_uncoupled = so_uncoupled(integ->c, k->v.G, k->alpha, integ->d.m);
     return 0;
 }
 
@@ -371,7 +372,8 @@ int so_constants_compute(so_integrator *integ, so_constants *k, double hk, const
         status = -1;
         goto done;
     }
-    k->uncoupled = so_uncoupled(c, v->G, k->alpha);
+    k->uncoupled = so_uncoupled(c, v->G, k->alpha, 0);
+    k->slip_uncoupled = so_uncoupled(c, v->G, k->alpha, m);
     for (i = 0; i < m; i++) {
         v->w[i] = mv->w[i];
         v->eps[i] = mv->restitution[i];

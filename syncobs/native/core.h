@@ -11,6 +11,7 @@
 typedef struct {
     double h, tol, alpha;
     int32_t uncoupled;      /* alpha = 1 and G diagonal: every contact problem in closed form (so_pgs_uncoupled) */
+    int32_t slip_uncoupled; /* alpha = 1 and G's friction block diagonal: those without a normal row too */
     so_constant_view v;
 } so_constants;
 
@@ -167,14 +168,14 @@ static inline int32_t so_pgs_uncoupled(const double *G, int32_t ldg, const int32
     }
     return 1;
 }
-/* 1 if alpha = 1 and the c x c G has no off-diagonal entry other than 0: so_pgs_uncoupled solves every contact
- * problem of G. */
-static inline int32_t so_uncoupled(int32_t c, const double *G, double alpha)
+/* 1 if alpha = 1 and the block of rows and columns [from, c) of the c x c G has no off-diagonal entry other than 0:
+ * so_pgs_uncoupled solves every contact problem of those rows. */
+static inline int32_t so_uncoupled(int32_t c, const double *G, double alpha, int32_t from)
 {
     int32_t a, b;
     if (alpha != 1.0) return 0;
-    for (a = 0; a < c; a++)
-        for (b = 0; b < c; b++)
+    for (a = from; a < c; a++)
+        for (b = from; b < c; b++)
             if (b != a && G[a * c + b] != 0.0) return 0;
     return 1;
 }

@@ -124,7 +124,7 @@ SO_INLINE int32_t coulomb_rows(const so_dims *d, const so_constants *k, so_work 
 }
 
 /* The contact impulses: the contact problem of the closed normal contacts (not in compliant mode) and the friction
- * contacts at gam_f = H^T u_f, solved (PGS; in closed form where G is diagonal, see so_pgs) and applied,
+ * contacts at gam_f = H^T u_f, solved (PGS; in closed form where the rows' block of G is diagonal) and applied,
  * u_f += M~^-1 H P. Returns the number of normal rows. */
 SO_INLINE int32_t contact_impulses(const so_integrator *integ, const so_dims *d, const so_constants *k,
                                    const so_state_view *s, so_work *w, int32_t mode)
@@ -138,7 +138,7 @@ SO_INLINE int32_t contact_impulses(const so_integrator *integ, const so_dims *d,
     nact = coulomb_rows(d, k, w, nact);
     if (nact > 0) {
         int32_t sweeps;
-        if (k->uncoupled) {
+        if (k->uncoupled || (n_normal == 0 && k->slip_uncoupled)) {
             sweeps = so_pgs_uncoupled(k->v.G, c, w->idx, nact, w->y0, w->lo, w->hi, P);
         } else {
             for (a = 0; a < nact; a++) P[a] = 0.0;
@@ -178,13 +178,15 @@ SO_INLINE int32_t kernel_of(const so_integrator *integ, const so_dims *d, const 
 
 /* The kernel of a step of k->h from s with the contacts w->closed: free state, contact impulses, update (no
  * onsets, no clock). k = &integ->impact (a step of length 0) is the impact law alone. Returns the number of
- * active unilateral contacts. Two degrees of freedom and one input (the paper's systems) have a copy of their own,
- * its loops of known length unrolled: the same operations in the same order. */
+ * active unilateral contacts. Two degrees of freedom and one input (the paper's systems: one stop, two friction
+ * contacts) have copies of their own, their loops of known length unrolled: the same operations in the same order. */
 SO_INLINE int32_t kernel(const so_integrator *integ, const so_constants *k, const so_state_view *s, const double *F,
                          so_work *w, int32_t mode)
 {
+    static const so_dims paper = {2, 1, 1, 2};
     if (integ->d.n == 2 && integ->d.r == 1) {
         const so_dims d2 = {2, 1, integ->d.m, integ->d.p};
+        if (d2.m == paper.m && d2.p == paper.p) return kernel_of(integ, &paper, k, s, F, w, mode);
         return kernel_of(integ, &d2, k, s, F, w, mode);
     }
     return kernel_of(integ, &integ->d, k, s, F, w, mode);
