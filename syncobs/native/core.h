@@ -91,22 +91,32 @@ void so_cholesky_solve(int32_t s, const double *L, double *B, int32_t ncol);
 /* Eigenvalues of the symmetric part of A (Jacobi rotations; work: s*s doubles). */
 void so_symmetric_eigenvalues(int32_t s, const double *A, double *eig, double *work);
 
-/* ---- kinematics of the contacts ---- */
+/* ---- kinematics of the contacts (n = 2, the paper's systems, without the loop: the same sums in the same order) ---- */
 /* g_i = W_i^T q + w_i */
 static inline double so_gap(const so_constants *k, const so_dims *d, int32_t c, int32_t i, const double *q)
 {
+    const double *H = k->v.H;
     double g = k->v.w[i];
     int32_t l;
-    for (l = 0; l < d->n; l++) g += k->v.H[l * c + i] * q[l];
+    if (d->n == 2) {
+        g += H[i] * q[0];
+        return g + H[c + i] * q[1];
+    }
+    for (l = 0; l < d->n; l++) g += H[l * c + i] * q[l];
     return g;
 }
 /* gamma_col = H_col^T u (col < m: a unilateral contact, else friction contact col - m) */
 static inline double so_contact_velocity(const so_constants *k, const so_dims *d, int32_t c, int32_t col,
                                          const double *u)
 {
+    const double *H = k->v.H;
     double gam = 0.0;
     int32_t l;
-    for (l = 0; l < d->n; l++) gam += k->v.H[l * c + col] * u[l];
+    if (d->n == 2) {
+        gam += H[col] * u[0];
+        return gam + H[c + col] * u[1];
+    }
+    for (l = 0; l < d->n; l++) gam += H[l * c + col] * u[l];
     return gam;
 }
 /* all c contact velocities H^T u */
