@@ -75,7 +75,7 @@ static void compliant_onsets(const so_integrator *integ, const so_constants *k, 
 }
 
 /* Free flight over the step (the state before the contact impulses): q_M = q + h/2 u,
- * u_f = M~^-1 ((M - h/2 C) u + h (B F - K q_M)) and gam_k = H^T u; the compliant stops' impulses in u_f.
+ * u_f = M~^-1 ((M - h/2 C) u + h (B F - K q_M)); in compliant mode gam_k = H^T u and the stops' impulses in u_f.
  * d: the dimensions (integ->d, or a copy with constants the compiler folds, see kernel). */
 SO_INLINE void free_state(const so_dims *d, const so_constants *k, const so_state_view *s, const double *F,
                           so_work *w, int32_t mode)
@@ -94,18 +94,21 @@ SO_INLINE void free_state(const so_dims *d, const so_constants *k, const so_stat
         for (j = 0; j < r; j++) acc += af[j] * F[j];
         uf[l] = acc;
     }
-    so_contact_velocities(k, d, c, u, w->gam_k);
-    if (mode == SO_MODE_COMPLIANT)
+    if (mode == SO_MODE_COMPLIANT) {
+        so_contact_velocities(k, d, c, u, w->gam_k);
         so_compliant_stops(k, d, c, qm, w->gam_k, w->b, uf);
+    }
 }
 
-/* Newton's impact law: a row of the contact problem per closed normal contact (w->closed), from nact on.
- * Returns the rows' end. */
-SO_INLINE int32_t newton_rows(const so_dims *d, const so_constants *k, so_work *w, int32_t nact)
+/* Newton's impact law: a row of the contact problem per closed normal contact (w->closed), from nact on, with
+ * gam_k = H^T u_k (s, before the update). Returns the rows' end. */
+SO_INLINE int32_t newton_rows(const so_dims *d, const so_constants *k, const so_state_view *s, so_work *w,
+                              int32_t nact)
 {
-    int32_t i;
+    int32_t i, any = 0;
     for (i = 0; i < d->m; i++)
         if (w->closed[i] > 0.5) {
+            if (!any++) so_contact_velocities(k, d, d->m + d->p, s->u, w->gam_k);
             so_newton_impact_row(k, i, w->gam_k[i], w->gam_f[i], w->y0 + nact, w->lo + nact, w->hi + nact);
             w->idx[nact++] = i;
         }
@@ -133,7 +136,7 @@ SO_INLINE int32_t contact_impulses(const so_integrator *integ, const so_dims *d,
     double *restrict uf = w->uf, *restrict P = w->P;
     int32_t a, l, nact = 0, n_normal;
     so_contact_velocities(k, d, c, uf, w->gam_f);
-    if (mode != SO_MODE_COMPLIANT) nact = newton_rows(d, k, w, nact);
+    if (mode != SO_MODE_COMPLIANT) nact = newton_rows(d, k, s, w, nact);
     n_normal = nact;
     nact = coulomb_rows(d, k, w, nact);
     if (nact > 0) {
