@@ -89,10 +89,12 @@ def _plan(source, sink, vr_keep, slope=False):
     names += ["n_in_der", "vr_in_der", "col_in_der", "order_in_der", "buf_in_der"]
     rows[0] += [0, vr(0), vr(0, dtype=np.int64), vr(0, dtype=np.int32), vr(0.0, dtype=float)]
     rows[1] += [1 if slope else 0, vr(8), vr(1, dtype=np.int64), vr(1, dtype=np.int32), vr(0.0, dtype=float)]
-    assert len(cols) == len(names) + len(loop.CALL_NAMES)
+    fmi2 = names + list(loop.CALL_NAMES)
+    assert list(cols)[:len(fmi2)] == fmi2  # the FMI 3.0 columns come after the FMI 2.0 loop's
+    assert set(loop.CALL_NAMES3) <= set(cols)
     plan = np.zeros((2, len(cols)), dtype=np.int64)
     for i, (row, fmu) in enumerate(zip(rows, (source, sink))):
-        for name, value in zip(names + list(loop.CALL_NAMES), row + fmu.addresses()):
+        for name, value in zip(fmi2, row + fmu.addresses()):
             plan[i, cols[name]] = value
     moves = np.array([[0, 4], [2, 5]], dtype=np.int64)
     return plan, moves

@@ -22,7 +22,7 @@ from fmpy.logging import addLoggerProxy
 
 from ..fmi.teardown import finalize_pythonfmu_libraries
 
-__all__ = ["CALLBACKS", "messages_of", "forget", "STATUS_NAMES"]
+__all__ = ["CALLBACKS", "messages_of", "forget", "STATUS_NAMES", "logger3"]
 
 STATUS_NAMES = ("ok", "warning", "discard", "error", "fatal", "pending")
 
@@ -55,3 +55,14 @@ def messages_of(instance: str) -> list[tuple[int, str]]:
 def forget(instance: str) -> None:
     """Drop the messages of an instance."""
     _MESSAGES.pop(instance, None)
+
+
+def logger3(instance: str):
+    """The FMI 3.0 ``logMessage`` of an instance (fmpy's ``FMU3Slave.instantiate(logMessage=…)``, which keeps it):
+    its messages land in :func:`messages_of`."""
+    key = instance.encode()
+
+    def log_message(env, status, category, message) -> None:
+        _route(env, key, status, category, message)
+
+    return log_message

@@ -17,12 +17,14 @@ from ..shipped import fmu_scripts_dir, package_dir
 __all__ = ["resolve_fmu", "fmu_cache_dir"]
 
 
-def fmu_cache_dir(model: VibroImpactSystem, native: bool = False) -> Path:
-    """The folder holding our FMUs of one kind for this model and these sources (Python and C)."""
+def fmu_cache_dir(model: VibroImpactSystem, native: bool = False, fmi_version: str = "2.0") -> Path:
+    """The folder holding our FMUs of one kind and FMI version for this model and these sources (Python and C)."""
     from ..native.build import source_hash
     h = hashlib.sha256(model.to_toml().encode())
     h.update(source_hash().encode())
     h.update(b"native" if native else b"pythonfmu")
+    if fmi_version != "2.0":
+        h.update(f"FMI {fmi_version}".encode())
     for folder in (package_dir(), fmu_scripts_dir()):
         for f in sorted(folder.rglob("*.py")):
             h.update(f"{folder.name}/{f.relative_to(folder).as_posix()}".encode())
@@ -31,20 +33,22 @@ def fmu_cache_dir(model: VibroImpactSystem, native: bool = False) -> Path:
     return base / h.hexdigest()[:16]
 
 
-def resolve_fmu(fmu: str, model: VibroImpactSystem, log=None, native: bool = False) -> Path:
-    """The .fmu file for a scenario's ``fmu`` entry (building ours, of the kind asked for, when needed)."""
-    from ..fmi.build import build_fmus
+def resolve_fmu(fmu: str, model: VibroImpactSystem, log=None, native: bool = False, fmi_version: str = "2.0") -> Path:
+    """The .fmu file for a scenario's ``fmu`` entry (building ours, of the kind and FMI version asked for, when
+    needed: ``SyncObserver.fmu``, ``SyncObserver_fmi3.fmu``)."""
+    from ..fmi.build import build_fmus, fmu_file_name
     from ..fmi.interface import FMUS
 
     if fmu not in FMUS:
         return Path(fmu)
-    folder = fmu_cache_dir(model, native)
-    path = folder / f"{fmu}.fmu"
+    folder = fmu_cache_dir(model, native, fmi_version)
+    path = folder / fmu_file_name(fmu, fmi_version)
     if not path.is_file():
         if log:
-            log(f"building the {'native' if native else 'pythonfmu'} FMUs for {model.name} into {folder} (once) …")
+            kind = "native" if native else "pythonfmu"
+            log(f"building the {kind} FMI {fmi_version} FMUs for {model.name} into {folder} (once) …")
         tmp = folder.with_name(folder.name + f".tmp{os.getpid()}")
-        built = build_fmus(fmu_scripts_dir(), tmp, model=model, native=native)
+        built = build_fmus(fmu_scripts_dir(), tmp, model=model, native=native, fmi_version=fmi_version)
         folder.mkdir(parents=True, exist_ok=True)
         for f in built:
             os.replace(f, folder / f.name)

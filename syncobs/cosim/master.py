@@ -43,7 +43,7 @@ from ..mcaplog import RunWriter
 from ..mcaplog.writer import METADATA_NAME
 from ..outputs import check_output, output_lock
 from ..measurement import as_csv
-from . import fmilog, loop
+from . import fmi3, fmilog, loop
 from .fmus import resolve_fmu
 from ..fmi.interface import FMUS
 from .scenario import MEASUREMENT_REF, Scenario
@@ -109,6 +109,13 @@ class _Unit:
     in_real: list[str] = field(default_factory=list)
     in_bool: list[str] = field(default_factory=list)
     in_int: list[str] = field(default_factory=list)
+    out_clk_real: list[str] = field(default_factory=list)
+    """FMI 3.0: the clocked outputs (read when their clock ticks) and connected clocked inputs (set then)."""
+    out_clk_int: list[str] = field(default_factory=list)
+    in_clk_real: list[str] = field(default_factory=list)
+    in_clk_int: list[str] = field(default_factory=list)
+    clocked_start: dict[str, float] = field(default_factory=dict)
+    """FMI 3.0: the clocked outputs' values after initialization, by name."""
     system: Any = None
     """The model the instance runs (an FMU with the parameters M[1,1] … of docs/design.md §1), or None."""
 
@@ -258,12 +265,21 @@ class _Setup:
         path = scenario.path
         extracted = self.extracted
         for inst in scenario.instances.values():
-            fmu_path = resolve_fmu(inst.fmu, model, log, native=scenario.is_native(inst.name))
-            if fmu_path not in extracted:
-                extracted[fmu_path] = extract(str(fmu_path))
+            native = scenario.is_native(inst.name)
+            if scenario.fmi == 3 and inst.fmu in FMUS and not native:
+                raise ScenarioError(f"{path}: instances.{inst.name}.fmu: fmi = 3: our FMI 3.0 FMUs are of the native "
+                                    "kind only (not --pythonfmu)")
+            fmu_path = resolve_fmu(inst.fmu, model, log, native=native, fmi_version=scenario.fmi_version)
             md = read_model_description(str(fmu_path))
+            if md.fmiVersion != scenario.fmi_version:
+                raise ScenarioError(f"{path}: instances.{inst.name}.fmu: {fmu_path} is an FMI {md.fmiVersion} FMU; "
+                                    f"the scenario runs FMI {scenario.fmi_version} (its key fmi = {scenario.fmi})")
             if md.coSimulation is None:
                 raise ScenarioError(f"{path}: instances.{inst.name}.fmu: {fmu_path} is not a co-simulation FMU")
+            if fmu_path not in extracted:
+                extracted[fmu_path] = extract(str(fmu_path))
+            if scenario.fmi == 3:
+                md.modelVariables = fmi3.scalar_variables(md)
             unit = _Unit(inst.name, fmu_path, md, extracted[fmu_path])
             unit.variables = {v.name: v for v in md.modelVariables}
             self.units[inst.name] = unit
@@ -310,6 +326,8 @@ class _Setup:
 
         # connections, expanded to scalars, checked for type, causality and uniqueness
         self.links: list[tuple[str, Any, str, Any]] = []
+        self.clock_sources: dict[tuple[str, str], tuple[str, Any]] = {}
+        """FMI 3.0: the clocked output connected to each clocked input, by (target, input)."""
         targets: dict[tuple[str, str], str] = {}
         for i, c in enumerate(scenario.connections):
             src, dst = self.units[c.source], self.units[c.target]
@@ -328,6 +346,12 @@ class _Setup:
                     raise ScenarioError(f"{where}: input {c.target}.{dv.name} is already connected "
                                         f"from {targets[key]}")
                 targets[key] = f"{c.source}.{sv.name}"
+                if getattr(sv, "clocks", ()) or getattr(dv, "clocks", ()):
+                    if not (sv.clocks and dv.clocks):
+                        clocked, other = (sv, dv) if sv.clocks else (dv, sv)
+                        raise ScenarioError(f"{where}: {clocked.name} is clocked (FMI 3.0), {other.name} is not: a "
+                                            "clocked variable is connected to a clocked one")
+                    self.clock_sources[key] = (c.source, sv)
                 self.links.append((c.source, sv, c.target, dv))
         self.slopes = self._slopes(targets)
         self.order = self._order()
@@ -682,6 +706,10 @@ def _instantiate(setup: _Setup, t0: float) -> None:
     for unit in setup.units.values():
         name = f"{unit.name}"
         fmilog.forget(name)
+        if setup.scenario.fmi == 3:
+            unit.clocked_start = fmi3.instantiate(unit, setup.parameters[unit.name], t0,
+                                                  lambda fn, *a, unit=unit, **k: _init_call(setup, unit, fn, *a, **k))
+            continue
         unit.fmu = FMU2Slave(guid=unit.md.guid, unzipDirectory=unit.unzipdir,
                              modelIdentifier=unit.md.coSimulation.modelIdentifier, instanceName=name)
         _init_call(setup, unit, unit.fmu.instantiate, callbacks=fmilog.CALLBACKS, loggingOn=True)
@@ -735,7 +763,7 @@ def _event_sources(units: list[_Unit]) -> list[_EventSource]:
     collisions, with ``g_pre[i]`` and ``jumped[i]``), else a plant's or a replay's ``collisions[i]``."""
     sources = []
     for unit in units:
-        outputs = set(unit.out_int)
+        outputs = set(unit.out_int + unit.out_clk_int)
         i = 1
         while f"impacts[{i}]" in outputs or f"collisions[{i}]" in outputs:
             counter = f"impacts[{i}]" if f"impacts[{i}]" in outputs else f"collisions[{i}]"
@@ -886,17 +914,21 @@ class _Plan:
         for unit in self.units:
             outs = [v for v in unit.md.modelVariables if v.causality == "output"]
             ins = [v for v in unit.md.modelVariables if v.causality == "input" and (unit.name, v.name) in connected_inputs]
-            unit.out_real = [v.name for v in outs if v.type == "Real"]
-            unit.out_int = [v.name for v in outs if v.type in ("Integer", "Enumeration")]
-            unit.out_bool = [v.name for v in outs if v.type == "Boolean"]
-            unit.in_real = [v.name for v in ins if v.type == "Real"]
-            unit.in_int = [v.name for v in ins if v.type in ("Integer", "Enumeration")]
-            unit.in_bool = [v.name for v in ins if v.type == "Boolean"]
-            unit.logged = unit.out_real + unit.in_real + unit.out_int + unit.out_bool + unit.in_int + unit.in_bool
+            if setup.scenario.fmi == 3:
+                self._groups3(unit, outs, ins)
+            else:
+                unit.out_real = [v.name for v in outs if v.type == "Real"]
+                unit.out_int = [v.name for v in outs if v.type in ("Integer", "Enumeration")]
+                unit.out_bool = [v.name for v in outs if v.type == "Boolean"]
+                unit.in_real = [v.name for v in ins if v.type == "Real"]
+                unit.in_int = [v.name for v in ins if v.type in ("Integer", "Enumeration")]
+                unit.in_bool = [v.name for v in ins if v.type == "Boolean"]
+            unit.logged = (unit.out_real + unit.in_real + unit.out_int + unit.out_bool + unit.in_int + unit.in_bool
+                           + unit.out_clk_real + unit.out_clk_int + unit.in_clk_real + unit.in_clk_int)
             kept = setup.log_signals[unit.name] if setup.log_signals is not None else set(unit.logged)
             unit.log_columns = [j for j, name in enumerate(unit.logged) if name in kept]
             names = [unit.logged[j] for j in unit.log_columns]
-            discrete = set(unit.logged[len(unit.out_real + unit.in_real):])
+            discrete = set(unit.out_int + unit.out_bool + unit.in_int + unit.in_bool + unit.out_clk_int + unit.in_clk_int)
             if names:
                 writer.add_instance(unit.name, names, discrete=[n for n in names if n in discrete],
                                     view=views is None or unit.name in views)
@@ -939,6 +971,30 @@ class _Plan:
         self.loop_log_time = 0.0
         self._bind()
 
+    def _groups3(self, unit: _Unit, outs: list, ins: list) -> None:
+        """An FMI 3.0 instance's exchanged outputs and connected inputs by type, the clocked ones apart; an output of
+        a type the loop does not exchange is left out of the log with a warning, such an input is refused."""
+        where = _name_of(self.setup.scenario)
+        plain = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+        left_out = sorted({v.name.split("[")[0] for v in outs if v.fmi3_type not in fmi3.EXCHANGED + ("Clock",)
+                           or (v.clocks and v.fmi3_type == "Boolean")})
+        if left_out:
+            self.setup._warn(f"{unit.name}: {', '.join(left_out)} not logged: the loop exchanges the FMI 3.0 types "
+                             f"{', '.join(fmi3.EXCHANGED)}")
+        for v in ins:
+            if v.fmi3_type not in fmi3.EXCHANGED or (v.clocks and v.fmi3_type == "Boolean"):
+                raise ScenarioError(f"{where}: {unit.name}.{v.name} is an FMI 3.0 {v.fmi3_type}: the loop connects "
+                                    f"{', '.join(fmi3.EXCHANGED)}")
+            if v.clocks and not self.setup.clock_sources.get((unit.name, v.name)):
+                raise ScenarioError(f"{where}: {unit.name}.{v.name} is clocked: connect a clocked output to it")
+        fmi3.check_whole_arrays(where, unit.name, ins)
+        for prefix, group in (("out", outs), ("in", ins)):
+            for kind, type3 in plain.items():
+                attr = {"Real": "real", "Integer": "int", "Boolean": "bool"}[kind]
+                setattr(unit, f"{prefix}_{attr}", [v.name for v in group if v.fmi3_type == type3 and not v.clocks])
+                if kind != "Boolean":
+                    setattr(unit, f"{prefix}_clk_{attr}", [v.name for v in group if v.fmi3_type == type3 and v.clocks])
+
     @property
     def rows(self) -> int:
         """Rows of the block filled since the last flush."""
@@ -970,7 +1026,8 @@ class _Plan:
             if unit.md.generationTool.startswith("PythonFMU"):
                 # our own handle: released (dlclose) after fmi2FreeInstance, see release()
                 self.handles.append(ctypes.PyDLL(fmu.dll._name)._handle)
-            fns = [ctypes.cast(getattr(fmu.dll, name), ctypes.c_void_p).value for name in loop.CALL_NAMES]
+            fns = [ctypes.cast(getattr(fmu.dll, name), ctypes.c_void_p).value if unit.md.fmiVersion == "2.0" else 0
+                   for name in loop.CALL_NAMES]
 
             def vr(names, unit=unit):
                 a = np.array([unit.variables[n].valueReference for n in names] or [0], dtype=np.uint32)
@@ -1005,6 +1062,74 @@ class _Plan:
         self.plan = plan
         self.ibuf = np.zeros(max(n_ibuf, 1), dtype=np.int32)
         self.moves = np.array([m[1:] for m in moves], dtype=np.int64).reshape(-1, 2)
+        if self.setup.scenario.fmi == 3:
+            self._bind3(order)
+            self.ibuf = np.zeros(max(self._n_ibuf, 1), dtype=np.int32)
+
+    def _bind3(self, order: dict[str, int]) -> None:
+        """The plan's FMI 3.0 columns: the numbers of value references (an array is one), the Boolean bytes, the
+        clocks, the clocked values' slots in :attr:`cbuf`, the clocked connections and the instances each clock
+        reaches; the FMI 3.0 function addresses."""
+        cols = loop.columns()
+        plan = self.plan
+        n_ibuf = int(max(self.ibuf.size, 1))
+        slot, cbuf_start, cmoves, targets = 0, [], [], []
+        where: dict[tuple[str, str], int] = {}
+        for i, unit in enumerate(self.units):
+            var = unit.variables
+
+            def vrs(names):
+                refs = list(dict.fromkeys(var[n].valueReference for n in names))
+                a = np.array(refs or [0], dtype=np.uint32)
+                self.vr_arrays.append(a)
+                return len(refs), a.ctypes.data
+
+            entries = {}
+            for group in ("out_real", "out_int", "out_bool", "in_real", "in_int", "in_bool"):
+                entries[f"nvr_{group}"], entries[f"vr_{group}"] = vrs(getattr(unit, group))
+            bools = np.zeros(max(len(unit.out_bool), len(unit.in_bool), 1), dtype=np.uint8)
+            self.vr_arrays.append(bools)
+            out_clock = [v.valueReference for v in var.values() if v.causality == "output" and v.type == "Clock"]
+            in_clock = [var[n].clocks[0] for n in unit.in_clk_real + unit.in_clk_int]
+            clocked_out = unit.out_clk_real + unit.out_clk_int
+            clocked_in = unit.in_clk_real + unit.in_clk_int
+            entries.update(bbuf=bools.ctypes.data, clock=(out_clock or in_clock or [-1])[0],
+                           cbuf_out=slot if out_clock else -1,
+                           col_clk_out=unit.col0 + len(unit.logged) - len(clocked_out) - len(clocked_in),
+                           ibuf_clk=n_ibuf)
+            for name in clocked_out:
+                where[(unit.name, name)] = slot
+                cbuf_start.append(float(unit.clocked_start.get(name, 0.0)))
+                slot += 1
+            entries["cbuf_in"] = slot
+            for name in clocked_in:
+                where[(unit.name, name)] = slot
+                cbuf_start.append(float(var[name].start) if var[name].start is not None else 0.0)
+                slot += 1
+            n_ibuf += max(len(unit.out_clk_int), len(unit.in_clk_int))
+            for prefix, names_r, names_i in (("clk_out", unit.out_clk_real, unit.out_clk_int),
+                                             ("clk_in", unit.in_clk_real, unit.in_clk_int)):
+                entries[f"n_{prefix}_real"], entries[f"n_{prefix}_int"] = len(names_r), len(names_i)
+                entries[f"nvr_{prefix}_real"], entries[f"vr_{prefix}_real"] = vrs(names_r)
+                entries[f"nvr_{prefix}_int"], entries[f"vr_{prefix}_int"] = vrs(names_i)
+            fmu = unit.fmu
+            entries.update(zip(loop.CALL_NAMES3, (ctypes.cast(getattr(fmu.dll, name), ctypes.c_void_p).value
+                                                  for name in loop.CALL_NAMES3)))
+            for name, value in entries.items():
+                plan[i, cols[name]] = value
+        for i, unit in enumerate(self.units):
+            mine = [(key, sv) for key, (s, sv) in self.setup.clock_sources.items() if s == unit.name]
+            plan[i, cols["cmoves_first"]] = len(cmoves)
+            cmoves += [(where[(unit.name, sv.name)], where[key]) for key, sv in mine]
+            plan[i, cols["cmoves_end"]] = len(cmoves)
+            plan[i, cols["targets_first"]] = len(targets)
+            targets += sorted({order[d] for (d, _), _ in mine})
+            plan[i, cols["targets_end"]] = len(targets)
+        self._n_ibuf = n_ibuf
+        self.cbuf = np.array(cbuf_start or [0.0])
+        self.cmoves = np.array(cmoves or [(0, 0)], dtype=np.int64).reshape(-1, 2)
+        self.targets = np.array(targets or [0], dtype=np.int64)
+        self.flags = np.zeros(len(self.units), dtype=np.int32)
 
     def loop(self, n_steps: int, h: float, t0: float, progress, progress_every: int,
              check: Callable[[], None] = lambda: None) -> int:
@@ -1025,12 +1150,16 @@ class _Plan:
     def _run(self, state, n_steps, h, t0, progress, every, check) -> None:
         while True:
             started = time.perf_counter()
-            status = loop.run_steps(self.plan, self.block, self.ibuf, self.moves, state, n_steps, t0, h, every,
-                                    hold_gil=self.hold_gil)
+            if self.setup.scenario.fmi == 3:
+                status = loop.run_steps3(self.plan, self.block, self.ibuf, self.moves, state, n_steps, t0, h, every,
+                                         self.cbuf, self.cmoves, self.targets, self.flags)
+            else:
+                status = loop.run_steps(self.plan, self.block, self.ibuf, self.moves, state, n_steps, t0, h, every,
+                                        hold_gil=self.hold_gil)
             self.step_time += time.perf_counter() - started
             if status < 0:
                 u, what = loop.failed_call(state)
-                if what == "fmi2DoStep":
+                if what in ("fmi2DoStep", "fmi3DoStep"):
                     what += f" at t = {t0 + int(state[0]) * h!r} s"
                 self._failed(self.units[u], what)
             if self.rows == self.B:

@@ -6,6 +6,7 @@ and the output, validated on load with messages naming the file, the key and the
     name = "paper_twin"
     model = "paper_2dof"         # or a model file (a [system] table), or a [model] table (below)
     native = false               # our FMUs in their native kind (C, no Python inside); or syncobs run --native
+    fmi = 2                      # the FMI version the master runs: 2 (default) or 3 (FMI 3.0 FMUs, native kind)
     step = 5e-5                  # communication step, s (the data's native rate)
     start = 0.0
     stop = 130.0
@@ -60,13 +61,16 @@ from ..outputs import check_name
 from ..shipped import find_shipped, scenarios_dir
 
 __all__ = ["Scenario", "Instance", "Connection", "Measurement", "LogSelection", "load_scenario", "ScenarioError",
-           "MEASUREMENT_REF"]
+           "MEASUREMENT_REF", "FMI_VERSIONS"]
+
+FMI_VERSIONS = {2: "2.0", 3: "3.0"}
+"""The scenario's ``fmi`` key: the FMI version the master runs (the modelDescription's fmiVersion)."""
 
 MEASUREMENT_REF = "@measurement"
 """A string parameter value that stands for the scenario's measurement file."""
 
 _TOP_KEYS = {"name", "description", "model", "step", "start", "stop", "output", "connections", "measurement",
-             "instances", "compare", "block_steps", "view_rate", "native", "overwrite", "log"}
+             "instances", "compare", "block_steps", "view_rate", "native", "overwrite", "log", "fmi"}
 _CONNECTION = re.compile(r"^\s*([A-Za-z_][\w]*)\.(\S+)\s*->\s*([A-Za-z_][\w]*)\.(\S+)\s*$")
 
 
@@ -152,6 +156,14 @@ class Scenario:
     """Replace the outputs of an earlier run of this scenario (files syncobs wrote; others need --force)."""
     log: LogSelection = field(default_factory=LogSelection)
     """What the log holds (the ``[log]`` table; default: every signal and every view)."""
+    fmi: int = 2
+    """The FMI version of every FMU the master runs (:data:`FMI_VERSIONS`): with 3, our FMUs are the FMI 3.0 ones
+    (native kind only), collisions go through their clocks in event mode (docs/cosim.md)."""
+
+    @property
+    def fmi_version(self) -> str:
+        """``"2.0"`` or ``"3.0"``: the fmiVersion every FMU of the scenario must have."""
+        return FMI_VERSIONS[self.fmi]
 
     @property
     def n_steps(self) -> int:
@@ -398,12 +410,21 @@ def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = ""
     for key, value in (("native", native), ("overwrite", overwrite)):
         if not isinstance(value, bool):
             raise _err(path, key, f"must be true or false, got {value!r}")
+    fmi = doc.get("fmi", 2)
+    if isinstance(fmi, bool) or fmi not in FMI_VERSIONS:
+        raise _err(path, "fmi", f"the FMI version the master runs: 2 or 3, got {fmi!r}")
+    if fmi == 3:
+        pythonfmu = [i.name for i in instances.values()
+                     if i.fmu in FMUS and not (native if i.native is None else i.native)]
+        if pythonfmu:
+            raise _err(path, f"instances.{pythonfmu[0]}.fmu", "fmi = 3: our FMI 3.0 FMUs are of the native kind "
+                       "only; set native = true (top level or the instance's)")
     return Scenario(
         path=path, name=name, description=str(doc.get("description", "")), model=model, system=system,
         step=step, start=start,
         stop=stop, output=Path(str(doc.get("output", f"runs/{name}.mcap"))), instances=instances,
         connections=connections, measurement=measurement, compare=compare, block_steps=block_steps,
-        view_rate=view_rate, text=text, doc=doc, native=native, overwrite=overwrite, log=log,
+        view_rate=view_rate, text=text, doc=doc, native=native, overwrite=overwrite, log=log, fmi=fmi,
     )
 
 

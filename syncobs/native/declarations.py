@@ -247,6 +247,10 @@ def so_plan_column_name(i: c_int32) -> Text: ...
 @_c
 def so_run_steps(plan: Int64s, U: c_int64, block: Doubles, B: c_int64, C: c_int64, ibuf: Int32s, moves: Int64s,
                  loop_state: Int64s, n_steps: c_int64, t0: c_double, h: c_double, every: c_int64) -> c_int32: ...
+@_c
+def so_run_steps3(plan: Int64s, U: c_int64, block: Doubles, B: c_int64, C: c_int64, ibuf: Int32s, moves: Int64s,
+                  loop_state: Int64s, n_steps: c_int64, t0: c_double, h: c_double, every: c_int64, cbuf: Doubles,
+                  cmoves: Int64s, targets: Int64s, flags: Int32s) -> c_int32: ...
 
 
 # ---- csv.h ----
