@@ -183,6 +183,12 @@ class Scenario:
         instances = {k: Instance(i.name, i.fmu, i.parameters, None) for k, i in self.instances.items()}
         return _replace(self, native=bool(native), instances=instances)
 
+    def with_fmi(self, fmi: int) -> Scenario:
+        """The same scenario run with the FMUs of another FMI version (:data:`FMI_VERSIONS`)."""
+        if isinstance(fmi, bool) or not isinstance(fmi, int) or fmi not in FMI_VERSIONS:
+            raise _err(self.path, "fmi", f"the FMI version the master runs: 2 or 3, got {fmi!r}")
+        return _replace(self, fmi=fmi)
+
     def is_native(self, instance: str) -> bool:
         """Whether an instance of one of our FMUs runs its native kind."""
         own = self.instances[instance].native
@@ -411,7 +417,7 @@ def parse_scenario(doc: dict[str, Any], path: Path | None = None, text: str = ""
         if not isinstance(value, bool):
             raise _err(path, key, f"must be true or false, got {value!r}")
     fmi = doc.get("fmi", 2)
-    if isinstance(fmi, bool) or fmi not in FMI_VERSIONS:
+    if isinstance(fmi, bool) or not isinstance(fmi, int) or fmi not in FMI_VERSIONS:
         raise _err(path, "fmi", f"the FMI version the master runs: 2 or 3, got {fmi!r}")
     if fmi == 3:
         pythonfmu = [i.name for i in instances.values()

@@ -1,0 +1,145 @@
+"""``syncobs run`` over the FMI 3.0 FMUs (a scenario's ``fmi = 3``): the scenario key, and the runs against the
+same scenarios run with the FMI 2.0 FMUs. Where the interfaces coincide (the communication step is the FMUs'
+internal step) the FMI 3.0 master, which hands the collisions over through the clocks in event mode, must give
+the FMI 2.0 master's time-stamp path bit for bit: the observer gets each collision, with its located time, at
+the communication point after it, as the FMI 2.0 observer reads its counter and stamp there."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from syncobs.cosim import load_scenario, run_scenario
+from syncobs.cosim.scenario import parse_scenario
+from syncobs.exceptions import ScenarioError
+from syncobs.mcaplog import read_run
+from syncobs.report.table import run_summaries
+
+ROOT = Path(__file__).resolve().parents[1]
+STOP = 8.0
+"""Seconds of the twin: 38 collisions of the paper's system (its excitation depends on the duration)."""
+
+
+def _doc(**changes):
+    doc = {"step": 1e-3, "stop": 0.01, "native": True, "instances": {"plant": {"fmu": "ImpactPlant"}}}
+    doc.update(changes)
+    return doc
+
+
+def test_fmi_defaults_to_2_and_takes_3():
+    assert parse_scenario(_doc()).fmi == 2 and parse_scenario(_doc()).fmi_version == "2.0"
+    assert parse_scenario(_doc(fmi=3)).fmi_version == "3.0"
+    assert parse_scenario(_doc()).with_fmi(3).fmi == 3
+
+
+@pytest.mark.parametrize("value", [1, 4, "3", 3.0, True])
+def test_another_fmi_value_is_refused_with_the_versions(value):
+    with pytest.raises(ScenarioError, match=r"fmi: the FMI version the master runs: 2 or 3, got "):
+        parse_scenario(_doc(fmi=value))
+
+
+def test_fmi_3_refuses_our_fmus_of_the_pythonfmu_kind():
+    with pytest.raises(ScenarioError, match=r"instances\.plant\.fmu: fmi = 3: our FMI 3\.0 FMUs are of the native"):
+        parse_scenario(_doc(fmi=3, native=False))
+
+
+def _eq_nan(a: dict, b: dict) -> bool:
+    """Two event or health messages equal, NaN equal to NaN."""
+    return a.keys() == b.keys() and all(
+        (isinstance(a[k], float) and math.isnan(a[k]) and math.isnan(b[k])) or a[k] == b[k] for k in a)
+
+
+def _pair(scenario, folder):
+    """The scenario run with fmi = 2 and with fmi = 3: {2: Run, 3: Run}."""
+    runs = {}
+    for fmi in (2, 3):
+        sc = scenario.with_fmi(fmi).with_output(folder / f"{scenario.name}_{fmi}.mcap")
+        result = run_scenario(sc, force=True)
+        assert result.ok, result.reason
+        runs[fmi] = read_run(sc.output)
+    return runs
+
+
+def _assert_same_run(runs):
+    """Every column both logs have equal bit for bit, the same events and health messages."""
+    two, three = runs[2], runs[3]
+    assert two.data.keys() == three.data.keys()
+    for instance, columns in two.data.items():
+        assert set(columns) <= set(three.data[instance]), instance
+        for name, values in columns.items():
+            np.testing.assert_array_equal(three.data[instance][name], values, err_msg=f"{instance}.{name}")
+    assert len(two.events) == len(three.events) > 0
+    assert all(_eq_nan(a, b) for a, b in zip(two.events, three.events))
+    assert len(two.health) == len(three.health)
+    assert all(_eq_nan(a, b) for a, b in zip(two.health, three.health))
+
+
+@pytest.fixture(scope="module")
+def twin_runs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("fmi3_twin")
+    scenario = load_scenario(ROOT / "scenarios" / "paper_twin_fmi3.toml").with_stop(STOP)
+    measurement = scenario.measurement.__class__(scenario.measurement.source, folder / "m.csv",
+                                                 scenario.measurement.twin)
+    import dataclasses
+    return _pair(dataclasses.replace(scenario, measurement=measurement), folder)
+
+
+@pytest.mark.slow
+def test_the_twin_through_the_clocks_is_the_time_stamp_path_bit_for_bit(twin_runs):
+    assert twin_runs[3].metadata["ended"] == "completed"
+    _assert_same_run(twin_runs)
+    e2, e3 = run_summaries(twin_runs[2]), run_summaries(twin_runs[3])
+    assert e3["observer"].e_q <= e2["observer"].e_q and e3["observer"].e_q < e3["simulation"].e_q
+
+
+@pytest.mark.slow
+def test_the_observer_gets_each_collision_at_its_located_time_through_the_clock(twin_runs):
+    replay, observer = twin_runs[3].data["replay"], twin_runs[3].data["observer"]
+    t = replay["t"]
+    rises = np.flatnonzero(np.diff(replay["collisions[1]"]) > 0) + 1
+    assert rises.size >= 10
+    # the clocked values are those of the tick, held between ticks; the observer's clocked inputs are what was set
+    np.testing.assert_array_equal(observer["collisions[1]"], replay["collisions[1]"])
+    np.testing.assert_array_equal(observer["t_collision[1]"], replay["t_collision[1]"])
+    stamps = replay["t_collision[1]"][rises]
+    assert np.all((stamps > t[rises - 1]) & (stamps <= t[rises]))  # located inside the step that saw the onset
+    changed = np.flatnonzero(np.diff(observer["t_collision[1]"]) != 0) + 1
+    np.testing.assert_array_equal(changed, rises)  # set at the ticks only
+    assert twin_runs[3].data["replay"]["collision_contact"][rises].tolist() == [1] * rises.size
+    detected = [e for e in twin_runs[3].events if e["instance"] == "observer"]
+    assert len(detected) == rises.size
+
+
+def test_a_plant_as_master_hands_its_collisions_over_through_its_clock(tmp_path):
+    """sync_demo with the plant's counter and stamps connected to the observer: the plant's output clock ticks
+    after its own onsets (no replay); and its parameters q0[2], u0[2] set as entries of FMI 3.0 arrays."""
+    import dataclasses
+
+    from syncobs.cosim.scenario import Connection, Measurement
+
+    scenario = load_scenario("sync_demo").with_stop(1.0)
+    scenario = dataclasses.replace(
+        scenario, native=True,
+        connections=scenario.connections + [Connection("plant", "collisions", "observer", "collisions"),
+                                            Connection("plant", "t_collision", "observer", "t_collision")],
+        measurement=Measurement(scenario.measurement.source, tmp_path / "force.mcap", scenario.measurement.twin))
+    runs = _pair(scenario, tmp_path)
+    _assert_same_run(runs)
+    plant = runs[3].data["plant"]
+    assert plant["q[2]"][0] == 1.5e-3 and plant["collisions[1]"][-1] >= 3
+
+
+def test_a_clocked_output_into_an_input_without_its_clock_is_refused(tmp_path):
+    import dataclasses
+
+    from syncobs.cosim.scenario import Connection, Measurement
+
+    scenario = load_scenario("sync_demo").with_stop(0.01).with_fmi(3)
+    scenario = dataclasses.replace(
+        scenario, native=True, output=tmp_path / "x.mcap",
+        connections=[c for c in scenario.connections if str(c) != "force.F_rate -> observer.F_rate"]
+        + [Connection("plant", "t_collision", "observer", "F_rate")],
+        measurement=Measurement(scenario.measurement.source, tmp_path / "force.mcap", scenario.measurement.twin))
+    with pytest.raises(ScenarioError, match=r"t_collision\[1\] is clocked \(FMI 3\.0\), F_rate\[1\] is not"):
+        run_scenario(scenario, force=True)
