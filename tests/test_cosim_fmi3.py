@@ -143,3 +143,31 @@ def test_a_clocked_output_into_an_input_without_its_clock_is_refused(tmp_path):
         measurement=Measurement(scenario.measurement.source, tmp_path / "force.mcap", scenario.measurement.twin))
     with pytest.raises(ScenarioError, match=r"t_collision\[1\] is clocked \(FMI 3\.0\), F_rate\[1\] is not"):
         run_scenario(scenario, force=True)
+
+
+def test_the_ssp_export_of_an_fmi3_scenario_names_the_variables_and_the_clocks(tmp_path):
+    import dataclasses
+    import re
+    import zipfile
+
+    import fmpy
+    xmlschema = pytest.importorskip("xmlschema")
+    from syncobs.cosim.scenario import Measurement
+    from syncobs.cosim.ssp import FMI3_ANNOTATION, export_ssp
+
+    scenario = load_scenario(ROOT / "scenarios" / "paper_twin_fmi3.toml").with_stop(0.01)
+    scenario = dataclasses.replace(scenario, measurement=Measurement("twin", tmp_path / "m.csv",
+                                                                     scenario.measurement.twin))
+    out = export_ssp(scenario, tmp_path / "x.ssp")
+    with zipfile.ZipFile(out) as zf:
+        xml = zf.read("SystemStructure.ssd").decode()
+        members = zf.namelist()
+    xmlschema.XMLSchema(str(Path(fmpy.__file__).parent / "ssp" / "schema" / "SystemStructureDescription.xsd")).validate(xml)
+    assert "resources/SyncObserver_fmi3.fmu" in members
+    links = re.findall(r'startElement="(\w+)" startConnector="([\w\[\]]+)" endElement="(\w+)" endConnector="([\w\[\]]+)"',
+                       xml)
+    assert ("replay", "t_collision", "observer", "t_collision") in links
+    assert ("replay", "collision", "observer", "collision") in links  # the clocks, with their clocked variables
+    assert ("replay", "F", "observer", "F") in links and not any("[" in name for link in links for name in link)
+    clocked = re.search(r'<ssd:Connector name="t_collision" kind="input">(.*?)</ssd:Connector>', xml).group(1)
+    assert f'type="{FMI3_ANNOTATION}"' in clocked and '<Clock clocks="collision" />' in clocked

@@ -13,6 +13,12 @@ component, bound by relative URIs: nothing outside the archive is needed. The SS
   Platform's fixed-step algorithm in the annotation libcosim reads
   (``DefaultExperiment/Annotations/Annotation[com.opensimulationplatform]/Algorithm/
   FixedStepAlgorithm@baseStepSize``): ``CosimExecution.from_ssp_file(path)`` needs no step.
+
+For a scenario with ``fmi = 3`` the connectors are the FMI 3.0 variables (an array once, by its name, as SSP 1.0
+names an FMU variable), the connections connect them whole, and the clocks are named: a Clock connector has no
+SSP 1.0 type, but the annotation ``org.syncobs.fmi3`` (``<Clock clocks="collision"/>`` on a clocked connector,
+``<Clock/>`` on the clock itself), and each connection of clocked variables comes with the connection of their
+clocks (``replay.collision -> observer.collision``).
 """
 
 from __future__ import annotations
@@ -56,23 +62,47 @@ def _replay_with_data(unit, data: Path, scenario: Scenario, staging: Path) -> Pa
     native = not unit.md.generationTool.startswith("PythonFMU")
     out = staging / unit.name
     (fmu,) = build_fmus(fmu_scripts_dir(), out, model=scenario.system, data=data,
-                        only=("MeasurementReplay",), native=native)
+                        only=("MeasurementReplay",), native=native, fmi_version=scenario.fmi_version)
     return fmu
+
+
+FMI3_ANNOTATION = "org.syncobs.fmi3"
+"""The annotation type of the FMI 3.0 clocks on the connectors of an ``fmi = 3`` export."""
+
+
+def _variable_name(v) -> str:
+    """The FMU variable a connector names: an FMI 3.0 array by its name (``q``), else the variable's name."""
+    return v.name.split("[")[0] if getattr(v, "extent", 1) > 1 or getattr(v, "fmi3_type", None) else v.name
+
+
+def _clock_names(unit) -> dict[int, str]:
+    return {v.valueReference: v.name for v in unit.md.modelVariables if v.type == "Clock"}
 
 
 def _component(elements: Element, unit, source: str, params, units: set[str]) -> None:
     comp = SubElement(elements, f"{{{SSD}}}Component", {"name": unit.name, "source": source,
                                                          "type": "application/x-fmu-sharedlibrary"})
     connectors = SubElement(comp, f"{{{SSD}}}Connectors")
+    clocks = _clock_names(unit)
+    named = set()
     for v in unit.md.modelVariables:
         if v.causality not in ("input", "output", "parameter") or v.type == "Enumeration":
             continue  # an Enumeration is reached through its Integer alias
-        c = SubElement(connectors, f"{{{SSD}}}Connector", {"name": v.name, "kind": v.causality})
+        name = _variable_name(v)
+        if name in named:
+            continue
+        named.add(name)
+        c = SubElement(connectors, f"{{{SSD}}}Connector", {"name": name, "kind": v.causality})
         attrs = {}
         if v.type == "Real" and v.unit:
             attrs["unit"] = v.unit
             units.add(v.unit)
-        SubElement(c, f"{{{SSC}}}{v.type}", attrs)
+        if v.type != "Clock":
+            SubElement(c, f"{{{SSC}}}{v.type}", attrs)
+        if v.type == "Clock" or getattr(v, "clocks", ()):
+            note = SubElement(SubElement(c, f"{{{SSD}}}Annotations"), f"{{{SSC}}}Annotation",
+                              {"type": FMI3_ANNOTATION})
+            SubElement(note, "Clock", {"clocks": " ".join(clocks[r] for r in v.clocks)} if v.type != "Clock" else {})
     if not params:
         return
     bindings = SubElement(comp, f"{{{SSD}}}ParameterBindings")
@@ -88,6 +118,20 @@ def _component(elements: Element, unit, source: str, params, units: set[str]) ->
             attrs["unit"] = var.unit
             units.add(var.unit)
         SubElement(p, f"{{{SSV}}}{kind}", attrs)
+
+
+def _connections(setup) -> list[tuple[str, str, str, str]]:
+    """(source, connector, target, connector) of the scenario's connections: those of the scalars with FMI 2.0;
+    with FMI 3.0 those of whole variables, each clocked one followed by the connection of the clocks."""
+    out: list[tuple[str, str, str, str]] = []
+    for s, sv, d, dv in setup.links:
+        link = (s, _variable_name(sv), d, _variable_name(dv))
+        clocked = getattr(sv, "clocks", ()) and getattr(dv, "clocks", ())
+        for item in [link] + ([(s, _clock_names(setup.units[s])[sv.clocks[0]], d,
+                                _clock_names(setup.units[d])[dv.clocks[0]])] if clocked else []):
+            if item not in out:
+                out.append(item)
+    return out
 
 
 def _units(root: Element, names: set[str]) -> None:
@@ -148,9 +192,9 @@ def export_ssp(scenario: Scenario, out: str | Path | None = None, log: Callable[
                 sources[source] = fmu_path
                 _component(elements, unit, source, params, units)
             connections = SubElement(system, f"{{{SSD}}}Connections")
-            for s, sv, d, dv in setup.links:
-                SubElement(connections, f"{{{SSD}}}Connection", {"startElement": s, "startConnector": sv.name,
-                                                                 "endElement": d, "endConnector": dv.name})
+            for s, start, d, end in _connections(setup):
+                SubElement(connections, f"{{{SSD}}}Connection", {"startElement": s, "startConnector": start,
+                                                                 "endElement": d, "endConnector": end})
             _units(root, units)
             experiment = SubElement(root, f"{{{SSD}}}DefaultExperiment", {"startTime": repr(scenario.start),
                                                                            "stopTime": repr(scenario.stop)})
@@ -165,5 +209,5 @@ def export_ssp(scenario: Scenario, out: str | Path | None = None, log: Callable[
                     zf.write(path, source)
     finally:
         setup.cleanup()
-    say(f"SSP written: {out} ({len(scenario.instances)} components, {len(setup.links)} connections)")
+    say(f"SSP written: {out} ({len(scenario.instances)} components, {len(_connections(setup))} connections)")
     return out
