@@ -24,7 +24,7 @@ _COMPRESSED = re.compile(r"\((\d+)\)(?: (.*))?")
 
 def read_profile(path: Path, fmu_marker: str):
     """The inclusive cost of the calls into ``fmi2*`` functions from outside the FMU binaries, their counts, and
-    the self cost of every (object, function), each keyed by (object, function)."""
+    the self cost of every (object, function), each keyed by (object, function); FMI 3.0 calls (``fmi3*``) too."""
     names: dict[str, dict[str, str]] = {"ob": {}, "fn": {}, "fl": {}}
     calls: collections.Counter = collections.Counter()
     counts: collections.Counter = collections.Counter()
@@ -61,7 +61,7 @@ def read_profile(path: Path, fmu_marker: str):
                 continue
             if pending is not None:
                 callee = cob if cob is not None else ob
-                if fmu_marker not in (ob or "") and fmu_marker in (callee or "") and cfn.startswith("fmi2"):
+                if fmu_marker not in (ob or "") and fmu_marker in (callee or "") and cfn.startswith(("fmi2", "fmi3")):
                     calls[(callee, cfn)] += int(parts[1])
                     counts[(callee, cfn)] += pending
                 pending, cob = None, None

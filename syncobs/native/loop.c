@@ -68,6 +68,14 @@ SO_API const char *so_plan_column_name(int32_t i)
     return i >= 0 && i < SO_PLAN_COLUMNS ? names[i] : NULL;
 }
 
+/* The exchange and the stepping are written once for both versions and compiled twice, v3 a constant in each
+ * (the FMI 2.0 loop has no FMI 3.0 branch left to test). */
+#if defined(__GNUC__) || defined(__clang__)
+#define SO_SPECIALIZE static inline __attribute__((always_inline))
+#else
+#define SO_SPECIALIZE static inline
+#endif
+
 #define FN(p, col, type) ((type)(intptr_t)(p)[col])
 #define PTR(p, col, type) ((type)(intptr_t)(p)[col])
 
@@ -103,9 +111,9 @@ static int32_t fail(int64_t *loop_state, int64_t u, int32_t column)
 
 /* Outputs, moves and inputs of every instance at one communication point (v3: through the FMI 3.0 functions, the
  * clocked outputs held in cbuf copied into the row); 0 on a failed call. */
-static inline int32_t exchange(const int64_t *plan, int64_t U, double *block, int64_t C, int32_t *ibuf,
-                               const int64_t *moves, int64_t row, int first, int64_t *loop_state, const int v3,
-                               const double *cbuf)
+SO_SPECIALIZE int32_t exchange(const int64_t *plan, int64_t U, double *block, int64_t C, int32_t *ibuf,
+                              const int64_t *moves, int64_t row, int first, int64_t *loop_state, const int v3,
+                              const double *cbuf)
 {
     double *r = block + row * C;
     int64_t u, j;
@@ -266,7 +274,7 @@ static int32_t events(const int64_t *plan, int64_t U, int32_t *ibuf, const so_cl
 
 /* fmi2DoStep or fmi3DoStep of instance u over [t, t + h] (v3: an instance that asks for event handling is marked
  * in clocks->flags); 0 on a failed call, or a request to terminate. */
-static inline int32_t do_step(const int64_t *plan, int64_t u, double t, double h, const int v3,
+SO_SPECIALIZE int32_t do_step(const int64_t *plan, int64_t u, double t, double h, const int v3,
                               const so_clocks *clocks, int64_t *loop_state)
 {
     const int64_t *p = plan + u * SO_PLAN_COLUMNS;
@@ -285,7 +293,7 @@ static inline int32_t do_step(const int64_t *plan, int64_t u, double t, double h
 #undef CALL3
 #undef CALL_OR_FAIL
 
-static inline int32_t run_steps(const int64_t *plan, int64_t U, double *block, int64_t B, int64_t C, int32_t *ibuf,
+SO_SPECIALIZE int32_t run_steps(const int64_t *plan, int64_t U, double *block, int64_t B, int64_t C, int32_t *ibuf,
                                 const int64_t *moves, int64_t *loop_state, int64_t n_steps, double t0, double h,
                                 int64_t every, const int v3, const so_clocks *clocks)
 {
