@@ -171,3 +171,46 @@ def test_the_ssp_export_of_an_fmi3_scenario_names_the_variables_and_the_clocks(t
     assert ("replay", "F", "observer", "F") in links and not any("[" in name for link in links for name in link)
     clocked = re.search(r'<ssd:Connector name="t_collision" kind="input">(.*?)</ssd:Connector>', xml).group(1)
     assert f'type="{FMI3_ANNOTATION}"' in clocked and '<Clock clocks="collision" />' in clocked
+
+
+def _early_doc(folder, step, fmi):
+    """A plant with internal steps of 50 µs handing its collisions over to an observer of the same internal step,
+    the force held over 0.5 ms (a 2 kHz replay), at the communication step ``step``; the observer takes a stamp at
+    most one internal step late (stamp_latency = 1: the point after the internal step of the onset), drops a later
+    one."""
+    h = 5e-5
+    return {
+        "name": f"early_{fmi}_{int(round(step / h))}", "step": step, "stop": 0.5, "native": True, "fmi": fmi,
+        "output": str(folder / f"early_{fmi}_{int(round(step / h))}.mcap"),
+        "connections": ["replay.F -> plant.F", "replay.F -> observer.F", "plant.collisions -> observer.collisions",
+                        "plant.t_collision -> observer.t_collision"],
+        "measurement": {"source": "twin", "file": str(folder / "force.csv"),
+                        "twin": {"seed": 1, "rate": 2000.0, "duration": 0.5}},
+        "instances": {
+            "replay": {"fmu": "MeasurementReplay", "parameters": {"file": "@measurement"}},
+            "plant": {"fmu": "ImpactPlant", "parameters": {"contact": "rigid", "h": h, "q0[2]": 1.5e-3,
+                                                           "u0[2]": 0.1}},
+            "observer": {"fmu": "SyncObserver", "parameters": {"h": h, "jump": "K", "q0[1]": 1e-3,
+                                                               "stamp_latency": 1}}},
+    }
+
+
+def test_an_early_return_hands_each_collision_over_at_the_internal_step_that_saw_it(tmp_path):
+    """Communication steps of 10 internal steps: the FMI 3.0 plant returns early at the end of the internal step of
+    each onset, the observer is stepped to there and gets the collision through the clock, and both go on. So the
+    run at 0.5 ms equals, at its points, the FMI 3.0 run at 50 µs (a tick at the point after each internal step that
+    saw an onset: the FMI 2.0 time-stamp path, bit for bit, as tested above), and no stamp comes late; the FMI 2.0
+    run at 0.5 ms gets each stamp up to 9 internal steps late and drops it."""
+    runs = {}
+    for fmi, step in ((3, 5e-4), (3, 5e-5), (2, 5e-4)):
+        scenario = parse_scenario(_early_doc(tmp_path, step, fmi))
+        result = run_scenario(scenario, force=True)
+        assert result.ok, result.reason
+        runs[fmi, step] = read_run(scenario.output).data
+    early, fine, coarse = runs[3, 5e-4], runs[3, 5e-5], runs[2, 5e-4]
+    assert early["plant"]["collisions[1]"][-1] >= 3
+    for instance, name in (("plant", "q[2]"), ("plant", "collisions[1]"), ("observer", "q[1]"), ("observer", "q[2]"),
+                           ("observer", "u[2]"), ("observer", "impacts[1]")):
+        np.testing.assert_array_equal(early[instance][name], fine[instance][name][::10], err_msg=name)
+    assert early["observer"]["stamps_dropped[1]"][-1] == 0 < early["observer"]["impacts[1]"][-1]
+    assert coarse["observer"]["stamps_dropped[1]"][-1] > 0

@@ -105,15 +105,18 @@ def _value(element: Element, text: Any) -> Any:
 
 
 def instantiate(unit, parameters: list[tuple[Element, Any]], t0: float, call: Callable) -> dict[str, float]:
-    """Instantiate, initialize (the scenario's parameters: each array set whole, its other entries at their start
-    values) and, with event mode, update the discrete states and enter step mode; ``call(fn, *args)`` makes each
+    """Instantiate (with event mode if the FMU has it, and then early return if it might return early), initialize
+    (the scenario's parameters: each array set whole, its other entries at their start values) and, with event
+    mode, update the discrete states and enter step mode; ``call(fn, *args)`` makes each
     FMI call (and names a refusal). Returns the clocked outputs' values at the start, by name."""
     md = unit.md
     fmu = FMU3Slave(guid=md.guid, unzipDirectory=unit.unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
                     instanceName=unit.name)
     unit.fmu = fmu
     event_mode = bool(md.coSimulation.hasEventMode)
-    call(fmu.instantiate, loggingOn=True, eventModeUsed=event_mode, logMessage=fmilog.logger3(unit.name))
+    call(fmu.instantiate, loggingOn=True, eventModeUsed=event_mode,
+         earlyReturnAllowed=event_mode and bool(md.coSimulation.mightReturnEarlyFromDoStep),
+         logMessage=fmilog.logger3(unit.name))
     call(fmu.enterInitializationMode, startTime=t0)
     given: dict[int, dict[int, Any]] = {}
     for element, value in parameters:

@@ -87,7 +87,7 @@ def run_steps(plan: np.ndarray, block: np.ndarray, ibuf: np.ndarray, moves: np.n
 
 def run_steps3(plan: np.ndarray, block: np.ndarray, ibuf: np.ndarray, moves: np.ndarray, loop_state: np.ndarray,
                n_steps: int, t0: float, h: float, every: int, cbuf: np.ndarray, cmoves: np.ndarray,
-               targets: np.ndarray, flags: np.ndarray) -> int:
+               targets: np.ndarray, flags: np.ndarray, times: np.ndarray) -> int:
     """:func:`run_steps` over FMI 3.0 FMUs (the plan's ``fmi3*`` columns and FMI 3.0 counts), with their events.
 
     After the steps to a point, an instance whose ``fmi3DoStep`` asked for event handling enters event mode; if its
@@ -107,6 +107,10 @@ def run_steps3(plan: np.ndarray, block: np.ndarray, ibuf: np.ndarray, moves: np.
         The instances (plan rows) each output clock reaches (``targets_first``, ``targets_end``).
     flags : ndarray of int32, shape (U,)
         Zero between calls.
+    times : ndarray of float64, shape (U,)
+        Where each instance is within a step: an instance that returns early from ``fmi3DoStep`` (its
+        ``lastSuccessfulTime`` t') ends the step at t' for the instances after it, the events are handled there,
+        and all go on to t_{k+1}.
     The other parameters and the result are those of :func:`run_steps`; the FMUs are native (no GIL held).
     """
     moves = np.ascontiguousarray(moves, dtype=np.int64)
@@ -116,4 +120,4 @@ def run_steps3(plan: np.ndarray, block: np.ndarray, ibuf: np.ndarray, moves: np.
         native.pointer(ibuf, ctypes.c_int32), native.pointer(moves, ctypes.c_int64),
         native.pointer(loop_state, ctypes.c_int64), int(n_steps), float(t0), float(h), int(every),
         native.pointer(cbuf), native.pointer(cmoves, ctypes.c_int64), native.pointer(targets, ctypes.c_int64),
-        native.pointer(flags, ctypes.c_int32)))
+        native.pointer(flags, ctypes.c_int32), native.pointer(times)))

@@ -1130,6 +1130,7 @@ class _Plan:
         self.cmoves = np.array(cmoves or [(0, 0)], dtype=np.int64).reshape(-1, 2)
         self.targets = np.array(targets or [0], dtype=np.int64)
         self.flags = np.zeros(len(self.units), dtype=np.int32)
+        self.times = np.zeros(len(self.units))
 
     def loop(self, n_steps: int, h: float, t0: float, progress, progress_every: int,
              check: Callable[[], None] = lambda: None) -> int:
@@ -1152,7 +1153,7 @@ class _Plan:
             started = time.perf_counter()
             if self.setup.scenario.fmi == 3:
                 status = loop.run_steps3(self.plan, self.block, self.ibuf, self.moves, state, n_steps, t0, h, every,
-                                         self.cbuf, self.cmoves, self.targets, self.flags)
+                                         self.cbuf, self.cmoves, self.targets, self.flags, self.times)
             else:
                 status = loop.run_steps(self.plan, self.block, self.ibuf, self.moves, state, n_steps, t0, h, every,
                                         hold_gil=self.hold_gil)

@@ -250,7 +250,7 @@ def so_run_steps(plan: Int64s, U: c_int64, block: Doubles, B: c_int64, C: c_int6
 @_c
 def so_run_steps3(plan: Int64s, U: c_int64, block: Doubles, B: c_int64, C: c_int64, ibuf: Int32s, moves: Int64s,
                   loop_state: Int64s, n_steps: c_int64, t0: c_double, h: c_double, every: c_int64, cbuf: Doubles,
-                  cmoves: Int64s, targets: Int64s, flags: Int32s) -> c_int32: ...
+                  cmoves: Int64s, targets: Int64s, flags: Int32s, times: Doubles) -> c_int32: ...
 
 
 # ---- csv.h ----

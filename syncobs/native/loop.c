@@ -14,7 +14,9 @@
  * (cbuf), moved along the clocked connections, and every target enters event mode, gets its input clock set
  * (fmi3SetClock) and its clocked inputs; then each instance in event mode updates its discrete states
  * (fmi3UpdateDiscreteStates until no further update is needed) and enters step mode again. The clocked outputs
- * are held in cbuf between ticks, and copied into every row.
+ * are held in cbuf between ticks, and copied into every row. An instance that returns early from fmi3DoStep (at
+ * the end of its internal step in which a contact closed) ends the step there for the instances after it in the
+ * stepping order: they step to that time, the events are handled there, and every instance goes on to t_{k+1}.
  *
  * The plan is one row of SO_PLAN_COLUMNS int64 per instance, in stepping order (see SO_PLAN_FIELDS);
  * loop_state is {next point k, rows filled in the block, steps done, failed call}. It is updated in
@@ -80,12 +82,14 @@ SO_API const char *so_plan_column_name(int32_t i)
 #define PTR(p, col, type) ((type)(intptr_t)(p)[col])
 
 /* Where the clocks' values go between the calls: the clock buffer, the clocked moves (source slot, target slot),
- * the targets of each clock (instance indices) and a flag word per instance (EVENT_*). */
+ * the targets of each clock (instance indices), a flag word per instance (EVENT_*) and the time each instance is
+ * at within a step (an early return). */
 typedef struct {
     double *cbuf;
     const int64_t *cmoves;
     const int64_t *targets;
     int32_t *flags;
+    double *times;
 } so_clocks;
 
 enum { EVENT_PENDING = 1, EVENT_MODE = 2 };
@@ -272,22 +276,49 @@ static int32_t events(const int64_t *plan, int64_t U, int32_t *ibuf, const so_cl
     return 1;
 }
 
-/* fmi2DoStep or fmi3DoStep of instance u over [t, t + h] (v3: an instance that asks for event handling is marked
- * in clocks->flags); 0 on a failed call, or a request to terminate. */
-SO_SPECIALIZE int32_t do_step(const int64_t *plan, int64_t u, double t, double h, const int v3,
-                              const so_clocks *clocks, int64_t *loop_state)
+/* fmi2DoStep of every instance over [t, t + h]; 0 on a failed call. */
+static inline int32_t steps2(const int64_t *plan, int64_t U, double t, double h, int64_t *loop_state)
 {
-    const int64_t *p = plan + u * SO_PLAN_COLUMNS;
-    void *const c = PTR(p, P_component, void *);
-    if (v3) {
-        fmi3Boolean event = false, terminate = false, early = false;
-        fmi3Float64 last;
-        if (!CALL3(DoStep, t, h, true, &event, &terminate, &early, &last) || terminate)
-            return fail(loop_state, u, P_fmi3DoStep);
-        if (event) clocks->flags[u] |= EVENT_PENDING;
-        return 1;
+    int64_t u;
+    for (u = 0; u < U; u++) {
+        const int64_t *p = plan + u * SO_PLAN_COLUMNS;
+        if (FN(p, P_fmi2DoStep, fmi2DoStepTYPE *)(PTR(p, P_component, fmi2Component), t, h, fmi2True) > fmi2Warning)
+            return fail(loop_state, u, P_fmi2DoStep);
     }
-    if (FN(p, P_fmi2DoStep, fmi2DoStepTYPE *)(c, t, h, fmi2True) > fmi2Warning) return fail(loop_state, u, P_fmi2DoStep);
+    return 1;
+}
+
+/* fmi3DoStep of every instance from t to end, in stepping order, and the events. An instance that returns early
+ * (earlyReturn, at lastSuccessfulTime t') ends the step at t' for the instances after it: the events are handled
+ * at t', and every instance not at end yet goes on from where it is. 0 on a failed call, or a request to
+ * terminate. */
+static int32_t steps3(const int64_t *plan, int64_t U, double t, double end, int32_t *ibuf, const so_clocks *clocks,
+                      int64_t *loop_state)
+{
+    double *at = clocks->times;
+    int64_t u;
+    int32_t reached = 0;
+    for (u = 0; u < U; u++) at[u] = t;
+    while (!reached) {
+        double target = end;
+        reached = 1;
+        for (u = 0; u < U; u++) {
+            const int64_t *p = plan + u * SO_PLAN_COLUMNS;
+            void *const c = PTR(p, P_component, void *);
+            fmi3Boolean event = false, terminate = false, early = false;
+            fmi3Float64 last = target;
+            if (!(at[u] < target)) continue;
+            if (!CALL3(DoStep, at[u], target - at[u], true, &event, &terminate, &early, &last) || terminate)
+                return fail(loop_state, u, P_fmi3DoStep);
+            if (event) clocks->flags[u] |= EVENT_PENDING;
+            if (early && last > at[u] && last < target) {
+                target = last;
+                reached = 0;
+            }
+            at[u] = early ? last : target;
+        }
+        if (!events(plan, U, ibuf, clocks, loop_state)) return 0;
+    }
     return 1;
 }
 #undef CALL3
@@ -300,15 +331,14 @@ SO_SPECIALIZE int32_t run_steps(const int64_t *plan, int64_t U, double *block, i
     for (;;) {
         const int64_t k = loop_state[0], row = loop_state[1];
         double t;
-        int64_t u;
         if (!exchange(plan, U, block, C, ibuf, moves, row, k == 0, loop_state, v3, v3 ? clocks->cbuf : NULL))
             return -1;
         loop_state[1] = row + 1;
         if (k == n_steps) return 1;
         t = t0 + (double)k * h;
-        for (u = 0; u < U; u++)
-            if (!do_step(plan, u, t, h, v3, clocks, loop_state)) return -1;
-        if (v3 && !events(plan, U, ibuf, clocks, loop_state)) return -1;
+        if (v3 ? !steps3(plan, U, t, t0 + (double)(k + 1) * h, ibuf, clocks, loop_state)
+               : !steps2(plan, U, t, h, loop_state))
+            return -1;
         loop_state[0] = k + 1;
         loop_state[2] = k + 1;
         if (loop_state[1] == B || (k + 1) % every == 0) return 0;
@@ -327,8 +357,8 @@ SO_API int32_t so_run_steps(const int64_t *plan, int64_t U, double *block, int64
 SO_API int32_t so_run_steps3(const int64_t *plan, int64_t U, double *block, int64_t B, int64_t C, int32_t *ibuf,
                              const int64_t *moves, int64_t *loop_state, int64_t n_steps, double t0, double h,
                              int64_t every, double *cbuf, const int64_t *cmoves, const int64_t *targets,
-                             int32_t *flags)
+                             int32_t *flags, double *times)
 {
-    const so_clocks clocks = {cbuf, cmoves, targets, flags};
+    const so_clocks clocks = {cbuf, cmoves, targets, flags, times};
     return run_steps(plan, U, block, B, C, ibuf, moves, loop_state, n_steps, t0, h, every, 1, &clocks);
 }

@@ -462,11 +462,12 @@ SO_API int32_t so_run_steps(const int64_t *plan, int64_t U, double *block, int64
 /* so_run_steps over FMI 3.0 FMUs (the plan's fmi3 columns), with their events after the steps to a point: cbuf
  * holds the clocked values (each instance's clocked outputs as last read, then its clocked inputs as last set),
  * cmoves the clocked connections (rows of source slot, target slot in cbuf), targets the instances each output
- * clock reaches, flags one int32 per instance (0 between calls). A failed call is reported as by so_run_steps
- * (fmi3GetFloat64 ... fmi3EnterStepMode). */
+ * clock reaches, flags one int32 per instance (0 between calls), times one double per instance (the time it is at
+ * within a step an instance returned early from). A failed call is reported as by so_run_steps (fmi3GetFloat64 ...
+ * fmi3EnterStepMode). */
 SO_API int32_t so_run_steps3(const int64_t *plan, int64_t U, double *block, int64_t B, int64_t C, int32_t *ibuf,
                              const int64_t *moves, int64_t *loop_state, int64_t n_steps, double t0, double h,
                              int64_t every, double *cbuf, const int64_t *cmoves, const int64_t *targets,
-                             int32_t *flags);
+                             int32_t *flags, double *times);
 
 #endif
