@@ -44,6 +44,17 @@ def test_fmi_3_refuses_our_fmus_of_the_pythonfmu_kind():
         parse_scenario(_doc(fmi=3, native=False))
 
 
+def _in(folder: Path, scenario, name: str = "m.csv", **changes):
+    """The scenario with its twin measurement written into ``folder`` (a CSV: it keeps the counter and the
+    stamps) and ``changes``."""
+    import dataclasses
+
+    from syncobs.cosim.scenario import Measurement
+
+    measurement = Measurement("twin", folder / name, scenario.measurement.twin)
+    return dataclasses.replace(scenario, measurement=measurement, **changes)
+
+
 def _eq_nan(a: dict, b: dict) -> bool:
     """Two event or health messages equal, NaN equal to NaN."""
     return a.keys() == b.keys() and all(
@@ -78,11 +89,7 @@ def _assert_same_run(runs):
 @pytest.fixture(scope="module")
 def twin_runs(tmp_path_factory):
     folder = tmp_path_factory.mktemp("fmi3_twin")
-    scenario = load_scenario(ROOT / "scenarios" / "paper_twin_fmi3.toml").with_stop(STOP)
-    measurement = scenario.measurement.__class__(scenario.measurement.source, folder / "m.csv",
-                                                 scenario.measurement.twin)
-    import dataclasses
-    return _pair(dataclasses.replace(scenario, measurement=measurement), folder)
+    return _pair(_in(folder, load_scenario(ROOT / "scenarios" / "paper_twin_fmi3.toml").with_stop(STOP)), folder)
 
 
 @pytest.mark.slow
@@ -114,16 +121,12 @@ def test_the_observer_gets_each_collision_at_its_located_time_through_the_clock(
 def test_a_plant_as_master_hands_its_collisions_over_through_its_clock(tmp_path):
     """sync_demo with the plant's counter and stamps connected to the observer: the plant's output clock ticks
     after its own onsets (no replay); and its parameters q0[2], u0[2] set as entries of FMI 3.0 arrays."""
-    import dataclasses
-
-    from syncobs.cosim.scenario import Connection, Measurement
+    from syncobs.cosim.scenario import Connection
 
     scenario = load_scenario("sync_demo").with_stop(1.0)
-    scenario = dataclasses.replace(
-        scenario, native=True,
-        connections=scenario.connections + [Connection("plant", "collisions", "observer", "collisions"),
-                                            Connection("plant", "t_collision", "observer", "t_collision")],
-        measurement=Measurement(scenario.measurement.source, tmp_path / "force.mcap", scenario.measurement.twin))
+    scenario = _in(tmp_path, scenario, "force.mcap", native=True,
+                   connections=scenario.connections + [Connection("plant", "collisions", "observer", "collisions"),
+                                                       Connection("plant", "t_collision", "observer", "t_collision")])
     runs = _pair(scenario, tmp_path)
     _assert_same_run(runs)
     plant = runs[3].data["plant"]
@@ -131,34 +134,26 @@ def test_a_plant_as_master_hands_its_collisions_over_through_its_clock(tmp_path)
 
 
 def test_a_clocked_output_into_an_input_without_its_clock_is_refused(tmp_path):
-    import dataclasses
-
-    from syncobs.cosim.scenario import Connection, Measurement
+    from syncobs.cosim.scenario import Connection
 
     scenario = load_scenario("sync_demo").with_stop(0.01).with_fmi(3)
-    scenario = dataclasses.replace(
-        scenario, native=True, output=tmp_path / "x.mcap",
-        connections=[c for c in scenario.connections if str(c) != "force.F_rate -> observer.F_rate"]
-        + [Connection("plant", "t_collision", "observer", "F_rate")],
-        measurement=Measurement(scenario.measurement.source, tmp_path / "force.mcap", scenario.measurement.twin))
+    scenario = _in(tmp_path, scenario, "force.mcap", native=True, output=tmp_path / "x.mcap",
+                   connections=[c for c in scenario.connections if str(c) != "force.F_rate -> observer.F_rate"]
+                   + [Connection("plant", "t_collision", "observer", "F_rate")])
     with pytest.raises(ScenarioError, match=r"t_collision\[1\] is clocked \(FMI 3\.0\), F_rate\[1\] is not"):
         run_scenario(scenario, force=True)
 
 
 def test_the_ssp_export_of_an_fmi3_scenario_names_the_variables_and_the_clocks(tmp_path):
-    import dataclasses
     import re
     import zipfile
 
     import fmpy
     xmlschema = pytest.importorskip("xmlschema")
-    from syncobs.cosim.scenario import Measurement
     from syncobs.cosim.ssp import FMI3_ANNOTATION, export_ssp
 
-    scenario = load_scenario(ROOT / "scenarios" / "paper_twin_fmi3.toml").with_stop(0.01)
-    scenario = dataclasses.replace(scenario, measurement=Measurement("twin", tmp_path / "m.csv",
-                                                                     scenario.measurement.twin))
-    out = export_ssp(scenario, tmp_path / "x.ssp")
+    out = export_ssp(_in(tmp_path, load_scenario(ROOT / "scenarios" / "paper_twin_fmi3.toml").with_stop(0.01)),
+                     tmp_path / "x.ssp")
     with zipfile.ZipFile(out) as zf:
         xml = zf.read("SystemStructure.ssd").decode()
         members = zf.namelist()
@@ -214,3 +209,23 @@ def test_an_early_return_hands_each_collision_over_at_the_internal_step_that_saw
         np.testing.assert_array_equal(early[instance][name], fine[instance][name][::10], err_msg=name)
     assert early["observer"]["stamps_dropped[1]"][-1] == 0 < early["observer"]["impacts[1]"][-1]
     assert coarse["observer"]["stamps_dropped[1]"][-1] > 0
+
+
+@pytest.mark.slow
+def test_the_csv_export_of_an_fmi3_log_declares_its_columns_as_that_of_the_fmi2_log(twin_runs, tmp_path):
+    """Units, types and whole-number columns of each column from the FMI 3.0 modelDescriptions (an array's entries
+    by their FMI 2.0 names), as from the FMI 2.0 ones; only the descriptions name the array, not the entry."""
+    import json
+
+    from syncobs.mcaplog.export import export_run, units_path
+
+    columns = {}
+    for fmi, run in twin_runs.items():
+        out = tmp_path / f"run{fmi}.csv"
+        export_run(run.path, out)
+        columns[fmi] = {c["name"]: c for c in json.loads(units_path(out).read_text())["columns"]}
+    assert set(columns[3]) - set(columns[2]) == {"replay.collision_contact", "simulation.collision_contact"}
+    for name, declared in columns[2].items():
+        assert {k: v for k, v in columns[3][name].items() if k != "description"} == \
+            {k: v for k, v in declared.items() if k != "description"}, name
+    assert columns[3]["observer.impacts[1]"]["dtype"] == "int64" and columns[3]["observer.q[1]"]["unit"] == "m"

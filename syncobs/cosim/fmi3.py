@@ -19,7 +19,8 @@ from fmpy.fmi3 import FMU3Slave
 from ..exceptions import ScenarioError
 from . import fmilog
 
-__all__ = ["Element", "scalar_variables", "instantiate", "check_whole_arrays", "TYPE_NAMES", "EXCHANGED"]
+__all__ = ["Element", "scalar_variables", "index_names", "instantiate", "check_whole_arrays", "TYPE_NAMES",
+           "EXCHANGED"]
 
 TYPE_NAMES = {"Float64": "Real", "Float32": "Real", "Int8": "Integer", "UInt8": "Integer", "Int16": "Integer",
               "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer", "Int64": "Integer", "UInt64": "Integer",
@@ -54,7 +55,8 @@ class Element:
     unit: str | None = None
 
 
-def _index_names(name: str, shape: tuple[int, ...]) -> list[str]:
+def index_names(name: str, shape: tuple[int, ...]) -> list[str]:
+    """The names of the entries of an array of ``shape`` (row-major, from 1): ``q[1]``, ``M[1,2]``; a scalar's."""
     if not shape:
         return [name]
     return [f"{name}[{','.join(str(i + 1) for i in idx)}]" for idx in itertools.product(*(range(d) for d in shape))]
@@ -76,7 +78,7 @@ def scalar_variables(md) -> list[Element]:
             starts = [None] * n
         clocks = tuple(c.valueReference for c in (v.clocks or ()))
         unit = getattr(v, "unit", None)
-        for i, name in enumerate(_index_names(v.name, shape)):
+        for i, name in enumerate(index_names(v.name, shape)):
             out.append(Element(name, TYPE_NAMES.get(v.type, v.type), v.type, v.causality, v.variability,
                                v.valueReference, starts[i], v.declaredType, clocks, i, n, v.description, unit))
     return out

@@ -183,6 +183,25 @@ def _model_variables(name: str, xml: bytes) -> dict[str, _Declared]:
             continue
         unit = typed.get("unit") or simple.get(typed.get("declaredType"))
         out[sv.get("name")] = _Declared(typed.tag, unit, sv.get("description", ""))
+    if root.get("fmiVersion", "").startswith("3."):
+        out.update(_fmi3_variables(root, simple))
+    return out
+
+
+def _fmi3_variables(root: ET.Element, simple: dict[str, str | None]) -> dict[str, _Declared]:
+    """The variables of an FMI 3.0 modelDescription, an array by its entries as the master logs them
+    (``q[1]``, ``M[1,2]``; :func:`syncobs.cosim.fmi3.scalar_variables`), each by its FMI 2.0 type name."""
+    from ..cosim.fmi3 import TYPE_NAMES, index_names
+
+    variables = root.find("ModelVariables")
+    out = {}
+    for v in variables if variables is not None else ():
+        if v.tag not in TYPE_NAMES or v.get("name") is None:
+            continue
+        shape = tuple(int(d.get("start", "0")) for d in v.iter("Dimension"))
+        declared = _Declared(TYPE_NAMES[v.tag], v.get("unit") or simple.get(v.get("declaredType")),
+                             v.get("description", ""))
+        out.update(dict.fromkeys(index_names(v.get("name"), shape), declared))
     return out
 
 
