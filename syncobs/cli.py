@@ -180,7 +180,8 @@ def _run(args: argparse.Namespace) -> int:
             return 2
     bar = _Progress()
     try:
-        result = run_scenario(scenario, log=say, progress=None if args.quiet else bar, force=args.force, live=live)
+        result = run_scenario(scenario, log=say, progress=None if args.quiet else bar, force=args.force, live=live,
+                              table=bool(scenario.compare) and not args.quiet)
     finally:
         bar.finish()
         if live is not None and not live.close():
@@ -202,7 +203,8 @@ def _run(args: argparse.Namespace) -> int:
     if scenario.compare and not args.quiet:
         from .mcaplog import read_run
         from .report.table import TABLE_VECTORS, comparison_table
-        print(comparison_table(read_run(result.output, vectors=TABLE_VECTORS)))
+        held = result.table_data
+        print(comparison_table(held if held is not None else read_run(result.output, vectors=TABLE_VECTORS)))
     return 0
 
 

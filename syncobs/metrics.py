@@ -30,6 +30,7 @@ __all__ = [
     "ErrorSummary",
     "summarize",
     "summarize_estimates",
+    "summarize_models",
     "DEFAULT_IMPACT_WINDOW",
 ]
 
@@ -67,8 +68,9 @@ def paper_errors(q_hat, u_hat, q, u) -> tuple[float, float]:
 
 def _maxima(q: np.ndarray, u: np.ndarray) -> tuple[float, float]:
     """``max_k ‖q_k‖₂`` and ``max_k ‖u_k‖₂``, the paper measure's scales (refused when zero)."""
-    qmax = float(np.max(_row_norms(q, np.zeros_like(q))))
-    umax = float(np.max(_row_norms(u, np.zeros_like(u))))
+    zero = np.zeros(q.shape)
+    qmax = float(np.max(_row_norms(q, zero)))
+    umax = float(np.max(_row_norms(u, zero if u.shape == q.shape else np.zeros(u.shape))))
     if qmax == 0.0 or umax == 0.0:
         raise ParameterRangeError("the measurement never leaves zero: the paper measure is undefined")
     return qmax, umax
@@ -200,14 +202,43 @@ def summarize_estimates(system: VibroImpactSystem, estimates, q, u,
     -------
     dict of str to ErrorSummary
     """
-    ref = None
+    return summarize_models({label: (system, q_hat, u_hat) for label, (q_hat, u_hat) in estimates.items()}, q, u,
+                            window)
+
+
+def summarize_models(estimates, q, u, window: float = DEFAULT_IMPACT_WINDOW) -> dict[str, ErrorSummary]:
+    """:func:`summarize` for several estimates of one measurement, each with the model it ran with: the
+    measurement's maxima, energy-norm scale ``max_k ‖x_k‖_E`` and reset map ``J(x)`` are computed once per
+    distinct model (its M, K, W, w and ε: the arrays they depend on).
+
+    Parameters
+    ----------
+    estimates : mapping of str to (VibroImpactSystem, q_hat, u_hat)
+        The model of each estimate and its records, of shape (N, n) like q and u.
+
+    Returns
+    -------
+    dict of str to ErrorSummary
+        ``summarize(system, q_hat, u_hat, q, u, window)`` of each, bit for bit.
+    """
+    refs: dict[tuple, _Reference] = {}
     out = {}
-    for label, (q_hat, u_hat) in estimates.items():
-        q_hat, u_hat, q, u = _pair(q_hat, u_hat, q, u, system.n)
+    for label, (system, q_hat, u_hat) in estimates.items():
+        key = _model_key(system)
+        ref = refs.get(key)
         if ref is None:
-            ref = _Reference(system, q, u, window)
-        out[label] = ref.summary(q_hat, u_hat)
+            _, _, q_ref, u_ref = _pair(q, u, q, u, system.n)
+            ref = refs[key] = _Reference(system, q_ref, u_ref, window)
+        N, n = ref.q.shape
+        out[label] = ref.summary(as_samples("q_hat", q_hat, n, N), as_samples("u_hat", u_hat, n, N))
     return out
+
+
+def _model_key(system: VibroImpactSystem) -> tuple:
+    """What a measurement's reference quantities depend on (M, K for the energy norm; W, w, ε for the reset
+    map): equal keys, equal quantities."""
+    return tuple((a.shape, a.dtype.str, a.tobytes()) for a in
+                 (np.asarray(x) for x in (system.M, system.K, system.W, system.w, system.restitution)))
 
 
 class _Reference:

@@ -85,3 +85,24 @@ def test_summary_scales(paper):
     scale = energy_norm(paper, q, u).max()
     assert s.e_E == pytest.approx(100 * energy_norm(paper, q, u).mean() / scale)
     assert s.e_pf <= s.e_E + 1e-12
+
+
+def test_summaries_of_several_models_are_each_summarize_bit_for_bit(paper):
+    from dataclasses import replace
+
+    from syncobs.metrics import summarize_estimates, summarize_models
+
+    rng = np.random.default_rng(2)
+    N = 3000
+    q = np.cumsum(rng.normal(size=(N, 2)), axis=0) * 1e-5  # wanders onto the stop (w = 2 mm) and back
+    u = rng.normal(size=(N, 2)) * 0.05
+    stiffer = replace(paper, K=paper.K * 1.5, restitution=paper.restitution * 0.5)
+    estimates = {name: (system, q + rng.normal(size=q.shape) * 1e-4, u + rng.normal(size=u.shape) * 1e-2)
+                 for name, system in (("a", paper), ("b", stiffer), ("c", paper))}
+    together = summarize_models(estimates, q, u)
+    assert together == {name: summarize(system, q_hat, u_hat, q, u) for name, (system, q_hat, u_hat) in estimates.items()}
+    assert together["a"] != together["b"]  # the models' own references: another measure
+    shared = summarize_estimates(paper, {k: v[1:] for k, v in estimates.items()}, q, u)
+    assert shared == {name: summarize(paper, q_hat, u_hat, q, u) for name, (_, q_hat, u_hat) in estimates.items()}
+    with pytest.raises(ValueError, match="q_hat"):
+        summarize_models({"bad": (paper, q[:-1], u)}, q, u)

@@ -44,6 +44,7 @@ from ..mcaplog.writer import METADATA_NAME
 from ..outputs import check_output, output_lock
 from ..measurement import as_csv
 from . import fmilog, loop
+from .table_data import TableData
 from .fmus import resolve_fmu
 from ..fmi.interface import FMUS
 from .scenario import MEASUREMENT_REF, Scenario
@@ -80,6 +81,10 @@ class RunResult:
     ``synchronized_at_end``, ``ever_synchronized`` and ``synchronized_share`` (of the samples logged; None without a ``synchronized``
     output), ``rejected`` and ``stamps_dropped`` (per contact). Also the run metadata's ``health``; the
     events behind it are the log's ``/health`` topic."""
+    table_data: Any = None
+    """For a completed run asked with ``table``: the comparison table's inputs, held in memory as the log has
+    them (:class:`~syncobs.cosim.table_data.TableData`, for :func:`~syncobs.report.table.comparison_table`);
+    None: read the log back for the table."""
 
     @property
     def ok(self) -> bool:
@@ -524,7 +529,7 @@ def check_scenario_outputs(scenario: Scenario, force: bool = False) -> None:
 
 def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None,
                  progress: Callable[[int, int], None] | None = None, progress_every: int = 2000,
-                 force: bool = False, live=None) -> RunResult:
+                 force: bool = False, live=None, table: bool = False) -> RunResult:
     """Run a scenario to its MCAP file, in stages: check the outputs → prepare the measurement → find or
     build the FMUs → instantiate → step → finish the log.
 
@@ -540,6 +545,9 @@ def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None
     live : LiveView, optional
         Also serve the views, errors and events to Foxglove while the run goes
         (:class:`syncobs.cosim.live.LiveView`; the run waits for a client first if it was made with ``wait``).
+    table : bool
+        Keep what the comparison table reads of the log (the ``[compare]`` instances' q and u, the estimates'
+        models, the metadata) in memory as the run goes: :attr:`RunResult.table_data`.
 
     Returns
     -------
@@ -560,7 +568,7 @@ def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None
         check_scenario_outputs(scenario, force)
         setup = _Setup(scenario, say)
         try:
-            return _Run(setup, say, live).go(progress, progress_every)
+            return _Run(setup, say, live, table).go(progress, progress_every)
         finally:
             setup.cleanup()
 
@@ -568,8 +576,8 @@ def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None
 class _Run:
     """One run of a set-up scenario: the log, the instances, the loop; each stage cleans up after itself."""
 
-    def __init__(self, setup: _Setup, say: Callable[[str], None], live=None) -> None:
-        self.setup, self.say, self.live = setup, say, live
+    def __init__(self, setup: _Setup, say: Callable[[str], None], live=None, table: bool = False) -> None:
+        self.setup, self.say, self.live, self.table = setup, say, live, table
         self.plan: _Plan | None = None
         self.ended, self.reason, self.signum = "error", "", 0
 
@@ -600,6 +608,8 @@ class _Run:
             _instantiate(self.setup, t0)
             stop.check()
             self.plan = _Plan(self.setup, writer, sc.block_steps)
+            if self.table:
+                self.plan.table_data = TableData.of_plan(sc.output, self.plan.units, sc.compare)
             if self.live is not None:
                 self.say(f"live view: {self.live.url} (Foxglove: Open connection → Foxglove WebSocket)")
                 if self.live.wait > 0 and not self.live.wait_for_client():
@@ -624,11 +634,16 @@ class _Run:
             wall = time.perf_counter() - started
             self._free()
             closing = time.perf_counter()
-            writer.close(dict(self._metadata(self.ended, k_done), wall_time=f"{wall:.3f}"))
+            closed = dict(self._metadata(self.ended, k_done), wall_time=f"{wall:.3f}")
+            writer.close(closed)
+            close_time = time.perf_counter() - closing
         plan = self.plan
+        table_data = plan.table_data if plan is not None and self.ended == "completed" else None
+        if table_data is not None:
+            table_data.finish(closed)
         timings = (plan.step_time, plan.loop_time, plan.loop_log_time) if plan is not None else (0.0, 0.0, 0.0)
         return RunResult(sc.output, self.ended, k_done, n_steps, wall, writer.seconds, self.reason, *timings,
-                         time.perf_counter() - closing, self.signum, list(self.setup.warnings), self._health())
+                         close_time, self.signum, list(self.setup.warnings), self._health(), table_data)
 
     def _health(self) -> dict[str, dict]:
         return {h.unit.name: h.summary() for h in self.plan.health_sources} if self.plan is not None else {}
@@ -937,6 +952,8 @@ class _Plan:
         self.step_time = 0.0
         self.loop_time = 0.0
         self.loop_log_time = 0.0
+        self.table_data = None
+        """The comparison table's collector (:class:`~.table_data.TableData`), given the rows of each flush."""
         self._bind()
 
     @property
@@ -1060,6 +1077,8 @@ class _Plan:
             return
         n, block = self.rows, self.block
         rows = {unit.name: block[:n, unit.col0:unit.col0 + len(unit.logged)] for unit in self.units}
+        if self.table_data is not None:
+            self.table_data.add(rows)
         errors = [(est_name, np.linalg.norm(rows[est.name][:, q_est] - rows[ref.name][:, q_ref], axis=1),
                    np.linalg.norm(rows[est.name][:, u_est] - rows[ref.name][:, u_ref], axis=1))
                   for est_name, ref, est, q_ref, u_ref, q_est, u_est in self.compare]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from ..mcaplog import Run
-from ..metrics import ErrorSummary, summarize
+from ..metrics import ErrorSummary, summarize_models
 from ..model import VibroImpactSystem
 
 __all__ = ["TABLE_VECTORS", "scenario_of_run", "system_of_run", "run_summaries", "comparison_table"]
@@ -27,21 +27,24 @@ def system_of_run(run: Run, instance: str) -> VibroImpactSystem:
 
 
 def run_summaries(run: Run) -> dict[str, ErrorSummary]:
-    """Error measures of each estimate of the run's ``compare`` table against its measurement."""
+    """Error measures of each estimate of the run's ``compare`` table against its measurement
+    (:func:`~syncobs.metrics.summarize` of each; the measurement's reference quantities computed once per model).
+
+    ``run`` is a :class:`~syncobs.mcaplog.Run` read back, or what the master held of a run that just ended
+    (:class:`~syncobs.cosim.table_data.TableData`: ``path``, ``metadata``, ``vector`` and ``model_table``).
+    """
     compare = json.loads(run.metadata.get("compare", "{}"))
     if not compare:
         raise ValueError(f"{run.path}: the run has no [compare] table (measurement and estimates)")
     ref = compare["measurement"]
     q, u = run.vector(ref, "q"), run.vector(ref, "u")
-    out = {}
-    for est in compare.get("estimates", []):
-        system = system_of_run(run, est)
-        out[est] = summarize(system, run.vector(est, "q"), run.vector(est, "u"), q, u)
-    return out
+    estimates = {est: (system_of_run(run, est), run.vector(est, "q"), run.vector(est, "u"))
+                 for est in compare.get("estimates", [])}
+    return summarize_models(estimates, q, u)
 
 
 def comparison_table(run: Run) -> str:
-    """The error table of a run as text."""
+    """The error table of a run as text (``run`` as for :func:`run_summaries`)."""
     compare = json.loads(run.metadata.get("compare", "{}"))
     rows = run_summaries(run)
     lines = [f"{run.metadata.get('scenario', '?')}: estimates against {compare['measurement']} "
