@@ -13,6 +13,7 @@ columns may be absent. With several inputs or contacts the columns are
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import re
 import shutil
@@ -44,8 +45,19 @@ class MeasurementCache:
     only if its content still has the hash its name says (a file under a copy's name that does not is removed
     and the copy made again; files under other names are never used). Least recently used copies are removed
     beyond ``max_bytes`` or ``max_entries`` (the copy just made or used is kept even if it alone exceeds
-    them), and so are the temporary folders of writers that are no longer running. Using a copy costs
-    reading both files once for their hashes.
+    them), with their stamps, and so are the temporary folders of writers that are no longer running.
+
+    A hash is read once per file version, not per use: beside each copy its stamp ``<copy>.stamp`` records,
+    for the MCAP file last found to have the copy's first hash and for the copy itself, the file's identity
+    when it was hashed (device, inode, size, mtime and ctime in ns). A file whose identity is still the one
+    recorded is not read again. A write changes the mtime and ctime to the file system's clock at that moment
+    (and restoring the mtime, as ``touch -d`` or ``rsync -t`` do, still sets the ctime), but a clock's tick is
+    coarse: a write in the same tick as the one before leaves both as they were. So an identity is recorded
+    only once the file's mtime and ctime are older than the moment its hashing began by more than the
+    timestamps' granularity (:func:`_grain`: 2 s where they fall on whole seconds, as on FAT or ext3, else
+    20 ms, above a kernel tick), so that any later write shows; a younger file is hashed again at its next use.
+    A copy this module makes gets an mtime 10 s in the past: a write to it after that can only move it.
+    Using a copy whose stamp holds costs a few ``stat`` calls; otherwise reading both files for their hashes.
 
     Attributes
     ----------
@@ -69,7 +81,12 @@ class MeasurementCache:
 
 
 _ENTRY = re.compile(r"([0-9a-f]{32})-([0-9a-f]{32})\.csv")
+_STAMP_SUFFIX = ".stamp"
+_COARSE_GRAIN_NS = 2_000_000_000
+_FINE_GRAIN_NS = 20_000_000
+_COPY_AGE_NS = 10_000_000_000
 _WRITING = re.compile(r"[0-9a-f]{32}\.(\d+)\.[^/]*\.part")
+_STAMP_WRITING = re.compile(r"\.[0-9a-f]{32}-[0-9a-f]{32}\.csv\.stamp\.(\d+)\.\d+")
 _HASH_CHUNK = 1 << 20
 
 
@@ -124,6 +141,77 @@ def _sha(path: Path) -> str:
     return digest.hexdigest()[:32]
 
 
+def _identity(st: os.stat_result) -> list[int]:
+    """What a stamp compares of a file: device, inode, size, mtime and ctime (ns)."""
+    return [st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns]
+
+
+def _grain(identity: list[int]) -> int:
+    """The granularity assumed of a file's timestamps, ns: 2 s where mtime and ctime fall on whole seconds
+    (FAT keeps 2 s, ext3 and HFS+ 1 s), else 20 ms (nanosecond stamps from the kernel's coarse clock, which
+    advances once a tick: 1 to 10 ms)."""
+    whole = identity[3] % 1_000_000_000 == 0 and identity[4] % 1_000_000_000 == 0
+    return _COARSE_GRAIN_NS if whole else _FINE_GRAIN_NS
+
+
+def _settled(identity: list[int], began_ns: int) -> bool:
+    """Whether a file with ``identity`` when its hashing began at ``began_ns`` (``time.time_ns``) shows any
+    later write: its mtime and ctime older than that by more than their granularity, so that a write from
+    then on stamps later ones."""
+    return max(identity[3], identity[4]) + _grain(identity) < began_ns
+
+
+def _hashed(path: Path, *, follow: bool = True) -> tuple[str, list[int] | None]:
+    """The file's hash and, if it may be recorded, its identity: the same before and after the reading,
+    and settled (:func:`_settled`) when the reading began; else None."""
+    began = time.time_ns()
+    before = _identity(path.stat() if follow else path.lstat())
+    digest = _sha(path)
+    after = _identity(path.stat() if follow else path.lstat())
+    return digest, before if before == after and _settled(before, began) else None
+
+
+def _stamp_of(copy: Path) -> Path:
+    return copy.with_name(copy.name + _STAMP_SUFFIX)
+
+
+def _read_stamp(copy: Path) -> dict:
+    """A copy's stamp: ``{"source": identity or None, "copy": identity or None}`` (empty if none or unreadable)."""
+    try:
+        stamp = json.loads(_stamp_of(copy).read_text())
+    except (OSError, ValueError):
+        return {}
+    return stamp if isinstance(stamp, dict) else {}
+
+
+def _write_stamp(copy: Path, source: list[int] | None, made: list[int] | None) -> None:
+    """Record the identities (replacing the stamp whole); its mtime is the copy's last use."""
+    stamp = _stamp_of(copy)
+    part = stamp.with_name(f".{stamp.name}.{os.getpid()}.{time.time_ns()}")
+    part.write_text(json.dumps({"source": source, "copy": made}))
+    os.replace(part, stamp)
+    _used(copy)
+
+
+def _used(copy: Path) -> None:
+    """Mark a copy the most recently used: its stamp's mtime now, to the ns (not the file system's tick)."""
+    now = time.time_ns()
+    os.utime(_stamp_of(copy), ns=(now, now))
+
+
+def _stamped_copy(path: Path, folder: Path) -> Path | None:
+    """The copy of ``path`` whose stamp holds: the identity of ``path`` and of the copy as recorded."""
+    source = _identity(path.stat())
+    for stamp in folder.glob(f"*.csv{_STAMP_SUFFIX}"):
+        copy = stamp.with_name(stamp.name[:-len(_STAMP_SUFFIX)])
+        if not _ENTRY.fullmatch(copy.name) or copy.is_symlink() or not copy.is_file():
+            continue
+        recorded = _read_stamp(copy)
+        if recorded.get("source") == source and recorded.get("copy") == _identity(copy.lstat()):
+            return copy
+    return None
+
+
 def _private_folder(folder: Path) -> Path:
     """The cache folder, made if missing, refused unless it is a folder of this user's that only they may use."""
     try:
@@ -153,27 +241,43 @@ def _alive(pid: int) -> bool:
 
 
 def clean_cache(cache: MeasurementCache = MeasurementCache(), keep: Path | None = None) -> list[Path]:
-    """Remove the cache's least recently used copies beyond its bounds (never ``keep``) and the temporary
-    folders of writers that are no longer running (other files are left alone, and never used). Returns what
-    was removed."""
+    """Remove the cache's least recently used copies beyond its bounds (never ``keep``; a copy's last use is
+    its stamp's mtime, else its own), the stamps without their copy and the temporary folders and stamps of
+    writers that are no longer running (other files are left alone, and never used). Returns what was
+    removed."""
     folder = _private_folder(cache.path())
-    removed, entries = [], []
+    removed, entries, stamps = [], [], []
     for item in folder.iterdir():
-        writing = _WRITING.fullmatch(item.name)
+        writing = _WRITING.fullmatch(item.name) or _STAMP_WRITING.fullmatch(item.name)
         if writing:
             if not _alive(int(writing.group(1))):
-                shutil.rmtree(item, ignore_errors=True)
+                if item.is_dir():
+                    shutil.rmtree(item, ignore_errors=True)
+                else:
+                    item.unlink(missing_ok=True)
                 removed.append(item)
         elif _ENTRY.fullmatch(item.name) and item.is_file() and not item.is_symlink():
-            entries.append((item.stat().st_mtime_ns, item))
+            entries.append(item)
+        elif item.name.endswith(_STAMP_SUFFIX) and _ENTRY.fullmatch(item.name[:-len(_STAMP_SUFFIX)]):
+            stamps.append(item)
+    used = {}
+    for item in entries:
+        try:
+            used[item] = max(item.stat().st_mtime_ns, _stamp_of(item).stat().st_mtime_ns)
+        except FileNotFoundError:
+            used[item] = item.stat().st_mtime_ns
     total, count = 0, 0
-    for _, item in sorted(entries, reverse=True):
+    for item in sorted(entries, key=lambda e: used[e], reverse=True):
         size = item.stat().st_size
         if item == keep or (total + size <= cache.max_bytes and count < cache.max_entries):
             total, count = total + size, count + 1
             continue
         item.unlink(missing_ok=True)
         removed.append(item)
+    for stamp in stamps:
+        if not stamp.with_name(stamp.name[:-len(_STAMP_SUFFIX)]).is_file():
+            stamp.unlink(missing_ok=True)
+            removed.append(stamp)
     return removed
 
 
@@ -191,27 +295,44 @@ def as_csv(path: str | Path, cache: MeasurementCache = MeasurementCache()) -> Pa
     if path.suffix.lower() != ".mcap":
         return path
     folder = _private_folder(cache.path())
-    key = _sha(path)
-    found = None
+    found = _stamped_copy(path, folder)
+    if found is not None:
+        _used(found)
+        clean_cache(cache, keep=found)
+        return found
+    key, source = _hashed(path)
     for item in sorted(folder.glob(f"{key}-*.csv")):
         entry = _ENTRY.fullmatch(item.name)
-        if entry and item.is_file() and not item.is_symlink() and _sha(item) == entry.group(2):
-            found = item
-            break
+        if entry and item.is_file() and not item.is_symlink():
+            digest, copy = _hashed(item, follow=False)
+            if digest == entry.group(2):
+                found = item
+                break
         item.unlink(missing_ok=True)  # not the copy its name says: made again below
+        _stamp_of(item).unlink(missing_ok=True)
     if found is None:
-        scratch = Path(tempfile.mkdtemp(prefix=f"{key}.{os.getpid()}.", suffix=".part", dir=folder))
-        try:
-            made = scratch / "measurement.csv"
-            write_csv(read_measurement(path), made)
-            found = folder / f"{key}-{_sha(made)}.csv"
-            os.replace(made, found)
-        finally:
-            shutil.rmtree(scratch, ignore_errors=True)
-    now = time.time_ns()
-    os.utime(found, ns=(now, now))  # the most recently used
+        found, copy = _make_copy(path, key, folder)
+    _write_stamp(found, source, copy)
     clean_cache(cache, keep=found)
     return found
+
+
+def _make_copy(path: Path, key: str, folder: Path) -> tuple[Path, list[int] | None]:
+    """The CSV copy of ``path`` (whose hash is ``key``) made in ``folder``, and its identity once in place,
+    its mtime set :data:`_COPY_AGE_NS` in the past (None if it changed meanwhile)."""
+    scratch = Path(tempfile.mkdtemp(prefix=f"{key}.{os.getpid()}.", suffix=".part", dir=folder))
+    try:
+        made = scratch / "measurement.csv"
+        write_csv(read_measurement(path), made)
+        digest = _sha(made)
+        began = time.time_ns()
+        os.utime(made, ns=(began, began - _COPY_AGE_NS))
+        found = folder / f"{key}-{digest}.csv"
+        os.replace(made, found)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    placed = _identity(found.lstat())
+    return found, placed if placed[3] == began - _COPY_AGE_NS else None
 
 
 def read_measurement(path: str | Path, *, n: int | None = None) -> Measurement:

@@ -222,6 +222,13 @@ def _same(a: Measurement, b: Measurement) -> bool:
     return all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("t", "F", "chi"))
 
 
+def _listing(folder: Path) -> list[Path]:
+    """The cache folder's files but the copies' stamps, each checked to sit beside its copy."""
+    stamps = [p for p in folder.iterdir() if p.name.endswith(".stamp")]
+    assert all(p.with_name(p.name[:-len(".stamp")]).is_file() for p in stamps)
+    return sorted(p for p in folder.iterdir() if p not in stamps)
+
+
 def test_the_cache_is_a_private_folder_and_refuses_any_other(tmp_path, monkeypatch):
     source, meas = _mcap(tmp_path, "m")
     folder = tmp_path / "cache"
@@ -280,13 +287,13 @@ def test_the_cache_keeps_the_least_recently_used_copies_within_its_bounds(tmp_pa
     cache = MeasurementCache(folder=folder, max_bytes=2 * size + size // 2, max_entries=10)
     as_csv(sources[0], cache)  # used again: now the most recent
     third = as_csv(sources[2], cache)  # over the size bound: the least recently used goes
-    assert sorted(folder.iterdir()) == sorted([copies[0], third])
-    assert sum(p.stat().st_size for p in folder.iterdir()) <= cache.max_bytes
+    assert _listing(folder) == sorted([copies[0], third])
+    assert sum(p.stat().st_size for p in _listing(folder)) <= cache.max_bytes
     one = MeasurementCache(folder=folder, max_entries=1)
     fourth = as_csv(sources[3], one)
-    assert list(folder.iterdir()) == [fourth]
+    assert _listing(folder) == [fourth]
     tiny = MeasurementCache(folder=folder, max_bytes=1)  # the copy in use stays, alone
-    assert list(folder.iterdir()) == [as_csv(sources[3], tiny)] == [fourth]
+    assert _listing(folder) == [as_csv(sources[3], tiny)] == [fourth]
 
 
 def test_the_cache_removes_what_dead_writers_left(tmp_path):
@@ -302,4 +309,89 @@ def test_the_cache_removes_what_dead_writers_left(tmp_path):
         (d / "measurement.csv").write_text("t,F,chi\n")
     other.write_text("mine\n")
     copy = as_csv(source, MeasurementCache(folder=folder))
-    assert sorted(folder.iterdir()) == sorted([copy, live, other])
+    assert _listing(folder) == sorted([copy, live, other])
+
+
+def _hashes(monkeypatch) -> list[Path]:
+    """The files the cache reads for their hashes from now on."""
+    import syncobs.measurement as measurement
+
+    read, sha = [], measurement._sha
+    monkeypatch.setattr(measurement, "_sha", lambda p: read.append(Path(p)) or sha(p))
+    return read
+
+
+def _settle() -> None:
+    """Past the granularity the cache assumes of ns timestamps (20 ms): a file made before is then settled."""
+    time.sleep(0.05)
+
+
+_NOTE = "a" * 12
+
+
+def _same_size_rewrite(path: Path) -> None:
+    """Rewrite ``path`` in place with its metadata's note ``aaa…`` as ``bbb…``: other content (so another hash,
+    another copy's name), the same size."""
+    content = path.read_bytes()
+    assert content.count(_NOTE.encode()) == 1
+    path.write_bytes(content.replace(_NOTE.encode(), _NOTE.replace("a", "b").encode()))
+
+
+def test_a_stamped_copy_is_used_without_reading_either_file(tmp_path, monkeypatch):
+    folder = tmp_path / "cache"
+    source = tmp_path / "m.mcap"
+    write_measurement(_measurement(seed=0), source, metadata={"note": _NOTE})
+    _settle()
+    copy = as_csv(source, MeasurementCache(folder=folder))  # the source hashed, settled: recorded; the copy made
+    read = _hashes(monkeypatch)
+    assert as_csv(source, MeasurementCache(folder=folder)) == copy
+    assert as_csv(source, MeasurementCache(folder=folder)) == copy
+    assert read == [] and _same(read_csv(copy), read_measurement(source))
+
+
+@pytest.mark.parametrize("restore_mtime", [False, True])
+def test_a_source_rewritten_with_the_same_size_is_hashed_and_copied_again(tmp_path, monkeypatch, restore_mtime):
+    folder = tmp_path / "cache"
+    source = tmp_path / "m.mcap"
+    write_measurement(_measurement(seed=0), source, metadata={"note": _NOTE})
+    _settle()
+    first = as_csv(source, MeasurementCache(folder=folder))
+    _settle()
+    as_csv(source, MeasurementCache(folder=folder))  # now both stamped
+    before = source.stat()
+    _same_size_rewrite(source)
+    if restore_mtime:  # as rsync -t or touch -d would: the ctime still moves
+        os.utime(source, ns=(before.st_atime_ns, before.st_mtime_ns))
+        assert source.stat().st_mtime_ns == before.st_mtime_ns
+    read = _hashes(monkeypatch)
+    again = as_csv(source, MeasurementCache(folder=folder))
+    assert read[0] == source and again != first and again.name.startswith(_sha32(source))
+    assert _same(read_csv(again), read_measurement(source))
+
+
+def test_a_source_younger_than_the_timestamp_granularity_is_hashed_at_every_use(tmp_path, monkeypatch):
+    folder = tmp_path / "cache"
+    source = tmp_path / "m.mcap"
+    write_measurement(_measurement(seed=0), source, metadata={"note": _NOTE})
+    copy = as_csv(source, MeasurementCache(folder=folder))  # at once: a write in the same tick would not show
+    read = _hashes(monkeypatch)
+    assert as_csv(source, MeasurementCache(folder=folder)) == copy and source in read
+
+
+def test_a_copy_changed_after_its_stamp_is_made_again(tmp_path, monkeypatch):
+    folder = tmp_path / "cache"
+    source = tmp_path / "m.mcap"
+    write_measurement(_measurement(seed=0), source, metadata={"note": _NOTE})
+    _settle()
+    copy = as_csv(source, MeasurementCache(folder=folder))
+    _settle()
+    as_csv(source, MeasurementCache(folder=folder))
+    good = copy.read_bytes()
+    st = copy.stat()
+    damaged = good.replace(b"e-05,", b"e-06,", 1)
+    assert damaged != good and len(damaged) == len(good)
+    copy.write_bytes(damaged)
+    os.utime(copy, ns=(st.st_atime_ns, st.st_mtime_ns))  # size and mtime as stamped: the ctime moved
+    read = _hashes(monkeypatch)
+    again = as_csv(source, MeasurementCache(folder=folder))
+    assert again == copy and copy in read and again.read_bytes() == good
