@@ -5,9 +5,12 @@
 Runs the CLI in this process with timers around its stages: the imports, the twin measurement stage,
 finding (or building) and unpacking the FMUs, the scenario's checks (with the measurement's CSV copy for
 the replay), instantiating (the replay reads that CSV), the loop, closing the log, reading the log back
-and the measures of the comparison table. CPU is the process's (every thread): on a loaded machine it is
-the figure to compare. Run it twice: the first run after a change of the code or the twin's settings
-makes the measurement again, the second reuses it.
+and the measures of the comparison table; or, where the master held the table's columns in memory
+(:mod:`syncobs.cosim.table_data`), joining them instead of reading the log back. CPU is the process's (every
+thread): on a loaded machine it is the figure to compare. Run it twice: the first run after a change of the
+code or the twin's settings makes the measurement again, the second reuses it; the measurement's CSV copy is
+found by its stamp from the run after the one that made it (or the one after that, for a measurement file
+younger than its timestamps' granularity when the copy was checked).
 """
 
 from __future__ import annotations
@@ -51,6 +54,13 @@ def main() -> None:
     timed(writer.RunWriter, "close", "closing the log")
     timed(syncobs.mcaplog, "read_run", "reading the log back for the table")
     timed(table, "run_summaries", "the table's measures")
+    try:
+        from syncobs.cosim import table_data
+    except ImportError:  # before the table's columns were held
+        table_data = None
+    if table_data is not None:
+        timed(table_data.TableData, "add", "holding the table's columns (in the loop)")
+        timed(table_data.TableData, "finish", "joining the table's columns")
     status = cli.main(sys.argv[1:] or ["run", "paper_twin", "--native", "--force"])
     wall, cpu = time.perf_counter() - STARTED, time.process_time() - STARTED_CPU
     print(f"whole command: {wall:.2f} s wall, {cpu:.2f} s CPU (status {status}; load average "

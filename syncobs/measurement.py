@@ -20,7 +20,7 @@ import shutil
 import stat
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +32,7 @@ from .outputs import atomic_path
 from .record import Measurement
 
 __all__ = ["Measurement", "read_csv", "write_csv", "read_measurement", "write_measurement", "column_names",
-           "as_csv", "MeasurementCache", "clean_cache"]
+           "as_csv", "MeasurementCache", "clean_cache", "MeasurementSpan", "measurement_span"]
 
 
 @dataclass(frozen=True)
@@ -171,12 +171,72 @@ def _hashed(path: Path, *, follow: bool = True) -> tuple[str, list[int] | None]:
     return digest, before if before == after and _settled(before, began) else None
 
 
+@dataclass(frozen=True)
+class MeasurementSpan:
+    """What a run's checks need of a measurement file read whole: its widths and its time span.
+
+    Attributes
+    ----------
+    r, m : int
+        Force and chi columns.
+    n : int or None
+        Coordinates q (None: no q, u columns).
+    t_first, t_last : float
+        First and last sample time, s.
+    h : float
+        :attr:`Measurement.h`, s.
+    """
+
+    r: int
+    m: int
+    n: int | None
+    t_first: float
+    t_last: float
+    h: float
+
+    @classmethod
+    def of(cls, meas: Measurement) -> MeasurementSpan:
+        return cls(r=int(meas.F.shape[1]), m=int(meas.chi.shape[1]), n=None if meas.q is None else int(meas.q.shape[1]),
+                   t_first=float(meas.t[0]), t_last=float(meas.t[-1]), h=meas.h)
+
+
+def measurement_span(path: str | Path, *, n: int | None = None,
+                     cache: MeasurementCache = MeasurementCache()) -> MeasurementSpan:
+    """:meth:`MeasurementSpan.of` the file read whole (:func:`read_measurement`, which refuses a bad one); for a
+    syncobs MCAP file whose CSV copy's stamp holds (:class:`MeasurementCache`), the span recorded when the file
+    was read whole before, under the same identity (then recorded if the stamp had none).
+
+    Raises
+    ------
+    MeasurementFileError
+        As :func:`read_measurement`; a recorded span with other than ``n`` coordinates as it would.
+    OutputError
+        A cache folder that is not private to this user.
+    """
+    path = Path(path)
+    if path.suffix.lower() != ".mcap" or not path.is_file():
+        return MeasurementSpan.of(read_measurement(path, n=n))
+    found = _stamped_copy(path, _private_folder(cache.path()))
+    stamp = _read_stamp(found) if found is not None else {}
+    try:
+        span = MeasurementSpan(**stamp["span"])
+    except (KeyError, TypeError):
+        span = MeasurementSpan.of(read_measurement(path, n=n))
+        if found is not None:
+            _write_stamp(found, stamp.get("source"), stamp.get("copy"), span)
+        return span
+    if n is not None and span.n is not None and span.n != n:
+        raise MeasurementFileError(f"{path}: {span.n} coordinates q, expected {n}")
+    return span
+
+
 def _stamp_of(copy: Path) -> Path:
     return copy.with_name(copy.name + _STAMP_SUFFIX)
 
 
 def _read_stamp(copy: Path) -> dict:
-    """A copy's stamp: ``{"source": identity or None, "copy": identity or None}`` (empty if none or unreadable)."""
+    """A copy's stamp: ``{"source": identity or None, "copy": identity or None, "span": MeasurementSpan fields
+    or None}`` (empty if none or unreadable)."""
     try:
         stamp = json.loads(_stamp_of(copy).read_text())
     except (OSError, ValueError):
@@ -184,11 +244,15 @@ def _read_stamp(copy: Path) -> dict:
     return stamp if isinstance(stamp, dict) else {}
 
 
-def _write_stamp(copy: Path, source: list[int] | None, made: list[int] | None) -> None:
-    """Record the identities (replacing the stamp whole); its mtime is the copy's last use."""
+def _write_stamp(copy: Path, source: list[int] | None, made: list[int] | None,
+                 span: MeasurementSpan | None = None) -> None:
+    """Record the identities and the span of the MCAP file the copy was made of (replacing the stamp whole;
+    without ``span``, the one it had: the copy's name holds the MCAP file's hash); its mtime is the copy's
+    last use."""
     stamp = _stamp_of(copy)
+    kept = asdict(span) if span is not None else _read_stamp(copy).get("span")
     part = stamp.with_name(f".{stamp.name}.{os.getpid()}.{time.time_ns()}")
-    part.write_text(json.dumps({"source": source, "copy": made}))
+    part.write_text(json.dumps({"source": source, "copy": made, "span": kept}))
     os.replace(part, stamp)
     _used(copy)
 
@@ -310,20 +374,22 @@ def as_csv(path: str | Path, cache: MeasurementCache = MeasurementCache()) -> Pa
                 break
         item.unlink(missing_ok=True)  # not the copy its name says: made again below
         _stamp_of(item).unlink(missing_ok=True)
+    span = None
     if found is None:
-        found, copy = _make_copy(path, key, folder)
-    _write_stamp(found, source, copy)
+        found, copy, span = _make_copy(path, key, folder)
+    _write_stamp(found, source, copy, span)
     clean_cache(cache, keep=found)
     return found
 
 
-def _make_copy(path: Path, key: str, folder: Path) -> tuple[Path, list[int] | None]:
-    """The CSV copy of ``path`` (whose hash is ``key``) made in ``folder``, and its identity once in place,
-    its mtime set :data:`_COPY_AGE_NS` in the past (None if it changed meanwhile)."""
+def _make_copy(path: Path, key: str, folder: Path) -> tuple[Path, list[int] | None, MeasurementSpan]:
+    """The CSV copy of ``path`` (whose hash is ``key``) made in ``folder``, its identity once in place, its
+    mtime set :data:`_COPY_AGE_NS` in the past (None if it changed meanwhile), and the span of ``path``."""
     scratch = Path(tempfile.mkdtemp(prefix=f"{key}.{os.getpid()}.", suffix=".part", dir=folder))
     try:
         made = scratch / "measurement.csv"
-        write_csv(read_measurement(path), made)
+        meas = read_measurement(path)
+        write_csv(meas, made)
         digest = _sha(made)
         began = time.time_ns()
         os.utime(made, ns=(began, began - _COPY_AGE_NS))
@@ -332,7 +398,7 @@ def _make_copy(path: Path, key: str, folder: Path) -> tuple[Path, list[int] | No
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     placed = _identity(found.lstat())
-    return found, placed if placed[3] == began - _COPY_AGE_NS else None
+    return found, placed if placed[3] == began - _COPY_AGE_NS else None, MeasurementSpan.of(meas)
 
 
 def read_measurement(path: str | Path, *, n: int | None = None) -> Measurement:

@@ -395,3 +395,29 @@ def test_a_copy_changed_after_its_stamp_is_made_again(tmp_path, monkeypatch):
     read = _hashes(monkeypatch)
     again = as_csv(source, MeasurementCache(folder=folder))
     assert again == copy and copy in read and again.read_bytes() == good
+
+
+def test_the_span_of_a_stamped_measurement_is_the_one_read_whole(tmp_path, monkeypatch):
+    import syncobs.measurement as measurement
+    from syncobs import MeasurementFileError
+    from syncobs.measurement import MeasurementSpan, measurement_span
+
+    folder = tmp_path / "cache"
+    source = tmp_path / "m.mcap"
+    meas = _measurement(seed=0)
+    meas = Measurement(t=meas.t, F=meas.F, chi=meas.chi, q=np.ones((len(meas), 2)), u=np.zeros((len(meas), 2)))
+    write_measurement(meas, source, metadata={"note": _NOTE})
+    whole = MeasurementSpan.of(read_measurement(source))
+    assert whole.n == 2 and whole.t_last == meas.t[-1]
+    _settle()
+    as_csv(source, MeasurementCache(folder=folder))  # the copy made: the span recorded with it
+    reads = []
+    monkeypatch.setattr(measurement, "read_measurement", lambda *a, **k: reads.append(a) or read_measurement(*a, **k))
+    assert measurement_span(source, n=2, cache=MeasurementCache(folder=folder)) == whole and reads == []
+    with pytest.raises(MeasurementFileError) as recorded:
+        measurement_span(source, n=3, cache=MeasurementCache(folder=folder))
+    with pytest.raises(MeasurementFileError) as read:
+        read_measurement(source, n=3)
+    assert str(recorded.value) == str(read.value) and reads == []
+    _same_size_rewrite(source)  # another file: read whole again
+    assert measurement_span(source, n=2, cache=MeasurementCache(folder=folder)) == whole and len(reads) == 1

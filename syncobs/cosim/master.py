@@ -37,7 +37,7 @@ from fmpy.fmi2 import FMU2Slave
 
 from .. import __version__
 from .._checks import input_file
-from ..exceptions import CosimError, ScenarioError
+from ..exceptions import CosimError, OutputError, ScenarioError
 from ..interrupts import Interrupted, StopRequest, deferred_signals, signals_interrupt, signum_of
 from ..mcaplog import RunWriter
 from ..mcaplog.writer import METADATA_NAME
@@ -207,10 +207,14 @@ def _made_with(path: Path, key: str) -> bool:
 
 def _read_data(path: Path, n: int | None) -> Any:
     """A replay's measurement file read and checked whole by the replays' own reader (the native CSV
-    reader of docs/design.md §8; an MCAP's blocks): ScenarioError with its message (file, line, column, fault)."""
-    from ..measurement import read_measurement
+    reader of docs/design.md §8; an MCAP's blocks), as its :class:`~syncobs.measurement.MeasurementSpan` (for
+    an MCAP file read whole before under the same identity, the span recorded then:
+    :func:`~syncobs.measurement.measurement_span`): ScenarioError with its message (file, line, column, fault)."""
+    from ..measurement import measurement_span
     try:
-        return read_measurement(path, n=n)
+        return measurement_span(path, n=n)
+    except OutputError:  # the measurement cache's folder, refused as for the CSV copy
+        raise
     except (ValueError, OSError) as exc:
         raise ScenarioError(str(exc)) from None
 
@@ -406,11 +410,11 @@ class _Setup:
             meas = _read_data(data, sc.system.n if ours else None)
         except ScenarioError as exc:
             raise ScenarioError(f"{where}: {exc}") from None
-        r, m = meas.F.shape[1], meas.chi.shape[1]
+        r, m = meas.r, meas.m
         if ours and (r, m) != (sc.system.r, sc.system.m):
             raise ScenarioError(f"{where}: {data} has {r} force and {m} chi columns, the model "
                                 f"{sc.system.r} and {sc.system.m}")
-        first, last = float(meas.t[0]), float(meas.t[-1])
+        first, last = meas.t_first, meas.t_last
         tol = 1e-6 * sc.step
         if first > sc.start + tol or last < sc.stop - tol:
             raise ScenarioError(f"{where}: {data} covers t = {first:g} … {last:g} s, the run needs "
