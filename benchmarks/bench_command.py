@@ -7,7 +7,8 @@ finding (or building) and unpacking the FMUs, the scenario's checks (with the me
 the replay), instantiating (the replay reads that CSV), the loop, closing the log, reading the log back
 and the measures of the comparison table; or, where the master held the table's columns in memory
 (:mod:`syncobs.cosim.table_data`), joining them instead of reading the log back. CPU is the process's (every
-thread): on a loaded machine it is the figure to compare. Run it twice: the first run after a change of the
+thread: the log's writer thread's too, while the stage runs) and the main thread's: on a loaded machine they
+are the figures to compare. Run it twice: the first run after a change of the
 code or the twin's settings makes the measurement again, the second reuses it; the measurement's CSV copy is
 found by its stamp from the run after the one that made it (or the one after that, for a measurement file
 younger than its timestamps' granularity when the copy was checked).
@@ -20,7 +21,7 @@ import os
 import sys
 import time
 
-STARTED, STARTED_CPU = time.perf_counter(), time.process_time()
+STARTED, STARTED_CPU, STARTED_THREAD = time.perf_counter(), time.process_time(), time.thread_time()
 
 
 def main() -> None:
@@ -30,19 +31,21 @@ def main() -> None:
     from syncobs.cosim import master
     from syncobs.mcaplog import writer
 
-    imported = time.perf_counter() - STARTED, time.process_time() - STARTED_CPU
-    spent: dict[str, list[float]] = collections.defaultdict(lambda: [0.0, 0.0])
+    imported = (time.perf_counter() - STARTED, time.process_time() - STARTED_CPU,
+                time.thread_time() - STARTED_THREAD)
+    spent: dict[str, list[float]] = collections.defaultdict(lambda: [0.0, 0.0, 0.0])
 
     def timed(owner, name: str, part: str) -> None:
         call = getattr(owner, name)
 
         def wrapper(*args, **kwargs):
-            wall, cpu = time.perf_counter(), time.process_time()
+            wall, cpu, own = time.perf_counter(), time.process_time(), time.thread_time()
             try:
                 return call(*args, **kwargs)
             finally:
                 spent[part][0] += time.perf_counter() - wall
                 spent[part][1] += time.process_time() - cpu
+                spent[part][2] += time.thread_time() - own
 
         setattr(owner, name, wrapper)
 
@@ -63,11 +66,11 @@ def main() -> None:
         timed(table_data.TableData, "finish", "joining the table's columns")
     status = cli.main(sys.argv[1:] or ["run", "paper_twin", "--native", "--force"])
     wall, cpu = time.perf_counter() - STARTED, time.process_time() - STARTED_CPU
-    print(f"whole command: {wall:.2f} s wall, {cpu:.2f} s CPU (status {status}; load average "
-          f"{os.getloadavg()[0]:.1f})", file=sys.stderr)
-    print(f"  {'imports':45s} {imported[0]:6.2f} s wall {imported[1]:6.2f} s CPU", file=sys.stderr)
-    for part, (w, c) in spent.items():
-        print(f"  {part:45s} {w:6.2f} s wall {c:6.2f} s CPU", file=sys.stderr)
+    own = time.thread_time() - STARTED_THREAD
+    print(f"whole command: {wall:.2f} s wall, {cpu:.2f} s CPU, {own:.2f} s main thread CPU (status {status}; load "
+          f"average {os.getloadavg()[0]:.1f})", file=sys.stderr)
+    for part, (w, c, t) in [("imports", imported), *spent.items()]:
+        print(f"  {part:45s} {w:6.2f} s wall {c:6.2f} s CPU {t:6.2f} s main thread", file=sys.stderr)
 
 
 if __name__ == "__main__":

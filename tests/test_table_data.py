@@ -75,3 +75,19 @@ def test_a_run_whose_log_drops_a_vector_is_read_back_for_the_table(workdir):
 def test_without_table_nothing_is_held(workdir):
     scenario = load_scenario("paper_twin").with_stop(0.01).with_output(workdir / "plain.mcap")
     assert run_scenario(scenario, force=True).table_data is None
+
+
+def test_the_vectors_are_the_rows_added_in_order_beyond_the_planned_length_too():
+    from syncobs.cosim.table_data import TableData
+
+    rng = np.random.default_rng(0)
+    blocks = [rng.normal(size=(k, 5)) for k in (3, 4, 2)]
+    data = TableData("run.mcap", {"a": {"q": [1, 2], "u": [4, 0]}}, {}, rows=5)  # u's columns not in order
+    for block in blocks:
+        data.add({"a": block})
+    data.finish({"steps": 8})
+    rows = np.concatenate(blocks)
+    assert np.array_equal(data.vector("a", "q"), rows[:, [1, 2]]) and np.array_equal(data.vector("a", "u"), rows[:, [4, 0]])
+    assert data.metadata == {"steps": "8"}
+    with pytest.raises(KeyError, match=r"a has no variable F\[1\]"):
+        data.vector("a", "F")

@@ -613,7 +613,7 @@ class _Run:
             stop.check()
             self.plan = _Plan(self.setup, writer, sc.block_steps)
             if self.table:
-                self.plan.table_data = TableData.of_plan(sc.output, self.plan.units, sc.compare)
+                self.plan.table_data = TableData.of_plan(sc.output, self.plan.units, sc.compare, n_steps + 1)
             if self.live is not None:
                 self.say(f"live view: {self.live.url} (Foxglove: Open connection → Foxglove WebSocket)")
                 if self.live.wait > 0 and not self.live.wait_for_client():

@@ -36,23 +36,28 @@ class TableData:
         log keeps, in that order.
     models : dict of str to str
         The ``[system]`` TOML text the log attaches as ``<instance>/model.toml``.
+    rows : int
+        The rows the run will log (its steps + 1): each vector is allocated at that length once, shape
+        (rows, k), and filled block by block.
     """
 
-    def __init__(self, path: Path, columns: dict[str, dict[str, list[int]]], models: dict[str, str]) -> None:
+    def __init__(self, path: Path, columns: dict[str, dict[str, list[int]]], models: dict[str, str],
+                 rows: int) -> None:
         self.path = Path(path)
         self.metadata: dict[str, str] = {}
-        self._columns = columns
         self._models = models
-        self._blocks: dict[str, list[np.ndarray]] = {name: [] for name in columns}
-        self._wanted = {name: [j for vector in TABLE_VECTORS for j in cols[vector]] for name, cols in columns.items()}
-        self._vectors: dict[tuple[str, str], np.ndarray] = {}
+        self._filled = 0
+        self._vectors = {(name, vector): np.empty((max(int(rows), 0), len(cols[vector])))
+                         for name, cols in columns.items() for vector in TABLE_VECTORS}
+        self._sources = {(name, vector): _columns_of(cols[vector]) for name, cols in columns.items()
+                         for vector in TABLE_VECTORS}
 
     @classmethod
-    def of_plan(cls, path: Path, units, compare: dict) -> TableData | None:
+    def of_plan(cls, path: Path, units, compare: dict, rows: int) -> TableData | None:
         """The collector of a run's ``compare`` instances (``units``: the plan's, with their block columns
-        ``logged`` and the kept ``log_columns``; ``system``), or None where the log has to be read back for
-        the table: no ``[compare]`` table, or an estimate without its model or an instance without the
-        vectors in its log (the log's reader then names what is missing)."""
+        ``logged`` and the kept ``log_columns``; ``system``) for ``rows`` rows, or None where the log has to
+        be read back for the table: no ``[compare]`` table, an estimate without its model or an instance
+        without the vectors in its log (the log's reader then names what is missing), or no memory for them."""
         if not compare:
             return None
         by_name = {unit.name: unit for unit in units}
@@ -76,25 +81,26 @@ class TableData:
                 if unit.system is None:
                     return None
                 models[name] = unit.system.to_toml()
-        return cls(path, columns, models)
+        try:
+            return cls(path, columns, models, rows)
+        except MemoryError:
+            return None
 
     def add(self, rows: dict[str, np.ndarray]) -> None:
-        """The rows of one flush: ``rows[instance]`` of shape (n, its block width)."""
-        for name, blocks in self._blocks.items():
-            blocks.append(rows[name][:, self._wanted[name]])
+        """The rows of one flush: ``rows[instance]`` of shape (n, its block width), the next n of the run."""
+        n = next(iter(rows.values())).shape[0] if rows else 0
+        start, end = self._filled, self._filled + n
+        for key, source in self._sources.items():
+            held = self._vectors[key]
+            if end > held.shape[0]:  # more rows than planned
+                held = self._vectors[key] = np.concatenate([held[:start], np.empty((end - start, held.shape[1]))])
+            held[start:end] = rows[key[0]][:, source]
+        self._filled = end
 
     def finish(self, metadata: dict) -> None:
-        """Join the blocks into the vectors; ``metadata`` the record the log closed with (values as text)."""
+        """The vectors cut to the rows added; ``metadata`` the record the log closed with (values as text)."""
         self.metadata = {key: str(value) for key, value in metadata.items()}
-        for name, blocks in self._blocks.items():
-            width = sum(len(self._columns[name][vector]) for vector in TABLE_VECTORS)
-            joined = np.concatenate(blocks) if blocks else np.zeros((0, width))
-            blocks.clear()
-            start = 0
-            for vector in TABLE_VECTORS:
-                k = len(self._columns[name][vector])
-                self._vectors[name, vector] = np.ascontiguousarray(joined[:, start:start + k])
-                start += k
+        self._vectors = {key: held[:self._filled] for key, held in self._vectors.items()}
 
     def vector(self, instance: str, name: str) -> np.ndarray:
         """``name[1]``, ``name[2]`` … of an instance, shape (N, k), as :meth:`syncobs.mcaplog.Run.vector`."""
@@ -106,3 +112,10 @@ class TableData:
     def model_table(self, instance: str) -> dict:
         """The ``[system]`` table an instance ran with, as :meth:`syncobs.mcaplog.Run.model_table` reads it."""
         return tomllib.loads(self._models[instance])["system"]
+
+
+def _columns_of(columns: list[int]) -> slice | list[int]:
+    """Block columns as a slice where they are consecutive (a view, one copy into the vector), else the list."""
+    if columns == list(range(columns[0], columns[0] + len(columns))):
+        return slice(columns[0], columns[0] + len(columns))
+    return columns
