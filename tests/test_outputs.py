@@ -337,34 +337,33 @@ def _same_size_rewrite(path: Path) -> None:
     path.write_bytes(content.replace(_NOTE.encode(), _NOTE.replace("a", "b").encode()))
 
 
-def test_a_stamped_copy_is_used_without_reading_either_file(tmp_path, monkeypatch):
-    folder = tmp_path / "cache"
+def _stamped(tmp_path: Path) -> tuple[MeasurementCache, Path, Path]:
+    """A settled MCAP measurement's first use (the file hashed and recorded, its copy made and recorded):
+    the cache, the file and the copy."""
+    cache = MeasurementCache(folder=tmp_path / "cache")
     source = tmp_path / "m.mcap"
     write_measurement(_measurement(seed=0), source, metadata={"note": _NOTE})
     _settle()
-    copy = as_csv(source, MeasurementCache(folder=folder))  # the source hashed, settled: recorded; the copy made
+    return cache, source, as_csv(source, cache)
+
+
+def test_a_stamped_copy_is_used_without_reading_either_file(tmp_path, monkeypatch):
+    cache, source, copy = _stamped(tmp_path)
     read = _hashes(monkeypatch)
-    assert as_csv(source, MeasurementCache(folder=folder)) == copy
-    assert as_csv(source, MeasurementCache(folder=folder)) == copy
+    assert as_csv(source, cache) == copy and as_csv(source, cache) == copy
     assert read == [] and _same(read_csv(copy), read_measurement(source))
 
 
 @pytest.mark.parametrize("restore_mtime", [False, True])
 def test_a_source_rewritten_with_the_same_size_is_hashed_and_copied_again(tmp_path, monkeypatch, restore_mtime):
-    folder = tmp_path / "cache"
-    source = tmp_path / "m.mcap"
-    write_measurement(_measurement(seed=0), source, metadata={"note": _NOTE})
-    _settle()
-    first = as_csv(source, MeasurementCache(folder=folder))
-    _settle()
-    as_csv(source, MeasurementCache(folder=folder))  # now both stamped
+    cache, source, first = _stamped(tmp_path)
     before = source.stat()
     _same_size_rewrite(source)
     if restore_mtime:  # as rsync -t or touch -d would: the ctime still moves
         os.utime(source, ns=(before.st_atime_ns, before.st_mtime_ns))
         assert source.stat().st_mtime_ns == before.st_mtime_ns
     read = _hashes(monkeypatch)
-    again = as_csv(source, MeasurementCache(folder=folder))
+    again = as_csv(source, cache)
     assert read[0] == source and again != first and again.name.startswith(_sha32(source))
     assert _same(read_csv(again), read_measurement(source))
 
@@ -379,13 +378,7 @@ def test_a_source_younger_than_the_timestamp_granularity_is_hashed_at_every_use(
 
 
 def test_a_copy_changed_after_its_stamp_is_made_again(tmp_path, monkeypatch):
-    folder = tmp_path / "cache"
-    source = tmp_path / "m.mcap"
-    write_measurement(_measurement(seed=0), source, metadata={"note": _NOTE})
-    _settle()
-    copy = as_csv(source, MeasurementCache(folder=folder))
-    _settle()
-    as_csv(source, MeasurementCache(folder=folder))
+    cache, source, copy = _stamped(tmp_path)
     good = copy.read_bytes()
     st = copy.stat()
     damaged = good.replace(b"e-05,", b"e-06,", 1)
@@ -393,7 +386,7 @@ def test_a_copy_changed_after_its_stamp_is_made_again(tmp_path, monkeypatch):
     copy.write_bytes(damaged)
     os.utime(copy, ns=(st.st_atime_ns, st.st_mtime_ns))  # size and mtime as stamped: the ctime moved
     read = _hashes(monkeypatch)
-    again = as_csv(source, MeasurementCache(folder=folder))
+    again = as_csv(source, cache)
     assert again == copy and copy in read and again.read_bytes() == good
 
 

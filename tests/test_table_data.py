@@ -1,7 +1,7 @@
 """The comparison table of a run that just ended, from what the master held in memory (issue 23), against the
 table of the same run read back from its log."""
 
-import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,11 +17,10 @@ STOP = 0.3
 
 @pytest.fixture(scope="module")
 def workdir(tmp_path_factory):
-    d = tmp_path_factory.mktemp("table_data")
-    old = os.getcwd()
-    os.chdir(d)
-    yield d
-    os.chdir(old)
+    """The working folder of the module's runs (their twin measurement goes under its runs/)."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.chdir(tmp_path_factory.mktemp("table_data"))
+        yield Path.cwd()
 
 
 @pytest.fixture(scope="module")
