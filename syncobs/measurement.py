@@ -368,6 +368,10 @@ def as_csv(path: str | Path, cache: MeasurementCache = MeasurementCache()) -> Pa
     for item in sorted(folder.glob(f"{key}-*.csv")):
         entry = _ENTRY.fullmatch(item.name)
         if entry and item.is_file() and not item.is_symlink():
+            copy = _read_stamp(item).get("copy")
+            if copy is not None and copy == _identity(item.lstat()):  # the copy as stamped: not read again
+                found = item
+                break
             digest, copy = _hashed(item, follow=False)
             if digest == entry.group(2):
                 found = item

@@ -369,12 +369,17 @@ def test_a_source_rewritten_with_the_same_size_is_hashed_and_copied_again(tmp_pa
 
 
 def test_a_source_younger_than_the_timestamp_granularity_is_hashed_at_every_use(tmp_path, monkeypatch):
+    import syncobs.measurement as measurement
+
+    for grain in ("_FINE_GRAIN_NS", "_COARSE_GRAIN_NS"):  # every file young: a write in its tick would not show
+        monkeypatch.setattr(measurement, grain, 3600 * 10**9)
     folder = tmp_path / "cache"
     source = tmp_path / "m.mcap"
     write_measurement(_measurement(seed=0), source, metadata={"note": _NOTE})
-    copy = as_csv(source, MeasurementCache(folder=folder))  # at once: a write in the same tick would not show
+    copy = as_csv(source, MeasurementCache(folder=folder))
     read = _hashes(monkeypatch)
-    assert as_csv(source, MeasurementCache(folder=folder)) == copy and source in read
+    assert as_csv(source, MeasurementCache(folder=folder)) == copy and as_csv(source, MeasurementCache(folder=folder)) == copy
+    assert read == [source, source]  # the copy, made here, recorded at once (its mtime set in the past)
 
 
 def test_a_copy_changed_after_its_stamp_is_made_again(tmp_path, monkeypatch):

@@ -44,7 +44,6 @@ from ..mcaplog.writer import METADATA_NAME
 from ..outputs import check_output, output_lock
 from ..measurement import as_csv
 from . import fmilog, loop
-from .table_data import TableData
 from .fmus import resolve_fmu
 from ..fmi.interface import FMUS
 from .scenario import MEASUREMENT_REF, Scenario
@@ -613,6 +612,8 @@ class _Run:
             stop.check()
             self.plan = _Plan(self.setup, writer, sc.block_steps)
             if self.table:
+                from .table_data import TableData
+
                 self.plan.table_data = TableData.of_plan(sc.output, self.plan.units, sc.compare, n_steps + 1)
             if self.live is not None:
                 self.say(f"live view: {self.live.url} (Foxglove: Open connection → Foxglove WebSocket)")
