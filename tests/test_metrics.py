@@ -100,7 +100,8 @@ def test_summaries_of_several_models_are_each_summarize_bit_for_bit(paper):
     estimates = {name: (system, q + rng.normal(size=q.shape) * 1e-4, u + rng.normal(size=u.shape) * 1e-2)
                  for name, system in (("a", paper), ("b", stiffer), ("c", paper))}
     together = summarize_models(estimates, q, u)
-    assert together == {name: summarize(system, q_hat, u_hat, q, u) for name, (system, q_hat, u_hat) in estimates.items()}
+    assert together == {name: summarize(system, q_hat, u_hat, q, u)
+                        for name, (system, q_hat, u_hat) in estimates.items()}
     assert together["a"] != together["b"]  # the models' own references: another measure
     shared = summarize_estimates(paper, {k: v[1:] for k, v in estimates.items()}, q, u)
     assert shared == {name: summarize(paper, q_hat, u_hat, q, u) for name, (_, q_hat, u_hat) in estimates.items()}

@@ -378,7 +378,7 @@ def test_a_source_younger_than_the_timestamp_granularity_is_hashed_at_every_use(
     write_measurement(_measurement(seed=0), source, metadata={"note": _NOTE})
     copy = as_csv(source, MeasurementCache(folder=folder))
     read = _hashes(monkeypatch)
-    assert as_csv(source, MeasurementCache(folder=folder)) == copy and as_csv(source, MeasurementCache(folder=folder)) == copy
+    assert [as_csv(source, MeasurementCache(folder=folder)) for _ in range(2)] == [copy, copy]
     assert read == [source, source]  # the copy, made here, recorded at once (its mtime set in the past)
 
 

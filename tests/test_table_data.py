@@ -86,7 +86,8 @@ def test_the_vectors_are_the_rows_added_in_order_beyond_the_planned_length_too()
         data.add({"a": block})
     data.finish({"steps": 8})
     rows = np.concatenate(blocks)
-    assert np.array_equal(data.vector("a", "q"), rows[:, [1, 2]]) and np.array_equal(data.vector("a", "u"), rows[:, [4, 0]])
+    assert np.array_equal(data.vector("a", "q"), rows[:, [1, 2]])
+    assert np.array_equal(data.vector("a", "u"), rows[:, [4, 0]])
     assert data.metadata == {"steps": "8"}
     with pytest.raises(KeyError, match=r"a has no variable F\[1\]"):
         data.vector("a", "F")
