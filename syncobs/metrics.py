@@ -224,13 +224,11 @@ def summarize_models(estimates, q, u, window: float = DEFAULT_IMPACT_WINDOW) -> 
     refs: dict[tuple, _Reference] = {}
     out = {}
     for label, (system, q_hat, u_hat) in estimates.items():
+        q_hat, u_hat, q_checked, u_checked = _pair(q_hat, u_hat, q, u, system.n)
         key = _model_key(system)
-        ref = refs.get(key)
-        if ref is None:
-            _, _, q_ref, u_ref = _pair(q, u, q, u, system.n)
-            ref = refs[key] = _Reference(system, q_ref, u_ref, window)
-        N, n = ref.q.shape
-        out[label] = ref.summary(as_samples("q_hat", q_hat, n, N), as_samples("u_hat", u_hat, n, N))
+        if key not in refs:
+            refs[key] = _Reference(system, q_checked, u_checked, window)
+        out[label] = refs[key].summary(q_hat, u_hat)
     return out
 
 
