@@ -222,6 +222,13 @@ def _same(a: Measurement, b: Measurement) -> bool:
     return all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("t", "F", "chi"))
 
 
+def _listing(folder: Path) -> list[Path]:
+    """The cache folder's files but the copies' stamps, each checked to sit beside its copy."""
+    stamps = [p for p in folder.iterdir() if p.name.endswith(".stamp")]
+    assert all(p.with_name(p.name[:-len(".stamp")]).is_file() for p in stamps)
+    return sorted(p for p in folder.iterdir() if p not in stamps)
+
+
 def test_the_cache_is_a_private_folder_and_refuses_any_other(tmp_path, monkeypatch):
     source, meas = _mcap(tmp_path, "m")
     folder = tmp_path / "cache"
@@ -280,13 +287,13 @@ def test_the_cache_keeps_the_least_recently_used_copies_within_its_bounds(tmp_pa
     cache = MeasurementCache(folder=folder, max_bytes=2 * size + size // 2, max_entries=10)
     as_csv(sources[0], cache)  # used again: now the most recent
     third = as_csv(sources[2], cache)  # over the size bound: the least recently used goes
-    assert sorted(folder.iterdir()) == sorted([copies[0], third])
-    assert sum(p.stat().st_size for p in folder.iterdir()) <= cache.max_bytes
+    assert _listing(folder) == sorted([copies[0], third])
+    assert sum(p.stat().st_size for p in _listing(folder)) <= cache.max_bytes
     one = MeasurementCache(folder=folder, max_entries=1)
     fourth = as_csv(sources[3], one)
-    assert list(folder.iterdir()) == [fourth]
+    assert _listing(folder) == [fourth]
     tiny = MeasurementCache(folder=folder, max_bytes=1)  # the copy in use stays, alone
-    assert list(folder.iterdir()) == [as_csv(sources[3], tiny)] == [fourth]
+    assert _listing(folder) == [as_csv(sources[3], tiny)] == [fourth]
 
 
 def test_the_cache_removes_what_dead_writers_left(tmp_path):
@@ -302,4 +309,113 @@ def test_the_cache_removes_what_dead_writers_left(tmp_path):
         (d / "measurement.csv").write_text("t,F,chi\n")
     other.write_text("mine\n")
     copy = as_csv(source, MeasurementCache(folder=folder))
-    assert sorted(folder.iterdir()) == sorted([copy, live, other])
+    assert _listing(folder) == sorted([copy, live, other])
+
+
+def _hashes(monkeypatch) -> list[Path]:
+    """The files the cache reads for their hashes from now on."""
+    import syncobs.measurement as measurement
+
+    read, sha = [], measurement._sha
+    monkeypatch.setattr(measurement, "_sha", lambda p: read.append(Path(p)) or sha(p))
+    return read
+
+
+def _settle() -> None:
+    """Past the granularity the cache assumes of ns timestamps (20 ms): a file made before is then settled."""
+    time.sleep(0.05)
+
+
+_NOTE = "a" * 12
+
+
+def _same_size_rewrite(path: Path) -> None:
+    """Rewrite ``path`` in place with its metadata's note ``aaa…`` as ``bbb…``: other content (so another hash,
+    another copy's name), the same size."""
+    content = path.read_bytes()
+    assert content.count(_NOTE.encode()) == 1
+    path.write_bytes(content.replace(_NOTE.encode(), _NOTE.replace("a", "b").encode()))
+
+
+def _stamped(tmp_path: Path) -> tuple[MeasurementCache, Path, Path]:
+    """A settled MCAP measurement's first use (the file hashed and recorded, its copy made and recorded):
+    the cache, the file and the copy."""
+    cache = MeasurementCache(folder=tmp_path / "cache")
+    source = tmp_path / "m.mcap"
+    write_measurement(_measurement(seed=0), source, metadata={"note": _NOTE})
+    _settle()
+    return cache, source, as_csv(source, cache)
+
+
+def test_a_stamped_copy_is_used_without_reading_either_file(tmp_path, monkeypatch):
+    cache, source, copy = _stamped(tmp_path)
+    read = _hashes(monkeypatch)
+    assert as_csv(source, cache) == copy and as_csv(source, cache) == copy
+    assert read == [] and _same(read_csv(copy), read_measurement(source))
+
+
+@pytest.mark.parametrize("restore_mtime", [False, True])
+def test_a_source_rewritten_with_the_same_size_is_hashed_and_copied_again(tmp_path, monkeypatch, restore_mtime):
+    cache, source, first = _stamped(tmp_path)
+    before = source.stat()
+    _same_size_rewrite(source)
+    if restore_mtime:  # as rsync -t or touch -d would: the ctime still moves
+        os.utime(source, ns=(before.st_atime_ns, before.st_mtime_ns))
+        assert source.stat().st_mtime_ns == before.st_mtime_ns
+    read = _hashes(monkeypatch)
+    again = as_csv(source, cache)
+    assert read[0] == source and again != first and again.name.startswith(_sha32(source))
+    assert _same(read_csv(again), read_measurement(source))
+
+
+def test_a_source_younger_than_the_timestamp_granularity_is_hashed_at_every_use(tmp_path, monkeypatch):
+    import syncobs.measurement as measurement
+
+    for grain in ("_FINE_GRAIN_NS", "_COARSE_GRAIN_NS"):  # every file young: a write in its tick would not show
+        monkeypatch.setattr(measurement, grain, 3600 * 10**9)
+    folder = tmp_path / "cache"
+    source = tmp_path / "m.mcap"
+    write_measurement(_measurement(seed=0), source, metadata={"note": _NOTE})
+    copy = as_csv(source, MeasurementCache(folder=folder))
+    read = _hashes(monkeypatch)
+    assert [as_csv(source, MeasurementCache(folder=folder)) for _ in range(2)] == [copy, copy]
+    assert read == [source, source]  # the copy, made here, recorded at once (its mtime set in the past)
+
+
+def test_a_copy_changed_after_its_stamp_is_made_again(tmp_path, monkeypatch):
+    cache, source, copy = _stamped(tmp_path)
+    good = copy.read_bytes()
+    st = copy.stat()
+    damaged = good.replace(b"e-05,", b"e-06,", 1)
+    assert damaged != good and len(damaged) == len(good)
+    copy.write_bytes(damaged)
+    os.utime(copy, ns=(st.st_atime_ns, st.st_mtime_ns))  # size and mtime as stamped: the ctime moved
+    read = _hashes(monkeypatch)
+    again = as_csv(source, cache)
+    assert again == copy and copy in read and again.read_bytes() == good
+
+
+def test_the_span_of_a_stamped_measurement_is_the_one_read_whole(tmp_path, monkeypatch):
+    import syncobs.measurement as measurement
+    from syncobs import MeasurementFileError
+    from syncobs.measurement import MeasurementSpan, measurement_span
+
+    folder = tmp_path / "cache"
+    source = tmp_path / "m.mcap"
+    meas = _measurement(seed=0)
+    meas = Measurement(t=meas.t, F=meas.F, chi=meas.chi, q=np.ones((len(meas), 2)), u=np.zeros((len(meas), 2)))
+    write_measurement(meas, source, metadata={"note": _NOTE})
+    whole = MeasurementSpan.of(read_measurement(source))
+    assert whole.n == 2 and whole.t_last == meas.t[-1]
+    _settle()
+    as_csv(source, MeasurementCache(folder=folder))  # the copy made: the span recorded with it
+    reads = []
+    monkeypatch.setattr(measurement, "read_measurement", lambda *a, **k: reads.append(a) or read_measurement(*a, **k))
+    assert measurement_span(source, n=2, cache=MeasurementCache(folder=folder)) == whole and reads == []
+    with pytest.raises(MeasurementFileError) as recorded:
+        measurement_span(source, n=3, cache=MeasurementCache(folder=folder))
+    with pytest.raises(MeasurementFileError) as read:
+        read_measurement(source, n=3)
+    assert str(recorded.value) == str(read.value) and reads == []
+    _same_size_rewrite(source)  # another file: read whole again
+    assert measurement_span(source, n=2, cache=MeasurementCache(folder=folder)) == whole and len(reads) == 1

@@ -37,7 +37,7 @@ from fmpy.fmi2 import FMU2Slave
 
 from .. import __version__
 from .._checks import input_file
-from ..exceptions import CosimError, ScenarioError
+from ..exceptions import CosimError, OutputError, ScenarioError
 from ..interrupts import Interrupted, StopRequest, deferred_signals, signals_interrupt, signum_of
 from ..mcaplog import RunWriter
 from ..mcaplog.writer import METADATA_NAME
@@ -80,6 +80,10 @@ class RunResult:
     ``synchronized_at_end``, ``ever_synchronized`` and ``synchronized_share`` (of the samples logged; None without a ``synchronized``
     output), ``rejected`` and ``stamps_dropped`` (per contact). Also the run metadata's ``health``; the
     events behind it are the log's ``/health`` topic."""
+    table_data: Any = None
+    """For a completed run asked with ``table``: the comparison table's inputs, held in memory as the log has
+    them (:class:`~syncobs.cosim.table_data.TableData`, for :func:`~syncobs.report.table.comparison_table`);
+    None: read the log back for the table."""
 
     @property
     def ok(self) -> bool:
@@ -209,10 +213,14 @@ def _made_with(path: Path, key: str) -> bool:
 
 def _read_data(path: Path, n: int | None) -> Any:
     """A replay's measurement file read and checked whole by the replays' own reader (the native CSV
-    reader of docs/design.md §8; an MCAP's blocks): ScenarioError with its message (file, line, column, fault)."""
-    from ..measurement import read_measurement
+    reader of docs/design.md §8; an MCAP's blocks), as its :class:`~syncobs.measurement.MeasurementSpan` (for
+    an MCAP file read whole before under the same identity, the span recorded then:
+    :func:`~syncobs.measurement.measurement_span`): ScenarioError with its message (file, line, column, fault)."""
+    from ..measurement import measurement_span
     try:
-        return read_measurement(path, n=n)
+        return measurement_span(path, n=n)
+    except OutputError:  # the measurement cache's folder, refused as for the CSV copy
+        raise
     except (ValueError, OSError) as exc:
         raise ScenarioError(str(exc)) from None
 
@@ -425,11 +433,11 @@ class _Setup:
             meas = _read_data(data, sc.system.n if ours else None)
         except ScenarioError as exc:
             raise ScenarioError(f"{where}: {exc}") from None
-        r, m = meas.F.shape[1], meas.chi.shape[1]
+        r, m = meas.r, meas.m
         if ours and (r, m) != (sc.system.r, sc.system.m):
             raise ScenarioError(f"{where}: {data} has {r} force and {m} chi columns, the model "
                                 f"{sc.system.r} and {sc.system.m}")
-        first, last = float(meas.t[0]), float(meas.t[-1])
+        first, last = meas.t_first, meas.t_last
         tol = 1e-6 * sc.step
         if first > sc.start + tol or last < sc.stop - tol:
             raise ScenarioError(f"{where}: {data} covers t = {first:g} … {last:g} s, the run needs "
@@ -548,7 +556,7 @@ def check_scenario_outputs(scenario: Scenario, force: bool = False) -> None:
 
 def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None,
                  progress: Callable[[int, int], None] | None = None, progress_every: int = 2000,
-                 force: bool = False, live=None) -> RunResult:
+                 force: bool = False, live=None, table: bool = False) -> RunResult:
     """Run a scenario to its MCAP file, in stages: check the outputs → prepare the measurement → find or
     build the FMUs → instantiate → step → finish the log.
 
@@ -564,6 +572,9 @@ def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None
     live : LiveView, optional
         Also serve the views, errors and events to Foxglove while the run goes
         (:class:`syncobs.cosim.live.LiveView`; the run waits for a client first if it was made with ``wait``).
+    table : bool
+        Keep what the comparison table reads of the log (the ``[compare]`` instances' q and u, the estimates'
+        models, the metadata) in memory as the run goes: :attr:`RunResult.table_data`.
 
     Returns
     -------
@@ -584,7 +595,7 @@ def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None
         check_scenario_outputs(scenario, force)
         setup = _Setup(scenario, say)
         try:
-            return _Run(setup, say, live).go(progress, progress_every)
+            return _Run(setup, say, live, table).go(progress, progress_every)
         finally:
             setup.cleanup()
 
@@ -592,8 +603,8 @@ def run_scenario(scenario: Scenario, *, log: Callable[[str], None] | None = None
 class _Run:
     """One run of a set-up scenario: the log, the instances, the loop; each stage cleans up after itself."""
 
-    def __init__(self, setup: _Setup, say: Callable[[str], None], live=None) -> None:
-        self.setup, self.say, self.live = setup, say, live
+    def __init__(self, setup: _Setup, say: Callable[[str], None], live=None, table: bool = False) -> None:
+        self.setup, self.say, self.live, self.table = setup, say, live, table
         self.plan: _Plan | None = None
         self.ended, self.reason, self.signum = "error", "", 0
 
@@ -624,6 +635,10 @@ class _Run:
             _instantiate(self.setup, t0)
             stop.check()
             self.plan = _Plan(self.setup, writer, sc.block_steps)
+            if self.table:
+                from .table_data import TableData
+
+                self.plan.table_data = TableData.of_plan(sc.output, self.plan.units, sc.compare, n_steps + 1)
             if self.live is not None:
                 self.say(f"live view: {self.live.url} (Foxglove: Open connection → Foxglove WebSocket)")
                 if self.live.wait > 0 and not self.live.wait_for_client():
@@ -648,11 +663,16 @@ class _Run:
             wall = time.perf_counter() - started
             self._free()
             closing = time.perf_counter()
-            writer.close(dict(self._metadata(self.ended, k_done), wall_time=f"{wall:.3f}"))
+            closed = dict(self._metadata(self.ended, k_done), wall_time=f"{wall:.3f}")
+            writer.close(closed)
+            close_time = time.perf_counter() - closing
         plan = self.plan
+        table_data = plan.table_data if plan is not None and self.ended == "completed" else None
+        if table_data is not None:
+            table_data.finish(closed)
         timings = (plan.step_time, plan.loop_time, plan.loop_log_time) if plan is not None else (0.0, 0.0, 0.0)
         return RunResult(sc.output, self.ended, k_done, n_steps, wall, writer.seconds, self.reason, *timings,
-                         time.perf_counter() - closing, self.signum, list(self.setup.warnings), self._health())
+                         close_time, self.signum, list(self.setup.warnings), self._health(), table_data)
 
     def _health(self) -> dict[str, dict]:
         return {h.unit.name: h.summary() for h in self.plan.health_sources} if self.plan is not None else {}
@@ -969,6 +989,8 @@ class _Plan:
         self.step_time = 0.0
         self.loop_time = 0.0
         self.loop_log_time = 0.0
+        self.table_data = None
+        """The comparison table's collector (:class:`~.table_data.TableData`), given the rows of each flush."""
         self._bind()
 
     def _groups3(self, unit: _Unit, outs: list, ins: list) -> None:
@@ -1190,6 +1212,8 @@ class _Plan:
             return
         n, block = self.rows, self.block
         rows = {unit.name: block[:n, unit.col0:unit.col0 + len(unit.logged)] for unit in self.units}
+        if self.table_data is not None:
+            self.table_data.add(rows)
         errors = [(est_name, np.linalg.norm(rows[est.name][:, q_est] - rows[ref.name][:, q_ref], axis=1),
                    np.linalg.norm(rows[est.name][:, u_est] - rows[ref.name][:, u_ref], axis=1))
                   for est_name, ref, est, q_ref, u_ref, q_est, u_est in self.compare]
