@@ -66,6 +66,7 @@ _SCALARS = {"void": None, "int": c_int, "int32_t": c_int32, "int64_t": c_int64, 
 _POINTEES = {"double": POINTER(c_double), "int8_t": POINTER(c_int8), "int32_t": POINTER(c_int32),
              "int64_t": POINTER(c_int64), "size_t": POINTER(c_size_t), "char": c_char_p, "fmi2Byte": c_char_p,
              "void": c_void_p, "so_dims": POINTER(c_int32), "so_integrator": c_void_p, "so_adaptive": c_void_p,
+             "so_chunk": c_void_p,
              "so_measurement": POINTER(declarations.Measurement),
              "fmi2CallbackFunctions": POINTER(declarations.fmi2CallbackFunctions)}
 

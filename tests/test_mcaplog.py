@@ -1,11 +1,14 @@
-"""The run log's own reader: its chunk reader against mcap's reader on the same blocks."""
+"""The run log: its chunk reader against mcap's reader on the same blocks, and the native core's records
+(blockenc.c: blocks, views, error signals) read back by mcap's reader and decoded by protobuf from the
+schemas in the file, against the values written and the view rule computed here."""
 
 import numpy as np
 import pytest
 from mcap.writer import Writer
 
 from syncobs.mcaplog import RunWriter, read_run
-from syncobs.mcaplog.schema import BLOCK_SCHEMA_NAME, BlockEncoder, SampleEncoder, block_schema, encode_block, sample_schema
+from syncobs.mcaplog import writer as writer_module
+from syncobs.mcaplog.schema import BLOCK_SCHEMA_NAME, block_schema, encode_block
 
 H = 5e-5
 
@@ -54,18 +57,145 @@ def test_chunk_reader_equals_mcaps_linear_reader(tmp_path):
     assert read_run(chunked, instances=["b"]).data.keys() == {"b"}
 
 
-def test_block_encoder_equals_encode_block():
-    # the templated encoder against the field-by-field one, on strided column slices of a wider
-    # block (as the master hands them), for full, short and empty blocks and multi-byte varints
+def _decoded(path):
+    """Every message of the file through mcap's reader (its chunk and message indices), by topic:
+    (log_time − the channel's log_time_origin_ns, publish_time, sequence, data, the message parsed by protobuf
+    from the channel's schema)."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+    from mcap.reader import make_reader
+
+    pool, classes, out = descriptor_pool.DescriptorPool(), {}, {}
+    with open(path, "rb") as fh:
+        for schema, channel, message in make_reader(fh).iter_messages(log_time_order=False):
+            if schema.name not in classes:
+                for proto in descriptor_pb2.FileDescriptorSet.FromString(schema.data).file:
+                    pool.Add(proto)
+                classes[schema.name] = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
+            origin = int(channel.metadata["log_time_origin_ns"])
+            out.setdefault(channel.topic, []).append((message.log_time - origin, message.publish_time, message.sequence,
+                                                      message.data, classes[schema.name].FromString(message.data)))
+    return out
+
+
+def _view_rows(values, first_step, stride, discrete, last):
+    """The rows a view keeps, one by one: every stride-th step, and both rows around a change of a
+    discrete column (row 0 against ``last``, the previous block's last row, or None)."""
+    keep = set()
+    for k in range(values.shape[0]):
+        before = values[k - 1, discrete] if k else (last if last is not None else values[0, discrete])
+        if (first_step + k) % stride == 0:
+            keep.add(k)
+        if np.any(values[k, discrete] != before):
+            keep.update({k, k - 1} if k else {k})
+    return sorted(keep)
+
+
+def test_native_block_records_are_encode_blocks_at_their_times(tmp_path):
+    # blocks from strided column slices of a wider buffer (as the master hands them), full, short and one-row,
+    # multi-byte varints (first_step ≥ 128, 2**40) and a name of 128 bytes and more: read back through mcap's
+    # reader, each message's data must be encode_block's and its times t_0's, in ns, from t0 + first_step h
     rng = np.random.default_rng(5)
     names = [f"q[{i}]" for i in range(1, 15)] + ["a_long_signal_name_" * 8]
     wide = rng.normal(size=(1000, 40))
-    encoder = BlockEncoder("observer", H, names)
-    for rows in (1000, 17, 1, 0, 1000):
+    t0, path = 2.0, tmp_path / "blocks.mcap"
+    writer = RunWriter(path, H, t0=t0)
+    writer.add_instance("observer", names, view=False)
+    handed = []
+    for rows, first in ((1000, 0), (17, 127), (1, 128), (1000, 2 ** 40), (3, 7)):
         values = wide[:rows, 3:3 + len(names)]
-        t = 2.0 + np.arange(rows) * H
-        for first in (0, 127, 128, 2 ** 40):
-            assert encoder.encode(first, t, values) == encode_block("observer", first, H, t, names, values)
+        writer.write_block("observer", first, values)
+        handed.append((first, values.copy()))
+    writer.close({"steps": "1"})
+    messages = _decoded(path)["/observer/block"]
+    assert len(messages) == len(handed)
+    for (log_time, publish_time, sequence, data, parsed), (first, values) in zip(messages, handed):
+        t = t0 + (first + np.arange(values.shape[0])) * H
+        assert data == encode_block("observer", first, H, t, names, values)
+        assert log_time == publish_time == round(t[0] * 1e9) and sequence == 0
+        assert parsed.first_step == first and list(parsed.t) == t.tolist()
+    assert writer.bytes_logged == sum(len(m[3]) for m in messages)
+
+
+@pytest.mark.parametrize("n_values", [1, 14, 15, 40])
+def test_native_view_and_error_records_decode_with_protobuf_as_the_view_rule_picks(tmp_path, n_values):
+    # views of blocks (some discrete columns changing at random rows, at block edges too, one with NaN) and
+    # error signals: every message parsed by protobuf (one-byte tags up to field 15, two-byte ones beyond)
+    # must hold the row's t and values, for exactly the rows the view rule written out here keeps
+    rng = np.random.default_rng(n_values)
+    names = [f"x[{i}]" for i in range(1, n_values + 1)]
+    discrete = names[-2:] if n_values > 2 else names[:1]
+    columns = [names.index(d) for d in discrete]
+    path, t0, stride = tmp_path / "views.mcap", 0.5, 7
+    writer = RunWriter(path, H, t0=t0, view_rate=1.0 / (stride * H))
+    writer.add_instance("a", names, discrete=discrete)
+    writer.add_error_topic("a")
+    wide = rng.normal(size=(400, n_values + 5))
+    expected_view, expected_errors, last, first = [], [], None, 3
+    for rows in (100, 1, 57, 100, 13):
+        values = wide[:rows, 2:2 + n_values].copy()
+        values[:, columns] = rng.integers(0, 2, size=(rows, len(columns))) * (rng.random((rows, 1)) < 0.05)
+        if rows == 57:
+            values[10, columns[0]] = np.nan
+        e_q, e_u = rng.normal(size=rows), rng.normal(size=rows)
+        writer.write_block("a", first, values)
+        writer.write_errors("a", first, e_q, e_u)
+        expected_view += [(first + k, values[k]) for k in _view_rows(values, first, stride, columns, last)]
+        expected_errors += [(first + k, np.array([e_q[k], e_u[k]])) for k in range(rows) if (first + k) % stride == 0]
+        last, first = values[-1, columns], first + rows
+    writer.close({"steps": str(first)})
+    topics = _decoded(path)
+    for topic, expected, fields in (("/a/view", expected_view, [f"x_{j}" for j in range(1, n_values + 1)]),
+                                    ("/error/a", expected_errors, ["e_q", "e_u"])):
+        messages = topics[topic]
+        assert len(messages) == len(expected)
+        for (log_time, publish_time, sequence, data, parsed), (step, values) in zip(messages, expected):
+            t = t0 + step * H
+            assert parsed.t == t and log_time == publish_time == round(t * 1e9) and sequence == 0
+            np.testing.assert_array_equal([getattr(parsed, f) for f in fields], values)
+            assert len(data) == sum(9 + (number >= 16) for number in range(1, len(fields) + 2))  # every field
+
+
+def test_small_chunks_keep_every_message_and_the_taps_see_the_file(tmp_path, monkeypatch):
+    # chunks of 2 kB: the views' records (58 bytes each) are cut into slices of a chunk within a call, a chunk
+    # written after at most two, and the blocks fill a chunk each; mcap's reader (through the chunk and
+    # message indices) must find every message, and a tap get the same messages as the file holds
+    class Tap:
+        def __init__(self):
+            self.seen = {}
+
+        def channel(self, topic, schema_name, schema_data):
+            self.seen[topic] = []
+
+        def messages(self, topic, log_times, blob, size):
+            self.seen[topic] += [(int(t), blob[i * size:(i + 1) * size]) for i, t in enumerate(log_times)]
+
+        def message(self, topic, log_time, data):
+            self.seen[topic].append((int(log_time), data))
+
+    monkeypatch.setattr(writer_module, "CHUNK_SIZE", 2000)
+    rng = np.random.default_rng(4)
+    path, tap = tmp_path / "small.mcap", Tap()
+    writer = RunWriter(path, H, view_rate=1.0 / H, taps=(tap,))
+    writer.add_instance("a", ["x", "y"])
+    writer.add_events_topic()
+    blocks = [rng.normal(size=(300, 2)) for _ in range(6)]
+    for b, values in enumerate(blocks):
+        writer.write_block("a", 300 * b, values)
+        writer.write_event(300 * b * H, "a", "impact", 1, float("nan"), False, 300 * b)
+    writer.close({"steps": "1799"})
+    topics = _decoded(path)
+    assert [len(topics[t]) for t in ("/a/block", "/a/view", "/events")] == [6, 1800, 6]
+    np.testing.assert_array_equal(np.concatenate([[[m[4].x, m[4].y] for m in topics["/a/view"]]]), np.vstack(blocks))
+    origin = writer.origin_ns
+    for topic in ("/a/view", "/events"):
+        assert tap.seen[topic] == [(log_time + origin, data) for log_time, _, _, data, _ in topics[topic]]
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary.statistics.message_count == 1812 and summary.statistics.chunk_count > 1800 * 58 // 4000
+    assert summary.statistics.message_start_time == origin and summary.statistics.message_end_time == origin + round(
+        1799 * H * 1e9)
 
 
 def test_bulk_message_index_equals_mcaps(tmp_path):
@@ -85,28 +215,6 @@ def test_bulk_message_index_equals_mcaps(tmp_path):
     bulk.write(ours)
     plain.write(theirs)
     assert ours.end() == theirs.end()
-
-
-@pytest.mark.parametrize("n_values", [1, 14, 15, 40])
-def test_sample_encoder_messages_decode_with_protobuf(n_values):
-    # the encoder's fixed-size messages parsed by protobuf from the schema written beside them
-    # (one-byte tags up to field 15, two-byte ones beyond), on a strided slice as the writer passes
-    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
-
-    names = [f"x[{i}]" for i in range(1, n_values + 1)]
-    pool = descriptor_pool.DescriptorPool()
-    pool.Add(descriptor_pb2.FileDescriptorSet.FromString(sample_schema("s_view", names)).file[0])
-    message = message_factory.GetMessageClass(pool.FindMessageTypeByName("syncobs.s_view"))
-    rng = np.random.default_rng(n_values)
-    wide = rng.normal(size=(60, n_values + 7))
-    t, values = rng.normal(size=60)[::3], wide[::3, 2:2 + n_values]
-    encoder = SampleEncoder(n_values)
-    blob = encoder.encode(t, values)
-    assert len(blob) == t.size * encoder.size and encoder.encode(t[:0], values[:0]) == b""
-    for i in range(t.size):
-        decoded = message.FromString(blob[i * encoder.size:(i + 1) * encoder.size])
-        assert decoded.t == t[i]
-        assert [getattr(decoded, f"x_{j}") for j in range(1, n_values + 1)] == values[i].tolist()
 
 
 def test_a_block_is_logged_as_it_was_when_handed_over(tmp_path):
@@ -211,11 +319,10 @@ def test_decode_block_equals_protobufs_decoding():
     message = message_factory.GetMessageClass(pool.FindMessageTypeByName(BLOCK_SCHEMA_NAME))
     rng = np.random.default_rng(8)
     names = ["q[1]", "chi[1]", "x" * 127, "a_long_signal_name_" * 8]
-    encoder = BlockEncoder("observer", H, names)
     for rows in (1000, 3, 0):
         values = rng.normal(size=(rows, len(names)))
         t = np.arange(rows) * H
-        data = encoder.encode(2 ** 35, t, values)
+        data = encode_block("observer", 2 ** 35, H, t, names, values)
         instance, first, step, t_out, signals = decode_block(data)
         parsed = message.FromString(data)
         assert (instance, first, step) == (parsed.instance, parsed.first_step, parsed.step) == ("observer", 2 ** 35, H)

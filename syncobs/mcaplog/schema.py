@@ -1,4 +1,4 @@
-"""Protobuf schemas of the run log (docs/design.md §9) and fast, vectorized encoders for them.
+"""Protobuf schemas of the run log (docs/design.md §9), and encoders and decoders for them.
 
 Two kinds of message, each with a real schema (a serialized
 ``FileDescriptorSet``) so that Foxglove and generic readers decode them
@@ -27,8 +27,9 @@ without our code:
     pre-jump gap, ``rejected_g_pre[i]``; NaN where none is logged or for the other kinds), ``reason`` (9, a
     sentence: why, with the bound in force).
 
-The encoders write the protobuf wire format directly with numpy, so a block of
-1000 steps costs one ``tobytes`` per signal rather than one call per value.
+The run log's blocks and per-sample messages are encoded by the native core as it builds the chunks
+(``so_block_record``, ``so_sample_records`` of syncobs/native/blockenc.c, without the GIL);
+:func:`encode_block` here writes the same bytes, field by field, for a block handed to mcap directly.
 """
 
 from __future__ import annotations
@@ -39,8 +40,8 @@ import numpy as np
 from google.protobuf import descriptor_pb2
 
 __all__ = ["BLOCK_SCHEMA_NAME", "EVENT_SCHEMA_NAME", "EVENTS_TOPIC", "HEALTH_SCHEMA_NAME", "HEALTH_TOPIC",
-           "HEALTH_STATES", "HEALTH_KINDS", "block_schema", "encode_block", "BlockEncoder", "decode_block",
-           "sample_schema", "SampleEncoder", "field_name", "event_schema", "encode_event", "decode_event",
+           "HEALTH_STATES", "HEALTH_KINDS", "block_schema", "encode_block", "decode_block",
+           "sample_schema", "field_name", "event_schema", "encode_event", "decode_event",
            "health_schema", "encode_health", "decode_health"]
 
 BLOCK_SCHEMA_NAME = "syncobs.Block"
@@ -119,44 +120,6 @@ def encode_block(instance: str, first_step: int, step: float, t: np.ndarray, nam
     return b"".join(parts)
 
 
-class BlockEncoder:
-    """:func:`encode_block` for one instance's blocks, the same bytes at a fraction of the calls.
-
-    For a block of N rows, the bytes between ``t`` and the signals' packed values are fixed: they
-    are built once per N, and a block is joined from them and slices of the transposed values.
-    """
-
-    def __init__(self, instance: str, step: float, names: list[str]) -> None:
-        self._head = _length_delimited(0x0A, instance.encode()) + b"\x10"
-        self._step = b"\x19" + np.float64(step).tobytes()
-        self._names = [name.encode() for name in names]
-        self._headers: dict[int, list[bytes]] = {}
-
-    def _headers_of(self, n: int) -> list[bytes]:
-        """The bytes before ``t`` and before each signal's values, for blocks of n rows."""
-        found = self._headers.get(n)
-        if found is None:
-            values = _varint(8 * n)
-            found = self._headers[n] = [b"\x22" + values] + [
-                b"\x2A" + _varint(len(name) + 2 + len(_varint(len(name))) + len(values) + 8 * n)
-                + _length_delimited(0x0A, name) + b"\x12" + values for name in self._names]
-        return found
-
-    def encode(self, first_step: int, t: np.ndarray, values: np.ndarray) -> bytes:
-        """A ``syncobs.Block`` of ``t`` (N,) and ``values`` (N, len(names)), as :func:`encode_block`."""
-        n = t.shape[0]
-        headers = self._headers_of(n)
-        columns = np.empty((len(headers), n), "<f8")
-        columns[0] = t
-        columns[1:] = values.T
-        rows = memoryview(columns.reshape(-1).view(np.uint8))
-        width = 8 * n
-        parts = [self._head + _varint(int(first_step)) + self._step]
-        for j, header in enumerate(headers):
-            parts += (header, rows[j * width:(j + 1) * width])
-        return b"".join(parts)
-
-
 def _signal_as_encoded(chunk: memoryview) -> tuple[str, np.ndarray] | None:
     """A ``syncobs.Signal`` laid out as :func:`encode_block` writes it (name of < 128 bytes, then the
     values), read without the general field loop; None for any other layout."""
@@ -225,55 +188,6 @@ def sample_schema(message: str, variables: list[str]) -> bytes:
     for number, name in enumerate(["t"] + [field_name(v) for v in variables], start=1):
         msg.field.add(name=name, number=number, type=F.TYPE_DOUBLE, label=F.LABEL_OPTIONAL)
     return _file_set(fp)
-
-
-class SampleEncoder:
-    """Encodes rows of doubles as per-sample messages ``(t, v_1, …, v_n)``, all fields always present.
-
-    Each message is a fixed-size record (tag bytes and little-endian doubles), so a
-    whole block of rows is encoded with one structured-array ``tobytes``.
-    """
-
-    def __init__(self, n_values: int) -> None:
-        fields = []
-        for number in range(1, n_values + 2):
-            tag = _varint((number << 3) | 1)
-            fields += [(f"k{number}", f"V{len(tag)}"), (f"v{number}", "<f8")]
-        self.dtype = np.dtype(fields)
-        self.size = self.dtype.itemsize
-        self._tagged = np.zeros((), dtype=self.dtype)
-        """A message with its tags and zero values: every row starts as a copy of it."""
-        for number in range(1, n_values + 2):
-            tag = _varint((number << 3) | 1)
-            self._tagged[f"k{number}"] = np.frombuffer(tag, dtype=f"V{len(tag)}")[0]
-        offsets = [self.dtype.fields[f"v{number}"][1] for number in range(1, n_values + 2)]
-        self._runs: list[tuple[int, int, int, int]] = []
-        """(first column, columns, byte offset, byte stride): the value fields in runs of equal spacing
-        (the tags are one byte up to field 15, two beyond), each written as one strided view."""
-        first = 0
-        while first < len(offsets):
-            stride = offsets[first + 1] - offsets[first] if first + 1 < len(offsets) else 8
-            end = first + 1
-            while end < len(offsets) and offsets[end] - offsets[end - 1] == stride:
-                end += 1
-            self._runs.append((first, end - first, offsets[first], stride))
-            first = end
-        self._rows: dict[int, np.ndarray] = {}
-
-    def encode(self, t: np.ndarray, values: np.ndarray) -> bytes:
-        """Concatenated messages for ``t`` of shape (N,) and ``values`` of shape (N, n)."""
-        n = t.shape[0]
-        if n == 0:
-            return b""
-        rows = self._rows.get(n)
-        if rows is None:
-            rows = self._rows[n] = np.full(n, self._tagged, dtype=self.dtype)
-        rec = rows.copy()
-        columns = np.column_stack([t, values])
-        for first, count, offset, stride in self._runs:
-            view = np.ndarray((n, count), dtype="<f8", buffer=rec, offset=offset, strides=(self.size, stride))
-            view[...] = columns[:, first:first + count]
-        return rec.tobytes()
 
 
 _PROTO_TYPES = {"double": descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,

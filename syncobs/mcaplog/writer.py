@@ -22,18 +22,22 @@ by success, exception or a signal, :meth:`RunWriter.close` writes the metadata,
 finalizes the file and renames it, so that everything logged so far stays readable;
 after a kill, the ``.part`` file holds every complete chunk (the reader finds and recovers it).
 
-The caller's thread only copies what it logs and hands it over: a writer thread encodes the
-blocks and their views, builds the records and compresses the chunks (zstd at ``ZSTD_LEVEL``,
-without the GIL), beside the co-simulation on another core, in the order the calls came.
+The caller's thread only copies what it logs and hands it over: a writer thread, beside the
+co-simulation on another core and in the order the calls came, has the native core
+(syncobs/native/blockenc.c) encode the blocks, pick and encode their views' samples and build the
+Message records and their index entries in a chunk buffer of its own, and compresses the chunks
+(zstd at ``ZSTD_LEVEL``): all of it without the GIL, which the co-simulation's main thread takes back
+after each of its calls into the compiled loop. What the writer thread still does with the GIL is a
+few Python calls per block and per chunk.
 """
 
 from __future__ import annotations
 
+import ctypes
 import json
 import os
 import queue
 import threading
-import struct
 import time
 import zlib
 from dataclasses import dataclass, field
@@ -45,10 +49,11 @@ from mcap.opcode import Opcode
 from mcap.records import Chunk, ChunkIndex, MessageIndex
 from mcap.writer import CompressionType, Writer
 
+from .. import native
 from ..exceptions import ShapeError
 from ..outputs import open_partial
 from .schema import (BLOCK_SCHEMA_NAME, EVENT_SCHEMA_NAME, EVENTS_TOPIC, HEALTH_SCHEMA_NAME, HEALTH_TOPIC,
-                     BlockEncoder, SampleEncoder, block_schema, encode_event, encode_health, event_schema, field_name,
+                     block_schema, encode_event, encode_health, event_schema, field_name,
                      health_schema, sample_schema)
 
 __all__ = ["RunWriter", "METADATA_NAME", "START_METADATA_NAME", "DEFAULT_BLOCK_STEPS", "DEFAULT_VIEW_RATE",
@@ -96,23 +101,6 @@ class _BulkMessageIndex(MessageIndex):
         stream.finish_record()
 
 
-def _message_records(channel: int, log_times: np.ndarray, publish_times: np.ndarray, blob: bytes,
-                     size: int) -> np.ndarray:
-    """The Message records (MCAP opcode 0x05: channel, sequence, log and publish time, data) of
-    messages of one size, built with numpy: ``blob`` holds their data one after the other."""
-    n = log_times.size
-    rec = np.empty(n, dtype=np.dtype([("op", "u1"), ("length", "<u8"), ("channel", "<u2"), ("sequence", "<u4"),
-                                      ("log_time", "<u8"), ("publish_time", "<u8"), ("data", f"V{size}")]))
-    rec["op"] = 0x05
-    rec["length"] = 2 + 4 + 8 + 8 + size
-    rec["channel"] = channel
-    rec["sequence"] = 0
-    rec["log_time"] = log_times
-    rec["publish_time"] = publish_times
-    rec["data"] = np.frombuffer(blob, dtype=f"V{size}", count=n)
-    return rec
-
-
 class _ChunkWriter(Writer):
     """mcap 1.6's Writer (the version is pinned in pyproject.toml) for the records around the messages,
     which writes chunks built elsewhere (:meth:`write_chunk`, :class:`_Chunks`) compressed with zstd at
@@ -141,8 +129,11 @@ class _ChunkWriter(Writer):
     def write_chunk(self, data: bytes, indices: dict[int, MessageIndex], start: int, end: int) -> None:
         """A Chunk record of the records ``data`` (log times ``start`` … ``end``, ns), then the MessageIndex
         records ``indices`` (by channel), and its ChunkIndex for the summary: what ``Writer`` writes for
-        the chunk it builds. The messages' statistics are the caller's."""
-        self._Writer__statistics.chunk_count += 1
+        the chunk it builds, and the statistics' span of log times. The messages' counts are the caller's."""
+        stats = self._Writer__statistics
+        stats.message_start_time = start if stats.chunk_count == 0 else min(stats.message_start_time, start)
+        stats.message_end_time = max(stats.message_end_time, end)
+        stats.chunk_count += 1
         compressed = self._zstd.compress(data)
         chunk = Chunk(compression="zstd", data=compressed, message_start_time=start, message_end_time=end,
                       uncompressed_crc=zlib.crc32(data), uncompressed_size=len(data))
@@ -164,100 +155,179 @@ class _ChunkWriter(Writer):
         self._Writer__chunk_indices.append(index)
 
 
-_MESSAGE_HEADER = struct.Struct("<BQHIQQ")
-"""A Message record's opcode, length, channel, sequence, log and publish time (MCAP opcode 0x05)."""
+_RECORD_HEADER = 31
+"""Bytes of a Message record before its data: opcode, length, channel, sequence, log and publish time."""
+
+
+class _Strided:
+    """A float64 block of values as blockenc.c reads it: value (k, j) at ``pointer[k * row_stride + j * col_stride]``
+    (a contiguous copy where the array's strides are no whole number of elements); holds the array."""
+
+    __slots__ = ("values", "pointer", "row_stride", "col_stride")
+
+    def __init__(self, values: np.ndarray) -> None:
+        if values.strides[0] % 8 or values.strides[1] % 8 or not values.flags.aligned:
+            values = np.ascontiguousarray(values)
+        self.values = values
+        self.pointer = values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        self.row_stride, self.col_stride = values.strides[0] // 8, values.strides[1] // 8
 
 
 class _Chunks:
     """Messages gathered into chunks (the full-rate ones in one, the per-sample ones in another), in the
     order they come, each chunk written once it exceeds the chunk size: what ``Writer.add_message`` does
-    with its chunk builder, the records joined once per chunk. The messages' statistics are kept as
-    ``Writer.add_message`` keeps them."""
+    with its chunk builder. The Message records and their index entries are built by the native core
+    (``so_chunk_*``, ``so_block_record``, ``so_sample_records`` of blockenc.c), which runs without the GIL,
+    into a buffer of its own; the messages' counts are kept as ``Writer.add_message`` keeps them."""
 
-    def __init__(self, writer: _ChunkWriter, chunk_size: int) -> None:
+    def __init__(self, writer: _ChunkWriter, chunk_size: int, step: float, t0: float, log_origin: int) -> None:
         self._writer, self._chunk_size = writer, chunk_size
+        self._step, self._t0, self._origin = step, t0, log_origin
         self._stats = writer._Writer__statistics
-        self._parts: list[bytes] = []
+        self._lib = native.lib()
+        self._chunk = self._lib.so_chunk_new()
+        if not self._chunk:
+            raise MemoryError("no memory for a chunk of the run log")
         self._size = 0
-        self._indices: dict[int, _BulkMessageIndex] = {}
-        self._start = self._end = 0
 
-    def add(self, channel: int, rec: np.ndarray) -> None:
-        """The records of :func:`_message_records`, appended in slices of about a chunk."""
-        n = rec.size
-        if n == 0:
-            return
-        log_times = rec["log_time"]
-        per = max(1, self._chunk_size // rec.itemsize)
-        for first in range(0, n, per):
-            part = rec[first:first + per]
-            times = log_times[first:first + per]
-            lo, hi = int(times[0]), int(times[-1])
-            self._start = lo if not self._parts else min(self._start, lo)
-            self._end = max(self._end, hi) if self._parts else hi
-            self._indices.setdefault(channel, _BulkMessageIndex(channel)).add(
-                times, self._size + rec.itemsize * np.arange(part.size, dtype=np.uint64))
-            self._parts.append(part.tobytes())
-            self._size += part.nbytes
-            if self._size > self._chunk_size:
-                self.flush()
-        stats = self._stats
-        first_time, last_time = int(log_times[0]), int(log_times[-1])
-        stats.message_start_time = first_time if stats.message_count == 0 else min(stats.message_start_time,
-                                                                                   first_time)
-        stats.message_end_time = max(stats.message_end_time, last_time)
-        stats.channel_message_counts[channel] += n
-        stats.message_count += n
-
-    def add_message(self, channel: int, log_time: int, publish_time: int, data: bytes) -> None:
-        """One message (sequence 0)."""
-        self._start = min(self._start, log_time) if self._parts else log_time
-        self._end = max(self._end, log_time) if self._parts else log_time
-        self._indices.setdefault(channel, _BulkMessageIndex(channel)).add(
-            np.array([log_time]), np.array([self._size], dtype=np.uint64))
-        self._parts += (_MESSAGE_HEADER.pack(0x05, 22 + len(data), channel, 0, log_time, publish_time), data)
-        self._size += _MESSAGE_HEADER.size + len(data)
-        stats = self._stats
-        stats.message_start_time = log_time if stats.message_count == 0 else min(stats.message_start_time, log_time)
-        stats.message_end_time = max(stats.message_end_time, log_time)
-        stats.channel_message_counts[channel] += 1
-        stats.message_count += 1
-        if self._size > self._chunk_size:
+    def _appended(self, channel: int, count: int, size: int) -> None:
+        if size < 0:
+            raise MemoryError(f"no memory for {count} more messages in a chunk of {self._size} bytes of the run log")
+        self._size = size
+        self._stats.channel_message_counts[channel] += count
+        self._stats.message_count += count
+        if size > self._chunk_size:
             self.flush()
+
+    def message(self, channel: int, log_time: int, publish_time: int, data: bytes) -> None:
+        """One message (sequence 0)."""
+        self._appended(channel, 1, self._lib.so_chunk_message(self._chunk, channel, log_time, publish_time, data,
+                                                             len(data)))
+
+    def block(self, channel: int, encoded: _BlockNames, first_step: int, values: _Strided) -> int:
+        """One ``syncobs.Block`` of ``values`` (N, its signals), steps ``first_step …``; the bytes of its data."""
+        before = self._size
+        size = self._lib.so_block_record(self._chunk, channel, self._origin, encoded.instance, len(encoded.instance),
+                                         encoded.names, encoded.lengths_pointer, encoded.lengths.size, self._t0,
+                                         self._step, first_step, values.values.shape[0], values.pointer,
+                                         values.row_stride, values.col_stride)
+        self._appended(channel, 1, size)
+        return size - before - _RECORD_HEADER
+
+    def samples(self, channel: int, first_step: int, rows: np.ndarray, rows_pointer, values: _Strided,
+                taps: tuple = (), topic: str = "") -> None:
+        """Per-sample messages ``(t, values[k])`` of the rows ``rows`` (int64, at ``rows_pointer``) of a block of
+        steps ``first_step …``, appended in slices of about a chunk; each slice also handed to ``taps``."""
+        n_values = values.values.shape[1]
+        size = int(self._lib.so_sample_size(n_values))
+        per = max(1, self._chunk_size // (_RECORD_HEADER + size))
+        for first in range(0, rows.size, per):
+            part = rows[first:first + per]
+            grown = self._lib.so_sample_records(self._chunk, channel, self._origin, self._t0, self._step, first_step,
+                                                native.pointer(part, ctypes.c_int64) if first else rows_pointer,
+                                                part.size, n_values,
+                                                values.pointer, values.row_stride, values.col_stride)
+            if taps and grown >= 0:
+                records = np.frombuffer(self._bytes()[self._size:grown], dtype=_record_dtype(size))
+                log_times, blob = records["log_time"].astype(np.int64), records["data"].tobytes()
+                for tap in taps:
+                    tap.messages(topic, log_times, blob, size)
+            self._appended(channel, part.size, grown)
+
+    def _bytes(self) -> memoryview:
+        size = ctypes.c_int64()
+        address = self._lib.so_chunk_data(self._chunk, ctypes.byref(size))
+        return memoryview((ctypes.c_ubyte * size.value).from_address(address)).cast("B") if size.value else \
+            memoryview(b"")
 
     def flush(self) -> None:
         """Write the chunk gathered so far (none if empty)."""
-        if not self._parts:
+        if self._size == 0:
             return
-        self._writer.write_chunk(b"".join(self._parts), self._indices, self._start, self._end)
-        self._parts, self._size, self._indices = [], 0, {}
+        count = ctypes.c_int64()
+        index = self._lib.so_chunk_index(self._chunk, ctypes.byref(count))
+        entries = np.ctypeslib.as_array(index, shape=(count.value, 3))
+        channels, first = np.unique(entries[:, 0], return_index=True)
+        indices: dict[int, _BulkMessageIndex] = {}
+        for channel in channels[np.argsort(first)].tolist():
+            mine = entries[entries[:, 0] == channel]
+            indices[channel] = _BulkMessageIndex(channel)
+            indices[channel].add(mine[:, 1], mine[:, 2])
+        self._writer.write_chunk(self._bytes(), indices, int(entries[:, 1].min()), int(entries[:, 1].max()))
+        self._lib.so_chunk_clear(self._chunk)
+        self._size = 0
+
+    def free(self) -> None:
+        """Release the native buffer (the chunk gathered so far is dropped: :meth:`flush` first)."""
+        if self._chunk:
+            self._lib.so_chunk_free(self._chunk)
+            self._chunk = None
 
 
-def _on_stride(first_step: int, n: int, stride: int) -> np.ndarray:
-    """The rows i < n whose step ``first_step + i`` is a multiple of ``stride``."""
-    return np.arange(-first_step % stride, n, stride)
+def _record_dtype(size: int) -> np.dtype:
+    """Message records (MCAP opcode 0x05) of ``size`` bytes of data, as blockenc.c writes them."""
+    return np.dtype([("op", "u1"), ("length", "<u8"), ("channel", "<u2"), ("sequence", "<u4"), ("log_time", "<u8"),
+                     ("publish_time", "<u8"), ("data", f"V{size}")])
+
+
+@dataclass
+class _BlockNames:
+    """An instance's name and its signals' names, encoded for ``so_block_record``."""
+
+    instance: bytes
+    names: bytes
+    """The names one after the other (UTF-8)."""
+    lengths: np.ndarray
+    """Bytes of each name (int64)."""
+    lengths_pointer: object = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.lengths_pointer = native.pointer(self.lengths, ctypes.c_int64)
+
+    @classmethod
+    def of(cls, instance: str, names: list[str]) -> "_BlockNames":
+        encoded = [name.encode() for name in names]
+        return cls(instance.encode(), b"".join(encoded), np.array([len(e) for e in encoded], dtype=np.int64))
 
 
 @dataclass
 class _Instance:
+    """An instance's topics, or an estimate's error topic (no block topic)."""
+
     name: str
     variables: list[str]
-    block_channel: int
+    block_channel: int | None
+    """None: no block topic (an error topic)."""
     view_channel: int | None
     """None: no view topic."""
-    encoder: SampleEncoder
-    block_encoder: BlockEncoder
+    names: _BlockNames | None
     stride: int
     discrete: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     """Columns of discrete variables, whose changes the view keeps."""
-    last: np.ndarray | None = None
-    """The discrete values of the last row written."""
+    last: np.ndarray = field(init=False)
+    """The discrete values of the last row written (``so_view_rows``)."""
+    has_last: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=np.int32))
+    """1 once a row was written (int32, shape (1,))."""
 
+    def __post_init__(self) -> None:
+        self.last = np.zeros(self.discrete.size)
+        self._pointers = (native.pointer(self.discrete, ctypes.c_int64), self.discrete.size, native.pointer(self.last),
+                          native.pointer(self.has_last, ctypes.c_int32))
+        self._rows = np.zeros(0, dtype=np.int64)
 
-@dataclass
-class _ErrorChannel:
-    channel: int
-    encoder: SampleEncoder = field(default_factory=lambda: SampleEncoder(2))
+    def view_rows(self, first_step: int, values: _Strided) -> np.ndarray:
+        """The rows of a block its view keeps (``so_view_rows``: every ``stride``-th step, both rows around
+        every change of a discrete variable), in order (a view of a buffer of the instance's, valid until the
+        next call); updates :attr:`last`."""
+        n = values.values.shape[0]
+        if self._rows.size < n:
+            self._rows = np.empty(n, dtype=np.int64)
+            self.rows_pointer = native.pointer(self._rows, ctypes.c_int64)
+        if n == 0:
+            return self._rows[:0]
+        count = native.lib().so_view_rows(values.pointer, values.row_stride, values.col_stride, n, first_step,
+                                          self.stride, *self._pointers, self.rows_pointer)
+        return self._rows[:count]
 
 
 class RunWriter:
@@ -293,14 +363,15 @@ class RunWriter:
         self._file, self.part = open_partial(self.path)
         self._writer = _ChunkWriter(self._file)
         self._writer.start(profile="", library="syncobs")
-        self._full_rate = _Chunks(self._writer, CHUNK_SIZE)
+        log_origin = self.origin_ns - _ns(self.t0)
+        self._full_rate = _Chunks(self._writer, CHUNK_SIZE, self.step, self.t0, log_origin)
         """The blocks, events and health messages."""
-        self._samples = _Chunks(self._writer, CHUNK_SIZE)
+        self._samples = _Chunks(self._writer, CHUNK_SIZE, self.step, self.t0, log_origin)
         """The views and error signals."""
         self._block_schema = self._writer.register_schema(name=BLOCK_SCHEMA_NAME, encoding="protobuf",
                                                           data=block_schema())
         self._instances: dict[str, _Instance] = {}
-        self._errors: dict[str, _ErrorChannel] = {}
+        self._errors: dict[str, _Instance] = {}
         self._events_channel: int | None = None
         self._health_channel: int | None = None
         self._taps = tuple(taps)
@@ -349,8 +420,7 @@ class RunWriter:
                                       {**meta, "stride": str(self.stride)}) if view else None
         self._instances[name] = _Instance(
             name=name, variables=list(variables), block_channel=block_channel, view_channel=view_channel,
-            encoder=SampleEncoder(len(variables)), block_encoder=BlockEncoder(name, self.step, list(variables)),
-            stride=self.stride,
+            names=_BlockNames.of(name, list(variables)), stride=self.stride,
             discrete=np.array([variables.index(v) for v in discrete or []], dtype=np.int64))
 
     def add_events_topic(self) -> None:
@@ -391,8 +461,9 @@ class RunWriter:
         self._join()
         name, data = f"syncobs.{field_name(estimate)}_error", sample_schema(f"{field_name(estimate)}_error", ["e_q", "e_u"])
         schema = self._writer.register_schema(name=name, encoding="protobuf", data=data)
-        self._errors[estimate] = _ErrorChannel(self._register(f"/error/{estimate}", name, data, schema,
-                                                              self._channel_metadata()))
+        self._errors[estimate] = _Instance(estimate, ["e_q", "e_u"], None,
+                                           self._register(f"/error/{estimate}", name, data, schema,
+                                                          self._channel_metadata()), None, self.stride)
 
     def write_block(self, name: str, first_step: int, values: np.ndarray) -> None:
         """Log ``values`` (shape (N, n_variables)) for steps ``first_step … first_step + N − 1`` (copied: the
@@ -420,44 +491,24 @@ class RunWriter:
 
     # -- the writer thread's side of the calls -----------------------------------------------------------
     def _block(self, inst: _Instance, first_step: int, values: np.ndarray) -> None:
-        n = values.shape[0]
-        t = self.t0 + (first_step + np.arange(n)) * self.step
-        data = inst.block_encoder.encode(first_step, t, values)
-        log_time, publish_time = self._times(t[0])
-        self._full_rate.add_message(inst.block_channel, log_time, publish_time, data)
-        self.bytes_logged += len(data)
-        if inst.view_channel is None:
-            return
-        keep = np.zeros(n, dtype=bool)
-        keep[_on_stride(first_step, n, inst.stride)] = True
-        if inst.discrete.size and n:
-            d = values[:, inst.discrete]
-            before = np.vstack([d[:1] if inst.last is None else inst.last[None, :], d[:-1]])
-            changed = np.flatnonzero(np.any(d != before, axis=1))
-            keep[changed] = True
-            keep[changed[changed > 0] - 1] = True
-            inst.last = d[-1].copy()
-        sel = np.flatnonzero(keep)
-        if sel.size:
-            self._write_samples(inst.view_channel, inst.encoder, t[sel], values[sel])
+        strided = _Strided(values)
+        self.bytes_logged += self._full_rate.block(inst.block_channel, inst.names, first_step, strided)
+        if inst.view_channel is not None:
+            self._write_samples(inst, first_step, strided)
 
-    def _error_samples(self, channel: _ErrorChannel, first_step: int, e_q: np.ndarray, e_u: np.ndarray) -> None:
-        sel = _on_stride(first_step, e_q.shape[0], self.stride)
-        if sel.size:
-            self._write_samples(channel.channel, channel.encoder, self.t0 + (first_step + sel) * self.step,
-                                np.column_stack([e_q[sel], e_u[sel]]))
+    def _error_samples(self, errors: _Instance, first_step: int, e_q: np.ndarray, e_u: np.ndarray) -> None:
+        self._write_samples(errors, first_step, _Strided(np.column_stack([e_q, e_u])))
 
     def _message(self, channel: int, topic: str, log_time: int, data: bytes, publish_time: int) -> None:
-        self._full_rate.add_message(channel, log_time, publish_time, data)
+        self._full_rate.message(channel, log_time, publish_time, data)
         for tap in self._taps:
             tap.message(topic, log_time, data)
 
-    def _write_samples(self, channel: int, encoder: SampleEncoder, t: np.ndarray, values: np.ndarray) -> None:
-        blob = encoder.encode(t, values)
-        log_times, publish_times = self._times(t)
-        self._samples.add(channel, _message_records(channel, log_times, publish_times, blob, encoder.size))
-        for tap in self._taps:
-            tap.messages(self._topics[channel], log_times, blob, encoder.size)
+    def _write_samples(self, inst: _Instance, first_step: int, values: _Strided) -> None:
+        rows = inst.view_rows(first_step, values)
+        if rows.size:
+            self._samples.samples(inst.view_channel, first_step, rows, inst.rows_pointer, values, self._taps,
+                                  self._topics[inst.view_channel])
 
     def defer(self, call, *args) -> None:
         """Run ``call(*args)`` on the writer thread, after everything handed over before it. What it logs
@@ -551,6 +602,7 @@ class RunWriter:
             os.fsync(self._file.fileno())
         finally:
             self._file.close()
+            self._free_chunks()
         os.replace(self.part, self.path)
 
     def abort(self) -> None:
@@ -564,4 +616,9 @@ class RunWriter:
                 self._thread.join()
         finally:
             self._file.close()
+            self._free_chunks()
             self.part.unlink(missing_ok=True)
+
+    def _free_chunks(self) -> None:
+        self._samples.free()
+        self._full_rate.free()

@@ -60,7 +60,7 @@ FMU3_SOURCES = tuple("fmi3.c" if s == "fmi2.c" else s for s in FMU_SOURCES)
 FMU_BINARY = {"2.0": ("syncobs_fmu", FMU_SOURCES), "3.0": ("syncobs_fmu3", FMU3_SOURCES)}
 """FMI version → the name of its FMU binaries in ``_build/fmu/<platform>/`` and the FMI layer sources in them
 (with :data:`CORE_SOURCES`)."""
-HOST_SOURCES = CORE_SOURCES + FMU_SOURCES + ("metrics.c", "loop.c")
+HOST_SOURCES = CORE_SOURCES + FMU_SOURCES + ("metrics.c", "loop.c", "blockenc.c")
 """Everything Python calls through ctypes."""
 HEADERS = ("syncobs.h", "core.h", "fmu.h", "sensors.h", "csv.h", "so_prefix.h")
 

@@ -35,6 +35,10 @@ TextOut = POINTER(c_char_p)
 """``const char **``: where a name is written."""
 Status = c_int
 """``int``: a status code (``SO_STATUSES`` of syncobs.h, or the ``SO_CSV_*`` codes of csv.h)."""
+Chunk = c_void_p
+"""``so_chunk *``."""
+Address = c_void_p
+"""``const void *`` returned: an address, as an int."""
 
 
 class Measurement(ctypes.Structure):
@@ -247,6 +251,37 @@ def so_plan_column_name(i: c_int32) -> Text: ...
 @_c
 def so_run_steps(plan: Int64s, U: c_int64, block: Doubles, B: c_int64, C: c_int64, ibuf: Int32s, moves: Int64s,
                  loop_state: Int64s, n_steps: c_int64, t0: c_double, h: c_double, every: c_int64) -> c_int32: ...
+
+
+# ---- syncobs.h: the run log's Message records ----
+@_c
+def so_chunk_new() -> Chunk: ...
+@_c
+def so_chunk_free(c: Chunk) -> None: ...
+@_c
+def so_chunk_clear(c: Chunk) -> None: ...
+@_c
+def so_chunk_data(c: Chunk, size: Int64s) -> Address: ...
+@_c
+def so_chunk_index(c: Chunk, count: Int64s) -> Int64s: ...
+@_c
+def so_chunk_message(c: Chunk, channel: c_int32, log_time: c_int64, publish_time: c_int64, data: Text,
+                     length: c_int64) -> c_int64: ...
+@_c
+def so_block_record(c: Chunk, channel: c_int32, log_origin: c_int64, instance: Text, instance_length: c_int64,
+                    names: Text, name_lengths: Int64s, n_signals: c_int32, t0: c_double, step: c_double,
+                    first_step: c_int64, n: c_int64, values: Doubles, row_stride: c_int64,
+                    col_stride: c_int64) -> c_int64: ...
+@_c
+def so_view_rows(values: Doubles, row_stride: c_int64, col_stride: c_int64, n: c_int64, first_step: c_int64,
+                 stride: c_int64, discrete: Int64s, n_discrete: c_int32, last: Doubles, has_last: Int32s,
+                 rows: Int64s) -> c_int64: ...
+@_c
+def so_sample_size(n_values: c_int32) -> c_int64: ...
+@_c
+def so_sample_records(c: Chunk, channel: c_int32, log_origin: c_int64, t0: c_double, step: c_double,
+                      first_step: c_int64, rows: Int64s, count: c_int64, n_values: c_int32, values: Doubles,
+                      row_stride: c_int64, col_stride: c_int64) -> c_int64: ...
 
 
 # ---- csv.h ----

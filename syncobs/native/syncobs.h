@@ -460,4 +460,46 @@ SO_API int32_t so_run_steps(const int64_t *plan, int64_t U, double *block, int64
                             const int64_t *moves, int64_t *loop_state, int64_t n_steps, double t0, double h,
                             int64_t every);
 
+/* ---- the run log's Message records (blockenc.c, docs/design.md §9) ------------------------------------ */
+
+/* A chunk being built: MCAP Message records one after the other (opcode 0x05, record length u64, channel u16,
+ * sequence u32 = 0, log_time u64, publish_time u64, data), and per message its (channel, log_time, offset in
+ * the chunk) for the MessageIndex records. Sample k of a block of steps first_step ... is at
+ * t_k = t0 + (first_step + k) step, s; its publish time rint(t_k 1e9) ns, its log time log_origin + that. Values
+ * (k, j) of a block are at values[k * row_stride + j * col_stride]. The appending functions return the chunk's
+ * size in bytes after the call, or SO_FAILED when out of memory (the chunk is then as it was). */
+typedef struct so_chunk so_chunk;
+
+/* A new empty chunk (NULL when out of memory); freed with so_chunk_free. */
+SO_API so_chunk *so_chunk_new(void);
+SO_API void so_chunk_free(so_chunk *c);
+/* Empty the chunk (its memory is kept for the next one). */
+SO_API void so_chunk_clear(so_chunk *c);
+/* The records (size bytes) and the index entries (count rows of three int64), valid until the next call on c. */
+SO_API const void *so_chunk_data(const so_chunk *c, int64_t *size);
+SO_API const int64_t *so_chunk_index(const so_chunk *c, int64_t *count);
+/* One message of `length` bytes of data. */
+SO_API int64_t so_chunk_message(so_chunk *c, int32_t channel, int64_t log_time, int64_t publish_time,
+                                const char *data, int64_t length);
+/* One syncobs.Block of the n rows of steps first_step ... (its log and publish time t_0's): instance (1), first_step
+ * (2), step (3), t (4, packed), one syncobs.Signal (5) per column: its name (1; the n_signals names one after
+ * the other in `names`, of name_lengths bytes) and values (2, packed). */
+SO_API int64_t so_block_record(so_chunk *c, int32_t channel, int64_t log_origin, const char *instance,
+                               int64_t instance_length, const char *names, const int64_t *name_lengths,
+                               int32_t n_signals, double t0, double step, int64_t first_step, int64_t n,
+                               const double *values, int64_t row_stride, int64_t col_stride);
+/* The rows of a block a view keeps, in order, into rows (n at most): those whose step first_step + k is a
+ * multiple of stride, and both rows around every change of a discrete column (the n_discrete columns
+ * `discrete`; row 0 is compared with `last`, the discrete values of the previous block's last row when
+ * *has_last, else with itself). Updates last and has_last to the block's last row. Returns their number. */
+SO_API int64_t so_view_rows(const double *values, int64_t row_stride, int64_t col_stride, int64_t n,
+                            int64_t first_step, int64_t stride, const int64_t *discrete, int32_t n_discrete,
+                            double *last, int32_t *has_last, int64_t *rows);
+/* Bytes of a per-sample message of t and n_values doubles (fields 1 ... n_values + 1, each a tag and 8 bytes). */
+SO_API int64_t so_sample_size(int32_t n_values);
+/* One per-sample message per row rows[0 ... count-1] of a block: t_k (field 1), then the row's n_values values. */
+SO_API int64_t so_sample_records(so_chunk *c, int32_t channel, int64_t log_origin, double t0, double step,
+                                 int64_t first_step, const int64_t *rows, int64_t count, int32_t n_values,
+                                 const double *values, int64_t row_stride, int64_t col_stride);
+
 #endif
