@@ -11,7 +11,8 @@ the longer of the two threads: the main thread's first two lines, or the writer 
 lines set the main thread's CPU in the loop beside its wall time (the rest: waiting, mostly for the GIL
 when it returns from a C call while the writer thread holds it; ``--switch-interval`` sets
 ``sys.setswitchinterval``, Python's 5 ms by default, to see how much), and the C step loop's wall time
-(``RunResult.step_time``: its calls, with taking the GIL back after each) beside its CPU.
+(``RunResult.step_time``: its calls, with taking the GIL back after each) beside its CPU, and the wall time in the
+log's calls (``RunResult.loop_log_time``: handing a block over, and waiting when the writer thread's queue is full).
 """
 
 from __future__ import annotations
@@ -68,7 +69,9 @@ def main() -> None:
     main_cpu, main_wall = cpu["the loop (main thread)"], wall["the loop (main thread)"]
     print(f"the loop, main thread: {main_cpu * per:.0f} ns CPU, {main_wall * per:.0f} ns wall a step "
           f"({(main_wall - main_cpu) * per:.0f} ns not on a CPU); C step loop {result.step_time * per:.0f} ns wall "
-          f"against {cpu['C step loop (main thread)'] * per:.0f} ns CPU; switch interval {sys.getswitchinterval():g} s")
+          f"against {cpu['C step loop (main thread)'] * per:.0f} ns CPU; in the log's calls (handing over, waiting "
+          f"for the writer thread when it is behind) {result.loop_log_time * per:.0f} ns wall; switch interval "
+          f"{sys.getswitchinterval():g} s")
 
 
 if __name__ == "__main__":

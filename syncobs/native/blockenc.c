@@ -160,6 +160,12 @@ SO_API int64_t so_chunk_message(so_chunk *c, int32_t channel, int64_t log_time, 
     return c->size;
 }
 
+/* Bytes of a syncobs.Signal of a name of name_length bytes and n values: name (1), values (2, packed). */
+static int64_t signal_size(int64_t name_length, int64_t n)
+{
+    return 1 + varint_size((uint64_t)name_length) + name_length + 1 + varint_size(8 * (uint64_t)n) + 8 * n;
+}
+
 SO_API int64_t so_block_record(so_chunk *c, int32_t channel, int64_t log_origin, const char *instance,
                                int64_t instance_length, const char *names, const int64_t *name_lengths,
                                int32_t n_signals, double t0, double step, int64_t first_step, int64_t n,
@@ -174,8 +180,7 @@ SO_API int64_t so_block_record(so_chunk *c, int32_t channel, int64_t log_origin,
     uint8_t *out;
     const double t_first = time_of(t0, step, first_step, 0);
     for (j = 0; j < n_signals; j++) {
-        const int64_t signal = 1 + varint_size((uint64_t)name_lengths[j]) + name_lengths[j] + 1 + packed_size +
-                               (int64_t)packed;
+        const int64_t signal = signal_size(name_lengths[j], n);
         length += 1 + varint_size((uint64_t)signal) + signal;
     }
     if (grow(c, SO_RECORD_HEADER + length, 1)) return SO_FAILED;
@@ -193,8 +198,7 @@ SO_API int64_t so_block_record(so_chunk *c, int32_t channel, int64_t log_origin,
     for (k = 0; k < n; k++) out = put_double(out, time_of(t0, step, first_step, k));
     for (j = 0, offset = 0; j < n_signals; j++) {
         const double *column = values + j * col_stride;
-        const int64_t signal = 1 + varint_size((uint64_t)name_lengths[j]) + name_lengths[j] + 1 + packed_size +
-                               (int64_t)packed;
+        const int64_t signal = signal_size(name_lengths[j], n);
         *out++ = 0x2A;
         out = put_varint(out, (uint64_t)signal);
         *out++ = 0x0A;
