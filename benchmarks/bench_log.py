@@ -9,6 +9,9 @@ closes the log. ``zlib.adler32`` marks the end of the blocks' part and of the wa
 thread, so that with ``--dump-before=adler32`` callgrind's last three dumps of thread 1 are: the
 blocks (with everything before them), the wait, the close; thread 3 is the writer thread. The
 difference between ``--blocks 60`` and ``--blocks 10``, divided by 50 000, is the cost per step.
+
+``--inline`` makes every call at once on the calling thread, as the master's deferred ``_log`` makes them on the
+writer thread: the whole of the writer's work is then one thread's, with no thread of its own.
 """
 
 from __future__ import annotations
@@ -35,7 +38,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("output")
     ap.add_argument("--blocks", type=int, default=60)
+    ap.add_argument("--inline", action="store_true", help="every call on this thread (see the docstring)")
     args = ap.parse_args()
+    if args.inline:
+        RunWriter._on_thread = lambda self: True
     writer = RunWriter(args.output, 5e-5)
     rng = np.random.default_rng(0)
     block = np.zeros((1000, sum(len(v) for v in SIGNALS.values())))
