@@ -126,10 +126,10 @@ class _ChunkWriter(Writer):
         finally:
             self._Writer__chunk_builder = builder
 
-    def write_chunk(self, data: bytes, indices: dict[int, MessageIndex], start: int, end: int) -> None:
-        """A Chunk record of the records ``data`` (log times ``start`` … ``end``, ns), then the MessageIndex
-        records ``indices`` (by channel), and its ChunkIndex for the summary: what ``Writer`` writes for
-        the chunk it builds, and the statistics' span of log times. The messages' counts are the caller's."""
+    def write_chunk(self, data, indices: dict[int, MessageIndex], start: int, end: int) -> None:
+        """A Chunk record of the records ``data`` (bytes-like; log times ``start`` … ``end``, ns), then the
+        MessageIndex records ``indices`` (by channel), and its ChunkIndex for the summary: what ``Writer`` writes
+        for the chunk it builds, and the statistics' span of log times. The messages' counts are the caller's."""
         stats = self._Writer__statistics
         stats.message_start_time = start if stats.chunk_count == 0 else min(stats.message_start_time, start)
         stats.message_end_time = max(stats.message_end_time, end)
