@@ -198,6 +198,40 @@ def test_small_chunks_keep_every_message_and_the_taps_see_the_file(tmp_path, mon
         1799 * H * 1e9)
 
 
+def test_native_crc32_is_zlibs_and_every_chunk_carries_its_crc(tmp_path):
+    # so_crc32 (carry-less multiplication over 16-byte lanes where the CPU has it, a table for the rest) against
+    # zlib.crc32 on lengths around its 64- and 16-byte steps and a chunk's size, from several starting values; then
+    # every Chunk record of a log checked with zlib on its decompressed records
+    import ctypes
+    import zlib
+
+    import zstandard
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    from syncobs import native
+
+    rng = np.random.default_rng(9)
+    for length in [*range(0, 200), 1023, 4096, 4 * 1024 * 1024 + 13]:
+        data = rng.integers(0, 256, size=length, dtype=np.uint8)
+        for start in (0, 1, 2 ** 32 - 1):
+            assert native.lib().so_crc32(data.ctypes.data_as(ctypes.c_void_p), length, start) == zlib.crc32(data, start)
+    path = tmp_path / "crc.mcap"
+    writer = RunWriter(path, H)
+    writer.add_instance("a", ["x", "y", "z"])
+    for b in range(60):
+        writer.write_block("a", 1000 * b, rng.normal(size=(1000, 3)))
+    writer.close({"steps": "59999"})
+    chunks = 0
+    with path.open("rb") as fh:
+        for record in StreamReader(fh, skip_magic=False, emit_chunks=True).records:
+            if isinstance(record, Chunk):
+                inner = zstandard.ZstdDecompressor().decompress(record.data, max_output_size=record.uncompressed_size)
+                assert record.uncompressed_crc == zlib.crc32(inner) != 0
+                chunks += 1
+    assert chunks >= 2
+
+
 def test_bulk_message_index_equals_mcaps(tmp_path):
     # the view messages' index written in bulk against mcap's own MessageIndex of the same entries
     from mcap.records import MessageIndex

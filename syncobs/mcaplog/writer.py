@@ -26,7 +26,7 @@ The caller's thread only copies what it logs and hands it over: a writer thread,
 co-simulation on another core and in the order the calls came, has the native core
 (syncobs/native/blockenc.c) encode the blocks, pick and encode their views' samples and build the
 Message records and their index entries in a chunk buffer of its own, and compresses the chunks
-(zstd at ``ZSTD_LEVEL``): all of it without the GIL, which the co-simulation's main thread takes back
+(zstd at ``ZSTD_LEVEL``) and takes their CRC-32 (``so_crc32``): all of it without the GIL, which the co-simulation's main thread takes back
 after each of its calls into the compiled loop. What the writer thread still does with the GIL is a
 few Python calls per block and per chunk.
 """
@@ -39,7 +39,6 @@ import os
 import queue
 import threading
 import time
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -126,17 +125,18 @@ class _ChunkWriter(Writer):
         finally:
             self._Writer__chunk_builder = builder
 
-    def write_chunk(self, data, indices: dict[int, MessageIndex], start: int, end: int) -> None:
-        """A Chunk record of the records ``data`` (bytes-like; log times ``start`` … ``end``, ns), then the
-        MessageIndex records ``indices`` (by channel), and its ChunkIndex for the summary: what ``Writer`` writes
-        for the chunk it builds, and the statistics' span of log times. The messages' counts are the caller's."""
+    def write_chunk(self, data, crc: int, indices: dict[int, MessageIndex], start: int, end: int) -> None:
+        """A Chunk record of the records ``data`` (bytes-like, of CRC-32 ``crc``; log times ``start`` … ``end``, ns),
+        then the MessageIndex records ``indices`` (by channel), and its ChunkIndex for the summary: what ``Writer``
+        writes for the chunk it builds, and the statistics' span of log times. The messages' counts are the
+        caller's."""
         stats = self._Writer__statistics
         stats.message_start_time = start if stats.chunk_count == 0 else min(stats.message_start_time, start)
         stats.message_end_time = max(stats.message_end_time, end)
         stats.chunk_count += 1
         compressed = self._zstd.compress(data)
         chunk = Chunk(compression="zstd", data=compressed, message_start_time=start, message_end_time=end,
-                      uncompressed_crc=zlib.crc32(data), uncompressed_size=len(data))
+                      uncompressed_crc=crc, uncompressed_size=len(data))
         records, stream = self._Writer__record_builder, self._Writer__stream
         self._Writer__flush()
         offset = stream.tell()
@@ -253,7 +253,10 @@ class _Chunks:
             mine = entries[entries[:, 0] == channel]
             indices[channel] = _BulkMessageIndex(channel)
             indices[channel].add(mine[:, 1], mine[:, 2])
-        self._writer.write_chunk(self._bytes(), indices, int(entries[:, 1].min()), int(entries[:, 1].max()))
+        size = ctypes.c_int64()
+        address = self._lib.so_chunk_data(self._chunk, ctypes.byref(size))
+        self._writer.write_chunk(self._bytes(), int(self._lib.so_crc32(address, size.value, 0)), indices,
+                                 int(entries[:, 1].min()), int(entries[:, 1].max()))
         self._lib.so_chunk_clear(self._chunk)
         self._size = 0
 

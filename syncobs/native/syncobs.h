@@ -501,5 +501,8 @@ SO_API int64_t so_sample_size(int32_t n_values);
 SO_API int64_t so_sample_records(so_chunk *c, int32_t channel, int64_t log_origin, double t0, double step,
                                  int64_t first_step, const int64_t *rows, int64_t count, int32_t n_values,
                                  const double *values, int64_t row_stride, int64_t col_stride);
+/* The CRC-32 of zlib's crc32 (ISO-HDLC: reflected polynomial 0xEDB88320, inverted in and out) of `length` bytes,
+ * continuing from crc (0 to start; a value 0 ... 2^32 - 1); with carry-less multiplication where the CPU has it. */
+SO_API int64_t so_crc32(const void *data, int64_t length, int64_t crc);
 
 #endif
