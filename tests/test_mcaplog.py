@@ -232,6 +232,28 @@ def test_native_crc32_is_zlibs_and_every_chunk_carries_its_crc(tmp_path):
     assert chunks >= 2
 
 
+@pytest.mark.parametrize("rows", [1, 2, 7, 1000])
+def test_column_distances_are_numpys_norms_to_the_bit(rows):
+    # the master's error signals (so_column_distances below 8 column pairs, numpy beyond) against
+    # np.linalg.norm(axis=1) on the fancy-indexed difference, with magnitudes that overflow and underflow and NaNs
+    from syncobs import native
+    from syncobs.exceptions import ShapeError
+
+    rng = np.random.default_rng(rows)
+    for m in (1, 2, 3, 7, 8, 12):
+        values = rng.normal(size=(rows + 3, 3 * m + 4)) * 10.0 ** rng.uniform(-170, 170, size=(rows + 3, 3 * m + 4))
+        values[rng.random(values.shape) < 0.02] = np.nan
+        a, b = rng.choice(values.shape[1], m, replace=False), rng.choice(values.shape[1], m, replace=False)
+        with np.errstate(over="ignore", invalid="ignore"):
+            expected = np.linalg.norm(values[:rows, a] - values[:rows, b], axis=1)
+            got = native.column_distances(values, rows, a.tolist(), b.tolist())
+        assert got.shape == (rows,) and np.array_equal(got, expected, equal_nan=True)
+    with pytest.raises(ShapeError, match=r"columns \[0, 9\], \[1, 2\] of a block of shape \(4, 5\)"):
+        native.column_distances(np.zeros((4, 5)), 4, [0, 9], [1, 2])
+    with pytest.raises(ShapeError, match=r"do not pair: 2 against 1"):
+        native.column_distances(np.zeros((4, 5)), 4, [0, 1], [2])
+
+
 def test_bulk_message_index_equals_mcaps(tmp_path):
     # the view messages' index written in bulk against mcap's own MessageIndex of the same entries
     from mcap.records import MessageIndex

@@ -35,7 +35,7 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from .. import __version__
+from .. import __version__, native
 from .._checks import input_file
 from ..exceptions import CosimError, ScenarioError
 from ..interrupts import Interrupted, StopRequest, deferred_signals, signals_interrupt, signum_of
@@ -1060,8 +1060,8 @@ class _Plan:
             return
         n, block = self.rows, self.block
         rows = {unit.name: block[:n, unit.col0:unit.col0 + len(unit.logged)] for unit in self.units}
-        errors = [(est_name, np.linalg.norm(rows[est.name][:, q_est] - rows[ref.name][:, q_ref], axis=1),
-                   np.linalg.norm(rows[est.name][:, u_est] - rows[ref.name][:, u_ref], axis=1))
+        errors = [(est_name, *(native.column_distances(block, n, [est.col0 + j for j in e], [ref.col0 + j for j in r])
+                               for e, r in ((q_est, q_ref), (u_est, u_ref))))
                   for est_name, ref, est, q_ref, u_ref, q_est, u_est in self.compare]
         events = [(source, list(source.events(rows[source.unit.name]))) for source in self.event_sources]
         health = [(source, source.messages(rows[source.unit.name])) for source in self.health_sources]

@@ -29,7 +29,8 @@ from . import declarations
 from .build import BUILD_DIR, FMU_BINARY, NativeBuildError, build_all, fmu_binary_name, host_library_name, source_hash
 
 __all__ = ["lib", "named", "status", "Layout", "dims_array", "NativeBuildError", "solve_box_lcp",
-           "csv_read", "csv_write", "csv_header", "CsvError", "first_order_filter", "theta_names", "fmu_binary", "pointer"]
+           "csv_read", "csv_write", "csv_header", "CsvError", "first_order_filter", "column_distances",
+           "theta_names", "fmu_binary", "pointer"]
 
 _lock = threading.Lock()
 _libraries: dict[bool, ctypes.CDLL] = {}
@@ -209,6 +210,52 @@ def first_order_filter(x: np.ndarray, b0: float, b1: float, a1: float) -> np.nda
     lib().so_first_order_filter(flat.shape[0], flat.shape[1], float(b0), float(b1), float(a1), pointer(flat),
                                 pointer(y))
     return y.reshape(x.shape)
+
+
+_PAIRWISE_FROM = 8
+"""Terms from which numpy sums a row's squares pairwise in places (a block of few rows), not in order."""
+
+
+def column_distances(values: np.ndarray, n: int, a, b) -> np.ndarray:
+    """``np.linalg.norm(values[:n, a] - values[:n, b], axis=1)`` to the bit: ``‖v_k[a] − v_k[b]‖₂`` per row over
+    the column pairs ``(a[i], b[i])``, without copies and without the GIL (``so_column_distances``); numpy's own
+    for 8 pairs or more.
+
+    Parameters
+    ----------
+    values : ndarray of float64, shape (N, C), C-contiguous
+    n : int
+        Rows, n ≤ N.
+    a, b : sequence of int
+        Columns, of equal length m.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    a, b = _column_pair_arrays(tuple(a), tuple(b))
+    if a.size >= _PAIRWISE_FROM:
+        return np.linalg.norm(values[:n, a] - values[:n, b], axis=1)
+    if not 0 <= n <= values.shape[0] or (a.size and not (0 <= min(a.min(), b.min()) and
+                                                         max(a.max(), b.max()) < values.shape[1])):
+        raise ShapeError(f"{n} rows and columns {a.tolist()}, {b.tolist()} of a block of shape {values.shape}")
+    out = np.empty(n)
+    lib().so_column_distances(pointer(values, name="values"), values.shape[1], n, pointer(a, ctypes.c_int64),
+                              pointer(b, ctypes.c_int64), a.size, pointer(out))
+    return out
+
+
+_column_pairs: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _column_pair_arrays(a: tuple, b: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """The columns as int64 arrays, made once per pair of tuples."""
+    found = _column_pairs.get((a, b))
+    if found is None:
+        if len(a) != len(b):
+            raise ShapeError(f"columns {list(a)} and {list(b)} do not pair: {len(a)} against {len(b)}")
+        found = _column_pairs[(a, b)] = (np.array(a, dtype=np.int64), np.array(b, dtype=np.int64))
+    return found
 
 
 def solve_box_lcp(G, y0, lo, hi, P, tol: float, alpha: float, max_iter: int) -> int:

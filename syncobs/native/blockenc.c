@@ -278,6 +278,22 @@ SO_API int64_t so_sample_records(so_chunk *c, int32_t channel, int64_t log_origi
     return c->size;
 }
 
+SO_API void so_column_distances(const double *values, int64_t row_stride, int64_t n, const int64_t *a,
+                                const int64_t *b, int32_t m, double *out)
+{
+    int64_t k;
+    int32_t i;
+    for (k = 0; k < n; k++) {
+        const double *row = values + k * row_stride;
+        double acc = 0.0;
+        for (i = 0; i < m; i++) {
+            const double d = row[a[i]] - row[b[i]];
+            acc += d * d;
+        }
+        out[k] = sqrt(acc);
+    }
+}
+
 /* ---- CRC-32 (ISO-HDLC, zlib's crc32) of a chunk ------------------------------------------------------------
  * On x86-64 with PCLMULQDQ and SSE4.1: folding by carry-less multiplication, four 128-bit lanes over 64 bytes at a
  * time, then Barrett reduction (Gopal et al., "Fast CRC computation for generic polynomials using PCLMULQDQ",

@@ -283,6 +283,9 @@ def so_sample_records(c: Chunk, channel: c_int32, log_origin: c_int64, t0: c_dou
                       first_step: c_int64, rows: Int64s, count: c_int64, n_values: c_int32, values: Doubles,
                       row_stride: c_int64, col_stride: c_int64) -> c_int64: ...
 @_c
+def so_column_distances(values: Doubles, row_stride: c_int64, n: c_int64, a: Int64s, b: Int64s, m: c_int32,
+                        out: Doubles) -> None: ...
+@_c
 def so_crc32(data: c_void_p, length: c_int64, crc: c_int64) -> c_int64: ...
 
 
