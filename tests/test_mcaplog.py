@@ -232,26 +232,28 @@ def test_native_crc32_is_zlibs_and_every_chunk_carries_its_crc(tmp_path):
     assert chunks >= 2
 
 
-@pytest.mark.parametrize("rows", [1, 2, 7, 1000])
+@pytest.mark.parametrize("rows", [0, 1, 2, 7, 1000])
 def test_column_distances_are_numpys_norms_to_the_bit(rows):
     # the master's error signals (so_column_distances below 8 column pairs, numpy beyond) against
-    # np.linalg.norm(axis=1) on the fancy-indexed difference, with magnitudes that overflow and underflow and NaNs
+    # np.linalg.norm(axis=1) on the fancy-indexed difference, group by group, with magnitudes that overflow and
+    # underflow and NaNs
     from syncobs import native
     from syncobs.exceptions import ShapeError
 
     rng = np.random.default_rng(rows)
-    for m in (1, 2, 3, 7, 8, 12):
-        values = rng.normal(size=(rows + 3, 3 * m + 4)) * 10.0 ** rng.uniform(-170, 170, size=(rows + 3, 3 * m + 4))
-        values[rng.random(values.shape) < 0.02] = np.nan
-        a, b = rng.choice(values.shape[1], m, replace=False), rng.choice(values.shape[1], m, replace=False)
-        with np.errstate(over="ignore", invalid="ignore"):
-            expected = np.linalg.norm(values[:rows, a] - values[:rows, b], axis=1)
-            got = native.column_distances(values, rows, a.tolist(), b.tolist())
-        assert got.shape == (rows,) and np.array_equal(got, expected, equal_nan=True)
-    with pytest.raises(ShapeError, match=r"columns \[0, 9\], \[1, 2\] of a block of shape \(4, 5\)"):
-        native.column_distances(np.zeros((4, 5)), 4, [0, 9], [1, 2])
-    with pytest.raises(ShapeError, match=r"do not pair: 2 against 1"):
-        native.column_distances(np.zeros((4, 5)), 4, [0, 1], [2])
+    values = rng.normal(size=(rows + 3, 40)) * 10.0 ** rng.uniform(-170, 170, size=(rows + 3, 40))
+    values[rng.random(values.shape) < 0.02] = np.nan
+    groups = [(rng.choice(40, m, replace=False).tolist(), rng.choice(40, m, replace=False).tolist())
+              for m in (1, 2, 3, 7, 8, 12, 2)]
+    with np.errstate(over="ignore", invalid="ignore"):
+        got = native.column_distances(values, rows, groups)
+        assert got.shape == (len(groups), rows)
+        for g, (a, b) in enumerate(groups):
+            assert np.array_equal(got[g], np.linalg.norm(values[:rows, a] - values[:rows, b], axis=1), equal_nan=True)
+    with pytest.raises(ShapeError, match=r"4 rows and column groups \(\[0, 9\], \[1, 2\]\) of a block of shape \(4, 5\)"):
+        native.column_distances(np.zeros((4, 5)), 4, [([0, 9], [1, 2])])
+    with pytest.raises(ShapeError, match=r"groups \(\[0, 1\], \[2\]\) do not pair"):
+        native.column_distances(np.zeros((4, 5)), 4, [([0, 1], [2])])
 
 
 def test_bulk_message_index_equals_mcaps(tmp_path):

@@ -1060,9 +1060,10 @@ class _Plan:
             return
         n, block = self.rows, self.block
         rows = {unit.name: block[:n, unit.col0:unit.col0 + len(unit.logged)] for unit in self.units}
-        errors = [(est_name, *(native.column_distances(block, n, [est.col0 + j for j in e], [ref.col0 + j for j in r])
-                               for e, r in ((q_est, q_ref), (u_est, u_ref))))
-                  for est_name, ref, est, q_ref, u_ref, q_est, u_est in self.compare]
+        norms = native.column_distances(block, n, [([est.col0 + j for j in e], [ref.col0 + j for j in r])
+                                                   for _, ref, est, q_ref, u_ref, q_est, u_est in self.compare
+                                                   for e, r in ((q_est, q_ref), (u_est, u_ref))])
+        errors = [(est_name, norms[2 * i], norms[2 * i + 1]) for i, (est_name, *_) in enumerate(self.compare)]
         events = [(source, list(source.events(rows[source.unit.name]))) for source in self.event_sources]
         health = [(source, source.messages(rows[source.unit.name])) for source in self.health_sources]
         self.writer.defer(self._log, block, n, self.block_start, errors, events, health)

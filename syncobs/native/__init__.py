@@ -216,46 +216,64 @@ _PAIRWISE_FROM = 8
 """Terms from which numpy sums a row's squares pairwise in places (a block of few rows), not in order."""
 
 
-def column_distances(values: np.ndarray, n: int, a, b) -> np.ndarray:
-    """``np.linalg.norm(values[:n, a] - values[:n, b], axis=1)`` to the bit: ``‖v_k[a] − v_k[b]‖₂`` per row over
-    the column pairs ``(a[i], b[i])``, without copies and without the GIL (``so_column_distances``); numpy's own
-    for 8 pairs or more.
+class _DistancePlan:
+    """Column groups of :func:`column_distances` as ``so_column_distances`` takes them, made once per groups."""
+
+    def __init__(self, groups: tuple) -> None:
+        if any(len(a) != len(b) for a, b in groups):
+            raise ShapeError(f"column groups {_groups_text(groups)} do not pair: their a and b differ in length")
+        self.groups = groups
+        self.ends = np.cumsum([len(a) for a, _ in groups], dtype=np.int64)
+        self.a = np.array([j for a, _ in groups for j in a], dtype=np.int64)
+        self.b = np.array([j for _, b in groups for j in b], dtype=np.int64)
+        self.columns = int(max(self.a.max(), self.b.max())) + 1 if self.a.size else 0
+        if self.a.size and min(self.a.min(), self.b.min()) < 0:
+            raise ShapeError(f"column groups {_groups_text(groups)}: a negative column")
+        self.pointers = tuple(pointer(x, ctypes.c_int64) for x in (self.ends, self.a, self.b))
+        self.pairwise = [(g, list(a), list(b)) for g, (a, b) in enumerate(groups) if len(a) >= _PAIRWISE_FROM]
+
+
+_distance_plans: dict[tuple, _DistancePlan] = {}
+
+
+def _groups_text(groups: tuple) -> str:
+    return ", ".join(f"({list(a)}, {list(b)})" for a, b in groups)
+
+
+def column_distances(values: np.ndarray, n: int, groups) -> np.ndarray:
+    """``np.linalg.norm(values[:n, a] - values[:n, b], axis=1)`` for each group ``(a, b)`` of column pairs, to the bit:
+    ``‖v_k[a] − v_k[b]‖₂`` per row, in one call without copies and without the GIL (``so_column_distances``);
+    numpy's own for a group of 8 pairs or more.
 
     Parameters
     ----------
     values : ndarray of float64, shape (N, C), C-contiguous
     n : int
         Rows, n ≤ N.
-    a, b : sequence of int
-        Columns, of equal length m.
+    groups : sequence of (sequence of int, sequence of int)
+        Per group its columns a and b, of equal length.
 
     Returns
     -------
-    ndarray, shape (n,)
+    ndarray, shape (len(groups), n)
+
+    Raises
+    ------
+    ShapeError
+        A group's a and b differ in length, or a column or n lies outside ``values``.
     """
-    a, b = _column_pair_arrays(tuple(a), tuple(b))
-    if a.size >= _PAIRWISE_FROM:
-        return np.linalg.norm(values[:n, a] - values[:n, b], axis=1)
-    if not 0 <= n <= values.shape[0] or (a.size and not (0 <= min(a.min(), b.min()) and
-                                                         max(a.max(), b.max()) < values.shape[1])):
-        raise ShapeError(f"{n} rows and columns {a.tolist()}, {b.tolist()} of a block of shape {values.shape}")
-    out = np.empty(n)
-    lib().so_column_distances(pointer(values, name="values"), values.shape[1], n, pointer(a, ctypes.c_int64),
-                              pointer(b, ctypes.c_int64), a.size, pointer(out))
+    key = tuple((tuple(a), tuple(b)) for a, b in groups)
+    plan = _distance_plans.get(key)
+    if plan is None:
+        plan = _distance_plans[key] = _DistancePlan(key)
+    if not 0 <= n <= values.shape[0] or plan.columns > values.shape[1]:
+        raise ShapeError(f"{n} rows and column groups {_groups_text(key)} of a block of shape {values.shape}")
+    out = np.empty((len(key), n))
+    lib().so_column_distances(pointer(values, name="values"), values.shape[1], n, len(key), *plan.pointers,
+                              pointer(out))
+    for g, a, b in plan.pairwise:
+        out[g] = np.linalg.norm(values[:n, a] - values[:n, b], axis=1)
     return out
-
-
-_column_pairs: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
-
-
-def _column_pair_arrays(a: tuple, b: tuple) -> tuple[np.ndarray, np.ndarray]:
-    """The columns as int64 arrays, made once per pair of tuples."""
-    found = _column_pairs.get((a, b))
-    if found is None:
-        if len(a) != len(b):
-            raise ShapeError(f"columns {list(a)} and {list(b)} do not pair: {len(a)} against {len(b)}")
-        found = _column_pairs[(a, b)] = (np.array(a, dtype=np.int64), np.array(b, dtype=np.int64))
-    return found
 
 
 def solve_box_lcp(G, y0, lo, hi, P, tol: float, alpha: float, max_iter: int) -> int:

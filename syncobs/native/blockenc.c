@@ -278,19 +278,23 @@ SO_API int64_t so_sample_records(so_chunk *c, int32_t channel, int64_t log_origi
     return c->size;
 }
 
-SO_API void so_column_distances(const double *values, int64_t row_stride, int64_t n, const int64_t *a,
-                                const int64_t *b, int32_t m, double *out)
+SO_API void so_column_distances(const double *values, int64_t row_stride, int64_t n, int32_t groups,
+                                const int64_t *ends, const int64_t *a, const int64_t *b, double *out)
 {
-    int64_t k;
-    int32_t i;
-    for (k = 0; k < n; k++) {
-        const double *row = values + k * row_stride;
-        double acc = 0.0;
-        for (i = 0; i < m; i++) {
-            const double d = row[a[i]] - row[b[i]];
-            acc += d * d;
+    int64_t k, i;
+    int32_t g;
+    for (g = 0; g < groups; g++) {
+        const int64_t first = g ? ends[g - 1] : 0;
+        double *norms = out + g * n;
+        for (k = 0; k < n; k++) {
+            const double *row = values + k * row_stride;
+            double acc = 0.0;
+            for (i = first; i < ends[g]; i++) {
+                const double d = row[a[i]] - row[b[i]];
+                acc += d * d;
+            }
+            norms[k] = sqrt(acc);
         }
-        out[k] = sqrt(acc);
     }
 }
 

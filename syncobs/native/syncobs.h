@@ -501,11 +501,12 @@ SO_API int64_t so_sample_size(int32_t n_values);
 SO_API int64_t so_sample_records(so_chunk *c, int32_t channel, int64_t log_origin, double t0, double step,
                                  int64_t first_step, const int64_t *rows, int64_t count, int32_t n_values,
                                  const double *values, int64_t row_stride, int64_t col_stride);
-/* ||v_k[a] - v_k[b]||_2 of each of the n rows v_k = values + k row_stride, over the m column pairs (a[i], b[i]),
- * the squares summed in order from 0: np.linalg.norm(v[:, a] - v[:, b], axis=1) to the bit for m < 8 (numpy sums 8
- * or more terms pairwise in places). */
-SO_API void so_column_distances(const double *values, int64_t row_stride, int64_t n, const int64_t *a,
-                                const int64_t *b, int32_t m, double *out);
+/* ||v_k[a] - v_k[b]||_2 of each of the n rows v_k = values + k row_stride, over the column pairs (a[i], b[i]) of
+ * each group g (i from ends[g-1], 0 for the first, to ends[g] - 1), the squares summed in order from 0, into
+ * out[g n + k]: np.linalg.norm(v[:, a] - v[:, b], axis=1) to the bit for fewer than 8 pairs (numpy sums 8 or more
+ * terms pairwise in places). */
+SO_API void so_column_distances(const double *values, int64_t row_stride, int64_t n, int32_t groups,
+                                const int64_t *ends, const int64_t *a, const int64_t *b, double *out);
 /* The CRC-32 of zlib's crc32 (ISO-HDLC: reflected polynomial 0xEDB88320, inverted in and out) of `length` bytes,
  * continuing from crc (0 to start; a value 0 ... 2^32 - 1); with carry-less multiplication where the CPU has it. */
 SO_API int64_t so_crc32(const void *data, int64_t length, int64_t crc);
