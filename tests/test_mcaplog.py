@@ -250,7 +250,8 @@ def test_column_distances_are_numpys_norms_to_the_bit(rows):
         assert got.shape == (len(groups), rows)
         for g, (a, b) in enumerate(groups):
             assert np.array_equal(got[g], np.linalg.norm(values[:rows, a] - values[:rows, b], axis=1), equal_nan=True)
-    with pytest.raises(ShapeError, match=r"4 rows and column groups \(\[0, 9\], \[1, 2\]\) of a block of shape \(4, 5\)"):
+    with pytest.raises(ShapeError, match=r"4 rows and column groups \(\[0, 9\], \[1, 2\]\) of a block of "
+                                          r"shape \(4, 5\)"):
         native.column_distances(np.zeros((4, 5)), 4, [([0, 9], [1, 2])])
     with pytest.raises(ShapeError, match=r"groups \(\[0, 1\], \[2\]\) do not pair"):
         native.column_distances(np.zeros((4, 5)), 4, [([0, 1], [2])])
