@@ -3,8 +3,8 @@
  * A chunk (so_chunk) gathers Message records (MCAP opcode 0x05: op u8, record length u64, channel u16,
  * sequence u32 (0), log_time u64, publish_time u64, then the message data; little-endian) one after the
  * other, with one (channel, log_time, offset) entry per message for the chunk's MessageIndex records.
- * The writer thread of syncobs/mcaplog/writer.py compresses a chunk's bytes and writes the records
- * around it.
+ * The writer thread of syncobs/mcaplog/writer.py compresses a chunk's bytes, takes their CRC-32 (so_crc32,
+ * below) and writes the records around it.
  *
  * The messages, in the protobuf wire format of the schemas of syncobs/mcaplog/schema.py:
  * - syncobs.Block: instance (1, string), first_step (2, varint), step (3, double), t (4, packed doubles),
@@ -12,7 +12,10 @@
  * - a per-sample message: field 1 the time t, field 1 + j the j-th value, every field a double (wire type 1).
  *
  * Sample k of a block is at t_k = t0 + (first_step + k) h; its log time is log_origin + rint(t_k 1e9) ns.
- * The values are a strided array: value (k, j) at values[k * row_stride + j * col_stride]. */
+ * The values are a strided array: value (k, j) at values[k * row_stride + j * col_stride].
+ *
+ * Beside them, the error signals the master logs (so_column_distances): the Euclidean distance of column groups
+ * of its block buffer, row by row. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
