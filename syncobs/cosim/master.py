@@ -35,7 +35,7 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from .. import __version__
+from .. import __version__, native
 from .._checks import input_file
 from ..exceptions import CosimError, OutputError, ScenarioError
 from ..interrupts import Interrupted, StopRequest, deferred_signals, signals_interrupt, signum_of
@@ -990,7 +990,8 @@ class _Plan:
         self.loop_time = 0.0
         self.loop_log_time = 0.0
         self.table_data = None
-        """The comparison table's collector (:class:`~.table_data.TableData`), given the rows of each flush."""
+        """The comparison table's collector (:class:`~.table_data.TableData`), given the rows of each flush on
+        the log's writer thread (:meth:`_log`)."""
         self._bind()
 
     def _groups3(self, unit: _Unit, outs: list, ins: list) -> None:
@@ -1212,11 +1213,10 @@ class _Plan:
             return
         n, block = self.rows, self.block
         rows = {unit.name: block[:n, unit.col0:unit.col0 + len(unit.logged)] for unit in self.units}
-        if self.table_data is not None:
-            self.table_data.add(rows)
-        errors = [(est_name, np.linalg.norm(rows[est.name][:, q_est] - rows[ref.name][:, q_ref], axis=1),
-                   np.linalg.norm(rows[est.name][:, u_est] - rows[ref.name][:, u_ref], axis=1))
-                  for est_name, ref, est, q_ref, u_ref, q_est, u_est in self.compare]
+        norms = native.column_distances(block, n, [([est.col0 + j for j in e], [ref.col0 + j for j in r])
+                                                   for _, ref, est, q_ref, u_ref, q_est, u_est in self.compare
+                                                   for e, r in ((q_est, q_ref), (u_est, u_ref))])
+        errors = [(est_name, norms[2 * i], norms[2 * i + 1]) for i, (est_name, *_) in enumerate(self.compare)]
         events = [(source, list(source.events(rows[source.unit.name]))) for source in self.event_sources]
         health = [(source, source.messages(rows[source.unit.name])) for source in self.health_sources]
         self.writer.defer(self._log, block, n, self.block_start, errors, events, health)
@@ -1230,8 +1230,12 @@ class _Plan:
     def _log(self, block: np.ndarray, n: int, block_start: int, errors, events, health) -> None:
         """On the log's writer thread: the first ``n`` rows of ``block`` (steps ``block_start …``) as blocks,
         then the error signals, events and health messages :meth:`flush` made of them; then the buffer is
-        free again."""
+        free again. The comparison table's columns are held here too (:attr:`table_data`), off the stepping
+        thread."""
         try:
+            if self.table_data is not None:
+                self.table_data.add({unit.name: block[:n, unit.col0:unit.col0 + len(unit.logged)]
+                                     for unit in self.units})
             for unit in self.units:
                 rows = block[:n, unit.col0:unit.col0 + len(unit.logged)]
                 if len(unit.log_columns) == len(unit.logged):

@@ -29,7 +29,8 @@ from . import declarations
 from .build import BUILD_DIR, FMU_BINARY, NativeBuildError, build_all, fmu_binary_name, host_library_name, source_hash
 
 __all__ = ["lib", "named", "status", "Layout", "dims_array", "NativeBuildError", "solve_box_lcp",
-           "csv_read", "csv_write", "csv_header", "CsvError", "first_order_filter", "theta_names", "fmu_binary", "pointer"]
+           "csv_read", "csv_write", "csv_header", "CsvError", "first_order_filter", "column_distances",
+           "theta_names", "fmu_binary", "pointer"]
 
 _lock = threading.Lock()
 _libraries: dict[bool, ctypes.CDLL] = {}
@@ -209,6 +210,70 @@ def first_order_filter(x: np.ndarray, b0: float, b1: float, a1: float) -> np.nda
     lib().so_first_order_filter(flat.shape[0], flat.shape[1], float(b0), float(b1), float(a1), pointer(flat),
                                 pointer(y))
     return y.reshape(x.shape)
+
+
+_PAIRWISE_FROM = 8
+"""Terms from which numpy sums a row's squares pairwise in places (a block of few rows), not in order."""
+
+
+class _DistancePlan:
+    """Column groups of :func:`column_distances` as ``so_column_distances`` takes them, made once per groups."""
+
+    def __init__(self, groups: tuple) -> None:
+        if any(len(a) != len(b) for a, b in groups):
+            raise ShapeError(f"column groups {_groups_text(groups)} do not pair: their a and b differ in length")
+        self.groups = groups
+        self.ends = np.cumsum([len(a) for a, _ in groups], dtype=np.int64)
+        self.a = np.array([j for a, _ in groups for j in a], dtype=np.int64)
+        self.b = np.array([j for _, b in groups for j in b], dtype=np.int64)
+        self.columns = int(max(self.a.max(), self.b.max())) + 1 if self.a.size else 0
+        if self.a.size and min(self.a.min(), self.b.min()) < 0:
+            raise ShapeError(f"column groups {_groups_text(groups)}: a negative column")
+        self.pointers = tuple(pointer(x, ctypes.c_int64) for x in (self.ends, self.a, self.b))
+        self.pairwise = [(g, list(a), list(b)) for g, (a, b) in enumerate(groups) if len(a) >= _PAIRWISE_FROM]
+
+
+_distance_plans: dict[tuple, _DistancePlan] = {}
+
+
+def _groups_text(groups: tuple) -> str:
+    return ", ".join(f"({list(a)}, {list(b)})" for a, b in groups)
+
+
+def column_distances(values: np.ndarray, n: int, groups) -> np.ndarray:
+    """``np.linalg.norm(values[:n, a] - values[:n, b], axis=1)`` for each group ``(a, b)`` of column pairs, to the bit:
+    ``‖v_k[a] − v_k[b]‖₂`` per row, in one call without copies and without the GIL (``so_column_distances``);
+    numpy's own for a group of 8 pairs or more.
+
+    Parameters
+    ----------
+    values : ndarray of float64, shape (N, C), C-contiguous
+    n : int
+        Rows, n ≤ N.
+    groups : sequence of (sequence of int, sequence of int)
+        Per group its columns a and b, of equal length.
+
+    Returns
+    -------
+    ndarray, shape (len(groups), n)
+
+    Raises
+    ------
+    ShapeError
+        A group's a and b differ in length, or a column or n lies outside ``values``.
+    """
+    key = tuple((tuple(a), tuple(b)) for a, b in groups)
+    plan = _distance_plans.get(key)
+    if plan is None:
+        plan = _distance_plans[key] = _DistancePlan(key)
+    if not 0 <= n <= values.shape[0] or plan.columns > values.shape[1]:
+        raise ShapeError(f"{n} rows and column groups {_groups_text(key)} of a block of shape {values.shape}")
+    out = np.empty((len(key), n))
+    lib().so_column_distances(pointer(values, name="values"), values.shape[1], n, len(key), *plan.pointers,
+                              pointer(out))
+    for g, a, b in plan.pairwise:
+        out[g] = np.linalg.norm(values[:n, a] - values[:n, b], axis=1)
+    return out
 
 
 def solve_box_lcp(G, y0, lo, hi, P, tol: float, alpha: float, max_iter: int) -> int:
