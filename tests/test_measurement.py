@@ -513,3 +513,41 @@ def test_a_host_with_a_decimal_comma_locale_changes_nothing(tmp_path):
     assert got["read"] == [v.hex() for v in values]
     assert got["hand"] == [float(s).hex() for s in texts]
     assert got["message"] == f"{tmp_path}/bad.csv, line 4, column 1 (t): time 0.001 does not increase (previous 0.001)"
+
+
+# ---------------------------------------------------------------------------- the MCAP format's collision channels
+
+def _twin_measurement():
+    """A twin's measured record with its DAQ's collision channels (the sensors' counter and time stamps)."""
+    from syncobs.twin import TwinExperiment
+    return TwinExperiment(duration=8.0).measure()[1]
+
+
+def test_an_mcap_measurement_keeps_the_collision_channels_the_csv_keeps(tmp_path):
+    from syncobs.measurement import read_measurement, write_measurement
+    meas = _twin_measurement()
+    assert meas.collisions is not None and meas.collisions[-1].sum() > 0  # the record has collisions to keep
+    write_measurement(meas, tmp_path / "m.mcap")
+    write_csv(meas, tmp_path / "m.csv")
+    from_mcap, from_csv = read_measurement(tmp_path / "m.mcap"), read_csv(tmp_path / "m.csv")
+    for name in ("t", "F", "chi", "q", "u", "collisions", "t_collision"):
+        assert _bits_equal(getattr(from_mcap, name), getattr(meas, name)), name
+        assert _bits_equal(getattr(from_mcap, name), getattr(from_csv, name)), name
+    assert from_mcap.collisions.dtype == np.int64
+
+
+@pytest.mark.parametrize("spoil, message", [
+    (lambda c: c[5:].__isub__(c[5:] * 0 + 1), "collisions must not decrease"),
+    (lambda c: c.__iadd__(0.5), "collisions must be whole counts"),
+])
+def test_an_mcap_measurement_with_bad_collision_counts_is_refused(tmp_path, spoil, message):
+    from syncobs.measurement import read_measurement, write_measurement
+    N = 20
+    collisions = np.zeros((N, 1))
+    collisions[3:] = 1.0
+    spoil(collisions)
+    meas = Measurement(t=np.arange(N) * 1e-3, F=np.zeros((N, 1)), chi=np.zeros((N, 1), np.int8),
+                       collisions=collisions, t_collision=np.full((N, 1), -1.0))
+    write_measurement(meas, tmp_path / "bad.mcap")
+    with pytest.raises(MeasurementFileError, match=message):
+        read_measurement(tmp_path / "bad.mcap")

@@ -1,7 +1,8 @@
 """A measurement record (docs/design.md §8) as a syncobs MCAP file — the fast alternative to the CSV.
 
 Written as one instance, ``measurement``, whose block topic holds ``F[j]``,
-``chi[i]``, ``q[i]``, ``u[i]``. Read from such a file, or from any syncobs run
+``chi[i]``, ``q[i]``, ``u[i]`` and, where the record has them, the collision channels
+``collisions[i]`` and ``t_collision[i]`` (the names of the replay FMU's outputs). Read from such a file, or from any syncobs run
 log: the instance named ``measurement``, or else the one instance that logs F and chi.
 """
 
@@ -19,6 +20,8 @@ from .writer import RunWriter
 __all__ = ["write_measurement_mcap", "read_measurement_mcap", "MEASUREMENT_INSTANCE"]
 
 MEASUREMENT_INSTANCE = "measurement"
+_MAX_COUNT = 2**31 - 1
+"""The largest collision count an FMU's Integer output holds (the CSV reader's limit too)."""
 
 
 def write_measurement_mcap(meas: Measurement, path: str | Path, block_steps: int = 10000,
@@ -31,6 +34,10 @@ def write_measurement_mcap(meas: Measurement, path: str | Path, block_steps: int
         n = meas.q.shape[1]
         names += [f"q[{i + 1}]" for i in range(n)] + [f"u[{i + 1}]" for i in range(n)]
         cols += [meas.q, meas.u]
+    for name, channel in (("collisions", meas.collisions), ("t_collision", meas.t_collision)):
+        if channel is not None:
+            names += [f"{name}[{i + 1}]" for i in range(m)]
+            cols.append(np.asarray(channel, dtype=float))
     data = np.hstack(cols)
     writer = RunWriter(path, meas.h, float(meas.t[0]))
     try:
@@ -72,4 +79,18 @@ def read_measurement_mcap(path: str | Path, n: int | None = None) -> Measurement
     chi = vec("chi")
     if np.any((chi != 0.0) & (chi != 1.0)):
         raise MeasurementFileError(f"{path}: chi must be 0 or 1")
-    return Measurement(t=cols["t"].copy(), F=vec("F"), chi=chi.astype(np.int8), q=q, u=u)
+    collisions, t_collision = vec("collisions"), vec("t_collision")
+    for name, channel in (("collisions", collisions), ("t_collision", t_collision)):
+        if channel is not None and channel.shape[1] != chi.shape[1]:
+            raise MeasurementFileError(f"{path}: {channel.shape[1]} columns {name}, expected one per contact "
+                                       f"({chi.shape[1]})")
+    if collisions is not None:
+        if not np.all((collisions >= 0) & (collisions <= _MAX_COUNT) & (collisions == np.floor(collisions))):
+            raise MeasurementFileError(f"{path}: collisions must be whole counts from 0 to {_MAX_COUNT}")
+        if np.any(np.diff(collisions, axis=0) < 0):
+            raise MeasurementFileError(f"{path}: collisions must not decrease")
+        collisions = collisions.astype(np.int64)
+    if t_collision is not None and not np.all(np.isfinite(t_collision)):
+        raise MeasurementFileError(f"{path}: t_collision must be finite (-1: no collision yet)")
+    return Measurement(t=cols["t"].copy(), F=vec("F"), chi=chi.astype(np.int8), q=q, u=u, collisions=collisions,
+                       t_collision=t_collision)
