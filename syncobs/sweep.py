@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import csv
 import difflib
+import functools
 import json
 import math
 import os
@@ -194,29 +195,76 @@ def load_sweep(path: str | Path) -> Sweep:
     return parse_sweep(doc, path)
 
 
-def _experiment(sweep: dict[str, Any], i: int, values: dict[str, float]):
-    from .mechanics import CONTACT_STIFFNESS
-    from .model import paper_2dof
-    from .twin import Mismatch, SensorModel, TwinExperiment, drawn_system
+@functools.lru_cache(maxsize=1)
+def _defaults() -> tuple[dict[str, float], dict[str, Any]]:
+    """The mismatch and the sensors of what a sample does not vary: the default twin's real system (draw 0
+    of the identification uncertainty, its force gain error in the sensors')."""
+    from .twin import TwinExperiment, drawn_system
 
-    base = sweep["base"]
-    # what a sample does not vary is the default twin's real system (draw 0 of the identification uncertainty)
     drawn, gain = drawn_system(0)
-    mismatch = {f: getattr(drawn, f) for f in drawn.__dataclass_fields__}
-    mismatch.update({k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("mismatch.")})
     defaults = TwinExperiment().sensors
     sensors = {f: getattr(defaults, f) for f in defaults.__dataclass_fields__}
     sensors["force_gain_error"] = gain
+    return {f: getattr(drawn, f) for f in drawn.__dataclass_fields__}, sensors
+
+
+@functools.lru_cache(maxsize=4)
+def _model(g0: float):
+    """The paper preset with stop offset ``g0`` (immutable: shared by the samples)."""
+    from .model import paper_2dof
+
+    return paper_2dof(g0=g0)
+
+
+def _experiment(sweep: dict[str, Any], i: int, values: dict[str, float]):
+    from .mechanics import CONTACT_STIFFNESS
+    from .twin import Mismatch, SensorModel, TwinExperiment
+
+    base = sweep["base"]
+    mismatch, sensors = (dict(d) for d in _defaults())
+    mismatch.update({k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("mismatch.")})
     sensors.update({k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("sensors.")})
     sensors["seed"] = int(np.random.default_rng([sweep["seed"], i, 1]).integers(2**31))
     seed = int(base.get("seed", 0)) + (i if base.get("excitation", "fixed") == "per_sample" else 0)
-    return TwinExperiment(model=paper_2dof(g0=float(base.get("g0", PAPER_G0))), duration=float(base.get("duration", 10.0)),
+    return TwinExperiment(model=_model(float(base.get("g0", PAPER_G0))), duration=float(base.get("duration", 10.0)),
                           rate=float(values.get("twin.rate", base.get("rate", 20e3))), seed=seed,
                           mismatch=Mismatch(**mismatch), sensors=SensorModel(**sensors),
                           contact_stiffness=float(base.get("contact_stiffness", CONTACT_STIFFNESS)),
                           jumps=tuple(base.get("jumps", ["K", "none"])),
                           collision_input=tuple(base.get("collision_inputs", ["level"])),
                           adaptive=bool(base.get("adaptive", False)))
+
+
+_REAL_MOTIONS: dict[str, Any] = {}
+"""This process's latest real motion (:meth:`~syncobs.twin.TwinExperiment.real_motion`), by what it is made
+of (:func:`_real_key`): the samples of a sweep that varies only the sensors share it."""
+
+
+def _real_key(sweep: dict[str, Any], exp) -> tuple:
+    """What the real motion of a sample's experiment (:func:`_experiment`) is made of: the model (its stop
+    offset g0), the mismatch, the contact stiffness, the duration, the rate and the excitation's seed."""
+    return (float(sweep["base"].get("g0", PAPER_G0)), exp.mismatch, exp.unmodelled, exp.contact_stiffness,
+            exp.duration, exp.rate, exp.seed)
+
+
+def _real_motion(sweep: dict[str, Any], exp):
+    """The real motion of a sample's experiment, computed once for a run of samples that share it (its arrays
+    read-only)."""
+    key = repr(_real_key(sweep, exp))  # repr: floats told apart bit for bit (-0.0 from 0.0)
+    real = _REAL_MOTIONS.get(key)
+    if real is None:
+        real = exp.real_motion()
+        for value in vars(real).values():
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+        _REAL_MOTIONS.clear()
+        _REAL_MOTIONS[key] = real
+    return real
+
+
+_THREADS: int | None = None
+"""How many estimates of a sample run side by side in this process (None: one per core; a pool's workers,
+which fill the cores between them: 1)."""
 
 
 def run_sample(sweep: dict[str, Any], i: int) -> dict[str, Any]:
@@ -228,17 +276,18 @@ def run_sample(sweep: dict[str, Any], i: int) -> dict[str, Any]:
     except ValueError as exc:
         return {"sample": i, **values, "error": f"{type(exc).__name__}: {exc}"}
     row: dict[str, Any] = {"sample": i, **values}
+    real = _real_motion(sweep, exp)
     if sweep.get("fmu"):
-        summaries = _run_sample_fmu(exp)
+        summaries = _run_sample_fmu(exp, real)
     else:
-        summaries = exp.run().summaries
+        summaries = exp.summaries(real=real, threads=_THREADS)
     for label, s in summaries.items():
         key = label.replace("observer (", "observer_").replace(", ", "_").replace(")", "")
         row.update({f"{key}.e_q": s.e_q, f"{key}.e_u": s.e_u, f"{key}.e_pf": s.e_pf})
     return row
 
 
-def _run_sample_fmu(exp) -> dict:
+def _run_sample_fmu(exp, real) -> dict:
     """The same twin experiment through the FMU co-simulation (replay → observers, simulation)."""
     import tempfile
 
@@ -249,7 +298,7 @@ def _run_sample_fmu(exp) -> dict:
     from .report.table import TABLE_VECTORS, run_summaries
 
     with tempfile.TemporaryDirectory(prefix="syncobs_sweep_") as tmp:
-        _, meas = exp.measure()
+        _, meas = exp.measure(real)
         data = Path(tmp) / "measurement.mcap"
         write_measurement(meas, data)
         instances = {"replay": {"fmu": "MeasurementReplay", "parameters": {"file": str(data)}},
@@ -284,8 +333,11 @@ def _worker(payload: tuple[dict[str, Any], int]) -> dict[str, Any]:
 
 
 def _worker_start() -> None:
-    """Workers leave Ctrl-C to the parent, which stops them."""
+    """A local pool's worker: it leaves Ctrl-C to the parent, which stops them, and runs a sample's estimates
+    one after the other (the workers fill the cores between them)."""
+    global _THREADS
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _THREADS = 1
 
 
 def fingerprint(sweep: Sweep) -> dict[str, Any]:
@@ -487,22 +539,22 @@ calls)."""
 def _run_pool(workers: int, plain: dict[str, Any], todo: list[int], take) -> None:
     """A local process pool fed lazily (a few samples ahead, not all at once); any exception or signal
     here terminates the workers at once (leaving the ``with``), so that nothing runs on. The workers are
-    started with :data:`WORKER_THREADS` in their environment (this process's is left as it was)."""
+    started with :data:`WORKER_THREADS` in their environment: this process's holds it while the pool runs
+    (the pool starts a new worker for one that dies) and is restored after."""
     import multiprocessing
 
     saved = {key: os.environ.get(key) for key in WORKER_THREADS}
     os.environ.update(WORKER_THREADS)
     try:
-        pool = multiprocessing.get_context("spawn").Pool(workers, initializer=_worker_start)
+        with multiprocessing.get_context("spawn").Pool(workers, initializer=_worker_start) as pool:
+            for row in pool.imap_unordered(_worker, ((plain, i) for i in todo)):
+                take(row)
     finally:
         for key, value in saved.items():
             if value is None:
                 os.environ.pop(key, None)
             else:
                 os.environ[key] = value
-    with pool:
-        for row in pool.imap_unordered(_worker, ((plain, i) for i in todo)):
-            take(row)
 
 
 def _run_dask(scheduler, plain: dict[str, Any], todo: list[int], take) -> None:

@@ -15,11 +15,11 @@ import functools
 import math
 import os
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from ._checks import as_nonnegative, as_positive
+from ._checks import as_collision_inputs, as_nonnegative, as_positive, as_samples
 from .excitation import ModulatedExcitation
 from .exceptions import ParameterRangeError
 from .measurement import Measurement
@@ -298,11 +298,12 @@ class TwinExperiment:
         """Samples in the record, ``round(duration · rate) + 1``."""
         return int(round(self.duration * self.rate)) + 1
 
-    def measure(self) -> tuple[Trajectory, Measurement]:
-        """Simulate the real plant under the excitation and measure it."""
+    def real_motion(self) -> Trajectory:
+        """The real plant's motion under the excitation: what :meth:`measure` measures. It depends on the
+        model, the mismatch (or draw), the unmodelled part, the contact stiffness, the duration, the rate and
+        the seed, not on the sensors or the observers: experiments that differ only there can share it."""
         F = _excitation(self.duration, self.seed, self.n_samples, self.h)
-        mismatch, sensors = self.real
-        real_system = mismatch.apply(self.model)
+        real_system = self.real[0].apply(self.model)
         if self.unmodelled is not None:
             real_system = self.unmodelled.apply(real_system)
         # the stiff stop resolved whatever the sampling rate: kernel steps of at most 5 µs (ω_c h ≈ 0.06)
@@ -313,26 +314,19 @@ class TwinExperiment:
         if real.q.shape[1] > n:  # the unmodelled coordinates are not measured
             real = dataclasses.replace(real, q=np.ascontiguousarray(real.q[:, :n]),
                                        u=np.ascontiguousarray(real.u[:, :n]))
-        return real, sensors.measure(real)
+        return real
+
+    def measure(self, real: Trajectory | None = None) -> tuple[Trajectory, Measurement]:
+        """Simulate the real plant under the excitation (or take ``real``, this experiment's
+        :meth:`real_motion` computed before) and measure it."""
+        real = self.real_motion() if real is None else real
+        return real, self.real[1].measure(real)
 
     def run(self) -> TwinResult:
         """Measure, then run the observers and the open-loop simulation on the measurement (side by
         side on the cores: the native core releases the GIL)."""
         real, meas = self.measure()
-        several = len(self.collision_inputs) > 1
-        jobs = {}
-        for ci in self.collision_inputs:
-            extra = _collision_kwargs(meas, ci)
-            for jump in self.jumps:
-                label = f"observer ({jump}, {ci})" if several else f"observer ({jump})"
-                jobs[label] = functools.partial(SyncObserver(self.model, self.h, jump=jump).run, meas.F, meas.chi,
-                                                q0=self.q0_observer, u0=self.u0_observer, **extra)
-        jobs["simulation"] = functools.partial(RigidPlant(self.model, self.h).simulate, meas.F, label="simulation")
-        if self.adaptive:
-            jobs["observer (adaptive)"], jobs["observer (oracle)"] = self._adaptive_jobs(meas)
-        with concurrent.futures.ThreadPoolExecutor(max_workers=min(len(jobs), os.cpu_count() or 1)) as pool:
-            futures = {label: pool.submit(job) for label, job in jobs.items()}
-        results = {label: f.result() for label, f in futures.items()}
+        results = _side_by_side(self._jobs(meas, records=True), None)
         adaptation = results.pop("observer (adaptive)", None)
         estimates: dict[str, Trajectory] = dict(results)
         if adaptation is not None:
@@ -340,6 +334,47 @@ class TwinExperiment:
         summaries = summarize_estimates(self.model, {label: (est.q, est.u) for label, est in estimates.items()},
                                         meas.q, meas.u)
         return TwinResult(self, real, meas, estimates, summaries, adaptation)
+
+    def summaries(self, real: Trajectory | None = None, threads: int | None = None) -> dict[str, ErrorSummary]:
+        """The error summaries of :meth:`run`, bit for bit, without its records: the observers and the
+        simulation record q and u only (what the measures read), the sample times and collision tables are
+        not built.
+
+        Parameters
+        ----------
+        real : Trajectory, optional
+            This experiment's :meth:`real_motion`, computed before (it is not changed).
+        threads : int, optional
+            Estimates run side by side (default: one per core; 1: one after the other, for a process
+            among others that already fill the cores).
+        """
+        _, meas = self.measure(real)
+        results = _side_by_side(self._jobs(meas, records=False), threads)
+        adaptation = results.pop("observer (adaptive)", None)
+        estimates = {label: (est.q, est.u) if isinstance(est, Trajectory) else est for label, est in results.items()}
+        if adaptation is not None:
+            estimates["observer (adaptive)"] = (adaptation.trajectory.q, adaptation.trajectory.u)
+        return summarize_estimates(self.model, estimates, meas.q, meas.u)
+
+    def _jobs(self, meas: Measurement, records: bool) -> dict[str, Callable[[], object]]:
+        """The estimates to run on a measurement, by label: each job returns a Trajectory (``records``) or
+        its ``(q, u)``; the adaptive observer's its AdaptiveRun."""
+        several = len(self.collision_inputs) > 1
+        jobs: dict[str, Callable[[], object]] = {}
+        for ci in self.collision_inputs:
+            extra = _collision_kwargs(meas, ci)
+            for jump in self.jumps:
+                label = f"observer ({jump}, {ci})" if several else f"observer ({jump})"
+                observer = SyncObserver(self.model, self.h, jump=jump)
+                run = observer.run if records else functools.partial(_observer_states, observer)
+                jobs[label] = functools.partial(run, meas.F, meas.chi, q0=self.q0_observer, u0=self.u0_observer,
+                                                **extra)
+        simulation = RigidPlant(self.model, self.h)
+        jobs["simulation"] = (functools.partial(simulation.simulate, meas.F, label="simulation") if records
+                              else functools.partial(_simulation_states, simulation, meas.F))
+        if self.adaptive:
+            jobs["observer (adaptive)"], jobs["observer (oracle)"] = self._adaptive_jobs(meas)
+        return jobs
 
     def true_parameters(self) -> dict[str, float]:
         """The real system's parameters as the adaptive observer sees them (per unit of the model's mass,
@@ -378,6 +413,41 @@ def _collision_kwargs(meas: Measurement, collision_input: str) -> dict:
     if collision_input == "time":
         extra["t_collision"] = meas.t_collision
     return extra
+
+
+def _side_by_side(jobs: dict[str, Callable[[], object]], threads: int | None) -> dict[str, object]:
+    """Each job's result by label, ``threads`` of them at a time (default: one per core; the native core
+    releases the GIL)."""
+    workers = min(len(jobs), threads or os.cpu_count() or 1)
+    if workers == 1:
+        return {label: job() for label, job in jobs.items()}
+    with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
+        futures = {label: pool.submit(job) for label, job in jobs.items()}
+    return {label: f.result() for label, f in futures.items()}
+
+
+def _observer_states(observer: SyncObserver, F, chi, q0=None, u0=None, collisions=None,
+                     t_collision=None) -> tuple[np.ndarray, np.ndarray]:
+    """The q and u of ``observer.run(F, chi, …)``, recording nothing else; a run that dropped a time stamp or
+    rejected an onset is taken again by :meth:`SyncObserver.run`, which warns of it."""
+    integ = observer.integrator
+    F = as_samples("F", F, integ.system.r)
+    counts, t_c = as_collision_inputs(collisions, t_collision, integ.system.m, F.shape[0])
+    state = integ.new_state(q0, u0)
+    out = integ.run(state, F, chi, integ.force_rates(F), counts, t_c, outputs=())
+    ended = integ.split_state(state)
+    if ended["stamps_dropped"].any() or ended["rejected"].any():
+        traj = observer.run(F, chi, q0=q0, u0=u0, collisions=collisions, t_collision=t_collision)
+        return traj.q, traj.u
+    return out["q"], out["u"]
+
+
+def _simulation_states(plant: RigidPlant, F) -> tuple[np.ndarray, np.ndarray]:
+    """The q and u of ``plant.simulate(F)``, recording nothing else."""
+    integ = plant.integrator
+    F = as_samples("F", F, integ.system.r)
+    out = integ.run(integ.new_state(), F, np.zeros((F.shape[0], integ.system.m)), integ.force_rates(F), outputs=())
+    return out["q"], out["u"]
 
 
 @functools.lru_cache(maxsize=2)
