@@ -140,3 +140,73 @@ def test_a_damaged_row_before_the_last_is_named_not_dropped(tmp_path):
     with pytest.raises(SweepError, match=r"r.csv, line 3: not a row of this sweep \(\d+ fields where the header has"):
         run_sweep(sw, results, workers=1, resume=True)
     assert results.read_bytes() == damaged
+
+
+def _full_record_rows(plain, samples):
+    """The rows as the twin's full run gives them: every record kept, nothing shared between samples."""
+    from syncobs.sweep import _experiment
+
+    rows = []
+    for i in samples:
+        values = sample_values(plain, i)
+        row = {"sample": i, **values}
+        for label, s in _experiment(plain, i, values).run().summaries.items():
+            key = label.replace("observer (", "observer_").replace(", ", "_").replace(")", "")
+            row.update({f"{key}.e_q": s.e_q, f"{key}.e_u": s.e_u, f"{key}.e_pf": s.e_pf})
+        rows.append(row)
+    return rows
+
+
+@pytest.mark.parametrize("parameters, motions", [
+    ({"sensors.noise_q": {"uniform": [0.0, 1e-5]}, "sensors.chi_delay": {"grid": [0.0, 1e-4]}}, 1),
+    ({"mismatch.stiffness": {"uniform": [0.9, 1.1]}, "sensors.noise_q": {"uniform": [0.0, 1e-5]}}, 3),
+])
+def test_a_shared_real_motion_gives_the_rows_of_full_unshared_runs(monkeypatch, parameters, motions):
+    import syncobs.sweep as sweep_mod
+    from syncobs.twin import TwinExperiment
+
+    plain = parse_sweep({"name": "shared", "samples": 3, "seed": 5, "parameters": parameters,
+                         "base": {"duration": 0.4, "rate": 20000.0, "jumps": ["K", "none"],
+                                  "collision_inputs": ["level", "time"]}}).as_dict()
+    computed = []
+    real_motion = TwinExperiment.real_motion
+    monkeypatch.setattr(TwinExperiment, "real_motion", lambda exp: computed.append(exp) or real_motion(exp))
+    sweep_mod._REAL_MOTIONS.clear()
+    rows = [sweep_mod.run_sample(plain, i) for i in range(3)]
+    assert len(computed) == motions  # sensors only: one motion for all; the plant's stiffness: one each
+    assert rows == _full_record_rows(plain, range(3))
+    assert not sweep_mod._REAL_MOTIONS[next(iter(sweep_mod._REAL_MOTIONS))].q.flags.writeable
+
+
+def test_the_real_motion_is_keyed_on_the_sign_of_a_zero(monkeypatch):
+    import syncobs.sweep as sweep_mod
+    from syncobs.twin import TwinExperiment
+
+    plain = parse_sweep({"name": "zero", "samples": 2, "seed": 5, "base": {"duration": 0.1},
+                         "parameters": {"mismatch.stop_offset": {"choice": [0.0, -0.0]}}}).as_dict()
+    exps = [sweep_mod._experiment(plain, i, {"mismatch.stop_offset": v}) for i, v in enumerate((0.0, -0.0, 0.0))]
+    assert exps[0].mismatch == exps[1].mismatch  # equal as numbers, yet not the same input
+    computed = []
+    real_motion = TwinExperiment.real_motion
+    monkeypatch.setattr(TwinExperiment, "real_motion", lambda exp: computed.append(exp) or real_motion(exp))
+    sweep_mod._REAL_MOTIONS.clear()
+    for exp in exps:
+        sweep_mod._real_motion(plain, exp)
+    assert computed == exps
+    sweep_mod._real_motion(plain, exps[2])
+    assert len(computed) == 3
+
+
+def test_a_pool_holds_the_workers_environment_while_it_runs_and_restores_it(tmp_path, monkeypatch):
+    import os
+
+    from syncobs.sweep import WORKER_THREADS
+
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "7")
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    seen = []
+    sw = parse_sweep({**DOC, "samples": 2, "base": {**DOC["base"], "duration": 0.05}})
+    run_sweep(sw, tmp_path / "r.csv", workers=2,
+              progress=lambda done, total: seen.append({k: os.environ.get(k) for k in WORKER_THREADS}))
+    assert seen[1:] == [WORKER_THREADS] * 2  # a worker started then (one replacing a dead one) inherits it
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "7" and "OMP_NUM_THREADS" not in os.environ
