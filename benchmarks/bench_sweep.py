@@ -1,11 +1,13 @@
 """Sweep benchmark (issue: sweeps): per-sample cost and the scaling from 1 to 2 workers.
 
-    .venv/bin/python benchmarks/bench_sweep.py [--samples 1000] [--one 100]
+    .venv/bin/python benchmarks/bench_sweep.py [--samples 1000] [--one 100] [--stages 10]
 
 Runs 10 s twin experiments at 20 kHz (offline engine, observer K and none, the
 simulation) over a stiffness mismatch: ``--one`` samples with 1 worker, then
 ``--samples`` with 2 workers (the wall time of the whole sweep, and per sample; and the CPU time per sample
-of the 2-worker sweep, which a loaded machine leaves nearly as it is).
+of the 2-worker sweep, which a loaded machine leaves nearly as it is). ``--stages N`` instead runs N samples in
+this process as a pool's worker runs them (estimates one after the other) and prints the thread CPU time of
+each stage of a sample (median over the samples), its page faults, and the process CPU time of the samples.
 """
 
 from __future__ import annotations
@@ -24,10 +26,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=1000, help="samples of the 2-worker sweep")
     ap.add_argument("--one", type=int, default=100, help="samples of the 1-worker sweep")
+    ap.add_argument("--stages", type=int, default=0, help="time the stages of this many samples instead")
     args = ap.parse_args()
     doc = {"name": "bench", "samples": args.samples, "seed": 1,
            "base": {"duration": 10.0, "rate": 20000.0, "jumps": ["K", "none"]},
            "parameters": {"mismatch.stiffness": {"uniform": [0.85, 1.15]}}}
+    if args.stages:
+        _stages(doc, args.stages)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         warm = parse_sweep(dict(doc, samples=2))
         run_sweep(warm, Path(tmp) / "warm.csv", workers=1)  # compile / load the kernels once
@@ -46,6 +52,62 @@ def main() -> None:
           f"(speed-up {t1 / t2:.2f}×); {two.samples} samples with 2 workers took {wall:.1f} s; CPU time per sample "
           f"with 2 workers (the workers' and this process's, user + system) {cpu * 1e3:.0f} ms; "
           f"load {os.getloadavg()[0]:.1f}")
+
+
+def _stages(doc: dict, samples: int) -> None:
+    """Thread CPU time per stage of ``samples`` samples run one after the other in this process, under a pool
+    worker's environment (this script is started again with it)."""
+    import statistics
+    import sys
+
+    from syncobs.sweep import WORKER_ENVIRONMENT
+
+    if any(os.environ.get(key) != value for key, value in WORKER_ENVIRONMENT.items()):
+        os.execve(sys.executable, [sys.executable, *sys.argv], {**os.environ, **WORKER_ENVIRONMENT})
+
+    import syncobs.sweep as sweep
+    import syncobs.twin as twin
+    from syncobs.sensors import SensorModel
+
+    spent: dict[str, float] = {}
+
+    def timed(owner, name: str, stage: str) -> None:
+        inner = getattr(owner, name)
+
+        def wrapper(*args, **kwargs):
+            t0 = time.thread_time()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                spent[stage] = spent.get(stage, 0.0) + time.thread_time() - t0
+        setattr(owner, name, wrapper)
+
+    timed(sweep, "_experiment", "experiment (settings, model)")
+    timed(twin.TwinExperiment, "real_motion", "real plant (compliant, excitation)")
+    timed(SensorModel, "measure", "sensors")
+    timed(twin, "_observer_states", "observers (K and none)")
+    timed(twin, "_simulation_states", "simulation")
+    timed(twin, "summarize_estimates", "error measures (3 estimates)")
+    sweep._THREADS = 1
+    plain = parse_sweep(dict(doc, samples=samples + 1)).as_dict()
+    sweep.run_sample(plain, 0)  # compile / load the kernels once
+    per: dict[str, list[float]] = {}
+    faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    c0 = time.process_time()
+    for i in range(1, samples + 1):
+        spent.clear()
+        t0 = time.thread_time()
+        sweep.run_sample(plain, i)
+        total = time.thread_time() - t0
+        for stage, t in spent.items():
+            per.setdefault(stage, []).append(t)
+        per.setdefault("the rest (row, sample values, …)", []).append(total - sum(spent.values()))
+        per.setdefault("run_sample", []).append(total)
+    cpu = (time.process_time() - c0) / samples
+    faults = (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults) / samples
+    for stage, times in per.items():
+        print(f"{stage:40s} {1e3 * statistics.median(times):6.1f} ms")
+    print(f"process CPU {cpu * 1e3:.1f} ms a sample, {faults:.0f} page faults a sample; load {os.getloadavg()[0]:.1f}")
 
 
 def _cpu() -> float:

@@ -530,21 +530,23 @@ def _run_sweep(sweep: Sweep, results: Path, workers: int | None, scheduler, resu
     return read_results(results)
 
 
-WORKER_THREADS = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-"""The environment of a local pool's workers: one BLAS/OpenMP thread each, since the workers already fill the
+WORKER_ENVIRONMENT = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+                      "MALLOC_MMAP_THRESHOLD_": str(32 << 20), "MALLOC_TRIM_THRESHOLD_": str(256 << 20)}
+"""The environment of a local pool's workers. One BLAS/OpenMP thread each, since the workers already fill the
 cores (numpy's and scipy's OpenBLAS otherwise start a thread per core in every worker, which spin between
-calls)."""
-
+calls). glibc's malloc keeps the freed memory of a sample for the next (records below 32 MiB from the heap, and
+up to 256 MiB of free heap kept): a sample's records (some 100 MB for 10 s at 20 kHz) otherwise come as fresh
+pages from the system every time, each page a fault and zeroed (5000 a sample, some 8 ms of its CPU time)."""
 
 def _run_pool(workers: int, plain: dict[str, Any], todo: list[int], take) -> None:
     """A local process pool fed lazily (a few samples ahead, not all at once); any exception or signal
     here terminates the workers at once (leaving the ``with``), so that nothing runs on. The workers are
-    started with :data:`WORKER_THREADS` in their environment: this process's holds it while the pool runs
-    (the pool starts a new worker for one that dies) and is restored after."""
+    started with :data:`WORKER_ENVIRONMENT`: this process's environment holds it while the pool runs (the pool
+    starts a new worker for one that dies) and is restored after."""
     import multiprocessing
 
-    saved = {key: os.environ.get(key) for key in WORKER_THREADS}
-    os.environ.update(WORKER_THREADS)
+    saved = {key: os.environ.get(key) for key in WORKER_ENVIRONMENT}
+    os.environ.update(WORKER_ENVIRONMENT)
     try:
         with multiprocessing.get_context("spawn").Pool(workers, initializer=_worker_start) as pool:
             for row in pool.imap_unordered(_worker, ((plain, i) for i in todo)):

@@ -200,13 +200,13 @@ def test_the_real_motion_is_keyed_on_the_sign_of_a_zero(monkeypatch):
 def test_a_pool_holds_the_workers_environment_while_it_runs_and_restores_it(tmp_path, monkeypatch):
     import os
 
-    from syncobs.sweep import WORKER_THREADS
+    from syncobs.sweep import WORKER_ENVIRONMENT
 
     monkeypatch.setenv("OPENBLAS_NUM_THREADS", "7")
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
     seen = []
     sw = parse_sweep({**DOC, "samples": 2, "base": {**DOC["base"], "duration": 0.05}})
     run_sweep(sw, tmp_path / "r.csv", workers=2,
-              progress=lambda done, total: seen.append({k: os.environ.get(k) for k in WORKER_THREADS}))
-    assert seen[1:] == [WORKER_THREADS] * 2  # a worker started then (one replacing a dead one) inherits it
+              progress=lambda done, total: seen.append({k: os.environ.get(k) for k in WORKER_ENVIRONMENT}))
+    assert seen[1:] == [WORKER_ENVIRONMENT] * 2  # a worker started then (one replacing a dead one) inherits it
     assert os.environ["OPENBLAS_NUM_THREADS"] == "7" and "OMP_NUM_THREADS" not in os.environ
