@@ -242,18 +242,19 @@ of (:func:`_real_key`): the samples of a sweep that varies only the sensors shar
 
 def _real_key(sweep: dict[str, Any], exp) -> tuple:
     """What the real motion of a sample's experiment (:func:`_experiment`) is made of: the model (its stop
-    offset g0), the mismatch, the contact stiffness, the duration, the rate and the excitation's seed."""
+    offset g0), the mismatch, the contact stiffness, the duration, the rate and the excitation's seed; and what
+    of it is recorded (all for the FMU co-simulation, the onsets for a collision input other than the level)."""
     return (float(sweep["base"].get("g0", PAPER_G0)), exp.mismatch, exp.unmodelled, exp.contact_stiffness,
-            exp.duration, exp.rate, exp.seed)
+            exp.duration, exp.rate, exp.seed, bool(sweep.get("fmu")), exp.collision_inputs)
 
 
 def _real_motion(sweep: dict[str, Any], exp):
     """The real motion of a sample's experiment, computed once for a run of samples that share it (its arrays
-    read-only)."""
+    read-only); the FMU co-simulation's with all its records (its measurement file has every channel)."""
     key = repr(_real_key(sweep, exp))  # repr: floats told apart bit for bit (-0.0 from 0.0)
     real = _REAL_MOTIONS.get(key)
     if real is None:
-        real = exp.real_motion()
+        real = exp.real_motion(records=bool(sweep.get("fmu")))
         for value in vars(real).values():
             if isinstance(value, np.ndarray):
                 value.setflags(write=False)

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from ._checks import as_collision_inputs, as_nonnegative, as_positive, as_samples
+from ._checks import as_chi, as_collision_inputs, as_nonnegative, as_positive, as_samples
 from .excitation import ModulatedExcitation
 from .exceptions import ParameterRangeError
 from .measurement import Measurement
@@ -298,18 +298,22 @@ class TwinExperiment:
         """Samples in the record, ``round(duration · rate) + 1``."""
         return int(round(self.duration * self.rate)) + 1
 
-    def real_motion(self) -> Trajectory:
+    def real_motion(self, records: bool = True) -> Trajectory:
         """The real plant's motion under the excitation: what :meth:`measure` measures. It depends on the
         model, the mismatch (or draw), the unmodelled part, the contact stiffness, the duration, the rate and
-        the seed, not on the sensors or the observers: experiments that differ only there can share it."""
+        the seed, not on the sensors or the observers: experiments that differ only there can share it.
+
+        ``records`` False: only what this experiment's measurement is made of (t, q, u, g, F, chi; the onset
+        counts and times only for a collision input other than the level), no impact counts.
+        """
         F = _excitation(self.duration, self.seed, self.n_samples, self.h)
         real_system = self.real[0].apply(self.model)
         if self.unmodelled is not None:
             real_system = self.unmodelled.apply(real_system)
         # the stiff stop resolved whatever the sampling rate: kernel steps of at most 5 µs (ω_c h ≈ 0.06)
         substeps = max(10, math.ceil(self.h / REAL_KERNEL_STEP - 1e-9))
-        real = CompliantPlant(real_system, self.h, contact_stiffness=self.contact_stiffness,
-                              substeps=substeps).simulate(F)
+        plant = CompliantPlant(real_system, self.h, contact_stiffness=self.contact_stiffness, substeps=substeps)
+        real = plant.simulate(F) if records else _plant_motion(plant, F, self.collision_inputs != ("level",))
         n = self.model.n
         if real.q.shape[1] > n:  # the unmodelled coordinates are not measured
             real = dataclasses.replace(real, q=np.ascontiguousarray(real.q[:, :n]),
@@ -343,12 +347,13 @@ class TwinExperiment:
         Parameters
         ----------
         real : Trajectory, optional
-            This experiment's :meth:`real_motion`, computed before (it is not changed).
+            This experiment's :meth:`real_motion` (that of ``records=False`` is enough), computed before (it
+            is not changed).
         threads : int, optional
             Estimates run side by side (default: one per core; 1: one after the other, for a process
             among others that already fill the cores).
         """
-        _, meas = self.measure(real)
+        _, meas = self.measure(self.real_motion(records=False) if real is None else real)
         results = _side_by_side(self._jobs(meas, records=False), threads)
         adaptation = results.pop("observer (adaptive)", None)
         estimates = {label: (est.q, est.u) if isinstance(est, Trajectory) else est for label, est in results.items()}
@@ -361,17 +366,26 @@ class TwinExperiment:
         its ``(q, u)``; the adaptive observer's its AdaptiveRun."""
         several = len(self.collision_inputs) > 1
         jobs: dict[str, Callable[[], object]] = {}
+        simulation = RigidPlant(self.model, self.h)
+        if not records:  # the inputs checked and converted once, F's rates made once, for every estimate
+            F = as_samples("F", meas.F, self.model.r)
+            chi = as_chi(meas.chi, self.model.m, F.shape[0])
+            rates: dict[tuple[float, str], np.ndarray | None] = {}
         for ci in self.collision_inputs:
             extra = _collision_kwargs(meas, ci)
             for jump in self.jumps:
                 label = f"observer ({jump}, {ci})" if several else f"observer ({jump})"
                 observer = SyncObserver(self.model, self.h, jump=jump)
-                run = observer.run if records else functools.partial(_observer_states, observer)
-                jobs[label] = functools.partial(run, meas.F, meas.chi, q0=self.q0_observer, u0=self.u0_observer,
-                                                **extra)
-        simulation = RigidPlant(self.model, self.h)
-        jobs["simulation"] = (functools.partial(simulation.simulate, meas.F, label="simulation") if records
-                              else functools.partial(_simulation_states, simulation, meas.F))
+                if records:
+                    jobs[label] = functools.partial(observer.run, meas.F, meas.chi, q0=self.q0_observer,
+                                                    u0=self.u0_observer, **extra)
+                else:
+                    jobs[label] = functools.partial(_observer_states, observer, F, chi,
+                                                    _rates(rates, observer.integrator, F), q0=self.q0_observer,
+                                                    u0=self.u0_observer, **extra)
+        jobs["simulation"] = (functools.partial(simulation.simulate, meas.F, label="simulation") if records else
+                              functools.partial(_simulation_states, simulation, F,
+                                                _rates(rates, simulation.integrator, F)))
         if self.adaptive:
             jobs["observer (adaptive)"], jobs["observer (oracle)"] = self._adaptive_jobs(meas)
         return jobs
@@ -426,15 +440,24 @@ def _side_by_side(jobs: dict[str, Callable[[], object]], threads: int | None) ->
     return {label: f.result() for label, f in futures.items()}
 
 
-def _observer_states(observer: SyncObserver, F, chi, q0=None, u0=None, collisions=None,
-                     t_collision=None) -> tuple[np.ndarray, np.ndarray]:
-    """The q and u of ``observer.run(F, chi, …)``, recording nothing else; a run that dropped a time stamp or
-    rejected an onset is taken again by :meth:`SyncObserver.run`, which warns of it."""
+def _rates(made: dict, integ, F: np.ndarray) -> np.ndarray | None:
+    """``integ.force_rates(F)``, made once for every integrator of the same step and input hold (kept in
+    ``made``)."""
+    key = (integ.h, integ.input_hold)
+    if key not in made:
+        made[key] = integ.force_rates(F)
+    return made[key]
+
+
+def _observer_states(observer: SyncObserver, F: np.ndarray, chi: np.ndarray, rates: np.ndarray | None, q0=None,
+                     u0=None, collisions=None, t_collision=None) -> tuple[np.ndarray, np.ndarray]:
+    """The q and u of ``observer.run(F, chi, …)``, recording nothing else (F checked, chi as floats, ``rates``
+    the integrator's ``force_rates(F)``); a run that dropped a time stamp or rejected an onset is taken again by
+    :meth:`SyncObserver.run`, which warns of it."""
     integ = observer.integrator
-    F = as_samples("F", F, integ.system.r)
     counts, t_c = as_collision_inputs(collisions, t_collision, integ.system.m, F.shape[0])
     state = integ.new_state(q0, u0)
-    out = integ.run(state, F, chi, integ.force_rates(F), counts, t_c, outputs=())
+    out = integ.run(state, F, chi, rates, counts, t_c, outputs=())
     ended = integ.split_state(state)
     if ended["stamps_dropped"].any() or ended["rejected"].any():
         traj = observer.run(F, chi, q0=q0, u0=u0, collisions=collisions, t_collision=t_collision)
@@ -442,11 +465,26 @@ def _observer_states(observer: SyncObserver, F, chi, q0=None, u0=None, collision
     return out["q"], out["u"]
 
 
-def _simulation_states(plant: RigidPlant, F) -> tuple[np.ndarray, np.ndarray]:
-    """The q and u of ``plant.simulate(F)``, recording nothing else."""
+def _plant_motion(plant: CompliantPlant, F, onsets: bool) -> Trajectory:
+    """``plant.simulate(F)`` with only what a measurement is made of: t, q, u, g, F and chi, and with ``onsets``
+    the onset counts and impact times (a DAQ's counter and edge capture); no impact counts."""
     integ = plant.integrator
     F = as_samples("F", F, integ.system.r)
-    out = integ.run(integ.new_state(), F, np.zeros((F.shape[0], integ.system.m)), integ.force_rates(F), outputs=())
+    N, t0 = F.shape[0], 0.0
+    state = integ.new_state()
+    out = integ.run(state, F, np.zeros((N, integ.system.m)), integ.force_rates(F), t0=t0,
+                    outputs=("g", "closed") + (("onset", "count") if onsets else ()))
+    return Trajectory(t=sample_times(N, integ.h, t0), q=out["q"], u=out["u"], g=out["g"], chi=out["closed"], F=F,
+                      t_impact=np.where(out["onset"] >= 0.0, t0 + out["onset"], np.nan) if onsets else None,
+                      onsets=out["count"].astype(np.int64) if onsets else None,
+                      unconverged_steps=int(integ.split_state(state)["unconverged"][0]), label="real")
+
+
+def _simulation_states(plant: RigidPlant, F: np.ndarray, rates: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """The q and u of ``plant.simulate(F)``, recording nothing else (F checked, ``rates`` the integrator's
+    ``force_rates(F)``)."""
+    integ = plant.integrator
+    out = integ.run(integ.new_state(), F, np.zeros((F.shape[0], integ.system.m)), rates, outputs=())
     return out["q"], out["u"]
 
 

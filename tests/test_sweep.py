@@ -157,20 +157,21 @@ def _full_record_rows(plain, samples):
     return rows
 
 
-@pytest.mark.parametrize("parameters, motions", [
-    ({"sensors.noise_q": {"uniform": [0.0, 1e-5]}, "sensors.chi_delay": {"grid": [0.0, 1e-4]}}, 1),
-    ({"mismatch.stiffness": {"uniform": [0.9, 1.1]}, "sensors.noise_q": {"uniform": [0.0, 1e-5]}}, 3),
+@pytest.mark.parametrize("parameters, inputs, motions", [
+    ({"sensors.noise_q": {"uniform": [0.0, 1e-5]}, "sensors.chi_delay": {"grid": [0.0, 1e-4]}}, ["level", "time"], 1),
+    ({"sensors.noise_F": {"uniform": [0.0, 1e-2]}}, ["level"], 1),
+    ({"mismatch.stiffness": {"uniform": [0.9, 1.1]}, "sensors.noise_q": {"uniform": [0.0, 1e-5]}}, ["counter"], 3),
 ])
-def test_a_shared_real_motion_gives_the_rows_of_full_unshared_runs(monkeypatch, parameters, motions):
+def test_a_shared_real_motion_gives_the_rows_of_full_unshared_runs(monkeypatch, parameters, inputs, motions):
     import syncobs.sweep as sweep_mod
     from syncobs.twin import TwinExperiment
 
     plain = parse_sweep({"name": "shared", "samples": 3, "seed": 5, "parameters": parameters,
                          "base": {"duration": 0.4, "rate": 20000.0, "jumps": ["K", "none"],
-                                  "collision_inputs": ["level", "time"]}}).as_dict()
+                                  "collision_inputs": inputs}}).as_dict()
     computed = []
     real_motion = TwinExperiment.real_motion
-    monkeypatch.setattr(TwinExperiment, "real_motion", lambda exp: computed.append(exp) or real_motion(exp))
+    monkeypatch.setattr(TwinExperiment, "real_motion", lambda exp, **kw: computed.append(exp) or real_motion(exp, **kw))
     sweep_mod._REAL_MOTIONS.clear()
     rows = [sweep_mod.run_sample(plain, i) for i in range(3)]
     assert len(computed) == motions  # sensors only: one motion for all; the plant's stiffness: one each
@@ -188,7 +189,7 @@ def test_the_real_motion_is_keyed_on_the_sign_of_a_zero(monkeypatch):
     assert exps[0].mismatch == exps[1].mismatch  # equal as numbers, yet not the same input
     computed = []
     real_motion = TwinExperiment.real_motion
-    monkeypatch.setattr(TwinExperiment, "real_motion", lambda exp: computed.append(exp) or real_motion(exp))
+    monkeypatch.setattr(TwinExperiment, "real_motion", lambda exp, **kw: computed.append(exp) or real_motion(exp, **kw))
     sweep_mod._REAL_MOTIONS.clear()
     for exp in exps:
         sweep_mod._real_motion(plain, exp)
