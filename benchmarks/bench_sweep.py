@@ -88,16 +88,15 @@ def _stages(doc: dict, samples: int) -> None:
     timed(twin, "_observer_states", "observers (K and none)")
     timed(twin, "_simulation_states", "simulation")
     timed(twin, "summarize_estimates", "error measures (3 estimates)")
-    sweep._THREADS = 1
     plain = parse_sweep(dict(doc, samples=samples + 1)).as_dict()
-    sweep.run_sample(plain, 0)  # compile / load the kernels once
+    sweep.run_sample(plain, 0, threads=1)  # compile / load the kernels once
     per: dict[str, list[float]] = {}
     faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     c0 = time.process_time()
     for i in range(1, samples + 1):
         spent.clear()
         t0 = time.thread_time()
-        sweep.run_sample(plain, i)
+        sweep.run_sample(plain, i, threads=1)
         total = time.thread_time() - t0
         for stage, t in spent.items():
             per.setdefault(stage, []).append(t)

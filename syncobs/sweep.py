@@ -263,14 +263,11 @@ def _real_motion(sweep: dict[str, Any], exp):
     return real
 
 
-_THREADS: int | None = None
-"""How many estimates of a sample run side by side in this process (None: one per core; a pool's workers,
-which fill the cores between them: 1)."""
-
-
-def run_sample(sweep: dict[str, Any], i: int) -> dict[str, Any]:
+def run_sample(sweep: dict[str, Any], i: int, threads: int | None = None) -> dict[str, Any]:
     """Run sample ``i``: a row with the sample's parameters and every estimate's measures; for a draw the
-    experiment refuses (a negative factor from a normal distribution, …) a row with ``error`` instead."""
+    experiment refuses (a negative factor from a normal distribution, …) a row with ``error`` instead.
+    ``threads``: how many of the sample's estimates run side by side (default: one per core; 1 in a pool's
+    worker or a Dask task, where the samples fill the cores)."""
     values = sample_values(sweep, i)
     try:
         exp = _experiment(sweep, i, values)
@@ -281,7 +278,7 @@ def run_sample(sweep: dict[str, Any], i: int) -> dict[str, Any]:
     if sweep.get("fmu"):
         summaries = _run_sample_fmu(exp, real)
     else:
-        summaries = exp.summaries(real=real, threads=_THREADS)
+        summaries = exp.summaries(real=real, threads=threads)
     for label, s in summaries.items():
         key = label.replace("observer (", "observer_").replace(", ", "_").replace(")", "")
         row.update({f"{key}.e_q": s.e_q, f"{key}.e_u": s.e_u, f"{key}.e_pf": s.e_pf})
@@ -330,15 +327,13 @@ def _run_sample_fmu(exp, real) -> dict:
 
 
 def _worker(payload: tuple[dict[str, Any], int]) -> dict[str, Any]:
-    return run_sample(*payload)
+    """A sample in a local pool's worker: its estimates one after the other (the workers fill the cores)."""
+    return run_sample(*payload, threads=1)
 
 
 def _worker_start() -> None:
-    """A local pool's worker: it leaves Ctrl-C to the parent, which stops them, and runs a sample's estimates
-    one after the other (the workers fill the cores between them)."""
-    global _THREADS
+    """Workers leave Ctrl-C to the parent, which stops them."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _THREADS = 1
 
 
 def fingerprint(sweep: Sweep) -> dict[str, Any]:
@@ -564,7 +559,7 @@ def _run_dask(scheduler, plain: dict[str, Any], todo: list[int], take) -> None:
     from distributed import Client, as_completed
 
     client = scheduler if hasattr(scheduler, "submit") else Client(scheduler)
-    futures = [client.submit(run_sample, plain, i, pure=False) for i in todo]
+    futures = [client.submit(run_sample, plain, i, 1, pure=False) for i in todo]
     try:
         for fut in as_completed(futures):
             take(fut.result())
