@@ -56,7 +56,7 @@ from .model import PAPER_G0
 from .outputs import check_name, is_ours, output_lock, save_figure, write_text
 from .shipped import find_shipped, sweeps_dir
 
-__all__ = ["Sweep", "load_sweep", "parse_sweep", "sample_values", "run_sample", "run_sweep", "read_results",
+__all__ = ["Sweep", "load_sweep", "parse_sweep", "sample_values", "run_sample", "sample_row", "run_sweep", "read_results",
            "read_failures", "failures_path", "fingerprint_path", "summarize_results", "fingerprint",
            "SWEEP_PARAMETERS", "SweepError", "twin_draws", "draw_statistics", "draws_table"]
 
@@ -273,12 +273,16 @@ def run_sample(sweep: dict[str, Any], i: int, threads: int | None = None) -> dic
         exp = _experiment(sweep, i, values)
     except ValueError as exc:
         return {"sample": i, **values, "error": f"{type(exc).__name__}: {exc}"}
-    row: dict[str, Any] = {"sample": i, **values}
     real = _real_motion(sweep, exp)
     if sweep.get("fmu"):
-        summaries = _run_sample_fmu(exp, real)
-    else:
-        summaries = exp.summaries(real=real, threads=threads)
+        return sample_row(i, values, _run_sample_fmu(exp, real))
+    return sample_row(i, values, exp.summaries(real=real, threads=threads))
+
+
+def sample_row(i: int, values: dict[str, float], summaries: dict) -> dict[str, Any]:
+    """A sample's row: its index, its parameter values, and the e_q, e_u and peaking-free measure of each
+    estimate (``observer (K, counter)`` → columns ``observer_K_counter.e_q`` …)."""
+    row: dict[str, Any] = {"sample": i, **values}
     for label, s in summaries.items():
         key = label.replace("observer (", "observer_").replace(", ", "_").replace(")", "")
         row.update({f"{key}.e_q": s.e_q, f"{key}.e_u": s.e_u, f"{key}.e_pf": s.e_pf})

@@ -144,17 +144,20 @@ def test_a_damaged_row_before_the_last_is_named_not_dropped(tmp_path):
 
 def _full_record_rows(plain, samples):
     """The rows as the twin's full run gives them: every record kept, nothing shared between samples."""
-    from syncobs.sweep import _experiment
+    from syncobs.sweep import _experiment, sample_row
 
-    rows = []
-    for i in samples:
-        values = sample_values(plain, i)
-        row = {"sample": i, **values}
-        for label, s in _experiment(plain, i, values).run().summaries.items():
-            key = label.replace("observer (", "observer_").replace(", ", "_").replace(")", "")
-            row.update({f"{key}.e_q": s.e_q, f"{key}.e_u": s.e_u, f"{key}.e_pf": s.e_pf})
-        rows.append(row)
-    return rows
+    return [sample_row(i, values, _experiment(plain, i, values).run().summaries)
+            for i in samples for values in [sample_values(plain, i)]]
+
+
+def _count_real_motions(monkeypatch) -> list:
+    """The experiments whose real motion is computed from now on, in order."""
+    from syncobs.twin import TwinExperiment
+
+    computed = []
+    real_motion = TwinExperiment.real_motion
+    monkeypatch.setattr(TwinExperiment, "real_motion", lambda exp, **kw: computed.append(exp) or real_motion(exp, **kw))
+    return computed
 
 
 @pytest.mark.parametrize("parameters, inputs, motions", [
@@ -164,14 +167,11 @@ def _full_record_rows(plain, samples):
 ])
 def test_a_shared_real_motion_gives_the_rows_of_full_unshared_runs(monkeypatch, parameters, inputs, motions):
     import syncobs.sweep as sweep_mod
-    from syncobs.twin import TwinExperiment
 
     plain = parse_sweep({"name": "shared", "samples": 3, "seed": 5, "parameters": parameters,
                          "base": {"duration": 0.4, "rate": 20000.0, "jumps": ["K", "none"],
                                   "collision_inputs": inputs}}).as_dict()
-    computed = []
-    real_motion = TwinExperiment.real_motion
-    monkeypatch.setattr(TwinExperiment, "real_motion", lambda exp, **kw: computed.append(exp) or real_motion(exp, **kw))
+    computed = _count_real_motions(monkeypatch)
     sweep_mod._REAL_MOTIONS.clear()
     rows = [sweep_mod.run_sample(plain, i) for i in range(3)]
     assert len(computed) == motions  # sensors only: one motion for all; the plant's stiffness: one each
@@ -181,15 +181,12 @@ def test_a_shared_real_motion_gives_the_rows_of_full_unshared_runs(monkeypatch, 
 
 def test_the_real_motion_is_keyed_on_the_sign_of_a_zero(monkeypatch):
     import syncobs.sweep as sweep_mod
-    from syncobs.twin import TwinExperiment
 
     plain = parse_sweep({"name": "zero", "samples": 2, "seed": 5, "base": {"duration": 0.1},
                          "parameters": {"mismatch.stop_offset": {"choice": [0.0, -0.0]}}}).as_dict()
     exps = [sweep_mod._experiment(plain, i, {"mismatch.stop_offset": v}) for i, v in enumerate((0.0, -0.0, 0.0))]
     assert exps[0].mismatch == exps[1].mismatch  # equal as numbers, yet not the same input
-    computed = []
-    real_motion = TwinExperiment.real_motion
-    monkeypatch.setattr(TwinExperiment, "real_motion", lambda exp, **kw: computed.append(exp) or real_motion(exp, **kw))
+    computed = _count_real_motions(monkeypatch)
     sweep_mod._REAL_MOTIONS.clear()
     for exp in exps:
         sweep_mod._real_motion(plain, exp)
