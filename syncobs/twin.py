@@ -23,7 +23,7 @@ from ._checks import as_chi, as_collision_inputs, as_nonnegative, as_positive, a
 from .excitation import ModulatedExcitation
 from .exceptions import ParameterRangeError
 from .measurement import Measurement
-from .mechanics import CONTACT_STIFFNESS
+from .mechanics import CONTACT_STIFFNESS, MoreauJean
 from .metrics import ErrorSummary, summarize_estimates
 from .model import VibroImpactSystem, paper_2dof
 from .observer import SyncObserver
@@ -383,9 +383,11 @@ class TwinExperiment:
                     jobs[label] = functools.partial(_observer_states, observer, F, chi,
                                                     _rates(rates, observer.integrator, F), q0=self.q0_observer,
                                                     u0=self.u0_observer, **extra)
-        jobs["simulation"] = (functools.partial(simulation.simulate, meas.F, label="simulation") if records else
-                              functools.partial(_simulation_states, simulation, F,
-                                                _rates(rates, simulation.integrator, F)))
+        if records:
+            jobs["simulation"] = functools.partial(simulation.simulate, meas.F, label="simulation")
+        else:
+            integ = simulation.integrator
+            jobs["simulation"] = functools.partial(_simulation_states, integ, F, _rates(rates, integ, F))
         if self.adaptive:
             jobs["observer (adaptive)"], jobs["observer (oracle)"] = self._adaptive_jobs(meas)
         return jobs
@@ -480,10 +482,9 @@ def _plant_motion(plant: CompliantPlant, F, onsets: bool) -> Trajectory:
                       unconverged_steps=int(integ.split_state(state)["unconverged"][0]), label="real")
 
 
-def _simulation_states(plant: RigidPlant, F: np.ndarray, rates: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-    """The q and u of ``plant.simulate(F)``, recording nothing else (F checked, ``rates`` the integrator's
-    ``force_rates(F)``)."""
-    integ = plant.integrator
+def _simulation_states(integ: MoreauJean, F: np.ndarray, rates: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """The q and u of a :class:`RigidPlant`'s ``simulate(F)``, ``integ`` its integrator, recording nothing else
+    (F checked, ``rates`` the integrator's ``force_rates(F)``)."""
     out = integ.run(integ.new_state(), F, np.zeros((F.shape[0], integ.system.m)), rates, outputs=())
     return out["q"], out["u"]
 
