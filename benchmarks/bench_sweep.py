@@ -1,9 +1,10 @@
 """Sweep benchmark (issue: sweeps): per-sample cost and the scaling from 1 to 2 workers.
 
     .venv/bin/python benchmarks/bench_sweep.py [--samples 1000] [--one 100] [--stages 10]
+        [--parameter mismatch.stiffness --range 0.85 1.15]
 
 Runs 10 s twin experiments at 20 kHz (offline engine, observer K and none, the
-simulation) over a stiffness mismatch: ``--one`` samples with 1 worker, then
+simulation) over a stiffness mismatch (or another parameter, uniform over a range): ``--one`` samples with 1 worker, then
 ``--samples`` with 2 workers (the wall time of the whole sweep, and per sample; and the CPU time per sample
 of the 2-worker sweep, which a loaded machine leaves nearly as it is). ``--stages N`` instead runs N samples in
 this process as a pool's worker runs them (estimates one after the other) and prints the thread CPU time of
@@ -27,10 +28,13 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=1000, help="samples of the 2-worker sweep")
     ap.add_argument("--one", type=int, default=100, help="samples of the 1-worker sweep")
     ap.add_argument("--stages", type=int, default=0, help="time the stages of this many samples instead")
+    ap.add_argument("--parameter", default="mismatch.stiffness", help="the parameter varied (a sweep's key)")
+    ap.add_argument("--range", type=float, nargs=2, default=(0.85, 1.15), metavar=("LOW", "HIGH"),
+                    help="its uniform distribution")
     args = ap.parse_args()
     doc = {"name": "bench", "samples": args.samples, "seed": 1,
            "base": {"duration": 10.0, "rate": 20000.0, "jumps": ["K", "none"]},
-           "parameters": {"mismatch.stiffness": {"uniform": [0.85, 1.15]}}}
+           "parameters": {args.parameter: {"uniform": list(args.range)}}}
     if args.stages:
         _stages(doc, args.stages)
         return
