@@ -366,7 +366,6 @@ class TwinExperiment:
         its ``(q, u)``; the adaptive observer's its AdaptiveRun."""
         several = len(self.collision_inputs) > 1
         jobs: dict[str, Callable[[], object]] = {}
-        simulation = RigidPlant(self.model, self.h)
         if not records:  # the inputs checked and converted once, F's rates made once, for every estimate
             F = as_samples("F", meas.F, self.model.r)
             chi = as_chi(meas.chi, self.model.m, F.shape[0])
@@ -375,18 +374,20 @@ class TwinExperiment:
             extra = _collision_kwargs(meas, ci)
             for jump in self.jumps:
                 label = f"observer ({jump}, {ci})" if several else f"observer ({jump})"
-                observer = SyncObserver(self.model, self.h, jump=jump)
                 if records:
+                    observer = SyncObserver(self.model, self.h, jump=jump)
                     jobs[label] = functools.partial(observer.run, meas.F, meas.chi, q0=self.q0_observer,
                                                     u0=self.u0_observer, **extra)
                 else:
+                    observer = _observer(self.model, self.h, jump)
                     jobs[label] = functools.partial(_observer_states, observer, F, chi,
                                                     _rates(rates, observer.integrator, F), q0=self.q0_observer,
                                                     u0=self.u0_observer, **extra)
         if records:
-            jobs["simulation"] = functools.partial(simulation.simulate, meas.F, label="simulation")
+            jobs["simulation"] = functools.partial(RigidPlant(self.model, self.h).simulate, meas.F,
+                                                   label="simulation")
         else:
-            integ = simulation.integrator
+            integ = _simulation_integrator(self.model, self.h)
             jobs["simulation"] = functools.partial(_simulation_states, integ, F, _rates(rates, integ, F))
         if self.adaptive:
             jobs["observer (adaptive)"], jobs["observer (oracle)"] = self._adaptive_jobs(meas)
@@ -440,6 +441,19 @@ def _side_by_side(jobs: dict[str, Callable[[], object]], threads: int | None) ->
     with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
         futures = {label: pool.submit(job) for label, job in jobs.items()}
     return {label: f.result() for label, f in futures.items()}
+
+
+@functools.lru_cache(maxsize=16)
+def _observer(model: VibroImpactSystem, h: float, jump: str) -> SyncObserver:
+    """The twin's observer of a model (kept for the next experiments on the same model object: it is immutable
+    and its runs take their state from the caller; a singular K warns at the first only)."""
+    return SyncObserver(model, h, jump=jump)
+
+
+@functools.lru_cache(maxsize=16)
+def _simulation_integrator(model: VibroImpactSystem, h: float) -> MoreauJean:
+    """The integrator of the twin's open-loop simulation of a model (kept as :func:`_observer`)."""
+    return RigidPlant(model, h).integrator
 
 
 def _rates(made: dict, integ, F: np.ndarray) -> np.ndarray | None:
