@@ -160,17 +160,18 @@ def _count_real_motions(monkeypatch) -> list:
     return computed
 
 
-@pytest.mark.parametrize("parameters, inputs, motions", [
-    ({"sensors.noise_q": {"uniform": [0.0, 1e-5]}, "sensors.chi_delay": {"grid": [0.0, 1e-4]}}, ["level", "time"], 1),
-    ({"sensors.noise_F": {"uniform": [0.0, 1e-2]}}, ["level"], 1),
-    ({"mismatch.stiffness": {"uniform": [0.9, 1.1]}, "sensors.noise_q": {"uniform": [0.0, 1e-5]}}, ["counter"], 3),
+@pytest.mark.parametrize("parameters, base, motions", [
+    ({"sensors.noise_q": {"uniform": [0.0, 1e-5]}, "sensors.chi_delay": {"grid": [0.0, 1e-4]}},
+     {"collision_inputs": ["level", "time"]}, 1),
+    ({"sensors.noise_F": {"uniform": [0.0, 1e-2]}}, {"adaptive": True}, 1),
+    ({"mismatch.stiffness": {"uniform": [0.9, 1.1]}, "sensors.noise_q": {"uniform": [0.0, 1e-5]}},
+     {"collision_inputs": ["counter"]}, 3),
 ])
-def test_a_shared_real_motion_gives_the_rows_of_full_unshared_runs(monkeypatch, parameters, inputs, motions):
+def test_a_shared_real_motion_gives_the_rows_of_full_unshared_runs(monkeypatch, parameters, base, motions):
     import syncobs.sweep as sweep_mod
 
     plain = parse_sweep({"name": "shared", "samples": 3, "seed": 5, "parameters": parameters,
-                         "base": {"duration": 0.4, "rate": 20000.0, "jumps": ["K", "none"],
-                                  "collision_inputs": inputs}}).as_dict()
+                         "base": {"duration": 0.4, "rate": 20000.0, "jumps": ["K", "none"], **base}}).as_dict()
     computed = _count_real_motions(monkeypatch)
     sweep_mod._REAL_MOTIONS.clear()
     rows = [sweep_mod.run_sample(plain, i) for i in range(3)]
