@@ -523,8 +523,11 @@ def _run_sweep(sweep: Sweep, results: Path, workers: int | None, scheduler, resu
         if scheduler is not None:
             _run_dask(scheduler, plain, todo, take)
         elif (workers or os.cpu_count() or 1) == 1:
-            for i in todo:
-                take(run_sample(plain, i))
+            try:
+                for i in todo:
+                    take(run_sample(plain, i))
+            finally:
+                _REAL_MOTIONS.clear()  # not kept in this process after its sweep
         else:
             _run_pool(workers or os.cpu_count() or 1, plain, todo, take)
     return read_results(results)
