@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import csv
 import difflib
+import functools
 import json
 import math
 import os
@@ -55,7 +56,7 @@ from .model import PAPER_G0
 from .outputs import check_name, is_ours, output_lock, save_figure, write_text
 from .shipped import find_shipped, sweeps_dir
 
-__all__ = ["Sweep", "load_sweep", "parse_sweep", "sample_values", "run_sample", "run_sweep", "read_results",
+__all__ = ["Sweep", "load_sweep", "parse_sweep", "sample_values", "run_sample", "sample_row", "run_sweep", "read_results",
            "read_failures", "failures_path", "fingerprint_path", "summarize_results", "fingerprint",
            "SWEEP_PARAMETERS", "SweepError", "twin_draws", "draw_statistics", "draws_table"]
 
@@ -194,23 +195,38 @@ def load_sweep(path: str | Path) -> Sweep:
     return parse_sweep(doc, path)
 
 
-def _experiment(sweep: dict[str, Any], i: int, values: dict[str, float]):
-    from .mechanics import CONTACT_STIFFNESS
-    from .model import paper_2dof
-    from .twin import Mismatch, SensorModel, TwinExperiment, drawn_system
+@functools.lru_cache(maxsize=1)
+def _defaults() -> tuple[dict[str, float], dict[str, Any]]:
+    """The mismatch and the sensors of what a sample does not vary: the default twin's real system (draw 0
+    of the identification uncertainty, its force gain error in the sensors')."""
+    from .twin import TwinExperiment, drawn_system
 
-    base = sweep["base"]
-    # what a sample does not vary is the default twin's real system (draw 0 of the identification uncertainty)
     drawn, gain = drawn_system(0)
-    mismatch = {f: getattr(drawn, f) for f in drawn.__dataclass_fields__}
-    mismatch.update({k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("mismatch.")})
     defaults = TwinExperiment().sensors
     sensors = {f: getattr(defaults, f) for f in defaults.__dataclass_fields__}
     sensors["force_gain_error"] = gain
+    return {f: getattr(drawn, f) for f in drawn.__dataclass_fields__}, sensors
+
+
+@functools.lru_cache(maxsize=4)
+def _model(g0: float):
+    """The paper preset with stop offset ``g0`` (immutable: shared by the samples)."""
+    from .model import paper_2dof
+
+    return paper_2dof(g0=g0)
+
+
+def _experiment(sweep: dict[str, Any], i: int, values: dict[str, float]):
+    from .mechanics import CONTACT_STIFFNESS
+    from .twin import Mismatch, SensorModel, TwinExperiment
+
+    base = sweep["base"]
+    mismatch, sensors = (dict(d) for d in _defaults())
+    mismatch.update({k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("mismatch.")})
     sensors.update({k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("sensors.")})
     sensors["seed"] = int(np.random.default_rng([sweep["seed"], i, 1]).integers(2**31))
     seed = int(base.get("seed", 0)) + (i if base.get("excitation", "fixed") == "per_sample" else 0)
-    return TwinExperiment(model=paper_2dof(g0=float(base.get("g0", PAPER_G0))), duration=float(base.get("duration", 10.0)),
+    return TwinExperiment(model=_model(float(base.get("g0", PAPER_G0))), duration=float(base.get("duration", 10.0)),
                           rate=float(values.get("twin.rate", base.get("rate", 20e3))), seed=seed,
                           mismatch=Mismatch(**mismatch), sensors=SensorModel(**sensors),
                           contact_stiffness=float(base.get("contact_stiffness", CONTACT_STIFFNESS)),
@@ -219,26 +235,61 @@ def _experiment(sweep: dict[str, Any], i: int, values: dict[str, float]):
                           adaptive=bool(base.get("adaptive", False)))
 
 
-def run_sample(sweep: dict[str, Any], i: int) -> dict[str, Any]:
+_REAL_MOTIONS: dict[str, Any] = {}
+"""This process's latest real motion (:meth:`~syncobs.twin.TwinExperiment.real_motion`), by what it is made
+of (:func:`_real_key`): the samples of a sweep that varies only the sensors share it."""
+
+
+def _real_key(sweep: dict[str, Any], exp) -> tuple:
+    """What the real motion of a sample's experiment (:func:`_experiment`) is made of: the model (its stop
+    offset g0), the mismatch, the contact stiffness, the duration, the rate and the excitation's seed; and what
+    of it is recorded (all for the FMU co-simulation, the onsets for a collision input other than the level)."""
+    return (float(sweep["base"].get("g0", PAPER_G0)), exp.mismatch, exp.unmodelled, exp.contact_stiffness,
+            exp.duration, exp.rate, exp.seed, bool(sweep.get("fmu")), exp.collision_inputs)
+
+
+def _real_motion(sweep: dict[str, Any], exp):
+    """The real motion of a sample's experiment, computed once for a run of samples that share it (its arrays
+    read-only); the FMU co-simulation's with all its records (its measurement file has every channel)."""
+    key = repr(_real_key(sweep, exp))  # repr: floats told apart bit for bit (-0.0 from 0.0)
+    real = _REAL_MOTIONS.get(key)
+    if real is None:
+        real = exp.real_motion(records=bool(sweep.get("fmu")))
+        for value in vars(real).values():
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+        _REAL_MOTIONS.clear()
+        _REAL_MOTIONS[key] = real
+    return real
+
+
+def run_sample(sweep: dict[str, Any], i: int, threads: int | None = None) -> dict[str, Any]:
     """Run sample ``i``: a row with the sample's parameters and every estimate's measures; for a draw the
-    experiment refuses (a negative factor from a normal distribution, …) a row with ``error`` instead."""
+    experiment refuses (a negative factor from a normal distribution, …) a row with ``error`` instead.
+    ``threads``: how many of the sample's estimates run side by side (default: one per core; 1 in a pool's
+    worker or a Dask task, where the samples fill the cores)."""
     values = sample_values(sweep, i)
     try:
         exp = _experiment(sweep, i, values)
     except ValueError as exc:
         return {"sample": i, **values, "error": f"{type(exc).__name__}: {exc}"}
-    row: dict[str, Any] = {"sample": i, **values}
+    real = _real_motion(sweep, exp)
     if sweep.get("fmu"):
-        summaries = _run_sample_fmu(exp)
-    else:
-        summaries = exp.run().summaries
+        return sample_row(i, values, _run_sample_fmu(exp, real))
+    return sample_row(i, values, exp.summaries(real=real, threads=threads))
+
+
+def sample_row(i: int, values: dict[str, float], summaries: dict) -> dict[str, Any]:
+    """A sample's row: its index, its parameter values, and the e_q, e_u and peaking-free measure of each
+    estimate (``observer (K, counter)`` → columns ``observer_K_counter.e_q`` …)."""
+    row: dict[str, Any] = {"sample": i, **values}
     for label, s in summaries.items():
         key = label.replace("observer (", "observer_").replace(", ", "_").replace(")", "")
         row.update({f"{key}.e_q": s.e_q, f"{key}.e_u": s.e_u, f"{key}.e_pf": s.e_pf})
     return row
 
 
-def _run_sample_fmu(exp) -> dict:
+def _run_sample_fmu(exp, real) -> dict:
     """The same twin experiment through the FMU co-simulation (replay → observers, simulation)."""
     import tempfile
 
@@ -249,7 +300,7 @@ def _run_sample_fmu(exp) -> dict:
     from .report.table import TABLE_VECTORS, run_summaries
 
     with tempfile.TemporaryDirectory(prefix="syncobs_sweep_") as tmp:
-        _, meas = exp.measure()
+        _, meas = exp.measure(real)
         data = Path(tmp) / "measurement.mcap"
         write_measurement(meas, data)
         instances = {"replay": {"fmu": "MeasurementReplay", "parameters": {"file": str(data)}},
@@ -280,7 +331,8 @@ def _run_sample_fmu(exp) -> dict:
 
 
 def _worker(payload: tuple[dict[str, Any], int]) -> dict[str, Any]:
-    return run_sample(*payload)
+    """A sample in a local pool's worker: its estimates one after the other (the workers fill the cores)."""
+    return run_sample(*payload, threads=1)
 
 
 def _worker_start() -> None:
@@ -471,45 +523,50 @@ def _run_sweep(sweep: Sweep, results: Path, workers: int | None, scheduler, resu
         if scheduler is not None:
             _run_dask(scheduler, plain, todo, take)
         elif (workers or os.cpu_count() or 1) == 1:
-            for i in todo:
-                take(run_sample(plain, i))
+            try:
+                for i in todo:
+                    take(run_sample(plain, i))
+            finally:
+                _REAL_MOTIONS.clear()  # not kept in this process after its sweep
         else:
             _run_pool(workers or os.cpu_count() or 1, plain, todo, take)
     return read_results(results)
 
 
-WORKER_THREADS = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-"""The environment of a local pool's workers: one BLAS/OpenMP thread each, since the workers already fill the
+WORKER_ENVIRONMENT = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+                      "MALLOC_MMAP_THRESHOLD_": str(32 << 20), "MALLOC_TRIM_THRESHOLD_": str(256 << 20)}
+"""The environment of a local pool's workers. One BLAS/OpenMP thread each, since the workers already fill the
 cores (numpy's and scipy's OpenBLAS otherwise start a thread per core in every worker, which spin between
-calls)."""
-
+calls). glibc's malloc keeps the freed memory of a sample for the next (records below 32 MiB from the heap, and
+up to 256 MiB of free heap kept): a sample's records (some 100 MB for 10 s at 20 kHz) otherwise come as fresh
+pages from the system every time, each page a fault and zeroed (5000 a sample, some 8 ms of its CPU time)."""
 
 def _run_pool(workers: int, plain: dict[str, Any], todo: list[int], take) -> None:
     """A local process pool fed lazily (a few samples ahead, not all at once); any exception or signal
     here terminates the workers at once (leaving the ``with``), so that nothing runs on. The workers are
-    started with :data:`WORKER_THREADS` in their environment (this process's is left as it was)."""
+    started with :data:`WORKER_ENVIRONMENT`: this process's environment holds it while the pool runs (the pool
+    starts a new worker for one that dies) and is restored after."""
     import multiprocessing
 
-    saved = {key: os.environ.get(key) for key in WORKER_THREADS}
-    os.environ.update(WORKER_THREADS)
+    saved = {key: os.environ.get(key) for key in WORKER_ENVIRONMENT}
+    os.environ.update(WORKER_ENVIRONMENT)
     try:
-        pool = multiprocessing.get_context("spawn").Pool(workers, initializer=_worker_start)
+        with multiprocessing.get_context("spawn").Pool(workers, initializer=_worker_start) as pool:
+            for row in pool.imap_unordered(_worker, ((plain, i) for i in todo)):
+                take(row)
     finally:
         for key, value in saved.items():
             if value is None:
                 os.environ.pop(key, None)
             else:
                 os.environ[key] = value
-    with pool:
-        for row in pool.imap_unordered(_worker, ((plain, i) for i in todo)):
-            take(row)
 
 
 def _run_dask(scheduler, plain: dict[str, Any], todo: list[int], take) -> None:
     from distributed import Client, as_completed
 
     client = scheduler if hasattr(scheduler, "submit") else Client(scheduler)
-    futures = [client.submit(run_sample, plain, i, pure=False) for i in todo]
+    futures = [client.submit(run_sample, plain, i, 1, pure=False) for i in todo]
     try:
         for fut in as_completed(futures):
             take(fut.result())

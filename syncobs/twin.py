@@ -15,15 +15,15 @@ import functools
 import math
 import os
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from ._checks import as_nonnegative, as_positive
+from ._checks import as_chi, as_collision_inputs, as_nonnegative, as_positive, as_samples
 from .excitation import ModulatedExcitation
 from .exceptions import ParameterRangeError
 from .measurement import Measurement
-from .mechanics import CONTACT_STIFFNESS
+from .mechanics import CONTACT_STIFFNESS, MoreauJean
 from .metrics import ErrorSummary, summarize_estimates
 from .model import VibroImpactSystem, paper_2dof
 from .observer import SyncObserver
@@ -298,41 +298,39 @@ class TwinExperiment:
         """Samples in the record, ``round(duration · rate) + 1``."""
         return int(round(self.duration * self.rate)) + 1
 
-    def measure(self) -> tuple[Trajectory, Measurement]:
-        """Simulate the real plant under the excitation and measure it."""
+    def real_motion(self, records: bool = True) -> Trajectory:
+        """The real plant's motion under the excitation: what :meth:`measure` measures. It depends on the
+        model, the mismatch (or draw), the unmodelled part, the contact stiffness, the duration, the rate and
+        the seed, not on the sensors or the observers: experiments that differ only there can share it.
+
+        ``records`` False: only what this experiment's measurement is made of (t, q, u, g, F, chi; the onset
+        counts and times only for a collision input other than the level), no impact counts.
+        """
         F = _excitation(self.duration, self.seed, self.n_samples, self.h)
-        mismatch, sensors = self.real
-        real_system = mismatch.apply(self.model)
+        real_system = self.real[0].apply(self.model)
         if self.unmodelled is not None:
             real_system = self.unmodelled.apply(real_system)
         # the stiff stop resolved whatever the sampling rate: kernel steps of at most 5 µs (ω_c h ≈ 0.06)
         substeps = max(10, math.ceil(self.h / REAL_KERNEL_STEP - 1e-9))
-        real = CompliantPlant(real_system, self.h, contact_stiffness=self.contact_stiffness,
-                              substeps=substeps).simulate(F)
+        plant = CompliantPlant(real_system, self.h, contact_stiffness=self.contact_stiffness, substeps=substeps)
+        real = plant.simulate(F) if records else _plant_motion(plant, F, self.collision_inputs != ("level",))
         n = self.model.n
         if real.q.shape[1] > n:  # the unmodelled coordinates are not measured
             real = dataclasses.replace(real, q=np.ascontiguousarray(real.q[:, :n]),
                                        u=np.ascontiguousarray(real.u[:, :n]))
-        return real, sensors.measure(real)
+        return real
+
+    def measure(self, real: Trajectory | None = None) -> tuple[Trajectory, Measurement]:
+        """Simulate the real plant under the excitation (or take ``real``, this experiment's
+        :meth:`real_motion` computed before) and measure it."""
+        real = self.real_motion() if real is None else real
+        return real, self.real[1].measure(real)
 
     def run(self) -> TwinResult:
         """Measure, then run the observers and the open-loop simulation on the measurement (side by
         side on the cores: the native core releases the GIL)."""
         real, meas = self.measure()
-        several = len(self.collision_inputs) > 1
-        jobs = {}
-        for ci in self.collision_inputs:
-            extra = _collision_kwargs(meas, ci)
-            for jump in self.jumps:
-                label = f"observer ({jump}, {ci})" if several else f"observer ({jump})"
-                jobs[label] = functools.partial(SyncObserver(self.model, self.h, jump=jump).run, meas.F, meas.chi,
-                                                q0=self.q0_observer, u0=self.u0_observer, **extra)
-        jobs["simulation"] = functools.partial(RigidPlant(self.model, self.h).simulate, meas.F, label="simulation")
-        if self.adaptive:
-            jobs["observer (adaptive)"], jobs["observer (oracle)"] = self._adaptive_jobs(meas)
-        with concurrent.futures.ThreadPoolExecutor(max_workers=min(len(jobs), os.cpu_count() or 1)) as pool:
-            futures = {label: pool.submit(job) for label, job in jobs.items()}
-        results = {label: f.result() for label, f in futures.items()}
+        results = _side_by_side(self._jobs(meas, records=True), None)
         adaptation = results.pop("observer (adaptive)", None)
         estimates: dict[str, Trajectory] = dict(results)
         if adaptation is not None:
@@ -340,6 +338,60 @@ class TwinExperiment:
         summaries = summarize_estimates(self.model, {label: (est.q, est.u) for label, est in estimates.items()},
                                         meas.q, meas.u)
         return TwinResult(self, real, meas, estimates, summaries, adaptation)
+
+    def summaries(self, real: Trajectory | None = None, threads: int | None = None) -> dict[str, ErrorSummary]:
+        """The error summaries of :meth:`run`, bit for bit, without its records: the observers and the
+        simulation record q and u only (what the measures read), the sample times and collision tables are
+        not built.
+
+        Parameters
+        ----------
+        real : Trajectory, optional
+            This experiment's :meth:`real_motion` (that of ``records=False`` is enough), computed before (it
+            is not changed).
+        threads : int, optional
+            Estimates run side by side (default: one per core; 1: one after the other, for a process
+            among others that already fill the cores).
+        """
+        _, meas = self.measure(self.real_motion(records=False) if real is None else real)
+        results = _side_by_side(self._jobs(meas, records=False), threads)
+        adaptation = results.pop("observer (adaptive)", None)
+        estimates = {label: (est.q, est.u) if isinstance(est, Trajectory) else est for label, est in results.items()}
+        if adaptation is not None:
+            estimates["observer (adaptive)"] = (adaptation.trajectory.q, adaptation.trajectory.u)
+        return summarize_estimates(self.model, estimates, meas.q, meas.u)
+
+    def _jobs(self, meas: Measurement, records: bool) -> dict[str, Callable[[], object]]:
+        """The estimates to run on a measurement, by label: each job returns a Trajectory (``records``) or
+        its ``(q, u)``; the adaptive observer's its AdaptiveRun."""
+        several = len(self.collision_inputs) > 1
+        jobs: dict[str, Callable[[], object]] = {}
+        if not records:  # the inputs checked and converted once, F's rates made once, for every estimate
+            F = as_samples("F", meas.F, self.model.r)
+            chi = as_chi(meas.chi, self.model.m, F.shape[0])
+            rates: dict[tuple[float, str], np.ndarray | None] = {}
+        for ci in self.collision_inputs:
+            extra = _collision_kwargs(meas, ci)
+            for jump in self.jumps:
+                label = f"observer ({jump}, {ci})" if several else f"observer ({jump})"
+                if records:
+                    observer = SyncObserver(self.model, self.h, jump=jump)
+                    jobs[label] = functools.partial(observer.run, meas.F, meas.chi, q0=self.q0_observer,
+                                                    u0=self.u0_observer, **extra)
+                else:
+                    observer = _observer(self.model, self.h, jump)
+                    jobs[label] = functools.partial(_observer_states, observer, F, chi,
+                                                    _rates(rates, observer.integrator, F), q0=self.q0_observer,
+                                                    u0=self.u0_observer, **extra)
+        if records:
+            jobs["simulation"] = functools.partial(RigidPlant(self.model, self.h).simulate, meas.F,
+                                                   label="simulation")
+        else:
+            integ = _simulation_integrator(self.model, self.h)
+            jobs["simulation"] = functools.partial(_simulation_states, integ, F, _rates(rates, integ, F))
+        if self.adaptive:
+            jobs["observer (adaptive)"], jobs["observer (oracle)"] = self._adaptive_jobs(meas)
+        return jobs
 
     def true_parameters(self) -> dict[str, float]:
         """The real system's parameters as the adaptive observer sees them (per unit of the model's mass,
@@ -378,6 +430,77 @@ def _collision_kwargs(meas: Measurement, collision_input: str) -> dict:
     if collision_input == "time":
         extra["t_collision"] = meas.t_collision
     return extra
+
+
+def _side_by_side(jobs: dict[str, Callable[[], object]], threads: int | None) -> dict[str, object]:
+    """Each job's result by label, ``threads`` of them at a time (default: one per core; the native core
+    releases the GIL)."""
+    workers = min(len(jobs), threads or os.cpu_count() or 1)
+    if workers == 1:
+        return {label: job() for label, job in jobs.items()}
+    with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
+        futures = {label: pool.submit(job) for label, job in jobs.items()}
+    return {label: f.result() for label, f in futures.items()}
+
+
+@functools.lru_cache(maxsize=16)
+def _observer(model: VibroImpactSystem, h: float, jump: str) -> SyncObserver:
+    """The twin's observer of a model (kept for the next experiments on the same model object: it is immutable
+    and its runs take their state from the caller; a singular K warns at the first only)."""
+    return SyncObserver(model, h, jump=jump)
+
+
+@functools.lru_cache(maxsize=16)
+def _simulation_integrator(model: VibroImpactSystem, h: float) -> MoreauJean:
+    """The integrator of the twin's open-loop simulation of a model (kept as :func:`_observer`)."""
+    return RigidPlant(model, h).integrator
+
+
+def _rates(made: dict, integ, F: np.ndarray) -> np.ndarray | None:
+    """``integ.force_rates(F)``, made once for every integrator of the same step and input hold (kept in
+    ``made``)."""
+    key = (integ.h, integ.input_hold)
+    if key not in made:
+        made[key] = integ.force_rates(F)
+    return made[key]
+
+
+def _observer_states(observer: SyncObserver, F: np.ndarray, chi: np.ndarray, rates: np.ndarray | None, q0=None,
+                     u0=None, collisions=None, t_collision=None) -> tuple[np.ndarray, np.ndarray]:
+    """The q and u of ``observer.run(F, chi, …)``, recording nothing else (F checked, chi as floats, ``rates``
+    the integrator's ``force_rates(F)``); a run that dropped a time stamp or rejected an onset is taken again by
+    :meth:`SyncObserver.run`, which warns of it."""
+    integ = observer.integrator
+    counts, t_c = as_collision_inputs(collisions, t_collision, integ.system.m, F.shape[0])
+    state = integ.new_state(q0, u0)
+    out = integ.run(state, F, chi, rates, counts, t_c, outputs=())
+    ended = integ.split_state(state)
+    if ended["stamps_dropped"].any() or ended["rejected"].any():
+        traj = observer.run(F, chi, q0=q0, u0=u0, collisions=collisions, t_collision=t_collision)
+        return traj.q, traj.u
+    return out["q"], out["u"]
+
+
+def _plant_motion(plant: CompliantPlant, F, onsets: bool) -> Trajectory:
+    """``plant.simulate(F)`` with only what a measurement is made of: t, q, u, g, F and chi, and with ``onsets``
+    the onset counts and impact times (a DAQ's counter and edge capture); no impact counts."""
+    integ = plant.integrator
+    F = as_samples("F", F, integ.system.r)
+    N, t0 = F.shape[0], 0.0
+    state = integ.new_state()
+    out = integ.run(state, F, np.zeros((N, integ.system.m)), integ.force_rates(F), t0=t0,
+                    outputs=("g", "closed") + (("onset", "count") if onsets else ()))
+    return Trajectory(t=sample_times(N, integ.h, t0), q=out["q"], u=out["u"], g=out["g"], chi=out["closed"], F=F,
+                      t_impact=np.where(out["onset"] >= 0.0, t0 + out["onset"], np.nan) if onsets else None,
+                      onsets=out["count"].astype(np.int64) if onsets else None,
+                      unconverged_steps=int(integ.split_state(state)["unconverged"][0]), label="real")
+
+
+def _simulation_states(integ: MoreauJean, F: np.ndarray, rates: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """The q and u of a :class:`RigidPlant`'s ``simulate(F)``, ``integ`` its integrator, recording nothing else
+    (F checked, ``rates`` the integrator's ``force_rates(F)``)."""
+    out = integ.run(integ.new_state(), F, np.zeros((F.shape[0], integ.system.m)), rates, outputs=())
+    return out["q"], out["u"]
 
 
 @functools.lru_cache(maxsize=2)
