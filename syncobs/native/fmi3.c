@@ -54,6 +54,9 @@ typedef struct {
     int32_t event_mode;               /* the master uses event mode (eventModeUsed) */
     int32_t early_return;             /* the master allows an early return (earlyReturnAllowed) */
     int32_t rate;                     /* the kind's input field F_rate (-1: none) */
+    int32_t n_rate;                   /* its entries (0: none) */
+    const int32_t *rate_vr;           /* their value references */
+    const int32_t *count_vr;          /* the value references of the m counters (NULL: no clock) */
     int32_t active;                   /* an output clock: ticked and not read since; an input clock: set */
     double before[];                  /* m: the counters at the step's start */
 } clock3;
@@ -79,6 +82,9 @@ static int make_clock(so_fmu *fmu, int event_mode, int early_return)
     clock->early_return = early_return && clock->output;
     clock->rate = field_of(fmu->kind, "F_rate");
     if (clock->rate >= 0 && fmu->kind->fields[clock->rate].causality != SO_INPUT) clock->rate = -1;
+    clock->n_rate = clock->rate >= 0 ? (int32_t)so_dim(fmu->kind->fields[clock->rate].size, &fmu->d) : 0;
+    clock->rate_vr = clock->rate >= 0 ? fmu->vr_of[clock->rate] : NULL;
+    clock->count_vr = clock->collisions >= 0 ? fmu->vr_of[clock->collisions] : NULL;
     fmu->layer = clock;
     return 0;
 }
@@ -342,29 +348,132 @@ static fmi3Status check_vr(so_fmu *fmu, const char *call, const fmi3ValueReferen
         }                                                                      \
     }
 
-#define GETTER(Name, ctype, type, expr)                                                                         \
+/* The usual call, which passes, in one pass over its vector: 1 when every value reference names a variable of
+ * `type` below nvars (not time, the clock or the contact) with none of the access bits `forbidden`, and they
+ * address nValues values. 0 sends the call through check_vr, which says what is wrong (when anything is), and the
+ * values through FOR_VALUES. */
+static inline int passes(const so_fmu *fmu, const fmi3ValueReference vr[], size_t nvr, const void *values,
+                         size_t nValues, type3 type, unsigned forbidden)
+{
+    const uint8_t *access;
+    const int32_t *extent;
+    fmi3ValueReference n;
+    const unsigned mask = ACCESS_TYPE | forbidden;
+    unsigned bad = 0;
+    size_t i, total = 0;
+    if (fmu == NULL || (nvr > 0 && (vr == NULL || values == NULL))) return 0;
+    access = fmu->access3;
+    extent = fmu->extent;
+    n = (fmi3ValueReference)fmu->nvars;
+    for (i = 0; i < nvr; i++) {
+        const fmi3ValueReference r = vr[i];
+        if (r >= n) return 0;
+        bad |= ((unsigned)access[r] & mask) ^ ((unsigned)type + 1);
+        total += (size_t)extent[r];
+    }
+    return bad == 0 && total == nValues;
+}
+
+/* The access bits that make a variable unsettable now (check_vr's `refused`); a terminated instance: all. */
+static inline unsigned unsettable(const so_fmu *fmu)
+{
+    if (fmu->mode == SO_MODE_TERMINATED) return ACCESS_TYPE;
+    return ACCESS_OUTPUT | (fmu->mode == SO_MODE_STEPPING || fmu->mode == SO_MODE_EVENT ? ACCESS_FIXED : 0);
+}
+
+static inline int all_finite(const fmi3Float64 x[], size_t n)
+{
+    size_t i;
+    int finite = 1;
+    for (i = 0; i < n; i++) finite &= isfinite(x[i]) != 0;
+    return finite;
+}
+
+/* The values of a call that passes (a Float64, Int32 or Boolean, held as doubles) copied out: nValues == nvr
+ * (scalars) value by value, else array by array. */
+static inline void copy_out(const so_fmu *fmu, const fmi3ValueReference vr[], size_t nvr, void *values,
+                            size_t nValues, type3 type)
+{
+    const double *x = fmu->values;
+    size_t i, k = 0;
+#define PUT(k, value)                                                          \
+    do {                                                                       \
+        if (type == T_FLOAT64) ((fmi3Float64 *)values)[k] = (value);           \
+        else if (type == T_INT32) ((fmi3Int32 *)values)[k] = (fmi3Int32)(value); \
+        else ((fmi3Boolean *)values)[k] = (value) != 0.0;                      \
+    } while (0)
+    if (nValues == nvr) {
+        for (i = 0; i < nvr; i++) PUT(i, x[vr[i]]);
+        return;
+    }
+    for (i = 0; i < nvr; i++) {
+        const double *from = x + vr[i];
+        const int32_t n = fmu->extent[vr[i]];
+        int32_t e;
+        for (e = 0; e < n; e++, k++) PUT(k, from[e]);
+    }
+#undef PUT
+}
+
+/* The values of a call that passes, copied in (as copy_out). */
+static inline void copy_in(so_fmu *fmu, const fmi3ValueReference vr[], size_t nvr, const void *values,
+                           size_t nValues, type3 type)
+{
+    double *x = fmu->values;
+    size_t i, k = 0;
+#define GET(k)                                                                 \
+    (type == T_FLOAT64 ? ((const fmi3Float64 *)values)[k]                      \
+     : type == T_INT32 ? (double)((const fmi3Int32 *)values)[k]                \
+     : ((const fmi3Boolean *)values)[k] ? 1.0 : 0.0)
+    if (nValues == nvr) {
+        for (i = 0; i < nvr; i++) x[vr[i]] = GET(i);
+        return;
+    }
+    for (i = 0; i < nvr; i++) {
+        double *to = x + vr[i];
+        const int32_t n = fmu->extent[vr[i]];
+        int32_t e;
+        for (e = 0; e < n; e++, k++) to[e] = GET(k);
+    }
+#undef GET
+}
+
+/* A getter: the usual call (fast: 1 for a Float64, Int32 or Boolean getter) in one pass, any other through
+ * check_vr. */
+#define GETTER(Name, ctype, type, expr, fast)                                                             \
     fmi3Status fmi3Get##Name(fmi3Instance instance, const fmi3ValueReference valueReferences[],                   \
                              size_t nValueReferences, ctype values[], size_t nValues)                             \
     {                                                                                                             \
         so_fmu *fmu = (so_fmu *)instance;                                                                         \
+        if ((fast) && passes(fmu, valueReferences, nValueReferences, values, nValues, type, 0)) {                 \
+            copy_out(fmu, valueReferences, nValueReferences, values, nValues, type);                       \
+            return fmi3OK;                                                                                        \
+        }                                                                                                         \
         if (check_vr(fmu, "fmi3Get" #Name, valueReferences, nValueReferences, values, nValues, type, 0) != fmi3OK) \
             return fmi3Error;                                                                                     \
         FOR_VALUES(values[k] = (expr))                                                                            \
         return fmi3OK;                                                                                            \
     }
 
-GETTER(Float64, fmi3Float64, T_FLOAT64, at == fmu->nvars ? fmu->time : fmu->values[at])
-GETTER(Int32, fmi3Int32, T_INT32, at == VR_CONTACT(fmu) ? latest_contact(fmu) : (fmi3Int32)fmu->values[at])
-GETTER(Int64, fmi3Int64, T_ENUMERATION, (fmi3Int64)fmu->values[at])
-GETTER(Boolean, fmi3Boolean, T_BOOLEAN, fmu->values[at] != 0.0)
-GETTER(String, fmi3String, T_STRING, fmu->strings[at] != NULL ? fmu->strings[at] : "")
+GETTER(Float64, fmi3Float64, T_FLOAT64, at == fmu->nvars ? fmu->time : fmu->values[at], 1)
+GETTER(Int32, fmi3Int32, T_INT32, at == VR_CONTACT(fmu) ? latest_contact(fmu) : (fmi3Int32)fmu->values[at], 1)
+GETTER(Int64, fmi3Int64, T_ENUMERATION, (fmi3Int64)fmu->values[at], 0)
+GETTER(Boolean, fmi3Boolean, T_BOOLEAN, fmu->values[at] != 0.0, 1)
+GETTER(String, fmi3String, T_STRING, fmu->strings[at] != NULL ? fmu->strings[at] : "", 0)
 
-/* A setter: `check` on each value (k, at) before anything is stored. */
-#define SETTER(Name, ctype, type, check, store)                                                                  \
+/* A setter: the usual call (fast: 1 for a Float64, Int32 or Boolean setter, whose `check` is finiteness or none)
+ * in one pass; any other: `check` on each value (k, at) before anything is stored. */
+#define SETTER(Name, ctype, type, check, store, fast)                                                     \
     fmi3Status fmi3Set##Name(fmi3Instance instance, const fmi3ValueReference valueReferences[],                   \
                              size_t nValueReferences, const ctype values[], size_t nValues)                       \
     {                                                                                                             \
         so_fmu *fmu = (so_fmu *)instance;                                                                         \
+        if ((fast) && fmu != NULL && passes(fmu, valueReferences, nValueReferences, values, nValues, type,        \
+                                            unsettable(fmu))                                                      \
+            && (type != T_FLOAT64 || all_finite((const fmi3Float64 *)(const void *)values, nValues))) {           \
+            copy_in(fmu, valueReferences, nValueReferences, values, nValues, type);                        \
+            return fmi3OK;                                                                                        \
+        }                                                                                                         \
         if (check_vr(fmu, "fmi3Set" #Name, valueReferences, nValueReferences, values, nValues, type, 1) != fmi3OK) \
             return fmi3Error;                                                                                     \
         FOR_VALUES(check)                                                                                         \
@@ -406,15 +515,15 @@ static fmi3Status store_string(so_fmu *fmu, int32_t at, const char *s)
 }
 
 SETTER(Float64, fmi3Float64, T_FLOAT64, if (!isfinite(values[k])) return bad_float(fmu, at, values[k]),
-       fmu->values[at] = values[k])
-SETTER(Int32, fmi3Int32, T_INT32, ((void)at, (void)k), fmu->values[at] = values[k])
+       fmu->values[at] = values[k], 1)
+SETTER(Int32, fmi3Int32, T_INT32, ((void)at, (void)k), fmu->values[at] = values[k], 1)
 SETTER(Int64, fmi3Int64, T_ENUMERATION,
        if (values[k] < 1 || values[k] > fmu->vars[at].n_items) return bad_item(fmu, at, (long long)values[k]),
-       fmu->values[at] = (double)values[k])
-SETTER(Boolean, fmi3Boolean, T_BOOLEAN, ((void)at, (void)k), fmu->values[at] = values[k] ? 1.0 : 0.0)
+       fmu->values[at] = (double)values[k], 0)
+SETTER(Boolean, fmi3Boolean, T_BOOLEAN, ((void)at, (void)k), fmu->values[at] = values[k] ? 1.0 : 0.0, 1)
 SETTER(String, fmi3String, T_STRING,
        if (values[k] == NULL || strlen(values[k]) >= SO_STRING_MAX) return bad_string(fmu, at, values[k]),
-       if (store_string(fmu, at, values[k]) != fmi3OK) return fmi3Error)
+       if (store_string(fmu, at, values[k]) != fmi3OK) return fmi3Error, 0)
 
 /* ---- stepping ---------------------------------------------------------------------- */
 
@@ -424,7 +533,7 @@ static int counter_rose(const so_fmu *fmu)
     const clock3 *clock = CLOCK(fmu);
     int32_t i;
     for (i = 0; i < fmu->d.m; i++)
-        if (so_fmu_value(fmu, clock->collisions, i) > clock->before[i]) return 1;
+        if (fmu->values[clock->count_vr[i]] > clock->before[i]) return 1;
     return 0;
 }
 
@@ -432,12 +541,11 @@ static int counter_rose(const so_fmu *fmu)
 static int may_return_early(const so_fmu *fmu)
 {
     const clock3 *clock = CLOCK(fmu);
-    int32_t i, n;
-    if (!clock->early_return || !(fmu->kind->internal_step(fmu) > 0.0)) return 0;
-    n = clock->rate >= 0 ? (int32_t)so_dim(fmu->kind->fields[clock->rate].size, &fmu->d) : 0;
-    for (i = 0; i < n; i++)
-        if (so_fmu_value(fmu, clock->rate, i) != 0.0) return 0;
-    return 1;
+    int32_t i;
+    if (!clock->early_return) return 0;
+    for (i = 0; i < clock->n_rate; i++)
+        if (fmu->values[clock->rate_vr[i]] != 0.0) return 0;
+    return fmu->kind->internal_step(fmu) > 0.0;
 }
 
 /* The step one internal step at a time, up to the end of the one in which a counter rose: *early when that is
@@ -477,7 +585,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     clock = CLOCK(fmu);
     *earlyReturn = fmi3False;
     if (clock->output)
-        for (i = 0; i < fmu->d.m; i++) clock->before[i] = so_fmu_value(fmu, clock->collisions, i);
+        for (i = 0; i < fmu->d.m; i++) clock->before[i] = fmu->values[clock->count_vr[i]];
     if (may_return_early(fmu))
         status = step_to_onset(fmu, currentCommunicationPoint, communicationStepSize, earlyReturn);
     else
