@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from syncobs.cosim import load_scenario, run_scenario
+from syncobs.cosim import fmi3, load_scenario, run_scenario
+from syncobs.cosim.fmi3 import Element
 from syncobs.cosim.scenario import parse_scenario
 from syncobs.exceptions import ScenarioError
 from syncobs.mcaplog import read_run
@@ -229,3 +230,49 @@ def test_the_csv_export_of_an_fmi3_log_declares_its_columns_as_that_of_the_fmi2_
         assert {k: v for k, v in columns[3][name].items() if k != "description"} == \
             {k: v for k, v in declared.items() if k != "description"}, name
     assert columns[3]["observer.impacts[1]"]["dtype"] == "int64" and columns[3]["observer.q[1]"]["unit"] == "m"
+
+
+def _var(name, fmi3_type, causality, vr, clocks=()):
+    return Element(name, fmi3.TYPE_NAMES.get(fmi3_type, fmi3_type), fmi3_type, causality, "discrete", vr, None,
+                   None, tuple(clocks), 0, 1)
+
+
+def test_the_clocks_of_our_fmus_pass_the_clock_checks():
+    plant_out = [_var("collision", "Clock", "output", 10), _var("collisions", "Int32", "output", 3, [10]),
+                 _var("t_collision", "Float64", "output", 4, [10]), _var("q", "Float64", "output", 1)]
+    observer_in = [_var("collisions", "Int32", "input", 5, [20]), _var("t_collision", "Float64", "input", 6, [20])]
+    fmi3.check_clocks("s", "plant", plant_out, [], {"collisions", "t_collision"})
+    fmi3.check_clocks("s", "observer", [_var("q_hat", "Float64", "output", 1)], observer_in, set())
+
+
+def test_an_instance_with_an_output_clock_and_connected_clocked_inputs_is_refused():
+    outs = [_var("tick", "Clock", "output", 10), _var("n", "Int32", "output", 3, [10])]
+    ins = [_var("u", "Float64", "input", 5, [20])]
+    with pytest.raises(fmi3.ClockError, match=r"s: both has an output clock and the connected clocked input u "):
+        fmi3.check_clocks("s", "both", outs, ins, {"n"})
+    fmi3.check_clocks("s", "both", outs, [], {"n"})
+
+
+@pytest.mark.parametrize("side", ["input", "output"])
+def test_a_connected_clocked_boolean_is_refused(side):
+    flag = _var("flag", "Boolean", side, 7, [10])
+    outs = [_var("tick", "Clock", "output", 10)] + ([flag] if side == "output" else [])
+    ins = [flag] if side == "input" else []
+    with pytest.raises(fmi3.ClockError, match=r"s: u\.flag is a clocked Boolean \(FMI 3\.0\): the loop exchanges "
+                                              r"clocked Float64 and Int32"):
+        fmi3.check_clocks("s", "u", outs if side == "output" else [], ins, {"flag"})
+    assert issubclass(fmi3.ClockError, ScenarioError)
+
+
+def test_clocked_values_of_another_clock_than_the_instances_are_refused():
+    two = [_var("a", "Clock", "output", 10), _var("b", "Clock", "output", 11),
+           _var("x", "Float64", "output", 3, [10])]
+    with pytest.raises(fmi3.ClockError, match=r"the clocked outputs of u \(x\) are of the clocks 10 \(value "
+                                              r"references\), its output clocks 10, 11: the loop runs one clock"):
+        fmi3.check_clocks("s", "u", two, [], set())
+    by_input_clock = [_var("x", "Float64", "output", 3, [20])]
+    with pytest.raises(fmi3.ClockError, match=r"its output clocks none"):
+        fmi3.check_clocks("s", "u", by_input_clock, [], set())
+    ins = [_var("u1", "Float64", "input", 5, [20]), _var("u2", "Int32", "input", 6, [21])]
+    with pytest.raises(fmi3.ClockError, match=r"the clocked inputs of u \(u1, u2\) are of the clocks 20, 21"):
+        fmi3.check_clocks("s", "u", [], ins, set())

@@ -19,8 +19,8 @@ from fmpy.fmi3 import FMU3Slave
 from ..exceptions import ScenarioError
 from . import fmilog
 
-__all__ = ["Element", "scalar_variables", "index_names", "instantiate", "check_whole_arrays", "TYPE_NAMES",
-           "EXCHANGED"]
+__all__ = ["Element", "ClockError", "scalar_variables", "index_names", "instantiate", "check_whole_arrays",
+           "check_clocks", "TYPE_NAMES", "EXCHANGED"]
 
 TYPE_NAMES = {"Float64": "Real", "Float32": "Real", "Int8": "Integer", "UInt8": "Integer", "Int16": "Integer",
               "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer", "Int64": "Integer", "UInt64": "Integer",
@@ -30,6 +30,12 @@ TYPE_NAMES = {"Float64": "Real", "Float32": "Real", "Int8": "Integer", "UInt8": 
 
 EXCHANGED = ("Float64", "Int32", "Boolean")
 """The FMI 3.0 types the loop exchanges (fmi3Get/SetFloat64, Int32, Boolean)."""
+
+
+class ClockError(ScenarioError):
+    """An arrangement of FMI 3.0 clocks the master's loop does not run (docs/cosim.md, "FMI 3.0"): a connected
+    clocked Boolean, an instance with an output clock and connected clocked inputs, or the clocked values of one
+    instance's outputs (or inputs) under more than one clock."""
 
 
 @dataclass
@@ -94,6 +100,49 @@ def check_whole_arrays(where: str, instance: str, connected: list[Element]) -> N
             base = elements[0].name.split("[")[0]
             raise ScenarioError(f"{where}: {instance}.{base} is an FMI 3.0 array of {elements[0].extent} values set "
                                 f"whole: connect all of it, not {len(elements)}")
+
+
+def check_clocks(where: str, instance: str, outputs: list[Element], inputs: list[Element],
+                 connected_outputs: set[str]) -> None:
+    """The clocks of one instance are ones the loop runs, else :class:`ClockError` naming the variable.
+
+    The loop holds one clock per instance: an output clock, whose clocked outputs it reads when the clock ticks
+    (``fmi3GetClock`` after an ``eventHandlingNeeded``), or an input clock, which it sets with the clocked inputs
+    of the tick. So an instance may not have both an output clock and connected clocked inputs, its clocked
+    outputs (inputs) are all of one output clock (input clock), and its clocked values are Float64 or Int32 (the
+    loop keeps the clocked values between ticks as doubles; a clocked Boolean is not kept).
+
+    Parameters
+    ----------
+    where : str
+        The scenario, for the message.
+    instance : str
+        The instance's name.
+    outputs : list of Element
+        Its output variables (clocks among them).
+    inputs : list of Element
+        Its connected inputs.
+    connected_outputs : set of str
+        The names of its outputs connected to an input.
+    """
+    for v in [v for v in inputs if v.clocks] + [v for v in outputs if v.clocks and v.name in connected_outputs]:
+        if v.fmi3_type == "Boolean":
+            raise ClockError(f"{where}: {instance}.{v.name} is a clocked Boolean (FMI 3.0): the loop exchanges "
+                             "clocked Float64 and Int32 variables only")
+    out_clocks = {v.valueReference for v in outputs if v.fmi3_type == "Clock"}
+    clocked_in = [v for v in inputs if v.clocks]
+    if out_clocks and clocked_in:
+        raise ClockError(f"{where}: {instance} has an output clock and the connected clocked input "
+                         f"{clocked_in[0].name} (FMI 3.0): the loop runs an instance with one clock, an output or "
+                         "an input one")
+    clocked_out = [v for v in outputs if v.clocks and v.fmi3_type in EXCHANGED]
+    for kind, group, allowed in (("outputs", clocked_out, out_clocks), ("inputs", clocked_in, None)):
+        clocks = {c for v in group for c in v.clocks}
+        if len(clocks) > 1 or (allowed is not None and clocks and (len(allowed) != 1 or clocks != allowed)):
+            raise ClockError(f"{where}: the clocked {kind} of {instance} ({', '.join(v.name for v in group)}) are of "
+                             f"the clocks {', '.join(str(c) for c in sorted(clocks))} (value references), its output "
+                             f"clocks {', '.join(str(c) for c in sorted(out_clocks)) or 'none'}: the loop runs one "
+                             "clock per instance, the output clock of its clocked outputs")
 
 
 def _value(element: Element, text: Any) -> Any:

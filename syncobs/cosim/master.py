@@ -1004,8 +1004,9 @@ class _Plan:
         if left_out:
             self.setup._warn(f"{unit.name}: {', '.join(left_out)} not logged: the loop exchanges the FMI 3.0 types "
                              f"{', '.join(fmi3.EXCHANGED)}")
+        fmi3.check_clocks(where, unit.name, outs, ins, {sv.name for s, sv, _, _ in self.setup.links if s == unit.name})
         for v in ins:
-            if v.fmi3_type not in fmi3.EXCHANGED or (v.clocks and v.fmi3_type == "Boolean"):
+            if v.fmi3_type not in fmi3.EXCHANGED:
                 raise ScenarioError(f"{where}: {unit.name}.{v.name} is an FMI 3.0 {v.fmi3_type}: the loop connects "
                                     f"{', '.join(fmi3.EXCHANGED)}")
             if v.clocks and not self.setup.clock_sources.get((unit.name, v.name)):
