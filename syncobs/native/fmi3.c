@@ -29,6 +29,19 @@
 #define SO_FAIL (fmi3Status)so_fmu_fail
 #define IN(mode) (1 << (mode))
 
+/* The slow paths stay out of line, so that the usual call's one pass has a function of its own to be fast in. */
+#if defined(__GNUC__)
+#define SO_NOINLINE __attribute__((noinline))
+#else
+#define SO_NOINLINE
+#endif
+/* An array's few values (the positions, the contacts) copied without the unrolled loop's set-up. */
+#if defined(__clang__)
+#define SO_NO_UNROLL _Pragma("clang loop unroll(disable)")
+#else
+#define SO_NO_UNROLL
+#endif
+
 /* The layer's sender of so_fmu (fmu.h): logMessage, which takes plain text. */
 static void send_fmi3(const so_fmu *fmu, fmi2Status status, const char *category, const char *text)
 {
@@ -311,7 +324,7 @@ static fmi3Status refuse(so_fmu *fmu, const char *call, fmi3ValueReference vr, t
 
 /* The value references name variables of `type` (time only to read it; when setting, variables that may be set
  * now), and nValues is the number of values they address. */
-static fmi3Status check_vr(so_fmu *fmu, const char *call, const fmi3ValueReference vr[], size_t nvr,
+SO_NOINLINE static fmi3Status check_vr(so_fmu *fmu, const char *call, const fmi3ValueReference vr[], size_t nvr,
                            const void *values, size_t nValues, type3 type, int setting)
 {
     size_t i, total = 0;
@@ -410,6 +423,7 @@ static inline void copy_out(const so_fmu *fmu, const fmi3ValueReference vr[], si
         const double *from = x + vr[i];
         const int32_t n = fmu->extent[vr[i]];
         int32_t e;
+        SO_NO_UNROLL
         for (e = 0; e < n; e++, k++) PUT(k, from[e]);
     }
 #undef PUT
@@ -433,6 +447,7 @@ static inline void copy_in(so_fmu *fmu, const fmi3ValueReference vr[], size_t nv
         double *to = x + vr[i];
         const int32_t n = fmu->extent[vr[i]];
         int32_t e;
+        SO_NO_UNROLL
         for (e = 0; e < n; e++, k++) to[e] = GET(k);
     }
 #undef GET
@@ -440,7 +455,15 @@ static inline void copy_in(so_fmu *fmu, const fmi3ValueReference vr[], size_t nv
 
 /* A getter: the usual call (fast: 1 for a Float64, Int32 or Boolean getter) in one pass, any other through
  * check_vr. */
-#define GETTER(Name, ctype, type, expr, fast)                                                             \
+#define GETTER(Name, ctype, type, expr, fast)                                                                   \
+    SO_NOINLINE static fmi3Status get_checked_##Name(so_fmu *fmu, const fmi3ValueReference valueReferences[],    \
+                                                     size_t nValueReferences, ctype values[], size_t nValues)    \
+    {                                                                                                             \
+        if (check_vr(fmu, "fmi3Get" #Name, valueReferences, nValueReferences, values, nValues, type, 0) != fmi3OK) \
+            return fmi3Error;                                                                                     \
+        FOR_VALUES(values[k] = (expr))                                                                            \
+        return fmi3OK;                                                                                            \
+    }                                                                                                             \
     fmi3Status fmi3Get##Name(fmi3Instance instance, const fmi3ValueReference valueReferences[],                   \
                              size_t nValueReferences, ctype values[], size_t nValues)                             \
     {                                                                                                             \
@@ -449,10 +472,7 @@ static inline void copy_in(so_fmu *fmu, const fmi3ValueReference vr[], size_t nv
             copy_out(fmu, valueReferences, nValueReferences, values, nValues, type);                       \
             return fmi3OK;                                                                                        \
         }                                                                                                         \
-        if (check_vr(fmu, "fmi3Get" #Name, valueReferences, nValueReferences, values, nValues, type, 0) != fmi3OK) \
-            return fmi3Error;                                                                                     \
-        FOR_VALUES(values[k] = (expr))                                                                            \
-        return fmi3OK;                                                                                            \
+        return get_checked_##Name(fmu, valueReferences, nValueReferences, values, nValues);                       \
     }
 
 GETTER(Float64, fmi3Float64, T_FLOAT64, at == fmu->nvars ? fmu->time : fmu->values[at], 1)
@@ -464,6 +484,16 @@ GETTER(String, fmi3String, T_STRING, fmu->strings[at] != NULL ? fmu->strings[at]
 /* A setter: the usual call (fast: 1 for a Float64, Int32 or Boolean setter, whose `check` is finiteness or none)
  * in one pass; any other: `check` on each value (k, at) before anything is stored. */
 #define SETTER(Name, ctype, type, check, store, fast)                                                     \
+    SO_NOINLINE static fmi3Status set_checked_##Name(so_fmu *fmu, const fmi3ValueReference valueReferences[],    \
+                                                     size_t nValueReferences, const ctype values[],             \
+                                                     size_t nValues)                                              \
+    {                                                                                                             \
+        if (check_vr(fmu, "fmi3Set" #Name, valueReferences, nValueReferences, values, nValues, type, 1) != fmi3OK) \
+            return fmi3Error;                                                                                     \
+        FOR_VALUES(check)                                                                                         \
+        FOR_VALUES(store)                                                                                         \
+        return fmi3OK;                                                                                            \
+    }                                                                                                             \
     fmi3Status fmi3Set##Name(fmi3Instance instance, const fmi3ValueReference valueReferences[],                   \
                              size_t nValueReferences, const ctype values[], size_t nValues)                       \
     {                                                                                                             \
@@ -474,11 +504,7 @@ GETTER(String, fmi3String, T_STRING, fmu->strings[at] != NULL ? fmu->strings[at]
             copy_in(fmu, valueReferences, nValueReferences, values, nValues, type);                        \
             return fmi3OK;                                                                                        \
         }                                                                                                         \
-        if (check_vr(fmu, "fmi3Set" #Name, valueReferences, nValueReferences, values, nValues, type, 1) != fmi3OK) \
-            return fmi3Error;                                                                                     \
-        FOR_VALUES(check)                                                                                         \
-        FOR_VALUES(store)                                                                                         \
-        return fmi3OK;                                                                                            \
+        return set_checked_##Name(fmu, valueReferences, nValueReferences, values, nValues);                       \
     }
 
 static fmi3Status bad_float(so_fmu *fmu, int32_t at, double x)
