@@ -3,6 +3,7 @@ fmpy and the standard's XSD accept, arrays of their dimensions, binaries that ex
 fmpy simulating each alone with the numbers of the FMI 2.0 FMU of the same declaration, and the FMU state."""
 
 import ctypes
+import math
 import re
 import subprocess
 import sys
@@ -191,6 +192,40 @@ def test_an_array_value_reference_addresses_all_its_entries(fmus, paper):
         with pytest.raises(FMICallException):
             fmu.setInt64([jump], [4])
         assert "not an item of its Enumeration: 1 (K), 2 (M), 3 (none)" in messages[-1]
+    finally:
+        fmu.freeInstance()
+
+
+def test_the_calls_the_one_pass_getters_and_setters_hand_on_are_refused_as_before(fmus, paper):
+    fmu, var, messages = _slave(fmus["3.0"]["SyncObserver"])
+    try:
+        q0, h, t = var["q0"].valueReference, var["h"].valueReference, var["time"].valueReference
+        fixed = next(v for v in var.values() if v.causality == "parameter" and v.variability == "fixed"
+                     and v.type == "Float64" and not v.shape)
+        out = next(v for v in var.values() if v.causality == "output" and v.type == "Float64")
+        flag = next(v for v in var.values() if v.causality == "output" and v.type == "Boolean")
+        assert fmu.getFloat64([h, q0, h], 4) == [H, 0.0, 0.0, H]  # scalars and an array in one call
+        assert fmu.getFloat64([t], 1) == [0.0]  # time: past the variables' value references
+        assert fmu.getBoolean([flag.valueReference]) == [False]
+        with pytest.raises(FMICallException):
+            fmu.setFloat64([out.valueReference], [0.0] * (math.prod(int(d) for d in out.shape or ())))
+        assert f"fmi3SetFloat64: {out.name}" in messages[-1] and "is an output and cannot be set" in messages[-1]
+        with pytest.raises(FMICallException):
+            fmu.setFloat64([t], [1.0])
+        assert "time (value reference" in messages[-1]
+        fmu.enterInitializationMode(startTime=0.0)
+        fmu.exitInitializationMode()
+        with pytest.raises(FMICallException):
+            fmu.setFloat64([fixed.valueReference], [1.0])
+        assert f"{fixed.name} is a fixed parameter" in messages[-1]
+        inp = next(v for v in var.values() if v.causality == "input" and v.type == "Float64")
+        n = math.prod(int(d) for d in inp.shape or ())
+        fmu.setFloat64([inp.valueReference], [0.5] * n)
+        assert fmu.getFloat64([inp.valueReference], n) == [0.5] * n
+        fmu.terminate()
+        with pytest.raises(FMICallException):
+            fmu.setFloat64([inp.valueReference], [0.25] * n)
+        assert "the instance is terminated" in messages[-1]
     finally:
         fmu.freeInstance()
 

@@ -387,10 +387,9 @@ static inline int passes(const so_fmu *fmu, const fmi3ValueReference vr[], size_
     return bad == 0 && total == nValues;
 }
 
-/* The access bits that make a variable unsettable now (check_vr's `refused`); a terminated instance: all. */
+/* The access bits that make a variable unsettable now (check_vr's `refused`; a terminated instance sets none). */
 static inline unsigned unsettable(const so_fmu *fmu)
 {
-    if (fmu->mode == SO_MODE_TERMINATED) return ACCESS_TYPE;
     return ACCESS_OUTPUT | (fmu->mode == SO_MODE_STEPPING || fmu->mode == SO_MODE_EVENT ? ACCESS_FIXED : 0);
 }
 
@@ -469,7 +468,7 @@ static inline void copy_in(so_fmu *fmu, const fmi3ValueReference vr[], size_t nv
     {                                                                                                             \
         so_fmu *fmu = (so_fmu *)instance;                                                                         \
         if ((fast) && passes(fmu, valueReferences, nValueReferences, values, nValues, type, 0)) {                 \
-            copy_out(fmu, valueReferences, nValueReferences, values, nValues, type);                       \
+            copy_out(fmu, valueReferences, nValueReferences, values, nValues, type);                              \
             return fmi3OK;                                                                                        \
         }                                                                                                         \
         return get_checked_##Name(fmu, valueReferences, nValueReferences, values, nValues);                       \
@@ -498,10 +497,10 @@ GETTER(String, fmi3String, T_STRING, fmu->strings[at] != NULL ? fmu->strings[at]
                              size_t nValueReferences, const ctype values[], size_t nValues)                       \
     {                                                                                                             \
         so_fmu *fmu = (so_fmu *)instance;                                                                         \
-        if ((fast) && fmu != NULL && passes(fmu, valueReferences, nValueReferences, values, nValues, type,        \
-                                            unsettable(fmu))                                                      \
+        if ((fast) && fmu != NULL && fmu->mode != SO_MODE_TERMINATED                                              \
+            && passes(fmu, valueReferences, nValueReferences, values, nValues, type, unsettable(fmu))             \
             && (type != T_FLOAT64 || all_finite((const fmi3Float64 *)(const void *)values, nValues))) {           \
-            copy_in(fmu, valueReferences, nValueReferences, values, nValues, type);                        \
+            copy_in(fmu, valueReferences, nValueReferences, values, nValues, type);                               \
             return fmi3OK;                                                                                        \
         }                                                                                                         \
         return set_checked_##Name(fmu, valueReferences, nValueReferences, values, nValues);                       \
