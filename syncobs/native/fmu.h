@@ -110,8 +110,9 @@ struct so_fmu {
     int32_t **vr_of;                  /* per field of the kind: the value reference of each entry */
     uint8_t *access;                  /* by value reference, for the checks of Get/Set: SO_ACCESS_* (fmi2.c) */
     int32_t derivs_lo, derivs_hi;     /* the value references [lo, hi) that hold derivatives set for this step */
-    double steps_of, steps_h;         /* the last communication step and internal step fmi2DoStep checked ... */
-    int64_t steps_n;                  /* ... and its internal steps */
+    double steps_of[2], steps_h[2];   /* the last two communication steps and internal steps a doStep checked
+                                       * (the FMI 3.0 master's t_{k+1} - t_k takes two bit patterns in turn) ... */
+    int64_t steps_n[2];               /* ... and their internal steps */
     double t0, stop_time;
     int32_t stop_defined;
     int64_t k;                        /* internal steps done: t = t0 + k h */

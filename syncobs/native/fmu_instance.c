@@ -801,13 +801,18 @@ fmi2Status so_fmu_do_step(so_fmu *fmu, const char *call, double t, double step)
         return SO_FAIL(fmu, "%s at t = %s s, but the FMU is at t = %s s", call, so_repr_double(t, a, sizeof a),
                        so_repr_double(fmu->time, b, sizeof b));
     if (h > 0.0) {
-        if (step == fmu->steps_of && h == fmu->steps_h) {
-            nsteps = fmu->steps_n;  /* the step checked before */
+        if (step == fmu->steps_of[0] && h == fmu->steps_h[0]) {
+            nsteps = fmu->steps_n[0];  /* the step checked before */
+        } else if (step == fmu->steps_of[1] && h == fmu->steps_h[1]) {
+            nsteps = fmu->steps_n[1];
         } else {
             if ((nsteps = so_fmu_steps_in(fmu, step, h)) < 0) return fmi2Error;
-            fmu->steps_of = step;
-            fmu->steps_h = h;
-            fmu->steps_n = nsteps;
+            fmu->steps_of[1] = fmu->steps_of[0];
+            fmu->steps_h[1] = fmu->steps_h[0];
+            fmu->steps_n[1] = fmu->steps_n[0];
+            fmu->steps_of[0] = step;
+            fmu->steps_h[0] = h;
+            fmu->steps_n[0] = nsteps;
         }
     }
     if (fmu->kind->do_step(fmu, nsteps, t + step) != 0) return fmi2Error;
