@@ -519,6 +519,33 @@ def test_the_plant_clock_ticks_after_each_onset_with_its_time_and_contact(fmus):
     assert contacts == [1] * len(ticks)
 
 
+def test_the_plant_asks_for_event_handling_only_in_a_step_that_ticked_whether_or_not_its_clock_is_read(fmus):
+    """A master may enter event mode and leave it without fmi3GetClock (Reference-FMUs' fmusim does): the
+    plant asks again only at the next onset, the steps the 2.0 kind's counter rose in."""
+    N = STEPS
+    F = FORCE[:N]
+    two = simulate_fmu(str(fmus["2.0"]["ImpactPlant"]), stop_time=(N - 1) * H, step_size=H, output_interval=H,
+                       input=np.array(list(zip(np.arange(N) * H, F)), dtype=[("time", float), ("F[1]", float)]),
+                       output=["collisions[1]"], start_values={"q0[2]": 1.5e-3, "u0[2]": 0.1})
+    rose = np.flatnonzero(np.diff(two["collisions[1]"]) > 0)
+    assert rose.size >= 3
+    fmu, vr, _ = _clock_slave(fmus["3.0"]["ImpactPlant"], "plant", PLANT_START)
+    asked = []
+    try:
+        for k in range(N - 1):
+            fmu.setFloat64([vr["F"]], [F[k]])
+            if fmu.doStep(k * H, H)[0]:
+                asked.append(k)
+                fmu.enterEventMode()
+                fmu.updateDiscreteStates()
+                fmu.enterStepMode()
+        fmu.enterEventMode()
+        assert fmu.getClock([vr["collision"]]) == [True]  # ticked and never read: still active
+    finally:
+        fmu.freeInstance()
+    np.testing.assert_array_equal(asked, rose)
+
+
 def test_an_observer_fed_through_its_input_clock_equals_one_fed_the_counter_every_step(fmus):
     """A small master: the FMI 3.0 plant's clock ticks, and the collision goes to the FMI 3.0 observer in event mode
     (clock, counter, located time); the FMI 2.0 pair passes the counter and the time at every step. Same q."""

@@ -603,6 +603,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     fmi3Status status;
     clock3 *clock;
     int32_t i;
+    int ticked;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (require_mode(fmu, "fmi3DoStep", IN(SO_MODE_STEPPING)) != fmi3OK) return fmi3Error;
     if (eventHandlingNeeded == NULL || terminateSimulation == NULL || earlyReturn == NULL || lastSuccessfulTime == NULL)
@@ -615,8 +616,9 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
         status = step_to_onset(fmu, currentCommunicationPoint, communicationStepSize, earlyReturn);
     else
         status = (fmi3Status)so_fmu_do_step(fmu, "fmi3DoStep", currentCommunicationPoint, communicationStepSize);
-    if (clock->output && status == fmi3OK && counter_rose(fmu)) clock->active = 1;
-    *eventHandlingNeeded = clock->event_mode && clock->active;
+    ticked = clock->output && status == fmi3OK && counter_rose(fmu);
+    if (ticked) clock->active = 1;
+    *eventHandlingNeeded = clock->event_mode && ticked;  /* an event of this step only, read or not */
     *terminateSimulation = fmi3False;
     *lastSuccessfulTime = fmu->time;
     return status;
