@@ -46,8 +46,8 @@ def test_fmi_3_refuses_our_fmus_of_the_pythonfmu_kind():
 
 
 def _in(folder: Path, scenario, name: str = "m.csv", **changes):
-    """The scenario with its twin measurement written into ``folder`` (a CSV: it keeps the counter and the
-    stamps) and ``changes``."""
+    """The scenario with its twin measurement, with its counter and stamps, written into ``folder`` and
+    ``changes``."""
     import dataclasses
 
     from syncobs.cosim.scenario import Measurement
