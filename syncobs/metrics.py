@@ -37,6 +37,8 @@ __all__ = [
 DEFAULT_IMPACT_WINDOW = 1e-3
 """Time to contact within which the reset map J acts, s."""
 
+_DEPENDENT = "the reset map met contacts whose directions are dependent"
+
 
 def _pair(q_hat, u_hat, q, u, n: int | str = "n") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The four records checked against q: finite, shape (N, n) (n: the system's, or q's own)."""
@@ -68,9 +70,8 @@ def paper_errors(q_hat, u_hat, q, u) -> tuple[float, float]:
 
 def _maxima(q: np.ndarray, u: np.ndarray) -> tuple[float, float]:
     """``max_k ‖q_k‖₂`` and ``max_k ‖u_k‖₂``, the paper measure's scales (refused when zero)."""
-    zero = np.zeros(q.shape)
-    qmax = float(np.max(_row_norms(q, zero)))
-    umax = float(np.max(_row_norms(u, zero if u.shape == q.shape else np.zeros(u.shape))))
+    qmax = float(np.max(_row_norms(q)))
+    umax = float(np.max(_row_norms(u)))
     if qmax == 0.0 or umax == 0.0:
         raise ParameterRangeError("the measurement never leaves zero: the paper measure is undefined")
     return qmax, umax
@@ -82,18 +83,24 @@ def euclidean_errors(q_hat, u_hat, q, u) -> tuple[np.ndarray, np.ndarray]:
     return _row_norms(q_hat, q), _row_norms(u_hat, u)
 
 
-def _row_norms(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``‖a_k − b_k‖₂`` per row; a, b of shape (N, n) (``so_row_norms``)."""
-    a, b = np.ascontiguousarray(a, dtype=float), np.ascontiguousarray(b, dtype=float)
+def _row_norms(a: np.ndarray, b: np.ndarray | None = None) -> np.ndarray:
+    """``‖a_k − b_k‖₂`` per row (``‖a_k‖₂`` without b); a, b of shape (N, n) (``so_row_norms``)."""
+    a = np.ascontiguousarray(a, dtype=float)
+    b = None if b is None else np.ascontiguousarray(b, dtype=float)
     out = np.empty(a.shape[0])
-    native.lib().so_row_norms(a.shape[0], a.shape[1], native.pointer(a), native.pointer(b), native.pointer(out))
+    native.lib().so_row_norms(a.shape[0], a.shape[1], native.pointer(a), None if b is None else native.pointer(b),
+                              native.pointer(out))
     return out
 
 
 def energy_norm(system: VibroImpactSystem, dq: np.ndarray, du: np.ndarray) -> np.ndarray:
     """``√(duᵀ M du + dqᵀ K dq)`` per sample, √J; dq, du of shape (N, n)."""
     dq = as_native("dq", dq, ("N", system.n))
-    du = as_native("du", du, (dq.shape[0], system.n))
+    return _energy_norms(system, dq, as_native("du", du, (dq.shape[0], system.n)))
+
+
+def _energy_norms(system: VibroImpactSystem, dq: np.ndarray, du: np.ndarray) -> np.ndarray:
+    """:func:`energy_norm` of checked records (``so_energy_norms``)."""
     out = np.empty(dq.shape[0])
     native.lib().so_energy_norms(dq.shape[0], dq.shape[1], native.pointer(system.M), native.pointer(system.K),
                                  native.pointer(dq), native.pointer(du), native.pointer(out))
@@ -123,27 +130,53 @@ def reset_map(system: VibroImpactSystem, q: np.ndarray, u: np.ndarray,
     q = as_native("q", q, ("N", system.n))
     u = as_native("u", u, (q.shape[0], system.n))
     out = np.empty_like(u)
-    if system.m == 0:
+    arrays = _reset_operators(system)
+    if arrays is None:
         out[:] = u
         return out
-    M_inv_W = np.ascontiguousarray(np.linalg.solve(system.M, system.W))
-    G = np.ascontiguousarray(system.W.T @ M_inv_W)
-    arrays = [np.ascontiguousarray(a, dtype=float) for a in (system.W, system.w, system.restitution, M_inv_W, G)]
     if native.lib().so_reset_map(u.shape[0], system.n, system.m, *(native.pointer(a) for a in arrays),
                                  float(window), native.pointer(q), native.pointer(u),
                                  native.pointer(out)) != native.status("ok"):
-        raise ParameterRangeError("the reset map met contacts whose directions are dependent")
+        raise ParameterRangeError(_DEPENDENT)
     return out
 
 
-def _error_terms(M, K, q_hat, u_hat, u_hat_reset, q, u, u_reset, d_out) -> tuple[float, float, float, float]:
+def _reset_operators(system: VibroImpactSystem) -> list[np.ndarray] | None:
+    """What ``so_reset_map`` reads of the model: W, w, ε, M⁻¹W and G = WᵀM⁻¹W (None without contacts)."""
+    if system.m == 0:
+        return None
+    M_inv_W = np.ascontiguousarray(np.linalg.solve(system.M, system.W))
+    G = np.ascontiguousarray(system.W.T @ M_inv_W)
+    return [np.ascontiguousarray(a, dtype=float) for a in (system.W, system.w, system.restitution, M_inv_W, G)]
+
+
+def _error_terms(M, K, q_hat, u_hat, u_hat_reset, q, u, u_reset,
+                 d_out: np.ndarray | None = None) -> tuple[float, float, float, float]:
     """One pass over the samples (``so_error_terms``): ``d_k`` of :func:`peaking_free_error` into
-    ``d_out``; returns the sums of ``‖dq‖₂, ‖du‖₂, ‖dx‖_E`` and d."""
+    ``d_out`` (if given); returns the sums of ``‖dq‖₂, ‖du‖₂, ‖dx‖_E`` and d."""
     arrays = [np.ascontiguousarray(a, dtype=float) for a in (M, K, q_hat, u_hat, u_hat_reset, q, u, u_reset)]
     sums = np.empty(4)
     N, n = arrays[5].shape
-    native.lib().so_error_terms(N, n, *(native.pointer(a) for a in arrays), native.pointer(d_out),
-                                native.pointer(sums))
+    native.lib().so_error_terms(N, n, *(native.pointer(a) for a in arrays),
+                                None if d_out is None else native.pointer(d_out), native.pointer(sums))
+    return tuple(float(v) for v in sums)
+
+
+def _summary_terms(system: VibroImpactSystem, operators: list[np.ndarray] | None, q_hat: np.ndarray,
+                   u_hat: np.ndarray, q: np.ndarray, u: np.ndarray,
+                   window: float) -> tuple[float, float, float, float]:
+    """:func:`_error_terms`' sums with the reset maps ``J(x)`` and ``J(x̂)`` taken sample by sample in the same
+    pass (``so_summary_terms``), bit for bit those of :func:`reset_map`; checked records, the model's
+    :func:`_reset_operators`."""
+    if not window >= 0.0:
+        raise ParameterRangeError(f"window = {window} must be ≥ 0")
+    M, K = (np.ascontiguousarray(a, dtype=float) for a in (system.M, system.K))
+    pointers = [None] * 5 if operators is None else [native.pointer(a) for a in operators]
+    sums = np.empty(4)
+    if native.lib().so_summary_terms(q.shape[0], system.n, system.m, native.pointer(M), native.pointer(K), *pointers,
+                                     float(window), *(native.pointer(a) for a in (q_hat, u_hat, q, u)),
+                                     native.pointer(sums)) != native.status("ok"):
+        raise ParameterRangeError(_DEPENDENT)
     return tuple(float(v) for v in sums)
 
 
@@ -222,9 +255,16 @@ def summarize_models(estimates, q, u, window: float = DEFAULT_IMPACT_WINDOW) -> 
         ``summarize(system, q_hat, u_hat, q, u, window)`` of each, bit for bit.
     """
     refs: dict[tuple, _Reference] = {}
+    checked: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     out = {}
     for label, (system, q_hat, u_hat) in estimates.items():
-        q_hat, u_hat, q_checked, u_checked = _pair(q_hat, u_hat, q, u, system.n)
+        if system.n in checked:
+            q_checked, u_checked = checked[system.n]
+            N = q_checked.shape[0]
+            q_hat, u_hat = as_samples("q_hat", q_hat, system.n, N), as_samples("u_hat", u_hat, system.n, N)
+        else:
+            q_hat, u_hat, q_checked, u_checked = _pair(q_hat, u_hat, q, u, system.n)
+            checked[system.n] = q_checked, u_checked
         key = _model_key(system)
         if key not in refs:
             refs[key] = _Reference(system, q_checked, u_checked, window)
@@ -240,25 +280,23 @@ def _model_key(system: VibroImpactSystem) -> tuple:
 
 
 class _Reference:
-    """A measurement's maxima and reset map, shared by the summaries of its estimates."""
+    """A measurement's maxima, energy-norm scale and the model's reset operators, shared by the summaries of its
+    estimates."""
 
     def __init__(self, system: VibroImpactSystem, q: np.ndarray, u: np.ndarray, window: float) -> None:
         self.system, self.q, self.u, self.window = system, q, u, window
         self.qmax, self.umax = _maxima(q, u)
-        self.scale = float(np.max(energy_norm(system, q, u)))
-        self.u_reset = None
+        self.scale = float(np.max(_energy_norms(system, q, u)))
+        self.operators = _reset_operators(system)
 
     def summary(self, q_hat: np.ndarray, u_hat: np.ndarray, d: np.ndarray | None = None) -> ErrorSummary:
         N = self.q.shape[0]
         if d is None:
-            if self.u_reset is None:
-                self.u_reset = reset_map(self.system, self.q, self.u, self.window)
-            u_reset, u_hat_reset = self.u_reset, reset_map(self.system, q_hat, u_hat, self.window)
+            s_q, s_u, s_e, s_d = _summary_terms(self.system, self.operators, q_hat, u_hat, self.q, self.u,
+                                                self.window)
         else:
-            u_reset, u_hat_reset = self.u, u_hat
-        s_q, s_u, s_e, s_d = _error_terms(self.system.M, self.system.K, q_hat, u_hat, u_hat_reset, self.q, self.u,
-                                          u_reset, np.empty(N))
-        if d is not None:
+            s_q, s_u, s_e, _ = _error_terms(self.system.M, self.system.K, q_hat, u_hat, u_hat, self.q, self.u,
+                                            self.u)
             s_d = float(np.sum(d))
         return ErrorSummary(e_q=100.0 * s_q / N / self.qmax, e_u=100.0 * s_u / N / self.umax,
                             e_E=100.0 * s_e / N / self.scale, e_pf=100.0 * s_d / N / self.scale)

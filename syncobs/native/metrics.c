@@ -1,7 +1,8 @@
 /* The error measures of docs/design.md §6 over whole records: Euclidean and energy norms of the
- * error, and the one pass behind the peaking-free measure. Each pass is an always-inline function of the
- * dimensions, called with n = 2 (and m = 1: the paper's systems) as constants so that their loops of known
- * length unroll, and with the caller's dimensions otherwise: the same operations in the same order. */
+ * error, the velocity reset map, and the one pass behind the peaking-free measure. Each pass is an
+ * always-inline function of the dimensions, called with n = 2 (and m = 1: the paper's systems) as constants
+ * so that its loops of known length unroll, and with the caller's dimensions otherwise: the same operations in
+ * the same order. */
 #include <math.h>
 #include <stdlib.h>
 
@@ -20,7 +21,7 @@ SO_INLINE void row_norms_of(int64_t N, int32_t n, const double *a, const double 
     for (k = 0; k < N; k++) {
         double acc = 0.0;
         for (i = 0; i < n; i++) {
-            const double d = a[k * n + i] - b[k * n + i];
+            const double d = b == NULL ? a[k * n + i] : a[k * n + i] - b[k * n + i];
             acc += d * d;
         }
         out[k] = sqrt(acc);
@@ -29,8 +30,14 @@ SO_INLINE void row_norms_of(int64_t N, int32_t n, const double *a, const double 
 
 void so_row_norms(int64_t N, int32_t n, const double *a, const double *b, double *out)
 {
-    if (n == 2) row_norms_of(N, 2, a, b, out);
-    else row_norms_of(N, n, a, b, out);
+    if (b == NULL) {
+        if (n == 2) row_norms_of(N, 2, a, NULL, out);
+        else row_norms_of(N, n, a, NULL, out);
+    } else if (n == 2) {
+        row_norms_of(N, 2, a, b, out);
+    } else {
+        row_norms_of(N, n, a, b, out);
+    }
 }
 
 SO_INLINE double quadratic(int32_t n, const double *A, const double *x)
@@ -59,102 +66,132 @@ void so_energy_norms(int64_t N, int32_t n, const double *M, const double *K, con
     else energy_norms_of(N, n, M, K, dq, du, out);
 }
 
-/* so_error_terms for the dimension n, with scratch of 4 n doubles. */
-SO_INLINE void error_terms_of(int64_t N, int32_t n, const double *M, const double *K, const double *q_hat,
-                              const double *u_hat, const double *u_hat_reset, const double *q, const double *u,
-                              const double *u_reset, double *d_out, double *sums, double *dq)
+/* The running sums of so_error_terms: ||dq||_2, ||du||_2, ||dx||_E and d. */
+typedef struct {
+    double q, u, e, d;
+} error_sums;
+
+/* The terms of one sample (n values of each record from its row): d_k returned, the sums advanced; scratch of
+ * 4 n doubles. The minimum of the three energy-norm errors is sqrt(dq^T K dq + min du^T M du), the square root
+ * being monotone. */
+SO_INLINE double error_row(int32_t n, const double *M, const double *K, const double *q_hat, const double *u_hat,
+                           const double *u_hat_reset, const double *q, const double *u, const double *u_reset,
+                           error_sums *s, double *dq)
 {
     double *d1 = dq + n, *d2 = d1 + n, *d3 = d2 + n;
-    double s_q = 0.0, s_u = 0.0, s_e = 0.0, s_d = 0.0;
-    int64_t k;
+    double nq = 0.0, nu = 0.0, eq, e1, e2, e3, dk;
     int32_t i;
-    for (k = 0; k < N; k++) {
-        const int64_t o = k * n;
-        double nq = 0.0, nu = 0.0, eq, e1, e2, e3, dk;
-        for (i = 0; i < n; i++) {
-            dq[i] = q_hat[o + i] - q[o + i];
-            d1[i] = u_hat[o + i] - u[o + i];
-            d2[i] = u_hat[o + i] - u_reset[o + i];
-            d3[i] = u_hat_reset[o + i] - u[o + i];
-            nq += dq[i] * dq[i];
-            nu += d1[i] * d1[i];
-        }
-        eq = quadratic(n, K, dq);
-        e1 = quadratic(n, M, d1);
-        e2 = quadratic(n, M, d2);
-        e3 = quadratic(n, M, d3);
-        dk = sqrt(fmax(eq + fmin(e1, fmin(e2, e3)), 0.0));
-        d_out[k] = dk;
-        s_q += sqrt(nq);
-        s_u += sqrt(nu);
-        s_e += sqrt(fmax(eq + e1, 0.0));
-        s_d += dk;
+    for (i = 0; i < n; i++) {
+        dq[i] = q_hat[i] - q[i];
+        d1[i] = u_hat[i] - u[i];
+        d2[i] = u_hat[i] - u_reset[i];
+        d3[i] = u_hat_reset[i] - u[i];
+        nq += dq[i] * dq[i];
+        nu += d1[i] * d1[i];
     }
-    sums[0] = s_q;
-    sums[1] = s_u;
-    sums[2] = s_e;
-    sums[3] = s_d;
+    eq = quadratic(n, K, dq);
+    e1 = quadratic(n, M, d1);
+    e2 = quadratic(n, M, d2);
+    e3 = quadratic(n, M, d3);
+    dk = sqrt(fmax(eq + fmin(e1, fmin(e2, e3)), 0.0));
+    s->q += sqrt(nq);
+    s->u += sqrt(nu);
+    s->e += sqrt(fmax(eq + e1, 0.0));
+    s->d += dk;
+    return dk;
 }
 
-/* d_k = min(||x^ - x||_E, ||x^ - J(x)||_E, ||J(x^) - x||_E) into d_out; the minimum of the three is
- * sqrt(dq^T K dq + min du^T M du), the square root being monotone. sums = sums of ||dq||_2, ||du||_2,
- * ||dx||_E and d (NaN when out of memory). */
+SO_INLINE void store_sums(const error_sums *s, double *sums)
+{
+    sums[0] = s->q;
+    sums[1] = s->u;
+    sums[2] = s->e;
+    sums[3] = s->d;
+}
+
+SO_INLINE void error_terms_of(int64_t N, int32_t n, const double *M, const double *K, const double *q_hat,
+                              const double *u_hat, const double *u_hat_reset, const double *q, const double *u,
+                              const double *u_reset, double *d_out, double *sums, double *scratch)
+{
+    error_sums s = {0.0, 0.0, 0.0, 0.0};
+    int64_t k;
+    for (k = 0; k < N; k++) {
+        const int64_t o = k * n;
+        const double dk = error_row(n, M, K, q_hat + o, u_hat + o, u_hat_reset + o, q + o, u + o, u_reset + o, &s,
+                                    scratch);
+        if (d_out != NULL) d_out[k] = dk;
+    }
+    store_sums(&s, sums);
+}
+
+/* d_k = min(||x^ - x||_E, ||x^ - J(x)||_E, ||J(x^) - x||_E) into d_out (unless NULL); sums = sums of ||dq||_2,
+ * ||du||_2, ||dx||_E and d (NaN when out of memory). */
 void so_error_terms(int64_t N, int32_t n, const double *M, const double *K, const double *q_hat,
                     const double *u_hat, const double *u_hat_reset, const double *q, const double *u,
                     const double *u_reset, double *d_out, double *sums)
 {
-    double scratch[4 * 2], *dq;
+    double scratch2[4 * 2], *scratch;
     if (n == 2) {
-        error_terms_of(N, 2, M, K, q_hat, u_hat, u_hat_reset, q, u, u_reset, d_out, sums, scratch);
+        error_terms_of(N, 2, M, K, q_hat, u_hat, u_hat_reset, q, u, u_reset, d_out, sums, scratch2);
         return;
     }
-    dq = malloc(sizeof(double) * 4 * (size_t)n);
-    if (dq == NULL) {
+    scratch = malloc(sizeof(double) * 4 * (size_t)n);
+    if (scratch == NULL) {
         sums[0] = sums[1] = sums[2] = sums[3] = NAN;
         return;
     }
-    error_terms_of(N, n, M, K, q_hat, u_hat, u_hat_reset, q, u, u_reset, d_out, sums, dq);
-    free(dq);
+    error_terms_of(N, n, M, K, q_hat, u_hat, u_hat_reset, q, u, u_reset, d_out, sums, scratch);
+    free(scratch);
 }
 
-/* so_reset_map for the dimensions n, m, with scratch gam (m*m + 3m + 1 doubles) and near (m + 1). */
-SO_INLINE int reset_map_of(int64_t N, int32_t n, int32_t m, const double *W, const double *w, const double *eps,
-                           const double *MinvW, const double *G, double window, const double *q, const double *u,
-                           double *u_out, double *gam, int32_t *near)
+/* The model's side of the reset map: W (n x m), w, eps (m), M^-1 W (n x m), G = W^T M^-1 W (m x m). */
+typedef struct {
+    const double *W, *w, *eps, *MinvW, *G;
+    double window;
+} reset_model;
+
+/* u+ of one sample into out (n); scratch gam of m*m + 3m + 1 doubles, near of m + 1. Returns 0 or SO_FAILED
+ * (a singular G_AA). */
+SO_INLINE int reset_row(int32_t n, int32_t m, const reset_model *r, const double *qk, const double *uk, double *out,
+                        double *gam, int32_t *near)
 {
     double *A = gam + m, *b = A + m * m;
-    int64_t k;
-    int status = 0;
-    for (k = 0; k < N && status == 0; k++) {
-        const double *qk = q + k * n, *uk = u + k * n;
-        double *out = u_out + k * n;
-        int32_t i, j, l, na = 0;
-        for (l = 0; l < n; l++) out[l] = uk[l];
-        for (i = 0; i < m; i++) {
-            double g = w[i], v = 0.0;
-            for (l = 0; l < n; l++) {
-                g += W[l * m + i] * qk[l];
-                v += W[l * m + i] * uk[l];
-            }
-            gam[i] = v;
-            if (v < 0.0 && g <= window * fabs(v)) near[na++] = i;
+    int32_t i, j, l, na = 0;
+    for (l = 0; l < n; l++) out[l] = uk[l];
+    for (i = 0; i < m; i++) {
+        double g = r->w[i], v = 0.0;
+        for (l = 0; l < n; l++) {
+            g += r->W[l * m + i] * qk[l];
+            v += r->W[l * m + i] * uk[l];
         }
-        if (na == 0) continue;
-        for (i = 0; i < na; i++) {
-            b[i] = -(1.0 + eps[near[i]]) * gam[near[i]];
-            for (j = 0; j < na; j++) A[i * na + j] = G[near[i] * m + near[j]];
-        }
-        if (so_lu_solve(na, A, b, 1) != 0) status = SO_FAILED;
-        for (i = 0; i < na && status == 0; i++)
-            for (l = 0; l < n; l++) out[l] += MinvW[l * m + near[i]] * b[i];
+        gam[i] = v;
+        if (v < 0.0 && g <= r->window * fabs(v)) near[na++] = i;
     }
-    return status;
+    if (na == 0) return 0;
+    for (i = 0; i < na; i++) {
+        b[i] = -(1.0 + r->eps[near[i]]) * gam[near[i]];
+        for (j = 0; j < na; j++) A[i * na + j] = r->G[near[i] * m + near[j]];
+    }
+    if (so_lu_solve(na, A, b, 1) != 0) return SO_FAILED;
+    for (i = 0; i < na; i++)
+        for (l = 0; l < n; l++) out[l] += r->MinvW[l * m + near[i]] * b[i];
+    return 0;
+}
+
+SO_INLINE int reset_map_of(int64_t N, int32_t n, int32_t m, const reset_model *r, const double *q, const double *u,
+                           double *u_out, double *gam, int32_t *near)
+{
+    int64_t k;
+    for (k = 0; k < N; k++)
+        if (reset_row(n, m, r, q + k * n, u + k * n, u_out + k * n, gam, near) != 0) return SO_FAILED;
+    return 0;
 }
 
 SO_API int so_reset_map(int64_t N, int32_t n, int32_t m, const double *W, const double *w, const double *eps,
                         const double *MinvW, const double *G, double window, const double *q, const double *u,
                         double *u_out)
 {
+    const reset_model r = {W, w, eps, MinvW, G, window};
     double *gam = malloc(sizeof(double) * (size_t)(m * m + 3 * m + 1));
     int32_t *near = malloc(sizeof(int32_t) * (size_t)(m + 1));
     int status;
@@ -163,11 +200,47 @@ SO_API int so_reset_map(int64_t N, int32_t n, int32_t m, const double *W, const 
         free(near);
         return SO_FAILED;
     }
-    if (n == 2 && m == 1)
-        status = reset_map_of(N, 2, 1, W, w, eps, MinvW, G, window, q, u, u_out, gam, near);
-    else
-        status = reset_map_of(N, n, m, W, w, eps, MinvW, G, window, q, u, u_out, gam, near);
+    if (n == 2 && m == 1) status = reset_map_of(N, 2, 1, &r, q, u, u_out, gam, near);
+    else status = reset_map_of(N, n, m, &r, q, u, u_out, gam, near);
     free(gam);
+    free(near);
+    return status;
+}
+
+/* so_summary_terms for the dimensions n, m; scratch of 6 n + m*m + 3m + 1 doubles, near of m + 1. */
+SO_INLINE int summary_terms_of(int64_t N, int32_t n, int32_t m, const double *M, const double *K,
+                               const reset_model *r, const double *q_hat, const double *u_hat, const double *q,
+                               const double *u, double *sums, double *scratch, int32_t *near)
+{
+    error_sums s = {0.0, 0.0, 0.0, 0.0};
+    double *u_reset = scratch, *u_hat_reset = u_reset + n, *terms = u_hat_reset + n, *gam = terms + 4 * n;
+    int64_t k;
+    for (k = 0; k < N; k++) {
+        const int64_t o = k * n;
+        if (reset_row(n, m, r, q + o, u + o, u_reset, gam, near) != 0
+            || reset_row(n, m, r, q_hat + o, u_hat + o, u_hat_reset, gam, near) != 0)
+            return SO_FAILED;
+        (void)error_row(n, M, K, q_hat + o, u_hat + o, u_hat_reset, q + o, u + o, u_reset, &s, terms);
+    }
+    store_sums(&s, sums);
+    return 0;
+}
+
+SO_API int so_summary_terms(int64_t N, int32_t n, int32_t m, const double *M, const double *K, const double *W,
+                            const double *w, const double *eps, const double *MinvW, const double *G, double window,
+                            const double *q_hat, const double *u_hat, const double *q, const double *u,
+                            double *sums)
+{
+    const reset_model r = {W, w, eps, MinvW, G, window};
+    double scratch21[6 * 2 + 1 + 3 + 1], *scratch;
+    int32_t near21[2], *near;
+    int status;
+    if (n == 2 && m == 1) return summary_terms_of(N, 2, 1, M, K, &r, q_hat, u_hat, q, u, sums, scratch21, near21);
+    scratch = malloc(sizeof(double) * (size_t)(6 * n + m * m + 3 * m + 1));
+    near = malloc(sizeof(int32_t) * (size_t)(m + 1));
+    if (scratch == NULL || near == NULL) status = SO_FAILED;
+    else status = summary_terms_of(N, n, m, M, K, &r, q_hat, u_hat, q, u, sums, scratch, near);
+    free(scratch);
     free(near);
     return status;
 }

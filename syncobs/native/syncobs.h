@@ -428,12 +428,13 @@ SO_API void so_first_order_filter(int64_t N, int32_t r, double b0, double b1, do
 
 /* ---- error measures (docs/design.md §6) ------------------------------------------------------- */
 
-/* ||a_k - b_k||_2 per row; a, b of shape (N, n). */
+/* ||a_k - b_k||_2 per row; a, b of shape (N, n); b NULL: ||a_k||_2 (a_k - 0 is a_k, bit for bit). */
 SO_API void so_row_norms(int64_t N, int32_t n, const double *a, const double *b, double *out);
 /* sqrt(du^T M du + dq^T K dq) per row. */
 SO_API void so_energy_norms(int64_t N, int32_t n, const double *M, const double *K, const double *dq,
                             const double *du, double *out);
-/* One pass over the samples for the peaking-free measure; sums[4] = sums of ||dq||, ||du||, ||dx||_E, d. */
+/* One pass over the samples for the peaking-free measure: d_k into d_out (unless NULL); sums[4] = sums of
+ * ||dq||, ||du||, ||dx||_E, d. */
 SO_API void so_error_terms(int64_t N, int32_t n, const double *M, const double *K, const double *q_hat,
                            const double *u_hat, const double *u_hat_reset, const double *q, const double *u,
                            const double *u_reset, double *d_out, double *sums);
@@ -444,6 +445,13 @@ SO_API void so_error_terms(int64_t N, int32_t n, const double *M, const double *
 SO_API int so_reset_map(int64_t N, int32_t n, int32_t m, const double *W, const double *w, const double *eps,
                         const double *MinvW, const double *G, double window, const double *q, const double *u,
                         double *u_out);
+/* so_error_terms' sums (d_k not stored) with the reset maps J(x) of (q, u) and J(x^) of (q_hat, u_hat) taken
+ * sample by sample as so_reset_map takes them (W, w, eps, MinvW, G, window as there; m = 0: J the identity), in
+ * one pass over the four records. Returns SO_OK, or SO_FAILED when out of memory or a G_AA is singular. */
+SO_API int so_summary_terms(int64_t N, int32_t n, int32_t m, const double *M, const double *K, const double *W,
+                            const double *w, const double *eps, const double *MinvW, const double *G, double window,
+                            const double *q_hat, const double *u_hat, const double *q, const double *u,
+                            double *sums);
 
 /* ---- the co-simulation master's step loop (loop.c, docs/design.md §7) ---------------------------------- */
 
