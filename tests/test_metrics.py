@@ -107,3 +107,117 @@ def test_summaries_of_several_models_are_each_summarize_bit_for_bit(paper):
     assert shared == {name: summarize(paper, q_hat, u_hat, q, u) for name, (_, q_hat, u_hat) in estimates.items()}
     with pytest.raises(ValueError, match="q_hat"):
         summarize_models({"bad": (paper, q[:-1], u)}, q, u)
+
+
+def _spd(rng, n):
+    a = rng.normal(size=(n, n))
+    return a @ a.T + n * np.eye(n)
+
+
+def _records(rng, N, n, m):
+    """Random records and a model whose contacts approach within the window at about half the samples."""
+    W = rng.normal(size=(n, m))
+    q, u = rng.normal(size=(N, n)), rng.normal(size=(N, n))
+    q_hat, u_hat = q + 0.1 * rng.normal(size=(N, n)), u + 0.1 * rng.normal(size=(N, n))
+    return W, q_hat, u_hat, q, u
+
+
+def _call(name, *args):
+    from syncobs import native
+
+    as_arg = [native.pointer(np.ascontiguousarray(a)) if isinstance(a, np.ndarray) else a for a in args]
+    return getattr(native.lib(), name)(*as_arg)
+
+
+def _pad(a, rows=False):
+    """a with a zero last column (a zero last row: ``rows``); square a gains 1 on the new diagonal."""
+    if a.ndim == 2 and a.shape[0] == a.shape[1] and not rows:
+        out = np.zeros((a.shape[0] + 1,) * 2)
+        out[:-1, :-1], out[-1, -1] = a, 1.0
+        return out
+    return np.vstack([a, np.zeros((1, a.shape[1]))]) if rows else np.hstack([a, np.zeros((a.shape[0], 1))])
+
+
+@pytest.mark.parametrize("m", [1, 2])
+def test_two_dof_paths_equal_the_general_path_on_the_padded_problem(m):
+    """n = 2 (m = 1) runs loops of constant length: a third, zero coordinate sends the same records through the
+    loops of any n, which add only exact zeros (a sum of products is never −0: 0.0 + −0.0 is +0.0)."""
+    rng = np.random.default_rng(10 + m)
+    N, n = 400, 2
+    M, K = _spd(rng, n), _spd(rng, n)
+    W, q_hat, u_hat, q, u = _records(rng, N, n, m)
+    w, eps = np.abs(rng.normal(size=m)), rng.uniform(0.2, 0.9, m)
+    MinvW = np.linalg.solve(M, W)
+    G = W.T @ MinvW
+    window = 10.0
+    small = (q_hat, u_hat, q, u)
+    big = tuple(_pad(a) for a in small)
+    M3, K3, W3, MinvW3 = _pad(M), _pad(K), _pad(W, rows=True), _pad(MinvW, rows=True)
+
+    def reset(nn, W_, MinvW_, qq, uu):
+        out = np.empty_like(uu)
+        assert _call("so_reset_map", N, nn, m, W_, w, eps, MinvW_, G, window, qq, uu, out) == 0
+        return out
+
+    J2, J3 = reset(2, W, MinvW, q, u), reset(3, W3, MinvW3, big[2], big[3])
+    Jh2, Jh3 = reset(2, W, MinvW, q_hat, u_hat), reset(3, W3, MinvW3, big[0], big[1])
+    assert not np.array_equal(J2, u) and not np.array_equal(Jh2, u_hat)  # J acts at some samples
+    assert np.array_equal(J2, J3[:, :2]) and np.array_equal(Jh2, Jh3[:, :2])
+
+    for b2, b3 in ((q, big[2]), (None, None)):
+        r2, r3 = np.empty(N), np.empty(N)
+        _call("so_row_norms", N, 2, q_hat, b2, r2)
+        _call("so_row_norms", N, 3, big[0], b3, r3)
+        assert np.array_equal(r2, r3)
+    e2, e3 = np.empty(N), np.empty(N)
+    _call("so_energy_norms", N, 2, M, K, q_hat - q, u_hat - u, e2)
+    _call("so_energy_norms", N, 3, M3, K3, big[0] - big[2], big[1] - big[3], e3)
+    assert np.array_equal(e2, e3)
+
+    d2, d3, s2, s3 = np.empty(N), np.empty(N), np.empty(4), np.empty(4)
+    _call("so_error_terms", N, 2, M, K, q_hat, u_hat, Jh2, q, u, J2, d2, s2)
+    _call("so_error_terms", N, 3, M3, K3, big[0], big[1], Jh3, big[2], big[3], J3, d3, s3)
+    assert np.array_equal(d2, d3) and np.array_equal(s2, s3)
+    f2, f3 = np.empty(4), np.empty(4)
+    assert _call("so_summary_terms", N, 2, m, M, K, W, w, eps, MinvW, G, window, *small, f2) == 0
+    assert _call("so_summary_terms", N, 3, m, M3, K3, W3, w, eps, MinvW3, G, window, *big, f3) == 0
+    assert np.array_equal(f2, s2) and np.array_equal(f3, s2)  # and the one pass is J's records and the terms
+
+
+def test_two_dof_error_terms_equal_a_numpy_reference_bit_for_bit():
+    """so_error_terms at n = 2 against the same operations in numpy, column by column, summed in order."""
+    rng = np.random.default_rng(20)
+    N = 500
+    M, K = _spd(rng, 2), _spd(rng, 2)
+    q_hat, u_hat, q, u, u_reset, u_hat_reset = (rng.normal(size=(N, 2)) for _ in range(6))
+    d, sums = np.empty(N), np.empty(4)
+    _call("so_error_terms", N, 2, M, K, q_hat, u_hat, u_hat_reset, q, u, u_reset, d, sums)
+
+    def quadratic(A, x):
+        acc = np.zeros(N)
+        for i in range(2):
+            row = np.zeros(N)
+            for j in range(2):
+                row = row + A[i, j] * x[:, j]
+            acc = acc + x[:, i] * row
+        return acc
+
+    dq, d1, d2, d3 = q_hat - q, u_hat - u, u_hat - u_reset, u_hat_reset - u
+    nq = (0.0 + dq[:, 0] * dq[:, 0]) + dq[:, 1] * dq[:, 1]
+    nu = (0.0 + d1[:, 0] * d1[:, 0]) + d1[:, 1] * d1[:, 1]
+    eq, e1, e2, e3 = quadratic(K, dq), quadratic(M, d1), quadratic(M, d2), quadratic(M, d3)
+    want_d = np.sqrt(np.fmax(eq + np.fmin(e1, np.fmin(e2, e3)), 0.0))
+    in_order = [np.add.accumulate(np.concatenate([[0.0], v]))[-1]
+                for v in (np.sqrt(nq), np.sqrt(nu), np.sqrt(np.fmax(eq + e1, 0.0)), want_d)]
+    assert np.array_equal(d, want_d)
+    assert np.array_equal(sums, in_order)
+
+
+def test_summaries_refuse_a_negative_window(paper):
+    rng = np.random.default_rng(3)
+    q, u = rng.normal(size=(50, 2)) * 1e-3, rng.normal(size=(50, 2)) * 0.1
+    with pytest.raises(ParameterRangeError, match="window"):
+        summarize(paper, q, u, q, u, window=-1.0)
+    with pytest.raises(ParameterRangeError, match="window"):
+        reset_map(paper, q, u, window=-1.0)
+    assert summarize(paper, q, u, q, u, window=-1.0, d=np.zeros(50)).e_pf == 0.0  # d given: J not taken
