@@ -73,13 +73,14 @@ typedef struct {
 
 /* The terms of one sample (n values of each record from its row): d_k returned, the sums advanced; scratch of
  * 4 n doubles. The minimum of the three energy-norm errors is sqrt(dq^T K dq + min du^T M du), the square root
- * being monotone. */
+ * being monotone; where the least du^T M du equals that of du = u^ - u, d_k is ||x^ - x||_E itself, one square
+ * root fewer: a quadratic is never -0 (its sums start at +0, and +0 + -0 is +0), so equal values are equal bits. */
 SO_INLINE double error_row(int32_t n, const double *M, const double *K, const double *q_hat, const double *u_hat,
                            const double *u_hat_reset, const double *q, const double *u, const double *u_reset,
                            error_sums *s, double *dq)
 {
     double *d1 = dq + n, *d2 = d1 + n, *d3 = d2 + n;
-    double nq = 0.0, nu = 0.0, eq, e1, e2, e3, dk;
+    double nq = 0.0, nu = 0.0, eq, e1, e2, e3, least, ek, dk;
     int32_t i;
     for (i = 0; i < n; i++) {
         dq[i] = q_hat[i] - q[i];
@@ -93,10 +94,12 @@ SO_INLINE double error_row(int32_t n, const double *M, const double *K, const do
     e1 = quadratic(n, M, d1);
     e2 = quadratic(n, M, d2);
     e3 = quadratic(n, M, d3);
-    dk = sqrt(fmax(eq + fmin(e1, fmin(e2, e3)), 0.0));
+    least = fmin(e1, fmin(e2, e3));
+    ek = sqrt(fmax(eq + e1, 0.0));
+    dk = least == e1 ? ek : sqrt(fmax(eq + least, 0.0));
     s->q += sqrt(nq);
     s->u += sqrt(nu);
-    s->e += sqrt(fmax(eq + e1, 0.0));
+    s->e += ek;
     s->d += dk;
     return dk;
 }
