@@ -221,3 +221,15 @@ def test_summaries_refuse_a_negative_window(paper):
     with pytest.raises(ParameterRangeError, match="window"):
         reset_map(paper, q, u, window=-1.0)
     assert summarize(paper, q, u, q, u, window=-1.0, d=np.zeros(50)).e_pf == 0.0  # d given: J not taken
+
+
+def test_without_contacts_the_peaking_free_measure_is_the_energy_norm_error():
+    """m = 0: J is the identity, so d_k = ‖x̂_k − x_k‖_E sample by sample and e_pf = e_E to the bit."""
+    free = VibroImpactSystem(M=[[2.0, 0.1], [0.1, 1.0]], C=np.zeros((2, 2)), K=[[8.0, -1.0], [-1.0, 3.0]],
+                             B=[[1.0], [0.0]], W=np.zeros((2, 0)), w=[], restitution=[], W_T=np.zeros((2, 0)),
+                             mu=[], lambda_N=[])
+    rng = np.random.default_rng(4)
+    q, u = rng.normal(size=(300, 2)), rng.normal(size=(300, 2))
+    s = summarize(free, q + rng.normal(size=q.shape), u + rng.normal(size=u.shape), q, u)
+    assert s.e_pf == s.e_E > 0.0
+    np.testing.assert_array_equal(reset_map(free, q, u), u)
