@@ -70,11 +70,21 @@ def paper_errors(q_hat, u_hat, q, u) -> tuple[float, float]:
 
 def _maxima(q: np.ndarray, u: np.ndarray) -> tuple[float, float]:
     """``max_k ‖q_k‖₂`` and ``max_k ‖u_k‖₂``, the paper measure's scales (refused when zero)."""
-    qmax = float(np.max(_row_norms(q)))
-    umax = float(np.max(_row_norms(u)))
+    return _refuse_zero(float(np.max(_row_norms(q))), float(np.max(_row_norms(u))))
+
+
+def _refuse_zero(qmax: float, umax: float) -> tuple[float, float]:
     if qmax == 0.0 or umax == 0.0:
         raise ParameterRangeError("the measurement never leaves zero: the paper measure is undefined")
     return qmax, umax
+
+
+def _scales(system: VibroImpactSystem, q: np.ndarray, u: np.ndarray) -> tuple[float, float, float]:
+    """:func:`_maxima` and ``max_k ‖x_k‖_E`` of checked, finite records in one pass (``so_reference_scales``)."""
+    out = np.empty(3)
+    native.lib().so_reference_scales(q.shape[0], q.shape[1], native.pointer(system.M), native.pointer(system.K),
+                                     native.pointer(q), native.pointer(u), native.pointer(out))
+    return (*_refuse_zero(float(out[0]), float(out[1])), float(out[2]))
 
 
 def euclidean_errors(q_hat, u_hat, q, u) -> tuple[np.ndarray, np.ndarray]:
@@ -96,11 +106,7 @@ def _row_norms(a: np.ndarray, b: np.ndarray | None = None) -> np.ndarray:
 def energy_norm(system: VibroImpactSystem, dq: np.ndarray, du: np.ndarray) -> np.ndarray:
     """``√(duᵀ M du + dqᵀ K dq)`` per sample, √J; dq, du of shape (N, n)."""
     dq = as_native("dq", dq, ("N", system.n))
-    return _energy_norms(system, dq, as_native("du", du, (dq.shape[0], system.n)))
-
-
-def _energy_norms(system: VibroImpactSystem, dq: np.ndarray, du: np.ndarray) -> np.ndarray:
-    """:func:`energy_norm` of checked records (``so_energy_norms``)."""
+    du = as_native("du", du, (dq.shape[0], system.n))
     out = np.empty(dq.shape[0])
     native.lib().so_energy_norms(dq.shape[0], dq.shape[1], native.pointer(system.M), native.pointer(system.K),
                                  native.pointer(dq), native.pointer(du), native.pointer(out))
@@ -285,8 +291,7 @@ class _Reference:
 
     def __init__(self, system: VibroImpactSystem, q: np.ndarray, u: np.ndarray, window: float) -> None:
         self.system, self.q, self.u, self.window = system, q, u, window
-        self.qmax, self.umax = _maxima(q, u)
-        self.scale = float(np.max(_energy_norms(system, q, u)))
+        self.qmax, self.umax, self.scale = _scales(system, q, u)
         self.operators = _reset_operators(system)
 
     def summary(self, q_hat: np.ndarray, u_hat: np.ndarray, d: np.ndarray | None = None) -> ErrorSummary:

@@ -233,3 +233,19 @@ def test_without_contacts_the_peaking_free_measure_is_the_energy_norm_error():
     s = summarize(free, q + rng.normal(size=q.shape), u + rng.normal(size=u.shape), q, u)
     assert s.e_pf == s.e_E > 0.0
     np.testing.assert_array_equal(reset_map(free, q, u), u)
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_reference_scales_are_the_maxima_of_the_norms(n):
+    rng = np.random.default_rng(30 + n)
+    N = 700
+    M, K = _spd(rng, n), _spd(rng, n)
+    q, u = rng.normal(size=(N, n)), rng.normal(size=(N, n))
+    rq, ru, e, scales = np.empty(N), np.empty(N), np.empty(N), np.empty(3)
+    _call("so_row_norms", N, n, q, None, rq)
+    _call("so_row_norms", N, n, u, None, ru)
+    _call("so_energy_norms", N, n, M, K, q, u, e)
+    _call("so_reference_scales", N, n, M, K, q, u, scales)
+    assert np.array_equal(scales, [rq.max(), ru.max(), e.max()])
+    if n == 2:  # the unrolled row norm: the sum in order from +0
+        assert np.array_equal(rq, np.sqrt((0.0 + q[:, 0] * q[:, 0]) + q[:, 1] * q[:, 1]))

@@ -238,6 +238,9 @@ def so_row_norms(N: c_int64, n: c_int32, a: Doubles, b: Doubles, out: Doubles) -
 def so_energy_norms(N: c_int64, n: c_int32, M: Doubles, K: Doubles, dq: Doubles, du: Doubles,
                     out: Doubles) -> None: ...
 @_c
+def so_reference_scales(N: c_int64, n: c_int32, M: Doubles, K: Doubles, q: Doubles, u: Doubles,
+                        out: Doubles) -> None: ...
+@_c
 def so_error_terms(N: c_int64, n: c_int32, M: Doubles, K: Doubles, q_hat: Doubles, u_hat: Doubles,
                    u_hat_reset: Doubles, q: Doubles, u: Doubles, u_reset: Doubles, d_out: Doubles,
                    sums: Doubles) -> None: ...

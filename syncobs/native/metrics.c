@@ -66,6 +66,44 @@ void so_energy_norms(int64_t N, int32_t n, const double *M, const double *K, con
     else energy_norms_of(N, n, M, K, dq, du, out);
 }
 
+/* The row norm of so_row_norms without b and the energy norm of so_energy_norms, one sample. */
+SO_INLINE double norm_row(int32_t n, const double *a)
+{
+    double acc = 0.0;
+    int32_t i;
+    for (i = 0; i < n; i++) acc += a[i] * a[i];
+    return sqrt(acc);
+}
+
+SO_INLINE void reference_scales_of(int64_t N, int32_t n, const double *M, const double *K, const double *q,
+                                   const double *u, double *out)
+{
+    double best_q = norm_row(n, q), best_u = norm_row(n, u);
+    double best_e = sqrt(fmax(quadratic(n, M, u) + quadratic(n, K, q), 0.0));
+    int64_t k;
+    for (k = 1; k < N; k++) {
+        const double *qk = q + k * n, *uk = u + k * n;
+        const double nq = norm_row(n, qk), nu = norm_row(n, uk);
+        const double ne = sqrt(fmax(quadratic(n, M, uk) + quadratic(n, K, qk), 0.0));
+        if (nq > best_q) best_q = nq;
+        if (nu > best_u) best_u = nu;
+        if (ne > best_e) best_e = ne;
+    }
+    out[0] = best_q;
+    out[1] = best_u;
+    out[2] = best_e;
+}
+
+/* The maxima over N >= 1 samples of ||q_k||_2, ||u_k||_2 and sqrt(u_k^T M u_k + q_k^T K q_k) into out[3]; of finite q, u
+ * none is NaN (a sum of squares is not; fmax(NaN, 0) is 0), none is -0, so the maxima are those of numpy's max, bit for
+ * bit. */
+void so_reference_scales(int64_t N, int32_t n, const double *M, const double *K, const double *q, const double *u,
+                         double *out)
+{
+    if (n == 2) reference_scales_of(N, 2, M, K, q, u, out);
+    else reference_scales_of(N, n, M, K, q, u, out);
+}
+
 /* The running sums of so_error_terms: ||dq||_2, ||du||_2, ||dx||_E and d. */
 typedef struct {
     double q, u, e, d;

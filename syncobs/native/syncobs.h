@@ -433,6 +433,10 @@ SO_API void so_row_norms(int64_t N, int32_t n, const double *a, const double *b,
 /* sqrt(du^T M du + dq^T K dq) per row. */
 SO_API void so_energy_norms(int64_t N, int32_t n, const double *M, const double *K, const double *dq,
                             const double *du, double *out);
+/* max_k ||q_k||_2, max_k ||u_k||_2 and max_k sqrt(u_k^T M u_k + q_k^T K q_k) into out[3], N >= 1 (those of
+ * so_row_norms and so_energy_norms, bit for bit). */
+SO_API void so_reference_scales(int64_t N, int32_t n, const double *M, const double *K, const double *q,
+                                const double *u, double *out);
 /* One pass over the samples for the peaking-free measure: d_k into d_out (unless NULL); sums[4] = sums of
  * ||dq||, ||du||, ||dx||_E, d. */
 SO_API void so_error_terms(int64_t N, int32_t n, const double *M, const double *K, const double *q_hat,
