@@ -238,12 +238,19 @@ def so_row_norms(N: c_int64, n: c_int32, a: Doubles, b: Doubles, out: Doubles) -
 def so_energy_norms(N: c_int64, n: c_int32, M: Doubles, K: Doubles, dq: Doubles, du: Doubles,
                     out: Doubles) -> None: ...
 @_c
+def so_reference_scales(N: c_int64, n: c_int32, M: Doubles, K: Doubles, q: Doubles, u: Doubles,
+                        out: Doubles) -> None: ...
+@_c
 def so_error_terms(N: c_int64, n: c_int32, M: Doubles, K: Doubles, q_hat: Doubles, u_hat: Doubles,
                    u_hat_reset: Doubles, q: Doubles, u: Doubles, u_reset: Doubles, d_out: Doubles,
                    sums: Doubles) -> None: ...
 @_c
 def so_reset_map(N: c_int64, n: c_int32, m: c_int32, W: Doubles, w: Doubles, eps: Doubles, MinvW: Doubles,
                  G: Doubles, window: c_double, q: Doubles, u: Doubles, u_out: Doubles) -> Status: ...
+@_c
+def so_summary_terms(N: c_int64, n: c_int32, m: c_int32, M: Doubles, K: Doubles, W: Doubles, w: Doubles,
+                     eps: Doubles, MinvW: Doubles, G: Doubles, window: c_double, q_hat: Doubles, u_hat: Doubles,
+                     q: Doubles, u: Doubles, sums: Doubles) -> Status: ...
 @_c
 def so_plan_columns() -> c_int32: ...
 @_c
