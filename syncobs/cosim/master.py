@@ -978,6 +978,11 @@ class _Plan:
                 if q_ref:
                     writer.add_error_topic(est_name)
                     self.compare.append((est_name, ref, est, q_ref, u_ref, q_est, u_est))
+        self.error_columns = [([est.col0 + j for j in e], [ref.col0 + j for j in r])
+                              for _, ref, est, q_ref, u_ref, q_est, u_est in self.compare
+                              for e, r in ((q_est, q_ref), (u_est, u_ref))]
+        """The block columns of each estimate's q and u and of the measurement's, q then u by estimate: the
+        groups of :func:`syncobs.native.column_distances` at each flush."""
         self.event_sources = _event_sources(self.units)
         if self.event_sources:
             writer.add_events_topic()
@@ -1214,9 +1219,7 @@ class _Plan:
             return
         n, block = self.rows, self.block
         rows = {unit.name: block[:n, unit.col0:unit.col0 + len(unit.logged)] for unit in self.units}
-        norms = native.column_distances(block, n, [([est.col0 + j for j in e], [ref.col0 + j for j in r])
-                                                   for _, ref, est, q_ref, u_ref, q_est, u_est in self.compare
-                                                   for e, r in ((q_est, q_ref), (u_est, u_ref))])
+        norms = native.column_distances(block, n, self.error_columns)
         errors = [(est_name, norms[2 * i], norms[2 * i + 1]) for i, (est_name, *_) in enumerate(self.compare)]
         events = [(source, list(source.events(rows[source.unit.name]))) for source in self.event_sources]
         health = [(source, source.messages(rows[source.unit.name])) for source in self.health_sources]
