@@ -212,7 +212,9 @@ def test_a_killed_run_leaves_a_log_that_is_recovered(tmp_path, capsys):
         doctor = subprocess.run([str(cli), "doctor", str(part), "--format", "jsonl"], capture_output=True, text=True)
         findings = [json.loads(line) for line in doctor.stdout.splitlines() if line.startswith("{")]
         errors = {f["code"] for f in findings if f.get("severity") == "error"}
-        assert errors <= {"BAD_TRAILING_MAGIC", "MISSING_FOOTER", "MISSING_DATA_END", "TRUNCATED_RECORD"}, findings
+        cut = {"TRUNCATED_RECORD_HEADER", "TRUNCATED_RECORD_BODY"}  # the kill may land inside the last record
+        assert errors <= {"BAD_TRAILING_MAGIC", "MISSING_FOOTER", "MISSING_DATA_END"} | cut, findings
+        assert len([f for f in findings if f.get("code") in cut]) <= 1, findings
         text = subprocess.run([str(cli), "doctor", str(part)], capture_output=True, text=True).stdout
         chunks = int(re.search(r"([\d,]+)\s+chunks", text).group(1).replace(",", ""))  # wrapped at 80 columns
         assert chunks - run.chunks in (0, 1)  # the last one may be cut
